@@ -1,0 +1,10 @@
+# The `nimbus` command-line front end.
+add_executable(nimbus
+  main.cpp
+  scene_loading.cpp
+  progress.cpp
+  command_render.cpp
+  command_info.cpp)
+target_link_libraries(nimbus PRIVATE nimbus::engine nimbus::terrain nimbus::volumes nimbus::content
+                      nimbus::cli11 nimbus::options)
+set_target_properties(nimbus PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

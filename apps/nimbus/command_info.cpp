@@ -1,0 +1,87 @@
+#include <memory>
+
+#include "commands.h"
+#include "nimbus/content/builtin_scenes.h"
+#include "nimbus/engine/components.h"
+#include "scene_loading.h"
+
+namespace nimbus::app {
+
+namespace {
+
+struct InfoOptions {
+  std::string scene;
+  bool builtins = false;
+  bool schema = false;
+};
+
+int runInfo(const InfoOptions& o) {
+  if (o.builtins) {
+    std::printf("built-in scenes (use as builtin:<name>):\n");
+    for (const BuiltinSceneInfo& s : builtinScenes()) std::printf("  %-22s %s\n", s.name.c_str(), s.description.c_str());
+    return 0;
+  }
+  if (o.schema) {
+    std::printf("scene-file components (docs/scene-format.md):\n");
+    for (const std::string& k : sceneSchema().keys())
+      std::printf("  %-20s %s\n", k.c_str(), sceneSchema().summary(k).c_str());
+    return 0;
+  }
+  Result<LoadedScene> scene = loadSceneArgument(o.scene);
+  if (!scene) {
+    for (const Diagnostic& d : scene.error().diagnostics()) std::fprintf(stderr, "nimbus: error: %s\n", d.format().c_str());
+    return 1;
+  }
+  const Engine& engine = *scene->engine;
+  const Registry& r = engine.registry();
+  std::printf("scene: %s\n", scene->label.c_str());
+  std::printf("entities: %zu\n", r.entityCount());
+  // Entities in creation order.
+  for (uint32_t index = 0; index < 1u << 30; ++index) {
+    bool found = false;
+    for (uint32_t gen = 0; gen < 4 && !found; ++gen) {
+      const Entity e{index, gen};
+      if (!r.alive(e)) continue;
+      found = true;
+      const Name* name = r.tryGet<Name>(e);
+      std::string components;
+      for (std::string_view c : r.componentNames(e))
+        if (c != "name") components += (components.empty() ? "" : ", ") + std::string(c);
+      std::string extra;
+      if (const Mesh* m = r.tryGet<Mesh>(e); m && m->asset)
+        extra = "  [" + std::to_string(m->asset->triangleCount()) + " triangles, " + m->asset->source + "]";
+      if (const CameraPath* p = r.tryGet<CameraPath>(e); p && p->curve)
+        extra += "  [path " + std::to_string(p->curve->keys().size()) + " keys, " +
+                 std::to_string(p->curve->duration()) + " s]";
+      std::printf("  #%-3u %-16s %s%s\n", index, name ? name->value.c_str() : "-", components.c_str(), extra.c_str());
+    }
+    if (!found && index >= r.entityCount() * 2 + 16) break;
+  }
+  std::printf("systems (update phase):\n");
+  for (const auto& s : engine.systems().describe(r)) {
+    std::string comps;
+    for (const std::string& c : s.components) comps += (comps.empty() ? "" : ", ") + c;
+    std::printf("  %-20s needs %-28s %s\n", s.name.c_str(), comps.c_str(),
+                s.wouldRun ? "runs" : "not run (no entities)");
+  }
+  Profiler scratch;
+  FrameDescription frame = engine.extract(FrameTime{}, 64, 64, scratch);
+  std::printf("render passes: surfaces (%zu mesh draws), media (%zu), camera %s, sun %s\n", frame.meshes.size(),
+              frame.media.size(), frame.hasCamera ? "yes" : "MISSING", frame.sun.present ? "yes" : "no");
+  if (engine.pathEnd() > engine.pathStart())
+    std::printf("camera path: %.2f s to %.2f s\n", engine.pathStart(), engine.pathEnd());
+  return 0;
+}
+
+}  // namespace
+
+Command addInfoCommand(CLI::App& app) {
+  auto o = std::make_shared<InfoOptions>();
+  CLI::App* sub = app.add_subcommand("info", "Show what a scene contains and which systems it will run.");
+  sub->add_option("scene", o->scene, "scene file or builtin:<name> (default: the built-in default scene)");
+  sub->add_flag("--builtins", o->builtins, "list the built-in scenes");
+  sub->add_flag("--schema", o->schema, "list the scene-file components");
+  return [o] { return runInfo(*o); };
+}
+
+}  // namespace nimbus::app

@@ -1,0 +1,238 @@
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "commands.h"
+#include "nimbus/engine/image.h"
+#include "nimbus/engine/log.h"
+#include "nimbus/engine/renderer.h"
+#include "progress.h"
+#include "scene_loading.h"
+
+namespace nimbus::app {
+
+namespace fs = std::filesystem;
+
+bool parseSize(const std::string& text, int& width, int& height) {
+  const auto x = text.find('x');
+  if (x == std::string::npos) return false;
+  try {
+    size_t a = 0, b = 0;
+    width = std::stoi(text.substr(0, x), &a);
+    height = std::stoi(text.substr(x + 1), &b);
+    if (a != x || b != text.size() - x - 1) return false;
+  } catch (...) {
+    return false;
+  }
+  return width > 0 && height > 0 && width <= 16384 && height <= 16384;
+}
+
+namespace {
+
+struct RenderOptions {
+  std::string scene;
+  std::string path;
+  int frames = 0;
+  double time = 0.0;
+  bool timeGiven = false;
+  std::string size = "1280x720";
+  std::string out;
+  int threads = 0;
+  int tile = 32;
+  std::string rays = "packet";
+  bool noShadows = false;
+  bool exr = false;
+  float exposure = 1.0f;
+  bool stats = false;
+  bool quiet = false;
+};
+
+bool hasImageExtension(const fs::path& p) {
+  const std::string e = p.extension().string();
+  return e == ".png" || e == ".exr" || e == ".PNG" || e == ".EXR";
+}
+
+Status writeText(const fs::path& file, const std::string& text) {
+  std::ofstream out(file, std::ios::binary);
+  if (!out) return Error(file.string(), "", "cannot open for writing");
+  out << text;
+  if (!out) return Error(file.string(), "", "write failed");
+  return Ok{};
+}
+
+int fail(const Error& e) {
+  for (const Diagnostic& d : e.diagnostics()) std::fprintf(stderr, "nimbus: error: %s\n", d.format().c_str());
+  return 1;
+}
+
+int runRender(const RenderOptions& o) {
+  int width = 0, height = 0;
+  if (!parseSize(o.size, width, height)) {
+    std::fprintf(stderr, "nimbus: error: --size: expected WIDTHxHEIGHT (e.g. 1280x720), got '%s'\n", o.size.c_str());
+    return 2;
+  }
+  Result<LoadedScene> scene = loadSceneArgument(o.scene);
+  if (!scene) return fail(scene.error());
+  Engine& engine = *scene->engine;
+  if (!o.path.empty()) {
+    Status s = applyCameraPath(engine, o.path);
+    if (!s) return fail(s.error());
+  }
+
+  // Scene times to render.
+  std::vector<double> times;
+  const double t0 = engine.pathStart(), t1 = engine.pathEnd();
+  if (o.timeGiven) {
+    times.push_back(o.time);
+  } else if (o.frames > 1) {
+    for (int i = 0; i < o.frames; ++i) times.push_back(t0 + (t1 - t0) * double(i) / double(o.frames - 1));
+  } else {
+    times.push_back(t0);
+  }
+  const bool multi = times.size() > 1;
+
+  // Where the images go.
+  fs::path outDir, single;
+  if (multi) {
+    outDir = o.out.empty() ? fs::path("out/frames") : fs::path(o.out);
+    if (hasImageExtension(outDir)) {
+      std::fprintf(stderr, "nimbus: error: --out: a multi-frame render needs a folder, got the file name '%s'\n",
+                   o.out.c_str());
+      return 2;
+    }
+  } else {
+    single = o.out.empty() ? fs::path("out/render.png") : fs::path(o.out);
+    if (!hasImageExtension(single)) single /= "render.png";
+    outDir = single.parent_path();
+  }
+  std::error_code ec;
+  if (!outDir.empty()) fs::create_directories(outDir, ec);
+  if (ec) return fail(Error(outDir.string(), "", "cannot create folder: " + ec.message()));
+
+  RenderSettings settings;
+  settings.threads = o.threads;
+  settings.tileSize = o.tile;
+  settings.rayMode = o.rays == "single" ? RayMode::Single : RayMode::Packet;
+  settings.shadows = !o.noShadows;
+  Renderer renderer(settings);
+  Profiler profiler;
+  FrameImage image;
+  ToneMapSettings tone;
+  tone.exposure = o.exposure;
+
+  if (!o.quiet)
+    std::fprintf(stderr, "nimbus: rendering %s, %zu frame%s at %dx%d on %d thread%s\n", scene->label.c_str(),
+                 times.size(), multi ? "s" : "", width, height, renderer.threadCount(),
+                 renderer.threadCount() == 1 ? "" : "s");
+  Progress progress("render", times.size());
+  std::vector<fs::path> written;
+  double previous = times.front();
+  for (size_t i = 0; i < times.size(); ++i) {
+    const FrameTime ft{uint64_t(i), times[i], i ? times[i] - previous : 0.0};
+    previous = times[i];
+    profiler.beginFrame(ft.frameIndex, ft.seconds);
+    const auto start = std::chrono::steady_clock::now();
+    engine.update(ft, profiler);
+    FrameDescription frame = engine.extract(ft, width, height, profiler);
+    Status rendered = renderer.render(frame, image, profiler);
+    if (!rendered) {
+      profiler.endFrame();
+      if (multi) progress.finish();
+      return fail(rendered.error());
+    }
+    {
+      Profiler::Scope scope(profiler, "output");
+      fs::path png;
+      if (multi) {
+        char name[32];
+        std::snprintf(name, sizeof name, "frame_%04zu.png", i);
+        png = outDir / name;
+      } else {
+        png = single;
+      }
+      Status s = writeImage(png, image, tone);
+      if (!s) return fail(s.error());
+      written.push_back(png);
+      if (o.exr && png.extension() != ".exr") {
+        fs::path exr = png;
+        exr.replace_extension(".exr");
+        Status e = writeExr(exr, image);
+        if (!e) return fail(e.error());
+        written.push_back(exr);
+      }
+    }
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    profiler.record("frame", ms);
+    profiler.endFrame();
+    char detail[64];
+    std::snprintf(detail, sizeof detail, "%.1f ms", ms);
+    if (!o.quiet && multi) progress.update(i + 1, detail);
+  }
+  if (!o.quiet && multi) progress.finish();
+
+  // Per-frame, per-system timings beside the images.
+  const fs::path timingsBase = multi ? outDir / "timings" : fs::path(single).replace_extension("");
+  const fs::path json = timingsBase.string() + (multi ? ".json" : ".timings.json");
+  const fs::path csv = timingsBase.string() + (multi ? ".csv" : ".timings.csv");
+  if (Status s = writeText(json, profiler.toJson()); !s) return fail(s.error());
+  if (Status s = writeText(csv, profiler.toCsv()); !s) return fail(s.error());
+
+  if (o.stats) {
+    std::fprintf(stdout, "%s", profiler.summaryTable().c_str());
+    for (const FrameProfile& f : profiler.frames())
+      for (const std::string& b : f.builds)
+        std::fprintf(stdout, "built in frame %s: %s\n",
+                     f.frameIndex == UINT64_MAX ? "-" : std::to_string(f.frameIndex).c_str(), b.c_str());
+  }
+  if (!o.quiet) {
+    if (multi)
+      std::fprintf(stderr, "nimbus: wrote %zu images to %s/ and timings to %s, %s\n", written.size(),
+                   outDir.string().c_str(), json.string().c_str(), csv.string().c_str());
+    else
+      for (const fs::path& p : written) std::fprintf(stderr, "nimbus: wrote %s\n", p.string().c_str());
+  }
+  return 0;
+}
+
+}  // namespace
+
+Command addRenderCommand(CLI::App& app) {
+  auto o = std::make_shared<RenderOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "render",
+      "Render a scene to images. Without a scene, renders the built-in default scene.\n"
+      "Writes PNG (tone-mapped), optionally EXR (linear RGB + Z depth), and per-frame timings\n"
+      "(JSON and CSV) beside the images.");
+  sub->add_option("scene", o->scene,
+                  "scene file (JSON, docs/scene-format.md) or builtin:<name> (see `nimbus info --builtins`)");
+  sub->add_option("--path", o->path, "camera path file (JSON) that drives the scene's camera");
+  auto* frames = sub->add_option("--frames", o->frames,
+                                 "render N frames evenly spaced over the camera path (default: 1 frame at its start)")
+                     ->check(CLI::Range(1, 1000000));
+  auto* time = sub->add_option("--time", o->time, "render one frame at scene time T (seconds)");
+  time->excludes(frames);
+  frames->excludes(time);
+  sub->add_option("--size", o->size, "image size WIDTHxHEIGHT")->capture_default_str();
+  sub->add_option("--out", o->out,
+                  "output: an image file (.png or .exr) for one frame (default out/render.png),\n"
+                  "a folder for several (default out/frames)");
+  sub->add_flag("--exr", o->exr, "also write a linear EXR (R, G, B, Z) beside each PNG");
+  sub->add_option("--exposure", o->exposure, "linear exposure before tone mapping")->capture_default_str();
+  sub->add_option("--threads", o->threads, "worker threads (0 = all cores)")->capture_default_str()->check(
+      CLI::Range(0, 1024));
+  sub->add_option("--tile", o->tile, "tile size in pixels (rounded up to a multiple of 4 for packet rays)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 4096));
+  sub->add_option("--rays", o->rays, "primary and shadow rays as 16-wide packets or single rays")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"packet", "single"}));
+  sub->add_flag("--no-shadows", o->noShadows, "skip sun shadow rays");
+  sub->add_flag("--stats", o->stats, "print median and p95 per system and pass, and what was built");
+  sub->add_flag("--quiet,-q", o->quiet, "no progress or summary on stderr");
+  return [o, time] {
+    o->timeGiven = time->count() > 0;
+    return runRender(*o);
+  };
+}
+
+}  // namespace nimbus::app

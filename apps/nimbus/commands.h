@@ -1,0 +1,19 @@
+// The subcommands of `nimbus`. Each add* function declares its options on
+// the CLI11 app and returns the value it will run with.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+
+namespace nimbus::app {
+
+using Command = std::function<int()>;  // returns the exit status
+
+Command addRenderCommand(CLI::App& app);
+Command addInfoCommand(CLI::App& app);
+
+// "1280x720" -> (1280, 720); false for anything else.
+bool parseSize(const std::string& text, int& width, int& height);
+
+}  // namespace nimbus::app

@@ -1,0 +1,31 @@
+// nimbus: render outdoor volumetric scenes on the CPU.
+#include <cstdio>
+#include <map>
+
+#include "commands.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "nimbus: a CPU scene renderer for outdoor volumetric effects (terrain, fog, clouds, volume actors).\n"
+      "Run `nimbus render` to render the built-in default scene, `nimbus <command> --help` for details.",
+      "nimbus"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("nimbus 0.1.0"));
+  std::map<CLI::App*, nimbus::app::Command> commands;
+  auto add = [&](nimbus::app::Command (*make)(CLI::App&)) {
+    // Each add* registers one subcommand; remember which one it was.
+    const size_t before = app.get_subcommands({}).size();
+    nimbus::app::Command c = make(app);
+    commands[app.get_subcommands({})[before]] = std::move(c);
+  };
+  add(nimbus::app::addRenderCommand);
+  add(nimbus::app::addInfoCommand);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  for (auto& [sub, run] : commands)
+    if (sub->parsed()) return run();
+  return 2;
+}

@@ -1,0 +1,52 @@
+#include "scene_loading.h"
+
+#include "nimbus/content/builtin_scenes.h"
+#include "nimbus/engine/components.h"
+#include "nimbus/terrain/module.h"
+#include "nimbus/volumes/module.h"
+
+namespace nimbus::app {
+
+const SceneSchema& sceneSchema() {
+  static const SceneSchema schema = [] {
+    SceneSchema s;
+    registerEngineComponents(s);
+    registerTerrainComponents(s);
+    registerVolumesComponents(s);
+    return s;
+  }();
+  return schema;
+}
+
+Result<LoadedScene> loadSceneArgument(const std::string& argument) {
+  LoadedScene out;
+  Result<Registry> registry = Error("", "", "no scene");
+  if (argument.empty()) {
+    registry = makeDefaultScene();
+    out.label = "built-in default scene";
+  } else if (argument.rfind("builtin:", 0) == 0) {
+    const std::string name = argument.substr(8);
+    registry = makeBuiltinScene(name);
+    out.label = "built-in scene '" + name + "'";
+  } else {
+    registry = loadScene(argument, sceneSchema());
+    out.label = argument;
+  }
+  if (!registry) return registry.error();
+  out.engine = std::make_unique<Engine>(std::move(registry).value());
+  registerTerrainSystems(*out.engine);
+  registerVolumesSystems(*out.engine);
+  return out;
+}
+
+Status applyCameraPath(Engine& engine, const std::string& file) {
+  Result<CameraPathCurve> curve = loadCameraPath(file);
+  if (!curve) return curve.error();
+  Registry& r = engine.registry();
+  const Entity camera = r.view<Camera, Transform>().front();
+  if (!camera.valid()) return Error(file, "", "the scene has no camera to move along the path");
+  r.emplace<CameraPath>(camera, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
+  return Ok{};
+}
+
+}  // namespace nimbus::app

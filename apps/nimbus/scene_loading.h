@@ -1,0 +1,26 @@
+// Shared by the commands: the schema with every subsystem's components, and
+// loading a scene argument (a file, "builtin:<name>", or nothing for the
+// default scene) into an Engine with every subsystem's systems.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "nimbus/engine/engine.h"
+#include "nimbus/engine/scene_file.h"
+
+namespace nimbus::app {
+
+const SceneSchema& sceneSchema();
+
+struct LoadedScene {
+  std::unique_ptr<Engine> engine;
+  std::string label;  // "built-in default scene", or the file name
+};
+
+Result<LoadedScene> loadSceneArgument(const std::string& argument);
+
+// Replaces the camera path of the active camera with the one in `file`.
+Status applyCameraPath(Engine& engine, const std::string& file);
+
+}  // namespace nimbus::app

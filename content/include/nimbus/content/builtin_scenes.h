@@ -1,0 +1,28 @@
+// Built-in scenes, generated in code: the default scene of `nimbus render`
+// and the named scenes shared by tests, benchmarks and examples.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "nimbus/engine/ecs.h"
+#include "nimbus/engine/result.h"
+
+namespace nimbus {
+
+struct BuiltinSceneInfo {
+  std::string name;
+  std::string description;
+};
+
+std::vector<BuiltinSceneInfo> builtinScenes();
+
+// The scene called `name` (see builtinScenes()); an error lists the names.
+Result<Registry> makeBuiltinScene(const std::string& name);
+
+// The default scene: rolling ground, a textured glTF box (Cesium's, compiled
+// in), spheres and columns, the sun and an analytic sky, a fog box in the
+// valley, and a 12-second camera path that orbits and descends into the fog.
+Registry makeDefaultScene();
+
+}  // namespace nimbus

@@ -1,0 +1,30 @@
+# nimbus::engine: ECS, math, camera and paths, frame loop, profiler, opaque
+# surfaces (Embree), the media interface and compositor, image output, scene
+# and glTF files. Knows nothing of terrain or volumes.
+add_nimbus_library(engine
+  SOURCES
+    src/camera_path.cpp
+    src/check.cpp
+    src/components.cpp
+    src/compositor.cpp
+    src/ecs.cpp
+    src/embree_surfaces.cpp
+    src/engine.cpp
+    src/gltf.cpp
+    src/homogeneous_medium.cpp
+    src/image.cpp
+    src/json_reader.cpp
+    src/log.cpp
+    src/math.cpp
+    src/medium.cpp
+    src/mesh.cpp
+    src/primitives.cpp
+    src/profiler.cpp
+    src/renderer.cpp
+    src/result.cpp
+    src/scene_file.cpp
+    src/sky.cpp
+    src/systems.cpp
+    src/view.cpp
+  PUBLIC_DEPS glm::glm nlohmann_json::nlohmann_json
+  PRIVATE_DEPS embree TBB::tbb TinyGLTF::TinyGLTF PkgConfig::OIIO Threads::Threads)

@@ -1,0 +1,27 @@
+// The homogeneous box medium: the first real medium behind the media
+// interface, integrated analytically.
+#pragma once
+
+#include <memory>
+
+#include "nimbus/engine/components.h"
+#include "nimbus/engine/medium.h"
+
+namespace nimbus {
+
+class HomogeneousBoxMedium final : public Medium {
+ public:
+  // localToWorld maps the unit cube [-0.5, 0.5]^3 to the box; it must be invertible.
+  HomogeneousBoxMedium(const mat4& localToWorld, const HomogeneousMedium& medium);
+
+  std::string_view kind() const override { return HomogeneousMedium::kName; }
+  Aabb bounds() const override { return worldBounds_; }
+  void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
+
+ private:
+  mat4 worldToLocal_;
+  Aabb worldBounds_;
+  HomogeneousMedium medium_;
+};
+
+}  // namespace nimbus

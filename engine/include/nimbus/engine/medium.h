@@ -1,0 +1,81 @@
+// The media interface: how every volumetric thing (homogeneous boxes, ground
+// fog, clouds, volume actors) contributes to a pixel.
+//
+// Model. Along a pixel's ray each medium is an emission-absorption medium
+// with extinction sigma_i(t) (per metre) and emitted radiance q_i(t) (per
+// metre). Where media overlap, the physical rule applies: extinctions add and
+// emissions add, sigma = sum sigma_i, q = sum q_i. The compositor integrates
+//     L = int_{tNear}^{tSurface} q(t) T(t) dt + T(tSurface) L_surface,
+//     T(t) = exp(-int_{tNear}^{t} sigma),
+// where tNear is the near plane and tSurface the depth of the opaque surface
+// (infinity for the sky). Media behind the surface contribute nothing, a
+// medium in front of another attenuates it, and a camera inside a medium
+// integrates from the near plane.
+//
+// Segments. A medium describes its contribution along a ray as a list of
+// segments sorted by t and not overlapping each other. A segment carries its
+// pre-integrated values (the "associated colour" and optical depth of the
+// pre-integration paper): its optical depth tau = int sigma, and the radiance
+// C = int q(t) exp(-int_{t0}^{t} sigma) dt it sends towards its front end,
+// self-attenuation included. Where a segment does not overlap a segment of
+// another medium it is composited exactly as given. Where segments of
+// different media overlap, the compositor splits them at every boundary and
+// treats each one as homogeneous over its length (sigma = tau / length, q
+// recovered from C); that is exact for homogeneous media and an error of
+// second order in the segment length otherwise. A zero-length segment with
+// tau > 0 is a surface-like layer (an isosurface): it is composited at its t.
+//
+// Lifetime and threads. Extractors create one Medium per frame (a proxy
+// holding a snapshot of the component data). The renderer calls prepare()
+// once on the main thread, then segments() concurrently from worker threads:
+// segments() must be const and thread-safe.
+#pragma once
+
+#include <string_view>
+#include <vector>
+
+#include "nimbus/engine/math.h"
+#include "nimbus/engine/view.h"
+
+namespace nimbus {
+
+struct MediumSegment {
+  float tNear = 0.0f;        // metres along the ray
+  float tFar = 0.0f;         // >= tNear
+  float opticalDepth = 0.0f; // tau >= 0 over [tNear, tFar]
+  vec3 radiance{0.0f};       // C: light leaving the segment's front end, self-attenuated
+};
+
+struct PixelRay {
+  Ray ray;
+  int x = 0;  // pixel coordinates
+  int y = 0;
+};
+
+class Medium {
+ public:
+  virtual ~Medium() = default;
+
+  // Profiler and `nimbus info` name, e.g. "homogeneousMedium".
+  virtual std::string_view kind() const = 0;
+
+  // World-space bounds; media whose bounds miss the frustum may be skipped.
+  virtual Aabb bounds() const = 0;
+
+  // Per-frame work that needs the whole view (rasterising media do it here).
+  virtual void prepare(const CameraView& /*view*/) {}
+
+  // Appends this medium's segments along `ray` within [tMin, tMax], sorted by
+  // t, non-overlapping, each with tNear >= tMin and tFar <= tMax.
+  virtual void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const = 0;
+};
+
+// Pre-integrated values of a homogeneous stretch: optical depth sigma*length
+// and radiance emission*length*(1 - exp(-tau))/tau, evaluated stably for tau
+// near 0 and for huge tau.
+MediumSegment homogeneousSegment(float tNear, float tFar, float sigmaT, const vec3& emission);
+
+// (1 - exp(-x)) / x, continuous at x = 0, for x >= 0.
+double oneMinusExpOverX(double x);
+
+}  // namespace nimbus

@@ -1,0 +1,68 @@
+// Triangle meshes, materials and textures: the engine's surface vocabulary.
+//
+// A MeshAsset keeps glTF's instancing: meshes (triangle lists in their own
+// space), materials, and instances that place a mesh with a transform in the
+// asset's space. Loaders (gltf.h) and generators (primitives.h) produce
+// MeshAssets; the Mesh component holds a shared, immutable one.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "nimbus/engine/math.h"
+
+namespace nimbus {
+
+// An 8-bit RGBA image holding sRGB-encoded colour and linear alpha (glTF's
+// base-colour convention). Row 0 is the top of the image; uv (0,0) is its
+// top-left corner (glTF).
+struct Texture {
+  int width = 0;
+  int height = 0;
+  std::vector<uint8_t> rgba;  // width * height * 4
+
+  // Bilinear lookup with repeat wrapping; returns linear RGB and alpha.
+  vec4 sample(vec2 uv) const;
+};
+
+struct Material {
+  std::string name;
+  vec4 baseColorFactor{1.0f};  // linear RGBA
+  std::shared_ptr<const Texture> baseColorTexture;
+};
+
+struct TriangleMesh {
+  std::string name;
+  std::vector<vec3> positions;
+  std::vector<vec3> normals;  // empty or one per position
+  std::vector<vec2> uvs;      // empty or one per position
+  std::vector<vec4> colors;   // empty or one per position (linear RGBA, glTF COLOR_0)
+  std::vector<uint32_t> indices;  // three per triangle
+  int material = -1;              // index into MeshAsset::materials, -1 for the default
+
+  size_t triangleCount() const { return indices.size() / 3; }
+  Aabb bounds() const;
+};
+
+struct MeshInstance {
+  uint32_t mesh = 0;        // index into MeshAsset::meshes
+  mat4 transform{1.0f};     // mesh space -> asset space
+};
+
+struct MeshAsset {
+  std::string name;    // for messages and `nimbus info`
+  std::string source;  // file it came from, or "primitive:<kind>"
+  std::vector<TriangleMesh> meshes;
+  std::vector<Material> materials;
+  std::vector<MeshInstance> instances;
+
+  size_t triangleCount() const;  // over all instances
+  Aabb bounds() const;           // in asset space
+};
+
+// The material used for a mesh whose material index is -1.
+const Material& defaultMaterial();
+
+}  // namespace nimbus

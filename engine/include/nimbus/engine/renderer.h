@@ -1,0 +1,58 @@
+// The CPU frame renderer: surfaces through Embree, then media, per tile.
+//
+// For each tile (in parallel on a oneTBB arena of `threads` workers):
+//   1. primary rays against all opaque geometry (Embree; 16-wide packets
+//      over 4x4 pixel blocks, or single rays), depth = distance along the ray;
+//   2. sun shadows by occlusion rays, Lambert + sky-ambient shading with
+//      glTF base colour (factor x texture x vertex colour);
+//   3. every medium's segments along each pixel's ray between the near plane
+//      and the surface depth, combined by the Compositor (medium.h).
+// Determinism: each pixel's result depends only on the frame and the pixel,
+// never on thread count, tile size or scheduling. In packet mode tiles are
+// made of whole 4x4 blocks aligned to the image (the tile size is rounded up
+// to a multiple of 4), so a pixel is always traced in the same packet.
+#pragma once
+
+#include <memory>
+
+#include "nimbus/engine/frame.h"
+#include "nimbus/engine/image.h"
+#include "nimbus/engine/profiler.h"
+#include "nimbus/engine/result.h"
+
+namespace nimbus {
+
+enum class RayMode { Packet, Single };
+
+struct RenderSettings {
+  int threads = 0;      // worker threads; 0 = all hardware threads
+  int tileSize = 32;    // pixels; rounded up to a multiple of 4 in packet mode
+  RayMode rayMode = RayMode::Packet;
+  bool shadows = true;  // sun shadows by occlusion rays
+};
+
+class Renderer {
+ public:
+  explicit Renderer(const RenderSettings& settings = {});
+  ~Renderer();
+  Renderer(const Renderer&) = delete;
+  Renderer& operator=(const Renderer&) = delete;
+
+  const RenderSettings& settings() const;
+  int threadCount() const;
+
+  // Renders `frame` at frame.camera.width x height into `image`. Calls
+  // prepare() on the frame's media first. Surface acceleration structures are
+  // built on first use of a mesh and cached while the mesh is in use.
+  // Profiler entries: render/surfaces/commit, render/media/prepare (wall),
+  // render/surfaces/trace, render/surfaces/shade, render/media/<kind>,
+  // render/composite (thread time), render (wall); counters rays/primary,
+  // rays/shadow.
+  Status render(FrameDescription& frame, FrameImage& image, Profiler& profiler);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace nimbus

@@ -1,0 +1,31 @@
+// A camera ready to generate rays for an image of a given size.
+#pragma once
+
+#include "nimbus/engine/math.h"
+
+namespace nimbus {
+
+struct CameraView {
+  vec3 position{0.0f};
+  quat rotation{1.0f, 0.0f, 0.0f, 0.0f};  // camera to world; the camera looks down local -Z
+  float verticalFovRadians = 0.87f;
+  float nearPlane = 0.05f;  // along the view axis, metres
+  float farPlane = 1.0e5f;  // along the view axis, metres
+  int width = 1;
+  int height = 1;
+
+  vec3 forward() const { return rotation * vec3(0.0f, 0.0f, -1.0f); }
+  vec3 right() const { return rotation * vec3(1.0f, 0.0f, 0.0f); }
+  vec3 up() const { return rotation * vec3(0.0f, 1.0f, 0.0f); }
+  float aspect() const { return float(width) / float(height); }
+
+  // Primary ray through image position (px, py) in pixels; (0,0) is the
+  // top-left corner of the image, pixel centres are at +0.5.
+  Ray ray(float px, float py) const;
+  // Distance along a unit ray from the camera at which it crosses the near
+  // (or far) plane.
+  float nearT(const vec3& dir) const { return nearPlane / glm::dot(dir, forward()); }
+  float farT(const vec3& dir) const { return farPlane / glm::dot(dir, forward()); }
+};
+
+}  // namespace nimbus

@@ -1,0 +1,100 @@
+#include "embree_surfaces.h"
+
+#include <cstring>
+
+#include "nimbus/engine/check.h"
+#include "nimbus/engine/log.h"
+
+namespace nimbus {
+
+namespace {
+void embreeError(void*, RTCError code, const char* message) {
+  logError(std::string("Embree error ") + std::to_string(int(code)) + ": " + (message ? message : ""));
+}
+}  // namespace
+
+EmbreeSurfaces::EmbreeSurfaces(int threads) {
+  const std::string config = "threads=" + std::to_string(threads) + ",set_affinity=0";
+  device_ = rtcNewDevice(config.c_str());
+  NIMBUS_CHECK_MSG(device_, "rtcNewDevice failed (error " << int(rtcGetDeviceError(nullptr)) << ")");
+  rtcSetDeviceErrorFunction(device_, embreeError, nullptr);
+}
+
+EmbreeSurfaces::~EmbreeSurfaces() {
+  if (top_) rtcReleaseScene(top_);
+  for (auto& [mesh, cached] : cache_) rtcReleaseScene(cached.scene);
+  rtcReleaseDevice(device_);
+}
+
+RTCScene EmbreeSurfaces::meshScene(const std::shared_ptr<const MeshAsset>& asset, const TriangleMesh& mesh,
+                                   Profiler& profiler) {
+  auto it = cache_.find(&mesh);
+  if (it != cache_.end()) {
+    it->second.lastUsed = frameCounter_;
+    return it->second.scene;
+  }
+  RTCScene scene = rtcNewScene(device_);
+  rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+  rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+  RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+  // Embree-owned buffers are padded as Embree needs; copying costs little.
+  auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                        3 * sizeof(float), mesh.positions.size()));
+  std::memcpy(v, mesh.positions.data(), mesh.positions.size() * sizeof(vec3));
+  auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                             3 * sizeof(uint32_t), mesh.triangleCount()));
+  std::memcpy(idx, mesh.indices.data(), mesh.triangleCount() * 3 * sizeof(uint32_t));
+  rtcCommitGeometry(geom);
+  rtcAttachGeometry(scene, geom);
+  rtcReleaseGeometry(geom);
+  const auto start = std::chrono::steady_clock::now();
+  rtcCommitScene(scene);
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  profiler.built("embree BVH for mesh '" + mesh.name + "' of " + asset->name + " (" +
+                 std::to_string(mesh.triangleCount()) + " triangles, " + std::to_string(ms) + " ms): first use");
+  cache_[&mesh] = CachedMesh{scene, asset, frameCounter_};
+  return scene;
+}
+
+void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
+  ++frameCounter_;
+  if (top_) rtcReleaseScene(top_);
+  top_ = rtcNewScene(device_);
+  rtcSetSceneFlags(top_, RTC_SCENE_FLAG_ROBUST);
+  instances_.clear();
+  for (const MeshDraw& draw : frame.meshes) {
+    for (const MeshInstance& inst : draw.asset->instances) {
+      const TriangleMesh& mesh = draw.asset->meshes[inst.mesh];
+      if (mesh.triangleCount() == 0) continue;
+      RTCScene child = meshScene(draw.asset, mesh, profiler);
+      const mat4 toWorld = draw.transform * inst.transform;
+      RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_INSTANCE);
+      rtcSetGeometryInstancedScene(g, child);
+      rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT4X4_COLUMN_MAJOR, &toWorld[0][0]);
+      rtcCommitGeometry(g);
+      const unsigned id = rtcAttachGeometry(top_, g);
+      rtcReleaseGeometry(g);
+      NIMBUS_CHECK_EQ(id, unsigned(instances_.size()));
+      SurfaceInstance si;
+      si.mesh = &mesh;
+      si.material = mesh.material >= 0 && size_t(mesh.material) < draw.asset->materials.size()
+                        ? &draw.asset->materials[size_t(mesh.material)]
+                        : &defaultMaterial();
+      si.toWorld = toWorld;
+      si.normalToWorld = glm::transpose(glm::inverse(mat3(toWorld)));
+      instances_.push_back(si);
+    }
+  }
+  rtcCommitScene(top_);
+  // Drop the BVHs of meshes no longer drawn.
+  for (auto it = cache_.begin(); it != cache_.end();) {
+    if (it->second.lastUsed != frameCounter_) {
+      rtcReleaseScene(it->second.scene);
+      it = cache_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+}  // namespace nimbus

@@ -1,0 +1,23 @@
+#include "nimbus/engine/homogeneous_medium.h"
+
+namespace nimbus {
+
+HomogeneousBoxMedium::HomogeneousBoxMedium(const mat4& localToWorld, const HomogeneousMedium& medium)
+    : worldToLocal_(glm::inverse(localToWorld)),
+      worldBounds_(transformAabb(localToWorld, Aabb{vec3(-0.5f), vec3(0.5f)})),
+      medium_(medium) {}
+
+void HomogeneousBoxMedium::segments(const PixelRay& pixel, float tMin, float tMax,
+                                    std::vector<MediumSegment>& out) const {
+  // An affine map keeps the ray parameter: intersect in the box's own space
+  // with the (unnormalised) transformed direction, and t stays in metres.
+  Ray local;
+  local.origin = vec3(worldToLocal_ * vec4(pixel.ray.origin, 1.0f));
+  local.direction = vec3(worldToLocal_ * vec4(pixel.ray.direction, 0.0f));
+  float t0, t1;
+  if (!intersectAabb(local, Aabb{vec3(-0.5f), vec3(0.5f)}, tMin, tMax, t0, t1)) return;
+  if (t1 <= t0) return;
+  out.push_back(homogeneousSegment(t0, t1, medium_.sigmaT, medium_.emission));
+}
+
+}  // namespace nimbus

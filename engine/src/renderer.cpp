@@ -1,0 +1,448 @@
+#include "nimbus/engine/renderer.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <chrono>
+#include <map>
+
+#include "embree_surfaces.h"
+#include "nimbus/engine/compositor.h"
+
+namespace nimbus {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+constexpr int kBlock = 4;  // packet blocks are 4x4 pixels (16 lanes)
+
+struct SurfaceSample {
+  float t = kInfinity;  // distance along the ray; inf = sky
+  unsigned instance = RTC_INVALID_GEOMETRY_ID;
+  unsigned prim = 0;
+  float u = 0.0f, v = 0.0f;
+};
+
+// Scratch owned by one worker thread.
+struct WorkerScratch {
+  double traceMs = 0.0;
+  double shadeMs = 0.0;
+  double compositeMs = 0.0;
+  std::vector<double> mediumMs;  // per medium of the frame
+  uint64_t primaryRays = 0;
+  uint64_t shadowRays = 0;
+  std::vector<vec3> directions;
+  std::vector<SurfaceSample> hits;
+  std::vector<vec3> surface;  // shaded radiance per tile pixel
+  std::vector<std::vector<MediumSegment>> segments;  // per medium
+  std::vector<std::vector<uint32_t>> offsets;        // per medium, per pixel + 1
+  std::vector<SegmentSpan> spans;
+  Compositor compositor;
+};
+
+struct TileRect {
+  int x0, y0, x1, y1;
+};
+
+}  // namespace
+
+struct Renderer::Impl {
+  RenderSettings settings;
+  int threads = 1;
+  tbb::task_arena arena;
+  EmbreeSurfaces surfaces;
+
+  explicit Impl(const RenderSettings& s)
+      : settings(s),
+        threads(s.threads > 0 ? s.threads : std::max(1, tbb::info::default_concurrency())),
+        arena(threads),
+        surfaces(threads) {}
+
+  // Shading of one primary hit: Lambert with sun (shadowed) and sky ambient.
+  vec3 shade(const FrameDescription& frame, const vec3& origin, const vec3& dir, const SurfaceSample& hit,
+             bool sunVisible, vec3& normalOut) const;
+  bool hitFacesSun(const FrameDescription& frame, const vec3& origin, const vec3& dir, const SurfaceSample& hit,
+                   vec3& shadowOrigin) const;
+  void renderTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image, WorkerScratch& w) const;
+  void traceBlockPacket(const FrameDescription& frame, int bx, int by, const TileRect& tile, WorkerScratch& w) const;
+  void tracePixelSingle(const FrameDescription& frame, int x, int y, const TileRect& tile, WorkerScratch& w) const;
+};
+
+namespace {
+
+// World-space geometric normal of a hit and its shading normal.
+void hitNormals(const SurfaceInstance& inst, const SurfaceSample& hit, vec3& geometric, vec3& shading) {
+  const TriangleMesh& m = *inst.mesh;
+  const uint32_t i0 = m.indices[3 * hit.prim], i1 = m.indices[3 * hit.prim + 1], i2 = m.indices[3 * hit.prim + 2];
+  const vec3 ng = glm::cross(m.positions[i1] - m.positions[i0], m.positions[i2] - m.positions[i0]);
+  geometric = inst.normalToWorld * ng;
+  const float gl = glm::length(geometric);
+  geometric = gl > 0.0f ? geometric / gl : vec3(0, 1, 0);
+  if (!m.normals.empty()) {
+    const float w = 1.0f - hit.u - hit.v;
+    vec3 n = inst.normalToWorld * (w * m.normals[i0] + hit.u * m.normals[i1] + hit.v * m.normals[i2]);
+    const float nl = glm::length(n);
+    shading = nl > 0.0f ? n / nl : geometric;
+  } else {
+    shading = geometric;
+  }
+}
+
+}  // namespace
+
+bool Renderer::Impl::hitFacesSun(const FrameDescription& frame, const vec3& origin, const vec3& dir,
+                                 const SurfaceSample& hit, vec3& shadowOrigin) const {
+  if (!frame.sun.present || hit.instance == RTC_INVALID_GEOMETRY_ID) return false;
+  vec3 ng, ns;
+  hitNormals(surfaces.instance(hit.instance), hit, ng, ns);
+  if (glm::dot(ng, dir) > 0.0f) ng = -ng;
+  if (glm::dot(ng, frame.sun.directionToSun) <= 0.0f) return false;
+  const vec3 p = origin + hit.t * dir;
+  const float scale = 1.0f + std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
+  shadowOrigin = p + ng * (2.0e-4f * scale);
+  return true;
+}
+
+vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& origin, const vec3& dir,
+                           const SurfaceSample& hit, bool sunVisible, vec3& normalOut) const {
+  const SurfaceInstance& inst = surfaces.instance(hit.instance);
+  const TriangleMesh& m = *inst.mesh;
+  vec3 ng, n;
+  hitNormals(inst, hit, ng, n);
+  // Two-sided: face the viewer.
+  if (glm::dot(ng, dir) > 0.0f) ng = -ng;
+  if (glm::dot(n, ng) < 0.0f) n = -n;
+  normalOut = n;
+
+  const uint32_t i0 = m.indices[3 * hit.prim], i1 = m.indices[3 * hit.prim + 1], i2 = m.indices[3 * hit.prim + 2];
+  const float w = 1.0f - hit.u - hit.v;
+  vec4 base = inst.material->baseColorFactor;
+  if (inst.material->baseColorTexture && !m.uvs.empty()) {
+    const vec2 uv = w * m.uvs[i0] + hit.u * m.uvs[i1] + hit.v * m.uvs[i2];
+    base *= inst.material->baseColorTexture->sample(uv);
+  }
+  if (!m.colors.empty()) base *= w * m.colors[i0] + hit.u * m.colors[i1] + hit.v * m.colors[i2];
+  const vec3 albedo = glm::clamp(vec3(base), vec3(0.0f), vec3(1.0f));
+
+  vec3 irradiance = frame.sky.irradiance(n);
+  if (frame.sun.present && sunVisible)
+    irradiance += frame.sun.irradiance * std::max(0.0f, glm::dot(n, frame.sun.directionToSun));
+  (void)origin;
+  return albedo * irradiance * (1.0f / kPi);
+}
+
+void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int by, const TileRect& tile,
+                                      WorkerScratch& w) const {
+  const CameraView& cam = frame.camera;
+  const int tileW = tile.x1 - tile.x0;
+  alignas(64) int valid[16];
+  alignas(64) RTCRayHit16 rh;
+  int index[16];
+  for (int lane = 0; lane < 16; ++lane) {
+    const int x = bx + lane % kBlock, y = by + lane / kBlock;
+    const bool inside = x < tile.x1 && y < tile.y1;
+    valid[lane] = inside ? -1 : 0;
+    index[lane] = inside ? (y - tile.y0) * tileW + (x - tile.x0) : -1;
+    const vec3 dir = inside ? cam.ray(float(x) + 0.5f, float(y) + 0.5f).direction : cam.forward();
+    if (inside) w.directions[size_t(index[lane])] = dir;
+    rh.ray.org_x[lane] = cam.position.x;
+    rh.ray.org_y[lane] = cam.position.y;
+    rh.ray.org_z[lane] = cam.position.z;
+    rh.ray.dir_x[lane] = dir.x;
+    rh.ray.dir_y[lane] = dir.y;
+    rh.ray.dir_z[lane] = dir.z;
+    rh.ray.tnear[lane] = cam.nearT(dir);
+    rh.ray.tfar[lane] = cam.farT(dir);
+    rh.ray.time[lane] = 0.0f;
+    rh.ray.mask[lane] = 0xffffffffu;
+    rh.ray.id[lane] = unsigned(lane);
+    rh.ray.flags[lane] = 0;
+    rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
+  }
+  const auto t0 = Clock::now();
+  if (!surfaces.empty()) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    rtcIntersect16(valid, surfaces.scene(), &ctx, &rh);
+  }
+  for (int lane = 0; lane < 16; ++lane) {
+    if (!valid[lane]) continue;
+    ++w.primaryRays;
+    SurfaceSample& s = w.hits[size_t(index[lane])];
+    s = SurfaceSample{};
+    if (rh.hit.geomID[lane] != RTC_INVALID_GEOMETRY_ID) {
+      s.t = rh.ray.tfar[lane];
+      s.instance = rh.hit.instID[0][lane];
+      s.prim = rh.hit.primID[lane];
+      s.u = rh.hit.u[lane];
+      s.v = rh.hit.v[lane];
+    }
+  }
+  // Shadow rays for the same 16 lanes.
+  alignas(64) int shadowValid[16];
+  alignas(64) RTCRay16 shadow;
+  int anyShadow = 0;
+  for (int lane = 0; lane < 16; ++lane) {
+    shadowValid[lane] = 0;
+    vec3 so(0.0f);
+    if (valid[lane] && settings.shadows &&
+        hitFacesSun(frame, cam.position, w.directions[size_t(index[lane])], w.hits[size_t(index[lane])], so)) {
+      shadowValid[lane] = -1;
+      ++anyShadow;
+    }
+    shadow.org_x[lane] = so.x;
+    shadow.org_y[lane] = so.y;
+    shadow.org_z[lane] = so.z;
+    shadow.dir_x[lane] = frame.sun.directionToSun.x;
+    shadow.dir_y[lane] = frame.sun.directionToSun.y;
+    shadow.dir_z[lane] = frame.sun.directionToSun.z;
+    shadow.tnear[lane] = 0.0f;
+    shadow.tfar[lane] = kInfinity;
+    shadow.time[lane] = 0.0f;
+    shadow.mask[lane] = 0xffffffffu;
+    shadow.id[lane] = unsigned(lane);
+    shadow.flags[lane] = 0;
+  }
+  if (anyShadow) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    rtcOccluded16(shadowValid, surfaces.scene(), &ctx, &shadow);
+    w.shadowRays += uint64_t(anyShadow);
+  }
+  const auto t1 = Clock::now();
+  w.traceMs += std::chrono::duration<double, std::milli>(t1 - t0).count();
+  for (int lane = 0; lane < 16; ++lane) {
+    if (!valid[lane]) continue;
+    const size_t i = size_t(index[lane]);
+    const SurfaceSample& s = w.hits[i];
+    if (s.instance == RTC_INVALID_GEOMETRY_ID) {
+      w.surface[i] = frame.sky.radiance(w.directions[i]);
+    } else {
+      // Occluded rays get tfar = -inf from Embree.
+      const bool sunVisible = shadowValid[lane] && shadow.tfar[lane] >= 0.0f;
+      vec3 n;
+      w.surface[i] = shade(frame, cam.position, w.directions[i], s, sunVisible, n);
+    }
+  }
+  w.shadeMs += msSince(t1);
+}
+
+void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int y, const TileRect& tile,
+                                      WorkerScratch& w) const {
+  const CameraView& cam = frame.camera;
+  const size_t i = size_t((y - tile.y0) * (tile.x1 - tile.x0) + (x - tile.x0));
+  const vec3 dir = cam.ray(float(x) + 0.5f, float(y) + 0.5f).direction;
+  w.directions[i] = dir;
+  const auto t0 = Clock::now();
+  SurfaceSample s;
+  if (!surfaces.empty()) {
+    RTCRayHit rh;
+    rh.ray.org_x = cam.position.x;
+    rh.ray.org_y = cam.position.y;
+    rh.ray.org_z = cam.position.z;
+    rh.ray.dir_x = dir.x;
+    rh.ray.dir_y = dir.y;
+    rh.ray.dir_z = dir.z;
+    rh.ray.tnear = cam.nearT(dir);
+    rh.ray.tfar = cam.farT(dir);
+    rh.ray.time = 0.0f;
+    rh.ray.mask = 0xffffffffu;
+    rh.ray.id = 0;
+    rh.ray.flags = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    rtcIntersect1(surfaces.scene(), &ctx, &rh);
+    if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
+      s.t = rh.ray.tfar;
+      s.instance = rh.hit.instID[0];
+      s.prim = rh.hit.primID;
+      s.u = rh.hit.u;
+      s.v = rh.hit.v;
+    }
+  }
+  ++w.primaryRays;
+  bool sunVisible = false;
+  vec3 so;
+  if (settings.shadows && hitFacesSun(frame, cam.position, dir, s, so)) {
+    RTCRay ray;
+    ray.org_x = so.x;
+    ray.org_y = so.y;
+    ray.org_z = so.z;
+    ray.dir_x = frame.sun.directionToSun.x;
+    ray.dir_y = frame.sun.directionToSun.y;
+    ray.dir_z = frame.sun.directionToSun.z;
+    ray.tnear = 0.0f;
+    ray.tfar = kInfinity;
+    ray.time = 0.0f;
+    ray.mask = 0xffffffffu;
+    ray.id = 0;
+    ray.flags = 0;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    rtcOccluded1(surfaces.scene(), &ctx, &ray);
+    sunVisible = ray.tfar >= 0.0f;
+    ++w.shadowRays;
+  }
+  const auto t1 = Clock::now();
+  w.traceMs += std::chrono::duration<double, std::milli>(t1 - t0).count();
+  w.hits[i] = s;
+  if (s.instance == RTC_INVALID_GEOMETRY_ID) {
+    w.surface[i] = frame.sky.radiance(dir);
+  } else {
+    vec3 n;
+    w.surface[i] = shade(frame, cam.position, dir, s, sunVisible, n);
+  }
+  w.shadeMs += msSince(t1);
+}
+
+void Renderer::Impl::renderTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image,
+                                WorkerScratch& w) const {
+  const int tileW = tile.x1 - tile.x0, tileH = tile.y1 - tile.y0;
+  const size_t n = size_t(tileW) * size_t(tileH);
+  w.directions.resize(n);
+  w.hits.resize(n);
+  w.surface.resize(n);
+
+  if (settings.rayMode == RayMode::Packet) {
+    for (int by = tile.y0; by < tile.y1; by += kBlock)
+      for (int bx = tile.x0; bx < tile.x1; bx += kBlock) traceBlockPacket(frame, bx, by, tile, w);
+  } else {
+    for (int y = tile.y0; y < tile.y1; ++y)
+      for (int x = tile.x0; x < tile.x1; ++x) tracePixelSingle(frame, x, y, tile, w);
+  }
+
+  const CameraView& cam = frame.camera;
+  const size_t mediaCount = frame.media.size();
+  if (mediaCount == 0) {
+    for (int y = tile.y0; y < tile.y1; ++y) {
+      for (int x = tile.x0; x < tile.x1; ++x) {
+        const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
+        image.at(x, y) = w.surface[i];
+        image.depth[size_t(y) * size_t(image.width) + size_t(x)] = w.hits[i].t;
+      }
+    }
+    return;
+  }
+
+  // Media: each medium's segments for every pixel of the tile, then composite.
+  w.segments.resize(mediaCount);
+  w.offsets.resize(mediaCount);
+  w.mediumMs.resize(mediaCount, 0.0);
+  for (size_t m = 0; m < mediaCount; ++m) {
+    const auto start = Clock::now();
+    std::vector<MediumSegment>& segs = w.segments[m];
+    std::vector<uint32_t>& off = w.offsets[m];
+    segs.clear();
+    off.assign(n + 1, 0);
+    for (int y = tile.y0; y < tile.y1; ++y) {
+      for (int x = tile.x0; x < tile.x1; ++x) {
+        const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
+        const vec3& dir = w.directions[i];
+        const float tMin = cam.nearT(dir);
+        const float tMax = std::min(w.hits[i].t, cam.farT(dir));
+        frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y}, tMin, tMax, segs);
+        off[i + 1] = uint32_t(segs.size());
+      }
+    }
+    w.mediumMs[m] += msSince(start);
+  }
+  const auto start = Clock::now();
+  w.spans.resize(mediaCount);
+  for (int y = tile.y0; y < tile.y1; ++y) {
+    for (int x = tile.x0; x < tile.x1; ++x) {
+      const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
+      for (size_t m = 0; m < mediaCount; ++m)
+        w.spans[m] = SegmentSpan(w.segments[m].data() + w.offsets[m][i], w.offsets[m][i + 1] - w.offsets[m][i]);
+      const float tSurface = std::min(w.hits[i].t, cam.farT(w.directions[i]));
+      const CompositeResult r = w.compositor.composite(w.spans, tSurface, w.surface[i]);
+      image.at(x, y) = r.radiance;
+      image.depth[size_t(y) * size_t(image.width) + size_t(x)] = w.hits[i].t;
+    }
+  }
+  w.compositeMs += msSince(start);
+}
+
+Renderer::Renderer(const RenderSettings& settings) : impl_(std::make_unique<Impl>(settings)) {}
+Renderer::~Renderer() = default;
+
+const RenderSettings& Renderer::settings() const { return impl_->settings; }
+int Renderer::threadCount() const { return impl_->threads; }
+
+Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& profiler) {
+  if (!frame.hasCamera) return Error("", "", "the scene has no camera (an entity with camera and transform)");
+  const CameraView& cam = frame.camera;
+  if (cam.width <= 0 || cam.height <= 0) return Error("", "", "image size must be positive");
+  const auto renderStart = Clock::now();
+  image.resize(cam.width, cam.height);
+
+  {
+    Profiler::Scope scope(profiler, "render/surfaces/commit");
+    impl_->arena.execute([&] { impl_->surfaces.commit(frame, profiler); });
+  }
+  if (!frame.media.empty()) {
+    Profiler::Scope scope(profiler, "render/media/prepare");
+    for (auto& m : frame.media) m->prepare(cam);
+  }
+
+  const bool packet = impl_->settings.rayMode == RayMode::Packet;
+  int tile = std::max(1, impl_->settings.tileSize);
+  if (packet) tile = (tile + kBlock - 1) / kBlock * kBlock;
+  const int tilesX = (cam.width + tile - 1) / tile, tilesY = (cam.height + tile - 1) / tile;
+
+  tbb::enumerable_thread_specific<WorkerScratch> scratch;
+  impl_->arena.execute([&] {
+    tbb::parallel_for(
+        tbb::blocked_range<int>(0, tilesX * tilesY, 1),
+        [&](const tbb::blocked_range<int>& r) {
+          WorkerScratch& w = scratch.local();
+          for (int t = r.begin(); t != r.end(); ++t) {
+            const int tx = t % tilesX, ty = t / tilesX;
+            const TileRect rect{tx * tile, ty * tile, std::min(cam.width, (tx + 1) * tile),
+                                std::min(cam.height, (ty + 1) * tile)};
+            impl_->renderTile(frame, rect, image, w);
+          }
+        },
+        tbb::simple_partitioner());
+  });
+
+  double trace = 0, shade = 0, composite = 0;
+  uint64_t primary = 0, shadow = 0;
+  std::vector<double> medium(frame.media.size(), 0.0);
+  for (const WorkerScratch& w : scratch) {
+    trace += w.traceMs;
+    shade += w.shadeMs;
+    composite += w.compositeMs;
+    primary += w.primaryRays;
+    shadow += w.shadowRays;
+    for (size_t m = 0; m < w.mediumMs.size(); ++m) medium[m] += w.mediumMs[m];
+  }
+  profiler.record("render/surfaces/trace", trace, true);
+  profiler.record("render/surfaces/shade", shade, true);
+  // One entry per kind of medium (all homogeneous boxes together, say).
+  std::map<std::string, double> byKind;
+  std::vector<std::string> kindOrder;
+  for (size_t m = 0; m < frame.media.size(); ++m) {
+    const std::string kind(frame.media[m]->kind());
+    if (!byKind.count(kind)) kindOrder.push_back(kind);
+    byKind[kind] += medium[m];
+  }
+  for (const std::string& k : kindOrder) profiler.record("render/media/" + k, byKind[k], true);
+  if (!frame.media.empty()) profiler.record("render/composite", composite, true);
+  profiler.counter("rays/primary", double(primary));
+  profiler.counter("rays/shadow", double(shadow));
+  profiler.record("render", msSince(renderStart));
+  return Ok{};
+}
+
+}  // namespace nimbus
