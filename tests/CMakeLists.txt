@@ -1,1 +1,46 @@
+# Test pyramid (docs/testing.md): unit tests per module, analytic tests with
+# known answers, brute-force/equivalence tests, golden images, CLI tests.
+# Every test has a label and a timeout.
+include(GoogleTest)
 
+add_library(nimbus_test_support STATIC support/test_support.cpp)
+target_include_directories(nimbus_test_support PUBLIC support)
+target_link_libraries(nimbus_test_support PUBLIC nimbus::engine nimbus::content GTest::gtest PRIVATE nimbus::options)
+target_compile_definitions(nimbus_test_support PUBLIC
+  NIMBUS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  NIMBUS_TEST_OUTPUT_DIR="${PROJECT_BINARY_DIR}/test-output")
+
+# nimbus_test(<name> LABEL <label> TIMEOUT <seconds> SOURCES ...)
+function(nimbus_test name)
+  cmake_parse_arguments(ARG "" "LABEL;TIMEOUT" "SOURCES" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE nimbus_test_support GTest::gtest_main nimbus::options)
+  gtest_discover_tests(${name}
+    PROPERTIES LABELS ${ARG_LABEL} TIMEOUT ${ARG_TIMEOUT}
+    DISCOVERY_TIMEOUT 60 NO_PRETTY_VALUES)
+endfunction()
+
+nimbus_test(engine_unit_tests LABEL unit TIMEOUT 60 SOURCES
+  unit/test_ecs.cpp
+  unit/test_camera_path.cpp
+  unit/test_compositor.cpp
+  unit/test_json_reader.cpp
+  unit/test_scene_file.cpp
+  unit/test_gltf.cpp
+  unit/test_image.cpp
+  unit/test_profiler.cpp
+  unit/test_math.cpp)
+
+nimbus_test(render_tests LABEL render TIMEOUT 120 SOURCES
+  unit/test_media_render.cpp
+  unit/test_determinism.cpp
+  unit/test_surfaces.cpp)
+
+nimbus_test(golden_tests LABEL golden TIMEOUT 120 SOURCES
+  golden/test_golden.cpp)
+
+# The CLI as users run it: exit statuses, messages, files written.
+add_test(NAME cli.commands
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:nimbus> ${PROJECT_BINARY_DIR}/test-output/cli
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli.commands PROPERTIES LABELS cli TIMEOUT 180)

@@ -238,7 +238,10 @@ struct Loader {
       for (size_t i = 0; i < count; ++i) {
         vec3 n(data[3 * i], data[3 * i + 1], data[3 * i + 2]);
         const float len = glm::length(n);
-        mesh.normals.push_back(len > 0.0f ? n / len : vec3(0, 1, 0));
+        // Renormalise only what is visibly off unit length, so files round-trip bit for bit.
+        if (!(len > 0.0f)) n = vec3(0, 1, 0);
+        else if (std::abs(len - 1.0f) > 1e-4f) n /= len;
+        mesh.normals.push_back(n);
       }
     if (attribute("TEXCOORD_0", 2, true))
       for (size_t i = 0; i < count; ++i) mesh.uvs.push_back(vec2(data[2 * i], data[2 * i + 1]));

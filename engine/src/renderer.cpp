@@ -66,8 +66,7 @@ struct Renderer::Impl {
         surfaces(threads) {}
 
   // Shading of one primary hit: Lambert with sun (shadowed) and sky ambient.
-  vec3 shade(const FrameDescription& frame, const vec3& origin, const vec3& dir, const SurfaceSample& hit,
-             bool sunVisible, vec3& normalOut) const;
+  vec3 shade(const FrameDescription& frame, const vec3& dir, const SurfaceSample& hit, bool sunVisible) const;
   bool hitFacesSun(const FrameDescription& frame, const vec3& origin, const vec3& dir, const SurfaceSample& hit,
                    vec3& shadowOrigin) const;
   void renderTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image, WorkerScratch& w) const;
@@ -110,8 +109,8 @@ bool Renderer::Impl::hitFacesSun(const FrameDescription& frame, const vec3& orig
   return true;
 }
 
-vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& origin, const vec3& dir,
-                           const SurfaceSample& hit, bool sunVisible, vec3& normalOut) const {
+vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& dir, const SurfaceSample& hit,
+                           bool sunVisible) const {
   const SurfaceInstance& inst = surfaces.instance(hit.instance);
   const TriangleMesh& m = *inst.mesh;
   vec3 ng, n;
@@ -119,7 +118,6 @@ vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& origin, co
   // Two-sided: face the viewer.
   if (glm::dot(ng, dir) > 0.0f) ng = -ng;
   if (glm::dot(n, ng) < 0.0f) n = -n;
-  normalOut = n;
 
   const uint32_t i0 = m.indices[3 * hit.prim], i1 = m.indices[3 * hit.prim + 1], i2 = m.indices[3 * hit.prim + 2];
   const float w = 1.0f - hit.u - hit.v;
@@ -134,7 +132,6 @@ vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& origin, co
   vec3 irradiance = frame.sky.irradiance(n);
   if (frame.sun.present && sunVisible)
     irradiance += frame.sun.irradiance * std::max(0.0f, glm::dot(n, frame.sun.directionToSun));
-  (void)origin;
   return albedo * irradiance * (1.0f / kPi);
 }
 
@@ -191,11 +188,13 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
   alignas(64) int shadowValid[16];
   alignas(64) RTCRay16 shadow;
   int anyShadow = 0;
+  bool facesSun[16];
   for (int lane = 0; lane < 16; ++lane) {
     shadowValid[lane] = 0;
     vec3 so(0.0f);
-    if (valid[lane] && settings.shadows &&
-        hitFacesSun(frame, cam.position, w.directions[size_t(index[lane])], w.hits[size_t(index[lane])], so)) {
+    facesSun[lane] = valid[lane] && hitFacesSun(frame, cam.position, w.directions[size_t(index[lane])],
+                                                w.hits[size_t(index[lane])], so);
+    if (facesSun[lane] && settings.shadows) {
       shadowValid[lane] = -1;
       ++anyShadow;
     }
@@ -228,9 +227,8 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
       w.surface[i] = frame.sky.radiance(w.directions[i]);
     } else {
       // Occluded rays get tfar = -inf from Embree.
-      const bool sunVisible = shadowValid[lane] && shadow.tfar[lane] >= 0.0f;
-      vec3 n;
-      w.surface[i] = shade(frame, cam.position, w.directions[i], s, sunVisible, n);
+      const bool sunVisible = facesSun[lane] && (!shadowValid[lane] || shadow.tfar[lane] >= 0.0f);
+      w.surface[i] = shade(frame, w.directions[i], s, sunVisible);
     }
   }
   w.shadeMs += msSince(t1);
@@ -272,9 +270,9 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
     }
   }
   ++w.primaryRays;
-  bool sunVisible = false;
   vec3 so;
-  if (settings.shadows && hitFacesSun(frame, cam.position, dir, s, so)) {
+  bool sunVisible = hitFacesSun(frame, cam.position, dir, s, so);
+  if (sunVisible && settings.shadows) {
     RTCRay ray;
     ray.org_x = so.x;
     ray.org_y = so.y;
@@ -300,8 +298,7 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
   if (s.instance == RTC_INVALID_GEOMETRY_ID) {
     w.surface[i] = frame.sky.radiance(dir);
   } else {
-    vec3 n;
-    w.surface[i] = shade(frame, cam.position, dir, s, sunVisible, n);
+    w.surface[i] = shade(frame, dir, s, sunVisible);
   }
   w.shadeMs += msSince(t1);
 }

@@ -1,0 +1,89 @@
+#!/usr/bin/env bash
+# CLI tests: the commands as users run them. Usage: test_cli.sh NIMBUS OUTDIR SOURCEDIR
+set -u
+nimbus=$1
+out=$2
+src=$3
+rm -rf "$out" && mkdir -p "$out"
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+expect_status() {  # expect_status STATUS DESCRIPTION -- command...
+  local want=$1 what=$2; shift 3
+  "$@" >"$out/stdout" 2>"$out/stderr"
+  local got=$?
+  [ "$got" = "$want" ] || { fail "$what: exit status $got, expected $want"; cat "$out/stderr"; }
+}
+expect_stderr() {  # expect_stderr FRAGMENT
+  grep -qF -- "$1" "$out/stderr" || { fail "stderr lacks '$1'"; cat "$out/stderr"; }
+}
+
+# Help and version.
+expect_status 0 "--help" -- "$nimbus" --help
+grep -q "render" "$out/stdout" || fail "--help does not list render"
+expect_status 0 "render --help" -- "$nimbus" render --help
+grep -q -- "--frames" "$out/stdout" || fail "render --help does not document --frames"
+expect_status 0 "info --help" -- "$nimbus" info --help
+expect_status 106 "no subcommand" -- "$nimbus"
+
+# Default scene, one frame, PNG + EXR + timings.
+expect_status 0 "render default" -- "$nimbus" render --size 64x36 --out "$out/one.png" --exr --stats
+for f in one.png one.exr one.timings.json one.timings.csv; do
+  [ -s "$out/$f" ] || fail "render did not write $f"
+done
+grep -q "render/surfaces/trace" "$out/stdout" || fail "--stats table lacks the surface pass"
+
+# Several frames along the path: a folder of frames and timings.
+expect_status 0 "render frames" -- "$nimbus" render --frames 3 --size 32x18 --out "$out/frames" --threads 1
+for f in frame_0000.png frame_0001.png frame_0002.png timings.json timings.csv; do
+  [ -s "$out/frames/$f" ] || fail "multi-frame render did not write $f"
+done
+[ "$(wc -l < "$out/frames/timings.csv")" = 4 ] || fail "timings.csv should have a header and 3 rows"
+grep -q "render 3/3" "$out/stderr" || fail "no progress lines on a non-terminal"
+
+# A scene file with a camera path file.
+cat > "$out/path.json" <<'JSON'
+{"format": "nimbus-camera-path", "version": 1, "keyframes": [
+  {"time": 0, "position": [0, 2, 8], "lookAt": [0, 0.5, 0]},
+  {"time": 1, "position": [4, 2, 6], "lookAt": [0, 0.5, 0]}]}
+JSON
+cat > "$out/scene.json" <<JSON
+{"format": "nimbus-scene", "version": 1, "entities": [
+  {"name": "cam", "transform": {"position": [0, 2, 8], "lookAt": [0, 0, 0]}, "camera": {"fov": 45}},
+  {"sun": {"elevationDegrees": 40}}, {"sky": {}},
+  {"transform": {"scale": 20}, "mesh": {"primitive": "plane", "checker": {"cells": 10}}},
+  {"transform": {"position": [0, 0.5, 0]}, "mesh": {"gltf": "$src/content/assets/BoxTextured.gltf"}},
+  {"transform": {"position": [0, 1, 0], "scale": [3, 2, 3]}, "homogeneousMedium": {"sigmaT": 0.3, "emission": [0.1, 0.1, 0.1]}}
+]}
+JSON
+expect_status 0 "render scene with path" -- "$nimbus" render "$out/scene.json" --path "$out/path.json" --time 0.5 --size 40x30 --out "$out/scene.png"
+[ -s "$out/scene.png" ] || fail "scene render wrote no image"
+expect_status 0 "info scene" -- "$nimbus" info "$out/scene.json"
+grep -q "homogeneousMedium" "$out/stdout" || fail "info does not list the medium"
+grep -q "cameraPath.*not run" "$out/stdout" || fail "info should say the camera path system will not run"
+expect_status 0 "info builtins" -- "$nimbus" info --builtins
+grep -q "media-overlap" "$out/stdout" || fail "builtins list lacks media-overlap"
+expect_status 0 "render builtin" -- "$nimbus" render builtin:media-overlap --size 16x12 --out "$out/b.exr"
+[ -s "$out/b.exr" ] || fail "builtin render wrote no EXR"
+
+# Bad input: clear message naming the file and place, non-zero status, nothing written.
+echo '{"entities": [{"camera": {"fov": "wide"}}]}' > "$out/bad.json"
+expect_status 1 "bad scene" -- "$nimbus" render "$out/bad.json" --out "$out/bad.png"
+expect_stderr "bad.json: /entities/0/camera/fov: expected a number, got a string"
+[ -e "$out/bad.png" ] && fail "a failed render wrote an image"
+expect_status 1 "missing scene" -- "$nimbus" render "$out/nope.json"
+expect_stderr "nope.json: no such file"
+echo '{"keyframes": [{"time": 0}]}' > "$out/badpath.json"
+expect_status 1 "bad path" -- "$nimbus" render --path "$out/badpath.json" --size 8x8 --out "$out/x.png"
+expect_stderr "badpath.json: /keyframes/0: missing key 'position'"
+expect_status 2 "bad size" -- "$nimbus" render --size 12by4
+expect_stderr "--size"
+expect_status 1 "unknown builtin" -- "$nimbus" render builtin:nothing
+expect_stderr "unknown built-in scene 'nothing'"
+expect_status 1 "unwritable output" -- "$nimbus" render --size 8x8 --out /proc/nimbus/x.png
+expect_status 108 "frames and time together" -- "$nimbus" render --frames 2 --time 1
+
+if [ "$failures" -gt 0 ]; then
+  echo "$failures CLI check(s) failed"
+  exit 1
+fi
+echo "all CLI checks passed"

@@ -1,0 +1,40 @@
+#include "test_support.h"
+
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+namespace nimbus::test {
+
+std::filesystem::path sourceDir() { return NIMBUS_SOURCE_DIR; }
+
+std::filesystem::path outputDir(const std::string& name) {
+  const std::filesystem::path dir = std::filesystem::path(NIMBUS_TEST_OUTPUT_DIR) / name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+std::filesystem::path assetPath(const std::string& file) { return sourceDir() / "content" / "assets" / file; }
+
+FrameImage renderFrame(Engine& engine, int width, int height, double time, const RenderSettings& settings) {
+  Profiler profiler;
+  profiler.beginFrame(0, time);
+  const FrameTime ft{0, time, 0.0};
+  engine.update(ft, profiler);
+  FrameDescription frame = engine.extract(ft, width, height, profiler);
+  Renderer renderer(settings);
+  FrameImage image;
+  const Status s = renderer.render(frame, image, profiler);
+  profiler.endFrame();
+  EXPECT_TRUE(s.ok()) << (s.ok() ? "" : s.error().format());
+  return image;
+}
+
+void writeFile(const std::filesystem::path& file, const std::string& text) {
+  std::filesystem::create_directories(file.parent_path());
+  std::ofstream out(file, std::ios::binary);
+  out << text;
+}
+
+}  // namespace nimbus::test

@@ -1,0 +1,24 @@
+// Shared helpers for the test executables.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include "nimbus/engine/engine.h"
+#include "nimbus/engine/image.h"
+#include "nimbus/engine/renderer.h"
+
+namespace nimbus::test {
+
+std::filesystem::path sourceDir();
+// A fresh folder under the build tree for this test's files.
+std::filesystem::path outputDir(const std::string& name);
+std::filesystem::path assetPath(const std::string& file);  // content/assets/<file>
+
+// Renders one frame of `engine` at scene time `time`.
+FrameImage renderFrame(Engine& engine, int width, int height, double time, const RenderSettings& settings = {});
+
+// Writes `text` to a file.
+void writeFile(const std::filesystem::path& file, const std::string& text);
+
+}  // namespace nimbus::test

@@ -1,0 +1,49 @@
+// The same frame renders bit-identically for 1 and 2 threads and any tile
+// size (within a ray mode), and across repeated runs.
+#include <gtest/gtest.h>
+
+#include "nimbus/content/builtin_scenes.h"
+#include "test_support.h"
+
+namespace nimbus {
+namespace {
+
+uint64_t renderDigest(int threads, int tile, RayMode mode, double time) {
+  Engine engine(makeDefaultScene());
+  RenderSettings s;
+  s.threads = threads;
+  s.tileSize = tile;
+  s.rayMode = mode;
+  return imageDigest(test::renderFrame(engine, 150, 86, time, s));  // sizes not multiples of 4 on purpose
+}
+
+TEST(Determinism, BitIdenticalAcrossThreadsAndTiles) {
+  for (RayMode mode : {RayMode::Packet, RayMode::Single}) {
+    for (double time : {0.0, 9.0}) {  // outside and inside the fog box
+      const uint64_t reference = renderDigest(1, 32, mode, time);
+      for (int threads : {1, 2}) {
+        for (int tile : {1, 7, 16, 33, 64, 512}) {
+          EXPECT_EQ(renderDigest(threads, tile, mode, time), reference)
+              << "threads " << threads << " tile " << tile << " mode " << (mode == RayMode::Packet ? "packet" : "single")
+              << " time " << time;
+        }
+      }
+    }
+  }
+}
+
+TEST(Determinism, PacketAndSingleRaysAgreeClosely) {
+  // Not required to be bit-identical, but the two query paths must see the same scene.
+  Engine a(makeDefaultScene()), b(makeDefaultScene());
+  RenderSettings packet, single;
+  single.rayMode = RayMode::Single;
+  const FrameImage pa = test::renderFrame(a, 96, 54, 2.0, packet);
+  const FrameImage pb = test::renderFrame(b, 96, 54, 2.0, single);
+  size_t differing = 0;
+  for (size_t i = 0; i < pa.color.size(); ++i)
+    if (glm::length(pa.color[i] - pb.color[i]) > 1e-3f) ++differing;
+  EXPECT_LE(differing, pa.color.size() / 200) << "pixels that differ between packet and single rays";
+}
+
+}  // namespace
+}  // namespace nimbus

@@ -1,0 +1,138 @@
+// glTF loading of real files written by other tools, a round trip of a
+// generated file through tinygltf, and malformed files as errors.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "nimbus/engine/gltf.h"
+#include "nimbus/engine/primitives.h"
+#include "test_support.h"
+
+namespace nimbus {
+namespace {
+
+std::string readAll(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+TEST(Gltf, LoadsCesiumBox) {
+  auto box = loadGltf(test::assetPath("Box.gltf"));
+  ASSERT_TRUE(box.ok()) << box.error().format();
+  EXPECT_EQ((*box)->triangleCount(), 12u);
+  ASSERT_EQ((*box)->materials.size(), 1u);
+  EXPECT_NEAR((*box)->materials[0].baseColorFactor.r, 0.8f, 1e-6f);
+  // The root node rotates the Z-up model to Y-up: the unit cube stays a unit cube.
+  const Aabb b = (*box)->bounds();
+  EXPECT_NEAR(b.extent().x, 1.0f, 1e-5f);
+  EXPECT_NEAR(b.extent().y, 1.0f, 1e-5f);
+  EXPECT_NEAR(b.extent().z, 1.0f, 1e-5f);
+}
+
+TEST(Gltf, LoadsEmbeddedTexture) {
+  auto box = loadGltf(test::assetPath("BoxTextured.gltf"));
+  ASSERT_TRUE(box.ok()) << box.error().format();
+  const auto& tex = (*box)->materials.at(0).baseColorTexture;
+  ASSERT_TRUE(tex);
+  EXPECT_EQ(tex->width, 211);
+  EXPECT_EQ(tex->height, 211);
+  EXPECT_FALSE((*box)->meshes[0].uvs.empty());
+  // The Cesium logo is not a flat colour.
+  const vec4 a = tex->sample(vec2(0.1f, 0.1f)), c = tex->sample(vec2(0.5f, 0.5f));
+  EXPECT_GT(glm::length(vec3(a) - vec3(c)), 0.05f);
+}
+
+TEST(Gltf, FlattensNodeHierarchy) {
+  auto box = loadGltf(test::assetPath("BoxAnimated.gltf"));
+  ASSERT_TRUE(box.ok()) << box.error().format();
+  EXPECT_EQ((*box)->meshes.size(), 2u);
+  ASSERT_EQ((*box)->instances.size(), 2u);
+  // Scene roots are nodes 3 (mesh 1) and 0 (-> 1 -> 2, mesh 0, three levels deep); the
+  // rotations are -identity quaternions, so both instances end up untransformed.
+  EXPECT_NE((*box)->instances[0].mesh, (*box)->instances[1].mesh);
+  const mat4 m = (*box)->instances[1].transform;
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) EXPECT_NEAR(m[c][r], c == r ? 1.0f : 0.0f, 1e-6f);
+}
+
+TEST(Gltf, GeneratedFileRoundTrips) {
+  auto sphere = makeSphereMesh(vec4(0.2f, 0.4f, 0.6f, 1.0f), 16);
+  sphere->materials[0].baseColorTexture = makeCheckerTexture(vec3(1, 0, 0), vec3(0, 0, 1), 2, 4);
+  sphere->meshes[0].colors.assign(sphere->meshes[0].positions.size(), vec4(0.5f, 1.0f, 0.25f, 1.0f));
+  sphere->instances[0].transform = glm::mat4_cast(glm::angleAxis(0.3f, vec3(0, 1, 0)));
+  const auto dir = test::outputDir("gltf_roundtrip");
+  for (const char* name : {"sphere.gltf", "sphere.glb"}) {
+    ASSERT_TRUE(writeGltf(*sphere, dir / name).ok());
+    auto back = loadGltf(dir / name);
+    ASSERT_TRUE(back.ok()) << back.error().format();
+    const TriangleMesh& a = sphere->meshes[0];
+    const TriangleMesh& b = (*back)->meshes.at(0);
+    EXPECT_EQ(a.positions, b.positions);
+    EXPECT_EQ(a.normals, b.normals);
+    EXPECT_EQ(a.uvs, b.uvs);
+    EXPECT_EQ(a.colors, b.colors);
+    EXPECT_EQ(a.indices, b.indices);
+    EXPECT_EQ((*back)->instances[0].transform, sphere->instances[0].transform);
+    EXPECT_EQ((*back)->materials[0].baseColorFactor, sphere->materials[0].baseColorFactor);
+    ASSERT_TRUE((*back)->materials[0].baseColorTexture);
+    EXPECT_EQ((*back)->materials[0].baseColorTexture->rgba, sphere->materials[0].baseColorTexture->rgba);
+  }
+}
+
+TEST(Gltf, MalformedFilesAreErrors) {
+  const std::string box = readAll(test::assetPath("Box.gltf"));
+  auto replace = [&](const std::string& from, const std::string& to) {
+    std::string s = box;
+    const auto at = s.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return s.replace(at, from.size(), to);
+  };
+  struct Case {
+    std::string bytes;
+    const char* fragment;
+  };
+  const Case cases[] = {
+      {box.substr(0, box.size() / 2), "not a valid glTF file"},
+      {"", "not a valid glTF file"},
+      {"glTF\x02\x00\x00\x00garbage", "not a valid glTF file"},
+      {std::string("\x89PNG\r\n\x1a\n", 8), "not a valid glTF file"},
+      {replace("\"indices\": 0", "\"indices\": 7"), "accessor out of bounds"},
+      {replace("\"count\": 36", "\"count\": 3600"), "reads past the end of its bufferView"},
+      {replace("\"mesh\": 0", "\"mesh\": 4"), "/nodes/1/mesh: mesh 4 does not exist"},
+      {replace("\"POSITION\": 2", "\"COLOR_9\": 2"), "primitive has no POSITION attribute"},
+      {R"({"asset": {"version": "2.0"}, "scenes": [{"nodes": []}]})", "contains no triangle meshes"},
+  };
+  for (const Case& c : cases) {
+    auto r = loadGltfFromMemory(c.bytes, "model.gltf");
+    ASSERT_FALSE(r.ok()) << c.fragment;
+    EXPECT_NE(r.error().format().find(c.fragment), std::string::npos)
+        << "expected '" << c.fragment << "' in: " << r.error().format();
+    EXPECT_EQ(r.error().format().rfind("model.gltf", 0), 0u) << r.error().format();
+  }
+  auto missing = loadGltf("/no/such/model.glb");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.error().format().find("no such file"), std::string::npos);
+}
+
+TEST(Gltf, OutOfRangeIndexIsAnError) {
+  // A hand-made file: 3 vertices, an index of 5.
+  auto tri = std::make_shared<MeshAsset>();
+  TriangleMesh m;
+  m.positions = {vec3(0), vec3(1, 0, 0), vec3(0, 1, 0)};
+  m.indices = {0, 1, 2};
+  tri->meshes.push_back(m);
+  tri->instances.push_back({0, mat4(1.0f)});
+  const auto dir = test::outputDir("gltf_bad_index");
+  ASSERT_TRUE(writeGltf(*tri, dir / "tri.gltf").ok());
+  auto good = loadGltf(dir / "tri.gltf");
+  ASSERT_TRUE(good.ok()) << good.error().format();
+  tri->meshes[0].indices = {0, 1, 5};
+  ASSERT_TRUE(writeGltf(*tri, dir / "bad.gltf").ok());
+  auto bad = loadGltf(dir / "bad.gltf");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().format().find("index 5 at position 2 is out of range (3 vertices)"), std::string::npos)
+      << bad.error().format();
+}
+
+}  // namespace
+}  // namespace nimbus
