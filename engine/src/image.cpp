@@ -15,21 +15,46 @@ void FrameImage::resize(int w, int h) {
   depth.assign(size_t(w) * size_t(h), kInfinity);
 }
 
+namespace {
+float acesFilmic(float x) {
+  // Narkowicz 2015, "ACES Filmic Tone Mapping Curve".
+  constexpr float a = 2.51f, b = 0.03f, c = 2.43f, d = 0.59f, e = 0.14f;
+  return std::clamp((x * (a * x + b)) / (x * (c * x + d) + e), 0.0f, 1.0f);
+}
+float srgbEncode(float y) { return y <= 0.0031308f ? 12.92f * y : 1.055f * std::pow(y, 1.0f / 2.4f) - 0.055f; }
+
+// 8-bit sRGB code for a display value in [0, 1], by table: the pow of the
+// sRGB curve per channel would dominate writing a frame. 2^16 entries keep
+// every code exact to within one step of rounding.
+const std::vector<uint8_t>& srgbTable() {
+  static const std::vector<uint8_t> table = [] {
+    std::vector<uint8_t> t(65536);
+    for (size_t i = 0; i < t.size(); ++i)
+      t[i] = uint8_t(std::lround(255.0f * srgbEncode(float(i) / float(t.size() - 1))));
+    return t;
+  }();
+  return table;
+}
+}  // namespace
+
 float toneMapChannel(float linear, float exposure) {
   float x = std::max(0.0f, linear * exposure);
   if (!std::isfinite(x)) x = 1.0e6f;
-  // Narkowicz 2015, "ACES Filmic Tone Mapping Curve".
-  constexpr float a = 2.51f, b = 0.03f, c = 2.43f, d = 0.59f, e = 0.14f;
-  float y = std::clamp((x * (a * x + b)) / (x * (c * x + d) + e), 0.0f, 1.0f);
-  y = y <= 0.0031308f ? 12.92f * y : 1.055f * std::pow(y, 1.0f / 2.4f) - 0.055f;
-  return y;
+  return srgbEncode(acesFilmic(x));
 }
+
 
 std::vector<uint8_t> toneMap(const FrameImage& image, const ToneMapSettings& settings) {
   std::vector<uint8_t> out(size_t(image.width) * size_t(image.height) * 3);
-  for (size_t i = 0; i < image.color.size(); ++i)
-    for (int c = 0; c < 3; ++c)
-      out[i * 3 + size_t(c)] = uint8_t(std::lround(255.0f * toneMapChannel(image.color[i][c], settings.exposure)));
+  const std::vector<uint8_t>& table = srgbTable();
+  const float scale = float(table.size() - 1);
+  for (size_t i = 0; i < image.color.size(); ++i) {
+    for (int c = 0; c < 3; ++c) {
+      float x = std::max(0.0f, image.color[i][c] * settings.exposure);
+      if (!std::isfinite(x)) x = 1.0e6f;
+      out[i * 3 + size_t(c)] = table[size_t(acesFilmic(x) * scale + 0.5f)];
+    }
+  }
   return out;
 }
 
@@ -43,6 +68,7 @@ Status writeRgb8(const std::filesystem::path& file, const Rgb8Image& image) {
   auto out = OIIO::ImageOutput::create(file.string());
   if (!out) return oiioError(file, "cannot write this image format", OIIO::geterror());
   OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
+  spec.attribute("png:compressionLevel", 3);  // a quarter of the default's time, files about 10 % larger
   if (!out->open(file.string(), spec)) return oiioError(file, "cannot open for writing", out->geterror());
   if (!out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data())) {
     const std::string msg = out->geterror();

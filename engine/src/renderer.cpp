@@ -32,6 +32,7 @@ struct SurfaceSample {
 
 // Scratch owned by one worker thread.
 struct WorkerScratch {
+  RayBasis basis;
   double traceMs = 0.0;
   double shadeMs = 0.0;
   double compositeMs = 0.0;
@@ -50,6 +51,29 @@ struct WorkerScratch {
 struct TileRect {
   int x0, y0, x1, y1;
 };
+
+// Conservative test: can any ray of the tile pass through the box? Tests the
+// box corners against the four side planes of the tile's frustum (through
+// the camera and the tile's corner rays).
+bool tileMaySee(const CameraView& cam, const TileRect& t, const Aabb& box) {
+  if (box.empty()) return false;
+  const vec3 d[4] = {cam.ray(float(t.x0), float(t.y0)).direction, cam.ray(float(t.x1), float(t.y0)).direction,
+                     cam.ray(float(t.x1), float(t.y1)).direction, cam.ray(float(t.x0), float(t.y1)).direction};
+  const vec3 centre = cam.ray(0.5f * float(t.x0 + t.x1), 0.5f * float(t.y0 + t.y1)).direction;
+  for (int i = 0; i < 4; ++i) {
+    vec3 n = glm::cross(d[i], d[(i + 1) % 4]);
+    if (glm::dot(n, centre) < 0.0f) n = -n;
+    bool allOutside = true;
+    for (int c = 0; c < 8 && allOutside; ++c) {
+      const vec3 corner((c & 1) ? box.max.x : box.min.x, (c & 2) ? box.max.y : box.min.y,
+                        (c & 4) ? box.max.z : box.min.z);
+      // A small slack keeps boxes that touch the plane.
+      allOutside = glm::dot(n, corner - cam.position) < -1e-4f * glm::length(corner - cam.position);
+    }
+    if (allOutside) return false;
+  }
+  return true;
+}
 
 }  // namespace
 
@@ -138,6 +162,7 @@ vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& dir, const
 void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int by, const TileRect& tile,
                                       WorkerScratch& w) const {
   const CameraView& cam = frame.camera;
+  const RayBasis& basis = w.basis;
   const int tileW = tile.x1 - tile.x0;
   alignas(64) int valid[16];
   alignas(64) RTCRayHit16 rh;
@@ -147,7 +172,7 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
     const bool inside = x < tile.x1 && y < tile.y1;
     valid[lane] = inside ? -1 : 0;
     index[lane] = inside ? (y - tile.y0) * tileW + (x - tile.x0) : -1;
-    const vec3 dir = inside ? cam.ray(float(x) + 0.5f, float(y) + 0.5f).direction : cam.forward();
+    const vec3 dir = inside ? basis.direction(float(x) + 0.5f, float(y) + 0.5f) : cam.forward();
     if (inside) w.directions[size_t(index[lane])] = dir;
     rh.ray.org_x[lane] = cam.position.x;
     rh.ray.org_y[lane] = cam.position.y;
@@ -238,7 +263,7 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
                                       WorkerScratch& w) const {
   const CameraView& cam = frame.camera;
   const size_t i = size_t((y - tile.y0) * (tile.x1 - tile.x0) + (x - tile.x0));
-  const vec3 dir = cam.ray(float(x) + 0.5f, float(y) + 0.5f).direction;
+  const vec3 dir = w.basis.direction(float(x) + 0.5f, float(y) + 0.5f);
   w.directions[i] = dir;
   const auto t0 = Clock::now();
   SurfaceSample s;
@@ -342,6 +367,10 @@ void Renderer::Impl::renderTile(const FrameDescription& frame, const TileRect& t
     std::vector<uint32_t>& off = w.offsets[m];
     segs.clear();
     off.assign(n + 1, 0);
+    if (!tileMaySee(cam, tile, frame.media[m]->bounds())) {
+      w.mediumMs[m] += msSince(start);
+      continue;  // no ray of this tile reaches the medium
+    }
     for (int y = tile.y0; y < tile.y1; ++y) {
       for (int x = tile.x0; x < tile.x1; ++x) {
         const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
@@ -398,11 +427,13 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   const int tilesX = (cam.width + tile - 1) / tile, tilesY = (cam.height + tile - 1) / tile;
 
   tbb::enumerable_thread_specific<WorkerScratch> scratch;
+  const RayBasis basis = cam.basis();
   impl_->arena.execute([&] {
     tbb::parallel_for(
         tbb::blocked_range<int>(0, tilesX * tilesY, 1),
         [&](const tbb::blocked_range<int>& r) {
           WorkerScratch& w = scratch.local();
+          w.basis = basis;
           for (int t = r.begin(); t != r.end(); ++t) {
             const int tx = t % tilesX, ty = t / tilesX;
             const TileRect rect{tx * tile, ty * tile, std::min(cam.width, (tx + 1) * tile),

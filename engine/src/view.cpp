@@ -2,12 +2,18 @@
 
 namespace nimbus {
 
-Ray CameraView::ray(float px, float py) const {
+RayBasis CameraView::basis() const {
+  RayBasis b;
+  b.origin = position;
+  b.rotation = glm::mat3_cast(rotation);
   const float tanHalf = std::tan(0.5f * verticalFovRadians);
-  const float sx = (2.0f * px / float(width) - 1.0f) * tanHalf * aspect();
-  const float sy = (1.0f - 2.0f * py / float(height)) * tanHalf;
-  const vec3 local = glm::normalize(vec3(sx, sy, -1.0f));
-  return Ray{position, glm::normalize(rotation * local)};
+  b.xScale = 2.0f * tanHalf * aspect() / float(width);
+  b.xOffset = -tanHalf * aspect();
+  b.yScale = -2.0f * tanHalf / float(height);
+  b.yOffset = tanHalf;
+  return b;
 }
+
+Ray CameraView::ray(float px, float py) const { return Ray{position, basis().direction(px, py)}; }
 
 }  // namespace nimbus

@@ -16,12 +16,16 @@ class HomogeneousBoxMedium final : public Medium {
 
   std::string_view kind() const override { return HomogeneousMedium::kName; }
   Aabb bounds() const override { return worldBounds_; }
+  void prepare(const CameraView& view) override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
 
  private:
   mat4 worldToLocal_;
+  mat3 worldToLocalLinear_;
   Aabb worldBounds_;
   HomogeneousMedium medium_;
+  vec3 cameraLocal_;        // cameraWorld_ in box space; prepare() sets both
+  vec3 cameraWorld_{0.0f};
 };
 
 }  // namespace nimbus

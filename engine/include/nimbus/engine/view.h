@@ -5,6 +5,19 @@
 
 namespace nimbus {
 
+// Per-frame constants for generating primary rays quickly; CameraView::ray
+// uses it too, so both give the same bits.
+struct RayBasis {
+  vec3 origin{0.0f};
+  mat3 rotation{1.0f};
+  float xScale = 0.0f, xOffset = 0.0f;  // camera-space x = px * xScale + xOffset at z = -1
+  float yScale = 0.0f, yOffset = 0.0f;
+
+  vec3 direction(float px, float py) const {
+    return glm::normalize(rotation * vec3(px * xScale + xOffset, py * yScale + yOffset, -1.0f));
+  }
+};
+
 struct CameraView {
   vec3 position{0.0f};
   quat rotation{1.0f, 0.0f, 0.0f, 0.0f};  // camera to world; the camera looks down local -Z
@@ -22,6 +35,7 @@ struct CameraView {
   // Primary ray through image position (px, py) in pixels; (0,0) is the
   // top-left corner of the image, pixel centres are at +0.5.
   Ray ray(float px, float py) const;
+  RayBasis basis() const;
   // Distance along a unit ray from the camera at which it crosses the near
   // (or far) plane.
   float nearT(const vec3& dir) const { return nearPlane / glm::dot(dir, forward()); }
