@@ -28,10 +28,17 @@ struct SurfaceSample {
   unsigned instance = RTC_INVALID_GEOMETRY_ID;
   unsigned prim = 0;
   float u = 0.0f, v = 0.0f;
+  vec3 geometricNormal{0.0f};  // world space, facing the viewer
+  vec3 shadingNormal{0.0f};    // world space, on the geometric normal's side
 };
 
 // Scratch owned by one worker thread.
 struct WorkerScratch {
+  void resetCounters() {
+    traceMs = shadeMs = compositeMs = 0.0;
+    mediumMs.clear();
+    primaryRays = shadowRays = 0;
+  }
   RayBasis basis;
   double traceMs = 0.0;
   double shadeMs = 0.0;
@@ -82,6 +89,8 @@ struct Renderer::Impl {
   int threads = 1;
   tbb::task_arena arena;
   EmbreeSurfaces surfaces;
+  // Kept between frames so that tiles do not allocate in steady state.
+  tbb::enumerable_thread_specific<WorkerScratch> scratch;
 
   explicit Impl(const RenderSettings& s)
       : settings(s),
@@ -100,22 +109,24 @@ struct Renderer::Impl {
 
 namespace {
 
-// World-space geometric normal of a hit and its shading normal.
-void hitNormals(const SurfaceInstance& inst, const SurfaceSample& hit, vec3& geometric, vec3& shading) {
+// World-space normals of a hit, both turned to face the viewer (two-sided shading).
+void resolveNormals(const SurfaceInstance& inst, const vec3& dir, SurfaceSample& hit) {
   const TriangleMesh& m = *inst.mesh;
   const uint32_t i0 = m.indices[3 * hit.prim], i1 = m.indices[3 * hit.prim + 1], i2 = m.indices[3 * hit.prim + 2];
-  const vec3 ng = glm::cross(m.positions[i1] - m.positions[i0], m.positions[i2] - m.positions[i0]);
-  geometric = inst.normalToWorld * ng;
+  vec3 geometric = inst.normalToWorld * glm::cross(m.positions[i1] - m.positions[i0], m.positions[i2] - m.positions[i0]);
   const float gl = glm::length(geometric);
-  geometric = gl > 0.0f ? geometric / gl : vec3(0, 1, 0);
+  geometric = gl > 0.0f ? geometric / gl : -dir;
+  vec3 shading = geometric;
   if (!m.normals.empty()) {
     const float w = 1.0f - hit.u - hit.v;
-    vec3 n = inst.normalToWorld * (w * m.normals[i0] + hit.u * m.normals[i1] + hit.v * m.normals[i2]);
+    const vec3 n = inst.normalToWorld * (w * m.normals[i0] + hit.u * m.normals[i1] + hit.v * m.normals[i2]);
     const float nl = glm::length(n);
-    shading = nl > 0.0f ? n / nl : geometric;
-  } else {
-    shading = geometric;
+    if (nl > 0.0f) shading = n / nl;
   }
+  if (glm::dot(geometric, dir) > 0.0f) geometric = -geometric;
+  if (glm::dot(shading, geometric) < 0.0f) shading = -shading;
+  hit.geometricNormal = geometric;
+  hit.shadingNormal = shading;
 }
 
 }  // namespace
@@ -123,9 +134,7 @@ void hitNormals(const SurfaceInstance& inst, const SurfaceSample& hit, vec3& geo
 bool Renderer::Impl::hitFacesSun(const FrameDescription& frame, const vec3& origin, const vec3& dir,
                                  const SurfaceSample& hit, vec3& shadowOrigin) const {
   if (!frame.sun.present || hit.instance == RTC_INVALID_GEOMETRY_ID) return false;
-  vec3 ng, ns;
-  hitNormals(surfaces.instance(hit.instance), hit, ng, ns);
-  if (glm::dot(ng, dir) > 0.0f) ng = -ng;
+  const vec3& ng = hit.geometricNormal;
   if (glm::dot(ng, frame.sun.directionToSun) <= 0.0f) return false;
   const vec3 p = origin + hit.t * dir;
   const float scale = 1.0f + std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
@@ -137,11 +146,8 @@ vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& dir, const
                            bool sunVisible) const {
   const SurfaceInstance& inst = surfaces.instance(hit.instance);
   const TriangleMesh& m = *inst.mesh;
-  vec3 ng, n;
-  hitNormals(inst, hit, ng, n);
-  // Two-sided: face the viewer.
-  if (glm::dot(ng, dir) > 0.0f) ng = -ng;
-  if (glm::dot(n, ng) < 0.0f) n = -n;
+  const vec3& n = hit.shadingNormal;
+  (void)dir;
 
   const uint32_t i0 = m.indices[3 * hit.prim], i1 = m.indices[3 * hit.prim + 1], i2 = m.indices[3 * hit.prim + 2];
   const float w = 1.0f - hit.u - hit.v;
@@ -207,6 +213,7 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
       s.prim = rh.hit.primID[lane];
       s.u = rh.hit.u[lane];
       s.v = rh.hit.v[lane];
+      resolveNormals(surfaces.instance(s.instance), w.directions[size_t(index[lane])], s);
     }
   }
   // Shadow rays for the same 16 lanes.
@@ -292,6 +299,7 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
       s.prim = rh.hit.primID;
       s.u = rh.hit.u;
       s.v = rh.hit.v;
+      resolveNormals(surfaces.instance(s.instance), dir, s);
     }
   }
   ++w.primaryRays;
@@ -426,7 +434,8 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   if (packet) tile = (tile + kBlock - 1) / kBlock * kBlock;
   const int tilesX = (cam.width + tile - 1) / tile, tilesY = (cam.height + tile - 1) / tile;
 
-  tbb::enumerable_thread_specific<WorkerScratch> scratch;
+  tbb::enumerable_thread_specific<WorkerScratch>& scratch = impl_->scratch;
+  for (WorkerScratch& w : scratch) w.resetCounters();
   const RayBasis basis = cam.basis();
   impl_->arena.execute([&] {
     tbb::parallel_for(
