@@ -136,3 +136,55 @@ TEST(Gltf, OutOfRangeIndexIsAnError) {
 
 }  // namespace
 }  // namespace nimbus
+
+namespace nimbus {
+namespace {
+
+TEST(Gltf, ExternalBufferAndImageFiles) {
+  const auto dir = test::outputDir("gltf_external");
+  // tri.bin: three float3 positions, three float2 uvs, three uint16 indices.
+  const float positions[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const float uvs[6] = {0, 0, 1, 0, 0, 1};
+  const uint16_t indices[3] = {0, 1, 2};
+  {
+    std::ofstream bin(dir / "tri.bin", std::ios::binary);
+    bin.write(reinterpret_cast<const char*>(positions), sizeof positions);
+    bin.write(reinterpret_cast<const char*>(uvs), sizeof uvs);
+    bin.write(reinterpret_cast<const char*>(indices), sizeof indices);
+  }
+  Rgb8Image img{2, 2, {255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255}};
+  ASSERT_TRUE(writeRgb8(dir / "tex.png", img).ok());
+  test::writeFile(dir / "tri.gltf", R"({
+    "asset": {"version": "2.0"},
+    "buffers": [{"uri": "tri.bin", "byteLength": 66}],
+    "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36},
+                    {"buffer": 0, "byteOffset": 36, "byteLength": 24},
+                    {"buffer": 0, "byteOffset": 60, "byteLength": 6}],
+    "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0,0,0], "max": [1,1,0]},
+                  {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"},
+                  {"bufferView": 2, "componentType": 5123, "count": 3, "type": "SCALAR"}],
+    "images": [{"uri": "tex.png"}],
+    "textures": [{"source": 0}],
+    "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "baseColorFactor": [1, 1, 1, 1]}}],
+    "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2, "material": 0}]}],
+    "nodes": [{"mesh": 0, "translation": [0, 0, -2]}],
+    "scenes": [{"nodes": [0]}], "scene": 0})");
+  auto tri = loadGltf(dir / "tri.gltf");
+  ASSERT_TRUE(tri.ok()) << tri.error().format();
+  EXPECT_EQ((*tri)->triangleCount(), 1u);
+  EXPECT_EQ((*tri)->meshes[0].positions[1], vec3(1, 0, 0));
+  EXPECT_EQ((*tri)->meshes[0].uvs[2], vec2(0, 1));
+  EXPECT_EQ((*tri)->instances[0].transform[3], vec4(0, 0, -2, 1));
+  ASSERT_TRUE((*tri)->materials[0].baseColorTexture);
+  EXPECT_EQ((*tri)->materials[0].baseColorTexture->width, 2);
+  EXPECT_EQ((*tri)->materials[0].baseColorTexture->rgba[0], 255);  // red top-left texel
+
+  // The same file without its buffer is an error, not a crash.
+  std::filesystem::remove(dir / "tri.bin");
+  auto missing = loadGltf(dir / "tri.gltf");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.error().format().find("tri.gltf"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace nimbus
