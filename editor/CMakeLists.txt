@@ -1,2 +1,8 @@
-# nimbus::editor: GLFW + OpenGL + Dear ImGui front end (built when NIMBUS_BUILD_EDITOR).
-# Thin for now; the transfer-function editor arrives with the volume actors.
+# nimbus::editor: the interactive front end (GLFW window, OpenGL only to show
+# the CPU-rendered frame, Dear ImGui for the UI). Built when
+# NIMBUS_BUILD_EDITOR is on; Mesa's llvmpipe under Xvfb is enough.
+add_nimbus_library(editor
+  SOURCES
+    src/viewer.cpp
+  PUBLIC_DEPS nimbus::engine
+  PRIVATE_DEPS glfw OpenGL::GL PkgConfig::IMGUI)

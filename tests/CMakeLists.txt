@@ -44,3 +44,15 @@ add_test(NAME cli.commands
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:nimbus> ${PROJECT_BINARY_DIR}/test-output/cli
           ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli.commands PROPERTIES LABELS cli TIMEOUT 180)
+
+if(NIMBUS_BUILD_EDITOR)
+  find_program(XVFB_RUN xvfb-run)
+  if(XVFB_RUN)
+    add_test(NAME editor.window
+      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_editor.sh $<TARGET_FILE:nimbus-editor>
+              ${PROJECT_BINARY_DIR}/test-output/editor)
+    set_tests_properties(editor.window PROPERTIES LABELS editor TIMEOUT 120)
+  else()
+    message(WARNING "xvfb-run not found: the editor test is not registered (scripts/setup.sh installs xvfb)")
+  endif()
+endif()

@@ -13,19 +13,6 @@ namespace nimbus::app {
 
 namespace fs = std::filesystem;
 
-bool parseSize(const std::string& text, int& width, int& height) {
-  const auto x = text.find('x');
-  if (x == std::string::npos) return false;
-  try {
-    size_t a = 0, b = 0;
-    width = std::stoi(text.substr(0, x), &a);
-    height = std::stoi(text.substr(x + 1), &b);
-    if (a != x || b != text.size() - x - 1) return false;
-  } catch (...) {
-    return false;
-  }
-  return width > 0 && height > 0 && width <= 16384 && height <= 16384;
-}
 
 namespace {
 

@@ -13,7 +13,4 @@ using Command = std::function<int()>;  // returns the exit status
 Command addRenderCommand(CLI::App& app);
 Command addInfoCommand(CLI::App& app);
 
-// "1280x720" -> (1280, 720); false for anything else.
-bool parseSize(const std::string& text, int& width, int& height);
-
 }  // namespace nimbus::app

@@ -39,6 +39,20 @@ Result<LoadedScene> loadSceneArgument(const std::string& argument) {
   return out;
 }
 
+bool parseSize(const std::string& text, int& width, int& height) {
+  const auto x = text.find('x');
+  if (x == std::string::npos) return false;
+  try {
+    size_t a = 0, b = 0;
+    width = std::stoi(text.substr(0, x), &a);
+    height = std::stoi(text.substr(x + 1), &b);
+    if (a != x || b != text.size() - x - 1) return false;
+  } catch (...) {
+    return false;
+  }
+  return width > 0 && height > 0 && width <= 16384 && height <= 16384;
+}
+
 Status applyCameraPath(Engine& engine, const std::string& file) {
   Result<CameraPathCurve> curve = loadCameraPath(file);
   if (!curve) return curve.error();

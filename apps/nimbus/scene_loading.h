@@ -20,6 +20,9 @@ struct LoadedScene {
 
 Result<LoadedScene> loadSceneArgument(const std::string& argument);
 
+// "1280x720" -> (1280, 720); false for anything else (sizes up to 16384).
+bool parseSize(const std::string& text, int& width, int& height);
+
 // Replaces the camera path of the active camera with the one in `file`.
 Status applyCameraPath(Engine& engine, const std::string& file);
 

@@ -1,0 +1,34 @@
+// nimbus-editor: look at a scene interactively.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+
+#include "nimbus/editor/viewer.h"
+#include "scene_loading.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"nimbus-editor: renders a scene on the CPU and shows it in a window with playback and timing panels.",
+               "nimbus-editor"};
+  std::string scene, size = "1280x720";
+  nimbus::ViewerOptions options;
+  app.add_option("scene", scene, "scene file or builtin:<name> (default: the built-in default scene)");
+  app.add_option("--size", size, "window size WIDTHxHEIGHT")->capture_default_str();
+  app.add_option("--scale", options.renderScale, "rendered resolution relative to the window")
+      ->capture_default_str()
+      ->check(CLI::Range(0.05f, 1.0f));
+  app.add_option("--threads", options.render.threads, "render threads (0 = all cores)")->check(CLI::Range(0, 1024));
+  app.add_option("--frames", options.frames, "quit after N frames (0 = when the window closes)")->check(CLI::Range(0, 100000000));
+  app.add_option("--screenshot", options.screenshot, "write the window of the last frame to this PNG (with --frames)");
+  CLI11_PARSE(app, argc, argv);
+  if (!nimbus::app::parseSize(size, options.windowWidth, options.windowHeight)) {
+    std::fprintf(stderr, "nimbus-editor: error: --size: expected WIDTHxHEIGHT, got '%s'\n", size.c_str());
+    return 2;
+  }
+  nimbus::Result<nimbus::app::LoadedScene> loaded = nimbus::app::loadSceneArgument(scene);
+  if (!loaded) {
+    for (const auto& d : loaded.error().diagnostics()) std::fprintf(stderr, "nimbus-editor: error: %s\n", d.format().c_str());
+    return 1;
+  }
+  options.title = "nimbus - " + loaded->label;
+  return nimbus::runViewer(*loaded->engine, options);
+}
