@@ -114,4 +114,4 @@ BENCHMARK(BM_DefaultScenePath)
 }  // namespace
 }  // namespace nimbus
 
-BENCHMARK_MAIN();
+

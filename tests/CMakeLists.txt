@@ -56,3 +56,8 @@ if(NIMBUS_BUILD_EDITOR)
     message(WARNING "xvfb-run not found: the editor test is not registered (scripts/setup.sh installs xvfb)")
   endif()
 endif()
+
+nimbus_test(volumes_unit_tests LABEL unit TIMEOUT 120 SOURCES
+  volumes/test_transfer_function.cpp
+  volumes/test_preintegration.cpp)
+target_link_libraries(volumes_unit_tests PRIVATE nimbus::volumes)

@@ -1,6 +1,10 @@
-# nimbus::volumes: transfer functions and pre-integration tables, tetrahedral
-# projection, cloud octree C-LOD, grid-volume renderers. Plugs into the
-# engine through registerVolumesModule(); depends on engine only.
+# nimbus::volumes: transfer functions and pre-integration tables, volume
+# grids and their renderers (volume actors), later clouds. Plugs into the
+# engine through the functions in module.h; depends on engine only.
 add_nimbus_library(volumes
-  SOURCES src/module.cpp
-  PUBLIC_DEPS nimbus::engine)
+  SOURCES
+    src/module.cpp
+    src/preintegration.cpp
+    src/transfer_function.cpp
+  PUBLIC_DEPS nimbus::engine
+  PRIVATE_DEPS TBB::tbb)

@@ -1,0 +1,121 @@
+// Pre-integrated classification (Engel, Kraus, Ertl 2001; paper 001).
+//
+// For a ray segment of length d along which the data value goes linearly
+// from s_f (front) to s_b (back), a table gives the segment's optical depth
+// tau and its associated colour C (the light it emits towards its front end,
+// attenuated inside the segment), i.e. a MediumSegment.
+//
+// Two ways to fill the table:
+// - Fast (Eqs. 8-10 of 001, with the sign of Eq. 8 corrected):
+//     tau = d / (s_b - s_f) * (T(s_b) - T(s_f)),   C = d / (s_b - s_f) * (K(s_b) - K(s_f))
+//   with the integral functions T = int tau, K = int tau*c computed exactly in
+//   double precision from the piecewise-linear TF. tau is exact for linear s;
+//   C ignores self-attenuation (good when tau*d is small) and is clamped to
+//   alpha * max colour. At s_f == s_b the limit tau(s) d, tau(s) c(s) d is used.
+// - Exact: the segment is cut at the table's value nodes, each node interval
+//   into `exactSubdivisions` pieces; each piece gets the exact mean extinction
+//   and mean emission of its value interval and is integrated in closed form
+//   with its own self-attenuation, front to back. tau is exact; C converges
+//   with the subdivision (second order). Piece lengths depend only on |j - i|,
+//   so the exponentials are computed once per diagonal: O(q N^2) exp and
+//   O(q N^3 / 3) multiply-adds, about 1e3 times faster than the paper's 20 s.
+//
+// Units: values are data values; lengths are in the transfer function's unit
+// distance (an actor converts metres to those). Tables are immutable after
+// build (except update()) and safe to read from any thread.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "nimbus/engine/math.h"
+#include "nimbus/volumes/transfer_function.h"
+
+namespace nimbus {
+
+enum class PreintegrationMethod { Fast, Exact };
+
+struct PreintegrationParams {
+  int resolution = 256;  // value nodes per axis (N)
+  double valueMin = 0.0;
+  double valueMax = 1.0;
+  PreintegrationMethod method = PreintegrationMethod::Exact;
+  int exactSubdivisions = 4;  // pieces per node interval for the exact method (q)
+};
+
+struct PreintegratedSample {
+  vec3 color{0.0f};          // associated colour C
+  float opticalDepth = 0.0f; // tau; alpha = 1 - exp(-tau)
+};
+
+// Fixed length d: a (s_f, s_b) table.
+class PreintegrationTable2D {
+ public:
+  static PreintegrationTable2D build(const TransferFunction& tf, const PreintegrationParams& params, double length);
+
+  // After an edit that changed the TF only on [lo, hi] (data values; see
+  // changedRange), recomputes the entries that can see the change. For the
+  // exact method the result is bit-identical to a full rebuild; the fast
+  // method rebuilds fully (it takes under a millisecond).
+  void update(const TransferFunction& edited, double lo, double hi);
+  // Entries recomputed by the last update() (for tests and --stats).
+  size_t lastUpdatedEntries() const { return lastUpdated_; }
+
+  // Bilinear lookup; values outside [valueMin, valueMax] are clamped.
+  PreintegratedSample lookup(float sf, float sb) const;
+  const PreintegratedSample& entry(int i, int j) const { return entries_[size_t(i) * size_t(n_) + size_t(j)]; }
+  double nodeValue(int i) const { return params_.valueMin + i * step_; }
+  int resolution() const { return n_; }
+  double length() const { return length_; }
+  const PreintegrationParams& params() const { return params_; }
+
+ private:
+  PreintegrationParams params_;
+  int n_ = 0;
+  double step_ = 0.0;
+  double length_ = 0.0;
+  double invStep_ = 0.0;
+  std::vector<PreintegratedSample> entries_;
+  // Exact method: per fine piece, mean extinction and emission (kept for update()).
+  std::vector<double> pieceSigma_;
+  std::vector<dvec3> pieceEmission_;
+  // Fast method: integral functions T and K at the nodes.
+  std::vector<double> nodeT_;
+  std::vector<dvec3> nodeK_;
+  size_t lastUpdated_ = 0;
+
+  void computeIntegrals(const TransferFunction& tf, double lo, double hi, int& firstChanged, int& lastChanged);
+  void computeEntries(const TransferFunction& tf, double lo, double hi, int firstChanged, int lastChanged);
+
+  friend class PreintegrationTable3D;
+};
+
+// Length axis too: lengths 0 .. maxLength in `lengths` steps (entry 0 is the
+// empty segment), as the projected-tetrahedra clouds need (004: 64x64x128).
+class PreintegrationTable3D {
+ public:
+  static PreintegrationTable3D build(const TransferFunction& tf, const PreintegrationParams& params, int lengths,
+                                     double maxLength);
+  // Trilinear lookup; lengths beyond maxLength are clamped.
+  PreintegratedSample lookup(float sf, float sb, float length) const;
+  const PreintegrationTable2D& slice(int l) const { return slices_[size_t(l)]; }
+  int lengths() const { return int(slices_.size()); }
+  double maxLength() const { return maxLength_; }
+  // The zero-opacity test of 004 section 4.1: true when no segment with values
+  // inside [smin, smax] and any length up to maxLength has tau > 0.
+  bool zeroOpacity(float smin, float smax) const;
+
+ private:
+  std::vector<PreintegrationTable2D> slices_;
+  double maxLength_ = 0.0;
+};
+
+// The smallest value interval outside which `a` and `b` agree (both TFs have
+// the same extinction and colour); empty (lo > hi) when they are equal.
+void changedRange(const TransferFunction& a, const TransferFunction& b, double& lo, double& hi);
+
+// The same segment at length `to` instead of `from` (opacity correction):
+// tau scales with length, C by (1 - e^-tau') / (1 - e^-tau), exact for s_f == s_b.
+PreintegratedSample adjustLength(const PreintegratedSample& s, double from, double to);
+
+}  // namespace nimbus
