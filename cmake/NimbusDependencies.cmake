@@ -6,6 +6,17 @@ find_package(TBB REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(nlohmann_json REQUIRED)
+find_package(ZLIB REQUIRED)
+# Debian 12's NIFTIConfig.cmake points at /usr/lib/libznz.so.3.0.0, which the
+# package installs under /usr/lib/<triplet>/: CMake refuses the targets. Find
+# the library and header ourselves and make the target the package meant.
+find_library(NIFTIIO_LIBRARY niftiio REQUIRED)
+find_library(ZNZ_LIBRARY znz REQUIRED)
+find_path(NIFTI_INCLUDE_DIR nifti1_io.h PATH_SUFFIXES nifti REQUIRED)
+add_library(nimbus_nifti INTERFACE)
+target_include_directories(nimbus_nifti SYSTEM INTERFACE ${NIFTI_INCLUDE_DIR})
+target_link_libraries(nimbus_nifti INTERFACE ${NIFTIIO_LIBRARY} ${ZNZ_LIBRARY} ZLIB::ZLIB m)
+add_library(nimbus::nifti ALIAS nimbus_nifti)
 find_package(PkgConfig REQUIRED)
 # OpenImageIO's CMake config names /usr/include/opencv4 (Debian snag), so use pkg-config.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)

@@ -12,7 +12,10 @@ add_nimbus_library(content
   SOURCES
     src/builtin_scenes.cpp
     src/noise.cpp
+    src/phantoms.cpp
     src/procedural_ground.cpp
     src/test_scenes.cpp
+    src/volume_loaders.cpp
     ${embedded_box}
-  PUBLIC_DEPS nimbus::engine nimbus::terrain nimbus::volumes)
+  PUBLIC_DEPS nimbus::engine nimbus::terrain nimbus::volumes
+  PRIVATE_DEPS nimbus::nifti ZLIB::ZLIB)

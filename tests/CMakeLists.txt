@@ -61,3 +61,7 @@ nimbus_test(volumes_unit_tests LABEL unit TIMEOUT 120 SOURCES
   volumes/test_transfer_function.cpp
   volumes/test_preintegration.cpp)
 target_link_libraries(volumes_unit_tests PRIVATE nimbus::volumes)
+
+nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
+  content/test_volume_loaders.cpp)
+target_link_libraries(content_unit_tests PRIVATE nimbus::volumes ZLIB::ZLIB)

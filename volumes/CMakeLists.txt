@@ -6,5 +6,6 @@ add_nimbus_library(volumes
     src/module.cpp
     src/preintegration.cpp
     src/transfer_function.cpp
+    src/volume_grid.cpp
   PUBLIC_DEPS nimbus::engine
   PRIVATE_DEPS TBB::tbb)

@@ -1,0 +1,31 @@
+// Procedural phantoms with known answers, for tests and as defaults. Each
+// fills an n^3 grid over [-1, 1]^3 in index space (spacing 2/(n-1) of
+// `sizeMetres` / 2, so the grid is `sizeMetres` wide).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "nimbus/engine/result.h"
+#include "nimbus/volumes/volume_grid.h"
+
+namespace nimbus {
+
+// 1 - |p| / radius: 1 at the centre, 0 on the sphere of `radius` (in the
+// [-1, 1] cube), negative outside; its gradient is -p/(|p| radius).
+std::shared_ptr<VolumeGrid> makeSpherePhantom(int n, float radius = 0.6f, float sizeMetres = 0.2f);
+// Torus around the z axis: tube - distance to the ring of radius `ring`.
+std::shared_ptr<VolumeGrid> makeTorusPhantom(int n, float ring = 0.55f, float tube = 0.25f, float sizeMetres = 0.2f);
+// Marschner and Lobb (1994): f_M = 6, alpha = 0.25, values in [0, 1].
+std::shared_ptr<VolumeGrid> makeMarschnerLobb(int n, float sizeMetres = 0.2f);
+double marschnerLobb(double x, double y, double z);
+// 3D Shepp-Logan head (the ellipsoids of Kak and Slaney, additive densities in [0, 1]).
+std::shared_ptr<VolumeGrid> makeSheppLogan(int n, float sizeMetres = 0.2f);
+// A linear ramp a.x + b.y + c.z (a test field whose gradient is exact).
+std::shared_ptr<VolumeGrid> makeLinearField(int n, const vec3& gradient, float sizeMetres = 0.2f);
+
+std::vector<std::string> phantomNames();  // "sphere", "torus", "marschner-lobb", "shepp-logan"
+Result<std::shared_ptr<VolumeGrid>> makePhantom(const std::string& name, int n);
+
+}  // namespace nimbus

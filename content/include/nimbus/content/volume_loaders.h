@@ -1,0 +1,40 @@
+// Volume files into VolumeGrids. Every failure is an error naming the file
+// (and the header field where there is one); sizes are checked against the
+// file before anything is allocated, and absurd sizes are refused.
+//
+// - NIfTI-1 (.nii, .nii.gz, .hdr/.img) through niftilib: uint8, int8, int16,
+//   uint16, int32, float32, float64, with scl_slope/scl_inter applied and
+//   spacing converted to metres from xyzt_units (mm when unset).
+// - NRRD (.nrrd with attached data, .nhdr with a detached data file):
+//   encodings raw and gzip; types uchar/char, short/ushort, int/uint, float,
+//   double; endian little/big; spacing from "spacings" or "space directions"
+//   (taken as mm, as NRRD's medical users write them).
+// - Raw with a JSON sidecar (.json): {"file": "head.raw", "dims": [x, y, z],
+//   "type": "uint8"|"uint16"|"int16"|"float32", "endian": "little"|"big",
+//   "spacing": [x, y, z], "units": "mm"|"m", "headerBytes": 0}.
+// NaN and infinite voxels are replaced by the finite bounds of the data and
+// reported through the log.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+
+#include "nimbus/engine/result.h"
+#include "nimbus/volumes/volume_grid.h"
+
+namespace nimbus {
+
+// By extension (.nii, .nii.gz, .hdr, .nrrd, .nhdr, .json).
+Result<std::shared_ptr<VolumeGrid>> loadVolume(const std::filesystem::path& file);
+Result<std::shared_ptr<VolumeGrid>> loadNifti(const std::filesystem::path& file);
+Result<std::shared_ptr<VolumeGrid>> loadNrrd(const std::filesystem::path& file);
+Result<std::shared_ptr<VolumeGrid>> loadRawWithSidecar(const std::filesystem::path& sidecar);
+
+// Writers for tests and tools: NRRD (raw or gzip) and raw + sidecar, float32 or uint8/uint16.
+Status writeNrrd(const VolumeGrid& grid, const std::filesystem::path& file, bool gzip, VoxelType type);
+Status writeRawWithSidecar(const VolumeGrid& grid, const std::filesystem::path& sidecar, VoxelType type);
+
+// The MRI volumes of Debian's mricron-data, when that package is installed.
+std::filesystem::path mricronTemplate(const std::string& name);  // e.g. "ch2.nii.gz"; empty when absent
+
+}  // namespace nimbus

@@ -1,0 +1,89 @@
+#include "nimbus/content/phantoms.h"
+
+#include <functional>
+
+namespace nimbus {
+
+namespace {
+
+std::shared_ptr<VolumeGrid> fill(int n, float sizeMetres, const std::string& name,
+                                 const std::function<double(double, double, double)>& f) {
+  const float spacing = sizeMetres / float(n - 1);
+  auto g = VolumeGrid::create(glm::ivec3(n), vec3(spacing), VoxelType::Float32, "phantom:" + name).value();
+  for (int z = 0; z < n; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) {
+        const double px = -1.0 + 2.0 * x / (n - 1), py = -1.0 + 2.0 * y / (n - 1), pz = -1.0 + 2.0 * z / (n - 1);
+        g->at(x, y, z) = float(f(px, py, pz));
+      }
+  g->finalize();
+  return g;
+}
+
+}  // namespace
+
+std::shared_ptr<VolumeGrid> makeSpherePhantom(int n, float radius, float sizeMetres) {
+  return fill(n, sizeMetres, "sphere", [&](double x, double y, double z) {
+    return 1.0 - std::sqrt(x * x + y * y + z * z) / radius;
+  });
+}
+
+std::shared_ptr<VolumeGrid> makeTorusPhantom(int n, float ring, float tube, float sizeMetres) {
+  return fill(n, sizeMetres, "torus", [&](double x, double y, double z) {
+    const double q = std::sqrt(x * x + y * y) - ring;
+    return (tube - std::sqrt(q * q + z * z)) / tube;
+  });
+}
+
+double marschnerLobb(double x, double y, double z) {
+  constexpr double fm = 6.0, alpha = 0.25;
+  const double r = std::sqrt(x * x + y * y);
+  const double rho = std::cos(2.0 * M_PI * fm * std::cos(M_PI * r / 2.0));
+  return (1.0 - std::sin(M_PI * z / 2.0) + alpha * (1.0 + rho)) / (2.0 * (1.0 + alpha));
+}
+
+std::shared_ptr<VolumeGrid> makeMarschnerLobb(int n, float sizeMetres) { return fill(n, sizeMetres, "marschner-lobb", marschnerLobb); }
+
+std::shared_ptr<VolumeGrid> makeSheppLogan(int n, float sizeMetres) {
+  // Kak & Slaney's 3D head: centre, semi-axes, rotation about z (degrees), density.
+  struct Ellipsoid {
+    double x, y, z, a, b, c, phi, rho;
+  };
+  static const Ellipsoid e[] = {
+      {0, 0, 0, 0.69, 0.92, 0.9, 0, 2.0},          {0, -0.0184, 0, 0.6624, 0.874, 0.88, 0, -0.98},
+      {-0.22, 0, -0.25, 0.41, 0.16, 0.21, 108, -0.02}, {0.22, 0, -0.25, 0.31, 0.11, 0.22, 72, -0.02},
+      {0, 0.35, -0.25, 0.21, 0.25, 0.5, 0, 0.02},  {0, 0.1, -0.25, 0.046, 0.046, 0.046, 0, 0.02},
+      {-0.08, -0.605, -0.25, 0.046, 0.023, 0.02, 0, 0.01}, {0, -0.1, -0.25, 0.046, 0.046, 0.046, 0, 0.02},
+      {0, -0.605, -0.25, 0.023, 0.023, 0.02, 0, 0.01}, {0.06, -0.605, -0.25, 0.046, 0.023, 0.02, 90, 0.01}};
+  return fill(n, sizeMetres, "shepp-logan", [&](double x, double y, double z) {
+    double v = 0.0;
+    for (const Ellipsoid& q : e) {
+      const double c = std::cos(q.phi * M_PI / 180.0), s = std::sin(q.phi * M_PI / 180.0);
+      const double dx = x - q.x, dy = y - q.y, dz = z - q.z;
+      const double u = c * dx + s * dy, w = -s * dx + c * dy;
+      if (u * u / (q.a * q.a) + w * w / (q.b * q.b) + dz * dz / (q.c * q.c) <= 1.0) v += q.rho;
+    }
+    return std::clamp(v / 2.0, 0.0, 1.0);
+  });
+}
+
+std::shared_ptr<VolumeGrid> makeLinearField(int n, const vec3& gradient, float sizeMetres) {
+  return fill(n, sizeMetres, "linear", [&](double x, double y, double z) {
+    return gradient.x * x + gradient.y * y + gradient.z * z;
+  });
+}
+
+std::vector<std::string> phantomNames() { return {"sphere", "torus", "marschner-lobb", "shepp-logan"}; }
+
+Result<std::shared_ptr<VolumeGrid>> makePhantom(const std::string& name, int n) {
+  if (n < 4 || n > 1024) return Error("", "", "phantom size must be in [4, 1024], got " + std::to_string(n));
+  if (name == "sphere") return makeSpherePhantom(n);
+  if (name == "torus") return makeTorusPhantom(n);
+  if (name == "marschner-lobb") return makeMarschnerLobb(n);
+  if (name == "shepp-logan") return makeSheppLogan(n);
+  std::string list;
+  for (const std::string& p : phantomNames()) list += (list.empty() ? "" : ", ") + p;
+  return Error("", "", "unknown phantom '" + name + "' (known: " + list + ")");
+}
+
+}  // namespace nimbus

@@ -1,0 +1,476 @@
+#include "nimbus/content/volume_loaders.h"
+
+#include <nifti1_io.h>
+#include <zlib.h>
+
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "nimbus/engine/json_reader.h"
+#include "nimbus/engine/log.h"
+
+namespace nimbus {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+size_t bytesOf(VoxelType t) {
+  switch (t) {
+    case VoxelType::UInt8: return 1;
+    case VoxelType::UInt16:
+    case VoxelType::Int16: return 2;
+    case VoxelType::Float32: return 4;
+  }
+  return 0;
+}
+
+// Converts `count` samples of `bytesPerSample` bytes to float, swapping bytes
+// when the file's endianness differs from ours (x86 is little-endian).
+template <class T>
+void convert(const unsigned char* in, size_t count, bool swap, float* out, double slope = 1.0, double inter = 0.0) {
+  for (size_t i = 0; i < count; ++i) {
+    unsigned char b[sizeof(T)];
+    std::memcpy(b, in + i * sizeof(T), sizeof(T));
+    if (swap) std::reverse(b, b + sizeof(T));
+    T v;
+    std::memcpy(&v, b, sizeof(T));
+    out[i] = float(double(v) * slope + inter);
+  }
+}
+
+void reportNonFinite(const VolumeGrid& g, size_t bad, const std::string& file) {
+  if (bad)
+    logWarning(file + ": " + std::to_string(bad) + " NaN or infinite voxels replaced by the data's finite bounds [" +
+               std::to_string(g.minValue()) + ", " + std::to_string(g.maxValue()) + "]");
+}
+
+std::string lower(std::string s) {
+  for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+Result<std::vector<unsigned char>> gunzip(const std::vector<unsigned char>& in, size_t expected, const std::string& file) {
+  std::vector<unsigned char> out(expected);
+  z_stream z{};
+  if (inflateInit2(&z, 15 + 32) != Z_OK) return Error(file, "", "cannot initialise zlib");
+  z.next_in = const_cast<unsigned char*>(in.data());
+  z.avail_in = unsigned(in.size());
+  z.next_out = out.data();
+  z.avail_out = unsigned(out.size());
+  const int rc = inflate(&z, Z_FINISH);
+  const size_t produced = out.size() - z.avail_out;
+  inflateEnd(&z);
+  if (rc != Z_STREAM_END && !(rc == Z_BUF_ERROR && produced == expected) && !(rc == Z_OK && produced == expected)) {
+    if (produced < expected)
+      return Error(file, "data", "gzip data is truncated or corrupt: " + std::to_string(produced) + " of " +
+                                     std::to_string(expected) + " bytes");
+    return Error(file, "data", std::string("gzip data is corrupt (zlib: ") + (z.msg ? z.msg : std::to_string(rc)) + ")");
+  }
+  return out;
+}
+
+Result<std::vector<unsigned char>> readBytes(const fs::path& file, uint64_t offset, uint64_t count, const std::string& what) {
+  std::error_code ec;
+  const uint64_t size = fs::file_size(file, ec);
+  if (ec) return Error(file.string(), "", "no such file");
+  if (count != UINT64_MAX && offset + count > size)
+    return Error(file.string(), what,
+                 "file is too short: needs " + std::to_string(offset + count) + " bytes for the given dimensions and type, has " +
+                     std::to_string(size));
+  if (count == UINT64_MAX) count = size > offset ? size - offset : 0;
+  std::ifstream in(file, std::ios::binary);
+  in.seekg(std::streamoff(offset));
+  std::vector<unsigned char> data(count);
+  in.read(reinterpret_cast<char*>(data.data()), std::streamsize(count));
+  if (uint64_t(in.gcount()) != count) return Error(file.string(), what, "read error");
+  return data;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- NIfTI
+
+Result<std::shared_ptr<VolumeGrid>> loadNifti(const fs::path& file) {
+  const std::string name = file.string();
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) return Error(name, "", "no such file");
+  nifti_set_debug_level(0);  // messages come from us, not from niftilib on stderr
+  nifti_image* header = nifti_image_read(name.c_str(), 0);
+  if (!header) return Error(name, "", "not a readable NIfTI-1 file (bad or truncated header)");
+  struct Free {
+    nifti_image* p;
+    ~Free() { nifti_image_free(p); }
+  } guard{header};
+  if (header->ndim < 3) return Error(name, "dim", "has " + std::to_string(header->ndim) + " dimensions, need 3");
+  const glm::ivec3 dims(header->nx, header->ny, header->nz);
+  for (int d = 4; d <= header->ndim && d <= 7; ++d)
+    if (header->dim[d] > 1) logWarning(name + ": dimension " + std::to_string(d) + " has size " +
+                                       std::to_string(header->dim[d]) + "; using the first volume");
+  VoxelType type;
+  switch (header->datatype) {
+    case DT_UINT8: type = VoxelType::UInt8; break;
+    case DT_UINT16: type = VoxelType::UInt16; break;
+    case DT_INT16: type = VoxelType::Int16; break;
+    case DT_INT8:
+    case DT_INT32:
+    case DT_FLOAT32:
+    case DT_FLOAT64: type = VoxelType::Float32; break;
+    default:
+      return Error(name, "datatype", std::string("voxel type ") + nifti_datatype_string(header->datatype) +
+                                         " is not supported (uint8, int8, int16, uint16, int32, float32, float64 are)");
+  }
+  float toMetres = 1e-3f;  // NIfTI's usual unit, and our assumption when unset
+  switch (XYZT_TO_SPACE(header->xyz_units)) {
+    case NIFTI_UNITS_METER: toMetres = 1.0f; break;
+    case NIFTI_UNITS_MICRON: toMetres = 1e-6f; break;
+    default: break;
+  }
+  vec3 spacing(std::abs(header->dx), std::abs(header->dy), std::abs(header->dz));
+  for (int a = 0; a < 3; ++a)
+    if (!(spacing[a] > 0.0f) || !std::isfinite(spacing[a])) spacing[a] = 1.0f;
+  auto grid = VolumeGrid::create(dims, spacing * toMetres, type, name);  // refuses absurd sizes before reading data
+  if (!grid) return grid.error();
+  // Now the data. niftilib pads a short file with zeros without failing, so
+  // read it ourselves (zlib reads .nii and .nii.gz alike) and check the count.
+  const size_t n = (*grid)->voxelCount();
+  const size_t need = n * size_t(header->nbyper);
+  std::vector<unsigned char> bytes(need);
+  {
+    const std::string image = header->iname ? header->iname : name;
+    gzFile in = gzopen(image.c_str(), "rb");
+    if (!in) return Error(name, "", "cannot open the image data " + image);
+    bool ok = gzseek(in, z_off_t(header->iname_offset), SEEK_SET) >= 0;
+    size_t got = 0;
+    while (ok && got < need) {
+      const int r = gzread(in, bytes.data() + got, unsigned(std::min<size_t>(need - got, 1u << 30)));
+      if (r <= 0) break;
+      got += size_t(r);
+    }
+    gzclose(in);
+    if (got < need)
+      return Error(name, "", "voxel data is truncated: " + std::to_string(got) + " of " + std::to_string(need) + " bytes");
+  }
+  const bool swap = header->byteorder != nifti_short_order();
+  const double slope = header->scl_slope != 0.0f && std::isfinite(header->scl_slope) ? header->scl_slope : 1.0;
+  const double inter = std::isfinite(header->scl_inter) ? header->scl_inter : 0.0;
+  float* out = (*grid)->values().data();
+  const unsigned char* data = bytes.data();
+  switch (header->datatype) {
+    case DT_UINT8: convert<uint8_t>(data, n, false, out, slope, inter); break;
+    case DT_INT8: convert<int8_t>(data, n, false, out, slope, inter); break;
+    case DT_UINT16: convert<uint16_t>(data, n, swap, out, slope, inter); break;
+    case DT_INT16: convert<int16_t>(data, n, swap, out, slope, inter); break;
+    case DT_INT32: convert<int32_t>(data, n, swap, out, slope, inter); break;
+    case DT_FLOAT32: convert<float>(data, n, swap, out, slope, inter); break;
+    case DT_FLOAT64: convert<double>(data, n, swap, out, slope, inter); break;
+  }
+  reportNonFinite(**grid, (*grid)->finalize(), name);
+  return grid;
+}
+
+// ---------------------------------------------------------------- NRRD
+
+Result<std::shared_ptr<VolumeGrid>> loadNrrd(const fs::path& file) {
+  const std::string name = file.string();
+  Result<std::vector<unsigned char>> all = readBytes(file, 0, UINT64_MAX, "");
+  if (!all) return all.error();
+  const std::vector<unsigned char>& bytes = *all;
+  if (bytes.size() < 8 || std::memcmp(bytes.data(), "NRRD000", 7) != 0)
+    return Error(name, "line 1", "not a NRRD file (expected the magic NRRD000X)");
+  // Header: lines up to the first empty line.
+  std::map<std::string, std::string> fields;
+  std::map<std::string, int> fieldLine;
+  size_t pos = 0;
+  int line = 0;
+  bool ended = false;
+  while (pos < bytes.size()) {
+    size_t end = pos;
+    while (end < bytes.size() && bytes[end] != '\n') ++end;
+    std::string text(reinterpret_cast<const char*>(bytes.data()) + pos, end - pos);
+    if (!text.empty() && text.back() == '\r') text.pop_back();
+    pos = end + 1;
+    ++line;
+    if (line == 1) continue;
+    if (text.empty()) {
+      ended = true;
+      break;
+    }
+    if (text[0] == '#') continue;
+    const auto colon = text.find(": ");
+    if (colon == std::string::npos) {
+      if (text.find(":=") != std::string::npos) continue;  // key/value pairs: ignored
+      return Error(name, "line " + std::to_string(line), "expected 'field: value', got '" + text + "'");
+    }
+    const std::string key = lower(text.substr(0, colon));
+    fields[key] = text.substr(colon + 2);
+    fieldLine[key] = line;
+  }
+  auto where = [&](const std::string& key) {
+    return fieldLine.count(key) ? "line " + std::to_string(fieldLine[key]) + " (" + key + ")" : key;
+  };
+  for (const char* required : {"type", "dimension", "sizes", "encoding"})
+    if (!fields.count(required)) return Error(name, "header", std::string("missing required field '") + required + "'");
+  const std::string type = lower(fields["type"]);
+  struct TypeInfo {
+    size_t bytes;
+    int kind;  // 0 u8, 1 s8, 2 u16, 3 s16, 4 u32, 5 s32, 6 f32, 7 f64
+  };
+  const std::map<std::string, TypeInfo> types = {
+      {"uchar", {1, 0}}, {"unsigned char", {1, 0}}, {"uint8", {1, 0}}, {"uint8_t", {1, 0}},
+      {"char", {1, 1}}, {"signed char", {1, 1}}, {"int8", {1, 1}}, {"int8_t", {1, 1}},
+      {"ushort", {2, 2}}, {"unsigned short", {2, 2}}, {"uint16", {2, 2}}, {"uint16_t", {2, 2}},
+      {"short", {2, 3}}, {"signed short", {2, 3}}, {"int16", {2, 3}}, {"int16_t", {2, 3}},
+      {"uint", {4, 4}}, {"unsigned int", {4, 4}}, {"uint32", {4, 4}}, {"uint32_t", {4, 4}},
+      {"int", {4, 5}}, {"signed int", {4, 5}}, {"int32", {4, 5}}, {"int32_t", {4, 5}},
+      {"float", {4, 6}}, {"double", {8, 7}}};
+  auto typeIt = types.find(type);
+  if (typeIt == types.end()) return Error(name, where("type"), "unsupported type '" + fields["type"] + "'");
+  const TypeInfo ti = typeIt->second;
+  int dimension = 0;
+  {
+    std::istringstream s(fields["dimension"]);
+    s >> dimension;
+    if (!s || dimension != 3) return Error(name, where("dimension"), "need a 3-dimensional volume, got '" + fields["dimension"] + "'");
+  }
+  glm::ivec3 dims(0);
+  {
+    std::istringstream s(fields["sizes"]);
+    long long a = 0, b = 0, c = 0;
+    s >> a >> b >> c;
+    if (!s || a < 1 || b < 1 || c < 1 || a > (1 << 20) || b > (1 << 20) || c > (1 << 20))
+      return Error(name, where("sizes"), "expected three positive sizes, got '" + fields["sizes"] + "'");
+    dims = glm::ivec3(int(a), int(b), int(c));
+  }
+  vec3 spacing(1.0f);
+  if (fields.count("spacings")) {
+    std::istringstream s(fields["spacings"]);
+    for (int a = 0; a < 3; ++a) {
+      std::string v;
+      s >> v;
+      const float f = v == "nan" || v == "NaN" || v.empty() ? 1.0f : std::strtof(v.c_str(), nullptr);
+      spacing[a] = f > 0 && std::isfinite(f) ? f : 1.0f;
+    }
+  } else if (fields.count("space directions")) {
+    // "(dx,0,0) (0,dy,0) (0,0,dz)": the length of each vector.
+    std::string s = fields["space directions"];
+    for (char& ch : s)
+      if (ch == '(' || ch == ')' || ch == ',') ch = ' ';
+    std::istringstream in(s);
+    for (int a = 0; a < 3; ++a) {
+      vec3 v(0.0f);
+      in >> v.x >> v.y >> v.z;
+      const float len = glm::length(v);
+      spacing[a] = in && len > 0 && std::isfinite(len) ? len : 1.0f;
+    }
+  }
+  const std::string encoding = lower(fields["encoding"]);
+  if (encoding != "raw" && encoding != "gzip" && encoding != "gz")
+    return Error(name, where("encoding"), "encoding '" + fields["encoding"] + "' is not supported (raw and gzip are)");
+  bool swap = false;
+  if (ti.bytes > 1) {
+    const std::string endian = fields.count("endian") ? lower(fields["endian"]) : "";
+    if (endian != "little" && endian != "big")
+      return Error(name, where("endian"), "multi-byte types need 'endian: little' or 'endian: big'");
+    swap = endian == "big";
+  }
+  const VoxelType vt = ti.kind == 0 ? VoxelType::UInt8 : ti.kind == 2 ? VoxelType::UInt16 : ti.kind == 3 ? VoxelType::Int16 : VoxelType::Float32;
+  auto grid = VolumeGrid::create(dims, spacing * 1e-3f, vt, name);  // refuses absurd sizes before reading
+  if (!grid) return grid.error();
+  const size_t n = (*grid)->voxelCount();
+  const uint64_t need = uint64_t(n) * ti.bytes;
+
+  std::vector<unsigned char> payload;
+  if (fields.count("data file") || fields.count("datafile")) {
+    const std::string df = fields.count("data file") ? fields["data file"] : fields["datafile"];
+    const fs::path dataPath = fs::path(df).is_absolute() ? fs::path(df) : file.parent_path() / df;
+    auto raw = readBytes(dataPath, 0, encoding == "raw" ? need : UINT64_MAX, "data file");
+    if (!raw) return Error(name, where(fields.count("data file") ? "data file" : "datafile"), raw.error().format());
+    payload = std::move(*raw);
+  } else {
+    if (!ended) return Error(name, "header", "no blank line after the header, and no 'data file'");
+    payload.assign(bytes.begin() + std::ptrdiff_t(std::min(pos, bytes.size())), bytes.end());
+  }
+  if (encoding == "raw") {
+    if (payload.size() < need)
+      return Error(name, "data", "data is truncated: " + std::to_string(payload.size()) + " bytes, the header's sizes and type need " +
+                                     std::to_string(need));
+    if (payload.size() > need) payload.erase(payload.begin(), payload.begin() + std::ptrdiff_t(payload.size() - need));  // skip leading bytes
+  } else {
+    auto inflated = gunzip(payload, need, name);
+    if (!inflated) return inflated.error();
+    payload = std::move(*inflated);
+  }
+  float* out = (*grid)->values().data();
+  switch (ti.kind) {
+    case 0: convert<uint8_t>(payload.data(), n, false, out); break;
+    case 1: convert<int8_t>(payload.data(), n, false, out); break;
+    case 2: convert<uint16_t>(payload.data(), n, swap, out); break;
+    case 3: convert<int16_t>(payload.data(), n, swap, out); break;
+    case 4: convert<uint32_t>(payload.data(), n, swap, out); break;
+    case 5: convert<int32_t>(payload.data(), n, swap, out); break;
+    case 6: convert<float>(payload.data(), n, swap, out); break;
+    case 7: convert<double>(payload.data(), n, swap, out); break;
+  }
+  reportNonFinite(**grid, (*grid)->finalize(), name);
+  return grid;
+}
+
+// ---------------------------------------------------------------- raw + sidecar
+
+Result<std::shared_ptr<VolumeGrid>> loadRawWithSidecar(const fs::path& sidecar) {
+  Result<std::shared_ptr<JsonDocument>> doc = JsonDocument::load(sidecar);
+  if (!doc) return doc.error();
+  JsonDiagnostics diag(sidecar.string());
+  JsonObjectReader r((*doc)->root(), "", diag);
+  const std::optional<std::string> file = r.string("file");
+  if (!r.has("file")) r.error("", "missing key 'file' (the raw data file)");
+  glm::ivec3 dims(0);
+  if (const auto d = r.numbers("dims", 3)) {
+    for (int a = 0; a < 3; ++a) {
+      if (!((*d)[size_t(a)] >= 1 && (*d)[size_t(a)] <= double(1 << 20) && (*d)[size_t(a)] == std::floor((*d)[size_t(a)])))
+        r.error("dims", "dimensions must be positive integers");
+      dims[a] = int((*d)[size_t(a)]);
+    }
+  } else if (!r.has("dims")) {
+    r.error("", "missing key 'dims' ([x, y, z])");
+  }
+  const std::string typeName = r.choice("type", "uint8", {"uint8", "uint16", "int16", "float32"});
+  if (!r.has("type")) r.error("", "missing key 'type' (uint8, uint16, int16 or float32)");
+  const std::string endian = r.choice("endian", "little", {"little", "big"});
+  const vec3 spacing = r.vec3Value("spacing", vec3(1.0f));
+  if (!(spacing.x > 0 && spacing.y > 0 && spacing.z > 0)) r.error("spacing", "must be positive");
+  const std::string units = r.choice("units", "mm", {"mm", "m"});
+  const int64_t header = r.integer("headerBytes", 0, 0, int64_t(1) << 40);
+  r.finish();
+  if (!diag.ok()) return diag.errors();
+  const VoxelType type = typeName == "uint8" ? VoxelType::UInt8 : typeName == "uint16" ? VoxelType::UInt16
+                         : typeName == "int16" ? VoxelType::Int16 : VoxelType::Float32;
+  const fs::path raw = fs::path(*file).is_absolute() ? fs::path(*file) : sidecar.parent_path() / *file;
+  auto grid = VolumeGrid::create(dims, spacing * (units == "mm" ? 1e-3f : 1.0f), type, raw.string());
+  if (!grid) return Error(sidecar.string(), "/dims", grid.error().diagnostics().front().message);
+  const size_t n = (*grid)->voxelCount();
+  std::error_code ec;
+  const uint64_t fileSize = fs::file_size(raw, ec);
+  if (ec) return Error(sidecar.string(), "/file", raw.string() + ": no such file");
+  const uint64_t need = uint64_t(header) + uint64_t(n) * bytesOf(type);
+  if (fileSize != need)
+    return Error(sidecar.string(), "/dims",
+                 "dimensions " + std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" + std::to_string(dims.z) +
+                     " of " + typeName + " need " + std::to_string(need) + " bytes, but " + raw.string() + " has " +
+                     std::to_string(fileSize));
+  auto data = readBytes(raw, uint64_t(header), uint64_t(n) * bytesOf(type), "");
+  if (!data) return data.error();
+  const bool swap = endian == "big";
+  float* out = (*grid)->values().data();
+  switch (type) {
+    case VoxelType::UInt8: convert<uint8_t>(data->data(), n, false, out); break;
+    case VoxelType::UInt16: convert<uint16_t>(data->data(), n, swap, out); break;
+    case VoxelType::Int16: convert<int16_t>(data->data(), n, swap, out); break;
+    case VoxelType::Float32: convert<float>(data->data(), n, swap, out); break;
+  }
+  reportNonFinite(**grid, (*grid)->finalize(), sidecar.string());
+  return grid;
+}
+
+Result<std::shared_ptr<VolumeGrid>> loadVolume(const fs::path& file) {
+  const std::string n = lower(file.filename().string());
+  auto ends = [&](const std::string& e) { return n.size() >= e.size() && n.compare(n.size() - e.size(), e.size(), e) == 0; };
+  if (ends(".nii") || ends(".nii.gz") || ends(".hdr") || ends(".img")) return loadNifti(file);
+  if (ends(".nrrd") || ends(".nhdr")) return loadNrrd(file);
+  if (ends(".json")) return loadRawWithSidecar(file);
+  return Error(file.string(), "", "unknown volume format (expected .nii, .nii.gz, .nrrd, .nhdr, or a .json sidecar for raw data)");
+}
+
+// ---------------------------------------------------------------- writers
+
+namespace {
+std::vector<unsigned char> encode(const VolumeGrid& g, VoxelType type) {
+  const size_t bytes = bytesOf(type);
+  std::vector<unsigned char> out(g.voxelCount() * bytes);
+  for (size_t i = 0; i < g.voxelCount(); ++i) {
+    const float v = g.values()[i];
+    switch (type) {
+      case VoxelType::UInt8: out[i] = uint8_t(std::clamp(std::lround(v), 0L, 255L)); break;
+      case VoxelType::UInt16: {
+        const uint16_t s = uint16_t(std::clamp(std::lround(v), 0L, 65535L));
+        std::memcpy(&out[i * 2], &s, 2);
+        break;
+      }
+      case VoxelType::Int16: {
+        const int16_t s = int16_t(std::clamp(std::lround(v), -32768L, 32767L));
+        std::memcpy(&out[i * 2], &s, 2);
+        break;
+      }
+      case VoxelType::Float32: std::memcpy(&out[i * 4], &v, 4); break;
+    }
+  }
+  return out;
+}
+}  // namespace
+
+Status writeNrrd(const VolumeGrid& g, const fs::path& file, bool gzip, VoxelType type) {
+  std::vector<unsigned char> data = encode(g, type);
+  if (gzip) {
+    uLongf size = compressBound(uLong(data.size())) + 32;
+    std::vector<unsigned char> z(size);
+    z_stream s{};
+    deflateInit2(&s, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);  // gzip wrapper
+    s.next_in = data.data();
+    s.avail_in = unsigned(data.size());
+    s.next_out = z.data();
+    s.avail_out = unsigned(z.size());
+    deflate(&s, Z_FINISH);
+    z.resize(s.total_out);
+    deflateEnd(&s);
+    data = std::move(z);
+  }
+  std::ofstream out(file, std::ios::binary);
+  if (!out) return Error(file.string(), "", "cannot open for writing");
+  const char* tn = type == VoxelType::UInt8 ? "uchar" : type == VoxelType::UInt16 ? "ushort" : type == VoxelType::Int16 ? "short" : "float";
+  const vec3 mm = g.spacing() * 1000.0f;
+  out << "NRRD0004\n# written by nimbus\ntype: " << tn << "\ndimension: 3\nsizes: " << g.dims().x << " " << g.dims().y
+      << " " << g.dims().z << "\nspacings: " << mm.x << " " << mm.y << " " << mm.z << "\nendian: little\nencoding: "
+      << (gzip ? "gzip" : "raw") << "\n\n";
+  out.write(reinterpret_cast<const char*>(data.data()), std::streamsize(data.size()));
+  if (!out) return Error(file.string(), "", "write failed");
+  return Ok{};
+}
+
+Status writeRawWithSidecar(const VolumeGrid& g, const fs::path& sidecar, VoxelType type) {
+  fs::path raw = sidecar;
+  raw.replace_extension(".raw");
+  const std::vector<unsigned char> data = encode(g, type);
+  {
+    std::ofstream out(raw, std::ios::binary);
+    if (!out) return Error(raw.string(), "", "cannot open for writing");
+    out.write(reinterpret_cast<const char*>(data.data()), std::streamsize(data.size()));
+  }
+  nlohmann::json j;
+  j["file"] = raw.filename().string();
+  j["dims"] = {g.dims().x, g.dims().y, g.dims().z};
+  j["type"] = voxelTypeName(type);
+  j["endian"] = "little";
+  const vec3 mm = g.spacing() * 1000.0f;
+  j["spacing"] = {mm.x, mm.y, mm.z};
+  j["units"] = "mm";
+  std::ofstream out(sidecar);
+  if (!out) return Error(sidecar.string(), "", "cannot open for writing");
+  out << j.dump(2) << "\n";
+  return Ok{};
+}
+
+fs::path mricronTemplate(const std::string& name) {
+  for (const char* dir : {"/usr/share/mricron/templates", "/usr/lib/mricron/templates"}) {
+    const fs::path p = fs::path(dir) / name;
+    std::error_code ec;
+    if (fs::is_regular_file(p, ec)) return p;
+  }
+  return {};
+}
+
+}  // namespace nimbus

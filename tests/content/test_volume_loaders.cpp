@@ -1,0 +1,169 @@
+// Volume loaders: real data (Debian's mricron-data), round trips through the
+// writers, and a table of bad files that must give clear errors.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <zlib.h>
+
+#include "nimbus/content/phantoms.h"
+#include "nimbus/content/volume_loaders.h"
+#include "nimbus/engine/log.h"
+#include "test_support.h"
+
+namespace nimbus {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(VolumeLoaders, LoadsColin27FromMricronData) {
+  const fs::path ch2 = mricronTemplate("ch2.nii.gz");
+  ASSERT_FALSE(ch2.empty()) << "the Debian package mricron-data is needed (scripts/setup.sh installs it)";
+  auto g = loadVolume(ch2);
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  EXPECT_EQ((*g)->dims(), glm::ivec3(181, 217, 181));
+  EXPECT_EQ((*g)->sourceType(), VoxelType::UInt8);
+  EXPECT_NEAR((*g)->spacing().x, 0.001f, 1e-9f);  // 1 mm
+  EXPECT_EQ((*g)->minValue(), 0.0f);
+  EXPECT_GT((*g)->maxValue(), 100.0f);
+  // The centre of the brain is not background.
+  EXPECT_GT((*g)->at(90, 108, 90), 20.0f);
+  auto better = loadVolume(mricronTemplate("ch2better.nii.gz"));
+  ASSERT_TRUE(better.ok()) << better.error().format();
+  EXPECT_GT((*better)->dims().x, 100);
+  EXPECT_GT((*better)->maxValue(), (*better)->minValue());
+}
+
+TEST(VolumeLoaders, NrrdAndRawRoundTrips) {
+  auto g = makeSheppLogan(17);
+  for (float& v : g->values()) v = std::round(v * 200.0f);  // exact in every type
+  const auto dir = test::outputDir("volume_roundtrip");
+  for (VoxelType t : {VoxelType::UInt8, VoxelType::UInt16, VoxelType::Int16, VoxelType::Float32}) {
+    for (bool gz : {false, true}) {
+      const fs::path f = dir / (std::string("v_") + voxelTypeName(t) + (gz ? "_gz" : "") + ".nrrd");
+      ASSERT_TRUE(writeNrrd(*g, f, gz, t).ok());
+      auto back = loadVolume(f);
+      ASSERT_TRUE(back.ok()) << back.error().format();
+      EXPECT_EQ((*back)->values(), g->values()) << f;
+      EXPECT_NEAR((*back)->spacing().x, g->spacing().x, 1e-7f);
+    }
+    const fs::path side = dir / (std::string("v_") + voxelTypeName(t) + ".json");
+    ASSERT_TRUE(writeRawWithSidecar(*g, side, t).ok());
+    auto back = loadVolume(side);
+    ASSERT_TRUE(back.ok()) << back.error().format();
+    EXPECT_EQ((*back)->values(), g->values());
+  }
+}
+
+TEST(VolumeLoaders, DetachedNrrdAndBigEndian) {
+  const auto dir = test::outputDir("volume_detached");
+  const uint16_t be[8] = {0x0100, 0x0200, 0x0300, 0x0400, 0x0500, 0x0600, 0x0700, 0x0800};  // 1..8 big-endian
+  {
+    std::ofstream raw(dir / "d.raw", std::ios::binary);
+    raw.write(reinterpret_cast<const char*>(be), sizeof be);
+  }
+  test::writeFile(dir / "d.nhdr", "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 2 2 2\nendian: big\nencoding: raw\n"
+                                  "space directions: (2,0,0) (0,2,0) (0,0,3)\ndata file: d.raw\n");
+  auto g = loadVolume(dir / "d.nhdr");
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  EXPECT_EQ((*g)->at(1, 1, 1), 8.0f);
+  EXPECT_NEAR((*g)->spacing().z, 0.003f, 1e-9f);
+}
+
+TEST(VolumeLoaders, NonFiniteVoxelsAreReportedAndReplaced) {
+  auto g = makeSpherePhantom(8);
+  g->values()[3] = NAN;
+  g->values()[5] = INFINITY;
+  const auto dir = test::outputDir("volume_nan");
+  ASSERT_TRUE(writeNrrd(*g, dir / "nan.nrrd", false, VoxelType::Float32).ok());
+  std::vector<std::string> messages;
+  const LogSink previous = setLogSink([&](LogLevel, const std::string& m) { messages.push_back(m); });
+  auto back = loadVolume(dir / "nan.nrrd");
+  setLogSink(previous);
+  ASSERT_TRUE(back.ok());
+  ASSERT_EQ(messages.size(), 1u);
+  EXPECT_NE(messages[0].find("2 NaN or infinite voxels"), std::string::npos) << messages[0];
+  for (float v : (*back)->values()) EXPECT_TRUE(std::isfinite(v));
+  EXPECT_EQ((*back)->values()[5], (*back)->maxValue());
+}
+
+struct BadFile {
+  std::string name;
+  std::string contents;
+  std::string fragment;
+};
+
+TEST(VolumeLoaders, BadFilesGiveClearErrors) {
+  const auto dir = test::outputDir("volume_bad");
+  std::string gz;
+  {
+    const std::string payload(1000, 'x');
+    uLongf size = compressBound(uLong(payload.size()));
+    std::string z(size, '\0');
+    compress(reinterpret_cast<Bytef*>(z.data()), &size, reinterpret_cast<const Bytef*>(payload.data()), uLong(payload.size()));
+    gz = z.substr(0, size / 2);  // truncated zlib stream
+  }
+  const std::string head = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 10 10 10\nencoding: raw\n\n";
+  const std::vector<BadFile> cases = {
+      {"short.nrrd", head + std::string(500, 'a'), "data is truncated: 500 bytes, the header's sizes and type need 1000"},
+      {"gz.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 10 10 10\nencoding: gzip\n\n" + gz, "gzip data is"},
+      {"magic.nrrd", "PNG\nhello", "not a NRRD file"},
+      {"type.nrrd", "NRRD0004\ntype: block\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n12345678",
+       "line 2 (type): unsupported type 'block'"},
+      {"enc.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: bzip2\n\n12345678",
+       "encoding 'bzip2' is not supported"},
+      {"huge.nrrd", "NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 100000\nendian: little\nencoding: raw\n\n",
+       "more than the"},
+      {"dim2.nrrd", "NRRD0004\ntype: uchar\ndimension: 2\nsizes: 2 2\nencoding: raw\n\n1234", "need a 3-dimensional volume"},
+      {"endian.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n1234567812345678",
+       "multi-byte types need 'endian: little'"},
+      {"noheader.nrrd", "NRRD0004\ntype: uchar\nsizes: 2 2 2\nencoding: raw\n\n12345678", "missing required field 'dimension'"},
+      {"garbage.nii", std::string(400, '\x07'), "not a readable NIfTI-1 file"},
+      {"mismatch.json", R"({"file": "mismatch.raw", "dims": [4, 4, 4], "type": "uint16"})", "need 128 bytes, but"},
+      {"badtype.json", R"({"file": "mismatch.raw", "dims": [4, 4, 4], "type": "complex"})", "/type: unknown value 'complex'"},
+      {"nodims.json", R"({"file": "mismatch.raw", "type": "uint8"})", "missing key 'dims'"},
+      {"absurd.json", R"({"file": "mismatch.raw", "dims": [100000, 100000, 1000], "type": "uint8"})", "more than the"},
+      {"format.vol", "x", "unknown volume format"},
+  };
+  { std::ofstream(dir / "mismatch.raw", std::ios::binary) << std::string(100, 'z'); }
+  for (const BadFile& c : cases) {
+    test::writeFile(dir / c.name, c.contents);
+    auto r = loadVolume(dir / c.name);
+    ASSERT_FALSE(r.ok()) << c.name;
+    const std::string msg = r.error().format();
+    EXPECT_NE(msg.find(c.fragment), std::string::npos) << c.name << ": expected '" << c.fragment << "' in: " << msg;
+    EXPECT_NE(msg.find(c.name), std::string::npos) << "the message must name the file: " << msg;
+  }
+  // A NIfTI file cut short after its header.
+  const fs::path ch2 = mricronTemplate("ch2.nii.gz");
+  ASSERT_FALSE(ch2.empty());
+  {
+    gzFile in = gzopen(ch2.c_str(), "rb");
+    std::string bytes(400000, '\0');
+    const int n = gzread(in, bytes.data(), unsigned(bytes.size()));
+    gzclose(in);
+    std::ofstream(dir / "cut.nii", std::ios::binary).write(bytes.data(), n);
+  }
+  auto cut = loadVolume(dir / "cut.nii");
+  ASSERT_FALSE(cut.ok());
+  EXPECT_NE(cut.error().format().find("cut.nii: voxel data is truncated"), std::string::npos) << cut.error().format();
+  EXPECT_FALSE(loadVolume(dir / "missing.nrrd").ok());
+}
+
+TEST(Phantoms, KnownValues) {
+  auto s = makeSpherePhantom(33, 0.5f);
+  EXPECT_NEAR(s->at(16, 16, 16), 1.0f, 1e-6f);
+  EXPECT_NEAR(s->at(24, 16, 16), 0.0f, 1e-6f);  // x = 0.5: on the sphere
+  auto ml = makeMarschnerLobb(41);
+  EXPECT_GE(ml->minValue(), 0.0f);
+  EXPECT_LE(ml->maxValue(), 1.0f);
+  EXPECT_NEAR(marschnerLobb(0, 0, 0), (1.0 + 0.25 * 2.0) / 2.5, 1e-12);
+  auto sl = makeSheppLogan(32);
+  EXPECT_NEAR(sl->at(0, 0, 0), 0.0f, 1e-6f);  // outside the head
+  EXPECT_GT(sl->at(16, 16, 16), 0.0f);
+  EXPECT_TRUE(makePhantom("torus", 16).ok());
+  EXPECT_FALSE(makePhantom("cube", 16).ok());
+  EXPECT_FALSE(makePhantom("sphere", 100000).ok());
+}
+
+}  // namespace
+}  // namespace nimbus

@@ -1,0 +1,69 @@
+// A regular grid of scalar samples (a CT/MRI scan, a simulation, a phantom).
+//
+// Samples are stored as float in data units whatever the source type
+// (uint8, uint16, float32 are kept as `sourceType` for messages and
+// presets). Index space: voxel (i, j, k) sits at integer coordinates, x
+// fastest in memory. Volume space (the space an actor's Transform places):
+// index space times `spacing` (metres per voxel), centred on the origin, so
+// the grid spans [-extent/2, extent/2] with extent = (dims - 1) * spacing.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "nimbus/engine/math.h"
+#include "nimbus/engine/result.h"
+
+namespace nimbus {
+
+enum class VoxelType { UInt8, UInt16, Int16, Float32 };
+const char* voxelTypeName(VoxelType t);
+
+class VolumeGrid {
+ public:
+  // Refuses dimensions below 2 or above `kMaxVoxels` in total, before allocating.
+  static constexpr uint64_t kMaxVoxels = uint64_t(1) << 31;  // 8 GiB of floats
+  static Result<std::shared_ptr<VolumeGrid>> create(glm::ivec3 dims, vec3 spacing, VoxelType sourceType,
+                                                    std::string source = "");
+
+  glm::ivec3 dims() const { return dims_; }
+  vec3 spacing() const { return spacing_; }
+  vec3 extent() const { return vec3(dims_ - 1) * spacing_; }  // metres
+  VoxelType sourceType() const { return sourceType_; }
+  const std::string& source() const { return source_; }
+  size_t voxelCount() const { return values_.size(); }
+
+  size_t index(int x, int y, int z) const {
+    return (size_t(z) * size_t(dims_.y) + size_t(y)) * size_t(dims_.x) + size_t(x);
+  }
+  float at(int x, int y, int z) const { return values_[index(x, y, z)]; }
+  float& at(int x, int y, int z) { return values_[index(x, y, z)]; }
+  std::vector<float>& values() { return values_; }
+  const std::vector<float>& values() const { return values_; }
+
+  // Trilinear sample at an index-space position, clamped to the grid.
+  float sample(const vec3& p) const;
+
+  // Finite range of the values; call after filling. Replaces NaN and
+  // infinite voxels by the nearest finite bound (NaN by the minimum) and
+  // returns how many there were, so loaders can report them.
+  size_t finalize();
+  float minValue() const { return min_; }
+  float maxValue() const { return max_; }
+
+  // Volume space <-> index space.
+  vec3 indexToVolume(const vec3& p) const { return p * spacing_ - 0.5f * extent(); }
+  vec3 volumeToIndex(const vec3& p) const { return (p + 0.5f * extent()) / spacing_; }
+
+ private:
+  glm::ivec3 dims_{0};
+  vec3 spacing_{1.0f};
+  VoxelType sourceType_ = VoxelType::Float32;
+  std::string source_;
+  std::vector<float> values_;
+  float min_ = 0.0f, max_ = 0.0f;
+};
+
+}  // namespace nimbus

@@ -1,0 +1,72 @@
+#include "nimbus/volumes/volume_grid.h"
+
+#include <sstream>
+
+namespace nimbus {
+
+const char* voxelTypeName(VoxelType t) {
+  switch (t) {
+    case VoxelType::UInt8: return "uint8";
+    case VoxelType::UInt16: return "uint16";
+    case VoxelType::Int16: return "int16";
+    case VoxelType::Float32: return "float32";
+  }
+  return "?";
+}
+
+Result<std::shared_ptr<VolumeGrid>> VolumeGrid::create(glm::ivec3 dims, vec3 spacing, VoxelType sourceType,
+                                                       std::string source) {
+  std::ostringstream d;
+  d << dims.x << "x" << dims.y << "x" << dims.z;
+  if (dims.x < 2 || dims.y < 2 || dims.z < 2)
+    return Error(source, "", "dimensions " + d.str() + ": each must be at least 2");
+  const uint64_t n = uint64_t(dims.x) * uint64_t(dims.y) * uint64_t(dims.z);
+  if (n > kMaxVoxels)
+    return Error(source, "", "dimensions " + d.str() + " are " + std::to_string(n) + " voxels, more than the " +
+                                 std::to_string(kMaxVoxels) + " this build accepts");
+  if (!(spacing.x > 0 && spacing.y > 0 && spacing.z > 0) || !std::isfinite(spacing.x + spacing.y + spacing.z))
+    return Error(source, "", "voxel spacing must be positive and finite");
+  auto g = std::make_shared<VolumeGrid>();
+  g->dims_ = dims;
+  g->spacing_ = spacing;
+  g->sourceType_ = sourceType;
+  g->source_ = std::move(source);
+  g->values_.assign(size_t(n), 0.0f);
+  return g;
+}
+
+float VolumeGrid::sample(const vec3& p) const {
+  const vec3 maxIndex = vec3(dims_ - 1);
+  const vec3 q = glm::clamp(p, vec3(0.0f), maxIndex);
+  const glm::ivec3 i0 = glm::min(glm::ivec3(q), dims_ - 2);
+  const vec3 f = q - vec3(i0);
+  const size_t sx = 1, sy = size_t(dims_.x), sz = size_t(dims_.x) * size_t(dims_.y);
+  const float* v = &values_[index(i0.x, i0.y, i0.z)];
+  const float c00 = v[0] + f.x * (v[sx] - v[0]);
+  const float c10 = v[sy] + f.x * (v[sy + sx] - v[sy]);
+  const float c01 = v[sz] + f.x * (v[sz + sx] - v[sz]);
+  const float c11 = v[sz + sy] + f.x * (v[sz + sy + sx] - v[sz + sy]);
+  const float c0 = c00 + f.y * (c10 - c00), c1 = c01 + f.y * (c11 - c01);
+  return c0 + f.z * (c1 - c0);
+}
+
+size_t VolumeGrid::finalize() {
+  float lo = INFINITY, hi = -INFINITY;
+  for (float v : values_)
+    if (std::isfinite(v)) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+  if (!std::isfinite(lo)) lo = hi = 0.0f;  // nothing finite at all
+  size_t bad = 0;
+  for (float& v : values_) {
+    if (std::isfinite(v)) continue;
+    ++bad;
+    v = std::isnan(v) ? lo : (v > 0 ? hi : lo);
+  }
+  min_ = lo;
+  max_ = hi;
+  return bad;
+}
+
+}  // namespace nimbus
