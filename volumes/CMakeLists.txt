@@ -3,9 +3,13 @@
 # engine through the functions in module.h; depends on engine only.
 add_nimbus_library(volumes
   SOURCES
+    src/bricks.cpp
+    src/gradients.cpp
     src/module.cpp
     src/preintegration.cpp
     src/transfer_function.cpp
     src/volume_grid.cpp
+    src/volume_medium.cpp
+    src/volume_resources.cpp
   PUBLIC_DEPS nimbus::engine
   PRIVATE_DEPS TBB::tbb)

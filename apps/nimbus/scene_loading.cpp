@@ -1,6 +1,7 @@
 #include "scene_loading.h"
 
 #include "nimbus/content/builtin_scenes.h"
+#include "nimbus/content/volume_loaders.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/terrain/module.h"
 #include "nimbus/volumes/module.h"
@@ -12,7 +13,7 @@ const SceneSchema& sceneSchema() {
     SceneSchema s;
     registerEngineComponents(s);
     registerTerrainComponents(s);
-    registerVolumesComponents(s);
+    registerVolumesComponents(s, openVolumeSource);
     return s;
   }();
   return schema;

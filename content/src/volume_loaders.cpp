@@ -1,5 +1,7 @@
 #include "nimbus/content/volume_loaders.h"
 
+#include "nimbus/content/phantoms.h"
+
 #include <nifti1_io.h>
 #include <zlib.h>
 
@@ -462,6 +464,31 @@ Status writeRawWithSidecar(const VolumeGrid& g, const fs::path& sidecar, VoxelTy
   if (!out) return Error(sidecar.string(), "", "cannot open for writing");
   out << j.dump(2) << "\n";
   return Ok{};
+}
+
+Result<std::shared_ptr<VolumeGrid>> openVolumeSource(const std::string& spec, const fs::path& baseDir) {
+  if (spec.rfind("phantom:", 0) == 0) {
+    std::string name = spec.substr(8);
+    int n = 64;
+    const auto colon = name.find(':');
+    if (colon != std::string::npos) {
+      try {
+        n = std::stoi(name.substr(colon + 1));
+      } catch (...) {
+        return Error(spec, "", "expected phantom:<name>:<size>");
+      }
+      name = name.substr(0, colon);
+    }
+    return makePhantom(name, n);
+  }
+  if (spec.rfind("mricron:", 0) == 0) {
+    const fs::path p = mricronTemplate(spec.substr(8));
+    if (p.empty())
+      return Error(spec, "", "not found: install the Debian package mricron-data (scripts/setup.sh does)");
+    return loadVolume(p);
+  }
+  const fs::path p(spec);
+  return loadVolume(p.is_absolute() ? p : baseDir / p);
 }
 
 fs::path mricronTemplate(const std::string& name) {

@@ -16,7 +16,7 @@ void cameraPathSystem(Registry& registry, const FrameTime& time) {
   });
 }
 
-void extractCamera(const Registry& registry, FrameDescription& frame) {
+void extractCamera(const Registry& registry, FrameDescription& frame, Profiler&) {
   const Entity e = registry.view<Camera, Transform>().front();
   if (!e.valid()) return;
   const Camera& c = registry.get<Camera>(e);
@@ -29,7 +29,7 @@ void extractCamera(const Registry& registry, FrameDescription& frame) {
   frame.camera.farPlane = c.farPlane;
 }
 
-void extractLights(const Registry& registry, FrameDescription& frame) {
+void extractLights(const Registry& registry, FrameDescription& frame, Profiler&) {
   if (const Entity e = registry.view<Sun>().front(); e.valid()) {
     const Sun& s = registry.get<Sun>(e);
     frame.sun.present = true;
@@ -43,7 +43,7 @@ void extractLights(const Registry& registry, FrameDescription& frame) {
   }
 }
 
-void extractMeshes(const Registry& registry, FrameDescription& frame) {
+void extractMeshes(const Registry& registry, FrameDescription& frame, Profiler&) {
   registry.view<Mesh>().each([&](Entity e, const Mesh& m) {
     if (!m.asset || m.asset->instances.empty()) return;
     const Transform* t = registry.tryGet<Transform>(e);
@@ -51,7 +51,7 @@ void extractMeshes(const Registry& registry, FrameDescription& frame) {
   });
 }
 
-void extractHomogeneousMedia(const Registry& registry, FrameDescription& frame) {
+void extractHomogeneousMedia(const Registry& registry, FrameDescription& frame, Profiler&) {
   registry.view<HomogeneousMedium>().each([&](Entity e, const HomogeneousMedium& m) {
     if (m.sigmaT <= 0.0f && m.emission == vec3(0.0f)) return;  // contributes nothing
     const Transform* t = registry.tryGet<Transform>(e);
@@ -86,7 +86,7 @@ FrameDescription Engine::extract(const FrameTime& time, int width, int height, P
   FrameDescription frame;
   frame.frameIndex = time.frameIndex;
   frame.time = time.seconds;
-  for (const auto& [name, fn] : extractors_) fn(registry_, frame);
+  for (const auto& [name, fn] : extractors_) fn(registry_, frame, profiler);
   frame.camera.width = width;
   frame.camera.height = height;
   return frame;

@@ -52,6 +52,7 @@ struct WorkerScratch {
   std::vector<std::vector<MediumSegment>> segments;  // per medium
   std::vector<std::vector<uint32_t>> offsets;        // per medium, per pixel + 1
   std::vector<SegmentSpan> spans;
+  std::vector<uint8_t> mediaOnRay;  // per tile pixel: how many media's bounds the ray meets (capped at 2)
   Compositor compositor;
 };
 
@@ -365,6 +366,25 @@ void Renderer::Impl::renderTile(const FrameDescription& frame, const TileRect& t
     return;
   }
 
+  // Which media each ray meets in front of its surface: a ray that meets
+  // only one lets that medium merge its segments (PixelRay::alone).
+  w.mediaOnRay.assign(n, 0);
+  if (mediaCount > 1) {
+    for (int y = tile.y0; y < tile.y1; ++y) {
+      for (int x = tile.x0; x < tile.x1; ++x) {
+        const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
+        const vec3& dir = w.directions[i];
+        const float tMin = cam.nearT(dir), tMax = std::min(w.hits[i].t, cam.farT(dir));
+        uint8_t count = 0;
+        for (size_t m = 0; m < mediaCount && count < 2; ++m) {
+          float a, b;
+          if (intersectAabb(Ray{cam.position, dir}, frame.media[m]->bounds(), tMin, tMax, a, b)) ++count;
+        }
+        w.mediaOnRay[i] = count;
+      }
+    }
+  }
+
   // Media: each medium's segments for every pixel of the tile, then composite.
   w.segments.resize(mediaCount);
   w.offsets.resize(mediaCount);
@@ -385,7 +405,8 @@ void Renderer::Impl::renderTile(const FrameDescription& frame, const TileRect& t
         const vec3& dir = w.directions[i];
         const float tMin = cam.nearT(dir);
         const float tMax = std::min(w.hits[i].t, cam.farT(dir));
-        frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y}, tMin, tMax, segs);
+        frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y, mediaCount == 1 || w.mediaOnRay[i] <= 1},
+                                 tMin, tMax, segs);
         off[i + 1] = uint32_t(segs.size());
       }
     }

@@ -1,9 +1,206 @@
 #include "nimbus/volumes/module.h"
 
+#include <glm/gtc/matrix_transform.hpp>
+#include <nlohmann/json.hpp>
+
+#include "nimbus/engine/components.h"
+#include "nimbus/volumes/volume_actor.h"
+#include "nimbus/volumes/volume_medium.h"
+
 namespace nimbus {
 
-// The volumes subsystem has no components yet; its issue adds them here.
-void registerVolumesComponents(SceneSchema& /*schema*/) {}
-void registerVolumesSystems(Engine& /*engine*/) {}
+namespace {
+
+const std::vector<std::pair<std::string, VolumeRenderMode>>& modeNames() {
+  static const std::vector<std::pair<std::string, VolumeRenderMode>> names = {
+      {"dvr", VolumeRenderMode::Dvr},   {"isosurface", VolumeRenderMode::Isosurface},
+      {"mixed", VolumeRenderMode::Mixed}, {"mip", VolumeRenderMode::Mip},
+      {"lmip", VolumeRenderMode::Lmip}, {"bubble", VolumeRenderMode::Bubble}};
+  return names;
+}
+
+void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx,
+                      const VolumeSource& source) {
+  VolumeActor a;
+  const size_t before = r.diagnostics().count();
+  // The grid.
+  if (!r.has("volume")) r.error("", "missing key 'volume' (a file, phantom:<name> or mricron:<file>)");
+  if (const auto spec = r.string("volume")) {
+    const std::string key = "volume/" + ctx.resolve(*spec).string();
+    auto it = ctx.assets->shared.find(key);
+    if (it != ctx.assets->shared.end()) {
+      a.grid = std::static_pointer_cast<const VolumeGrid>(it->second);
+    } else {
+      Result<std::shared_ptr<VolumeGrid>> g = source(*spec, ctx.baseDir);
+      if (!g) {
+        for (const Diagnostic& d : g.error().diagnostics()) r.error("volume", d.format());
+      } else {
+        a.grid = *g;
+        ctx.assets->shared[key] = a.grid;
+      }
+    }
+  }
+  // The transfer function: a file, inline points, or a preset mapped onto
+  // the data range unless a range is given.
+  if (r.has("transferFunction")) {
+    if (auto tfr = r.object("transferFunction")) {
+      std::optional<TransferFunction> tf;
+      if (tfr->has("file")) {
+        const std::optional<std::string> file = tfr->string("file");
+        tfr->finish();
+        if (file) {
+          Result<TransferFunction> loaded = loadTransferFunction(ctx.resolve(*file));
+          if (!loaded)
+            for (const Diagnostic& d : loaded.error().diagnostics()) tfr->error("file", d.format());
+          else
+            tf = *loaded;
+        }
+      } else {
+        const bool presetWithoutRange = tfr->has("preset") && !tfr->has("range");
+        tf = readTransferFunction(*tfr);
+        if (tf && presetWithoutRange && a.grid)
+          tf = tf->rescaled(0.0, 1.0, a.grid->minValue(), a.grid->maxValue());
+      }
+      if (tf) a.transferFunction = std::make_shared<TransferFunction>(*tf);
+    }
+  } else if (a.grid) {
+    a.transferFunction = std::make_shared<TransferFunction>(
+        transferFunctionPreset("grey-ramp")->rescaled(0.0, 1.0, a.grid->minValue(), a.grid->maxValue()));
+  }
+  std::vector<std::string> modes;
+  for (const auto& [n, m] : modeNames()) modes.push_back(n);
+  const std::string mode = r.choice("mode", "dvr", modes);
+  for (const auto& [n, m] : modeNames())
+    if (n == mode) a.mode = m;
+  const std::string cls = r.choice("classification", "preintegrated", {"preintegrated", "preintegrated-fast", "post"});
+  a.classification = cls == "post" ? Classification::PostClassified
+                     : cls == "preintegrated-fast" ? Classification::PreintegratedFast
+                                                   : Classification::PreintegratedExact;
+  a.stepVoxels = float(r.numberInRange("step", a.stepVoxels, 0.01, 16.0));
+  a.tableResolution = int(r.integer("tableResolution", a.tableResolution, 2, 4096));
+  a.exactSubdivisions = int(r.integer("exactSubdivisions", a.exactSubdivisions, 1, 64));
+  a.terminationTransmittance = float(r.numberInRange("earlyTermination", a.terminationTransmittance, 0.0, 1.0, false, true));
+  a.emptySpaceSkipping = r.boolean("accelerate", a.emptySpaceSkipping);
+  a.unitDistance = float(r.numberInRange("unitDistance", a.unitDistance, 0.0, 1e9));
+  a.emission = float(r.numberInRange("emission", a.emission, 0.0, 1e9));
+  a.shading = r.boolean("shading", a.shading);
+  const std::string grad = r.choice("gradient", "central", {"central", "regression3", "regression5"});
+  a.gradient = grad == "regression3"   ? GradientEstimator::Regression3
+               : grad == "regression5" ? GradientEstimator::Regression5
+                                       : GradientEstimator::CentralDifferences;
+  a.regressionBlend = float(r.numberInRange("regressionBlend", a.regressionBlend, 0.0, 1.0));
+  a.specular = float(r.numberInRange("specular", a.specular, 0.0, 100.0));
+  r.objects("isosurfaces", [&](JsonObjectReader& iso, size_t) {
+    Isosurface s;
+    if (!iso.has("value")) iso.error("", "missing key 'value'");
+    s.value = float(iso.number("value", s.value));
+    s.color = iso.nonNegativeVec3("color", s.color);
+    s.opacity = float(iso.numberInRange("opacity", s.opacity, 0.0, 1.0));
+    iso.finish();
+    a.isosurfaces.push_back(s);
+  });
+  if (a.isosurfaces.size() > 4) r.error("isosurfaces", "at most 4 isosurfaces");
+  a.lmipThreshold = float(r.number("lmipThreshold", a.grid ? 0.5 * (a.grid->minValue() + a.grid->maxValue()) : 0.5));
+  a.bubbleOpacity = float(r.numberInRange("bubbleOpacity", a.bubbleOpacity, 0.0, 1e6));
+  a.bubbleIsosurface = r.boolean("bubbleIsosurface", a.bubbleIsosurface);
+  r.objects("cuttingPlanes", [&](JsonObjectReader& c, size_t) {
+    CuttingPlane p;
+    p.normal = c.vec3Value("normal", p.normal);
+    if (glm::length(p.normal) < 1e-6f) c.error("normal", "must not be the zero vector");
+    p.offset = float(c.number("offset", p.offset));
+    c.finish();
+    a.cuttingPlanes.push_back(p);
+  });
+  if ((a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed) && a.isosurfaces.empty() &&
+      r.diagnostics().count() == before)
+    r.error("isosurfaces", "mode '" + mode + "' needs at least one isosurface");
+  if (a.mode == VolumeRenderMode::Bubble && a.bubbleIsosurface && a.isosurfaces.empty() && a.grid)
+    a.isosurfaces.push_back(Isosurface{0.5f * (a.grid->minValue() + a.grid->maxValue()), vec3(0.9f), 1.0f});
+  r.finish();
+  if (r.diagnostics().count() == before && a.grid && a.transferFunction) reg.emplace<VolumeActor>(e, std::move(a));
+}
+
+bool usesTable(const VolumeActor& a) {
+  return (a.mode == VolumeRenderMode::Dvr || a.mode == VolumeRenderMode::Mixed) &&
+         a.classification != Classification::PostClassified;
+}
+
+bool needsGradients(const VolumeActor& a) {
+  return a.shading || a.gradient != GradientEstimator::CentralDifferences || a.mode == VolumeRenderMode::Isosurface ||
+         a.mode == VolumeRenderMode::Mixed || a.mode == VolumeRenderMode::Bubble;
+}
+
+}  // namespace
+
+void registerVolumesComponents(SceneSchema& schema, VolumeSource source) {
+  schema.add("volumeActor",
+             "volume (file | phantom:<name> | mricron:<file>), transferFunction, mode (dvr, isosurface, mixed, mip, "
+             "lmip, bubble), classification, step, shading, gradient, isosurfaces, cuttingPlanes, ...",
+             [source](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
+               parseVolumeActor(r, reg, e, ctx, source);
+             });
+}
+
+std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
+  auto resources = std::make_shared<VolumeResources>();
+  engine.addExtractor("volumeActors", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {
+    resources->beginFrame();
+    const auto view = registry.view<VolumeActor>();
+    if (view.empty()) return;
+    const VolumeRenderOptions* options = registry.findContext<VolumeRenderOptions>();
+    view.each([&](Entity e, const VolumeActor& a) {
+      if (!a.grid || !a.transferFunction) return;
+      VolumeFrameData d;
+      d.actor = a;
+      d.reference = options && options->reference;
+      const Transform* t = registry.tryGet<Transform>(e);
+      const mat4 placement = t ? t->matrix() : mat4(1.0f);
+      const VolumeGrid& grid = *a.grid;
+      d.worldFromIndex = placement * glm::translate(mat4(1.0f), -0.5f * grid.extent()) * glm::scale(mat4(1.0f), grid.spacing());
+      d.voxelWorld = INFINITY;
+      for (int axis = 0; axis < 3; ++axis) d.voxelWorld = std::min(d.voxelWorld, glm::length(vec3(d.worldFromIndex[axis])));
+      if (!(d.voxelWorld > 0.0f) || !std::isfinite(d.voxelWorld)) return;  // degenerate placement
+      d.stepWorld = a.stepVoxels * d.voxelWorld;
+      d.unitDistance = a.unitDistance > 0.0f ? a.unitDistance : d.voxelWorld;
+      d.sun = frame.sun;
+      d.sky = frame.sky;
+      const TransferFunction& tf = *a.transferFunction;
+      if (usesTable(a) && !d.reference) {
+        PreintegrationParams p;
+        p.resolution = a.tableResolution;
+        p.valueMin = grid.minValue();
+        p.valueMax = grid.maxValue();
+        p.method = a.classification == Classification::PreintegratedExact ? PreintegrationMethod::Exact
+                                                                          : PreintegrationMethod::Fast;
+        p.exactSubdivisions = a.exactSubdivisions;
+        d.table = resources->table(tf, p, double(d.stepWorld) / double(d.unitDistance), profiler);
+      }
+      if (needsGradients(a)) d.gradients = resources->gradients(a.grid, a.gradient, profiler);
+      const bool ray = a.mode == VolumeRenderMode::Dvr || a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed;
+      if (a.emptySpaceSkipping && !d.reference && ray) {
+        d.bricks = resources->bricks(a.grid, profiler);
+        std::shared_ptr<const std::vector<uint8_t>> dvrEmpty;
+        if (a.mode != VolumeRenderMode::Isosurface) dvrEmpty = resources->emptyBricks(a.grid, tf, d.table, profiler);
+        if (a.mode == VolumeRenderMode::Dvr) {
+          d.emptyBricks = dvrEmpty;
+        } else {
+          // A brick holding an iso value (or, in mixed mode, visible volume) is not empty.
+          auto mask = std::make_shared<std::vector<uint8_t>>(d.bricks->minValue.size(), 1);
+          for (size_t i = 0; i < mask->size(); ++i) {
+            bool e2 = dvrEmpty ? (*dvrEmpty)[i] != 0 : true;
+            for (const Isosurface& iso : a.isosurfaces)
+              if (iso.value >= d.bricks->minValue[i] && iso.value <= d.bricks->maxValue[i]) e2 = false;
+            (*mask)[i] = e2;
+          }
+          d.emptyBricks = mask;
+        }
+      }
+      if (a.emptySpaceSkipping && !d.reference && (a.mode == VolumeRenderMode::Mip || a.mode == VolumeRenderMode::Lmip))
+        d.mipCodes = resources->mipCodes(a.grid, grid.minValue(), grid.maxValue(), profiler);
+      frame.media.push_back(std::make_unique<VolumeMedium>(std::move(d)));
+    });
+  });
+  return resources;
+}
 
 }  // namespace nimbus

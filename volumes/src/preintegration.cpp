@@ -30,6 +30,8 @@ PreintegrationTable2D PreintegrationTable2D::build(const TransferFunction& tf, c
   t.n_ = params.resolution;
   t.step_ = (t.params_.valueMax - t.params_.valueMin) / double(t.n_ - 1);
   t.invStep_ = 1.0 / t.step_;
+  t.invStepF_ = float(t.invStep_);
+  t.minValueF_ = float(t.params_.valueMin);
   t.length_ = length;
   t.entries_.assign(size_t(t.n_) * size_t(t.n_), PreintegratedSample{});
   if (params.method == PreintegrationMethod::Exact) {
@@ -175,18 +177,19 @@ void PreintegrationTable2D::computeEntries(const TransferFunction& tf, double lo
 }
 
 PreintegratedSample PreintegrationTable2D::lookup(float sf, float sb) const {
-  const double maxIndex = double(n_ - 1);
-  const double x = std::clamp((double(sf) - params_.valueMin) * invStep_, 0.0, maxIndex);
-  const double y = std::clamp((double(sb) - params_.valueMin) * invStep_, 0.0, maxIndex);
+  // Float arithmetic: this runs once per ray step.
+  const float maxIndex = float(n_ - 1);
+  const float x = std::clamp((sf - minValueF_) * invStepF_, 0.0f, maxIndex);
+  const float y = std::clamp((sb - minValueF_) * invStepF_, 0.0f, maxIndex);
   const int i0 = std::min(int(x), n_ - 2), j0 = std::min(int(y), n_ - 2);
-  const float fx = float(x - i0), fy = float(y - j0);
-  const PreintegratedSample& a = entry(i0, j0);
-  const PreintegratedSample& b = entry(i0, j0 + 1);
-  const PreintegratedSample& c = entry(i0 + 1, j0);
-  const PreintegratedSample& e = entry(i0 + 1, j0 + 1);
+  const float fx = x - float(i0), fy = y - float(j0);
+  const PreintegratedSample* row0 = &entries_[size_t(i0) * size_t(n_) + size_t(j0)];
+  const PreintegratedSample* row1 = row0 + n_;
+  const float w00 = (1.0f - fx) * (1.0f - fy), w01 = (1.0f - fx) * fy, w10 = fx * (1.0f - fy), w11 = fx * fy;
   PreintegratedSample out;
-  out.color = glm::mix(glm::mix(a.color, b.color, fy), glm::mix(c.color, e.color, fy), fx);
-  out.opticalDepth = glm::mix(glm::mix(a.opticalDepth, b.opticalDepth, fy), glm::mix(c.opticalDepth, e.opticalDepth, fy), fx);
+  out.color = w00 * row0[0].color + w01 * row0[1].color + w10 * row1[0].color + w11 * row1[1].color;
+  out.opticalDepth = w00 * row0[0].opticalDepth + w01 * row0[1].opticalDepth + w10 * row1[0].opticalDepth +
+                     w11 * row1[1].opticalDepth;
   return out;
 }
 

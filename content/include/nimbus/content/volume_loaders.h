@@ -34,6 +34,11 @@ Result<std::shared_ptr<VolumeGrid>> loadRawWithSidecar(const std::filesystem::pa
 Status writeNrrd(const VolumeGrid& grid, const std::filesystem::path& file, bool gzip, VoxelType type);
 Status writeRawWithSidecar(const VolumeGrid& grid, const std::filesystem::path& sidecar, VoxelType type);
 
+// What a scene's "volume" names: a file (relative to baseDir), "phantom:<name>"
+// or "phantom:<name>:<n>" (n^3 voxels, default 64), or "mricron:<file>" (a
+// template of Debian's mricron-data). Plugs into registerVolumesComponents.
+Result<std::shared_ptr<VolumeGrid>> openVolumeSource(const std::string& spec, const std::filesystem::path& baseDir);
+
 // The MRI volumes of Debian's mricron-data, when that package is installed.
 std::filesystem::path mricronTemplate(const std::string& name);  // e.g. "ch2.nii.gz"; empty when absent
 

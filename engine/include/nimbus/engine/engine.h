@@ -22,8 +22,10 @@ namespace nimbus {
 
 class Engine {
  public:
-  // fn appends what rendering needs from the registry to the frame.
-  using Extractor = std::function<void(const Registry&, FrameDescription&)>;
+  // fn appends what rendering needs from the registry to the frame. Derived
+  // data it builds (tables, acceleration structures) is reported with
+  // profiler.built(...).
+  using Extractor = std::function<void(const Registry&, FrameDescription&, Profiler&)>;
 
   // Registers the engine's own systems (camera path playback) and extractors
   // (camera, sun and sky, meshes, homogeneous media).

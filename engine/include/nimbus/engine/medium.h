@@ -50,6 +50,10 @@ struct PixelRay {
   Ray ray;
   int x = 0;  // pixel coordinates
   int y = 0;
+  // True when no other medium's bounds meet this ray before the surface: the
+  // medium may then merge its segments into fewer (exactly, by compositing
+  // them front to back), since nothing will be interleaved with them.
+  bool alone = false;
 };
 
 class Medium {

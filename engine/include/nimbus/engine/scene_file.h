@@ -30,6 +30,8 @@ namespace nimbus {
 // loaded once).
 struct SceneAssets {
   std::map<std::string, std::shared_ptr<const MeshAsset>> meshes;  // by canonical path
+  // Subsystems' assets (volumes, height maps), by a key of their choosing.
+  std::map<std::string, std::shared_ptr<const void>> shared;
 };
 
 struct SceneLoadContext {

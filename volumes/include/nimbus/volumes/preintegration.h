@@ -75,6 +75,7 @@ class PreintegrationTable2D {
   double step_ = 0.0;
   double length_ = 0.0;
   double invStep_ = 0.0;
+  float invStepF_ = 0.0f, minValueF_ = 0.0f;
   std::vector<PreintegratedSample> entries_;
   // Exact method: per fine piece, mean extinction and emission (kept for update()).
   std::vector<double> pieceSigma_;

@@ -1,0 +1,115 @@
+// Volume actors on the real MRI volume of Debian's mricron-data (ch2.nii.gz,
+// 181x217x181) at 512x512: ms per frame (median over an orbit of 8 views)
+// per render mode, 1 and 2 threads, samples per second, and the speed-up
+// from the accelerations. Run:
+//   build/bin/nimbus_bench --benchmark_filter=Volume --benchmark_repetitions=3
+#include <benchmark/benchmark.h>
+
+#include "nimbus/content/volume_loaders.h"
+#include "nimbus/engine/components.h"
+#include "nimbus/engine/renderer.h"
+#include "nimbus/volumes/module.h"
+#include "nimbus/volumes/volume_actor.h"
+#include "nimbus/volumes/volume_medium.h"
+
+namespace nimbus {
+namespace {
+
+std::shared_ptr<const VolumeGrid> colin() {
+  static std::shared_ptr<const VolumeGrid> grid = [] {
+    auto g = loadVolume(mricronTemplate("ch2.nii.gz"));
+    return g.ok() ? std::shared_ptr<const VolumeGrid>(*g) : nullptr;
+  }();
+  return grid;
+}
+
+enum Mode { kDvr, kShaded, kMip, kIso, kBubble, kMixed, kLmip };
+
+Registry headScene(Mode mode, bool accelerate) {
+  Registry r;
+  const Entity cam = r.create();
+  r.emplace<Transform>(cam, Transform{vec3(0, 0, 0.42f), quat(1, 0, 0, 0), vec3(1)});
+  r.emplace<Camera>(cam, Camera{35.0f, 0.01f, 10.0f});
+  r.emplace<Sun>(r.create(), Sun{});
+  r.emplace<Sky>(r.create(), Sky{});
+  const Entity head = r.create();
+  r.emplace<Transform>(head, Transform{vec3(0), glm::angleAxis(glm::radians(-90.0f), vec3(1, 0, 0)), vec3(1)});
+  VolumeActor a;
+  a.grid = colin();
+  const auto g = a.grid;
+  a.transferFunction = std::make_shared<TransferFunction>(
+      transferFunctionPreset("mri-head")->rescaled(0, 1, g->minValue(), g->maxValue()));
+  a.emptySpaceSkipping = accelerate;
+  if (!accelerate) a.terminationTransmittance = 0.0f;
+  const float mid = 0.45f * g->maxValue();
+  switch (mode) {
+    case kDvr: break;
+    case kShaded: a.shading = true; break;
+    case kMip: a.mode = VolumeRenderMode::Mip; break;
+    case kLmip: a.mode = VolumeRenderMode::Lmip; a.lmipThreshold = mid; break;
+    case kIso: a.mode = VolumeRenderMode::Isosurface; a.isosurfaces = {{mid, vec3(0.9f, 0.8f, 0.7f), 1.0f}}; break;
+    case kMixed: a.mode = VolumeRenderMode::Mixed; a.isosurfaces = {{mid, vec3(0.9f, 0.8f, 0.7f), 1.0f}}; break;
+    case kBubble: a.mode = VolumeRenderMode::Bubble; a.isosurfaces = {{0.7f * g->maxValue(), vec3(0.9f), 1.0f}}; break;
+  }
+  r.emplace<VolumeActor>(head, a);
+  return r;
+}
+
+// args: mode, threads, accelerate
+void BM_VolumeColin(benchmark::State& state) {
+  if (!colin()) {
+    state.SkipWithError("mricron-data is not installed");
+    return;
+  }
+  Engine engine(headScene(Mode(state.range(0)), state.range(2) != 0));
+  registerVolumesSystems(engine);
+  RenderSettings s;
+  s.threads = int(state.range(1));
+  Renderer renderer(s);
+  FrameImage image;
+  std::vector<double> ms;
+  uint64_t samples = 0;
+  double seconds = 0.0;
+  auto frame = [&](int i) {
+    Transform& cam = engine.registry().get<Transform>(engine.registry().view<Camera>().front());
+    const float a = glm::radians(45.0f * float(i));
+    cam.position = 0.42f * vec3(std::sin(a), 0.15f, std::cos(a));
+    cam.rotation = lookAtRotation(cam.position, vec3(0));
+    Profiler p;
+    p.beginFrame(0, 0);
+    FrameDescription f = engine.extract(FrameTime{}, 512, 512, p);
+    const auto start = std::chrono::steady_clock::now();
+    (void)renderer.render(f, image, p);
+    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    p.endFrame();
+    for (const auto& m : f.media)
+      if (auto* v = dynamic_cast<const VolumeMedium*>(m.get())) samples += v->samplesTaken();
+    return t;
+  };
+  frame(0);  // derived data built before timing
+  samples = 0;
+  for (auto _ : state) {
+    for (int i = 0; i < 8; ++i) {
+      const double t = frame(i);
+      ms.push_back(t * 1e3);
+      seconds += t;
+    }
+  }
+  std::sort(ms.begin(), ms.end());
+  state.counters["frame_median_ms"] = ms[ms.size() / 2];
+  state.counters["fps"] = 1000.0 / ms[ms.size() / 2];
+  state.counters["Msamples_per_s"] = double(samples) * 1e-6 / seconds;
+}
+BENCHMARK(BM_VolumeColin)
+    ->ArgNames({"mode", "threads", "accel"})
+    ->Args({kDvr, 1, 1})->Args({kDvr, 2, 1})->Args({kDvr, 2, 0})
+    ->Args({kShaded, 1, 1})->Args({kShaded, 2, 1})
+    ->Args({kMip, 2, 0})->Args({kMip, 2, 1})->Args({kLmip, 2, 1})
+    ->Args({kIso, 2, 1})->Args({kIso, 2, 0})->Args({kMixed, 2, 1})
+    ->Args({kBubble, 2, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
+
+}  // namespace
+}  // namespace nimbus

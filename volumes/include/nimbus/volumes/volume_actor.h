@@ -1,0 +1,80 @@
+// The VolumeActor component: a regular grid placed in the scene by the
+// entity's Transform, with a transfer function and a render mode. Plain
+// data; the volumes systems derive what rendering needs (tables, gradients,
+// bricks, codes) on first use and share it between actors and frames.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "nimbus/engine/math.h"
+#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/volumes/volume_grid.h"
+
+namespace nimbus {
+
+enum class VolumeRenderMode {
+  Dvr,         // emission-absorption ray casting (classification below)
+  Isosurface,  // shaded isosurfaces only
+  Mixed,       // isosurfaces inside semi-transparent DVR
+  Mip,         // maximum intensity projection
+  Lmip,        // local MIP: the first local maximum above lmipThreshold
+  Bubble,      // the bubble model of paper 000
+  ShearWarp,   // binary shear-warp preview (paper 000, parallel projection)
+  IsoVisible,  // isosurface display from visibility-preprocessed voxels (000)
+};
+
+enum class Classification {
+  PreintegratedExact,  // self-attenuated pre-integration table (001)
+  PreintegratedFast,   // Eqs. 8-10 of 001
+  PostClassified,      // sample, classify, opacity-corrected for the step
+};
+
+enum class GradientEstimator {
+  CentralDifferences,
+  Regression3,  // 4D linear regression over the 3^3 neighbourhood (000, Sec. 4.4)
+  Regression5,  // ... over 5^3
+};
+
+struct Isosurface {
+  float value = 0.5f;
+  vec3 color{0.9f};
+  float opacity = 1.0f;  // of the surface layer
+};
+
+struct CuttingPlane {
+  vec3 normal{1.0f, 0.0f, 0.0f};  // volume space; the half-space dot(n, p) > offset is cut away
+  float offset = 0.0f;            // metres, volume space
+};
+
+struct VolumeActor {
+  static constexpr const char* kName = "volumeActor";
+
+  std::shared_ptr<const VolumeGrid> grid;
+  std::shared_ptr<const TransferFunction> transferFunction;
+  VolumeRenderMode mode = VolumeRenderMode::Dvr;
+  Classification classification = Classification::PreintegratedExact;
+
+  // Accuracy knobs.
+  float stepVoxels = 1.0f;        // ray step in units of the smallest voxel size (pre-integration needs few)
+  int tableResolution = 256;      // pre-integration table nodes per axis
+  int exactSubdivisions = 4;      // pieces per node interval of the exact table
+  float terminationTransmittance = 1.0f / 512.0f;  // early ray termination; 0 disables
+  bool emptySpaceSkipping = true;
+
+  // Appearance.
+  float unitDistance = 0.0f;      // metres for the TF's unit opacity; 0: one voxel (smallest spacing x scale)
+  float emission = 1.0f;          // brightness of unshaded DVR (self-lit)
+  bool shading = false;           // Lambert + Blinn-Phong lighting of DVR by the scene's sun and sky
+  GradientEstimator gradient = GradientEstimator::CentralDifferences;
+  float regressionBlend = 0.5f;   // w1 of the regression interpolation f = w1 f1 + (1 - w1) f2; 1 = trilinear
+  float specular = 0.3f;          // Blinn-Phong, exponent 16 (001)
+  std::vector<Isosurface> isosurfaces;
+  float lmipThreshold = 0.5f;     // data value
+  float bubbleOpacity = 0.05f;    // kappa: opacity per unit gradient magnitude per voxel step (000)
+  bool bubbleIsosurface = true;   // the combined model: an opaque shaded isosurface at isosurfaces[0]
+  std::vector<CuttingPlane> cuttingPlanes;
+};
+
+}  // namespace nimbus

@@ -1,0 +1,97 @@
+// The per-frame proxy of a VolumeActor behind the engine's media interface.
+//
+// Ray casting in the volume's index space (the actor's transform is affine,
+// so the ray parameter stays in metres): samples on a lattice of fixed
+// world step from the ray's entry into the grid (clipped by the near plane,
+// the surface depth and the cutting planes), trilinear interpolation, and
+// per mode:
+// - Dvr: one MediumSegment per step from the pre-integration table
+//   (s_front, s_back) or post-classification of the front sample; shading
+//   multiplies each step's colour by Lambert + Blinn-Phong lighting from the
+//   scene's sun and sky with the normal from the chosen gradient estimator.
+// - Isosurface / Mixed: every crossing of an iso value inside a step (front
+//   excluded, back included, so a value on a lattice point is hit once) is a
+//   zero-length layer at its interpolated depth, shaded with the gradient
+//   there; Mixed splits the step's DVR segment around it.
+// - Mip / Lmip: the maximum (or first local maximum above the threshold)
+//   of the lattice samples becomes one layer at its depth, with the TF's
+//   colour and opacity there.
+// - Bubble: absorption only, tau from kappa * |gradient| per voxel step; with
+//   bubbleIsosurface, an opaque shaded layer at the first crossing of
+//   isosurfaces[0] ends the ray (000, Sec. 4.5).
+// Accelerations, each exact against the plain path (tested): empty-space
+// skipping over min/max bricks keyed to the TF (steps wholly inside empty
+// bricks are skipped), the interval-coded MIP, early ray termination (its
+// error bounded by the termination transmittance). When the renderer says
+// the ray meets no other medium, the steps are merged into one segment.
+// The `reference` proxy integrates in double precision with 1/8 of the step,
+// post-classified, without accelerations: the brute-force reference.
+#pragma once
+
+#include <atomic>
+#include <memory>
+
+#include "nimbus/engine/frame.h"
+#include "nimbus/engine/medium.h"
+#include "nimbus/volumes/bricks.h"
+#include "nimbus/volumes/gradients.h"
+#include "nimbus/volumes/preintegration.h"
+#include "nimbus/volumes/volume_actor.h"
+
+namespace nimbus {
+
+struct VolumeFrameData {
+  VolumeActor actor;  // settings (grid and TF pointers included)
+  std::shared_ptr<const PreintegrationTable2D> table;
+  std::shared_ptr<const GradientVolume> gradients;
+  std::shared_ptr<const BrickGrid> bricks;
+  std::shared_ptr<const std::vector<uint8_t>> emptyBricks;
+  std::shared_ptr<const MipCodes> mipCodes;
+  mat4 worldFromIndex{1.0f};
+  float stepWorld = 0.0f;     // metres between lattice points
+  float unitDistance = 1.0f;  // metres of the TF's unit opacity
+  float voxelWorld = 1.0f;    // metres of the smallest voxel edge
+  SunLight sun;
+  SkyModel sky;
+  bool reference = false;
+};
+
+class VolumeMedium final : public Medium {
+ public:
+  explicit VolumeMedium(VolumeFrameData data);
+  std::string_view kind() const override;
+  Aabb bounds() const override { return bounds_; }
+  void prepare(const CameraView& view) override;
+  void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
+
+  const VolumeFrameData& data() const { return data_; }
+  // Samples of the volume taken so far this frame (all threads).
+  uint64_t samplesTaken() const { return samples_.load(std::memory_order_relaxed); }
+
+ private:
+  struct Ray3 {
+    vec3 o, d;  // index space
+  };
+  bool clip(const PixelRay& ray, float tMin, float tMax, Ray3& r, float& t0, float& t1) const;
+  float value(const vec3& p) const;
+  vec3 lighting(const vec3& gradientIndex, const vec3& viewDir, float& specular) const;
+  void nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vector<vec2>& out) const;
+  void marchDvr(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
+  // The hot path: DVR with a pre-integration table and no isosurfaces.
+  void marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
+  void marchMip(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
+  void marchReference(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
+  MediumSegment isoLayer(const Isosurface& iso, float alpha, float t, const vec3& p, const vec3& viewDir) const;
+
+  VolumeFrameData data_;
+  mat4 indexFromWorld_{1.0f};
+  mat3 indexFromWorldLinear_{1.0f};
+  mat3 normalToWorld_{1.0f};
+  Aabb bounds_;
+  vec3 cameraIndex_{0.0f};
+  vec3 cameraWorld_{0.0f};
+  std::vector<vec4> planes_;  // cutting planes in index space: dot(n, p) > w is cut away
+  mutable std::atomic<uint64_t> samples_{0};
+};
+
+}  // namespace nimbus

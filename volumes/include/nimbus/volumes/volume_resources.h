@@ -1,0 +1,57 @@
+// Derived data of volume actors, built on first use, shared between actors
+// and frames, and dropped when no actor has used it for a frame: a scene
+// without volume actors builds and holds nothing.
+//
+// Keys: the grid (by identity) and the parameters of each kind of data; the
+// transfer function by content hash. Every build is reported to the
+// profiler with what it was and why ("first use").
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+
+#include "nimbus/engine/profiler.h"
+#include "nimbus/volumes/bricks.h"
+#include "nimbus/volumes/gradients.h"
+#include "nimbus/volumes/preintegration.h"
+
+namespace nimbus {
+
+class VolumeResources {
+ public:
+  std::shared_ptr<const PreintegrationTable2D> table(const TransferFunction& tf, const PreintegrationParams& params,
+                                                     double length, Profiler& profiler);
+  std::shared_ptr<const GradientVolume> gradients(const std::shared_ptr<const VolumeGrid>& grid,
+                                                  GradientEstimator estimator, Profiler& profiler);
+  std::shared_ptr<const BrickGrid> bricks(const std::shared_ptr<const VolumeGrid>& grid, Profiler& profiler);
+  std::shared_ptr<const std::vector<uint8_t>> emptyBricks(const std::shared_ptr<const VolumeGrid>& grid,
+                                                           const TransferFunction& tf,
+                                                           const std::shared_ptr<const PreintegrationTable2D>& table,
+                                                           Profiler& profiler);
+  std::shared_ptr<const MipCodes> mipCodes(const std::shared_ptr<const VolumeGrid>& grid, float low, float high,
+                                           Profiler& profiler);
+
+  // Call once per frame before the extractors use it: drops what the
+  // previous frame did not use.
+  void beginFrame();
+  size_t entryCount() const { return entries_.size(); }
+  size_t bytesHeld() const;
+
+ private:
+  struct Entry {
+    std::shared_ptr<const void> data;
+    std::weak_ptr<const void> owner;  // the grid it was derived from (expired: stale)
+    size_t bytes = 0;
+    uint64_t lastUsed = 0;
+  };
+  template <class T>
+  std::shared_ptr<const T> find(const std::string& key, const std::shared_ptr<const void>& owner);
+  void store(const std::string& key, std::shared_ptr<const void> data, const std::shared_ptr<const void>& owner,
+             size_t bytes);
+
+  std::map<std::string, Entry> entries_;
+  uint64_t frame_ = 0;
+};
+
+}  // namespace nimbus

@@ -1,0 +1,109 @@
+#include "nimbus/volumes/gradients.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace nimbus {
+
+namespace {
+
+struct Tap {
+  int dx, dy, dz;
+  float w;
+};
+
+std::vector<Tap> regressionTaps(int radius) {
+  std::vector<Tap> taps;
+  for (int z = -radius; z <= radius; ++z)
+    for (int y = -radius; y <= radius; ++y)
+      for (int x = -radius; x <= radius; ++x) {
+        const int d2 = x * x + y * y + z * z;
+        if (d2 == 0) continue;  // w13 = 0: the centre is not part of the fit
+        taps.push_back({x, y, z, 1.0f / float(d2)});
+      }
+  return taps;
+}
+
+}  // namespace
+
+std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, GradientEstimator estimator) {
+  auto out = std::make_shared<GradientVolume>();
+  out->estimator = estimator;
+  const glm::ivec3 n = grid.dims();
+  out->dims = n;
+  out->gradient.assign(grid.voxelCount(), vec3(0.0f));
+  auto clampAt = [&](int x, int y, int z) {
+    return grid.at(std::clamp(x, 0, n.x - 1), std::clamp(y, 0, n.y - 1), std::clamp(z, 0, n.z - 1));
+  };
+  if (estimator == GradientEstimator::CentralDifferences) {
+    tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& r) {
+      for (int z = r.begin(); z != r.end(); ++z)
+        for (int y = 0; y < n.y; ++y)
+          for (int x = 0; x < n.x; ++x) {
+            const int xm = std::max(x - 1, 0), xp = std::min(x + 1, n.x - 1);
+            const int ym = std::max(y - 1, 0), yp = std::min(y + 1, n.y - 1);
+            const int zm = std::max(z - 1, 0), zp = std::min(z + 1, n.z - 1);
+            out->gradient[out->index(x, y, z)] = vec3((grid.at(xp, y, z) - grid.at(xm, y, z)) / float(xp - xm),
+                                                      (grid.at(x, yp, z) - grid.at(x, ym, z)) / float(yp - ym),
+                                                      (grid.at(x, y, zp) - grid.at(x, y, zm)) / float(zp - zm));
+          }
+    });
+  } else {
+    const std::vector<Tap> taps = regressionTaps(estimator == GradientEstimator::Regression3 ? 1 : 2);
+    double sumW = 0.0, sumWx2 = 0.0;
+    for (const Tap& t : taps) {
+      sumW += t.w;
+      sumWx2 += t.w * t.dx * t.dx;  // equal for y and z by symmetry
+    }
+    const float wA = float(1.0 / sumWx2), wD = float(1.0 / sumW);
+    out->filtered.assign(grid.voxelCount(), 0.0f);
+    tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& r) {
+      for (int z = r.begin(); z != r.end(); ++z)
+        for (int y = 0; y < n.y; ++y)
+          for (int x = 0; x < n.x; ++x) {
+            vec3 g(0.0f);
+            float d = 0.0f;
+            for (const Tap& t : taps) {
+              const float f = clampAt(x + t.dx, y + t.dy, z + t.dz);
+              g += (t.w * f) * vec3(float(t.dx), float(t.dy), float(t.dz));
+              d += t.w * f;
+            }
+            out->gradient[out->index(x, y, z)] = g * wA;
+            out->filtered[out->index(x, y, z)] = d * wD;
+          }
+    });
+  }
+  float m = 0.0f;
+  for (const vec3& g : out->gradient) m = std::max(m, glm::length(g));
+  out->maxMagnitude = m;
+  return out;
+}
+
+vec3 GradientVolume::sampleGradient(const vec3& p) const {
+  const vec3 q = glm::clamp(p, vec3(0.0f), vec3(dims - 1));
+  const glm::ivec3 i0 = glm::min(glm::ivec3(q), dims - 2);
+  const vec3 f = q - vec3(i0);
+  const size_t sx = 1, sy = size_t(dims.x), sz = size_t(dims.x) * size_t(dims.y);
+  const vec3* v = &gradient[index(i0.x, i0.y, i0.z)];
+  const vec3 c00 = glm::mix(v[0], v[sx], f.x), c10 = glm::mix(v[sy], v[sy + sx], f.x);
+  const vec3 c01 = glm::mix(v[sz], v[sz + sx], f.x), c11 = glm::mix(v[sz + sy], v[sz + sy + sx], f.x);
+  return glm::mix(glm::mix(c00, c10, f.y), glm::mix(c01, c11, f.y), f.z);
+}
+
+float GradientVolume::sampleRegression(const vec3& p, float w1) const {
+  const vec3 q = glm::clamp(p, vec3(0.0f), vec3(dims - 1));
+  const glm::ivec3 i0 = glm::min(glm::ivec3(q), dims - 2);
+  const vec3 f = q - vec3(i0);
+  float f1 = 0.0f, f2 = 0.0f;
+  for (int c = 0; c < 8; ++c) {
+    const glm::ivec3 o((c & 1), (c >> 1) & 1, (c >> 2) & 1);
+    const float w = (o.x ? f.x : 1.0f - f.x) * (o.y ? f.y : 1.0f - f.y) * (o.z ? f.z : 1.0f - f.z);
+    const size_t i = index(i0.x + o.x, i0.y + o.y, i0.z + o.z);
+    f1 += w * filtered[i];
+    // The corner's plane equation D + g . (p - corner), evaluated at the sample.
+    f2 += w * (filtered[i] + glm::dot(gradient[i], f - vec3(o)));
+  }
+  return w1 * f1 + (1.0f - w1) * f2;
+}
+
+}  // namespace nimbus

@@ -1,0 +1,579 @@
+#include "nimbus/volumes/volume_medium.h"
+
+#include <algorithm>
+
+namespace nimbus {
+
+namespace {
+
+// Where segments go: straight out, or, when the ray is the medium's alone,
+// composited front to back into one segment (exact: nothing else will be
+// interleaved). Also tracks the medium's own transmittance for early ray
+// termination.
+class Emitter {
+ public:
+  Emitter(std::vector<MediumSegment>& out, bool merge) : out_(out), merge_(merge) {}
+  ~Emitter() {
+    if (merge_ && started_) {
+      merged_.radiance = vec3(radiance_);
+      merged_.opticalDepth = float(std::min(depth_, 1.0e30));
+      out_.push_back(merged_);
+    }
+  }
+  void emit(const MediumSegment& s) {
+    if (s.opticalDepth <= 0.0f && s.radiance == vec3(0.0f)) return;  // contributes nothing
+    if (merge_) {
+      if (!started_) {
+        started_ = true;
+        merged_.tNear = s.tNear;
+      }
+      merged_.tFar = s.tFar;
+      radiance_ += double(transmittance_) * dvec3(s.radiance);
+      depth_ += s.opticalDepth;
+    } else {
+      out_.push_back(s);
+    }
+    transmittance_ *= std::exp(-s.opticalDepth);  // float exp: only used for termination and merging
+  }
+  float transmittance() const { return transmittance_; }
+
+ private:
+  std::vector<MediumSegment>& out_;
+  bool merge_;
+  bool started_ = false;
+  MediumSegment merged_;
+  dvec3 radiance_{0.0};
+  double depth_ = 0.0;
+  float transmittance_ = 1.0f;
+};
+
+float opticalDepthOfAlpha(float alpha) { return float(-std::log1p(-std::min(double(alpha), TransferFunction::kMaxAlpha))); }
+
+}  // namespace
+
+VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
+  indexFromWorld_ = glm::inverse(data_.worldFromIndex);
+  indexFromWorldLinear_ = mat3(indexFromWorld_);
+  normalToWorld_ = glm::transpose(indexFromWorldLinear_);  // gradients are covectors
+  const VolumeGrid& g = *data_.actor.grid;
+  bounds_ = transformAabb(data_.worldFromIndex, Aabb{vec3(0.0f), vec3(g.dims() - 1)});
+  cameraIndex_ = vec3(indexFromWorld_ * vec4(0.0f, 0.0f, 0.0f, 1.0f));
+  for (const CuttingPlane& c : data_.actor.cuttingPlanes) {
+    const vec3 n = glm::normalize(c.normal);
+    // dot(n, p_volume) > offset with p_volume = p_index * spacing - extent / 2.
+    planes_.push_back(vec4(n * g.spacing(), c.offset + glm::dot(n, 0.5f * g.extent())));
+  }
+}
+
+std::string_view VolumeMedium::kind() const {
+  if (data_.reference) return "volumeReference";
+  switch (data_.actor.mode) {
+    case VolumeRenderMode::Dvr: return data_.actor.shading ? "volumeShadedDvr" : "volumeDvr";
+    case VolumeRenderMode::Isosurface: return "volumeIsosurface";
+    case VolumeRenderMode::Mixed: return "volumeMixed";
+    case VolumeRenderMode::Mip: return "volumeMip";
+    case VolumeRenderMode::Lmip: return "volumeLmip";
+    case VolumeRenderMode::Bubble: return "volumeBubble";
+    case VolumeRenderMode::ShearWarp: return "volumeShearWarp";
+    case VolumeRenderMode::IsoVisible: return "volumeIsoVisible";
+  }
+  return "volume";
+}
+
+void VolumeMedium::prepare(const CameraView& view) {
+  cameraWorld_ = view.position;
+  cameraIndex_ = vec3(indexFromWorld_ * vec4(view.position, 1.0f));
+}
+
+bool VolumeMedium::clip(const PixelRay& ray, float tMin, float tMax, Ray3& r, float& t0, float& t1) const {
+  r.o = ray.ray.origin == cameraWorld_ ? cameraIndex_ : vec3(indexFromWorld_ * vec4(ray.ray.origin, 1.0f));
+  r.d = indexFromWorldLinear_ * ray.ray.direction;
+  const Aabb box{vec3(0.0f), vec3(data_.actor.grid->dims() - 1)};
+  if (!intersectAabb(Ray{r.o, r.d}, box, tMin, tMax, t0, t1)) return false;
+  for (const vec4& p : planes_) {
+    const float nd = glm::dot(vec3(p), r.d), no = glm::dot(vec3(p), r.o) - p.w;
+    if (std::abs(nd) < 1e-20f) {
+      if (no > 0.0f) return false;
+      continue;
+    }
+    const float tc = -no / nd;
+    if (nd > 0.0f)
+      t1 = std::min(t1, tc);
+    else
+      t0 = std::max(t0, tc);
+  }
+  return t1 > t0;
+}
+
+float VolumeMedium::value(const vec3& p) const {
+  const GradientVolume* g = data_.gradients.get();
+  if (g && !g->filtered.empty()) return g->sampleRegression(p, data_.actor.regressionBlend);
+  return data_.actor.grid->sample(p);
+}
+
+vec3 VolumeMedium::lighting(const vec3& gradientIndex, const vec3& viewDir, float& specular) const {
+  specular = 0.0f;
+  const float flatWeight = 0.5f;
+  const vec3 flat = (data_.sky.irradiance(-viewDir) + flatWeight * data_.sun.irradiance) * (1.0f / kPi);
+  const float gl = glm::length(gradientIndex);
+  const float gmax = data_.gradients ? data_.gradients->maxMagnitude : 1.0f;
+  // Homogeneous regions have no normal: fade to flat lighting as |g| -> 0.
+  const float w = std::clamp(gl / (0.05f * gmax + 1e-30f), 0.0f, 1.0f);
+  if (w <= 0.0f) return flat;
+  vec3 n = normalToWorld_ * gradientIndex;
+  const float nl = glm::length(n);
+  if (!(nl > 0.0f)) return flat;
+  n /= nl;
+  if (glm::dot(n, viewDir) > 0.0f) n = -n;  // two-sided: face the viewer
+  vec3 e = data_.sky.irradiance(n);
+  if (data_.sun.present) {
+    const vec3& l = data_.sun.directionToSun;
+    e += data_.sun.irradiance * std::max(0.0f, glm::dot(n, l));
+    const vec3 h = glm::normalize(l - viewDir);
+    const float nh = std::max(0.0f, glm::dot(n, h));
+    const float nh2 = nh * nh, nh4 = nh2 * nh2, nh8 = nh4 * nh4;
+    specular = w * data_.actor.specular * nh8 * nh8 * luminance(data_.sun.irradiance) * (1.0f / kPi);  // exponent 16 (001)
+  }
+  return glm::mix(flat, e * (1.0f / kPi), w);
+}
+
+MediumSegment VolumeMedium::isoLayer(const Isosurface& iso, float alpha, float t, const vec3& p,
+                                     const vec3& viewDir) const {
+  const vec3 g = data_.gradients ? data_.gradients->sampleGradient(p) : vec3(0.0f);
+  float spec = 0.0f;
+  const vec3 light = lighting(g, viewDir, spec);
+  alpha = std::clamp(alpha, 0.0f, 1.0f);
+  MediumSegment s;
+  s.tNear = s.tFar = t;
+  s.opticalDepth = opticalDepthOfAlpha(alpha);
+  s.radiance = alpha * (iso.color * light + vec3(spec));
+  return s;
+}
+
+void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vector<vec2>& out) const {
+  out.clear();
+  const BrickGrid& b = *data_.bricks;
+  const std::vector<uint8_t>& empty = *data_.emptyBricks;
+  const float size = float(BrickGrid::kCells);
+  const vec3 p0 = r.o + t0 * r.d;
+  glm::ivec3 cell = glm::clamp(glm::ivec3(glm::floor(p0 / size)), glm::ivec3(0), b.count - 1);
+  glm::ivec3 step;
+  vec3 tNext, tDelta;
+  for (int a = 0; a < 3; ++a) {
+    if (r.d[a] > 0.0f) {
+      step[a] = 1;
+      tNext[a] = (float(cell[a] + 1) * size - r.o[a]) / r.d[a];
+      tDelta[a] = size / r.d[a];
+    } else if (r.d[a] < 0.0f) {
+      step[a] = -1;
+      tNext[a] = (float(cell[a]) * size - r.o[a]) / r.d[a];
+      tDelta[a] = -size / r.d[a];
+    } else {
+      step[a] = 0;
+      tNext[a] = INFINITY;
+      tDelta[a] = INFINITY;
+    }
+  }
+  // Pad the non-empty intervals so that rounding in the traversal can only
+  // keep a step, never skip one that touches a non-empty brick.
+  const float pad = 1e-3f * data_.stepWorld;
+  float t = t0;
+  for (int guard = 0; guard < 100000; ++guard) {
+    const int axis = tNext.x < tNext.y ? (tNext.x < tNext.z ? 0 : 2) : (tNext.y < tNext.z ? 1 : 2);
+    const float tExit = std::min(tNext[axis], t1);
+    if (!empty[b.index(cell.x, cell.y, cell.z)]) {
+      if (!out.empty() && out.back().y >= t - pad)
+        out.back().y = tExit + pad;
+      else
+        out.push_back(vec2(t - pad, tExit + pad));
+    }
+    if (tExit >= t1) break;
+    cell[axis] += step[axis];
+    if (cell[axis] < 0 || cell[axis] >= b.count[axis]) break;
+    t = tExit;
+    tNext[axis] += tDelta[axis];
+  }
+}
+
+void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
+  Ray3 r;
+  float t0, t1;
+  if (!clip(ray, tMin, tMax, r, t0, t1)) return;
+  if (data_.reference) {
+    marchReference(ray, r, t0, t1, out);
+    return;
+  }
+  switch (data_.actor.mode) {
+    case VolumeRenderMode::Mip:
+    case VolumeRenderMode::Lmip: marchMip(ray, r, t0, t1, out); break;
+    case VolumeRenderMode::Dvr:
+      if (data_.table) {
+        marchDvrTable(ray, r, t0, t1, out);
+        break;
+      }
+      [[fallthrough]];
+    default: marchDvr(ray, r, t0, t1, out); break;
+  }
+}
+
+void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float t1,
+                            std::vector<MediumSegment>& out) const {
+  const VolumeActor& a = data_.actor;
+  const float dt = data_.stepWorld;
+  const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
+  thread_local std::vector<vec2> intervals;
+  if (a.emptySpaceSkipping && data_.emptyBricks) {
+    nonEmptyIntervals(r, t0, t1, intervals);
+  } else {
+    intervals.assign(1, vec2(t0, t1));
+  }
+  const bool isoLayers = a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed ||
+                         (a.mode == VolumeRenderMode::Bubble && a.bubbleIsosurface);
+  const bool volumeTerm = a.mode != VolumeRenderMode::Isosurface;
+  const bool bubble = a.mode == VolumeRenderMode::Bubble;
+  const bool shaded = a.shading && data_.gradients && !bubble;
+  const float cut = a.terminationTransmittance;
+  const vec3& dir = ray.ray.direction;
+  const TransferFunction& tf = *a.transferFunction;
+  Emitter emit(out, ray.alone);
+
+  int nextStep = 0;  // steps before this were done
+  uint64_t taken = 0;
+  struct Count {
+    std::atomic<uint64_t>& total;
+    uint64_t& n;
+    ~Count() { total.fetch_add(n, std::memory_order_relaxed); }
+  } count{samples_, taken};
+  for (const vec2& iv : intervals) {
+    const int kBegin = std::max(nextStep, int(std::floor((iv.x - t0) / dt)));
+    const int kEnd = std::min(steps, int(std::ceil((iv.y - t0) / dt)));
+    if (kBegin >= kEnd) continue;
+    float ta = t0 + float(kBegin) * dt;
+    vec3 pa = r.o + ta * r.d;
+    float sa = value(pa);
+    vec3 ga = shaded || bubble ? data_.gradients->sampleGradient(pa) : vec3(0.0f);
+    taken += uint64_t(kEnd - kBegin + 1);
+    for (int k = kBegin; k < kEnd; ++k) {
+      const float tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
+      const vec3 pb = r.o + tb * r.d;
+      const float sb = value(pb);
+      const vec3 gb = shaded || bubble ? data_.gradients->sampleGradient(pb) : vec3(0.0f);
+      const float len = tb - ta;
+
+      // Iso crossings inside this step, front to back (front excluded, back included).
+      float crossIp[4];
+      const Isosurface* crossIso[4];
+      int crossings = 0;
+      if (isoLayers) {
+        const size_t isoCount = bubble ? std::min<size_t>(1, a.isosurfaces.size()) : a.isosurfaces.size();
+        for (size_t i = 0; i < isoCount && crossings < 4; ++i) {
+          const float v = a.isosurfaces[i].value;
+          if ((sa < v && v <= sb) || (sb <= v && v < sa)) {
+            crossIp[crossings] = (v - sa) / (sb - sa);
+            crossIso[crossings] = &a.isosurfaces[i];
+            ++crossings;
+          }
+        }
+        for (int i = 1; i < crossings; ++i)  // insertion sort by depth
+          for (int j = i; j > 0 && crossIp[j] < crossIp[j - 1]; --j) {
+            std::swap(crossIp[j], crossIp[j - 1]);
+            std::swap(crossIso[j], crossIso[j - 1]);
+          }
+      }
+
+      // The volume part of the step, possibly split at the crossings.
+      float from = 0.0f, sFrom = sa;
+      for (int c = 0; c <= crossings; ++c) {
+        const float to = c < crossings ? crossIp[c] : 1.0f;
+        const float sTo = c < crossings ? crossIso[c]->value : sb;
+        const float pieceLen = (to - from) * len;
+        if (volumeTerm && pieceLen > 0.0f) {
+          MediumSegment s;
+          s.tNear = ta + from * len;
+          s.tFar = c < crossings ? ta + to * len : tb;
+          if (bubble) {
+            // Opacity kappa * |grad| per voxel step (000, Eq. 4.20), corrected for the step length.
+            const float gmag = 0.5f * (glm::length(ga) + glm::length(gb));
+            s.opticalDepth = opticalDepthOfAlpha(std::min(a.bubbleOpacity * gmag, 1.0f)) * (pieceLen / data_.voxelWorld);
+          } else if (data_.table) {
+            PreintegratedSample p = data_.table->lookup(sFrom, sTo);
+            // Only the last step and split pieces differ from the table's length.
+            if (std::abs(pieceLen - dt) > 1e-4f * dt) p = adjustLength(p, dt, pieceLen);
+            s.opticalDepth = p.opticalDepth;
+            s.radiance = p.color;
+          } else {
+            const float sigma = float(tf.extinction(sFrom)) / data_.unitDistance;
+            s = homogeneousSegment(s.tNear, s.tFar, sigma, sigma * tf.color(sFrom));
+          }
+          if (!bubble) {
+            if (shaded) {
+              float spec = 0.0f;
+              const vec3 light = lighting(ga + gb, dir, spec);
+              s.radiance = s.radiance * light + vec3(spec * -std::expm1(-s.opticalDepth));
+            } else {
+              s.radiance *= a.emission;
+            }
+          }
+          emit.emit(s);
+        }
+        if (c < crossings) {
+          const float tIso = ta + crossIp[c] * len;
+          // In the bubble model the surface is opaque (the combined model of 000, Sec. 4.5).
+          emit.emit(isoLayer(*crossIso[c], bubble ? 1.0f : crossIso[c]->opacity, tIso, r.o + tIso * r.d, dir));
+          if (bubble) return;  // the combined model: the opaque surface ends the ray
+        }
+        from = c < crossings ? crossIp[c] : 1.0f;
+        sFrom = sTo;
+      }
+      if (cut > 0.0f && emit.transmittance() < cut) return;  // early ray termination
+      ta = tb;
+      pa = pb;
+      sa = sb;
+      ga = gb;
+    }
+    nextStep = kEnd;
+  }
+}
+
+void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1,
+                                 std::vector<MediumSegment>& out) const {
+  // Same lattice, lookups and shading as marchDvr (tested equal), with the
+  // per-step work reduced to one sample, one table lookup and one exp.
+  const VolumeActor& a = data_.actor;
+  const float dt = data_.stepWorld;
+  const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
+  thread_local std::vector<vec2> intervals;
+  if (a.emptySpaceSkipping && data_.emptyBricks)
+    nonEmptyIntervals(r, t0, t1, intervals);
+  else
+    intervals.assign(1, vec2(t0, t1));
+  const bool shaded = a.shading && data_.gradients;
+  const float cut = a.terminationTransmittance;
+  const vec3& dir = ray.ray.direction;
+  const PreintegrationTable2D& table = *data_.table;
+  const bool merge = ray.alone;
+  const bool regression = data_.gradients && !data_.gradients->filtered.empty();
+  const VolumeGrid& grid = *a.grid;
+  auto sampleAt = [&](const vec3& p) { return regression ? value(p) : grid.sample(p); };
+
+  float T = 1.0f;
+  vec3 C(0.0f);
+  double depth = 0.0;
+  float first = -1.0f, last = 0.0f;
+  uint64_t taken = 0;
+  int nextStep = 0;
+  for (const vec2& iv : intervals) {
+    const int kBegin = std::max(nextStep, int(std::floor((iv.x - t0) / dt)));
+    const int kEnd = std::min(steps, int(std::ceil((iv.y - t0) / dt)));
+    if (kBegin >= kEnd) continue;
+    float ta = t0 + float(kBegin) * dt;
+    float sa = sampleAt(r.o + ta * r.d);
+    vec3 ga = shaded ? data_.gradients->sampleGradient(r.o + ta * r.d) : vec3(0.0f);
+    taken += uint64_t(kEnd - kBegin + 1);
+    for (int k = kBegin; k < kEnd; ++k) {
+      const float tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
+      const vec3 pb = r.o + tb * r.d;
+      const float sb = sampleAt(pb);
+      PreintegratedSample p = table.lookup(sa, sb);
+      if (k + 1 == steps && std::abs((tb - ta) - dt) > 1e-4f * dt) p = adjustLength(p, dt, tb - ta);
+      vec3 gb(0.0f);
+      if (shaded) gb = data_.gradients->sampleGradient(pb);
+      if (p.opticalDepth > 0.0f || p.color != vec3(0.0f)) {
+        vec3 radiance;
+        if (shaded) {
+          float spec = 0.0f;
+          const vec3 light = lighting(ga + gb, dir, spec);
+          radiance = p.color * light + vec3(spec * -std::expm1(-p.opticalDepth));
+        } else {
+          radiance = p.color * a.emission;
+        }
+        if (merge) {
+          if (first < 0.0f) first = ta;
+          last = tb;
+          C += T * radiance;
+          depth += p.opticalDepth;
+        } else {
+          out.push_back(MediumSegment{ta, tb, p.opticalDepth, radiance});
+        }
+        T *= std::exp(-p.opticalDepth);
+        if (cut > 0.0f && T < cut) {
+          k = kEnd;
+          nextStep = steps;
+          break;
+        }
+      }
+      ta = tb;
+      sa = sb;
+      ga = gb;
+    }
+    if (nextStep == steps) break;
+    nextStep = kEnd;
+  }
+  samples_.fetch_add(taken, std::memory_order_relaxed);
+  if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});
+}
+
+void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float t1,
+                            std::vector<MediumSegment>& out) const {
+  const VolumeActor& a = data_.actor;
+  const VolumeGrid& grid = *a.grid;
+  const float dt = data_.stepWorld;
+  const int points = std::max(1, int(std::ceil((t1 - t0) / dt))) + 1;  // lattice points t0 .. t1
+  auto tAt = [&](int k) { return k + 1 == points ? t1 : t0 + float(k) * dt; };
+  const glm::ivec3 maxCell = grid.dims() - 2;
+  auto cellOf = [&](const vec3& p) {
+    // The cell VolumeGrid::sample interpolates in.
+    return glm::min(glm::ivec3(glm::clamp(p, vec3(0.0f), vec3(grid.dims() - 1))), maxCell);
+  };
+  const MipCodes* codes = a.emptySpaceSkipping ? data_.mipCodes.get() : nullptr;
+  float best = -INFINITY, bestT = t0;
+
+  auto globalMax = [&](int from) {
+    if (codes) {
+      // Interval-coded MIP (000, Sec. 4.2, exact trilinear variant): the
+      // highest min-code along the ray bounds the maximum from below; only
+      // cells whose max-code reaches it can hold the maximum.
+      int lowerBound = 0;
+      for (int k = from; k < points; ++k) {
+        const glm::ivec3 c = cellOf(r.o + tAt(k) * r.d);
+        lowerBound = std::max(lowerBound, int(codes->code[codes->index(c.x, c.y, c.z)] >> 4));
+      }
+      for (int k = from; k < points; ++k) {
+        const vec3 p = r.o + tAt(k) * r.d;
+        const glm::ivec3 c = cellOf(p);
+        if (int(codes->code[codes->index(c.x, c.y, c.z)] & 15) < lowerBound) continue;
+        const float v = grid.sample(p);
+        if (v > best) best = v, bestT = tAt(k);
+      }
+    } else {
+      for (int k = from; k < points; ++k) {
+        const float v = grid.sample(r.o + tAt(k) * r.d);
+        if (v > best) best = v, bestT = tAt(k);
+      }
+    }
+  };
+
+  if (a.mode == VolumeRenderMode::Lmip) {
+    // The first local maximum above the threshold; rays that never reach it take the global MIP.
+    const float thr = a.lmipThreshold;
+    const int thrCode = codes ? codes->intervalOf(thr) : 0;
+    int k = 0;
+    for (; k < points; ++k) {
+      const vec3 p = r.o + tAt(k) * r.d;
+      if (codes) {
+        const glm::ivec3 c = cellOf(p);
+        if (int(codes->code[codes->index(c.x, c.y, c.z)] & 15) < thrCode) continue;  // this cell stays below thr
+      }
+      const float v = grid.sample(p);
+      if (v >= thr) {
+        best = v;
+        bestT = tAt(k);
+        for (++k; k < points; ++k) {
+          const float w = grid.sample(r.o + tAt(k) * r.d);
+          if (w < best) break;
+          best = w;
+          bestT = tAt(k);
+        }
+        break;
+      }
+    }
+    if (best == -INFINITY) globalMax(0);
+  } else {
+    globalMax(0);
+  }
+  const TransferFunction& tf = *a.transferFunction;
+  const float alpha = float(tf.alpha(best));
+  MediumSegment layer;
+  layer.tNear = layer.tFar = bestT;
+  layer.opticalDepth = opticalDepthOfAlpha(alpha);
+  layer.radiance = alpha * tf.color(best) * a.emission;
+  Emitter emit(out, ray.alone);
+  emit.emit(layer);
+}
+
+void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, float t1,
+                                  std::vector<MediumSegment>& out) const {
+  // Brute force: 8 sub-steps per lattice step, post-classified at each
+  // sub-step's midpoint, integrated in double, no skipping or termination.
+  const VolumeActor& a = data_.actor;
+  const TransferFunction& tf = *a.transferFunction;
+  const double h = double(data_.stepWorld) / 8.0;
+  const int n = std::max(1, int(std::ceil((double(t1) - double(t0)) / h)));
+  const vec3& dir = ray.ray.direction;
+  Emitter emit(out, ray.alone);
+  if (a.mode == VolumeRenderMode::Mip || a.mode == VolumeRenderMode::Lmip) {
+    float best = -INFINITY, bestT = t0;
+    for (int k = 0; k <= n; ++k) {
+      const float t = float(std::min(double(t0) + k * h, double(t1)));
+      const float v = a.grid->sample(r.o + t * r.d);
+      if (v > best) best = v, bestT = t;
+      if (a.mode == VolumeRenderMode::Lmip && best >= a.lmipThreshold && v < best) break;
+    }
+    const float alpha = float(tf.alpha(best));
+    emit.emit(MediumSegment{bestT, bestT, opticalDepthOfAlpha(alpha), alpha * tf.color(best) * a.emission});
+    return;
+  }
+  const bool shaded = a.shading && data_.gradients;
+  double T = 1.0;
+  dvec3 L(0.0);
+  double depth = 0.0;
+  float previous = value(r.o + t0 * r.d);
+  for (int k = 0; k < n; ++k) {
+    const double ta = double(t0) + k * h, tb = std::min(double(t0) + (k + 1) * h, double(t1));
+    const vec3 pb = r.o + float(tb) * r.d;
+    const float sb = value(pb);
+    if (a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed ||
+        (a.mode == VolumeRenderMode::Bubble && a.bubbleIsosurface)) {
+      for (const Isosurface& iso : a.isosurfaces) {
+        if ((previous < iso.value && iso.value <= sb) || (sb <= iso.value && iso.value < previous)) {
+          const float ip = (iso.value - previous) / (sb - previous);
+          const float t = float(ta + ip * (tb - ta));
+          const bool opaque = a.mode == VolumeRenderMode::Bubble;
+          const MediumSegment layer = isoLayer(iso, opaque ? 1.0f : iso.opacity, t, r.o + t * r.d, dir);
+          L += T * dvec3(layer.radiance);
+          T *= opaque ? 0.0 : std::exp(-double(layer.opticalDepth));
+          if (a.mode == VolumeRenderMode::Bubble) k = n;  // ends the ray
+          break;
+        }
+      }
+    }
+    if (k < n && a.mode != VolumeRenderMode::Isosurface) {
+      const vec3 pm = r.o + float(0.5 * (ta + tb)) * r.d;
+      const float sm = value(pm);
+      const double len = tb - ta;
+      if (a.mode == VolumeRenderMode::Bubble) {
+        const float gmag = glm::length(data_.gradients->sampleGradient(pm));
+        const double tau = double(opticalDepthOfAlpha(std::min(a.bubbleOpacity * gmag, 1.0f))) * (len / data_.voxelWorld);
+        T *= std::exp(-tau);
+        depth += tau;
+      } else {
+        const double sigma = tf.extinction(sm) / double(data_.unitDistance);
+        dvec3 q = sigma * dvec3(tf.color(sm));
+        double specular = 0.0;
+        if (shaded) {
+          float spec = 0.0f;
+          q *= dvec3(lighting(data_.gradients->sampleGradient(pm), dir, spec));
+          specular = spec;
+        } else {
+          q *= a.emission;
+        }
+        const double tau = sigma * len;
+        L += T * (q * (len * oneMinusExpOverX(tau)) + specular * -std::expm1(-tau));
+        T *= std::exp(-tau);
+        depth += tau;
+      }
+    }
+    previous = sb;
+  }
+  if (T < 1.0 || L != dvec3(0.0)) {
+    MediumSegment s;
+    s.tNear = t0;
+    s.tFar = t1;
+    s.opticalDepth = float(std::min(-std::log(std::max(T, 1e-300)), 1e30));
+    s.radiance = vec3(L);
+    emit.emit(s);  // one segment: exact alone, homogeneous approximation where media overlap
+  }
+  (void)depth;
+}
+
+}  // namespace nimbus
