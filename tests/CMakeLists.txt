@@ -59,9 +59,14 @@ endif()
 
 nimbus_test(volumes_unit_tests LABEL unit TIMEOUT 120 SOURCES
   volumes/test_transfer_function.cpp
-  volumes/test_preintegration.cpp)
+  volumes/test_preintegration.cpp
+  volumes/test_gradients.cpp)
 target_link_libraries(volumes_unit_tests PRIVATE nimbus::volumes)
 
 nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
   content/test_volume_loaders.cpp)
 target_link_libraries(content_unit_tests PRIVATE nimbus::volumes ZLIB::ZLIB)
+
+nimbus_test(volume_render_tests LABEL render TIMEOUT 300 SOURCES
+  volumes/test_volume_render.cpp)
+target_link_libraries(volume_render_tests PRIVATE nimbus::volumes)

@@ -5,26 +5,17 @@
 
 namespace nimbus {
 
-namespace {
-
-struct Tap {
-  int dx, dy, dz;
-  float w;
-};
-
-std::vector<Tap> regressionTaps(int radius) {
-  std::vector<Tap> taps;
+std::vector<RegressionTap> regressionTaps(int radius) {
+  std::vector<RegressionTap> taps;
   for (int z = -radius; z <= radius; ++z)
     for (int y = -radius; y <= radius; ++y)
       for (int x = -radius; x <= radius; ++x) {
         const int d2 = x * x + y * y + z * z;
         if (d2 == 0) continue;  // w13 = 0: the centre is not part of the fit
-        taps.push_back({x, y, z, 1.0f / float(d2)});
+        taps.push_back({glm::ivec3(x, y, z), 1.0f / float(d2)});
       }
   return taps;
 }
-
-}  // namespace
 
 std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, GradientEstimator estimator) {
   auto out = std::make_shared<GradientVolume>();
@@ -32,9 +23,6 @@ std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, Gradien
   const glm::ivec3 n = grid.dims();
   out->dims = n;
   out->gradient.assign(grid.voxelCount(), vec3(0.0f));
-  auto clampAt = [&](int x, int y, int z) {
-    return grid.at(std::clamp(x, 0, n.x - 1), std::clamp(y, 0, n.y - 1), std::clamp(z, 0, n.z - 1));
-  };
   if (estimator == GradientEstimator::CentralDifferences) {
     tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& r) {
       for (int z = r.begin(); z != r.end(); ++z)
@@ -48,31 +36,51 @@ std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, Gradien
                                                       (grid.at(x, y, zp) - grid.at(x, y, zm)) / float(zp - zm));
           }
     });
-  } else {
-    const std::vector<Tap> taps = regressionTaps(estimator == GradientEstimator::Regression3 ? 1 : 2);
-    double sumW = 0.0, sumWx2 = 0.0;
-    for (const Tap& t : taps) {
-      sumW += t.w;
-      sumWx2 += t.w * t.dx * t.dx;  // equal for y and z by symmetry
-    }
-    const float wA = float(1.0 / sumWx2), wD = float(1.0 / sumW);
-    out->filtered.assign(grid.voxelCount(), 0.0f);
-    tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& r) {
-      for (int z = r.begin(); z != r.end(); ++z)
-        for (int y = 0; y < n.y; ++y)
-          for (int x = 0; x < n.x; ++x) {
-            vec3 g(0.0f);
-            float d = 0.0f;
-            for (const Tap& t : taps) {
-              const float f = clampAt(x + t.dx, y + t.dy, z + t.dz);
-              g += (t.w * f) * vec3(float(t.dx), float(t.dy), float(t.dz));
-              d += t.w * f;
-            }
-            out->gradient[out->index(x, y, z)] = g * wA;
-            out->filtered[out->index(x, y, z)] = d * wD;
-          }
-    });
+    float m = 0.0f;
+    for (const vec3& g : out->gradient) m = std::max(m, glm::length(g));
+    out->maxMagnitude = m;
+    return out;
   }
+  auto r = computeRegression(grid, regressionTaps(estimator == GradientEstimator::Regression3 ? 1 : 2));
+  r->estimator = estimator;
+  return r;
+}
+
+std::shared_ptr<GradientVolume> computeRegression(const VolumeGrid& grid, const std::vector<RegressionTap>& taps) {
+  auto out = std::make_shared<GradientVolume>();
+  out->estimator = GradientEstimator::Regression3;
+  const glm::ivec3 n = grid.dims();
+  out->dims = n;
+  out->gradient.assign(grid.voxelCount(), vec3(0.0f));
+  out->filtered.assign(grid.voxelCount(), 0.0f);
+  auto clampAt = [&](int x, int y, int z) {
+    return grid.at(std::clamp(x, 0, n.x - 1), std::clamp(y, 0, n.y - 1), std::clamp(z, 0, n.z - 1));
+  };
+  // Diagonal normal equations: A = sum w f x / sum w x^2 (x, y, z alike by symmetry), D = sum w f / sum w.
+  double sumW = 0.0, sumWx2 = 0.0, sumWy2 = 0.0, sumWz2 = 0.0;
+  for (const RegressionTap& t : taps) {
+    sumW += t.weight;
+    sumWx2 += t.weight * t.offset.x * t.offset.x;
+    sumWy2 += t.weight * t.offset.y * t.offset.y;
+    sumWz2 += t.weight * t.offset.z * t.offset.z;
+  }
+  const vec3 wA(float(1.0 / sumWx2), float(1.0 / sumWy2), float(1.0 / sumWz2));
+  const float wD = float(1.0 / sumW);
+  tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& r) {
+    for (int z = r.begin(); z != r.end(); ++z)
+      for (int y = 0; y < n.y; ++y)
+        for (int x = 0; x < n.x; ++x) {
+          vec3 g(0.0f);
+          float d = 0.0f;
+          for (const RegressionTap& t : taps) {
+            const float f = clampAt(x + t.offset.x, y + t.offset.y, z + t.offset.z);
+            g += (t.weight * f) * vec3(t.offset);
+            d += t.weight * f;
+          }
+          out->gradient[out->index(x, y, z)] = g * wA;
+          out->filtered[out->index(x, y, z)] = d * wD;
+        }
+  });
   float m = 0.0f;
   for (const vec3& g : out->gradient) m = std::max(m, glm::length(g));
   out->maxMagnitude = m;

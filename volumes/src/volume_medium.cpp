@@ -516,7 +516,6 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
   const bool shaded = a.shading && data_.gradients;
   double T = 1.0;
   dvec3 L(0.0);
-  double depth = 0.0;
   float previous = value(r.o + t0 * r.d);
   for (int k = 0; k < n; ++k) {
     const double ta = double(t0) + k * h, tb = std::min(double(t0) + (k + 1) * h, double(t1));
@@ -530,8 +529,12 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
           const float t = float(ta + ip * (tb - ta));
           const bool opaque = a.mode == VolumeRenderMode::Bubble;
           const MediumSegment layer = isoLayer(iso, opaque ? 1.0f : iso.opacity, t, r.o + t * r.d, dir);
-          L += T * dvec3(layer.radiance);
-          T *= opaque ? 0.0 : std::exp(-double(layer.opticalDepth));
+          if (!ray.alone) {
+            emit.emit(layer);
+          } else {
+            L += T * dvec3(layer.radiance);
+            T *= opaque ? 0.0 : std::exp(-double(layer.opticalDepth));
+          }
           if (a.mode == VolumeRenderMode::Bubble) k = n;  // ends the ray
           break;
         }
@@ -539,14 +542,14 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
     }
     if (k < n && a.mode != VolumeRenderMode::Isosurface) {
       const vec3 pm = r.o + float(0.5 * (ta + tb)) * r.d;
-      const float sm = value(pm);
       const double len = tb - ta;
+      double tau = 0.0;
+      dvec3 c(0.0);
       if (a.mode == VolumeRenderMode::Bubble) {
         const float gmag = glm::length(data_.gradients->sampleGradient(pm));
-        const double tau = double(opticalDepthOfAlpha(std::min(a.bubbleOpacity * gmag, 1.0f))) * (len / data_.voxelWorld);
-        T *= std::exp(-tau);
-        depth += tau;
+        tau = double(opticalDepthOfAlpha(std::min(a.bubbleOpacity * gmag, 1.0f))) * (len / data_.voxelWorld);
       } else {
+        const float sm = value(pm);
         const double sigma = tf.extinction(sm) / double(data_.unitDistance);
         dvec3 q = sigma * dvec3(tf.color(sm));
         double specular = 0.0;
@@ -557,10 +560,16 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
         } else {
           q *= a.emission;
         }
-        const double tau = sigma * len;
-        L += T * (q * (len * oneMinusExpOverX(tau)) + specular * -std::expm1(-tau));
+        tau = sigma * len;
+        c = q * (len * oneMinusExpOverX(tau)) + specular * -std::expm1(-tau);
+      }
+      if (!ray.alone) {
+        // Shared with other media: fine segments, so the compositor's
+        // overlap splitting stays accurate.
+        emit.emit(MediumSegment{float(ta), float(tb), float(tau), vec3(c)});
+      } else {
+        L += T * c;
         T *= std::exp(-tau);
-        depth += tau;
       }
     }
     previous = sb;
@@ -571,9 +580,8 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
     s.tFar = t1;
     s.opticalDepth = float(std::min(-std::log(std::max(T, 1e-300)), 1e30));
     s.radiance = vec3(L);
-    emit.emit(s);  // one segment: exact alone, homogeneous approximation where media overlap
+    emit.emit(s);  // the ray is this medium's alone: one segment is exact
   }
-  (void)depth;
 }
 
 }  // namespace nimbus

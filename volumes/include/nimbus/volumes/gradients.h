@@ -41,4 +41,14 @@ struct GradientVolume {
 
 std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, GradientEstimator estimator);
 
+// The regression with explicit weights, for tests and experiments: taps are
+// neighbour offsets with their weights (symmetric, so the normal equations
+// stay diagonal). The 6 face neighbours with weight 1 give central differences.
+struct RegressionTap {
+  glm::ivec3 offset;
+  float weight;
+};
+std::vector<RegressionTap> regressionTaps(int radius);  // 1/d^2 weights over (2r+1)^3, centre excluded
+std::shared_ptr<GradientVolume> computeRegression(const VolumeGrid& grid, const std::vector<RegressionTap>& taps);
+
 }  // namespace nimbus

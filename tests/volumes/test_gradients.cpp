@@ -1,0 +1,99 @@
+// Gradient estimators of paper 000 (Sec. 4.4): the 4D linear regression is
+// exact for linear fields, reduces to central differences with the
+// 6-neighbour weights, and beats central differences on a binary sphere.
+#include <gtest/gtest.h>
+
+#include "nimbus/content/phantoms.h"
+#include "nimbus/volumes/gradients.h"
+
+namespace nimbus {
+namespace {
+
+TEST(Gradients, ExactForLinearFields) {
+  const vec3 slope(0.3f, -0.2f, 0.5f);
+  auto grid = makeLinearField(17, slope);
+  // The field is slope . p over [-1, 1]^3: per voxel step the gradient is slope * 2 / 16.
+  const vec3 expected = slope * (2.0f / 16.0f);
+  for (auto e : {GradientEstimator::CentralDifferences, GradientEstimator::Regression3, GradientEstimator::Regression5}) {
+    auto g = computeGradients(*grid, e);
+    for (int z = 2; z < 15; ++z)
+      for (int y = 2; y < 15; ++y)
+        for (int x = 2; x < 15; ++x) {
+          const vec3 d = g->gradient[g->index(x, y, z)] - expected;
+          ASSERT_LT(glm::length(d), 1e-5f) << int(e) << " at " << x << "," << y << "," << z;
+          if (!g->filtered.empty()) {
+            ASSERT_NEAR(g->filtered[g->index(x, y, z)], grid->at(x, y, z), 1e-5f);  // D = f(0)
+          }
+        }
+  }
+}
+
+TEST(Gradients, RegressionWithFaceWeightsIsCentralDifferences) {
+  auto grid = makeSheppLogan(24);
+  const std::vector<RegressionTap> faces = {{{1, 0, 0}, 1}, {{-1, 0, 0}, 1}, {{0, 1, 0}, 1},
+                                            {{0, -1, 0}, 1}, {{0, 0, 1}, 1}, {{0, 0, -1}, 1}};
+  auto r = computeRegression(*grid, faces);
+  auto cd = computeGradients(*grid, GradientEstimator::CentralDifferences);
+  for (int z = 1; z < 23; ++z)
+    for (int y = 1; y < 23; ++y)
+      for (int x = 1; x < 23; ++x)
+        ASSERT_LT(glm::length(r->gradient[r->index(x, y, z)] - cd->gradient[cd->index(x, y, z)]), 1e-6f);
+}
+
+TEST(Gradients, RegressionBeatsCentralDifferencesOnABinarySphere) {
+  // 000's binary sphere: 1 inside radius 0.7 (of the [-1, 1] cube), 0 outside.
+  const int n = 32;
+  auto grid = VolumeGrid::create(glm::ivec3(n), vec3(1.0f), VoxelType::UInt8, "binary sphere").value();
+  auto pos = [&](int x, int y, int z) { return vec3(x, y, z) * (2.0f / float(n - 1)) - 1.0f; };
+  for (int z = 0; z < n; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) grid->at(x, y, z) = glm::length(pos(x, y, z)) < 0.7f ? 1.0f : 0.0f;
+  grid->finalize();
+  auto meanAngle = [&](GradientEstimator e) {
+    auto g = computeGradients(*grid, e);
+    double sum = 0.0;
+    int count = 0;
+    for (int z = 2; z < n - 2; ++z)
+      for (int y = 2; y < n - 2; ++y)
+        for (int x = 2; x < n - 2; ++x) {
+          const float r = glm::length(pos(x, y, z));
+          if (std::abs(r - 0.7f) > 0.08f) continue;  // voxels near the surface
+          const vec3 v = g->gradient[g->index(x, y, z)];
+          if (glm::length(v) < 1e-6f) continue;
+          const vec3 truth = -glm::normalize(pos(x, y, z));  // the value grows inwards
+          sum += std::acos(std::clamp(double(glm::dot(glm::normalize(v), truth)), -1.0, 1.0));
+          ++count;
+        }
+    return sum / count;
+  };
+  const double cd = meanAngle(GradientEstimator::CentralDifferences);
+  const double r3 = meanAngle(GradientEstimator::Regression3);
+  const double r5 = meanAngle(GradientEstimator::Regression5);
+  RecordProperty("mean_angle_deg_central", std::to_string(cd * 180 / M_PI));
+  RecordProperty("mean_angle_deg_regression3", std::to_string(r3 * 180 / M_PI));
+  RecordProperty("mean_angle_deg_regression5", std::to_string(r5 * 180 / M_PI));
+  EXPECT_LT(r3, cd);
+  EXPECT_LT(r5, r3);
+}
+
+TEST(Gradients, RegressionInterpolation) {
+  auto grid = makeSheppLogan(20);
+  auto g = computeGradients(*grid, GradientEstimator::Regression3);
+  // w1 = 1 is trilinear interpolation of D.
+  VolumeGrid d = *grid;
+  d.values() = g->filtered;
+  for (const vec3 p : {vec3(3.3f, 7.1f, 9.9f), vec3(10.5f, 10.5f, 10.5f), vec3(1.0f, 2.0f, 3.0f)}) {
+    EXPECT_NEAR(g->sampleRegression(p, 1.0f), d.sample(p), 1e-5f);
+  }
+  // At voxel centres the plane equations all agree with D, whatever w1.
+  EXPECT_NEAR(g->sampleRegression(vec3(5, 6, 7), 0.0f), g->filtered[g->index(5, 6, 7)], 1e-5f);
+  // For a linear field the plane interpolation (w1 = 0) is exact everywhere.
+  auto lin = makeLinearField(12, vec3(1, 2, 3));
+  auto gl = computeGradients(*lin, GradientEstimator::Regression3);
+  const vec3 p(4.25f, 5.5f, 6.75f);
+  const vec3 cube = p * (2.0f / 11.0f) - 1.0f;
+  EXPECT_NEAR(gl->sampleRegression(p, 0.0f), glm::dot(vec3(1, 2, 3), cube), 1e-4f);
+}
+
+}  // namespace
+}  // namespace nimbus

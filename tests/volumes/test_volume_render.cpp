@@ -1,0 +1,310 @@
+// Volume actors rendered through the scene: accelerations against the
+// plain path, pre-integration against post-classification, the reference
+// integrator, MIP against brute force, isosurfaces against an analytic
+// sphere, and compositing with meshes and other media.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "nimbus/content/phantoms.h"
+#include "nimbus/content/volume_loaders.h"
+#include "nimbus/engine/primitives.h"
+#include "nimbus/volumes/volume_medium.h"
+#include "volume_test_scene.h"
+
+namespace nimbus {
+namespace {
+
+std::shared_ptr<TransferFunction> tfFor(const VolumeGrid& g, const std::string& preset = "ct-soft-tissue") {
+  return std::make_shared<TransferFunction>(transferFunctionPreset(preset)->rescaled(0, 1, g.minValue(), g.maxValue()));
+}
+
+VolumeActor actorFor(std::shared_ptr<const VolumeGrid> grid, const std::string& preset = "ct-soft-tissue") {
+  VolumeActor a;
+  a.grid = grid;
+  a.transferFunction = tfFor(*grid, preset);
+  return a;
+}
+
+FrameImage render(VolumeActor a, int size = 64, bool reference = false) {
+  auto engine = test::volumeScene(std::move(a));
+  if (reference) engine->registry().context<VolumeRenderOptions>().reference = true;
+  return test::renderFrame(*engine, size, size, 0.0);
+}
+
+// A random, high-frequency transfer function (paper 001, Fig. 10).
+std::shared_ptr<TransferFunction> randomTf(double lo, double hi, uint32_t seed, int points) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<ColorPoint> c;
+  std::vector<OpacityPoint> o;
+  for (int i = 0; i < points; ++i) {
+    const double v = lo + (hi - lo) * (i + 0.5) / points;
+    c.push_back({v, vec3(float(u(rng)), float(u(rng)), float(u(rng)))});
+    o.push_back({v, u(rng) < 0.5 ? 0.0 : 0.3 * u(rng)});
+  }
+  return std::make_shared<TransferFunction>(TransferFunction::create(c, o).value());
+}
+
+TEST(VolumeRender, EmptySpaceSkippingIsExact) {
+  auto grid = makeSheppLogan(48);
+  for (auto cls : {Classification::PreintegratedExact, Classification::PostClassified}) {
+    for (bool shading : {false, true}) {
+      VolumeActor a = actorFor(grid);
+      a.classification = cls;
+      a.shading = shading;
+      a.terminationTransmittance = 0.0f;
+      a.emptySpaceSkipping = false;
+      const FrameImage plain = render(a);
+      a.emptySpaceSkipping = true;
+      const FrameImage skipped = render(a);
+      EXPECT_EQ(imageDigest(plain), imageDigest(skipped)) << "classification " << int(cls) << " shading " << shading;
+    }
+  }
+}
+
+TEST(VolumeRender, EarlyTerminationErrorIsBounded) {
+  auto grid = makeSheppLogan(48);
+  VolumeActor a = actorFor(grid, "ct-bone");
+  a.terminationTransmittance = 0.0f;
+  const FrameImage full = render(a);
+  a.terminationTransmittance = 0.01f;
+  const FrameImage cut = render(a);
+  // What is dropped is attenuated below 0.01: at most 0.01 x the brightest emission behind.
+  EXPECT_LE(test::maxAbs(full, cut), 0.01 * 1.0 + 1e-5);
+  EXPECT_NE(imageDigest(full), imageDigest(cut));  // it did terminate somewhere
+}
+
+TEST(VolumeRender, HotPathEqualsGeneralPath) {
+  // Mixed mode with an isosurface outside the data takes the general loop
+  // and must give the DVR hot path's image.
+  auto grid = makeSheppLogan(40);
+  for (bool shading : {false, true}) {
+    VolumeActor a = actorFor(grid);
+    a.shading = shading;
+    const FrameImage hot = render(a);
+    a.mode = VolumeRenderMode::Mixed;
+    a.isosurfaces = {{grid->maxValue() + 10.0f, vec3(1), 1.0f}};
+    const FrameImage general = render(a);
+    EXPECT_LT(test::maxAbs(hot, general), 1e-5) << "shading " << shading;
+  }
+}
+
+TEST(VolumeRender, PreintegratedWithFewSamplesMatchesPostClassifiedWithMany) {
+  // Paper 001's claim, on the 16^3 Marschner-Lobb field with a random,
+  // high-frequency TF (the Fig. 10 setting).
+  auto grid = makeMarschnerLobb(16);
+  auto tf = randomTf(grid->minValue(), grid->maxValue(), 7, 40);
+  VolumeActor a;
+  a.grid = grid;
+  a.transferFunction = tf;
+  a.terminationTransmittance = 0.0f;
+  const FrameImage reference = render(a, 64, true);
+  a.stepVoxels = 1.0f;
+  const FrameImage pre = render(a);
+  a.classification = Classification::PostClassified;
+  const FrameImage post1 = render(a);
+  a.stepVoxels = 1.0f / 16.0f;
+  const FrameImage post16 = render(a);
+  const double ePre = test::rmse(pre, reference), ePost1 = test::rmse(post1, reference),
+               ePost16 = test::rmse(post16, reference);
+  RecordProperty("rmse_preintegrated_step1", std::to_string(ePre));
+  RecordProperty("rmse_post_step1", std::to_string(ePost1));
+  RecordProperty("rmse_post_step1_16", std::to_string(ePost16));
+  EXPECT_LT(ePre, 0.5 * ePost1) << "pre-integration must beat post-classification at the same step";
+  EXPECT_LT(ePost16, ePost1);
+  EXPECT_LT(ePre, 2.0 * ePost16 + 2e-3) << "one sample per voxel pre-integrated ~ 16 post-classified";
+}
+
+TEST(VolumeRender, ConvergesToTheReferenceAsTheStepShrinks) {
+  auto grid = makeSheppLogan(32);
+  VolumeActor a = actorFor(grid);
+  a.terminationTransmittance = 0.0f;
+  const FrameImage reference = render(a, 48, true);
+  double previous = 1e9;
+  for (float step : {2.0f, 1.0f, 0.5f, 0.25f}) {
+    a.stepVoxels = step;
+    const double e = test::rmse(render(a, 48), reference);
+    EXPECT_LT(e, previous) << "step " << step;
+    previous = e;
+  }
+  EXPECT_LT(previous, 0.01);
+}
+
+TEST(VolumeRender, FastMipEqualsBruteForce) {
+  auto grid = makeSheppLogan(48);
+  for (auto mode : {VolumeRenderMode::Mip, VolumeRenderMode::Lmip}) {
+    VolumeActor a = actorFor(grid, "grey-ramp");
+    a.mode = mode;
+    a.lmipThreshold = 0.3f * grid->maxValue();
+    a.emptySpaceSkipping = false;
+    const FrameImage brute = render(a);
+    a.emptySpaceSkipping = true;
+    const FrameImage fast = render(a);
+    EXPECT_EQ(imageDigest(brute), imageDigest(fast)) << "mode " << int(mode);
+  }
+}
+
+TEST(VolumeRender, MipShowsTheMaximum) {
+  // A sphere phantom's maximum along a ray through the centre is its centre value 1.
+  auto grid = makeSpherePhantom(33);
+  VolumeActor a = actorFor(grid, "grey-ramp");
+  a.mode = VolumeRenderMode::Mip;
+  auto engine = test::volumeScene(a, 2.2f, false);
+  // Look straight at the centre.
+  Transform& cam = engine->registry().get<Transform>(engine->registry().view<Camera>().front());
+  cam.position = vec3(0, 0, 2.2f);
+  cam.rotation = quat(1, 0, 0, 0);
+  Profiler p;
+  FrameDescription f = engine->extract(FrameTime{}, 33, 33, p);
+  ASSERT_EQ(f.media.size(), 1u);
+  std::vector<MediumSegment> segs;
+  f.media[0]->prepare(f.camera);
+  f.media[0]->segments(PixelRay{Ray{cam.position, vec3(0, 0, -1)}, 16, 16, true}, 0.01f, 100.0f, segs);
+  ASSERT_EQ(segs.size(), 1u);
+  EXPECT_EQ(segs[0].tNear, segs[0].tFar);                      // a layer
+  EXPECT_NEAR(segs[0].tNear, 2.2f, 0.02f);                      // at the centre
+  const float alpha = float(a.transferFunction->alpha(grid->maxValue()));
+  EXPECT_NEAR(segs[0].radiance.r, alpha * 1.0f, 1e-3f);        // white at the maximum
+}
+
+TEST(VolumeRender, IsosurfaceHitsTheAnalyticSphere) {
+  auto grid = makeSpherePhantom(65, 0.6f);
+  VolumeActor a = actorFor(grid);
+  a.mode = VolumeRenderMode::Isosurface;
+  a.isosurfaces = {{0.0f, vec3(1), 1.0f}};  // f = 0 on the sphere of radius 0.6 (of the [-1, 1] cube)
+  a.stepVoxels = 0.5f;
+  auto engine = test::volumeScene(a, 2.2f, false);
+  Profiler p;
+  FrameDescription f = engine->extract(FrameTime{}, 8, 8, p);
+  f.media[0]->prepare(f.camera);
+  // The actor is scaled so the grid is 1 m wide: the sphere has radius 0.3 m.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-0.2f, 0.2f);  // |(x, y)| < 0.29: every ray hits
+  double worst = 0.0;
+  for (int i = 0; i < 200; ++i) {
+    const vec3 origin(u(rng), u(rng), 2.0f);
+    const vec3 dir(0, 0, -1);
+    std::vector<MediumSegment> segs;
+    f.media[0]->segments(PixelRay{Ray{origin, dir}, 0, 0, false}, 0.0f, 10.0f, segs);
+    ASSERT_GE(segs.size(), 1u);
+    const vec3 hit = origin + segs[0].tNear * dir;
+    worst = std::max(worst, std::abs(double(glm::length(hit)) - 0.3));
+  }
+  RecordProperty("max_radius_error_m", std::to_string(worst));
+  EXPECT_LT(worst, 0.3 * 2.0 / 64.0 * 0.25) << "within a quarter voxel of the true sphere";
+}
+
+TEST(VolumeRender, MeshInsideTheVolumeOccludesWhatIsBehindIt) {
+  auto grid = makeSheppLogan(40);
+  VolumeActor a = actorFor(grid);
+  // A thin, bright medium: what is behind the box must be visible without it.
+  a.transferFunction = std::make_shared<TransferFunction>(
+      TransferFunction::create({{0.0, {1, 1, 1}}}, {{0.0, 0.0}, {0.01, 0.03}, {1.0, 0.05}}).value());
+  auto engine = test::volumeScene(a);
+  const FrameImage without = test::renderFrame(*engine, 48, 48, 0.0);
+  // A small opaque black box at the centre of the volume.
+  Registry& r = engine->registry();
+  const Entity box = r.create();
+  r.emplace<Transform>(box, Transform{vec3(0), quat(1, 0, 0, 0), vec3(0.2f)});
+  r.emplace<Mesh>(box, Mesh{makeBoxMesh(vec4(0, 0, 0, 1))});
+  const FrameImage with = test::renderFrame(*engine, 48, 48, 0.0);
+  // Against the reference: the volume in front of the box still shows, what is behind it does not.
+  r.context<VolumeRenderOptions>().reference = true;
+  const FrameImage reference = test::renderFrame(*engine, 48, 48, 0.0);
+  EXPECT_LT(test::rmse(with, reference), 0.02);
+  EXPECT_GT(test::rmse(with, without), 0.005);  // the box changed the picture
+  const size_t centre = 24 * 48 + 24;
+  EXPECT_LT(luminance(with.color[centre]), luminance(without.color[centre]));
+}
+
+TEST(VolumeRender, VolumeInsideAFogBoxMatchesTheReference) {
+  auto grid = makeSheppLogan(40);
+  VolumeActor a = actorFor(grid);
+  auto engine = test::volumeScene(a);
+  Registry& r = engine->registry();
+  const Entity fog = r.create();
+  r.emplace<Transform>(fog, Transform{vec3(0), quat(1, 0, 0, 0), vec3(3.0f)});
+  r.emplace<HomogeneousMedium>(fog, HomogeneousMedium{0.4f, vec3(0.05f, 0.06f, 0.08f)});
+  const FrameImage image = test::renderFrame(*engine, 48, 48, 0.0);
+  r.context<VolumeRenderOptions>().reference = true;
+  const FrameImage reference = test::renderFrame(*engine, 48, 48, 0.0);
+  // The fog in front attenuates the volume and the fog behind is hidden by it; the
+  // overlap is split into homogeneous pieces (medium.h), second order in the step.
+  EXPECT_LT(test::rmse(image, reference), 0.01);
+  r.destroy(fog);
+  const FrameImage clear = test::renderFrame(*engine, 48, 48, 0.0);
+  EXPECT_GT(test::rmse(image, clear), 0.01);  // the fog matters
+}
+
+TEST(VolumeRender, BubbleModelDarkensSilhouettes) {
+  // A ball with a soft shell: the gradient lives only in the shell, so rays
+  // grazing the shell cross more of it than rays through the middle.
+  const int n = 64;
+  auto shell = VolumeGrid::create(glm::ivec3(n), vec3(0.2f / float(n - 1)), VoxelType::Float32, "shell").value();
+  for (int z = 0; z < n; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) {
+        const float r = glm::length(vec3(x, y, z) * (2.0f / float(n - 1)) - 1.0f);
+        shell->at(x, y, z) = 1.0f - glm::smoothstep(0.55f, 0.65f, r);
+      }
+  shell->finalize();
+  VolumeActor a = actorFor(shell);
+  a.mode = VolumeRenderMode::Bubble;
+  a.bubbleOpacity = 0.5f;
+  a.bubbleIsosurface = false;
+  auto engine = test::volumeScene(a, 2.2f, false);
+  Profiler p;
+  FrameDescription f = engine->extract(FrameTime{}, 8, 8, p);
+  f.media[0]->prepare(f.camera);
+  auto cast = [&](float x) {
+    std::vector<MediumSegment> segs;
+    f.media[0]->segments(PixelRay{Ray{vec3(x, 0, 2), vec3(0, 0, -1)}, 0, 0, true}, 0.0f, 10.0f, segs);
+    EXPECT_LE(segs.size(), 1u);
+    return segs.empty() ? MediumSegment{} : segs[0];
+  };
+  const MediumSegment centre = cast(0.0f), graze = cast(0.29f), outside = cast(0.45f);
+  EXPECT_GT(centre.opticalDepth, 0.0f);
+  EXPECT_GT(graze.opticalDepth, 1.5f * centre.opticalDepth) << "the silhouette must be darker";
+  EXPECT_EQ(outside.opticalDepth, 0.0f);  // no gradient, no opacity
+  EXPECT_EQ(centre.radiance, vec3(0.0f));  // pure absorption: the background times T
+  // With the combined model an opaque isosurface stops the ray.
+  a.grid = makeSpherePhantom(48, 0.6f);
+  a.bubbleIsosurface = true;
+  a.isosurfaces = {{0.5f, vec3(1), 1.0f}};
+  auto engine2 = test::volumeScene(a, 2.2f, true);
+  FrameDescription f2 = engine2->extract(FrameTime{}, 8, 8, p);
+  f2.media[0]->prepare(f2.camera);
+  std::vector<MediumSegment> s2;
+  f2.media[0]->segments(PixelRay{Ray{vec3(0, 0, 2), vec3(0, 0, -1)}, 0, 0, false}, 0.0f, 10.0f, s2);
+  ASSERT_FALSE(s2.empty());
+  EXPECT_GT(s2.back().opticalDepth, 10.0f);  // opaque
+  EXPECT_NEAR(s2.back().tNear, 2.0f - 0.15f, 0.02f);  // f = 0.5 at half the radius (0.3 m / 2)
+}
+
+TEST(VolumeRender, RealMriRenders) {
+  const auto ch2 = mricronTemplate("ch2.nii.gz");
+  ASSERT_FALSE(ch2.empty()) << "install mricron-data (scripts/setup.sh does)";
+  auto grid = loadVolume(ch2);
+  ASSERT_TRUE(grid.ok());
+  VolumeActor a = actorFor(*grid, "mri-head");
+  a.shading = true;
+  const FrameImage img = render(a, 48);
+  double lum = 0.0;
+  for (const vec3& c : img.color) {
+    ASSERT_TRUE(std::isfinite(c.r) && std::isfinite(c.g) && std::isfinite(c.b));
+    lum += luminance(c);
+  }
+  EXPECT_GT(lum / img.color.size(), 0.1);
+  // Pre-integration with one sample per voxel against post-classification with 8 per voxel.
+  a.shading = false;
+  a.terminationTransmittance = 0.0f;
+  const FrameImage pre = render(a, 48);
+  a.classification = Classification::PostClassified;
+  a.stepVoxels = 0.125f;
+  const FrameImage post = render(a, 48);
+  EXPECT_LT(test::rmse(pre, post), 0.03);
+}
+
+}  // namespace
+}  // namespace nimbus
