@@ -7,6 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include "nimbus/content/builtin_scenes.h"
+#include "nimbus/content/engine_setup.h"
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/renderer.h"
 
@@ -40,7 +41,8 @@ FrameRun renderOnce(Engine& engine, Renderer& renderer, int w, int h, double tim
 
 // args: threads, packet (1) or single (0), shadows
 void BM_PrimaryRays(benchmark::State& state) {
-  Engine engine(makeDefaultScene());
+  auto enginePtr = createEngine(makeDefaultScene());
+  Engine& engine = *enginePtr;
   RenderSettings s;
   s.threads = int(state.range(0));
   s.rayMode = state.range(1) ? RayMode::Packet : RayMode::Single;
@@ -81,7 +83,8 @@ BENCHMARK(BM_PrimaryRays)
 // args: width, height, threads. One iteration renders the whole path (24 frames).
 void BM_DefaultScenePath(benchmark::State& state) {
   const int w = int(state.range(0)), h = int(state.range(1));
-  Engine engine(makeDefaultScene());
+  auto enginePtr = createEngine(makeDefaultScene());
+  Engine& engine = *enginePtr;
   RenderSettings s;
   s.threads = int(state.range(2));
   Renderer renderer(s);

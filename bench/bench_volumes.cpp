@@ -5,6 +5,7 @@
 //   build/bin/nimbus_bench --benchmark_filter=Volume --benchmark_repetitions=3
 #include <benchmark/benchmark.h>
 
+#include "nimbus/content/engine_setup.h"
 #include "nimbus/content/volume_loaders.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/renderer.h"
@@ -40,6 +41,7 @@ Registry headScene(Mode mode, bool accelerate) {
   a.transferFunction = std::make_shared<TransferFunction>(
       transferFunctionPreset("mri-head")->rescaled(0, 1, g->minValue(), g->maxValue()));
   a.emptySpaceSkipping = accelerate;
+  if (getenv("NIMBUS_TABLE")) a.tableResolution = atoi(getenv("NIMBUS_TABLE"));
   if (!accelerate) a.terminationTransmittance = 0.0f;
   const float mid = 0.45f * g->maxValue();
   switch (mode) {
@@ -61,8 +63,8 @@ void BM_VolumeColin(benchmark::State& state) {
     state.SkipWithError("mricron-data is not installed");
     return;
   }
-  Engine engine(headScene(Mode(state.range(0)), state.range(2) != 0));
-  registerVolumesSystems(engine);
+  auto enginePtr = createEngine(headScene(Mode(state.range(0)), state.range(2) != 0));
+  Engine& engine = *enginePtr;
   RenderSettings s;
   s.threads = int(state.range(1));
   Renderer renderer(s);

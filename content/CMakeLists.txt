@@ -11,6 +11,7 @@ add_custom_command(
 add_nimbus_library(content
   SOURCES
     src/builtin_scenes.cpp
+    src/engine_setup.cpp
     src/noise.cpp
     src/phantoms.cpp
     src/procedural_ground.cpp

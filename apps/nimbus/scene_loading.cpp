@@ -1,23 +1,12 @@
 #include "scene_loading.h"
 
 #include "nimbus/content/builtin_scenes.h"
-#include "nimbus/content/volume_loaders.h"
+#include "nimbus/content/engine_setup.h"
 #include "nimbus/engine/components.h"
-#include "nimbus/terrain/module.h"
-#include "nimbus/volumes/module.h"
 
 namespace nimbus::app {
 
-const SceneSchema& sceneSchema() {
-  static const SceneSchema schema = [] {
-    SceneSchema s;
-    registerEngineComponents(s);
-    registerTerrainComponents(s);
-    registerVolumesComponents(s, openVolumeSource);
-    return s;
-  }();
-  return schema;
-}
+const SceneSchema& sceneSchema() { return fullSceneSchema(); }
 
 Result<LoadedScene> loadSceneArgument(const std::string& argument) {
   LoadedScene out;
@@ -34,9 +23,7 @@ Result<LoadedScene> loadSceneArgument(const std::string& argument) {
     out.label = argument;
   }
   if (!registry) return registry.error();
-  out.engine = std::make_unique<Engine>(std::move(registry).value());
-  registerTerrainSystems(*out.engine);
-  registerVolumesSystems(*out.engine);
+  out.engine = createEngine(std::move(registry).value());
   return out;
 }
 

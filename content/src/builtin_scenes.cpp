@@ -2,11 +2,14 @@
 
 #include <string_view>
 
+#include "nimbus/content/phantoms.h"
 #include "nimbus/content/procedural_ground.h"
+#include "nimbus/content/volume_loaders.h"
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/gltf.h"
 #include "nimbus/engine/primitives.h"
+#include "nimbus/volumes/volume_actor.h"
 
 namespace nimbus {
 
@@ -26,7 +29,53 @@ void place(Registry& r, Entity e, const vec3& position, const vec3& scale, const
   r.emplace<Transform>(e, Transform{position, rotation, scale});
 }
 
+// The MRI head of Debian's mricron-data when installed, else the Shepp-Logan phantom.
+VolumeActor headActor(bool shaded) {
+  VolumeActor a;
+  std::shared_ptr<const VolumeGrid> grid;
+  std::string preset = "mri-head";
+  const auto ch2 = mricronTemplate("ch2.nii.gz");
+  if (!ch2.empty()) {
+    if (auto g = loadVolume(ch2); g.ok()) grid = *g;
+  }
+  if (!grid) {
+    grid = makeSheppLogan(128, 0.2f);
+    preset = "ct-soft-tissue";
+  }
+  a.grid = grid;
+  a.transferFunction = std::make_shared<TransferFunction>(
+      transferFunctionPreset(preset)->rescaled(0.0, 1.0, grid->minValue(), grid->maxValue()));
+  a.shading = shaded;
+  return a;
+}
+
+// NIfTI's RAS axes (z up, y forward) to ours (y up, -z forward).
+quat rasToWorld() { return glm::angleAxis(glm::radians(-90.0f), vec3(1, 0, 0)); }
+
 }  // namespace
+
+Registry makeVolumeHeadScene() {
+  Registry r;
+  r.emplace<Sun>(named(r, "sun"), Sun{glm::normalize(vec3(0.6f, 0.7f, 0.4f)), vec3(1.0f, 0.96f, 0.9f), 2.5f, 0.53f});
+  Sky sky;
+  sky.intensity = 0.5f;
+  r.emplace<Sky>(named(r, "sky"), sky);
+  const Entity head = named(r, "head");
+  r.emplace<Transform>(head, Transform{vec3(0.0f), glm::angleAxis(glm::radians(180.0f), vec3(0, 1, 0)) * rasToWorld(), vec3(1.0f)});
+  r.emplace<VolumeActor>(head, headActor(true));
+  const Entity cam = named(r, "camera");
+  r.emplace<Camera>(cam, Camera{35.0f, 0.01f, 50.0f});
+  std::vector<CameraKeyframe> keys;
+  for (int i = 0; i <= 8; ++i) {
+    const float a = glm::radians(45.0f * float(i));
+    keys.push_back(CameraKeyframe{1.0 * i, 0.45f * vec3(std::sin(a), 0.2f, std::cos(a)), std::nullopt, vec3(0.0f)});
+  }
+  auto curve = CameraPathCurve::create(std::move(keys), "volume-head orbit");
+  r.emplace<CameraPath>(cam, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
+  const CameraPose start = r.get<CameraPath>(cam).curve->evaluate(0.0);
+  r.emplace<Transform>(cam, Transform{start.position, start.rotation, vec3(1.0f)});
+  return r;
+}
 
 Registry makeDefaultScene() {
   Registry r;
@@ -92,6 +141,14 @@ Registry makeDefaultScene() {
     r.emplace<HomogeneousMedium>(e, fog);
   }
   {
+    // A volume actor in the level: the MRI head as a 2 m monument.
+    const Entity e = named(r, "mri head");
+    // 25x: a 4.5 m monument, facing the middle of the scene.
+    place(r, e, vec3(-16.0f, h(-16.0f, -9.0f) + 1.8f, -9.0f), vec3(25.0f),
+          glm::angleAxis(glm::radians(-120.0f), vec3(0, 1, 0)) * rasToWorld());
+    r.emplace<VolumeActor>(e, headActor(true));
+  }
+  {
     const Entity e = named(r, "camera");
     Camera cam;
     cam.verticalFovDegrees = 50.0f;
@@ -120,13 +177,15 @@ Registry makeDefaultScene() {
 
 std::vector<BuiltinSceneInfo> builtinScenes() {
   std::vector<BuiltinSceneInfo> out = {
-      {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, a 12 s camera path"}};
+      {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, a 12 s camera path"},
+      {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"}};
   for (const MediaTestCase c : allMediaTestCases()) out.push_back({mediaTestCaseName(c), mediaTestCaseDescription(c)});
   return out;
 }
 
 Result<Registry> makeBuiltinScene(const std::string& name) {
   if (name == "default") return makeDefaultScene();
+  if (name == "volume-head") return makeVolumeHeadScene();
   for (const MediaTestCase c : allMediaTestCases())
     if (name == mediaTestCaseName(c)) return makeMediaTestScene(c).registry;
   std::string list;

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "nimbus/content/builtin_scenes.h"
+#include "nimbus/content/engine_setup.h"
 #include "test_support.h"
 
 namespace nimbus {
@@ -49,8 +50,8 @@ TEST_P(Golden, MatchesReference) {
   const GoldenCase& c = GetParam();
   Result<Registry> scene = makeBuiltinScene(c.scene);
   ASSERT_TRUE(scene.ok());
-  Engine engine(std::move(scene).value());
-  const FrameImage image = test::renderFrame(engine, c.width, c.height, c.time);
+  auto engine = createEngine(std::move(scene).value());
+  const FrameImage image = test::renderFrame(*engine, c.width, c.height, c.time);
   const Rgb8Image output{c.width, c.height, toneMap(image)};
   const auto goldenDir = test::sourceDir() / "tests" / "golden";
   const auto referenceFile = goldenDir / (c.name + ".png");

@@ -3,18 +3,19 @@
 #include <gtest/gtest.h>
 
 #include "nimbus/content/builtin_scenes.h"
+#include "nimbus/content/engine_setup.h"
 #include "test_support.h"
 
 namespace nimbus {
 namespace {
 
 uint64_t renderDigest(int threads, int tile, RayMode mode, double time) {
-  Engine engine(makeDefaultScene());
+  auto engine = createEngine(makeDefaultScene());
   RenderSettings s;
   s.threads = threads;
   s.tileSize = tile;
   s.rayMode = mode;
-  return imageDigest(test::renderFrame(engine, 150, 86, time, s));  // sizes not multiples of 4 on purpose
+  return imageDigest(test::renderFrame(*engine, 150, 86, time, s));  // sizes not multiples of 4 on purpose
 }
 
 TEST(Determinism, BitIdenticalAcrossThreadsAndTiles) {
@@ -34,11 +35,11 @@ TEST(Determinism, BitIdenticalAcrossThreadsAndTiles) {
 
 TEST(Determinism, PacketAndSingleRaysAgreeClosely) {
   // Not required to be bit-identical, but the two query paths must see the same scene.
-  Engine a(makeDefaultScene()), b(makeDefaultScene());
+  auto a = createEngine(makeDefaultScene()), b = createEngine(makeDefaultScene());
   RenderSettings packet, single;
   single.rayMode = RayMode::Single;
-  const FrameImage pa = test::renderFrame(a, 96, 54, 2.0, packet);
-  const FrameImage pb = test::renderFrame(b, 96, 54, 2.0, single);
+  const FrameImage pa = test::renderFrame(*a, 96, 54, 2.0, packet);
+  const FrameImage pb = test::renderFrame(*b, 96, 54, 2.0, single);
   size_t differing = 0;
   for (size_t i = 0; i < pa.color.size(); ++i)
     if (glm::length(pa.color[i] - pb.color[i]) > 1e-3f) ++differing;

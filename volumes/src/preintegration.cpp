@@ -176,23 +176,6 @@ void PreintegrationTable2D::computeEntries(const TransferFunction& tf, double lo
   for (size_t u : updatedPerDiagonal) lastUpdated_ += u;
 }
 
-PreintegratedSample PreintegrationTable2D::lookup(float sf, float sb) const {
-  // Float arithmetic: this runs once per ray step.
-  const float maxIndex = float(n_ - 1);
-  const float x = std::clamp((sf - minValueF_) * invStepF_, 0.0f, maxIndex);
-  const float y = std::clamp((sb - minValueF_) * invStepF_, 0.0f, maxIndex);
-  const int i0 = std::min(int(x), n_ - 2), j0 = std::min(int(y), n_ - 2);
-  const float fx = x - float(i0), fy = y - float(j0);
-  const PreintegratedSample* row0 = &entries_[size_t(i0) * size_t(n_) + size_t(j0)];
-  const PreintegratedSample* row1 = row0 + n_;
-  const float w00 = (1.0f - fx) * (1.0f - fy), w01 = (1.0f - fx) * fy, w10 = fx * (1.0f - fy), w11 = fx * fy;
-  PreintegratedSample out;
-  out.color = w00 * row0[0].color + w01 * row0[1].color + w10 * row1[0].color + w11 * row1[1].color;
-  out.opticalDepth = w00 * row0[0].opticalDepth + w01 * row0[1].opticalDepth + w10 * row1[0].opticalDepth +
-                     w11 * row1[1].opticalDepth;
-  return out;
-}
-
 PreintegrationTable3D PreintegrationTable3D::build(const TransferFunction& tf, const PreintegrationParams& params,
                                                    int lengths, double maxLength) {
   NIMBUS_CHECK_GE(lengths, 2);

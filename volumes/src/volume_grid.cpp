@@ -28,26 +28,12 @@ Result<std::shared_ptr<VolumeGrid>> VolumeGrid::create(glm::ivec3 dims, vec3 spa
     return Error(source, "", "voxel spacing must be positive and finite");
   auto g = std::make_shared<VolumeGrid>();
   g->dims_ = dims;
+  g->maxIndex_ = vec3(dims - 1);
   g->spacing_ = spacing;
   g->sourceType_ = sourceType;
   g->source_ = std::move(source);
   g->values_.assign(size_t(n), 0.0f);
   return g;
-}
-
-float VolumeGrid::sample(const vec3& p) const {
-  const vec3 maxIndex = vec3(dims_ - 1);
-  const vec3 q = glm::clamp(p, vec3(0.0f), maxIndex);
-  const glm::ivec3 i0 = glm::min(glm::ivec3(q), dims_ - 2);
-  const vec3 f = q - vec3(i0);
-  const size_t sx = 1, sy = size_t(dims_.x), sz = size_t(dims_.x) * size_t(dims_.y);
-  const float* v = &values_[index(i0.x, i0.y, i0.z)];
-  const float c00 = v[0] + f.x * (v[sx] - v[0]);
-  const float c10 = v[sy] + f.x * (v[sy + sx] - v[sy]);
-  const float c01 = v[sz] + f.x * (v[sz + sx] - v[sz]);
-  const float c11 = v[sz + sy] + f.x * (v[sz + sy + sx] - v[sz + sy]);
-  const float c0 = c00 + f.y * (c10 - c00), c1 = c01 + f.y * (c11 - c01);
-  return c0 + f.z * (c1 - c0);
 }
 
 size_t VolumeGrid::finalize() {

@@ -356,9 +356,10 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   const VolumeGrid& grid = *a.grid;
   auto sampleAt = [&](const vec3& p) { return regression ? value(p) : grid.sample(p); };
 
-  float T = 1.0f;
   vec3 C(0.0f);
   double depth = 0.0;
+  // Early termination once the transmittance exp(-depth) drops below the cut.
+  const double cutDepth = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
   float first = -1.0f, last = 0.0f;
   uint64_t taken = 0;
   int nextStep = 0;
@@ -387,16 +388,17 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
         } else {
           radiance = p.color * a.emission;
         }
+        // The transmittance in front of this step is exp(-depth): the exp is
+        // off the loop-carried chain (only the sum is), so steps overlap.
         if (merge) {
           if (first < 0.0f) first = ta;
           last = tb;
-          C += T * radiance;
-          depth += p.opticalDepth;
+          C += std::exp(-float(depth)) * radiance;
         } else {
           out.push_back(MediumSegment{ta, tb, p.opticalDepth, radiance});
         }
-        T *= std::exp(-p.opticalDepth);
-        if (cut > 0.0f && T < cut) {
+        depth += p.opticalDepth;
+        if (depth > cutDepth) {
           k = kEnd;
           nextStep = steps;
           break;

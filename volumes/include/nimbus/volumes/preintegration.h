@@ -25,6 +25,7 @@
 // build (except update()) and safe to read from any thread.
 #pragma once
 
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -62,7 +63,22 @@ class PreintegrationTable2D {
   size_t lastUpdatedEntries() const { return lastUpdated_; }
 
   // Bilinear lookup; values outside [valueMin, valueMax] are clamped.
-  PreintegratedSample lookup(float sf, float sb) const;
+  // Inline, in float: it runs once per ray step.
+  PreintegratedSample lookup(float sf, float sb) const {
+    const float maxIndex = float(n_ - 1);
+    const float x = std::clamp((sf - minValueF_) * invStepF_, 0.0f, maxIndex);
+    const float y = std::clamp((sb - minValueF_) * invStepF_, 0.0f, maxIndex);
+    const int i0 = std::min(int(x), n_ - 2), j0 = std::min(int(y), n_ - 2);
+    const float fx = x - float(i0), fy = y - float(j0);
+    const PreintegratedSample* row0 = &entries_[size_t(i0) * size_t(n_) + size_t(j0)];
+    const PreintegratedSample* row1 = row0 + n_;
+    const float w00 = (1.0f - fx) * (1.0f - fy), w01 = (1.0f - fx) * fy, w10 = fx * (1.0f - fy), w11 = fx * fy;
+    PreintegratedSample out;
+    out.color = w00 * row0[0].color + w01 * row0[1].color + w10 * row1[0].color + w11 * row1[1].color;
+    out.opticalDepth = w00 * row0[0].opticalDepth + w01 * row0[1].opticalDepth + w10 * row1[0].opticalDepth +
+                       w11 * row1[1].opticalDepth;
+    return out;
+  }
   const PreintegratedSample& entry(int i, int j) const { return entries_[size_t(i) * size_t(n_) + size_t(j)]; }
   double nodeValue(int i) const { return params_.valueMin + i * step_; }
   int resolution() const { return n_; }

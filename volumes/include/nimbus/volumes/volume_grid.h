@@ -44,7 +44,20 @@ class VolumeGrid {
   const std::vector<float>& values() const { return values_; }
 
   // Trilinear sample at an index-space position, clamped to the grid.
-  float sample(const vec3& p) const;
+  // Inline: it is the inner loop of every ray caster.
+  float sample(const vec3& p) const {
+    const vec3 q = glm::clamp(p, vec3(0.0f), maxIndex_);
+    const glm::ivec3 i0 = glm::min(glm::ivec3(q), dims_ - 2);
+    const vec3 f = q - vec3(i0);
+    const size_t sy = size_t(dims_.x), sz = size_t(dims_.x) * size_t(dims_.y);
+    const float* v = &values_[index(i0.x, i0.y, i0.z)];
+    const float c00 = v[0] + f.x * (v[1] - v[0]);
+    const float c10 = v[sy] + f.x * (v[sy + 1] - v[sy]);
+    const float c01 = v[sz] + f.x * (v[sz + 1] - v[sz]);
+    const float c11 = v[sz + sy] + f.x * (v[sz + sy + 1] - v[sz + sy]);
+    const float c0 = c00 + f.y * (c10 - c00), c1 = c01 + f.y * (c11 - c01);
+    return c0 + f.z * (c1 - c0);
+  }
 
   // Finite range of the values; call after filling. Replaces NaN and
   // infinite voxels by the nearest finite bound (NaN by the minimum) and
@@ -59,6 +72,7 @@ class VolumeGrid {
 
  private:
   glm::ivec3 dims_{0};
+  vec3 maxIndex_{0.0f};  // dims - 1
   vec3 spacing_{1.0f};
   VoxelType sourceType_ = VoxelType::Float32;
   std::string source_;

@@ -1,0 +1,27 @@
+#include "nimbus/content/engine_setup.h"
+
+#include "nimbus/content/volume_loaders.h"
+#include "nimbus/terrain/module.h"
+#include "nimbus/volumes/module.h"
+
+namespace nimbus {
+
+std::unique_ptr<Engine> createEngine(Registry registry) {
+  auto engine = std::make_unique<Engine>(std::move(registry));
+  registerTerrainSystems(*engine);
+  registerVolumesSystems(*engine);
+  return engine;
+}
+
+const SceneSchema& fullSceneSchema() {
+  static const SceneSchema schema = [] {
+    SceneSchema s;
+    registerEngineComponents(s);
+    registerTerrainComponents(s);
+    registerVolumesComponents(s, openVolumeSource);
+    return s;
+  }();
+  return schema;
+}
+
+}  // namespace nimbus
