@@ -7,6 +7,8 @@ add_nimbus_library(volumes
     src/gradients.cpp
     src/module.cpp
     src/preintegration.cpp
+    src/shear_warp.cpp
+    src/shear_warp_medium.cpp
     src/transfer_function.cpp
     src/volume_grid.cpp
     src/volume_medium.cpp

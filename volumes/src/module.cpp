@@ -5,6 +5,7 @@
 
 #include "nimbus/engine/components.h"
 #include "nimbus/volumes/volume_actor.h"
+#include "nimbus/volumes/shear_warp_medium.h"
 #include "nimbus/volumes/volume_medium.h"
 
 namespace nimbus {
@@ -15,7 +16,8 @@ const std::vector<std::pair<std::string, VolumeRenderMode>>& modeNames() {
   static const std::vector<std::pair<std::string, VolumeRenderMode>> names = {
       {"dvr", VolumeRenderMode::Dvr},   {"isosurface", VolumeRenderMode::Isosurface},
       {"mixed", VolumeRenderMode::Mixed}, {"mip", VolumeRenderMode::Mip},
-      {"lmip", VolumeRenderMode::Lmip}, {"bubble", VolumeRenderMode::Bubble}};
+      {"lmip", VolumeRenderMode::Lmip}, {"bubble", VolumeRenderMode::Bubble},
+      {"shear-warp", VolumeRenderMode::ShearWarp}};
   return names;
 }
 
@@ -135,7 +137,7 @@ bool needsGradients(const VolumeActor& a) {
 void registerVolumesComponents(SceneSchema& schema, VolumeSource source) {
   schema.add("volumeActor",
              "volume (file | phantom:<name> | mricron:<file>), transferFunction, mode (dvr, isosurface, mixed, mip, "
-             "lmip, bubble), classification, step, shading, gradient, isosurfaces, cuttingPlanes, ...",
+             "lmip, bubble, shear-warp), classification, step, shading, gradient, isosurfaces, cuttingPlanes, ...",
              [source](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseVolumeActor(r, reg, e, ctx, source);
              });
@@ -197,6 +199,13 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
       }
       if (a.emptySpaceSkipping && !d.reference && (a.mode == VolumeRenderMode::Mip || a.mode == VolumeRenderMode::Lmip))
         d.mipCodes = resources->mipCodes(a.grid, grid.minValue(), grid.maxValue(), profiler);
+      if (a.mode == VolumeRenderMode::ShearWarp && !d.reference) {
+        // Volume space is the grid before the actor's placement: its unit distance scales by the placement.
+        const float volumeScale = d.voxelWorld / std::min({grid.spacing().x, grid.spacing().y, grid.spacing().z});
+        auto sw = resources->shearWarp(a.grid, a.transferFunction, d.unitDistance / volumeScale, profiler);
+        frame.media.push_back(std::make_unique<ShearWarpMedium>(std::move(d), std::move(sw)));
+        return;
+      }
       frame.media.push_back(std::make_unique<VolumeMedium>(std::move(d)));
     });
   });

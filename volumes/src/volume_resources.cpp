@@ -54,7 +54,7 @@ std::shared_ptr<const T> VolumeResources::find(const std::string& key, const std
 
 void VolumeResources::store(const std::string& key, std::shared_ptr<const void> data,
                             const std::shared_ptr<const void>& owner, size_t bytes) {
-  entries_[key] = Entry{std::move(data), owner, bytes, frame_};
+  entries_[key] = Entry{nullptr, std::move(data), owner, bytes, frame_};
 }
 
 void VolumeResources::beginFrame() {
@@ -123,6 +123,25 @@ std::shared_ptr<const std::vector<uint8_t>> VolumeResources::emptyBricks(
   store(k.str(), e, grid, e->size());
   timer.done("empty-brick flags of " + grid->source() + " for transfer function '" + tf.name() + "'");
   return e;
+}
+
+std::shared_ptr<BinaryShearWarp> VolumeResources::shearWarp(const std::shared_ptr<const VolumeGrid>& grid,
+                                                            const std::shared_ptr<const TransferFunction>& tf,
+                                                            float unitDistance, Profiler& profiler) {
+  std::ostringstream k;
+  k << "shearwarp/" << gridKey(grid) << "/" << tf->hash() << "/" << unitDistance;
+  auto it = entries_.find(k.str());
+  if (it != entries_.end() && it->second.owner.lock() == grid) {
+    it->second.lastUsed = frame_;
+    return std::static_pointer_cast<BinaryShearWarp>(it->second.mutableData);
+  }
+  BuildTimer timer(profiler);
+  auto sw = std::make_shared<BinaryShearWarp>(grid, tf, unitDistance);
+  size_t bytes = 0;
+  for (int a = 0; a < 3; ++a) bytes += size_t(sw->wordsPerColumn(a)) * grid->voxelCount() / size_t(grid->dims()[a]) * 8;
+  entries_[k.str()] = Entry{sw, sw, grid, bytes, frame_};
+  timer.done("binary shear-warp masks of " + grid->source() + " for transfer function '" + tf->name() + "'");
+  return sw;
 }
 
 std::shared_ptr<const MipCodes> VolumeResources::mipCodes(const std::shared_ptr<const VolumeGrid>& grid, float low,

@@ -15,6 +15,7 @@
 #include "nimbus/volumes/bricks.h"
 #include "nimbus/volumes/gradients.h"
 #include "nimbus/volumes/preintegration.h"
+#include "nimbus/volumes/shear_warp.h"
 
 namespace nimbus {
 
@@ -29,6 +30,10 @@ class VolumeResources {
                                                            const TransferFunction& tf,
                                                            const std::shared_ptr<const PreintegrationTable2D>& table,
                                                            Profiler& profiler);
+  // Mutable: it keeps its current shear for incremental updates (used from prepare(), main thread).
+  std::shared_ptr<BinaryShearWarp> shearWarp(const std::shared_ptr<const VolumeGrid>& grid,
+                                             const std::shared_ptr<const TransferFunction>& tf, float unitDistance,
+                                             Profiler& profiler);
   std::shared_ptr<const MipCodes> mipCodes(const std::shared_ptr<const VolumeGrid>& grid, float low, float high,
                                            Profiler& profiler);
 
@@ -40,6 +45,7 @@ class VolumeResources {
 
  private:
   struct Entry {
+    std::shared_ptr<void> mutableData;  // for the few resources that keep state (the shear-warp)
     std::shared_ptr<const void> data;
     std::weak_ptr<const void> owner;  // the grid it was derived from (expired: stale)
     size_t bytes = 0;
