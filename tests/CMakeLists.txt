@@ -61,7 +61,8 @@ nimbus_test(volumes_unit_tests LABEL unit TIMEOUT 120 SOURCES
   volumes/test_transfer_function.cpp
   volumes/test_preintegration.cpp
   volumes/test_gradients.cpp
-  volumes/test_shear_warp.cpp)
+  volumes/test_shear_warp.cpp
+  volumes/test_visible_iso.cpp)
 target_link_libraries(volumes_unit_tests PRIVATE nimbus::volumes)
 
 nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES

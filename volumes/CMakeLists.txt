@@ -8,8 +8,9 @@ add_nimbus_library(volumes
     src/module.cpp
     src/preintegration.cpp
     src/shear_warp.cpp
-    src/shear_warp_medium.cpp
+    src/preview_medium.cpp
     src/transfer_function.cpp
+    src/visible_iso.cpp
     src/volume_grid.cpp
     src/volume_medium.cpp
     src/volume_resources.cpp

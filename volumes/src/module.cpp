@@ -5,7 +5,7 @@
 
 #include "nimbus/engine/components.h"
 #include "nimbus/volumes/volume_actor.h"
-#include "nimbus/volumes/shear_warp_medium.h"
+#include "nimbus/volumes/preview_medium.h"
 #include "nimbus/volumes/volume_medium.h"
 
 namespace nimbus {
@@ -17,7 +17,7 @@ const std::vector<std::pair<std::string, VolumeRenderMode>>& modeNames() {
       {"dvr", VolumeRenderMode::Dvr},   {"isosurface", VolumeRenderMode::Isosurface},
       {"mixed", VolumeRenderMode::Mixed}, {"mip", VolumeRenderMode::Mip},
       {"lmip", VolumeRenderMode::Lmip}, {"bubble", VolumeRenderMode::Bubble},
-      {"shear-warp", VolumeRenderMode::ShearWarp}};
+      {"shear-warp", VolumeRenderMode::ShearWarp}, {"iso-visible", VolumeRenderMode::IsoVisible}};
   return names;
 }
 
@@ -113,7 +113,9 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     c.finish();
     a.cuttingPlanes.push_back(p);
   });
-  if ((a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed) && a.isosurfaces.empty() &&
+  a.roiThreshold = float(r.number("roiThreshold", a.grid ? a.grid->minValue() + 0.05 * (a.grid->maxValue() - a.grid->minValue()) : 0.0));
+  if ((a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed ||
+       a.mode == VolumeRenderMode::IsoVisible) && a.isosurfaces.empty() &&
       r.diagnostics().count() == before)
     r.error("isosurfaces", "mode '" + mode + "' needs at least one isosurface");
   if (a.mode == VolumeRenderMode::Bubble && a.bubbleIsosurface && a.isosurfaces.empty() && a.grid)
@@ -137,7 +139,7 @@ bool needsGradients(const VolumeActor& a) {
 void registerVolumesComponents(SceneSchema& schema, VolumeSource source) {
   schema.add("volumeActor",
              "volume (file | phantom:<name> | mricron:<file>), transferFunction, mode (dvr, isosurface, mixed, mip, "
-             "lmip, bubble, shear-warp), classification, step, shading, gradient, isosurfaces, cuttingPlanes, ...",
+             "lmip, bubble, shear-warp, iso-visible), classification, step, shading, gradient, isosurfaces, cuttingPlanes, ...",
              [source](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseVolumeActor(r, reg, e, ctx, source);
              });
@@ -203,7 +205,20 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
         // Volume space is the grid before the actor's placement: its unit distance scales by the placement.
         const float volumeScale = d.voxelWorld / std::min({grid.spacing().x, grid.spacing().y, grid.spacing().z});
         auto sw = resources->shearWarp(a.grid, a.transferFunction, d.unitDistance / volumeScale, profiler);
-        frame.media.push_back(std::make_unique<ShearWarpMedium>(std::move(d), std::move(sw)));
+        const bool skip = a.emptySpaceSkipping;
+        const float cut = a.terminationTransmittance;
+        frame.media.push_back(std::make_unique<PreviewMedium>(std::move(d), "volumeShearWarp", [sw, skip, cut](const OrthoView& v) {
+          return sw->render(v, ShearWarpShading::Blend, skip, cut);
+        }));
+        return;
+      }
+      if (a.mode == VolumeRenderMode::IsoVisible && !d.reference) {
+        auto iso = resources->visibleIso(a.grid, a.isosurfaces.front().value, a.gradient, profiler);
+        const std::vector<CuttingPlane> planes = a.cuttingPlanes;
+        const float roi = a.roiThreshold;
+        frame.media.push_back(std::make_unique<PreviewMedium>(std::move(d), "volumeIsoVisible", [iso, planes, roi](const OrthoView& v) {
+          return iso->render(v, planes, roi);
+        }));
         return;
       }
       frame.media.push_back(std::make_unique<VolumeMedium>(std::move(d)));

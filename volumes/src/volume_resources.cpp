@@ -144,6 +144,21 @@ std::shared_ptr<BinaryShearWarp> VolumeResources::shearWarp(const std::shared_pt
   return sw;
 }
 
+std::shared_ptr<const VisibleIsoSurface> VolumeResources::visibleIso(const std::shared_ptr<const VolumeGrid>& grid,
+                                                                     float threshold, GradientEstimator gradient,
+                                                                     Profiler& profiler) {
+  std::ostringstream k;
+  k << "visibleiso/" << gridKey(grid) << "/" << threshold << "/" << int(gradient);
+  if (auto v = find<VisibleIsoSurface>(k.str(), grid)) return v;
+  BuildTimer timer(profiler);
+  auto v = std::make_shared<const VisibleIsoSurface>(grid, threshold, true, gradient);
+  size_t bytes = 0;
+  for (const ViewRegion& r : v->regions()) bytes += v->extractedCount(r) * 20;
+  store(k.str(), v, grid, bytes);
+  timer.done("visibility-extracted isosurface voxels (24 regions) of " + grid->source());
+  return v;
+}
+
 std::shared_ptr<const MipCodes> VolumeResources::mipCodes(const std::shared_ptr<const VolumeGrid>& grid, float low,
                                                           float high, Profiler& profiler) {
   std::ostringstream k;

@@ -74,7 +74,8 @@ struct VolumeActor {
   float lmipThreshold = 0.5f;     // data value
   float bubbleOpacity = 0.05f;    // kappa: opacity per unit gradient magnitude per voxel step (000)
   bool bubbleIsosurface = true;   // the combined model: an opaque shaded isosurface at isosurfaces[0]
-  std::vector<CuttingPlane> cuttingPlanes;
+  std::vector<CuttingPlane> cuttingPlanes;  // DVR modes clip the ray; iso-visible draws the cut face
+  float roiThreshold = 0.0f;  // iso-visible: the cut face shows the data where it exceeds this
 };
 
 }  // namespace nimbus

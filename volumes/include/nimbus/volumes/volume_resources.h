@@ -16,6 +16,7 @@
 #include "nimbus/volumes/gradients.h"
 #include "nimbus/volumes/preintegration.h"
 #include "nimbus/volumes/shear_warp.h"
+#include "nimbus/volumes/visible_iso.h"
 
 namespace nimbus {
 
@@ -34,6 +35,8 @@ class VolumeResources {
   std::shared_ptr<BinaryShearWarp> shearWarp(const std::shared_ptr<const VolumeGrid>& grid,
                                              const std::shared_ptr<const TransferFunction>& tf, float unitDistance,
                                              Profiler& profiler);
+  std::shared_ptr<const VisibleIsoSurface> visibleIso(const std::shared_ptr<const VolumeGrid>& grid, float threshold,
+                                                      GradientEstimator gradient, Profiler& profiler);
   std::shared_ptr<const MipCodes> mipCodes(const std::shared_ptr<const VolumeGrid>& grid, float low, float high,
                                            Profiler& profiler);
 

@@ -1,11 +1,11 @@
-#include "nimbus/volumes/shear_warp_medium.h"
+#include "nimbus/volumes/preview_medium.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 
 namespace nimbus {
 
-ShearWarpMedium::ShearWarpMedium(VolumeFrameData data, std::shared_ptr<BinaryShearWarp> shearWarp)
-    : data_(std::move(data)), shearWarp_(std::move(shearWarp)) {
+PreviewMedium::PreviewMedium(VolumeFrameData data, std::string kind, Renderer render)
+    : data_(std::move(data)), kind_(std::move(kind)), render_(std::move(render)) {
   const VolumeGrid& g = *data_.actor.grid;
   // worldFromIndex = placement * translate(-extent/2) * scale(spacing); volume space drops the last two.
   worldFromVolume_ = data_.worldFromIndex * glm::scale(mat4(1.0f), 1.0f / g.spacing()) *
@@ -14,7 +14,7 @@ ShearWarpMedium::ShearWarpMedium(VolumeFrameData data, std::shared_ptr<BinaryShe
   bounds_ = transformAabb(data_.worldFromIndex, Aabb{vec3(0.0f), vec3(g.dims() - 1)});
 }
 
-void ShearWarpMedium::prepare(const CameraView& camera) {
+void PreviewMedium::prepare(const CameraView& camera) {
   const VolumeGrid& g = *data_.actor.grid;
   const vec3 eye = vec3(volumeFromWorld_ * vec4(camera.position, 1.0f));
   vec3 dir = -eye;  // towards the centre, the origin of volume space
@@ -31,11 +31,10 @@ void ShearWarpMedium::prepare(const CameraView& camera) {
   view_.pixelSize = pixel;
   view_.width = view_.height = size;
   view_.center = vec3(0.0f);
-  image_ = shearWarp_->render(view_, ShearWarpShading::Blend, data_.actor.emptySpaceSkipping,
-                              data_.actor.terminationTransmittance);
+  image_ = render_(view_);
 }
 
-void ShearWarpMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
+void PreviewMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
   const VolumeGrid& g = *data_.actor.grid;
   const vec3 o = vec3(volumeFromWorld_ * vec4(ray.ray.origin, 1.0f));
   const vec3 d = mat3(volumeFromWorld_) * ray.ray.direction;  // t stays in world metres
