@@ -24,7 +24,7 @@ std::shared_ptr<const VolumeGrid> colin() {
   return grid;
 }
 
-enum Mode { kDvr, kShaded, kMip, kIso, kBubble, kMixed, kLmip };
+enum Mode { kDvr, kShaded, kMip, kIso, kBubble, kMixed, kLmip, kShearWarp, kIsoVisible, kPost };
 
 Registry headScene(Mode mode, bool accelerate) {
   Registry r;
@@ -41,7 +41,6 @@ Registry headScene(Mode mode, bool accelerate) {
   a.transferFunction = std::make_shared<TransferFunction>(
       transferFunctionPreset("mri-head")->rescaled(0, 1, g->minValue(), g->maxValue()));
   a.emptySpaceSkipping = accelerate;
-  if (getenv("NIMBUS_TABLE")) a.tableResolution = atoi(getenv("NIMBUS_TABLE"));
   if (!accelerate) a.terminationTransmittance = 0.0f;
   const float mid = 0.45f * g->maxValue();
   switch (mode) {
@@ -52,6 +51,9 @@ Registry headScene(Mode mode, bool accelerate) {
     case kIso: a.mode = VolumeRenderMode::Isosurface; a.isosurfaces = {{mid, vec3(0.9f, 0.8f, 0.7f), 1.0f}}; break;
     case kMixed: a.mode = VolumeRenderMode::Mixed; a.isosurfaces = {{mid, vec3(0.9f, 0.8f, 0.7f), 1.0f}}; break;
     case kBubble: a.mode = VolumeRenderMode::Bubble; a.isosurfaces = {{0.7f * g->maxValue(), vec3(0.9f), 1.0f}}; break;
+    case kShearWarp: a.mode = VolumeRenderMode::ShearWarp; break;
+    case kIsoVisible: a.mode = VolumeRenderMode::IsoVisible; a.isosurfaces = {{mid, vec3(0.9f), 1.0f}}; break;
+    case kPost: a.classification = Classification::PostClassified; break;
   }
   r.emplace<VolumeActor>(head, a);
   return r;
@@ -109,6 +111,9 @@ BENCHMARK(BM_VolumeColin)
     ->Args({kMip, 2, 0})->Args({kMip, 2, 1})->Args({kLmip, 2, 1})
     ->Args({kIso, 2, 1})->Args({kIso, 2, 0})->Args({kMixed, 2, 1})
     ->Args({kBubble, 2, 1})
+    ->Args({kShearWarp, 1, 1})->Args({kShearWarp, 2, 1})
+    ->Args({kIsoVisible, 2, 1})
+    ->Args({kPost, 2, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);

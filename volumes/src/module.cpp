@@ -199,8 +199,9 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
           d.emptyBricks = mask;
         }
       }
-      if (a.emptySpaceSkipping && !d.reference && (a.mode == VolumeRenderMode::Mip || a.mode == VolumeRenderMode::Lmip))
-        d.mipCodes = resources->mipCodes(a.grid, grid.minValue(), grid.maxValue(), profiler);
+      if (a.emptySpaceSkipping && !d.reference && (a.mode == VolumeRenderMode::Mip || a.mode == VolumeRenderMode::Lmip)) {
+        d.bricks = resources->bricks(a.grid, profiler, 4);  // finer bricks: the fast MIP's bound
+      }
       if (a.mode == VolumeRenderMode::ShearWarp && !d.reference) {
         // Volume space is the grid before the actor's placement: its unit distance scales by the placement.
         const float volumeScale = d.voxelWorld / std::min({grid.spacing().x, grid.spacing().y, grid.spacing().z});

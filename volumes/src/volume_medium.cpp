@@ -154,7 +154,7 @@ void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vec
   out.clear();
   const BrickGrid& b = *data_.bricks;
   const std::vector<uint8_t>& empty = *data_.emptyBricks;
-  const float size = float(BrickGrid::kCells);
+  const float size = float(data_.bricks->cells);
   const vec3 p0 = r.o + t0 * r.d;
   glm::ivec3 cell = glm::clamp(glm::ivec3(glm::floor(p0 / size)), glm::ivec3(0), b.count - 1);
   glm::ivec3 step;
@@ -417,72 +417,139 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
 
 void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float t1,
                             std::vector<MediumSegment>& out) const {
+  // Brute force: the maximum (or first local maximum) of the lattice
+  // samples. Accelerated, with the same result bit for bit: the intent of
+  // 000's interval-coded MIP, to sample only where the maximum can be. The
+  // paper codes each voxel's value interval in 2 bits and packs them along
+  // the shear axis; for arbitrary perspective rays we keep the maximum of
+  // each 4^3-cell block instead (its value interval, unquantised), visit the
+  // ray's block with the highest bound first and then only the blocks whose
+  // bound reaches the best sample found. LMIP skips, in ray order, the
+  // blocks that stay below its threshold.
   const VolumeActor& a = data_.actor;
   const VolumeGrid& grid = *a.grid;
   const float dt = data_.stepWorld;
   const int points = std::max(1, int(std::ceil((t1 - t0) / dt))) + 1;  // lattice points t0 .. t1
   auto tAt = [&](int k) { return k + 1 == points ? t1 : t0 + float(k) * dt; };
-  const glm::ivec3 maxCell = grid.dims() - 2;
-  auto cellOf = [&](const vec3& p) {
-    // The cell VolumeGrid::sample interpolates in.
-    return glm::min(glm::ivec3(glm::clamp(p, vec3(0.0f), vec3(grid.dims() - 1))), maxCell);
-  };
-  const MipCodes* codes = a.emptySpaceSkipping ? data_.mipCodes.get() : nullptr;
+  const bool accelerate = a.emptySpaceSkipping && data_.bricks;
   float best = -INFINITY, bestT = t0;
+  uint64_t taken = 0;
+  auto sampleAt = [&](int k) {
+    ++taken;
+    return grid.sample(r.o + tAt(k) * r.d);
+  };
 
-  auto globalMax = [&](int from) {
-    if (codes) {
-      // Interval-coded MIP (000, Sec. 4.2, exact trilinear variant): the
-      // highest min-code along the ray bounds the maximum from below; only
-      // cells whose max-code reaches it can hold the maximum.
-      int lowerBound = 0;
-      for (int k = from; k < points; ++k) {
-        const glm::ivec3 c = cellOf(r.o + tAt(k) * r.d);
-        lowerBound = std::max(lowerBound, int(codes->code[codes->index(c.x, c.y, c.z)] >> 4));
-      }
-      for (int k = from; k < points; ++k) {
-        const vec3 p = r.o + tAt(k) * r.d;
-        const glm::ivec3 c = cellOf(p);
-        if (int(codes->code[codes->index(c.x, c.y, c.z)] & 15) < lowerBound) continue;
-        const float v = grid.sample(p);
-        if (v > best) best = v, bestT = tAt(k);
-      }
-    } else {
-      for (int k = from; k < points; ++k) {
-        const float v = grid.sample(r.o + tAt(k) * r.d);
-        if (v > best) best = v, bestT = tAt(k);
-      }
+  // The ray's bricks as t-intervals with a bound on their samples: the max
+  // of the brick and its two neighbours on the ray (a lattice point on a
+  // boundary may interpolate in either).
+  struct Span {
+    float t0, t1, bound;
+  };
+  thread_local std::vector<Span> spans;
+  spans.clear();
+  if (accelerate) {
+    const BrickGrid& b = *data_.bricks;
+    const float size = float(data_.bricks->cells);
+    glm::ivec3 cell = glm::clamp(glm::ivec3(glm::floor((r.o + t0 * r.d) / size)), glm::ivec3(0), b.count - 1);
+    glm::ivec3 step;
+    vec3 tNext, tDelta;
+    for (int ax = 0; ax < 3; ++ax) {
+      step[ax] = r.d[ax] > 0.0f ? 1 : (r.d[ax] < 0.0f ? -1 : 0);
+      tNext[ax] = step[ax] > 0 ? (float(cell[ax] + 1) * size - r.o[ax]) / r.d[ax]
+                  : step[ax] < 0 ? (float(cell[ax]) * size - r.o[ax]) / r.d[ax] : INFINITY;
+      tDelta[ax] = step[ax] != 0 ? size / std::abs(r.d[ax]) : INFINITY;
     }
+    float t = t0;
+    for (int guard = 0; guard < 100000; ++guard) {
+      const int ax = tNext.x < tNext.y ? (tNext.x < tNext.z ? 0 : 2) : (tNext.y < tNext.z ? 1 : 2);
+      const float tExit = std::min(tNext[ax], t1);
+      spans.push_back(Span{t, tExit, b.maxValue[b.index(cell.x, cell.y, cell.z)]});
+      if (tExit >= t1) break;
+      cell[ax] += step[ax];
+      if (cell[ax] < 0 || cell[ax] >= b.count[ax]) break;
+      t = tExit;
+      tNext[ax] += tDelta[ax];
+    }
+    spans.back().t1 = std::max(spans.back().t1, t1);
+    for (size_t i = 0; i + 1 < spans.size(); ++i) spans[i].bound = std::max(spans[i].bound, spans[i + 1].bound);
+    for (size_t i = spans.size(); i-- > 1;) spans[i].bound = std::max(spans[i].bound, spans[i - 1].bound);
+  }
+  auto pointsIn = [&](const Span& s, int& k0, int& k1) {  // lattice points with s.t0 <= t < s.t1 (last span: <= t1)
+    k0 = std::max(0, int(std::ceil((s.t0 - t0) / dt)));
+    while (k0 > 0 && tAt(k0 - 1) >= s.t0) --k0;
+    while (k0 < points && tAt(k0) < s.t0) ++k0;
+    k1 = k0;
+    while (k1 < points && (tAt(k1) < s.t1 || (s.t1 >= t1 && k1 + 1 == points))) ++k1;
+  };
+
+  auto globalMax = [&]() {
+    if (!accelerate) {
+      for (int k = 0; k < points; ++k) {
+        const float v = grid.sample(r.o + tAt(k) * r.d);
+        ++taken;
+        if (v > best) best = v, bestT = tAt(k);
+      }
+      return;
+    }
+    // The block with the highest bound first (a high best early), then the
+    // rest in ray order, skipping blocks whose bound is below the best.
+    size_t first = 0;
+    for (size_t i = 1; i < spans.size(); ++i)
+      if (spans[i].bound > spans[first].bound) first = i;
+    auto visit = [&](const Span& sp) {
+      int k0, k1;
+      pointsIn(sp, k0, k1);
+      for (int k = k0; k < k1; ++k) {
+        // Equal values keep the first along the ray, as brute force does.
+        const float v = sampleAt(k);
+        if (v > best || (v == best && tAt(k) < bestT)) best = v, bestT = tAt(k);
+      }
+    };
+    visit(spans[first]);
+    for (size_t i = 0; i < spans.size(); ++i)
+      if (i != first && spans[i].bound >= best) visit(spans[i]);
   };
 
   if (a.mode == VolumeRenderMode::Lmip) {
     // The first local maximum above the threshold; rays that never reach it take the global MIP.
     const float thr = a.lmipThreshold;
-    const int thrCode = codes ? codes->intervalOf(thr) : 0;
-    int k = 0;
-    for (; k < points; ++k) {
-      const vec3 p = r.o + tAt(k) * r.d;
-      if (codes) {
-        const glm::ivec3 c = cellOf(p);
-        if (int(codes->code[codes->index(c.x, c.y, c.z)] & 15) < thrCode) continue;  // this cell stays below thr
-      }
-      const float v = grid.sample(p);
-      if (v >= thr) {
+    bool found = false;
+    auto scan = [&](int k0, int k1) {
+      for (int k = k0; k < k1; ++k) {
+        const float v = sampleAt(k);
+        if (v < thr) continue;
         best = v;
         bestT = tAt(k);
-        for (++k; k < points; ++k) {
+        for (++k; k < points; ++k) {  // climb to the local maximum, sampling every point
           const float w = grid.sample(r.o + tAt(k) * r.d);
+          ++taken;
           if (w < best) break;
           best = w;
           bestT = tAt(k);
         }
-        break;
+        found = true;
+        return;
       }
+    };
+    if (accelerate) {
+      for (const Span& s : spans) {
+        if (s.bound < thr) continue;  // this stretch stays below the threshold
+        int k0, k1;
+        pointsIn(s, k0, k1);
+        scan(k0, k1);
+        if (found) break;
+      }
+    } else {
+      scan(0, points);
     }
-    if (best == -INFINITY) globalMax(0);
+    if (!found) {
+      best = -INFINITY;
+      globalMax();
+    }
   } else {
-    globalMax(0);
+    globalMax();
   }
+  samples_.fetch_add(taken, std::memory_order_relaxed);
   const TransferFunction& tf = *a.transferFunction;
   const float alpha = float(tf.alpha(best));
   MediumSegment layer;

@@ -101,13 +101,13 @@ std::shared_ptr<const GradientVolume> VolumeResources::gradients(const std::shar
 }
 
 std::shared_ptr<const BrickGrid> VolumeResources::bricks(const std::shared_ptr<const VolumeGrid>& grid,
-                                                         Profiler& profiler) {
-  const std::string k = "bricks/" + gridKey(grid);
+                                                         Profiler& profiler, int cells) {
+  const std::string k = "bricks/" + gridKey(grid) + "/" + std::to_string(cells);
   if (auto b = find<BrickGrid>(k, grid)) return b;
   BuildTimer timer(profiler);
-  auto b = std::shared_ptr<const BrickGrid>(buildBricks(*grid));
+  auto b = std::shared_ptr<const BrickGrid>(buildBricks(*grid, cells));
   store(k, b, grid, b->bytes());
-  timer.done("min/max bricks of " + grid->source());
+  timer.done("min/max bricks (" + std::to_string(cells) + "^3 cells) of " + grid->source());
   return b;
 }
 
@@ -159,16 +159,5 @@ std::shared_ptr<const VisibleIsoSurface> VolumeResources::visibleIso(const std::
   return v;
 }
 
-std::shared_ptr<const MipCodes> VolumeResources::mipCodes(const std::shared_ptr<const VolumeGrid>& grid, float low,
-                                                          float high, Profiler& profiler) {
-  std::ostringstream k;
-  k << "mip/" << gridKey(grid) << "/" << low << "/" << high;
-  if (auto m = find<MipCodes>(k.str(), grid)) return m;
-  BuildTimer timer(profiler);
-  auto m = std::shared_ptr<const MipCodes>(buildMipCodes(*grid, low, high));
-  store(k.str(), m, grid, m->bytes());
-  timer.done("MIP interval codes of " + grid->source());
-  return m;
-}
 
 }  // namespace nimbus

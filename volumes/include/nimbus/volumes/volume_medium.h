@@ -46,7 +46,6 @@ struct VolumeFrameData {
   std::shared_ptr<const GradientVolume> gradients;
   std::shared_ptr<const BrickGrid> bricks;
   std::shared_ptr<const std::vector<uint8_t>> emptyBricks;
-  std::shared_ptr<const MipCodes> mipCodes;
   mat4 worldFromIndex{1.0f};
   float stepWorld = 0.0f;     // metres between lattice points
   float unitDistance = 1.0f;  // metres of the TF's unit opacity

@@ -26,7 +26,8 @@ class VolumeResources {
                                                      double length, Profiler& profiler);
   std::shared_ptr<const GradientVolume> gradients(const std::shared_ptr<const VolumeGrid>& grid,
                                                   GradientEstimator estimator, Profiler& profiler);
-  std::shared_ptr<const BrickGrid> bricks(const std::shared_ptr<const VolumeGrid>& grid, Profiler& profiler);
+  std::shared_ptr<const BrickGrid> bricks(const std::shared_ptr<const VolumeGrid>& grid, Profiler& profiler,
+                                          int cells = 8);
   std::shared_ptr<const std::vector<uint8_t>> emptyBricks(const std::shared_ptr<const VolumeGrid>& grid,
                                                            const TransferFunction& tf,
                                                            const std::shared_ptr<const PreintegrationTable2D>& table,
@@ -37,8 +38,6 @@ class VolumeResources {
                                              Profiler& profiler);
   std::shared_ptr<const VisibleIsoSurface> visibleIso(const std::shared_ptr<const VolumeGrid>& grid, float threshold,
                                                       GradientEstimator gradient, Profiler& profiler);
-  std::shared_ptr<const MipCodes> mipCodes(const std::shared_ptr<const VolumeGrid>& grid, float low, float high,
-                                           Profiler& profiler);
 
   // Call once per frame before the extractors use it: drops what the
   // previous frame did not use.

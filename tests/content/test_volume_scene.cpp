@@ -1,0 +1,114 @@
+// The volumeActor scene component: real files and phantoms load, bad input
+// gives messages with file and JSON pointer; derived data is built only
+// for what a scene uses and released when it is gone.
+#include <gtest/gtest.h>
+
+#include "nimbus/content/engine_setup.h"
+#include "nimbus/content/phantoms.h"
+#include "nimbus/content/volume_loaders.h"
+#include "nimbus/engine/components.h"
+#include "nimbus/volumes/module.h"
+#include "nimbus/volumes/volume_actor.h"
+#include "test_support.h"
+
+namespace nimbus {
+namespace {
+
+TEST(VolumeScene, LoadsActorsFromFilesAndPhantoms) {
+  const auto dir = test::outputDir("volume_scene");
+  ASSERT_TRUE(writeNrrd(*makeSheppLogan(16), dir / "phantom.nrrd", true, VoxelType::UInt8).ok());
+  test::writeFile(dir / "tf.json", R"({"format": "nimbus-transfer-function", "colors": [[0, 1, 1, 1]], "opacities": [[0, 0], [1, 0.5]]})");
+  test::writeFile(dir / "scene.json", R"({"entities": [
+    {"name": "a", "volumeActor": {"volume": "phantom.nrrd", "transferFunction": {"file": "tf.json"}, "mode": "mip"}},
+    {"name": "b", "transform": {"scale": 2}, "volumeActor": {"volume": "phantom:torus:24", "transferFunction": {"preset": "ct-bone"},
+      "mode": "mixed", "isosurfaces": [{"value": 0.5, "color": [1, 0, 0], "opacity": 0.5}], "shading": true,
+      "gradient": "regression3", "step": 0.5, "classification": "preintegrated-fast",
+      "cuttingPlanes": [{"normal": [0, 0, 1], "offset": 0.01}]}},
+    {"name": "c", "volumeActor": {"volume": "mricron:ch2.nii.gz"}}
+  ]})");
+  auto reg = loadScene(dir / "scene.json", fullSceneSchema());
+  ASSERT_TRUE(reg.ok()) << reg.error().format();
+  EXPECT_EQ(reg->count<VolumeActor>(), 3u);
+  reg->view<VolumeActor, Name>().each([&](Entity, VolumeActor& a, Name& n) {
+    if (n.value == "a") {
+      EXPECT_EQ(a.mode, VolumeRenderMode::Mip);
+      EXPECT_EQ(a.grid->dims(), glm::ivec3(16));
+      EXPECT_NEAR(a.transferFunction->alpha(1.0), 0.5, 1e-9);
+    }
+    if (n.value == "b") {
+      EXPECT_EQ(a.mode, VolumeRenderMode::Mixed);
+      EXPECT_EQ(a.classification, Classification::PreintegratedFast);
+      EXPECT_EQ(a.gradient, GradientEstimator::Regression3);
+      EXPECT_EQ(a.isosurfaces.size(), 1u);
+      EXPECT_EQ(a.cuttingPlanes.size(), 1u);
+      // A preset without a range is mapped onto the data range.
+      EXPECT_NEAR(a.transferFunction->maxValue(), a.grid->maxValue(), 1e-4);
+    }
+    if (n.value == "c") {
+      EXPECT_EQ(a.grid->dims(), glm::ivec3(181, 217, 181));
+    }
+  });
+}
+
+TEST(VolumeScene, BadActorsGiveMessages) {
+  struct Case {
+    const char* actor;
+    const char* fragment;
+  };
+  const Case cases[] = {
+      {R"({})", "/entities/0/volumeActor: missing key 'volume'"},
+      {R"({"volume": "nope.nrrd"})", "/entities/0/volumeActor/volume: "},
+      {R"({"volume": "phantom:cube"})", "unknown phantom 'cube'"},
+      {R"({"volume": "phantom:sphere:16", "mode": "raycast"})", "/entities/0/volumeActor/mode: unknown value 'raycast'"},
+      {R"({"volume": "phantom:sphere:16", "mode": "isosurface"})", "/entities/0/volumeActor/isosurfaces: mode 'isosurface' needs at least one isosurface"},
+      {R"({"volume": "phantom:sphere:16", "step": 0})", "/entities/0/volumeActor/step: must be in [0.01, 16]"},
+      {R"({"volume": "phantom:sphere:16", "transferFunction": {"preset": "bone"}})", "/entities/0/volumeActor/transferFunction/preset: unknown value 'bone'"},
+      {R"({"volume": "phantom:sphere:16", "transferFunction": {"file": "missing.json"}})", "/entities/0/volumeActor/transferFunction/file: "},
+      {R"({"volume": "phantom:sphere:16", "isosurfaces": [{"colour": [1, 1, 1]}]})", "/entities/0/volumeActor/isosurfaces/0: missing key 'value'"},
+      {R"({"volume": "phantom:sphere:16", "gradient": "sobel"})", "/entities/0/volumeActor/gradient: unknown value 'sobel'"},
+      {R"({"volume": "phantom:sphere:16", "sampling": 2})", "/entities/0/volumeActor/sampling: unknown key 'sampling'"},
+  };
+  const auto dir = test::outputDir("volume_scene_bad");
+  for (const Case& c : cases) {
+    const std::string text = std::string(R"({"entities": [{"volumeActor": )") + c.actor + "}]}";
+    auto r = parseScene(text, "scene.json", dir, fullSceneSchema());
+    ASSERT_FALSE(r.ok()) << c.actor;
+    EXPECT_NE(r.error().format().find(c.fragment), std::string::npos)
+        << "expected '" << c.fragment << "' in:\n" << r.error().format();
+  }
+}
+
+TEST(VolumeScene, DerivedDataOnlyForWhatTheSceneUses) {
+  Registry r;
+  const Entity cam = r.create();
+  r.emplace<Transform>(cam, Transform{vec3(0, 0, 2), quat(1, 0, 0, 0), vec3(1)});
+  r.emplace<Camera>(cam);
+  auto engine = std::make_unique<Engine>(std::move(r));
+  auto resources = registerVolumesSystems(*engine);
+  // No volume actor: nothing is built or held.
+  test::renderFrame(*engine, 16, 16, 0.0);
+  EXPECT_EQ(resources->entryCount(), 0u);
+  EXPECT_EQ(resources->bytesHeld(), 0u);
+  // An unshaded DVR actor: a table, bricks and empty flags; no gradients.
+  VolumeActor a;
+  a.grid = makeSheppLogan(24);
+  a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("ct-bone").value());
+  const Entity v = engine->registry().create();
+  engine->registry().emplace<VolumeActor>(v, a);
+  test::renderFrame(*engine, 16, 16, 0.0);
+  EXPECT_EQ(resources->entryCount(), 3u);
+  EXPECT_GT(resources->bytesHeld(), 0u);
+  // Shading adds gradients; a second frame builds nothing new.
+  engine->registry().get<VolumeActor>(v).shading = true;
+  test::renderFrame(*engine, 16, 16, 0.0);
+  EXPECT_EQ(resources->entryCount(), 4u);
+  // Without the actor, the next frames release everything.
+  engine->registry().destroy(v);
+  test::renderFrame(*engine, 16, 16, 0.0);
+  test::renderFrame(*engine, 16, 16, 0.0);
+  EXPECT_EQ(resources->entryCount(), 0u);
+  EXPECT_EQ(resources->bytesHeld(), 0u);
+}
+
+}  // namespace
+}  // namespace nimbus
