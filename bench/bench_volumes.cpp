@@ -106,14 +106,12 @@ void BM_VolumeColin(benchmark::State& state) {
 }
 BENCHMARK(BM_VolumeColin)
     ->ArgNames({"mode", "threads", "accel"})
-    ->Args({kDvr, 1, 1})->Args({kDvr, 2, 1})->Args({kDvr, 2, 0})
-    ->Args({kShaded, 1, 1})->Args({kShaded, 2, 1})
-    ->Args({kMip, 2, 0})->Args({kMip, 2, 1})->Args({kLmip, 2, 1})
-    ->Args({kIso, 2, 1})->Args({kIso, 2, 0})->Args({kMixed, 2, 1})
-    ->Args({kBubble, 2, 1})
-    ->Args({kShearWarp, 1, 1})->Args({kShearWarp, 2, 1})
-    ->Args({kIsoVisible, 2, 1})
-    ->Args({kPost, 2, 1})
+    ->Apply([](benchmark::internal::Benchmark* b) {
+      for (int mode : {kDvr, kShaded, kPost, kMip, kLmip, kIso, kMixed, kBubble, kShearWarp, kIsoVisible})
+        for (int threads : {1, 2}) b->Args({mode, threads, 1});
+      // The same without accelerations (empty-space skipping, early termination, fast MIP, masks).
+      for (int mode : {kDvr, kShaded, kMip, kIso}) b->Args({mode, 2, 0});
+    })
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);
