@@ -1,5 +1,7 @@
 #include "nimbus/volumes/volume_medium.h"
 
+#include "simd.h"
+
 #include <algorithm>
 
 namespace nimbus {
@@ -348,11 +350,15 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   else
     intervals.assign(1, vec2(t0, t1));
   const bool shaded = a.shading && data_.gradients;
+  const bool regression = data_.gradients && !data_.gradients->filtered.empty();
+  if (!shaded && !regression) {
+    marchDvrTableSimd(ray, r, t0, t1, out);
+    return;
+  }
   const float cut = a.terminationTransmittance;
   const vec3& dir = ray.ray.direction;
   const PreintegrationTable2D& table = *data_.table;
   const bool merge = ray.alone;
-  const bool regression = data_.gradients && !data_.gradients->filtered.empty();
   const VolumeGrid& grid = *a.grid;
   auto sampleAt = [&](const vec3& p) { return regression ? value(p) : grid.sample(p); };
 
@@ -410,6 +416,147 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
     }
     if (nextStep == steps) break;
     nextStep = kEnd;
+  }
+  samples_.fetch_add(taken, std::memory_order_relaxed);
+  if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});
+}
+
+void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1,
+                                     std::vector<MediumSegment>& out) const {
+  // As marchDvrTable without shading: the lattice samples and the table
+  // lookups of up to 64 steps are computed 8 at a time (AVX2 gathers; the
+  // same operations as the scalar code, so the same bits), then the steps
+  // are composited in order, one at a time, so that early termination stops
+  // at exactly the same step and sums associate as in the scalar loop.
+  const VolumeActor& a = data_.actor;
+  const VolumeGrid& grid = *a.grid;
+  const PreintegrationTable2D& table = *data_.table;
+  const float dt = data_.stepWorld;
+  const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
+  thread_local std::vector<vec2> intervals;
+  if (a.emptySpaceSkipping && data_.emptyBricks)
+    nonEmptyIntervals(r, t0, t1, intervals);
+  else
+    intervals.assign(1, vec2(t0, t1));
+  const float cut = a.terminationTransmittance;
+  const double cutDepth = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
+  const bool merge = ray.alone;
+  const float emission = a.emission;
+
+  constexpr int kChunk = 64;
+  alignas(32) float value[kChunk + 8];
+  alignas(32) float tau[kChunk + 8], cr[kChunk + 8], cg[kChunk + 8], cb[kChunk + 8], before[kChunk + 8],
+      transmit[kChunk + 8];
+  const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256 ox = _mm256_set1_ps(r.o.x), oy = _mm256_set1_ps(r.o.y), oz = _mm256_set1_ps(r.o.z);
+  const __m256 dx = _mm256_set1_ps(r.d.x), dy = _mm256_set1_ps(r.d.y), dz = _mm256_set1_ps(r.d.z);
+  const __m256 vt0 = _mm256_set1_ps(t0), vdt = _mm256_set1_ps(dt);
+  // Table lookup constants (as PreintegrationTable2D::lookup).
+  const int n = table.resolution();
+  const __m256 tmin = _mm256_set1_ps(float(table.params().valueMin));
+  const __m256 tinv = _mm256_set1_ps(float(1.0 / ((table.params().valueMax - table.params().valueMin) / double(n - 1))));
+  const __m256 tmax = _mm256_set1_ps(float(n - 1));
+  const __m256i nm2 = _mm256_set1_epi32(n - 2);
+  const float* entries = &table.entry(0, 0).color.r;
+  const __m256 one = _mm256_set1_ps(1.0f), zero = _mm256_setzero_ps();
+
+  vec3 C(0.0f);
+  double depth = 0.0;
+  float first = -1.0f, last = 0.0f;
+  uint64_t taken = 0;
+  int nextStep = 0;
+  bool terminated = false;
+  for (const vec2& iv : intervals) {
+    const int kBegin = std::max(nextStep, int(std::floor((iv.x - t0) / dt)));
+    const int kEnd = std::min(steps, int(std::ceil((iv.y - t0) / dt)));
+    for (int k0 = kBegin; k0 < kEnd && !terminated; k0 += kChunk) {
+      const int count = std::min(kChunk, kEnd - k0);  // steps k0 .. k0 + count - 1, points k0 .. k0 + count
+      // Lattice samples, 8 at a time: t = t0 + k dt (the last point of the ray is t1).
+      for (int i = 0; i <= count; i += 8) {
+        const __m256 k = _mm256_add_ps(_mm256_set1_ps(float(k0 + i)), lane);
+        __m256 t = _mm256_add_ps(vt0, _mm256_mul_ps(k, vdt));
+        if (k0 + i + 8 > steps) {  // lanes at or past the ray's last point
+          const __m256 isLast = _mm256_cmp_ps(k, _mm256_set1_ps(float(steps)), _CMP_GE_OQ);
+          t = _mm256_blendv_ps(t, _mm256_set1_ps(t1), isLast);
+        }
+        const __m256 px = _mm256_add_ps(ox, _mm256_mul_ps(t, dx)), py = _mm256_add_ps(oy, _mm256_mul_ps(t, dy)),
+                     pz = _mm256_add_ps(oz, _mm256_mul_ps(t, dz));
+        _mm256_store_ps(value + i, simd::trilinear(grid, px, py, pz));
+      }
+      taken += uint64_t(count + 1);
+      // Table lookups for the steps (value[i], value[i + 1]), 8 at a time.
+      for (int i = 0; i < count; i += 8) {
+        const __m256 sf = _mm256_loadu_ps(value + i), sb = _mm256_loadu_ps(value + i + 1);
+        const __m256 x = _mm256_min_ps(_mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(sf, tmin), tinv), zero), tmax);
+        const __m256 y = _mm256_min_ps(_mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(sb, tmin), tinv), zero), tmax);
+        const __m256i i0 = _mm256_min_epi32(_mm256_cvttps_epi32(x), nm2), j0 = _mm256_min_epi32(_mm256_cvttps_epi32(y), nm2);
+        const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(i0)), fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(j0));
+        const __m256 gx = _mm256_sub_ps(one, fx), gy = _mm256_sub_ps(one, fy);
+        const __m256 w00 = _mm256_mul_ps(gx, gy), w01 = _mm256_mul_ps(gx, fy), w10 = _mm256_mul_ps(fx, gy),
+                     w11 = _mm256_mul_ps(fx, fy);
+        const __m256i e00 = _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(i0, _mm256_set1_epi32(n)), j0), 2);
+        const __m256i e01 = _mm256_add_epi32(e00, _mm256_set1_epi32(4));
+        const __m256i e10 = _mm256_add_epi32(e00, _mm256_set1_epi32(4 * n));
+        const __m256i e11 = _mm256_add_epi32(e10, _mm256_set1_epi32(4));
+        auto component = [&](int c) {
+          const __m256i off = _mm256_set1_epi32(c);
+          const __m256 a00 = _mm256_i32gather_ps(entries, _mm256_add_epi32(e00, off), 4);
+          const __m256 a01 = _mm256_i32gather_ps(entries, _mm256_add_epi32(e01, off), 4);
+          const __m256 a10 = _mm256_i32gather_ps(entries, _mm256_add_epi32(e10, off), 4);
+          const __m256 a11 = _mm256_i32gather_ps(entries, _mm256_add_epi32(e11, off), 4);
+          // ((w00 a00 + w01 a01) + w10 a10) + w11 a11, as the scalar lookup.
+          return _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w00, a00), _mm256_mul_ps(w01, a01)),
+                                             _mm256_mul_ps(w10, a10)),
+                               _mm256_mul_ps(w11, a11));
+        };
+        _mm256_store_ps(cr + i, component(0));
+        _mm256_store_ps(cg + i, component(1));
+        _mm256_store_ps(cb + i, component(2));
+        _mm256_store_ps(tau + i, component(3));
+      }
+      // The last step of the ray may be shorter than the table's length.
+      const int lastLocal = steps - 1 - k0;
+      if (lastLocal < count) {
+        const float ta = t0 + float(steps - 1) * dt;
+        if (std::abs((t1 - ta) - dt) > 1e-4f * dt) {
+          const PreintegratedSample p =
+              adjustLength(PreintegratedSample{vec3(cr[lastLocal], cg[lastLocal], cb[lastLocal]), tau[lastLocal]}, dt, t1 - ta);
+          cr[lastLocal] = p.color.r, cg[lastLocal] = p.color.g, cb[lastLocal] = p.color.b, tau[lastLocal] = p.opticalDepth;
+        }
+      }
+      // Optical depth in front of each step (in order), then its transmittance, 8 at a time.
+      int end = count;
+      {
+        double d = depth;
+        for (int i = 0; i < count; ++i) {
+          before[i] = float(d);
+          if (d > cutDepth) {  // early termination: this step and the rest are not composited
+            end = i;
+            break;
+          }
+          d += tau[i];
+        }
+        for (int i = 0; i < end; i += 8)
+          _mm256_store_ps(transmit + i, simd::expNegative(_mm256_sub_ps(zero, _mm256_load_ps(before + i))));
+      }
+      for (int i = 0; i < end; ++i) {
+        if (tau[i] <= 0.0f && cr[i] == 0.0f && cg[i] == 0.0f && cb[i] == 0.0f) continue;
+        const int k = k0 + i;
+        const float ta = t0 + float(k) * dt, tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
+        const vec3 radiance = vec3(cr[i], cg[i], cb[i]) * emission;
+        if (merge) {
+          if (first < 0.0f) first = ta;
+          last = tb;
+          C += transmit[i] * radiance;
+        } else {
+          out.push_back(MediumSegment{ta, tb, tau[i], radiance});
+        }
+        depth += tau[i];
+      }
+      if (end < count) terminated = true;
+    }
+    if (terminated) break;
+    nextStep = std::max(nextStep, kEnd);
   }
   samples_.fetch_add(taken, std::memory_order_relaxed);
   if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});

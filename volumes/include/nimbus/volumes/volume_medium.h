@@ -78,6 +78,8 @@ class VolumeMedium final : public Medium {
   void marchDvr(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   // The hot path: DVR with a pre-integration table and no isosurfaces.
   void marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
+  // ... unshaded, 8 steps at a time with AVX2 (same samples and lookups bit for bit).
+  void marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   void marchMip(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   void marchReference(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   MediumSegment isoLayer(const Isosurface& iso, float alpha, float t, const vec3& p, const vec3& viewDir) const;

@@ -1,0 +1,63 @@
+// AVX2 helpers for the volume hot loops (private). Every lane computes the
+// same IEEE operations as every other, so a value never depends on which
+// lane or batch it was computed in: results stay independent of batching
+// (and so of empty-space skipping and tiling).
+#pragma once
+
+#include <immintrin.h>
+
+#include "nimbus/volumes/preintegration.h"
+#include "nimbus/volumes/volume_grid.h"
+
+namespace nimbus::simd {
+
+// exp(x) for x <= 0 (x >= -87.3: below that the result is flushed to 0):
+// 2^n * p(r), r = x - n ln2 in [-ln2/2, ln2/2], p of degree 6 (relative
+// error about 2e-7).
+inline __m256 expNegative(__m256 x) {
+  x = _mm256_max_ps(x, _mm256_set1_ps(-87.3f));
+  const __m256 log2e = _mm256_set1_ps(1.44269504088896341f);
+  const __m256 n = _mm256_round_ps(_mm256_mul_ps(x, log2e), _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  const __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693145751953125f), x);
+  const __m256 r2 = _mm256_fnmadd_ps(n, _mm256_set1_ps(1.42860682030941723212e-6f), r);
+  __m256 p = _mm256_set1_ps(1.0f / 720.0f);
+  p = _mm256_fmadd_ps(p, r2, _mm256_set1_ps(1.0f / 120.0f));
+  p = _mm256_fmadd_ps(p, r2, _mm256_set1_ps(1.0f / 24.0f));
+  p = _mm256_fmadd_ps(p, r2, _mm256_set1_ps(1.0f / 6.0f));
+  p = _mm256_fmadd_ps(p, r2, _mm256_set1_ps(0.5f));
+  p = _mm256_fmadd_ps(p, r2, _mm256_set1_ps(1.0f));
+  p = _mm256_fmadd_ps(p, r2, _mm256_set1_ps(1.0f));
+  const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+  return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
+}
+
+// Trilinear samples of `grid` at 8 index-space points (x, y, z per lane),
+// clamped like VolumeGrid::sample.
+inline __m256 trilinear(const VolumeGrid& grid, __m256 x, __m256 y, __m256 z) {
+  const glm::ivec3 d = grid.dims();
+  const __m256 zero = _mm256_setzero_ps();
+  x = _mm256_min_ps(_mm256_max_ps(x, zero), _mm256_set1_ps(float(d.x - 1)));
+  y = _mm256_min_ps(_mm256_max_ps(y, zero), _mm256_set1_ps(float(d.y - 1)));
+  z = _mm256_min_ps(_mm256_max_ps(z, zero), _mm256_set1_ps(float(d.z - 1)));
+  const __m256i ix = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(d.x - 2));
+  const __m256i iy = _mm256_min_epi32(_mm256_cvttps_epi32(y), _mm256_set1_epi32(d.y - 2));
+  const __m256i iz = _mm256_min_epi32(_mm256_cvttps_epi32(z), _mm256_set1_epi32(d.z - 2));
+  const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(ix));
+  const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(iy));
+  const __m256 fz = _mm256_sub_ps(z, _mm256_cvtepi32_ps(iz));
+  const int sy = d.x, sz = d.x * d.y;  // the grid is below 2^31 voxels
+  const __m256i base = _mm256_add_epi32(_mm256_add_epi32(ix, _mm256_mullo_epi32(iy, _mm256_set1_epi32(sy))),
+                                        _mm256_mullo_epi32(iz, _mm256_set1_epi32(sz)));
+  const float* v = grid.values().data();
+  auto at = [&](int offset) { return _mm256_i32gather_ps(v, _mm256_add_epi32(base, _mm256_set1_epi32(offset)), 4); };
+  const __m256 v000 = at(0), v100 = at(1), v010 = at(sy), v110 = at(sy + 1);
+  const __m256 v001 = at(sz), v101 = at(sz + 1), v011 = at(sz + sy), v111 = at(sz + sy + 1);
+  // The same operations, in the same order, as VolumeGrid::sample (a + f (b - a)).
+  auto lerp = [](__m256 a, __m256 b, __m256 f) { return _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a))); };
+  const __m256 c00 = lerp(v000, v100, fx), c10 = lerp(v010, v110, fx);
+  const __m256 c01 = lerp(v001, v101, fx), c11 = lerp(v011, v111, fx);
+  const __m256 c0 = lerp(c00, c10, fy), c1 = lerp(c01, c11, fy);
+  return lerp(c0, c1, fz);
+}
+
+}  // namespace nimbus::simd
