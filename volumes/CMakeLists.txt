@@ -4,10 +4,13 @@
 add_nimbus_library(volumes
   SOURCES
     src/bricks.cpp
+    src/cloud_field.cpp
+    src/cloud_lod.cpp
     src/gradients.cpp
     src/module.cpp
     src/preintegration.cpp
     src/shear_warp.cpp
+    src/tetrahedra.cpp
     src/preview_medium.cpp
     src/transfer_function.cpp
     src/visible_iso.cpp

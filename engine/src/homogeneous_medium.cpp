@@ -9,7 +9,7 @@ HomogeneousBoxMedium::HomogeneousBoxMedium(const mat4& localToWorld, const Homog
       medium_(medium),
       cameraLocal_(worldToLocal_ * vec4(0.0f, 0.0f, 0.0f, 1.0f)) {}
 
-void HomogeneousBoxMedium::prepare(const CameraView& view) {
+void HomogeneousBoxMedium::prepare(const CameraView& view, const float*) {
   cameraWorld_ = view.position;
   cameraLocal_ = vec3(worldToLocal_ * vec4(view.position, 1.0f));
 }

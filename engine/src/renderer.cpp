@@ -53,6 +53,7 @@ struct WorkerScratch {
   std::vector<std::vector<uint32_t>> offsets;        // per medium, per pixel + 1
   std::vector<SegmentSpan> spans;
   std::vector<uint8_t> mediaOnRay;  // per tile pixel: how many media's bounds the ray meets (capped at 2)
+  std::vector<float> tSurface;      // per tile pixel: where the media end (surface or far plane)
   Compositor compositor;
 };
 
@@ -103,7 +104,8 @@ struct Renderer::Impl {
   vec3 shade(const FrameDescription& frame, const vec3& dir, const SurfaceSample& hit, bool sunVisible) const;
   bool hitFacesSun(const FrameDescription& frame, const vec3& origin, const vec3& dir, const SurfaceSample& hit,
                    vec3& shadowOrigin) const;
-  void renderTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image, WorkerScratch& w) const;
+  void surfaceTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image, WorkerScratch& w) const;
+  void mediaTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image, WorkerScratch& w) const;
   void traceBlockPacket(const FrameDescription& frame, int bx, int by, const TileRect& tile, WorkerScratch& w) const;
   void tracePixelSingle(const FrameDescription& frame, int x, int y, const TileRect& tile, WorkerScratch& w) const;
 };
@@ -337,14 +339,13 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
   w.shadeMs += msSince(t1);
 }
 
-void Renderer::Impl::renderTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image,
-                                WorkerScratch& w) const {
+void Renderer::Impl::surfaceTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image,
+                                 WorkerScratch& w) const {
   const int tileW = tile.x1 - tile.x0, tileH = tile.y1 - tile.y0;
   const size_t n = size_t(tileW) * size_t(tileH);
   w.directions.resize(n);
   w.hits.resize(n);
   w.surface.resize(n);
-
   if (settings.rayMode == RayMode::Packet) {
     for (int by = tile.y0; by < tile.y1; by += kBlock)
       for (int bx = tile.x0; bx < tile.x1; bx += kBlock) traceBlockPacket(frame, bx, by, tile, w);
@@ -352,40 +353,49 @@ void Renderer::Impl::renderTile(const FrameDescription& frame, const TileRect& t
     for (int y = tile.y0; y < tile.y1; ++y)
       for (int x = tile.x0; x < tile.x1; ++x) tracePixelSingle(frame, x, y, tile, w);
   }
+  for (int y = tile.y0; y < tile.y1; ++y) {
+    for (int x = tile.x0; x < tile.x1; ++x) {
+      const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
+      image.at(x, y) = w.surface[i];
+      image.depth[size_t(y) * size_t(image.width) + size_t(x)] = w.hits[i].t;
+    }
+  }
+}
 
+void Renderer::Impl::mediaTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image,
+                               WorkerScratch& w) const {
+  // The surfaces of this tile are in the image (radiance and depth); the
+  // media composite over them.
+  const int tileW = tile.x1 - tile.x0, tileH = tile.y1 - tile.y0;
+  const size_t n = size_t(tileW) * size_t(tileH);
   const CameraView& cam = frame.camera;
   const size_t mediaCount = frame.media.size();
-  if (mediaCount == 0) {
-    for (int y = tile.y0; y < tile.y1; ++y) {
-      for (int x = tile.x0; x < tile.x1; ++x) {
-        const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
-        image.at(x, y) = w.surface[i];
-        image.depth[size_t(y) * size_t(image.width) + size_t(x)] = w.hits[i].t;
-      }
+  w.directions.resize(n);
+  w.tSurface.resize(n);
+  for (int y = tile.y0; y < tile.y1; ++y)
+    for (int x = tile.x0; x < tile.x1; ++x) {
+      const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
+      w.directions[i] = w.basis.direction(float(x) + 0.5f, float(y) + 0.5f);
+      w.tSurface[i] = std::min(image.depth[size_t(y) * size_t(image.width) + size_t(x)], cam.farT(w.directions[i]));
     }
-    return;
-  }
 
   // Which media each ray meets in front of its surface: a ray that meets
   // only one lets that medium merge its segments (PixelRay::alone).
   w.mediaOnRay.assign(n, 0);
   if (mediaCount > 1) {
-    for (int y = tile.y0; y < tile.y1; ++y) {
-      for (int x = tile.x0; x < tile.x1; ++x) {
-        const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
-        const vec3& dir = w.directions[i];
-        const float tMin = cam.nearT(dir), tMax = std::min(w.hits[i].t, cam.farT(dir));
-        uint8_t count = 0;
-        for (size_t m = 0; m < mediaCount && count < 2; ++m) {
-          float a, b;
-          if (intersectAabb(Ray{cam.position, dir}, frame.media[m]->bounds(), tMin, tMax, a, b)) ++count;
-        }
-        w.mediaOnRay[i] = count;
+    for (size_t i = 0; i < n; ++i) {
+      const vec3& dir = w.directions[i];
+      const float tMin = cam.nearT(dir);
+      uint8_t count = 0;
+      for (size_t m = 0; m < mediaCount && count < 2; ++m) {
+        float a, b;
+        if (intersectAabb(Ray{cam.position, dir}, frame.media[m]->bounds(), tMin, w.tSurface[i], a, b)) ++count;
       }
+      w.mediaOnRay[i] = count;
     }
   }
 
-  // Media: each medium's segments for every pixel of the tile, then composite.
+  // Each medium's segments for every pixel of the tile, then composite.
   w.segments.resize(mediaCount);
   w.offsets.resize(mediaCount);
   w.mediumMs.resize(mediaCount, 0.0);
@@ -403,10 +413,8 @@ void Renderer::Impl::renderTile(const FrameDescription& frame, const TileRect& t
       for (int x = tile.x0; x < tile.x1; ++x) {
         const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
         const vec3& dir = w.directions[i];
-        const float tMin = cam.nearT(dir);
-        const float tMax = std::min(w.hits[i].t, cam.farT(dir));
         frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y, mediaCount == 1 || w.mediaOnRay[i] <= 1},
-                                 tMin, tMax, segs);
+                                 cam.nearT(dir), w.tSurface[i], segs);
         off[i + 1] = uint32_t(segs.size());
       }
     }
@@ -419,10 +427,8 @@ void Renderer::Impl::renderTile(const FrameDescription& frame, const TileRect& t
       const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
       for (size_t m = 0; m < mediaCount; ++m)
         w.spans[m] = SegmentSpan(w.segments[m].data() + w.offsets[m][i], w.offsets[m][i + 1] - w.offsets[m][i]);
-      const float tSurface = std::min(w.hits[i].t, cam.farT(w.directions[i]));
-      const CompositeResult r = w.compositor.composite(w.spans, tSurface, w.surface[i]);
+      const CompositeResult r = w.compositor.composite(w.spans, w.tSurface[i], image.at(x, y));
       image.at(x, y) = r.radiance;
-      image.depth[size_t(y) * size_t(image.width) + size_t(x)] = w.hits[i].t;
     }
   }
   w.compositeMs += msSince(start);
@@ -445,11 +451,6 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     Profiler::Scope scope(profiler, "render/surfaces/commit");
     impl_->arena.execute([&] { impl_->surfaces.commit(frame, profiler); });
   }
-  if (!frame.media.empty()) {
-    Profiler::Scope scope(profiler, "render/media/prepare");
-    for (auto& m : frame.media) m->prepare(cam);
-  }
-
   const bool packet = impl_->settings.rayMode == RayMode::Packet;
   int tile = std::max(1, impl_->settings.tileSize);
   if (packet) tile = (tile + kBlock - 1) / kBlock * kBlock;
@@ -458,21 +459,35 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   tbb::enumerable_thread_specific<WorkerScratch>& scratch = impl_->scratch;
   for (WorkerScratch& w : scratch) w.resetCounters();
   const RayBasis basis = cam.basis();
-  impl_->arena.execute([&] {
-    tbb::parallel_for(
-        tbb::blocked_range<int>(0, tilesX * tilesY, 1),
-        [&](const tbb::blocked_range<int>& r) {
-          WorkerScratch& w = scratch.local();
-          w.basis = basis;
-          for (int t = r.begin(); t != r.end(); ++t) {
-            const int tx = t % tilesX, ty = t / tilesX;
-            const TileRect rect{tx * tile, ty * tile, std::min(cam.width, (tx + 1) * tile),
-                                std::min(cam.height, (ty + 1) * tile)};
-            impl_->renderTile(frame, rect, image, w);
-          }
-        },
-        tbb::simple_partitioner());
-  });
+  auto forTiles = [&](auto&& fn) {
+    impl_->arena.execute([&] {
+      tbb::parallel_for(
+          tbb::blocked_range<int>(0, tilesX * tilesY, 1),
+          [&](const tbb::blocked_range<int>& r) {
+            WorkerScratch& w = scratch.local();
+            w.basis = basis;
+            for (int t = r.begin(); t != r.end(); ++t) {
+              const int tx = t % tilesX, ty = t / tilesX;
+              const TileRect rect{tx * tile, ty * tile, std::min(cam.width, (tx + 1) * tile),
+                                  std::min(cam.height, (ty + 1) * tile)};
+              fn(rect, w);
+            }
+          },
+          tbb::simple_partitioner());
+    });
+  };
+  // Phase 1: the opaque surfaces of the whole frame (radiance and depth).
+  forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->surfaceTile(frame, rect, image, w); });
+  // Phase 2: media that need the whole view and the depth (rasterising ones).
+  if (!frame.media.empty()) {
+    Profiler::Scope scope(profiler, "render/media/prepare");
+    impl_->arena.execute([&] {
+      for (auto& m : frame.media) m->prepare(cam, image.depth.data());
+    });
+  }
+  // Phase 3: each pixel's media over its surface.
+  if (!frame.media.empty())
+    forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->mediaTile(frame, rect, image, w); });
 
   double trace = 0, shade = 0, composite = 0;
   uint64_t primary = 0, shadow = 0;

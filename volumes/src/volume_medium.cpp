@@ -82,7 +82,7 @@ std::string_view VolumeMedium::kind() const {
   return "volume";
 }
 
-void VolumeMedium::prepare(const CameraView& view) {
+void VolumeMedium::prepare(const CameraView& view, const float*) {
   cameraWorld_ = view.position;
   cameraIndex_ = vec3(indexFromWorld_ * vec4(view.position, 1.0f));
 }

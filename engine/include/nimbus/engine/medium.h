@@ -26,9 +26,11 @@
 // tau > 0 is a surface-like layer (an isosurface): it is composited at its t.
 //
 // Lifetime and threads. Extractors create one Medium per frame (a proxy
-// holding a snapshot of the component data). The renderer calls prepare()
-// once on the main thread, then segments() concurrently from worker threads:
-// segments() must be const and thread-safe.
+// holding a snapshot of the component data). The renderer traces the
+// opaque surfaces of the whole frame first, then calls prepare() once per
+// medium on the main thread (it may run its own parallel loops), then
+// segments() concurrently from worker threads: segments() must be const
+// and thread-safe.
 #pragma once
 
 #include <string_view>
@@ -66,8 +68,12 @@ class Medium {
   // World-space bounds; media whose bounds miss the frustum may be skipped.
   virtual Aabb bounds() const = 0;
 
-  // Per-frame work that needs the whole view (rasterising media do it here).
-  virtual void prepare(const CameraView& /*view*/) {}
+  // Per-frame work that needs the whole view, after the opaque surfaces are
+  // known: `surfaceDepth` holds, per pixel (row-major, view.width x
+  // view.height), the distance along the pixel's ray to the opaque surface
+  // (+inf for sky). Rasterising media (projected tetrahedra) do their work
+  // here and clip against it.
+  virtual void prepare(const CameraView& /*view*/, const float* /*surfaceDepth*/) {}
 
   // Appends this medium's segments along `ray` within [tMin, tMax], sorted by
   // t, non-overlapping, each with tNear >= tMin and tFar <= tMax.

@@ -24,7 +24,7 @@ class PreviewMedium final : public Medium {
   PreviewMedium(VolumeFrameData data, std::string kind, Renderer render);
   std::string_view kind() const override { return kind_; }
   Aabb bounds() const override { return bounds_; }
-  void prepare(const CameraView& view) override;
+  void prepare(const CameraView& view, const float* surfaceDepth) override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
 
  private:

@@ -1,0 +1,114 @@
+// Tetrahedra: the 5-tetrahedron cube decomposition of the C-LOD octree
+// (paper 004, Sec. 2.1), ray integration through tetrahedra, and the
+// software projected-tetrahedra renderer (Shirley-Tuchman) shared by clouds
+// and ground fog.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "nimbus/engine/math.h"
+#include "nimbus/engine/view.h"
+#include "nimbus/volumes/preintegration.h"
+
+namespace nimbus {
+
+// ---------------------------------------------------------------- cubes
+// Cube corners are numbered c = x + 2y + 4z. Parity p = (i + j + k) mod 2 of
+// a node's index at its level picks the variant: the central tetrahedron
+// holds the corners of even bit count for p = 0 and of odd bit count for
+// p = 1, so same-level neighbours (opposite parity) use the same diagonal
+// on their shared face. The four corner tetrahedra each hold one of the
+// remaining corners and its three neighbours.
+namespace cube {
+
+// Corners of the central tetrahedron for a parity.
+const int* centralCorners(int parity);
+// The four corners that own a corner tetrahedron.
+const int* cornerTetCorners(int parity);
+// The corner tetrahedra's vertices: the corner, then its x, y, z neighbours.
+void cornerTet(int corner, int out[4]);
+// The value of the cube's piecewise-linear field at local u in [0, 1]^3.
+float evaluate(const float values[8], int parity, const vec3& u);
+// Which of the 5 tetrahedra holds u: 0..3 a corner tetrahedron (index into
+// cornerTetCorners), 4 the central one.
+int tetOf(int parity, const vec3& u);
+
+// The ray u(t) = origin + t dir (local cube coordinates) over [t0, t1]
+// inside the cube, split at the boundaries between its tetrahedra: up to 5
+// pieces [ta, tb] in order, each with the tetrahedron it crosses.
+struct Piece {
+  float t0, t1;
+  int tet;
+};
+int splitRay(int parity, const vec3& origin, const vec3& dir, float t0, float t1, Piece out[5]);
+
+}  // namespace cube
+
+// ---------------------------------------------------------------- tetrahedra
+// A vertex of a tetrahedron for pre-integrated rendering: the table scalar s
+// (what the transfer function classifies) and a length scale k (the
+// segment's length is multiplied by the mean of k along it: the clouds'
+// l' = l f / f_max of 004 Sec. 5.1; 1 for plain media).
+struct TetVertex {
+  vec3 position{0.0f};
+  float s = 0.0f;
+  float k = 1.0f;
+};
+
+struct Tetrahedron {
+  TetVertex v[4];
+};
+
+// The ray's passage through a tetrahedron: [tEnter, tExit] and the linear
+// attributes at both ends. False when it misses (or only grazes) it.
+struct TetCrossing {
+  float tEnter, tExit;
+  float sFront, sBack, kFront, kBack;
+};
+bool crossTetrahedron(const Tetrahedron& tet, const Ray& ray, float tMin, float tMax, TetCrossing& out);
+
+// Splits a tetrahedron by the plane dot(n, p) = d and keeps the part with
+// dot(n, p) >= d, as 0, 1 or 3 tetrahedra (a tetrahedron and a prism, or
+// two prisms, of which the kept one; prisms split into 3 tetrahedra; 004
+// Sec. 4.3). Attributes are interpolated linearly on cut edges.
+void clipTetrahedron(const Tetrahedron& tet, const vec3& n, float d, std::vector<Tetrahedron>& out);
+
+// ---------------------------------------------------------------- projection
+// Per-pixel result of projected tetrahedra, composited back to front:
+// the associated colour and optical depth of everything projected onto the
+// pixel, and the range of distances along the pixel's ray it came from.
+struct ProjectionBuffer {
+  int width = 0, height = 0;
+  std::vector<vec3> color;
+  std::vector<float> opticalDepth;
+  std::vector<float> tNear, tFar;  // +inf / -inf where nothing was drawn
+  void reset(int w, int h);
+};
+
+struct ProjectionStats {
+  uint64_t tetrahedra = 0;  // projected (after near-plane clipping)
+  uint64_t clipped = 0;     // extra tetrahedra made by near-plane clipping
+  uint64_t triangles = 0;
+  uint64_t fragments = 0;
+};
+
+// Shirley-Tuchman projection in software: each tetrahedron's projection is
+// classified (one vertex inside the others' triangle, or two crossing
+// edges), split into 3 or 4 triangles around its thick vertex, where the
+// front and back scalars and the thickness are computed along the eye ray;
+// silhouette vertices have zero thickness. Triangles are rasterised with
+// those attributes interpolated linearly in screen space, each fragment
+// looks up the 3D table with (s_front, s_back, thickness x mean k), and
+// fragments are blended back to front in the given order. Fragments are
+// clipped at the surface depth (distance along the ray, per pixel, or
+// nullptr for none): a fragment behind it is dropped, one that reaches it is
+// shortened. Tetrahedra crossing the near plane are clipped volumetrically
+// first. Screen tiles run in parallel; the result does not depend on the
+// thread count.
+ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> backToFront,
+                                  const PreintegrationTable3D& table, const float* surfaceDepth,
+                                  ProjectionBuffer& out);
+
+}  // namespace nimbus

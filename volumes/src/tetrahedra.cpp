@@ -1,0 +1,454 @@
+#include "nimbus/volumes/tetrahedra.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+
+namespace nimbus {
+
+// ================================================================ cubes
+namespace cube {
+
+namespace {
+constexpr int kEven[4] = {0, 3, 5, 6};  // corners with an even number of set bits
+constexpr int kOdd[4] = {1, 2, 4, 7};
+}  // namespace
+
+const int* centralCorners(int parity) { return parity ? kOdd : kEven; }
+const int* cornerTetCorners(int parity) { return parity ? kEven : kOdd; }
+
+void cornerTet(int corner, int out[4]) {
+  out[0] = corner;
+  out[1] = corner ^ 1;
+  out[2] = corner ^ 2;
+  out[3] = corner ^ 4;
+}
+
+namespace {
+// |u - c|_1 inside the unit cube.
+float l1(int c, const vec3& u) {
+  return ((c & 1) ? 1.0f - u.x : u.x) + ((c & 2) ? 1.0f - u.y : u.y) + ((c & 4) ? 1.0f - u.z : u.z);
+}
+}  // namespace
+
+int tetOf(int parity, const vec3& u) {
+  const int* owners = cornerTetCorners(parity);
+  for (int i = 0; i < 4; ++i)
+    if (l1(owners[i], u) < 1.0f) return i;
+  return 4;
+}
+
+float evaluate(const float v[8], int parity, const vec3& u) {
+  const int t = tetOf(parity, u);
+  if (t < 4) {
+    const int c = cornerTetCorners(parity)[t];
+    const vec3 d(((c & 1) ? 1.0f - u.x : u.x), ((c & 2) ? 1.0f - u.y : u.y), ((c & 4) ? 1.0f - u.z : u.z));
+    return v[c] + (v[c ^ 1] - v[c]) * d.x + (v[c ^ 2] - v[c]) * d.y + (v[c ^ 4] - v[c]) * d.z;
+  }
+  // The central tetrahedron: the linear function through its 4 corners. For
+  // parity 1 mirror x (corner c -> c ^ 1) onto the parity-0 layout.
+  const int m = parity ? 1 : 0;
+  const float f0 = v[0 ^ m], f3 = v[3 ^ m], f5 = v[5 ^ m], f6 = v[6 ^ m];
+  const float x = parity ? 1.0f - u.x : u.x;
+  const float b = 0.5f * (f3 + f5 - f6 - f0), g = 0.5f * (f3 + f6 - f5 - f0), d = 0.5f * (f5 + f6 - f3 - f0);
+  return f0 + b * x + g * u.y + d * u.z;
+}
+
+int splitRay(int parity, const vec3& o, const vec3& dir, float t0, float t1, Piece out[5]) {
+  float cuts[6];
+  int n = 0;
+  cuts[n++] = t0;
+  const int* owners = cornerTetCorners(parity);
+  for (int i = 0; i < 4; ++i) {
+    const int c = owners[i];
+    // l1(c, u) = sum c_a + sum s_a u_a with s_a = c_a ? -1 : 1; its crossing of 1.
+    const vec3 s(((c & 1) ? -1.0f : 1.0f), ((c & 2) ? -1.0f : 1.0f), ((c & 4) ? -1.0f : 1.0f));
+    const float base = float(((c & 1) ? 1 : 0) + ((c & 2) ? 1 : 0) + ((c & 4) ? 1 : 0));
+    const float slope = glm::dot(s, dir);
+    if (std::abs(slope) < 1e-30f) continue;
+    const float t = (1.0f - base - glm::dot(s, o)) / slope;
+    if (t > t0 && t < t1) cuts[n++] = t;
+  }
+  for (int i = 2; i < n; ++i)  // insertion sort of the (at most 4) crossings
+    for (int j = i; j > 1 && cuts[j] < cuts[j - 1]; --j) std::swap(cuts[j], cuts[j - 1]);
+  cuts[n++] = t1;
+  int pieces = 0;
+  for (int i = 0; i + 1 < n; ++i) {
+    if (!(cuts[i + 1] > cuts[i])) continue;
+    const float mid = 0.5f * (cuts[i] + cuts[i + 1]);
+    const int tet = tetOf(parity, glm::clamp(o + mid * dir, vec3(0.0f), vec3(1.0f)));
+    if (pieces > 0 && out[pieces - 1].tet == tet) {
+      out[pieces - 1].t1 = cuts[i + 1];
+    } else {
+      out[pieces++] = Piece{cuts[i], cuts[i + 1], tet};
+    }
+  }
+  return pieces;
+}
+
+}  // namespace cube
+
+// ================================================================ tetrahedra
+
+bool crossTetrahedron(const Tetrahedron& tet, const Ray& ray, float tMin, float tMax, TetCrossing& out) {
+  // Each face plane, oriented towards the opposite vertex; clip [tMin, tMax].
+  float t0 = tMin, t1 = tMax;
+  float num[4], slope[4], denom[4];
+  for (int i = 0; i < 4; ++i) {
+    const vec3& a = tet.v[(i + 1) % 4].position;
+    const vec3& b = tet.v[(i + 2) % 4].position;
+    const vec3& c = tet.v[(i + 3) % 4].position;
+    vec3 n = glm::cross(b - a, c - a);
+    float dv = glm::dot(n, tet.v[i].position - a);
+    if (dv < 0.0f) {
+      n = -n;
+      dv = -dv;
+    }
+    if (!(dv > 0.0f)) return false;  // degenerate
+    num[i] = glm::dot(n, ray.origin - a);
+    slope[i] = glm::dot(n, ray.direction);
+    denom[i] = dv;
+    if (std::abs(slope[i]) < 1e-30f) {
+      if (num[i] < 0.0f) return false;
+      continue;
+    }
+    const float t = -num[i] / slope[i];
+    if (slope[i] > 0.0f)
+      t0 = std::max(t0, t);
+    else
+      t1 = std::min(t1, t);
+  }
+  if (!(t1 > t0)) return false;
+  // Barycentric coordinate i = signed distance to face i over the vertex's.
+  auto attributes = [&](float t, float& s, float& k) {
+    s = 0.0f;
+    k = 0.0f;
+    float sum = 0.0f;
+    float w[4];
+    for (int i = 0; i < 4; ++i) {
+      w[i] = std::max(0.0f, (num[i] + t * slope[i]) / denom[i]);
+      sum += w[i];
+    }
+    for (int i = 0; i < 4; ++i) {
+      s += w[i] / sum * tet.v[i].s;
+      k += w[i] / sum * tet.v[i].k;
+    }
+  };
+  out.tEnter = t0;
+  out.tExit = t1;
+  attributes(t0, out.sFront, out.kFront);
+  attributes(t1, out.sBack, out.kBack);
+  return true;
+}
+
+namespace {
+
+TetVertex lerpVertex(const TetVertex& a, const TetVertex& b, float t) {
+  return TetVertex{glm::mix(a.position, b.position, t), a.s + t * (b.s - a.s), a.k + t * (b.k - a.k)};
+}
+
+void prismToTets(const TetVertex p[3], const TetVertex q[3], std::vector<Tetrahedron>& out) {
+  // Bottom p0 p1 p2, top q0 q1 q2 (q_i above p_i): three tetrahedra.
+  out.push_back(Tetrahedron{{p[0], p[1], p[2], q[0]}});
+  out.push_back(Tetrahedron{{p[1], p[2], q[0], q[1]}});
+  out.push_back(Tetrahedron{{p[2], q[0], q[1], q[2]}});
+}
+
+}  // namespace
+
+void clipTetrahedron(const Tetrahedron& tet, const vec3& n, float d, std::vector<Tetrahedron>& out) {
+  float dist[4];
+  int in[4], outside[4], ni = 0, no = 0;
+  for (int i = 0; i < 4; ++i) {
+    dist[i] = glm::dot(n, tet.v[i].position) - d;
+    if (dist[i] >= 0.0f)
+      in[ni++] = i;
+    else
+      outside[no++] = i;
+  }
+  if (ni == 4) {
+    out.push_back(tet);
+    return;
+  }
+  if (ni == 0) return;
+  auto cut = [&](int a, int b) { return lerpVertex(tet.v[a], tet.v[b], dist[a] / (dist[a] - dist[b])); };
+  if (ni == 1) {  // a small tetrahedron at the inside vertex
+    const int a = in[0];
+    out.push_back(Tetrahedron{{tet.v[a], cut(a, outside[0]), cut(a, outside[1]), cut(a, outside[2])}});
+  } else if (ni == 3) {  // a prism: the inside face and its cut copy towards the outside vertex
+    const int o = outside[0];
+    const TetVertex p[3] = {tet.v[in[0]], tet.v[in[1]], tet.v[in[2]]};
+    const TetVertex q[3] = {cut(in[0], o), cut(in[1], o), cut(in[2], o)};
+    prismToTets(p, q, out);
+  } else {  // two in, two out: a prism between the edges' cuts
+    const int a = in[0], b = in[1], c = outside[0], e = outside[1];
+    const TetVertex p[3] = {tet.v[a], cut(a, c), cut(a, e)};
+    const TetVertex q[3] = {tet.v[b], cut(b, c), cut(b, e)};
+    prismToTets(p, q, out);
+  }
+}
+
+// ================================================================ projection
+
+void ProjectionBuffer::reset(int w, int h) {
+  width = w;
+  height = h;
+  const size_t n = size_t(w) * size_t(h);
+  color.assign(n, vec3(0.0f));
+  opticalDepth.assign(n, 0.0f);
+  tNear.assign(n, kInfinity);
+  tFar.assign(n, -kInfinity);
+}
+
+namespace {
+
+struct Attr {  // interpolated across a triangle
+  float sf, sb, l, kf, kb, t;
+};
+
+struct Triangle {
+  vec2 p[3];
+  Attr a[3];
+};
+
+float cross2(const vec2& a, const vec2& b) { return a.x * b.y - a.y * b.x; }
+
+struct Projector {
+  const CameraView& view;
+  vec3 eye, forward, right, up;
+  float sx, sy;  // pixels per unit of tan
+  explicit Projector(const CameraView& v) : view(v) {
+    eye = v.position;
+    forward = v.forward();
+    right = v.right();
+    up = v.up();
+    const float tanHalf = std::tan(0.5f * v.verticalFovRadians);
+    sy = 0.5f * float(v.height) / tanHalf;
+    sx = sy;  // square pixels
+  }
+  vec2 project(const vec3& p) const {
+    const vec3 d = p - eye;
+    const float z = glm::dot(d, forward);
+    return vec2(0.5f * float(view.width) + sx * glm::dot(d, right) / z, 0.5f * float(view.height) - sy * glm::dot(d, up) / z);
+  }
+  vec3 rayThrough(const vec2& px) const {
+    const float x = (px.x - 0.5f * float(view.width)) / sx, y = (0.5f * float(view.height) - px.y) / sy;
+    return glm::normalize(forward + x * right + y * up);
+  }
+};
+
+// Closest point on segment ab to the line eye + t r: its distance along r.
+bool pointOnEdgeAlongRay(const vec3& eye, const vec3& r, const TetVertex& a, const TetVertex& b, float& t, float& s,
+                         float& k) {
+  const vec3 u = b.position - a.position, w0 = a.position - eye;
+  const float aa = glm::dot(r, r), bb = glm::dot(r, u), cc = glm::dot(u, u), dd = glm::dot(r, w0), ee = glm::dot(u, w0);
+  const float den = aa * cc - bb * bb;
+  if (std::abs(den) < 1e-20f) return false;
+  const float v = std::clamp((aa * ee - bb * dd) / den, 0.0f, 1.0f);  // along the edge
+  const vec3 p = a.position + v * u;
+  t = glm::dot(p - eye, r);
+  s = a.s + v * (b.s - a.s);
+  k = a.k + v * (b.k - a.k);
+  return true;
+}
+
+// Splits one tetrahedron's projection into triangles (Shirley-Tuchman).
+int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]) {
+  vec2 P[4];
+  Attr silhouette[4];
+  for (int i = 0; i < 4; ++i) {
+    P[i] = pr.project(tet.v[i].position);
+    const float t = glm::length(tet.v[i].position - pr.eye);
+    silhouette[i] = Attr{tet.v[i].s, tet.v[i].s, 0.0f, tet.v[i].k, tet.v[i].k, t};
+  }
+  // Class 1: a vertex projects inside the triangle of the other three.
+  for (int i = 0; i < 4; ++i) {
+    const int j = (i + 1) % 4, k = (i + 2) % 4, l = (i + 3) % 4;
+    const float area = cross2(P[k] - P[j], P[l] - P[j]);
+    if (std::abs(area) < 1e-12f) continue;
+    const float w0 = cross2(P[k] - P[i], P[l] - P[i]) / area, w1 = cross2(P[l] - P[i], P[j] - P[i]) / area;
+    const float w2 = 1.0f - w0 - w1;
+    if (w0 < 0.0f || w1 < 0.0f || w2 < 0.0f) continue;
+    // The eye ray through vertex i meets the opposite face at Q.
+    const vec3 r = glm::normalize(tet.v[i].position - pr.eye);
+    const vec3 A = tet.v[j].position, B = tet.v[k].position, C = tet.v[l].position;
+    const vec3 n = glm::cross(B - A, C - A);
+    const float rn = glm::dot(r, n);
+    if (std::abs(rn) < 1e-30f) continue;
+    const float tq = glm::dot(A - pr.eye, n) / rn;
+    const vec3 Q = pr.eye + tq * r;
+    const float nn = glm::dot(n, n);
+    const float bA = glm::dot(glm::cross(B - Q, C - Q), n) / nn, bB = glm::dot(glm::cross(C - Q, A - Q), n) / nn;
+    const float bC = 1.0f - bA - bB;
+    const float sq = bA * tet.v[j].s + bB * tet.v[k].s + bC * tet.v[l].s;
+    const float kq = bA * tet.v[j].k + bB * tet.v[k].k + bC * tet.v[l].k;
+    const float ti = silhouette[i].t;
+    Attr thick;
+    if (ti <= tq)
+      thick = Attr{tet.v[i].s, sq, tq - ti, tet.v[i].k, kq, ti};
+    else
+      thick = Attr{sq, tet.v[i].s, ti - tq, kq, tet.v[i].k, tq};
+    const int ring[3] = {j, k, l};
+    for (int e = 0; e < 3; ++e) {
+      const int a = ring[e], b = ring[(e + 1) % 3];
+      out[e] = Triangle{{P[i], P[a], P[b]}, {thick, silhouette[a], silhouette[b]}};
+    }
+    return 3;
+  }
+  // Class 2: two opposite edges cross in the projection.
+  const int pairs[3][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2}};
+  for (const auto& q : pairs) {
+    const vec2 a = P[q[0]], b = P[q[1]], c = P[q[2]], d = P[q[3]];
+    const float den = cross2(b - a, d - c);
+    if (std::abs(den) < 1e-12f) continue;
+    const float u = cross2(c - a, d - c) / den, v = cross2(c - a, b - a) / den;
+    if (u < 0.0f || u > 1.0f || v < 0.0f || v > 1.0f) continue;
+    const vec2 X = a + u * (b - a);
+    const vec3 r = pr.rayThrough(X);
+    float t1, s1, k1, t2, s2, k2;
+    if (!pointOnEdgeAlongRay(pr.eye, r, tet.v[q[0]], tet.v[q[1]], t1, s1, k1) ||
+        !pointOnEdgeAlongRay(pr.eye, r, tet.v[q[2]], tet.v[q[3]], t2, s2, k2))
+      continue;
+    const Attr thick = t1 <= t2 ? Attr{s1, s2, t2 - t1, k1, k2, t1} : Attr{s2, s1, t1 - t2, k2, k1, t2};
+    // The quadrilateral a c b d around X.
+    const int ring[4] = {q[0], q[2], q[1], q[3]};
+    for (int e = 0; e < 4; ++e) {
+      const int p0 = ring[e], p1 = ring[(e + 1) % 4];
+      out[e] = Triangle{{X, P[p0], P[p1]}, {thick, silhouette[p0], silhouette[p1]}};
+    }
+    return 4;
+  }
+  return 0;  // a degenerate projection (flat tetrahedron seen edge-on): nothing to draw
+}
+
+}  // namespace
+
+ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> tets,
+                                  const PreintegrationTable3D& table, const float* surfaceDepth,
+                                  ProjectionBuffer& out) {
+  ProjectionStats stats;
+  out.reset(view.width, view.height);
+  const Projector pr(view);
+  // Volumetric near-plane clipping (004 Sec. 4.3), then the triangles, in order.
+  const float nearDistance = view.nearPlane * 1.0001f;
+  const float planeD = glm::dot(pr.forward, pr.eye) + nearDistance;
+  std::vector<Triangle> triangles;
+  triangles.reserve(tets.size() * 4);
+  std::vector<Tetrahedron> pieces;
+  for (const Tetrahedron& t : tets) {
+    bool crosses = false;
+    for (const TetVertex& v : t.v) crosses = crosses || glm::dot(pr.forward, v.position) < planeD;
+    pieces.clear();
+    if (crosses) {
+      clipTetrahedron(t, pr.forward, planeD, pieces);
+      stats.clipped += pieces.empty() ? 0 : pieces.size() - 1;
+      // Back to front among the pieces.
+      std::sort(pieces.begin(), pieces.end(), [&](const Tetrahedron& a, const Tetrahedron& b) {
+        auto c = [&](const Tetrahedron& x) {
+          return glm::length(0.25f * (x.v[0].position + x.v[1].position + x.v[2].position + x.v[3].position) - pr.eye);
+        };
+        return c(a) > c(b);
+      });
+    } else {
+      pieces.push_back(t);
+    }
+    for (const Tetrahedron& p : pieces) {
+      Triangle tri[4];
+      const int n = splitProjection(pr, p, tri);
+      for (int i = 0; i < n; ++i) triangles.push_back(tri[i]);
+      ++stats.tetrahedra;
+    }
+  }
+  stats.triangles = triangles.size();
+
+  // Bin triangles into screen tiles (keeping their order), then rasterise tiles in parallel.
+  constexpr int kTile = 32;
+  const int tilesX = (view.width + kTile - 1) / kTile, tilesY = (view.height + kTile - 1) / kTile;
+  std::vector<std::vector<uint32_t>> bins(size_t(tilesX) * size_t(tilesY));
+  for (uint32_t i = 0; i < triangles.size(); ++i) {
+    const Triangle& t = triangles[i];
+    const float x0 = std::min({t.p[0].x, t.p[1].x, t.p[2].x}), x1 = std::max({t.p[0].x, t.p[1].x, t.p[2].x});
+    const float y0 = std::min({t.p[0].y, t.p[1].y, t.p[2].y}), y1 = std::max({t.p[0].y, t.p[1].y, t.p[2].y});
+    if (x1 < 0.0f || y1 < 0.0f || x0 >= float(view.width) || y0 >= float(view.height)) continue;
+    const int tx0 = std::max(0, int(x0) / kTile), tx1 = std::min(tilesX - 1, int(x1) / kTile);
+    const int ty0 = std::max(0, int(y0) / kTile), ty1 = std::min(tilesY - 1, int(y1) / kTile);
+    for (int ty = ty0; ty <= ty1; ++ty)
+      for (int tx = tx0; tx <= tx1; ++tx) bins[size_t(ty) * size_t(tilesX) + size_t(tx)].push_back(i);
+  }
+  std::atomic<uint64_t> fragments{0};
+  tbb::parallel_for(tbb::blocked_range<int>(0, tilesX * tilesY, 1), [&](const tbb::blocked_range<int>& range) {
+    uint64_t local = 0;
+    for (int tile = range.begin(); tile != range.end(); ++tile) {
+      const int tx = tile % tilesX, ty = tile / tilesX;
+      const int px0 = tx * kTile, py0 = ty * kTile;
+      const int px1 = std::min(view.width, px0 + kTile), py1 = std::min(view.height, py0 + kTile);
+      for (uint32_t index : bins[size_t(tile)]) {
+        Triangle t = triangles[index];
+        float area = cross2(t.p[1] - t.p[0], t.p[2] - t.p[0]);
+        if (std::abs(area) < 1e-12f) continue;
+        if (area < 0.0f) {  // counter-clockwise in pixel coordinates
+          std::swap(t.p[1], t.p[2]);
+          std::swap(t.a[1], t.a[2]);
+          area = -area;
+        }
+        const int x0 = std::max(px0, int(std::floor(std::min({t.p[0].x, t.p[1].x, t.p[2].x}))));
+        const int x1 = std::min(px1 - 1, int(std::ceil(std::max({t.p[0].x, t.p[1].x, t.p[2].x}))));
+        const int y0 = std::max(py0, int(std::floor(std::min({t.p[0].y, t.p[1].y, t.p[2].y}))));
+        const int y1 = std::min(py1 - 1, int(std::ceil(std::max({t.p[0].y, t.p[1].y, t.p[2].y}))));
+        // Top-left fill rule: a pixel centre on an edge belongs to one triangle only.
+        auto owns = [](const vec2& a, const vec2& b) {
+          const vec2 e = b - a;
+          return (e.y == 0.0f && e.x > 0.0f) || e.y < 0.0f;
+        };
+        const bool own0 = owns(t.p[1], t.p[2]), own1 = owns(t.p[2], t.p[0]), own2 = owns(t.p[0], t.p[1]);
+        for (int y = y0; y <= y1; ++y) {
+          for (int x = x0; x <= x1; ++x) {
+            const vec2 c(float(x) + 0.5f, float(y) + 0.5f);
+            const float e0 = cross2(t.p[2] - t.p[1], c - t.p[1]);
+            const float e1 = cross2(t.p[0] - t.p[2], c - t.p[2]);
+            const float e2 = cross2(t.p[1] - t.p[0], c - t.p[0]);
+            if (e0 < 0.0f || e1 < 0.0f || e2 < 0.0f) continue;
+            if ((e0 == 0.0f && !own0) || (e1 == 0.0f && !own1) || (e2 == 0.0f && !own2)) continue;
+            const float w0 = e0 / area, w1 = e1 / area;
+            // Barycentric interpolation (w0, w1, 1 - w0 - w1) of the three attribute sets.
+            Attr f;
+            const float w2 = 1.0f - w0 - w1;
+            f.sf = w0 * t.a[0].sf + w1 * t.a[1].sf + w2 * t.a[2].sf;
+            f.sb = w0 * t.a[0].sb + w1 * t.a[1].sb + w2 * t.a[2].sb;
+            f.l = w0 * t.a[0].l + w1 * t.a[1].l + w2 * t.a[2].l;
+            f.kf = w0 * t.a[0].kf + w1 * t.a[1].kf + w2 * t.a[2].kf;
+            f.kb = w0 * t.a[0].kb + w1 * t.a[1].kb + w2 * t.a[2].kb;
+            f.t = w0 * t.a[0].t + w1 * t.a[1].t + w2 * t.a[2].t;
+            if (!(f.l > 0.0f)) continue;
+            const size_t pixel = size_t(y) * size_t(view.width) + size_t(x);
+            if (surfaceDepth) {
+              const float ts = surfaceDepth[pixel];
+              if (f.t >= ts) continue;  // behind the opaque surface
+              if (f.t + f.l > ts) {     // reaches it: shorten the segment
+                const float keep = (ts - f.t) / f.l;
+                f.sb = f.sf + keep * (f.sb - f.sf);
+                f.kb = f.kf + keep * (f.kb - f.kf);
+                f.l = ts - f.t;
+              }
+            }
+            const PreintegratedSample s = table.lookup(f.sf, f.sb, f.l * 0.5f * (f.kf + f.kb));
+            // Back to front: the new fragment is in front of what is there.
+            out.color[pixel] = s.color + std::exp(-s.opticalDepth) * out.color[pixel];
+            out.opticalDepth[pixel] += s.opticalDepth;
+            out.tNear[pixel] = std::min(out.tNear[pixel], f.t);
+            out.tFar[pixel] = std::max(out.tFar[pixel], f.t + f.l);
+            ++local;
+          }
+        }
+      }
+    }
+    fragments += local;
+  });
+  stats.fragments = fragments;
+  return stats;
+}
+
+}  // namespace nimbus
