@@ -17,6 +17,12 @@ add_library(nimbus_nifti INTERFACE)
 target_include_directories(nimbus_nifti SYSTEM INTERFACE ${NIFTI_INCLUDE_DIR})
 target_link_libraries(nimbus_nifti INTERFACE ${NIFTIIO_LIBRARY} ${ZNZ_LIBRARY} ZLIB::ZLIB m)
 add_library(nimbus::nifti ALIAS nimbus_nifti)
+# OpenVDB (cloud import): libopenvdb-dev ships a FindOpenVDB.cmake module
+# rather than a config; it needs Boost.Iostreams (libboost-iostreams-dev).
+find_path(NIMBUS_OPENVDB_MODULE_DIR FindOpenVDB.cmake
+          PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/lib/cmake/OpenVDB REQUIRED)
+list(APPEND CMAKE_MODULE_PATH ${NIMBUS_OPENVDB_MODULE_DIR})
+find_package(OpenVDB REQUIRED COMPONENTS openvdb)
 find_package(PkgConfig REQUIRED)
 # OpenImageIO's CMake config names /usr/include/opencv4 (Debian snag), so use pkg-config.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)

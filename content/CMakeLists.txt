@@ -11,6 +11,8 @@ add_custom_command(
 add_nimbus_library(content
   SOURCES
     src/builtin_scenes.cpp
+    src/clouds.cpp
+    src/cloud_vdb.cpp
     src/engine_setup.cpp
     src/noise.cpp
     src/phantoms.cpp
@@ -19,4 +21,4 @@ add_nimbus_library(content
     src/volume_loaders.cpp
     ${embedded_box}
   PUBLIC_DEPS nimbus::engine nimbus::terrain nimbus::volumes
-  PRIVATE_DEPS nimbus::nifti ZLIB::ZLIB)
+  PRIVATE_DEPS nimbus::nifti ZLIB::ZLIB OpenVDB::openvdb)

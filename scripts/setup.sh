@@ -11,7 +11,7 @@ packages=(
   libglm-dev libtinygltf-dev libstb-dev nlohmann-json3-dev libcli11-dev
   libopenimageio-dev libembree-dev libtbb-dev
   libglfw3-dev libimgui-dev libgl-dev libegl-dev libgl1-mesa-dri xvfb xauth
-  libnifti2-dev libopenvdb-dev mricron-data
+  libnifti2-dev libopenvdb-dev libboost-iostreams-dev mricron-data
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 missing=()

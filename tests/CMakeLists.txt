@@ -62,7 +62,9 @@ nimbus_test(volumes_unit_tests LABEL unit TIMEOUT 120 SOURCES
   volumes/test_preintegration.cpp
   volumes/test_gradients.cpp
   volumes/test_shear_warp.cpp
-  volumes/test_visible_iso.cpp)
+  volumes/test_visible_iso.cpp
+  volumes/test_tetrahedra.cpp
+  volumes/test_cloud_lod.cpp)
 target_link_libraries(volumes_unit_tests PRIVATE nimbus::volumes)
 
 nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
@@ -73,3 +75,7 @@ target_link_libraries(content_unit_tests PRIVATE nimbus::volumes ZLIB::ZLIB)
 nimbus_test(volume_render_tests LABEL render TIMEOUT 300 SOURCES
   volumes/test_volume_render.cpp)
 target_link_libraries(volume_render_tests PRIVATE nimbus::volumes)
+
+nimbus_test(cloud_render_tests LABEL render TIMEOUT 300 SOURCES
+  volumes/test_cloud_render.cpp)
+target_link_libraries(cloud_render_tests PRIVATE nimbus::volumes)

@@ -5,7 +5,9 @@ add_nimbus_library(volumes
   SOURCES
     src/bricks.cpp
     src/cloud_field.cpp
+    src/cloud_lighting.cpp
     src/cloud_lod.cpp
+    src/cloud_medium.cpp
     src/gradients.cpp
     src/module.cpp
     src/preintegration.cpp

@@ -1,5 +1,6 @@
 #include "nimbus/content/engine_setup.h"
 
+#include "nimbus/content/clouds.h"
 #include "nimbus/content/volume_loaders.h"
 #include "nimbus/terrain/module.h"
 #include "nimbus/volumes/module.h"
@@ -18,7 +19,7 @@ const SceneSchema& fullSceneSchema() {
     SceneSchema s;
     registerEngineComponents(s);
     registerTerrainComponents(s);
-    registerVolumesComponents(s, openVolumeSource);
+    registerVolumesComponents(s, VolumesContent{openVolumeSource, makeCumulusField, importVdbCloud});
     return s;
   }();
   return schema;

@@ -7,7 +7,7 @@ namespace nimbus {
 
 namespace {
 
-void cameraPathSystem(Registry& registry, const FrameTime& time) {
+void cameraPathSystem(Registry& registry, const FrameTime& time, Profiler&) {
   registry.view<CameraPath, Transform>().each([&](Entity, CameraPath& path, Transform& t) {
     if (!path.curve) return;
     const CameraPose pose = path.curve->evaluate(time.seconds);
@@ -86,9 +86,10 @@ FrameDescription Engine::extract(const FrameTime& time, int width, int height, P
   FrameDescription frame;
   frame.frameIndex = time.frameIndex;
   frame.time = time.seconds;
-  for (const auto& [name, fn] : extractors_) fn(registry_, frame, profiler);
+  // The image size first: extractors that cull by the view frustum need it.
   frame.camera.width = width;
   frame.camera.height = height;
+  for (const auto& [name, fn] : extractors_) fn(registry_, frame, profiler);
   return frame;
 }
 

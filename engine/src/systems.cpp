@@ -10,7 +10,7 @@ void SystemScheduler::run(Registry& registry, const FrameTime& time, Profiler& p
       continue;
     }
     Profiler::Scope scope(profiler, key);
-    s.fn(registry, time);
+    s.fn(registry, time, profiler);
   }
 }
 

@@ -132,11 +132,11 @@ TEST(Systems, SkippedWhenViewIsEmptyAndShownAsNotRun) {
   Registry r;
   SystemScheduler s;
   int moveRuns = 0, tagRuns = 0;
-  s.add<Position, Velocity>("move", [&](Registry& reg, const FrameTime& t) {
+  s.add<Position, Velocity>("move", [&](Registry& reg, const FrameTime& t, Profiler&) {
     ++moveRuns;
     reg.view<Position, Velocity>().each([&](Entity, Position& p, Velocity& v) { p.x += v.v * float(t.deltaSeconds); });
   });
-  s.add<Tag>("tagged", [&](Registry&, const FrameTime&) { ++tagRuns; });
+  s.add<Tag>("tagged", [&](Registry&, const FrameTime&, Profiler&) { ++tagRuns; });
 
   const Entity e = r.create();
   r.emplace<Position>(e);  // no Velocity yet: "move" has no work

@@ -123,6 +123,7 @@ void CloudLod::computeErrors(float minimumAccuracy) {
   errorScale_ = maxLocal > 0.0f ? maxLocal / 65535.0f : 1.0f;
   // K_max of Eq. 4 (C >= 1 keeps it in (0, 1]).
   const float C = std::max(minimumAccuracy, 1.0f);
+  errorsMinimumAccuracy_ = minimumAccuracy;
   kMax_ = C / (2.0f * C - 0.5f * std::sqrt(3.0f));
   // Bottom-up propagation on the quantised values (Eq. 5), rounding up, so
   // that Q(parent) >= K_max Q(child) holds exactly.
@@ -166,6 +167,7 @@ float CloudLod::morphFactor(int level, const glm::ivec3& n) const {
 }
 
 void CloudLod::update(const vec3& eye, const CloudLodParams& params) {
+  if (params.minimumAccuracy != errorsMinimumAccuracy_) computeErrors(params.minimumAccuracy);
   ++frame_;
   refinedThisFrame_ = 0;
   const glm::ivec3 roots = levelCount_[size_t(levels_)];
@@ -174,13 +176,16 @@ void CloudLod::update(const vec3& eye, const CloudLodParams& params) {
       for (int x = 0; x < roots.x; ++x) visitUpdate(levels_, glm::ivec3(x, y, z), eye, params);
 }
 
-void CloudLod::visitUpdate(int level, const glm::ivec3& n, const vec3& eye, const CloudLodParams& params) {
+float CloudLod::refinementValue(int level, const glm::ivec3& n, const vec3& eye, const CloudLodParams& params) const {
   const float s = float(1 << level);
   const vec3 centre = (vec3(n) + 0.5f) * s;
   const float d = glm::length(eye - centre);
-  const float D = error(level, n);
-  // Eq. 1: e = s C max(c D, 1) / d; refine when e > 1.
-  const float e = d > 0.0f ? s * params.minimumAccuracy * std::max(params.accuracy * D, 1.0f) / d : INFINITY;
+  return d > 0.0f ? s * params.minimumAccuracy * std::max(params.accuracy * error(level, n), 1.0f) / d : INFINITY;
+}
+
+void CloudLod::visitUpdate(int level, const glm::ivec3& n, const vec3& eye, const CloudLodParams& params) {
+  // Eq. 1; refine when e > 1.
+  const float e = refinementValue(level, n, eye, params);
   float morph = std::clamp(e - 1.0f, 0.0f, 1.0f);  // Eq. 6
   if (!params.morphing) morph = e > 1.0f ? 1.0f : 0.0f;
   const size_t sl = slot(level, n);

@@ -247,7 +247,7 @@ bool pointOnEdgeAlongRay(const vec3& eye, const vec3& r, const TetVertex& a, con
   const float aa = glm::dot(r, r), bb = glm::dot(r, u), cc = glm::dot(u, u), dd = glm::dot(r, w0), ee = glm::dot(u, w0);
   const float den = aa * cc - bb * bb;
   if (std::abs(den) < 1e-20f) return false;
-  const float v = std::clamp((aa * ee - bb * dd) / den, 0.0f, 1.0f);  // along the edge
+  const float v = std::clamp((bb * dd - aa * ee) / den, 0.0f, 1.0f);  // along the edge
   const vec3 p = a.position + v * u;
   t = glm::dot(p - eye, r);
   s = a.s + v * (b.s - a.s);
@@ -438,8 +438,10 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
             // Back to front: the new fragment is in front of what is there.
             out.color[pixel] = s.color + std::exp(-s.opticalDepth) * out.color[pixel];
             out.opticalDepth[pixel] += s.opticalDepth;
-            out.tNear[pixel] = std::min(out.tNear[pixel], f.t);
-            out.tFar[pixel] = std::max(out.tFar[pixel], f.t + f.l);
+            if (s.opticalDepth > 0.0f) {  // the range of what absorbs
+              out.tNear[pixel] = std::min(out.tNear[pixel], f.t);
+              out.tFar[pixel] = std::max(out.tFar[pixel], f.t + f.l);
+            }
             ++local;
           }
         }

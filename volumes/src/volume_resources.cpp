@@ -89,6 +89,34 @@ std::shared_ptr<const PreintegrationTable2D> VolumeResources::table(const Transf
   return t;
 }
 
+VolumeResources::CloudState& VolumeResources::cloudState(const std::shared_ptr<const CloudField>& field) {
+  std::ostringstream k;
+  k << "cloud/" << static_cast<const void*>(field.get());
+  auto it = entries_.find(k.str());
+  if (it == entries_.end() || it->second.owner.lock() != field) {
+    auto state = std::make_shared<CloudState>();
+    entries_[k.str()] = Entry{state, state, field, field->pointCount() * 2, frame_};
+    return *state;
+  }
+  it->second.lastUsed = frame_;
+  return *std::static_pointer_cast<CloudState>(it->second.mutableData);
+}
+
+std::shared_ptr<const PreintegrationTable3D> VolumeResources::table3D(const TransferFunction& tf,
+                                                                      const PreintegrationParams& p, int lengths,
+                                                                      double maxLength, Profiler& profiler) {
+  std::ostringstream k;
+  k << "table3d/" << tf.hash() << "/" << p.resolution << "/" << p.valueMin << "/" << p.valueMax << "/" << int(p.method)
+    << "/" << p.exactSubdivisions << "/" << lengths << "/" << maxLength;
+  if (auto t = find<PreintegrationTable3D>(k.str(), nullptr)) return t;
+  BuildTimer timer(profiler);
+  auto t = std::make_shared<const PreintegrationTable3D>(PreintegrationTable3D::build(tf, p, lengths, maxLength));
+  store(k.str(), t, nullptr, size_t(p.resolution) * size_t(p.resolution) * size_t(lengths) * sizeof(PreintegratedSample));
+  timer.done("pre-integration table " + std::to_string(p.resolution) + "x" + std::to_string(p.resolution) + "x" +
+             std::to_string(lengths) + " for '" + tf.name() + "'");
+  return t;
+}
+
 std::shared_ptr<const GradientVolume> VolumeResources::gradients(const std::shared_ptr<const VolumeGrid>& grid,
                                                                  GradientEstimator e, Profiler& profiler) {
   const std::string k = "gradients/" + gridKey(grid) + "/" + std::to_string(int(e));

@@ -8,11 +8,13 @@
 // radiance a * skyRadiance wherever it is.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "nimbus/engine/ecs.h"
 #include "nimbus/engine/math.h"
+#include "nimbus/volumes/cloud.h"
 
 namespace nimbus {
 
@@ -44,5 +46,35 @@ std::vector<MediaTestCase> allMediaTestCases();
 std::string mediaTestCaseName(MediaTestCase c);         // e.g. "media-box-in-front"
 std::string mediaTestCaseDescription(MediaTestCase c);
 MediaTestScene makeMediaTestScene(MediaTestCase c);
+
+// ---------------------------------------------------------------- clouds
+// A small procedural cumulus (65 x 17 x 65 points, 10 m cells: 640 x 160 x
+// 640 m, octree roots of 16 cells) centred on the origin, with a sun, a
+// constant sky and a camera; the cases differ in where the camera is.
+enum class CloudTestCase {
+  Outside,    // 700 m away, the whole cloud in view
+  Inside,     // at the densest point, looking along the cloud
+  NearPlane,  // inside, with a 30 m near plane that cuts through dense cloud
+  MeshInside, // outside, with an opaque box standing inside the cloud
+};
+std::vector<CloudTestCase> allCloudTestCases();
+std::string cloudTestCaseName(CloudTestCase c);  // e.g. "cloud-inside"
+
+// The shared field (made once, deterministic).
+std::shared_ptr<const CloudField> cloudTestField();
+
+struct CloudTestScene {
+  Registry registry;
+  Entity cloud;   // holds the Cloud component (mode, accuracy: change them there)
+  Entity camera;
+};
+// The cloud gets its own copy of the field (lighting writes into it).
+CloudTestScene makeCloudTestScene(CloudTestCase c, CloudRenderMode mode = CloudRenderMode::Projected);
+
+// The paper's configuration (004 Sec. 6): a 513 x 65 x 513 cumulus field
+// (dims [513, 65, 513] with y up, 20 m cells: 10 x 1.3 x 10 km) 1.2 km
+// above the origin, and a camera path of `seconds` that flies towards the
+// clouds, through one, and out above them.
+CloudTestScene makeCloudFlythroughScene(glm::ivec3 dims = {513, 65, 513}, double seconds = 20.0);
 
 }  // namespace nimbus

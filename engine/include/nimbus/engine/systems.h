@@ -24,7 +24,8 @@ struct FrameTime {
 
 class SystemScheduler {
  public:
-  using Fn = std::function<void(Registry&, const FrameTime&)>;
+  // A system may report derived data it rebuilt through profiler.built().
+  using Fn = std::function<void(Registry&, const FrameTime&, Profiler&)>;
 
   // Registers fn to run in the update phase over the entities holding Cs.
   template <class... Cs>

@@ -70,8 +70,12 @@ class CloudLod {
   // Recomputes D (after the field or its lighting changed).
   void computeErrors(float minimumAccuracy);
 
-  // The refinement pass for an eye in index space (cells).
+  // The refinement pass for an eye in index space (cells). Recomputes the
+  // errors first when params.minimumAccuracy differs from theirs (K_max
+  // depends on C).
   void update(const vec3& eye, const CloudLodParams& params);
+  // Eq. 1 for one node: e = s C max(c D, 1) / d with the stored D.
+  float refinementValue(int level, const glm::ivec3& node, const vec3& eye, const CloudLodParams& params) const;
 
   // Frustum in index space: planes (n, d) with dot(n, p) >= d inside; empty
   // for none. `zeroDensity`: density at or below which a leaf is culled by
@@ -111,6 +115,7 @@ class CloudLod {
   std::vector<uint32_t> stamp_;       // frame that wrote morph_
   uint32_t frame_ = 0;
   float kMax_ = 0.0f;
+  float errorsMinimumAccuracy_ = 0.0f;  // the C the errors were propagated with
   size_t refinedThisFrame_ = 0;
 };
 

@@ -10,6 +10,7 @@
 
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/scene_file.h"
+#include "nimbus/volumes/cloud_field.h"
 #include "nimbus/volumes/volume_grid.h"
 #include "nimbus/volumes/volume_resources.h"
 
@@ -21,14 +22,35 @@ namespace nimbus {
 using VolumeSource =
     std::function<Result<std::shared_ptr<VolumeGrid>>(const std::string& spec, const std::filesystem::path& baseDir)>;
 
-void registerVolumesComponents(SceneSchema& schema, VolumeSource source);
+// A procedural cloud field (content's generator is passed in).
+struct ProceduralCloudParams {
+  glm::ivec3 dims{257, 257, 33};  // 2^L k + 1 per axis
+  float cellSize = 20.0f;          // metres
+  uint32_t seed = 1;
+  float coverage = 0.45f;          // fraction of the sky with cloud, 0..1
+};
+struct VdbImportParams {
+  float cellSize = 0.0f;   // metres per lattice cell; 0: the VDB's voxel size
+  int maxCells = 256;      // the lattice's longest axis, in cells (the import resamples)
+  std::string gridName;    // empty: the first float grid
+};
+struct VolumesContent {
+  VolumeSource volume;
+  std::function<Result<std::shared_ptr<CloudField>>(const ProceduralCloudParams&)> proceduralCloud;
+  std::function<Result<std::shared_ptr<CloudField>>(const std::filesystem::path&, const VdbImportParams&)> vdbCloud;
+};
+
+// volumeActor and cloud.
+void registerVolumesComponents(SceneSchema& schema, VolumesContent content);
 
 // Front-end choices that apply to every actor of the engine.
 struct VolumeRenderOptions {
   bool reference = false;  // render every actor with the brute-force reference integrator
 };
 
-// Adds the extractor; returns the shared derived-data cache (for --stats and tests).
+// Adds the systems (cloud lighting when dirty, cloud C-LOD refinement) and
+// the extractors (volume actors, clouds); returns the shared derived-data
+// cache (for --stats and tests).
 std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine);
 
 }  // namespace nimbus

@@ -13,6 +13,7 @@
 
 #include "nimbus/engine/profiler.h"
 #include "nimbus/volumes/bricks.h"
+#include "nimbus/volumes/cloud_lod.h"
 #include "nimbus/volumes/gradients.h"
 #include "nimbus/volumes/preintegration.h"
 #include "nimbus/volumes/shear_warp.h"
@@ -38,6 +39,19 @@ class VolumeResources {
                                              Profiler& profiler);
   std::shared_ptr<const VisibleIsoSurface> visibleIso(const std::shared_ptr<const VolumeGrid>& grid, float threshold,
                                                       GradientEstimator gradient, Profiler& profiler);
+
+  // The C-LOD state of a cloud field (mutable: the update systems refine it
+  // every frame and relight it when the sun moves).
+  struct CloudState {
+    std::unique_ptr<CloudLod> lod;
+    vec3 litTowardsSun{0.0f};
+    uint64_t litVersion = ~uint64_t(0);
+    int litModel = -1;
+    float litParams[3] = {0, 0, 0};
+  };
+  CloudState& cloudState(const std::shared_ptr<const CloudField>& field);
+  std::shared_ptr<const PreintegrationTable3D> table3D(const TransferFunction& tf, const PreintegrationParams& params,
+                                                       int lengths, double maxLength, Profiler& profiler);
 
   // Call once per frame before the extractors use it: drops what the
   // previous frame did not use.

@@ -1,0 +1,193 @@
+// Cloud rendering against references: projected tetrahedra against exact
+// ray integration over the same mesh (camera outside, inside, and with the
+// near plane through the cloud), the C-LOD mesh converging to the
+// full-resolution lattice as c grows, depth compositing with opaque
+// geometry, the zero-opacity test, and thread-count independence.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cstdio>
+
+#include "nimbus/content/test_scenes.h"
+#include "nimbus/engine/components.h"
+#include "nimbus/volumes/cloud.h"
+#include "nimbus/volumes/module.h"
+#include "test_support.h"
+#include "volume_test_scene.h"
+
+namespace nimbus {
+namespace {
+
+constexpr int W = 96, H = 64;
+
+struct Options {
+  CloudRenderMode mode = CloudRenderMode::Projected;
+  float accuracy = 100.0f;
+  bool zeroOpacityTest = true;
+  bool withCloud = true;
+};
+
+struct Rendered {
+  FrameImage image;
+  double tetrahedra = 0.0;
+};
+
+Rendered render(CloudTestCase c, const Options& o) {
+  CloudTestScene s = makeCloudTestScene(c, o.mode);
+  Cloud& cloud = s.registry.get<Cloud>(s.cloud);
+  cloud.lod.accuracy = o.accuracy;
+  cloud.zeroOpacityTest = o.zeroOpacityTest;
+  if (!o.withCloud) s.registry.remove<Cloud>(s.cloud);
+  Engine engine(std::move(s.registry));
+  registerVolumesSystems(engine);
+  Profiler profiler;
+  profiler.beginFrame(0, 0.0);
+  const FrameTime time{0, 0.0, 0.0};
+  engine.update(time, profiler);
+  FrameDescription frame = engine.extract(time, W, H, profiler);
+  Renderer renderer;
+  Rendered out;
+  const Status st = renderer.render(frame, out.image, profiler);
+  EXPECT_TRUE(st.ok());
+  profiler.endFrame();
+  out.tetrahedra = profiler.lastFrame()->counter("clouds/tetrahedra");
+  return out;
+}
+
+FrameImage image(CloudTestCase c, const Options& o) { return render(c, o).image; }
+
+// RMSE and largest per-pixel difference relative to the brightest pixel of the reference.
+struct Diff {
+  double rmse, max;
+};
+Diff relative(const FrameImage& a, const FrameImage& ref) {
+  double peak = 0.0;
+  for (const vec3& c : ref.color) peak = std::max({peak, double(c.x), double(c.y), double(c.z)});
+  return Diff{test::rmse(a, ref) / peak, test::maxAbs(a, ref) / peak};
+}
+
+void save(const FrameImage& img, const std::string& name) {
+  writePng(test::outputDir("clouds-" + name) / "image.png", img);
+}
+
+std::string caseName(CloudTestCase c) { return cloudTestCaseName(c); }
+
+class CloudPaths : public ::testing::TestWithParam<CloudTestCase> {};
+
+// Shirley-Tuchman interpolates the front and back scalars and the thickness
+// linearly across each projected triangle, exact for a parallel projection;
+// under perspective the error grows with a tetrahedron's angular size, so it
+// is largest with the camera inside the cloud. Tolerances (relative to the
+// brightest pixel) from measurement with margin: see docs/clouds.md.
+TEST_P(CloudPaths, ProjectedTetrahedraMatchExactRayIntegration) {
+  const CloudTestCase c = GetParam();
+  Options pt, ray;
+  ray.mode = CloudRenderMode::RayCast;
+  const FrameImage a = image(c, pt), b = image(c, ray);
+  save(a, caseName(c) + "-projected");
+  save(b, caseName(c) + "-exact");
+  const Diff d = relative(a, b);
+  std::printf("%s: projected vs exact: relative RMSE %.5f, max %.4f\n", caseName(c).c_str(), d.rmse, d.max);
+  const bool inside = c == CloudTestCase::Inside || c == CloudTestCase::NearPlane;
+  EXPECT_LT(d.rmse, inside ? 0.02 : 0.002);
+  EXPECT_LT(d.max, inside ? 0.05 : 0.01);
+}
+
+// With c huge every node is refined, the mesh is the lattice itself, and the
+// exact path over it is the full-resolution reference to rounding.
+TEST_P(CloudPaths, FullyRefinedMeshIsTheFullResolutionReference) {
+  Options fine, ref;
+  fine.mode = CloudRenderMode::RayCast;
+  fine.accuracy = 1e9f;
+  ref.mode = CloudRenderMode::Reference;
+  const FrameImage a = image(GetParam(), fine), b = image(GetParam(), ref);
+  save(b, caseName(GetParam()) + "-reference");
+  const Diff d = relative(a, b);
+  EXPECT_LT(d.max, 1e-5);
+}
+
+// The zero-opacity test only drops what cannot absorb: the image is the
+// same with and without it, and fewer tetrahedra are drawn.
+TEST_P(CloudPaths, ZeroOpacityTestNeverDropsAContributingTetrahedron) {
+  for (CloudRenderMode mode : {CloudRenderMode::Projected, CloudRenderMode::RayCast}) {
+    Options with, without;
+    with.mode = without.mode = mode;
+    without.zeroOpacityTest = false;
+    const Rendered a = render(GetParam(), with), b = render(GetParam(), without);
+    EXPECT_LT(test::maxAbs(a.image, b.image), 1e-6) << int(mode);
+    EXPECT_LT(a.tetrahedra, b.tetrahedra);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Cases, CloudPaths, ::testing::ValuesIn(allCloudTestCases()), [](const auto& info) {
+  std::string n = cloudTestCaseName(info.param);
+  for (char& ch : n)
+    if (ch == '-') ch = '_';
+  return n;
+});
+
+// An opaque box inside the cloud: projected fragments are clipped at the
+// surface depth exactly as the reference's rays stop there.
+TEST(CloudCompositing, OpaqueGeometryInsideTheCloudMatchesTheReference) {
+  Options pt, ref, noCloud;
+  pt.accuracy = 1e9f;
+  ref.mode = CloudRenderMode::Reference;
+  noCloud.withCloud = false;
+  const FrameImage a = image(CloudTestCase::MeshInside, pt), b = image(CloudTestCase::MeshInside, ref);
+  const FrameImage bare = image(CloudTestCase::MeshInside, noCloud);
+  const FrameImage noBox = image(CloudTestCase::Outside, ref);
+  const Diff d = relative(a, b);
+  std::printf("mesh inside: projected vs reference: relative RMSE %.5f, max %.4f\n", d.rmse, d.max);
+  EXPECT_LT(d.rmse, 0.002);
+  EXPECT_LT(d.max, 0.01);
+  // Not a trivial match: the box changes the cloud's pixels, and the cloud
+  // changes the box's.
+  int boxChangesCloud = 0, cloudChangesBox = 0;
+  for (size_t i = 0; i < b.color.size(); ++i) {
+    boxChangesCloud += glm::length(b.color[i] - noBox.color[i]) > 0.01f;
+    cloudChangesBox += glm::length(b.color[i] - bare.color[i]) > 0.01f && glm::length(bare.color[i] - noBox.color[i]) > 0.01f;
+  }
+  EXPECT_GT(boxChangesCloud, 20);
+  EXPECT_GT(cloudChangesBox, 20);
+}
+
+// Image error against the full-resolution reference falls as c grows (the
+// curve is printed; docs/clouds.md records it).
+TEST(CloudLodConvergence, ErrorFallsAsAccuracyGrows) {
+  Options ref;
+  ref.mode = CloudRenderMode::Reference;
+  const FrameImage reference = image(CloudTestCase::Outside, ref);
+  std::vector<double> errors;
+  for (float c : {0.0f, 2.0f, 8.0f, 32.0f, 128.0f, 512.0f, 1e9f}) {
+    Options o;
+    o.mode = CloudRenderMode::RayCast;
+    o.accuracy = c;
+    const Rendered r = render(CloudTestCase::Outside, o);
+    const Diff d = relative(r.image, reference);
+    std::printf("c = %g: %g tetrahedra, relative RMSE %.6f, max %.5f\n", double(c), r.tetrahedra, d.rmse, d.max);
+    errors.push_back(d.rmse);
+  }
+  for (size_t i = 1; i < errors.size(); ++i) EXPECT_LE(errors[i], errors[i - 1] * 1.05 + 1e-7) << i;
+  EXPECT_GT(errors.front(), 10.0 * errors[errors.size() - 2]);
+  EXPECT_LT(errors.back(), 1e-6);
+}
+
+TEST(CloudDeterminism, SameImageOnOneAndTwoThreads) {
+  for (CloudRenderMode mode : {CloudRenderMode::Projected, CloudRenderMode::RayCast}) {
+    Options o;
+    o.mode = mode;
+    FrameImage one, two;
+    {
+      tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+      one = image(CloudTestCase::Inside, o);
+    }
+    {
+      tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+      two = image(CloudTestCase::Inside, o);
+    }
+    EXPECT_EQ(test::maxAbs(one, two), 0.0) << int(mode);
+  }
+}
+
+}  // namespace
+}  // namespace nimbus

@@ -1,0 +1,59 @@
+// The per-frame proxy of a Cloud: the frame's C-LOD mesh (a snapshot) and
+// its rendering (cloud.h). Projected mode rasterises the mesh's
+// tetrahedra in prepare() (clipped at the surface depth and the near plane)
+// and answers each pixel with one segment [nearest, farthest fragment];
+// ray mode walks the mesh along each pixel's ray and returns one segment
+// per tetrahedron crossed (merged when the ray is the cloud's alone);
+// reference mode does the same on the full-resolution lattice.
+#pragma once
+
+#include <memory>
+
+#include "nimbus/engine/frame.h"
+#include "nimbus/engine/medium.h"
+#include "nimbus/volumes/cloud.h"
+#include "nimbus/volumes/preintegration.h"
+#include "nimbus/volumes/tetrahedra.h"
+
+namespace nimbus {
+
+struct CloudFrameData {
+  CloudMesh mesh;
+  std::shared_ptr<const CloudField> field;  // for the reference mode
+  std::shared_ptr<const PreintegrationTable3D> table;
+  mat4 worldFromIndex{1.0f};
+  CloudRenderMode mode = CloudRenderMode::Projected;
+  bool zeroOpacityTest = true;  // skip tetrahedra (and lattice cells) with k = 0 at every vertex
+  float zeroDensity = 0.0f;   // f0
+  float densityScale = 1.0f;  // 1 / (f_max - f0)
+  vec3 lightScale{1.0f};      // radiance per unit of the table's colour (the sun)
+};
+
+class CloudMedium final : public Medium {
+ public:
+  explicit CloudMedium(CloudFrameData data);
+  std::string_view kind() const override;
+  Aabb bounds() const override { return bounds_; }
+  void prepare(const CameraView& view, const float* surfaceDepth) override;
+  void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
+
+  // The frame's tetrahedra in world space, back to front for `eyeWorld`.
+  void tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const;
+  const CloudFrameData& data() const { return data_; }
+  const ProjectionStats& projectionStats() const { return stats_; }
+
+ private:
+  float k(float density) const { return std::max(density - data_.zeroDensity, 0.0f) * data_.densityScale; }
+  // One leaf (or lattice cell) crossed by the ray: its tetrahedra's segments.
+  template <class Emit>
+  void crossCell(const glm::ivec3& mn, int size, int parity, const float* f, const float* g, const vec3& o,
+                 const vec3& d, float t0, float t1, Emit&& emit) const;
+
+  CloudFrameData data_;
+  mat4 indexFromWorld_{1.0f};
+  Aabb bounds_;
+  ProjectionBuffer buffer_;
+  ProjectionStats stats_;
+};
+
+}  // namespace nimbus

@@ -1,0 +1,191 @@
+#include "nimbus/volumes/cloud_medium.h"
+
+#include <algorithm>
+#include <functional>
+
+namespace nimbus {
+
+CloudMedium::CloudMedium(CloudFrameData data) : data_(std::move(data)) {
+  indexFromWorld_ = glm::inverse(data_.worldFromIndex);
+  const glm::ivec3 dims = data_.field->dims();
+  bounds_ = transformAabb(data_.worldFromIndex, Aabb{vec3(0.0f), vec3(dims - 1)});
+}
+
+std::string_view CloudMedium::kind() const {
+  switch (data_.mode) {
+    case CloudRenderMode::Projected: return "cloudProjected";
+    case CloudRenderMode::RayCast: return "cloudRayCast";
+    case CloudRenderMode::Reference: return "cloudReference";
+  }
+  return "cloud";
+}
+
+void CloudMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const {
+  out.clear();
+  out.reserve(data_.mesh.leaves.size() * 5);
+  const vec3 eye = vec3(indexFromWorld_ * vec4(eyeWorld, 1.0f));
+  for (const CloudLeaf& leaf : data_.mesh.leaves) {
+    const float size = float(1 << leaf.level);
+    TetVertex v[8];
+    for (int c = 0; c < 8; ++c) {
+      const vec3 p = vec3(leaf.min) + size * vec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+      v[c] = TetVertex{vec3(data_.worldFromIndex * vec4(p, 1.0f)), leaf.g[c], k(leaf.f[c])};
+    }
+    // Within the cube: corner tetrahedra behind the central one (the eye on
+    // the central side of their shared face), the central one, the rest.
+    const vec3 u = (eye - vec3(leaf.min)) / size;
+    const int* owners = cube::cornerTetCorners(leaf.parity);
+    const int* central = cube::centralCorners(leaf.parity);
+    bool behind[4];
+    for (int i = 0; i < 4; ++i) {
+      const int c = owners[i];
+      const float l1 = ((c & 1) ? 1.0f - u.x : u.x) + ((c & 2) ? 1.0f - u.y : u.y) + ((c & 4) ? 1.0f - u.z : u.z);
+      behind[i] = l1 > 1.0f;
+    }
+    // The zero-opacity test per tetrahedron: k = 0 at its 4 vertices means
+    // k = 0 inside, so it cannot absorb or emit.
+    auto push = [&](int a, int b, int c, int e) {
+      if (data_.zeroOpacityTest && v[a].k == 0.0f && v[b].k == 0.0f && v[c].k == 0.0f && v[e].k == 0.0f) return;
+      out.push_back(Tetrahedron{{v[a], v[b], v[c], v[e]}});
+    };
+    auto cornerTet = [&](int i) {
+      int idx[4];
+      cube::cornerTet(owners[i], idx);
+      push(idx[0], idx[1], idx[2], idx[3]);
+    };
+    for (int i = 0; i < 4; ++i)
+      if (behind[i]) cornerTet(i);
+    push(central[0], central[1], central[2], central[3]);
+    for (int i = 0; i < 4; ++i)
+      if (!behind[i]) cornerTet(i);
+  }
+}
+
+void CloudMedium::prepare(const CameraView& view, const float* surfaceDepth) {
+  if (data_.mode != CloudRenderMode::Projected) return;
+  std::vector<Tetrahedron> tets;
+  tetrahedra(view.position, tets);
+  stats_ = projectTetrahedra(view, tets, *data_.table, surfaceDepth, buffer_);
+}
+
+template <class Emit>
+void CloudMedium::crossCell(const glm::ivec3& mn, int size, int parity, const float* f, const float* g, const vec3& o,
+                            const vec3& d, float t0, float t1, Emit&& emit) const {
+  const float inv = 1.0f / float(size);
+  const vec3 uo = (o - vec3(mn)) * inv, ud = d * inv;
+  // The length scale is a vertex attribute interpolated linearly, as in the
+  // projected tetrahedra (not k of the interpolated density).
+  float kc[8];
+  for (int c = 0; c < 8; ++c) kc[c] = k(f[c]);
+  cube::Piece pieces[5];
+  const int n = cube::splitRay(parity, uo, ud, t0, t1, pieces);
+  for (int i = 0; i < n; ++i) {
+    const vec3 ua = glm::clamp(uo + pieces[i].t0 * ud, vec3(0.0f), vec3(1.0f));
+    const vec3 ub = glm::clamp(uo + pieces[i].t1 * ud, vec3(0.0f), vec3(1.0f));
+    const float ga = cube::evaluate(g, parity, ua), gb = cube::evaluate(g, parity, ub);
+    const float ka = cube::evaluate(kc, parity, ua), kb = cube::evaluate(kc, parity, ub);
+    const float length = (pieces[i].t1 - pieces[i].t0) * 0.5f * (ka + kb);
+    if (!(length > 0.0f)) continue;
+    const PreintegratedSample s = data_.table->lookup(ga, gb, length);
+    emit(MediumSegment{pieces[i].t0, pieces[i].t1, s.opticalDepth, s.color * data_.lightScale});
+  }
+}
+
+void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
+  if (data_.mode == CloudRenderMode::Projected) {
+    const size_t pixel = size_t(ray.y) * size_t(buffer_.width) + size_t(ray.x);
+    if (pixel >= buffer_.color.size() || !(buffer_.opticalDepth[pixel] > 0.0f)) return;
+    const float a = std::max(tMin, buffer_.tNear[pixel]), b = std::min(tMax, buffer_.tFar[pixel]);
+    if (!(b >= a)) return;
+    out.push_back(MediumSegment{a, b, buffer_.opticalDepth[pixel], buffer_.color[pixel] * data_.lightScale});
+    return;
+  }
+  // Ray integration in index space (affine: t stays in metres).
+  const vec3 o = vec3(indexFromWorld_ * vec4(ray.ray.origin, 1.0f));
+  const vec3 d = mat3(indexFromWorld_) * ray.ray.direction;
+  const CloudField& field = *data_.field;
+  double T = 1.0, depth = 0.0;
+  dvec3 C(0.0);
+  float first = -1.0f, last = 0.0f;
+  auto emit = [&](const MediumSegment& s) {
+    if (ray.alone) {
+      if (first < 0.0f) first = s.tNear;
+      last = s.tFar;
+      C += T * dvec3(s.radiance);
+      T *= std::exp(-double(s.opticalDepth));
+      depth += s.opticalDepth;
+    } else {
+      out.push_back(s);
+    }
+  };
+  if (data_.mode == CloudRenderMode::Reference) {
+    // Every lattice cell along the ray (3D DDA), with the true values.
+    float t0, t1;
+    if (!intersectAabb(Ray{o, d}, Aabb{vec3(0.0f), vec3(field.dims() - 1)}, tMin, tMax, t0, t1)) return;
+    glm::ivec3 cell = glm::clamp(glm::ivec3(glm::floor(o + t0 * d)), glm::ivec3(0), field.dims() - 2);
+    glm::ivec3 step;
+    vec3 tNext, tDelta;
+    for (int a = 0; a < 3; ++a) {
+      step[a] = d[a] > 0.0f ? 1 : (d[a] < 0.0f ? -1 : 0);
+      tNext[a] = step[a] > 0 ? (float(cell[a] + 1) - o[a]) / d[a] : step[a] < 0 ? (float(cell[a]) - o[a]) / d[a] : INFINITY;
+      tDelta[a] = step[a] != 0 ? 1.0f / std::abs(d[a]) : INFINITY;
+    }
+    float t = t0;
+    while (t < t1) {
+      const int axis = tNext.x < tNext.y ? (tNext.x < tNext.z ? 0 : 2) : (tNext.y < tNext.z ? 1 : 2);
+      const float tExit = std::min(tNext[axis], t1);
+      float f[8], g[8];
+      bool any = false;
+      for (int c = 0; c < 8; ++c) {
+        const size_t i = field.index(cell + glm::ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+        f[c] = field.density()[i];
+        g[c] = field.light()[i];
+        any = any || f[c] > data_.zeroDensity || !data_.zeroOpacityTest;
+      }
+      if (any && tExit > t) crossCell(cell, 1, (cell.x + cell.y + cell.z) & 1, f, g, o, d, t, tExit, emit);
+      cell[axis] += step[axis];
+      if (cell[axis] < 0 || cell[axis] > field.dims()[axis] - 2) break;
+      t = tExit;
+      tNext[axis] += tDelta[axis];
+    }
+  } else {
+    // The frame's mesh, front to back: roots and children sorted by entry.
+    const CloudMesh& mesh = data_.mesh;
+    struct Hit {
+      int32_t node;
+      float t0, t1;
+    };
+    auto boxOf = [&](const CloudMesh::Node& n) {
+      return Aabb{vec3(n.min), vec3(n.min) + float(1 << n.level)};
+    };
+    std::function<void(int32_t, float, float)> visit = [&](int32_t index, float ta, float tb) {
+      const CloudMesh::Node& node = mesh.nodes[size_t(index)];
+      if (node.leaf >= 0) {
+        const CloudLeaf& leaf = mesh.leaves[size_t(node.leaf)];
+        crossCell(leaf.min, 1 << leaf.level, leaf.parity, leaf.f, leaf.g, o, d, ta, tb, emit);
+        return;
+      }
+      Hit hits[8];
+      int n = 0;
+      for (int32_t c : node.child) {
+        if (c < 0) continue;
+        float a, b;
+        if (intersectAabb(Ray{o, d}, boxOf(mesh.nodes[size_t(c)]), ta, tb, a, b) && b > a) hits[n++] = Hit{c, a, b};
+      }
+      for (int i = 1; i < n; ++i)  // at most 8: insertion sort by entry
+        for (int j = i; j > 0 && hits[j].t0 < hits[j - 1].t0; --j) std::swap(hits[j], hits[j - 1]);
+      for (int i = 0; i < n; ++i) visit(hits[i].node, hits[i].t0, hits[i].t1);
+    };
+    std::vector<Hit> roots;
+    for (int32_t r : mesh.roots) {
+      float a, b;
+      if (intersectAabb(Ray{o, d}, boxOf(mesh.nodes[size_t(r)]), tMin, tMax, a, b) && b > a) roots.push_back(Hit{r, a, b});
+    }
+    std::sort(roots.begin(), roots.end(), [](const Hit& x, const Hit& y) { return x.t0 < y.t0; });
+    for (const Hit& h : roots) visit(h.node, h.t0, h.t1);
+  }
+  if (ray.alone && first >= 0.0f)
+    out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), vec3(C)});
+}
+
+}  // namespace nimbus
