@@ -179,15 +179,23 @@ std::vector<BuiltinSceneInfo> builtinScenes() {
   std::vector<BuiltinSceneInfo> out = {
       {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, a 12 s camera path"},
       {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"}};
+  out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});
+  out.push_back({"clouds-paper", "paper 004's configuration: a 513x65x513 cumulus field (20 m cells) and the same 20 s flight"});
   for (const MediaTestCase c : allMediaTestCases()) out.push_back({mediaTestCaseName(c), mediaTestCaseDescription(c)});
+  for (const CloudTestCase c : allCloudTestCases())
+    out.push_back({cloudTestCaseName(c), "cloud test scene: a 65x17x65 cumulus, " + cloudTestCaseName(c).substr(6)});
   return out;
 }
 
 Result<Registry> makeBuiltinScene(const std::string& name) {
   if (name == "default") return makeDefaultScene();
   if (name == "volume-head") return makeVolumeHeadScene();
+  if (name == "clouds") return makeCloudFlythroughScene({257, 33, 257}).registry;
+  if (name == "clouds-paper") return makeCloudFlythroughScene({513, 65, 513}).registry;
   for (const MediaTestCase c : allMediaTestCases())
     if (name == mediaTestCaseName(c)) return makeMediaTestScene(c).registry;
+  for (const CloudTestCase c : allCloudTestCases())
+    if (name == cloudTestCaseName(c)) return makeCloudTestScene(c).registry;
   std::string list;
   for (const BuiltinSceneInfo& s : builtinScenes()) list += (list.empty() ? "" : ", ") + s.name;
   return Error("", "", "unknown built-in scene '" + name + "' (known: " + list + ")");

@@ -1,6 +1,7 @@
 #include "nimbus/content/test_scenes.h"
 
 #include "nimbus/content/clouds.h"
+#include "nimbus/content/procedural_ground.h"
 #include "nimbus/engine/camera_path.h"
 #include "nimbus/engine/check.h"
 #include "nimbus/engine/components.h"
@@ -211,7 +212,10 @@ CloudTestScene makeCloudFlythroughScene(glm::ivec3 dims, double seconds) {
   r.emplace<Cloud>(s.cloud, std::move(cloud));
   // Approach low over the ground, through the densest cloud, out above the layer.
   const float top = centre.y + 0.5f * f.extent().y;
-  const vec3 dir = glm::normalize(vec3(dense.x, 0.0f, dense.z) + vec3(1e-3f, 0.0f, 0.0f));
+  // Fly towards the field's middle, so the flight stays over the clouds.
+  const vec2 towardsMiddle = -vec2(dense.x, dense.z);
+  const vec3 dir = glm::length(towardsMiddle) > 500.0f ? glm::normalize(vec3(towardsMiddle.x, 0.0f, towardsMiddle.y))
+                                                        : vec3(1.0f, 0.0f, 0.0f);
   const double T = seconds;
   std::vector<CameraKeyframe> keys = {
       {0.0, dense - 4000.0f * dir + vec3(0.0f, -500.0f, 0.0f), std::nullopt, dense},
@@ -221,6 +225,16 @@ CloudTestScene makeCloudFlythroughScene(glm::ivec3 dims, double seconds) {
       {T, dense + 3500.0f * dir + vec3(0.0f, top + 600.0f - dense.y, 0.0f), std::nullopt, dense + 6000.0f * dir + vec3(0.0f, top - 200.0f - dense.y, 0.0f)}};
   auto curve = CameraPathCurve::create(std::move(keys), "cloud flythrough");
   NIMBUS_CHECK_MSG(curve.ok(), curve.error().format());
+  {
+    GroundParams ground;
+    ground.sizeMetres = 30000.0f;
+    ground.cells = 300;
+    ground.heightMetres = 120.0f;
+    ground.featureMetres = 4000.0f;
+    const Entity g = r.create();
+    r.emplace<Name>(g, Name{"ground"});
+    r.emplace<Mesh>(g, Mesh{makeGroundMesh(ground)});
+  }
   s.camera = r.create();
   r.emplace<Name>(s.camera, Name{"camera"});
   r.emplace<Camera>(s.camera, Camera{50.0f, 1.0f, 40000.0f});

@@ -83,6 +83,7 @@ void JsonObjectReader::error(const std::string& key, const std::string& message)
 }
 
 const json* JsonObjectReader::member(const std::string& key) {
+  asked_.insert(key);
   auto it = value_->find(key);
   if (it == value_->end()) return nullptr;
   used_.insert(key);
@@ -261,7 +262,7 @@ void JsonObjectReader::objects(const std::string& key, const std::function<void(
 
 void JsonObjectReader::finish() {
   std::vector<std::string> known;
-  for (const std::string& k : used_) known.push_back(k);
+  for (const std::string& k : asked_) known.push_back(k);  // every key the reader knows, present or not
   for (auto it = value_->begin(); it != value_->end(); ++it) {
     if (used_.count(it.key())) continue;
     std::string message = "unknown key '" + it.key() + "'";

@@ -314,7 +314,12 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
       // The 3D table over (g_front, g_back, length): colour from the light
       // ramp, constant extinction per metre; lengths up to a root's diagonal.
       const double alpha = -std::expm1(-double(c.extinction));
-      auto tf = TransferFunction::create({{0.0, c.darkColor}, {1.0, c.brightColor}}, {{0.0, alpha}}, "cloud light ramp");
+      std::vector<ColorPoint> ramp;
+      for (int i = 0; i <= 16; ++i) {
+        const float g = float(i) / 16.0f;
+        ramp.push_back({double(g), g * glm::mix(c.darkColor, c.brightColor, g)});
+      }
+      auto tf = TransferFunction::create(std::move(ramp), {{0.0, alpha}}, "cloud light ramp");
       if (!tf) return;
       PreintegrationParams p;
       p.resolution = c.tableValues;

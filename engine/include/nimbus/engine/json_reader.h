@@ -84,7 +84,8 @@ class JsonObjectReader {
   const nlohmann::json* value_;
   std::string pointer_;
   JsonDiagnostics* diagnostics_;
-  std::set<std::string> used_;
+  std::set<std::string> used_;   // keys read that are present
+  std::set<std::string> asked_;  // keys asked for (for "did you mean")
 };
 
 // A parsed JSON document; keeps the tree alive for its readers.

@@ -4,8 +4,9 @@
 // over the same tetrahedra).
 //
 // Optical model (Sec. 5.1): the table is indexed by the light intensity g
-// at the segment's ends (colour from a ramp over g, dark to bright) at a
-// constant extinction; the segment's length is scaled by the density,
+// at the segment's ends, colour = g x chromaticity, the chromaticity ramping
+// from darkColor (g = 0, shadowed cloud lit by the blue sky) to brightColor
+// (g = 1), at a constant extinction; the segment's length is scaled by the density,
 // l' = l * k with k = max(f - f0, 0) / (f_max - f0), so opacity follows
 // the density and colour follows the light; densities at or below f0
 // (densityThreshold x f_max) are empty, which lets the zero-opacity test
@@ -41,8 +42,8 @@ struct Cloud {
   float densityThreshold = 0.05f;  // fraction of the maximum density below which the cloud is empty
   bool zeroOpacityTest = true;     // cull leaves and tetrahedra that cannot absorb (exact; a speed knob)
   float ambient = 0.3f;            // share of the light that does not depend on the sun
-  vec3 darkColor{0.42f, 0.47f, 0.56f};
-  vec3 brightColor{1.0f, 0.98f, 0.95f};
+  vec3 darkColor{0.72f, 0.80f, 0.95f};   // chromaticity of shadowed cloud
+  vec3 brightColor{1.0f, 0.98f, 0.95f};  // chromaticity of sunlit cloud
   int tableValues = 64;    // the 3D table: light values x ...
   int tableLengths = 128;  // ... x lengths (004: 64 x 64 x 128)
 };

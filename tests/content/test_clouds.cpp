@@ -1,0 +1,286 @@
+// Cloud sources and the cloud scene component: the procedural cumulus is
+// deterministic and shaped as promised, OpenVDB files round-trip through
+// the lattice resampling, bad input gives file-and-place messages, and the
+// lighting is recomputed only when the sun or the cloud changes.
+#include <gtest/gtest.h>
+#include <openvdb/openvdb.h>
+#include <tbb/global_control.h>
+
+#include "nimbus/content/clouds.h"
+#include "nimbus/content/engine_setup.h"
+#include "nimbus/engine/components.h"
+#include "nimbus/volumes/cloud.h"
+#include "nimbus/volumes/module.h"
+#include "test_support.h"
+
+namespace nimbus {
+namespace {
+
+ProceduralCloudParams smallParams() {
+  ProceduralCloudParams p;
+  p.dims = {65, 17, 65};
+  p.cellSize = 10.0f;
+  p.seed = 4;
+  p.coverage = 0.6f;
+  return p;
+}
+
+TEST(ProceduralCloud, DeterministicOnAnyThreadCount) {
+  std::shared_ptr<CloudField> one, two, again;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = *makeCumulusField(smallParams());
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    two = *makeCumulusField(smallParams());
+    again = *makeCumulusField(smallParams());
+  }
+  EXPECT_EQ(one->density(), two->density());
+  EXPECT_EQ(two->density(), again->density());
+  ProceduralCloudParams other = smallParams();
+  other.seed = 5;
+  EXPECT_NE((*makeCumulusField(other))->density(), one->density());
+}
+
+TEST(ProceduralCloud, CumulusShape) {
+  const std::shared_ptr<CloudField> f = *makeCumulusField(smallParams());
+  const glm::ivec3 n = f->dims();
+  EXPECT_GT(f->maxDensity(), 0.5f);
+  EXPECT_LE(f->maxDensity(), 1.0f);
+  // Empty at the lattice's sides, bottom and top: no walls.
+  double sides = 0.0, filled = 0.0;
+  for (int z = 0; z < n.z; ++z)
+    for (int y = 0; y < n.y; ++y)
+      for (int x = 0; x < n.x; ++x) {
+        const float d = f->density()[f->index(x, y, z)];
+        filled += d > 0.05f;
+        if (x == 0 || z == 0 || x == n.x - 1 || z == n.z - 1 || y == 0 || y == n.y - 1) sides += d;
+      }
+  EXPECT_EQ(sides, 0.0);
+  // Coverage: less cloud for smaller coverage, none for zero.
+  ProceduralCloudParams less = smallParams();
+  less.coverage = 0.35f;
+  const std::shared_ptr<CloudField> g = *makeCumulusField(less);
+  double filledLess = 0.0;
+  for (float d : g->density()) filledLess += d > 0.05f;
+  EXPECT_LT(filledLess, 0.8 * filled);
+  EXPECT_GT(filledLess, 0.0);
+  ProceduralCloudParams none = smallParams();
+  none.coverage = 0.0f;
+  EXPECT_FALSE(makeCumulusField(none).ok());
+  // Flat bases: the lowest filled level is the same across most columns.
+  int lowest[64] = {0};
+  for (int z = 0; z < n.z; ++z)
+    for (int x = 0; x < n.x; ++x)
+      for (int y = 0; y < n.y; ++y)
+        if (f->density()[f->index(x, y, z)] > 0.05f) {
+          lowest[y]++;
+          break;
+        }
+  int columns = 0, mode = 0;
+  for (int y = 0; y < n.y; ++y) {
+    columns += lowest[y];
+    mode = std::max(mode, lowest[y]);
+  }
+  EXPECT_GT(columns, 200);
+  EXPECT_GT(mode, columns / 4);
+}
+
+TEST(ProceduralCloud, BadLatticeIsAnError) {
+  ProceduralCloudParams p = smallParams();
+  p.dims = {64, 17, 65};
+  auto r = makeCumulusField(p);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().format().find("2^L k + 1"), std::string::npos) << r.error().format();
+}
+
+// A linear density written as a VDB comes back on the lattice with the same
+// values where the lattice samples inside the data.
+TEST(VdbCloud, RoundTripThroughTheLattice) {
+  const auto dir = test::outputDir("vdb_cloud");
+  auto src = *CloudField::create({33, 17, 33}, 5.0f, "linear");
+  for (int z = 0; z < 33; ++z)
+    for (int y = 0; y < 17; ++y)
+      for (int x = 0; x < 33; ++x) src->density()[src->index(x, y, z)] = 0.1f + 0.01f * float(x) + 0.02f * float(y) + 0.005f * float(z);
+  src->updateRanges();
+  ASSERT_TRUE(writeVdbCloud(*src, dir / "linear.vdb").ok());
+  VdbImportParams p;
+  p.cellSize = 5.0f;  // the voxel size: lattice points land on voxel centres
+  auto r = importVdbCloud(dir / "linear.vdb", p);
+  ASSERT_TRUE(r.ok()) << r.error().format();
+  const CloudField& f = **r;
+  // Active voxels [0, 32] x [0, 16] x [0, 32]: 33 x 17 x 33 cells of 5 m,
+  // rounded up to multiples of the 16-cell roots the short axis holds.
+  EXPECT_EQ(f.dims(), glm::ivec3(49, 33, 49));
+  EXPECT_EQ(f.rootLevel(), 4);
+  EXPECT_FLOAT_EQ(f.cellSize(), 5.0f);
+  EXPECT_EQ((f.dims().x - 1) % (1 << f.rootLevel()), 0);
+  // Compare at lattice points inside the data, through world coordinates.
+  const vec3 srcCentre = 0.5f * vec3(32.0f, 16.0f, 32.0f);  // voxel-index centre of the data
+  const vec3 dataCentre = srcCentre;                         // the import centres the active box
+  double worst = 0.0;
+  int compared = 0;
+  for (int z = 0; z < f.dims().z; ++z)
+    for (int y = 0; y < f.dims().y; ++y)
+      for (int x = 0; x < f.dims().x; ++x) {
+        const vec3 v = dataCentre + (vec3(float(x), float(y), float(z)) - 0.5f * vec3(f.dims() - 1));  // voxel coords
+        if (glm::any(glm::lessThan(v, vec3(0.0f))) || glm::any(glm::greaterThan(v, vec3(32.0f, 16.0f, 32.0f)))) continue;
+        const float expected = 0.1f + 0.01f * v.x + 0.02f * v.y + 0.005f * v.z;
+        worst = std::max(worst, double(std::abs(f.density()[f.index(x, y, z)] - expected)));
+        ++compared;
+      }
+  EXPECT_GT(compared, 5000);
+  EXPECT_LT(worst, 1e-5);
+  // maxCells sets the resolution of the longest axis.
+  VdbImportParams coarse;
+  coarse.maxCells = 16;
+  auto c = importVdbCloud(dir / "linear.vdb", coarse);
+  ASSERT_TRUE(c.ok()) << c.error().format();
+  EXPECT_GE((*c)->dims().x - 1, 16);
+  EXPECT_LE((*c)->dims().x - 1, 32);
+}
+
+TEST(VdbCloud, BadFilesGiveMessages) {
+  const auto dir = test::outputDir("vdb_cloud_bad");
+  auto missing = importVdbCloud(dir / "missing.vdb", {});
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.error().format().find("missing.vdb: no such file"), std::string::npos) << missing.error().format();
+  test::writeFile(dir / "text.vdb", "not a vdb file\n");
+  auto text = importVdbCloud(dir / "text.vdb", {});
+  ASSERT_FALSE(text.ok());
+  EXPECT_NE(text.error().format().find("not a readable OpenVDB file"), std::string::npos) << text.error().format();
+  // A file with a vector grid only.
+  openvdb::initialize();
+  openvdb::Vec3SGrid::Ptr v = openvdb::Vec3SGrid::create();
+  v->setName("velocity");
+  v->getAccessor().setValue(openvdb::Coord(1, 2, 3), openvdb::Vec3s(1, 0, 0));
+  openvdb::io::File out((dir / "vector.vdb").string());
+  out.write({v});
+  out.close();
+  auto vec = importVdbCloud(dir / "vector.vdb", {});
+  ASSERT_FALSE(vec.ok());
+  EXPECT_NE(vec.error().format().find("no float grid in the file (grids: velocity)"), std::string::npos) << vec.error().format();
+  VdbImportParams named;
+  named.gridName = "density";
+  auto wrong = importVdbCloud(dir / "vector.vdb", named);
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.error().format().find("no grid named 'density'"), std::string::npos) << wrong.error().format();
+}
+
+TEST(CloudScene, LoadsProceduralAndVdbClouds) {
+  const auto dir = test::outputDir("cloud_scene");
+  ASSERT_TRUE(writeVdbCloud(**makeCumulusField(smallParams()), dir / "cumulus.vdb").ok());
+  test::writeFile(dir / "scene.json", R"({"entities": [
+    {"name": "a", "transform": {"position": [0, 800, 0]},
+     "cloud": {"source": {"procedural": {"dims": [65, 17, 65], "cellSize": 10, "seed": 4, "coverage": 0.6}},
+               "lighting": "paper", "render": "ray", "accuracy": 50, "minimumAccuracy": 3, "morphing": false,
+               "extinction": 0.05, "densityThreshold": 0.1, "zeroOpacityTest": false, "ambient": 0.2,
+               "darkColor": [0.3, 0.3, 0.4], "brightColor": [1, 1, 1], "tableValues": 32, "tableLengths": 64}},
+    {"name": "b", "cloud": {"source": {"vdb": "cumulus.vdb", "maxCells": 32}}}
+  ]})");
+  auto reg = loadScene(dir / "scene.json", fullSceneSchema());
+  ASSERT_TRUE(reg.ok()) << reg.error().format();
+  EXPECT_EQ(reg->count<Cloud>(), 2u);
+  reg->view<Cloud, Name>().each([&](Entity, Cloud& c, Name& n) {
+    if (n.value == "a") {
+      EXPECT_EQ(c.field->dims(), glm::ivec3(65, 17, 65));
+      EXPECT_EQ(c.lighting, CloudLighting::Paper);
+      EXPECT_EQ(c.render, CloudRenderMode::RayCast);
+      EXPECT_FLOAT_EQ(c.lod.accuracy, 50.0f);
+      EXPECT_FLOAT_EQ(c.lod.minimumAccuracy, 3.0f);
+      EXPECT_FALSE(c.lod.morphing);
+      EXPECT_FALSE(c.zeroOpacityTest);
+      EXPECT_EQ(c.tableValues, 32);
+    } else {
+      EXPECT_EQ(c.lighting, CloudLighting::SingleScattering);
+      EXPECT_EQ(c.render, CloudRenderMode::Projected);
+      EXPECT_LE(std::max({c.field->dims().x, c.field->dims().y, c.field->dims().z}) - 1, 64);
+    }
+  });
+}
+
+TEST(CloudScene, BadCloudsGiveMessages) {
+  struct Case {
+    const char* cloud;
+    const char* fragment;
+  };
+  const Case cases[] = {
+      {R"({})", "/entities/0/cloud: missing key 'source'"},
+      {R"({"source": {}})", "/entities/0/cloud/source: give exactly one of 'procedural' and 'vdb'"},
+      {R"({"source": {"procedural": {}, "vdb": "a.vdb"}})", "give exactly one of 'procedural' and 'vdb'"},
+      {R"({"source": {"procedural": {"dims": [64, 17, 65]}}})", "/entities/0/cloud/source/procedural: "},
+      {R"({"source": {"procedural": {"dims": [65, 17]}}})", "/entities/0/cloud/source/procedural/dims: "},
+      {R"({"source": {"procedural": {"cellSize": -1}}})", "/entities/0/cloud/source/procedural/cellSize: "},
+      {R"({"source": {"procedural": {"density": 1}}})", "/entities/0/cloud/source/procedural/density: unknown key"},
+      {R"({"source": {"vdb": "missing.vdb"}})", "/entities/0/cloud/source/vdb: "},
+      {R"({"source": {"procedural": {"dims": [33, 17, 33]}}, "render": "raster"})", "/entities/0/cloud/render: unknown value 'raster'"},
+      {R"({"source": {"procedural": {"dims": [33, 17, 33]}}, "lighting": "pbr"})", "/entities/0/cloud/lighting: unknown value 'pbr'"},
+      {R"({"source": {"procedural": {"dims": [33, 17, 33]}}, "minimumAccuracy": 0.5})", "/entities/0/cloud/minimumAccuracy: must be in"},
+      {R"({"source": {"procedural": {"dims": [33, 17, 33]}}, "acuracy": 5})", "/entities/0/cloud/acuracy: unknown key 'acuracy'; did you mean 'accuracy'?"},
+  };
+  const auto dir = test::outputDir("cloud_scene_bad");
+  for (const Case& c : cases) {
+    const std::string text = std::string(R"({"entities": [{"cloud": )") + c.cloud + "}]}";
+    auto r = parseScene(text, "scene.json", dir, fullSceneSchema());
+    ASSERT_FALSE(r.ok()) << c.cloud;
+    EXPECT_NE(r.error().format().find(c.fragment), std::string::npos)
+        << "expected '" << c.fragment << "' in:\n" << r.error().format();
+  }
+}
+
+// Lighting and the C-LOD errors are built on first use, kept while the sun
+// and the cloud stay, rebuilt when either changes, and a scene without
+// clouds builds nothing.
+TEST(CloudScene, LightingIsRecomputedOnlyWhenTheSunOrTheCloudChanges) {
+  Registry r;
+  const Entity cam = r.create();
+  r.emplace<Transform>(cam, Transform{vec3(0, 0, 900), quat(1, 0, 0, 0), vec3(1)});
+  r.emplace<Camera>(cam, Camera{45.0f, 1.0f, 5000.0f});
+  const Entity sun = r.create();
+  r.emplace<Sun>(sun, Sun{glm::normalize(vec3(0.3f, 0.8f, 0.2f)), vec3(1.0f), 3.0f, 0.53f});
+  Engine engine(std::move(r));
+  auto resources = registerVolumesSystems(engine);
+  auto lightingBuilds = [&]() {
+    Profiler profiler;
+    profiler.beginFrame(0, 0.0);
+    const FrameTime t{0, 0.0, 0.0};
+    engine.update(t, profiler);
+    FrameDescription frame = engine.extract(t, 32, 32, profiler);
+    FrameImage image;
+    Renderer renderer;
+    EXPECT_TRUE(renderer.render(frame, image, profiler).ok());
+    profiler.endFrame();
+    int n = 0;
+    for (const std::string& b : profiler.lastFrame()->builds) n += b.find("cloud lighting") != std::string::npos;
+    return n;
+  };
+  EXPECT_EQ(lightingBuilds(), 0);
+  EXPECT_EQ(resources->entryCount(), 0u);
+  const Entity e = engine.registry().create();
+  engine.registry().emplace<Transform>(e);
+  Cloud cloud;
+  cloud.field = *makeCumulusField(smallParams());
+  engine.registry().emplace<Cloud>(e, cloud);
+  EXPECT_EQ(lightingBuilds(), 1);
+  EXPECT_EQ(lightingBuilds(), 0);
+  engine.registry().get<Sun>(sun).direction = glm::normalize(vec3(-0.3f, 0.7f, 0.2f));
+  EXPECT_EQ(lightingBuilds(), 1);
+  EXPECT_EQ(lightingBuilds(), 0);
+  engine.registry().get<Cloud>(e).lighting = CloudLighting::Paper;
+  EXPECT_EQ(lightingBuilds(), 1);
+  engine.registry().get<Cloud>(e).field->density()[100] += 0.5f;
+  engine.registry().get<Cloud>(e).field->updateRanges();
+  EXPECT_EQ(lightingBuilds(), 1);
+  // Turning the cloud's entity turns the sun in its space: relit.
+  engine.registry().get<Transform>(e).rotation = glm::angleAxis(0.5f, vec3(0, 1, 0));
+  EXPECT_EQ(lightingBuilds(), 1);
+  EXPECT_EQ(lightingBuilds(), 0);
+  engine.registry().destroy(e);
+  lightingBuilds();
+  lightingBuilds();
+  EXPECT_EQ(resources->entryCount(), 0u);
+}
+
+}  // namespace
+}  // namespace nimbus
