@@ -2,6 +2,7 @@
 
 #include <string_view>
 
+#include "nimbus/content/clouds.h"
 #include "nimbus/content/phantoms.h"
 #include "nimbus/content/procedural_ground.h"
 #include "nimbus/content/volume_loaders.h"
@@ -149,11 +150,26 @@ Registry makeDefaultScene() {
     r.emplace<VolumeActor>(e, headActor(true));
   }
   {
+    // Cumulus over the valley (paper 004): a 3.2 x 0.4 km field, its base about 220 m up.
+    ProceduralCloudParams p;
+    p.dims = glm::ivec3(129, 17, 129);
+    p.cellSize = 25.0f;
+    p.seed = 11;
+    p.coverage = 0.5f;
+    Result<std::shared_ptr<CloudField>> field = makeCumulusField(p);
+    NIMBUS_CHECK_MSG(field.ok(), field.error().format());
+    const Entity e = named(r, "cumulus");
+    place(r, e, vec3(0.0f, 420.0f, -600.0f), vec3(1.0f));
+    Cloud cloud;
+    cloud.field = *field;
+    r.emplace<Cloud>(e, std::move(cloud));
+  }
+  {
     const Entity e = named(r, "camera");
     Camera cam;
     cam.verticalFovDegrees = 50.0f;
     cam.nearPlane = 0.1f;
-    cam.farPlane = 2000.0f;
+    cam.farPlane = 6000.0f;
     r.emplace<Camera>(e, cam);
     // Orbit from high above, sweeping round and down into the fog layer.
     std::vector<CameraKeyframe> keys;
@@ -177,7 +193,7 @@ Registry makeDefaultScene() {
 
 std::vector<BuiltinSceneInfo> builtinScenes() {
   std::vector<BuiltinSceneInfo> out = {
-      {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, a 12 s camera path"},
+      {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, cumulus clouds, a 12 s camera path"},
       {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"}};
   out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});
   out.push_back({"clouds-paper", "paper 004's configuration: a 513x65x513 cumulus field (20 m cells) and the same 20 s flight"});

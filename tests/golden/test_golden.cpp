@@ -98,7 +98,9 @@ TEST_P(Golden, MatchesReference) {
 INSTANTIATE_TEST_SUITE_P(Scenes, Golden,
                          ::testing::Values(GoldenCase{"default_scene_t0", "default", 256, 144, 0.0},
                                            GoldenCase{"default_scene_t9", "default", 256, 144, 9.0},
-                                           GoldenCase{"media_overlap", "media-overlap", 96, 72, 0.0}),
+                                           GoldenCase{"media_overlap", "media-overlap", 96, 72, 0.0},
+                                           GoldenCase{"cloud_outside", "cloud-outside", 160, 100, 0.0},
+                                           GoldenCase{"clouds_t14", "clouds", 192, 108, 14.0}),
                          [](const auto& param) { return param.param.name; });
 
 }  // namespace

@@ -23,7 +23,8 @@ Result<Registry> makeBuiltinScene(const std::string& name);
 // The default scene: rolling ground, a textured glTF box (Cesium's, compiled
 // in), spheres and columns, the sun and an analytic sky, a fog box in the
 // valley, the MRI head as a volume actor (a phantom without mricron-data),
-// and a 12-second camera path that orbits and descends into the fog.
+// cumulus clouds above the valley (a 129x17x129 C-LOD cloud), and a
+// 12-second camera path that orbits and descends into the fog.
 Registry makeDefaultScene();
 
 // The MRI head (Colin27 from Debian's mricron-data, or the Shepp-Logan
