@@ -484,6 +484,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     impl_->arena.execute([&] {
       for (auto& m : frame.media) m->prepare(cam, image.depth.data());
     });
+    for (const auto& m : frame.media) m->report(profiler);
   }
   // Phase 3: each pixel's media over its surface.
   if (!frame.media.empty())

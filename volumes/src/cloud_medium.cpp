@@ -6,6 +6,7 @@
 namespace nimbus {
 
 CloudMedium::CloudMedium(CloudFrameData data) : data_(std::move(data)) {
+  storage_ = data_.storage ? data_.storage : std::make_shared<CloudProjectionStorage>();
   indexFromWorld_ = glm::inverse(data_.worldFromIndex);
   const glm::ivec3 dims = data_.field->dims();
   bounds_ = transformAabb(data_.worldFromIndex, Aabb{vec3(0.0f), vec3(dims - 1)});
@@ -63,9 +64,21 @@ void CloudMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out
 
 void CloudMedium::prepare(const CameraView& view, const float* surfaceDepth) {
   if (data_.mode != CloudRenderMode::Projected) return;
-  std::vector<Tetrahedron> tets;
+  std::vector<Tetrahedron>& tets = storage_->tetrahedra;
   tetrahedra(view.position, tets);
-  stats_ = projectTetrahedra(view, tets, *data_.table, surfaceDepth, buffer_);
+  std::reverse(tets.begin(), tets.end());  // front to back, for early termination
+  stats_ = projectTetrahedra(view, tets, *data_.table, surfaceDepth, storage_->buffer, data_.terminationTransmittance,
+                             &storage_->scratch);
+}
+
+void CloudMedium::report(Profiler& profiler) const {
+  if (data_.mode != CloudRenderMode::Projected) return;
+  profiler.counter("clouds/projectedTetrahedra", double(stats_.tetrahedra));
+  profiler.counter("clouds/nearPlaneClipped", double(stats_.clipped));
+  profiler.counter("clouds/fragments", double(stats_.fragments));
+  profiler.counter("clouds/terminatedFragments", double(stats_.terminated));
+  profiler.counter("clouds/projectionSetupMs", stats_.setupMilliseconds);
+  profiler.counter("clouds/projectionRasterMs", stats_.rasterMilliseconds);
 }
 
 template <class Emit>
@@ -93,6 +106,7 @@ void CloudMedium::crossCell(const glm::ivec3& mn, int size, int parity, const fl
 
 void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
   if (data_.mode == CloudRenderMode::Projected) {
+    const ProjectionBuffer& buffer_ = storage_->buffer;
     const size_t pixel = size_t(ray.y) * size_t(buffer_.width) + size_t(ray.x);
     if (pixel >= buffer_.color.size() || !(buffer_.opticalDepth[pixel] > 0.0f)) return;
     const float a = std::max(tMin, buffer_.tNear[pixel]), b = std::min(tMax, buffer_.tFar[pixel]);
@@ -107,16 +121,19 @@ void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vec
   double T = 1.0, depth = 0.0;
   dvec3 C(0.0);
   float first = -1.0f, last = 0.0f;
+  bool done = false;  // early termination: what lies behind gets less than the cut
+  const double cut = double(data_.terminationTransmittance);
   auto emit = [&](const MediumSegment& s) {
     if (ray.alone) {
       if (first < 0.0f) first = s.tNear;
       last = s.tFar;
       C += T * dvec3(s.radiance);
-      T *= std::exp(-double(s.opticalDepth));
       depth += s.opticalDepth;
     } else {
       out.push_back(s);
     }
+    T *= std::exp(-double(s.opticalDepth));
+    done = T < cut;
   };
   if (data_.mode == CloudRenderMode::Reference) {
     // Every lattice cell along the ray (3D DDA), with the true values.
@@ -131,7 +148,7 @@ void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vec
       tDelta[a] = step[a] != 0 ? 1.0f / std::abs(d[a]) : INFINITY;
     }
     float t = t0;
-    while (t < t1) {
+    while (t < t1 && !done) {
       const int axis = tNext.x < tNext.y ? (tNext.x < tNext.z ? 0 : 2) : (tNext.y < tNext.z ? 1 : 2);
       const float tExit = std::min(tNext[axis], t1);
       float f[8], g[8];
@@ -159,6 +176,7 @@ void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vec
       return Aabb{vec3(n.min), vec3(n.min) + float(1 << n.level)};
     };
     std::function<void(int32_t, float, float)> visit = [&](int32_t index, float ta, float tb) {
+      if (done) return;
       const CloudMesh::Node& node = mesh.nodes[size_t(index)];
       if (node.leaf >= 0) {
         const CloudLeaf& leaf = mesh.leaves[size_t(node.leaf)];

@@ -188,6 +188,8 @@ void parseCloud(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadCon
   c.extinction = float(r.numberInRange("extinction", c.extinction, 0.0, 13.0));
   c.densityThreshold = float(r.numberInRange("densityThreshold", c.densityThreshold, 0.0, 1.0, false, true));
   c.zeroOpacityTest = r.boolean("zeroOpacityTest", c.zeroOpacityTest);
+  c.terminationTransmittance =
+      float(r.numberInRange("earlyTermination", c.terminationTransmittance, 0.0, 1.0, false, true));
   c.ambient = float(r.numberInRange("ambient", c.ambient, 0.0, 1.0));
   c.darkColor = r.nonNegativeVec3("darkColor", c.darkColor);
   c.brightColor = r.nonNegativeVec3("brightColor", c.brightColor);
@@ -229,7 +231,7 @@ void registerVolumesComponents(SceneSchema& schema, VolumesContent content) {
   schema.add("cloud",
              "source ({procedural: {dims, cellSize, seed, coverage}} | {vdb: file, cellSize, maxCells, grid}), "
              "lighting (single-scattering, paper), render (projected, ray, reference), accuracy, minimumAccuracy, "
-             "morphing, extinction, densityThreshold, zeroOpacityTest, ambient, darkColor, brightColor, tableValues, tableLengths",
+             "morphing, extinction, densityThreshold, zeroOpacityTest, earlyTermination, ambient, darkColor, brightColor, tableValues, tableLengths",
              [content](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseCloud(r, reg, e, ctx, content);
              });
@@ -302,6 +304,8 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
       d.worldFromIndex = cloudWorldFromIndex(registry, e, *c.field);
       d.mode = c.render;
       d.zeroOpacityTest = c.zeroOpacityTest;
+      d.terminationTransmittance = c.terminationTransmittance;
+      d.storage = state.projection;
       const float fmax = c.field->maxDensity();
       d.zeroDensity = c.densityThreshold * fmax;
       d.densityScale = 1.0f / std::max(fmax - d.zeroDensity, 1e-30f);

@@ -194,15 +194,18 @@ PreintegrationTable3D PreintegrationTable3D::build(const TransferFunction& tf, c
       slice.computeEntries(tf, -INFINITY, INFINITY, 0, pieces - 1);
     }
   });
+  // The lookup copy, length fastest: the two lengths of a lookup share a cache line.
+  const int n = first.n_;
+  t.n_ = n;
+  t.lengthScale_ = float(double(lengths - 1) / maxLength);
+  t.invStepF_ = first.invStepF_;
+  t.minValueF_ = first.minValueF_;
+  t.interleaved_.resize(size_t(n) * size_t(n) * size_t(lengths));
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j)
+      for (int l = 0; l < lengths; ++l)
+        t.interleaved_[(size_t(i) * size_t(n) + size_t(j)) * size_t(lengths) + size_t(l)] = t.slices_[size_t(l)].entry(i, j);
   return t;
-}
-
-PreintegratedSample PreintegrationTable3D::lookup(float sf, float sb, float length) const {
-  const double x = std::clamp(double(length) / maxLength_ * double(slices_.size() - 1), 0.0, double(slices_.size() - 1));
-  const int l0 = std::min(int(x), int(slices_.size()) - 2);
-  const float f = float(x - l0);
-  const PreintegratedSample a = slices_[size_t(l0)].lookup(sf, sb), b = slices_[size_t(l0) + 1].lookup(sf, sb);
-  return PreintegratedSample{glm::mix(a.color, b.color, f), glm::mix(a.opticalDepth, b.opticalDepth, f)};
 }
 
 bool PreintegrationTable3D::zeroOpacity(float smin, float smax) const {

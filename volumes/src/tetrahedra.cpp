@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <chrono>
 
 namespace nimbus {
 
@@ -199,6 +200,7 @@ void ProjectionBuffer::reset(int w, int h) {
   const size_t n = size_t(w) * size_t(h);
   color.assign(n, vec3(0.0f));
   opticalDepth.assign(n, 0.0f);
+  transmittance.assign(n, 1.0f);
   tNear.assign(n, kInfinity);
   tFar.assign(n, -kInfinity);
 }
@@ -326,18 +328,31 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
 
 }  // namespace
 
+struct ProjectionScratch::Impl {
+  std::vector<Triangle> triangles;
+  std::vector<Tetrahedron> pieces;
+  std::vector<std::vector<uint32_t>> bins;
+};
+ProjectionScratch::ProjectionScratch() : impl(std::make_unique<Impl>()) {}
+ProjectionScratch::~ProjectionScratch() = default;
+
 ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> tets,
                                   const PreintegrationTable3D& table, const float* surfaceDepth,
-                                  ProjectionBuffer& out) {
+                                  ProjectionBuffer& out, float terminationTransmittance,
+                                  ProjectionScratch* scratch) {
+  ProjectionScratch local;
+  ProjectionScratch::Impl& store = *(scratch ? scratch : &local)->impl;
   ProjectionStats stats;
+  const auto start = std::chrono::steady_clock::now();
   out.reset(view.width, view.height);
   const Projector pr(view);
   // Volumetric near-plane clipping (004 Sec. 4.3), then the triangles, in order.
   const float nearDistance = view.nearPlane * 1.0001f;
   const float planeD = glm::dot(pr.forward, pr.eye) + nearDistance;
-  std::vector<Triangle> triangles;
+  std::vector<Triangle>& triangles = store.triangles;
+  triangles.clear();
   triangles.reserve(tets.size() * 4);
-  std::vector<Tetrahedron> pieces;
+  std::vector<Tetrahedron>& pieces = store.pieces;
   for (const Tetrahedron& t : tets) {
     bool crosses = false;
     for (const TetVertex& v : t.v) crosses = crosses || glm::dot(pr.forward, v.position) < planeD;
@@ -345,12 +360,12 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
     if (crosses) {
       clipTetrahedron(t, pr.forward, planeD, pieces);
       stats.clipped += pieces.empty() ? 0 : pieces.size() - 1;
-      // Back to front among the pieces.
+      // Front to back among the pieces (they are convex and disjoint).
       std::sort(pieces.begin(), pieces.end(), [&](const Tetrahedron& a, const Tetrahedron& b) {
         auto c = [&](const Tetrahedron& x) {
           return glm::length(0.25f * (x.v[0].position + x.v[1].position + x.v[2].position + x.v[3].position) - pr.eye);
         };
-        return c(a) > c(b);
+        return c(a) < c(b);
       });
     } else {
       pieces.push_back(t);
@@ -367,7 +382,9 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
   // Bin triangles into screen tiles (keeping their order), then rasterise tiles in parallel.
   constexpr int kTile = 32;
   const int tilesX = (view.width + kTile - 1) / kTile, tilesY = (view.height + kTile - 1) / kTile;
-  std::vector<std::vector<uint32_t>> bins(size_t(tilesX) * size_t(tilesY));
+  std::vector<std::vector<uint32_t>>& bins = store.bins;
+  bins.resize(size_t(tilesX) * size_t(tilesY));
+  for (auto& b : bins) b.clear();
   for (uint32_t i = 0; i < triangles.size(); ++i) {
     const Triangle& t = triangles[i];
     const float x0 = std::min({t.p[0].x, t.p[1].x, t.p[2].x}), x1 = std::max({t.p[0].x, t.p[1].x, t.p[2].x});
@@ -378,14 +395,18 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
     for (int ty = ty0; ty <= ty1; ++ty)
       for (int tx = tx0; tx <= tx1; ++tx) bins[size_t(ty) * size_t(tilesX) + size_t(tx)].push_back(i);
   }
-  std::atomic<uint64_t> fragments{0};
+  const auto binned = std::chrono::steady_clock::now();
+  std::atomic<uint64_t> fragments{0}, terminated{0};
+  const float cut = terminationTransmittance;
   tbb::parallel_for(tbb::blocked_range<int>(0, tilesX * tilesY, 1), [&](const tbb::blocked_range<int>& range) {
-    uint64_t local = 0;
+    uint64_t local = 0, skipped = 0;
     for (int tile = range.begin(); tile != range.end(); ++tile) {
       const int tx = tile % tilesX, ty = tile / tilesX;
       const int px0 = tx * kTile, py0 = ty * kTile;
       const int px1 = std::min(view.width, px0 + kTile), py1 = std::min(view.height, py0 + kTile);
+      int open = (px1 - px0) * (py1 - py0);  // pixels still taking fragments
       for (uint32_t index : bins[size_t(tile)]) {
+        if (open == 0) break;  // the whole tile is opaque
         Triangle t = triangles[index];
         float area = cross2(t.p[1] - t.p[0], t.p[2] - t.p[0]);
         if (std::abs(area) < 1e-12f) continue;
@@ -394,8 +415,6 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
           std::swap(t.a[1], t.a[2]);
           area = -area;
         }
-        const int x0 = std::max(px0, int(std::floor(std::min({t.p[0].x, t.p[1].x, t.p[2].x}))));
-        const int x1 = std::min(px1 - 1, int(std::ceil(std::max({t.p[0].x, t.p[1].x, t.p[2].x}))));
         const int y0 = std::max(py0, int(std::floor(std::min({t.p[0].y, t.p[1].y, t.p[2].y}))));
         const int y1 = std::min(py1 - 1, int(std::ceil(std::max({t.p[0].y, t.p[1].y, t.p[2].y}))));
         // Top-left fill rule: a pixel centre on an edge belongs to one triangle only.
@@ -403,27 +422,78 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
           const vec2 e = b - a;
           return (e.y == 0.0f && e.x > 0.0f) || e.y < 0.0f;
         };
-        const bool own0 = owns(t.p[1], t.p[2]), own1 = owns(t.p[2], t.p[0]), own2 = owns(t.p[0], t.p[1]);
+        const bool own[3] = {owns(t.p[1], t.p[2]), owns(t.p[2], t.p[0]), owns(t.p[0], t.p[1])};
+        // Edge functions e_i(x, y) = A_i x + B_i y + C_i at pixel centres.
+        // Each edge is evaluated in one canonical direction and negated for
+        // the other, so two triangles sharing it see exactly opposite values.
+        float A[3], B[3], C[3];
+        auto edge = [](vec2 a, vec2 b, float& ea, float& eb, float& ec) {
+          const bool flip = a.x > b.x || (a.x == b.x && a.y > b.y);
+          if (flip) std::swap(a, b);
+          ea = -(b.y - a.y);
+          eb = b.x - a.x;
+          ec = -(ea * a.x + eb * a.y);
+          if (flip) {
+            ea = -ea;
+            eb = -eb;
+            ec = -ec;
+          }
+        };
+        edge(t.p[1], t.p[2], A[0], B[0], C[0]);
+        edge(t.p[2], t.p[0], A[1], B[1], C[1]);
+        edge(t.p[0], t.p[1], A[2], B[2], C[2]);
+        // Attributes as planes a + bx x + by y over the pixel plane.
+        const float invArea = 1.0f / area;
+        auto plane = [&](float Attr::*m, float out[3]) {
+          const float v0 = t.a[0].*m, v1 = t.a[1].*m, v2 = t.a[2].*m;
+          // v = w0 v0 + w1 v1 + (1 - w0 - w1) v2 with w_i = e_i / area.
+          out[0] = ((v0 - v2) * C[0] + (v1 - v2) * C[1]) * invArea + v2;
+          out[1] = ((v0 - v2) * A[0] + (v1 - v2) * A[1]) * invArea;
+          out[2] = ((v0 - v2) * B[0] + (v1 - v2) * B[1]) * invArea;
+        };
+        float Psf[3], Psb[3], Pl[3], Pkf[3], Pkb[3], Pt[3];
+        plane(&Attr::sf, Psf);
+        plane(&Attr::sb, Psb);
+        plane(&Attr::l, Pl);
+        plane(&Attr::kf, Pkf);
+        plane(&Attr::kb, Pkb);
+        plane(&Attr::t, Pt);
         for (int y = y0; y <= y1; ++y) {
-          for (int x = x0; x <= x1; ++x) {
-            const vec2 c(float(x) + 0.5f, float(y) + 0.5f);
-            const float e0 = cross2(t.p[2] - t.p[1], c - t.p[1]);
-            const float e1 = cross2(t.p[0] - t.p[2], c - t.p[2]);
-            const float e2 = cross2(t.p[1] - t.p[0], c - t.p[0]);
+          const float cy = float(y) + 0.5f;
+          // The row's span from the three edges (then the exact test at its ends).
+          float lo = float(px0), hi = float(px1 - 1);
+          bool empty = false;
+          for (int i = 0; i < 3; ++i) {
+            const float r = B[i] * cy + C[i];
+            if (A[i] > 0.0f)
+              lo = std::max(lo, -r / A[i] - 0.5f);
+            else if (A[i] < 0.0f)
+              hi = std::min(hi, -r / A[i] - 0.5f);
+            else if (r < 0.0f)
+              empty = true;
+          }
+          if (empty || hi < lo - 1.0f) continue;
+          const int xa = std::max(px0, int(std::floor(lo)) - 1), xb = std::min(px1 - 1, int(std::ceil(hi)) + 1);
+          for (int x = xa; x <= xb; ++x) {
+            const float cx = float(x) + 0.5f;
+            const float e0 = A[0] * cx + B[0] * cy + C[0], e1 = A[1] * cx + B[1] * cy + C[1],
+                        e2 = A[2] * cx + B[2] * cy + C[2];
             if (e0 < 0.0f || e1 < 0.0f || e2 < 0.0f) continue;
-            if ((e0 == 0.0f && !own0) || (e1 == 0.0f && !own1) || (e2 == 0.0f && !own2)) continue;
-            const float w0 = e0 / area, w1 = e1 / area;
-            // Barycentric interpolation (w0, w1, 1 - w0 - w1) of the three attribute sets.
-            Attr f;
-            const float w2 = 1.0f - w0 - w1;
-            f.sf = w0 * t.a[0].sf + w1 * t.a[1].sf + w2 * t.a[2].sf;
-            f.sb = w0 * t.a[0].sb + w1 * t.a[1].sb + w2 * t.a[2].sb;
-            f.l = w0 * t.a[0].l + w1 * t.a[1].l + w2 * t.a[2].l;
-            f.kf = w0 * t.a[0].kf + w1 * t.a[1].kf + w2 * t.a[2].kf;
-            f.kb = w0 * t.a[0].kb + w1 * t.a[1].kb + w2 * t.a[2].kb;
-            f.t = w0 * t.a[0].t + w1 * t.a[1].t + w2 * t.a[2].t;
-            if (!(f.l > 0.0f)) continue;
+            if ((e0 == 0.0f && !own[0]) || (e1 == 0.0f && !own[1]) || (e2 == 0.0f && !own[2])) continue;
             const size_t pixel = size_t(y) * size_t(view.width) + size_t(x);
+            const float T = out.transmittance[pixel];
+            if (T < cut) {
+              ++skipped;
+              continue;
+            }
+            Attr f;
+            f.l = Pl[0] + Pl[1] * cx + Pl[2] * cy;
+            if (!(f.l > 0.0f)) continue;
+            f.sf = Psf[0] + Psf[1] * cx + Psf[2] * cy;
+            f.sb = Psb[0] + Psb[1] * cx + Psb[2] * cy;
+            f.kf = Pkf[0] + Pkf[1] * cx + Pkf[2] * cy;
+            f.kb = Pkb[0] + Pkb[1] * cx + Pkb[2] * cy;
+            f.t = Pt[0] + Pt[1] * cx + Pt[2] * cy;
             if (surfaceDepth) {
               const float ts = surfaceDepth[pixel];
               if (f.t >= ts) continue;  // behind the opaque surface
@@ -434,10 +504,13 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
                 f.l = ts - f.t;
               }
             }
-            const PreintegratedSample s = table.lookup(f.sf, f.sb, f.l * 0.5f * (f.kf + f.kb));
-            // Back to front: the new fragment is in front of what is there.
-            out.color[pixel] = s.color + std::exp(-s.opticalDepth) * out.color[pixel];
+            const PreintegratedSample s = table.lookup(f.sf, f.sb, f.l * std::max(0.0f, 0.5f * (f.kf + f.kb)));
+            // Front to back: the new fragment is behind what is there.
+            out.color[pixel] += T * s.color;
             out.opticalDepth[pixel] += s.opticalDepth;
+            const float Tn = T * std::exp(-s.opticalDepth);
+            out.transmittance[pixel] = Tn;
+            if (Tn < cut) --open;
             if (s.opticalDepth > 0.0f) {  // the range of what absorbs
               out.tNear[pixel] = std::min(out.tNear[pixel], f.t);
               out.tFar[pixel] = std::max(out.tFar[pixel], f.t + f.l);
@@ -448,8 +521,13 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
       }
     }
     fragments += local;
+    terminated += skipped;
   });
   stats.fragments = fragments;
+  stats.terminated = terminated;
+  const auto end = std::chrono::steady_clock::now();
+  stats.setupMilliseconds = std::chrono::duration<double, std::milli>(binned - start).count();
+  stats.rasterMilliseconds = std::chrono::duration<double, std::milli>(end - binned).count();
   return stats;
 }
 

@@ -37,6 +37,7 @@
 #include <vector>
 
 #include "nimbus/engine/math.h"
+#include "nimbus/engine/profiler.h"
 #include "nimbus/engine/view.h"
 
 namespace nimbus {
@@ -74,6 +75,10 @@ class Medium {
   // (+inf for sky). Rasterising media (projected tetrahedra) do their work
   // here and clip against it.
   virtual void prepare(const CameraView& /*view*/, const float* /*surfaceDepth*/) {}
+
+  // Counters of this frame's work after prepare() (main thread), e.g. the
+  // tetrahedra a projecting medium drew.
+  virtual void report(Profiler& /*profiler*/) const {}
 
   // Appends this medium's segments along `ray` within [tMin, tMax], sorted by
   // t, non-overlapping, each with tNear >= tMin and tFar <= tMax.

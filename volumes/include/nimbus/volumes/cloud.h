@@ -41,6 +41,7 @@ struct Cloud {
   float extinction = 0.02f;        // per metre at the maximum density
   float densityThreshold = 0.05f;  // fraction of the maximum density below which the cloud is empty
   bool zeroOpacityTest = true;     // cull leaves and tetrahedra that cannot absorb (exact; a speed knob)
+  float terminationTransmittance = 1.0f / 512.0f;  // stop a pixel once this little light gets through; 0 disables
   float ambient = 0.3f;            // share of the light that does not depend on the sun
   vec3 darkColor{0.72f, 0.80f, 0.95f};   // chromaticity of shadowed cloud
   vec3 brightColor{1.0f, 0.98f, 0.95f};  // chromaticity of sunlit cloud

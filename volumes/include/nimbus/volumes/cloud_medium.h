@@ -17,6 +17,15 @@
 
 namespace nimbus {
 
+// Storage of the projected mode kept from frame to frame (the per-pixel
+// buffer, the tetrahedra and the rasteriser's scratch): allocated once, not
+// every frame. One frame at a time uses it.
+struct CloudProjectionStorage {
+  ProjectionBuffer buffer;
+  ProjectionScratch scratch;
+  std::vector<Tetrahedron> tetrahedra;
+};
+
 struct CloudFrameData {
   CloudMesh mesh;
   std::shared_ptr<const CloudField> field;  // for the reference mode
@@ -24,9 +33,11 @@ struct CloudFrameData {
   mat4 worldFromIndex{1.0f};
   CloudRenderMode mode = CloudRenderMode::Projected;
   bool zeroOpacityTest = true;  // skip tetrahedra (and lattice cells) with k = 0 at every vertex
+  float terminationTransmittance = 0.0f;
   float zeroDensity = 0.0f;   // f0
   float densityScale = 1.0f;  // 1 / (f_max - f0)
   vec3 lightScale{1.0f};      // radiance per unit of the table's colour (the sun)
+  std::shared_ptr<CloudProjectionStorage> storage;  // null: the medium makes its own
 };
 
 class CloudMedium final : public Medium {
@@ -35,6 +46,7 @@ class CloudMedium final : public Medium {
   std::string_view kind() const override;
   Aabb bounds() const override { return bounds_; }
   void prepare(const CameraView& view, const float* surfaceDepth) override;
+  void report(Profiler& profiler) const override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
 
   // The frame's tetrahedra in world space, back to front for `eyeWorld`.
@@ -52,7 +64,7 @@ class CloudMedium final : public Medium {
   CloudFrameData data_;
   mat4 indexFromWorld_{1.0f};
   Aabb bounds_;
-  ProjectionBuffer buffer_;
+  std::shared_ptr<CloudProjectionStorage> storage_;
   ProjectionStats stats_;
 };
 

@@ -113,8 +113,32 @@ class PreintegrationTable3D {
  public:
   static PreintegrationTable3D build(const TransferFunction& tf, const PreintegrationParams& params, int lengths,
                                      double maxLength);
-  // Trilinear lookup; lengths beyond maxLength are clamped.
-  PreintegratedSample lookup(float sf, float sb, float length) const;
+  // Trilinear lookup; values are clamped to the table, lengths to [0, maxLength].
+  // Inline, in float: it runs once per projected fragment.
+  PreintegratedSample lookup(float sf, float sb, float length) const {
+    const int L = int(slices_.size());
+    const float maxIndex = float(n_ - 1);
+    const float x = std::clamp((sf - minValueF_) * invStepF_, 0.0f, maxIndex);
+    const float y = std::clamp((sb - minValueF_) * invStepF_, 0.0f, maxIndex);
+    const float z = std::clamp(length * lengthScale_, 0.0f, float(L - 1));
+    const int i0 = std::min(int(x), n_ - 2), j0 = std::min(int(y), n_ - 2), l0 = std::min(int(z), L - 2);
+    const float fx = x - float(i0), fy = y - float(j0), fz = z - float(l0);
+    const size_t stride = size_t(L);
+    const PreintegratedSample* p00 = &interleaved_[(size_t(i0) * size_t(n_) + size_t(j0)) * stride + size_t(l0)];
+    const PreintegratedSample* p01 = p00 + stride;
+    const PreintegratedSample* p10 = p00 + size_t(n_) * stride;
+    const PreintegratedSample* p11 = p10 + stride;
+    const float w00 = (1.0f - fx) * (1.0f - fy), w01 = (1.0f - fx) * fy, w10 = fx * (1.0f - fy), w11 = fx * fy;
+    const float a = 1.0f - fz, b = fz;
+    PreintegratedSample out;
+    out.color = w00 * (a * p00[0].color + b * p00[1].color) + w01 * (a * p01[0].color + b * p01[1].color) +
+                w10 * (a * p10[0].color + b * p10[1].color) + w11 * (a * p11[0].color + b * p11[1].color);
+    out.opticalDepth = w00 * (a * p00[0].opticalDepth + b * p00[1].opticalDepth) +
+                       w01 * (a * p01[0].opticalDepth + b * p01[1].opticalDepth) +
+                       w10 * (a * p10[0].opticalDepth + b * p10[1].opticalDepth) +
+                       w11 * (a * p11[0].opticalDepth + b * p11[1].opticalDepth);
+    return out;
+  }
   const PreintegrationTable2D& slice(int l) const { return slices_[size_t(l)]; }
   int lengths() const { return int(slices_.size()); }
   double maxLength() const { return maxLength_; }
@@ -125,6 +149,9 @@ class PreintegrationTable3D {
  private:
   std::vector<PreintegrationTable2D> slices_;
   double maxLength_ = 0.0;
+  std::vector<PreintegratedSample> interleaved_;  // [sf][sb][length], length fastest
+  int n_ = 0;
+  float lengthScale_ = 0.0f, invStepF_ = 0.0f, minValueF_ = 0.0f;
 };
 
 // The smallest value interval outside which `a` and `b` agree (both TFs have

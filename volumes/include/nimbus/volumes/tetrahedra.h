@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -76,14 +77,16 @@ bool crossTetrahedron(const Tetrahedron& tet, const Ray& ray, float tMin, float 
 void clipTetrahedron(const Tetrahedron& tet, const vec3& n, float d, std::vector<Tetrahedron>& out);
 
 // ---------------------------------------------------------------- projection
-// Per-pixel result of projected tetrahedra, composited back to front:
-// the associated colour and optical depth of everything projected onto the
-// pixel, and the range of distances along the pixel's ray it came from.
+// Per-pixel result of projected tetrahedra, composited front to back: the
+// associated colour and optical depth of everything projected onto the
+// pixel, the transmittance so far, and the range of distances along the
+// pixel's ray it came from.
 struct ProjectionBuffer {
   int width = 0, height = 0;
   std::vector<vec3> color;
   std::vector<float> opticalDepth;
-  std::vector<float> tNear, tFar;  // +inf / -inf where nothing was drawn
+  std::vector<float> transmittance;
+  std::vector<float> tNear, tFar;  // +inf / -inf where nothing absorbing was drawn
   void reset(int w, int h);
 };
 
@@ -91,7 +94,10 @@ struct ProjectionStats {
   uint64_t tetrahedra = 0;  // projected (after near-plane clipping)
   uint64_t clipped = 0;     // extra tetrahedra made by near-plane clipping
   uint64_t triangles = 0;
-  uint64_t fragments = 0;
+  uint64_t fragments = 0;   // table lookups
+  uint64_t terminated = 0;  // fragments skipped because their pixel was already opaque
+  double setupMilliseconds = 0.0;   // clipping, classification and splitting (serial), binning
+  double rasterMilliseconds = 0.0;  // the parallel tile loop
 };
 
 // Shirley-Tuchman projection in software: each tetrahedron's projection is
@@ -101,14 +107,27 @@ struct ProjectionStats {
 // silhouette vertices have zero thickness. Triangles are rasterised with
 // those attributes interpolated linearly in screen space, each fragment
 // looks up the 3D table with (s_front, s_back, thickness x mean k), and
-// fragments are blended back to front in the given order. Fragments are
-// clipped at the surface depth (distance along the ray, per pixel, or
-// nullptr for none): a fragment behind it is dropped, one that reaches it is
-// shortened. Tetrahedra crossing the near plane are clipped volumetrically
-// first. Screen tiles run in parallel; the result does not depend on the
-// thread count.
-ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> backToFront,
+// fragments are composited front to back in the given (visibility) order.
+// Early termination: a pixel whose transmittance has fallen below
+// `terminationTransmittance` takes no more fragments, and a screen tile
+// whose pixels all have skips its remaining triangles (0 disables).
+// Fragments are clipped at the surface depth (distance along the ray, per
+// pixel, or nullptr for none): a fragment behind it is dropped, one that
+// reaches it is shortened. Tetrahedra crossing the near plane are clipped
+// volumetrically first. Screen tiles run in parallel; the result does not
+// depend on the thread count.
+//
+// `scratch` keeps the triangle and bin storage between calls: reusing one
+// across frames avoids re-allocating (and page-faulting) tens of MB a frame.
+struct ProjectionScratch {
+  ProjectionScratch();
+  ~ProjectionScratch();
+  struct Impl;
+  std::unique_ptr<Impl> impl;
+};
+ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> frontToBack,
                                   const PreintegrationTable3D& table, const float* surfaceDepth,
-                                  ProjectionBuffer& out);
+                                  ProjectionBuffer& out, float terminationTransmittance = 0.0f,
+                                  ProjectionScratch* scratch = nullptr);
 
 }  // namespace nimbus

@@ -14,6 +14,7 @@
 #include "nimbus/engine/profiler.h"
 #include "nimbus/volumes/bricks.h"
 #include "nimbus/volumes/cloud_lod.h"
+#include "nimbus/volumes/cloud_medium.h"
 #include "nimbus/volumes/gradients.h"
 #include "nimbus/volumes/preintegration.h"
 #include "nimbus/volumes/shear_warp.h"
@@ -44,6 +45,7 @@ class VolumeResources {
   // every frame and relight it when the sun moves).
   struct CloudState {
     std::unique_ptr<CloudLod> lod;
+    std::shared_ptr<CloudProjectionStorage> projection = std::make_shared<CloudProjectionStorage>();
     vec3 litTowardsSun{0.0f};
     uint64_t litVersion = ~uint64_t(0);
     int litModel = -1;

@@ -1,0 +1,126 @@
+// Clouds in paper 004's configuration: a 513x65x513 cumulus field (83.9
+// million tetrahedra at full resolution) and a 20 s flight towards it,
+// through its densest cloud and out above it. Per frame, the C-LOD
+// refinement (update), the morphed mesh (extract), the projection of its
+// tetrahedra (prepare) and the whole frame, at 640x360 and 1280x720 on 1
+// and 2 threads, along the flight and with the camera inside the cloud;
+// tetrahedra per frame as counters. Run:
+//   build/bin/nimbus_bench --benchmark_filter=Cloud --benchmark_repetitions=3
+#include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
+
+#include <chrono>
+
+#include "nimbus/content/test_scenes.h"
+#include "nimbus/engine/components.h"
+#include "nimbus/engine/renderer.h"
+#include "nimbus/volumes/cloud.h"
+#include "nimbus/volumes/cloud_medium.h"
+#include "nimbus/volumes/module.h"
+
+namespace nimbus {
+namespace {
+
+Engine& paperClouds() {
+  static std::unique_ptr<Engine> engine = [] {
+    CloudTestScene s = makeCloudFlythroughScene({513, 65, 513}, 20.0);
+    auto e = std::make_unique<Engine>(std::move(s.registry));
+    registerVolumesSystems(*e);
+    return e;
+  }();
+  return *engine;
+}
+
+void configure(Engine& engine, CloudRenderMode mode, float accuracy) {
+  engine.registry().view<Cloud>().each([&](Entity, Cloud& c) {
+    c.render = mode;
+    c.lod.accuracy = accuracy;
+  });
+}
+
+double ms(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+// Args: width (height = width * 9 / 16), threads, inside (0: along the flight,
+// 1: inside the cloud), exact (0: PT, 1: ray), c (the C-LOD accuracy).
+void BM_CloudFrame(benchmark::State& state) {
+  const int width = int(state.range(0)), height = width * 9 / 16;
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(state.range(1)));
+  const bool inside = state.range(2) != 0;
+  const CloudRenderMode mode = state.range(3) ? CloudRenderMode::RayCast : CloudRenderMode::Projected;
+  Engine& engine = paperClouds();
+  configure(engine, mode, float(state.range(4)));
+  Renderer renderer;
+  // 16 frames along the flight, or 16 around the densest point (t = 10 s).
+  std::vector<double> times;
+  for (int i = 0; i < 16; ++i) times.push_back(inside ? 9.6 + 0.05 * i : 20.0 * (i + 0.5) / 16.0);
+  // One untimed pass over the frames: lighting, errors, tables and the
+  // frame-to-frame buffers are built there, so the timings are steady-state.
+  for (double t : times) {
+    Profiler p;
+    p.beginFrame(0, t);
+    engine.update(FrameTime{0, t, 0.0}, p);
+    FrameDescription frame = engine.extract(FrameTime{0, t, 0.0}, width, height, p);
+    FrameImage image;
+    (void)renderer.render(frame, image, p);
+    p.endFrame();
+  }
+  double refine = 0.0, mesh = 0.0, project = 0.0, frameMs = 0.0, tets = 0.0, projected = 0.0, fragments = 0.0, skipped = 0.0, setup = 0.0, raster = 0.0;
+  size_t i = 0;
+  for (auto _ : state) {
+    const double t = times[i % times.size()];
+    Profiler profiler;
+    profiler.beginFrame(i, t);
+    const auto start = std::chrono::steady_clock::now();
+    engine.update(FrameTime{i, t, 0.0}, profiler);
+    FrameDescription frame = engine.extract(FrameTime{i, t, 0.0}, width, height, profiler);
+    FrameImage image;
+    const Status s = renderer.render(frame, image, profiler);
+    const auto end = std::chrono::steady_clock::now();
+    profiler.endFrame();
+    if (!s.ok()) state.SkipWithError(s.error().format().c_str());
+    const FrameProfile& f = *profiler.lastFrame();
+    auto entry = [&](const char* name) {
+      const ProfileEntry* e = f.find(name);
+      return e ? e->milliseconds : 0.0;
+    };
+    refine += entry("update/cloudLod");
+    mesh += entry("extract/cloudMesh");
+    project += entry("render/media/prepare");
+    frameMs += ms(start, end);
+    tets += f.counter("clouds/tetrahedra");
+    projected += f.counter("clouds/projectedTetrahedra");
+    fragments += f.counter("clouds/fragments");
+    skipped += f.counter("clouds/terminatedFragments");
+    setup += f.counter("clouds/projectionSetupMs");
+    raster += f.counter("clouds/projectionRasterMs");
+    benchmark::DoNotOptimize(image.color.data());
+    ++i;
+  }
+  const double n = double(std::max<size_t>(i, 1));
+  state.counters["refine_ms"] = refine / n;
+  state.counters["mesh_ms"] = mesh / n;
+  state.counters["project_ms"] = project / n;
+  state.counters["frame_ms"] = frameMs / n;
+  state.counters["tets"] = tets / n;
+  state.counters["tets_projected"] = projected / n;
+  state.counters["fragments"] = fragments / n;
+  state.counters["terminated"] = skipped / n;
+  state.counters["pt_setup_ms"] = setup / n;
+  state.counters["pt_raster_ms"] = raster / n;
+  state.counters["full_res_tets"] = 5.0 * 512.0 * 64.0 * 512.0;
+  configure(engine, CloudRenderMode::Projected, Cloud{}.lod.accuracy);
+}
+BENCHMARK(BM_CloudFrame)
+    ->ArgNames({"width", "threads", "inside", "exact", "c"})
+    ->ArgsProduct({{640, 1280}, {1, 2}, {0, 1}, {0}, {100}})
+    ->Args({640, 2, 0, 1, 100})
+    ->Args({640, 2, 1, 1, 100})
+    ->ArgsProduct({{640}, {2}, {0, 1}, {0}, {10, 30, 300}})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(16)
+    ->UseRealTime();
+
+}  // namespace
+}  // namespace nimbus
