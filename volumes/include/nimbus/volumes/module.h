@@ -24,7 +24,7 @@ using VolumeSource =
 
 // A procedural cloud field (content's generator is passed in).
 struct ProceduralCloudParams {
-  glm::ivec3 dims{257, 257, 33};  // 2^L k + 1 per axis
+  glm::ivec3 dims{257, 33, 257};  // points per axis (y up), 2^L k + 1 each
   float cellSize = 20.0f;          // metres
   uint32_t seed = 1;
   float coverage = 0.45f;          // fraction of the sky with cloud, 0..1
