@@ -17,8 +17,9 @@ add_nimbus_library(content
     src/noise.cpp
     src/phantoms.cpp
     src/procedural_ground.cpp
+    src/terrain_sources.cpp
     src/test_scenes.cpp
     src/volume_loaders.cpp
     ${embedded_box}
   PUBLIC_DEPS nimbus::engine nimbus::terrain nimbus::volumes
-  PRIVATE_DEPS nimbus::nifti ZLIB::ZLIB OpenVDB::openvdb)
+  PRIVATE_DEPS nimbus::nifti ZLIB::ZLIB OpenVDB::openvdb PkgConfig::OIIO TBB::tbb)

@@ -1,6 +1,12 @@
-# nimbus::terrain: height fields, C-LOD refinement and geomorphing, fog map
-# and prisms (paper 004 section 6). Plugs into the engine through
-# registerTerrainModule(); depends on engine only.
+# nimbus::terrain: height fields, C-LOD refinement and geomorphing, the Embree
+# tiles of the terrain, fog maps and fog prisms (paper 004 section 6; Roettger
+# et al. 1998). Plugs into the engine through registerTerrainModule(); the fog
+# renders through the projected tetrahedra of nimbus::volumes.
 add_nimbus_library(terrain
-  SOURCES src/module.cpp
-  PUBLIC_DEPS nimbus::engine)
+  SOURCES
+    src/fog_medium.cpp
+    src/height_field.cpp
+    src/module.cpp
+    src/terrain_lod.cpp
+  PUBLIC_DEPS nimbus::engine nimbus::volumes
+  PRIVATE_DEPS TBB::tbb)

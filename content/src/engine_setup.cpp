@@ -1,6 +1,7 @@
 #include "nimbus/content/engine_setup.h"
 
 #include "nimbus/content/clouds.h"
+#include "nimbus/content/terrain_sources.h"
 #include "nimbus/content/volume_loaders.h"
 #include "nimbus/terrain/module.h"
 #include "nimbus/volumes/module.h"
@@ -18,7 +19,7 @@ const SceneSchema& fullSceneSchema() {
   static const SceneSchema schema = [] {
     SceneSchema s;
     registerEngineComponents(s);
-    registerTerrainComponents(s);
+    registerTerrainComponents(s, TerrainContent{makeProceduralTerrain, loadHeightField});
     registerVolumesComponents(s, VolumesContent{openVolumeSource, makeCumulusField, importVdbCloud});
     return s;
   }();

@@ -37,7 +37,7 @@ RTCScene EmbreeSurfaces::meshScene(const std::shared_ptr<const MeshAsset>& asset
   // Robust (watertight) traversal: no rays slip between adjacent triangles.
   // It costs about 15 % of traversal time on the default scene.
   rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
-  rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneBuildQuality(scene, asset->dynamic ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH);
   RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
   // Embree-owned buffers are padded as Embree needs; copying costs little.
   auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
@@ -52,7 +52,7 @@ RTCScene EmbreeSurfaces::meshScene(const std::shared_ptr<const MeshAsset>& asset
   const auto start = std::chrono::steady_clock::now();
   rtcCommitScene(scene);
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  profiler.built("embree BVH for mesh '" + mesh.name + "' of " + asset->name + " (" +
+  if (!asset->dynamic) profiler.built("embree BVH for mesh '" + mesh.name + "' of " + asset->name + " (" +
                  std::to_string(mesh.triangleCount()) + " triangles, " + std::to_string(ms) + " ms): first use");
   cache_[&mesh] = CachedMesh{scene, asset, frameCounter_};
   return scene;

@@ -1,9 +1,362 @@
 #include "nimbus/terrain/module.h"
 
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <sstream>
+
+#include "nimbus/engine/components.h"
+#include "nimbus/volumes/transfer_function.h"
+
 namespace nimbus {
 
-// The terrain subsystem has no components yet; its issue adds them here.
-void registerTerrainComponents(SceneSchema& /*schema*/) {}
-void registerTerrainSystems(Engine& /*engine*/) {}
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+vec3 readColor(JsonObjectReader& r, const std::string& key, const vec3& fallback) { return r.nonNegativeVec3(key, fallback); }
+
+void parseTerrain(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx, const TerrainContent& content) {
+  Terrain t;
+  const size_t before = r.diagnostics().count();
+  if (!r.has("source")) r.error("", "missing key 'source' ({\"procedural\": {...}} or {\"file\": path})");
+  if (auto src = r.object("source")) {
+    if (src->has("procedural") == src->has("file")) {
+      src->error("", "give exactly one of 'procedural' and 'file'");
+    } else if (src->has("procedural")) {
+      ProceduralTerrainParams p;
+      if (auto pr = src->object("procedural")) {
+        p.size = int(pr->integer("size", p.size, 3, 8193));
+        if (!isPowerOfTwoPlusOne(p.size)) pr->error("size", "must be 2^n + 1 (for example 1025, 2049)");
+        p.spacing = float(pr->numberInRange("spacing", p.spacing, 0.0, 1e5, true));
+        p.height = float(pr->numberInRange("height", p.height, 0.0, 1e5));
+        p.seed = uint32_t(pr->integer("seed", p.seed, 0, 1000000000));
+        pr->finish();
+      }
+      if (r.diagnostics().count() == before) {
+        if (!content.procedural) {
+          src->error("procedural", "procedural terrain is not available in this program");
+        } else if (auto f = content.procedural(p); !f) {
+          for (const Diagnostic& d : f.error().diagnostics()) src->error("procedural", d.message);
+        } else {
+          t.field = *f;
+        }
+      }
+    } else {
+      const std::optional<std::string> file = src->string("file");
+      HeightFileParams p;
+      p.spacing = float(src->numberInRange("spacing", p.spacing, 0.0, 1e5));
+      p.heightScale = float(src->number("heightScale", p.heightScale));
+      p.heightOffset = float(src->number("heightOffset", p.heightOffset));
+      if (file && r.diagnostics().count() == before) {
+        if (!content.file) {
+          src->error("file", "height-field files are not available in this program");
+        } else if (auto f = content.file(ctx.resolve(*file), p); !f) {
+          for (const Diagnostic& d : f.error().diagnostics()) src->error("file", d.format());
+        } else {
+          t.field = *f;
+        }
+      }
+    }
+    src->finish();
+  }
+  t.pixelError = float(r.numberInRange("pixelError", t.pixelError, 0.0, 1e4, true));
+  t.lod.minimumAccuracy = float(r.numberInRange("minimumAccuracy", t.lod.minimumAccuracy, 2.0, 1e4));
+  t.lod.morphing = r.boolean("morphing", t.lod.morphing);
+  t.lod.frustumCulling = r.boolean("frustumCulling", t.lod.frustumCulling);
+  t.tileSize = int(r.integer("tileSize", t.tileSize, 2, 4096));
+  if ((t.tileSize & (t.tileSize - 1)) != 0) r.error("tileSize", "must be a power of two");
+  if (auto m = r.object("material")) {
+    t.material.grass = readColor(*m, "grass", t.material.grass);
+    t.material.dryGrass = readColor(*m, "dryGrass", t.material.dryGrass);
+    t.material.rock = readColor(*m, "rock", t.material.rock);
+    t.material.snow = readColor(*m, "snow", t.material.snow);
+    t.material.snowLine = float(m->numberInRange("snowLine", t.material.snowLine, 0.0, 2.0));
+    t.material.rockSlope = float(m->numberInRange("rockSlope", t.material.rockSlope, 0.0, 1.0));
+    m->finish();
+  }
+  r.finish();
+  if (r.diagnostics().count() == before && t.field) reg.emplace<Terrain>(e, std::move(t));
+}
+
+void parseGroundFog(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx,
+                    const TerrainContent& content) {
+  GroundFog f;
+  const size_t before = r.diagnostics().count();
+  if (auto src = r.object("source")) {
+    if (src->has("valleys") == src->has("file")) {
+      src->error("", "give exactly one of 'valleys' and 'file'");
+    } else if (src->has("valleys")) {
+      if (auto v = src->object("valleys")) {
+        f.valleyLevel = float(v->number("level", 0.0));
+        v->finish();
+      }
+    } else {
+      const std::optional<std::string> file = src->string("file");
+      HeightFileParams p;
+      f.mapScale = float(src->numberInRange("scale", f.mapScale, 0.0, 1e6));
+      if (file && r.diagnostics().count() == before) {
+        if (!content.file) {
+          src->error("file", "fog-map files are not available in this program");
+        } else if (auto m = content.file(ctx.resolve(*file), p); !m) {
+          for (const Diagnostic& d : m.error().diagnostics()) src->error("file", d.format());
+        } else {
+          f.map = *m;
+        }
+      }
+    }
+    src->finish();
+  } else {
+    r.error("", "missing key 'source' ({\"valleys\": {\"level\": metres}} or {\"file\": path})");
+  }
+  f.extinction = float(r.numberInRange("extinction", f.extinction, 0.0, 10.0));
+  f.bottomColor = r.nonNegativeVec3("bottomColor", f.bottomColor);
+  f.topColor = r.nonNegativeVec3("topColor", f.topColor);
+  f.profile = r.choice("profile", "linear", {"linear", "constant"}) == "constant" ? FogProfile::Constant : FogProfile::Linear;
+  f.render = r.choice("render", "projected", {"projected", "emissive"}) == "emissive" ? FogRender::Emissive : FogRender::Projected;
+  f.tableValues = int(r.integer("tableValues", f.tableValues, 2, 1024));
+  f.tableLengths = int(r.integer("tableLengths", f.tableLengths, 2, 4096));
+  f.terminationTransmittance = float(r.numberInRange("earlyTermination", f.terminationTransmittance, 0.0, 1.0, false, true));
+  r.finish();
+  if (r.diagnostics().count() == before) reg.emplace<GroundFog>(e, std::move(f));
+}
+
+// Where the terrain's local frame sits in the world: centred on the Transform position.
+vec3 terrainOffset(const Registry& reg, Entity e, const HeightField& field) {
+  const Transform* t = reg.tryGet<Transform>(e);
+  const vec3 p = t ? t->position : vec3(0.0f);
+  return p - vec3(0.5f * field.extent(), 0.0f, 0.5f * field.extent());
+}
+
+std::vector<vec4> frustumPlanes(const CameraView& cam, const vec3& offset) {
+  std::vector<vec4> planes;
+  const vec3 eye = cam.position - offset, fwd = cam.forward();
+  const vec3 corners[4] = {cam.ray(0.0f, 0.0f).direction, cam.ray(float(cam.width), 0.0f).direction,
+                           cam.ray(float(cam.width), float(cam.height)).direction,
+                           cam.ray(0.0f, float(cam.height)).direction};
+  planes.push_back(vec4(fwd, glm::dot(fwd, eye)));
+  for (int i = 0; i < 4; ++i) {
+    vec3 n = glm::cross(corners[i], corners[(i + 1) % 4]);
+    if (glm::dot(n, fwd) < 0.0f) n = -n;
+    planes.push_back(vec4(n, glm::dot(n, eye)));
+  }
+  return planes;
+}
+
+std::shared_ptr<const MeshAsset> tileAsset(const TerrainTile& tile, const HeightField& field, const TerrainMaterial& m) {
+  auto asset = std::make_shared<MeshAsset>();
+  asset->name = "terrain tile";
+  asset->source = "terrain";
+  asset->dynamic = true;
+  TriangleMesh mesh;
+  mesh.name = "terrain tile " + std::to_string(tile.node);
+  mesh.positions = tile.positions;
+  mesh.indices = tile.indices;
+  mesh.normals.reserve(tile.samples.size());
+  mesh.colors.reserve(tile.samples.size());
+  const float range = std::max(1e-3f, field.maxHeight() - field.minHeight());
+  const int n = field.size();
+  for (uint32_t s : tile.samples) {
+    const int i = int(s % uint32_t(n)), j = int(s / uint32_t(n));
+    const vec3 nn = field.normal(i, j);
+    mesh.normals.push_back(nn);
+    mesh.colors.push_back(vec4(terrainAlbedo(m, (field.at(i, j) - field.minHeight()) / range, nn.y), 1.0f));
+  }
+  asset->meshes.push_back(std::move(mesh));
+  asset->instances.push_back(MeshInstance{0, mat4(1.0f)});
+  return asset;
+}
+
+uint64_t hashFloats(std::initializer_list<float> values) {
+  uint64_t h = 1469598103934665603ull;
+  for (float v : values) {
+    uint32_t u;
+    std::memcpy(&u, &v, 4);
+    h = (h ^ u) * 1099511628211ull;
+  }
+  return h;
+}
+
+}  // namespace
+
+vec3 terrainAlbedo(const TerrainMaterial& m, float heightFraction, float normalY) {
+  const float slope = std::clamp((1.0f - normalY) * 4.0f, 0.0f, 1.0f);  // 0 flat .. 1 at about 41 degrees
+  const vec3 grass = glm::mix(m.grass, m.dryGrass, std::clamp(heightFraction * 1.6f, 0.0f, 1.0f));
+  vec3 c = glm::mix(grass, m.rock, glm::smoothstep(m.rockSlope - 0.15f, m.rockSlope + 0.15f, slope));
+  const float snow = glm::smoothstep(m.snowLine - 0.05f, m.snowLine + 0.05f, heightFraction) *
+                     (1.0f - glm::smoothstep(0.55f, 0.8f, slope));
+  return glm::mix(c, m.snow, snow);
+}
+
+float pixelAccuracy(float pixelError, float minimumAccuracy, int imageHeight, float verticalFovRadians) {
+  const float focal = 0.5f * float(imageHeight) / std::tan(0.5f * verticalFovRadians);
+  const float C = std::max(2.0f, minimumAccuracy);
+  return focal / (pixelError * (C - 0.5f * std::sqrt(2.0f)));
+}
+
+std::shared_ptr<HeightField> fogFillingValleys(const HeightField& terrain, float level) {
+  std::vector<float> t(terrain.heights().size());
+  for (size_t i = 0; i < t.size(); ++i) t[i] = std::max(0.0f, level - terrain.heights()[i]);
+  return std::make_shared<HeightField>(terrain.size(), terrain.spacing(), std::move(t), "fog: valleys");
+}
+
+std::shared_ptr<HeightField> fogThickness(const HeightField& terrain, const GroundFog& fog) {
+  if (!fog.map) return fogFillingValleys(terrain, fog.valleyLevel);
+  const HeightField& m = *fog.map;
+  const int n = terrain.size();
+  std::vector<float> t(size_t(n) * size_t(n));
+  const float s = float(m.size() - 1) / float(n - 1);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) t[size_t(j) * size_t(n) + size_t(i)] = std::max(0.0f, fog.mapScale * m.sample(float(i) * s, float(j) * s));
+  return std::make_shared<HeightField>(n, terrain.spacing(), std::move(t), "fog: " + m.source());
+}
+
+TerrainResources::State& TerrainResources::state(const std::shared_ptr<const HeightField>& terrain,
+                                                 const GroundFog* fog, float minimumAccuracy, Profiler& profiler) {
+  std::ostringstream key;
+  key << terrain.get();
+  if (fog) key << "|" << fog->map.get() << "|" << fog->mapScale << "|" << fog->valleyLevel;
+  State& s = states_[key.str()];
+  s.lastUsed = frame_;
+  if (!s.lod) {
+    const auto start = Clock::now();
+    std::shared_ptr<const HeightField> thickness = fog ? fogThickness(*terrain, *fog) : nullptr;
+    s.lod = std::make_unique<TerrainLod>(terrain, thickness, minimumAccuracy);
+    profiler.built("terrain C-LOD roughness of " + std::to_string(terrain->size()) + "^2 samples" +
+                   (fog ? " with its fog map" : "") + " (" + std::to_string(msSince(start)) + " ms): first use");
+  }
+  return s;
+}
+
+void TerrainResources::beginFrame() {
+  ++frame_;
+  for (auto it = states_.begin(); it != states_.end();) {
+    if (it->second.lastUsed + 1 < frame_) it = states_.erase(it);
+    else ++it;
+  }
+}
+
+void registerTerrainComponents(SceneSchema& schema, TerrainContent content) {
+  schema.add("terrain",
+             "height field: source ({procedural: {size, spacing, height, seed}} | {file, spacing, heightScale, "
+             "heightOffset}), pixelError, minimumAccuracy, morphing, frustumCulling, tileSize, material",
+             [content](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
+               parseTerrain(r, reg, e, ctx, content);
+             });
+  schema.add("groundFog",
+             "fog layer on the entity's terrain: source ({valleys: {level}} | {file, scale}), extinction, "
+             "bottomColor, topColor, profile (linear, constant), render (projected, emissive), tableValues, "
+             "tableLengths, earlyTermination",
+             [content](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
+               parseGroundFog(r, reg, e, ctx, content);
+             });
+}
+
+void registerTerrainComponents(SceneSchema& schema) { registerTerrainComponents(schema, TerrainContent{}); }
+
+std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
+  auto resources = std::make_shared<TerrainResources>();
+  engine.addExtractor("terrain", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {
+    resources->beginFrame();
+    const auto view = registry.view<Terrain>();
+    if (view.empty() || !frame.hasCamera) return;
+    view.each([&](Entity e, const Terrain& terrain) {
+      if (!terrain.field) return;
+      const GroundFog* fog = registry.tryGet<GroundFog>(e);
+      TerrainResources::State& s = resources->state(terrain.field, fog, terrain.lod.minimumAccuracy, profiler);
+      const HeightField& field = *terrain.field;
+      const vec3 offset = terrainOffset(registry, e, field);
+      const CameraView& cam = frame.camera;
+      const vec3 eye = cam.position - offset;
+
+      auto t0 = Clock::now();
+      TerrainLodParams params = terrain.lod;
+      params.accuracy = pixelAccuracy(terrain.pixelError, params.minimumAccuracy, cam.height, cam.verticalFovRadians);
+      TerrainCulling culling;
+      culling.planes = frustumPlanes(cam, offset);
+      culling.towardsSun = frame.sun.present ? frame.sun.directionToSun : vec3(0.0f, -1.0f, 0.0f);
+      s.lod->update(eye, params, &culling);
+      s.refineMs = msSince(t0);
+
+      t0 = Clock::now();
+      s.lod->mesh(eye, std::max(1, terrain.tileSize / 2), fog != nullptr, s.mesh);
+      s.meshMs = msSince(t0);
+
+      // Tiles: keep the meshes (and so their BVHs) of unchanged tiles.
+      t0 = Clock::now();
+      s.tilesRebuilt = s.tilesKept = 0;
+      std::map<uint32_t, std::pair<uint64_t, std::shared_ptr<const MeshAsset>>> next;
+      for (const TerrainTile& tile : s.mesh.tiles) {
+        auto it = s.tiles.find(tile.node);
+        std::shared_ptr<const MeshAsset> asset;
+        if (it != s.tiles.end() && it->second.first == tile.digest) {
+          asset = it->second.second;
+          ++s.tilesKept;
+        } else {
+          asset = tileAsset(tile, field, terrain.material);
+          ++s.tilesRebuilt;
+        }
+        next[tile.node] = {tile.digest, asset};
+        MeshDraw draw;
+        draw.asset = asset;
+        draw.transform = glm::translate(mat4(1.0f), offset + tile.origin);
+        draw.entity = e.index;
+        frame.meshes.push_back(std::move(draw));
+      }
+      s.tiles = std::move(next);
+      s.tilesMs = msSince(t0);
+      profiler.record("extract/terrainRefine", s.refineMs);
+      profiler.record("extract/terrainMesh", s.meshMs);
+      profiler.record("extract/terrainTiles", s.tilesMs);
+      profiler.counter("terrain/refinedNodes", double(s.lod->refinedNodes()));
+      profiler.counter("terrain/triangles", double(s.mesh.triangles()));
+      profiler.counter("terrain/tiles", double(s.mesh.tiles.size()));
+      profiler.counter("terrain/tilesRebuilt", double(s.tilesRebuilt));
+
+      if (!fog) return;
+      // The fog's table over (s_front, s_back, length): colour from the top
+      // (s = 0) to the bottom (s = 1) colour, extinction linear in s.
+      const float maxLength = std::sqrt(2.0f) * field.extent() + 2.0f * float(s.lod->fog()->maxHeight());
+      const uint64_t key = hashFloats({fog->extinction, fog->bottomColor.x, fog->bottomColor.y, fog->bottomColor.z,
+                                       fog->topColor.x, fog->topColor.y, fog->topColor.z, float(fog->tableValues),
+                                       float(fog->tableLengths), maxLength});
+      if (!s.fogTable || s.fogTableKey != key) {
+        const auto start = Clock::now();
+        auto tf = TransferFunction::create({{0.0, fog->topColor}, {1.0, fog->bottomColor}},
+                                           {{0.0, 0.0}, {1.0, -std::expm1(-double(fog->extinction))}}, "ground fog");
+        if (!tf) return;
+        PreintegrationParams p;
+        p.resolution = fog->tableValues;
+        p.valueMin = 0.0;
+        p.valueMax = 1.0;
+        p.method = PreintegrationMethod::Exact;
+        p.exactSubdivisions = 2;
+        s.fogTable = std::make_shared<PreintegrationTable3D>(PreintegrationTable3D::build(*tf, p, fog->tableLengths, maxLength));
+        s.fogTableKey = key;
+        profiler.built("ground-fog pre-integration table " + std::to_string(fog->tableValues) + "^2 x " +
+                       std::to_string(fog->tableLengths) + " (" + std::to_string(msSince(start)) + " ms): " +
+                       "first use or the fog changed");
+      }
+      FogFrameData d;
+      d.prisms = s.mesh.fogPrisms;
+      d.worldOffset = offset;
+      d.topScalar = fog->profile == FogProfile::Linear ? 0.0f : 1.0f;
+      d.render = fog->render;
+      d.terminationTransmittance = fog->terminationTransmittance;
+      vec3 light = frame.sky.irradiance(vec3(0.0f, 1.0f, 0.0f));
+      if (frame.sun.present) light += frame.sun.irradiance * std::max(0.0f, frame.sun.directionToSun.y);
+      d.lightScale = light * (1.0f / kPi);
+      d.table = s.fogTable;
+      d.storage = s.fogStorage;
+      const HeightField& F = *s.lod->fog();
+      d.bounds = Aabb{offset + vec3(0.0f, field.minHeight(), 0.0f),
+                      offset + vec3(field.extent(), field.maxHeight() + F.maxHeight(), field.extent())};
+      profiler.counter("fog/prismsEmitted", double(d.prisms.size()));
+      frame.media.push_back(std::make_unique<FogMedium>(std::move(d)));
+    });
+  });
+  return resources;
+}
 
 }  // namespace nimbus

@@ -339,7 +339,9 @@ ProjectionScratch::~ProjectionScratch() = default;
 ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> tets,
                                   const PreintegrationTable3D& table, const float* surfaceDepth,
                                   ProjectionBuffer& out, float terminationTransmittance,
-                                  ProjectionScratch* scratch) {
+                                  ProjectionScratch* scratch, ProjectionBlend blend) {
+  const bool emissive = blend == ProjectionBlend::Emissive;
+  if (emissive) terminationTransmittance = 0.0f;
   ProjectionScratch local;
   ProjectionScratch::Impl& store = *(scratch ? scratch : &local)->impl;
   ProjectionStats stats;
@@ -505,6 +507,18 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
               }
             }
             const PreintegratedSample s = table.lookup(f.sf, f.sb, f.l * std::max(0.0f, 0.5f * (f.kf + f.kb)));
+            if (emissive) {
+              // Optical depth and depth-weighted colour: sums, so the order does not matter.
+              if (s.opticalDepth > 0.0f) {
+                const float a = -std::expm1(-s.opticalDepth);
+                out.color[pixel] += s.color * (s.opticalDepth / a);
+                out.opticalDepth[pixel] += s.opticalDepth;
+                out.tNear[pixel] = std::min(out.tNear[pixel], f.t);
+                out.tFar[pixel] = std::max(out.tFar[pixel], f.t + f.l);
+              }
+              ++local;
+              continue;
+            }
             // Front to back: the new fragment is behind what is there.
             out.color[pixel] += T * s.color;
             out.opticalDepth[pixel] += s.opticalDepth;
@@ -523,6 +537,14 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
     fragments += local;
     terminated += skipped;
   });
+  if (emissive) {
+    for (size_t i = 0; i < out.color.size(); ++i) {
+      const float tau = out.opticalDepth[i];
+      if (!(tau > 0.0f)) continue;
+      out.color[i] *= -std::expm1(-tau) / tau;
+      out.transmittance[i] = std::exp(-tau);
+    }
+  }
   stats.fragments = fragments;
   stats.terminated = terminated;
   const auto end = std::chrono::steady_clock::now();

@@ -54,6 +54,9 @@ struct MeshInstance {
 struct MeshAsset {
   std::string name;    // for messages and `nimbus info`
   std::string source;  // file it came from, or "primitive:<kind>"
+  // Replaced often (terrain tiles): the surface pass builds its BVH fast
+  // (lower quality) instead of well.
+  bool dynamic = false;
   std::vector<TriangleMesh> meshes;
   std::vector<Material> materials;
   std::vector<MeshInstance> instances;

@@ -1,16 +1,77 @@
 // Plug-in point of the terrain subsystem: registers its scene-file components
-// with the schema and its systems and extractors with the engine. Front ends
-// call it once per engine, after constructing it and before loading scenes.
+// (terrain, groundFog) with the schema and its extractor with the engine.
+// Front ends call both once per engine, after constructing it and before
+// loading scenes. Height-field files and procedural terrain come from the
+// content library through TerrainContent (dependency inversion, as for
+// volumes).
 #pragma once
+
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <string>
+#include <memory>
 
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/scene_file.h"
+#include "nimbus/terrain/fog_medium.h"
+#include "nimbus/terrain/terrain.h"
 
 namespace nimbus {
 
-// Scene-file components of the terrain subsystem (none yet: see docs/architecture.md).
+struct ProceduralTerrainParams {
+  int size = 2049;          // samples per side, 2^n + 1
+  float spacing = 10.0f;    // metres
+  float height = 1400.0f;   // metres from the lowest valley to the highest peak (about)
+  uint32_t seed = 7;
+};
+
+struct HeightFileParams {
+  float spacing = 0.0f;       // metres between samples (0: 30 m, or from the .hgt tile's latitude)
+  float heightScale = 1.0f;   // metres per stored unit (16-bit PNG / TIFF integers; .hgt is metres)
+  float heightOffset = 0.0f;  // metres added
+};
+
+struct TerrainContent {
+  std::function<Result<std::shared_ptr<HeightField>>(const ProceduralTerrainParams&)> procedural;
+  std::function<Result<std::shared_ptr<HeightField>>(const std::filesystem::path&, const HeightFileParams&)> file;
+};
+
+void registerTerrainComponents(SceneSchema& schema, TerrainContent content);
+// The terrain components without file or procedural sources (tests, tools).
 void registerTerrainComponents(SceneSchema& schema);
-// Systems and extractors of the terrain subsystem (none yet).
-void registerTerrainSystems(Engine& engine);
+
+// Per-terrain state between frames: the C-LOD, the Embree tiles kept while
+// unchanged, the fog's table and projection storage. Tests and benchmarks
+// read it; the extractor owns the work.
+class TerrainResources {
+ public:
+  struct State {
+    std::unique_ptr<TerrainLod> lod;
+    std::map<uint32_t, std::pair<uint64_t, std::shared_ptr<const MeshAsset>>> tiles;  // node -> digest, mesh
+    TerrainMesh mesh;
+    std::shared_ptr<FogProjectionStorage> fogStorage = std::make_shared<FogProjectionStorage>();
+    std::shared_ptr<const PreintegrationTable3D> fogTable;
+    uint64_t fogTableKey = 0;
+    uint64_t lastUsed = 0;
+    // Counters of the last frame.
+    size_t tilesRebuilt = 0, tilesKept = 0;
+    double refineMs = 0.0, meshMs = 0.0, tilesMs = 0.0;
+  };
+  // The state of a terrain (and its fog, or nullptr), built on first use.
+  State& state(const std::shared_ptr<const HeightField>& terrain, const GroundFog* fog, float minimumAccuracy,
+               Profiler& profiler);
+  void beginFrame();
+  size_t terrains() const { return states_.size(); }
+
+ private:
+  std::map<std::string, State> states_;
+  uint64_t frame_ = 0;
+};
+
+std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine);
+
+// Fog valleys: thickness = max(0, level - height), the default fog map.
+std::shared_ptr<HeightField> fogFillingValleys(const HeightField& terrain, float level);
 
 }  // namespace nimbus

@@ -125,9 +125,18 @@ struct ProjectionScratch {
   struct Impl;
   std::unique_ptr<Impl> impl;
 };
+//
+// Blending. FrontToBack composites in the given order ("under"). Emissive
+// is the sort-free model of 004 Sec. 6 (Eq. 10, I' = e + (1 - e) I): since
+// 1 - I' = (1 - e)(1 - I), it amounts to summing optical depth per pixel,
+// which is independent of the order; we also sum optical depth x the
+// fragment's colour, and a pixel's colour is that weighted mean colour
+// times 1 - exp(-sum). Exact for media of one colour; no early termination.
+enum class ProjectionBlend { FrontToBack, Emissive };
 ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> frontToBack,
                                   const PreintegrationTable3D& table, const float* surfaceDepth,
                                   ProjectionBuffer& out, float terminationTransmittance = 0.0f,
-                                  ProjectionScratch* scratch = nullptr);
+                                  ProjectionScratch* scratch = nullptr,
+                                  ProjectionBlend blend = ProjectionBlend::FrontToBack);
 
 }  // namespace nimbus

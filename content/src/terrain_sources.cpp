@@ -1,0 +1,171 @@
+#include "nimbus/content/terrain_sources.h"
+
+#include <OpenImageIO/imageio.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+
+#include "nimbus/content/noise.h"
+
+namespace nimbus {
+
+namespace {
+
+float ridged(float x, float y, uint32_t seed, int octaves) {
+  // Musgrave's ridged multifractal: 1 - |noise|, squared, each octave weighted by the previous.
+  float sum = 0.0f, frequency = 1.0f, amplitude = 1.0f, weight = 1.0f, norm = 0.0f;
+  for (int o = 0; o < octaves; ++o) {
+    float s = 1.0f - std::abs(gradientNoise2(x * frequency, y * frequency, seed + 7919u * uint32_t(o)));
+    s *= s;
+    s *= weight;
+    weight = std::clamp(s * 2.0f, 0.0f, 1.0f);
+    sum += s * amplitude;
+    norm += amplitude;
+    frequency *= 2.0f;
+    amplitude *= 0.5f;
+  }
+  return sum / norm;
+}
+
+}  // namespace
+
+Result<std::shared_ptr<HeightField>> makeProceduralTerrain(const ProceduralTerrainParams& p) {
+  if (!isPowerOfTwoPlusOne(p.size)) return Error("procedural terrain", "size", "must be 2^n + 1");
+  const int n = p.size;
+  std::vector<float> h(size_t(n) * size_t(n));
+  // Features scale with the extent in samples so that a 2049 field is the
+  // paper's size; 8 major ranges across.
+  const int octaves = std::max(4, int(std::log2(float(n))) - 1);
+  tbb::parallel_for(tbb::blocked_range<int>(0, n, 8), [&](const tbb::blocked_range<int>& r) {
+    for (int j = r.begin(); j != r.end(); ++j)
+      for (int i = 0; i < n; ++i) {
+        const float x = 6.0f * float(i) / float(n - 1), y = 6.0f * float(j) / float(n - 1);
+        const float wx = x + 0.6f * fbm2(x * 0.7f + 3.1f, y * 0.7f, p.seed ^ 0x51u, 4);
+        const float wy = y + 0.6f * fbm2(x * 0.7f, y * 0.7f + 8.3f, p.seed ^ 0xa7u, 4);
+        const float mountains = ridged(wx, wy, p.seed, octaves);
+        const float hills = 0.5f + 0.5f * fbm2(x * 1.7f, y * 1.7f, p.seed ^ 0x3c3u, octaves);
+        const float mask = std::clamp(0.5f + 0.9f * fbm2(x * 0.35f + 11.0f, y * 0.35f, p.seed ^ 0x99u, 3), 0.0f, 1.0f);
+        float v = 0.22f * hills + mask * mountains;
+        v = std::pow(std::max(v, 0.0f), 1.6f);  // flat valley floors, steep crests
+        h[size_t(j) * size_t(n) + size_t(i)] = v;
+      }
+  });
+  const auto [lo, hi] = std::minmax_element(h.begin(), h.end());
+  const float a = *lo, scale = p.height / std::max(1e-6f, *hi - *lo);
+  for (float& v : h) v = (v - a) * scale;
+  return std::make_shared<HeightField>(n, p.spacing, std::move(h),
+                                       "procedural terrain " + std::to_string(n) + "^2 seed " + std::to_string(p.seed));
+}
+
+namespace {
+
+Result<std::shared_ptr<HeightField>> loadHgt(const std::filesystem::path& file, const HeightFileParams& params) {
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(file, ec);
+  if (ec) return Error(file.string(), "", "no such file");
+  int n = 0;
+  if (bytes == 2ull * 1201 * 1201) n = 1201;
+  else if (bytes == 2ull * 3601 * 3601) n = 3601;
+  else
+    return Error(file.string(), "", "is " + std::to_string(bytes) + " bytes; an SRTM tile has " +
+                                        std::to_string(2 * 1201 * 1201) + " (3 arc-seconds) or " +
+                                        std::to_string(2ull * 3601 * 3601) + " (1 arc-second)");
+  std::ifstream in(file, std::ios::binary);
+  std::vector<uint8_t> raw(bytes);
+  if (!in.read(reinterpret_cast<char*>(raw.data()), std::streamsize(bytes)))
+    return Error(file.string(), "", "cannot read the file");
+  std::vector<float> v(size_t(n) * size_t(n));
+  std::vector<uint8_t> isVoid(v.size(), 0);
+  size_t voids = 0;
+  for (size_t k = 0; k < v.size(); ++k) {
+    const int16_t s = int16_t(uint16_t(raw[2 * k]) << 8 | uint16_t(raw[2 * k + 1]));
+    if (s == -32768) {
+      isVoid[k] = 1;
+      ++voids;
+    }
+    v[k] = float(s);
+  }
+  if (voids == v.size()) return Error(file.string(), "", "every sample is a void (-32768)");
+  // Voids: repeatedly average the valid 4-neighbours until none is left.
+  while (voids > 0) {
+    std::vector<size_t> filled;
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const size_t k = size_t(j) * size_t(n) + size_t(i);
+        if (!isVoid[k]) continue;
+        float sum = 0.0f;
+        int count = 0;
+        const int d[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+        for (const auto& o : d) {
+          const int a = i + o[0], b = j + o[1];
+          if (a < 0 || b < 0 || a >= n || b >= n) continue;
+          const size_t q = size_t(b) * size_t(n) + size_t(a);
+          if (!isVoid[q]) sum += v[q], ++count;
+        }
+        if (count) v[k] = sum / float(count), filled.push_back(k);
+      }
+    for (size_t k : filled) isVoid[k] = 0;
+    voids -= filled.size();
+  }
+  // Rows run north to south in the file; ours run along +z (south), so keep them.
+  for (float& x : v) x = x * params.heightScale + params.heightOffset;
+  const float spacing = params.spacing > 0.0f ? params.spacing : (n == 1201 ? 92.6f : 30.9f);
+  return std::make_shared<HeightField>(resampleToPowerOfTwoPlusOne(n, n, v, spacing, file.string()));
+}
+
+}  // namespace
+
+Result<std::shared_ptr<HeightField>> loadHeightField(const std::filesystem::path& file, const HeightFileParams& params) {
+  std::string ext = file.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  if (ext == ".hgt") return loadHgt(file, params);
+  std::error_code ec;
+  if (!std::filesystem::exists(file, ec)) return Error(file.string(), "", "no such file");
+  if (ext != ".png" && ext != ".tif" && ext != ".tiff")
+    return Error(file.string(), "", "unknown height-field format '" + ext + "' (use .png, .tif, .tiff or .hgt)");
+  auto in = OIIO::ImageInput::open(file.string());
+  if (!in) return Error(file.string(), "", "cannot read the image: " + OIIO::geterror());
+  const OIIO::ImageSpec spec = in->spec();
+  if (spec.width < 2 || spec.height < 2) return Error(file.string(), "", "the image is smaller than 2x2");
+  if (spec.width > 16385 || spec.height > 16385) return Error(file.string(), "", "larger than 16385 samples per side");
+  const OIIO::TypeDesc fmt = spec.format;
+  if (ext == ".png" && fmt.basetype != OIIO::TypeDesc::UINT16)
+    return Error(file.string(), "", "a PNG height field must be 16-bit (this one is " + std::string(fmt.c_str()) + ")");
+  std::vector<float> px(size_t(spec.width) * size_t(spec.height) * size_t(spec.nchannels));
+  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data()))
+    return Error(file.string(), "", "cannot decode the image: " + in->geterror());
+  in->close();
+  // OIIO gives integer formats normalised to [0, 1]: back to stored units.
+  double unit = 1.0;
+  if (fmt.basetype == OIIO::TypeDesc::UINT16) unit = 65535.0;
+  else if (fmt.basetype == OIIO::TypeDesc::UINT8) unit = 255.0;
+  else if (fmt.basetype == OIIO::TypeDesc::INT16) unit = 32767.0;
+  else if (fmt.basetype == OIIO::TypeDesc::UINT32) unit = 4294967295.0;
+  std::vector<float> v(size_t(spec.width) * size_t(spec.height));
+  for (size_t k = 0; k < v.size(); ++k) {
+    const double x = double(px[k * size_t(spec.nchannels)]) * unit;
+    if (!std::isfinite(x)) return Error(file.string(), "", "sample " + std::to_string(k) + " is not finite");
+    v[k] = float(x * params.heightScale + params.heightOffset);
+  }
+  const float spacing = params.spacing > 0.0f ? params.spacing : 30.0f;
+  return std::make_shared<HeightField>(resampleToPowerOfTwoPlusOne(spec.width, spec.height, v, spacing, file.string()));
+}
+
+Status writeHeightFieldPng(const HeightField& field, const std::filesystem::path& file, float lo, float hi) {
+  const int n = field.size();
+  std::vector<uint16_t> px(size_t(n) * size_t(n));
+  for (size_t k = 0; k < px.size(); ++k)
+    px[k] = uint16_t(std::lround(std::clamp((field.heights()[k] - lo) / (hi - lo), 0.0f, 1.0f) * 65535.0f));
+  auto out = OIIO::ImageOutput::create(file.string());
+  if (!out) return Error(file.string(), "", "cannot write this format: " + OIIO::geterror());
+  OIIO::ImageSpec spec(n, n, 1, OIIO::TypeDesc::UINT16);
+  if (!out->open(file.string(), spec) || !out->write_image(OIIO::TypeDesc::UINT16, px.data()))
+    return Error(file.string(), "", "cannot write: " + out->geterror());
+  out->close();
+  return Ok{};
+}
+
+}  // namespace nimbus

@@ -1,0 +1,71 @@
+// The per-frame proxy of a GroundFog: the frame's fog prisms as tetrahedra
+// (world space, in a visibility order) rendered in prepare() by the
+// projected tetrahedra of volumes/ (clipped at the surface depth and the
+// near plane), answering each pixel with one segment [nearest, farthest
+// fragment], as the projected clouds do.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "nimbus/engine/medium.h"
+#include "nimbus/terrain/terrain.h"
+#include "nimbus/volumes/preintegration.h"
+#include "nimbus/volumes/tetrahedra.h"
+
+namespace nimbus {
+
+// Kept from frame to frame (one frame at a time uses it).
+struct FogProjectionStorage {
+  ProjectionBuffer buffer;
+  ProjectionScratch scratch;
+  std::vector<Tetrahedron> tetrahedra;
+};
+
+// The 3 tetrahedra of a fog prism, split so that neighbouring prisms
+// conform: each quad face is cut by the diagonal from its lower-numbered
+// bottom vertex to the other top vertex (top numbers follow the bottom
+// ones), i.e. with bottom a < b < c: (a b c c'), (a b b' c'), (a a' b' c').
+// Tetrahedra of zero volume (zero thickness at a vertex) are dropped. With
+// `eye` they come back to front (ordered across their shared faces);
+// `offset` moves terrain-local metres to world space. s = 1 at the bottom
+// and `topScalar` at the top (0: density falls to zero at the top).
+void fogPrismTetrahedra(const FogPrism& prism, const vec3& offset, float topScalar, const vec3& eyeWorld,
+                        std::vector<Tetrahedron>& out);
+
+struct FogFrameData {
+  std::vector<FogPrism> prisms;  // back to front, terrain-local metres
+  vec3 worldOffset{0.0f};        // terrain-local -> world
+  float topScalar = 0.0f;
+  FogRender render = FogRender::Projected;
+  float terminationTransmittance = 0.0f;
+  vec3 lightScale{1.0f};  // radiance per unit of the table's colour
+  Aabb bounds;            // world
+  std::shared_ptr<const PreintegrationTable3D> table;
+  std::shared_ptr<FogProjectionStorage> storage;
+};
+
+class FogMedium final : public Medium {
+ public:
+  explicit FogMedium(FogFrameData data);
+  std::string_view kind() const override {
+    return data_.render == FogRender::Emissive ? "groundFogEmissive" : "groundFogProjected";
+  }
+  Aabb bounds() const override { return data_.bounds; }
+  void prepare(const CameraView& view, const float* surfaceDepth) override;
+  void report(Profiler& profiler) const override;
+  void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
+
+  const ProjectionStats& projectionStats() const { return stats_; }
+  const FogFrameData& data() const { return data_; }
+  // The frame's tetrahedra, front to back for the eye (what prepare() projects).
+  void tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const;
+
+ private:
+  FogFrameData data_;
+  std::shared_ptr<FogProjectionStorage> storage_;
+  ProjectionStats stats_;
+  double buildMs_ = 0.0;
+};
+
+}  // namespace nimbus
