@@ -80,3 +80,7 @@ target_link_libraries(volume_render_tests PRIVATE nimbus::volumes)
 nimbus_test(cloud_render_tests LABEL render TIMEOUT 300 SOURCES
   volumes/test_cloud_render.cpp)
 target_link_libraries(cloud_render_tests PRIVATE nimbus::volumes)
+
+nimbus_test(terrain_unit_tests LABEL unit TIMEOUT 180 SOURCES
+  terrain/test_terrain_lod.cpp)
+target_link_libraries(terrain_unit_tests PRIVATE nimbus::terrain)

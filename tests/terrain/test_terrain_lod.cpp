@@ -1,0 +1,323 @@
+// The terrain C-LOD (terrain_lod.h): watertight meshes, propagation,
+// monotonicity, the screen-space error bound, geomorphing; the fog prisms'
+// conforming split; tile reuse.
+#include <gtest/gtest.h>
+
+#include <map>
+#include <random>
+#include <set>
+#include <unordered_set>
+
+#include "nimbus/content/terrain_sources.h"
+#include "nimbus/terrain/fog_medium.h"
+#include "nimbus/terrain/terrain.h"
+#include "nimbus/terrain/terrain_lod.h"
+
+namespace nimbus {
+namespace {
+
+std::shared_ptr<HeightField> rough(int size = 129, float spacing = 20.0f) {
+  ProceduralTerrainParams p;
+  p.size = size;
+  p.spacing = spacing;
+  p.height = 600.0f;
+  p.seed = 3;
+  return *makeProceduralTerrain(p);
+}
+
+std::shared_ptr<HeightField> flat(int size = 129, float spacing = 20.0f) {
+  return std::make_shared<HeightField>(size, spacing, std::vector<float>(size_t(size) * size_t(size), 50.0f));
+}
+
+struct Tri {
+  uint32_t s[3];
+};
+
+std::vector<Tri> triangles(const TerrainMesh& m) {
+  std::vector<Tri> out;
+  for (const TerrainTile& t : m.tiles)
+    for (size_t k = 0; k < t.indices.size(); k += 3)
+      out.push_back(Tri{{t.samples[t.indices[k]], t.samples[t.indices[k + 1]], t.samples[t.indices[k + 2]]}});
+  return out;
+}
+
+vec3 randomEye(std::mt19937& rng, const HeightField& f) {
+  std::uniform_real_distribution<float> u(-0.2f, 1.2f), h(0.0f, 1.0f);
+  return vec3(u(rng) * f.extent(), f.maxHeight() * (0.2f + 2.0f * h(rng) * h(rng)), u(rng) * f.extent());
+}
+
+TerrainLodParams params(float c, float C = 4.0f, bool morph = true) {
+  TerrainLodParams p;
+  p.accuracy = c;
+  p.minimumAccuracy = C;
+  p.morphing = morph;
+  p.frustumCulling = false;
+  return p;
+}
+
+// Every interior edge in exactly two triangles, boundary edges in one, and
+// no vertex of the mesh strictly inside any edge (no T-junctions).
+void expectWatertight(const TerrainMesh& mesh, int n) {
+  const std::vector<Tri> tris = triangles(mesh);
+  std::map<std::pair<uint32_t, uint32_t>, int> edges;
+  std::unordered_set<uint32_t> used;
+  for (const Tri& t : tris)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = t.s[k], b = t.s[(k + 1) % 3];
+      edges[{std::min(a, b), std::max(a, b)}]++;
+      used.insert(a);
+    }
+  auto onBoundary = [&](uint32_t a, uint32_t b) {
+    const int ai = int(a % n), aj = int(a / n), bi = int(b % n), bj = int(b / n);
+    return (ai == bi && (ai == 0 || ai == n - 1)) || (aj == bj && (aj == 0 || aj == n - 1));
+  };
+  for (const auto& [e, count] : edges) {
+    const int expected = onBoundary(e.first, e.second) ? 1 : 2;
+    ASSERT_EQ(count, expected) << "edge " << e.first << "-" << e.second;
+    const int ai = int(e.first % n), aj = int(e.first / n), bi = int(e.second % n), bj = int(e.second / n);
+    const int steps = std::max(std::abs(bi - ai), std::abs(bj - aj));
+    const int si = (bi - ai) / steps, sj = (bj - aj) / steps;
+    for (int k = 1; k < steps; ++k)
+      ASSERT_FALSE(used.count(uint32_t(aj + k * sj) * uint32_t(n) + uint32_t(ai + k * si)))
+          << "T-junction on edge " << e.first << "-" << e.second;
+  }
+  // Shared vertices have one position, whichever tile they are in.
+  std::map<uint32_t, vec3> where;
+  for (const TerrainTile& t : mesh.tiles)
+    for (size_t v = 0; v < t.samples.size(); ++v) {
+      const vec3 p = t.positions[v] + t.origin;
+      auto [it, fresh] = where.emplace(t.samples[v], p);
+      if (!fresh) ASSERT_EQ(it->second, p);
+    }
+}
+
+TEST(TerrainLod, WatertightForRandomCameras) {
+  auto f = rough();
+  TerrainLod lod(f, nullptr, 4.0f);
+  std::mt19937 rng(1);
+  TerrainMesh mesh;
+  for (int k = 0; k < 60; ++k) {
+    const vec3 eye = randomEye(rng, *f);
+    lod.update(eye, params(k % 3 == 0 ? 5.0f : 60.0f));
+    lod.mesh(eye, 8, false, mesh);
+    ASSERT_NO_FATAL_FAILURE(expectWatertight(mesh, f->size())) << "eye " << k;
+  }
+}
+
+TEST(TerrainLod, RefinedNodesHaveRefinedParentsAndNeighbours) {
+  auto f = rough();
+  const int n = f->size();
+  TerrainLod lod(f, nullptr, 4.0f);
+  std::mt19937 rng(2);
+  size_t checked = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const vec3 eye = randomEye(rng, *f);
+    lod.update(eye, params(std::uniform_real_distribution<float>(1.0f, 200.0f)(rng),
+                           std::uniform_real_distribution<float>(2.0f, 12.0f)(rng)));
+    for (int h = 1; h < lod.rootHalf(); h *= 2)
+      for (int cj = h; cj < n; cj += 2 * h)
+        for (int ci = h; ci < n; ci += 2 * h) {
+          if (!lod.refined(ci, cj) || h == 1) continue;  // h = 1 nodes have no children
+          // The parent, and the parent-sized neighbours across this node's outer edges.
+          const int H = 2 * h;
+          const int pi = (ci / (2 * H)) * 2 * H + H, pj = (cj / (2 * H)) * 2 * H + H;
+          ASSERT_TRUE(lod.refined(pi, pj));
+          const int ni = ci < pi ? pi - 2 * H : pi + 2 * H, nj = cj < pj ? pj - 2 * H : pj + 2 * H;
+          if (ni >= 0 && ni < n) ASSERT_TRUE(lod.refined(ni, pj)) << "neighbour in x of " << ci << "," << cj << " h " << h;
+          if (nj >= 0 && nj < n) ASSERT_TRUE(lod.refined(pi, nj)) << "neighbour in z of " << ci << "," << cj << " h " << h;
+          ++checked;
+        }
+  }
+  EXPECT_GT(checked, 10000u);
+}
+
+TEST(TerrainLod, MonotoneInAccuracyFullGridAndFlatStaysCoarse) {
+  auto f = rough();
+  TerrainLod lod(f, nullptr, 4.0f);
+  const vec3 eye(0.3f * f->extent(), 900.0f, 0.4f * f->extent());
+  TerrainMesh mesh;
+  size_t previous = 0;
+  for (float c : {0.0f, 1.0f, 3.0f, 10.0f, 30.0f, 100.0f, 1000.0f}) {
+    lod.update(eye, params(c));
+    lod.mesh(eye, 8, false, mesh);
+    EXPECT_GE(mesh.triangles(), previous) << "c " << c;
+    previous = mesh.triangles();
+  }
+  previous = 0;
+  for (float C : {2.0f, 3.0f, 5.0f, 8.0f, 16.0f}) {
+    lod.update(eye, params(20.0f, C));
+    lod.mesh(eye, 8, false, mesh);
+    EXPECT_GE(mesh.triangles(), previous) << "C " << C;
+    previous = mesh.triangles();
+  }
+  const size_t full = size_t(2) * size_t(f->size() - 1) * size_t(f->size() - 1);
+  lod.update(eye, params(1e9f, 16.0f));
+  lod.mesh(eye, 8, false, mesh);
+  EXPECT_EQ(mesh.triangles(), full);
+
+  // A flat terrain: no roughness, so c has no effect and only C refines near the eye.
+  TerrainLod flatLod(flat(), nullptr, 4.0f);
+  size_t counts[2];
+  for (int k = 0; k < 2; ++k) {
+    flatLod.update(eye, params(k == 0 ? 1.0f : 1e6f));
+    flatLod.mesh(eye, 8, false, mesh);
+    counts[k] = mesh.triangles();
+  }
+  EXPECT_EQ(counts[0], counts[1]);
+  EXPECT_LT(counts[0], full / 20);
+  EXPECT_EQ(flatLod.localError(64, 64), 0.0f);
+}
+
+// Height of the mesh surface at every grid sample (rasterising its triangles in grid space).
+std::vector<float> surfaceAtSamples(const TerrainMesh& mesh, int n, float spacing) {
+  std::vector<float> h(size_t(n) * size_t(n), NAN);
+  for (const TerrainTile& t : mesh.tiles)
+    for (size_t k = 0; k < t.indices.size(); k += 3) {
+      vec3 p[3];
+      for (int v = 0; v < 3; ++v) p[v] = (t.positions[t.indices[k + v]] + t.origin) / vec3(spacing, 1.0f, spacing);
+      const int i0 = int(std::floor(std::min({p[0].x, p[1].x, p[2].x}))), i1 = int(std::ceil(std::max({p[0].x, p[1].x, p[2].x})));
+      const int j0 = int(std::floor(std::min({p[0].z, p[1].z, p[2].z}))), j1 = int(std::ceil(std::max({p[0].z, p[1].z, p[2].z})));
+      const float det = (p[1].x - p[0].x) * (p[2].z - p[0].z) - (p[2].x - p[0].x) * (p[1].z - p[0].z);
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) {
+          const float b1 = ((float(i) - p[0].x) * (p[2].z - p[0].z) - (p[2].x - p[0].x) * (float(j) - p[0].z)) / det;
+          const float b2 = ((p[1].x - p[0].x) * (float(j) - p[0].z) - (float(i) - p[0].x) * (p[1].z - p[0].z)) / det;
+          if (b1 < -1e-5f || b2 < -1e-5f || b1 + b2 > 1.0f + 1e-5f) continue;
+          h[size_t(j) * size_t(n) + size_t(i)] = p[0].y + b1 * (p[1].y - p[0].y) + b2 * (p[2].y - p[0].y);
+        }
+    }
+  return h;
+}
+
+// The largest change of the surface at any sample between consecutive
+// frames of a straight flight with the given step.
+float largestJump(const std::shared_ptr<HeightField>& f, float step, bool morphing, int frames) {
+  TerrainLod lod(f, nullptr, 4.0f);
+  TerrainMesh mesh;
+  std::vector<float> previous;
+  float worst = 0.0f;
+  const vec3 start(0.1f * f->extent(), 500.0f, 0.5f * f->extent()), dir(1.0f, 0.0f, 0.0f);
+  for (int k = 0; k < frames; ++k) {
+    const vec3 eye = start + float(k) * step * dir;
+    lod.update(eye, params(30.0f, 4.0f, morphing));
+    lod.mesh(eye, 8, false, mesh);
+    std::vector<float> h = surfaceAtSamples(mesh, f->size(), f->spacing());
+    if (!previous.empty())
+      for (size_t i = 0; i < h.size(); ++i) worst = std::max(worst, std::abs(h[i] - previous[i]));
+    previous = std::move(h);
+  }
+  return worst;
+}
+
+TEST(TerrainLod, GeomorphingJumpsShrinkWithTheStep) {
+  auto f = rough();
+  const float distance = 800.0f;
+  const float coarse = largestJump(f, 16.0f, true, int(distance / 16.0f));
+  const float medium = largestJump(f, 8.0f, true, int(distance / 8.0f));
+  const float fine = largestJump(f, 4.0f, true, int(distance / 4.0f));
+  const float noMorph = largestJump(f, 4.0f, false, int(distance / 4.0f));
+  RecordProperty("jump_16m", std::to_string(coarse));
+  RecordProperty("jump_8m", std::to_string(medium));
+  RecordProperty("jump_4m", std::to_string(fine));
+  RecordProperty("jump_4m_without_morphing", std::to_string(noMorph));
+  EXPECT_LT(medium, coarse);
+  EXPECT_LT(fine, medium);
+  EXPECT_LT(fine, 0.7f * coarse);
+  EXPECT_GT(noMorph, 3.0f * fine) << "without geomorphing refinement pops";
+}
+
+TEST(TerrainLod, FogDrivesRefinementAndPrismsConform) {
+  auto f = rough();
+  auto fog = fogFillingValleys(*f, 150.0f);
+  TerrainLod withFog(f, fog, 4.0f), without(f, nullptr, 4.0f);
+  const vec3 eye(0.5f * f->extent(), 700.0f, 0.5f * f->extent());
+  TerrainMesh a, b;
+  withFog.update(eye, params(20.0f));
+  withFog.mesh(eye, 8, true, a);
+  without.update(eye, params(20.0f));
+  without.mesh(eye, 8, false, b);
+  EXPECT_GT(a.triangles(), b.triangles()) << "the fog map's deviations refine too";
+  ASSERT_FALSE(a.fogPrisms.empty());
+  for (const FogPrism& p : a.fogPrisms)
+    EXPECT_TRUE(p.thickness[0] > 0.0f || p.thickness[1] > 0.0f || p.thickness[2] > 0.0f) << "zero-height prism kept";
+
+  // Conforming: every tetrahedron face is shared by two tetrahedra unless it
+  // is on the ground, on the fog top, degenerate, or on the terrain's border.
+  std::vector<Tetrahedron> tets;
+  for (const FogPrism& p : a.fogPrisms) fogPrismTetrahedra(p, vec3(0.0f), 0.0f, eye, tets);
+  auto key = [](const vec3& p) { return std::tuple<float, float, float>(p.x, p.y, p.z); };
+  std::map<std::vector<std::tuple<float, float, float>>, int> faces;
+  for (const Tetrahedron& t : tets)
+    for (int skip = 0; skip < 4; ++skip) {
+      std::vector<std::tuple<float, float, float>> face;
+      for (int v = 0; v < 4; ++v)
+        if (v != skip) face.push_back(key(t.v[v].position));
+      std::sort(face.begin(), face.end());
+      faces[face]++;
+    }
+  const float e = f->extent();
+  int open = 0;
+  for (const auto& [face, count] : faces) {
+    ASSERT_LE(count, 2);
+    if (count == 2) continue;
+    const vec3 p0(std::get<0>(face[0]), std::get<1>(face[0]), std::get<2>(face[0]));
+    const vec3 p1(std::get<0>(face[1]), std::get<1>(face[1]), std::get<2>(face[1]));
+    const vec3 p2(std::get<0>(face[2]), std::get<1>(face[2]), std::get<2>(face[2]));
+    const vec3 nrm = glm::cross(p1 - p0, p2 - p0);
+    if (glm::length(nrm) < 1e-3f) continue;                       // degenerate
+    if (std::abs(nrm.y) > 1e-6f * glm::length(nrm)) continue;     // ground or top (not vertical)
+    const bool border = (p0.x == p1.x && p1.x == p2.x && (p0.x == 0.0f || p0.x == e)) ||
+                        (p0.z == p1.z && p1.z == p2.z && (p0.z == 0.0f || p0.z == e));
+    if (border) continue;
+    // A vertical face next to a dropped prism would have zero thickness there.
+    ++open;
+  }
+  EXPECT_EQ(open, 0) << "vertical faces not shared by two tetrahedra";
+}
+
+TEST(TerrainLod, ZeroThicknessFogMakesNoPrisms) {
+  auto f = rough();
+  TerrainLod lod(f, fogFillingValleys(*f, -10.0f), 4.0f);
+  const vec3 eye(0.5f * f->extent(), 700.0f, 0.5f * f->extent());
+  TerrainMesh m;
+  lod.update(eye, params(20.0f));
+  lod.mesh(eye, 8, true, m);
+  EXPECT_GT(m.triangles(), 0u);
+  EXPECT_TRUE(m.fogPrisms.empty());
+}
+
+TEST(TerrainLod, PropagationFactorAndPixelAccuracy) {
+  EXPECT_LE(TerrainLod::propagationFactor(2.0f), 1.0f);
+  EXPECT_NEAR(TerrainLod::propagationFactor(1e6f), 0.5f, 1e-5f);
+  // c = focal / (tau (C - sqrt(2)/2)).
+  const float focal = 180.0f / std::tan(0.5f * glm::radians(60.0f));
+  EXPECT_NEAR(pixelAccuracy(2.0f, 8.0f, 360, glm::radians(60.0f)), focal / (2.0f * (8.0f - 0.70710678f)), 1e-3f);
+}
+
+TEST(TerrainLod, FrustumCullingDropsNodesBehindTheCamera) {
+  auto f = rough();
+  TerrainLod lod(f, nullptr, 4.0f);
+  const vec3 eye(0.5f * f->extent(), 700.0f, 0.5f * f->extent());
+  TerrainMesh all, culled;
+  lod.update(eye, params(30.0f));
+  lod.mesh(eye, 8, false, all);
+  TerrainCulling c;
+  c.planes.push_back(vec4(1.0f, 0.0f, 0.0f, eye.x));  // keep x >= eye.x
+  c.towardsSun = vec3(0.0f, -1.0f, 0.0f);             // no sun: no shadow sweep
+  TerrainLodParams p = params(30.0f);
+  p.frustumCulling = true;
+  lod.update(eye, p, &c);
+  lod.mesh(eye, 8, false, culled);
+  EXPECT_LT(culled.triangles(), all.triangles() * 3 / 4);
+  for (const TerrainTile& t : culled.tiles)
+    for (const vec3& v : t.positions) EXPECT_GE(v.x + t.origin.x, eye.x - 2.0f * f->extent() / 16.0f);
+  // With the sun low in -x, nodes behind the plane that shadow the kept half stay.
+  c.towardsSun = glm::normalize(vec3(-1.0f, 0.3f, 0.0f));
+  lod.update(eye, p, &c);
+  TerrainMesh swept;
+  lod.mesh(eye, 8, false, swept);
+  EXPECT_GT(swept.triangles(), culled.triangles());
+}
+
+}  // namespace
+}  // namespace nimbus
