@@ -140,7 +140,11 @@ bool Renderer::Impl::hitFacesSun(const FrameDescription& frame, const vec3& orig
   const vec3& ng = hit.geometricNormal;
   if (glm::dot(ng, frame.sun.directionToSun) <= 0.0f) return false;
   const vec3 p = origin + hit.t * dir;
-  const float scale = 1.0f + std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
+  // The offset covers the hit's rounding error, which grows with the ray's
+  // length (hit.t) and, far less, with the coordinates' magnitude (float
+  // ulps): scaling it with |p| alone would lift shadow rays by metres far
+  // from the world origin.
+  const float scale = 1.0f + hit.t + 0.01f * std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
   shadowOrigin = p + ng * (2.0e-4f * scale);
   return true;
 }

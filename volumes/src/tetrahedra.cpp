@@ -207,13 +207,29 @@ void ProjectionBuffer::reset(int w, int h) {
 
 namespace {
 
-struct Attr {  // interpolated across a triangle
-  float sf, sb, l, kf, kb, t;
+// Interpolated across a triangle, perspective-correctly: each screen
+// triangle of the split covers one front face and one back face of the
+// tetrahedron, both planar, so 1/z of either face and (attribute)/z are
+// exactly linear in screen space. Fragments recover the front and back
+// depths and scalars exactly (z = view-axis depth).
+struct Attr {
+  float qf, qb;    // 1 / z of the front and back points
+  float sf, sb;    // s / z there
+  float kf, kb;    // k / z there
 };
+
+// The attributes of a front point (zf, sf, kf) and a back point (zb, sb, kb).
+Attr attr(float zf, float sf, float kf, float zb, float sb, float kb) {
+  return Attr{1.0f / zf, 1.0f / zb, sf / zf, sb / zb, kf / zf, kb / zb};
+}
 
 struct Triangle {
   vec2 p[3];
   Attr a[3];
+};
+
+struct Fragment {  // what a pixel takes from a triangle: distances along its ray
+  float sf, sb, l, kf, kb, t;
 };
 
 float cross2(const vec2& a, const vec2& b) { return a.x * b.y - a.y * b.x; }
@@ -236,6 +252,7 @@ struct Projector {
     const float z = glm::dot(d, forward);
     return vec2(0.5f * float(view.width) + sx * glm::dot(d, right) / z, 0.5f * float(view.height) - sy * glm::dot(d, up) / z);
   }
+  float depth(const vec3& p) const { return glm::dot(p - eye, forward); }
   vec3 rayThrough(const vec2& px) const {
     const float x = (px.x - 0.5f * float(view.width)) / sx, y = (0.5f * float(view.height) - px.y) / sy;
     return glm::normalize(forward + x * right + y * up);
@@ -263,8 +280,8 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
   Attr silhouette[4];
   for (int i = 0; i < 4; ++i) {
     P[i] = pr.project(tet.v[i].position);
-    const float t = glm::length(tet.v[i].position - pr.eye);
-    silhouette[i] = Attr{tet.v[i].s, tet.v[i].s, 0.0f, tet.v[i].k, tet.v[i].k, t};
+    const float z = pr.depth(tet.v[i].position);
+    silhouette[i] = attr(z, tet.v[i].s, tet.v[i].k, z, tet.v[i].s, tet.v[i].k);
   }
   // Class 1: a vertex projects inside the triangle of the other three.
   for (int i = 0; i < 4; ++i) {
@@ -287,12 +304,8 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
     const float bC = 1.0f - bA - bB;
     const float sq = bA * tet.v[j].s + bB * tet.v[k].s + bC * tet.v[l].s;
     const float kq = bA * tet.v[j].k + bB * tet.v[k].k + bC * tet.v[l].k;
-    const float ti = silhouette[i].t;
-    Attr thick;
-    if (ti <= tq)
-      thick = Attr{tet.v[i].s, sq, tq - ti, tet.v[i].k, kq, ti};
-    else
-      thick = Attr{sq, tet.v[i].s, ti - tq, kq, tet.v[i].k, tq};
+    const float zi = pr.depth(tet.v[i].position), zq = pr.depth(Q);
+    const Attr thick = zi <= zq ? attr(zi, tet.v[i].s, tet.v[i].k, zq, sq, kq) : attr(zq, sq, kq, zi, tet.v[i].s, tet.v[i].k);
     const int ring[3] = {j, k, l};
     for (int e = 0; e < 3; ++e) {
       const int a = ring[e], b = ring[(e + 1) % 3];
@@ -314,7 +327,9 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
     if (!pointOnEdgeAlongRay(pr.eye, r, tet.v[q[0]], tet.v[q[1]], t1, s1, k1) ||
         !pointOnEdgeAlongRay(pr.eye, r, tet.v[q[2]], tet.v[q[3]], t2, s2, k2))
       continue;
-    const Attr thick = t1 <= t2 ? Attr{s1, s2, t2 - t1, k1, k2, t1} : Attr{s2, s1, t1 - t2, k2, k1, t2};
+    // Depths along the view axis of the two closest points (t * cos of the ray's angle).
+    const float cosR = glm::dot(r, pr.forward), z1 = t1 * cosR, z2 = t2 * cosR;
+    const Attr thick = z1 <= z2 ? attr(z1, s1, k1, z2, s2, k2) : attr(z2, s2, k2, z1, s1, k1);
     // The quadrilateral a c b d around X.
     const int ring[4] = {q[0], q[2], q[1], q[3]};
     for (int e = 0; e < 4; ++e) {
@@ -453,15 +468,16 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
           out[1] = ((v0 - v2) * A[0] + (v1 - v2) * A[1]) * invArea;
           out[2] = ((v0 - v2) * B[0] + (v1 - v2) * B[1]) * invArea;
         };
-        float Psf[3], Psb[3], Pl[3], Pkf[3], Pkb[3], Pt[3];
+        float Psf[3], Psb[3], Pqf[3], Pkf[3], Pkb[3], Pqb[3];
         plane(&Attr::sf, Psf);
         plane(&Attr::sb, Psb);
-        plane(&Attr::l, Pl);
+        plane(&Attr::qf, Pqf);
         plane(&Attr::kf, Pkf);
         plane(&Attr::kb, Pkb);
-        plane(&Attr::t, Pt);
+        plane(&Attr::qb, Pqb);
         for (int y = y0; y <= y1; ++y) {
           const float cy = float(y) + 0.5f;
+          const float ry = (0.5f * float(view.height) - cy) / pr.sy;  // the pixel ray's tan in y
           // The row's span from the three edges (then the exact test at its ends).
           float lo = float(px0), hi = float(px1 - 1);
           bool empty = false;
@@ -488,14 +504,19 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
               ++skipped;
               continue;
             }
-            Attr f;
-            f.l = Pl[0] + Pl[1] * cx + Pl[2] * cy;
+            Fragment f;
+            const float qf = Pqf[0] + Pqf[1] * cx + Pqf[2] * cy, qb = Pqb[0] + Pqb[1] * cx + Pqb[2] * cy;
+            if (!(qf > 0.0f) || !(qb > 0.0f)) continue;
+            const float zf = 1.0f / qf, zb = 1.0f / qb;
+            const float rx = (cx - 0.5f * float(view.width)) / pr.sx;
+            const float scale = std::sqrt(1.0f + rx * rx + ry * ry);  // distance along the ray per unit of depth
+            f.l = (zb - zf) * scale;
             if (!(f.l > 0.0f)) continue;
-            f.sf = Psf[0] + Psf[1] * cx + Psf[2] * cy;
-            f.sb = Psb[0] + Psb[1] * cx + Psb[2] * cy;
-            f.kf = Pkf[0] + Pkf[1] * cx + Pkf[2] * cy;
-            f.kb = Pkb[0] + Pkb[1] * cx + Pkb[2] * cy;
-            f.t = Pt[0] + Pt[1] * cx + Pt[2] * cy;
+            f.t = zf * scale;
+            f.sf = (Psf[0] + Psf[1] * cx + Psf[2] * cy) * zf;
+            f.sb = (Psb[0] + Psb[1] * cx + Psb[2] * cy) * zb;
+            f.kf = (Pkf[0] + Pkf[1] * cx + Pkf[2] * cy) * zf;
+            f.kb = (Pkb[0] + Pkb[1] * cx + Pkb[2] * cy) * zb;
             if (surfaceDepth) {
               const float ts = surfaceDepth[pixel];
               if (f.t >= ts) continue;  // behind the opaque surface
