@@ -1,15 +1,19 @@
 #include "nimbus/content/builtin_scenes.h"
 
+#include <algorithm>
+#include <cmath>
 #include <string_view>
 
 #include "nimbus/content/clouds.h"
 #include "nimbus/content/phantoms.h"
 #include "nimbus/content/procedural_ground.h"
 #include "nimbus/content/volume_loaders.h"
+#include "nimbus/content/terrain_sources.h"
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/gltf.h"
 #include "nimbus/engine/primitives.h"
+#include "nimbus/terrain/terrain.h"
 #include "nimbus/volumes/volume_actor.h"
 
 namespace nimbus {
@@ -164,12 +168,60 @@ Registry makeDefaultScene() {
     cloud.field = *field;
     r.emplace<Cloud>(e, std::move(cloud));
   }
+  // The mountains around the valley: a 2049^2 C-LOD terrain (10 m
+  // samples, 20.5 km across, the paper's size), flattened under the level
+  // (the rolling ground sits on it), with ground fog in its low valleys.
+  vec3 valley(0.0f);  // world position of a fog-filled valley floor for the camera path
+  float fogTop = 0.0f;
+  {
+    ProceduralTerrainParams p;
+    p.size = 2049;
+    p.spacing = 10.0f;
+    p.height = 1500.0f;
+    p.seed = 7;
+    std::shared_ptr<HeightField> raw = *makeProceduralTerrain(p);
+    const int n = raw->size();
+    const float half = 0.5f * raw->extent();
+    std::vector<float> sorted = raw->heights();
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    const float plateau = sorted[sorted.size() / 2];
+    std::vector<float> heights(raw->heights().size());
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const float x = float(i) * p.spacing - half, z = float(j) * p.spacing - half;
+        const float m = glm::smoothstep(1100.0f, 3000.0f, std::sqrt(x * x + z * z));
+        heights[size_t(j) * n + i] = glm::mix(plateau, raw->at(i, j), m);
+      }
+    auto field = std::make_shared<HeightField>(n, p.spacing, std::move(heights), raw->source() + ", flattened in the middle");
+    // Local heights are lifted so that the plateau sits 3 m under the level's ground.
+    const vec3 position(0.0f, -3.0f - plateau, 0.0f);
+    // The lowest sample 3.5 to 6 km north of the level: the valley the camera descends into.
+    float lowest = INFINITY;
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const float x = float(i) * p.spacing - half, z = float(j) * p.spacing - half;
+        if (z < -6000.0f || z > -3500.0f || std::abs(x) > 2500.0f || field->at(i, j) >= lowest) continue;
+        lowest = field->at(i, j);
+        valley = vec3(x, lowest + position.y, z);
+      }
+    fogTop = std::min(plateau - 30.0f, lowest + 90.0f);
+    const Entity e = named(r, "mountains");
+    place(r, e, position, vec3(1.0f));
+    Terrain t;
+    t.field = field;
+    r.emplace<Terrain>(e, std::move(t));
+    GroundFog fog;
+    fog.valleyLevel = fogTop;
+    fog.extinction = 0.012f;
+    r.emplace<GroundFog>(e, fog);
+    fogTop += position.y;
+  }
   {
     const Entity e = named(r, "camera");
     Camera cam;
     cam.verticalFovDegrees = 50.0f;
     cam.nearPlane = 0.1f;
-    cam.farPlane = 6000.0f;
+    cam.farPlane = 30000.0f;
     r.emplace<Camera>(e, cam);
     // Orbit from high above, sweeping round and down into the fog layer.
     std::vector<CameraKeyframe> keys;
@@ -182,6 +234,16 @@ Registry makeDefaultScene() {
       const float y = h(x, z) + 24.0f - 21.0f * u;
       keys.push_back(CameraKeyframe{2.0 * i, vec3(x, y, z), std::nullopt, target + vec3(0.0f, -2.0f * u, 0.0f)});
     }
+    // Then out of the level: up through the clouds, over the mountains,
+    // down into the fog of a valley and along it.
+    const vec3 ahead = glm::normalize(vec3(valley.x, 0.0f, valley.z));
+    keys.push_back(CameraKeyframe{15.0, vec3(10.0f, 60.0f, -200.0f), std::nullopt, vec3(0.0f, 300.0f, -1500.0f)});
+    keys.push_back(CameraKeyframe{19.0, vec3(100.0f, 450.0f, -1500.0f), std::nullopt, vec3(valley.x, 600.0f, valley.z)});
+    keys.push_back(CameraKeyframe{23.0, valley + vec3(0.0f, 700.0f, 1800.0f), std::nullopt, valley});
+    keys.push_back(CameraKeyframe{27.0, vec3(valley.x, fogTop + 15.0f, valley.z + 500.0f), std::nullopt,
+                                  valley + vec3(0.0f, 40.0f, 0.0f) - 300.0f * ahead * 0.0f});
+    keys.push_back(CameraKeyframe{30.0, vec3(valley.x, fogTop - 30.0f, valley.z - 200.0f), std::nullopt,
+                                  vec3(valley.x, fogTop - 40.0f, valley.z - 2000.0f)});
     Result<CameraPathCurve> curve = CameraPathCurve::create(std::move(keys), "default scene");
     NIMBUS_CHECK_MSG(curve.ok(), curve.error().format());
     r.emplace<CameraPath>(e, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
@@ -193,7 +255,7 @@ Registry makeDefaultScene() {
 
 std::vector<BuiltinSceneInfo> builtinScenes() {
   std::vector<BuiltinSceneInfo> out = {
-      {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, cumulus clouds, a 12 s camera path"},
+      {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, cumulus clouds, 2049^2 C-LOD mountains with valley fog, a 30 s camera path"},
       {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"}};
   out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});
   out.push_back({"clouds-paper", "paper 004's configuration: a 513x65x513 cumulus field (20 m cells) and the same 20 s flight"});
