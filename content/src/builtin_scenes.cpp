@@ -258,6 +258,7 @@ std::vector<BuiltinSceneInfo> builtinScenes() {
       {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, cumulus clouds, 2049^2 C-LOD mountains with valley fog, a 30 s camera path"},
       {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"}};
   out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});
+  out.push_back({"terrain", "paper 004's terrain: 2049^2 procedural mountains (20.5 km) with valley fog, and a 20 s flight over them and into the fog"});
   out.push_back({"clouds-paper", "paper 004's configuration: a 513x65x513 cumulus field (20 m cells) and the same 20 s flight"});
   for (const MediaTestCase c : allMediaTestCases()) out.push_back({mediaTestCaseName(c), mediaTestCaseDescription(c)});
   for (const CloudTestCase c : allCloudTestCases())
@@ -269,6 +270,7 @@ Result<Registry> makeBuiltinScene(const std::string& name) {
   if (name == "default") return makeDefaultScene();
   if (name == "volume-head") return makeVolumeHeadScene();
   if (name == "clouds") return makeCloudFlythroughScene({257, 33, 257}).registry;
+  if (name == "terrain") return makeTerrainFlythroughScene().registry;
   if (name == "clouds-paper") return makeCloudFlythroughScene({513, 65, 513}).registry;
   for (const MediaTestCase c : allMediaTestCases())
     if (name == mediaTestCaseName(c)) return makeMediaTestScene(c).registry;

@@ -2,6 +2,8 @@
 
 #include "nimbus/content/clouds.h"
 #include "nimbus/content/procedural_ground.h"
+#include "nimbus/content/terrain_sources.h"
+#include "nimbus/terrain/terrain.h"
 #include "nimbus/engine/camera_path.h"
 #include "nimbus/engine/check.h"
 #include "nimbus/engine/components.h"
@@ -238,6 +240,65 @@ CloudTestScene makeCloudFlythroughScene(glm::ivec3 dims, double seconds) {
   s.camera = r.create();
   r.emplace<Name>(s.camera, Name{"camera"});
   r.emplace<Camera>(s.camera, Camera{50.0f, 1.0f, 40000.0f});
+  r.emplace<CameraPath>(s.camera, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
+  const CameraPose start = r.get<CameraPath>(s.camera).curve->evaluate(0.0);
+  r.emplace<Transform>(s.camera, Transform{start.position, start.rotation, vec3(1.0f)});
+  return s;
+}
+
+TerrainTestScene makeTerrainFlythroughScene(int size, double seconds) {
+  TerrainTestScene s;
+  Registry& r = s.registry;
+  addSunAndSky(r);
+  ProceduralTerrainParams p;
+  p.size = size;
+  p.spacing = 10.0f * 2048.0f / float(size - 1);  // the same 20.5 km at any resolution
+  p.height = 1500.0f;
+  p.seed = 7;
+  auto made = makeProceduralTerrain(p);
+  NIMBUS_CHECK_MSG(made.ok(), made.error().format());
+  const HeightField& f = **made;
+  const float half = 0.5f * f.extent();
+  // The lowest sample in the middle third: the valley to descend into.
+  float lowest = INFINITY;
+  vec3 valley(0.0f);
+  for (int j = size / 3; j < 2 * size / 3; ++j)
+    for (int i = size / 3; i < 2 * size / 3; ++i)
+      if (f.at(i, j) < lowest) {
+        lowest = f.at(i, j);
+        valley = vec3(float(i) * p.spacing - half, lowest, float(j) * p.spacing - half);
+      }
+  const float fogTop = lowest + 90.0f;
+  s.terrain = r.create();
+  r.emplace<Name>(s.terrain, Name{"terrain"});
+  r.emplace<Transform>(s.terrain, Transform{});
+  Terrain t;
+  t.field = *made;
+  r.emplace<Terrain>(s.terrain, std::move(t));
+  GroundFog fog;
+  fog.valleyLevel = fogTop;
+  fog.extinction = 0.012f;
+  r.emplace<GroundFog>(s.terrain, fog);
+  const vec3 dir = glm::length(vec2(valley.x, valley.z)) > 100.0f ? -glm::normalize(vec3(valley.x, 0.0f, valley.z))
+                                                                  : vec3(0.0f, 0.0f, -1.0f);
+  const double T = seconds;
+  const float top = f.maxHeight();
+  std::vector<CameraKeyframe> keys = {
+      {0.0, valley - 6000.0f * dir + vec3(0.0f, top + 600.0f - valley.y, 0.0f), std::nullopt, valley},
+      {0.4 * T, valley - 2500.0f * dir + vec3(0.0f, top + 200.0f - valley.y, 0.0f), std::nullopt, valley},
+      {0.7 * T, valley - 400.0f * dir + vec3(0.0f, fogTop + 40.0f - valley.y, 0.0f), std::nullopt,
+       valley + 600.0f * dir + vec3(0.0f, fogTop - 20.0f - valley.y, 0.0f)},
+      {T, valley + 300.0f * dir + vec3(0.0f, fogTop - 40.0f - valley.y, 0.0f), std::nullopt,
+       valley + 2500.0f * dir + vec3(0.0f, fogTop - 40.0f - valley.y, 0.0f)}};
+  auto curve = CameraPathCurve::create(std::move(keys), "terrain flythrough");
+  NIMBUS_CHECK_MSG(curve.ok(), curve.error().format());
+  s.camera = r.create();
+  r.emplace<Name>(s.camera, Name{"camera"});
+  Camera cam;
+  cam.verticalFovDegrees = 50.0f;
+  cam.nearPlane = 0.5f;
+  cam.farPlane = 40000.0f;
+  r.emplace<Camera>(s.camera, cam);
   r.emplace<CameraPath>(s.camera, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
   const CameraPose start = r.get<CameraPath>(s.camera).curve->evaluate(0.0);
   r.emplace<Transform>(s.camera, Transform{start.position, start.rotation, vec3(1.0f)});

@@ -12,6 +12,8 @@
 #include "nimbus/terrain/fog_medium.h"
 #include "nimbus/terrain/terrain.h"
 #include "nimbus/terrain/terrain_lod.h"
+#include "nimbus/engine/camera_path.h"
+#include "nimbus/engine/view.h"
 
 namespace nimbus {
 namespace {
@@ -224,6 +226,57 @@ TEST(TerrainLod, GeomorphingJumpsShrinkWithTheStep) {
   EXPECT_LT(fine, medium);
   EXPECT_LT(fine, 0.7f * coarse);
   EXPECT_GT(noMorph, 3.0f * fine) << "without geomorphing refinement pops";
+}
+
+// The knob's promise (terrain.h): an unrefined node's vertical error seen
+// from the camera subtends at most pixelError pixels at the image centre;
+// off axis a vertical segment projects up to 1 / cos^2 of the angle longer.
+TEST(TerrainLod, ScreenSpaceErrorStaysUnderThePixelBudget) {
+  auto f = rough(257, 10.0f);
+  const int n = f->size();
+  TerrainLod lod(f, nullptr, 8.0f);
+  CameraView cam;
+  cam.width = 640;
+  cam.height = 360;
+  cam.verticalFovRadians = glm::radians(50.0f);
+  const float tanY = std::tan(0.5f * cam.verticalFovRadians), tanX = tanY * cam.aspect();
+  const float offAxis = 1.0f + tanX * tanX + tanY * tanY;  // 1 / cos^2 at the image corner
+  std::mt19937 rng(9);
+  TerrainMesh mesh;
+  for (float tau : {0.5f, 1.0f, 2.0f, 4.0f}) {
+    float worst = 0.0f;
+    for (int k = 0; k < 12; ++k) {
+      const vec3 eye = randomEye(rng, *f);
+      const vec3 target(std::uniform_real_distribution<float>(0.2f, 0.8f)(rng) * f->extent(), 0.0f,
+                        std::uniform_real_distribution<float>(0.2f, 0.8f)(rng) * f->extent());
+      cam.position = eye;
+      cam.rotation = lookAtRotation(eye, target);
+      TerrainLodParams p = params(pixelAccuracy(tau, 8.0f, cam.height, cam.verticalFovRadians), 8.0f);
+      lod.update(eye, p);
+      lod.mesh(eye, 8, false, mesh);
+      const std::vector<float> approx = surfaceAtSamples(mesh, n, f->spacing());
+      const vec3 fwd = cam.forward(), right = cam.right(), up = cam.up();
+      const float focal = 0.5f * float(cam.height) / tanY;
+      auto project = [&](const vec3& q) {
+        const vec3 d = q - eye;
+        const float z = glm::dot(d, fwd);
+        return vec2(focal * glm::dot(d, right) / z, focal * glm::dot(d, up) / z);
+      };
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+          const vec3 truth(float(i) * f->spacing(), f->at(i, j), float(j) * f->spacing());
+          const float z = glm::dot(truth - eye, fwd);
+          if (z < 1.0f) continue;
+          const vec2 a = project(truth);
+          if (std::abs(a.x) > 0.5f * float(cam.width) || std::abs(a.y) > 0.5f * float(cam.height)) continue;
+          const vec2 b = project(vec3(truth.x, approx[size_t(j) * n + i], truth.z));
+          worst = std::max(worst, glm::length(a - b));
+        }
+    }
+    RecordProperty("max_px_error_tau_" + std::to_string(int(tau * 10)), std::to_string(worst));
+    EXPECT_LE(worst, tau * offAxis) << "pixel budget " << tau;
+    EXPECT_GT(worst, 0.02f * tau) << "the test measures something";
+  }
 }
 
 TEST(TerrainLod, FogDrivesRefinementAndPrismsConform) {

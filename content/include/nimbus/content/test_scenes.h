@@ -77,4 +77,15 @@ CloudTestScene makeCloudTestScene(CloudTestCase c, CloudRenderMode mode = CloudR
 // clouds, through one, and out above them.
 CloudTestScene makeCloudFlythroughScene(glm::ivec3 dims = {513, 65, 513}, double seconds = 20.0);
 
+// Paper 004 Sec. 6's terrain: a size^2 procedural height field (10 m
+// samples at 2049) with ground fog filling its valleys to 90 m above the
+// lowest valley floor, sun and sky, and a camera path of `seconds` that
+// flies over the mountains, descends into the fog of a valley and along it.
+struct TerrainTestScene {
+  Registry registry;
+  Entity terrain;  // holds Terrain and GroundFog (change the knobs there)
+  Entity camera;
+};
+TerrainTestScene makeTerrainFlythroughScene(int size = 2049, double seconds = 20.0);
+
 }  // namespace nimbus
