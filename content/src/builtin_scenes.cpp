@@ -179,7 +179,8 @@ Registry makeDefaultScene() {
     p.spacing = 10.0f;
     p.height = 1500.0f;
     p.seed = 7;
-    std::shared_ptr<HeightField> raw = *makeProceduralTerrain(p);
+    // Generated once per process (tests and tools build the default scene often).
+    static const std::shared_ptr<HeightField> raw = *makeProceduralTerrain(p);
     const int n = raw->size();
     const float half = 0.5f * raw->extent();
     std::vector<float> sorted = raw->heights();

@@ -9,22 +9,24 @@
 namespace nimbus {
 namespace {
 
-uint64_t renderDigest(int threads, int tile, RayMode mode, double time) {
-  auto engine = createEngine(makeDefaultScene());
+// One engine per case (the default scene's terrain and tables are built
+// once); the engine's frame-to-frame caches must not change the picture.
+uint64_t renderDigest(Engine& engine, int threads, int tile, RayMode mode, double time) {
   RenderSettings s;
   s.threads = threads;
   s.tileSize = tile;
   s.rayMode = mode;
-  return imageDigest(test::renderFrame(*engine, 150, 86, time, s));  // sizes not multiples of 4 on purpose
+  return imageDigest(test::renderFrame(engine, 150, 86, time, s));  // sizes not multiples of 4 on purpose
 }
 
 TEST(Determinism, BitIdenticalAcrossThreadsAndTiles) {
   for (RayMode mode : {RayMode::Packet, RayMode::Single}) {
     for (double time : {0.0, 9.0}) {  // outside and inside the fog box
-      const uint64_t reference = renderDigest(1, 32, mode, time);
+      auto engine = createEngine(makeDefaultScene());
+      const uint64_t reference = renderDigest(*engine, 1, 32, mode, time);
       for (int threads : {1, 2}) {
         for (int tile : {1, 7, 16, 33, 64, 512}) {
-          EXPECT_EQ(renderDigest(threads, tile, mode, time), reference)
+          EXPECT_EQ(renderDigest(*engine, threads, tile, mode, time), reference)
               << "threads " << threads << " tile " << tile << " mode " << (mode == RayMode::Packet ? "packet" : "single")
               << " time " << time;
         }
