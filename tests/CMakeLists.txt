@@ -82,8 +82,9 @@ nimbus_test(cloud_render_tests LABEL render TIMEOUT 300 SOURCES
 target_link_libraries(cloud_render_tests PRIVATE nimbus::volumes)
 
 nimbus_test(terrain_unit_tests LABEL unit TIMEOUT 180 SOURCES
-  terrain/test_terrain_lod.cpp)
-target_link_libraries(terrain_unit_tests PRIVATE nimbus::terrain)
+  terrain/test_terrain_lod.cpp
+  terrain/test_height_files.cpp)
+target_link_libraries(terrain_unit_tests PRIVATE nimbus::terrain PkgConfig::OIIO)
 
 nimbus_test(terrain_render_tests LABEL render TIMEOUT 300 SOURCES
   terrain/test_terrain_render.cpp)

@@ -1,0 +1,128 @@
+// Height-field sources: 16-bit PNG round trip, float TIFF, SRTM .hgt with
+// voids, resampling of other sizes, bad files, and the scene keys.
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <fstream>
+
+#include "nimbus/content/engine_setup.h"
+#include "nimbus/content/terrain_sources.h"
+#include "nimbus/engine/scene_file.h"
+#include "nimbus/terrain/terrain.h"
+#include "test_support.h"
+
+namespace nimbus {
+namespace {
+
+TEST(HeightFiles, Png16RoundTrip) {
+  ProceduralTerrainParams p;
+  p.size = 129;
+  p.height = 800.0f;
+  auto f = *makeProceduralTerrain(p);
+  const auto dir = test::outputDir("height_png");
+  ASSERT_TRUE(writeHeightFieldPng(*f, dir / "h.png", 0.0f, 1000.0f).ok());
+  HeightFileParams hp;
+  hp.spacing = 10.0f;
+  hp.heightScale = 1000.0f / 65535.0f;
+  auto g = loadHeightField(dir / "h.png", hp);
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  ASSERT_EQ((*g)->size(), 129);
+  for (size_t i = 0; i < f->heights().size(); ++i) ASSERT_NEAR((*g)->heights()[i], f->heights()[i], 0.01f);
+}
+
+TEST(HeightFiles, FloatTiffIsResampledToTwoToTheNPlusOne) {
+  const auto dir = test::outputDir("height_tif");
+  const int w = 100, h = 100;
+  std::vector<float> px(size_t(w) * h);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) px[size_t(j) * w + i] = 2.0f * float(i) + 3.0f * float(j);  // a plane
+  auto out = OIIO::ImageOutput::create((dir / "h.tif").string());
+  ASSERT_TRUE(out);
+  ASSERT_TRUE(out->open((dir / "h.tif").string(), OIIO::ImageSpec(w, h, 1, OIIO::TypeDesc::FLOAT)));
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
+  out->close();
+  HeightFileParams hp;
+  hp.spacing = 30.0f;
+  auto g = loadHeightField(dir / "h.tif", hp);
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  EXPECT_EQ((*g)->size(), 129);
+  EXPECT_NEAR((*g)->extent(), 99.0f * 30.0f, 1e-2f);  // the extent is kept
+  // A plane stays a plane under bilinear resampling: corners and middle.
+  EXPECT_NEAR((*g)->at(0, 0), 0.0f, 1e-3f);
+  EXPECT_NEAR((*g)->at(128, 128), 2.0f * 99.0f + 3.0f * 99.0f, 1e-2f);
+  EXPECT_NEAR((*g)->at(64, 64), 0.5f * 5.0f * 99.0f, 1e-2f);
+}
+
+TEST(HeightFiles, SrtmTileWithVoids) {
+  const auto dir = test::outputDir("height_hgt");
+  const int n = 1201;
+  std::vector<uint8_t> raw(size_t(n) * n * 2);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      int16_t v = int16_t(100 + i / 10);
+      if (i == 600 && j == 600) v = -32768;  // a void
+      const size_t k = (size_t(j) * n + i) * 2;
+      raw[k] = uint8_t(uint16_t(v) >> 8);
+      raw[k + 1] = uint8_t(uint16_t(v) & 0xff);
+    }
+  std::ofstream(dir / "N47E008.hgt", std::ios::binary).write(reinterpret_cast<const char*>(raw.data()), std::streamsize(raw.size()));
+  auto g = loadHeightField(dir / "N47E008.hgt", HeightFileParams{});
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  EXPECT_EQ((*g)->size(), 2049);
+  EXPECT_NEAR((*g)->spacing(), 92.6f * 1200.0f / 2048.0f, 1e-3f);
+  EXPECT_GT((*g)->minHeight(), 99.0f) << "the void was filled";
+  EXPECT_LT((*g)->maxHeight(), 221.0f);
+}
+
+TEST(HeightFiles, BadFilesAreClearErrors) {
+  const auto dir = test::outputDir("height_bad");
+  auto message = [](const Result<std::shared_ptr<HeightField>>& r) { return r.ok() ? std::string() : r.error().format(); };
+  EXPECT_NE(message(loadHeightField(dir / "missing.png", {})).find("no such file"), std::string::npos);
+  std::ofstream(dir / "short.hgt", std::ios::binary) << "abc";
+  EXPECT_NE(message(loadHeightField(dir / "short.hgt", {})).find("an SRTM tile has"), std::string::npos);
+  std::ofstream(dir / "x.xyz") << "1 2 3";
+  EXPECT_NE(message(loadHeightField(dir / "x.xyz", {})).find("unknown height-field format"), std::string::npos);
+  std::vector<uint8_t> px(16 * 16, 7);
+  auto out = OIIO::ImageOutput::create((dir / "8bit.png").string());
+  ASSERT_TRUE(out->open((dir / "8bit.png").string(), OIIO::ImageSpec(16, 16, 1, OIIO::TypeDesc::UINT8)));
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px.data()));
+  out->close();
+  EXPECT_NE(message(loadHeightField(dir / "8bit.png", {})).find("must be 16-bit"), std::string::npos);
+  std::ofstream(dir / "broken.png") << "not a png";
+  EXPECT_FALSE(loadHeightField(dir / "broken.png", {}).ok());
+}
+
+TEST(HeightFiles, SceneKeysAndErrors) {
+  auto parse = [](const std::string& text) {
+    return parseScene(text, "scene.json", test::outputDir("height_scene"), fullSceneSchema());
+  };
+  auto ok = parse(R"({"entities": [{"terrain": {"source": {"procedural": {"size": 65, "spacing": 5}}, "pixelError": 1.5},
+                                     "groundFog": {"source": {"valleys": {"level": 100}}, "render": "emissive"}}]})");
+  ASSERT_TRUE(ok.ok()) << ok.error().format();
+  int found = 0;
+  ok->view<Terrain>().each([&](Entity e, const Terrain& t) {
+    EXPECT_EQ(t.field->size(), 65);
+    EXPECT_FLOAT_EQ(t.pixelError, 1.5f);
+    const GroundFog* f = ok->tryGet<GroundFog>(e);
+    ASSERT_NE(f, nullptr);
+    EXPECT_EQ(f->render, FogRender::Emissive);
+    EXPECT_FLOAT_EQ(f->valleyLevel, 100.0f);
+    ++found;
+  });
+  EXPECT_EQ(found, 1);
+  auto expectError = [&](const std::string& text, const std::string& what) {
+    auto r = parse(text);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().format().find(what), std::string::npos) << r.error().format();
+  };
+  expectError(R"({"entities": [{"terrain": {"source": {"procedural": {"size": 100}}}}]})", "2^n + 1");
+  expectError(R"({"entities": [{"terrain": {"source": {"procedural": {"size": 65}}, "tileSize": 48}}]})", "power of two");
+  expectError(R"({"entities": [{"terrain": {"source": {"file": "nope.png"}}}]})", "no such file");
+  expectError(R"({"entities": [{"terrain": {}}]})", "source");
+  expectError(R"({"entities": [{"groundFog": {"source": {"valleys": {"level": 1}, "file": "x.png"}}}]})", "exactly one");
+  expectError(R"({"entities": [{"terrain": {"source": {"procedural": {"size": 65}}, "minimumAccuracy": 1}}]})", "minimumAccuracy");
+}
+
+}  // namespace
+}  // namespace nimbus
