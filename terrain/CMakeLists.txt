@@ -1,6 +1,7 @@
 # nimbus::terrain: height fields, C-LOD refinement and geomorphing, the Embree
 # tiles of the terrain, fog maps and fog prisms (paper 004 section 6; Roettger
-# et al. 1998). Plugs into the engine through registerTerrainModule(); the fog
+# et al. 1998). Plugs into the engine through module.h (registerTerrainComponents
+# and registerTerrainSystems); the fog
 # renders through the projected tetrahedra of nimbus::volumes.
 add_nimbus_library(terrain
   SOURCES
