@@ -323,7 +323,8 @@ TEST(GroundFogRender, FogInFrontOfAVolumeActorAttenuatesIt) {
   EXPECT_NEAR(ratio, expected, 0.05);
 }
 
-TEST(TerrainRender, PrecisionFarFromTheOrigin) {
+// A 129^2 procedural terrain (2.6 km) seen from above one corner.
+SceneSpec mountainView() {
   ProceduralTerrainParams p;
   p.size = 129;
   p.spacing = 20.0f;
@@ -332,6 +333,11 @@ TEST(TerrainRender, PrecisionFarFromTheOrigin) {
   s.field = *makeProceduralTerrain(p);
   s.eye = vec3(-900.0f, 600.0f, 1100.0f);
   s.target = vec3(0.0f, 100.0f, 0.0f);
+  return s;
+}
+
+TEST(TerrainRender, PrecisionFarFromTheOrigin) {
+  SceneSpec s = mountainView();
   const FrameImage near = render(s);
   s.offset = vec3(20000.0f, 0.0f, -15000.0f);
   const FrameImage far = render(s);
@@ -353,14 +359,7 @@ TEST(TerrainRender, PrecisionFarFromTheOrigin) {
 }
 
 TEST(TerrainRender, UnchangedTilesKeepTheirMeshes) {
-  ProceduralTerrainParams p;
-  p.size = 129;
-  p.spacing = 20.0f;
-  p.height = 500.0f;
-  SceneSpec s;
-  s.field = *makeProceduralTerrain(p);
-  s.eye = vec3(-900.0f, 600.0f, 1100.0f);
-  s.target = vec3(0.0f, 100.0f, 0.0f);
+  SceneSpec s = mountainView();
   Harness h(s);
   const Frame first = h.render();
   const Frame second = h.render();
