@@ -11,6 +11,7 @@
 
 #include <chrono>
 
+#include "bench_support.h"
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/renderer.h"
@@ -38,9 +39,6 @@ void configure(Engine& engine, CloudRenderMode mode, float accuracy) {
   });
 }
 
-double ms(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
-  return std::chrono::duration<double, std::milli>(b - a).count();
-}
 
 // Args: width (height = width * 9 / 16), threads, inside (0: along the flight,
 // 1: inside the cloud), exact (0: PT, 1: ray), c (the C-LOD accuracy).
@@ -55,47 +53,22 @@ void BM_CloudFrame(benchmark::State& state) {
   // 16 frames along the flight, or 16 around the densest point (t = 10 s).
   std::vector<double> times;
   for (int i = 0; i < 16; ++i) times.push_back(inside ? 9.6 + 0.05 * i : 20.0 * (i + 0.5) / 16.0);
-  // One untimed pass over the frames: lighting, errors, tables and the
-  // frame-to-frame buffers are built there, so the timings are steady-state.
-  for (double t : times) {
-    Profiler p;
-    p.beginFrame(0, t);
-    engine.update(FrameTime{0, t, 0.0}, p);
-    FrameDescription frame = engine.extract(FrameTime{0, t, 0.0}, width, height, p);
-    FrameImage image;
-    (void)renderer.render(frame, image, p);
-    p.endFrame();
-  }
+  bench::warmUp(engine, renderer, times, width, height);
   double refine = 0.0, mesh = 0.0, project = 0.0, frameMs = 0.0, tets = 0.0, projected = 0.0, fragments = 0.0, skipped = 0.0, setup = 0.0, raster = 0.0;
   size_t i = 0;
   for (auto _ : state) {
-    const double t = times[i % times.size()];
-    Profiler profiler;
-    profiler.beginFrame(i, t);
-    const auto start = std::chrono::steady_clock::now();
-    engine.update(FrameTime{i, t, 0.0}, profiler);
-    FrameDescription frame = engine.extract(FrameTime{i, t, 0.0}, width, height, profiler);
-    FrameImage image;
-    const Status s = renderer.render(frame, image, profiler);
-    const auto end = std::chrono::steady_clock::now();
-    profiler.endFrame();
-    if (!s.ok()) state.SkipWithError(s.error().format().c_str());
-    const FrameProfile& f = *profiler.lastFrame();
-    auto entry = [&](const char* name) {
-      const ProfileEntry* e = f.find(name);
-      return e ? e->milliseconds : 0.0;
-    };
-    refine += entry("update/cloudLod");
-    mesh += entry("extract/cloudMesh");
-    project += entry("render/media/prepare");
-    frameMs += ms(start, end);
+    const bench::TimedFrame r = bench::renderTimed(engine, renderer, i, times[i % times.size()], width, height, &state);
+    const FrameProfile& f = r.profile;
+    refine += r.entry("update/cloudLod");
+    mesh += r.entry("extract/cloudMesh");
+    project += r.entry("render/media/prepare");
+    frameMs += r.milliseconds;
     tets += f.counter("clouds/tetrahedra");
     projected += f.counter("clouds/projectedTetrahedra");
     fragments += f.counter("clouds/fragments");
     skipped += f.counter("clouds/terminatedFragments");
     setup += f.counter("clouds/projectionSetupMs");
     raster += f.counter("clouds/projectionRasterMs");
-    benchmark::DoNotOptimize(image.color.data());
     ++i;
   }
   const double n = double(std::max<size_t>(i, 1));

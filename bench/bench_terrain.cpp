@@ -12,6 +12,7 @@
 
 #include <chrono>
 
+#include "bench_support.h"
 #include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/test_scenes.h"
@@ -42,49 +43,25 @@ struct Totals {
 void runFrames(benchmark::State& state, Engine& engine, const std::vector<double>& times, int width) {
   const int height = width * 9 / 16;
   Renderer renderer;
-  // Untimed pass: roughness, tables, BVHs and frame-to-frame buffers are built there.
-  for (double t : times) {
-    Profiler p;
-    p.beginFrame(0, t);
-    engine.update(FrameTime{0, t, 0.0}, p);
-    FrameDescription frame = engine.extract(FrameTime{0, t, 0.0}, width, height, p);
-    FrameImage image;
-    (void)renderer.render(frame, image, p);
-    p.endFrame();
-  }
+  bench::warmUp(engine, renderer, times, width, height);
   Totals s;
   size_t i = 0;
   for (auto _ : state) {
-    const double t = times[i % times.size()];
-    Profiler profiler;
-    profiler.beginFrame(i, t);
-    const auto start = std::chrono::steady_clock::now();
-    engine.update(FrameTime{i, t, 0.0}, profiler);
-    FrameDescription frame = engine.extract(FrameTime{i, t, 0.0}, width, height, profiler);
-    FrameImage image;
-    const Status st = renderer.render(frame, image, profiler);
-    const auto end = std::chrono::steady_clock::now();
-    profiler.endFrame();
-    if (!st.ok()) state.SkipWithError(st.error().format().c_str());
-    const FrameProfile& f = *profiler.lastFrame();
-    auto entry = [&](const char* name) {
-      const ProfileEntry* e = f.find(name);
-      return e ? e->milliseconds : 0.0;
-    };
-    s.refine += entry("extract/terrainRefine");
-    s.mesh += entry("extract/terrainMesh");
-    s.tiles += entry("extract/terrainTiles");
-    s.commit += entry("render/surfaces/commit");
-    s.trace += entry("render/surfaces/trace");
-    s.fog += entry("render/media/prepare");
+    const bench::TimedFrame r = bench::renderTimed(engine, renderer, i, times[i % times.size()], width, height, &state);
+    const FrameProfile& f = r.profile;
+    s.refine += r.entry("extract/terrainRefine");
+    s.mesh += r.entry("extract/terrainMesh");
+    s.tiles += r.entry("extract/terrainTiles");
+    s.commit += r.entry("render/surfaces/commit");
+    s.trace += r.entry("render/surfaces/trace");
+    s.fog += r.entry("render/media/prepare");
     s.fogBuild += f.counter("fog/tetrahedraBuildMs");
     s.fogRaster += f.counter("fog/projectionRasterMs");
     s.triangles += f.counter("terrain/triangles");
     s.rebuilt += f.counter("terrain/tilesRebuilt");
     s.tetrahedra += f.counter("fog/tetrahedra");
     s.fragments += f.counter("fog/fragments");
-    s.frame += std::chrono::duration<double, std::milli>(end - start).count();
-    benchmark::DoNotOptimize(image.color.data());
+    s.frame += r.milliseconds;
     ++i;
   }
   const double n = double(std::max<size_t>(i, 1));

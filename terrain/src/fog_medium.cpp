@@ -83,12 +83,7 @@ void FogMedium::report(Profiler& profiler) const {
 }
 
 void FogMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
-  const ProjectionBuffer& b = storage_->buffer;
-  const size_t pixel = size_t(ray.y) * size_t(b.width) + size_t(ray.x);
-  if (pixel >= b.color.size() || !(b.opticalDepth[pixel] > 0.0f)) return;
-  const float lo = std::max(tMin, b.tNear[pixel]), hi = std::min(tMax, b.tFar[pixel]);
-  if (!(hi >= lo)) return;
-  out.push_back(MediumSegment{lo, hi, b.opticalDepth[pixel], b.color[pixel] * data_.lightScale});
+  storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out);
 }
 
 }  // namespace nimbus

@@ -106,12 +106,7 @@ void CloudMedium::crossCell(const glm::ivec3& mn, int size, int parity, const fl
 
 void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
   if (data_.mode == CloudRenderMode::Projected) {
-    const ProjectionBuffer& buffer_ = storage_->buffer;
-    const size_t pixel = size_t(ray.y) * size_t(buffer_.width) + size_t(ray.x);
-    if (pixel >= buffer_.color.size() || !(buffer_.opticalDepth[pixel] > 0.0f)) return;
-    const float a = std::max(tMin, buffer_.tNear[pixel]), b = std::min(tMax, buffer_.tFar[pixel]);
-    if (!(b >= a)) return;
-    out.push_back(MediumSegment{a, b, buffer_.opticalDepth[pixel], buffer_.color[pixel] * data_.lightScale});
+    storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out);
     return;
   }
   // Ray integration in index space (affine: t stays in metres).

@@ -205,6 +205,15 @@ void ProjectionBuffer::reset(int w, int h) {
   tFar.assign(n, -kInfinity);
 }
 
+void ProjectionBuffer::segment(const PixelRay& ray, float tMin, float tMax, const vec3& radianceScale,
+                               std::vector<MediumSegment>& out) const {
+  const size_t pixel = size_t(ray.y) * size_t(width) + size_t(ray.x);
+  if (pixel >= color.size() || !(opticalDepth[pixel] > 0.0f)) return;
+  const float a = std::max(tMin, tNear[pixel]), b = std::min(tMax, tFar[pixel]);
+  if (!(b >= a)) return;
+  out.push_back(MediumSegment{a, b, opticalDepth[pixel], color[pixel] * radianceScale});
+}
+
 namespace {
 
 // Interpolated across a triangle, perspective-correctly: each screen

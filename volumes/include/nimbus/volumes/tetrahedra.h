@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "nimbus/engine/math.h"
+#include "nimbus/engine/medium.h"
 #include "nimbus/engine/view.h"
 #include "nimbus/volumes/preintegration.h"
 
@@ -88,6 +89,11 @@ struct ProjectionBuffer {
   std::vector<float> transmittance;
   std::vector<float> tNear, tFar;  // +inf / -inf where nothing absorbing was drawn
   void reset(int w, int h);
+  // The pixel's result as one medium segment [tNear, tFar] within
+  // [tMin, tMax], its colour times `radianceScale` (how projecting media
+  // answer Medium::segments()).
+  void segment(const PixelRay& ray, float tMin, float tMax, const vec3& radianceScale,
+               std::vector<MediumSegment>& out) const;
 };
 
 struct ProjectionStats {
