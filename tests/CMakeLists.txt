@@ -89,3 +89,7 @@ target_link_libraries(terrain_unit_tests PRIVATE nimbus::terrain PkgConfig::OIIO
 nimbus_test(terrain_render_tests LABEL render TIMEOUT 300 SOURCES
   terrain/test_terrain_render.cpp)
 target_link_libraries(terrain_render_tests PRIVATE nimbus::terrain nimbus::volumes)
+
+nimbus_test(perf_unit_tests LABEL unit TIMEOUT 120 SOURCES
+  perf/test_compare.cpp)
+target_link_libraries(perf_unit_tests PRIVATE nimbus::perf)

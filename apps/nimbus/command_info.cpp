@@ -19,6 +19,9 @@ int runInfo(const InfoOptions& o) {
   if (o.builtins) {
     std::printf("built-in scenes (use as builtin:<name>):\n");
     for (const BuiltinSceneInfo& s : builtinScenes()) std::printf("  %-22s %s\n", s.name.c_str(), s.description.c_str());
+    std::printf("built-in camera paths (use as --path builtin:<name> with their scene):\n");
+    for (const BuiltinPathInfo& p : builtinPaths())
+      std::printf("  %-22s builtin:%-12s %s\n", p.name.c_str(), p.scene.c_str(), p.description.c_str());
     return 0;
   }
   if (o.schema) {
@@ -79,7 +82,7 @@ Command addInfoCommand(CLI::App& app) {
   auto o = std::make_shared<InfoOptions>();
   CLI::App* sub = app.add_subcommand("info", "Show what a scene contains and which systems it will run.");
   sub->add_option("scene", o->scene, "scene file or builtin:<name> (default: the built-in default scene)");
-  sub->add_flag("--builtins", o->builtins, "list the built-in scenes");
+  sub->add_flag("--builtins", o->builtins, "list the built-in scenes and camera paths");
   sub->add_flag("--schema", o->schema, "list the scene-file components");
   return [o] { return runInfo(*o); };
 }

@@ -62,7 +62,7 @@ int runRender(const RenderOptions& o) {
   if (!scene) return fail(scene.error());
   Engine& engine = *scene->engine;
   if (!o.path.empty()) {
-    Status s = applyCameraPath(engine, o.path);
+    Status s = applyCameraPath(engine, o.path, o.scene);
     if (!s) return fail(s.error());
   }
 
@@ -192,7 +192,8 @@ Command addRenderCommand(CLI::App& app) {
       "(JSON and CSV) beside the images.");
   sub->add_option("scene", o->scene,
                   "scene file (JSON, docs/scene-format.md) or builtin:<name> (see `nimbus info --builtins`)");
-  sub->add_option("--path", o->path, "camera path file (JSON) that drives the scene's camera");
+  sub->add_option("--path", o->path,
+                  "camera path file (JSON) that drives the scene's camera, or builtin:<name> (`nimbus info --builtins`)");
   auto* frames = sub->add_option("--frames", o->frames,
                                  "render N frames evenly spaced over the camera path (default: 1 frame at its start)")
                      ->check(CLI::Range(1, 1000000));

@@ -12,5 +12,7 @@ using Command = std::function<int()>;  // returns the exit status
 
 Command addRenderCommand(CLI::App& app);
 Command addInfoCommand(CLI::App& app);
+Command addBenchCommand(CLI::App& app);
+Command addCompareCommand(CLI::App& app);
 
 }  // namespace nimbus::app

@@ -20,6 +20,8 @@ int main(int argc, char** argv) {
   };
   add(nimbus::app::addRenderCommand);
   add(nimbus::app::addInfoCommand);
+  add(nimbus::app::addBenchCommand);
+  add(nimbus::app::addCompareCommand);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

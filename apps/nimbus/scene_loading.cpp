@@ -41,12 +41,29 @@ bool parseSize(const std::string& text, int& width, int& height) {
   return width > 0 && height > 0 && width <= 16384 && height <= 16384;
 }
 
-Status applyCameraPath(Engine& engine, const std::string& file) {
-  Result<CameraPathCurve> curve = loadCameraPath(file);
-  if (!curve) return curve.error();
+Status applyCameraPath(Engine& engine, const std::string& file, const std::string& sceneArgument) {
   Registry& r = engine.registry();
   const Entity camera = r.view<Camera, Transform>().front();
   if (!camera.valid()) return Error(file, "", "the scene has no camera to move along the path");
+  Result<CameraPathCurve> curve = Error(file, "", "no path");
+  if (file.rfind("builtin:", 0) == 0) {
+    const std::string name = file.substr(8);
+    const BuiltinPathInfo* info = findBuiltinPath(name);
+    if (!info) {
+      std::string names;
+      for (const BuiltinPathInfo& p : builtinPaths()) names += (names.empty() ? "" : ", ") + p.name;
+      return Error(file, "", "no such built-in path (there are: " + names + ")");
+    }
+    const std::string scene = sceneArgument.empty() ? "default" : sceneArgument.rfind("builtin:", 0) == 0 ? sceneArgument.substr(8) : "";
+    if (info->scene != scene)
+      return Error(file, "", "this path belongs to builtin:" + info->scene + " (run it with that scene)");
+    const CameraPath* own = r.tryGet<CameraPath>(camera);
+    if (!own || !own->curve) return Error(file, "", "the scene's camera has no path to cut it from");
+    curve = makeBuiltinPath(name, *own->curve);
+  } else {
+    curve = loadCameraPath(file);
+  }
+  if (!curve) return curve.error();
   r.emplace<CameraPath>(camera, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
   return Ok{};
 }

@@ -23,7 +23,9 @@ Result<LoadedScene> loadSceneArgument(const std::string& argument);
 // "1280x720" -> (1280, 720); false for anything else (sizes up to 16384).
 bool parseSize(const std::string& text, int& width, int& height);
 
-// Replaces the camera path of the active camera with the one in `file`.
-Status applyCameraPath(Engine& engine, const std::string& file);
+// Replaces the camera path of the active camera with the one in `file`, or
+// with a built-in path ("builtin:<name>", which must belong to the scene
+// given as `sceneArgument`, the command's scene argument).
+Status applyCameraPath(Engine& engine, const std::string& file, const std::string& sceneArgument);
 
 }  // namespace nimbus::app

@@ -282,4 +282,41 @@ Result<Registry> makeBuiltinScene(const std::string& name) {
   return Error("", "", "unknown built-in scene '" + name + "' (known: " + list + ")");
 }
 
+std::vector<BuiltinPathInfo> builtinPaths() {
+  return {
+      {"terrain-flyover", "terrain", "over the 2049^2 mountains (the first 55 % of the terrain flight)", 0.0, 0.55},
+      {"fog-descent", "terrain", "down into the valley fog and along it (the rest of the terrain flight)", 0.55, 1.0},
+      {"cloud-pass", "clouds", "into, through and out of a cumulus (the middle half of the cloud flight)", 0.25, 0.75},
+      {"volume-orbit", "volume-head", "an orbit of the MRI head", 0.0, 1.0},
+      {"default", "default", "the default scene's whole path", 0.0, 1.0},
+  };
+}
+
+const BuiltinPathInfo* findBuiltinPath(const std::string& name) {
+  static const std::vector<BuiltinPathInfo> paths = builtinPaths();
+  for (const BuiltinPathInfo& p : paths)
+    if (p.name == name) return &p;
+  return nullptr;
+}
+
+Result<CameraPathCurve> makeBuiltinPath(const std::string& name, const CameraPathCurve& scenePath) {
+  const BuiltinPathInfo* info = findBuiltinPath(name);
+  if (!info) {
+    std::string names;
+    for (const BuiltinPathInfo& p : builtinPaths()) names += (names.empty() ? "" : ", ") + p.name;
+    return Error("builtin:" + name, "", "no such built-in path (there are: " + names + ")");
+  }
+  const double t0 = scenePath.startTime() + info->from * scenePath.duration();
+  const double t1 = scenePath.startTime() + info->to * scenePath.duration();
+  // Sampled every quarter second with explicit rotations: the same motion, re-timed from 0.
+  const int steps = std::max(2, int(std::ceil((t1 - t0) / 0.25)));
+  std::vector<CameraKeyframe> keys;
+  for (int i = 0; i <= steps; ++i) {
+    const double t = t0 + (t1 - t0) * double(i) / double(steps);
+    const CameraPose pose = scenePath.evaluate(t);
+    keys.push_back(CameraKeyframe{t - t0, pose.position, pose.rotation, std::nullopt});
+  }
+  return CameraPathCurve::create(std::move(keys), "builtin:" + name);
+}
+
 }  // namespace nimbus

@@ -229,6 +229,20 @@ TerrainResources::State& TerrainResources::state(const std::shared_ptr<const Hei
   return s;
 }
 
+size_t TerrainResources::bytesHeld() const {
+  size_t n = 0;
+  for (const auto& [key, s] : states_) {
+    if (s.lod) n += s.lod->bytes() + (s.lod->fog() ? s.lod->fog()->heights().capacity() * sizeof(float) : 0);
+    for (const auto& [node, tile] : s.tiles)
+      for (const TriangleMesh& m : tile.second->meshes)
+        n += m.positions.capacity() * sizeof(vec3) * 2 + m.colors.capacity() * sizeof(vec4) + m.indices.capacity() * 4;
+    if (s.fogTable) n += s.fogTable->bytes();
+    n += s.fogStorage->buffer.color.capacity() * sizeof(vec3) + s.fogStorage->buffer.opticalDepth.capacity() * 4 * 4 +
+         s.fogStorage->tetrahedra.capacity() * sizeof(Tetrahedron);
+  }
+  return n;
+}
+
 void TerrainResources::beginFrame() {
   ++frame_;
   for (auto it = states_.begin(); it != states_.end();) {

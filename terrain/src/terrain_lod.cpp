@@ -65,6 +65,12 @@ size_t TerrainMesh::triangles() const {
   return n;
 }
 
+size_t TerrainLod::bytes() const {
+  return (error_.capacity() + d2_.capacity() + boxMin_.capacity() + boxMax_.capacity() + fogMax_.capacity() +
+          weight_.capacity()) * sizeof(float) + culled_.capacity() +
+         (refinedList_.capacity() + culledList_.capacity()) * sizeof(uint32_t);
+}
+
 float TerrainLod::propagationFactor(float C) { return (C + std::sqrt(2.5f)) / (2.0f * C); }
 
 TerrainLod::TerrainLod(std::shared_ptr<const HeightField> terrain, std::shared_ptr<const HeightField> fogThickness,

@@ -82,6 +82,31 @@ expect_stderr "unknown built-in scene 'nothing'"
 expect_status 1 "unwritable output" -- "$nimbus" render --size 8x8 --out /proc/nimbus/x.png
 expect_status 108 "frames and time together" -- "$nimbus" render --frames 2 --time 1
 
+# Regression runs (smoke mode: few frames, small images; the files and the
+# verdict logic, never the timings).
+expect_status 0 "bench" -- "$nimbus" bench builtin:cloud-outside --frames 3 --runs 2 --warmup 1 --size 48x27 --out "$out/bench/a.json"
+for f in a.json a.csv; do [ -s "$out/bench/$f" ] || fail "bench did not write $f"; done
+grep -q '"format": "nimbus-bench"' "$out/bench/a.json" || fail "bench JSON lacks its format"
+grep -q '"revision"' "$out/bench/a.json" || fail "bench JSON lacks the build revision"
+[ "$(wc -l < "$out/bench/a.csv")" = 7 ] || fail "bench CSV should have a header and 2 x 3 rows"
+expect_status 0 "compare a run with itself" -- "$nimbus" compare "$out/bench/a.json" "$out/bench/a.json" --plot "$out/bench/self.svg"
+grep -q "^frame .* same" "$out/stdout" || { fail "a run compared with itself is not 'same'"; cat "$out/stdout"; }
+grep -q "<polyline" "$out/bench/self.svg" || fail "compare did not plot"
+# The same run with every frame ten times slower is a regression.
+sed -E 's/("frame": )([0-9]+\.[0-9eE+-]+)/\1\2e1/' "$out/bench/a.json" > "$out/bench/slow.json"
+expect_status 1 "compare against a slower run" -- "$nimbus" compare "$out/bench/a.json" "$out/bench/slow.json"
+grep -q "^frame .* slower" "$out/stdout" || { fail "ten times the frame time is not 'slower'"; cat "$out/stdout"; }
+expect_status 2 "bad threshold" -- "$nimbus" compare "$out/bench/a.json" "$out/bench/a.json" --threshold lots
+expect_stderr "--threshold"
+expect_status 1 "compare a missing run" -- "$nimbus" compare "$out/bench/a.json" "$out/bench/none.json"
+expect_stderr "none.json: cannot open"
+expect_status 1 "built-in path of another scene" -- "$nimbus" bench builtin:cloud-outside --path builtin:fog-descent --frames 1 --runs 1 --size 8x8 --out "$out/bench/x.json"
+expect_stderr "belongs to builtin:terrain"
+expect_status 1 "unknown built-in path" -- "$nimbus" render --path builtin:nowhere --size 8x8 --out "$out/x.png"
+expect_stderr "no such built-in path"
+expect_status 0 "info lists built-in paths" -- "$nimbus" info --builtins
+grep -q "fog-descent" "$out/stdout" || fail "info --builtins lacks the built-in paths"
+
 if [ "$failures" -gt 0 ]; then
   echo "$failures CLI check(s) failed"
   exit 1

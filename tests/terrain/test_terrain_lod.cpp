@@ -89,7 +89,9 @@ void expectWatertight(const TerrainMesh& mesh, int n) {
     for (size_t v = 0; v < t.samples.size(); ++v) {
       const vec3 p = t.positions[v] + t.origin;
       auto [it, fresh] = where.emplace(t.samples[v], p);
-      if (!fresh) ASSERT_EQ(it->second, p);
+      if (!fresh) {
+        ASSERT_EQ(it->second, p);
+      }
     }
 }
 
@@ -125,8 +127,12 @@ TEST(TerrainLod, RefinedNodesHaveRefinedParentsAndNeighbours) {
           const int pi = (ci / (2 * H)) * 2 * H + H, pj = (cj / (2 * H)) * 2 * H + H;
           ASSERT_TRUE(lod.refined(pi, pj));
           const int ni = ci < pi ? pi - 2 * H : pi + 2 * H, nj = cj < pj ? pj - 2 * H : pj + 2 * H;
-          if (ni >= 0 && ni < n) ASSERT_TRUE(lod.refined(ni, pj)) << "neighbour in x of " << ci << "," << cj << " h " << h;
-          if (nj >= 0 && nj < n) ASSERT_TRUE(lod.refined(pi, nj)) << "neighbour in z of " << ci << "," << cj << " h " << h;
+          if (ni >= 0 && ni < n) {
+            ASSERT_TRUE(lod.refined(ni, pj)) << "neighbour in x of " << ci << "," << cj << " h " << h;
+          }
+          if (nj >= 0 && nj < n) {
+            ASSERT_TRUE(lod.refined(pi, nj)) << "neighbour in z of " << ci << "," << cj << " h " << h;
+          }
           ++checked;
         }
   }

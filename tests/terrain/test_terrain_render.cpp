@@ -370,3 +370,42 @@ TEST(TerrainRender, UnchangedTilesKeepTheirMeshes) {
 
 }  // namespace
 }  // namespace nimbus
+
+namespace nimbus {
+namespace {
+
+// Simulate only what the scene calls for: no terrain, no terrain work or
+// memory; terrain without fog, no fog medium or table; removing the terrain
+// frees its state.
+TEST(TerrainResources, AbsentEffectsCostNothing) {
+  SceneSpec s = mountainView();
+  Harness h(s);
+  auto frameProfile = [&]() {
+    Profiler profiler;
+    profiler.beginFrame(0, 0.0);
+    FrameDescription f = h.engine->extract(FrameTime{0, 0.0, 0.0}, W, H, profiler);
+    profiler.endFrame();
+    return std::make_pair(*profiler.lastFrame(), f.media.size());
+  };
+  auto [withTerrain, media] = frameProfile();
+  EXPECT_NE(withTerrain.find("extract/terrainRefine"), nullptr);
+  EXPECT_EQ(media, 0u) << "no fog medium without a GroundFog";
+  EXPECT_EQ(h.resources->terrains(), 1u);
+  const size_t held = h.resources->bytesHeld();
+  EXPECT_GT(held, 129u * 129u * 6u * sizeof(float));
+  EXPECT_LT(held, 20u << 20) << "no fog table or buffers";
+  // Remove the terrain: the next frames do no terrain work and hold nothing.
+  std::vector<Entity> terrains;
+  h.engine->registry().view<Terrain>().each([&](Entity e, Terrain&) { terrains.push_back(e); });
+  for (Entity e : terrains) h.engine->registry().remove<Terrain>(e);
+  frameProfile();
+  auto [without, media2] = frameProfile();
+  EXPECT_EQ(without.find("extract/terrainRefine"), nullptr);
+  EXPECT_EQ(without.counter("terrain/triangles", -1.0), -1.0);
+  EXPECT_EQ(media2, 0u);
+  EXPECT_EQ(h.resources->terrains(), 0u);
+  EXPECT_EQ(h.resources->bytesHeld(), 0u);
+}
+
+}  // namespace
+}  // namespace nimbus

@@ -116,7 +116,9 @@ TEST(CloudLod, PropagatedErrorRefinesEveryParentOfARefinedChild) {
             }
           }
     }
-    if (i == 0) EXPECT_NEAR(lod.kMax(), params.minimumAccuracy / (2.0f * params.minimumAccuracy - 0.5f * std::sqrt(3.0f)), 1e-6f);
+    if (i == 0) {
+      EXPECT_NEAR(lod.kMax(), params.minimumAccuracy / (2.0f * params.minimumAccuracy - 0.5f * std::sqrt(3.0f)), 1e-6f);
+    }
   }
   EXPECT_GT(checked, 10000u);
 }

@@ -67,7 +67,7 @@ Diff relative(const FrameImage& a, const FrameImage& ref) {
 }
 
 void save(const FrameImage& img, const std::string& name) {
-  writePng(test::outputDir("clouds-" + name) / "image.png", img);
+  EXPECT_TRUE(writePng(test::outputDir("clouds-" + name) / "image.png", img).ok());
 }
 
 std::string caseName(CloudTestCase c) { return cloudTestCaseName(c); }
@@ -119,8 +119,8 @@ TEST_P(CloudPaths, ZeroOpacityTestNeverDropsAContributingTetrahedron) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Cases, CloudPaths, ::testing::ValuesIn(allCloudTestCases()), [](const auto& info) {
-  std::string n = cloudTestCaseName(info.param);
+INSTANTIATE_TEST_SUITE_P(Cases, CloudPaths, ::testing::ValuesIn(allCloudTestCases()), [](const auto& param) {
+  std::string n = cloudTestCaseName(param.param);
   for (char& ch : n)
     if (ch == '-') ch = '_';
   return n;

@@ -234,8 +234,12 @@ TEST(Tetrahedra, ClippingKeepsTheVolumeInFrontOfThePlane) {
     int in = 0;
     for (const TetVertex& v : t.v) in += glm::dot(n, v.position) >= d;
     if (in < 4) ++cases[in];
-    if (in == 1) EXPECT_EQ(front.size(), 1u);
-    if (in == 2 || in == 3) EXPECT_EQ(front.size(), 3u);
+    if (in == 1) {
+      EXPECT_EQ(front.size(), 1u);
+    }
+    if (in == 2 || in == 3) {
+      EXPECT_EQ(front.size(), 3u);
+    }
     float vf = 0.0f, vb = 0.0f;
     for (const Tetrahedron& p : front) {
       vf += tetVolume(p);

@@ -366,8 +366,8 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
                                   ProjectionScratch* scratch, ProjectionBlend blend) {
   const bool emissive = blend == ProjectionBlend::Emissive;
   if (emissive) terminationTransmittance = 0.0f;
-  ProjectionScratch local;
-  ProjectionScratch::Impl& store = *(scratch ? scratch : &local)->impl;
+  ProjectionScratch ownScratch;
+  ProjectionScratch::Impl& store = *(scratch ? scratch : &ownScratch)->impl;
   ProjectionStats stats;
   const auto start = std::chrono::steady_clock::now();
   out.reset(view.width, view.height);
@@ -470,12 +470,12 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
         edge(t.p[0], t.p[1], A[2], B[2], C[2]);
         // Attributes as planes a + bx x + by y over the pixel plane.
         const float invArea = 1.0f / area;
-        auto plane = [&](float Attr::*m, float out[3]) {
+        auto plane = [&](float Attr::*m, float coeffs[3]) {
           const float v0 = t.a[0].*m, v1 = t.a[1].*m, v2 = t.a[2].*m;
           // v = w0 v0 + w1 v1 + (1 - w0 - w1) v2 with w_i = e_i / area.
-          out[0] = ((v0 - v2) * C[0] + (v1 - v2) * C[1]) * invArea + v2;
-          out[1] = ((v0 - v2) * A[0] + (v1 - v2) * A[1]) * invArea;
-          out[2] = ((v0 - v2) * B[0] + (v1 - v2) * B[1]) * invArea;
+          coeffs[0] = ((v0 - v2) * C[0] + (v1 - v2) * C[1]) * invArea + v2;
+          coeffs[1] = ((v0 - v2) * A[0] + (v1 - v2) * A[1]) * invArea;
+          coeffs[2] = ((v0 - v2) * B[0] + (v1 - v2) * B[1]) * invArea;
         };
         float Psf[3], Psb[3], Pqf[3], Pkf[3], Pkb[3], Pqb[3];
         plane(&Attr::sf, Psf);

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "nimbus/engine/camera_path.h"
 #include "nimbus/engine/ecs.h"
 #include "nimbus/engine/result.h"
 
@@ -16,6 +17,20 @@ struct BuiltinSceneInfo {
 };
 
 std::vector<BuiltinSceneInfo> builtinScenes();
+
+// Built-in camera paths (`--path builtin:<name>`): parts of a built-in
+// scene's own path, for regression runs and the README's examples.
+struct BuiltinPathInfo {
+  std::string name;
+  std::string scene;  // the built-in scene it belongs to ("default", "terrain", ...)
+  std::string description;
+  double from = 0.0, to = 1.0;  // the part of the scene's path, as fractions of its duration
+};
+std::vector<BuiltinPathInfo> builtinPaths();
+// The path called `name` cut out of `scenePath` (the scene's own path); an
+// error lists the names.
+Result<CameraPathCurve> makeBuiltinPath(const std::string& name, const CameraPathCurve& scenePath);
+const BuiltinPathInfo* findBuiltinPath(const std::string& name);
 
 // The scene called `name` (see builtinScenes()); an error lists the names.
 Result<Registry> makeBuiltinScene(const std::string& name);

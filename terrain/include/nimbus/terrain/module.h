@@ -63,6 +63,8 @@ class TerrainResources {
                Profiler& profiler);
   void beginFrame();
   size_t terrains() const { return states_.size(); }
+  // Memory held: C-LOD arrays, tile meshes, fog tables and buffers (the fog map too).
+  size_t bytesHeld() const;
 
  private:
   std::map<std::string, State> states_;

@@ -117,6 +117,8 @@ class TerrainLod {
   int rootHalf() const { return (terrain_->size() - 1) / 2; }
   // The criterion f of a node for an eye (terrain-local metres).
   float criterion(const vec3& eye, int ci, int cj, int h, const TerrainLodParams& params) const;
+  // Memory held by the per-sample arrays (errors, d2, boxes, weights).
+  size_t bytes() const;
   // Propagation factor K for minimum accuracy C.
   static float propagationFactor(float C);
 

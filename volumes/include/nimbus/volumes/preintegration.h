@@ -142,6 +142,8 @@ class PreintegrationTable3D {
   const PreintegrationTable2D& slice(int l) const { return slices_[size_t(l)]; }
   int lengths() const { return int(slices_.size()); }
   double maxLength() const { return maxLength_; }
+  // Memory held (the slices and the interleaved copy the lookup reads).
+  size_t bytes() const { return 2 * interleaved_.size() * sizeof(PreintegratedSample); }
   // The zero-opacity test of 004 section 4.1: true when no segment with values
   // inside [smin, smax] and any length up to maxLength has tau > 0.
   bool zeroOpacity(float smin, float smax) const;
