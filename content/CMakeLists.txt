@@ -17,6 +17,7 @@ add_nimbus_library(content
     src/noise.cpp
     src/phantoms.cpp
     src/procedural_ground.cpp
+    src/knobs.cpp
     src/terrain_sources.cpp
     src/test_scenes.cpp
     src/volume_loaders.cpp

@@ -8,7 +8,7 @@ if(rev_failed OR NOT nimbus_revision)
 endif()
 string(TOUPPER "${CMAKE_BUILD_TYPE}" build_type_upper)
 add_nimbus_library(perf
-  SOURCES src/run.cpp
+  SOURCES src/accuracy.cpp src/run.cpp
   PUBLIC_DEPS nimbus::engine)
 set(NIMBUS_BUILD_COMPILER "${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}")
 set(NIMBUS_BUILD_FLAGS "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${build_type_upper}} arch=${NIMBUS_ARCH} -ffp-contract=off")

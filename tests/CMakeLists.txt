@@ -91,5 +91,6 @@ nimbus_test(terrain_render_tests LABEL render TIMEOUT 300 SOURCES
 target_link_libraries(terrain_render_tests PRIVATE nimbus::terrain nimbus::volumes)
 
 nimbus_test(perf_unit_tests LABEL unit TIMEOUT 120 SOURCES
-  perf/test_compare.cpp)
-target_link_libraries(perf_unit_tests PRIVATE nimbus::perf)
+  perf/test_compare.cpp
+  perf/test_accuracy.cpp)
+target_link_libraries(perf_unit_tests PRIVATE nimbus::perf nimbus::content nimbus::terrain nimbus::volumes)

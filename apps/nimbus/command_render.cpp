@@ -1,9 +1,15 @@
 #include <filesystem>
 #include <fstream>
+#include <algorithm>
+#include <cmath>
 #include <memory>
 
 #include "commands.h"
+#include <nlohmann/json.hpp>
+
+#include "nimbus/content/knobs.h"
 #include "nimbus/engine/image.h"
+#include "nimbus/perf/accuracy.h"
 #include "nimbus/engine/log.h"
 #include "nimbus/engine/renderer.h"
 #include "progress.h"
@@ -32,7 +38,52 @@ struct RenderOptions {
   float exposure = 1.0f;
   bool stats = false;
   bool quiet = false;
+  double maxError = -1.0;  // < 0: not given
+  std::string accuracyReport = "out/accuracy/accuracy.json";
 };
+
+// --max-error: the fastest configuration on the report's front whose error
+// is within the bound, applied to the scene. Returns the resolution scale.
+Result<float> chooseSettings(const RenderOptions& o, Registry& registry, RenderSettings& settings) {
+  std::ifstream in(o.accuracyReport);
+  if (!in) return Error(o.accuracyReport, "", "cannot open the accuracy report (make one with `nimbus accuracy`)");
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const std::exception& e) {
+    return Error(o.accuracyReport, "", std::string("not valid JSON: ") + e.what());
+  }
+  if (j.value("format", "") != "nimbus-accuracy") return Error(o.accuracyReport, "/format", "not a `nimbus accuracy` report");
+  const std::string scene = o.scene.empty() ? "builtin:default" : o.scene;
+  if (j.value("scene", "") != scene)
+    std::fprintf(stderr, "nimbus: warning: the accuracy report was measured on %s, not %s\n", j.value("scene", "?").c_str(),
+                 scene.c_str());
+  const nlohmann::json* best = nullptr;
+  double bestError = INFINITY;
+  for (const auto& c : j.at("configurations")) {
+    bestError = std::min(bestError, c.at("rmse").get<double>());
+    if (!c.value("front", false) || c.at("rmse").get<double>() > o.maxError) continue;
+    if (!best || c.at("ms").get<double>() < (*best).at("ms").get<double>()) best = &c;
+  }
+  if (!best) {
+    char m[200];
+    std::snprintf(m, sizeof m, "no measured configuration has RMSE <= %g (the most accurate has %g)", o.maxError, bestError);
+    return Error(o.accuracyReport, "", m);
+  }
+  RenderConfig config;
+  config.settings = settings;
+  const std::vector<Knob> knobs = sceneKnobs(registry);
+  for (const auto& [name, value] : best->at("values").items()) {
+    const auto k = std::find_if(knobs.begin(), knobs.end(), [&](const Knob& x) { return x.name == name; });
+    if (k == knobs.end()) return Error(o.accuracyReport, "", "the report sets '" + name + "', which this scene does not have");
+    k->apply(registry, config, value.get<double>());
+  }
+  settings = config.settings;
+  std::fprintf(stderr, "nimbus: --max-error %g: chose '%s' (measured RMSE %.3g, %.1f ms per frame at %dx%d)\n", o.maxError,
+               best->at("label").get<std::string>().c_str(), best->at("rmse").get<double>(), best->at("ms").get<double>(),
+               j.at("size").at(0).get<int>(), j.at("size").at(1).get<int>());
+  return config.resolutionScale;
+}
 
 bool hasImageExtension(const fs::path& p) {
   const std::string e = p.extension().string();
@@ -101,6 +152,14 @@ int runRender(const RenderOptions& o) {
   settings.tileSize = o.tile;
   settings.rayMode = o.rays == "single" ? RayMode::Single : RayMode::Packet;
   settings.shadows = !o.noShadows;
+  float resolutionScale = 1.0f;
+  if (o.maxError >= 0.0) {
+    Result<float> chosen = chooseSettings(o, engine.registry(), settings);
+    if (!chosen) return fail(chosen.error());
+    resolutionScale = *chosen;
+  }
+  const int renderWidth = std::max(1, int(std::lround(width * resolutionScale)));
+  const int renderHeight = std::max(1, int(std::lround(height * resolutionScale)));
   Renderer renderer(settings);
   Profiler profiler;
   FrameImage image;
@@ -120,8 +179,9 @@ int runRender(const RenderOptions& o) {
     profiler.beginFrame(ft.frameIndex, ft.seconds);
     const auto start = std::chrono::steady_clock::now();
     engine.update(ft, profiler);
-    FrameDescription frame = engine.extract(ft, width, height, profiler);
+    FrameDescription frame = engine.extract(ft, renderWidth, renderHeight, profiler);
     Status rendered = renderer.render(frame, image, profiler);
+    if (rendered && (renderWidth != width || renderHeight != height)) image = resampleImage(image, width, height);
     if (!rendered) {
       profiler.endFrame();
       if (multi) progress.finish();
@@ -215,6 +275,11 @@ Command addRenderCommand(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::IsMember({"packet", "single"}));
   sub->add_flag("--no-shadows", o->noShadows, "skip sun shadow rays");
+  sub->add_option("--max-error", o->maxError,
+                  "choose the fastest settings of the accuracy report's front with RMSE <= E (linear HDR; says which)")
+      ->check(CLI::Range(0.0, 1e30));
+  sub->add_option("--accuracy-report", o->accuracyReport, "the `nimbus accuracy` report --max-error reads")
+      ->capture_default_str();
   sub->add_flag("--stats", o->stats, "print median and p95 per system and pass, and what was built");
   sub->add_flag("--quiet,-q", o->quiet, "no progress or summary on stderr");
   return [o, time] {

@@ -14,5 +14,6 @@ Command addRenderCommand(CLI::App& app);
 Command addInfoCommand(CLI::App& app);
 Command addBenchCommand(CLI::App& app);
 Command addCompareCommand(CLI::App& app);
+Command addAccuracyCommand(CLI::App& app);
 
 }  // namespace nimbus::app

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   add(nimbus::app::addInfoCommand);
   add(nimbus::app::addBenchCommand);
   add(nimbus::app::addCompareCommand);
+  add(nimbus::app::addAccuracyCommand);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -107,6 +107,16 @@ expect_stderr "no such built-in path"
 expect_status 0 "info lists built-in paths" -- "$nimbus" info --builtins
 grep -q "fog-descent" "$out/stdout" || fail "info --builtins lacks the built-in paths"
 
+# The accuracy report (smoke mode) and --max-error reading it.
+expect_status 0 "accuracy" -- "$nimbus" accuracy builtin:cloud-outside --frames 1 --repeat 1 --size 48x27 --out "$out/acc"
+for f in accuracy.md accuracy.svg accuracy.json; do [ -s "$out/acc/$f" ] || fail "accuracy did not write $f"; done
+grep -q "## cloud.accuracy" "$out/acc/accuracy.md" || fail "the report lacks the cloud accuracy table"
+grep -q '"front": true' "$out/acc/accuracy.json" || fail "the report has no Pareto front"
+expect_status 0 "render --max-error" -- "$nimbus" render builtin:cloud-outside --max-error 1 --accuracy-report "$out/acc/accuracy.json" --size 16x9 --out "$out/me.png"
+expect_stderr "--max-error 1: chose"
+expect_status 1 "render --max-error too small" -- "$nimbus" render builtin:cloud-outside --max-error 0 --accuracy-report "$out/acc/accuracy.json" --size 16x9 --out "$out/me0.png"
+expect_stderr "no measured configuration has RMSE <= 0"
+
 if [ "$failures" -gt 0 ]; then
   echo "$failures CLI check(s) failed"
   exit 1

@@ -1,0 +1,122 @@
+#include "nimbus/content/knobs.h"
+
+#include <cstdio>
+
+#include "nimbus/terrain/terrain.h"
+#include "nimbus/volumes/cloud.h"
+#include "nimbus/volumes/module.h"
+#include "nimbus/volumes/volume_actor.h"
+
+namespace nimbus {
+
+namespace {
+
+std::string number(double v, const char* unit = "") {
+  char s[48];
+  std::snprintf(s, sizeof s, "%g%s", v, unit);
+  return s;
+}
+
+template <class C, class F>
+void each(Registry& r, F&& f) {
+  r.view<C>().each([&](Entity, C& c) { f(c); });
+}
+
+template <class C>
+bool has(const Registry& r) {
+  return !r.view<C>().empty();
+}
+
+}  // namespace
+
+std::vector<Knob> sceneKnobs(const Registry& scene) {
+  std::vector<Knob> k;
+  if (has<Terrain>(scene)) {
+    k.push_back({"terrain.pixelError", "terrain screen-space error (pixels)", {8, 4, 2, 1, 0.5}, 2,
+                 [](double v) { return number(v, " px"); },
+                 [](Registry& r, RenderConfig&, double v) { each<Terrain>(r, [&](Terrain& t) { t.pixelError = float(v); }); }});
+    k.push_back({"terrain.morphing", "terrain geomorphing", {0, 1}, 1, [](double v) { return v ? "on" : "off"; },
+                 [](Registry& r, RenderConfig&, double v) { each<Terrain>(r, [&](Terrain& t) { t.lod.morphing = v != 0; }); }});
+  }
+  if (has<GroundFog>(scene)) {
+    k.push_back({"fog.render", "fog: sort-free emissive model / sorted pre-integrated projection", {1, 0}, 0,
+                 [](double v) { return v ? "emissive" : "projected"; },
+                 [](Registry& r, RenderConfig&, double v) {
+                   each<GroundFog>(r, [&](GroundFog& f) { f.render = v ? FogRender::Emissive : FogRender::Projected; });
+                 }});
+    k.push_back({"fog.tableLengths", "fog pre-integration table: length steps", {32, 64, 128, 256, 512}, 256,
+                 [](double v) { return number(v); },
+                 [](Registry& r, RenderConfig&, double v) { each<GroundFog>(r, [&](GroundFog& f) { f.tableLengths = int(v); }); }});
+  }
+  if (has<Cloud>(scene)) {
+    k.push_back({"cloud.accuracy", "cloud C-LOD accuracy c", {10, 30, 100, 300}, 100, [](double v) { return number(v); },
+                 [](Registry& r, RenderConfig&, double v) { each<Cloud>(r, [&](Cloud& c) { c.lod.accuracy = float(v); }); }});
+    k.push_back({"cloud.minimumAccuracy", "cloud C-LOD minimum accuracy C", {2, 4, 8}, 2, [](double v) { return number(v); },
+                 [](Registry& r, RenderConfig&, double v) { each<Cloud>(r, [&](Cloud& c) { c.lod.minimumAccuracy = float(v); }); }});
+    k.push_back({"cloud.morphing", "cloud volumetric morphing", {0, 1}, 1, [](double v) { return v ? "on" : "off"; },
+                 [](Registry& r, RenderConfig&, double v) { each<Cloud>(r, [&](Cloud& c) { c.lod.morphing = v != 0; }); }});
+    k.push_back({"cloud.render", "cloud: projected tetrahedra / exact ray-tetrahedron integration", {0, 1}, 0,
+                 [](double v) { return v ? "ray" : "projected"; },
+                 [](Registry& r, RenderConfig&, double v) {
+                   each<Cloud>(r, [&](Cloud& c) { c.render = v ? CloudRenderMode::RayCast : CloudRenderMode::Projected; });
+                 }});
+    k.push_back({"cloud.tableValues", "cloud pre-integration table: light values", {16, 32, 64, 128}, 64,
+                 [](double v) { return number(v); },
+                 [](Registry& r, RenderConfig&, double v) { each<Cloud>(r, [&](Cloud& c) { c.tableValues = int(v); }); }});
+  }
+  if (has<VolumeActor>(scene)) {
+    k.push_back({"volume.step", "volume actor ray step (voxels)", {4, 2, 1, 0.5}, 1, [](double v) { return number(v, " voxel"); },
+                 [](Registry& r, RenderConfig&, double v) { each<VolumeActor>(r, [&](VolumeActor& a) { a.stepVoxels = float(v); }); }});
+    k.push_back({"volume.classification", "volume actor: fast table / post-classified / exact table", {1, 2, 0}, 0,
+                 [](double v) { return v == 1 ? "fast table" : v == 2 ? "post-classified" : "exact table"; },
+                 [](Registry& r, RenderConfig&, double v) {
+                   each<VolumeActor>(r, [&](VolumeActor& a) {
+                     a.classification = v == 1 ? Classification::PreintegratedFast
+                                        : v == 2 ? Classification::PostClassified
+                                                 : Classification::PreintegratedExact;
+                   });
+                 }});
+    k.push_back({"volume.tableResolution", "volume actor pre-integration table nodes", {32, 64, 128, 256}, 256,
+                 [](double v) { return number(v); },
+                 [](Registry& r, RenderConfig&, double v) { each<VolumeActor>(r, [&](VolumeActor& a) { a.tableResolution = int(v); }); }});
+    k.push_back({"volume.gradient", "volume actor gradient estimator", {0, 1, 2}, 0,
+                 [](double v) { return v == 1 ? "regression 3^3" : v == 2 ? "regression 5^3" : "central differences"; },
+                 [](Registry& r, RenderConfig&, double v) {
+                   each<VolumeActor>(r, [&](VolumeActor& a) {
+                     a.gradient = v == 1 ? GradientEstimator::Regression3
+                                  : v == 2 ? GradientEstimator::Regression5
+                                           : GradientEstimator::CentralDifferences;
+                   });
+                 }});
+  }
+  k.push_back({"resolutionScale", "image resolution scale (rendered small, resampled)", {0.5, 0.75, 1}, 1,
+               [](double v) { return number(v, "x"); },
+               [](Registry&, RenderConfig& c, double v) { c.resolutionScale = float(v); }});
+  return k;
+}
+
+void applyReference(Registry& r, RenderConfig& c) {
+  each<Terrain>(r, [](Terrain& t) { t.pixelError = 0.1f; });
+  each<GroundFog>(r, [](GroundFog& f) {
+    f.render = FogRender::Projected;
+    f.tableValues = 128;
+    f.tableLengths = 1024;
+    f.terminationTransmittance = 0.0f;
+  });
+  each<Cloud>(r, [](Cloud& cl) {
+    cl.render = CloudRenderMode::Reference;
+    cl.tableValues = 128;
+    cl.tableLengths = 256;
+    cl.terminationTransmittance = 0.0f;
+  });
+  r.context<VolumeRenderOptions>().reference = true;
+  c.resolutionScale = 1.0f;
+}
+
+std::string referenceDescription() {
+  return "terrain refined to 0.1 px; fog sorted, 128 x 128 x 1024 table, no early termination; clouds on the "
+         "full-resolution lattice with exact ray integration, 128 x 128 x 256 table; volume actors brute force "
+         "(fine steps, double precision); full image size";
+}
+
+}  // namespace nimbus
