@@ -70,8 +70,9 @@ target_link_libraries(volumes_unit_tests PRIVATE nimbus::volumes)
 nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
   content/test_volume_loaders.cpp
   content/test_volume_scene.cpp
-  content/test_clouds.cpp)
-target_link_libraries(content_unit_tests PRIVATE nimbus::volumes ZLIB::ZLIB OpenVDB::openvdb)
+  content/test_clouds.cpp
+  content/test_absent_effects.cpp)
+target_link_libraries(content_unit_tests PRIVATE nimbus::volumes nimbus::terrain ZLIB::ZLIB OpenVDB::openvdb)
 
 nimbus_test(volume_render_tests LABEL render TIMEOUT 300 SOURCES
   volumes/test_volume_render.cpp)
