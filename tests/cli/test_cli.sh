@@ -104,6 +104,8 @@ expect_status 1 "built-in path of another scene" -- "$nimbus" bench builtin:clou
 expect_stderr "belongs to builtin:terrain"
 expect_status 1 "unknown built-in path" -- "$nimbus" render --path builtin:nowhere --size 8x8 --out "$out/x.png"
 expect_stderr "no such built-in path"
+expect_status 0 "bench along a built-in path" -- "$nimbus" bench builtin:volume-head --path builtin:volume-orbit --frames 2 --runs 1 --warmup 0 --size 24x14 --out "$out/bench/orbit.json"
+grep -q '"name": "builtin:volume-orbit"' "$out/bench/orbit.json" || fail "the run does not name its built-in path"
 expect_status 0 "info lists built-in paths" -- "$nimbus" info --builtins
 grep -q "fog-descent" "$out/stdout" || fail "info --builtins lacks the built-in paths"
 

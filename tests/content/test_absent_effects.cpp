@@ -4,10 +4,13 @@
 // own data.
 #include <gtest/gtest.h>
 
+#include "nimbus/content/phantoms.h"
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/terrain/module.h"
 #include "nimbus/volumes/module.h"
+#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/volume_resources.h"
 #include "test_support.h"
 
@@ -96,6 +99,40 @@ TEST(AbsentEffects, TerrainWithoutFogBuildsNoFogTable) {
   EXPECT_FALSE(ran(f, "update/cloudLod"));
   EXPECT_EQ(w.volumes->entryCount(), 0u);
   EXPECT_EQ(w.terrain->terrains(), 1u);
+}
+
+// Each volume-actor mode builds only what it reads: MIP no pre-integration
+// table and no gradients; an isosurface gradients but no table; DVR a table
+// but no gradients.
+TEST(AbsentEffects, EachVolumeModeBuildsOnlyWhatItReads) {
+  struct Case {
+    VolumeRenderMode mode;
+    bool table, gradients;
+  };
+  for (const Case c : {Case{VolumeRenderMode::Mip, false, false}, Case{VolumeRenderMode::Isosurface, false, true},
+                       Case{VolumeRenderMode::Dvr, true, false}}) {
+    Registry r;
+    const Entity cam = r.create();
+    r.emplace<Transform>(cam, Transform{vec3(0, 0, 2), quat(1, 0, 0, 0), vec3(1)});
+    r.emplace<Camera>(cam);
+    VolumeActor a;
+    a.grid = makeSheppLogan(24);
+    a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("ct-bone").value());
+    a.mode = c.mode;
+    if (c.mode == VolumeRenderMode::Isosurface) a.isosurfaces.push_back(Isosurface{0.5f, vec3(0.9f), 1.0f});
+    r.emplace<VolumeActor>(r.create(), a);
+    World w = world(std::move(r));
+    const FrameProfile f = w.frame();
+    bool table = false, gradients = false;
+    for (const std::string& b : f.builds) {
+      table = table || b.find("pre-integration table") != std::string::npos;
+      gradients = gradients || b.find("gradients") != std::string::npos;
+    }
+    EXPECT_EQ(table, c.table) << int(c.mode);
+    EXPECT_EQ(gradients, c.gradients) << int(c.mode);
+    EXPECT_EQ(w.terrain->terrains(), 0u);
+    EXPECT_FALSE(ran(f, "update/cloudLod"));
+  }
 }
 
 }  // namespace
