@@ -43,11 +43,6 @@ struct Config {
   bool front = false;
 };
 
-int fail(const Error& e) {
-  for (const Diagnostic& d : e.diagnostics()) std::fprintf(stderr, "nimbus: error: %s\n", d.format().c_str());
-  return 1;
-}
-
 // Renders the frames with `config`; returns the median frame time and the images at full size.
 double renderFrames(Engine& engine, const RenderConfig& config, const std::vector<double>& times, int width, int height,
                     int repeat, std::vector<FrameImage>& images, Status& status) {
@@ -244,8 +239,8 @@ int runAccuracy(const AccuracyOptions& o) {
                                    {"psnr", std::isfinite(c.error.psnr) ? c.error.psnr : 999.0}, {"ssim", c.error.ssim},
                                    {"front", c.front}});
   }
-  std::ofstream(dir / "accuracy.json") << j.dump(1) << "\n";
-  std::ofstream(dir / "accuracy.svg") << plotSvg(configs, front);
+  if (Status w = writeText(dir / "accuracy.json", j.dump(1) + "\n"); !w) return fail(w.error());
+  if (Status w = writeText(dir / "accuracy.svg", plotSvg(configs, front)); !w) return fail(w.error());
   std::ostringstream md;
   const Config& def = configs.front();
   md << "# Accuracy against time: " << sceneName << "\n\n"
@@ -287,7 +282,7 @@ int runAccuracy(const AccuracyOptions& o) {
   for (size_t n = 0; n < front.size(); ++n) md << (n ? "; " : "") << configs[front[n]].label;
   md << ".\n\n`nimbus render --max-error E --accuracy-report " << (dir / "accuracy.json").string()
      << "` picks the fastest configuration on the front with RMSE <= E.\n";
-  std::ofstream(dir / "accuracy.md") << md.str();
+  if (Status w = writeText(dir / "accuracy.md", md.str()); !w) return fail(w.error());
   if (!o.quiet)
     std::fprintf(stderr, "nimbus: wrote %s, accuracy.svg and accuracy.json\n", (dir / "accuracy.md").string().c_str());
   return 0;

@@ -90,19 +90,6 @@ bool hasImageExtension(const fs::path& p) {
   return e == ".png" || e == ".exr" || e == ".PNG" || e == ".EXR";
 }
 
-Status writeText(const fs::path& file, const std::string& text) {
-  std::ofstream out(file, std::ios::binary);
-  if (!out) return Error(file.string(), "", "cannot open for writing");
-  out << text;
-  if (!out) return Error(file.string(), "", "write failed");
-  return Ok{};
-}
-
-int fail(const Error& e) {
-  for (const Diagnostic& d : e.diagnostics()) std::fprintf(stderr, "nimbus: error: %s\n", d.format().c_str());
-  return 1;
-}
-
 int runRender(const RenderOptions& o) {
   int width = 0, height = 0;
   if (!parseSize(o.size, width, height)) {

@@ -1,5 +1,8 @@
 #include "scene_loading.h"
 
+#include <cstdio>
+#include <fstream>
+
 #include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/engine/components.h"
@@ -7,6 +10,19 @@
 namespace nimbus::app {
 
 const SceneSchema& sceneSchema() { return fullSceneSchema(); }
+
+int fail(const Error& e) {
+  for (const Diagnostic& d : e.diagnostics()) std::fprintf(stderr, "nimbus: error: %s\n", d.format().c_str());
+  return 1;
+}
+
+Status writeText(const std::filesystem::path& file, const std::string& text) {
+  std::ofstream out(file, std::ios::binary);
+  if (!out) return Error(file.string(), "", "cannot open for writing");
+  out << text;
+  if (!out) return Error(file.string(), "", "write failed");
+  return Ok{};
+}
 
 Result<LoadedScene> loadSceneArgument(const std::string& argument) {
   LoadedScene out;

@@ -3,6 +3,7 @@
 // default scene) into an Engine with every subsystem's systems.
 #pragma once
 
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -22,6 +23,11 @@ Result<LoadedScene> loadSceneArgument(const std::string& argument);
 
 // "1280x720" -> (1280, 720); false for anything else (sizes up to 16384).
 bool parseSize(const std::string& text, int& width, int& height);
+
+// Prints every diagnostic of `e` as "nimbus: error: ..." and returns 1.
+int fail(const Error& e);
+// Writes `text` to `file` (errors name the file).
+Status writeText(const std::filesystem::path& file, const std::string& text);
 
 // Replaces the camera path of the active camera with the one in `file`, or
 // with a built-in path ("builtin:<name>", which must belong to the scene
