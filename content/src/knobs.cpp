@@ -44,7 +44,7 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
                  [](Registry& r, RenderConfig&, double v) {
                    each<GroundFog>(r, [&](GroundFog& f) { f.render = v ? FogRender::Emissive : FogRender::Projected; });
                  }});
-    k.push_back({"fog.tableLengths", "fog pre-integration table: length steps", {32, 64, 128, 256, 512}, 256,
+    k.push_back({"fog.tableLengths", "fog pre-integration table: length steps", {16, 32, 64, 128, 256}, 64,
                  [](double v) { return number(v); },
                  [](Registry& r, RenderConfig&, double v) { each<GroundFog>(r, [&](GroundFog& f) { f.tableLengths = int(v); }); }});
   }

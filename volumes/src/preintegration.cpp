@@ -202,9 +202,16 @@ PreintegrationTable3D PreintegrationTable3D::build(const TransferFunction& tf, c
   t.minValueF_ = first.minValueF_;
   t.interleaved_.resize(size_t(n) * size_t(n) * size_t(lengths));
   for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j)
-      for (int l = 0; l < lengths; ++l)
-        t.interleaved_[(size_t(i) * size_t(n) + size_t(j)) * size_t(lengths) + size_t(l)] = t.slices_[size_t(l)].entry(i, j);
+    for (int j = 0; j < n; ++j) {
+      PreintegratedSample* row = &t.interleaved_[(size_t(i) * size_t(n) + size_t(j)) * size_t(lengths)];
+      for (int l = 0; l < lengths; ++l) {
+        PreintegratedSample e = t.slices_[size_t(l)].entry(i, j);
+        const double opacity = -std::expm1(-double(e.opticalDepth));
+        e.color = opacity > 1e-12 ? vec3(dvec3(e.color) / opacity) : vec3(0.0f);
+        row[l] = e;
+      }
+      row[0].color = row[1].color;  // the empty segment: the limit of short ones
+    }
   return t;
 }
 

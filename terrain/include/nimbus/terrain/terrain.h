@@ -66,7 +66,7 @@ struct GroundFog {
   FogProfile profile = FogProfile::Linear;
   FogRender render = FogRender::Projected;
   int tableValues = 64;
-  int tableLengths = 256;
+  int tableLengths = 64;  // enough: the lookup interpolates colour per unit opacity (preintegration.h)
   float terminationTransmittance = 1.0f / 512.0f;  // projected mode only
 };
 

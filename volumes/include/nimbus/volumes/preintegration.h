@@ -26,6 +26,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -114,7 +115,14 @@ class PreintegrationTable3D {
   static PreintegrationTable3D build(const TransferFunction& tf, const PreintegrationParams& params, int lengths,
                                      double maxLength);
   // Trilinear lookup; values are clamped to the table, lengths to [0, maxLength].
-  // Inline, in float: it runs once per projected fragment.
+  // Inline, in float: it runs once per projected fragment. The optical depth
+  // is interpolated as is (it is linear in the length, so exact along that
+  // axis); the colour is interpolated as colour per unit opacity,
+  // C / (1 - exp(-tau)), which varies slowly with the length (it is constant
+  // for a TF of one colour), and multiplied back by the exact opacity: a
+  // coarse length axis then costs little (linear interpolation of C itself
+  // was 2x the error at 256 steps over the terrain's fog lengths).
+  // slice() still gives the plain tables.
   PreintegratedSample lookup(float sf, float sb, float length) const {
     const int L = int(slices_.size());
     const float maxIndex = float(n_ - 1);
@@ -131,12 +139,13 @@ class PreintegrationTable3D {
     const float w00 = (1.0f - fx) * (1.0f - fy), w01 = (1.0f - fx) * fy, w10 = fx * (1.0f - fy), w11 = fx * fy;
     const float a = 1.0f - fz, b = fz;
     PreintegratedSample out;
-    out.color = w00 * (a * p00[0].color + b * p00[1].color) + w01 * (a * p01[0].color + b * p01[1].color) +
-                w10 * (a * p10[0].color + b * p10[1].color) + w11 * (a * p11[0].color + b * p11[1].color);
+    const vec3 perOpacity = w00 * (a * p00[0].color + b * p00[1].color) + w01 * (a * p01[0].color + b * p01[1].color) +
+                            w10 * (a * p10[0].color + b * p10[1].color) + w11 * (a * p11[0].color + b * p11[1].color);
     out.opticalDepth = w00 * (a * p00[0].opticalDepth + b * p00[1].opticalDepth) +
                        w01 * (a * p01[0].opticalDepth + b * p01[1].opticalDepth) +
                        w10 * (a * p10[0].opticalDepth + b * p10[1].opticalDepth) +
                        w11 * (a * p11[0].opticalDepth + b * p11[1].opticalDepth);
+    out.color = perOpacity * -std::expm1(-out.opticalDepth);
     return out;
   }
   const PreintegrationTable2D& slice(int l) const { return slices_[size_t(l)]; }
@@ -151,7 +160,7 @@ class PreintegrationTable3D {
  private:
   std::vector<PreintegrationTable2D> slices_;
   double maxLength_ = 0.0;
-  std::vector<PreintegratedSample> interleaved_;  // [sf][sb][length], length fastest
+  std::vector<PreintegratedSample> interleaved_;  // [sf][sb][length], length fastest; colour per unit opacity
   int n_ = 0;
   float lengthScale_ = 0.0f, invStepF_ = 0.0f, minValueF_ = 0.0f;
 };
