@@ -536,26 +536,29 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
                 f.l = ts - f.t;
               }
             }
-            const PreintegratedSample s = table.lookup(f.sf, f.sb, f.l * std::max(0.0f, 0.5f * (f.kf + f.kb)));
+            vec3 perOpacity;
+            const float tau = table.lookupPerOpacity(f.sf, f.sb, f.l * std::max(0.0f, 0.5f * (f.kf + f.kb)), perOpacity);
             if (emissive) {
               // Optical depth and depth-weighted colour: sums, so the order does not matter.
-              if (s.opticalDepth > 0.0f) {
-                const float a = -std::expm1(-s.opticalDepth);
-                out.color[pixel] += s.color * (s.opticalDepth / a);
-                out.opticalDepth[pixel] += s.opticalDepth;
+              if (tau > 0.0f) {
+                out.color[pixel] += perOpacity * tau;
+                out.opticalDepth[pixel] += tau;
                 out.tNear[pixel] = std::min(out.tNear[pixel], f.t);
                 out.tFar[pixel] = std::max(out.tFar[pixel], f.t + f.l);
               }
               ++local;
               continue;
             }
-            // Front to back: the new fragment is behind what is there.
-            out.color[pixel] += T * s.color;
-            out.opticalDepth[pixel] += s.opticalDepth;
-            const float Tn = T * std::exp(-s.opticalDepth);
+            // Front to back: the new fragment is behind what is there. One
+            // exp serves the opacity and the transmittance.
+            const float e = std::exp(-tau);
+            const float opacity = tau < 1e-3f ? tau * (1.0f - 0.5f * tau) : 1.0f - e;
+            out.color[pixel] += T * opacity * perOpacity;
+            out.opticalDepth[pixel] += tau;
+            const float Tn = T * e;
             out.transmittance[pixel] = Tn;
             if (Tn < cut) --open;
-            if (s.opticalDepth > 0.0f) {  // the range of what absorbs
+            if (tau > 0.0f) {  // the range of what absorbs
               out.tNear[pixel] = std::min(out.tNear[pixel], f.t);
               out.tFar[pixel] = std::max(out.tFar[pixel], f.t + f.l);
             }

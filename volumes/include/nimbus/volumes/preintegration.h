@@ -123,7 +123,10 @@ class PreintegrationTable3D {
   // coarse length axis then costs little (linear interpolation of C itself
   // was 2x the error at 256 steps over the terrain's fog lengths).
   // slice() still gives the plain tables.
-  PreintegratedSample lookup(float sf, float sb, float length) const {
+  // The optical depth of the segment, and its colour per unit opacity in
+  // `perOpacity` (colour = perOpacity x (1 - exp(-tau))): for callers that
+  // need exp(-tau) anyway (compositing) and so compute it once.
+  float lookupPerOpacity(float sf, float sb, float length, vec3& perOpacity) const {
     const int L = int(slices_.size());
     const float maxIndex = float(n_ - 1);
     const float x = std::clamp((sf - minValueF_) * invStepF_, 0.0f, maxIndex);
@@ -138,13 +141,17 @@ class PreintegrationTable3D {
     const PreintegratedSample* p11 = p10 + stride;
     const float w00 = (1.0f - fx) * (1.0f - fy), w01 = (1.0f - fx) * fy, w10 = fx * (1.0f - fy), w11 = fx * fy;
     const float a = 1.0f - fz, b = fz;
-    PreintegratedSample out;
-    const vec3 perOpacity = w00 * (a * p00[0].color + b * p00[1].color) + w01 * (a * p01[0].color + b * p01[1].color) +
+    perOpacity = w00 * (a * p00[0].color + b * p00[1].color) + w01 * (a * p01[0].color + b * p01[1].color) +
                             w10 * (a * p10[0].color + b * p10[1].color) + w11 * (a * p11[0].color + b * p11[1].color);
-    out.opticalDepth = w00 * (a * p00[0].opticalDepth + b * p00[1].opticalDepth) +
+    return w00 * (a * p00[0].opticalDepth + b * p00[1].opticalDepth) +
                        w01 * (a * p01[0].opticalDepth + b * p01[1].opticalDepth) +
                        w10 * (a * p10[0].opticalDepth + b * p10[1].opticalDepth) +
                        w11 * (a * p11[0].opticalDepth + b * p11[1].opticalDepth);
+  }
+  PreintegratedSample lookup(float sf, float sb, float length) const {
+    PreintegratedSample out;
+    vec3 perOpacity;
+    out.opticalDepth = lookupPerOpacity(sf, sb, length, perOpacity);
     out.color = perOpacity * -std::expm1(-out.opticalDepth);
     return out;
   }
