@@ -45,7 +45,7 @@ struct Terrain {
   // vertical resolution at the image centre); converted into Roettger's c.
   float pixelError = 2.0f;
   TerrainLodParams lod;  // accuracy is derived from pixelError every frame
-  int tileSize = 64;     // cells per Embree tile (power of two)
+  int tileSize = 256;    // cells per Embree tile (power of two; 256 measured fastest, docs/terrain.md)
   TerrainMaterial material;
 };
 
