@@ -15,6 +15,7 @@ add_nimbus_library(content
     src/cloud_vdb.cpp
     src/engine_setup.cpp
     src/noise.cpp
+    src/path_check.cpp
     src/phantoms.cpp
     src/procedural_ground.cpp
     src/knobs.cpp

@@ -3,6 +3,7 @@
 
 #include <cstdio>
 
+#include "nimbus/content/path_check.h"
 #include "nimbus/editor/viewer.h"
 #include "scene_loading.h"
 
@@ -30,5 +31,9 @@ int main(int argc, char** argv) {
     return 1;
   }
   options.title = "nimbus - " + loaded->label;
+  if (const nimbus::CameraPathCurve* path = nimbus::activeCameraPath(loaded->engine->registry())) {
+    options.warnings = nimbus::app::pathObstructionLines(*loaded->engine, nimbus::pathFrameTimes(*path, 30.0));
+    nimbus::app::warnPathObstructions(*loaded->engine, nimbus::pathFrameTimes(*path, 30.0), "nimbus-editor");
+  }
   return nimbus::runViewer(*loaded->engine, options);
 }

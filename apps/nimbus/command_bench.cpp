@@ -58,6 +58,7 @@ int runBench(const BenchOptions& o) {
   const double t0 = engine.pathStart(), t1 = engine.pathEnd();
   std::vector<double> times;
   for (int i = 0; i < o.frames; ++i) times.push_back(o.frames > 1 ? t0 + (t1 - t0) * double(i) / double(o.frames - 1) : t0);
+  warnPathObstructions(engine, times);
 
   RenderSettings settings;
   settings.threads = o.threads;

@@ -2,6 +2,7 @@
 
 #include "commands.h"
 #include "nimbus/content/builtin_scenes.h"
+#include "nimbus/content/path_check.h"
 #include "nimbus/engine/components.h"
 #include "scene_loading.h"
 
@@ -13,6 +14,10 @@ struct InfoOptions {
   std::string scene;
   bool builtins = false;
   bool schema = false;
+  std::string path;
+  bool checkPath = false;
+  double fps = 30.0;
+  float clearance = 0.0f;
 };
 
 int runInfo(const InfoOptions& o) {
@@ -31,10 +36,9 @@ int runInfo(const InfoOptions& o) {
     return 0;
   }
   Result<LoadedScene> scene = loadSceneArgument(o.scene);
-  if (!scene) {
-    for (const Diagnostic& d : scene.error().diagnostics()) std::fprintf(stderr, "nimbus: error: %s\n", d.format().c_str());
-    return 1;
-  }
+  if (!scene) return fail(scene.error());
+  if (!o.path.empty())
+    if (Status s = applyCameraPath(*scene->engine, o.path, o.scene); !s) return fail(s.error());
   const Engine& engine = *scene->engine;
   const Registry& r = engine.registry();
   std::printf("scene: %s\n", scene->label.c_str());
@@ -73,6 +77,18 @@ int runInfo(const InfoOptions& o) {
               frame.media.size(), frame.hasCamera ? "yes" : "MISSING", frame.sun.present ? "yes" : "no");
   if (engine.pathEnd() > engine.pathStart())
     std::printf("camera path: %.2f s to %.2f s\n", engine.pathStart(), engine.pathEnd());
+  if (o.checkPath) {
+    const CameraPathCurve* curve = activeCameraPath(r);
+    if (!curve) {
+      std::printf("camera path: none (the active camera has no path)\n");
+    } else {
+      const std::vector<double> times = pathFrameTimes(*curve, o.fps);
+      const std::vector<std::string> lines = pathObstructionLines(engine, times, o.clearance);
+      std::printf("camera path check (%zu frames at %g fps, %g m clearance, against every terrain and mesh): %s\n",
+                  times.size(), o.fps, double(o.clearance), lines.empty() ? "clear" : "the camera goes into the ground");
+      for (const std::string& l : lines) std::printf("  %s\n", l.c_str());
+    }
+  }
   return 0;
 }
 
@@ -84,7 +100,18 @@ Command addInfoCommand(CLI::App& app) {
   sub->add_option("scene", o->scene, "scene file or builtin:<name> (default: the built-in default scene)");
   sub->add_flag("--builtins", o->builtins, "list the built-in scenes and camera paths");
   sub->add_flag("--schema", o->schema, "list the scene-file components");
-  return [o] { return runInfo(*o); };
+  CLI::Option* path = sub->add_option("--path", o->path,
+                                      "check this camera path (a file, builtin:<name>, or 'scene' for the scene's own): "
+                                      "list the times where the camera is under a terrain or inside a mesh");
+  sub->add_option("--fps", o->fps, "frame rate at which --path is sampled")->capture_default_str()->check(CLI::Range(0.01, 10000.0));
+  sub->add_option("--clearance", o->clearance, "with --path: closer than this many metres above a surface counts as under it")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0f, 1e5f));
+  return [o, path] {
+    o->checkPath = path->count() > 0;
+    if (o->path == "scene") o->path.clear();
+    return runInfo(*o);
+  };
 }
 
 }  // namespace nimbus::app

@@ -115,6 +115,7 @@ int runRender(const RenderOptions& o) {
     times.push_back(t0);
   }
   const bool multi = times.size() > 1;
+  warnPathObstructions(engine, times);
 
   // Where the images go.
   fs::path outDir, single;

@@ -5,6 +5,7 @@
 
 #include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
+#include "nimbus/content/path_check.h"
 #include "nimbus/engine/components.h"
 
 namespace nimbus::app {
@@ -80,8 +81,28 @@ Status applyCameraPath(Engine& engine, const std::string& file, const std::strin
     curve = loadCameraPath(file);
   }
   if (!curve) return curve.error();
+  if (curve->clampAboveTerrain()) curve = clampPathAboveTerrain(r, *curve, *curve->clampAboveTerrain());
   r.emplace<CameraPath>(camera, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
   return Ok{};
+}
+
+std::vector<std::string> pathObstructionLines(const Engine& engine, const std::vector<double>& times,
+                                              float clearance) {
+  std::vector<std::string> lines;
+  Entity camera;
+  const CameraPathCurve* path = activeCameraPath(engine.registry(), &camera);
+  if (!path) return lines;
+  for (const PathObstruction& o : findPathObstructions(engine.registry(), *path, times, clearance, camera))
+    lines.push_back(describe(o));
+  return lines;
+}
+
+void warnPathObstructions(const Engine& engine, const std::vector<double>& times, const char* program) {
+  const std::vector<std::string> lines = pathObstructionLines(engine, times);
+  for (const std::string& l : lines) std::fprintf(stderr, "%s: warning: %s\n", program, l.c_str());
+  if (!lines.empty())
+    std::fprintf(stderr, "%s: warning: such frames show only the solid's colour (camera/insideSolid in the timings)\n",
+                 program);
 }
 
 }  // namespace nimbus::app

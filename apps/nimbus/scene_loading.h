@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/scene_file.h"
@@ -33,5 +34,13 @@ Status writeText(const std::filesystem::path& file, const std::string& text);
 // with a built-in path ("builtin:<name>", which must belong to the scene
 // given as `sceneArgument`, the command's scene argument).
 Status applyCameraPath(Engine& engine, const std::string& file, const std::string& sceneArgument);
+
+// Where the active camera's path, at `times`, is under a terrain or inside a
+// mesh (content/path_check.h), or less than `clearance` metres above one,
+// one line each; empty when it stays clear or the camera has no path.
+std::vector<std::string> pathObstructionLines(const Engine& engine, const std::vector<double>& times,
+                                              float clearance = 0.0f);
+// Prints those lines once as "<program>: warning: ..." on stderr.
+void warnPathObstructions(const Engine& engine, const std::vector<double>& times, const char* program = "nimbus");
 
 }  // namespace nimbus::app

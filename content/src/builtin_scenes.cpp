@@ -8,6 +8,7 @@
 #include "nimbus/content/phantoms.h"
 #include "nimbus/content/procedural_ground.h"
 #include "nimbus/content/volume_loaders.h"
+#include "nimbus/content/path_check.h"
 #include "nimbus/content/terrain_sources.h"
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
@@ -247,7 +248,11 @@ Registry makeDefaultScene() {
                                   vec3(valley.x, fogTop - 40.0f, valley.z - 2000.0f)});
     Result<CameraPathCurve> curve = CameraPathCurve::create(std::move(keys), "default scene");
     NIMBUS_CHECK_MSG(curve.ok(), curve.error().format());
-    r.emplace<CameraPath>(e, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
+    // The keys are placed by eye; the mountains between them are not. The
+    // orbit of the level (to 12 s) flies low over the rolling ground, which
+    // covers the terrain's plateau; the flight after it keeps its clearance.
+    r.emplace<CameraPath>(
+        e, CameraPath{std::make_shared<CameraPathCurve>(clampPathAboveTerrain(r, *curve, kPathClearance, 12.0))});
     const CameraPose start = r.get<CameraPath>(e).curve->evaluate(0.0);
     r.emplace<Transform>(e, Transform{start.position, start.rotation, vec3(1.0f)});
   }

@@ -1,6 +1,7 @@
 #include "nimbus/content/engine_setup.h"
 
 #include "nimbus/content/clouds.h"
+#include "nimbus/content/path_check.h"
 #include "nimbus/content/terrain_sources.h"
 #include "nimbus/content/volume_loaders.h"
 #include "nimbus/terrain/module.h"
@@ -9,6 +10,7 @@
 namespace nimbus {
 
 std::unique_ptr<Engine> createEngine(Registry registry) {
+  clampCameraPathsAboveTerrain(registry);
   auto engine = std::make_unique<Engine>(std::move(registry));
   registerTerrainSystems(*engine);
   registerVolumesSystems(*engine);

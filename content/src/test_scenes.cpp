@@ -1,6 +1,7 @@
 #include "nimbus/content/test_scenes.h"
 
 #include "nimbus/content/clouds.h"
+#include "nimbus/content/path_check.h"
 #include "nimbus/content/procedural_ground.h"
 #include "nimbus/content/terrain_sources.h"
 #include "nimbus/terrain/terrain.h"
@@ -292,6 +293,8 @@ TerrainTestScene makeTerrainFlythroughScene(int size, double seconds) {
        valley + 2500.0f * dir + vec3(0.0f, fogTop - 40.0f - valley.y, 0.0f)}};
   auto curve = CameraPathCurve::create(std::move(keys), "terrain flythrough");
   NIMBUS_CHECK_MSG(curve.ok(), curve.error().format());
+  // The keys are placed by eye; the ground between them is not.
+  curve = clampPathAboveTerrain(r, *curve, kPathClearance);
   s.camera = r.create();
   r.emplace<Name>(s.camera, Name{"camera"});
   Camera cam;

@@ -132,6 +132,10 @@ int runViewer(Engine& engine, const ViewerOptions& options) {
     ImGui::SliderFloat("speed", &pending.speed, 0.05f, 4.0f);
     ImGui::SliderFloat("resolution scale", &pending.renderScale, 0.1f, 1.0f);
     ImGui::Checkbox("sun shadows", &pending.shadows);
+    for (const std::string& warning : options.warnings)
+      ImGui::TextColored(ImVec4(1.0f, 0.75f, 0.2f, 1.0f), "warning: %s", warning.c_str());
+    if (frame.insideSolid.present)
+      ImGui::TextColored(ImVec4(1.0f, 0.4f, 0.3f, 1.0f), "camera inside %s: showing its colour", frame.insideSolid.what.c_str());
     if (ImGui::BeginTable("passes", 2, ImGuiTableFlags_RowBg | ImGuiTableFlags_Borders)) {
       for (const ProfileEntry& e : profiler.lastFrame()->entries) {
         ImGui::TableNextRow();

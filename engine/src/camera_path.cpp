@@ -199,6 +199,8 @@ std::optional<CameraPathCurve> readCameraPath(JsonObjectReader& object) {
     keys.push_back(key);
   });
   if (object.has("keyframes") && keys.empty() && diag.count() == errorsBefore) object.error("keyframes", "needs at least one keyframe");
+  std::optional<float> clamp;
+  if (object.has("clampAboveTerrain")) clamp = float(object.numberInRange("clampAboveTerrain", 0.0, 0.0, 1e5));
   object.finish();
   if (diag.count() != errorsBefore) return std::nullopt;
   Result<CameraPathCurve> curve = CameraPathCurve::create(std::move(keys), diag.file());
@@ -206,6 +208,7 @@ std::optional<CameraPathCurve> readCameraPath(JsonObjectReader& object) {
     for (const Diagnostic& d : curve.error().diagnostics()) diag.error(object.pointer("keyframes"), d.where + ": " + d.message);
     return std::nullopt;
   }
+  curve->setClampAboveTerrain(clamp);
   return std::move(curve).value();
 }
 
@@ -239,6 +242,7 @@ std::string cameraPathToJson(const CameraPathCurve& curve) {
   root["format"] = "nimbus-camera-path";
   root["version"] = 1;
   root["keyframes"] = keys;
+  if (curve.clampAboveTerrain()) root["clampAboveTerrain"] = *curve.clampAboveTerrain();
   return root.dump(2) + "\n";
 }
 

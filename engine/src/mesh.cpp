@@ -65,4 +65,44 @@ const Material& defaultMaterial() {
   return m;
 }
 
+bool meshContainsPoint(const MeshAsset& asset, const mat4& assetToWorld, const vec3& p) {
+  // The upward ray from p crosses a triangle when p's (x, z) lies inside the
+  // triangle's (x, z) projection and the triangle is above p there. Edges
+  // shared by two triangles are owned by one of them (half-open rule on the
+  // edge functions' signs), so a ray through an edge counts once.
+  auto edge = [](const vec2& a, const vec2& b, const vec2& q) {
+    return double(b.x - a.x) * double(q.y - a.y) - double(b.y - a.y) * double(q.x - a.x);
+  };
+  auto owns = [](double e, const vec2& a, const vec2& b) {
+    if (e != 0.0) return e > 0.0;
+    return b.y > a.y || (b.y == a.y && b.x < a.x);  // top-left style tie break
+  };
+  const vec2 q(p.x, p.z);
+  int crossings = 0;
+  for (const MeshInstance& inst : asset.instances) {
+    const TriangleMesh& m = asset.meshes[inst.mesh];
+    const mat4 toWorld = assetToWorld * inst.transform;
+    const Aabb box = transformAabb(toWorld, m.bounds());
+    if (box.empty() || p.x < box.min.x || p.x > box.max.x || p.z < box.min.z || p.z > box.max.z || p.y > box.max.y)
+      continue;
+    for (size_t t = 0; t + 2 < m.indices.size(); t += 3) {
+      vec3 w[3];
+      for (int k = 0; k < 3; ++k) w[k] = vec3(toWorld * vec4(m.positions[m.indices[t + size_t(k)]], 1.0f));
+      vec2 a(w[0].x, w[0].z), b(w[1].x, w[1].z), c(w[2].x, w[2].z);
+      double area = edge(a, b, c);
+      if (area == 0.0) continue;  // vertical or degenerate: the ray grazes it
+      if (area < 0.0) {
+        std::swap(b, c);
+        std::swap(w[1], w[2]);
+        area = -area;
+      }
+      const double e0 = edge(b, c, q), e1 = edge(c, a, q), e2 = edge(a, b, q);
+      if (!owns(e0, b, c) || !owns(e1, c, a) || !owns(e2, a, b)) continue;
+      const double y = (e0 * w[0].y + e1 * w[1].y + e2 * w[2].y) / area;
+      if (y > double(p.y)) ++crossings;
+    }
+  }
+  return (crossings & 1) != 0;
+}
+
 }  // namespace nimbus

@@ -450,6 +450,18 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   if (cam.width <= 0 || cam.height <= 0) return Error("", "", "image size must be positive");
   const auto renderStart = Clock::now();
   image.resize(cam.width, cam.height);
+  profiler.counter("camera/insideSolid", frame.insideSolid.present ? 1.0 : 0.0);
+  if (frame.insideSolid.present) {
+    // Every ray starts inside the solid: nothing else can be seen.
+    const vec3 up(0.0f, 1.0f, 0.0f);
+    vec3 irradiance = frame.sky.irradiance(up);
+    if (frame.sun.present) irradiance += frame.sun.irradiance * std::max(0.0f, frame.sun.directionToSun.y);
+    const vec3 radiance = glm::clamp(frame.insideSolid.albedo, vec3(0.0f), vec3(1.0f)) * irradiance * (1.0f / kPi);
+    std::fill(image.color.begin(), image.color.end(), radiance);
+    std::fill(image.depth.begin(), image.depth.end(), cam.nearPlane);
+    profiler.record("render", msSince(renderStart));
+    return Ok{};
+  }
 
   {
     Profiler::Scope scope(profiler, "render/surfaces/commit");

@@ -187,6 +187,8 @@ void parseCameraPathComponent(JsonObjectReader& r, Registry& reg, Entity e, cons
   std::optional<CameraPathCurve> curve;
   if (r.has("file")) {
     const std::optional<std::string> file = r.string("file");
+    std::optional<float> clamp;
+    if (r.has("clampAboveTerrain")) clamp = float(r.numberInRange("clampAboveTerrain", 0.0, 0.0, 1e5));
     r.finish();
     if (!file) return;
     Result<CameraPathCurve> loaded = loadCameraPath(ctx.resolve(*file));
@@ -195,6 +197,7 @@ void parseCameraPathComponent(JsonObjectReader& r, Registry& reg, Entity e, cons
       return;
     }
     curve = std::move(loaded).value();
+    if (clamp) curve->setClampAboveTerrain(clamp);
   } else {
     curve = readCameraPath(r);  // consumes keyframes and reports unknown keys
   }
@@ -218,7 +221,7 @@ void registerEngineComponents(SceneSchema& schema) {
              parseSun);
   schema.add("sky", "analytic sky: zenithColor, horizonColor, groundColor, intensity, sunGlow", parseSky);
   schema.add("mesh", "surface mesh: gltf (file) | primitive (box, sphere, plane) with color, checker", parseMesh);
-  schema.add("cameraPath", "camera path: file | keyframes", parseCameraPathComponent);
+  schema.add("cameraPath", "camera path: file | keyframes, clampAboveTerrain (metres)", parseCameraPathComponent);
   schema.add("homogeneousMedium", "box of constant extinction: sigmaT (per metre), emission (per metre)",
              parseHomogeneousMedium);
 }
@@ -251,6 +254,11 @@ Result<Registry> parseScene(const std::string& text, const std::string& fileName
       if (!entity.has(key)) continue;
       std::optional<JsonObjectReader> component = entity.object(key);
       (*schema.find(key))(*component, registry, e, ctx);
+    }
+    // A camera path supplies its entity's transform: no dummy one is needed.
+    if (const CameraPath* p = registry.tryGet<CameraPath>(e); p && p->curve && !registry.tryGet<Transform>(e)) {
+      const CameraPose start = p->curve->evaluate(p->curve->startTime());
+      registry.emplace<Transform>(e, Transform{start.position, start.rotation, vec3(1.0f)});
     }
     entity.finish();  // anything left is not a component we know
   });

@@ -195,6 +195,14 @@ float pixelAccuracy(float pixelError, float minimumAccuracy, int imageHeight, fl
   return focal / (pixelError * (C - 0.5f * std::sqrt(2.0f)));
 }
 
+std::optional<float> terrainSurfaceHeight(const HeightField& field, const vec3& centre, float x, float z) {
+  const float gi = (x - centre.x) / field.spacing() + 0.5f * float(field.size() - 1);
+  const float gj = (z - centre.z) / field.spacing() + 0.5f * float(field.size() - 1);
+  const float last = float(field.size() - 1);
+  if (!(gi >= 0.0f && gi <= last && gj >= 0.0f && gj <= last)) return std::nullopt;
+  return centre.y + field.sample(gi, gj);
+}
+
 std::shared_ptr<HeightField> fogFillingValleys(const HeightField& terrain, float level) {
   std::vector<float> t(terrain.heights().size());
   for (size_t i = 0; i < t.size(); ++i) t[i] = std::max(0.0f, level - terrain.heights()[i]);
@@ -283,6 +291,14 @@ std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
       const vec3 offset = terrainOffset(registry, e, field);
       const CameraView& cam = frame.camera;
       const vec3 eye = cam.position - offset;
+      // A camera under the surface sees only rock (path_check.h reports it).
+      const vec3 centre = offset + vec3(0.5f * field.extent(), 0.0f, 0.5f * field.extent());
+      const std::optional<float> ground = terrainSurfaceHeight(field, centre, cam.position.x, cam.position.z);
+      if (ground && cam.position.y < *ground && !frame.insideSolid.present) {
+        const Name* name = registry.tryGet<Name>(e);
+        frame.insideSolid = InsideSolid{true, terrain.material.rock,
+                                        "terrain '" + (name ? name->value : "#" + std::to_string(e.index)) + "'"};
+      }
 
       auto t0 = Clock::now();
       TerrainLodParams params = terrain.lod;

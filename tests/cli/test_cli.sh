@@ -65,6 +65,31 @@ grep -q "media-overlap" "$out/stdout" || fail "builtins list lacks media-overlap
 expect_status 0 "render builtin" -- "$nimbus" render builtin:media-overlap --size 16x12 --out "$out/b.exr"
 [ -s "$out/b.exr" ] || fail "builtin render wrote no EXR"
 
+# A camera path that dips under a terrain: render, bench and info name the
+# times; one above it gets no warning.
+cat > "$out/dip.json" <<'JSON'
+{"entities": [
+  {"name": "hill", "terrain": {"source": {"procedural": {"size": 65, "spacing": 30, "height": 600, "seed": 3}}}},
+  {"sun": {}}, {"sky": {}},
+  {"name": "camera", "camera": {"far": 5000},
+   "cameraPath": {"keyframes": [
+     {"time": 0, "position": [-900, 2000, 0], "lookAt": [0, 0, 0]},
+     {"time": 2, "position": [0, -50, 0], "lookAt": [900, -50, 0]},
+     {"time": 4, "position": [900, 2000, 0], "lookAt": [0, 0, 0]}]}}
+]}
+JSON
+expect_status 0 "render a path under the terrain" -- "$nimbus" render "$out/dip.json" --time 2 --size 16x9 --out "$out/dip.png"
+expect_stderr "warning: camera under terrain 'hill' at t = 2.00 s"
+grep -q '"camera/insideSolid": 1' "$out/dip.timings.json" || fail "the frame under the terrain is not flagged in the timings"
+expect_status 0 "bench a path under the terrain" -- "$nimbus" bench "$out/dip.json" --frames 5 --runs 1 --warmup 0 --size 16x9 --out "$out/bench/dip.json"
+expect_stderr "warning: camera under terrain 'hill' at t = 2.00 s"
+[ "$(grep -c 'warning: camera under' "$out/stderr")" = 1 ] || fail "bench should warn once per run"
+expect_status 0 "info --path under the terrain" -- "$nimbus" info "$out/dip.json" --path scene
+grep -qE "camera under terrain 'hill' at t = [0-9.]+-[0-9.]+ s" "$out/stdout" || { fail "info --path does not list the times"; cat "$out/stdout"; }
+expect_status 0 "info --path above the terrain" -- "$nimbus" info builtin:terrain --path builtin:fog-descent
+grep -q "camera path check (271 frames at 30 fps.*: clear" "$out/stdout" || { fail "the fog descent should be clear"; cat "$out/stdout"; }
+grep -q "warning" "$out/stderr" && fail "a clear path got a warning"
+
 # Bad input: clear message naming the file and place, non-zero status, nothing written.
 echo '{"entities": [{"camera": {"fov": "wide"}}]}' > "$out/bad.json"
 expect_status 1 "bad scene" -- "$nimbus" render "$out/bad.json" --out "$out/bad.png"

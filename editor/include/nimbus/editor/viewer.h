@@ -6,6 +6,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/renderer.h"
@@ -20,6 +21,7 @@ struct ViewerOptions {
   int frames = 0;               // stop after this many frames (0: until the window closes)
   std::string screenshot;       // write the last frame's window contents here (PNG)
   RenderSettings render;
+  std::vector<std::string> warnings;  // shown in the playback panel (e.g. where the camera path goes under the ground)
 };
 
 // Runs until the window closes (or `frames` frames). Returns 0, or 1 with a

@@ -56,6 +56,12 @@ class CameraPathCurve {
   double duration() const { return endTime() - startTime(); }
   const std::vector<CameraKeyframe>& keys() const { return keys_; }
   bool usesLookAt() const { return useLookAt_; }
+  // Metres the camera is to keep above any terrain (the path member
+  // "clampAboveTerrain"). evaluate() ignores it: the engine knows no terrain;
+  // content's clampPathAboveTerrain (path_check.h) applies it when a scene's
+  // engine is created or a path is put on its camera.
+  std::optional<float> clampAboveTerrain() const { return clampAboveTerrain_; }
+  void setClampAboveTerrain(std::optional<float> metres) { clampAboveTerrain_ = metres; }
 
  private:
   CameraPathCurve() = default;
@@ -67,6 +73,7 @@ class CameraPathCurve {
   std::vector<quat> rotations_;         // hemisphere-aligned
   std::vector<quat> squadControls_;     // Shoemake's s_i
   bool useLookAt_ = false;
+  std::optional<float> clampAboveTerrain_;
 };
 
 class JsonObjectReader;

@@ -49,6 +49,16 @@ struct MeshDraw {
   uint32_t entity = 0;   // the entity's index, for messages
 };
 
+// The camera is inside something solid (under a terrain's surface): every
+// primary ray starts in it, so the renderer shows the solid's albedo lit by
+// the sky and sun as if facing up, at the near plane, with no surfaces or
+// media, and counts the frame (`camera/insideSolid` in the timings).
+struct InsideSolid {
+  bool present = false;
+  vec3 albedo{0.0f};
+  std::string what;  // "terrain 'mountains'", for messages
+};
+
 struct FrameDescription {
   uint64_t frameIndex = 0;
   double time = 0.0;  // seconds
@@ -57,6 +67,7 @@ struct FrameDescription {
   SunLight sun;
   SkyModel sky;
   std::vector<MeshDraw> meshes;
+  InsideSolid insideSolid;
   // Per-frame medium proxies made by the extractors; the renderer calls
   // prepare() on each (main thread) before tracing.
   std::vector<std::unique_ptr<Medium>> media;

@@ -68,4 +68,11 @@ struct MeshAsset {
 // The material used for a mesh whose material index is -1.
 const Material& defaultMaterial();
 
+// Whether world point p lies inside the asset placed by assetToWorld: the
+// parity of the asset's triangles crossed by the vertical ray upwards from p
+// (odd: inside a closed mesh, or under an open sheet such as a ground mesh).
+// Exact for points off the triangles' planes; O(triangles) after a
+// bounding-box test per instance, meant for checks, not for rendering.
+bool meshContainsPoint(const MeshAsset& asset, const mat4& assetToWorld, const vec3& p);
+
 }  // namespace nimbus

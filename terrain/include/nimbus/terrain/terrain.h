@@ -18,6 +18,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 
 #include "nimbus/engine/math.h"
 #include "nimbus/terrain/height_field.h"
@@ -79,6 +80,12 @@ float pixelAccuracy(float pixelError, float minimumAccuracy, int imageHeight, fl
 }  // namespace nimbus
 
 namespace nimbus {
+// Height of a terrain's surface at world (x, z), bilinear in its
+// full-resolution samples, for a terrain centred on `centre` (its Transform
+// position); nullopt outside the field's extent. The rendered C-LOD mesh is
+// within the pixel-error bound of it.
+std::optional<float> terrainSurfaceHeight(const HeightField& field, const vec3& centre, float x, float z);
+
 // The fog-thickness field of a GroundFog over a terrain (the terrain's size).
 std::shared_ptr<HeightField> fogThickness(const HeightField& terrain, const GroundFog& fog);
 }  // namespace nimbus
