@@ -39,10 +39,12 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
                  [](Registry& r, RenderConfig&, double v) { each<Terrain>(r, [&](Terrain& t) { t.lod.morphing = v != 0; }); }});
   }
   if (has<GroundFog>(scene)) {
-    k.push_back({"fog.render", "fog: sort-free emissive model / sorted pre-integrated projection", {1, 0}, 0,
-                 [](double v) { return v ? "emissive" : "projected"; },
+    k.push_back({"fog.render", "fog: sort-free emissive model / sorted pre-integrated projection / exact ray crossing",
+                 {1, 0, 2}, 0, [](double v) { return v == 1 ? "emissive" : v == 2 ? "exact" : "projected"; },
                  [](Registry& r, RenderConfig&, double v) {
-                   each<GroundFog>(r, [&](GroundFog& f) { f.render = v ? FogRender::Emissive : FogRender::Projected; });
+                   each<GroundFog>(r, [&](GroundFog& f) {
+                     f.render = v == 1 ? FogRender::Emissive : v == 2 ? FogRender::Exact : FogRender::Projected;
+                   });
                  }});
     k.push_back({"fog.tableLengths", "fog pre-integration table: length steps", {16, 32, 64, 128, 256}, 64,
                  [](double v) { return number(v); },
@@ -98,7 +100,7 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
 void applyReference(Registry& r, RenderConfig& c) {
   each<Terrain>(r, [](Terrain& t) { t.pixelError = 0.1f; });
   each<GroundFog>(r, [](GroundFog& f) {
-    f.render = FogRender::Projected;
+    f.render = FogRender::Exact;
     f.tableValues = 128;
     f.tableLengths = 1024;
     f.terminationTransmittance = 0.0f;
@@ -114,7 +116,7 @@ void applyReference(Registry& r, RenderConfig& c) {
 }
 
 std::string referenceDescription() {
-  return "terrain refined to 0.1 px; fog sorted, 128 x 128 x 1024 table, no early termination; clouds on the "
+  return "terrain refined to 0.1 px; fog by exact ray crossing of its tetrahedra, 128 x 128 x 1024 table; clouds on the "
          "full-resolution lattice with exact ray integration, 128 x 128 x 256 table; volume actors brute force "
          "(fine steps, double precision); full image size";
 }

@@ -38,6 +38,7 @@ struct WorkerScratch {
     traceMs = shadeMs = compositeMs = 0.0;
     mediumMs.clear();
     primaryRays = shadowRays = 0;
+    overlapRays = 0;
   }
   RayBasis basis;
   double traceMs = 0.0;
@@ -52,8 +53,16 @@ struct WorkerScratch {
   std::vector<std::vector<MediumSegment>> segments;  // per medium
   std::vector<std::vector<uint32_t>> offsets;        // per medium, per pixel + 1
   std::vector<SegmentSpan> spans;
-  std::vector<uint8_t> mediaOnRay;  // per tile pixel: how many media's bounds the ray meets (capped at 2)
   std::vector<float> tSurface;      // per tile pixel: where the media end (surface or far plane)
+  // Media asked again, unmerged, where their depth ranges overlap another's:
+  // (pixel, medium) and the range of their segments in `unmerged`.
+  struct Requery {
+    uint32_t pixel, medium, begin, end;
+  };
+  std::vector<Requery> requeries;
+  std::vector<MediumSegment> unmerged;
+  std::vector<vec2> ranges;  // per medium of the pixel: [front, back] of its segments (empty: front > back)
+  uint64_t overlapRays = 0;
   Compositor compositor;
 };
 
@@ -383,23 +392,8 @@ void Renderer::Impl::mediaTile(const FrameDescription& frame, const TileRect& ti
       w.tSurface[i] = std::min(image.depth[size_t(y) * size_t(image.width) + size_t(x)], cam.farT(w.directions[i]));
     }
 
-  // Which media each ray meets in front of its surface: a ray that meets
-  // only one lets that medium merge its segments (PixelRay::alone).
-  w.mediaOnRay.assign(n, 0);
-  if (mediaCount > 1) {
-    for (size_t i = 0; i < n; ++i) {
-      const vec3& dir = w.directions[i];
-      const float tMin = cam.nearT(dir);
-      uint8_t count = 0;
-      for (size_t m = 0; m < mediaCount && count < 2; ++m) {
-        float a, b;
-        if (intersectAabb(Ray{cam.position, dir}, frame.media[m]->bounds(), tMin, w.tSurface[i], a, b)) ++count;
-      }
-      w.mediaOnRay[i] = count;
-    }
-  }
-
-  // Each medium's segments for every pixel of the tile, then composite.
+  // Each medium's segments for every pixel of the tile, merged where the
+  // medium can (PixelRay::alone), then composite.
   w.segments.resize(mediaCount);
   w.offsets.resize(mediaCount);
   w.mediumMs.resize(mediaCount, 0.0);
@@ -417,20 +411,63 @@ void Renderer::Impl::mediaTile(const FrameDescription& frame, const TileRect& ti
       for (int x = tile.x0; x < tile.x1; ++x) {
         const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
         const vec3& dir = w.directions[i];
-        frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y, mediaCount == 1 || w.mediaOnRay[i] <= 1},
-                                 cam.nearT(dir), w.tSurface[i], segs);
+        frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y, true}, cam.nearT(dir), w.tSurface[i], segs);
         off[i + 1] = uint32_t(segs.size());
       }
     }
     w.mediumMs[m] += msSince(start);
   }
+  // Where two media's depth ranges along the ray overlap, a merged segment
+  // would put all of one medium in front of or behind the other: ask each
+  // overlapping medium again, unmerged, so that the compositor interleaves
+  // them. Only those pixels pay for it.
+  w.requeries.clear();
+  w.unmerged.clear();
+  if (mediaCount > 1) {
+    w.ranges.resize(mediaCount);
+    for (int y = tile.y0; y < tile.y1; ++y) {
+      for (int x = tile.x0; x < tile.x1; ++x) {
+        const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
+        int present = 0;
+        for (size_t m = 0; m < mediaCount; ++m) {
+          const uint32_t a = w.offsets[m][i], b = w.offsets[m][i + 1];
+          w.ranges[m] = a < b ? vec2(w.segments[m][a].tNear, w.segments[m][b - 1].tFar) : vec2(1.0f, 0.0f);
+          present += a < b ? 1 : 0;
+        }
+        if (present < 2) continue;
+        for (size_t m = 0; m < mediaCount; ++m) {
+          const vec2 r = w.ranges[m];
+          if (r.x > r.y) continue;
+          bool overlaps = false;
+          for (size_t k = 0; k < mediaCount && !overlaps; ++k) {
+            const vec2 o = w.ranges[k];
+            overlaps = k != m && o.x <= o.y && o.x < r.y && r.x < o.y;
+          }
+          if (!overlaps) continue;
+          const auto start = Clock::now();
+          const vec3& dir = w.directions[i];
+          const uint32_t begin = uint32_t(w.unmerged.size());
+          frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y, false}, cam.nearT(dir), w.tSurface[i],
+                                   w.unmerged);
+          w.requeries.push_back({uint32_t(i), uint32_t(m), begin, uint32_t(w.unmerged.size())});
+          ++w.overlapRays;
+          w.mediumMs[m] += msSince(start);
+        }
+      }
+    }
+  }
   const auto start = Clock::now();
   w.spans.resize(mediaCount);
+  size_t requery = 0;  // the re-queries are in pixel order
   for (int y = tile.y0; y < tile.y1; ++y) {
     for (int x = tile.x0; x < tile.x1; ++x) {
       const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
       for (size_t m = 0; m < mediaCount; ++m)
         w.spans[m] = SegmentSpan(w.segments[m].data() + w.offsets[m][i], w.offsets[m][i + 1] - w.offsets[m][i]);
+      for (; requery < w.requeries.size() && w.requeries[requery].pixel == i; ++requery) {
+        const WorkerScratch::Requery& q = w.requeries[requery];
+        w.spans[q.medium] = SegmentSpan(w.unmerged.data() + q.begin, q.end - q.begin);
+      }
       const CompositeResult r = w.compositor.composite(w.spans, w.tSurface[i], image.at(x, y));
       image.at(x, y) = r.radiance;
     }
@@ -507,7 +544,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->mediaTile(frame, rect, image, w); });
 
   double trace = 0, shade = 0, composite = 0;
-  uint64_t primary = 0, shadow = 0;
+  uint64_t primary = 0, shadow = 0, overlap = 0;
   std::vector<double> medium(frame.media.size(), 0.0);
   for (const WorkerScratch& w : scratch) {
     trace += w.traceMs;
@@ -515,6 +552,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     composite += w.compositeMs;
     primary += w.primaryRays;
     shadow += w.shadowRays;
+    overlap += w.overlapRays;
     for (size_t m = 0; m < w.mediumMs.size(); ++m) medium[m] += w.mediumMs[m];
   }
   profiler.record("render/surfaces/trace", trace, true);
@@ -528,7 +566,10 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     byKind[kind] += medium[m];
   }
   for (const std::string& k : kindOrder) profiler.record("render/media/" + k, byKind[k], true);
-  if (!frame.media.empty()) profiler.record("render/composite", composite, true);
+  if (!frame.media.empty()) {
+    profiler.record("render/composite", composite, true);
+    profiler.counter("media/overlapRays", double(overlap));
+  }
   profiler.counter("rays/primary", double(primary));
   profiler.counter("rays/shadow", double(shadow));
   profiler.record("render", msSince(renderStart));

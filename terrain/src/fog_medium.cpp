@@ -62,6 +62,7 @@ void FogMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) 
 }
 
 void FogMedium::prepare(const CameraView& view, const float* surfaceDepth) {
+  if (data_.render == FogRender::Exact) return;  // answered per ray
   const auto start = std::chrono::steady_clock::now();
   std::vector<Tetrahedron>& tets = storage_->tetrahedra;
   tetrahedra(view.position, tets);
@@ -83,7 +84,151 @@ void FogMedium::report(Profiler& profiler) const {
 }
 
 void FogMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
-  storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out);
+  // The emissive model has no order to resolve: its one segment stands
+  // (medium.h's homogeneous split handles any overlap).
+  if (data_.render == FogRender::Emissive || (data_.render == FogRender::Projected && ray.alone)) {
+    storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out);
+    return;
+  }
+  exactRays_.fetch_add(1, std::memory_order_relaxed);
+  exactSegments(ray, tMin, tMax, out);
+}
+
+const FogMedium::Grid& FogMedium::grid() const {
+  std::call_once(gridOnce_, [&] {
+    Grid& g = grid_;
+    const std::vector<FogPrism>& prisms = data_.prisms;
+    if (prisms.empty()) return;
+    vec2 lo(INFINITY), hi(-INFINITY);
+    for (const FogPrism& p : prisms)
+      for (const vec3& b : p.bottom) {
+        lo = glm::min(lo, vec2(b.x, b.z));
+        hi = glm::max(hi, vec2(b.x, b.z));
+      }
+    // About 2 prisms a cell.
+    const float area = std::max(1e-6f, (hi.x - lo.x) * (hi.y - lo.y));
+    g.cell = std::max(1e-3f, std::sqrt(2.0f * area / float(prisms.size())));
+    g.origin = lo;
+    g.nx = std::clamp(int(std::ceil((hi.x - lo.x) / g.cell)), 1, 4096);
+    g.nz = std::clamp(int(std::ceil((hi.y - lo.y) / g.cell)), 1, 4096);
+    g.cell = std::max((hi.x - lo.x) / float(g.nx), (hi.y - lo.y) / float(g.nz)) * (1.0f + 1e-6f) + 1e-6f;
+    auto cellRange = [&](const FogPrism& p, int& x0, int& x1, int& z0, int& z1) {
+      vec2 a(INFINITY), b(-INFINITY);
+      for (const vec3& v : p.bottom) {
+        a = glm::min(a, vec2(v.x, v.z));
+        b = glm::max(b, vec2(v.x, v.z));
+      }
+      x0 = std::clamp(int((a.x - g.origin.x) / g.cell), 0, g.nx - 1);
+      x1 = std::clamp(int((b.x - g.origin.x) / g.cell), 0, g.nx - 1);
+      z0 = std::clamp(int((a.y - g.origin.y) / g.cell), 0, g.nz - 1);
+      z1 = std::clamp(int((b.y - g.origin.y) / g.cell), 0, g.nz - 1);
+    };
+    g.start.assign(size_t(g.nx) * size_t(g.nz) + 1, 0);
+    int x0, x1, z0, z1;
+    for (const FogPrism& p : prisms) {
+      cellRange(p, x0, x1, z0, z1);
+      for (int z = z0; z <= z1; ++z)
+        for (int x = x0; x <= x1; ++x) ++g.start[size_t(z) * size_t(g.nx) + size_t(x) + 1];
+    }
+    for (size_t i = 1; i < g.start.size(); ++i) g.start[i] += g.start[i - 1];
+    g.prisms.resize(g.start.back());
+    std::vector<uint32_t> fill(g.start.begin(), g.start.end() - 1);
+    for (uint32_t i = 0; i < prisms.size(); ++i) {
+      cellRange(prisms[i], x0, x1, z0, z1);
+      for (int z = z0; z <= z1; ++z)
+        for (int x = x0; x <= x1; ++x) g.prisms[fill[size_t(z) * size_t(g.nx) + size_t(x)]++] = i;
+    }
+  });
+  return grid_;
+}
+
+void FogMedium::exactSegments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
+  float t0, t1;
+  if (!intersectAabb(ray.ray, data_.bounds, tMin, tMax, t0, t1) || !(t1 > t0)) return;
+  const Grid& g = grid();
+  if (g.prisms.empty()) return;
+  // The prisms whose cells the ray's (x, z) projection passes over in [t0, t1] (2D DDA).
+  const vec3 o = ray.ray.origin - data_.worldOffset, d = ray.ray.direction;
+  struct Crossing {
+    TetCrossing c;
+    uint32_t prism;
+    int tet;
+  };
+  thread_local std::vector<Crossing> crossings;
+  thread_local std::vector<uint32_t> candidates;
+  thread_local std::vector<Tetrahedron> tets;
+  crossings.clear();
+  candidates.clear();
+  // Walk from where the ray enters the grid's rectangle.
+  const Aabb gridBox{vec3(g.origin.x, data_.bounds.min.y - data_.worldOffset.y - 1.0f, g.origin.y),
+                     vec3(g.origin.x + g.cell * float(g.nx), data_.bounds.max.y - data_.worldOffset.y + 1.0f,
+                          g.origin.y + g.cell * float(g.nz))};
+  float g0, g1;
+  if (!intersectAabb(Ray{o, d}, gridBox, t0, t1, g0, g1)) return;
+  const vec2 p0 = vec2(o.x, o.z) + g0 * vec2(d.x, d.z);
+  int cx = std::clamp(int(std::floor((p0.x - g.origin.x) / g.cell)), 0, g.nx - 1);
+  int cz = std::clamp(int(std::floor((p0.y - g.origin.y) / g.cell)), 0, g.nz - 1);
+  const int sx = d.x > 0.0f ? 1 : -1, sz = d.z > 0.0f ? 1 : -1;
+  auto nextBoundary = [&](int c, int s, float origin, float pos, float dir) {
+    if (dir == 0.0f) return INFINITY;
+    const float edge = origin + g.cell * float(s > 0 ? c + 1 : c);
+    return g0 + (edge - pos) / dir;
+  };
+  float tx = nextBoundary(cx, sx, g.origin.x, p0.x, d.x), tz = nextBoundary(cz, sz, g.origin.y, p0.y, d.z);
+  const float dtx = d.x != 0.0f ? g.cell / std::abs(d.x) : INFINITY, dtz = d.z != 0.0f ? g.cell / std::abs(d.z) : INFINITY;
+  for (int guard = 0; guard < 4 * (g.nx + g.nz) + 4; ++guard) {
+    const size_t cell = size_t(cz) * size_t(g.nx) + size_t(cx);
+    candidates.insert(candidates.end(), g.prisms.begin() + g.start[cell], g.prisms.begin() + g.start[cell + 1]);
+    if (std::min(tx, tz) >= g1) break;
+    if (tx < tz) {
+      cx += sx;
+      tx += dtx;
+    } else {
+      cz += sz;
+      tz += dtz;
+    }
+    if (cx < 0 || cx >= g.nx || cz < 0 || cz >= g.nz) break;
+  }
+  std::sort(candidates.begin(), candidates.end());
+  candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+  for (uint32_t pi : candidates) {
+    tets.clear();
+    fogPrismTetrahedra(data_.prisms[pi], data_.worldOffset, data_.topScalar, ray.ray.origin, tets);
+    for (size_t t = 0; t < tets.size(); ++t) {
+      TetCrossing c;
+      if (crossTetrahedron(tets[t], ray.ray, t0, t1, c)) crossings.push_back(Crossing{c, pi, int(t)});
+    }
+  }
+  std::sort(crossings.begin(), crossings.end(), [](const Crossing& a, const Crossing& b) {
+    return a.c.tEnter < b.c.tEnter || (a.c.tEnter == b.c.tEnter && (a.prism < b.prism || (a.prism == b.prism && a.tet < b.tet)));
+  });
+  // One segment per tetrahedron, front to back (merged into one where the
+  // ray is the fog's alone); neighbours share faces, so rounding can only
+  // make them touch, which is clamped away.
+  const PreintegrationTable3D& table = *data_.table;
+  double T = 1.0, depth = 0.0;
+  dvec3 C(0.0);
+  float first = -1.0f, last = tMin;
+  for (const Crossing& x : crossings) {
+    const float a = std::max(x.c.tEnter, last), b = x.c.tExit;
+    if (!(b > a)) continue;
+    const float keep = (b - a) / (x.c.tExit - x.c.tEnter);
+    const float sf = x.c.sBack + (x.c.sFront - x.c.sBack) * keep;  // the front clamped forward: interpolate
+    const float length = (b - a) * std::max(0.0f, 0.5f * (x.c.kFront + x.c.kBack));
+    const PreintegratedSample s = table.lookup(sf, x.c.sBack, length);
+    last = b;
+    if (!(s.opticalDepth > 0.0f)) continue;
+    const MediumSegment seg{a, b, s.opticalDepth, s.color * data_.lightScale};
+    if (ray.alone) {
+      if (first < 0.0f) first = a;
+      C += T * dvec3(seg.radiance);
+      depth += seg.opticalDepth;
+      T *= std::exp(-double(seg.opticalDepth));
+    } else {
+      out.push_back(seg);
+    }
+  }
+  if (ray.alone && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), vec3(C)});
 }
 
 }  // namespace nimbus

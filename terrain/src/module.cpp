@@ -114,7 +114,8 @@ void parseGroundFog(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoa
   f.bottomColor = r.nonNegativeVec3("bottomColor", f.bottomColor);
   f.topColor = r.nonNegativeVec3("topColor", f.topColor);
   f.profile = r.choice("profile", "linear", {"linear", "constant"}) == "constant" ? FogProfile::Constant : FogProfile::Linear;
-  f.render = r.choice("render", "projected", {"projected", "emissive"}) == "emissive" ? FogRender::Emissive : FogRender::Projected;
+  const std::string render = r.choice("render", "projected", {"projected", "emissive", "exact"});
+  f.render = render == "emissive" ? FogRender::Emissive : render == "exact" ? FogRender::Exact : FogRender::Projected;
   f.tableValues = int(r.integer("tableValues", f.tableValues, 2, 1024));
   f.tableLengths = int(r.integer("tableLengths", f.tableLengths, 2, 4096));
   f.terminationTransmittance = float(r.numberInRange("earlyTermination", f.terminationTransmittance, 0.0, 1.0, false, true));
@@ -268,7 +269,7 @@ void registerTerrainComponents(SceneSchema& schema, TerrainContent content) {
              });
   schema.add("groundFog",
              "fog layer on the entity's terrain: source ({valleys: {level}} | {file, scale}), extinction, "
-             "bottomColor, topColor, profile (linear, constant), render (projected, emissive), tableValues, "
+             "bottomColor, topColor, profile (linear, constant), render (projected, emissive, exact), tableValues, "
              "tableLengths, earlyTermination",
              [content](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseGroundFog(r, reg, e, ctx, content);

@@ -53,9 +53,16 @@ struct PixelRay {
   Ray ray;
   int x = 0;  // pixel coordinates
   int y = 0;
-  // True when no other medium's bounds meet this ray before the surface: the
-  // medium may then merge its segments into fewer (exactly, by compositing
-  // them front to back), since nothing will be interleaved with them.
+  // True when the medium may merge its segments into fewer (exactly, by
+  // compositing them front to back), because nothing will be interleaved
+  // with them. The renderer asks every medium with alone = true first; where
+  // the depth ranges of two media's answers overlap along the ray (from the
+  // first segment's tNear to the last one's tFar), it asks each of them
+  // again with alone = false and composites those segments. So a merged
+  // answer must span the medium's whole depth range along the ray, and an
+  // unmerged one must resolve the medium's own variation (projected media
+  // cross their tetrahedra exactly then). The `media/overlapRays` counter
+  // says how many (pixel, medium) pairs were asked again.
   bool alone = false;
 };
 

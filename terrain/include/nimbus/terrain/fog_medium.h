@@ -2,10 +2,16 @@
 // (world space, in a visibility order) rendered in prepare() by the
 // projected tetrahedra of volumes/ (clipped at the surface depth and the
 // near plane), answering each pixel with one segment [nearest, farthest
-// fragment], as the projected clouds do.
+// fragment], as the projected clouds do, where the ray is the fog's alone.
+// Where another medium overlaps the fog along the ray (PixelRay::alone is
+// false), and for every ray in FogRender::Exact, the ray crosses the same
+// tetrahedra exactly (found through a 2D grid over the prisms, built on the
+// first such ray of the frame) and gets one segment per tetrahedron.
 #pragma once
 
+#include <atomic>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "nimbus/engine/medium.h"
@@ -49,7 +55,9 @@ class FogMedium final : public Medium {
  public:
   explicit FogMedium(FogFrameData data);
   std::string_view kind() const override {
-    return data_.render == FogRender::Emissive ? "groundFogEmissive" : "groundFogProjected";
+    return data_.render == FogRender::Emissive ? "groundFogEmissive"
+           : data_.render == FogRender::Exact  ? "groundFogExact"
+                                               : "groundFogProjected";
   }
   Aabb bounds() const override { return data_.bounds; }
   void prepare(const CameraView& view, const float* surfaceDepth) override;
@@ -60,9 +68,26 @@ class FogMedium final : public Medium {
   const FogFrameData& data() const { return data_; }
   // The frame's tetrahedra, front to back for the eye (what prepare() projects).
   void tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const;
+  // Rays answered by exact crossing so far this frame (the projected mode's
+  // overlapping pixels; every pixel in Exact mode).
+  uint64_t exactRays() const { return exactRays_.load(std::memory_order_relaxed); }
 
  private:
+  // The prisms binned on a 2D grid over their (x, z) bounds (terrain-local).
+  struct Grid {
+    vec2 origin{0.0f};
+    float cell = 1.0f;
+    int nx = 0, nz = 0;
+    std::vector<uint32_t> start;   // per cell + 1
+    std::vector<uint32_t> prisms;  // prism indices by cell
+  };
+  const Grid& grid() const;
+  void exactSegments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const;
+
   FogFrameData data_;
+  mutable std::once_flag gridOnce_;
+  mutable Grid grid_;
+  mutable std::atomic<uint64_t> exactRays_{0};
   std::shared_ptr<FogProjectionStorage> storage_;
   ProjectionStats stats_;
   double buildMs_ = 0.0;

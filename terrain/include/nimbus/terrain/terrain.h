@@ -51,7 +51,13 @@ struct Terrain {
 };
 
 enum class FogProfile { Linear, Constant };  // density falls to zero at the top (paper) / constant
-enum class FogRender { Projected, Emissive };
+// Projected: sorted pre-integrated projected tetrahedra (the default);
+// Emissive: the sort-free model of 004 Eq. 10 (cannot interleave with other
+// media: where it overlaps one, its whole pixel is composited as one
+// homogeneous stretch over its depth range); Exact: every pixel's ray
+// crosses the same tetrahedra exactly (the reference, and what the
+// projected mode answers where another medium overlaps the fog).
+enum class FogRender { Projected, Emissive, Exact };
 
 struct GroundFog {
   static constexpr const char* kName = "groundFog";

@@ -1,12 +1,15 @@
 // The per-frame proxy of a Cloud: the frame's C-LOD mesh (a snapshot) and
 // its rendering (cloud.h). Projected mode rasterises the mesh's
 // tetrahedra in prepare() (clipped at the surface depth and the near plane)
-// and answers each pixel with one segment [nearest, farthest fragment];
+// and answers each pixel with one segment [nearest, farthest fragment]
+// where the ray is the cloud's alone, and where another medium overlaps it
+// along the ray (PixelRay::alone false) crosses the mesh as ray mode does;
 // ray mode walks the mesh along each pixel's ray and returns one segment
 // per tetrahedron crossed (merged when the ray is the cloud's alone);
 // reference mode does the same on the full-resolution lattice.
 #pragma once
 
+#include <atomic>
 #include <memory>
 
 #include "nimbus/engine/frame.h"
@@ -53,6 +56,8 @@ class CloudMedium final : public Medium {
   void tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const;
   const CloudFrameData& data() const { return data_; }
   const ProjectionStats& projectionStats() const { return stats_; }
+  // Rays of the projected mode answered by crossing the mesh (overlaps) this frame.
+  uint64_t exactRays() const { return exactRays_.load(std::memory_order_relaxed); }
 
  private:
   float k(float density) const { return std::max(density - data_.zeroDensity, 0.0f) * data_.densityScale; }
@@ -66,6 +71,7 @@ class CloudMedium final : public Medium {
   Aabb bounds_;
   std::shared_ptr<CloudProjectionStorage> storage_;
   ProjectionStats stats_;
+  mutable std::atomic<uint64_t> exactRays_{0};
 };
 
 }  // namespace nimbus

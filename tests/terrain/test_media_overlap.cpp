@@ -1,0 +1,292 @@
+// Projected media overlapping other media (medium.h, PixelRay::alone): a
+// homogeneous box inside a projected cloud, a volume actor inside projected
+// ground fog, a cloud reaching into the fog. In each, the projected modes
+// equal the exact-ray modes (tolerances from the measured error), both
+// equal an independent reference (the full-resolution cloud lattice, the
+// fog as the homogeneous box it is over flat ground), and the pixels where
+// media overlap are the only ones asked again (media/overlapRays).
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "nimbus/content/engine_setup.h"
+#include "nimbus/content/phantoms.h"
+#include "nimbus/content/test_scenes.h"
+#include "nimbus/engine/components.h"
+#include "nimbus/terrain/terrain.h"
+#include "nimbus/volumes/cloud.h"
+#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/volumes/volume_actor.h"
+#include "../volumes/volume_test_scene.h"
+#include "test_support.h"
+
+namespace nimbus {
+namespace {
+
+constexpr int W = 96, H = 64;
+
+struct Shot {
+  FrameImage image;
+  double overlapRays = 0.0;
+};
+
+Shot render(Registry r) {
+  std::unique_ptr<Engine> engine = createEngine(std::move(r));
+  Profiler profiler;
+  profiler.beginFrame(0, 0.0);
+  const FrameTime time{0, 0.0, 0.0};
+  engine->update(time, profiler);
+  FrameDescription frame = engine->extract(time, W, H, profiler);
+  Shot out;
+  Renderer renderer;
+  EXPECT_TRUE(renderer.render(frame, out.image, profiler).ok());
+  profiler.endFrame();
+  out.overlapRays = profiler.lastFrame()->counter("media/overlapRays");
+  return out;
+}
+
+// Relative to the reference's brightest pixel.
+struct Diff {
+  double rmse, max;
+};
+Diff relative(const FrameImage& a, const FrameImage& ref) {
+  double peak = 0.0;
+  for (const vec3& c : ref.color) peak = std::max({peak, double(c.x), double(c.y), double(c.z)});
+  return Diff{test::rmse(a, ref) / peak, test::maxAbs(a, ref) / peak};
+}
+
+void save(const FrameImage& img, const std::string& name) {
+  EXPECT_TRUE(writePng(test::outputDir("overlap-" + name) / "image.png", img).ok());
+}
+
+HomogeneousMedium glowingBox() {
+  HomogeneousMedium m;
+  m.sigmaT = 0.02f;
+  m.emission = 0.02f * vec3(2.0f, 0.8f, 0.3f);
+  return m;
+}
+
+// ---------------------------------------------------------------- box in a cloud
+
+Registry boxInCloud(CloudRenderMode mode, float accuracy, bool withBox) {
+  CloudTestScene s = makeCloudTestScene(CloudTestCase::Outside, mode);
+  Cloud& cloud = s.registry.get<Cloud>(s.cloud);
+  cloud.lod.accuracy = accuracy;
+  cloud.terminationTransmittance = 0.0f;
+  if (withBox) {
+    const std::shared_ptr<const CloudField> f = cloudTestField();
+    // Through the middle of the cloud, longer than it is thick.
+    const vec3 centre = f->indexToCloud(0.5f * vec3(f->dims() - 1));
+    const Entity box = s.registry.create();
+    s.registry.emplace<Transform>(box, Transform{centre, quat(1, 0, 0, 0), vec3(120.0f, 400.0f, 120.0f)});
+    s.registry.emplace<HomogeneousMedium>(box, glowingBox());
+  }
+  return std::move(s.registry);
+}
+
+TEST(MediaOverlap, HomogeneousBoxInsideAProjectedCloud) {
+  const Shot projected = render(boxInCloud(CloudRenderMode::Projected, 100.0f, true));
+  const Shot ray = render(boxInCloud(CloudRenderMode::RayCast, 100.0f, true));
+  save(projected.image, "box-in-cloud-projected");
+  save(ray.image, "box-in-cloud-exact");
+  const Diff d = relative(projected.image, ray.image);
+  std::printf("box in cloud: projected vs exact ray: relative RMSE %.2e, max %.2e\n", d.rmse, d.max);
+  // Measured 3.3e-7 and 6.5e-6; with one merged segment per medium and
+  // pixel (the box composited wholly in front of or behind the cloud),
+  // 1.2e-4 and 9.2e-3.
+  EXPECT_LT(d.rmse, 1e-6);
+  EXPECT_LT(d.max, 2e-5);
+  // The independent reference: the full-resolution lattice (a DDA through
+  // its cells) with the analytic box. The fully refined mesh is that
+  // lattice: crossed exactly it matches to rounding (measured 3.3e-8, 1e-6);
+  // projected, to the projection's edge error (5.1e-5, 4.4e-3, as without
+  // the box: CloudPaths.ProjectedTetrahedraMatchExactRayIntegration).
+  const Shot reference = render(boxInCloud(CloudRenderMode::Reference, 100.0f, true));
+  const Shot fineRay = render(boxInCloud(CloudRenderMode::RayCast, 1e9f, true));
+  const Shot fineProjected = render(boxInCloud(CloudRenderMode::Projected, 1e9f, true));
+  save(reference.image, "box-in-cloud-reference");
+  const Diff r = relative(fineRay.image, reference.image), p = relative(fineProjected.image, reference.image);
+  std::printf("box in cloud: vs the reference: exact ray RMSE %.2e max %.2e, projected RMSE %.2e max %.2e\n", r.rmse,
+              r.max, p.rmse, p.max);
+  EXPECT_LT(r.rmse, 1e-7);
+  EXPECT_LT(r.max, 2e-6);
+  EXPECT_LT(p.rmse, 2e-4);
+  EXPECT_LT(p.max, 0.01);
+  // Positive controls: the overlapping pixels were asked again, and only
+  // there (none without the box); the box changes the picture.
+  const Shot bare = render(boxInCloud(CloudRenderMode::Projected, 100.0f, false));
+  EXPECT_GT(projected.overlapRays, 100.0);
+  EXPECT_LT(projected.overlapRays, 2.0 * W * H);
+  EXPECT_EQ(bare.overlapRays, 0.0);
+  EXPECT_GT(relative(projected.image, bare.image).max, 0.05);
+}
+
+// ---------------------------------------------------------------- fog over flat ground
+
+constexpr float kSlab = 40.0f, kSigma = 0.01f, kExtent = 1280.0f;
+const vec3 kFogColor(0.9f, 0.85f, 0.8f);
+
+struct FogScene {
+  enum Fog { Projected, Exact, Box } fog = Projected;
+  bool actor = false;
+  FogProfile profile = FogProfile::Constant;
+  float sigma = kSigma;
+  std::optional<CloudRenderMode> cloud;
+  float cloudAccuracy = 100.0f;
+};
+
+Registry fogScene(const FogScene& o, vec3 eye, vec3 target, float ground = 0.0f) {
+  Registry r;
+  Sky sky;
+  sky.zenithColor = sky.horizonColor = sky.groundColor = vec3(0.2f, 0.25f, 0.3f);
+  sky.sunGlow = 0.0f;
+  r.emplace<Sky>(r.create(), sky);
+  const Entity land = r.create();
+  r.emplace<Transform>(land, Transform{vec3(0.0f, ground, 0.0f), quat(1, 0, 0, 0), vec3(1)});
+  Terrain t;
+  t.field = std::make_shared<HeightField>(65, kExtent / 64.0f, std::vector<float>(65 * 65, 0.0f));
+  t.tileSize = 16;
+  r.emplace<Terrain>(land, t);
+  if (o.fog == FogScene::Box) {
+    // The slab as what it is: a homogeneous box (sigma, emission sigma x colour x light).
+    const Entity box = r.create();
+    r.emplace<Transform>(box, Transform{vec3(0.0f, ground + 0.5f * kSlab, 0.0f), quat(1, 0, 0, 0),
+                                        vec3(kExtent, kSlab, kExtent)});
+    HomogeneousMedium m;
+    m.sigmaT = kSigma;
+    // The fog's light per unit colour: the sky's irradiance on the ground over pi (terrain/module.cpp).
+    const SkyModel model(sky.zenithColor, sky.horizonColor, sky.groundColor, sky.intensity, sky.sunGlow, SunLight{});
+    m.emission = kSigma * kFogColor * model.irradiance(vec3(0.0f, 1.0f, 0.0f)) * (1.0f / kPi);
+    r.emplace<HomogeneousMedium>(box, m);
+  } else {
+    GroundFog f;
+    f.valleyLevel = kSlab;  // terrain-local: over flat ground at 0, a slab
+    f.extinction = o.sigma;
+    f.profile = o.profile;
+    f.bottomColor = f.topColor = kFogColor;
+    f.render = o.fog == FogScene::Exact ? FogRender::Exact : FogRender::Projected;
+    f.terminationTransmittance = 0.0f;
+    r.emplace<GroundFog>(land, f);
+  }
+  if (o.actor) {
+    VolumeActor a;
+    a.grid = makeSheppLogan(32, 0.1f);
+    a.transferFunction = std::make_shared<TransferFunction>(
+        transferFunctionPreset("ct-soft-tissue")->rescaled(0.0, 1.0, a.grid->minValue(), a.grid->maxValue()));
+    const Entity v = r.create();
+    const vec3 e = a.grid->extent();
+    r.emplace<Transform>(v, Transform{vec3(0.0f, ground + 15.0f, 0.0f), quat(1, 0, 0, 0),
+                                      vec3(20.0f / std::max({e.x, e.y, e.z}))});
+    r.emplace<VolumeActor>(v, a);
+  }
+  if (o.cloud) {
+    const Entity c = r.create();
+    r.emplace<Transform>(c, Transform{});
+    Cloud cloud;
+    cloud.field = std::make_shared<CloudField>(*cloudTestField());
+    cloud.render = *o.cloud;
+    cloud.extinction = 0.03f;
+    cloud.lod.accuracy = o.cloudAccuracy;
+    cloud.terminationTransmittance = 0.0f;
+    r.emplace<Cloud>(c, std::move(cloud));
+  }
+  const Entity cam = r.create();
+  r.emplace<Transform>(cam, Transform{eye, lookAtRotation(eye, target), vec3(1)});
+  r.emplace<Camera>(cam, Camera{50.0f, 0.5f, 50000.0f});
+  return r;
+}
+
+TEST(MediaOverlap, VolumeActorInsideProjectedFog) {
+  // Inside the fog near its top, looking down at the actor in it (so that
+  // the density of the linear profile changes along the rays).
+  const vec3 eye(0.0f, 36.0f, 50.0f), target(0.0f, 12.0f, 0.0f);
+  FogScene o;
+  o.actor = true;
+  o.fog = FogScene::Projected;
+  const Shot projected = render(fogScene(o, eye, target));
+  o.fog = FogScene::Exact;
+  const Shot exact = render(fogScene(o, eye, target));
+  o.fog = FogScene::Box;
+  const Shot box = render(fogScene(o, eye, target));
+  save(projected.image, "actor-in-fog-projected");
+  save(box.image, "actor-in-fog-reference");
+  const Diff d = relative(projected.image, exact.image), r = relative(exact.image, box.image);
+  std::printf("actor in fog: projected vs exact: RMSE %.2e max %.2e; exact vs homogeneous box: RMSE %.2e max %.2e\n",
+              d.rmse, d.max, r.rmse, r.max);
+  // Measured 8.8e-8, 6.6e-7 and 1.4e-8, 9.1e-8.
+  EXPECT_LT(d.rmse, 3e-7);
+  EXPECT_LT(d.max, 2e-6);
+  EXPECT_LT(r.rmse, 1e-7);
+  EXPECT_LT(r.max, 1e-6);
+  // Positive controls: the actor's pixels were asked again; without the
+  // actor none are; the actor shows.
+  o.fog = FogScene::Projected;
+  o.actor = false;
+  const Shot fogOnly = render(fogScene(o, eye, target));
+  EXPECT_GT(projected.overlapRays, 100.0);
+  EXPECT_EQ(fogOnly.overlapRays, 0.0);
+  EXPECT_GT(relative(projected.image, fogOnly.image).max, 0.05);
+  // The paper's profile (density falling to zero at the top), denser: the
+  // fog's variation along the ray is resolved per tetrahedron where it meets
+  // the actor. (Measured 6.6e-8, 4.9e-7. One merged fog segment split
+  // around this actor measured only 1.2e-7, 1.6e-6: the actor is nearly
+  // transparent where the fog varies, so here the overlapRays controls
+  // above are what fails when the re-query breaks; the cloud cases below
+  // fail on the image too.)
+  o.actor = true;
+  o.profile = FogProfile::Linear;
+  o.sigma = 0.08f;
+  const Shot linear = render(fogScene(o, eye, target));
+  o.fog = FogScene::Exact;
+  const Shot linearExact = render(fogScene(o, eye, target));
+  const Diff l = relative(linear.image, linearExact.image);
+  std::printf("actor in linear fog: projected vs exact: RMSE %.2e max %.2e\n", l.rmse, l.max);
+  EXPECT_LT(l.rmse, 2e-7);
+  EXPECT_LT(l.max, 2e-6);
+}
+
+TEST(MediaOverlap, CloudReachingIntoTheFog) {
+  // The cloud test field with the fog's top through its lower half.
+  const std::shared_ptr<const CloudField> f = cloudTestField();
+  const vec3 lo = f->indexToCloud(vec3(0.0f)), hi = f->indexToCloud(vec3(f->dims() - 1));
+  const float ground = std::min(lo.y, hi.y) + 0.4f * std::abs(hi.y - lo.y) - kSlab;
+  const vec3 eye(-520.0f, 260.0f, 560.0f), target(0.0f, ground + kSlab, 0.0f);
+  FogScene o;
+  o.cloud = CloudRenderMode::Projected;
+  o.fog = FogScene::Projected;
+  const Shot projected = render(fogScene(o, eye, target, ground));
+  o.cloud = CloudRenderMode::RayCast;
+  o.fog = FogScene::Exact;
+  const Shot exact = render(fogScene(o, eye, target, ground));
+  // The reference: the lattice and the fog as a box.
+  o.cloud = CloudRenderMode::Reference;
+  o.fog = FogScene::Box;
+  const Shot reference = render(fogScene(o, eye, target, ground));
+  o.cloud = CloudRenderMode::RayCast;
+  o.cloudAccuracy = 1e9f;
+  o.fog = FogScene::Exact;
+  const Shot fine = render(fogScene(o, eye, target, ground));
+  save(projected.image, "cloud-in-fog-projected");
+  save(reference.image, "cloud-in-fog-reference");
+  const Diff d = relative(projected.image, exact.image), r = relative(fine.image, reference.image);
+  std::printf("cloud in fog: projected vs exact: RMSE %.2e max %.2e; exact (refined) vs reference: RMSE %.2e max %.2e\n",
+              d.rmse, d.max, r.rmse, r.max);
+  // Measured 7.2e-7, 1.8e-5 and 6.9e-8, 7.0e-7; with one merged segment per
+  // medium and pixel (no re-query), 1.2e-4 and 7.0e-3.
+  EXPECT_LT(d.rmse, 2e-6);
+  EXPECT_LT(d.max, 5e-5);
+  EXPECT_LT(r.rmse, 2e-7);
+  EXPECT_LT(r.max, 3e-6);
+  EXPECT_GT(projected.overlapRays, 100.0);
+  // Without the fog the same view asks nothing again.
+  o.cloud = CloudRenderMode::Projected;
+  o.fog = FogScene::Box;
+  Registry noFog = fogScene(o, eye, target, ground);
+  std::vector<Entity> boxes;
+  noFog.view<HomogeneousMedium>().each([&](Entity e, const HomogeneousMedium&) { boxes.push_back(e); });
+  for (Entity e : boxes) noFog.remove<HomogeneousMedium>(e);
+  EXPECT_EQ(render(std::move(noFog)).overlapRays, 0.0);
+}
+
+}  // namespace
+}  // namespace nimbus
