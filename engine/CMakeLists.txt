@@ -17,6 +17,7 @@ add_nimbus_library(engine
     src/log.cpp
     src/math.cpp
     src/medium.cpp
+    src/media_shadows.cpp
     src/mesh.cpp
     src/primitives.cpp
     src/profiler.cpp

@@ -80,7 +80,8 @@ nimbus_test(volume_render_tests LABEL render TIMEOUT 300 SOURCES
 target_link_libraries(volume_render_tests PRIVATE nimbus::volumes)
 
 nimbus_test(cloud_render_tests LABEL render TIMEOUT 300 SOURCES
-  volumes/test_cloud_render.cpp)
+  volumes/test_cloud_render.cpp
+  volumes/test_media_shadows.cpp)
 target_link_libraries(cloud_render_tests PRIVATE nimbus::volumes)
 
 nimbus_test(terrain_unit_tests LABEL unit TIMEOUT 180 SOURCES

@@ -2,6 +2,7 @@
 
 #include <cstdio>
 
+#include "nimbus/engine/components.h"
 #include "nimbus/terrain/terrain.h"
 #include "nimbus/volumes/cloud.h"
 #include "nimbus/volumes/module.h"
@@ -91,6 +92,18 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
                    });
                  }});
   }
+  // Sun shadows of media: only where the sun can be shadowed by a medium.
+  if (has<Sun>(scene) && (has<Cloud>(scene) || has<GroundFog>(scene) || has<VolumeActor>(scene) ||
+                          has<HomogeneousMedium>(scene))) {
+    k.push_back({"shadows.media", "sun shadows cast by media: off / sun-space map / exact per shadow ray", {0, 1, 2}, 1,
+                 [](double v) { return v == 0 ? "off" : v == 1 ? "coarse" : "exact"; },
+                 [](Registry&, RenderConfig& c, double v) {
+                   c.settings.mediaShadows = v == 0 ? MediaShadows::Off : v == 1 ? MediaShadows::Coarse : MediaShadows::Exact;
+                 }});
+    k.push_back({"shadows.mapResolution", "media shadow map texels per side (coarse)", {32, 64, 128, 256}, 128,
+                 [](double v) { return number(v); },
+                 [](Registry&, RenderConfig& c, double v) { c.settings.shadowMapResolution = int(v); }});
+  }
   k.push_back({"resolutionScale", "image resolution scale (rendered small, resampled)", {0.5, 0.75, 1}, 1,
                [](double v) { return number(v, "x"); },
                [](Registry&, RenderConfig& c, double v) { c.resolutionScale = float(v); }});
@@ -112,13 +125,14 @@ void applyReference(Registry& r, RenderConfig& c) {
     cl.terminationTransmittance = 0.0f;
   });
   r.context<VolumeRenderOptions>().reference = true;
+  c.settings.mediaShadows = MediaShadows::Exact;
   c.resolutionScale = 1.0f;
 }
 
 std::string referenceDescription() {
   return "terrain refined to 0.1 px; fog by exact ray crossing of its tetrahedra, 128 x 128 x 1024 table; clouds on the "
          "full-resolution lattice with exact ray integration, 128 x 128 x 256 table; volume actors brute force "
-         "(fine steps, double precision); full image size";
+         "(fine steps, double precision); media shadows exact per shadow ray; full image size";
 }
 
 }  // namespace nimbus

@@ -19,4 +19,13 @@ MediumSegment homogeneousSegment(float tNear, float tFar, float sigmaT, const ve
   return s;
 }
 
+float Medium::opticalDepth(const Ray& ray, float tMin, float tMax) const {
+  thread_local std::vector<MediumSegment> segs;
+  segs.clear();
+  segments(PixelRay{ray, -1, -1, true}, tMin, tMax, segs);
+  double tau = 0.0;
+  for (const MediumSegment& s : segs) tau += double(s.opticalDepth);
+  return float(std::min(tau, 1.0e30));
+}
+
 }  // namespace nimbus

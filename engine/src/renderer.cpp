@@ -35,7 +35,8 @@ struct SurfaceSample {
 // Scratch owned by one worker thread.
 struct WorkerScratch {
   void resetCounters() {
-    traceMs = shadeMs = compositeMs = 0.0;
+    traceMs = shadeMs = compositeMs = mediaShadowMs = 0.0;
+    mediaShadowRays = 0;
     mediumMs.clear();
     primaryRays = shadowRays = 0;
     overlapRays = 0;
@@ -44,6 +45,8 @@ struct WorkerScratch {
   double traceMs = 0.0;
   double shadeMs = 0.0;
   double compositeMs = 0.0;
+  double mediaShadowMs = 0.0;
+  uint64_t mediaShadowRays = 0;
   std::vector<double> mediumMs;  // per medium of the frame
   uint64_t primaryRays = 0;
   uint64_t shadowRays = 0;
@@ -102,6 +105,9 @@ struct Renderer::Impl {
   EmbreeSurfaces surfaces;
   // Kept between frames so that tiles do not allocate in steady state.
   tbb::enumerable_thread_specific<WorkerScratch> scratch;
+  // This frame's media that cast sun shadows, and their maps (Coarse).
+  std::vector<const Medium*> shadowMedia;
+  std::vector<SunShadowMap> shadowMaps;
 
   explicit Impl(const RenderSettings& s)
       : settings(s),
@@ -110,7 +116,10 @@ struct Renderer::Impl {
         surfaces(threads) {}
 
   // Shading of one primary hit: Lambert with sun (shadowed) and sky ambient.
-  vec3 shade(const FrameDescription& frame, const vec3& dir, const SurfaceSample& hit, bool sunVisible) const;
+  vec3 shade(const FrameDescription& frame, const vec3& dir, const SurfaceSample& hit, bool sunVisible,
+             float sunTransmittance = 1.0f) const;
+  // exp(-optical depth) of the shadow-casting media from p towards the sun.
+  float mediaTransmittance(const FrameDescription& frame, const vec3& p, WorkerScratch& w) const;
   bool hitFacesSun(const FrameDescription& frame, const vec3& origin, const vec3& dir, const SurfaceSample& hit,
                    vec3& shadowOrigin) const;
   void surfaceTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image, WorkerScratch& w) const;
@@ -158,8 +167,27 @@ bool Renderer::Impl::hitFacesSun(const FrameDescription& frame, const vec3& orig
   return true;
 }
 
+float Renderer::Impl::mediaTransmittance(const FrameDescription& frame, const vec3& p, WorkerScratch& w) const {
+  if (shadowMedia.empty()) return 1.0f;
+  const auto start = Clock::now();
+  ++w.mediaShadowRays;
+  double tau = 0.0;
+  const Ray toSun{p, frame.sun.directionToSun};
+  for (size_t m = 0; m < shadowMedia.size(); ++m) {
+    if (settings.mediaShadows == MediaShadows::Coarse) {
+      tau += shadowMaps[m].opticalDepth(p);
+    } else {
+      float a, b;
+      if (intersectAabb(toSun, shadowMedia[m]->bounds(), 0.0f, kInfinity, a, b))
+        tau += shadowMedia[m]->opticalDepth(toSun, a, b);
+    }
+  }
+  w.mediaShadowMs += msSince(start);
+  return float(std::exp(-tau));
+}
+
 vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& dir, const SurfaceSample& hit,
-                           bool sunVisible) const {
+                           bool sunVisible, float sunTransmittance) const {
   const SurfaceInstance& inst = surfaces.instance(hit.instance);
   const TriangleMesh& m = *inst.mesh;
   const vec3& n = hit.shadingNormal;
@@ -177,7 +205,7 @@ vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& dir, const
 
   vec3 irradiance = frame.sky.irradiance(n);
   if (frame.sun.present && sunVisible)
-    irradiance += frame.sun.irradiance * std::max(0.0f, glm::dot(n, frame.sun.directionToSun));
+    irradiance += frame.sun.irradiance * (sunTransmittance * std::max(0.0f, glm::dot(n, frame.sun.directionToSun)));
   return albedo * irradiance * (1.0f / kPi);
 }
 
@@ -276,7 +304,10 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
     } else {
       // Occluded rays get tfar = -inf from Embree.
       const bool sunVisible = facesSun[lane] && (!shadowValid[lane] || shadow.tfar[lane] >= 0.0f);
-      w.surface[i] = shade(frame, w.directions[i], s, sunVisible);
+      const float sunT = sunVisible ? mediaTransmittance(frame, vec3(shadow.org_x[lane], shadow.org_y[lane],
+                                                                     shadow.org_z[lane]), w)
+                                    : 1.0f;
+      w.surface[i] = shade(frame, w.directions[i], s, sunVisible, sunT);
     }
   }
   w.shadeMs += msSince(t1);
@@ -347,7 +378,7 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
   if (s.instance == RTC_INVALID_GEOMETRY_ID) {
     w.surface[i] = frame.sky.radiance(dir);
   } else {
-    w.surface[i] = shade(frame, dir, s, sunVisible);
+    w.surface[i] = shade(frame, dir, s, sunVisible, sunVisible ? mediaTransmittance(frame, so, w) : 1.0f);
   }
   w.shadeMs += msSince(t1);
 }
@@ -529,6 +560,26 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
           tbb::simple_partitioner());
     });
   };
+  // The media that shadow the sun, and their sun-space maps.
+  impl_->shadowMedia.clear();
+  impl_->shadowMaps.clear();
+  if (impl_->settings.mediaShadows != MediaShadows::Off && frame.sun.present && !impl_->surfaces.empty()) {
+    for (const auto& m : frame.media)
+      if (m->castsShadows()) impl_->shadowMedia.push_back(m.get());
+    if (impl_->settings.mediaShadows == MediaShadows::Coarse && !impl_->shadowMedia.empty()) {
+      Profiler::Scope scope(profiler, "render/media/shadowMaps");
+      size_t bytes = 0;
+      impl_->arena.execute([&] {
+        for (const Medium* m : impl_->shadowMedia) {
+          impl_->shadowMaps.push_back(SunShadowMap::build(*m, frame.sun.directionToSun,
+                                                          impl_->settings.shadowMapResolution,
+                                                          impl_->settings.shadowMapSlices));
+          bytes += impl_->shadowMaps.back().bytes();
+        }
+      });
+      profiler.counter("shadows/mapBytes", double(bytes));
+    }
+  }
   // Phase 1: the opaque surfaces of the whole frame (radiance and depth).
   forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->surfaceTile(frame, rect, image, w); });
   // Phase 2: media that need the whole view and the depth (rasterising ones).
@@ -544,7 +595,8 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->mediaTile(frame, rect, image, w); });
 
   double trace = 0, shade = 0, composite = 0;
-  uint64_t primary = 0, shadow = 0, overlap = 0;
+  uint64_t primary = 0, shadow = 0, overlap = 0, mediaShadowRays = 0;
+  double mediaShadowMs = 0.0;
   std::vector<double> medium(frame.media.size(), 0.0);
   for (const WorkerScratch& w : scratch) {
     trace += w.traceMs;
@@ -553,6 +605,8 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     primary += w.primaryRays;
     shadow += w.shadowRays;
     overlap += w.overlapRays;
+    mediaShadowRays += w.mediaShadowRays;
+    mediaShadowMs += w.mediaShadowMs;
     for (size_t m = 0; m < w.mediumMs.size(); ++m) medium[m] += w.mediumMs[m];
   }
   profiler.record("render/surfaces/trace", trace, true);
@@ -570,6 +624,8 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     profiler.record("render/composite", composite, true);
     profiler.counter("media/overlapRays", double(overlap));
   }
+  if (!impl_->shadowMedia.empty()) profiler.record("render/surfaces/mediaShadows", mediaShadowMs, true);
+  profiler.counter("rays/mediaShadow", double(mediaShadowRays));
   profiler.counter("rays/primary", double(primary));
   profiler.counter("rays/shadow", double(shadow));
   profiler.record("render", msSince(renderStart));

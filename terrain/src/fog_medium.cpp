@@ -86,11 +86,13 @@ void FogMedium::report(Profiler& profiler) const {
 void FogMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
   // The emissive model has no order to resolve: its one segment stands
   // (medium.h's homogeneous split handles any overlap).
-  if (data_.render == FogRender::Emissive || (data_.render == FogRender::Projected && ray.alone)) {
+  if (ray.primary() && (data_.render == FogRender::Emissive || (data_.render == FogRender::Projected && ray.alone))) {
     storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out);
     return;
   }
-  exactRays_.fetch_add(1, std::memory_order_relaxed);
+  // Overlapping pixels, exact mode, and rays that are not the camera's (sun
+  // shadows): the same tetrahedra, crossed.
+  if (ray.primary()) exactRays_.fetch_add(1, std::memory_order_relaxed);
   exactSegments(ray, tMin, tMax, out);
 }
 

@@ -105,13 +105,14 @@ void CloudMedium::crossCell(const glm::ivec3& mn, int size, int parity, const fl
 }
 
 void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
-  if (data_.mode == CloudRenderMode::Projected) {
+  if (data_.mode == CloudRenderMode::Projected && ray.primary()) {
     if (ray.alone) {
       storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out);
       return;
     }
     // Another medium overlaps the cloud along this ray: the same mesh,
-    // crossed exactly, one segment per tetrahedron (below).
+    // crossed exactly, one segment per tetrahedron (below), as for rays
+    // that are not the camera's (sun shadows).
     exactRays_.fetch_add(1, std::memory_order_relaxed);
   }
   // Ray integration in index space (affine: t stays in metres).

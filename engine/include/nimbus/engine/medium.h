@@ -51,8 +51,13 @@ struct MediumSegment {
 
 struct PixelRay {
   Ray ray;
-  int x = 0;  // pixel coordinates
+  // Pixel coordinates of a primary ray; -1 for any other ray (a shadow ray
+  // towards the sun, a ray of a sun-space map): media that answer primary
+  // rays from per-pixel data prepared for the view (projected tetrahedra)
+  // must answer these from their geometry.
+  int x = 0;
   int y = 0;
+  bool primary() const { return x >= 0 && y >= 0; }
   // True when the medium may merge its segments into fewer (exactly, by
   // compositing them front to back), because nothing will be interleaved
   // with them. The renderer asks every medium with alone = true first; where
@@ -90,6 +95,16 @@ class Medium {
   // Appends this medium's segments along `ray` within [tMin, tMax], sorted by
   // t, non-overlapping, each with tNear >= tMin and tFar <= tMax.
   virtual void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const = 0;
+
+  // Optical depth along any ray over [tMin, tMax]: what the medium takes
+  // from sunlight on its way to a surface (media_shadows.h). Called from
+  // worker threads, before prepare(): it must not need prepare()'s per-pixel
+  // data. The default sums segments() for a non-primary ray (x = y = -1).
+  virtual float opticalDepth(const Ray& ray, float tMin, float tMax) const;
+
+  // Whether the medium takes part in sun shadows (the previews, whose
+  // answers only exist for the camera's pixels, do not).
+  virtual bool castsShadows() const { return true; }
 };
 
 // Pre-integrated values of a homogeneous stretch: optical depth sigma*length

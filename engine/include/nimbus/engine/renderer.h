@@ -17,6 +17,7 @@
 
 #include "nimbus/engine/frame.h"
 #include "nimbus/engine/image.h"
+#include "nimbus/engine/media_shadows.h"
 #include "nimbus/engine/profiler.h"
 #include "nimbus/engine/result.h"
 
@@ -29,6 +30,12 @@ struct RenderSettings {
   int tileSize = 32;    // pixels; rounded up to a multiple of 4 in packet mode
   RayMode rayMode = RayMode::Packet;
   bool shadows = true;  // sun shadows by occlusion rays
+  // Sun shadows cast by media onto surfaces (media_shadows.h): off, a
+  // sun-space map per medium (resolution^2 texels, slices along the sun), or
+  // exact optical depth per shadow ray.
+  MediaShadows mediaShadows = MediaShadows::Coarse;
+  int shadowMapResolution = 128;
+  int shadowMapSlices = 16;
 };
 
 class Renderer {
@@ -46,8 +53,11 @@ class Renderer {
   // built on first use of a mesh and cached while the mesh is in use.
   // Profiler entries: render/surfaces/commit, render/media/prepare (wall),
   // render/surfaces/trace, render/surfaces/shade, render/media/<kind>,
-  // render/composite (thread time), render (wall); counters rays/primary,
-  // rays/shadow.
+  // render/composite (thread time), render (wall), render/media/shadowMaps
+  // (wall) and render/surfaces/mediaShadows (thread time) when media cast
+  // shadows; counters rays/primary, rays/shadow, rays/mediaShadow (shadow
+  // rays whose media transmittance was computed), media/overlapRays,
+  // camera/insideSolid.
   Status render(FrameDescription& frame, FrameImage& image, Profiler& profiler);
 
  private:

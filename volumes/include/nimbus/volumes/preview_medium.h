@@ -26,6 +26,9 @@ class PreviewMedium final : public Medium {
   Aabb bounds() const override { return bounds_; }
   void prepare(const CameraView& view, const float* surfaceDepth) override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
+  // The previews answer only the camera's pixels: they cast no sun shadows.
+  bool castsShadows() const override { return false; }
+  float opticalDepth(const Ray&, float, float) const override { return 0.0f; }
 
  private:
   VolumeFrameData data_;

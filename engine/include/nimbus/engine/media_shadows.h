@@ -1,0 +1,49 @@
+// Sun shadows cast by media onto surfaces. A surface point that sees the sun
+// past every mesh receives sun irradiance times exp(-tau), tau the summed
+// optical depth of the media along the ray from the point towards the sun
+// (Beer-Lambert; scattering into the shadow is not modelled). Knob
+// `RenderSettings::mediaShadows`:
+// - Off: media cast no shadows (the renderer asks them nothing);
+// - Coarse: a sun-space optical-depth map per medium, built once a frame
+//   (as game engines keep for cloud shadows): N x N texels over the
+//   medium's bounds seen from the sun, each holding the optical depth
+//   towards the sun at K + 1 depths along the sun's direction (segments
+//   taken as uniform inside), looked up trilinearly. Points under the
+//   medium read its whole depth, points inside it part, points beside or
+//   above it nothing;
+// - Exact: every shadow ray asks each medium whose bounds it meets for its
+//   opticalDepth() (medium.h).
+// Error against Exact and the cost of each are in docs/accuracy.md.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "nimbus/engine/math.h"
+#include "nimbus/engine/medium.h"
+
+namespace nimbus {
+
+enum class MediaShadows { Off, Coarse, Exact };
+
+class SunShadowMap {
+ public:
+  SunShadowMap() = default;
+  // Casts resolution^2 rays towards the sun (unit `towardsSun`) through the
+  // medium's bounds, rows in parallel (deterministic: texels are independent).
+  static SunShadowMap build(const Medium& medium, const vec3& towardsSun, int resolution, int slices);
+
+  // Optical depth between p and the sun through this medium (0 off the map).
+  float opticalDepth(const vec3& p) const;
+  size_t bytes() const { return tau_.capacity() * sizeof(float); }
+  bool empty() const { return n_ == 0; }
+
+ private:
+  vec3 u_{1, 0, 0}, v_{0, 0, 1}, w_{0, 1, 0};  // w: towards the sun
+  float u0_ = 0, v0_ = 0, w0_ = 0;              // the map's corner in (u, v, w)
+  float du_ = 1, dv_ = 1, dw_ = 1;              // texel sizes and slice spacing
+  int n_ = 0, k_ = 0;                           // texels per side, slices
+  std::vector<float> tau_;                      // (j n + i) (k + 1) + slice
+};
+
+}  // namespace nimbus
