@@ -23,6 +23,7 @@ struct BenchOptions {
   std::string scene, path, size = "640x360", out = "out/bench.json";
   int runs = 3, warmup = 1, frames = 24, threads = 0;
   bool quiet = false;
+  MediaShadowOptions mediaShadows;
 };
 
 int runBench(const BenchOptions& o) {
@@ -62,6 +63,7 @@ int runBench(const BenchOptions& o) {
 
   RenderSettings settings;
   settings.threads = o.threads;
+  o.mediaShadows.apply(settings);
   Renderer renderer(settings);
   rec.threads = renderer.threadCount();
   if (!o.quiet)
@@ -175,6 +177,7 @@ Command addBenchCommand(CLI::App& app) {
   sub->add_option("--threads", o->threads, "worker threads (0 = all cores)")->capture_default_str()->check(
       CLI::Range(0, 1024));
   sub->add_option("--out", o->out, "the run's JSON file (a CSV goes beside it)")->capture_default_str();
+  o->mediaShadows.add(sub);
   sub->add_flag("--quiet,-q", o->quiet, "no progress or summary on stderr");
   return [o] { return runBench(*o); };
 }

@@ -34,8 +34,7 @@ struct RenderOptions {
   int tile = 32;
   std::string rays = "packet";
   bool noShadows = false;
-  std::string mediaShadows = "coarse";
-  int shadowMap = 128;
+  MediaShadowOptions mediaShadows;
   bool exr = false;
   float exposure = 1.0f;
   bool stats = false;
@@ -142,10 +141,7 @@ int runRender(const RenderOptions& o) {
   settings.tileSize = o.tile;
   settings.rayMode = o.rays == "single" ? RayMode::Single : RayMode::Packet;
   settings.shadows = !o.noShadows;
-  settings.mediaShadows = o.mediaShadows == "off" ? MediaShadows::Off
-                          : o.mediaShadows == "exact" ? MediaShadows::Exact
-                                                      : MediaShadows::Coarse;
-  settings.shadowMapResolution = o.shadowMap;
+  o.mediaShadows.apply(settings);
   float resolutionScale = 1.0f;
   if (o.maxError >= 0.0) {
     Result<float> chosen = chooseSettings(o, engine.registry(), settings);
@@ -269,14 +265,7 @@ Command addRenderCommand(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::IsMember({"packet", "single"}));
   sub->add_flag("--no-shadows", o->noShadows, "skip sun shadow rays");
-  sub->add_option("--media-shadows", o->mediaShadows,
-                  "sun shadows cast by clouds, fog and volume actors: off, coarse (a sun-space map per medium), exact "
-                  "(optical depth per shadow ray)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"off", "coarse", "exact"}));
-  sub->add_option("--shadow-map", o->shadowMap, "texels per side of the coarse media shadow maps")
-      ->capture_default_str()
-      ->check(CLI::Range(1, 4096));
+  o->mediaShadows.add(sub);
   sub->add_option("--max-error", o->maxError,
                   "choose the fastest settings of the accuracy report's front with RMSE <= E (linear HDR; says which)")
       ->check(CLI::Range(0.0, 1e30));

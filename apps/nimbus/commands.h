@@ -5,6 +5,9 @@
 #include <CLI/CLI.hpp>
 
 #include <functional>
+#include <string>
+
+#include "nimbus/engine/renderer.h"
 
 namespace nimbus::app {
 
@@ -15,5 +18,14 @@ Command addInfoCommand(CLI::App& app);
 Command addBenchCommand(CLI::App& app);
 Command addCompareCommand(CLI::App& app);
 Command addAccuracyCommand(CLI::App& app);
+
+// --media-shadows and --shadow-map, shared by render and bench: they set
+// `settings` when the command runs.
+struct MediaShadowOptions {
+  std::string mode = "coarse";
+  int mapResolution = 128;
+  void add(CLI::App* sub);
+  void apply(RenderSettings& settings) const;
+};
 
 }  // namespace nimbus::app

@@ -1,5 +1,8 @@
 #include "scene_loading.h"
 
+#include "commands.h"
+#include "nimbus/engine/renderer.h"
+
 #include <cstdio>
 #include <fstream>
 
@@ -103,6 +106,22 @@ void warnPathObstructions(const Engine& engine, const std::vector<double>& times
   if (!lines.empty())
     std::fprintf(stderr, "%s: warning: such frames show only the solid's colour (camera/insideSolid in the timings)\n",
                  program);
+}
+
+void MediaShadowOptions::add(CLI::App* sub) {
+  sub->add_option("--media-shadows", mode,
+                  "sun shadows cast by clouds, fog and volume actors: off, coarse (a sun-space map per medium), exact "
+                  "(optical depth per shadow ray)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"off", "coarse", "exact"}));
+  sub->add_option("--shadow-map", mapResolution, "texels per side of the coarse media shadow maps")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 4096));
+}
+
+void MediaShadowOptions::apply(RenderSettings& settings) const {
+  settings.mediaShadows = mode == "off" ? MediaShadows::Off : mode == "exact" ? MediaShadows::Exact : MediaShadows::Coarse;
+  settings.shadowMapResolution = mapResolution;
 }
 
 }  // namespace nimbus::app

@@ -223,11 +223,12 @@ std::shared_ptr<HeightField> fogThickness(const HeightField& terrain, const Grou
 
 TerrainResources::State& TerrainResources::state(const std::shared_ptr<const HeightField>& terrain,
                                                  const GroundFog* fog, float minimumAccuracy, Profiler& profiler) {
-  std::ostringstream key;
-  key << terrain.get();
-  if (fog) key << "|" << fog->map.get() << "|" << fog->mapScale << "|" << fog->valleyLevel;
-  State& s = states_[key.str()];
-  s.lastUsed = frame_;
+  Key key;
+  key.terrain = terrain.get();
+  if (fog) key = Key{terrain.get(), true, fog->map.get(), fog->mapScale, fog->valleyLevel};
+  std::shared_ptr<State> found = states_.find<State>(key, terrain);
+  if (!found) found = states_.store(key, std::make_shared<State>(), terrain, 0);
+  State& s = *found;
   if (!s.lod) {
     const auto start = Clock::now();
     std::shared_ptr<const HeightField> thickness = fog ? fogThickness(*terrain, *fog) : nullptr;
@@ -240,7 +241,7 @@ TerrainResources::State& TerrainResources::state(const std::shared_ptr<const Hei
 
 size_t TerrainResources::bytesHeld() const {
   size_t n = 0;
-  for (const auto& [key, s] : states_) {
+  states_.forEach<State>([&](const Key&, const State& s, size_t) {
     if (s.lod) n += s.lod->bytes() + (s.lod->fog() ? s.lod->fog()->heights().capacity() * sizeof(float) : 0);
     for (const auto& [node, tile] : s.tiles)
       for (const TriangleMesh& m : tile.second->meshes)
@@ -248,16 +249,8 @@ size_t TerrainResources::bytesHeld() const {
     if (s.fogTable) n += s.fogTable->bytes();
     n += s.fogStorage->buffer.color.capacity() * sizeof(vec3) + s.fogStorage->buffer.opticalDepth.capacity() * 4 * 4 +
          s.fogStorage->tetrahedra.capacity() * sizeof(Tetrahedron);
-  }
+  });
   return n;
-}
-
-void TerrainResources::beginFrame() {
-  ++frame_;
-  for (auto it = states_.begin(); it != states_.end();) {
-    if (it->second.lastUsed + 1 < frame_) it = states_.erase(it);
-    else ++it;
-  }
 }
 
 void registerTerrainComponents(SceneSchema& schema, TerrainContent content) {

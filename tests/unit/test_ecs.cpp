@@ -20,6 +20,30 @@ struct Tag {
   static constexpr const char* kName = "tag";
 };
 
+// The one-way frame, enforced by types: a view of a const registry hands
+// out const components, so code that would mutate through it does not
+// compile (the extract phase sees the registry as const). Positive control:
+// the same code compiles against a mutable registry, and reading through a
+// const view compiles.
+template <class R>
+concept MutatesThroughView = requires(R& r) { r.template view<Position>().each([](Entity, Position& p) { p.x = 1.0f; }); };
+template <class R>
+concept ReadsThroughView = requires(R& r) { r.template view<Position>().each([](Entity, const Position&) {}); };
+static_assert(MutatesThroughView<Registry>);
+static_assert(!MutatesThroughView<const Registry>, "a const registry's view must not hand out mutable components");
+static_assert(ReadsThroughView<const Registry>);
+static_assert(std::is_same_v<decltype(std::declval<const Registry&>().view<Position>()), ConstView<Position>>);
+
+TEST(Ecs, ConstRegistryViewsAreConst) {
+  Registry r;
+  r.emplace<Position>(r.create(), Position{2.0f});
+  const Registry& cr = r;
+  float sum = 0.0f;
+  cr.view<Position>().each([&](Entity, const Position& p) { sum += p.x; });
+  EXPECT_EQ(sum, 2.0f);
+  EXPECT_EQ(cr.view<Position>().count(), 1u);
+}
+
 TEST(Ecs, CreateDestroyReuseBumpsGeneration) {
   Registry r;
   const Entity a = r.create();

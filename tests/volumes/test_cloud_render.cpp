@@ -191,3 +191,62 @@ TEST(CloudDeterminism, SameImageOnOneAndTwoThreads) {
 
 }  // namespace
 }  // namespace nimbus
+
+namespace nimbus {
+namespace {
+
+// Two entities sharing one cloud field are two clouds: each keeps its own
+// C-LOD, lighting and projection buffer (VolumeResources::CloudState per
+// entity), and the shared asset is never written to.
+TEST(CloudEntities, TwoEntitiesSharingAFieldRenderAsTwoClouds) {
+  auto scene = [](bool first, bool second) {
+    CloudTestScene s = makeCloudTestScene(CloudTestCase::Outside);
+    Registry& r = s.registry;
+    const Cloud shared = r.get<Cloud>(s.cloud);  // the same field pointer
+    if (!first) r.remove<Cloud>(s.cloud);
+    if (second) {
+      const Entity b = r.create();
+      r.emplace<Transform>(b, Transform{vec3(1500.0f, 100.0f, 0.0f), glm::angleAxis(0.7f, vec3(0, 1, 0)), vec3(1.0f)});
+      r.emplace<Cloud>(b, shared);
+    }
+    const vec3 eye(-1200.0f, 500.0f, 2600.0f), target(750.0f, 0.0f, 0.0f);
+    r.get<Transform>(s.camera) = Transform{eye, lookAtRotation(eye, target), vec3(1.0f)};
+    return std::move(s.registry);
+  };
+  auto shot = [](Registry r) {
+    const std::vector<float> before = [&] {
+      std::vector<float> light;
+      r.view<Cloud>().each([&](Entity, const Cloud& c) { light = c.field->light(); });
+      return light;
+    }();
+    Engine engine(std::move(r));
+    registerVolumesSystems(engine);
+    Profiler profiler;
+    profiler.beginFrame(0, 0.0);
+    engine.update(FrameTime{}, profiler);
+    FrameDescription frame = engine.extract(FrameTime{}, W, H, profiler);
+    FrameImage image;
+    Renderer renderer;
+    EXPECT_TRUE(renderer.render(frame, image, profiler).ok());
+    // The asset's light is untouched: lighting went into the entities' copies.
+    engine.registry().view<Cloud>().each([&](Entity, const Cloud& c) { EXPECT_EQ(c.field->light(), before); });
+    return image;
+  };
+  const FrameImage a = shot(scene(true, false)), b = shot(scene(false, true)), both = shot(scene(true, true));
+  const FrameImage none = shot(scene(false, false));
+  int onlyA = 0, onlyB = 0;
+  double worst = 0.0;
+  for (size_t i = 0; i < both.color.size(); ++i) {
+    const bool inA = glm::length(a.color[i] - none.color[i]) > 1e-3f, inB = glm::length(b.color[i] - none.color[i]) > 1e-3f;
+    if (inA == inB) continue;
+    (inA ? onlyA : onlyB) += 1;
+    worst = std::max(worst, double(glm::length(both.color[i] - (inA ? a.color[i] : b.color[i]))));
+  }
+  save(both, "two-entities");
+  EXPECT_GT(onlyA, 40);  // measured 132 and 63 of the 96 x 64 pixels
+  EXPECT_GT(onlyB, 40);
+  EXPECT_LT(worst, 1e-5);  // where one cloud alone covers the pixel, it is that cloud's picture
+}
+
+}  // namespace
+}  // namespace nimbus

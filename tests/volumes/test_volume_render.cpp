@@ -308,3 +308,56 @@ TEST(VolumeRender, RealMriRenders) {
 
 }  // namespace
 }  // namespace nimbus
+
+namespace nimbus {
+namespace {
+
+// Derived data follows an edited grid: bumping its version (VolumeGrid::
+// changed()) rebuilds exactly what is derived from the grid (gradients,
+// bricks, empty-brick flags) and nothing else (the pre-integration table
+// depends only on the transfer function). Positive control: a frame
+// without the edit builds nothing.
+TEST(VolumeResourcesCache, AnEditedGridRebuildsExactlyItsDerivedData) {
+  std::shared_ptr<VolumeGrid> grid = makeSpherePhantom(32);
+  VolumeActor a = actorFor(grid);
+  a.shading = true;  // gradients too
+  auto engine = test::volumeScene(a);
+  Renderer renderer;
+  auto frame = [&](uint64_t i) {
+    Profiler profiler;
+    profiler.beginFrame(i, 0.0);
+    const FrameTime t{i, 0.0, 0.0};
+    engine->update(t, profiler);
+    FrameDescription f = engine->extract(t, 32, 32, profiler);
+    FrameImage image;
+    EXPECT_TRUE(renderer.render(f, image, profiler).ok());
+    profiler.endFrame();
+    return std::make_pair(profiler.lastFrame()->builds, image);
+  };
+  auto count = [](const std::vector<std::string>& builds, const std::string& what) {
+    int n = 0;
+    for (const std::string& b : builds) n += b.find(what) != std::string::npos;
+    return n;
+  };
+  const auto first = frame(0);
+  EXPECT_EQ(count(first.first, "pre-integration table"), 1);
+  EXPECT_EQ(count(first.first, "gradients"), 1);
+  EXPECT_EQ(count(first.first, "min/max bricks"), 1);
+  EXPECT_EQ(count(first.first, "empty-brick flags"), 1);
+  EXPECT_TRUE(frame(1).first.empty()) << "nothing changed, nothing built";
+  // Edit the grid in place: cut away the half with x below the middle.
+  for (int z = 0; z < grid->dims().z; ++z)
+    for (int y = 0; y < grid->dims().y; ++y)
+      for (int x = 0; x < grid->dims().x / 2; ++x) grid->at(x, y, z) = grid->minValue();
+  grid->changed();
+  const auto edited = frame(2);
+  EXPECT_EQ(count(edited.first, "pre-integration table"), 0);
+  EXPECT_EQ(count(edited.first, "gradients"), 1);
+  EXPECT_EQ(count(edited.first, "min/max bricks"), 1);
+  EXPECT_EQ(count(edited.first, "empty-brick flags"), 1);
+  EXPECT_EQ(edited.first.size(), 3u);
+  EXPECT_GT(test::maxAbs(edited.second, first.second), 0.01) << "the edit shows";
+}
+
+}  // namespace
+}  // namespace nimbus

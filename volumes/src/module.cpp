@@ -246,12 +246,19 @@ void registerVolumesComponents(SceneSchema& schema, VolumesContent content) {
 std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
   auto resources = std::make_shared<VolumeResources>();
   // Clouds: lighting when the sun or the field changed, then the C-LOD refinement for the camera.
-  engine.systems().add<Cloud, Transform>("cloudLighting", [resources](Registry& registry, const FrameTime&, Profiler& profiler) {
+  // A cloud without a Transform sits at the identity (cloudWorldFromIndex).
+  engine.systems().add<Cloud>("cloudLighting", [resources](Registry& registry, const FrameTime&, Profiler& profiler) {
     const Entity sunEntity = registry.view<Sun>().front();
     const vec3 towardsSunWorld = sunEntity.valid() ? glm::normalize(registry.get<Sun>(sunEntity).direction) : vec3(0, 1, 0);
-    registry.view<Cloud, Transform>().each([&](Entity e, Cloud& c, Transform&) {
+    registry.view<Cloud>().each([&](Entity e, Cloud& c) {
       if (!c.field) return;
-      VolumeResources::CloudState& state = resources->cloudState(c.field);
+      VolumeResources::CloudState& state = resources->cloudState(e, c.field);
+      if (!state.lit || state.sourceVersion != c.field->version()) {
+        // The entity's copy of the asset's density, lit below.
+        state.lit = std::make_shared<CloudField>(*c.field);
+        state.sourceVersion = c.field->version();
+        state.lod.reset();
+      }
       const mat4 worldFromIndex = cloudWorldFromIndex(registry, e, *c.field);
       const vec3 towardsSun = glm::normalize(glm::transpose(mat3(worldFromIndex)) * towardsSunWorld);
       const int model = int(c.lighting);
@@ -261,13 +268,19 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
       if (same) return;
       const auto start = std::chrono::steady_clock::now();
       const std::string why = !state.lod ? "first use" : state.litVersion != c.field->version() ? "the cloud changed" : "the sun or the lighting changed";
+      // Copy on write: a frame snapshot (CloudFrameData) still reading the
+      // copy keeps the light it was made with.
+      if (state.lit.use_count() > (state.lod ? 2 : 1)) {
+        state.lit = std::make_shared<CloudField>(*state.lit);
+        state.lod.reset();
+      }
       if (c.lighting == CloudLighting::Paper)
-        lightCloudPaper(*c.field, towardsSun, c.ambient);
+        lightCloudPaper(*state.lit, towardsSun, c.ambient);
       else
-        lightCloudSingleScattering(*c.field, towardsSun, c.ambient, params[1], c.densityThreshold);
+        lightCloudSingleScattering(*state.lit, towardsSun, c.ambient, params[1], c.densityThreshold);
       // Both fields drive the simplification: the errors follow the light.
       if (!state.lod)
-        state.lod = std::make_unique<CloudLod>(c.field, c.lod.minimumAccuracy);
+        state.lod = std::make_unique<CloudLod>(state.lit, c.lod.minimumAccuracy);
       else
         state.lod->computeErrors(c.lod.minimumAccuracy);
       state.litVersion = c.field->version();
@@ -279,13 +292,13 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
                      ") and C-LOD errors of " + c.field->source() + " (" + std::to_string(ms) + " ms): " + why);
     });
   });
-  engine.systems().add<Cloud, Transform>("cloudLod", [resources](Registry& registry, const FrameTime&, Profiler& profiler) {
+  engine.systems().add<Cloud>("cloudLod", [resources](Registry& registry, const FrameTime&, Profiler& profiler) {
     const Entity cam = registry.view<Camera, Transform>().front();
     if (!cam.valid()) return;
     const vec3 eyeWorld = registry.get<Transform>(cam).position;
-    registry.view<Cloud, Transform>().each([&](Entity e, Cloud& c, Transform&) {
+    registry.view<Cloud>().each([&](Entity e, Cloud& c) {
       if (!c.field) return;
-      VolumeResources::CloudState& state = resources->cloudState(c.field);
+      VolumeResources::CloudState& state = resources->cloudState(e, c.field);
       if (!state.lod) return;
       const vec3 eye = vec3(glm::inverse(cloudWorldFromIndex(registry, e, *c.field)) * vec4(eyeWorld, 1.0f));
       state.lod->update(eye, c.lod);
@@ -296,11 +309,11 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
   engine.addExtractor("clouds", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {
     registry.view<Cloud>().each([&](Entity e, const Cloud& c) {
       if (!c.field) return;
-      VolumeResources::CloudState& state = resources->cloudState(c.field);
+      VolumeResources::CloudState& state = resources->cloudState(e, c.field);
       if (!state.lod) return;  // not lit and refined yet (the update phase did not run)
       const auto start = std::chrono::steady_clock::now();
       CloudFrameData d;
-      d.field = c.field;
+      d.field = state.lit;
       d.worldFromIndex = cloudWorldFromIndex(registry, e, *c.field);
       d.mode = c.render;
       d.zeroOpacityTest = c.zeroOpacityTest;

@@ -8,12 +8,6 @@ namespace nimbus {
 
 namespace {
 
-std::string gridKey(const std::shared_ptr<const VolumeGrid>& g) {
-  std::ostringstream s;
-  s << static_cast<const void*>(g.get());
-  return s.str();
-}
-
 const char* estimatorName(GradientEstimator e) {
   switch (e) {
     case GradientEstimator::CentralDifferences: return "central differences";
@@ -40,78 +34,52 @@ class BuildTimer {
 
 }  // namespace
 
-template <class T>
-std::shared_ptr<const T> VolumeResources::find(const std::string& key, const std::shared_ptr<const void>& owner) {
-  auto it = entries_.find(key);
-  if (it == entries_.end()) return nullptr;
-  if (owner && it->second.owner.lock() != owner) {  // the grid at this address is a new one
-    entries_.erase(it);
-    return nullptr;
-  }
-  it->second.lastUsed = frame_;
-  return std::static_pointer_cast<const T>(it->second.data);
-}
-
-void VolumeResources::store(const std::string& key, std::shared_ptr<const void> data,
-                            const std::shared_ptr<const void>& owner, size_t bytes) {
-  entries_[key] = Entry{nullptr, std::move(data), owner, bytes, frame_};
-}
-
-void VolumeResources::beginFrame() {
-  ++frame_;
-  for (auto it = entries_.begin(); it != entries_.end();) {
-    if (it->second.lastUsed + 1 < frame_)  // not used by the previous frame
-      it = entries_.erase(it);
-    else
-      ++it;
-  }
-}
-
-size_t VolumeResources::bytesHeld() const {
-  size_t n = 0;
-  for (const auto& [k, e] : entries_) n += e.bytes;
-  return n;
+VolumeResources::Key VolumeResources::gridKey(Key::Kind kind, const std::shared_ptr<const VolumeGrid>& grid) {
+  Key k;
+  k.kind = kind;
+  k.object = grid.get();
+  k.version = grid->version();
+  return k;
 }
 
 std::shared_ptr<const PreintegrationTable2D> VolumeResources::table(const TransferFunction& tf,
                                                                     const PreintegrationParams& p, double length,
                                                                     Profiler& profiler) {
-  std::ostringstream k;
-  k << "table/" << tf.hash() << "/" << p.resolution << "/" << p.valueMin << "/" << p.valueMax << "/"
-    << int(p.method) << "/" << p.exactSubdivisions << "/" << length;
-  if (auto t = find<PreintegrationTable2D>(k.str(), nullptr)) return t;
+  Key k;
+  k.kind = Key::Kind::Table2D;
+  k.content = tf.hash();
+  k.params = {double(p.resolution), p.valueMin, p.valueMax, double(int(p.method)), double(p.exactSubdivisions), length, 0.0};
+  if (auto t = cache_.find<const PreintegrationTable2D>(k)) return t;
   BuildTimer timer(profiler);
   auto t = std::make_shared<const PreintegrationTable2D>(PreintegrationTable2D::build(tf, p, length));
-  store(k.str(), t, nullptr, size_t(p.resolution) * size_t(p.resolution) * sizeof(PreintegratedSample));
+  cache_.store(k, t, nullptr, size_t(p.resolution) * size_t(p.resolution) * sizeof(PreintegratedSample));
   timer.done(std::string("pre-integration table ") + std::to_string(p.resolution) + "x" +
              std::to_string(p.resolution) + (p.method == PreintegrationMethod::Exact ? " exact" : " fast") +
              " for transfer function '" + tf.name() + "'");
   return t;
 }
 
-VolumeResources::CloudState& VolumeResources::cloudState(const std::shared_ptr<const CloudField>& field) {
-  std::ostringstream k;
-  k << "cloud/" << static_cast<const void*>(field.get());
-  auto it = entries_.find(k.str());
-  if (it == entries_.end() || it->second.owner.lock() != field) {
-    auto state = std::make_shared<CloudState>();
-    entries_[k.str()] = Entry{state, state, field, field->pointCount() * 2, frame_};
-    return *state;
-  }
-  it->second.lastUsed = frame_;
-  return *std::static_pointer_cast<CloudState>(it->second.mutableData);
+VolumeResources::CloudState& VolumeResources::cloudState(Entity entity, const std::shared_ptr<const CloudField>& field) {
+  Key k;
+  k.kind = Key::Kind::CloudState;
+  k.other = (uint64_t(entity.generation) << 32) | entity.index;
+  if (auto state = cache_.find<CloudState>(k, field)) return *state;
+  // The lit copy (density and light) and the C-LOD's arrays, about 2 floats a point each.
+  return *cache_.store(k, std::make_shared<CloudState>(), field, field->pointCount() * 4 * sizeof(float));
 }
 
 std::shared_ptr<const PreintegrationTable3D> VolumeResources::table3D(const TransferFunction& tf,
                                                                       const PreintegrationParams& p, int lengths,
                                                                       double maxLength, Profiler& profiler) {
-  std::ostringstream k;
-  k << "table3d/" << tf.hash() << "/" << p.resolution << "/" << p.valueMin << "/" << p.valueMax << "/" << int(p.method)
-    << "/" << p.exactSubdivisions << "/" << lengths << "/" << maxLength;
-  if (auto t = find<PreintegrationTable3D>(k.str(), nullptr)) return t;
+  Key k;
+  k.kind = Key::Kind::Table3D;
+  k.content = tf.hash();
+  k.params = {double(p.resolution), p.valueMin, p.valueMax, double(int(p.method)), double(p.exactSubdivisions),
+              double(lengths), maxLength};
+  if (auto t = cache_.find<const PreintegrationTable3D>(k)) return t;
   BuildTimer timer(profiler);
   auto t = std::make_shared<const PreintegrationTable3D>(PreintegrationTable3D::build(tf, p, lengths, maxLength));
-  store(k.str(), t, nullptr, size_t(p.resolution) * size_t(p.resolution) * size_t(lengths) * sizeof(PreintegratedSample));
+  cache_.store(k, t, nullptr, size_t(p.resolution) * size_t(p.resolution) * size_t(lengths) * sizeof(PreintegratedSample));
   timer.done("pre-integration table " + std::to_string(p.resolution) + "x" + std::to_string(p.resolution) + "x" +
              std::to_string(lengths) + " for '" + tf.name() + "'");
   return t;
@@ -119,22 +87,24 @@ std::shared_ptr<const PreintegrationTable3D> VolumeResources::table3D(const Tran
 
 std::shared_ptr<const GradientVolume> VolumeResources::gradients(const std::shared_ptr<const VolumeGrid>& grid,
                                                                  GradientEstimator e, Profiler& profiler) {
-  const std::string k = "gradients/" + gridKey(grid) + "/" + std::to_string(int(e));
-  if (auto g = find<GradientVolume>(k, grid)) return g;
+  Key k = gridKey(Key::Kind::Gradients, grid);
+  k.params[0] = double(int(e));
+  if (auto g = cache_.find<const GradientVolume>(k, grid)) return g;
   BuildTimer timer(profiler);
   auto g = std::shared_ptr<const GradientVolume>(computeGradients(*grid, e));
-  store(k, g, grid, g->bytes());
+  cache_.store(k, g, grid, g->bytes());
   timer.done(std::string("gradients (") + estimatorName(e) + ") of " + grid->source());
   return g;
 }
 
 std::shared_ptr<const BrickGrid> VolumeResources::bricks(const std::shared_ptr<const VolumeGrid>& grid,
                                                          Profiler& profiler, int cells) {
-  const std::string k = "bricks/" + gridKey(grid) + "/" + std::to_string(cells);
-  if (auto b = find<BrickGrid>(k, grid)) return b;
+  Key k = gridKey(Key::Kind::Bricks, grid);
+  k.params[0] = double(cells);
+  if (auto b = cache_.find<const BrickGrid>(k, grid)) return b;
   BuildTimer timer(profiler);
   auto b = std::shared_ptr<const BrickGrid>(buildBricks(*grid, cells));
-  store(k, b, grid, b->bytes());
+  cache_.store(k, b, grid, b->bytes());
   timer.done("min/max bricks (" + std::to_string(cells) + "^3 cells) of " + grid->source());
   return b;
 }
@@ -142,13 +112,14 @@ std::shared_ptr<const BrickGrid> VolumeResources::bricks(const std::shared_ptr<c
 std::shared_ptr<const std::vector<uint8_t>> VolumeResources::emptyBricks(
     const std::shared_ptr<const VolumeGrid>& grid, const TransferFunction& tf,
     const std::shared_ptr<const PreintegrationTable2D>& table, Profiler& profiler) {
-  std::ostringstream k;
-  k << "empty/" << gridKey(grid) << "/" << tf.hash() << "/" << static_cast<const void*>(table.get());
-  if (auto e = find<std::vector<uint8_t>>(k.str(), grid)) return e;
+  Key k = gridKey(Key::Kind::EmptyBricks, grid);
+  k.content = tf.hash();
+  k.other = uint64_t(reinterpret_cast<uintptr_t>(table.get()));  // the cached table's identity
+  if (auto e = cache_.find<const std::vector<uint8_t>>(k, grid)) return e;
   auto b = bricks(grid, profiler);
   BuildTimer timer(profiler);
   auto e = std::make_shared<const std::vector<uint8_t>>(nimbus::emptyBricks(*b, tf, table.get()));
-  store(k.str(), e, grid, e->size());
+  cache_.store(k, e, grid, e->size());
   timer.done("empty-brick flags of " + grid->source() + " for transfer function '" + tf.name() + "'");
   return e;
 }
@@ -156,18 +127,15 @@ std::shared_ptr<const std::vector<uint8_t>> VolumeResources::emptyBricks(
 std::shared_ptr<BinaryShearWarp> VolumeResources::shearWarp(const std::shared_ptr<const VolumeGrid>& grid,
                                                             const std::shared_ptr<const TransferFunction>& tf,
                                                             float unitDistance, Profiler& profiler) {
-  std::ostringstream k;
-  k << "shearwarp/" << gridKey(grid) << "/" << tf->hash() << "/" << unitDistance;
-  auto it = entries_.find(k.str());
-  if (it != entries_.end() && it->second.owner.lock() == grid) {
-    it->second.lastUsed = frame_;
-    return std::static_pointer_cast<BinaryShearWarp>(it->second.mutableData);
-  }
+  Key k = gridKey(Key::Kind::ShearWarp, grid);
+  k.content = tf->hash();
+  k.params[0] = double(unitDistance);
+  if (auto sw = cache_.find<BinaryShearWarp>(k, grid)) return sw;
   BuildTimer timer(profiler);
   auto sw = std::make_shared<BinaryShearWarp>(grid, tf, unitDistance);
   size_t bytes = 0;
   for (int a = 0; a < 3; ++a) bytes += size_t(sw->wordsPerColumn(a)) * grid->voxelCount() / size_t(grid->dims()[a]) * 8;
-  entries_[k.str()] = Entry{sw, sw, grid, bytes, frame_};
+  cache_.store(k, sw, grid, bytes);
   timer.done("binary shear-warp masks of " + grid->source() + " for transfer function '" + tf->name() + "'");
   return sw;
 }
@@ -175,14 +143,15 @@ std::shared_ptr<BinaryShearWarp> VolumeResources::shearWarp(const std::shared_pt
 std::shared_ptr<const VisibleIsoSurface> VolumeResources::visibleIso(const std::shared_ptr<const VolumeGrid>& grid,
                                                                      float threshold, GradientEstimator gradient,
                                                                      Profiler& profiler) {
-  std::ostringstream k;
-  k << "visibleiso/" << gridKey(grid) << "/" << threshold << "/" << int(gradient);
-  if (auto v = find<VisibleIsoSurface>(k.str(), grid)) return v;
+  Key k = gridKey(Key::Kind::VisibleIso, grid);
+  k.params[0] = double(threshold);
+  k.params[1] = double(int(gradient));
+  if (auto v = cache_.find<const VisibleIsoSurface>(k, grid)) return v;
   BuildTimer timer(profiler);
   auto v = std::make_shared<const VisibleIsoSurface>(grid, threshold, true, gradient);
   size_t bytes = 0;
   for (const ViewRegion& r : v->regions()) bytes += v->extractedCount(r) * 20;
-  store(k.str(), v, grid, bytes);
+  cache_.store(k, v, grid, bytes);
   timer.done("visibility-extracted isosurface voxels (24 regions) of " + grid->source());
   return v;
 }

@@ -19,6 +19,7 @@
 #include <algorithm>
 #include <any>
 #include <array>
+#include <concepts>
 #include <cstdint>
 #include <memory>
 #include <string_view>
@@ -125,17 +126,24 @@ class Pool final : public PoolBase {
 class Registry;
 
 // Entities holding every component in Cs. Cheap to make; do not add or remove
-// components of these types while iterating.
-template <class... Cs>
-class View {
+// components of these types while iterating. A view from a const Registry
+// is a ConstView: it hands out const components only (so the extract phase,
+// which sees a const registry, cannot change the world; tested in
+// test_ecs.cpp).
+template <bool Const, class... Cs>
+class BasicView {
   static_assert(sizeof...(Cs) >= 1, "a view needs at least one component type");
+  using Pool_ = std::conditional_t<Const, const PoolBase, PoolBase>;
+  template <class C>
+  using Ref = std::conditional_t<Const, const C&, C&>;
 
  public:
-  explicit View(std::array<PoolBase*, sizeof...(Cs)> pools) : pools_(pools) {}
+  explicit BasicView(std::array<Pool_*, sizeof...(Cs)> pools) : pools_(pools) {}
 
-  // fn(Entity, Cs&...) for each entity holding all Cs, in the dense order of the
-  // smallest pool.
+  // fn(Entity, Cs&...) (const Cs& for a ConstView) for each entity holding
+  // all Cs, in the dense order of the smallest pool.
   template <class Fn>
+    requires std::invocable<Fn&, Entity, Ref<Cs>...>
   void each(Fn&& fn) const {
     const PoolBase* smallest = smallestPool();
     if (!smallest) return;
@@ -155,7 +163,7 @@ class View {
 
   size_t count() const {
     size_t n = 0;
-    each([&](Entity, Cs&...) { ++n; });
+    each([&](Entity, Ref<Cs>...) { ++n; });
     return n;
   }
 
@@ -183,9 +191,10 @@ class View {
     return true;
   }
   template <class C>
-  C& get(Entity e) const {
+  Ref<C> get(Entity e) const {
     constexpr size_t i = indexOf<C>();
-    return *static_cast<Pool<C>*>(pools_[i])->find(e);
+    using P = std::conditional_t<Const, const Pool<C>, Pool<C>>;
+    return *static_cast<P*>(pools_[i])->find(e);
   }
   template <class C>
   static constexpr size_t indexOf() {
@@ -194,8 +203,13 @@ class View {
     return found;
   }
 
-  std::array<PoolBase*, sizeof...(Cs)> pools_;
+  std::array<Pool_*, sizeof...(Cs)> pools_;
 };
+
+template <class... Cs>
+using View = BasicView<false, Cs...>;
+template <class... Cs>
+using ConstView = BasicView<true, Cs...>;
 
 class Registry {
  public:
@@ -256,8 +270,12 @@ class Registry {
   }
 
   template <class... Cs>
-  View<Cs...> view() const {
-    return View<Cs...>({const_cast<PoolBase*>(static_cast<const PoolBase*>(findPool<Cs>()))...});
+  View<Cs...> view() {
+    return View<Cs...>({static_cast<PoolBase*>(findPool<Cs>())...});
+  }
+  template <class... Cs>
+  ConstView<Cs...> view() const {
+    return ConstView<Cs...>({static_cast<const PoolBase*>(findPool<Cs>())...});
   }
 
   // Names of the components e holds, in component-type order.

@@ -8,10 +8,12 @@
 
 #include <filesystem>
 #include <functional>
+#include <compare>
 #include <map>
 #include <string>
 #include <memory>
 
+#include "nimbus/engine/derived_cache.h"
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/scene_file.h"
 #include "nimbus/terrain/fog_medium.h"
@@ -53,7 +55,6 @@ class TerrainResources {
     std::shared_ptr<FogProjectionStorage> fogStorage = std::make_shared<FogProjectionStorage>();
     std::shared_ptr<const PreintegrationTable3D> fogTable;
     uint64_t fogTableKey = 0;
-    uint64_t lastUsed = 0;
     // Counters of the last frame.
     size_t tilesRebuilt = 0, tilesKept = 0;
     double refineMs = 0.0, meshMs = 0.0, tilesMs = 0.0;
@@ -61,14 +62,22 @@ class TerrainResources {
   // The state of a terrain (and its fog, or nullptr), built on first use.
   State& state(const std::shared_ptr<const HeightField>& terrain, const GroundFog* fog, float minimumAccuracy,
                Profiler& profiler);
-  void beginFrame();
-  size_t terrains() const { return states_.size(); }
+  void beginFrame() { states_.beginFrame(); }
+  size_t terrains() const { return states_.entryCount(); }
   // Memory held: C-LOD arrays, tile meshes, fog tables and buffers (the fog map too).
   size_t bytesHeld() const;
 
  private:
-  std::map<std::string, State> states_;
-  uint64_t frame_ = 0;
+  // A terrain's state is keyed by its height field (identity) and what its
+  // fog map is made of, compared exactly.
+  struct Key {
+    const HeightField* terrain = nullptr;
+    bool fog = false;
+    const HeightField* fogMap = nullptr;
+    float mapScale = 0.0f, valleyLevel = 0.0f;
+    auto operator<=>(const Key&) const = default;
+  };
+  DerivedCache<Key> states_;
 };
 
 std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine);

@@ -66,6 +66,13 @@ class VolumeGrid {
   float minValue() const { return min_; }
   float maxValue() const { return max_; }
 
+  // Bumped by every mutation through changed() (call it after writing
+  // values(), then finalize() if the range may have moved): derived data
+  // (gradients, bricks, masks) is keyed by grid identity and version, so an
+  // edited grid never renders with stale data.
+  uint64_t version() const { return version_; }
+  void changed() { ++version_; }
+
   // Volume space <-> index space.
   vec3 indexToVolume(const vec3& p) const { return p * spacing_ - 0.5f * extent(); }
   vec3 volumeToIndex(const vec3& p) const { return (p + 0.5f * extent()) / spacing_; }
@@ -78,6 +85,7 @@ class VolumeGrid {
   std::string source_;
   std::vector<float> values_;
   float min_ = 0.0f, max_ = 0.0f;
+  uint64_t version_ = 0;
 };
 
 }  // namespace nimbus

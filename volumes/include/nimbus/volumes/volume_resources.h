@@ -2,15 +2,20 @@
 // and frames, and dropped when no actor has used it for a frame: a scene
 // without volume actors builds and holds nothing.
 //
-// Keys: the grid (by identity) and the parameters of each kind of data; the
-// transfer function by content hash. Every build is reported to the
-// profiler with what it was and why ("first use").
+// Keys (typed, compared exactly): the grid by identity and version, the
+// transfer function by content hash, settings as numbers; an edited grid
+// (VolumeGrid::changed()) gets new gradients, bricks and masks and keeps its
+// tables. Every build is reported to the profiler with what it was and why.
 #pragma once
 
+#include <array>
+#include <compare>
 #include <map>
 #include <memory>
 #include <string>
 
+#include "nimbus/engine/derived_cache.h"
+#include "nimbus/engine/ecs.h"
 #include "nimbus/engine/profiler.h"
 #include "nimbus/volumes/bricks.h"
 #include "nimbus/volumes/cloud_lod.h"
@@ -41,9 +46,14 @@ class VolumeResources {
   std::shared_ptr<const VisibleIsoSurface> visibleIso(const std::shared_ptr<const VolumeGrid>& grid, float threshold,
                                                       GradientEstimator gradient, Profiler& profiler);
 
-  // The C-LOD state of a cloud field (mutable: the update systems refine it
-  // every frame and relight it when the sun moves).
+  // The C-LOD state of one cloud entity (mutable: the update systems refine
+  // it every frame and relight it when the sun moves). The lighting goes
+  // into the entity's own copy of its field, never into the shared asset, so
+  // entities sharing a field (and the frame snapshots pointing at it) are
+  // independent.
   struct CloudState {
+    std::shared_ptr<CloudField> lit;  // the field's density with this entity's light
+    uint64_t sourceVersion = ~uint64_t(0);  // of the asset the copy was made from
     std::unique_ptr<CloudLod> lod;
     std::shared_ptr<CloudProjectionStorage> projection = std::make_shared<CloudProjectionStorage>();
     vec3 litTowardsSun{0.0f};
@@ -51,31 +61,30 @@ class VolumeResources {
     int litModel = -1;
     float litParams[3] = {0, 0, 0};
   };
-  CloudState& cloudState(const std::shared_ptr<const CloudField>& field);
+  CloudState& cloudState(Entity entity, const std::shared_ptr<const CloudField>& field);
   std::shared_ptr<const PreintegrationTable3D> table3D(const TransferFunction& tf, const PreintegrationParams& params,
                                                        int lengths, double maxLength, Profiler& profiler);
 
   // Call once per frame before the extractors use it: drops what the
   // previous frame did not use.
-  void beginFrame();
-  size_t entryCount() const { return entries_.size(); }
-  size_t bytesHeld() const;
+  void beginFrame() { cache_.beginFrame(); }
+  size_t entryCount() const { return cache_.entryCount(); }
+  size_t bytesHeld() const { return cache_.bytesHeld(); }
 
  private:
-  struct Entry {
-    std::shared_ptr<void> mutableData;  // for the few resources that keep state (the shear-warp)
-    std::shared_ptr<const void> data;
-    std::weak_ptr<const void> owner;  // the grid it was derived from (expired: stale)
-    size_t bytes = 0;
-    uint64_t lastUsed = 0;
+  // What an entry is derived from, compared exactly.
+  struct Key {
+    enum class Kind : uint8_t { Table2D, Table3D, Gradients, Bricks, EmptyBricks, ShearWarp, VisibleIso, CloudState };
+    Kind kind = Kind::Table2D;
+    const void* object = nullptr;  // the grid (identity; its owner pointer guards reuse of the address)
+    uint64_t version = 0;          // the grid's version
+    uint64_t content = 0;          // transfer-function content hash
+    uint64_t other = 0;            // the table an empty-brick mask was made with; the cloud entity
+    std::array<double, 7> params{};  // settings
+    auto operator<=>(const Key&) const = default;
   };
-  template <class T>
-  std::shared_ptr<const T> find(const std::string& key, const std::shared_ptr<const void>& owner);
-  void store(const std::string& key, std::shared_ptr<const void> data, const std::shared_ptr<const void>& owner,
-             size_t bytes);
-
-  std::map<std::string, Entry> entries_;
-  uint64_t frame_ = 0;
+  static Key gridKey(Key::Kind kind, const std::shared_ptr<const VolumeGrid>& grid);
+  DerivedCache<Key> cache_;
 };
 
 }  // namespace nimbus
