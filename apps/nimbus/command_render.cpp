@@ -220,6 +220,8 @@ int runRender(const RenderOptions& o) {
       for (const std::string& b : f.builds)
         std::fprintf(stdout, "built in frame %s: %s\n",
                      f.frameIndex == UINT64_MAX ? "-" : std::to_string(f.frameIndex).c_str(), b.c_str());
+    for (const ModuleReport& m : engine.moduleReports())
+      std::fprintf(stdout, "held by %s: %.1f MB, %s\n", m.name.c_str(), double(m.bytes) / 1048576.0, m.summary.c_str());
   }
   if (!o.quiet) {
     if (multi)

@@ -79,6 +79,12 @@ std::vector<std::string> Engine::extractorNames() const {
   return out;
 }
 
+std::vector<ModuleReport> Engine::moduleReports() const {
+  std::vector<ModuleReport> out;
+  for (const auto& m : modules_) out.push_back(m->report());
+  return out;
+}
+
 void Engine::update(const FrameTime& time, Profiler& profiler) { systems_.run(registry_, time, profiler); }
 
 FrameDescription Engine::extract(const FrameTime& time, int width, int height, Profiler& profiler) const {

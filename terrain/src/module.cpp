@@ -239,6 +239,11 @@ TerrainResources::State& TerrainResources::state(const std::shared_ptr<const Hei
   return s;
 }
 
+ModuleReport TerrainResources::report() const {
+  return ModuleReport{"terrain", bytesHeld(), std::to_string(terrains()) + " terrain state" + (terrains() == 1 ? "" : "s") +
+                                                 " (C-LOD, Embree tiles, fog table and buffers)"};
+}
+
 size_t TerrainResources::bytesHeld() const {
   size_t n = 0;
   states_.forEach<State>([&](const Key&, const State& s, size_t) {
@@ -273,6 +278,7 @@ void registerTerrainComponents(SceneSchema& schema) { registerTerrainComponents(
 
 std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
   auto resources = std::make_shared<TerrainResources>();
+  engine.addModule(resources);
   engine.addExtractor("terrain", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {
     resources->beginFrame();
     const auto view = registry.view<Terrain>();

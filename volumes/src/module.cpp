@@ -245,6 +245,7 @@ void registerVolumesComponents(SceneSchema& schema, VolumesContent content) {
 
 std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
   auto resources = std::make_shared<VolumeResources>();
+  engine.addModule(resources);
   // Clouds: lighting when the sun or the field changed, then the C-LOD refinement for the camera.
   // A cloud without a Transform sits at the identity (cloudWorldFromIndex).
   engine.systems().add<Cloud>("cloudLighting", [resources](Registry& registry, const FrameTime&, Profiler& profiler) {

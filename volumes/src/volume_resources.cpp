@@ -34,6 +34,11 @@ class BuildTimer {
 
 }  // namespace
 
+ModuleReport VolumeResources::report() const {
+  return ModuleReport{"volumes", bytesHeld(), std::to_string(entryCount()) + " cached item" + (entryCount() == 1 ? "" : "s") +
+                                                 " (tables, gradients, bricks, masks, cloud states)"};
+}
+
 VolumeResources::Key VolumeResources::gridKey(Key::Kind kind, const std::shared_ptr<const VolumeGrid>& grid) {
   Key k;
   k.kind = kind;

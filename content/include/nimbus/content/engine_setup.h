@@ -10,7 +10,8 @@
 
 namespace nimbus {
 
-// Registers the terrain and volumes systems and extractors on a new engine.
+// Registers the terrain and volumes systems, extractors and modules on a new
+// engine, after applying the camera paths' clampAboveTerrain (path_check.h).
 std::unique_ptr<Engine> createEngine(Registry registry);
 
 // Engine, terrain and volumes components (volumes open files through content's loaders).

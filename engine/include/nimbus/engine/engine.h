@@ -10,6 +10,7 @@
 #pragma once
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,20 @@
 #include "nimbus/engine/systems.h"
 
 namespace nimbus {
+
+// What a subsystem keeps between frames (its derived-data cache and
+// per-entity state), owned by the engine so that `--stats` and `nimbus
+// info` can say what each holds.
+struct ModuleReport {
+  std::string name;     // "terrain", "volumes"
+  size_t bytes = 0;     // memory held
+  std::string summary;  // e.g. "1 terrain state"
+};
+class EngineModule {
+ public:
+  virtual ~EngineModule() = default;
+  virtual ModuleReport report() const = 0;
+};
 
 class Engine {
  public:
@@ -38,6 +53,9 @@ class Engine {
 
   void addExtractor(std::string name, Extractor fn);
   std::vector<std::string> extractorNames() const;
+  // A subsystem's state between frames (kept alive by the engine).
+  void addModule(std::shared_ptr<const EngineModule> module) { modules_.push_back(std::move(module)); }
+  std::vector<ModuleReport> moduleReports() const;
 
   // Update phase: runs the systems ("update/<system>" in the profiler).
   void update(const FrameTime& time, Profiler& profiler);
@@ -52,6 +70,7 @@ class Engine {
   Registry registry_;
   SystemScheduler systems_;
   std::vector<std::pair<std::string, Extractor>> extractors_;
+  std::vector<std::shared_ptr<const EngineModule>> modules_;
 };
 
 }  // namespace nimbus

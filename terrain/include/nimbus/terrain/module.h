@@ -46,8 +46,9 @@ void registerTerrainComponents(SceneSchema& schema);
 // Per-terrain state between frames: the C-LOD, the Embree tiles kept while
 // unchanged, the fog's table and projection storage. Tests and benchmarks
 // read it; the extractor owns the work.
-class TerrainResources {
+class TerrainResources final : public EngineModule {
  public:
+  ModuleReport report() const override;
   struct State {
     std::unique_ptr<TerrainLod> lod;
     std::map<uint32_t, std::pair<uint64_t, std::shared_ptr<const MeshAsset>>> tiles;  // node -> digest, mesh

@@ -16,6 +16,7 @@
 
 #include "nimbus/engine/derived_cache.h"
 #include "nimbus/engine/ecs.h"
+#include "nimbus/engine/engine.h"
 #include "nimbus/engine/profiler.h"
 #include "nimbus/volumes/bricks.h"
 #include "nimbus/volumes/cloud_lod.h"
@@ -27,8 +28,9 @@
 
 namespace nimbus {
 
-class VolumeResources {
+class VolumeResources final : public EngineModule {
  public:
+  ModuleReport report() const override;
   std::shared_ptr<const PreintegrationTable2D> table(const TransferFunction& tf, const PreintegrationParams& params,
                                                      double length, Profiler& profiler);
   std::shared_ptr<const GradientVolume> gradients(const std::shared_ptr<const VolumeGrid>& grid,
