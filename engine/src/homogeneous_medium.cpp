@@ -1,5 +1,7 @@
 #include "nimbus/engine/homogeneous_medium.h"
 
+#include "nimbus/engine/hash.h"
+
 namespace nimbus {
 
 HomogeneousBoxMedium::HomogeneousBoxMedium(const mat4& localToWorld, const HomogeneousMedium& medium)
@@ -26,6 +28,12 @@ void HomogeneousBoxMedium::segments(const PixelRay& pixel, float tMin, float tMa
   if (!intersectAabb(local, Aabb{vec3(-0.5f), vec3(0.5f)}, tMin, tMax, t0, t1)) return;
   if (t1 <= t0) return;
   out.push_back(homogeneousSegment(t0, t1, medium_.sigmaT, medium_.emission));
+}
+
+ShadowIdentity HomogeneousBoxMedium::shadowIdentity() const {
+  // Everything is in the key; the owner only has to outlive the entry.
+  static const std::shared_ptr<const void> boxes = std::make_shared<int>(0);
+  return ShadowIdentity{boxes, Hasher().add(worldToLocal_).add(medium_.sigmaT).value | 1};
 }
 
 }  // namespace nimbus

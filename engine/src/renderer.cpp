@@ -107,7 +107,16 @@ struct Renderer::Impl {
   tbb::enumerable_thread_specific<WorkerScratch> scratch;
   // This frame's media that cast sun shadows, and their maps (Coarse).
   std::vector<const Medium*> shadowMedia;
-  std::vector<SunShadowMap> shadowMaps;
+  std::vector<std::shared_ptr<const SunShadowMap>> shadowMaps;
+  // Maps kept between frames for media whose shadows did not change.
+  struct KeptMap {
+    std::weak_ptr<const void> owner;
+    uint64_t key = 0;
+    vec3 towardsSun{0.0f};
+    int resolution = 0, slices = 0;
+    std::shared_ptr<const SunShadowMap> map;
+  };
+  std::vector<KeptMap> keptMaps;
 
   explicit Impl(const RenderSettings& s)
       : settings(s),
@@ -169,20 +178,18 @@ bool Renderer::Impl::hitFacesSun(const FrameDescription& frame, const vec3& orig
 
 float Renderer::Impl::mediaTransmittance(const FrameDescription& frame, const vec3& p, WorkerScratch& w) const {
   if (shadowMedia.empty()) return 1.0f;
-  const auto start = Clock::now();
   ++w.mediaShadowRays;
   double tau = 0.0;
   const Ray toSun{p, frame.sun.directionToSun};
   for (size_t m = 0; m < shadowMedia.size(); ++m) {
     if (settings.mediaShadows == MediaShadows::Coarse) {
-      tau += shadowMaps[m].opticalDepth(p);
+      tau += shadowMaps[m]->opticalDepth(p);
     } else {
       float a, b;
       if (intersectAabb(toSun, shadowMedia[m]->bounds(), 0.0f, kInfinity, a, b))
         tau += shadowMedia[m]->opticalDepth(toSun, a, b);
     }
   }
-  w.mediaShadowMs += msSince(start);
   return float(std::exp(-tau));
 }
 
@@ -295,22 +302,31 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
   }
   const auto t1 = Clock::now();
   w.traceMs += std::chrono::duration<double, std::milli>(t1 - t0).count();
+  // Occluded rays get tfar = -inf from Embree.
+  bool sunVisible[16];
+  float sunT[16];
+  for (int lane = 0; lane < 16; ++lane) {
+    sunVisible[lane] = valid[lane] && facesSun[lane] && (!shadowValid[lane] || shadow.tfar[lane] >= 0.0f);
+    sunT[lane] = 1.0f;
+  }
+  auto t2 = t1;
+  if (!shadowMedia.empty()) {
+    for (int lane = 0; lane < 16; ++lane)
+      if (sunVisible[lane])
+        sunT[lane] = mediaTransmittance(frame, vec3(shadow.org_x[lane], shadow.org_y[lane], shadow.org_z[lane]), w);
+    t2 = Clock::now();
+    w.mediaShadowMs += std::chrono::duration<double, std::milli>(t2 - t1).count();
+  }
   for (int lane = 0; lane < 16; ++lane) {
     if (!valid[lane]) continue;
     const size_t i = size_t(index[lane]);
     const SurfaceSample& s = w.hits[i];
-    if (s.instance == RTC_INVALID_GEOMETRY_ID) {
+    if (s.instance == RTC_INVALID_GEOMETRY_ID)
       w.surface[i] = frame.sky.radiance(w.directions[i]);
-    } else {
-      // Occluded rays get tfar = -inf from Embree.
-      const bool sunVisible = facesSun[lane] && (!shadowValid[lane] || shadow.tfar[lane] >= 0.0f);
-      const float sunT = sunVisible ? mediaTransmittance(frame, vec3(shadow.org_x[lane], shadow.org_y[lane],
-                                                                     shadow.org_z[lane]), w)
-                                    : 1.0f;
-      w.surface[i] = shade(frame, w.directions[i], s, sunVisible, sunT);
-    }
+    else
+      w.surface[i] = shade(frame, w.directions[i], s, sunVisible[lane], sunT[lane]);
   }
-  w.shadeMs += msSince(t1);
+  w.shadeMs += msSince(t2);
 }
 
 void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int y, const TileRect& tile,
@@ -378,7 +394,13 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
   if (s.instance == RTC_INVALID_GEOMETRY_ID) {
     w.surface[i] = frame.sky.radiance(dir);
   } else {
-    w.surface[i] = shade(frame, dir, s, sunVisible, sunVisible ? mediaTransmittance(frame, so, w) : 1.0f);
+    float sunT = 1.0f;
+    if (sunVisible && !shadowMedia.empty()) {
+      const auto t2 = Clock::now();
+      sunT = mediaTransmittance(frame, so, w);
+      w.mediaShadowMs += msSince(t2);
+    }
+    w.surface[i] = shade(frame, dir, s, sunVisible, sunT);
   }
   w.shadeMs += msSince(t1);
 }
@@ -568,16 +590,34 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
       if (m->castsShadows()) impl_->shadowMedia.push_back(m.get());
     if (impl_->settings.mediaShadows == MediaShadows::Coarse && !impl_->shadowMedia.empty()) {
       Profiler::Scope scope(profiler, "render/media/shadowMaps");
-      size_t bytes = 0;
+      const int res = impl_->settings.shadowMapResolution, slices = impl_->settings.shadowMapSlices;
+      const vec3 sun = frame.sun.directionToSun;
+      size_t bytes = 0, built = 0, kept = 0;
+      std::vector<Impl::KeptMap> keep;
       impl_->arena.execute([&] {
         for (const Medium* m : impl_->shadowMedia) {
-          impl_->shadowMaps.push_back(SunShadowMap::build(*m, frame.sun.directionToSun,
-                                                          impl_->settings.shadowMapResolution,
-                                                          impl_->settings.shadowMapSlices));
-          bytes += impl_->shadowMaps.back().bytes();
+          const ShadowIdentity id = m->shadowIdentity();
+          std::shared_ptr<const SunShadowMap> map;
+          if (id.key != 0)
+            for (const Impl::KeptMap& k : impl_->keptMaps)
+              if (k.key == id.key && k.owner.lock() == id.owner && k.towardsSun == sun && k.resolution == res &&
+                  k.slices == slices)
+                map = k.map;
+          if (map) {
+            ++kept;
+          } else {
+            map = std::make_shared<const SunShadowMap>(SunShadowMap::build(*m, sun, res, slices));
+            ++built;
+          }
+          if (id.key != 0) keep.push_back(Impl::KeptMap{id.owner, id.key, sun, res, slices, map});
+          impl_->shadowMaps.push_back(map);
+          bytes += map->bytes();
         }
       });
+      impl_->keptMaps = std::move(keep);  // maps of media gone or changed are dropped
       profiler.counter("shadows/mapBytes", double(bytes));
+      profiler.counter("shadows/mapsBuilt", double(built));
+      profiler.counter("shadows/mapsKept", double(kept));
     }
   }
   // Phase 1: the opaque surfaces of the whole frame (radiance and depth).

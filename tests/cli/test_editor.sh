@@ -17,4 +17,20 @@ xvfb-run -a "$editor" "$out/bad.json" --frames 1 2> "$out/stderr"
 status=$?
 [ "$status" = 1 ] || { echo "FAIL: bad scene gave exit status $status"; cat "$out/stderr"; exit 1; }
 grep -q "bad.json: /entities/0/sky/intensity: expected a number" "$out/stderr" || { echo "FAIL: message"; cat "$out/stderr"; exit 1; }
+# A camera path under the terrain: warned once, with its times; the default scene's path: no warning.
+cat > "$out/dip.json" <<'JSON'
+{"entities": [
+  {"name": "hill", "terrain": {"source": {"procedural": {"size": 65, "spacing": 30, "height": 600, "seed": 3}}}},
+  {"sun": {}}, {"sky": {}},
+  {"name": "camera", "camera": {"far": 5000},
+   "cameraPath": {"keyframes": [
+     {"time": 0, "position": [-900, 2000, 0], "lookAt": [0, 0, 0]},
+     {"time": 2, "position": [0, -50, 0], "lookAt": [900, -50, 0]},
+     {"time": 4, "position": [900, 2000, 0], "lookAt": [0, 0, 0]}]}}
+]}
+JSON
+xvfb-run -a -s "-screen 0 800x600x24" "$editor" "$out/dip.json" --frames 2 --size 320x180 2> "$out/stderr" || {
+  echo "FAIL: the editor failed on a path under the terrain"; cat "$out/stderr"; exit 1; }
+[ "$(grep -c "warning: camera under terrain 'hill' at t = " "$out/stderr")" = 1 ] || {
+  echo "FAIL: no single warning naming the times"; cat "$out/stderr"; exit 1; }
 echo "editor checks passed"

@@ -1,10 +1,10 @@
 // Sun shadows cast by media onto surfaces (media_shadows.h): a homogeneous
 // box's shadow on a plane against Beer-Lambert along the sun direction
-// (analytic chord length), a cloud's against the full-resolution lattice's
-// optical depth, a volume actor's isosurface against the equivalent mesh
-// sphere; the coarse sun-space map against exact shadow rays (tolerances
-// from the measured error); the knob off removes them; a scene without
-// media does no shadow-transmittance work.
+// (analytic chord length), a cloud's against a brute-force march of its
+// density, a volume actor's isosurface against the equivalent mesh sphere; the coarse sun-space map against exact shadow rays (tolerances
+// from the measured error); maps of unchanged media kept between frames;
+// the knob off removes them; a scene without media does no
+// shadow-transmittance work.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -164,53 +164,70 @@ TEST(MediaShadows, CloudShadowMatchesTheLatticeTransmittance) {
   const float ground = bottom - 250.0f;
   const vec3 eye(-900.0f, ground + 200.0f, 1100.0f), target(200.0f, ground, -200.0f);
   auto cloud = [](CloudRenderMode m) { return [m](Registry& r) { addCloud(r, m); }; };
-  // The reference: Beer-Lambert through the full-resolution lattice (a DDA
-  // over its cells, exact per cell) along each shadow ray. The fully refined
-  // mesh is that lattice; at the default accuracy (c = 100) the C-LOD mesh
-  // differs from it by the LOD's error.
-  auto refined = [](Registry& r) {
-    addCloud(r, CloudRenderMode::Projected);
-    r.view<Cloud>().each([](Entity, Cloud& c) { c.lod.accuracy = 1e9f; });
-  };
-  const Shot reference = render(cloud(CloudRenderMode::Reference), MediaShadows::Exact, ground, eye, target);
-  const Shot fine = render(refined, MediaShadows::Exact, ground, eye, target);
+  // Shadow rays cross the full-resolution lattice (view-independent, so the
+  // sun-space map can be kept between frames). The independent reference:
+  // Beer-Lambert by brute force, exp(-extinction x sum k(f) ds) with f the
+  // trilinear density every 1/8 cell along the ray to the sun (the renderer
+  // interpolates k linearly over the 5 tetrahedra of each cell instead).
   const Shot exact = render(cloud(CloudRenderMode::Projected), MediaShadows::Exact, ground, eye, target);
   const Shot coarse = render(cloud(CloudRenderMode::Projected), MediaShadows::Coarse, ground, eye, target);
   const Shot bare = render(nullptr, MediaShadows::Exact, ground, eye, target);
   const Shot ambient = render(cloud(CloudRenderMode::Projected), MediaShadows::Exact, ground, eye, target, 0.0f);
   EXPECT_TRUE(writePng(test::outputDir("media-shadows-cloud") / "exact.png", exact.image).ok());
   EXPECT_TRUE(writePng(test::outputDir("media-shadows-cloud") / "coarse.png", coarse.image).ok());
-  const std::vector<float> ref = sunShare(reference, bare, ambient), fe = sunShare(fine, bare, ambient),
-                           e = sunShare(exact, bare, ambient), c = sunShare(coarse, bare, ambient);
+  const std::vector<float> e = sunShare(exact, bare, ambient), c = sunShare(coarse, bare, ambient);
+  const Cloud defaults;
+  const float fmax = f->maxDensity(), f0 = defaults.densityThreshold * fmax;
+  auto density = [&](vec3 q) {  // trilinear in index space, 0 outside
+    const glm::ivec3 d = f->dims();
+    if (q.x < 0 || q.y < 0 || q.z < 0 || q.x > float(d.x - 1) || q.y > float(d.y - 1) || q.z > float(d.z - 1)) return 0.0f;
+    const glm::ivec3 i = glm::min(glm::ivec3(q), d - 2);
+    const vec3 t = q - vec3(i);
+    float v = 0.0f;
+    for (int k = 0; k < 8; ++k) {
+      const glm::ivec3 o(k & 1, (k >> 1) & 1, (k >> 2) & 1);
+      const float w = (o.x ? t.x : 1 - t.x) * (o.y ? t.y : 1 - t.y) * (o.z ? t.z : 1 - t.z);
+      v += w * f->density()[f->index(i.x + o.x, i.y + o.y, i.z + o.z)];
+    }
+    return v;
+  };
   struct Err {
     double sum = 0.0, max = 0.0;
     void add(double d) {
       sum += d * d;
       max = std::max(max, std::abs(d));
     }
-  } fineErr, lodErr, mapErr;
+  } bruteErr, mapErr;
   int n = 0, shadowed = 0;
-  for (size_t i = 0; i < ref.size(); ++i) {
-    if (ref[i] < 0.0f) continue;
-    ++n;
-    shadowed += ref[i] < 0.8f;
-    fineErr.add(fe[i] - ref[i]);
-    lodErr.add(e[i] - ref[i]);
-    mapErr.add(c[i] - e[i]);
-  }
+  const float ds = 0.125f * f->cellSize();
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const size_t i = size_t(y) * W + size_t(x);
+      if (e[i] < 0.0f) continue;
+      const Ray ray = exact.camera.ray(float(x) + 0.5f, float(y) + 0.5f);
+      const vec3 p = ray.origin + exact.image.depth[i] * ray.direction;
+      double tau = 0.0;
+      for (float t = 0.5f * ds; t < 4000.0f; t += ds) {
+        const float fv = density(f->cloudToIndex(p + t * kSun));
+        tau += double(0.03f * std::max(fv - f0, 0.0f) / (fmax - f0)) * ds;
+      }
+      const double brute = std::exp(-tau);
+      ++n;
+      shadowed += brute < 0.8;
+      bruteErr.add(e[i] - brute);
+      mapErr.add(c[i] - e[i]);
+    }
   auto rms = [&](const Err& x) { return std::sqrt(x.sum / std::max(1, n)); };
-  std::printf("cloud shadow: %d ground pixels, %d shadowed; refined mesh vs lattice rms %.2e max %.2e; C-LOD (c = 100) "
-              "vs lattice rms %.4f max %.4f; coarse map vs exact rms %.4f max %.4f\n", n, shadowed, rms(fineErr),
-              fineErr.max, rms(lodErr), lodErr.max, rms(mapErr), mapErr.max);
+  std::printf("cloud shadow: %d ground pixels, %d shadowed; exact vs brute-force Beer-Lambert rms %.4f max %.4f; coarse "
+              "map vs exact rms %.4f max %.4f\n", n, shadowed, rms(bruteErr), bruteErr.max, rms(mapErr), mapErr.max);
   EXPECT_GT(shadowed, 100);
-  // Measured: refined mesh vs lattice rms 1.4e-8, max 3e-7 (rounding); the
-  // map against exact rays on the same mesh rms 6e-4, max 0.012. The C-LOD
-  // mesh at c = 100 is 0.015 rms (0.27 max) off the lattice, in the primary
-  // rays' picture too: that is the LOD knob's error, not the shadows'.
-  EXPECT_LT(rms(fineErr), 1e-7);
-  EXPECT_LT(fineErr.max, 1e-6);
-  EXPECT_LT(rms(mapErr), 2e-3);
-  EXPECT_LT(mapErr.max, 0.03);
+  // Measured: exact against brute force rms 0.0019, max 0.036 (linear over
+  // tetrahedra against trilinear); the 128^2 map against exact rays rms
+  // 0.0010, max 0.030 (at shadow edges).
+  EXPECT_LT(rms(bruteErr), 0.004);
+  EXPECT_LT(bruteErr.max, 0.07);
+  EXPECT_LT(rms(mapErr), 0.002);
+  EXPECT_LT(mapErr.max, 0.05);
 }
 
 // ---------------------------------------------------------------- an isosurface
@@ -268,6 +285,45 @@ TEST(MediaShadows, IsosurfaceCastsTheShadowOfTheEquivalentSphere) {
   // polygon, the isosurface trilinear in 64^3 samples).
   EXPECT_LT(onlyIso + onlyMesh, 0.03 * both);
   EXPECT_EQ(offShadowed, 0);
+}
+
+// ---------------------------------------------------------------- maps kept between frames
+
+TEST(MediaShadows, MapsOfUnchangedMediaAreKeptAndGiveTheSamePicture) {
+  Registry r;
+  const Entity sun = r.create();
+  r.emplace<Sun>(sun, Sun{kSun, vec3(1.0f), 3.0f, 0.53f});
+  const Entity plane = r.create();
+  r.emplace<Transform>(plane, Transform{vec3(0.0f), quat(1, 0, 0, 0), vec3(20000.0f)});
+  r.emplace<Mesh>(plane, Mesh{makePlaneMesh(vec4(0.5f, 0.5f, 0.5f, 1.0f))});
+  addBox(r);
+  addCloud(r, CloudRenderMode::Projected);
+  const Entity cam = r.create();
+  r.emplace<Transform>(cam, Transform{kEye, lookAtRotation(kEye, kTarget), vec3(1)});
+  r.emplace<Camera>(cam, Camera{50.0f, 0.5f, 50000.0f});
+  std::unique_ptr<Engine> engine = createEngine(std::move(r));
+  Renderer renderer;  // coarse maps by default
+  auto frame = [&](uint64_t i, Renderer& with) {
+    Profiler profiler;
+    profiler.beginFrame(i, 0.0);
+    engine->update(FrameTime{i, 0.0, 0.0}, profiler);
+    FrameDescription f = engine->extract(FrameTime{i, 0.0, 0.0}, W, H, profiler);
+    FrameImage image;
+    EXPECT_TRUE(with.render(f, image, profiler).ok());
+    profiler.endFrame();
+    return std::make_pair(*profiler.lastFrame(), image);
+  };
+  const auto first = frame(0, renderer);
+  EXPECT_EQ(first.first.counter("shadows/mapsBuilt"), 2.0);
+  const auto second = frame(1, renderer);
+  EXPECT_EQ(second.first.counter("shadows/mapsBuilt"), 0.0);
+  EXPECT_EQ(second.first.counter("shadows/mapsKept"), 2.0);
+  EXPECT_EQ(second.second.color, first.second.color) << "a kept map is the map it would build";
+  // Positive control: the sun moves, the maps are built again.
+  engine->registry().get<Sun>(sun).direction = glm::normalize(vec3(0.3f, 0.8f, 0.3f));
+  const auto moved = frame(2, renderer);
+  EXPECT_EQ(moved.first.counter("shadows/mapsBuilt"), 2.0);
+  EXPECT_NE(moved.second.color, first.second.color);
 }
 
 // ---------------------------------------------------------------- absent effects

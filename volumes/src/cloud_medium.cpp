@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <functional>
 
+#include "nimbus/engine/hash.h"
+
 namespace nimbus {
 
 CloudMedium::CloudMedium(CloudFrameData data) : data_(std::move(data)) {
@@ -136,7 +138,7 @@ void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vec
     T *= std::exp(-double(s.opticalDepth));
     done = T < cut;
   };
-  if (data_.mode == CloudRenderMode::Reference) {
+  if (data_.mode == CloudRenderMode::Reference || !ray.primary()) {
     // Every lattice cell along the ray (3D DDA), with the true values.
     float t0, t1;
     if (!intersectAabb(Ray{o, d}, Aabb{vec3(0.0f), vec3(field.dims() - 1)}, tMin, tMax, t0, t1)) return;
@@ -205,6 +207,18 @@ void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vec
   }
   if (ray.alone && first >= 0.0f)
     out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), vec3(C)});
+}
+
+ShadowIdentity CloudMedium::shadowIdentity() const {
+  return ShadowIdentity{data_.field, Hasher()
+                                         .add(data_.field->version())
+                                         .add(data_.worldFromIndex)
+                                         .add(data_.zeroDensity)
+                                         .add(data_.densityScale)
+                                         .add(data_.zeroOpacityTest)
+                                         .add(data_.table.get())
+                                         .value |
+                                         1};
 }
 
 }  // namespace nimbus

@@ -1,5 +1,7 @@
 #include "nimbus/volumes/volume_medium.h"
 
+#include "nimbus/engine/hash.h"
+
 #include "simd.h"
 
 #include <algorithm>
@@ -798,6 +800,17 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
     s.radiance = vec3(L);
     emit.emit(s);  // the ray is this medium's alone: one segment is exact
   }
+}
+
+ShadowIdentity VolumeMedium::shadowIdentity() const {
+  const VolumeActor& a = data_.actor;
+  Hasher h;
+  h.add(a.grid->version()).add(a.transferFunction->hash()).add(data_.worldFromIndex).add(a.mode).add(a.classification);
+  h.add(data_.stepWorld).add(data_.unitDistance).add(data_.reference).add(a.terminationTransmittance).add(a.bubbleOpacity);
+  h.add(a.bubbleIsosurface).add(a.lmipThreshold).add(data_.table.get());
+  for (const Isosurface& iso : a.isosurfaces) h.add(iso.value).add(iso.opacity);
+  for (const CuttingPlane& c : a.cuttingPlanes) h.add(c.normal).add(c.offset);
+  return ShadowIdentity{a.grid, h.value | 1};
 }
 
 }  // namespace nimbus

@@ -18,6 +18,7 @@ class HomogeneousBoxMedium final : public Medium {
   Aabb bounds() const override { return worldBounds_; }
   void prepare(const CameraView& view, const float* surfaceDepth) override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
+  ShadowIdentity shadowIdentity() const override;
 
  private:
   mat4 worldToLocal_;

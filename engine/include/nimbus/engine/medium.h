@@ -33,6 +33,7 @@
 // and thread-safe.
 #pragma once
 
+#include <memory>
 #include <string_view>
 #include <vector>
 
@@ -71,6 +72,15 @@ struct PixelRay {
   bool alone = false;
 };
 
+// What a medium's sun shadows depend on, when that stays the same from
+// frame to frame (its data, placement and settings, never the view):
+// `owner` is the asset they derive from (an entry dies with it), `key` a
+// digest of the rest. key 0: they change every frame.
+struct ShadowIdentity {
+  std::shared_ptr<const void> owner;
+  uint64_t key = 0;
+};
+
 class Medium {
  public:
   virtual ~Medium() = default;
@@ -105,6 +115,9 @@ class Medium {
   // Whether the medium takes part in sun shadows (the previews, whose
   // answers only exist for the camera's pixels, do not).
   virtual bool castsShadows() const { return true; }
+  // Lets the renderer keep this medium's sun-space shadow map between
+  // frames (media_shadows.h); the default rebuilds it every frame.
+  virtual ShadowIdentity shadowIdentity() const { return {}; }
 };
 
 // Pre-integrated values of a homogeneous stretch: optical depth sigma*length

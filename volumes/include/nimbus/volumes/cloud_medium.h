@@ -51,6 +51,10 @@ class CloudMedium final : public Medium {
   void prepare(const CameraView& view, const float* surfaceDepth) override;
   void report(Profiler& profiler) const override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
+  // Rays that are not the camera's (sun shadows) cross the full-resolution
+  // lattice: the truth, and the same whatever the view's C-LOD, so the
+  // sun-space map is kept while the cloud and the sun stay.
+  ShadowIdentity shadowIdentity() const override;
 
   // The frame's tetrahedra in world space, back to front for `eyeWorld`.
   void tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const;

@@ -62,6 +62,7 @@ class VolumeMedium final : public Medium {
   Aabb bounds() const override { return bounds_; }
   void prepare(const CameraView& view, const float* surfaceDepth) override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
+  ShadowIdentity shadowIdentity() const override;
 
   const VolumeFrameData& data() const { return data_; }
   // Samples of the volume taken so far this frame (all threads).
