@@ -45,15 +45,8 @@ Shot render(Registry r) {
   return out;
 }
 
-// Relative to the reference's brightest pixel.
-struct Diff {
-  double rmse, max;
-};
-Diff relative(const FrameImage& a, const FrameImage& ref) {
-  double peak = 0.0;
-  for (const vec3& c : ref.color) peak = std::max({peak, double(c.x), double(c.y), double(c.z)});
-  return Diff{test::rmse(a, ref) / peak, test::maxAbs(a, ref) / peak};
-}
+using test::Diff;
+using test::relative;
 
 void save(const FrameImage& img, const std::string& name) {
   EXPECT_TRUE(writePng(test::outputDir("overlap-" + name) / "image.png", img).ok());

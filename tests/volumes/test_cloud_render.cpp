@@ -56,15 +56,8 @@ Rendered render(CloudTestCase c, const Options& o) {
 
 FrameImage image(CloudTestCase c, const Options& o) { return render(c, o).image; }
 
-// RMSE and largest per-pixel difference relative to the brightest pixel of the reference.
-struct Diff {
-  double rmse, max;
-};
-Diff relative(const FrameImage& a, const FrameImage& ref) {
-  double peak = 0.0;
-  for (const vec3& c : ref.color) peak = std::max({peak, double(c.x), double(c.y), double(c.z)});
-  return Diff{test::rmse(a, ref) / peak, test::maxAbs(a, ref) / peak};
-}
+using test::Diff;
+using test::relative;
 
 void save(const FrameImage& img, const std::string& name) {
   EXPECT_TRUE(writePng(test::outputDir("clouds-" + name) / "image.png", img).ok());

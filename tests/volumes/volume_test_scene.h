@@ -50,4 +50,14 @@ inline double maxAbs(const FrameImage& a, const FrameImage& b) {
   return m;
 }
 
+// RMSE and largest per-pixel difference relative to the brightest pixel of the reference.
+struct Diff {
+  double rmse, max;
+};
+inline Diff relative(const FrameImage& a, const FrameImage& ref) {
+  double peak = 0.0;
+  for (const vec3& c : ref.color) peak = std::max({peak, double(c.x), double(c.y), double(c.z)});
+  return Diff{rmse(a, ref) / peak, maxAbs(a, ref) / peak};
+}
+
 }  // namespace nimbus::test
