@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+
+#include "nimbus/engine/hash.h"
 
 namespace nimbus {
 
@@ -90,10 +93,54 @@ void FogMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vecto
     storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out);
     return;
   }
-  // Overlapping pixels, exact mode, and rays that are not the camera's (sun
-  // shadows): the same tetrahedra, crossed.
+  if (!ray.primary() && data_.ground && data_.thickness) {
+    layerSegments(ray.ray, tMin, tMax, out);
+    return;
+  }
+  // Overlapping pixels and exact mode: the same tetrahedra, crossed.
   if (ray.primary()) exactRays_.fetch_add(1, std::memory_order_relaxed);
   exactSegments(ray, tMin, tMax, out);
+}
+
+ShadowIdentity FogMedium::shadowIdentity() const {
+  if (!data_.ground || !data_.thickness) return {};
+  return ShadowIdentity{data_.thickness, Hasher()
+                                             .add(data_.ground.get())
+                                             .add(data_.worldOffset)
+                                             .add(data_.topScalar)
+                                             .add(data_.extinction)
+                                             .add(data_.bottomColor)
+                                             .add(data_.topColor)
+                                             .add(data_.lightScale)
+                                             .value |
+                                             1};
+}
+
+void FogMedium::layerSegments(const Ray& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
+  float t0, t1;
+  if (!intersectAabb(ray, data_.bounds, tMin, tMax, t0, t1) || !(t1 > t0)) return;
+  const HeightField& ground = *data_.ground;
+  const HeightField& thick = *data_.thickness;
+  const float inv = 1.0f / ground.spacing(), last = float(ground.size() - 1);
+  const float ds = 0.5f * ground.spacing();
+  const float alpha1 = float(-std::expm1(-double(data_.extinction)));  // the TF's opacity at s = 1, per metre
+  const int steps = int(std::ceil((t1 - t0) / ds));
+  for (int k = 0; k < steps; ++k) {
+    const float a = t0 + float(k) * ds, b = std::min(t1, a + ds);
+    const vec3 p = ray.origin + (0.5f * (a + b)) * ray.direction - data_.worldOffset;
+    const float gi = p.x * inv, gj = p.z * inv;
+    if (!(gi >= 0.0f && gi <= last && gj >= 0.0f && gj <= last)) continue;
+    const float T = thick.sample(gi, gj);
+    if (!(T > 0.0f)) continue;
+    const float above = p.y - ground.sample(gi, gj);
+    if (above < 0.0f || above > T) continue;
+    // s = 1 at the ground, topScalar at the top; the TF's opacity is linear in s.
+    const float sv = 1.0f + (data_.topScalar - 1.0f) * (above / T);
+    const float sigma = float(-std::log1p(-double(sv * alpha1)));
+    if (!(sigma > 0.0f)) continue;
+    const vec3 colour = glm::mix(data_.topColor, data_.bottomColor, sv) * data_.lightScale;
+    out.push_back(homogeneousSegment(a, b, sigma, sigma * colour));
+  }
 }
 
 const FogMedium::Grid& FogMedium::grid() const {

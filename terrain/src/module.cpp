@@ -379,6 +379,11 @@ std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
       d.lightScale = light * (1.0f / kPi);
       d.table = s.fogTable;
       d.storage = s.fogStorage;
+      d.ground = s.lod->terrainField();
+      d.thickness = s.lod->fogField();
+      d.extinction = fog->extinction;
+      d.bottomColor = fog->bottomColor;
+      d.topColor = fog->topColor;
       const HeightField& F = *s.lod->fog();
       d.bounds = Aabb{offset + vec3(0.0f, field.minHeight(), 0.0f),
                       offset + vec3(field.extent(), field.maxHeight() + F.maxHeight(), field.extent())};

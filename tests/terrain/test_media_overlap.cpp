@@ -13,6 +13,7 @@
 #include "nimbus/content/phantoms.h"
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
+#include "nimbus/engine/media_shadows.h"
 #include "nimbus/terrain/terrain.h"
 #include "nimbus/volumes/cloud.h"
 #include "nimbus/volumes/transfer_function.h"
@@ -279,6 +280,55 @@ TEST(MediaOverlap, CloudReachingIntoTheFog) {
   noFog.view<HomogeneousMedium>().each([&](Entity e, const HomogeneousMedium&) { boxes.push_back(e); });
   for (Entity e : boxes) noFog.remove<HomogeneousMedium>(e);
   EXPECT_EQ(render(std::move(noFog)).overlapRays, 0.0);
+}
+
+}  // namespace
+}  // namespace nimbus
+
+namespace nimbus {
+namespace {
+
+// Sun shadows through ground fog come from its full-resolution layer: over
+// flat ground, a constant slab takes exp(-sigma x thickness / sin(elevation))
+// from the sunlight at the ground (half of it halfway up), exactly for rays
+// and to the map's resolution for the sun-space map, which is kept between
+// frames (the layer does not follow the view's C-LOD).
+TEST(FogShadows, ConstantSlabMatchesBeerLambertAlongTheSun) {
+  FogScene o;
+  o.fog = FogScene::Projected;
+  Registry r = fogScene(o, vec3(0.0f, 300.0f, 600.0f), vec3(0.0f));
+  const vec3 sun = glm::normalize(vec3(0.3f, 0.7f, 0.2f));
+  r.emplace<Sun>(r.create(), Sun{sun, vec3(1.0f), 2.0f, 0.53f});
+  std::unique_ptr<Engine> engine = createEngine(std::move(r));
+  Profiler profiler;
+  profiler.beginFrame(0, 0.0);
+  engine->update(FrameTime{}, profiler);
+  FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
+  ASSERT_EQ(frame.media.size(), 1u);
+  const Medium& fog = *frame.media[0];
+  ASSERT_NE(fog.shadowIdentity().key, 0u);
+  const SunShadowMap map = SunShadowMap::build(fog, sun, 128, 16);
+  double worstRay = 0.0, worstMap = 0.0;
+  for (const vec3& p : {vec3(0.0f, 0.0f, 0.0f), vec3(-200.0f, 0.0f, 150.0f), vec3(100.0f, 20.0f, -50.0f),
+                        vec3(0.0f, 39.0f, 0.0f), vec3(50.0f, 60.0f, 0.0f)}) {
+    const float inside = std::clamp(kSlab - p.y, 0.0f, kSlab);
+    const double expected = double(kSigma) * inside / sun.y;
+    float a, b;
+    ASSERT_TRUE(intersectAabb(Ray{p, sun}, fog.bounds(), 0.0f, kInfinity, a, b) || inside == 0.0f);
+    const double ray = fog.opticalDepth(Ray{p, sun}, 0.0f, kInfinity);
+    worstRay = std::max(worstRay, std::abs(ray - expected));
+    worstMap = std::max(worstMap, std::abs(double(map.opticalDepth(p)) - expected));
+  }
+  std::printf("fog slab shadow: optical depth error, rays %.2e, 128^2 x 16 map %.2e (of up to %.3f)\n", worstRay,
+              worstMap, double(kSigma) * kSlab / sun.y);
+  // Rays: the march's steps are homogeneous and the slab is constant, so
+  // only rounding errs (measured 9e-9).
+  EXPECT_LT(worstRay, 1e-5);
+  // The map: 16 slices over each texel's own stretch of fog, linear between
+  // them; the error comes from blending neighbouring texels whose stretches
+  // start at other depths (measured 0.0136 of 0.45; with slices over the
+  // whole bounds instead, 0.118).
+  EXPECT_LT(worstMap, 0.03);
 }
 
 }  // namespace

@@ -7,10 +7,11 @@
 // - Coarse: a sun-space optical-depth map per medium, built once a frame
 //   (as game engines keep for cloud shadows): N x N texels over the
 //   medium's bounds seen from the sun, each holding the optical depth
-//   towards the sun at K + 1 depths along the sun's direction (segments
-//   taken as uniform inside), looked up trilinearly. Points under the
-//   medium read its whole depth, points inside it part, points beside or
-//   above it nothing;
+//   towards the sun at K + 1 depths spread over that texel's own stretch of
+//   medium along the sun (segments taken as uniform inside), so a thin
+//   layer keeps its depth resolution; looked up bilinearly across texels
+//   and linearly in depth. Points under the medium read its whole depth,
+//   points inside it part, points beside or above it nothing;
 // - Exact: every shadow ray asks each medium whose bounds it meets for its
 //   opticalDepth() (medium.h).
 // Error against Exact and the cost of each are in docs/accuracy.md.
@@ -35,7 +36,7 @@ class SunShadowMap {
 
   // Optical depth between p and the sun through this medium (0 off the map).
   float opticalDepth(const vec3& p) const;
-  size_t bytes() const { return tau_.capacity() * sizeof(float); }
+  size_t bytes() const { return tau_.capacity() * sizeof(float) + range_.capacity() * sizeof(vec2); }
   bool empty() const { return n_ == 0; }
 
  private:
@@ -44,6 +45,7 @@ class SunShadowMap {
   float du_ = 1, dv_ = 1, dw_ = 1;              // texel sizes and slice spacing
   int n_ = 0, k_ = 0;                           // texels per side, slices
   std::vector<float> tau_;                      // (j n + i) (k + 1) + slice
+  std::vector<vec2> range_;                     // per texel: the w of its first and last segment
 };
 
 }  // namespace nimbus

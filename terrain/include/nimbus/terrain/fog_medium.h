@@ -6,7 +6,9 @@
 // Where another medium overlaps the fog along the ray (PixelRay::alone is
 // false), and for every ray in FogRender::Exact, the ray crosses the same
 // tetrahedra exactly (found through a 2D grid over the prisms, built on the
-// first such ray of the frame) and gets one segment per tetrahedron.
+// first such ray of the frame) and gets one segment per tetrahedron. Rays
+// that are not the camera's (sun shadows) march the full-resolution layer
+// instead, when the frame data carries it.
 #pragma once
 
 #include <atomic>
@@ -49,6 +51,12 @@ struct FogFrameData {
   Aabb bounds;            // world
   std::shared_ptr<const PreintegrationTable3D> table;
   std::shared_ptr<FogProjectionStorage> storage;
+  // The full-resolution layer (terrain heights and fog thickness, terrain
+  // metres) and the fog's look, for rays that are not the camera's: sun
+  // shadows see the layer itself, whatever the view's C-LOD.
+  std::shared_ptr<const HeightField> ground, thickness;
+  float extinction = 0.0f;
+  vec3 bottomColor{1.0f}, topColor{1.0f};
 };
 
 class FogMedium final : public Medium {
@@ -68,6 +76,9 @@ class FogMedium final : public Medium {
   const FogFrameData& data() const { return data_; }
   // The frame's tetrahedra, front to back for the eye (what prepare() projects).
   void tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const;
+  // Sun shadows from the full-resolution layer: kept between frames while
+  // the terrain, its fog and the sun stay.
+  ShadowIdentity shadowIdentity() const override;
   // Rays answered by exact crossing so far this frame (the projected mode's
   // overlapping pixels; every pixel in Exact mode).
   uint64_t exactRays() const { return exactRays_.load(std::memory_order_relaxed); }
@@ -83,6 +94,9 @@ class FogMedium final : public Medium {
   };
   const Grid& grid() const;
   void exactSegments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const;
+  // Marches the full-resolution layer (steps of half a sample spacing, each
+  // homogeneous at its midpoint's density and colour).
+  void layerSegments(const Ray& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const;
 
   FogFrameData data_;
   mutable std::once_flag gridOnce_;

@@ -94,6 +94,8 @@ class TerrainLod {
 
   const HeightField& terrain() const { return *terrain_; }
   const HeightField* fog() const { return fog_.get(); }
+  const std::shared_ptr<const HeightField>& fogField() const { return fog_; }
+  const std::shared_ptr<const HeightField>& terrainField() const { return terrain_; }
   // Recomputes the propagation when C changes (cheap compared with the errors).
   void setMinimumAccuracy(float C);
   float minimumAccuracy() const { return C_; }
