@@ -33,7 +33,7 @@ int main(int argc, char** argv) {
   options.title = "nimbus - " + loaded->label;
   if (const nimbus::CameraPathCurve* path = nimbus::activeCameraPath(loaded->engine->registry())) {
     options.warnings = nimbus::app::pathObstructionLines(*loaded->engine, nimbus::pathFrameTimes(*path, 30.0));
-    nimbus::app::warnPathObstructions(*loaded->engine, nimbus::pathFrameTimes(*path, 30.0), "nimbus-editor");
+    nimbus::app::printPathWarnings(options.warnings, "nimbus-editor");
   }
   return nimbus::runViewer(*loaded->engine, options);
 }

@@ -100,12 +100,19 @@ std::vector<std::string> pathObstructionLines(const Engine& engine, const std::v
   return lines;
 }
 
-void warnPathObstructions(const Engine& engine, const std::vector<double>& times, const char* program) {
-  const std::vector<std::string> lines = pathObstructionLines(engine, times);
-  for (const std::string& l : lines) std::fprintf(stderr, "%s: warning: %s\n", program, l.c_str());
-  if (!lines.empty())
-    std::fprintf(stderr, "%s: warning: such frames show only the solid's colour (camera/insideSolid in the timings)\n",
+void printPathWarnings(const std::vector<std::string>& lines, const char* program) {
+  bool underTerrain = false;
+  for (const std::string& l : lines) {
+    std::fprintf(stderr, "%s: warning: %s\n", program, l.c_str());
+    underTerrain = underTerrain || l.find("under terrain") != std::string::npos;
+  }
+  if (underTerrain)
+    std::fprintf(stderr, "%s: warning: frames under a terrain show only its rock colour (camera/insideSolid in the timings)\n",
                  program);
+}
+
+void warnPathObstructions(const Engine& engine, const std::vector<double>& times, const char* program) {
+  printPathWarnings(pathObstructionLines(engine, times), program);
 }
 
 void MediaShadowOptions::add(CLI::App* sub) {

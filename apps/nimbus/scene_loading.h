@@ -41,6 +41,7 @@ Status applyCameraPath(Engine& engine, const std::string& file, const std::strin
 std::vector<std::string> pathObstructionLines(const Engine& engine, const std::vector<double>& times,
                                               float clearance = 0.0f);
 // Prints those lines once as "<program>: warning: ..." on stderr.
+void printPathWarnings(const std::vector<std::string>& lines, const char* program = "nimbus");
 void warnPathObstructions(const Engine& engine, const std::vector<double>& times, const char* program = "nimbus");
 
 }  // namespace nimbus::app

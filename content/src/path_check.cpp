@@ -19,6 +19,7 @@ std::string label(const Registry& r, Entity e, const char* kind) {
 // Collects one thing's inside/outside per sample into stretches.
 struct Stretches {
   std::string what;
+  bool terrain;
   std::vector<PathObstruction>* out;
   bool open = false;
   void sample(double t, bool inside, float depth) {
@@ -26,7 +27,7 @@ struct Stretches {
       open = false;
       return;
     }
-    if (!open) out->push_back(PathObstruction{what, t, t, 0, depth});
+    if (!open) out->push_back(PathObstruction{what, terrain, t, t, 0, depth});
     open = true;
     PathObstruction& o = out->back();
     o.to = t;
@@ -67,7 +68,7 @@ std::vector<PathObstruction> findPathObstructions(const Registry& registry, cons
     if (!t.field) return;
     const Transform* tr = registry.tryGet<Transform>(e);
     const vec3 centre = tr ? tr->position : vec3(0.0f);
-    Stretches s{label(registry, e, "terrain"), &out};
+    Stretches s{label(registry, e, "terrain"), true, &out};
     for (size_t i = 0; i < times.size(); ++i) {
       const std::optional<float> h = terrainSurfaceHeight(*t.field, centre, eye[i].x, eye[i].z);
       s.sample(times[i], h && eye[i].y < *h + clearance, h ? *h - eye[i].y : 0.0f);
@@ -77,7 +78,7 @@ std::vector<PathObstruction> findPathObstructions(const Registry& registry, cons
     if (!m.asset || e == camera) return;
     const Transform* tr = registry.tryGet<Transform>(e);
     const mat4 world = tr ? tr->matrix() : mat4(1.0f);
-    Stretches s{label(registry, e, "mesh"), &out};
+    Stretches s{label(registry, e, "mesh"), false, &out};
     for (size_t i = 0; i < times.size(); ++i)
       s.sample(times[i], meshContainsPoint(*m.asset, world, eye[i] - vec3(0.0f, clearance, 0.0f)), 0.0f);
   });
@@ -155,7 +156,7 @@ void clampCameraPathsAboveTerrain(Registry& registry) {
 }
 
 std::string describe(const PathObstruction& o) {
-  const bool terrain = o.what.rfind("terrain", 0) == 0;
+  const bool terrain = o.terrain;
   char text[256];
   if (o.from == o.to)
     std::snprintf(text, sizeof text, "camera %s %s at t = %.2f s", terrain ? "under" : "inside", o.what.c_str(), o.from);

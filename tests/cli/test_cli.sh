@@ -67,17 +67,7 @@ expect_status 0 "render builtin" -- "$nimbus" render builtin:media-overlap --siz
 
 # A camera path that dips under a terrain: render, bench and info name the
 # times; one above it gets no warning.
-cat > "$out/dip.json" <<'JSON'
-{"entities": [
-  {"name": "hill", "terrain": {"source": {"procedural": {"size": 65, "spacing": 30, "height": 600, "seed": 3}}}},
-  {"sun": {}}, {"sky": {}},
-  {"name": "camera", "camera": {"far": 5000},
-   "cameraPath": {"keyframes": [
-     {"time": 0, "position": [-900, 2000, 0], "lookAt": [0, 0, 0]},
-     {"time": 2, "position": [0, -50, 0], "lookAt": [900, -50, 0]},
-     {"time": 4, "position": [900, 2000, 0], "lookAt": [0, 0, 0]}]}}
-]}
-JSON
+cp "$src/tests/cli/path_under_terrain.json" "$out/dip.json"
 expect_status 0 "render a path under the terrain" -- "$nimbus" render "$out/dip.json" --time 2 --size 16x9 --out "$out/dip.png"
 expect_stderr "warning: camera under terrain 'hill' at t = 2.00 s"
 grep -q '"camera/insideSolid": 1' "$out/dip.timings.json" || fail "the frame under the terrain is not flagged in the timings"

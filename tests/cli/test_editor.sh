@@ -18,17 +18,7 @@ status=$?
 [ "$status" = 1 ] || { echo "FAIL: bad scene gave exit status $status"; cat "$out/stderr"; exit 1; }
 grep -q "bad.json: /entities/0/sky/intensity: expected a number" "$out/stderr" || { echo "FAIL: message"; cat "$out/stderr"; exit 1; }
 # A camera path under the terrain: warned once, with its times; the default scene's path: no warning.
-cat > "$out/dip.json" <<'JSON'
-{"entities": [
-  {"name": "hill", "terrain": {"source": {"procedural": {"size": 65, "spacing": 30, "height": 600, "seed": 3}}}},
-  {"sun": {}}, {"sky": {}},
-  {"name": "camera", "camera": {"far": 5000},
-   "cameraPath": {"keyframes": [
-     {"time": 0, "position": [-900, 2000, 0], "lookAt": [0, 0, 0]},
-     {"time": 2, "position": [0, -50, 0], "lookAt": [900, -50, 0]},
-     {"time": 4, "position": [900, 2000, 0], "lookAt": [0, 0, 0]}]}}
-]}
-JSON
+cp "$(dirname "$0")/path_under_terrain.json" "$out/dip.json"
 xvfb-run -a -s "-screen 0 800x600x24" "$editor" "$out/dip.json" --frames 2 --size 320x180 2> "$out/stderr" || {
   echo "FAIL: the editor failed on a path under the terrain"; cat "$out/stderr"; exit 1; }
 [ "$(grep -c "warning: camera under terrain 'hill' at t = " "$out/stderr")" = 1 ] || {

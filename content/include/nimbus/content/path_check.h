@@ -21,6 +21,7 @@ namespace nimbus {
 // One stretch of sampled times during which the camera is inside something.
 struct PathObstruction {
   std::string what;          // "terrain 'mountains'", "mesh 'crate'"
+  bool terrain = false;      // under a terrain (else inside a mesh)
   double from = 0.0, to = 0.0;  // first and last sampled time inside (seconds, scene time)
   size_t samples = 0;        // sampled times inside
   float deepest = 0.0f;      // terrain: metres below its surface at the worst sample (negative: above, within the clearance); meshes: 0
