@@ -9,6 +9,7 @@ add_nimbus_library(engine
     src/compositor.cpp
     src/ecs.cpp
     src/embree_surfaces.cpp
+    src/frame_sun_visibility.cpp
     src/engine.cpp
     src/gltf.cpp
     src/homogeneous_medium.cpp

@@ -19,11 +19,13 @@ Command addBenchCommand(CLI::App& app);
 Command addCompareCommand(CLI::App& app);
 Command addAccuracyCommand(CLI::App& app);
 
-// --media-shadows and --shadow-map, shared by render and bench: they set
-// `settings` when the command runs.
+// --media-shadows, --shadow-map, --light-shafts and --light-shaft-map,
+// shared by render and bench: they set `settings` when the command runs.
 struct MediaShadowOptions {
   std::string mode = "coarse";
   int mapResolution = 128;
+  std::string lightShafts = "coarse";
+  int lightShaftMap = 512;
   void add(CLI::App* sub);
   void apply(RenderSettings& settings) const;
 };

@@ -124,11 +124,21 @@ void MediaShadowOptions::add(CLI::App* sub) {
   sub->add_option("--shadow-map", mapResolution, "texels per side of the coarse media shadow maps")
       ->capture_default_str()
       ->check(CLI::Range(1, 4096));
+  sub->add_option("--light-shafts", lightShafts,
+                  "sunlight inside fog and clouds shadowed by terrain, meshes and the other media: off, coarse (a "
+                  "sun-space depth map of the surfaces, looked up at the media's vertices), exact (rays)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"off", "coarse", "exact"}));
+  sub->add_option("--light-shaft-map", lightShaftMap, "texels per side of the surfaces' sun-space depth map (coarse light shafts)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 8192));
 }
 
 void MediaShadowOptions::apply(RenderSettings& settings) const {
   settings.mediaShadows = mode == "off" ? MediaShadows::Off : mode == "exact" ? MediaShadows::Exact : MediaShadows::Coarse;
   settings.shadowMapResolution = mapResolution;
+  settings.lightShafts = lightShafts == "off" ? LightShafts::Off : lightShafts == "exact" ? LightShafts::Exact : LightShafts::Coarse;
+  settings.lightShaftMapResolution = lightShaftMap;
 }
 
 }  // namespace nimbus::app

@@ -104,6 +104,19 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
                  [](double v) { return number(v); },
                  [](Registry&, RenderConfig& c, double v) { c.settings.shadowMapResolution = int(v); }});
   }
+  // Sunlight inside fog and clouds: only where something can shadow them.
+  if (has<Sun>(scene) && (has<Cloud>(scene) || has<GroundFog>(scene)) &&
+      (has<Terrain>(scene) || has<Mesh>(scene) || has<Cloud>(scene) + has<GroundFog>(scene) + has<VolumeActor>(scene) +
+                                                          has<HomogeneousMedium>(scene) >= 2)) {
+    k.push_back({"shadows.lightShafts", "sunlight in fog and clouds past surfaces and other media: off / maps at vertices / exact",
+                 {0, 1, 2}, 1, [](double v) { return v == 0 ? "off" : v == 1 ? "coarse" : "exact"; },
+                 [](Registry&, RenderConfig& c, double v) {
+                   c.settings.lightShafts = v == 0 ? LightShafts::Off : v == 1 ? LightShafts::Coarse : LightShafts::Exact;
+                 }});
+    k.push_back({"shadows.lightShaftMap", "surfaces' sun-space depth map texels per side (coarse light shafts)",
+                 {128, 256, 512, 1024}, 512, [](double v) { return number(v); },
+                 [](Registry&, RenderConfig& c, double v) { c.settings.lightShaftMapResolution = int(v); }});
+  }
   k.push_back({"resolutionScale", "image resolution scale (rendered small, resampled)", {0.5, 0.75, 1}, 1,
                [](double v) { return number(v, "x"); },
                [](Registry&, RenderConfig& c, double v) { c.resolutionScale = float(v); }});
@@ -126,13 +139,15 @@ void applyReference(Registry& r, RenderConfig& c) {
   });
   r.context<VolumeRenderOptions>().reference = true;
   c.settings.mediaShadows = MediaShadows::Exact;
+  c.settings.lightShafts = LightShafts::Exact;
   c.resolutionScale = 1.0f;
 }
 
 std::string referenceDescription() {
   return "terrain refined to 0.1 px; fog by exact ray crossing of its tetrahedra, 128 x 128 x 1024 table; clouds on the "
          "full-resolution lattice with exact ray integration, 128 x 128 x 256 table; volume actors brute force "
-         "(fine steps, double precision); media shadows exact per shadow ray; full image size";
+         "(fine steps, double precision); media shadows exact per shadow ray; sunlight in media by exact rays (the fog's every half terrain sample along "
+         "each ray); full image size";
 }
 
 }  // namespace nimbus

@@ -11,7 +11,7 @@ HomogeneousBoxMedium::HomogeneousBoxMedium(const mat4& localToWorld, const Homog
       medium_(medium),
       cameraLocal_(worldToLocal_ * vec4(0.0f, 0.0f, 0.0f, 1.0f)) {}
 
-void HomogeneousBoxMedium::prepare(const CameraView& view, const float*) {
+void HomogeneousBoxMedium::prepare(const CameraView& view, const float*, const std::shared_ptr<const SunVisibility>&) {
   cameraWorld_ = view.position;
   cameraLocal_ = vec3(worldToLocal_ * vec4(view.position, 1.0f));
 }

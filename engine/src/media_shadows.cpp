@@ -8,21 +8,31 @@
 
 namespace nimbus {
 
+void sunSpaceBasis(const vec3& towardsSun, vec3& u, vec3& v, vec3& w) {
+  w = glm::normalize(towardsSun);
+  const vec3 helper = std::abs(w.y) < 0.9f ? vec3(0, 1, 0) : vec3(1, 0, 0);
+  u = glm::normalize(glm::cross(helper, w));
+  v = glm::cross(w, u);
+}
+
+void sunSpaceBounds(const Aabb& box, const vec3& u, const vec3& v, const vec3& w, vec3& lo, vec3& hi) {
+  lo = vec3(INFINITY);
+  hi = vec3(-INFINITY);
+  for (int c = 0; c < 8; ++c) {
+    const vec3 p((c & 1) ? box.max.x : box.min.x, (c & 2) ? box.max.y : box.min.y, (c & 4) ? box.max.z : box.min.z);
+    const vec3 q(glm::dot(p, u), glm::dot(p, v), glm::dot(p, w));
+    lo = glm::min(lo, q);
+    hi = glm::max(hi, q);
+  }
+}
+
 SunShadowMap SunShadowMap::build(const Medium& medium, const vec3& towardsSun, int resolution, int slices) {
   SunShadowMap m;
   const Aabb box = medium.bounds();
   if (box.empty() || resolution < 1 || slices < 1) return m;
-  m.w_ = glm::normalize(towardsSun);
-  const vec3 helper = std::abs(m.w_.y) < 0.9f ? vec3(0, 1, 0) : vec3(1, 0, 0);
-  m.u_ = glm::normalize(glm::cross(helper, m.w_));
-  m.v_ = glm::cross(m.w_, m.u_);
-  vec3 lo(INFINITY), hi(-INFINITY);
-  for (int c = 0; c < 8; ++c) {
-    const vec3 p((c & 1) ? box.max.x : box.min.x, (c & 2) ? box.max.y : box.min.y, (c & 4) ? box.max.z : box.min.z);
-    const vec3 q(glm::dot(p, m.u_), glm::dot(p, m.v_), glm::dot(p, m.w_));
-    lo = glm::min(lo, q);
-    hi = glm::max(hi, q);
-  }
+  sunSpaceBasis(towardsSun, m.u_, m.v_, m.w_);
+  vec3 lo, hi;
+  sunSpaceBounds(box, m.u_, m.v_, m.w_, lo, hi);
   m.n_ = resolution;
   m.k_ = slices;
   m.u0_ = lo.x;

@@ -7,9 +7,11 @@
 #include <tbb/task_arena.h>
 
 #include <chrono>
+#include <algorithm>
 #include <map>
 
 #include "embree_surfaces.h"
+#include "frame_sun_visibility.h"
 #include "nimbus/engine/compositor.h"
 
 namespace nimbus {
@@ -105,7 +107,8 @@ struct Renderer::Impl {
   EmbreeSurfaces surfaces;
   // Kept between frames so that tiles do not allocate in steady state.
   tbb::enumerable_thread_specific<WorkerScratch> scratch;
-  // This frame's media that cast sun shadows, and their maps (Coarse).
+  // This frame's media that cast sun shadows on surfaces, and their maps
+  // (Coarse; built too when light shafts need them).
   std::vector<const Medium*> shadowMedia;
   std::vector<std::shared_ptr<const SunShadowMap>> shadowMaps;
   // Maps kept between frames for media whose shadows did not change.
@@ -582,13 +585,30 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
           tbb::simple_partitioner());
     });
   };
-  // The media that shadow the sun, and their sun-space maps.
+  // Who shadows the sun for whom: media on surfaces (media shadows), and
+  // surfaces and other media on lit media (light shafts).
+  const RenderSettings& settings = impl_->settings;
   impl_->shadowMedia.clear();
   impl_->shadowMaps.clear();
-  if (impl_->settings.mediaShadows != MediaShadows::Off && frame.sun.present && !impl_->surfaces.empty()) {
-    for (const auto& m : frame.media)
-      if (m->castsShadows()) impl_->shadowMedia.push_back(m.get());
-    if (impl_->settings.mediaShadows == MediaShadows::Coarse && !impl_->shadowMedia.empty()) {
+  std::vector<Medium*> litMedia;
+  std::vector<const Medium*> casters;
+  if (frame.sun.present) {
+    for (const auto& m : frame.media) {
+      if (m->castsShadows()) casters.push_back(m.get());
+      if (settings.lightShafts != LightShafts::Off && m->receivesSunLight()) litMedia.push_back(m.get());
+    }
+  }
+  // Light shafts: a lit medium with a surface or another medium that may shadow it.
+  bool castersForLit = false;
+  for (const Medium* l : litMedia)
+    for (const Medium* c : casters) castersForLit = castersForLit || c != l;
+  const bool sunLightNeeded = !litMedia.empty() && (!impl_->surfaces.empty() || castersForLit);
+  const bool surfaceShadows = settings.mediaShadows != MediaShadows::Off && frame.sun.present && !impl_->surfaces.empty();
+  if (surfaceShadows || castersForLit) impl_->shadowMedia = casters;
+  const bool mapsNeeded = (surfaceShadows && settings.mediaShadows == MediaShadows::Coarse) ||
+                          (castersForLit && settings.lightShafts == LightShafts::Coarse);
+  {
+    if (mapsNeeded && !impl_->shadowMedia.empty()) {
       Profiler::Scope scope(profiler, "render/media/shadowMaps");
       const int res = impl_->settings.shadowMapResolution, slices = impl_->settings.shadowMapSlices;
       const vec3 sun = frame.sun.directionToSun;
@@ -620,13 +640,43 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
       profiler.counter("shadows/mapsKept", double(kept));
     }
   }
+  // The sun inside lit media: the surfaces' sun-space depth map over them
+  // (Coarse) and the casters.
+  std::shared_ptr<const SunVisibility> sunLight;
+  if (sunLightNeeded) {
+    Profiler::Scope scope(profiler, "render/media/sunLight");
+    std::shared_ptr<const SurfaceShadowMap> surfaceMap;
+    if (settings.lightShafts == LightShafts::Coarse && !impl_->surfaces.empty()) {
+      Aabb region;
+      for (const Medium* m : litMedia) region.extend(m->bounds());
+      impl_->arena.execute([&] {
+        surfaceMap = std::make_shared<const SurfaceShadowMap>(SurfaceShadowMap::build(
+            impl_->surfaces, frame.sun.directionToSun, region, settings.lightShaftMapResolution));
+      });
+      profiler.counter("shadows/surfaceMapBytes", double(surfaceMap->bytes()));
+    }
+    std::vector<ShadowCaster> shadowCasters;
+    for (size_t i = 0; i < impl_->shadowMedia.size(); ++i)
+      shadowCasters.push_back(ShadowCaster{impl_->shadowMedia[i], i < impl_->shadowMaps.size() ? impl_->shadowMaps[i] : nullptr});
+    sunLight = std::make_shared<const FrameSunVisibility>(frame.sun.directionToSun, settings.lightShafts,
+                                                      impl_->surfaces.empty() ? nullptr : impl_->surfaces.scene(),
+                                                      std::move(surfaceMap), std::move(shadowCasters));
+  }
+  if (!surfaceShadows) {
+    impl_->shadowMedia.clear();  // the surfaces' shading asks no medium
+    impl_->shadowMaps.clear();
+  }
   // Phase 1: the opaque surfaces of the whole frame (radiance and depth).
   forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->surfaceTile(frame, rect, image, w); });
   // Phase 2: media that need the whole view and the depth (rasterising ones).
   if (!frame.media.empty()) {
     Profiler::Scope scope(profiler, "render/media/prepare");
+    static const std::shared_ptr<const SunVisibility> none;
     impl_->arena.execute([&] {
-      for (auto& m : frame.media) m->prepare(cam, image.depth.data());
+      for (auto& m : frame.media) {
+        const bool lit = sunLight && std::find(litMedia.begin(), litMedia.end(), m.get()) != litMedia.end();
+        m->prepare(cam, image.depth.data(), lit ? sunLight : none);
+      }
     });
     for (const auto& m : frame.media) m->report(profiler);
   }

@@ -4,6 +4,9 @@
 #include <chrono>
 #include <cmath>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "nimbus/engine/hash.h"
 
 namespace nimbus {
@@ -64,7 +67,20 @@ void FogMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) 
   std::reverse(out.begin(), out.end());  // front to back
 }
 
-void FogMedium::prepare(const CameraView& view, const float* surfaceDepth) {
+void FogMedium::prepare(const CameraView& view, const float* surfaceDepth, const std::shared_ptr<const SunVisibility>& sun) {
+  // Sunlight inside the fog, when something may stand between it and the
+  // sun: colours are scaled by sky + sun x visibility (relative to
+  // lightScale), the sun asked every half terrain sample along each
+  // fragment, up to 4 times (the reference: all the way).
+  sun_ = sun && sun->mayShadow(data_.bounds, this) ? sun : nullptr;
+  auto share = [&](const vec3& part) {
+    const vec3& all = data_.lightScale;
+    return vec3(all.x > 0.0f ? part.x / all.x : 0.0f, all.y > 0.0f ? part.y / all.y : 0.0f,
+                all.z > 0.0f ? part.z / all.z : 0.0f);
+  };
+  light_ = ProjectionLight{sun_.get(), this, share(data_.skyLight), share(data_.sunLight),
+                           0.5f * (data_.ground ? data_.ground->spacing() : 1e30f),
+                           sun_ && sun_->exact() && data_.render == FogRender::Exact ? 1 << 30 : 4};
   if (data_.render == FogRender::Exact) return;  // answered per ray
   const auto start = std::chrono::steady_clock::now();
   std::vector<Tetrahedron>& tets = storage_->tetrahedra;
@@ -74,7 +90,13 @@ void FogMedium::prepare(const CameraView& view, const float* surfaceDepth) {
                              data_.render == FogRender::Projected ? data_.terminationTransmittance : 0.0f,
                              &storage_->scratch,
                              data_.render == FogRender::Emissive ? ProjectionBlend::Emissive
-                                                                 : ProjectionBlend::FrontToBack);
+                                                                 : ProjectionBlend::FrontToBack,
+                             sun_ ? &light_ : nullptr);
+}
+
+vec3 FogMedium::litRadiance(const vec3& tableColor, float seen) const {
+  if (!sun_) return tableColor * data_.lightScale;
+  return tableColor * (light_.constant + light_.perSun * seen) * data_.lightScale;
 }
 
 void FogMedium::report(Profiler& profiler) const {
@@ -82,6 +104,7 @@ void FogMedium::report(Profiler& profiler) const {
   profiler.counter("fog/tetrahedra", double(stats_.tetrahedra));
   profiler.counter("fog/fragments", double(stats_.fragments));
   profiler.counter("fog/tetrahedraBuildMs", buildMs_);
+  profiler.counter("fog/shadowedSun", sun_ ? 1.0 : 0.0);
   profiler.counter("fog/projectionSetupMs", stats_.setupMilliseconds);
   profiler.counter("fog/projectionRasterMs", stats_.rasterMilliseconds);
 }
@@ -258,23 +281,37 @@ void FogMedium::exactSegments(const PixelRay& ray, float tMin, float tMax, std::
   double T = 1.0, depth = 0.0;
   dvec3 C(0.0);
   float first = -1.0f, last = tMin;
-  for (const Crossing& x : crossings) {
-    const float a = std::max(x.c.tEnter, last), b = x.c.tExit;
-    if (!(b > a)) continue;
-    const float keep = (b - a) / (x.c.tExit - x.c.tEnter);
-    const float sf = x.c.sBack + (x.c.sFront - x.c.sBack) * keep;  // the front clamped forward: interpolate
-    const float length = (b - a) * std::max(0.0f, 0.5f * (x.c.kFront + x.c.kBack));
-    const PreintegratedSample s = table.lookup(sf, x.c.sBack, length);
-    last = b;
-    if (!(s.opticalDepth > 0.0f)) continue;
-    const MediumSegment seg{a, b, s.opticalDepth, s.color * data_.lightScale};
+  auto emit = [&](const MediumSegment& seg) {
     if (ray.alone) {
-      if (first < 0.0f) first = a;
+      if (first < 0.0f) first = seg.tNear;
       C += T * dvec3(seg.radiance);
       depth += seg.opticalDepth;
       T *= std::exp(-double(seg.opticalDepth));
     } else {
       out.push_back(seg);
+    }
+  };
+  // Sunlight as the projection takes it (ProjectionLight), except in the
+  // reference (exact render and exact sunlight): there each tetrahedron's
+  // stretch is split into pieces of half a terrain sample, each lit by
+  // the sun at its middle.
+  const bool pieces = sun_ && sun_->exact() && data_.render == FogRender::Exact;
+  for (const Crossing& x : crossings) {
+    const float a = std::max(x.c.tEnter, last), b = x.c.tExit;
+    if (!(b > a)) continue;
+    const float keep = (b - a) / (x.c.tExit - x.c.tEnter);
+    const float sf = x.c.sBack + (x.c.sFront - x.c.sBack) * keep;  // the front clamped forward: interpolate
+    const float kMean = std::max(0.0f, 0.5f * (x.c.kFront + x.c.kBack));
+    last = b;
+    const int n = pieces ? std::max(1, int(std::ceil((b - a) / light_.spacing))) : 1;
+    for (int i = 0; i < n; ++i) {
+      const float f0 = float(i) / float(n), f1 = float(i + 1) / float(n);
+      const float pa = a + (b - a) * f0, pb = i + 1 == n ? b : a + (b - a) * f1;
+      const float sa = sf + (x.c.sBack - sf) * f0, sb = i + 1 == n ? x.c.sBack : sf + (x.c.sBack - sf) * f1;
+      const PreintegratedSample s = table.lookup(sa, sb, (pb - pa) * kMean);
+      if (!(s.opticalDepth > 0.0f)) continue;
+      const float seen = sun_ ? light_.meanVisibility(ray.ray, pa, pb - pa) : 1.0f;
+      emit(MediumSegment{pa, pb, s.opticalDepth, litRadiance(s.color, seen)});
     }
   }
   if (ray.alone && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), vec3(C)});

@@ -374,9 +374,11 @@ std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
       d.topScalar = fog->profile == FogProfile::Linear ? 0.0f : 1.0f;
       d.render = fog->render;
       d.terminationTransmittance = fog->terminationTransmittance;
-      vec3 light = frame.sky.irradiance(vec3(0.0f, 1.0f, 0.0f));
-      if (frame.sun.present) light += frame.sun.irradiance * std::max(0.0f, frame.sun.directionToSun.y);
-      d.lightScale = light * (1.0f / kPi);
+      const vec3 sky = frame.sky.irradiance(vec3(0.0f, 1.0f, 0.0f));
+      const vec3 sun = frame.sun.present ? frame.sun.irradiance * std::max(0.0f, frame.sun.directionToSun.y) : vec3(0.0f);
+      d.lightScale = (sky + sun) * (1.0f / kPi);
+      d.skyLight = sky * (1.0f / kPi);
+      d.sunLight = sun * (1.0f / kPi);
       d.table = s.fogTable;
       d.storage = s.fogStorage;
       d.ground = s.lod->terrainField();

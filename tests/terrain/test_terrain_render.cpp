@@ -142,7 +142,7 @@ void checkSlab(const vec3& eye, const vec3& target) {
       const vec3 p = r.origin + t * r.direction;
       depth[size_t(y) * W + x] = std::abs(p.x) < 630.0f && std::abs(p.z) < 630.0f ? t : INFINITY;
     }
-  fog->prepare(cam, depth.data());
+  fog->prepare(cam, depth.data(), nullptr);
   double worst = 0.0;
   int checked = 0;
   for (int y = 0; y < H; ++y)

@@ -159,7 +159,7 @@ TEST(VolumeRender, MipShowsTheMaximum) {
   FrameDescription f = engine->extract(FrameTime{}, 33, 33, p);
   ASSERT_EQ(f.media.size(), 1u);
   std::vector<MediumSegment> segs;
-  f.media[0]->prepare(f.camera, nullptr);
+  f.media[0]->prepare(f.camera, nullptr, nullptr);
   f.media[0]->segments(PixelRay{Ray{cam.position, vec3(0, 0, -1)}, 16, 16, true}, 0.01f, 100.0f, segs);
   ASSERT_EQ(segs.size(), 1u);
   EXPECT_EQ(segs[0].tNear, segs[0].tFar);                      // a layer
@@ -177,7 +177,7 @@ TEST(VolumeRender, IsosurfaceHitsTheAnalyticSphere) {
   auto engine = test::volumeScene(a, 2.2f, false);
   Profiler p;
   FrameDescription f = engine->extract(FrameTime{}, 8, 8, p);
-  f.media[0]->prepare(f.camera, nullptr);
+  f.media[0]->prepare(f.camera, nullptr, nullptr);
   // The actor is scaled so the grid is 1 m wide: the sphere has radius 0.3 m.
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> u(-0.2f, 0.2f);  // |(x, y)| < 0.29: every ray hits
@@ -256,7 +256,7 @@ TEST(VolumeRender, BubbleModelDarkensSilhouettes) {
   auto engine = test::volumeScene(a, 2.2f, false);
   Profiler p;
   FrameDescription f = engine->extract(FrameTime{}, 8, 8, p);
-  f.media[0]->prepare(f.camera, nullptr);
+  f.media[0]->prepare(f.camera, nullptr, nullptr);
   auto cast = [&](float x) {
     std::vector<MediumSegment> segs;
     f.media[0]->segments(PixelRay{Ray{vec3(x, 0, 2), vec3(0, 0, -1)}, 0, 0, true}, 0.0f, 10.0f, segs);
@@ -274,7 +274,7 @@ TEST(VolumeRender, BubbleModelDarkensSilhouettes) {
   a.isosurfaces = {{0.5f, vec3(1), 1.0f}};
   auto engine2 = test::volumeScene(a, 2.2f, true);
   FrameDescription f2 = engine2->extract(FrameTime{}, 8, 8, p);
-  f2.media[0]->prepare(f2.camera, nullptr);
+  f2.media[0]->prepare(f2.camera, nullptr, nullptr);
   std::vector<MediumSegment> s2;
   f2.media[0]->segments(PixelRay{Ray{vec3(0, 0, 2), vec3(0, 0, -1)}, 0, 0, false}, 0.0f, 10.0f, s2);
   ASSERT_FALSE(s2.empty());

@@ -1,6 +1,7 @@
 #include "nimbus/volumes/cloud_medium.h"
 
 #include <algorithm>
+#include <chrono>
 #include <functional>
 
 #include "nimbus/engine/hash.h"
@@ -30,9 +31,11 @@ void CloudMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out
   for (const CloudLeaf& leaf : data_.mesh.leaves) {
     const float size = float(1 << leaf.level);
     TetVertex v[8];
+    float g[8];
+    shadeCorners(leaf.min, 1 << leaf.level, leaf.g, g);
     for (int c = 0; c < 8; ++c) {
       const vec3 p = vec3(leaf.min) + size * vec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-      v[c] = TetVertex{vec3(data_.worldFromIndex * vec4(p, 1.0f)), leaf.g[c], k(leaf.f[c])};
+      v[c] = TetVertex{vec3(data_.worldFromIndex * vec4(p, 1.0f)), g[c], k(leaf.f[c])};
     }
     // Within the cube: corner tetrahedra behind the central one (the eye on
     // the central side of their shared face), the central one, the rest.
@@ -64,10 +67,24 @@ void CloudMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out
   }
 }
 
-void CloudMedium::prepare(const CameraView& view, const float* surfaceDepth) {
+void CloudMedium::shadeCorners(const glm::ivec3& mn, int size, const float in[8], float out[8]) const {
+  for (int c = 0; c < 8; ++c) out[c] = in[c];
+  if (!sun_) return;
+  for (int c = 0; c < 8; ++c) {
+    const vec3 p = vec3(mn) + float(size) * vec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+    const float seen = sun_->visibility(vec3(data_.worldFromIndex * vec4(p, 1.0f)), this);
+    out[c] = data_.ambient + (in[c] - data_.ambient) * seen;
+  }
+}
+
+void CloudMedium::prepare(const CameraView& view, const float* surfaceDepth,
+                          const std::shared_ptr<const SunVisibility>& sun) {
+  sun_ = sun && sun->mayShadow(bounds_, this) ? sun : nullptr;
   if (data_.mode != CloudRenderMode::Projected) return;
   std::vector<Tetrahedron>& tets = storage_->tetrahedra;
+  const auto start = std::chrono::steady_clock::now();
   tetrahedra(view.position, tets);
+  sunMs_ = sun_ ? std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count() : 0.0;
   std::reverse(tets.begin(), tets.end());  // front to back, for early termination
   stats_ = projectTetrahedra(view, tets, *data_.table, surfaceDepth, storage_->buffer, data_.terminationTransmittance,
                              &storage_->scratch);
@@ -81,6 +98,7 @@ void CloudMedium::report(Profiler& profiler) const {
   profiler.counter("clouds/terminatedFragments", double(stats_.terminated));
   profiler.counter("clouds/projectionSetupMs", stats_.setupMilliseconds);
   profiler.counter("clouds/projectionRasterMs", stats_.rasterMilliseconds);
+  if (sun_) profiler.counter("clouds/shadowedTetrahedraMs", sunMs_);
 }
 
 template <class Emit>
@@ -162,7 +180,11 @@ void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vec
         g[c] = field.light()[i];
         any = any || f[c] > data_.zeroDensity || !data_.zeroOpacityTest;
       }
-      if (any && tExit > t) crossCell(cell, 1, (cell.x + cell.y + cell.z) & 1, f, g, o, d, t, tExit, emit);
+      if (any && tExit > t) {
+        float lit[8];
+        if (ray.primary()) shadeCorners(cell, 1, g, lit);
+        crossCell(cell, 1, (cell.x + cell.y + cell.z) & 1, f, ray.primary() ? lit : g, o, d, t, tExit, emit);
+      }
       cell[axis] += step[axis];
       if (cell[axis] < 0 || cell[axis] > field.dims()[axis] - 2) break;
       t = tExit;
@@ -183,7 +205,9 @@ void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vec
       const CloudMesh::Node& node = mesh.nodes[size_t(index)];
       if (node.leaf >= 0) {
         const CloudLeaf& leaf = mesh.leaves[size_t(node.leaf)];
-        crossCell(leaf.min, 1 << leaf.level, leaf.parity, leaf.f, leaf.g, o, d, ta, tb, emit);
+        float lit[8];
+        shadeCorners(leaf.min, 1 << leaf.level, leaf.g, lit);
+        crossCell(leaf.min, 1 << leaf.level, leaf.parity, leaf.f, lit, o, d, ta, tb, emit);
         return;
       }
       Hit hits[8];

@@ -324,6 +324,7 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
       d.zeroDensity = c.densityThreshold * fmax;
       d.densityScale = 1.0f / std::max(fmax - d.zeroDensity, 1e-30f);
       d.lightScale = frame.sun.present ? frame.sun.irradiance * (1.0f / kPi) : vec3(0.3f);
+      d.ambient = c.ambient;
       if (c.render != CloudRenderMode::Reference) {
         const vec3 eye = vec3(glm::inverse(d.worldFromIndex) * vec4(frame.camera.position, 1.0f));
         d.mesh = state.lod->mesh(eye, frustumInIndexSpace(frame.camera, d.worldFromIndex),

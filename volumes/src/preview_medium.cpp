@@ -14,7 +14,7 @@ PreviewMedium::PreviewMedium(VolumeFrameData data, std::string kind, Renderer re
   bounds_ = transformAabb(data_.worldFromIndex, Aabb{vec3(0.0f), vec3(g.dims() - 1)});
 }
 
-void PreviewMedium::prepare(const CameraView& camera, const float*) {
+void PreviewMedium::prepare(const CameraView& camera, const float*, const std::shared_ptr<const SunVisibility>&) {
   const VolumeGrid& g = *data_.actor.grid;
   const vec3 eye = vec3(volumeFromWorld_ * vec4(camera.position, 1.0f));
   vec3 dir = -eye;  // towards the centre, the origin of volume space

@@ -194,6 +194,13 @@ void clipTetrahedron(const Tetrahedron& tet, const vec3& n, float d, std::vector
 
 // ================================================================ projection
 
+float ProjectionLight::meanVisibility(const Ray& ray, float t, float length) const {
+  const int n = std::clamp(int(std::ceil(length / spacing)), 1, std::max(1, maxSamples));
+  float sum = 0.0f;
+  for (int i = 0; i < n; ++i) sum += sun->visibility(ray.origin + (t + length * (float(i) + 0.5f) / float(n)) * ray.direction, self);
+  return sum / float(n);
+}
+
 void ProjectionBuffer::reset(int w, int h) {
   width = w;
   height = h;
@@ -363,7 +370,7 @@ ProjectionScratch::~ProjectionScratch() = default;
 ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> tets,
                                   const PreintegrationTable3D& table, const float* surfaceDepth,
                                   ProjectionBuffer& out, float terminationTransmittance,
-                                  ProjectionScratch* scratch, ProjectionBlend blend) {
+                                  ProjectionScratch* scratch, ProjectionBlend blend, const ProjectionLight* light) {
   const bool emissive = blend == ProjectionBlend::Emissive;
   if (emissive) terminationTransmittance = 0.0f;
   ProjectionScratch ownScratch;
@@ -538,6 +545,10 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
             }
             vec3 perOpacity;
             const float tau = table.lookupPerOpacity(f.sf, f.sb, f.l * std::max(0.0f, 0.5f * (f.kf + f.kb)), perOpacity);
+            if (light && tau > 0.0f) {
+              const vec3 dir = (pr.forward + rx * pr.right + ry * pr.up) * (1.0f / scale);
+              perOpacity *= light->constant + light->perSun * light->meanVisibility(Ray{pr.eye, dir}, f.t, f.l);
+            }
             if (emissive) {
               // Optical depth and depth-weighted colour: sums, so the order does not matter.
               if (tau > 0.0f) {

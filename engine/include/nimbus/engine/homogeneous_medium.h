@@ -16,7 +16,7 @@ class HomogeneousBoxMedium final : public Medium {
 
   std::string_view kind() const override { return HomogeneousMedium::kName; }
   Aabb bounds() const override { return worldBounds_; }
-  void prepare(const CameraView& view, const float* surfaceDepth) override;
+  void prepare(const CameraView& view, const float* surfaceDepth, const std::shared_ptr<const SunVisibility>& sun) override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
   ShadowIdentity shadowIdentity() const override;
 

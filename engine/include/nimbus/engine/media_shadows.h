@@ -27,6 +27,11 @@ namespace nimbus {
 
 enum class MediaShadows { Off, Coarse, Exact };
 
+// The sun-space frame the maps use: w towards the sun, u and v across it.
+void sunSpaceBasis(const vec3& towardsSun, vec3& u, vec3& v, vec3& w);
+// The box's extent in that frame: lo and hi of (u, v, w) over its corners.
+void sunSpaceBounds(const Aabb& box, const vec3& u, const vec3& v, const vec3& w, vec3& lo, vec3& hi);
+
 class SunShadowMap {
  public:
   SunShadowMap() = default;

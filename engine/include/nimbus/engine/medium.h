@@ -39,6 +39,7 @@
 
 #include "nimbus/engine/math.h"
 #include "nimbus/engine/profiler.h"
+#include "nimbus/engine/sun_visibility.h"
 #include "nimbus/engine/view.h"
 
 namespace nimbus {
@@ -95,8 +96,15 @@ class Medium {
   // known: `surfaceDepth` holds, per pixel (row-major, view.width x
   // view.height), the distance along the pixel's ray to the opaque surface
   // (+inf for sky). Rasterising media (projected tetrahedra) do their work
-  // here and clip against it.
-  virtual void prepare(const CameraView& /*view*/, const float* /*surfaceDepth*/) {}
+  // here and clip against it. `sun` (null when the frame has no sun, light
+  // shafts are off or the medium does not receive sunlight) says how much
+  // sunlight reaches points inside the medium past surfaces and other media
+  // (sun_visibility.h); a medium may keep it for segments() of this frame.
+  virtual void prepare(const CameraView& /*view*/, const float* /*surfaceDepth*/,
+                       const std::shared_ptr<const SunVisibility>& /*sun*/) {}
+  // Whether the medium's light depends on the sunlight reaching its inside
+  // (lit media: fog, clouds), so that prepare() wants a SunVisibility.
+  virtual bool receivesSunLight() const { return false; }
 
   // Counters of this frame's work after prepare() (main thread), e.g. the
   // tetrahedra a projecting medium drew.

@@ -20,6 +20,7 @@
 #include "nimbus/engine/media_shadows.h"
 #include "nimbus/engine/profiler.h"
 #include "nimbus/engine/result.h"
+#include "nimbus/engine/sun_visibility.h"
 
 namespace nimbus {
 
@@ -36,6 +37,12 @@ struct RenderSettings {
   MediaShadows mediaShadows = MediaShadows::Coarse;
   int shadowMapResolution = 128;
   int shadowMapSlices = 16;
+  // Sunlight inside media (sun_visibility.h): surfaces and other media shadowing
+  // the sun in fog and clouds (light shafts): off, a sun-space depth map of
+  // the surfaces (resolution^2 texels over the lit media) with the media's
+  // maps, or exact rays.
+  LightShafts lightShafts = LightShafts::Coarse;
+  int lightShaftMapResolution = 512;
 };
 
 class Renderer {
@@ -57,7 +64,8 @@ class Renderer {
   // (wall) and render/surfaces/mediaShadows (thread time) when media cast
   // shadows; counters rays/primary, rays/shadow, rays/mediaShadow (shadow
   // rays whose media transmittance was computed), media/overlapRays,
-  // camera/insideSolid.
+  // camera/insideSolid; render/media/sunLight (wall: the surfaces' sun-space
+  // depth map) and shadows/surfaceMapBytes when a lit medium can be shadowed.
   Status render(FrameDescription& frame, FrameImage& image, Profiler& profiler);
 
  private:

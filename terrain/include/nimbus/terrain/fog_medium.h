@@ -47,7 +47,10 @@ struct FogFrameData {
   float topScalar = 0.0f;
   FogRender render = FogRender::Projected;
   float terminationTransmittance = 0.0f;
-  vec3 lightScale{1.0f};  // radiance per unit of the table's colour
+  vec3 lightScale{1.0f};  // radiance per unit of the table's colour: skyLight + sunLight
+  // What of lightScale comes from the sky and what from the unshadowed sun:
+  // the sun's part is scaled by the sunlight reaching the fog (sun_visibility.h).
+  vec3 skyLight{1.0f}, sunLight{0.0f};
   Aabb bounds;            // world
   std::shared_ptr<const PreintegrationTable3D> table;
   std::shared_ptr<FogProjectionStorage> storage;
@@ -68,7 +71,8 @@ class FogMedium final : public Medium {
                                                : "groundFogProjected";
   }
   Aabb bounds() const override { return data_.bounds; }
-  void prepare(const CameraView& view, const float* surfaceDepth) override;
+  void prepare(const CameraView& view, const float* surfaceDepth, const std::shared_ptr<const SunVisibility>& sun) override;
+  bool receivesSunLight() const override { return glm::dot(data_.sunLight, vec3(1.0f)) > 0.0f; }
   void report(Profiler& profiler) const override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
 
@@ -82,6 +86,9 @@ class FogMedium final : public Medium {
   // Rays answered by exact crossing so far this frame (the projected mode's
   // overlapping pixels; every pixel in Exact mode).
   uint64_t exactRays() const { return exactRays_.load(std::memory_order_relaxed); }
+  // Whether this frame's sunlight can be shadowed inside the fog (light
+  // shafts on and a surface or medium that may stand in the way).
+  bool shadowedSun() const { return sun_ != nullptr; }
 
  private:
   // The prisms binned on a 2D grid over their (x, z) bounds (terrain-local).
@@ -98,7 +105,12 @@ class FogMedium final : public Medium {
   // homogeneous at its midpoint's density and colour).
   void layerSegments(const Ray& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const;
 
+  // A segment's colour lit by sky and by the share `seen` of the sun.
+  vec3 litRadiance(const vec3& tableColor, float seen) const;
+
   FogFrameData data_;
+  std::shared_ptr<const SunVisibility> sun_;  // this frame's, when something may shadow the fog
+  ProjectionLight light_;
   mutable std::once_flag gridOnce_;
   mutable Grid grid_;
   mutable std::atomic<uint64_t> exactRays_{0};

@@ -40,6 +40,7 @@ struct CloudFrameData {
   float zeroDensity = 0.0f;   // f0
   float densityScale = 1.0f;  // 1 / (f_max - f0)
   vec3 lightScale{1.0f};      // radiance per unit of the table's colour (the sun)
+  float ambient = 0.3f;       // the share of g that does not depend on the sun (Cloud::ambient)
   std::shared_ptr<CloudProjectionStorage> storage;  // null: the medium makes its own
 };
 
@@ -48,7 +49,12 @@ class CloudMedium final : public Medium {
   explicit CloudMedium(CloudFrameData data);
   std::string_view kind() const override;
   Aabb bounds() const override { return bounds_; }
-  void prepare(const CameraView& view, const float* surfaceDepth) override;
+  // Where surfaces or other media may stand between the cloud and the sun
+  // (sun_visibility.h), the light g of the mesh's vertices (projected) or of
+  // the cells' corners (ray and reference modes) becomes
+  // ambient + (g - ambient) x visibility.
+  void prepare(const CameraView& view, const float* surfaceDepth, const std::shared_ptr<const SunVisibility>& sun) override;
+  bool receivesSunLight() const override { return true; }
   void report(Profiler& profiler) const override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
   // Rays that are not the camera's (sun shadows) cross the full-resolution
@@ -65,6 +71,8 @@ class CloudMedium final : public Medium {
 
  private:
   float k(float density) const { return std::max(density - data_.zeroDensity, 0.0f) * data_.densityScale; }
+  // The light at a cell's 8 corners (index space) with this frame's sunlight.
+  void shadeCorners(const glm::ivec3& mn, int size, const float in[8], float out[8]) const;
   // One leaf (or lattice cell) crossed by the ray: its tetrahedra's segments.
   template <class Emit>
   void crossCell(const glm::ivec3& mn, int size, int parity, const float* f, const float* g, const vec3& o,
@@ -74,7 +82,9 @@ class CloudMedium final : public Medium {
   mat4 indexFromWorld_{1.0f};
   Aabb bounds_;
   std::shared_ptr<CloudProjectionStorage> storage_;
+  std::shared_ptr<const SunVisibility> sun_;  // this frame's, when something may shadow the cloud
   ProjectionStats stats_;
+  double sunMs_ = 0.0;
   mutable std::atomic<uint64_t> exactRays_{0};
 };
 

@@ -24,7 +24,7 @@ class PreviewMedium final : public Medium {
   PreviewMedium(VolumeFrameData data, std::string kind, Renderer render);
   std::string_view kind() const override { return kind_; }
   Aabb bounds() const override { return bounds_; }
-  void prepare(const CameraView& view, const float* surfaceDepth) override;
+  void prepare(const CameraView& view, const float* surfaceDepth, const std::shared_ptr<const SunVisibility>& sun) override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
   // The previews answer only the camera's pixels: they cast no sun shadows.
   bool castsShadows() const override { return false; }

@@ -139,10 +139,27 @@ struct ProjectionScratch {
 // fragment's colour, and a pixel's colour is that weighted mean colour
 // times 1 - exp(-sum). Exact for media of one colour; no early termination.
 enum class ProjectionBlend { FrontToBack, Emissive };
+// Sunlight inside the medium (sun_visibility.h): a fragment's colour is
+// multiplied by constant + perSun x v, v the mean visibility of the sun at
+// fragmentSamples(length, spacing, maxSamples) points spread evenly along
+// it, so a medium lit by sky (constant) and sun (perSun, both relative to
+// its radianceScale) shows the shadows of what stands between it and the
+// sun. Null: colours are the table's.
+struct ProjectionLight {
+  const SunVisibility* sun = nullptr;
+  const Medium* self = nullptr;
+  vec3 constant{1.0f};
+  vec3 perSun{0.0f};
+  float spacing = 1.0f;  // metres between samples along a fragment
+  int maxSamples = 4;
+  // The mean visibility over [t, t + length] of `ray`.
+  float meanVisibility(const Ray& ray, float t, float length) const;
+};
 ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> frontToBack,
                                   const PreintegrationTable3D& table, const float* surfaceDepth,
                                   ProjectionBuffer& out, float terminationTransmittance = 0.0f,
                                   ProjectionScratch* scratch = nullptr,
-                                  ProjectionBlend blend = ProjectionBlend::FrontToBack);
+                                  ProjectionBlend blend = ProjectionBlend::FrontToBack,
+                                  const ProjectionLight* light = nullptr);
 
 }  // namespace nimbus

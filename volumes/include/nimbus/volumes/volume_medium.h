@@ -60,7 +60,7 @@ class VolumeMedium final : public Medium {
   explicit VolumeMedium(VolumeFrameData data);
   std::string_view kind() const override;
   Aabb bounds() const override { return bounds_; }
-  void prepare(const CameraView& view, const float* surfaceDepth) override;
+  void prepare(const CameraView& view, const float* surfaceDepth, const std::shared_ptr<const SunVisibility>& sun) override;
   void segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const override;
   ShadowIdentity shadowIdentity() const override;
 

@@ -1,0 +1,50 @@
+// Sunlight inside media: how much of the sun reaches a point of a medium
+// past the opaque surfaces and the other media. It gives light shafts in
+// valley fog below a ridge, a cloud's shadow on the fog under it, and a
+// mountain's shadow on a low cloud. (media_shadows.h is the other way
+// round: media shadowing surfaces.) The knob is `RenderSettings::lightShafts`:
+// - Off: media are lit by the unshadowed sun, their own self-shadowing
+//   aside (the clouds' single scattering);
+// - Coarse: surfaces come from a sun-space depth map (N^2 texels over the
+//   lit media's bounds; each texel keeps its surface's plane, and the four
+//   nearest texels' tests are weighted bilinearly), the other media from
+//   their sun-space optical-depth maps (media_shadows.h);
+// - Exact: one Embree occlusion ray and each other medium's opticalDepth()
+//   per query.
+// Media ask at their own sample points. The fog asks along each stretch of
+// a ray through one of its tetrahedra (a projected fragment, or an exact
+// crossing), every half terrain sample and at most 4 times, and scales the
+// sun's part of its light by the mean; its reference (exact render mode
+// and exact sunlight) asks every half terrain sample all along the ray.
+// Clouds ask at their mesh's vertices (projected) or their cells' corners
+// (ray and reference modes) and scale the sun's part of the light g there.
+// Error against Exact and the cost of each are in docs/accuracy.md.
+#pragma once
+
+#include "nimbus/engine/math.h"
+
+namespace nimbus {
+
+class Medium;
+
+enum class LightShafts { Off, Coarse, Exact };
+
+class SunVisibility {
+ public:
+  virtual ~SunVisibility() = default;
+  // Unit vector towards the sun (world).
+  virtual vec3 towardsSun() const = 0;
+  // Whether answers are exact (per-point rays) rather than from maps: a
+  // medium's reference mode may then sample finer than its vertices.
+  virtual bool exact() const = 0;
+  // Fraction in [0, 1] of the sun's irradiance that reaches world point p:
+  // 0 behind an opaque surface, times exp(-tau) through every
+  // shadow-casting medium other than `self` (a medium's shadowing of
+  // itself is its own lighting model). Thread-safe.
+  virtual float visibility(const vec3& p, const Medium* self) const = 0;
+  // False when nothing can come between any point of `box` and the sun
+  // (then visibility() is 1 there): lets a medium skip its lookups.
+  virtual bool mayShadow(const Aabb& box, const Medium* self) const = 0;
+};
+
+}  // namespace nimbus

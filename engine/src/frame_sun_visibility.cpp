@@ -1,0 +1,204 @@
+#include "frame_sun_visibility.h"
+
+#include "embree_surfaces.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace nimbus {
+
+namespace {
+
+Aabb sceneBounds(RTCScene scene) {
+  if (!scene) return {};
+  RTCBounds b;
+  rtcGetSceneBounds(scene, &b);
+  Aabb box{vec3(b.lower_x, b.lower_y, b.lower_z), vec3(b.upper_x, b.upper_y, b.upper_z)};
+  return box;
+}
+
+// Whether the footprints of two sun-space extents overlap across the sun
+// and the caster reaches further towards the sun than the box's lowest point.
+bool mayCover(const vec3& casterLo, const vec3& casterHi, const vec3& boxLo, const vec3& boxHi) {
+  return casterLo.x <= boxHi.x && boxLo.x <= casterHi.x && casterLo.y <= boxHi.y && boxLo.y <= casterHi.y &&
+         casterHi.z > boxLo.z;
+}
+
+}  // namespace
+
+SurfaceShadowMap SurfaceShadowMap::build(const EmbreeSurfaces& surfaces, const vec3& towardsSun, const Aabb& region,
+                                         int resolution) {
+  SurfaceShadowMap m;
+  RTCScene scene = surfaces.empty() ? nullptr : surfaces.scene();
+  const Aabb all = sceneBounds(scene);
+  if (!scene || region.empty() || all.empty() || resolution < 1) return m;
+  sunSpaceBasis(towardsSun, m.u_, m.v_, m.w_);
+  vec3 lo, hi, sceneLo, sceneHi;
+  sunSpaceBounds(region, m.u_, m.v_, m.w_, lo, hi);
+  sunSpaceBounds(all, m.u_, m.v_, m.w_, sceneLo, sceneHi);
+  m.n_ = resolution;
+  m.u0_ = lo.x;
+  m.v0_ = lo.y;
+  m.du_ = std::max(1e-6f, (hi.x - lo.x) / float(resolution));
+  m.dv_ = std::max(1e-6f, (hi.y - lo.y) / float(resolution));
+  // The planes take the slope; what is left is curvature within a texel and
+  // between neighbours (the filter's). One texel was measured best against
+  // exact rays on the default and terrain scenes (docs/accuracy.md):
+  // planes with 0.5 texels, or a constant bias of 1-2 texels without planes,
+  // err 1.3-3x more at 512^2 and 2048^2.
+  m.bias_ = 1.0f * std::max(m.du_, m.dv_) + 1e-5f * std::max(std::abs(sceneHi.z), std::abs(lo.z));
+  m.texels_.assign(size_t(resolution) * size_t(resolution), Texel{});
+  const float margin = 1e-3f * (sceneHi.z - lo.z) + 1.0f;
+  const float start = sceneHi.z + margin, length = start - lo.z + margin;
+  if (!(length > 0.0f)) return m;
+  tbb::parallel_for(tbb::blocked_range<int>(0, resolution), [&](const tbb::blocked_range<int>& rows) {
+    for (int j = rows.begin(); j != rows.end(); ++j)
+      for (int i = 0; i < resolution; ++i) {
+        const float u = m.u0_ + (float(i) + 0.5f) * m.du_, v = m.v0_ + (float(j) + 0.5f) * m.dv_;
+        const vec3 o = u * m.u_ + v * m.v_ + start * m.w_;
+        RTCRayHit rh;
+        rh.ray.org_x = o.x;
+        rh.ray.org_y = o.y;
+        rh.ray.org_z = o.z;
+        rh.ray.dir_x = -m.w_.x;
+        rh.ray.dir_y = -m.w_.y;
+        rh.ray.dir_z = -m.w_.z;
+        rh.ray.tnear = 0.0f;
+        rh.ray.tfar = length;
+        rh.ray.time = 0.0f;
+        rh.ray.mask = 0xffffffffu;
+        rh.ray.id = 0;
+        rh.ray.flags = 0;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+        RTCIntersectContext ctx;
+        rtcInitIntersectContext(&ctx);
+        rtcIntersect1(scene, &ctx, &rh);
+        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+        Texel& t = m.texels_[size_t(j) * size_t(resolution) + size_t(i)];
+        t.w = start - rh.ray.tfar;
+        // The plane n . (p - hit) = 0 as w(u, v); slopes beyond 4 (76
+        // degrees from facing the sun) are clamped: such surfaces are
+        // edge-on and their texels' depths are what counts.
+        const vec3 n = surfaces.instance(rh.hit.instID[0]).normalToWorld * vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
+        const float nu = glm::dot(n, m.u_), nv = glm::dot(n, m.v_), nw = glm::dot(n, m.w_);
+        if (std::abs(nw) > 1e-12f) {
+          t.dwdu = std::clamp(-nu / nw, -4.0f, 4.0f);
+          t.dwdv = std::clamp(-nv / nw, -4.0f, 4.0f);
+        }
+      }
+  });
+  return m;
+}
+
+float SurfaceShadowMap::visibility(const vec3& p) const {
+  if (n_ == 0) return 1.0f;
+  const float fu = (glm::dot(p, u_) - u0_) / du_ - 0.5f, fv = (glm::dot(p, v_) - v0_) / dv_ - 0.5f;
+  if (!(fu >= -0.5f && fu <= float(n_) - 0.5f && fv >= -0.5f && fv <= float(n_) - 0.5f)) return 1.0f;
+  const float w = glm::dot(p, w_) + bias_;
+  const float cu = std::clamp(fu, 0.0f, float(n_ - 1)), cv = std::clamp(fv, 0.0f, float(n_ - 1));
+  const int i0 = std::min(int(cu), std::max(0, n_ - 2)), j0 = std::min(int(cv), std::max(0, n_ - 2));
+  const int i1 = std::min(i0 + 1, n_ - 1), j1 = std::min(j0 + 1, n_ - 1);
+  const float au = cu - float(i0), av = cv - float(j0);
+  // Each texel's surface plane at p's (u, v) (offsets in texels from its centre).
+  auto lit = [&](int i, int j) {
+    const Texel& t = texels_[size_t(j) * size_t(n_) + size_t(i)];
+    return w >= t.w + t.dwdu * (fu - float(i)) * du_ + t.dwdv * (fv - float(j)) * dv_ ? 1.0f : 0.0f;
+  };
+  return (1.0f - av) * ((1.0f - au) * lit(i0, j0) + au * lit(i1, j0)) + av * ((1.0f - au) * lit(i0, j1) + au * lit(i1, j1));
+}
+
+float SurfaceShadowMap::highestOver(const Aabb& box) const {
+  if (n_ == 0 || box.empty()) return -INFINITY;
+  vec3 lo, hi;
+  sunSpaceBounds(box, u_, v_, w_, lo, hi);
+  const int i0 = std::max(0, int(std::floor((lo.x - u0_) / du_)) - 1);
+  const int i1 = std::min(n_ - 1, int(std::floor((hi.x - u0_) / du_)) + 1);
+  const int j0 = std::max(0, int(std::floor((lo.y - v0_) / dv_)) - 1);
+  const int j1 = std::min(n_ - 1, int(std::floor((hi.y - v0_) / dv_)) + 1);
+  float top = -INFINITY;
+  // A texel's plane can reach 1.5 texels x the largest slope above its centre.
+  const float reach = 1.5f * 4.0f * std::max(du_, dv_);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) top = std::max(top, texels_[size_t(j) * size_t(n_) + size_t(i)].w + reach);
+  return top;
+}
+
+FrameSunVisibility::FrameSunVisibility(const vec3& towardsSun, LightShafts mode, RTCScene scene,
+                             std::shared_ptr<const SurfaceShadowMap> map, std::vector<ShadowCaster> casters)
+    : sun_(glm::normalize(towardsSun)), mode_(mode), scene_(scene), map_(std::move(map)), casters_(std::move(casters)) {
+  if (scene_) {
+    rtcRetainScene(scene_);
+    sceneBounds_ = sceneBounds(scene_);
+  }
+}
+
+FrameSunVisibility::~FrameSunVisibility() {
+  if (scene_) rtcReleaseScene(scene_);
+}
+
+bool FrameSunVisibility::mayShadow(const Aabb& box, const Medium* self) const {
+  if (box.empty()) return false;
+  vec3 u, v, w, lo, hi;
+  sunSpaceBasis(sun_, u, v, w);
+  sunSpaceBounds(box, u, v, w, lo, hi);
+  if (mode_ == LightShafts::Coarse && map_) {
+    if (map_->highestOver(box) + 1e-3f * (1.0f + std::abs(lo.z)) > lo.z) return true;
+  } else if (scene_ && !sceneBounds_.empty()) {
+    vec3 sLo, sHi;
+    sunSpaceBounds(sceneBounds_, u, v, w, sLo, sHi);
+    if (mayCover(sLo, sHi, lo, hi)) return true;
+  }
+  for (const ShadowCaster& c : casters_) {
+    if (c.medium == self) continue;
+    vec3 cLo, cHi;
+    sunSpaceBounds(c.medium->bounds(), u, v, w, cLo, cHi);
+    if (mayCover(cLo, cHi, lo, hi)) return true;
+  }
+  return false;
+}
+
+float FrameSunVisibility::visibility(const vec3& p, const Medium* self) const {
+  float seen = 1.0f;
+  if (mode_ == LightShafts::Coarse) {
+    if (map_) seen = map_->visibility(p);
+  } else if (scene_) {
+    // Offset past the rounding of points that lie on a surface (fog on the ground).
+    const float scale = 1.0f + std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
+    RTCRay ray;
+    ray.org_x = p.x;
+    ray.org_y = p.y;
+    ray.org_z = p.z;
+    ray.dir_x = sun_.x;
+    ray.dir_y = sun_.y;
+    ray.dir_z = sun_.z;
+    ray.tnear = 2e-5f * scale;
+    ray.tfar = kInfinity;
+    ray.time = 0.0f;
+    ray.mask = 0xffffffffu;
+    ray.id = 0;
+    ray.flags = 0;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    rtcOccluded1(scene_, &ctx, &ray);
+    if (ray.tfar < 0.0f) seen = 0.0f;
+  }
+  if (!(seen > 0.0f)) return 0.0f;
+  double tau = 0.0;
+  const Ray toSun{p, sun_};
+  for (const ShadowCaster& c : casters_) {
+    if (c.medium == self) continue;
+    if (mode_ == LightShafts::Coarse && c.map) {
+      tau += c.map->opticalDepth(p);
+    } else {
+      float a, b;
+      if (intersectAabb(toSun, c.medium->bounds(), 0.0f, kInfinity, a, b)) tau += c.medium->opticalDepth(toSun, a, b);
+    }
+  }
+  return seen * float(std::exp(-tau));
+}
+
+}  // namespace nimbus

@@ -1,0 +1,307 @@
+// Sunlight inside media (sun_visibility.h, RenderSettings::lightShafts): a
+// plate's shadow in a constant fog slab (a light shaft's edge) and a
+// homogeneous box's shadow on the fog under it, each against an
+// independent integral of the fog's light along every pixel's ray with the
+// analytic visibility (the plate's footprint along the sun, Beer-Lambert
+// through the box); a cloud under a plate lit by its ambient share alone;
+// the knob off removes them; lit media with nothing that can shadow them
+// do no sunlight work (absent effects cost nothing).
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <functional>
+
+#include "nimbus/content/engine_setup.h"
+#include "nimbus/content/test_scenes.h"
+#include "nimbus/engine/components.h"
+#include "nimbus/engine/primitives.h"
+#include "nimbus/terrain/fog_medium.h"
+#include "nimbus/terrain/terrain.h"
+#include "nimbus/volumes/cloud.h"
+#include "nimbus/volumes/cloud_medium.h"
+#include "test_support.h"
+
+namespace nimbus {
+namespace {
+
+constexpr int W = 96, H = 64;
+constexpr float kSlab = 40.0f, kSigma = 0.01f, kExtent = 1280.0f;
+const vec3 kFogColor(0.9f, 0.85f, 0.8f);
+const vec3 kSun = glm::normalize(vec3(0.35f, 1.0f, 0.2f));
+constexpr float kSunIntensity = 3.0f;
+// The plate: 1.6 km x 1.6 km at 400 m, its +x edge at x = 0.
+constexpr float kPlateHeight = 400.0f, kPlateEdge = 0.0f, kPlateSize = 1600.0f;
+// The box: 300 m x 50 m x 300 m over the fog's middle, 100 m up.
+const Aabb kBox{vec3(-150.0f, 100.0f, -150.0f), vec3(150.0f, 150.0f, 150.0f)};
+constexpr float kBoxSigma = 0.02f;
+const vec3 kEye(-40.0f, 150.0f, 260.0f), kTarget(0.0f, 0.0f, 0.0f);
+
+enum class Caster { None, Plate, Box };
+
+struct FogShot {
+  FrameImage image;
+  FrameProfile profile;
+  CameraView camera;
+  bool shadowedSun = false;
+};
+
+FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolution = 512) {
+  Registry r;
+  r.emplace<Sun>(r.create(), Sun{kSun, vec3(1.0f), kSunIntensity, 0.53f});
+  Sky sky;
+  sky.zenithColor = sky.horizonColor = sky.groundColor = vec3(0.2f, 0.25f, 0.3f);
+  sky.sunGlow = 0.0f;
+  r.emplace<Sky>(r.create(), sky);
+  const Entity land = r.create();
+  r.emplace<Transform>(land, Transform{vec3(0.0f), quat(1, 0, 0, 0), vec3(1)});
+  Terrain t;
+  t.field = std::make_shared<HeightField>(65, kExtent / 64.0f, std::vector<float>(65 * 65, 0.0f));
+  t.tileSize = 16;
+  r.emplace<Terrain>(land, t);
+  GroundFog f;
+  f.valleyLevel = kSlab;
+  f.extinction = kSigma;
+  f.profile = FogProfile::Constant;
+  f.bottomColor = f.topColor = kFogColor;
+  f.render = exactFog ? FogRender::Exact : FogRender::Projected;
+  f.terminationTransmittance = 0.0f;
+  r.emplace<GroundFog>(land, f);
+  if (caster == Caster::Plate) {
+    const Entity plate = r.create();
+    r.emplace<Transform>(plate, Transform{vec3(kPlateEdge - 0.5f * kPlateSize, kPlateHeight, 0.0f), quat(1, 0, 0, 0),
+                                          vec3(kPlateSize, 1.0f, kPlateSize)});
+    r.emplace<Mesh>(plate, Mesh{makePlaneMesh(vec4(0.5f, 0.5f, 0.5f, 1.0f))});
+  } else if (caster == Caster::Box) {
+    const Entity box = r.create();
+    r.emplace<Transform>(box, Transform{kBox.center(), quat(1, 0, 0, 0), kBox.extent()});
+    HomogeneousMedium m;
+    m.sigmaT = kBoxSigma;
+    m.emission = vec3(0.0f);
+    r.emplace<HomogeneousMedium>(box, m);
+  }
+  const Entity cam = r.create();
+  r.emplace<Transform>(cam, Transform{kEye, lookAtRotation(kEye, kTarget), vec3(1)});
+  r.emplace<Camera>(cam, Camera{50.0f, 0.5f, 50000.0f});
+  std::unique_ptr<Engine> engine = createEngine(std::move(r));
+  Profiler profiler;
+  profiler.beginFrame(0, 0.0);
+  engine->update(FrameTime{}, profiler);
+  FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
+  FogShot out;
+  out.camera = frame.camera;
+  RenderSettings settings;
+  settings.lightShafts = mode;
+  settings.lightShaftMapResolution = mapResolution;
+  Renderer renderer(settings);
+  EXPECT_TRUE(renderer.render(frame, out.image, profiler).ok());
+  for (const auto& m : frame.media)
+    if (const auto* fog = dynamic_cast<const FogMedium*>(m.get())) out.shadowedSun = fog->shadowedSun();
+  profiler.endFrame();
+  out.profile = *profiler.lastFrame();
+  return out;
+}
+
+// The sun's share at p with the analytic caster (1 without).
+float analyticVisibility(Caster caster, const vec3& p) {
+  if (caster == Caster::Plate) {
+    const float t = (kPlateHeight - p.y) / kSun.y;
+    const vec3 q = p + t * kSun;
+    const bool under = t > 0.0f && q.x >= kPlateEdge - kPlateSize && q.x <= kPlateEdge &&
+                       std::abs(q.z) <= 0.5f * kPlateSize;
+    return under ? 0.0f : 1.0f;
+  }
+  if (caster == Caster::Box) {
+    float a, b;
+    if (!intersectAabb(Ray{p, kSun}, kBox, 0.0f, kInfinity, a, b)) return 1.0f;
+    return float(std::exp(-double(kBoxSigma) * double(b - a)));
+  }
+  return 1.0f;
+}
+
+// What the caster takes from each pixel's fog light, by an independent
+// march (5 cm steps) of the slab: -int sigma c L_sun (1 - v(p)) T dt over
+// the fog between the eye and the ground, T from the fog's top. The fog's
+// light per unit colour is the sun's irradiance on the ground over pi
+// (terrain/module.cpp), the sky's part being the same with and without.
+std::vector<vec3> referenceDelta(Caster caster, const CameraView& cam) {
+  std::vector<vec3> out(size_t(W) * H, vec3(0.0f));
+  const vec3 sunLight = vec3(kSunIntensity) * (kSun.y / kPi);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const Ray ray = cam.ray(float(x) + 0.5f, float(y) + 0.5f);
+      if (!(ray.direction.y < 0.0f)) continue;
+      const float tTop = (kSlab - ray.origin.y) / ray.direction.y, tGround = -ray.origin.y / ray.direction.y;
+      const double dt = 0.05;
+      const int n = int(std::ceil((tGround - tTop) / dt));
+      double T = 1.0;
+      dvec3 lost(0.0);
+      for (int i = 0; i < n; ++i) {
+        const double a = tTop + i * dt, b = std::min(double(tGround), a + dt);
+        const vec3 p = ray.origin + float(0.5 * (a + b)) * ray.direction;
+        if (std::max(std::abs(p.x), std::abs(p.z)) > 0.5f * kExtent) continue;  // the fog covers the terrain only
+        const double step = b - a;
+        lost += dvec3(kFogColor * sunLight) * (double(kSigma) * step * T * (1.0 - analyticVisibility(caster, p)));
+        T *= std::exp(-double(kSigma) * step);
+      }
+      // The box also stands in front of some of the fog it shadows.
+      float a0, b0;
+      const double inFront = caster == Caster::Box && intersectAabb(ray, kBox, 0.0f, tTop, a0, b0) ? b0 - a0 : 0.0;
+      out[size_t(y) * W + size_t(x)] = -vec3(lost * std::exp(-double(kBoxSigma) * inFront));
+    }
+  return out;
+}
+
+struct DeltaError {
+  double maxError, rmsError, peak;
+  int shadowedPixels;
+};
+
+// (with - without) against the reference delta, relative to the largest
+// reference delta.
+DeltaError compare(const FogShot& with, const FogShot& without, const std::vector<vec3>& ref) {
+  double peak = 0.0, worst = 0.0, sum = 0.0;
+  int shadowed = 0;
+  for (const vec3& d : ref) peak = std::max(peak, double(glm::length(d)));
+  for (size_t i = 0; i < ref.size(); ++i) {
+    const vec3 d = with.image.color[i] - without.image.color[i];
+    const double e = glm::length(d - ref[i]);
+    worst = std::max(worst, e);
+    sum += e * e;
+    shadowed += glm::length(ref[i]) > 0.5 * peak ? 1 : 0;
+  }
+  return DeltaError{worst / peak, std::sqrt(sum / double(ref.size())) / peak, peak, shadowed};
+}
+
+TEST(LightShafts, PlateShadowInFogMatchesTheIndependentIntegral) {
+  const FogShot exactOn = renderFog(Caster::Plate, true, LightShafts::Exact);
+  const FogShot exactOff = renderFog(Caster::Plate, true, LightShafts::Off);
+  const FogShot coarseOn = renderFog(Caster::Plate, false, LightShafts::Coarse);
+  const FogShot coarseOff = renderFog(Caster::Plate, false, LightShafts::Off);
+  const std::vector<vec3> ref = referenceDelta(Caster::Plate, exactOn.camera);
+  EXPECT_TRUE(writePng(test::outputDir("light-shafts-plate") / "exact.png", exactOn.image).ok());
+  EXPECT_TRUE(writePng(test::outputDir("light-shafts-plate") / "coarse.png", coarseOn.image).ok());
+  const DeltaError e = compare(exactOn, exactOff, ref), c = compare(coarseOn, coarseOff, ref);
+  std::printf("plate in fog: the shaft's delta (peak %.4f, %d pixels over half of it): exact rays max %.2e rms %.2e; "
+              "coarse (512^2 map, <= 4 samples a fragment) max %.2e rms %.2e\n",
+              e.peak, e.shadowedPixels, e.maxError, e.rmsError, c.maxError, c.rmsError);
+  // The positive control: the shadow takes a real share from the picture.
+  EXPECT_GT(e.shadowedPixels, W * H / 10);
+  EXPECT_TRUE(exactOn.shadowedSun && coarseOn.shadowedSun);
+  // Exact: pieces of half a terrain sample (10 m), each lit at its middle;
+  // pieces crossing the shaft's edge err (measured max 0.041, rms 0.0029
+  // of the peak).
+  EXPECT_LT(e.maxError, 0.06);
+  EXPECT_LT(e.rmsError, 0.005);
+  // Coarse: a 2.5 m map texel and up to 4 samples along each fragment (the
+  // flat ground's tetrahedra are long) blur the edge a little more
+  // (measured max 0.053, rms 0.0050).
+  EXPECT_LT(c.maxError, 0.08);
+  EXPECT_LT(c.rmsError, 0.008);
+}
+
+TEST(LightShafts, BoxShadowOnTheFogMatchesBeerLambert) {
+  const FogShot exactOn = renderFog(Caster::Box, true, LightShafts::Exact);
+  const FogShot exactOff = renderFog(Caster::Box, true, LightShafts::Off);
+  const FogShot coarseOn = renderFog(Caster::Box, false, LightShafts::Coarse);
+  const FogShot coarseOff = renderFog(Caster::Box, false, LightShafts::Off);
+  const std::vector<vec3> ref = referenceDelta(Caster::Box, exactOn.camera);
+  const DeltaError e = compare(exactOn, exactOff, ref), c = compare(coarseOn, coarseOff, ref);
+  std::printf("box over fog: the shadow's delta (peak %.4f, %d pixels over half of it): exact max %.2e rms %.2e; "
+              "coarse (128^2 x 16 box map) max %.2e rms %.2e\n",
+              e.peak, e.shadowedPixels, e.maxError, e.rmsError, c.maxError, c.rmsError);
+  EXPECT_GT(e.shadowedPixels, 50);
+  // Measured: exact max 0.0094 rms 0.0012 (the box's edge inside a
+  // piece); coarse max 0.021 rms 0.0022 (the box's 128^2 x 16 map).
+  EXPECT_LT(e.maxError, 0.015);
+  EXPECT_LT(e.rmsError, 0.002);
+  EXPECT_LT(c.maxError, 0.03);
+  EXPECT_LT(c.rmsError, 0.0035);
+}
+
+// Nothing between the fog and the sun but the flat ground under it: the fog
+// still asks (the ground may shadow it), a fog alone with no surface in
+// the frame cannot be shadowed and no sunlight work is done.
+TEST(LightShafts, OffRemovesThemAndNothingToCastNoWork) {
+  const FogShot off = renderFog(Caster::Plate, false, LightShafts::Off);
+  EXPECT_FALSE(off.shadowedSun);
+  EXPECT_FALSE(off.profile.find("render/media/sunLight") != nullptr);
+  const FogShot coarse = renderFog(Caster::Plate, false, LightShafts::Coarse);
+  EXPECT_NE(coarse.profile.find("render/media/sunLight"), nullptr);
+  EXPECT_GT(coarse.profile.counter("shadows/surfaceMapBytes"), 0.0);
+  // A lit medium alone (a cloud in sunlight; no surfaces, no other medium).
+  CloudTestScene s = makeCloudTestScene(CloudTestCase::Outside);
+  std::unique_ptr<Engine> engine = createEngine(std::move(s.registry));
+  Profiler profiler;
+  profiler.beginFrame(0, 0.0);
+  engine->update(FrameTime{}, profiler);
+  FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
+  FrameImage image;
+  Renderer renderer;
+  ASSERT_TRUE(renderer.render(frame, image, profiler).ok());
+  profiler.endFrame();
+  EXPECT_EQ(profiler.lastFrame()->find("render/media/sunLight"), nullptr);
+  EXPECT_EQ(profiler.lastFrame()->find("render/media/shadowMaps"), nullptr);
+}
+
+// A cloud in the shadow of a plate keeps only its ambient share of the
+// light: the same picture as the cloud with g = ambient everywhere.
+TEST(LightShafts, CloudUnderAPlateKeepsItsAmbientLight) {
+  auto frameOf = [](bool plate, std::unique_ptr<Engine>& engine, Profiler& profiler) {
+    CloudTestScene s = makeCloudTestScene(CloudTestCase::Outside);
+    s.registry.get<Cloud>(s.cloud).terminationTransmittance = 0.0f;  // (the scene has its sun)
+    if (plate) {
+      const Entity p = s.registry.create();
+      s.registry.emplace<Transform>(p, Transform{vec3(0.0f, 1500.0f, 0.0f), quat(1, 0, 0, 0), vec3(20000.0f, 1.0f, 20000.0f)});
+      s.registry.emplace<Mesh>(p, Mesh{makePlaneMesh(vec4(0.5f, 0.5f, 0.5f, 1.0f))});
+    }
+    engine = createEngine(std::move(s.registry));
+    profiler.beginFrame(0, 0.0);
+    engine->update(FrameTime{}, profiler);
+    return engine->extract(FrameTime{}, W, H, profiler);
+  };
+  auto render = [](FrameDescription& frame, LightShafts mode, Profiler& profiler) {
+    RenderSettings settings;
+    settings.lightShafts = mode;
+    settings.mediaShadows = MediaShadows::Off;
+    Renderer renderer(settings);
+    FrameImage image;
+    EXPECT_TRUE(renderer.render(frame, image, profiler).ok());
+    return image;
+  };
+  std::unique_ptr<Engine> e1, e2;
+  Profiler p1, p2;
+  FrameDescription shaded = frameOf(true, e1, p1);
+  const FrameImage exact = render(shaded, LightShafts::Exact, p1);
+  const FrameImage coarse = render(shaded, LightShafts::Coarse, p1);
+  const FrameImage off = render(shaded, LightShafts::Off, p1);
+  // The same frame with the cloud's light set to its ambient share.
+  FrameDescription ambient = frameOf(true, e2, p2);
+  for (auto& m : ambient.media) {
+    const auto* cloud = dynamic_cast<const CloudMedium*>(m.get());
+    ASSERT_NE(cloud, nullptr);
+    CloudFrameData d = cloud->data();
+    auto field = std::make_shared<CloudField>(*d.field);
+    std::fill(field->light().begin(), field->light().end(), d.ambient);
+    d.field = field;
+    for (CloudLeaf& leaf : d.mesh.leaves) std::fill(std::begin(leaf.g), std::end(leaf.g), d.ambient);
+    d.storage = nullptr;
+    m = std::make_unique<CloudMedium>(std::move(d));
+  }
+  const FrameImage expected = render(ambient, LightShafts::Off, p2);
+  double worstExact = 0.0, worstCoarse = 0.0, offDiff = 0.0, peak = 0.0;
+  for (size_t i = 0; i < expected.color.size(); ++i) {
+    peak = std::max(peak, double(glm::length(expected.color[i])));
+    worstExact = std::max(worstExact, double(glm::length(exact.color[i] - expected.color[i])));
+    worstCoarse = std::max(worstCoarse, double(glm::length(coarse.color[i] - expected.color[i])));
+    offDiff = std::max(offDiff, double(glm::length(off.color[i] - expected.color[i])));
+  }
+  std::printf("cloud under a plate: vs ambient light only, exact %.2e, coarse %.2e, off %.2e (peak %.3f)\n",
+              worstExact, worstCoarse, offDiff, peak);
+  // Every vertex is behind the plate: ambient + (g - ambient) x 0 is ambient exactly.
+  EXPECT_EQ(worstExact, 0.0);
+  EXPECT_EQ(worstCoarse, 0.0);
+  EXPECT_GT(offDiff, 0.05 * peak);  // the positive control: the sun's share is real
+}
+
+}  // namespace
+}  // namespace nimbus
