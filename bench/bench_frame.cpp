@@ -24,6 +24,7 @@ FrameRun renderOnce(Engine& engine, Renderer& renderer, int w, int h, double tim
   p.beginFrame(0, time);
   const FrameTime ft{0, time, 0.0};
   engine.update(ft, p);
+  engine.prepareView(ft, w, h, p);
   FrameDescription frame = engine.extract(ft, w, h, p);
   (void)renderer.render(frame, image, p);
   p.endFrame();

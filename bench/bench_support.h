@@ -28,6 +28,7 @@ inline TimedFrame renderTimed(Engine& engine, Renderer& renderer, uint64_t index
   profiler.beginFrame(index, t);
   const auto start = std::chrono::steady_clock::now();
   engine.update(FrameTime{index, t, 0.0}, profiler);
+  engine.prepareView(FrameTime{index, t, 0.0}, width, height, profiler);
   FrameDescription frame = engine.extract(FrameTime{index, t, 0.0}, width, height, profiler);
   FrameImage image;
   const Status s = renderer.render(frame, image, profiler);

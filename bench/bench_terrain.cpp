@@ -49,9 +49,9 @@ void runFrames(benchmark::State& state, Engine& engine, const std::vector<double
   for (auto _ : state) {
     const bench::TimedFrame r = bench::renderTimed(engine, renderer, i, times[i % times.size()], width, height, &state);
     const FrameProfile& f = r.profile;
-    s.refine += r.entry("extract/terrainRefine");
-    s.mesh += r.entry("extract/terrainMesh");
-    s.tiles += r.entry("extract/terrainTiles");
+    s.refine += r.entry("view/terrainRefine");
+    s.mesh += r.entry("view/terrainMesh");
+    s.tiles += r.entry("view/terrainTiles");
     s.commit += r.entry("render/surfaces/commit");
     s.trace += r.entry("render/surfaces/trace");
     s.fog += r.entry("render/media/prepare");

@@ -81,6 +81,7 @@ void BM_VolumeColin(benchmark::State& state) {
     cam.rotation = lookAtRotation(cam.position, vec3(0));
     Profiler p;
     p.beginFrame(0, 0);
+    engine.prepareView(FrameTime{}, 512, 512, p);
     FrameDescription f = engine.extract(FrameTime{}, 512, 512, p);
     const auto start = std::chrono::steady_clock::now();
     (void)renderer.render(f, image, p);

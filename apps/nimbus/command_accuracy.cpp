@@ -59,6 +59,7 @@ double renderFrames(Engine& engine, const RenderConfig& config, const std::vecto
       const auto start = std::chrono::steady_clock::now();
       const FrameTime ft{uint64_t(i), times[i], 0.0};
       engine.update(ft, profiler);
+      engine.prepareView(ft, w, h, profiler);
       FrameDescription frame = engine.extract(ft, w, h, profiler);
       FrameImage image;
       status = renderer.render(frame, image, profiler);

@@ -81,6 +81,7 @@ int runBench(const BenchOptions& o) {
       profiler.beginFrame(ft.frameIndex, ft.seconds);
       const auto start = std::chrono::steady_clock::now();
       engine.update(ft, profiler);
+      engine.prepareView(ft, width, height, profiler);
       FrameDescription frame = engine.extract(ft, width, height, profiler);
       Status rendered = renderer.render(frame, image, profiler);
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

@@ -76,15 +76,16 @@ int runInfo(const InfoOptions& o) {
   const FrameTime first{0, engine.pathStart(), 0.0};
   scratch.beginFrame(0, first.seconds);
   scene->engine->update(first, scratch);
+  scene->engine->prepareView(first, 64, 64, scratch);
   FrameDescription frame = engine.extract(first, 64, 64, scratch);
   std::printf("render passes: surfaces (%zu mesh draws), media (%zu), camera %s, sun %s\n", frame.meshes.size(),
               frame.media.size(), frame.hasCamera ? "yes" : "MISSING", frame.sun.present ? "yes" : "no");
   for (const auto& m : frame.media) std::printf("  medium %s\n", std::string(m->kind()).c_str());
-  // The extract phase's own work (terrain refinement, fog prisms, cloud meshes) for that 64x64 frame.
+  // The view and extract phases' own work (terrain refinement, fog prisms, cloud meshes) for that 64x64 frame.
   scratch.endFrame();
   if (const FrameProfile* f = scratch.lastFrame()) {
     for (const ProfileEntry& e : f->entries)
-      if (e.name.rfind("extract/", 0) == 0) std::printf("  %-28s %8.2f ms\n", e.name.c_str(), e.milliseconds);
+      if (e.name.rfind("extract/", 0) == 0 || e.name.rfind("view/", 0) == 0) std::printf("  %-28s %8.2f ms\n", e.name.c_str(), e.milliseconds);
     for (const ProfileCounter& c : f->counters) std::printf("  %-28s %10.0f\n", c.name.c_str(), c.value);
   }
   std::printf("modules (state held after one 64x64 frame):\n");

@@ -169,6 +169,7 @@ int runRender(const RenderOptions& o) {
     profiler.beginFrame(ft.frameIndex, ft.seconds);
     const auto start = std::chrono::steady_clock::now();
     engine.update(ft, profiler);
+    engine.prepareView(ft, renderWidth, renderHeight, profiler);
     FrameDescription frame = engine.extract(ft, renderWidth, renderHeight, profiler);
     Status rendered = renderer.render(frame, image, profiler);
     if (rendered && (renderWidth != width || renderHeight != height)) image = resampleImage(image, width, height);

@@ -126,9 +126,10 @@ void MediaShadowOptions::add(CLI::App* sub) {
       ->check(CLI::Range(1, 4096));
   sub->add_option("--light-shafts", lightShafts,
                   "sunlight inside fog and clouds shadowed by terrain, meshes and the other media: off, coarse (a "
-                  "sun-space depth map of the surfaces, looked up at the media's vertices), exact (rays)")
+                  "sun-space depth map of the surfaces, looked up at the media's vertices), fine (the same maps along "
+                  "every pixel's ray), exact (rays)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"off", "coarse", "exact"}));
+      ->check(CLI::IsMember({"off", "coarse", "fine", "exact"}));
   sub->add_option("--light-shaft-map", lightShaftMap, "texels per side of the surfaces' sun-space depth map (coarse light shafts)")
       ->capture_default_str()
       ->check(CLI::Range(1, 8192));
@@ -137,7 +138,10 @@ void MediaShadowOptions::add(CLI::App* sub) {
 void MediaShadowOptions::apply(RenderSettings& settings) const {
   settings.mediaShadows = mode == "off" ? MediaShadows::Off : mode == "exact" ? MediaShadows::Exact : MediaShadows::Coarse;
   settings.shadowMapResolution = mapResolution;
-  settings.lightShafts = lightShafts == "off" ? LightShafts::Off : lightShafts == "exact" ? LightShafts::Exact : LightShafts::Coarse;
+  settings.lightShafts = lightShafts == "off"     ? LightShafts::Off
+                         : lightShafts == "fine"  ? LightShafts::Fine
+                         : lightShafts == "exact" ? LightShafts::Exact
+                                                  : LightShafts::Coarse;
   settings.lightShaftMapResolution = lightShaftMap;
 }
 

@@ -108,10 +108,14 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
   if (has<Sun>(scene) && (has<Cloud>(scene) || has<GroundFog>(scene)) &&
       (has<Terrain>(scene) || has<Mesh>(scene) || has<Cloud>(scene) + has<GroundFog>(scene) + has<VolumeActor>(scene) +
                                                           has<HomogeneousMedium>(scene) >= 2)) {
-    k.push_back({"shadows.lightShafts", "sunlight in fog and clouds past surfaces and other media: off / maps at vertices / exact",
-                 {0, 1, 2}, 1, [](double v) { return v == 0 ? "off" : v == 1 ? "coarse" : "exact"; },
+    k.push_back({"shadows.lightShafts",
+                 "sunlight in fog and clouds past surfaces and other media: off / maps at vertices / maps along rays / exact",
+                 {0, 1, 2, 3}, 1, [](double v) { return v == 0 ? "off" : v == 1 ? "coarse" : v == 2 ? "fine" : "exact"; },
                  [](Registry&, RenderConfig& c, double v) {
-                   c.settings.lightShafts = v == 0 ? LightShafts::Off : v == 1 ? LightShafts::Coarse : LightShafts::Exact;
+                   c.settings.lightShafts = v == 0   ? LightShafts::Off
+                                            : v == 1 ? LightShafts::Coarse
+                                            : v == 2 ? LightShafts::Fine
+                                                     : LightShafts::Exact;
                  }});
     k.push_back({"shadows.lightShaftMap", "surfaces' sun-space depth map texels per side (coarse light shafts)",
                  {128, 256, 512, 1024}, 512, [](double v) { return number(v); },

@@ -94,6 +94,7 @@ int runViewer(Engine& engine, const ViewerOptions& options) {
     profiler.beginFrame(frameIndex, ui.time);
     const FrameTime ft{frameIndex, ui.time, dt};
     engine.update(ft, profiler);
+    engine.prepareView(ft, w, h, profiler);
     FrameDescription frame = engine.extract(ft, w, h, profiler);
     const Status rendered = renderer->render(frame, image, profiler);
     profiler.endFrame();

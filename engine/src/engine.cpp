@@ -1,5 +1,6 @@
 #include "nimbus/engine/engine.h"
 
+#include "nimbus/engine/check.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/homogeneous_medium.h"
 
@@ -85,9 +86,37 @@ std::vector<ModuleReport> Engine::moduleReports() const {
   return out;
 }
 
-void Engine::update(const FrameTime& time, Profiler& profiler) { systems_.run(registry_, time, profiler); }
+void Engine::update(const FrameTime& time, Profiler& profiler) {
+  systems_.run(registry_, time, profiler);
+  preparedWidth_ = preparedHeight_ = 0;
+}
+
+void Engine::prepareView(const FrameTime& time, int width, int height, Profiler& profiler) {
+  Profiler::Scope scope(profiler, "view");
+  FrameDescription view;
+  view.frameIndex = time.frameIndex;
+  view.time = time.seconds;
+  view.camera.width = width;
+  view.camera.height = height;
+  extractCamera(registry_, view, profiler);
+  extractLights(registry_, view, profiler);
+  for (const Preparer& p : preparers_) {
+    const std::string key = "view/" + p.name;
+    if (!p.hasWork(registry_)) {
+      profiler.recordNotRun(key);
+      continue;
+    }
+    Profiler::Scope s(profiler, key);
+    p.fn(registry_, view, profiler);
+  }
+  preparedWidth_ = width;
+  preparedHeight_ = height;
+}
 
 FrameDescription Engine::extract(const FrameTime& time, int width, int height, Profiler& profiler) const {
+  NIMBUS_CHECK_MSG(preparers_.empty() || (preparedWidth_ == width && preparedHeight_ == height),
+                   "Engine::extract at " + std::to_string(width) + "x" + std::to_string(height) +
+                       " without prepareView() at that size since the last update");
   Profiler::Scope scope(profiler, "extract");
   FrameDescription frame;
   frame.frameIndex = time.frameIndex;

@@ -54,40 +54,53 @@ SurfaceShadowMap SurfaceShadowMap::build(const EmbreeSurfaces& surfaces, const v
   const float margin = 1e-3f * (sceneHi.z - lo.z) + 1.0f;
   const float start = sceneHi.z + margin, length = start - lo.z + margin;
   if (!(length > 0.0f)) return m;
-  tbb::parallel_for(tbb::blocked_range<int>(0, resolution), [&](const tbb::blocked_range<int>& rows) {
-    for (int j = rows.begin(); j != rows.end(); ++j)
-      for (int i = 0; i < resolution; ++i) {
-        const float u = m.u0_ + (float(i) + 0.5f) * m.du_, v = m.v0_ + (float(j) + 0.5f) * m.dv_;
-        const vec3 o = u * m.u_ + v * m.v_ + start * m.w_;
-        RTCRayHit rh;
-        rh.ray.org_x = o.x;
-        rh.ray.org_y = o.y;
-        rh.ray.org_z = o.z;
-        rh.ray.dir_x = -m.w_.x;
-        rh.ray.dir_y = -m.w_.y;
-        rh.ray.dir_z = -m.w_.z;
-        rh.ray.tnear = 0.0f;
-        rh.ray.tfar = length;
-        rh.ray.time = 0.0f;
-        rh.ray.mask = 0xffffffffu;
-        rh.ray.id = 0;
-        rh.ray.flags = 0;
-        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  // Parallel rays in 4 x 4 texel packets (coherent: Embree's packet
+  // traversal), block rows in parallel.
+  const int blocks = (resolution + 3) / 4;
+  tbb::parallel_for(tbb::blocked_range<int>(0, blocks), [&](const tbb::blocked_range<int>& rows) {
+    for (int bj = rows.begin(); bj != rows.end(); ++bj)
+      for (int bi = 0; bi < blocks; ++bi) {
+        alignas(64) int valid[16];
+        alignas(64) RTCRayHit16 rh;
+        for (int lane = 0; lane < 16; ++lane) {
+          const int i = 4 * bi + lane % 4, j = 4 * bj + lane / 4;
+          valid[lane] = i < resolution && j < resolution ? -1 : 0;
+          const float u = m.u0_ + (float(i) + 0.5f) * m.du_, v = m.v0_ + (float(j) + 0.5f) * m.dv_;
+          const vec3 o = u * m.u_ + v * m.v_ + start * m.w_;
+          rh.ray.org_x[lane] = o.x;
+          rh.ray.org_y[lane] = o.y;
+          rh.ray.org_z[lane] = o.z;
+          rh.ray.dir_x[lane] = -m.w_.x;
+          rh.ray.dir_y[lane] = -m.w_.y;
+          rh.ray.dir_z[lane] = -m.w_.z;
+          rh.ray.tnear[lane] = 0.0f;
+          rh.ray.tfar[lane] = length;
+          rh.ray.time[lane] = 0.0f;
+          rh.ray.mask[lane] = 0xffffffffu;
+          rh.ray.id[lane] = unsigned(lane);
+          rh.ray.flags[lane] = 0;
+          rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
+          rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
+        }
         RTCIntersectContext ctx;
         rtcInitIntersectContext(&ctx);
-        rtcIntersect1(scene, &ctx, &rh);
-        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
-        Texel& t = m.texels_[size_t(j) * size_t(resolution) + size_t(i)];
-        t.w = start - rh.ray.tfar;
-        // The plane n . (p - hit) = 0 as w(u, v); slopes beyond 4 (76
-        // degrees from facing the sun) are clamped: such surfaces are
-        // edge-on and their texels' depths are what counts.
-        const vec3 n = surfaces.instance(rh.hit.instID[0]).normalToWorld * vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
-        const float nu = glm::dot(n, m.u_), nv = glm::dot(n, m.v_), nw = glm::dot(n, m.w_);
-        if (std::abs(nw) > 1e-12f) {
-          t.dwdu = std::clamp(-nu / nw, -4.0f, 4.0f);
-          t.dwdv = std::clamp(-nv / nw, -4.0f, 4.0f);
+        ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+        rtcIntersect16(valid, scene, &ctx, &rh);
+        for (int lane = 0; lane < 16; ++lane) {
+          if (!valid[lane] || rh.hit.geomID[lane] == RTC_INVALID_GEOMETRY_ID) continue;
+          const int i = 4 * bi + lane % 4, j = 4 * bj + lane / 4;
+          Texel& t = m.texels_[size_t(j) * size_t(resolution) + size_t(i)];
+          t.w = start - rh.ray.tfar[lane];
+          // The plane n . (p - hit) = 0 as w(u, v); slopes beyond 4 (76
+          // degrees from facing the sun) are clamped: such surfaces are
+          // edge-on and their texels' depths are what counts.
+          const vec3 n = surfaces.instance(rh.hit.instID[0][lane]).normalToWorld *
+                         vec3(rh.hit.Ng_x[lane], rh.hit.Ng_y[lane], rh.hit.Ng_z[lane]);
+          const float nu = glm::dot(n, m.u_), nv = glm::dot(n, m.v_), nw = glm::dot(n, m.w_);
+          if (std::abs(nw) > 1e-12f) {
+            t.dwdu = std::clamp(-nu / nw, -4.0f, 4.0f);
+            t.dwdv = std::clamp(-nv / nw, -4.0f, 4.0f);
+          }
         }
       }
   });
@@ -145,7 +158,7 @@ bool FrameSunVisibility::mayShadow(const Aabb& box, const Medium* self) const {
   vec3 u, v, w, lo, hi;
   sunSpaceBasis(sun_, u, v, w);
   sunSpaceBounds(box, u, v, w, lo, hi);
-  if (mode_ == LightShafts::Coarse && map_) {
+  if (mode_ != LightShafts::Exact && map_) {
     if (map_->highestOver(box) + 1e-3f * (1.0f + std::abs(lo.z)) > lo.z) return true;
   } else if (scene_ && !sceneBounds_.empty()) {
     vec3 sLo, sHi;
@@ -163,7 +176,7 @@ bool FrameSunVisibility::mayShadow(const Aabb& box, const Medium* self) const {
 
 float FrameSunVisibility::visibility(const vec3& p, const Medium* self) const {
   float seen = 1.0f;
-  if (mode_ == LightShafts::Coarse) {
+  if (mode_ != LightShafts::Exact) {
     if (map_) seen = map_->visibility(p);
   } else if (scene_) {
     // Offset past the rounding of points that lie on a surface (fog on the ground).
@@ -191,7 +204,7 @@ float FrameSunVisibility::visibility(const vec3& p, const Medium* self) const {
   const Ray toSun{p, sun_};
   for (const ShadowCaster& c : casters_) {
     if (c.medium == self) continue;
-    if (mode_ == LightShafts::Coarse && c.map) {
+    if (mode_ != LightShafts::Exact && c.map) {
       tau += c.map->opticalDepth(p);
     } else {
       float a, b;

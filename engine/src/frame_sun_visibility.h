@@ -35,6 +35,7 @@ class SurfaceShadowMap {
   // footprint: no surface can shadow points of the box with larger w.
   float highestOver(const Aabb& box) const;
   size_t bytes() const { return texels_.capacity() * sizeof(Texel); }
+  float texelSize() const { return n_ > 0 ? std::max(du_, dv_) : 0.0f; }
 
  private:
   struct Texel {
@@ -62,7 +63,8 @@ class FrameSunVisibility final : public SunVisibility {
   FrameSunVisibility& operator=(const FrameSunVisibility&) = delete;
 
   vec3 towardsSun() const override { return sun_; }
-  bool exact() const override { return mode_ == LightShafts::Exact; }
+  LightShafts mode() const override { return mode_; }
+  float detail() const override { return mode_ != LightShafts::Exact && map_ ? map_->texelSize() : 0.0f; }
   float visibility(const vec3& p, const Medium* self) const override;
   bool mayShadow(const Aabb& box, const Medium* self) const override;
 

@@ -606,7 +606,8 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   const bool surfaceShadows = settings.mediaShadows != MediaShadows::Off && frame.sun.present && !impl_->surfaces.empty();
   if (surfaceShadows || castersForLit) impl_->shadowMedia = casters;
   const bool mapsNeeded = (surfaceShadows && settings.mediaShadows == MediaShadows::Coarse) ||
-                          (castersForLit && settings.lightShafts == LightShafts::Coarse);
+                          (castersForLit && (settings.lightShafts == LightShafts::Coarse ||
+                                             settings.lightShafts == LightShafts::Fine));
   {
     if (mapsNeeded && !impl_->shadowMedia.empty()) {
       Profiler::Scope scope(profiler, "render/media/shadowMaps");
@@ -646,7 +647,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   if (sunLightNeeded) {
     Profiler::Scope scope(profiler, "render/media/sunLight");
     std::shared_ptr<const SurfaceShadowMap> surfaceMap;
-    if (settings.lightShafts == LightShafts::Coarse && !impl_->surfaces.empty()) {
+    if (settings.lightShafts != LightShafts::Exact && !impl_->surfaces.empty()) {
       Aabb region;
       for (const Medium* m : litMedia) region.extend(m->bounds());
       impl_->arena.execute([&] {

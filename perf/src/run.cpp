@@ -349,7 +349,7 @@ std::string comparisonSvg(const RunRecord& base, const RunRecord& fresh, const C
     if (e.entry == "frame") panels.push_back(&e);
   std::vector<const EntryComparison*> rest;
   for (const EntryComparison& e : c.entries)
-    if (e.entry != "frame" && e.entry != "extract" && e.entry != "render") rest.push_back(&e);
+    if (e.entry != "frame" && e.entry != "view" && e.entry != "extract" && e.entry != "render") rest.push_back(&e);
   std::sort(rest.begin(), rest.end(), [](auto* a, auto* b) { return a->baseMedian > b->baseMedian; });
   for (size_t i = 0; i < rest.size() && i < 6; ++i) panels.push_back(rest[i]);
   const int W = 900, panelH = 150, top = 40;

@@ -22,14 +22,15 @@ double side(const vec3& a, const vec3& b, const vec3& c, const vec3& p) {
 }  // namespace
 
 void fogPrismTetrahedra(const FogPrism& prism, const vec3& offset, float topScalar, const vec3& eyeWorld,
-                        std::vector<Tetrahedron>& out) {
+                        std::vector<Tetrahedron>& out, const float* sun) {
   int order[3] = {0, 1, 2};
   std::sort(order, order + 3, [&](int x, int y) { return prism.sample[x] < prism.sample[y]; });
   TetVertex bottom[3], top[3];
   for (int k = 0; k < 3; ++k) {
     const int v = order[k];
-    bottom[k] = TetVertex{prism.bottom[v] + offset, 1.0f, 1.0f};
-    top[k] = TetVertex{prism.bottom[v] + offset + vec3(0.0f, prism.thickness[v], 0.0f), topScalar, 1.0f};
+    bottom[k] = TetVertex{prism.bottom[v] + offset, 1.0f, 1.0f, sun ? sun[v] : 1.0f};
+    top[k] = TetVertex{prism.bottom[v] + offset + vec3(0.0f, prism.thickness[v], 0.0f), topScalar, 1.0f,
+                       sun ? sun[3 + v] : 1.0f};
   }
   const TetVertex &a = bottom[0], &b = bottom[1], &c = bottom[2], &a2 = top[0], &b2 = top[1], &c2 = top[2];
   const Tetrahedron t[3] = {{{a, b, c, c2}}, {{a, b, b2, c2}}, {{a, a2, b2, c2}}};
@@ -63,23 +64,41 @@ FogMedium::FogMedium(FogFrameData data) : data_(std::move(data)) {
 void FogMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const {
   out.clear();
   out.reserve(data_.prisms.size() * 3);
-  for (const FogPrism& p : data_.prisms) fogPrismTetrahedra(p, data_.worldOffset, data_.topScalar, eyeWorld, out);
+  for (size_t i = 0; i < data_.prisms.size(); ++i)
+    fogPrismTetrahedra(data_.prisms[i], data_.worldOffset, data_.topScalar, eyeWorld, out,
+                       prismSun_.empty() ? nullptr : prismSun_[i].data());
   std::reverse(out.begin(), out.end());  // front to back
 }
 
 void FogMedium::prepare(const CameraView& view, const float* surfaceDepth, const std::shared_ptr<const SunVisibility>& sun) {
   // Sunlight inside the fog, when something may stand between it and the
   // sun: colours are scaled by sky + sun x visibility (relative to
-  // lightScale), the sun asked every half terrain sample along each
-  // fragment, up to 4 times (the reference: all the way).
+  // lightScale). Coarse: the sun at the prisms' vertices, interpolated;
+  // otherwise asked every half terrain sample (or map texel, if larger)
+  // along each fragment, up to 4 times (the reference: all the way).
   sun_ = sun && sun->mayShadow(data_.bounds, this) ? sun : nullptr;
+  prismSun_.clear();
+  const bool atVertices = sun_ && sun_->mode() == LightShafts::Coarse;
+  if (atVertices) {
+    prismSun_.resize(data_.prisms.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, data_.prisms.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        const FogPrism& p = data_.prisms[i];
+        for (int v = 0; v < 3; ++v) {
+          const vec3 bottom = p.bottom[v] + data_.worldOffset;
+          prismSun_[i][size_t(v)] = sun_->visibility(bottom, this);
+          prismSun_[i][size_t(3 + v)] = sun_->visibility(bottom + vec3(0.0f, p.thickness[v], 0.0f), this);
+        }
+      }
+    });
+  }
   auto share = [&](const vec3& part) {
     const vec3& all = data_.lightScale;
     return vec3(all.x > 0.0f ? part.x / all.x : 0.0f, all.y > 0.0f ? part.y / all.y : 0.0f,
                 all.z > 0.0f ? part.z / all.z : 0.0f);
   };
-  light_ = ProjectionLight{sun_.get(), this, share(data_.skyLight), share(data_.sunLight),
-                           0.5f * (data_.ground ? data_.ground->spacing() : 1e30f),
+  const float spacing = std::max(0.5f * (data_.ground ? data_.ground->spacing() : 1e30f), sun_ ? sun_->detail() : 0.0f);
+  light_ = ProjectionLight{atVertices ? nullptr : sun_.get(), this, share(data_.skyLight), share(data_.sunLight), spacing,
                            sun_ && sun_->exact() && data_.render == FogRender::Exact ? 1 << 30 : 4};
   if (data_.render == FogRender::Exact) return;  // answered per ray
   const auto start = std::chrono::steady_clock::now();
@@ -265,7 +284,8 @@ void FogMedium::exactSegments(const PixelRay& ray, float tMin, float tMax, std::
   candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
   for (uint32_t pi : candidates) {
     tets.clear();
-    fogPrismTetrahedra(data_.prisms[pi], data_.worldOffset, data_.topScalar, ray.ray.origin, tets);
+    fogPrismTetrahedra(data_.prisms[pi], data_.worldOffset, data_.topScalar, ray.ray.origin, tets,
+                       prismSun_.empty() ? nullptr : prismSun_[pi].data());
     for (size_t t = 0; t < tets.size(); ++t) {
       TetCrossing c;
       if (crossTetrahedron(tets[t], ray.ray, t0, t1, c)) crossings.push_back(Crossing{c, pi, int(t)});
@@ -310,7 +330,11 @@ void FogMedium::exactSegments(const PixelRay& ray, float tMin, float tMax, std::
       const float sa = sf + (x.c.sBack - sf) * f0, sb = i + 1 == n ? x.c.sBack : sf + (x.c.sBack - sf) * f1;
       const PreintegratedSample s = table.lookup(sa, sb, (pb - pa) * kMean);
       if (!(s.opticalDepth > 0.0f)) continue;
-      const float seen = sun_ ? light_.meanVisibility(ray.ray, pa, pb - pa) : 1.0f;
+      float seen = 1.0f;
+      if (!prismSun_.empty())
+        seen = std::clamp(0.5f * (x.c.sunBack + (x.c.sunFront - x.c.sunBack) * keep + x.c.sunBack), 0.0f, 1.0f);
+      else if (sun_)
+        seen = light_.meanVisibility(ray.ray, pa, pb - pa);
       emit(MediumSegment{pa, pb, s.opticalDepth, litRadiance(s.color, seen)});
     }
   }

@@ -223,9 +223,7 @@ std::shared_ptr<HeightField> fogThickness(const HeightField& terrain, const Grou
 
 TerrainResources::State& TerrainResources::state(const std::shared_ptr<const HeightField>& terrain,
                                                  const GroundFog* fog, float minimumAccuracy, Profiler& profiler) {
-  Key key;
-  key.terrain = terrain.get();
-  if (fog) key = Key{terrain.get(), true, fog->map.get(), fog->mapScale, fog->valleyLevel};
+  const Key key = keyOf(terrain.get(), fog);
   std::shared_ptr<State> found = states_.find<State>(key, terrain);
   if (!found) found = states_.store(key, std::make_shared<State>(), terrain, 0);
   State& s = *found;
@@ -237,6 +235,19 @@ TerrainResources::State& TerrainResources::state(const std::shared_ptr<const Hei
                    (fog ? " with its fog map" : "") + " (" + std::to_string(msSince(start)) + " ms): first use");
   }
   return s;
+}
+
+TerrainResources::Key TerrainResources::keyOf(const HeightField* terrain, const GroundFog* fog) {
+  Key key;
+  key.terrain = terrain;
+  if (fog) key = Key{terrain, true, fog->map.get(), fog->mapScale, fog->valleyLevel};
+  return key;
+}
+
+const TerrainResources::State* TerrainResources::prepared(const std::shared_ptr<const HeightField>& terrain,
+                                                          const GroundFog* fog) const {
+  const std::shared_ptr<const State> s = states_.peek<State>(keyOf(terrain.get(), fog));
+  return s && s->lod ? s.get() : nullptr;
 }
 
 ModuleReport TerrainResources::report() const {
@@ -252,8 +263,9 @@ size_t TerrainResources::bytesHeld() const {
       for (const TriangleMesh& m : tile.second->meshes)
         n += m.positions.capacity() * sizeof(vec3) * 2 + m.colors.capacity() * sizeof(vec4) + m.indices.capacity() * 4;
     if (s.fogTable) n += s.fogTable->bytes();
-    n += s.fogStorage->buffer.color.capacity() * sizeof(vec3) + s.fogStorage->buffer.opticalDepth.capacity() * 4 * 4 +
-         s.fogStorage->tetrahedra.capacity() * sizeof(Tetrahedron);
+    for (const auto& storage : s.fogStorage)
+      n += storage->buffer.color.capacity() * sizeof(vec3) + storage->buffer.opticalDepth.capacity() * 4 * 4 +
+           storage->tetrahedra.capacity() * sizeof(Tetrahedron);
   });
   return n;
 }
@@ -279,33 +291,30 @@ void registerTerrainComponents(SceneSchema& schema) { registerTerrainComponents(
 std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
   auto resources = std::make_shared<TerrainResources>();
   engine.addModule(resources);
-  engine.addExtractor("terrain", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {
+  // Every frame: drop the state of terrains gone.
+  engine.addViewPreparer("unusedTerrainStates", [resources](const Registry&, const FrameDescription&, Profiler&) {
     resources->beginFrame();
-    const auto view = registry.view<Terrain>();
-    if (view.empty() || !frame.hasCamera) return;
-    view.each([&](Entity e, const Terrain& terrain) {
+  });
+  // The view: refinement, meshing, tiles (kept while unchanged) and the fog's
+  // table, for the frame's camera.
+  engine.addViewPreparer<Terrain>("terrain", [resources](const Registry& registry, const FrameDescription& view,
+                                                          Profiler& profiler) {
+    if (!view.hasCamera) return;
+    registry.view<Terrain>().each([&](Entity e, const Terrain& terrain) {
       if (!terrain.field) return;
       const GroundFog* fog = registry.tryGet<GroundFog>(e);
       TerrainResources::State& s = resources->state(terrain.field, fog, terrain.lod.minimumAccuracy, profiler);
       const HeightField& field = *terrain.field;
       const vec3 offset = terrainOffset(registry, e, field);
-      const CameraView& cam = frame.camera;
+      const CameraView& cam = view.camera;
       const vec3 eye = cam.position - offset;
-      // A camera under the surface sees only rock (path_check.h reports it).
-      const vec3 centre = offset + vec3(0.5f * field.extent(), 0.0f, 0.5f * field.extent());
-      const std::optional<float> ground = terrainSurfaceHeight(field, centre, cam.position.x, cam.position.z);
-      if (ground && cam.position.y < *ground && !frame.insideSolid.present) {
-        const Name* name = registry.tryGet<Name>(e);
-        frame.insideSolid = InsideSolid{true, terrain.material.rock,
-                                        "terrain '" + (name ? name->value : "#" + std::to_string(e.index)) + "'"};
-      }
 
       auto t0 = Clock::now();
       TerrainLodParams params = terrain.lod;
       params.accuracy = pixelAccuracy(terrain.pixelError, params.minimumAccuracy, cam.height, cam.verticalFovRadians);
       TerrainCulling culling;
       culling.planes = frustumPlanes(cam, offset);
-      culling.towardsSun = frame.sun.present ? frame.sun.directionToSun : vec3(0.0f, -1.0f, 0.0f);
+      culling.towardsSun = view.sun.present ? view.sun.directionToSun : vec3(0.0f, -1.0f, 0.0f);
       s.lod->update(eye, params, &culling);
       s.refineMs = msSince(t0);
 
@@ -328,21 +337,12 @@ std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
           ++s.tilesRebuilt;
         }
         next[tile.node] = {tile.digest, asset};
-        MeshDraw draw;
-        draw.asset = asset;
-        draw.transform = glm::translate(mat4(1.0f), offset + tile.origin);
-        draw.entity = e.index;
-        frame.meshes.push_back(std::move(draw));
       }
       s.tiles = std::move(next);
       s.tilesMs = msSince(t0);
-      profiler.record("extract/terrainRefine", s.refineMs);
-      profiler.record("extract/terrainMesh", s.meshMs);
-      profiler.record("extract/terrainTiles", s.tilesMs);
-      profiler.counter("terrain/refinedNodes", double(s.lod->refinedNodes()));
-      profiler.counter("terrain/triangles", double(s.mesh.triangles()));
-      profiler.counter("terrain/tiles", double(s.mesh.tiles.size()));
-      profiler.counter("terrain/tilesRebuilt", double(s.tilesRebuilt));
+      profiler.record("view/terrainRefine", s.refineMs);
+      profiler.record("view/terrainMesh", s.meshMs);
+      profiler.record("view/terrainTiles", s.tilesMs);
 
       if (!fog) return;
       // The fog's table over (s_front, s_back, length): colour from the top
@@ -368,6 +368,44 @@ std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
                        std::to_string(fog->tableLengths) + " (" + std::to_string(msSince(start)) + " ms): " +
                        "first use or the fog changed");
       }
+    });
+  });
+  // The frame: what the view prepared, as tiles to draw and the fog medium.
+  engine.addExtractor("terrain", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {
+    const auto view = registry.view<Terrain>();
+    if (view.empty() || !frame.hasCamera) return;
+    view.each([&](Entity e, const Terrain& terrain) {
+      if (!terrain.field) return;
+      const GroundFog* fog = registry.tryGet<GroundFog>(e);
+      const TerrainResources::State* prepared = resources->prepared(terrain.field, fog);
+      if (!prepared) return;
+      const TerrainResources::State& s = *prepared;
+      const HeightField& field = *terrain.field;
+      const vec3 offset = terrainOffset(registry, e, field);
+      const CameraView& cam = frame.camera;
+      // A camera under the surface sees only rock (path_check.h reports it).
+      const vec3 centre = offset + vec3(0.5f * field.extent(), 0.0f, 0.5f * field.extent());
+      const std::optional<float> ground = terrainSurfaceHeight(field, centre, cam.position.x, cam.position.z);
+      if (ground && cam.position.y < *ground && !frame.insideSolid.present) {
+        const Name* name = registry.tryGet<Name>(e);
+        frame.insideSolid = InsideSolid{true, terrain.material.rock,
+                                        "terrain '" + (name ? name->value : "#" + std::to_string(e.index)) + "'"};
+      }
+      for (const TerrainTile& tile : s.mesh.tiles) {
+        const auto it = s.tiles.find(tile.node);
+        if (it == s.tiles.end()) continue;
+        MeshDraw draw;
+        draw.asset = it->second.second;
+        draw.transform = glm::translate(mat4(1.0f), offset + tile.origin);
+        draw.entity = e.index;
+        frame.meshes.push_back(std::move(draw));
+      }
+      profiler.counter("terrain/refinedNodes", double(s.lod->refinedNodes()));
+      profiler.counter("terrain/triangles", double(s.mesh.triangles()));
+      profiler.counter("terrain/tiles", double(s.mesh.tiles.size()));
+      profiler.counter("terrain/tilesRebuilt", double(s.tilesRebuilt));
+
+      if (!fog || !s.fogTable) return;
       FogFrameData d;
       d.prisms = s.mesh.fogPrisms;
       d.worldOffset = offset;
@@ -380,7 +418,7 @@ std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
       d.skyLight = sky * (1.0f / kPi);
       d.sunLight = sun * (1.0f / kPi);
       d.table = s.fogTable;
-      d.storage = s.fogStorage;
+      d.storage = s.fogStorage[frame.frameIndex % 2];
       d.ground = s.lod->terrainField();
       d.thickness = s.lod->fogField();
       d.extinction = fog->extinction;

@@ -26,6 +26,7 @@ struct World {
     profiler.beginFrame(0, 0.0);
     const FrameTime t{0, 0.0, 0.0};
     engine->update(t, profiler);
+    engine->prepareView(t, 32, 18, profiler);
     FrameDescription f = engine->extract(t, 32, 18, profiler);
     FrameImage image;
     Renderer renderer;
@@ -61,7 +62,7 @@ TEST(AbsentEffects, AMeshAndFogBoxSceneRunsNoTerrainCloudOrVolumeWork) {
   const FrameProfile f = w.frame();
   EXPECT_FALSE(ran(f, "update/cloudLighting"));
   EXPECT_FALSE(ran(f, "update/cloudLod"));
-  EXPECT_FALSE(anyEntryStartsWith(f, "extract/terrain"));
+  EXPECT_FALSE(anyEntryStartsWith(f, "view/terrain"));
   EXPECT_FALSE(anyEntryStartsWith(f, "terrain/"));
   EXPECT_FALSE(anyEntryStartsWith(f, "fog/"));
   EXPECT_FALSE(anyEntryStartsWith(f, "clouds/"));
@@ -79,7 +80,7 @@ TEST(AbsentEffects, ACloudSceneBuildsCloudDataButNoTerrainOrVolumeData) {
   World w = world(makeCloudTestScene(CloudTestCase::Outside).registry);
   const FrameProfile f = w.frame();
   EXPECT_TRUE(ran(f, "update/cloudLod"));
-  EXPECT_FALSE(anyEntryStartsWith(f, "extract/terrain"));
+  EXPECT_FALSE(anyEntryStartsWith(f, "view/terrain"));
   EXPECT_FALSE(anyEntryStartsWith(f, "fog/"));
   EXPECT_EQ(w.terrain->terrains(), 0u);
   EXPECT_EQ(w.terrain->bytesHeld(), 0u);
@@ -93,7 +94,7 @@ TEST(AbsentEffects, TerrainWithoutFogBuildsNoFogTable) {
   s.registry.remove<GroundFog>(s.terrain);
   World w = world(std::move(s.registry));
   const FrameProfile f = w.frame();
-  EXPECT_TRUE(ran(f, "extract/terrainRefine"));
+  EXPECT_TRUE(ran(f, "view/terrainRefine"));
   EXPECT_FALSE(anyEntryStartsWith(f, "fog/"));
   for (const std::string& b : f.builds) EXPECT_EQ(b.find("ground-fog"), std::string::npos) << b;
   EXPECT_FALSE(ran(f, "update/cloudLod"));

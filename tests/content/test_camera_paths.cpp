@@ -232,6 +232,7 @@ UnderTerrainFrame renderAtHeight(float height) {
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
   engine->update(FrameTime{}, profiler);
+  engine->prepareView(FrameTime{}, 32, 18, profiler);
   FrameDescription frame = engine->extract(FrameTime{}, 32, 18, profiler);
   UnderTerrainFrame out;
   Renderer renderer;

@@ -246,6 +246,7 @@ TEST(CloudScene, LightingIsRecomputedOnlyWhenTheSunOrTheCloudChanges) {
     profiler.beginFrame(0, 0.0);
     const FrameTime t{0, 0.0, 0.0};
     engine.update(t, profiler);
+    engine.prepareView(t, 32, 32, profiler);
     FrameDescription frame = engine.extract(t, 32, 32, profiler);
     FrameImage image;
     Renderer renderer;

@@ -22,6 +22,7 @@ FrameImage renderFrame(Engine& engine, int width, int height, double time, const
   profiler.beginFrame(0, time);
   const FrameTime ft{0, time, 0.0};
   engine.update(ft, profiler);
+  engine.prepareView(ft, width, height, profiler);
   FrameDescription frame = engine.extract(ft, width, height, profiler);
   Renderer renderer(settings);
   FrameImage image;

@@ -86,6 +86,7 @@ FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolut
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
   engine->update(FrameTime{}, profiler);
+  engine->prepareView(FrameTime{}, W, H, profiler);
   FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
   FogShot out;
   out.camera = frame.camera;
@@ -176,14 +177,17 @@ TEST(LightShafts, PlateShadowInFogMatchesTheIndependentIntegral) {
   const FogShot exactOn = renderFog(Caster::Plate, true, LightShafts::Exact);
   const FogShot exactOff = renderFog(Caster::Plate, true, LightShafts::Off);
   const FogShot coarseOn = renderFog(Caster::Plate, false, LightShafts::Coarse);
+  const FogShot fineOn = renderFog(Caster::Plate, false, LightShafts::Fine);
   const FogShot coarseOff = renderFog(Caster::Plate, false, LightShafts::Off);
   const std::vector<vec3> ref = referenceDelta(Caster::Plate, exactOn.camera);
   EXPECT_TRUE(writePng(test::outputDir("light-shafts-plate") / "exact.png", exactOn.image).ok());
   EXPECT_TRUE(writePng(test::outputDir("light-shafts-plate") / "coarse.png", coarseOn.image).ok());
-  const DeltaError e = compare(exactOn, exactOff, ref), c = compare(coarseOn, coarseOff, ref);
+  const DeltaError e = compare(exactOn, exactOff, ref), c = compare(coarseOn, coarseOff, ref),
+                   f = compare(fineOn, coarseOff, ref);
   std::printf("plate in fog: the shaft's delta (peak %.4f, %d pixels over half of it): exact rays max %.2e rms %.2e; "
-              "coarse (512^2 map, <= 4 samples a fragment) max %.2e rms %.2e\n",
-              e.peak, e.shadowedPixels, e.maxError, e.rmsError, c.maxError, c.rmsError);
+              "coarse (512^2 map at the prisms' vertices) max %.2e rms %.2e; fine (the map, <= 4 samples a fragment) "
+              "max %.2e rms %.2e\n",
+              e.peak, e.shadowedPixels, e.maxError, e.rmsError, c.maxError, c.rmsError, f.maxError, f.rmsError);
   // The positive control: the shadow takes a real share from the picture.
   EXPECT_GT(e.shadowedPixels, W * H / 10);
   EXPECT_TRUE(exactOn.shadowedSun && coarseOn.shadowedSun);
@@ -192,30 +196,42 @@ TEST(LightShafts, PlateShadowInFogMatchesTheIndependentIntegral) {
   // of the peak).
   EXPECT_LT(e.maxError, 0.06);
   EXPECT_LT(e.rmsError, 0.005);
-  // Coarse: a 2.5 m map texel and up to 4 samples along each fragment (the
+  // Fine: a 2.5 m map texel and up to 4 samples along each fragment (the
   // flat ground's tetrahedra are long) blur the edge a little more
   // (measured max 0.053, rms 0.0050).
-  EXPECT_LT(c.maxError, 0.08);
-  EXPECT_LT(c.rmsError, 0.008);
+  EXPECT_LT(f.maxError, 0.08);
+  EXPECT_LT(f.rmsError, 0.008);
+  // Coarse: the sun at the prisms' vertices, linear in between: over flat
+  // ground the C-LOD's prisms are as large as they get, and the edge
+  // spreads over one (measured max 0.51, rms 0.034): the worst case of the
+  // cheap mode, which is why Fine exists.
+  EXPECT_LT(c.maxError, 0.65);
+  EXPECT_LT(c.rmsError, 0.045);
 }
 
 TEST(LightShafts, BoxShadowOnTheFogMatchesBeerLambert) {
   const FogShot exactOn = renderFog(Caster::Box, true, LightShafts::Exact);
   const FogShot exactOff = renderFog(Caster::Box, true, LightShafts::Off);
   const FogShot coarseOn = renderFog(Caster::Box, false, LightShafts::Coarse);
+  const FogShot fineOn = renderFog(Caster::Box, false, LightShafts::Fine);
   const FogShot coarseOff = renderFog(Caster::Box, false, LightShafts::Off);
   const std::vector<vec3> ref = referenceDelta(Caster::Box, exactOn.camera);
-  const DeltaError e = compare(exactOn, exactOff, ref), c = compare(coarseOn, coarseOff, ref);
+  const DeltaError e = compare(exactOn, exactOff, ref), c = compare(coarseOn, coarseOff, ref),
+                   f = compare(fineOn, coarseOff, ref);
   std::printf("box over fog: the shadow's delta (peak %.4f, %d pixels over half of it): exact max %.2e rms %.2e; "
-              "coarse (128^2 x 16 box map) max %.2e rms %.2e\n",
-              e.peak, e.shadowedPixels, e.maxError, e.rmsError, c.maxError, c.rmsError);
+              "the box's 128^2 x 16 map at the prisms' vertices (coarse) max %.2e rms %.2e, along the rays (fine) "
+              "max %.2e rms %.2e\n",
+              e.peak, e.shadowedPixels, e.maxError, e.rmsError, c.maxError, c.rmsError, f.maxError, f.rmsError);
   EXPECT_GT(e.shadowedPixels, 50);
   // Measured: exact max 0.0094 rms 0.0012 (the box's edge inside a
-  // piece); coarse max 0.021 rms 0.0022 (the box's 128^2 x 16 map).
+  // piece); fine max 0.021 rms 0.0022 (the map); coarse max 0.12 rms 0.024
+  // (the flat ground's large prisms again).
   EXPECT_LT(e.maxError, 0.015);
   EXPECT_LT(e.rmsError, 0.002);
-  EXPECT_LT(c.maxError, 0.03);
-  EXPECT_LT(c.rmsError, 0.0035);
+  EXPECT_LT(f.maxError, 0.03);
+  EXPECT_LT(f.rmsError, 0.0035);
+  EXPECT_LT(c.maxError, 0.15);
+  EXPECT_LT(c.rmsError, 0.032);
 }
 
 // Nothing between the fog and the sun but the flat ground under it: the fog
@@ -234,6 +250,7 @@ TEST(LightShafts, OffRemovesThemAndNothingToCastNoWork) {
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
   engine->update(FrameTime{}, profiler);
+  engine->prepareView(FrameTime{}, W, H, profiler);
   FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
   FrameImage image;
   Renderer renderer;
@@ -257,6 +274,7 @@ TEST(LightShafts, CloudUnderAPlateKeepsItsAmbientLight) {
     engine = createEngine(std::move(s.registry));
     profiler.beginFrame(0, 0.0);
     engine->update(FrameTime{}, profiler);
+    engine->prepareView(FrameTime{}, W, H, profiler);
     return engine->extract(FrameTime{}, W, H, profiler);
   };
   auto render = [](FrameDescription& frame, LightShafts mode, Profiler& profiler) {

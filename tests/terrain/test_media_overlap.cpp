@@ -37,6 +37,7 @@ Shot render(Registry r) {
   profiler.beginFrame(0, 0.0);
   const FrameTime time{0, 0.0, 0.0};
   engine->update(time, profiler);
+  engine->prepareView(time, W, H, profiler);
   FrameDescription frame = engine->extract(time, W, H, profiler);
   Shot out;
   Renderer renderer;
@@ -303,6 +304,7 @@ TEST(FogShadows, ConstantSlabMatchesBeerLambertAlongTheSun) {
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
   engine->update(FrameTime{}, profiler);
+  engine->prepareView(FrameTime{}, W, H, profiler);
   FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
   ASSERT_EQ(frame.media.size(), 1u);
   const Medium& fog = *frame.media[0];

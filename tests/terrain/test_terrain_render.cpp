@@ -83,6 +83,7 @@ struct Harness {
     profiler.beginFrame(frame, 0.0);
     const FrameTime time{frame++, 0.0, 0.0};
     engine->update(time, profiler);
+    engine->prepareView(time, W, H, profiler);
     FrameDescription f = engine->extract(time, W, H, profiler);
     Frame out;
     EXPECT_TRUE(renderer.render(f, out.image, profiler).ok());
@@ -128,6 +129,7 @@ void checkSlab(const vec3& eye, const vec3& target) {
   Harness h(s);
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
+  h.engine->prepareView(FrameTime{0, 0.0, 0.0}, W, H, profiler);
   FrameDescription f = h.engine->extract(FrameTime{0, 0.0, 0.0}, W, H, profiler);
   ASSERT_EQ(f.media.size(), 1u);
   auto* fog = dynamic_cast<FogMedium*>(f.media[0].get());
@@ -196,6 +198,7 @@ TEST(GroundFogRender, EmissiveModelIsOrderIndependentAndCloseToTheSortedPath) {
   Harness h(s);
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
+  h.engine->prepareView(FrameTime{0, 0.0, 0.0}, W, H, profiler);
   FrameDescription f = h.engine->extract(FrameTime{0, 0.0, 0.0}, W, H, profiler);
   auto* medium = dynamic_cast<FogMedium*>(f.media.at(0).get());
   ASSERT_NE(medium, nullptr);
@@ -383,12 +386,13 @@ TEST(TerrainResources, AbsentEffectsCostNothing) {
   auto frameProfile = [&]() {
     Profiler profiler;
     profiler.beginFrame(0, 0.0);
+    h.engine->prepareView(FrameTime{0, 0.0, 0.0}, W, H, profiler);
     FrameDescription f = h.engine->extract(FrameTime{0, 0.0, 0.0}, W, H, profiler);
     profiler.endFrame();
     return std::make_pair(*profiler.lastFrame(), f.media.size());
   };
   auto [withTerrain, media] = frameProfile();
-  EXPECT_NE(withTerrain.find("extract/terrainRefine"), nullptr);
+  EXPECT_NE(withTerrain.find("view/terrainRefine"), nullptr);
   EXPECT_EQ(media, 0u) << "no fog medium without a GroundFog";
   EXPECT_EQ(h.resources->terrains(), 1u);
   const size_t held = h.resources->bytesHeld();
@@ -400,7 +404,7 @@ TEST(TerrainResources, AbsentEffectsCostNothing) {
   for (Entity e : terrains) h.engine->registry().remove<Terrain>(e);
   frameProfile();
   auto [without, media2] = frameProfile();
-  EXPECT_EQ(without.find("extract/terrainRefine"), nullptr);
+  EXPECT_EQ(without.find("view/terrainRefine"), nullptr);
   EXPECT_EQ(without.counter("terrain/triangles", -1.0), -1.0);
   EXPECT_EQ(media2, 0u);
   EXPECT_EQ(h.resources->terrains(), 0u);

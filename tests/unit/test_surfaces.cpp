@@ -106,6 +106,7 @@ TEST(Surfaces, EmptySceneShowsSkyAndNoCameraIsAnError) {
 
   Engine none{Registry{}};
   Profiler p;
+  none.prepareView(FrameTime{}, 8, 8, p);
   FrameDescription f = none.extract(FrameTime{}, 8, 8, p);
   Renderer renderer;
   FrameImage out;

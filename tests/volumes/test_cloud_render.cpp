@@ -44,6 +44,7 @@ Rendered render(CloudTestCase c, const Options& o) {
   profiler.beginFrame(0, 0.0);
   const FrameTime time{0, 0.0, 0.0};
   engine.update(time, profiler);
+  engine.prepareView(time, W, H, profiler);
   FrameDescription frame = engine.extract(time, W, H, profiler);
   Renderer renderer;
   Rendered out;
@@ -217,6 +218,7 @@ TEST(CloudEntities, TwoEntitiesSharingAFieldRenderAsTwoClouds) {
     Profiler profiler;
     profiler.beginFrame(0, 0.0);
     engine.update(FrameTime{}, profiler);
+    engine.prepareView(FrameTime{}, W, H, profiler);
     FrameDescription frame = engine.extract(FrameTime{}, W, H, profiler);
     FrameImage image;
     Renderer renderer;

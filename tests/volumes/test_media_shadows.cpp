@@ -54,6 +54,7 @@ Shot render(const std::function<void(Registry&)>& add, MediaShadows mode, float 
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
   engine->update(FrameTime{}, profiler);
+  engine->prepareView(FrameTime{}, W, H, profiler);
   FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
   Shot out;
   for (const auto& m : frame.media) out.mediaBounds.push_back(m->bounds());
@@ -307,6 +308,7 @@ TEST(MediaShadows, MapsOfUnchangedMediaAreKeptAndGiveTheSamePicture) {
     Profiler profiler;
     profiler.beginFrame(i, 0.0);
     engine->update(FrameTime{i, 0.0, 0.0}, profiler);
+    engine->prepareView(FrameTime{i, 0.0, 0.0}, W, H, profiler);
     FrameDescription f = engine->extract(FrameTime{i, 0.0, 0.0}, W, H, profiler);
     FrameImage image;
     EXPECT_TRUE(with.render(f, image, profiler).ok());

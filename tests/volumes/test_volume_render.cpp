@@ -156,6 +156,7 @@ TEST(VolumeRender, MipShowsTheMaximum) {
   cam.position = vec3(0, 0, 2.2f);
   cam.rotation = quat(1, 0, 0, 0);
   Profiler p;
+  engine->prepareView(FrameTime{}, 33, 33, p);
   FrameDescription f = engine->extract(FrameTime{}, 33, 33, p);
   ASSERT_EQ(f.media.size(), 1u);
   std::vector<MediumSegment> segs;
@@ -176,6 +177,7 @@ TEST(VolumeRender, IsosurfaceHitsTheAnalyticSphere) {
   a.stepVoxels = 0.5f;
   auto engine = test::volumeScene(a, 2.2f, false);
   Profiler p;
+  engine->prepareView(FrameTime{}, 8, 8, p);
   FrameDescription f = engine->extract(FrameTime{}, 8, 8, p);
   f.media[0]->prepare(f.camera, nullptr, nullptr);
   // The actor is scaled so the grid is 1 m wide: the sphere has radius 0.3 m.
@@ -255,6 +257,7 @@ TEST(VolumeRender, BubbleModelDarkensSilhouettes) {
   a.bubbleIsosurface = false;
   auto engine = test::volumeScene(a, 2.2f, false);
   Profiler p;
+  engine->prepareView(FrameTime{}, 8, 8, p);
   FrameDescription f = engine->extract(FrameTime{}, 8, 8, p);
   f.media[0]->prepare(f.camera, nullptr, nullptr);
   auto cast = [&](float x) {
@@ -273,6 +276,7 @@ TEST(VolumeRender, BubbleModelDarkensSilhouettes) {
   a.bubbleIsosurface = true;
   a.isosurfaces = {{0.5f, vec3(1), 1.0f}};
   auto engine2 = test::volumeScene(a, 2.2f, true);
+  engine2->prepareView(FrameTime{}, 8, 8, p);
   FrameDescription f2 = engine2->extract(FrameTime{}, 8, 8, p);
   f2.media[0]->prepare(f2.camera, nullptr, nullptr);
   std::vector<MediumSegment> s2;
@@ -328,6 +332,7 @@ TEST(VolumeResourcesCache, AnEditedGridRebuildsExactlyItsDerivedData) {
     profiler.beginFrame(i, 0.0);
     const FrameTime t{i, 0.0, 0.0};
     engine->update(t, profiler);
+    engine->prepareView(t, 32, 32, profiler);
     FrameDescription f = engine->extract(t, 32, 32, profiler);
     FrameImage image;
     EXPECT_TRUE(renderer.render(f, image, profiler).ok());

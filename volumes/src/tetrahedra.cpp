@@ -124,9 +124,10 @@ bool crossTetrahedron(const Tetrahedron& tet, const Ray& ray, float tMin, float 
   }
   if (!(t1 > t0)) return false;
   // Barycentric coordinate i = signed distance to face i over the vertex's.
-  auto attributes = [&](float t, float& s, float& k) {
+  auto attributes = [&](float t, float& s, float& k, float& sun) {
     s = 0.0f;
     k = 0.0f;
+    sun = 0.0f;
     float sum = 0.0f;
     float w[4];
     for (int i = 0; i < 4; ++i) {
@@ -136,19 +137,21 @@ bool crossTetrahedron(const Tetrahedron& tet, const Ray& ray, float tMin, float 
     for (int i = 0; i < 4; ++i) {
       s += w[i] / sum * tet.v[i].s;
       k += w[i] / sum * tet.v[i].k;
+      sun += w[i] / sum * tet.v[i].sun;
     }
   };
   out.tEnter = t0;
   out.tExit = t1;
-  attributes(t0, out.sFront, out.kFront);
-  attributes(t1, out.sBack, out.kBack);
+  attributes(t0, out.sFront, out.kFront, out.sunFront);
+  attributes(t1, out.sBack, out.kBack, out.sunBack);
   return true;
 }
 
 namespace {
 
 TetVertex lerpVertex(const TetVertex& a, const TetVertex& b, float t) {
-  return TetVertex{glm::mix(a.position, b.position, t), a.s + t * (b.s - a.s), a.k + t * (b.k - a.k)};
+  return TetVertex{glm::mix(a.position, b.position, t), a.s + t * (b.s - a.s), a.k + t * (b.k - a.k),
+                   a.sun + t * (b.sun - a.sun)};
 }
 
 void prismToTets(const TetVertex p[3], const TetVertex q[3], std::vector<Tetrahedron>& out) {
@@ -232,11 +235,18 @@ struct Attr {
   float qf, qb;    // 1 / z of the front and back points
   float sf, sb;    // s / z there
   float kf, kb;    // k / z there
+  float uf, ub;    // sun / z there
 };
 
-// The attributes of a front point (zf, sf, kf) and a back point (zb, sb, kb).
-Attr attr(float zf, float sf, float kf, float zb, float sb, float kb) {
-  return Attr{1.0f / zf, 1.0f / zb, sf / zf, sb / zb, kf / zf, kb / zb};
+// A point's depth and attributes on the way to the screen.
+struct Point {
+  float z, s, k, sun;
+};
+Point point(float z, const TetVertex& v) { return Point{z, v.s, v.k, v.sun}; }
+
+// The attributes of a front point and a back point.
+Attr attr(const Point& f, const Point& b) {
+  return Attr{1.0f / f.z, 1.0f / b.z, f.s / f.z, b.s / b.z, f.k / f.z, b.k / b.z, f.sun / f.z, b.sun / b.z};
 }
 
 struct Triangle {
@@ -276,8 +286,7 @@ struct Projector {
 };
 
 // Closest point on segment ab to the line eye + t r: its distance along r.
-bool pointOnEdgeAlongRay(const vec3& eye, const vec3& r, const TetVertex& a, const TetVertex& b, float& t, float& s,
-                         float& k) {
+bool pointOnEdgeAlongRay(const vec3& eye, const vec3& r, const TetVertex& a, const TetVertex& b, float& t, Point& q) {
   const vec3 u = b.position - a.position, w0 = a.position - eye;
   const float aa = glm::dot(r, r), bb = glm::dot(r, u), cc = glm::dot(u, u), dd = glm::dot(r, w0), ee = glm::dot(u, w0);
   const float den = aa * cc - bb * bb;
@@ -285,8 +294,7 @@ bool pointOnEdgeAlongRay(const vec3& eye, const vec3& r, const TetVertex& a, con
   const float v = std::clamp((bb * dd - aa * ee) / den, 0.0f, 1.0f);  // along the edge
   const vec3 p = a.position + v * u;
   t = glm::dot(p - eye, r);
-  s = a.s + v * (b.s - a.s);
-  k = a.k + v * (b.k - a.k);
+  q = Point{0.0f, a.s + v * (b.s - a.s), a.k + v * (b.k - a.k), a.sun + v * (b.sun - a.sun)};
   return true;
 }
 
@@ -296,8 +304,8 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
   Attr silhouette[4];
   for (int i = 0; i < 4; ++i) {
     P[i] = pr.project(tet.v[i].position);
-    const float z = pr.depth(tet.v[i].position);
-    silhouette[i] = attr(z, tet.v[i].s, tet.v[i].k, z, tet.v[i].s, tet.v[i].k);
+    const Point q = point(pr.depth(tet.v[i].position), tet.v[i]);
+    silhouette[i] = attr(q, q);
   }
   // Class 1: a vertex projects inside the triangle of the other three.
   for (int i = 0; i < 4; ++i) {
@@ -318,10 +326,11 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
     const float nn = glm::dot(n, n);
     const float bA = glm::dot(glm::cross(B - Q, C - Q), n) / nn, bB = glm::dot(glm::cross(C - Q, A - Q), n) / nn;
     const float bC = 1.0f - bA - bB;
-    const float sq = bA * tet.v[j].s + bB * tet.v[k].s + bC * tet.v[l].s;
-    const float kq = bA * tet.v[j].k + bB * tet.v[k].k + bC * tet.v[l].k;
-    const float zi = pr.depth(tet.v[i].position), zq = pr.depth(Q);
-    const Attr thick = zi <= zq ? attr(zi, tet.v[i].s, tet.v[i].k, zq, sq, kq) : attr(zq, sq, kq, zi, tet.v[i].s, tet.v[i].k);
+    const Point pq{pr.depth(Q), bA * tet.v[j].s + bB * tet.v[k].s + bC * tet.v[l].s,
+                   bA * tet.v[j].k + bB * tet.v[k].k + bC * tet.v[l].k,
+                   bA * tet.v[j].sun + bB * tet.v[k].sun + bC * tet.v[l].sun};
+    const Point pi = point(pr.depth(tet.v[i].position), tet.v[i]);
+    const Attr thick = pi.z <= pq.z ? attr(pi, pq) : attr(pq, pi);
     const int ring[3] = {j, k, l};
     for (int e = 0; e < 3; ++e) {
       const int a = ring[e], b = ring[(e + 1) % 3];
@@ -339,13 +348,16 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
     if (u < 0.0f || u > 1.0f || v < 0.0f || v > 1.0f) continue;
     const vec2 X = a + u * (b - a);
     const vec3 r = pr.rayThrough(X);
-    float t1, s1, k1, t2, s2, k2;
-    if (!pointOnEdgeAlongRay(pr.eye, r, tet.v[q[0]], tet.v[q[1]], t1, s1, k1) ||
-        !pointOnEdgeAlongRay(pr.eye, r, tet.v[q[2]], tet.v[q[3]], t2, s2, k2))
+    float t1, t2;
+    Point e1, e2;
+    if (!pointOnEdgeAlongRay(pr.eye, r, tet.v[q[0]], tet.v[q[1]], t1, e1) ||
+        !pointOnEdgeAlongRay(pr.eye, r, tet.v[q[2]], tet.v[q[3]], t2, e2))
       continue;
     // Depths along the view axis of the two closest points (t * cos of the ray's angle).
-    const float cosR = glm::dot(r, pr.forward), z1 = t1 * cosR, z2 = t2 * cosR;
-    const Attr thick = z1 <= z2 ? attr(z1, s1, k1, z2, s2, k2) : attr(z2, s2, k2, z1, s1, k1);
+    const float cosR = glm::dot(r, pr.forward);
+    e1.z = t1 * cosR;
+    e2.z = t2 * cosR;
+    const Attr thick = e1.z <= e2.z ? attr(e1, e2) : attr(e2, e1);
     // The quadrilateral a c b d around X.
     const int ring[4] = {q[0], q[2], q[1], q[3]};
     for (int e = 0; e < 4; ++e) {
@@ -484,13 +496,18 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
           coeffs[1] = ((v0 - v2) * A[0] + (v1 - v2) * A[1]) * invArea;
           coeffs[2] = ((v0 - v2) * B[0] + (v1 - v2) * B[1]) * invArea;
         };
-        float Psf[3], Psb[3], Pqf[3], Pkf[3], Pkb[3], Pqb[3];
+        float Psf[3], Psb[3], Pqf[3], Pkf[3], Pkb[3], Pqb[3], Puf[3] = {1, 0, 0}, Pub[3] = {1, 0, 0};
         plane(&Attr::sf, Psf);
         plane(&Attr::sb, Psb);
         plane(&Attr::qf, Pqf);
         plane(&Attr::kf, Pkf);
         plane(&Attr::kb, Pkb);
         plane(&Attr::qb, Pqb);
+        const bool vertexSun = light && !light->sun;
+        if (vertexSun) {
+          plane(&Attr::uf, Puf);
+          plane(&Attr::ub, Pub);
+        }
         for (int y = y0; y <= y1; ++y) {
           const float cy = float(y) + 0.5f;
           const float ry = (0.5f * float(view.height) - cy) / pr.sy;  // the pixel ray's tan in y
@@ -533,6 +550,11 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
             f.sb = (Psb[0] + Psb[1] * cx + Psb[2] * cy) * zb;
             f.kf = (Pkf[0] + Pkf[1] * cx + Pkf[2] * cy) * zf;
             f.kb = (Pkb[0] + Pkb[1] * cx + Pkb[2] * cy) * zb;
+            float uf = 1.0f, ub = 1.0f;
+            if (vertexSun) {
+              uf = (Puf[0] + Puf[1] * cx + Puf[2] * cy) * zf;
+              ub = (Pub[0] + Pub[1] * cx + Pub[2] * cy) * zb;
+            }
             if (surfaceDepth) {
               const float ts = surfaceDepth[pixel];
               if (f.t >= ts) continue;  // behind the opaque surface
@@ -540,14 +562,21 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
                 const float keep = (ts - f.t) / f.l;
                 f.sb = f.sf + keep * (f.sb - f.sf);
                 f.kb = f.kf + keep * (f.kb - f.kf);
+                ub = uf + keep * (ub - uf);
                 f.l = ts - f.t;
               }
             }
             vec3 perOpacity;
             const float tau = table.lookupPerOpacity(f.sf, f.sb, f.l * std::max(0.0f, 0.5f * (f.kf + f.kb)), perOpacity);
             if (light && tau > 0.0f) {
-              const vec3 dir = (pr.forward + rx * pr.right + ry * pr.up) * (1.0f / scale);
-              perOpacity *= light->constant + light->perSun * light->meanVisibility(Ray{pr.eye, dir}, f.t, f.l);
+              float seen;
+              if (vertexSun) {
+                seen = std::clamp(0.5f * (uf + ub), 0.0f, 1.0f);
+              } else {
+                const vec3 dir = (pr.forward + rx * pr.right + ry * pr.up) * (1.0f / scale);
+                seen = light->meanVisibility(Ray{pr.eye, dir}, f.t, f.l);
+              }
+              perOpacity *= light->constant + light->perSun * seen;
             }
             if (emissive) {
               // Optical depth and depth-weighted colour: sums, so the order does not matter.

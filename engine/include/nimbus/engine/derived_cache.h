@@ -33,6 +33,13 @@ class DerivedCache {
     it->second.lastUsed = frame_;
     return std::static_pointer_cast<T>(it->second.data);
   }
+  // The value under `key` without marking it used (for readers of what
+  // was prepared this frame: extractors).
+  template <class T>
+  std::shared_ptr<const T> peek(const Key& key) const {
+    auto it = entries_.find(key);
+    return it == entries_.end() ? nullptr : std::static_pointer_cast<const T>(it->second.data);
+  }
   template <class T>
   std::shared_ptr<T> store(const Key& key, std::shared_ptr<T> value, const std::shared_ptr<const void>& owner,
                            size_t bytes) {

@@ -37,10 +37,11 @@ struct RenderSettings {
   MediaShadows mediaShadows = MediaShadows::Coarse;
   int shadowMapResolution = 128;
   int shadowMapSlices = 16;
-  // Sunlight inside media (sun_visibility.h): surfaces and other media shadowing
-  // the sun in fog and clouds (light shafts): off, a sun-space depth map of
-  // the surfaces (resolution^2 texels over the lit media) with the media's
-  // maps, or exact rays.
+  // Sunlight inside media (sun_visibility.h): surfaces and other media
+  // shadowing the sun in fog and clouds (light shafts): off, a sun-space
+  // depth map of the surfaces (resolution^2 texels over the lit media) with
+  // the media's maps asked at the media's vertices (coarse) or along every
+  // pixel's ray (fine), or exact rays.
   LightShafts lightShafts = LightShafts::Coarse;
   int lightShaftMapResolution = 512;
 };

@@ -8,16 +8,19 @@
 // - Coarse: surfaces come from a sun-space depth map (N^2 texels over the
 //   lit media's bounds; each texel keeps its surface's plane, and the four
 //   nearest texels' tests are weighted bilinearly), the other media from
-//   their sun-space optical-depth maps (media_shadows.h);
+//   their sun-space optical-depth maps (media_shadows.h), asked at the
+//   media's vertices and interpolated linearly in between;
+// - Fine: the same maps, asked along every pixel's ray (below);
 // - Exact: one Embree occlusion ray and each other medium's opticalDepth()
-//   per query.
-// Media ask at their own sample points. The fog asks along each stretch of
+//   per query, asked as in Fine.
+// The fog asks at its prisms' vertices (Coarse), or along each stretch of
 // a ray through one of its tetrahedra (a projected fragment, or an exact
-// crossing), every half terrain sample and at most 4 times, and scales the
-// sun's part of its light by the mean; its reference (exact render mode
-// and exact sunlight) asks every half terrain sample all along the ray.
-// Clouds ask at their mesh's vertices (projected) or their cells' corners
-// (ray and reference modes) and scale the sun's part of the light g there.
+// crossing) every half terrain sample or map texel, at most 4 times
+// (Fine, Exact), and scales the sun's part of its light by the mean; its
+// reference (exact render mode and Exact) asks every half terrain sample
+// all along the ray. Clouds ask at their mesh's vertices (projected) or
+// their cells' corners (ray and reference modes) in every mode, and scale
+// the sun's part of the light g there.
 // Error against Exact and the cost of each are in docs/accuracy.md.
 #pragma once
 
@@ -27,16 +30,20 @@ namespace nimbus {
 
 class Medium;
 
-enum class LightShafts { Off, Coarse, Exact };
+enum class LightShafts { Off, Coarse, Fine, Exact };
 
 class SunVisibility {
  public:
   virtual ~SunVisibility() = default;
   // Unit vector towards the sun (world).
   virtual vec3 towardsSun() const = 0;
-  // Whether answers are exact (per-point rays) rather than from maps: a
-  // medium's reference mode may then sample finer than its vertices.
-  virtual bool exact() const = 0;
+  // Coarse, Fine or Exact (above): where the medium should ask.
+  virtual LightShafts mode() const = 0;
+  bool exact() const { return mode() == LightShafts::Exact; }
+  // The size of the smallest shadow detail the answers resolve (metres: the
+  // coarse map's texel; 0 when exact): asking more often than this gains
+  // nothing.
+  virtual float detail() const = 0;
   // Fraction in [0, 1] of the sun's irradiance that reaches world point p:
   // 0 behind an opaque surface, times exp(-tau) through every
   // shadow-casting medium other than `self` (a medium's shadowing of

@@ -11,6 +11,7 @@
 // instead, when the frame data carries it.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <memory>
 #include <mutex>
@@ -38,8 +39,10 @@ struct FogProjectionStorage {
 // `eye` they come back to front (ordered across their shared faces);
 // `offset` moves terrain-local metres to world space. s = 1 at the bottom
 // and `topScalar` at the top (0: density falls to zero at the top).
+// `sun`, when given, is the sunlight at the prism's 6 vertices (bottom
+// 0 1 2, then top 0 1 2), else 1.
 void fogPrismTetrahedra(const FogPrism& prism, const vec3& offset, float topScalar, const vec3& eyeWorld,
-                        std::vector<Tetrahedron>& out);
+                        std::vector<Tetrahedron>& out, const float* sun = nullptr);
 
 struct FogFrameData {
   std::vector<FogPrism> prisms;  // back to front, terrain-local metres
@@ -111,6 +114,7 @@ class FogMedium final : public Medium {
   FogFrameData data_;
   std::shared_ptr<const SunVisibility> sun_;  // this frame's, when something may shadow the fog
   ProjectionLight light_;
+  std::vector<std::array<float, 6>> prismSun_;  // Coarse light shafts: the sun at each prism's vertices
   mutable std::once_flag gridOnce_;
   mutable Grid grid_;
   mutable std::atomic<uint64_t> exactRays_{0};

@@ -44,8 +44,9 @@ void registerTerrainComponents(SceneSchema& schema, TerrainContent content);
 void registerTerrainComponents(SceneSchema& schema);
 
 // Per-terrain state between frames: the C-LOD, the Embree tiles kept while
-// unchanged, the fog's table and projection storage. Tests and benchmarks
-// read it; the extractor owns the work.
+// unchanged, the fog's table and projection storage. The view preparer
+// ("view/terrain") refines, meshes and builds; the extractor only reads.
+// Tests and benchmarks read it too.
 class TerrainResources final : public EngineModule {
  public:
   ModuleReport report() const override;
@@ -53,7 +54,10 @@ class TerrainResources final : public EngineModule {
     std::unique_ptr<TerrainLod> lod;
     std::map<uint32_t, std::pair<uint64_t, std::shared_ptr<const MeshAsset>>> tiles;  // node -> digest, mesh
     TerrainMesh mesh;
-    std::shared_ptr<FogProjectionStorage> fogStorage = std::make_shared<FogProjectionStorage>();
+    // Two, used by alternate frames: a frame still rendering keeps its own
+    // while the next one is prepared and extracted.
+    std::shared_ptr<FogProjectionStorage> fogStorage[2] = {std::make_shared<FogProjectionStorage>(),
+                                                            std::make_shared<FogProjectionStorage>()};
     std::shared_ptr<const PreintegrationTable3D> fogTable;
     uint64_t fogTableKey = 0;
     // Counters of the last frame.
@@ -63,6 +67,8 @@ class TerrainResources final : public EngineModule {
   // The state of a terrain (and its fog, or nullptr), built on first use.
   State& state(const std::shared_ptr<const HeightField>& terrain, const GroundFog* fog, float minimumAccuracy,
                Profiler& profiler);
+  // The state prepared for this terrain and fog, or nullptr; changes nothing.
+  const State* prepared(const std::shared_ptr<const HeightField>& terrain, const GroundFog* fog) const;
   void beginFrame() { states_.beginFrame(); }
   size_t terrains() const { return states_.entryCount(); }
   // Memory held: C-LOD arrays, tile meshes, fog tables and buffers (the fog map too).
@@ -78,6 +84,7 @@ class TerrainResources final : public EngineModule {
     float mapScale = 0.0f, valleyLevel = 0.0f;
     auto operator<=>(const Key&) const = default;
   };
+  static Key keyOf(const HeightField* terrain, const GroundFog* fog);
   DerivedCache<Key> states_;
 };
 

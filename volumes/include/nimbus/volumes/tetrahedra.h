@@ -52,11 +52,14 @@ int splitRay(int parity, const vec3& origin, const vec3& dir, float t0, float t1
 // A vertex of a tetrahedron for pre-integrated rendering: the table scalar s
 // (what the transfer function classifies) and a length scale k (the
 // segment's length is multiplied by the mean of k along it: the clouds'
-// l' = l f / f_max of 004 Sec. 5.1; 1 for plain media).
+// l' = l f / f_max of 004 Sec. 5.1; 1 for plain media), and the share of
+// the sun that reaches it (sun_visibility.h; 1 unshadowed), which a
+// ProjectionLight may use.
 struct TetVertex {
   vec3 position{0.0f};
   float s = 0.0f;
   float k = 1.0f;
+  float sun = 1.0f;
 };
 
 struct Tetrahedron {
@@ -68,6 +71,7 @@ struct Tetrahedron {
 struct TetCrossing {
   float tEnter, tExit;
   float sFront, sBack, kFront, kBack;
+  float sunFront = 1.0f, sunBack = 1.0f;
 };
 bool crossTetrahedron(const Tetrahedron& tet, const Ray& ray, float tMin, float tMax, TetCrossing& out);
 
@@ -140,13 +144,14 @@ struct ProjectionScratch {
 // times 1 - exp(-sum). Exact for media of one colour; no early termination.
 enum class ProjectionBlend { FrontToBack, Emissive };
 // Sunlight inside the medium (sun_visibility.h): a fragment's colour is
-// multiplied by constant + perSun x v, v the mean visibility of the sun at
-// fragmentSamples(length, spacing, maxSamples) points spread evenly along
-// it, so a medium lit by sky (constant) and sun (perSun, both relative to
-// its radianceScale) shows the shadows of what stands between it and the
-// sun. Null: colours are the table's.
+// multiplied by constant + perSun x v, so a medium lit by sky (constant)
+// and sun (perSun, both relative to its radianceScale) shows the shadows of
+// what stands between it and the sun. v is the mean of the vertices' `sun`
+// at the fragment's front and back (interpolated like s), or with `sun` set,
+// the mean visibility at ceil(length / spacing) points spread evenly along
+// the fragment, at most maxSamples. Null: colours are the table's.
 struct ProjectionLight {
-  const SunVisibility* sun = nullptr;
+  const SunVisibility* sun = nullptr;  // null: from the vertices
   const Medium* self = nullptr;
   vec3 constant{1.0f};
   vec3 perSun{0.0f};
