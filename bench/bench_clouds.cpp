@@ -1,7 +1,7 @@
 // Clouds in paper 004's configuration: a 513x65x513 cumulus field (83.9
 // million tetrahedra at full resolution) and a 20 s flight towards it,
 // through its densest cloud and out above it. Per frame, the C-LOD
-// refinement (update), the morphed mesh (extract), the projection of its
+// refinement and the morphed mesh (view), the projection of its
 // tetrahedra (prepare) and the whole frame, at 640x360 and 1280x720 on 1
 // and 2 threads, along the flight and with the camera inside the cloud;
 // tetrahedra per frame as counters. Run:
@@ -59,8 +59,8 @@ void BM_CloudFrame(benchmark::State& state) {
   for (auto _ : state) {
     const bench::TimedFrame r = bench::renderTimed(engine, renderer, i, times[i % times.size()], width, height, &state);
     const FrameProfile& f = r.profile;
-    refine += r.entry("update/cloudLod");
-    mesh += r.entry("extract/cloudMesh");
+    refine += r.entry("view/cloudRefine");
+    mesh += r.entry("view/cloudMesh");
     project += r.entry("render/media/prepare");
     frameMs += r.milliseconds;
     tets += f.counter("clouds/tetrahedra");

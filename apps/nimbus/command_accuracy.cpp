@@ -252,7 +252,7 @@ int runAccuracy(const AccuracyOptions& o) {
      << "Each knob is swept with the others at their defaults; every configuration renders " << times.size()
      << " frame(s) at " << width << "x" << height << " (a warm-up pass, then " << o.repeat << " timed passes) and is compared with the reference: "
      << referenceDescription() << " (" << fmt("%.0f", refMs) << " ms per frame). Time is the median frame "
-     << "(update, extract, render); errors are in linear HDR radiance: RMSE, largest absolute difference, PSNR "
+     << "(update, view, extract, render); errors are in linear HDR radiance: RMSE, largest absolute difference, PSNR "
      << "(peak: the reference's brightest channel) and SSIM of luminance.\n\n"
      << "![error against time](accuracy.svg)\n\n"
      << "Defaults: " << fmt("%.1f ms", def.ms) << ", RMSE " << fmt("%.3g", def.error.rmse) << ", PSNR "

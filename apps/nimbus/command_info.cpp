@@ -71,7 +71,7 @@ int runInfo(const InfoOptions& o) {
     std::printf("  %-20s needs %-28s %s\n", s.name.c_str(), comps.c_str(),
                 s.wouldRun ? "runs" : "not run (no entities)");
   }
-  // One update and extract at the path's start, as a render's first frame.
+  // One update, view and extract at the path's start, as a render's first frame.
   Profiler scratch;
   const FrameTime first{0, engine.pathStart(), 0.0};
   scratch.beginFrame(0, first.seconds);

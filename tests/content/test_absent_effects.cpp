@@ -61,7 +61,7 @@ TEST(AbsentEffects, AMeshAndFogBoxSceneRunsNoTerrainCloudOrVolumeWork) {
   World w = world(makeMediaTestScene(MediaTestCase::BoxInFrontOfMesh).registry);
   const FrameProfile f = w.frame();
   EXPECT_FALSE(ran(f, "update/cloudLighting"));
-  EXPECT_FALSE(ran(f, "update/cloudLod"));
+  EXPECT_FALSE(ran(f, "view/cloudLod"));
   EXPECT_FALSE(anyEntryStartsWith(f, "view/terrain"));
   EXPECT_FALSE(anyEntryStartsWith(f, "terrain/"));
   EXPECT_FALSE(anyEntryStartsWith(f, "fog/"));
@@ -79,7 +79,7 @@ TEST(AbsentEffects, AMeshAndFogBoxSceneRunsNoTerrainCloudOrVolumeWork) {
 TEST(AbsentEffects, ACloudSceneBuildsCloudDataButNoTerrainOrVolumeData) {
   World w = world(makeCloudTestScene(CloudTestCase::Outside).registry);
   const FrameProfile f = w.frame();
-  EXPECT_TRUE(ran(f, "update/cloudLod"));
+  EXPECT_TRUE(ran(f, "view/cloudLod"));
   EXPECT_FALSE(anyEntryStartsWith(f, "view/terrain"));
   EXPECT_FALSE(anyEntryStartsWith(f, "fog/"));
   EXPECT_EQ(w.terrain->terrains(), 0u);
@@ -97,7 +97,7 @@ TEST(AbsentEffects, TerrainWithoutFogBuildsNoFogTable) {
   EXPECT_TRUE(ran(f, "view/terrainRefine"));
   EXPECT_FALSE(anyEntryStartsWith(f, "fog/"));
   for (const std::string& b : f.builds) EXPECT_EQ(b.find("ground-fog"), std::string::npos) << b;
-  EXPECT_FALSE(ran(f, "update/cloudLod"));
+  EXPECT_FALSE(ran(f, "view/cloudLod"));
   EXPECT_EQ(w.volumes->entryCount(), 0u);
   EXPECT_EQ(w.terrain->terrains(), 1u);
 }
@@ -132,7 +132,7 @@ TEST(AbsentEffects, EachVolumeModeBuildsOnlyWhatItReads) {
     EXPECT_EQ(table, c.table) << int(c.mode);
     EXPECT_EQ(gradients, c.gradients) << int(c.mode);
     EXPECT_EQ(w.terrain->terrains(), 0u);
-    EXPECT_FALSE(ran(f, "update/cloudLod"));
+    EXPECT_FALSE(ran(f, "view/cloudLod"));
   }
 }
 

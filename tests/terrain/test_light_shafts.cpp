@@ -301,7 +301,9 @@ TEST(LightShafts, CloudUnderAPlateKeepsItsAmbientLight) {
     auto field = std::make_shared<CloudField>(*d.field);
     std::fill(field->light().begin(), field->light().end(), d.ambient);
     d.field = field;
-    for (CloudLeaf& leaf : d.mesh.leaves) std::fill(std::begin(leaf.g), std::end(leaf.g), d.ambient);
+    auto mesh = std::make_shared<CloudMesh>(*d.mesh);
+    for (CloudLeaf& leaf : mesh->leaves) std::fill(std::begin(leaf.g), std::end(leaf.g), d.ambient);
+    d.mesh = mesh;
     d.storage = nullptr;
     m = std::make_unique<CloudMedium>(std::move(d));
   }

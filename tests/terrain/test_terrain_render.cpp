@@ -413,3 +413,60 @@ TEST(TerrainResources, AbsentEffectsCostNothing) {
 
 }  // namespace
 }  // namespace nimbus
+
+namespace nimbus {
+namespace {
+
+// The one-way frame (engine.h): the view phase refines and builds; extract
+// only reads, so extracting twice gives the same frame and changes no
+// state; a moved camera changes the frame only after prepareView; frames of
+// alternate parity get their own fog projection storage (two in flight);
+// extract without prepareView at its size is refused.
+TEST(ViewPhase, ExtractOnlyReadsWhatTheViewPrepared) {
+  SceneSpec s = mountainView();
+  GroundFog fog;
+  fog.valleyLevel = 150.0f;
+  s.fog = fog;
+  Harness h(s);
+  Profiler profiler;
+  profiler.beginFrame(0, 0.0);
+  const FrameTime t0{0, 0.0, 0.0}, t1{1, 0.0, 0.0};
+  h.engine->update(t0, profiler);
+  h.engine->prepareView(t0, W, H, profiler);
+  const size_t held = h.resources->bytesHeld();
+  auto fogOf = [](const FrameDescription& f) -> const FogMedium* {
+    for (const auto& m : f.media)
+      if (const auto* fm = dynamic_cast<const FogMedium*>(m.get())) return fm;
+    return nullptr;
+  };
+  const FrameDescription a = h.engine->extract(t0, W, H, profiler);
+  const FrameDescription b = h.engine->extract(t0, W, H, profiler);
+  ASSERT_GT(a.meshes.size(), 0u);
+  ASSERT_EQ(a.meshes.size(), b.meshes.size());
+  for (size_t i = 0; i < a.meshes.size(); ++i) EXPECT_EQ(a.meshes[i].asset, b.meshes[i].asset);
+  ASSERT_TRUE(fogOf(a) && fogOf(b));
+  EXPECT_EQ(fogOf(a)->data().prisms.size(), fogOf(b)->data().prisms.size());
+  EXPECT_EQ(h.resources->bytesHeld(), held);
+  // Two frames in flight: alternate frames use different projection storage.
+  const FrameDescription next = h.engine->extract(t1, W, H, profiler);
+  EXPECT_NE(fogOf(a)->data().storage, fogOf(next)->data().storage);
+  EXPECT_EQ(fogOf(a)->data().storage, fogOf(b)->data().storage);
+  // Positive control: the camera moves far; the frame follows only after the view phase.
+  h.engine->registry().view<Camera, Transform>().each([&](Entity, Camera&, Transform& tr) {
+    tr.position += vec3(1500.0f, -300.0f, -1500.0f);
+  });
+  const FrameDescription stale = h.engine->extract(t0, W, H, profiler);
+  EXPECT_EQ(stale.meshes.size(), a.meshes.size());
+  h.engine->prepareView(t0, W, H, profiler);
+  const FrameDescription moved = h.engine->extract(t0, W, H, profiler);
+  bool differs = moved.meshes.size() != a.meshes.size();
+  for (size_t i = 0; !differs && i < a.meshes.size(); ++i) differs = moved.meshes[i].asset != a.meshes[i].asset;
+  EXPECT_TRUE(differs);
+  // After an update, extract needs the view prepared again.
+  h.engine->update(t1, profiler);
+  EXPECT_DEATH((void)h.engine->extract(t1, W, H, profiler), "without prepareView");
+  profiler.endFrame();
+}
+
+}  // namespace
+}  // namespace nimbus

@@ -26,9 +26,10 @@ std::string_view CloudMedium::kind() const {
 
 void CloudMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const {
   out.clear();
-  out.reserve(data_.mesh.leaves.size() * 5);
+  if (!data_.mesh) return;
+  out.reserve(data_.mesh->leaves.size() * 5);
   const vec3 eye = vec3(indexFromWorld_ * vec4(eyeWorld, 1.0f));
-  for (const CloudLeaf& leaf : data_.mesh.leaves) {
+  for (const CloudLeaf& leaf : data_.mesh->leaves) {
     const float size = float(1 << leaf.level);
     TetVertex v[8];
     float g[8];
@@ -192,7 +193,8 @@ void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vec
     }
   } else {
     // The frame's mesh, front to back: roots and children sorted by entry.
-    const CloudMesh& mesh = data_.mesh;
+    if (!data_.mesh) return;
+    const CloudMesh& mesh = *data_.mesh;
     struct Hit {
       int32_t node;
       float t0, t1;

@@ -293,43 +293,32 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
                      ") and C-LOD errors of " + c.field->source() + " (" + std::to_string(ms) + " ms): " + why);
     });
   });
-  engine.systems().add<Cloud>("cloudLod", [resources](Registry& registry, const FrameTime&, Profiler& profiler) {
-    const Entity cam = registry.view<Camera, Transform>().front();
-    if (!cam.valid()) return;
-    const vec3 eyeWorld = registry.get<Transform>(cam).position;
-    registry.view<Cloud>().each([&](Entity e, Cloud& c) {
-      if (!c.field) return;
-      VolumeResources::CloudState& state = resources->cloudState(e, c.field);
-      if (!state.lod) return;
-      const vec3 eye = vec3(glm::inverse(cloudWorldFromIndex(registry, e, *c.field)) * vec4(eyeWorld, 1.0f));
-      state.lod->update(eye, c.lod);
-      profiler.counter("clouds/refinedNodes", double(state.lod->refinedNodes()));
-    });
+  // Every frame, before the view's preparers use it: drop what the previous frame did not use.
+  engine.addViewPreparer("unusedVolumeData", [resources](const Registry&, const FrameDescription&, Profiler&) {
+    resources->beginFrame();
   });
-  engine.addExtractor("volumesFrame", [resources](const Registry&, FrameDescription&, Profiler&) { resources->beginFrame(); });
-  engine.addExtractor("clouds", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {
+  // The view: each cloud's C-LOD refinement for the camera, the frame's
+  // mesh (frustum-culled) and its table.
+  engine.addViewPreparer<Cloud>("cloudLod", [resources](const Registry& registry, const FrameDescription& view,
+                                                         Profiler& profiler) {
+    if (!view.hasCamera) return;
     registry.view<Cloud>().each([&](Entity e, const Cloud& c) {
       if (!c.field) return;
       VolumeResources::CloudState& state = resources->cloudState(e, c.field);
-      if (!state.lod) return;  // not lit and refined yet (the update phase did not run)
+      if (!state.lod) return;  // not lit yet (the update phase did not run)
       const auto start = std::chrono::steady_clock::now();
-      CloudFrameData d;
-      d.field = state.lit;
-      d.worldFromIndex = cloudWorldFromIndex(registry, e, *c.field);
-      d.mode = c.render;
-      d.zeroOpacityTest = c.zeroOpacityTest;
-      d.terminationTransmittance = c.terminationTransmittance;
-      d.storage = state.projection;
+      const mat4 worldFromIndex = cloudWorldFromIndex(registry, e, *c.field);
+      const vec3 eye = vec3(glm::inverse(worldFromIndex) * vec4(view.camera.position, 1.0f));
+      state.lod->update(eye, c.lod);
+      profiler.counter("clouds/refinedNodes", double(state.lod->refinedNodes()));
+      const auto refined = std::chrono::steady_clock::now();
+      profiler.record("view/cloudRefine", std::chrono::duration<double, std::milli>(refined - start).count());
       const float fmax = c.field->maxDensity();
-      d.zeroDensity = c.densityThreshold * fmax;
-      d.densityScale = 1.0f / std::max(fmax - d.zeroDensity, 1e-30f);
-      d.lightScale = frame.sun.present ? frame.sun.irradiance * (1.0f / kPi) : vec3(0.3f);
-      d.ambient = c.ambient;
-      if (c.render != CloudRenderMode::Reference) {
-        const vec3 eye = vec3(glm::inverse(d.worldFromIndex) * vec4(frame.camera.position, 1.0f));
-        d.mesh = state.lod->mesh(eye, frustumInIndexSpace(frame.camera, d.worldFromIndex),
-                                 c.zeroOpacityTest ? d.zeroDensity : -INFINITY);
-      }
+      const float zeroDensity = c.densityThreshold * fmax;
+      state.mesh = c.render == CloudRenderMode::Reference
+                       ? nullptr
+                       : std::make_shared<const CloudMesh>(state.lod->mesh(
+                             eye, frustumInIndexSpace(view.camera, worldFromIndex), c.zeroOpacityTest ? zeroDensity : -INFINITY));
       // The 3D table over (g_front, g_back, length): colour from the light
       // ramp, constant extinction per metre; lengths up to a root's diagonal.
       const double alpha = -std::expm1(-double(c.extinction));
@@ -346,13 +335,35 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
       p.valueMax = 1.0;
       p.method = PreintegrationMethod::Exact;
       p.exactSubdivisions = 2;
-      const float rootMetres = float(1 << c.field->rootLevel()) * glm::length(vec3(d.worldFromIndex[0])) * std::sqrt(3.0f);
-      d.table = resources->table3D(*tf, p, c.tableLengths, rootMetres, profiler);
-      profiler.counter("clouds/tetrahedra", double(d.mesh.tetrahedra()));
-      profiler.counter("clouds/leaves", double(d.mesh.leaves.size()));
+      const float rootMetres = float(1 << c.field->rootLevel()) * glm::length(vec3(worldFromIndex[0])) * std::sqrt(3.0f);
+      state.table = resources->table3D(*tf, p, c.tableLengths, rootMetres, profiler);
+      profiler.record("view/cloudMesh",
+                      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - refined).count());
+    });
+  });
+  // The frame: what the view prepared, as one medium per cloud.
+  engine.addExtractor("clouds", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {
+    registry.view<Cloud>().each([&](Entity e, const Cloud& c) {
+      if (!c.field) return;
+      const VolumeResources::CloudState* state = resources->preparedCloud(e, c.field);
+      if (!state || !state->table) return;  // not lit and prepared (update and the view phase did not run)
+      CloudFrameData d;
+      d.field = state->lit;
+      d.worldFromIndex = cloudWorldFromIndex(registry, e, *c.field);
+      d.mode = c.render;
+      d.zeroOpacityTest = c.zeroOpacityTest;
+      d.terminationTransmittance = c.terminationTransmittance;
+      d.storage = state->projection[frame.frameIndex % 2];
+      const float fmax = c.field->maxDensity();
+      d.zeroDensity = c.densityThreshold * fmax;
+      d.densityScale = 1.0f / std::max(fmax - d.zeroDensity, 1e-30f);
+      d.lightScale = frame.sun.present ? frame.sun.irradiance * (1.0f / kPi) : vec3(0.3f);
+      d.ambient = c.ambient;
+      d.mesh = state->mesh;
+      d.table = state->table;
+      profiler.counter("clouds/tetrahedra", d.mesh ? double(d.mesh->tetrahedra()) : 0.0);
+      profiler.counter("clouds/leaves", d.mesh ? double(d.mesh->leaves.size()) : 0.0);
       frame.media.push_back(std::make_unique<CloudMedium>(std::move(d)));
-      profiler.record("extract/cloudMesh",
-                      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
     });
   });
   engine.addExtractor("volumeActors", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {

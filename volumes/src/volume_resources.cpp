@@ -73,6 +73,15 @@ VolumeResources::CloudState& VolumeResources::cloudState(Entity entity, const st
   return *cache_.store(k, std::make_shared<CloudState>(), field, field->pointCount() * 4 * sizeof(float));
 }
 
+const VolumeResources::CloudState* VolumeResources::preparedCloud(Entity entity,
+                                                                  const std::shared_ptr<const CloudField>& field) const {
+  Key k;
+  k.kind = Key::Kind::CloudState;
+  k.other = (uint64_t(entity.generation) << 32) | entity.index;
+  const std::shared_ptr<const CloudState> state = cache_.peek<CloudState>(k, field);
+  return state && state->lod ? state.get() : nullptr;
+}
+
 std::shared_ptr<const PreintegrationTable3D> VolumeResources::table3D(const TransferFunction& tf,
                                                                       const PreintegrationParams& p, int lengths,
                                                                       double maxLength, Profiler& profiler) {

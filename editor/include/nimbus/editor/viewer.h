@@ -1,7 +1,7 @@
 // The interactive viewer: renders the engine's scene on the CPU each frame
 // and shows it with Dear ImGui panels (playback along the camera path,
 // resolution scale, per-pass timings). The loop runs the named phases
-// input -> UI -> apply edits -> update -> extract -> render -> present, so
+// input -> UI -> apply edits -> update -> view -> extract -> render -> present, so
 // the UI changes the world only between frames.
 #pragma once
 

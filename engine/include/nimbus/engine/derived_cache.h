@@ -33,12 +33,14 @@ class DerivedCache {
     it->second.lastUsed = frame_;
     return std::static_pointer_cast<T>(it->second.data);
   }
-  // The value under `key` without marking it used (for readers of what
-  // was prepared this frame: extractors).
+  // The value under `key` (and `owner`) without marking it used or
+  // dropping anything: for readers of what was prepared this frame
+  // (extractors).
   template <class T>
-  std::shared_ptr<const T> peek(const Key& key) const {
+  std::shared_ptr<const T> peek(const Key& key, const std::shared_ptr<const void>& owner = nullptr) const {
     auto it = entries_.find(key);
-    return it == entries_.end() ? nullptr : std::static_pointer_cast<const T>(it->second.data);
+    if (it == entries_.end() || (owner && it->second.owner.lock() != owner)) return nullptr;
+    return std::static_pointer_cast<const T>(it->second.data);
   }
   template <class T>
   std::shared_ptr<T> store(const Key& key, std::shared_ptr<T> value, const std::shared_ptr<const void>& owner,

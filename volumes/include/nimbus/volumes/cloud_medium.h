@@ -30,7 +30,7 @@ struct CloudProjectionStorage {
 };
 
 struct CloudFrameData {
-  CloudMesh mesh;
+  std::shared_ptr<const CloudMesh> mesh;  // the view's (null in reference mode)
   std::shared_ptr<const CloudField> field;  // for the reference mode
   std::shared_ptr<const PreintegrationTable3D> table;
   mat4 worldFromIndex{1.0f};

@@ -57,13 +57,21 @@ class VolumeResources final : public EngineModule {
     std::shared_ptr<CloudField> lit;  // the field's density with this entity's light
     uint64_t sourceVersion = ~uint64_t(0);  // of the asset the copy was made from
     std::unique_ptr<CloudLod> lod;
-    std::shared_ptr<CloudProjectionStorage> projection = std::make_shared<CloudProjectionStorage>();
+    // The view phase's: the frame's mesh and table (what the extractor reads).
+    std::shared_ptr<const CloudMesh> mesh;
+    std::shared_ptr<const PreintegrationTable3D> table;
+    // Two, used by alternate frames: a frame still rendering keeps its own
+    // while the next one is prepared and extracted.
+    std::shared_ptr<CloudProjectionStorage> projection[2] = {std::make_shared<CloudProjectionStorage>(),
+                                                             std::make_shared<CloudProjectionStorage>()};
     vec3 litTowardsSun{0.0f};
     uint64_t litVersion = ~uint64_t(0);
     int litModel = -1;
     float litParams[3] = {0, 0, 0};
   };
   CloudState& cloudState(Entity entity, const std::shared_ptr<const CloudField>& field);
+  // The state the view phase prepared, or nullptr; changes nothing.
+  const CloudState* preparedCloud(Entity entity, const std::shared_ptr<const CloudField>& field) const;
   std::shared_ptr<const PreintegrationTable3D> table3D(const TransferFunction& tf, const PreintegrationParams& params,
                                                        int lengths, double maxLength, Profiler& profiler);
 
