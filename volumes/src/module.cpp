@@ -243,6 +243,20 @@ void registerVolumesComponents(SceneSchema& schema, VolumesContent content) {
              });
 }
 
+namespace {
+
+// What the view phase prepared for one volume actor: its frame data, and for
+// the previews their kind and renderer.
+struct PreparedActor {
+  VolumeFrameData data;
+  std::string previewKind;
+  PreviewMedium::Renderer preview;
+};
+
+uint64_t entityKey(Entity e) { return (uint64_t(e.generation) << 32) | e.index; }
+
+}  // namespace
+
 std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
   auto resources = std::make_shared<VolumeResources>();
   engine.addModule(resources);
@@ -293,9 +307,12 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
                      ") and C-LOD errors of " + c.field->source() + " (" + std::to_string(ms) + " ms): " + why);
     });
   });
+  // What the view phase prepared for each volume actor (below).
+  auto actors = std::make_shared<std::map<uint64_t, PreparedActor>>();
   // Every frame, before the view's preparers use it: drop what the previous frame did not use.
-  engine.addViewPreparer("unusedVolumeData", [resources](const Registry&, const FrameDescription&, Profiler&) {
+  engine.addViewPreparer("unusedVolumeData", [resources, actors](const Registry&, const FrameDescription&, Profiler&) {
     resources->beginFrame();
+    actors->clear();
   });
   // The view: each cloud's C-LOD refinement for the camera, the frame's
   // mesh (frustum-culled) and its table.
@@ -366,9 +383,12 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
       frame.media.push_back(std::make_unique<CloudMedium>(std::move(d)));
     });
   });
-  engine.addExtractor("volumeActors", [resources](const Registry& registry, FrameDescription& frame, Profiler& profiler) {
+  // The view: each actor's derived data (tables, gradients, bricks, masks,
+  // the previews' renderers), built on first use and kept by the cache;
+  // the frame's proxy data per actor.
+  engine.addViewPreparer<VolumeActor>("volumeData", [resources, actors](const Registry& registry,
+                                                                        const FrameDescription& frame, Profiler& profiler) {
     const auto view = registry.view<VolumeActor>();
-    if (view.empty()) return;
     const VolumeRenderOptions* options = registry.findContext<VolumeRenderOptions>();
     view.each([&](Entity e, const VolumeActor& a) {
       if (!a.grid || !a.transferFunction) return;
@@ -426,21 +446,33 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
         auto sw = resources->shearWarp(a.grid, a.transferFunction, d.unitDistance / volumeScale, profiler);
         const bool skip = a.emptySpaceSkipping;
         const float cut = a.terminationTransmittance;
-        frame.media.push_back(std::make_unique<PreviewMedium>(std::move(d), "volumeShearWarp", [sw, skip, cut](const OrthoView& v) {
+        (*actors)[entityKey(e)] = PreparedActor{std::move(d), "volumeShearWarp", [sw, skip, cut](const OrthoView& v) {
           return sw->render(v, ShearWarpShading::Blend, skip, cut);
-        }));
+        }};
         return;
       }
       if (a.mode == VolumeRenderMode::IsoVisible && !d.reference) {
         auto iso = resources->visibleIso(a.grid, a.isosurfaces.front().value, a.gradient, profiler);
         const std::vector<CuttingPlane> planes = a.cuttingPlanes;
         const float roi = a.roiThreshold;
-        frame.media.push_back(std::make_unique<PreviewMedium>(std::move(d), "volumeIsoVisible", [iso, planes, roi](const OrthoView& v) {
+        (*actors)[entityKey(e)] = PreparedActor{std::move(d), "volumeIsoVisible", [iso, planes, roi](const OrthoView& v) {
           return iso->render(v, planes, roi);
-        }));
+        }};
         return;
       }
-      frame.media.push_back(std::make_unique<VolumeMedium>(std::move(d)));
+      (*actors)[entityKey(e)] = PreparedActor{std::move(d), "", nullptr};
+    });
+  });
+  // The frame: one medium per prepared actor.
+  engine.addExtractor("volumeActors", [actors](const Registry& registry, FrameDescription& frame, Profiler&) {
+    registry.view<VolumeActor>().each([&](Entity e, const VolumeActor&) {
+      const auto it = actors->find(entityKey(e));
+      if (it == actors->end()) return;
+      const PreparedActor& p = it->second;
+      if (p.preview)
+        frame.media.push_back(std::make_unique<PreviewMedium>(p.data, p.previewKind, p.preview));
+      else
+        frame.media.push_back(std::make_unique<VolumeMedium>(p.data));
     });
   });
   return resources;
