@@ -12,8 +12,8 @@ namespace nimbus {
 std::unique_ptr<Engine> createEngine(Registry registry) {
   clampCameraPathsAboveTerrain(registry);
   auto engine = std::make_unique<Engine>(std::move(registry));
-  registerTerrainSystems(*engine);
-  registerVolumesSystems(*engine);
+  engine->install(std::make_shared<TerrainResources>());
+  engine->install(std::make_shared<VolumesModule>());
   return engine;
 }
 
@@ -21,8 +21,8 @@ const SceneSchema& fullSceneSchema() {
   static const SceneSchema schema = [] {
     SceneSchema s;
     registerEngineComponents(s);
-    registerTerrainComponents(s, TerrainContent{makeProceduralTerrain, loadHeightField});
-    registerVolumesComponents(s, VolumesContent{openVolumeSource, makeCumulusField, importVdbCloud});
+    TerrainResources(TerrainContent{makeProceduralTerrain, loadHeightField}).registerComponents(s);
+    VolumesModule(VolumesContent{openVolumeSource, makeCumulusField, importVdbCloud}).registerComponents(s);
     return s;
   }();
   return schema;

@@ -7,6 +7,26 @@
 
 namespace nimbus {
 
+bool occluded(RTCScene scene, const vec3& origin, const vec3& dir, float tnear) {
+  RTCRay ray;
+  ray.org_x = origin.x;
+  ray.org_y = origin.y;
+  ray.org_z = origin.z;
+  ray.dir_x = dir.x;
+  ray.dir_y = dir.y;
+  ray.dir_z = dir.z;
+  ray.tnear = tnear;
+  ray.tfar = kInfinity;
+  ray.time = 0.0f;
+  ray.mask = 0xffffffffu;
+  ray.id = 0;
+  ray.flags = 0;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  rtcOccluded1(scene, &ctx, &ray);
+  return ray.tfar < 0.0f;  // Embree sets tfar to -inf on a hit
+}
+
 namespace {
 void embreeError(void*, RTCError code, const char* message) {
   logError(std::string("Embree error ") + std::to_string(int(code)) + ": " + (message ? message : ""));
@@ -22,17 +42,13 @@ EmbreeSurfaces::EmbreeSurfaces(int threads) {
 
 EmbreeSurfaces::~EmbreeSurfaces() {
   if (top_) rtcReleaseScene(top_);
-  for (auto& [mesh, cached] : cache_) rtcReleaseScene(cached.scene);
+  cache_ = DerivedCache<const TriangleMesh*>{};  // the meshes' scenes, before their device
   rtcReleaseDevice(device_);
 }
 
 RTCScene EmbreeSurfaces::meshScene(const std::shared_ptr<const MeshAsset>& asset, const TriangleMesh& mesh,
                                    Profiler& profiler) {
-  auto it = cache_.find(&mesh);
-  if (it != cache_.end()) {
-    it->second.lastUsed = frameCounter_;
-    return it->second.scene;
-  }
+  if (const auto cached = cache_.find<MeshScene>(&mesh, asset)) return cached->scene;
   RTCScene scene = rtcNewScene(device_);
   // Robust (watertight) traversal: no rays slip between adjacent triangles.
   // It costs about 15 % of traversal time on the default scene.
@@ -54,12 +70,14 @@ RTCScene EmbreeSurfaces::meshScene(const std::shared_ptr<const MeshAsset>& asset
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   if (!asset->dynamic) profiler.built("embree BVH for mesh '" + mesh.name + "' of " + asset->name + " (" +
                  std::to_string(mesh.triangleCount()) + " triangles, " + std::to_string(ms) + " ms): first use");
-  cache_[&mesh] = CachedMesh{scene, asset, frameCounter_};
+  // About what Embree keeps: the vertex and index copies and a BVH node per triangle or so.
+  const size_t bytes = mesh.positions.size() * sizeof(vec3) + mesh.triangleCount() * (3 * sizeof(uint32_t) + 64);
+  cache_.store(&mesh, std::make_shared<MeshScene>(scene), asset, bytes);
   return scene;
 }
 
 void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
-  ++frameCounter_;
+  cache_.beginFrame();  // BVHs of meshes the last frame did not draw go
   if (top_) rtcReleaseScene(top_);
   top_ = rtcNewScene(device_);
   rtcSetSceneFlags(top_, RTC_SCENE_FLAG_ROBUST);
@@ -88,15 +106,6 @@ void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
     }
   }
   rtcCommitScene(top_);
-  // Drop the BVHs of meshes no longer drawn.
-  for (auto it = cache_.begin(); it != cache_.end();) {
-    if (it->second.lastUsed != frameCounter_) {
-      rtcReleaseScene(it->second.scene);
-      it = cache_.erase(it);
-    } else {
-      ++it;
-    }
-  }
 }
 
 }  // namespace nimbus

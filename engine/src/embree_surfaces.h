@@ -1,7 +1,9 @@
 // Embree side of the surface pass (private: Embree types stay in src/).
 //
 // One Embree scene per TriangleMesh (its BVH is built once, on first use,
-// and kept while the mesh is drawn), and a top-level scene of instances
+// and kept in a DerivedCache, keyed by the mesh and owned by its asset,
+// while the mesh is drawn: dropped after a frame that did not draw it),
+// and a top-level scene of instances
 // rebuilt each frame from the frame's MeshDraws (cheap: one instance per
 // placed mesh). Follows Embree's create, set, commit, query order.
 #pragma once
@@ -13,6 +15,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "nimbus/engine/derived_cache.h"
 #include "nimbus/engine/frame.h"
 #include "nimbus/engine/profiler.h"
 
@@ -24,6 +27,9 @@ struct SurfaceInstance {
   mat4 toWorld{1.0f};
   mat3 normalToWorld{1.0f};  // inverse transpose of toWorld's linear part
 };
+
+// Whether anything in `scene` lies on the ray origin + t dir, t in (tnear, inf).
+bool occluded(RTCScene scene, const vec3& origin, const vec3& dir, float tnear);
 
 class EmbreeSurfaces {
  public:
@@ -41,18 +47,21 @@ class EmbreeSurfaces {
   const SurfaceInstance& instance(unsigned id) const { return instances_[id]; }
 
  private:
-  struct CachedMesh {
+  // A mesh's BVH (released with the entry).
+  struct MeshScene {
     RTCScene scene = nullptr;
-    std::shared_ptr<const MeshAsset> keepAlive;
-    uint64_t lastUsed = 0;
+    explicit MeshScene(RTCScene s) : scene(s) {}
+    ~MeshScene() { rtcReleaseScene(scene); }
+    MeshScene(const MeshScene&) = delete;
+    MeshScene& operator=(const MeshScene&) = delete;
   };
   RTCScene meshScene(const std::shared_ptr<const MeshAsset>& asset, const TriangleMesh& mesh, Profiler& profiler);
 
   RTCDevice device_ = nullptr;
   RTCScene top_ = nullptr;
-  std::unordered_map<const TriangleMesh*, CachedMesh> cache_;
+  // Declared after the device: its scenes are released before it.
+  DerivedCache<const TriangleMesh*> cache_;
   std::vector<SurfaceInstance> instances_;
-  uint64_t frameCounter_ = 0;
 };
 
 }  // namespace nimbus

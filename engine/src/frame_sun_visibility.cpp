@@ -181,23 +181,7 @@ float FrameSunVisibility::visibility(const vec3& p, const Medium* self) const {
   } else if (scene_) {
     // Offset past the rounding of points that lie on a surface (fog on the ground).
     const float scale = 1.0f + std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
-    RTCRay ray;
-    ray.org_x = p.x;
-    ray.org_y = p.y;
-    ray.org_z = p.z;
-    ray.dir_x = sun_.x;
-    ray.dir_y = sun_.y;
-    ray.dir_z = sun_.z;
-    ray.tnear = 2e-5f * scale;
-    ray.tfar = kInfinity;
-    ray.time = 0.0f;
-    ray.mask = 0xffffffffu;
-    ray.id = 0;
-    ray.flags = 0;
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    rtcOccluded1(scene_, &ctx, &ray);
-    if (ray.tfar < 0.0f) seen = 0.0f;
+    if (occluded(scene_, p, sun_, 2e-5f * scale)) seen = 0.0f;
   }
   if (!(seen > 0.0f)) return 0.0f;
   double tau = 0.0;

@@ -372,23 +372,7 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
   vec3 so;
   bool sunVisible = hitFacesSun(frame, cam.position, dir, s, so);
   if (sunVisible && settings.shadows) {
-    RTCRay ray;
-    ray.org_x = so.x;
-    ray.org_y = so.y;
-    ray.org_z = so.z;
-    ray.dir_x = frame.sun.directionToSun.x;
-    ray.dir_y = frame.sun.directionToSun.y;
-    ray.dir_z = frame.sun.directionToSun.z;
-    ray.tnear = 0.0f;
-    ray.tfar = kInfinity;
-    ray.time = 0.0f;
-    ray.mask = 0xffffffffu;
-    ray.id = 0;
-    ray.flags = 0;
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    rtcOccluded1(surfaces.scene(), &ctx, &ray);
-    sunVisible = ray.tfar >= 0.0f;
+    sunVisible = !occluded(surfaces.scene(), so, frame.sun.directionToSun, 0.0f);
     ++w.shadowRays;
   }
   const auto t1 = Clock::now();

@@ -288,9 +288,16 @@ void registerTerrainComponents(SceneSchema& schema, TerrainContent content) {
 
 void registerTerrainComponents(SceneSchema& schema) { registerTerrainComponents(schema, TerrainContent{}); }
 
+void TerrainResources::registerComponents(SceneSchema& schema) const { registerTerrainComponents(schema, content_); }
+
 std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
   auto resources = std::make_shared<TerrainResources>();
-  engine.addModule(resources);
+  engine.install(resources);
+  return resources;
+}
+
+void TerrainResources::install(Engine& engine) {
+  auto resources = std::static_pointer_cast<TerrainResources>(shared_from_this());
   // Every frame: drop the state of terrains gone.
   engine.addViewPreparer("unusedTerrainStates", [resources](const Registry&, const FrameDescription&, Profiler&) {
     resources->beginFrame();
@@ -431,7 +438,6 @@ std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine) {
       frame.media.push_back(std::make_unique<FogMedium>(std::move(d)));
     });
   });
-  return resources;
 }
 
 }  // namespace nimbus

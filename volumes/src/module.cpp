@@ -258,8 +258,13 @@ uint64_t entityKey(Entity e) { return (uint64_t(e.generation) << 32) | e.index; 
 }  // namespace
 
 std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
-  auto resources = std::make_shared<VolumeResources>();
-  engine.addModule(resources);
+  auto module = std::make_shared<VolumesModule>();
+  engine.install(module);
+  return module->resources();
+}
+
+void VolumesModule::install(Engine& engine) {
+  const std::shared_ptr<VolumeResources> resources = resources_;
   // Clouds: lighting when the sun or the field changed, then the C-LOD refinement for the camera.
   // A cloud without a Transform sits at the identity (cloudWorldFromIndex).
   engine.systems().add<Cloud>("cloudLighting", [resources](Registry& registry, const FrameTime&, Profiler& profiler) {
@@ -475,7 +480,6 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
         frame.media.push_back(std::make_unique<VolumeMedium>(p.data));
     });
   });
-  return resources;
 }
 
 }  // namespace nimbus

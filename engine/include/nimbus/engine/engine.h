@@ -29,6 +29,9 @@
 
 namespace nimbus {
 
+class Engine;
+class SceneSchema;
+
 // What a subsystem keeps between frames (its derived-data cache and
 // per-entity state), owned by the engine so that `--stats` and `nimbus
 // info` can say what each holds.
@@ -37,10 +40,17 @@ struct ModuleReport {
   size_t bytes = 0;     // memory held
   std::string summary;  // e.g. "1 terrain state"
 };
-class EngineModule {
+// A subsystem in one object: its scene-file components, its systems, view
+// preparers and extractors, and the state they keep between frames, which
+// the engine owns (Engine::install) and reports.
+class EngineModule : public std::enable_shared_from_this<EngineModule> {
  public:
   virtual ~EngineModule() = default;
   virtual ModuleReport report() const = 0;
+  // Adds the scene-file components it parses to a schema.
+  virtual void registerComponents(SceneSchema& /*schema*/) const {}
+  // Adds its systems, view preparers and extractors (once per engine).
+  virtual void install(Engine& /*engine*/) {}
 };
 
 class Engine {
@@ -75,6 +85,11 @@ class Engine {
   }
   // A subsystem's state between frames (kept alive by the engine).
   void addModule(std::shared_ptr<const EngineModule> module) { modules_.push_back(std::move(module)); }
+  // Owns `module` and lets it add its systems, view preparers and extractors.
+  void install(const std::shared_ptr<EngineModule>& module) {
+    addModule(module);
+    module->install(*this);
+  }
   std::vector<ModuleReport> moduleReports() const;
 
   // Update phase: runs the systems ("update/<system>" in the profiler).

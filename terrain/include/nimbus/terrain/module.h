@@ -49,7 +49,12 @@ void registerTerrainComponents(SceneSchema& schema);
 // Tests and benchmarks read it too.
 class TerrainResources final : public EngineModule {
  public:
+  explicit TerrainResources(TerrainContent content = {}) : content_(std::move(content)) {}
   ModuleReport report() const override;
+  // terrain and groundFog, with the content's sources.
+  void registerComponents(SceneSchema& schema) const override;
+  // The view preparers (refinement, tiles, fog table) and the extractor.
+  void install(Engine& engine) override;
   struct State {
     std::unique_ptr<TerrainLod> lod;
     std::map<uint32_t, std::pair<uint64_t, std::shared_ptr<const MeshAsset>>> tiles;  // node -> digest, mesh
@@ -86,8 +91,10 @@ class TerrainResources final : public EngineModule {
   };
   static Key keyOf(const HeightField* terrain, const GroundFog* fog);
   DerivedCache<Key> states_;
+  TerrainContent content_;
 };
 
+// Installs a new TerrainResources on the engine and returns it.
 std::shared_ptr<TerrainResources> registerTerrainSystems(Engine& engine);
 
 // Fog valleys: thickness = max(0, level - height), the default fog map.

@@ -48,8 +48,25 @@ struct VolumeRenderOptions {
   bool reference = false;  // render every actor with the brute-force reference integrator
 };
 
-// Adds the systems (cloud lighting when dirty, cloud C-LOD refinement) and
-// the extractors (volume actors, clouds); returns the shared derived-data
+// The volumes subsystem as one module: its components (with the content's
+// sources), the cloud-lighting system, the view preparers (cloud C-LOD,
+// meshes and tables; the actors' derived data) and the extractors (clouds,
+// volume actors), around the shared derived-data cache it reports.
+class VolumesModule final : public EngineModule {
+ public:
+  explicit VolumesModule(VolumesContent content = {})
+      : content_(std::move(content)), resources_(std::make_shared<VolumeResources>()) {}
+  ModuleReport report() const override { return resources_->report(); }
+  void registerComponents(SceneSchema& schema) const override { registerVolumesComponents(schema, content_); }
+  void install(Engine& engine) override;
+  const std::shared_ptr<VolumeResources>& resources() const { return resources_; }
+
+ private:
+  VolumesContent content_;
+  std::shared_ptr<VolumeResources> resources_;
+};
+
+// Installs a new VolumesModule on the engine; returns its derived-data
 // cache (for --stats and tests).
 std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine);
 
