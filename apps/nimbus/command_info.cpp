@@ -85,7 +85,7 @@ int runInfo(const InfoOptions& o) {
   scratch.endFrame();
   if (const FrameProfile* f = scratch.lastFrame()) {
     for (const ProfileEntry& e : f->entries)
-      if (e.name.rfind("extract/", 0) == 0 || e.name.rfind("view/", 0) == 0) std::printf("  %-28s %8.2f ms\n", e.name.c_str(), e.milliseconds);
+      if (e.ran && (e.name.rfind("extract/", 0) == 0 || e.name.rfind("view/", 0) == 0)) std::printf("  %-28s %8.2f ms\n", e.name.c_str(), e.milliseconds);
     for (const ProfileCounter& c : f->counters) std::printf("  %-28s %10.0f\n", c.name.c_str(), c.value);
   }
   std::printf("modules (state held after one 64x64 frame):\n");

@@ -592,41 +592,39 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   const bool mapsNeeded = (surfaceShadows && settings.mediaShadows == MediaShadows::Coarse) ||
                           (castersForLit && (settings.lightShafts == LightShafts::Coarse ||
                                              settings.lightShafts == LightShafts::Fine));
-  {
-    if (mapsNeeded && !impl_->shadowMedia.empty()) {
-      Profiler::Scope scope(profiler, "render/media/shadowMaps");
-      const int res = impl_->settings.shadowMapResolution, slices = impl_->settings.shadowMapSlices;
-      const vec3 sun = frame.sun.directionToSun;
-      size_t bytes = 0, built = 0, kept = 0;
-      std::vector<Impl::KeptMap> keep;
-      impl_->arena.execute([&] {
-        for (const Medium* m : impl_->shadowMedia) {
-          const ShadowIdentity id = m->shadowIdentity();
-          std::shared_ptr<const SunShadowMap> map;
-          if (id.key != 0)
-            for (const Impl::KeptMap& k : impl_->keptMaps)
-              if (k.key == id.key && k.owner.lock() == id.owner && k.towardsSun == sun && k.resolution == res &&
-                  k.slices == slices)
-                map = k.map;
-          if (map) {
-            ++kept;
-          } else {
-            map = std::make_shared<const SunShadowMap>(SunShadowMap::build(*m, sun, res, slices));
-            ++built;
-          }
-          if (id.key != 0) keep.push_back(Impl::KeptMap{id.owner, id.key, sun, res, slices, map});
-          impl_->shadowMaps.push_back(map);
-          bytes += map->bytes();
+  if (mapsNeeded && !impl_->shadowMedia.empty()) {
+    Profiler::Scope scope(profiler, "render/media/shadowMaps");
+    const int res = impl_->settings.shadowMapResolution, slices = impl_->settings.shadowMapSlices;
+    const vec3 sun = frame.sun.directionToSun;
+    size_t bytes = 0, built = 0, kept = 0;
+    std::vector<Impl::KeptMap> keep;
+    impl_->arena.execute([&] {
+      for (const Medium* m : impl_->shadowMedia) {
+        const ShadowIdentity id = m->shadowIdentity();
+        std::shared_ptr<const SunShadowMap> map;
+        if (id.key != 0)
+          for (const Impl::KeptMap& k : impl_->keptMaps)
+            if (k.key == id.key && k.owner.lock() == id.owner && k.towardsSun == sun && k.resolution == res &&
+                k.slices == slices)
+              map = k.map;
+        if (map) {
+          ++kept;
+        } else {
+          map = std::make_shared<const SunShadowMap>(SunShadowMap::build(*m, sun, res, slices));
+          ++built;
         }
-      });
-      impl_->keptMaps = std::move(keep);  // maps of media gone or changed are dropped
-      profiler.counter("shadows/mapBytes", double(bytes));
-      profiler.counter("shadows/mapsBuilt", double(built));
-      profiler.counter("shadows/mapsKept", double(kept));
-    }
+        if (id.key != 0) keep.push_back(Impl::KeptMap{id.owner, id.key, sun, res, slices, map});
+        impl_->shadowMaps.push_back(map);
+        bytes += map->bytes();
+      }
+    });
+    impl_->keptMaps = std::move(keep);  // maps of media gone or changed are dropped
+    profiler.counter("shadows/mapBytes", double(bytes));
+    profiler.counter("shadows/mapsBuilt", double(built));
+    profiler.counter("shadows/mapsKept", double(kept));
   }
   // The sun inside lit media: the surfaces' sun-space depth map over them
-  // (Coarse) and the casters.
+  // (coarse and fine) and the casters.
   std::shared_ptr<const SunVisibility> sunLight;
   if (sunLightNeeded) {
     Profiler::Scope scope(profiler, "render/media/sunLight");
