@@ -73,7 +73,8 @@ void FogMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) 
 void FogMedium::prepare(const CameraView& view, const float* surfaceDepth, const std::shared_ptr<const SunVisibility>& sun) {
   // Sunlight inside the fog, when something may stand between it and the
   // sun: colours are scaled by sky + sun x visibility (relative to
-  // lightScale). Coarse: the sun at the prisms' vertices, interpolated;
+  // lightScale). Coarse: the sun at the prisms' vertices, interpolated
+  // where they agree and asked along the fragments where they do not;
   // otherwise asked every half terrain sample (or map texel, if larger)
   // along each fragment, up to 4 times (the reference: all the way).
   sun_ = sun && sun->mayShadow(data_.bounds, this) ? sun : nullptr;
@@ -98,8 +99,10 @@ void FogMedium::prepare(const CameraView& view, const float* surfaceDepth, const
                 all.z > 0.0f ? part.z / all.z : 0.0f);
   };
   const float spacing = std::max(0.5f * (data_.ground ? data_.ground->spacing() : 1e30f), sun_ ? sun_->detail() : 0.0f);
-  light_ = ProjectionLight{atVertices ? nullptr : sun_.get(), this, share(data_.skyLight), share(data_.sunLight), spacing,
-                           sun_ && sun_->exact() && data_.render == FogRender::Exact ? 1 << 30 : 4};
+  // Coarse: the vertices' sunlight, asked along the fragments only of
+  // tetrahedra a shadow's edge crosses (their vertices disagree).
+  light_ = ProjectionLight{sun_.get(), this, share(data_.skyLight), share(data_.sunLight), spacing,
+                           sun_ && sun_->exact() && data_.render == FogRender::Exact ? 1 << 30 : 4, atVertices};
   if (data_.render == FogRender::Exact) return;  // answered per ray
   const auto start = std::chrono::steady_clock::now();
   std::vector<Tetrahedron>& tets = storage_->tetrahedra;
@@ -124,6 +127,7 @@ void FogMedium::report(Profiler& profiler) const {
   profiler.counter("fog/fragments", double(stats_.fragments));
   profiler.counter("fog/tetrahedraBuildMs", buildMs_);
   profiler.counter("fog/shadowedSun", sun_ ? 1.0 : 0.0);
+  if (sun_) profiler.counter("fog/sunSampledFragments", double(stats_.sunSampled));
   profiler.counter("fog/projectionSetupMs", stats_.setupMilliseconds);
   profiler.counter("fog/projectionRasterMs", stats_.rasterMilliseconds);
 }
@@ -244,6 +248,7 @@ void FogMedium::exactSegments(const PixelRay& ray, float tMin, float tMax, std::
     TetCrossing c;
     uint32_t prism;
     int tet;
+    bool edge;  // coarse sunlight: the tetrahedron's vertices disagree on the sun
   };
   thread_local std::vector<Crossing> crossings;
   thread_local std::vector<uint32_t> candidates;
@@ -288,7 +293,13 @@ void FogMedium::exactSegments(const PixelRay& ray, float tMin, float tMax, std::
                        prismSun_.empty() ? nullptr : prismSun_[pi].data());
     for (size_t t = 0; t < tets.size(); ++t) {
       TetCrossing c;
-      if (crossTetrahedron(tets[t], ray.ray, t0, t1, c)) crossings.push_back(Crossing{c, pi, int(t)});
+      if (!crossTetrahedron(tets[t], ray.ray, t0, t1, c)) continue;
+      float lo = 1.0f, hi = 0.0f;
+      for (const TetVertex& v : tets[t].v) {
+        lo = std::min(lo, v.sun);
+        hi = std::max(hi, v.sun);
+      }
+      crossings.push_back(Crossing{c, pi, int(t), hi - lo > light_.edgeThreshold});
     }
   }
   std::sort(crossings.begin(), crossings.end(), [](const Crossing& a, const Crossing& b) {
@@ -331,7 +342,7 @@ void FogMedium::exactSegments(const PixelRay& ray, float tMin, float tMax, std::
       const PreintegratedSample s = table.lookup(sa, sb, (pb - pa) * kMean);
       if (!(s.opticalDepth > 0.0f)) continue;
       float seen = 1.0f;
-      if (!prismSun_.empty())
+      if (!prismSun_.empty() && !x.edge)
         seen = std::clamp(0.5f * (x.c.sunBack + (x.c.sunFront - x.c.sunBack) * keep + x.c.sunBack), 0.0f, 1.0f);
       else if (sun_)
         seen = light_.meanVisibility(ray.ray, pa, pb - pa);

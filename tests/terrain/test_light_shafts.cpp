@@ -201,12 +201,21 @@ TEST(LightShafts, PlateShadowInFogMatchesTheIndependentIntegral) {
   // (measured max 0.053, rms 0.0050).
   EXPECT_LT(f.maxError, 0.08);
   EXPECT_LT(f.rmsError, 0.008);
-  // Coarse: the sun at the prisms' vertices, linear in between: over flat
-  // ground the C-LOD's prisms are as large as they get, and the edge
-  // spreads over one (measured max 0.51, rms 0.034): the worst case of the
-  // cheap mode, which is why Fine exists.
-  EXPECT_LT(c.maxError, 0.65);
-  EXPECT_LT(c.rmsError, 0.045);
+  // Coarse: the sun at the prisms' vertices, linear in between where they
+  // agree, asked along the fragments of the tetrahedra the shaft's edge
+  // crosses: as close as fine here (measured max 0.053, rms 0.0050; with
+  // the vertices alone, 0.51 and 0.034 over these large flat-ground prisms).
+  EXPECT_LT(c.maxError, 0.08);
+  EXPECT_LT(c.rmsError, 0.008);
+  // The positive control: coarse asked for far fewer fragments than fine.
+  const double askedCoarse = coarseOn.profile.counter("fog/sunSampledFragments", -1.0);
+  const double askedFine = fineOn.profile.counter("fog/sunSampledFragments", -1.0);
+  const double fragments = fineOn.profile.counter("fog/fragments", -1.0);
+  std::printf("plate in fog: fragments that asked the sun: coarse %.0f, fine %.0f of %.0f\n", askedCoarse, askedFine,
+              fragments);
+  EXPECT_GT(askedCoarse, 0.0);
+  EXPECT_LT(askedCoarse, 0.5 * askedFine);
+  EXPECT_EQ(askedFine, fragments);
 }
 
 TEST(LightShafts, BoxShadowOnTheFogMatchesBeerLambert) {
@@ -224,14 +233,15 @@ TEST(LightShafts, BoxShadowOnTheFogMatchesBeerLambert) {
               e.peak, e.shadowedPixels, e.maxError, e.rmsError, c.maxError, c.rmsError, f.maxError, f.rmsError);
   EXPECT_GT(e.shadowedPixels, 50);
   // Measured: exact max 0.0094 rms 0.0012 (the box's edge inside a
-  // piece); fine max 0.021 rms 0.0022 (the map); coarse max 0.12 rms 0.024
-  // (the flat ground's large prisms again).
+  // piece); fine max 0.021 rms 0.0022 (the map); coarse max 0.039 rms
+  // 0.0025 (interpolated where the vertices agree to 0.01; with the
+  // vertices alone 0.12 and 0.024).
   EXPECT_LT(e.maxError, 0.015);
   EXPECT_LT(e.rmsError, 0.002);
   EXPECT_LT(f.maxError, 0.03);
   EXPECT_LT(f.rmsError, 0.0035);
-  EXPECT_LT(c.maxError, 0.15);
-  EXPECT_LT(c.rmsError, 0.032);
+  EXPECT_LT(c.maxError, 0.055);
+  EXPECT_LT(c.rmsError, 0.0035);
 }
 
 // Nothing between the fog and the sun but the flat ground under it: the fog

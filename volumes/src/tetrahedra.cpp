@@ -252,6 +252,7 @@ Attr attr(const Point& f, const Point& b) {
 struct Triangle {
   vec2 p[3];
   Attr a[3];
+  bool sampleSun = false;  // its tetrahedron's vertices disagree on the sun: ask along each fragment
 };
 
 struct Fragment {  // what a pixel takes from a triangle: distances along its ray
@@ -418,6 +419,18 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
     for (const Tetrahedron& p : pieces) {
       Triangle tri[4];
       const int n = splitProjection(pr, p, tri);
+      // Where the vertices' sunlight differs, a shadow edge crosses the
+      // tetrahedron: with a sampler at hand, its fragments ask for it.
+      bool sample = false;
+      if (light && light->sun && light->edgesOnly) {
+        float lo = p.v[0].sun, hi = p.v[0].sun;
+        for (const TetVertex& v : p.v) {
+          lo = std::min(lo, v.sun);
+          hi = std::max(hi, v.sun);
+        }
+        sample = hi - lo > light->edgeThreshold;
+      }
+      for (int i = 0; i < n; ++i) tri[i].sampleSun = sample;
       for (int i = 0; i < n; ++i) triangles.push_back(tri[i]);
       ++stats.tetrahedra;
     }
@@ -441,10 +454,10 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
       for (int tx = tx0; tx <= tx1; ++tx) bins[size_t(ty) * size_t(tilesX) + size_t(tx)].push_back(i);
   }
   const auto binned = std::chrono::steady_clock::now();
-  std::atomic<uint64_t> fragments{0}, terminated{0};
+  std::atomic<uint64_t> fragments{0}, terminated{0}, sunSampled{0};
   const float cut = terminationTransmittance;
   tbb::parallel_for(tbb::blocked_range<int>(0, tilesX * tilesY, 1), [&](const tbb::blocked_range<int>& range) {
-    uint64_t local = 0, skipped = 0;
+    uint64_t local = 0, skipped = 0, asked = 0;
     for (int tile = range.begin(); tile != range.end(); ++tile) {
       const int tx = tile % tilesX, ty = tile / tilesX;
       const int px0 = tx * kTile, py0 = ty * kTile;
@@ -503,7 +516,7 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
         plane(&Attr::kf, Pkf);
         plane(&Attr::kb, Pkb);
         plane(&Attr::qb, Pqb);
-        const bool vertexSun = light && !light->sun;
+        const bool vertexSun = light && (!light->sun || (light->edgesOnly && !t.sampleSun));
         if (vertexSun) {
           plane(&Attr::uf, Puf);
           plane(&Attr::ub, Pub);
@@ -575,6 +588,7 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
               } else {
                 const vec3 dir = (pr.forward + rx * pr.right + ry * pr.up) * (1.0f / scale);
                 seen = light->meanVisibility(Ray{pr.eye, dir}, f.t, f.l);
+                ++asked;
               }
               perOpacity *= light->constant + light->perSun * seen;
             }
@@ -609,6 +623,7 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
     }
     fragments += local;
     terminated += skipped;
+    sunSampled += asked;
   });
   if (emissive) {
     for (size_t i = 0; i < out.color.size(); ++i) {
@@ -620,6 +635,7 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
   }
   stats.fragments = fragments;
   stats.terminated = terminated;
+  stats.sunSampled = sunSampled;
   const auto end = std::chrono::steady_clock::now();
   stats.setupMilliseconds = std::chrono::duration<double, std::milli>(binned - start).count();
   stats.rasterMilliseconds = std::chrono::duration<double, std::milli>(end - binned).count();

@@ -9,11 +9,14 @@
 //   lit media's bounds; each texel keeps its surface's plane, and the four
 //   nearest texels' tests are weighted bilinearly), the other media from
 //   their sun-space optical-depth maps (media_shadows.h), asked at the
-//   media's vertices and interpolated linearly in between;
+//   media's vertices and interpolated linearly in between (the fog asks
+//   along the fragments of tetrahedra whose vertices disagree: where a
+//   shadow's edge crosses);
 // - Fine: the same maps, asked along every pixel's ray (below);
 // - Exact: one Embree occlusion ray and each other medium's opticalDepth()
 //   per query, asked as in Fine.
-// The fog asks at its prisms' vertices (Coarse), or along each stretch of
+// The fog asks at its prisms' vertices (Coarse; plus along the edge
+// tetrahedra's fragments), or along each stretch of
 // a ray through one of its tetrahedra (a projected fragment, or an exact
 // crossing) every half terrain sample or map texel, at most 4 times
 // (Fine, Exact), and scales the sun's part of its light by the mean; its

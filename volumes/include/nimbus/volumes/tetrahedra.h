@@ -106,6 +106,7 @@ struct ProjectionStats {
   uint64_t triangles = 0;
   uint64_t fragments = 0;   // table lookups
   uint64_t terminated = 0;  // fragments skipped because their pixel was already opaque
+  uint64_t sunSampled = 0;  // fragments that asked the SunVisibility (ProjectionLight)
   double setupMilliseconds = 0.0;   // clipping, classification and splitting (serial), binning
   double rasterMilliseconds = 0.0;  // the parallel tile loop
 };
@@ -149,7 +150,10 @@ enum class ProjectionBlend { FrontToBack, Emissive };
 // what stands between it and the sun. v is the mean of the vertices' `sun`
 // at the fragment's front and back (interpolated like s), or with `sun` set,
 // the mean visibility at ceil(length / spacing) points spread evenly along
-// the fragment, at most maxSamples. Null: colours are the table's.
+// the fragment, at most maxSamples: for every fragment, or with edgesOnly
+// for the fragments of tetrahedra whose vertices' `sun` differ by more than
+// edgeThreshold (a shadow's edge crosses them; the others interpolate).
+// Null: colours are the table's.
 struct ProjectionLight {
   const SunVisibility* sun = nullptr;  // null: from the vertices
   const Medium* self = nullptr;
@@ -157,6 +161,8 @@ struct ProjectionLight {
   vec3 perSun{0.0f};
   float spacing = 1.0f;  // metres between samples along a fragment
   int maxSamples = 4;
+  bool edgesOnly = false;
+  float edgeThreshold = 0.01f;
   // The mean visibility over [t, t + length] of `ray`.
   float meanVisibility(const Ray& ray, float t, float length) const;
 };
