@@ -126,11 +126,11 @@ void MediaShadowOptions::add(CLI::App* sub) {
       ->check(CLI::Range(1, 4096));
   sub->add_option("--light-shafts", lightShafts,
                   "sunlight inside fog and clouds shadowed by terrain, meshes and the other media: off, coarse (a "
-                  "sun-space depth map of the surfaces, looked up at the media's vertices), fine (the same maps along "
-                  "every pixel's ray), exact (rays)")
+                  "sun-space depth map of the surfaces, looked up at the media's vertices and along the rays where a "
+                  "shadow's edge crosses), fine (the same maps along every pixel's ray), exact (rays)")
       ->capture_default_str()
       ->check(CLI::IsMember({"off", "coarse", "fine", "exact"}));
-  sub->add_option("--light-shaft-map", lightShaftMap, "texels per side of the surfaces' sun-space depth map (coarse light shafts)")
+  sub->add_option("--light-shaft-map", lightShaftMap, "texels per side of the surfaces' sun-space depth map (coarse and fine light shafts)")
       ->capture_default_str()
       ->check(CLI::Range(1, 8192));
 }
