@@ -62,6 +62,17 @@ void extractHomogeneousMedia(const Registry& registry, FrameDescription& frame, 
   });
 }
 
+// A frame with only its time and image size (extractors and preparers that
+// cull by the view frustum need the size first).
+FrameDescription emptyFrame(const FrameTime& time, int width, int height) {
+  FrameDescription frame;
+  frame.frameIndex = time.frameIndex;
+  frame.time = time.seconds;
+  frame.camera.width = width;
+  frame.camera.height = height;
+  return frame;
+}
+
 }  // namespace
 
 Engine::Engine(Registry registry) : registry_(std::move(registry)) {
@@ -93,11 +104,7 @@ void Engine::update(const FrameTime& time, Profiler& profiler) {
 
 void Engine::prepareView(const FrameTime& time, int width, int height, Profiler& profiler) {
   Profiler::Scope scope(profiler, "view");
-  FrameDescription view;
-  view.frameIndex = time.frameIndex;
-  view.time = time.seconds;
-  view.camera.width = width;
-  view.camera.height = height;
+  FrameDescription view = emptyFrame(time, width, height);
   extractCamera(registry_, view, profiler);
   extractLights(registry_, view, profiler);
   for (const Preparer& p : preparers_) {
@@ -118,12 +125,7 @@ FrameDescription Engine::extract(const FrameTime& time, int width, int height, P
                    "Engine::extract at " + std::to_string(width) + "x" + std::to_string(height) +
                        " without prepareView() at that size since the last update");
   Profiler::Scope scope(profiler, "extract");
-  FrameDescription frame;
-  frame.frameIndex = time.frameIndex;
-  frame.time = time.seconds;
-  // The image size first: extractors that cull by the view frustum need it.
-  frame.camera.width = width;
-  frame.camera.height = height;
+  FrameDescription frame = emptyFrame(time, width, height);
   for (const auto& [name, fn] : extractors_) fn(registry_, frame, profiler);
   return frame;
 }
