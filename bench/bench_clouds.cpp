@@ -15,9 +15,9 @@
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/renderer.h"
-#include "nimbus/volumes/cloud.h"
-#include "nimbus/volumes/cloud_medium.h"
-#include "nimbus/volumes/module.h"
+#include "nimbus/clouds/cloud.h"
+#include "nimbus/clouds/cloud_medium.h"
+#include "nimbus/clouds/module.h"
 
 namespace nimbus {
 namespace {
@@ -26,7 +26,7 @@ Engine& paperClouds() {
   static std::unique_ptr<Engine> engine = [] {
     CloudTestScene s = makeCloudFlythroughScene({513, 65, 513}, 20.0);
     auto e = std::make_unique<Engine>(std::move(s.registry));
-    registerVolumesSystems(*e);
+    registerCloudsSystems(*e);
     return e;
   }();
   return *engine;

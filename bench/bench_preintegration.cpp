@@ -3,7 +3,7 @@
 //   build/bin/nimbus_bench --benchmark_filter=Preintegration --benchmark_repetitions=5
 #include <benchmark/benchmark.h>
 
-#include "nimbus/volumes/preintegration.h"
+#include "nimbus/media/preintegration.h"
 
 namespace nimbus {
 namespace {

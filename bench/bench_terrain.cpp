@@ -19,6 +19,7 @@
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/renderer.h"
 #include "nimbus/terrain/module.h"
+#include "nimbus/clouds/module.h"
 #include "nimbus/volumes/module.h"
 
 namespace nimbus {
@@ -29,6 +30,7 @@ Engine& terrainEngine() {
     TerrainTestScene s = makeTerrainFlythroughScene(2049, 20.0);
     auto e = std::make_unique<Engine>(std::move(s.registry));
     registerTerrainSystems(*e);
+    registerCloudsSystems(*e);
     registerVolumesSystems(*e);
     return e;
   }();

@@ -23,5 +23,5 @@ add_nimbus_library(content
     src/test_scenes.cpp
     src/volume_loaders.cpp
     ${embedded_box}
-  PUBLIC_DEPS nimbus::engine nimbus::terrain nimbus::volumes
+  PUBLIC_DEPS nimbus::engine nimbus::terrain nimbus::volumes nimbus::clouds
   PRIVATE_DEPS nimbus::nifti ZLIB::ZLIB OpenVDB::openvdb PkgConfig::OIIO TBB::tbb)

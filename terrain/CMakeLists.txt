@@ -2,12 +2,12 @@
 # tiles of the terrain, fog maps and fog prisms (paper 004 section 6; Roettger
 # et al. 1998). Plugs into the engine through module.h (registerTerrainComponents
 # and registerTerrainSystems); the fog
-# renders through the projected tetrahedra of nimbus::volumes.
+# renders through the projected tetrahedra of nimbus::media.
 add_nimbus_library(terrain
   SOURCES
     src/fog_medium.cpp
     src/height_field.cpp
     src/module.cpp
     src/terrain_lod.cpp
-  PUBLIC_DEPS nimbus::engine nimbus::volumes
+  PUBLIC_DEPS nimbus::engine nimbus::media
   PRIVATE_DEPS TBB::tbb)

@@ -57,15 +57,16 @@ if(NIMBUS_BUILD_EDITOR)
   endif()
 endif()
 
+# media/, volumes/ and clouds/ unit tests, in one executable (link time).
 nimbus_test(volumes_unit_tests LABEL unit TIMEOUT 120 SOURCES
-  volumes/test_transfer_function.cpp
-  volumes/test_preintegration.cpp
+  media/test_transfer_function.cpp
+  media/test_preintegration.cpp
+  media/test_tetrahedra.cpp
   volumes/test_gradients.cpp
   volumes/test_shear_warp.cpp
   volumes/test_visible_iso.cpp
-  volumes/test_tetrahedra.cpp
-  volumes/test_cloud_lod.cpp)
-target_link_libraries(volumes_unit_tests PRIVATE nimbus::volumes)
+  clouds/test_cloud_lod.cpp)
+target_link_libraries(volumes_unit_tests PRIVATE nimbus::volumes nimbus::clouds)
 
 nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
   content/test_volume_loaders.cpp
@@ -73,16 +74,16 @@ nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
   content/test_clouds.cpp
   content/test_absent_effects.cpp
   content/test_camera_paths.cpp)
-target_link_libraries(content_unit_tests PRIVATE nimbus::volumes nimbus::terrain ZLIB::ZLIB OpenVDB::openvdb)
+target_link_libraries(content_unit_tests PRIVATE nimbus::volumes nimbus::clouds nimbus::terrain ZLIB::ZLIB OpenVDB::openvdb)
 
 nimbus_test(volume_render_tests LABEL render TIMEOUT 300 SOURCES
   volumes/test_volume_render.cpp)
 target_link_libraries(volume_render_tests PRIVATE nimbus::volumes)
 
 nimbus_test(cloud_render_tests LABEL render TIMEOUT 300 SOURCES
-  volumes/test_cloud_render.cpp
+  clouds/test_cloud_render.cpp
   volumes/test_media_shadows.cpp)
-target_link_libraries(cloud_render_tests PRIVATE nimbus::volumes)
+target_link_libraries(cloud_render_tests PRIVATE nimbus::volumes nimbus::clouds)
 
 nimbus_test(terrain_unit_tests LABEL unit TIMEOUT 180 SOURCES
   terrain/test_terrain_lod.cpp
@@ -93,9 +94,9 @@ nimbus_test(terrain_render_tests LABEL render TIMEOUT 300 SOURCES
   terrain/test_terrain_render.cpp
   terrain/test_media_overlap.cpp
   terrain/test_light_shafts.cpp)
-target_link_libraries(terrain_render_tests PRIVATE nimbus::terrain nimbus::volumes)
+target_link_libraries(terrain_render_tests PRIVATE nimbus::terrain nimbus::volumes nimbus::clouds)
 
 nimbus_test(perf_unit_tests LABEL unit TIMEOUT 120 SOURCES
   perf/test_compare.cpp
   perf/test_accuracy.cpp)
-target_link_libraries(perf_unit_tests PRIVATE nimbus::perf nimbus::content nimbus::terrain nimbus::volumes)
+target_link_libraries(perf_unit_tests PRIVATE nimbus::perf nimbus::content nimbus::terrain nimbus::volumes nimbus::clouds)

@@ -7,6 +7,6 @@ add_executable(nimbus
   command_info.cpp
   command_bench.cpp
   command_accuracy.cpp)
-target_link_libraries(nimbus PRIVATE nimbus::engine nimbus::terrain nimbus::volumes nimbus::content nimbus::perf
+target_link_libraries(nimbus PRIVATE nimbus::engine nimbus::terrain nimbus::volumes nimbus::clouds nimbus::content nimbus::perf
                       nimbus::cli11 nimbus::options)
 set_target_properties(nimbus PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

@@ -1,5 +1,6 @@
 #include "nimbus/content/engine_setup.h"
 
+#include "nimbus/clouds/module.h"
 #include "nimbus/content/clouds.h"
 #include "nimbus/content/path_check.h"
 #include "nimbus/content/terrain_sources.h"
@@ -13,6 +14,7 @@ std::unique_ptr<Engine> createEngine(Registry registry) {
   clampCameraPathsAboveTerrain(registry);
   auto engine = std::make_unique<Engine>(std::move(registry));
   engine->install(std::make_shared<TerrainResources>());
+  engine->install(std::make_shared<CloudsModule>());
   engine->install(std::make_shared<VolumesModule>());
   return engine;
 }
@@ -22,7 +24,8 @@ const SceneSchema& fullSceneSchema() {
     SceneSchema s;
     registerEngineComponents(s);
     TerrainResources(TerrainContent{makeProceduralTerrain, loadHeightField}).registerComponents(s);
-    VolumesModule(VolumesContent{openVolumeSource, makeCumulusField, importVdbCloud}).registerComponents(s);
+    CloudsModule(CloudsContent{makeCumulusField, importVdbCloud}).registerComponents(s);
+    VolumesModule(VolumesContent{openVolumeSource}).registerComponents(s);
     return s;
   }();
   return schema;

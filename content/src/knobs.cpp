@@ -4,7 +4,7 @@
 
 #include "nimbus/engine/components.h"
 #include "nimbus/terrain/terrain.h"
-#include "nimbus/volumes/cloud.h"
+#include "nimbus/clouds/cloud.h"
 #include "nimbus/volumes/module.h"
 #include "nimbus/volumes/volume_actor.h"
 

@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "nimbus/engine/components.h"
-#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/media/transfer_function.h"
 
 namespace nimbus {
 

@@ -8,8 +8,9 @@
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/terrain/module.h"
+#include "nimbus/clouds/module.h"
 #include "nimbus/volumes/module.h"
-#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/media/transfer_function.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/volume_resources.h"
 #include "test_support.h"
@@ -20,6 +21,7 @@ namespace {
 struct World {
   std::unique_ptr<Engine> engine;
   std::shared_ptr<TerrainResources> terrain;
+  std::shared_ptr<CloudResources> clouds;
   std::shared_ptr<VolumeResources> volumes;
   FrameProfile frame() {
     Profiler profiler;
@@ -40,6 +42,7 @@ World world(Registry r) {
   World w;
   w.engine = std::make_unique<Engine>(std::move(r));
   w.terrain = registerTerrainSystems(*w.engine);
+  w.clouds = registerCloudsSystems(*w.engine);
   w.volumes = registerVolumesSystems(*w.engine);
   return w;
 }
@@ -72,6 +75,8 @@ TEST(AbsentEffects, AMeshAndFogBoxSceneRunsNoTerrainCloudOrVolumeWork) {
   for (const std::string& b : f.builds) EXPECT_NE(b.find("embree BVH"), std::string::npos) << b;
   EXPECT_EQ(w.terrain->terrains(), 0u);
   EXPECT_EQ(w.terrain->bytesHeld(), 0u);
+  EXPECT_EQ(w.clouds->entryCount(), 0u);
+  EXPECT_EQ(w.clouds->bytesHeld(), 0u);
   EXPECT_EQ(w.volumes->entryCount(), 0u);
   EXPECT_EQ(w.volumes->bytesHeld(), 0u);
 }
@@ -85,7 +90,9 @@ TEST(AbsentEffects, ACloudSceneBuildsCloudDataButNoTerrainOrVolumeData) {
   EXPECT_EQ(w.terrain->terrains(), 0u);
   EXPECT_EQ(w.terrain->bytesHeld(), 0u);
   // The cloud's state and its 3D table; no 2D tables, gradients or bricks of volume actors.
-  EXPECT_EQ(w.volumes->entryCount(), 2u);
+  EXPECT_EQ(w.clouds->entryCount(), 2u);
+  EXPECT_EQ(w.volumes->entryCount(), 0u);
+  EXPECT_EQ(w.volumes->bytesHeld(), 0u);
   for (const std::string& b : f.builds) EXPECT_EQ(b.find("gradients"), std::string::npos) << b;
 }
 
@@ -98,6 +105,7 @@ TEST(AbsentEffects, TerrainWithoutFogBuildsNoFogTable) {
   EXPECT_FALSE(anyEntryStartsWith(f, "fog/"));
   for (const std::string& b : f.builds) EXPECT_EQ(b.find("ground-fog"), std::string::npos) << b;
   EXPECT_FALSE(ran(f, "view/cloudLod"));
+  EXPECT_EQ(w.clouds->entryCount(), 0u);
   EXPECT_EQ(w.volumes->entryCount(), 0u);
   EXPECT_EQ(w.terrain->terrains(), 1u);
 }

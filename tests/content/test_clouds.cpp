@@ -9,8 +9,8 @@
 #include "nimbus/content/clouds.h"
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/engine/components.h"
-#include "nimbus/volumes/cloud.h"
-#include "nimbus/volumes/module.h"
+#include "nimbus/clouds/cloud.h"
+#include "nimbus/clouds/module.h"
 #include "test_support.h"
 
 namespace nimbus {
@@ -240,7 +240,7 @@ TEST(CloudScene, LightingIsRecomputedOnlyWhenTheSunOrTheCloudChanges) {
   const Entity sun = r.create();
   r.emplace<Sun>(sun, Sun{glm::normalize(vec3(0.3f, 0.8f, 0.2f)), vec3(1.0f), 3.0f, 0.53f});
   Engine engine(std::move(r));
-  auto resources = registerVolumesSystems(engine);
+  auto resources = registerCloudsSystems(engine);
   auto lightingBuilds = [&]() {
     Profiler profiler;
     profiler.beginFrame(0, 0.0);

@@ -7,7 +7,7 @@
 #include "nimbus/content/knobs.h"
 #include "nimbus/perf/accuracy.h"
 #include "nimbus/terrain/terrain.h"
-#include "nimbus/volumes/cloud.h"
+#include "nimbus/clouds/cloud.h"
 #include "nimbus/volumes/volume_actor.h"
 
 namespace nimbus {

@@ -17,8 +17,8 @@
 #include "nimbus/engine/primitives.h"
 #include "nimbus/terrain/fog_medium.h"
 #include "nimbus/terrain/terrain.h"
-#include "nimbus/volumes/cloud.h"
-#include "nimbus/volumes/cloud_medium.h"
+#include "nimbus/clouds/cloud.h"
+#include "nimbus/clouds/cloud_medium.h"
 #include "test_support.h"
 
 namespace nimbus {

@@ -13,6 +13,7 @@
 #include "nimbus/engine/components.h"
 #include "nimbus/terrain/fog_medium.h"
 #include "nimbus/terrain/module.h"
+#include "nimbus/clouds/module.h"
 #include "nimbus/volumes/module.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "test_support.h"
@@ -76,6 +77,7 @@ struct Harness {
     }
     engine = std::make_unique<Engine>(std::move(r));
     resources = registerTerrainSystems(*engine);
+    registerCloudsSystems(*engine);
     registerVolumesSystems(*engine);
   }
   Frame render() {

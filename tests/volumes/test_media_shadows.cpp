@@ -15,8 +15,8 @@
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/primitives.h"
-#include "nimbus/volumes/cloud.h"
-#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/clouds/cloud.h"
+#include "nimbus/media/transfer_function.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "test_support.h"
 

@@ -6,7 +6,7 @@
 
 #include <immintrin.h>
 
-#include "nimbus/volumes/preintegration.h"
+#include "nimbus/media/preintegration.h"
 #include "nimbus/volumes/volume_grid.h"
 
 namespace nimbus::simd {

@@ -36,7 +36,7 @@ class BuildTimer {
 
 ModuleReport VolumeResources::report() const {
   return ModuleReport{"volumes", bytesHeld(), std::to_string(entryCount()) + " cached item" + (entryCount() == 1 ? "" : "s") +
-                                                 " (tables, gradients, bricks, masks, cloud states)"};
+                                                 " (tables, gradients, bricks, masks, previews)"};
 }
 
 VolumeResources::Key VolumeResources::gridKey(Key::Kind kind, const std::shared_ptr<const VolumeGrid>& grid) {
@@ -61,41 +61,6 @@ std::shared_ptr<const PreintegrationTable2D> VolumeResources::table(const Transf
   timer.done(std::string("pre-integration table ") + std::to_string(p.resolution) + "x" +
              std::to_string(p.resolution) + (p.method == PreintegrationMethod::Exact ? " exact" : " fast") +
              " for transfer function '" + tf.name() + "'");
-  return t;
-}
-
-VolumeResources::CloudState& VolumeResources::cloudState(Entity entity, const std::shared_ptr<const CloudField>& field) {
-  Key k;
-  k.kind = Key::Kind::CloudState;
-  k.other = (uint64_t(entity.generation) << 32) | entity.index;
-  if (auto state = cache_.find<CloudState>(k, field)) return *state;
-  // The lit copy (density and light) and the C-LOD's arrays, about 2 floats a point each.
-  return *cache_.store(k, std::make_shared<CloudState>(), field, field->pointCount() * 4 * sizeof(float));
-}
-
-const VolumeResources::CloudState* VolumeResources::preparedCloud(Entity entity,
-                                                                  const std::shared_ptr<const CloudField>& field) const {
-  Key k;
-  k.kind = Key::Kind::CloudState;
-  k.other = (uint64_t(entity.generation) << 32) | entity.index;
-  const std::shared_ptr<const CloudState> state = cache_.peek<CloudState>(k, field);
-  return state && state->lod ? state.get() : nullptr;
-}
-
-std::shared_ptr<const PreintegrationTable3D> VolumeResources::table3D(const TransferFunction& tf,
-                                                                      const PreintegrationParams& p, int lengths,
-                                                                      double maxLength, Profiler& profiler) {
-  Key k;
-  k.kind = Key::Kind::Table3D;
-  k.content = tf.hash();
-  k.params = {double(p.resolution), p.valueMin, p.valueMax, double(int(p.method)), double(p.exactSubdivisions),
-              double(lengths), maxLength};
-  if (auto t = cache_.find<const PreintegrationTable3D>(k)) return t;
-  BuildTimer timer(profiler);
-  auto t = std::make_shared<const PreintegrationTable3D>(PreintegrationTable3D::build(tf, p, lengths, maxLength));
-  cache_.store(k, t, nullptr, size_t(p.resolution) * size_t(p.resolution) * size_t(lengths) * sizeof(PreintegratedSample));
-  timer.done("pre-integration table " + std::to_string(p.resolution) + "x" + std::to_string(p.resolution) + "x" +
-             std::to_string(lengths) + " for '" + tf.name() + "'");
   return t;
 }
 

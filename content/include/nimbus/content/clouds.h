@@ -9,9 +9,9 @@
 #include <filesystem>
 #include <memory>
 
+#include "nimbus/clouds/cloud_field.h"
+#include "nimbus/clouds/module.h"
 #include "nimbus/engine/result.h"
-#include "nimbus/volumes/cloud_field.h"
-#include "nimbus/volumes/module.h"
 
 namespace nimbus {
 

@@ -14,7 +14,7 @@
 
 #include "nimbus/engine/ecs.h"
 #include "nimbus/engine/math.h"
-#include "nimbus/volumes/cloud.h"
+#include "nimbus/clouds/cloud.h"
 
 namespace nimbus {
 

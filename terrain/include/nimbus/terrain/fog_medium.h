@@ -19,8 +19,8 @@
 
 #include "nimbus/engine/medium.h"
 #include "nimbus/terrain/terrain.h"
-#include "nimbus/volumes/preintegration.h"
-#include "nimbus/volumes/tetrahedra.h"
+#include "nimbus/media/preintegration.h"
+#include "nimbus/media/tetrahedra.h"
 
 namespace nimbus {
 

@@ -6,7 +6,7 @@
 #include <memory>
 #include <vector>
 
-#include "nimbus/volumes/preintegration.h"
+#include "nimbus/media/preintegration.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/volume_grid.h"
 

@@ -1,6 +1,7 @@
-// Plug-in point of the volumes subsystem: the volumeActor scene component,
-// and the extractor that turns actors into VolumeMedium proxies (building
-// derived data on first use through one shared VolumeResources).
+// Plug-in point of the volumes subsystem (volume actors): the volumeActor
+// scene component, the view preparer that builds each actor's derived data
+// on first use through one shared VolumeResources, and the extractor that
+// turns actors into VolumeMedium (or preview) media.
 #pragma once
 
 #include <filesystem>
@@ -10,7 +11,6 @@
 
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/scene_file.h"
-#include "nimbus/volumes/cloud_field.h"
 #include "nimbus/volumes/volume_grid.h"
 #include "nimbus/volumes/volume_resources.h"
 
@@ -22,25 +22,11 @@ namespace nimbus {
 using VolumeSource =
     std::function<Result<std::shared_ptr<VolumeGrid>>(const std::string& spec, const std::filesystem::path& baseDir)>;
 
-// A procedural cloud field (content's generator is passed in).
-struct ProceduralCloudParams {
-  glm::ivec3 dims{257, 33, 257};  // points per axis (y up), 2^L k + 1 each
-  float cellSize = 20.0f;          // metres
-  uint32_t seed = 1;
-  float coverage = 0.45f;          // fraction of the sky with cloud, 0..1
-};
-struct VdbImportParams {
-  float cellSize = 0.0f;   // metres per lattice cell; 0: the VDB's voxel size
-  int maxCells = 256;      // the lattice's longest axis, in cells (the import resamples)
-  std::string gridName;    // empty: the first float grid
-};
 struct VolumesContent {
   VolumeSource volume;
-  std::function<Result<std::shared_ptr<CloudField>>(const ProceduralCloudParams&)> proceduralCloud;
-  std::function<Result<std::shared_ptr<CloudField>>(const std::filesystem::path&, const VdbImportParams&)> vdbCloud;
 };
 
-// volumeActor and cloud.
+// The volumeActor component.
 void registerVolumesComponents(SceneSchema& schema, VolumesContent content);
 
 // Front-end choices that apply to every actor of the engine.
@@ -48,10 +34,9 @@ struct VolumeRenderOptions {
   bool reference = false;  // render every actor with the brute-force reference integrator
 };
 
-// The volumes subsystem as one module: its components (with the content's
-// sources), the cloud-lighting system, the view preparers (cloud C-LOD,
-// meshes and tables; the actors' derived data) and the extractors (clouds,
-// volume actors), around the shared derived-data cache it reports.
+// The volumes subsystem as one module: its component (with the content's
+// volume source), the view preparer (the actors' derived data) and the
+// extractor, around the shared derived-data cache it reports.
 class VolumesModule final : public EngineModule {
  public:
   explicit VolumesModule(VolumesContent content = {})

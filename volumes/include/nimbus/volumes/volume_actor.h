@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "nimbus/engine/math.h"
-#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/media/transfer_function.h"
 #include "nimbus/volumes/volume_grid.h"
 
 namespace nimbus {

@@ -35,7 +35,7 @@
 #include "nimbus/engine/medium.h"
 #include "nimbus/volumes/bricks.h"
 #include "nimbus/volumes/gradients.h"
-#include "nimbus/volumes/preintegration.h"
+#include "nimbus/media/preintegration.h"
 #include "nimbus/volumes/volume_actor.h"
 
 namespace nimbus {

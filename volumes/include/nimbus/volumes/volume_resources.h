@@ -19,10 +19,8 @@
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/profiler.h"
 #include "nimbus/volumes/bricks.h"
-#include "nimbus/volumes/cloud_lod.h"
-#include "nimbus/volumes/cloud_medium.h"
 #include "nimbus/volumes/gradients.h"
-#include "nimbus/volumes/preintegration.h"
+#include "nimbus/media/preintegration.h"
 #include "nimbus/volumes/shear_warp.h"
 #include "nimbus/volumes/visible_iso.h"
 
@@ -48,34 +46,7 @@ class VolumeResources final : public EngineModule {
   std::shared_ptr<const VisibleIsoSurface> visibleIso(const std::shared_ptr<const VolumeGrid>& grid, float threshold,
                                                       GradientEstimator gradient, Profiler& profiler);
 
-  // The C-LOD state of one cloud entity (mutable: the update systems refine
-  // it every frame and relight it when the sun moves). The lighting goes
-  // into the entity's own copy of its field, never into the shared asset, so
-  // entities sharing a field (and the frame snapshots pointing at it) are
-  // independent.
-  struct CloudState {
-    std::shared_ptr<CloudField> lit;  // the field's density with this entity's light
-    uint64_t sourceVersion = ~uint64_t(0);  // of the asset the copy was made from
-    std::unique_ptr<CloudLod> lod;
-    // The view phase's: the frame's mesh and table (what the extractor reads).
-    std::shared_ptr<const CloudMesh> mesh;
-    std::shared_ptr<const PreintegrationTable3D> table;
-    // Two, used by alternate frames: a frame still rendering keeps its own
-    // while the next one is prepared and extracted.
-    std::shared_ptr<CloudProjectionStorage> projection[2] = {std::make_shared<CloudProjectionStorage>(),
-                                                             std::make_shared<CloudProjectionStorage>()};
-    vec3 litTowardsSun{0.0f};
-    uint64_t litVersion = ~uint64_t(0);
-    int litModel = -1;
-    float litParams[3] = {0, 0, 0};
-  };
-  CloudState& cloudState(Entity entity, const std::shared_ptr<const CloudField>& field);
-  // The state the view phase prepared, or nullptr; changes nothing.
-  const CloudState* preparedCloud(Entity entity, const std::shared_ptr<const CloudField>& field) const;
-  std::shared_ptr<const PreintegrationTable3D> table3D(const TransferFunction& tf, const PreintegrationParams& params,
-                                                       int lengths, double maxLength, Profiler& profiler);
-
-  // Call once per frame before the extractors use it: drops what the
+  // Call once per frame before the view phase uses it: drops what the
   // previous frame did not use.
   void beginFrame() { cache_.beginFrame(); }
   size_t entryCount() const { return cache_.entryCount(); }
@@ -84,12 +55,12 @@ class VolumeResources final : public EngineModule {
  private:
   // What an entry is derived from, compared exactly.
   struct Key {
-    enum class Kind : uint8_t { Table2D, Table3D, Gradients, Bricks, EmptyBricks, ShearWarp, VisibleIso, CloudState };
+    enum class Kind : uint8_t { Table2D, Gradients, Bricks, EmptyBricks, ShearWarp, VisibleIso };
     Kind kind = Kind::Table2D;
     const void* object = nullptr;  // the grid (identity; its owner pointer guards reuse of the address)
     uint64_t version = 0;          // the grid's version
     uint64_t content = 0;          // transfer-function content hash
-    uint64_t other = 0;            // the table an empty-brick mask was made with; the cloud entity
+    uint64_t other = 0;            // the table an empty-brick mask was made with
     std::array<double, 7> params{};  // settings
     auto operator<=>(const Key&) const = default;
   };

@@ -4,7 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/media/transfer_function.h"
 #include "test_support.h"
 
 namespace nimbus {

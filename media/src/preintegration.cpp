@@ -1,4 +1,4 @@
-#include "nimbus/volumes/preintegration.h"
+#include "nimbus/media/preintegration.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -8,9 +8,9 @@
 #include <functional>
 #include <random>
 
-#include "nimbus/volumes/cloud.h"
-#include "nimbus/volumes/cloud_lod.h"
-#include "nimbus/volumes/tetrahedra.h"
+#include "nimbus/clouds/cloud.h"
+#include "nimbus/clouds/cloud_lod.h"
+#include "nimbus/media/tetrahedra.h"
 
 namespace nimbus {
 namespace {

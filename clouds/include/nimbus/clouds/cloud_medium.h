@@ -14,9 +14,9 @@
 
 #include "nimbus/engine/frame.h"
 #include "nimbus/engine/medium.h"
-#include "nimbus/volumes/cloud.h"
-#include "nimbus/volumes/preintegration.h"
-#include "nimbus/volumes/tetrahedra.h"
+#include "nimbus/clouds/cloud.h"
+#include "nimbus/media/preintegration.h"
+#include "nimbus/media/tetrahedra.h"
 
 namespace nimbus {
 

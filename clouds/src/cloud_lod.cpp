@@ -1,4 +1,4 @@
-#include "nimbus/volumes/cloud_lod.h"
+#include "nimbus/clouds/cloud_lod.h"
 
 #include <functional>
 
@@ -6,7 +6,7 @@
 #include <tbb/parallel_for.h>
 
 #include "nimbus/engine/check.h"
-#include "nimbus/volumes/tetrahedra.h"
+#include "nimbus/media/tetrahedra.h"
 
 namespace nimbus {
 

@@ -16,8 +16,8 @@
 #include <memory>
 
 #include "nimbus/engine/math.h"
-#include "nimbus/volumes/cloud_field.h"
-#include "nimbus/volumes/cloud_lod.h"
+#include "nimbus/clouds/cloud_field.h"
+#include "nimbus/clouds/cloud_lod.h"
 
 namespace nimbus {
 

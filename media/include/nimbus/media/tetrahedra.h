@@ -12,7 +12,7 @@
 #include "nimbus/engine/math.h"
 #include "nimbus/engine/medium.h"
 #include "nimbus/engine/view.h"
-#include "nimbus/volumes/preintegration.h"
+#include "nimbus/media/preintegration.h"
 
 namespace nimbus {
 

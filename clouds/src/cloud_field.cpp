@@ -1,4 +1,4 @@
-#include "nimbus/volumes/cloud_field.h"
+#include "nimbus/clouds/cloud_field.h"
 
 #include <numeric>
 

@@ -5,7 +5,7 @@
 #include <random>
 
 #include "nimbus/engine/medium.h"
-#include "nimbus/volumes/preintegration.h"
+#include "nimbus/media/preintegration.h"
 
 namespace nimbus {
 namespace {

@@ -29,7 +29,7 @@
 #include <memory>
 #include <vector>
 
-#include "nimbus/volumes/cloud_field.h"
+#include "nimbus/clouds/cloud_field.h"
 
 namespace nimbus {
 

@@ -31,7 +31,7 @@
 #include <vector>
 
 #include "nimbus/engine/math.h"
-#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/media/transfer_function.h"
 
 namespace nimbus {
 

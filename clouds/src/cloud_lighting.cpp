@@ -1,4 +1,4 @@
-#include "nimbus/volumes/cloud.h"
+#include "nimbus/clouds/cloud.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

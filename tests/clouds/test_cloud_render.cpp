@@ -10,10 +10,10 @@
 
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
-#include "nimbus/volumes/cloud.h"
-#include "nimbus/volumes/module.h"
+#include "nimbus/clouds/cloud.h"
+#include "nimbus/clouds/module.h"
 #include "test_support.h"
-#include "volume_test_scene.h"
+#include "../volumes/volume_test_scene.h"
 
 namespace nimbus {
 namespace {
@@ -39,7 +39,7 @@ Rendered render(CloudTestCase c, const Options& o) {
   cloud.zeroOpacityTest = o.zeroOpacityTest;
   if (!o.withCloud) s.registry.remove<Cloud>(s.cloud);
   Engine engine(std::move(s.registry));
-  registerVolumesSystems(engine);
+  registerCloudsSystems(engine);
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
   const FrameTime time{0, 0.0, 0.0};
@@ -214,7 +214,7 @@ TEST(CloudEntities, TwoEntitiesSharingAFieldRenderAsTwoClouds) {
       return light;
     }();
     Engine engine(std::move(r));
-    registerVolumesSystems(engine);
+    registerCloudsSystems(engine);
     Profiler profiler;
     profiler.beginFrame(0, 0.0);
     engine.update(FrameTime{}, profiler);

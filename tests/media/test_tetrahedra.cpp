@@ -8,8 +8,8 @@
 #include <set>
 
 #include "nimbus/engine/camera_path.h"
-#include "nimbus/volumes/tetrahedra.h"
-#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/media/tetrahedra.h"
+#include "nimbus/media/transfer_function.h"
 
 namespace nimbus {
 namespace {

@@ -1,4 +1,4 @@
-#include "nimbus/volumes/transfer_function.h"
+#include "nimbus/media/transfer_function.h"
 
 #include <algorithm>
 

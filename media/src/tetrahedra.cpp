@@ -1,4 +1,4 @@
-#include "nimbus/volumes/tetrahedra.h"
+#include "nimbus/media/tetrahedra.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -1,4 +1,4 @@
-#include "nimbus/volumes/cloud_medium.h"
+#include "nimbus/clouds/cloud_medium.h"
 
 #include <algorithm>
 #include <chrono>
