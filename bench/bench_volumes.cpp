@@ -1,9 +1,11 @@
 // Volume actors on the real MRI volume of Debian's mricron-data (ch2.nii.gz,
 // 181x217x181) at 512x512: ms per frame (median over an orbit of 8 views)
 // per render mode, 1 and 2 threads, samples per second, and the speed-up
-// from the accelerations. Run:
+// from the accelerations; the derived data's update after an edit. Run:
 //   build/bin/nimbus_bench --benchmark_filter=Volume --benchmark_repetitions=3
 #include <benchmark/benchmark.h>
+
+#include <chrono>
 
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/volume_loaders.h"
@@ -116,6 +118,60 @@ BENCHMARK(BM_VolumeColin)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);
+
+// Derived data after an edit of the head (the live-edit case): the
+// gradients (central, regression 3^3, 5^3), min/max bricks and empty-brick
+// flags updated for a cube of `edge` voxels written (changed(box)), or
+// rebuilt (edge 0: changed() without a box). ms per edit; the update also
+// copies the older version's data (a frame in flight may read it).
+void BM_VolumeEditDerivedData(benchmark::State& state) {
+  if (!colin()) {
+    state.SkipWithError("mricron-data is not installed");
+    return;
+  }
+  const auto estimator = GradientEstimator(state.range(0));
+  const int edge = int(state.range(1));
+  auto grid = std::make_shared<VolumeGrid>(*colin());
+  const TransferFunction tf = transferFunctionPreset("mri-head")->rescaled(0, 1, grid->minValue(), grid->maxValue());
+  PreintegrationParams p;
+  p.valueMin = grid->minValue();
+  p.valueMax = grid->maxValue();
+  VolumeResources resources;
+  Profiler profiler;
+  profiler.beginFrame(0, 0.0);
+  const auto table = resources.table(tf, p, 0.5, profiler);
+  auto derive = [&] {
+    resources.gradients(grid, estimator, profiler);
+    resources.emptyBricks(grid, tf, table, profiler);
+  };
+  derive();
+  const glm::ivec3 centre = grid->dims() / 2;
+  float value = 0.0f;
+  for (auto _ : state) {
+    const GridBox box{centre - edge / 2, centre - edge / 2 + glm::max(edge, 1) - 1};
+    value = value == 0.0f ? grid->maxValue() : 0.0f;
+    for (int z = box.lo.z; z <= box.hi.z; ++z)
+      for (int y = box.lo.y; y <= box.hi.y; ++y)
+        for (int x = box.lo.x; x <= box.hi.x; ++x) grid->at(x, y, z) = value;
+    if (edge > 0)
+      grid->changed(box);
+    else
+      grid->changed();
+    const auto start = std::chrono::steady_clock::now();
+    derive();
+    state.SetIterationTime(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    resources.beginFrame();
+    profiler.endFrame();
+    profiler.clear();
+    profiler.beginFrame(0, 0.0);
+  }
+}
+BENCHMARK(BM_VolumeEditDerivedData)
+    ->ArgNames({"estimator", "edge"})
+    ->ArgsProduct({{0, 1, 2}, {0, 4, 16, 64}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseManualTime()
+    ->Iterations(5);
 
 }  // namespace
 }  // namespace nimbus

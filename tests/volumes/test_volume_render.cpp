@@ -364,5 +364,158 @@ TEST(VolumeResourcesCache, AnEditedGridRebuildsExactlyItsDerivedData) {
   EXPECT_GT(test::maxAbs(edited.second, first.second), 0.01) << "the edit shows";
 }
 
+
+// The changes a grid remembers: boxes merge, a whole-grid change or one
+// older than the history is unknown (nullopt), the current version has none.
+TEST(VolumeGridChanges, ChangedSinceMergesBoxesAndKnowsItsLimits) {
+  std::shared_ptr<VolumeGrid> grid = makeSpherePhantom(16);
+  const uint64_t v0 = grid->version();
+  EXPECT_TRUE(grid->changedSince(v0)->empty());
+  grid->changed(GridBox{glm::ivec3(1, 2, 3), glm::ivec3(2, 2, 3)});
+  grid->changed(GridBox{glm::ivec3(5, 0, 3), glm::ivec3(6, 1, 20)});  // clipped to the grid
+  const std::optional<GridBox> both = grid->changedSince(v0);
+  ASSERT_TRUE(both);
+  EXPECT_EQ(both->lo, glm::ivec3(1, 0, 3));
+  EXPECT_EQ(both->hi, glm::ivec3(6, 2, 15));
+  EXPECT_EQ(grid->changedSince(v0 + 1)->lo, glm::ivec3(5, 0, 3));
+  EXPECT_FALSE(grid->changedSince(grid->version() + 1)) << "not a version of this grid";
+  const uint64_t beforeWhole = grid->version();
+  grid->changed();
+  EXPECT_FALSE(grid->changedSince(beforeWhole));
+  const uint64_t afterWhole = grid->version();
+  for (size_t i = 0; i < VolumeGrid::kChangeHistory; ++i) grid->changed(GridBox{glm::ivec3(0), glm::ivec3(0)});
+  EXPECT_TRUE(grid->changedSince(afterWhole)) << "exactly the history's length back";
+  grid->changed(GridBox{glm::ivec3(0), glm::ivec3(0)});
+  EXPECT_FALSE(grid->changedSince(afterWhole)) << "older than the history";
+}
+
+// An edit that says which voxels it wrote updates the older version's
+// gradients, bricks and empty-brick flags there, copied elsewhere, and the
+// frame equals, bit for bit, the frame of a fresh engine given the edited
+// grid. Positive control: the counters show the update computed the edit's
+// neighbourhood only (a 4^3 edit with the 5^3 regression: 8 x 8 x 7
+// gradients at the grid's face, 4 bricks), where a whole-grid change computes every voxel and brick.
+TEST(VolumeResourcesCache, AnEditOfFewVoxelsUpdatesOnlyTheDerivedDataItTouches) {
+  std::shared_ptr<VolumeGrid> grid = makeSheppLogan(48);
+  VolumeActor a = actorFor(grid);
+  a.shading = true;
+  a.gradient = GradientEstimator::Regression5;
+  a.emptySpaceSkipping = true;
+  auto engine = test::volumeScene(a);
+  Renderer renderer;
+  auto frame = [&](Engine& e, uint64_t i) {
+    Profiler profiler;
+    profiler.beginFrame(i, 0.0);
+    const FrameTime t{i, 0.0, 0.0};
+    e.update(t, profiler);
+    e.prepareView(t, 48, 48, profiler);
+    FrameDescription f = e.extract(t, 48, 48, profiler);
+    FrameImage image;
+    EXPECT_TRUE(renderer.render(f, image, profiler).ok());
+    profiler.endFrame();
+    return std::make_pair(*profiler.lastFrame(), image);
+  };
+  auto counter = [](const FrameProfile& f, const std::string& name) {
+    for (const ProfileCounter& c : f.counters)
+      if (c.name == name) return c.value;
+    return 0.0;
+  };
+  const auto first = frame(*engine, 0);
+  const double allBricks = counter(first.first, "volumes/bricks");
+  EXPECT_EQ(counter(first.first, "volumes/gradientVoxels"), double(grid->voxelCount()));
+  EXPECT_EQ(allBricks, double(6 * 6 * 6));
+  EXPECT_EQ(counter(first.first, "volumes/emptyBrickFlags"), allBricks);
+  // A small bright block on the camera's side of the phantom.
+  const GridBox block{glm::ivec3(22, 22, 43), glm::ivec3(25, 25, 46)};
+  for (int z = block.lo.z; z <= block.hi.z; ++z)
+    for (int y = block.lo.y; y <= block.hi.y; ++y)
+      for (int x = block.lo.x; x <= block.hi.x; ++x) grid->at(x, y, z) = grid->maxValue();
+  grid->changed(block);
+  const auto edited = frame(*engine, 1);
+  // The stencil's reach, 2 voxels, clipped at the face z = 47.
+  EXPECT_EQ(counter(edited.first, "volumes/gradientVoxels"), 8.0 * 8.0 * 7.0);
+  // Bricks of 8 cells holding voxels 22-25 (bricks 2, 3 on x and y), 43-46 (5 on z).
+  EXPECT_EQ(counter(edited.first, "volumes/bricks"), 4.0);
+  EXPECT_EQ(counter(edited.first, "volumes/emptyBrickFlags"), 4.0);
+  int updates = 0;
+  for (const std::string& b : edited.first.builds) updates += b.find(" updated ") != std::string::npos;
+  EXPECT_EQ(updates, 3) << "gradients, bricks and flags updated, not rebuilt";
+  EXPECT_GT(test::maxAbs(edited.second, first.second), 0.01) << "the edit shows";
+  // The same edited grid, new to a fresh engine: everything built from scratch.
+  auto fresh = test::volumeScene([&] {
+    VolumeActor b = a;
+    b.grid = std::make_shared<VolumeGrid>(*grid);
+    return b;
+  }());
+  const auto reference = frame(*fresh, 0);
+  EXPECT_EQ(counter(reference.first, "volumes/gradientVoxels"), double(grid->voxelCount()));
+  EXPECT_EQ(test::maxAbs(edited.second, reference.second), 0.0) << "updated == rebuilt, bit for bit";
+  // A whole-grid change rebuilds.
+  grid->changed();
+  const auto whole = frame(*engine, 2);
+  EXPECT_EQ(counter(whole.first, "volumes/gradientVoxels"), double(grid->voxelCount()));
+  EXPECT_EQ(counter(whole.first, "volumes/bricks"), allBricks);
+}
+
+// The update itself, against the full computation on the edited grid, and
+// the older version's data left as it was while anything else holds it (a
+// frame in flight may read it), updated in place once nothing does:
+// two edits merged by the cache (one at the grid's corner, where stencils
+// clamp), then one voxel alone on brick borders (where a stencil too small,
+// or a brick missed, shows).
+TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
+  for (const GradientEstimator e :
+       {GradientEstimator::CentralDifferences, GradientEstimator::Regression3, GradientEstimator::Regression5}) {
+    std::shared_ptr<VolumeGrid> grid = makeSheppLogan(40);
+    VolumeResources resources;
+    Profiler profiler;
+    profiler.beginFrame(0, 0.0);
+    std::shared_ptr<const GradientVolume> before = resources.gradients(grid, e, profiler);
+    std::shared_ptr<const BrickGrid> bricksBefore = resources.bricks(grid, profiler);
+    for (int step = 0; step < 2; ++step) {
+      const std::vector<vec3> original = before->gradient;
+      if (step == 0) {
+        for (int z = 0; z < 3; ++z)
+          for (int y = 0; y < 2; ++y)
+            for (int x = 0; x < 5; ++x) grid->at(x, y, z) += 0.3f;
+        grid->changed(GridBox{glm::ivec3(0), glm::ivec3(4, 1, 2)});
+        grid->at(31, 17, 9) = grid->maxValue();
+        grid->changed(GridBox{glm::ivec3(31, 17, 9), glm::ivec3(31, 17, 9)});
+      } else {
+        // On brick borders (multiples of 8): two bricks per axis hold it.
+        grid->at(24, 16, 8) = grid->maxValue() + 1.0f;
+        grid->changed(GridBox{glm::ivec3(24, 16, 8), glm::ivec3(24, 16, 8)});
+      }
+      const std::shared_ptr<const GradientVolume> after = resources.gradients(grid, e, profiler);
+      const std::shared_ptr<const BrickGrid> bricksAfter = resources.bricks(grid, profiler);
+      const std::shared_ptr<GradientVolume> rebuilt = computeGradients(*grid, e);
+      const std::shared_ptr<BrickGrid> bricksRebuilt = buildBricks(*grid);
+      ASSERT_NE(after, before);
+      EXPECT_TRUE(after->gradient == rebuilt->gradient) << int(e) << " step " << step;
+      EXPECT_TRUE(after->filtered == rebuilt->filtered) << int(e) << " step " << step;
+      EXPECT_EQ(after->maxMagnitude, rebuilt->maxMagnitude);
+      EXPECT_TRUE(bricksAfter->minValue == bricksRebuilt->minValue);
+      EXPECT_TRUE(bricksAfter->maxValue == bricksRebuilt->maxValue);
+      EXPECT_TRUE(before->gradient == original) << "the older version is not written";
+      EXPECT_FALSE(after->gradient == original) << "the edit changed gradients";
+      EXPECT_FALSE(bricksAfter->maxValue == bricksBefore->maxValue);
+      before = after;
+      bricksBefore = bricksAfter;
+    }
+    // Nothing but the cache holds the gradients now: updated in place, no copy.
+    const GradientVolume* held = before.get();
+    before.reset();
+    grid->at(3, 30, 11) = grid->minValue();
+    grid->changed(GridBox{glm::ivec3(3, 30, 11), glm::ivec3(3, 30, 11)});
+    const std::shared_ptr<const GradientVolume> inPlace = resources.gradients(grid, e, profiler);
+    EXPECT_EQ(inPlace.get(), held);
+    EXPECT_TRUE(inPlace->gradient == computeGradients(*grid, e)->gradient);
+    profiler.endFrame();
+    int updates = 0;
+    for (const std::string& b : profiler.lastFrame()->builds) updates += b.find(" updated ") != std::string::npos;
+    EXPECT_EQ(updates, 5) << "three updates of gradients, two of bricks, no rebuild";
+  }
+}
+
 }  // namespace
 }  // namespace nimbus

@@ -3,6 +3,8 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
+
 namespace nimbus {
 
 std::vector<RegressionTap> regressionTaps(int radius) {
@@ -17,42 +19,43 @@ std::vector<RegressionTap> regressionTaps(int radius) {
   return taps;
 }
 
-std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, GradientEstimator estimator) {
-  auto out = std::make_shared<GradientVolume>();
-  out->estimator = estimator;
-  const glm::ivec3 n = grid.dims();
-  out->dims = n;
-  out->gradient.assign(grid.voxelCount(), vec3(0.0f));
-  if (estimator == GradientEstimator::CentralDifferences) {
-    tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& r) {
-      for (int z = r.begin(); z != r.end(); ++z)
-        for (int y = 0; y < n.y; ++y)
-          for (int x = 0; x < n.x; ++x) {
-            const int xm = std::max(x - 1, 0), xp = std::min(x + 1, n.x - 1);
-            const int ym = std::max(y - 1, 0), yp = std::min(y + 1, n.y - 1);
-            const int zm = std::max(z - 1, 0), zp = std::min(z + 1, n.z - 1);
-            out->gradient[out->index(x, y, z)] = vec3((grid.at(xp, y, z) - grid.at(xm, y, z)) / float(xp - xm),
-                                                      (grid.at(x, yp, z) - grid.at(x, ym, z)) / float(yp - ym),
-                                                      (grid.at(x, y, zp) - grid.at(x, y, zm)) / float(zp - zm));
-          }
-    });
-    float m = 0.0f;
-    for (const vec3& g : out->gradient) m = std::max(m, glm::length(g));
-    out->maxMagnitude = m;
-    return out;
-  }
-  auto r = computeRegression(grid, regressionTaps(estimator == GradientEstimator::Regression3 ? 1 : 2));
-  r->estimator = estimator;
-  return r;
+namespace {
+
+// The largest magnitude of the slices z0 .. z1 into sliceMax, then of all
+// slices into maxMagnitude (a maximum: the same whatever slices were redone).
+void updateMaxMagnitude(GradientVolume& g, int z0, int z1) {
+  g.sliceMax.resize(size_t(g.dims.z), 0.0f);
+  const size_t slice = size_t(g.dims.x) * size_t(g.dims.y);
+  tbb::parallel_for(tbb::blocked_range<int>(z0, z1 + 1), [&](const tbb::blocked_range<int>& r) {
+    for (int z = r.begin(); z != r.end(); ++z) {
+      float m = 0.0f;
+      for (size_t i = size_t(z) * slice; i < size_t(z + 1) * slice; ++i) m = std::max(m, glm::length(g.gradient[i]));
+      g.sliceMax[size_t(z)] = m;
+    }
+  });
+  g.maxMagnitude = *std::max_element(g.sliceMax.begin(), g.sliceMax.end());
 }
 
-std::shared_ptr<GradientVolume> computeRegression(const VolumeGrid& grid, const std::vector<RegressionTap>& taps) {
-  auto out = std::make_shared<GradientVolume>();
-  out->estimator = GradientEstimator::Regression3;
+// Central differences at the voxels of `box`, one-sided at the border.
+void centralDifferences(const VolumeGrid& grid, const GridBox& box, GradientVolume& out) {
   const glm::ivec3 n = grid.dims();
-  out->dims = n;
-  out->gradient.assign(grid.voxelCount(), vec3(0.0f));
-  out->filtered.assign(grid.voxelCount(), 0.0f);
+  tbb::parallel_for(tbb::blocked_range<int>(box.lo.z, box.hi.z + 1), [&](const tbb::blocked_range<int>& r) {
+    for (int z = r.begin(); z != r.end(); ++z)
+      for (int y = box.lo.y; y <= box.hi.y; ++y)
+        for (int x = box.lo.x; x <= box.hi.x; ++x) {
+          const int xm = std::max(x - 1, 0), xp = std::min(x + 1, n.x - 1);
+          const int ym = std::max(y - 1, 0), yp = std::min(y + 1, n.y - 1);
+          const int zm = std::max(z - 1, 0), zp = std::min(z + 1, n.z - 1);
+          out.gradient[out.index(x, y, z)] = vec3((grid.at(xp, y, z) - grid.at(xm, y, z)) / float(xp - xm),
+                                                  (grid.at(x, yp, z) - grid.at(x, ym, z)) / float(yp - ym),
+                                                  (grid.at(x, y, zp) - grid.at(x, y, zm)) / float(zp - zm));
+        }
+  });
+}
+
+// The regression fit at the voxels of `box`.
+void regression(const VolumeGrid& grid, const std::vector<RegressionTap>& taps, const GridBox& box, GradientVolume& out) {
+  const glm::ivec3 n = grid.dims();
   auto clampAt = [&](int x, int y, int z) {
     return grid.at(std::clamp(x, 0, n.x - 1), std::clamp(y, 0, n.y - 1), std::clamp(z, 0, n.z - 1));
   };
@@ -66,10 +69,10 @@ std::shared_ptr<GradientVolume> computeRegression(const VolumeGrid& grid, const 
   }
   const vec3 wA(float(1.0 / sumWx2), float(1.0 / sumWy2), float(1.0 / sumWz2));
   const float wD = float(1.0 / sumW);
-  tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& r) {
+  tbb::parallel_for(tbb::blocked_range<int>(box.lo.z, box.hi.z + 1), [&](const tbb::blocked_range<int>& r) {
     for (int z = r.begin(); z != r.end(); ++z)
-      for (int y = 0; y < n.y; ++y)
-        for (int x = 0; x < n.x; ++x) {
+      for (int y = box.lo.y; y <= box.hi.y; ++y)
+        for (int x = box.lo.x; x <= box.hi.x; ++x) {
           vec3 g(0.0f);
           float d = 0.0f;
           for (const RegressionTap& t : taps) {
@@ -77,14 +80,53 @@ std::shared_ptr<GradientVolume> computeRegression(const VolumeGrid& grid, const 
             g += (t.weight * f) * vec3(t.offset);
             d += t.weight * f;
           }
-          out->gradient[out->index(x, y, z)] = g * wA;
-          out->filtered[out->index(x, y, z)] = d * wD;
+          out.gradient[out.index(x, y, z)] = g * wA;
+          out.filtered[out.index(x, y, z)] = d * wD;
         }
   });
-  float m = 0.0f;
-  for (const vec3& g : out->gradient) m = std::max(m, glm::length(g));
-  out->maxMagnitude = m;
+}
+
+int stencilRadius(GradientEstimator e) { return e == GradientEstimator::Regression5 ? 2 : 1; }
+
+GridBox wholeGrid(const glm::ivec3& dims) { return GridBox{glm::ivec3(0), dims - 1}; }
+
+}  // namespace
+
+std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, GradientEstimator estimator) {
+  if (estimator != GradientEstimator::CentralDifferences) {
+    auto r = computeRegression(grid, regressionTaps(stencilRadius(estimator)));
+    r->estimator = estimator;
+    return r;
+  }
+  auto out = std::make_shared<GradientVolume>();
+  out->estimator = estimator;
+  out->dims = grid.dims();
+  out->gradient.assign(grid.voxelCount(), vec3(0.0f));
+  centralDifferences(grid, wholeGrid(grid.dims()), *out);
+  updateMaxMagnitude(*out, 0, out->dims.z - 1);
   return out;
+}
+
+std::shared_ptr<GradientVolume> computeRegression(const VolumeGrid& grid, const std::vector<RegressionTap>& taps) {
+  auto out = std::make_shared<GradientVolume>();
+  out->estimator = GradientEstimator::Regression3;
+  out->dims = grid.dims();
+  out->gradient.assign(grid.voxelCount(), vec3(0.0f));
+  out->filtered.assign(grid.voxelCount(), 0.0f);
+  regression(grid, taps, wholeGrid(grid.dims()), *out);
+  updateMaxMagnitude(*out, 0, out->dims.z - 1);
+  return out;
+}
+
+size_t updateGradients(GradientVolume& gradients, const VolumeGrid& grid, const GridBox& written) {
+  const GridBox box = written.dilated(stencilRadius(gradients.estimator), grid.dims());
+  if (box.empty()) return 0;
+  if (gradients.estimator == GradientEstimator::CentralDifferences)
+    centralDifferences(grid, box, gradients);
+  else
+    regression(grid, regressionTaps(stencilRadius(gradients.estimator)), box, gradients);
+  updateMaxMagnitude(gradients, box.lo.z, box.hi.z);
+  return box.count();
 }
 
 vec3 GradientVolume::sampleGradient(const vec3& p) const {

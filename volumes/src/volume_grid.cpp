@@ -36,6 +36,32 @@ Result<std::shared_ptr<VolumeGrid>> VolumeGrid::create(glm::ivec3 dims, vec3 spa
   return g;
 }
 
+void VolumeGrid::changed() {
+  ++version_;
+  changes_.push_back(Change{version_, std::nullopt});
+  if (changes_.size() > kChangeHistory) changes_.pop_front();
+}
+
+void VolumeGrid::changed(const GridBox& written) {
+  ++version_;
+  changes_.push_back(Change{version_, GridBox{glm::max(written.lo, glm::ivec3(0)), glm::min(written.hi, dims_ - 1)}});
+  if (changes_.size() > kChangeHistory) changes_.pop_front();
+}
+
+std::optional<GridBox> VolumeGrid::changedSince(uint64_t version) const {
+  if (version > version_) return std::nullopt;  // not a version of this grid
+  if (version == version_) return GridBox{};
+  // The changes that made versions version + 1 .. version_ must all be recorded.
+  if (changes_.empty() || changes_.front().version > version + 1) return std::nullopt;
+  GridBox box;
+  for (const Change& c : changes_) {
+    if (c.version <= version) continue;
+    if (!c.written) return std::nullopt;
+    box = box.merged(*c.written);
+  }
+  return box;
+}
+
 size_t VolumeGrid::finalize() {
   float lo = INFINITY, hi = -INFINITY;
   for (float v : values_)

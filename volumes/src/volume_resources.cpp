@@ -20,11 +20,11 @@ const char* estimatorName(GradientEstimator e) {
 class BuildTimer {
  public:
   explicit BuildTimer(Profiler& p) : profiler_(p), start_(std::chrono::steady_clock::now()) {}
-  void done(const std::string& what) {
+  void done(const std::string& what, const std::string& why = "first use") {
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_).count();
-    char buf[48];
-    std::snprintf(buf, sizeof buf, " (%.1f ms): first use", ms);
-    profiler_.built(what + buf);
+    char buf[32];
+    std::snprintf(buf, sizeof buf, " (%.1f ms): ", ms);
+    profiler_.built(what + buf + why);
   }
 
  private:
@@ -32,11 +32,42 @@ class BuildTimer {
   std::chrono::steady_clock::time_point start_;
 };
 
+// "12x12x12" for a box.
+std::string boxSize(const GridBox& b) {
+  const glm::ivec3 n = b.empty() ? glm::ivec3(0) : b.hi - b.lo + 1;
+  return std::to_string(n.x) + "x" + std::to_string(n.y) + "x" + std::to_string(n.z);
+}
+
 }  // namespace
 
 ModuleReport VolumeResources::report() const {
   return ModuleReport{"volumes", bytesHeld(), std::to_string(entryCount()) + " cached item" + (entryCount() == 1 ? "" : "s") +
                                                  " (tables, gradients, bricks, masks, previews)"};
+}
+
+template <class T>
+std::optional<VolumeResources::Older<T>> VolumeResources::olderVersion(const Key& k,
+                                                                      const std::shared_ptr<const VolumeGrid>& grid) const {
+  // Keys order by version after kind and object: the last match is the newest.
+  auto [key, value] = cache_.findLast<T>(
+      [&](const Key& other) {
+        Key same = other;
+        same.version = k.version;
+        return same == k && other.version < k.version;
+      },
+      grid);
+  if (!value) return std::nullopt;
+  const std::optional<GridBox> written = grid->changedSince(key.version);
+  if (!written) return std::nullopt;
+  return Older<T>{key, std::move(value), *written};
+}
+
+template <class T>
+std::shared_ptr<T> VolumeResources::takeForUpdate(Older<T>&& older) {
+  cache_.erase(older.key);
+  // Every value was made non-const (make_shared<T>) before the cache held it as const.
+  if (older.value.use_count() == 1) return std::const_pointer_cast<T>(std::move(older.value));
+  return std::make_shared<T>(*older.value);
 }
 
 VolumeResources::Key VolumeResources::gridKey(Key::Kind kind, const std::shared_ptr<const VolumeGrid>& grid) {
@@ -70,9 +101,21 @@ std::shared_ptr<const GradientVolume> VolumeResources::gradients(const std::shar
   k.params[0] = double(int(e));
   if (auto g = cache_.find<const GradientVolume>(k, grid)) return g;
   BuildTimer timer(profiler);
+  const std::string what = std::string("gradients (") + estimatorName(e) + ") of " + grid->source();
+  if (auto older = olderVersion<GradientVolume>(k, grid)) {
+    const GridBox written = older->written;
+    const std::shared_ptr<GradientVolume> g = takeForUpdate(std::move(*older));
+    const size_t voxels = updateGradients(*g, *grid, written);
+    profiler.counter("volumes/gradientVoxels", double(voxels));
+    cache_.store(k, std::shared_ptr<const GradientVolume>(g), grid, g->bytes());
+    timer.done(what + " updated over " + std::to_string(voxels) + " voxels",
+               "the grid changed in " + boxSize(written) + " voxels");
+    return g;
+  }
   auto g = std::shared_ptr<const GradientVolume>(computeGradients(*grid, e));
+  profiler.counter("volumes/gradientVoxels", double(grid->voxelCount()));
   cache_.store(k, g, grid, g->bytes());
-  timer.done(std::string("gradients (") + estimatorName(e) + ") of " + grid->source());
+  timer.done(what);
   return g;
 }
 
@@ -82,9 +125,21 @@ std::shared_ptr<const BrickGrid> VolumeResources::bricks(const std::shared_ptr<c
   k.params[0] = double(cells);
   if (auto b = cache_.find<const BrickGrid>(k, grid)) return b;
   BuildTimer timer(profiler);
+  const std::string what = "min/max bricks (" + std::to_string(cells) + "^3 cells) of " + grid->source();
+  if (auto older = olderVersion<BrickGrid>(k, grid)) {
+    const GridBox written = older->written;
+    const std::shared_ptr<BrickGrid> b = takeForUpdate(std::move(*older));
+    const GridBox changed = updateBricks(*b, *grid, written);
+    profiler.counter("volumes/bricks", double(changed.count()));
+    cache_.store(k, std::shared_ptr<const BrickGrid>(b), grid, b->bytes());
+    timer.done(what + " updated in " + std::to_string(changed.count()) + " bricks",
+               "the grid changed in " + boxSize(written) + " voxels");
+    return b;
+  }
   auto b = std::shared_ptr<const BrickGrid>(buildBricks(*grid, cells));
+  profiler.counter("volumes/bricks", double(b->minValue.size()));
   cache_.store(k, b, grid, b->bytes());
-  timer.done("min/max bricks (" + std::to_string(cells) + "^3 cells) of " + grid->source());
+  timer.done(what);
   return b;
 }
 
@@ -97,9 +152,22 @@ std::shared_ptr<const std::vector<uint8_t>> VolumeResources::emptyBricks(
   if (auto e = cache_.find<const std::vector<uint8_t>>(k, grid)) return e;
   auto b = bricks(grid, profiler);
   BuildTimer timer(profiler);
+  const std::string what = "empty-brick flags of " + grid->source() + " for transfer function '" + tf.name() + "'";
+  if (auto older = olderVersion<std::vector<uint8_t>>(k, grid)) {
+    const GridBox written = older->written;
+    const std::shared_ptr<std::vector<uint8_t>> e = takeForUpdate(std::move(*older));
+    const GridBox changed = b->bricksHolding(written);
+    updateEmptyBricks(*e, *b, changed, tf, table.get());
+    profiler.counter("volumes/emptyBrickFlags", double(changed.count()));
+    cache_.store(k, std::shared_ptr<const std::vector<uint8_t>>(e), grid, e->size());
+    timer.done(what + " updated in " + std::to_string(changed.count()) + " bricks",
+               "the grid changed in " + boxSize(written) + " voxels");
+    return e;
+  }
   auto e = std::make_shared<const std::vector<uint8_t>>(nimbus::emptyBricks(*b, tf, table.get()));
+  profiler.counter("volumes/emptyBrickFlags", double(e->size()));
   cache_.store(k, e, grid, e->size());
-  timer.done("empty-brick flags of " + grid->source() + " for transfer function '" + tf.name() + "'");
+  timer.done(what);
   return e;
 }
 

@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <utility>
 
 namespace nimbus {
 
@@ -42,12 +43,23 @@ class DerivedCache {
     if (it == entries_.end() || (owner && it->second.owner.lock() != owner)) return nullptr;
     return std::static_pointer_cast<const T>(it->second.data);
   }
+  // The last entry in key order whose key satisfies `match` and whose
+  // owner is `owner`, with its key, without marking it used: for updating
+  // the data of an older version of an asset instead of rebuilding it.
+  template <class T, class Match>
+  std::pair<Key, std::shared_ptr<const T>> findLast(Match&& match, const std::shared_ptr<const void>& owner) const {
+    for (auto it = entries_.rbegin(); it != entries_.rend(); ++it)
+      if (match(it->first) && it->second.owner.lock() == owner)
+        return {it->first, std::static_pointer_cast<const T>(it->second.data)};
+    return {Key{}, nullptr};
+  }
   template <class T>
   std::shared_ptr<T> store(const Key& key, std::shared_ptr<T> value, const std::shared_ptr<const void>& owner,
                            size_t bytes) {
     entries_[key] = Entry{std::const_pointer_cast<void>(std::shared_ptr<const void>(value)), owner, bytes, frame_};
     return value;
   }
+  void erase(const Key& key) { entries_.erase(key); }
   // Call once per frame before use: drops what the previous frame did not use.
   void beginFrame() {
     ++frame_;

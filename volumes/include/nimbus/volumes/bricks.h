@@ -23,8 +23,13 @@ struct BrickGrid {
 
   size_t index(int x, int y, int z) const { return (size_t(z) * size_t(count.y) + size_t(y)) * size_t(count.x) + size_t(x); }
   size_t bytes() const { return (minValue.size() + maxValue.size()) * sizeof(float); }
+  // The bricks whose min and max read any of `voxels` (brick indices).
+  GridBox bricksHolding(const GridBox& voxels) const;
 };
 std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cells = 8);
+// After the voxels in `written` changed: recomputes the bricks that hold
+// them (equal to buildBricks on the edited grid); returns those bricks.
+GridBox updateBricks(BrickGrid& bricks, const VolumeGrid& grid, const GridBox& written);
 
 // Per brick: 1 when no sample in it can contribute under this classification.
 // Pre-integrated: the table is zero over the node-widened value range (so
@@ -32,6 +37,9 @@ std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cells = 8);
 // the TF's extinction is zero over [min, max].
 std::vector<uint8_t> emptyBricks(const BrickGrid& bricks, const TransferFunction& tf,
                                  const PreintegrationTable2D* table);
+// Recomputes the flags of the bricks in `changed` (brick indices).
+void updateEmptyBricks(std::vector<uint8_t>& empty, const BrickGrid& bricks, const GridBox& changed,
+                       const TransferFunction& tf, const PreintegrationTable2D* table);
 
 
 }  // namespace nimbus

@@ -29,8 +29,11 @@ struct GradientVolume {
   std::vector<vec3> gradient;  // index space, per voxel
   std::vector<float> filtered; // D of the regression (empty for central differences)
   float maxMagnitude = 0.0f;
+  std::vector<float> sliceMax;  // the largest magnitude per z slice (updates redo only theirs)
 
-  size_t bytes() const { return gradient.size() * sizeof(vec3) + filtered.size() * sizeof(float); }
+  size_t bytes() const {
+    return gradient.size() * sizeof(vec3) + (filtered.size() + sliceMax.size()) * sizeof(float);
+  }
   size_t index(int x, int y, int z) const { return (size_t(z) * size_t(dims.y) + size_t(y)) * size_t(dims.x) + size_t(x); }
   // Trilinear interpolation of the gradient at an index-space position.
   vec3 sampleGradient(const vec3& p) const;
@@ -40,6 +43,13 @@ struct GradientVolume {
 };
 
 std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, GradientEstimator estimator);
+
+// After the voxels in `written` changed: recomputes the gradients (and
+// filtered values) that read them, the box grown by the estimator's stencil
+// radius (1, or 2 for the 5^3 regression), and the largest magnitude; the
+// result equals computeGradients on the edited grid bit for bit. Returns the
+// number of voxels recomputed.
+size_t updateGradients(GradientVolume& gradients, const VolumeGrid& grid, const GridBox& written);
 
 // The regression with explicit weights, for tests and experiments: taps are
 // neighbour offsets with their weights (symmetric, so the normal equations

@@ -9,7 +9,9 @@
 #pragma once
 
 #include <cstdint>
+#include <deque>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,6 +22,28 @@ namespace nimbus {
 
 enum class VoxelType { UInt8, UInt16, Int16, Float32 };
 const char* voxelTypeName(VoxelType t);
+
+// A box of integer grid positions (voxels, or bricks), both corners
+// included; empty when hi < lo on some axis.
+struct GridBox {
+  glm::ivec3 lo{0}, hi{-1};
+  bool empty() const { return glm::any(glm::lessThan(hi, lo)); }
+  GridBox merged(const GridBox& o) const {
+    if (empty()) return o;
+    if (o.empty()) return *this;
+    return GridBox{glm::min(lo, o.lo), glm::max(hi, o.hi)};
+  }
+  // Grown by r on every side, then clipped to [0, dims - 1].
+  GridBox dilated(int r, const glm::ivec3& dims) const {
+    if (empty()) return *this;
+    return GridBox{glm::max(lo - r, glm::ivec3(0)), glm::min(hi + r, dims - 1)};
+  }
+  size_t count() const {
+    if (empty()) return 0;
+    const glm::ivec3 n = hi - lo + 1;
+    return size_t(n.x) * size_t(n.y) * size_t(n.z);
+  }
+};
 
 class VolumeGrid {
  public:
@@ -71,7 +95,17 @@ class VolumeGrid {
   // (gradients, bricks, masks) is keyed by grid identity and version, so an
   // edited grid never renders with stale data.
   uint64_t version() const { return version_; }
-  void changed() { ++version_; }
+  // Any voxel may have changed: derived data is rebuilt.
+  void changed();
+  // Only the voxels in `written` changed: derived data is updated there
+  // (gradients within their stencil of it, the bricks that hold it) and
+  // copied elsewhere, bit for bit what a rebuild would give.
+  void changed(const GridBox& written);
+  // The voxels written since `version` (their bounding box; empty when
+  // none), or nullopt when that is not known: a whole-grid change since, or
+  // one older than the last kChangeHistory changes.
+  std::optional<GridBox> changedSince(uint64_t version) const;
+  static constexpr size_t kChangeHistory = 64;
 
   // Volume space <-> index space.
   vec3 indexToVolume(const vec3& p) const { return p * spacing_ - 0.5f * extent(); }
@@ -86,6 +120,11 @@ class VolumeGrid {
   std::vector<float> values_;
   float min_ = 0.0f, max_ = 0.0f;
   uint64_t version_ = 0;
+  struct Change {
+    uint64_t version;  // the version this change made
+    std::optional<GridBox> written;  // nullopt: the whole grid
+  };
+  std::deque<Change> changes_;  // the last kChangeHistory, oldest first
 };
 
 }  // namespace nimbus

@@ -5,14 +5,20 @@
 // Keys (typed, compared exactly): the grid by identity and version, the
 // transfer function by content hash, settings as numbers; an edited grid
 // (VolumeGrid::changed()) gets new gradients, bricks and masks and keeps its
-// tables. Every build is reported to the profiler with what it was and why.
+// tables; one that says which voxels it wrote (changed(box)) has the older
+// version's gradients, bricks and masks updated there instead (counters
+// volumes/gradientVoxels, volumes/bricks, volumes/emptyBrickFlags: how many
+// were computed). Every build is reported to the profiler with what it was
+// and why.
 #pragma once
 
 #include <array>
 #include <compare>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
+#include <utility>
 
 #include "nimbus/engine/derived_cache.h"
 #include "nimbus/engine/ecs.h"
@@ -65,6 +71,21 @@ class VolumeResources final : public EngineModule {
     auto operator<=>(const Key&) const = default;
   };
   static Key gridKey(Key::Kind kind, const std::shared_ptr<const VolumeGrid>& grid);
+  // The entry `k` had at the newest older version of `grid` still cached,
+  // with the voxels written since; nullopt when either is not known.
+  template <class T>
+  struct Older {
+    Key key;
+    std::shared_ptr<const T> value;
+    GridBox written;
+  };
+  template <class T>
+  std::optional<Older<T>> olderVersion(const Key& k, const std::shared_ptr<const VolumeGrid>& grid) const;
+  // The older version's value, to update for the new one: itself when
+  // nothing but the cache holds it (no frame still reads it), else a copy.
+  // Its entry leaves the cache either way.
+  template <class T>
+  std::shared_ptr<T> takeForUpdate(Older<T>&& older);
   DerivedCache<Key> cache_;
 };
 
