@@ -119,10 +119,10 @@ Command addInfoCommand(CLI::App& app) {
   CLI::Option* path = sub->add_option("--path", o->path,
                                       "check this camera path (a file, builtin:<name>, or 'scene' for the scene's own): "
                                       "list the times where the camera is under a terrain or inside a mesh");
-  sub->add_option("--fps", o->fps, "frame rate at which --path is sampled")->capture_default_str()->check(CLI::Range(0.01, 10000.0));
+  sub->add_option("--fps", o->fps, "frame rate at which --path is sampled")->capture_default_str()->check(kFiniteNumber & CLI::Range(0.01, 10000.0));
   sub->add_option("--clearance", o->clearance, "with --path: closer than this many metres above a surface counts as under it")
       ->capture_default_str()
-      ->check(CLI::Range(0.0f, 1e5f));
+      ->check(kFiniteNumber & CLI::Range(0.0f, 1e5f));
   return [o, path] {
     o->checkPath = path->count() > 0;
     if (o->path == "scene") o->path.clear();

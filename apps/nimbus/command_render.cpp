@@ -9,6 +9,7 @@
 
 #include "nimbus/content/knobs.h"
 #include "nimbus/engine/image.h"
+#include "nimbus/engine/json_reader.h"
 #include "nimbus/perf/accuracy.h"
 #include "nimbus/engine/log.h"
 #include "nimbus/engine/renderer.h"
@@ -46,25 +47,53 @@ struct RenderOptions {
 // --max-error: the fastest configuration on the report's front whose error
 // is within the bound, applied to the scene. Returns the resolution scale.
 Result<float> chooseSettings(const RenderOptions& o, Registry& registry, RenderSettings& settings) {
-  std::ifstream in(o.accuracyReport);
-  if (!in) return Error(o.accuracyReport, "", "cannot open the accuracy report (make one with `nimbus accuracy`)");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const std::exception& e) {
-    return Error(o.accuracyReport, "", std::string("not valid JSON: ") + e.what());
-  }
-  if (j.value("format", "") != "nimbus-accuracy") return Error(o.accuracyReport, "/format", "not a `nimbus accuracy` report");
+  std::error_code ec;
+  if (!fs::exists(o.accuracyReport, ec))
+    return Error(o.accuracyReport, "", "no such file (make the report with `nimbus accuracy`)");
+  Result<std::shared_ptr<JsonDocument>> doc = JsonDocument::load(o.accuracyReport);
+  if (!doc) return doc.error();
+  JsonDiagnostics diag(o.accuracyReport);
+  JsonObjectReader j((*doc)->root(), "", diag);
+  if (j.string("format", "") != "nimbus-accuracy") return Error(o.accuracyReport, "/format", "not a `nimbus accuracy` report");
   const std::string scene = o.scene.empty() ? "builtin:default" : o.scene;
-  if (j.value("scene", "") != scene)
-    std::fprintf(stderr, "nimbus: warning: the accuracy report was measured on %s, not %s\n", j.value("scene", "?").c_str(),
+  const std::string reportScene = j.string("scene", "?");
+  if (reportScene != scene)
+    std::fprintf(stderr, "nimbus: warning: the accuracy report was measured on %s, not %s\n", reportScene.c_str(),
                  scene.c_str());
-  const nlohmann::json* best = nullptr;
+  const std::optional<std::vector<double>> size = j.numbers("size", 2);
+  struct Measured {
+    std::string label;
+    double rmse = 0.0, ms = 0.0;
+    bool front = false;
+    std::vector<std::pair<std::string, double>> values;
+  };
+  std::vector<Measured> measured;
+  if (!j.has("configurations")) j.error("", "missing key 'configurations'");
+  j.objects("configurations", [&](JsonObjectReader& c, size_t) {
+    Measured m;
+    for (const char* key : {"label", "rmse", "ms", "values"})
+      if (!c.has(key)) c.error("", std::string("missing key '") + key + "'");
+    m.label = c.string("label", "");
+    m.rmse = c.numberInRange("rmse", 0.0, 0.0, INFINITY);
+    m.ms = c.numberInRange("ms", 0.0, 0.0, INFINITY);
+    m.front = c.boolean("front", false);
+    if (const nlohmann::json* values = c.raw("values")) {
+      if (!values->is_object()) c.error("values", "expected an object of knob values");
+      else
+        for (const auto& [name, value] : values->items()) {
+          if (!value.is_number()) c.error("values", "'" + name + "': expected a number");
+          else m.values.emplace_back(name, value.get<double>());
+        }
+    }
+    measured.push_back(std::move(m));
+  });
+  if (!diag.ok()) return diag.errors();
+  const Measured* best = nullptr;
   double bestError = INFINITY;
-  for (const auto& c : j.at("configurations")) {
-    bestError = std::min(bestError, c.at("rmse").get<double>());
-    if (!c.value("front", false) || c.at("rmse").get<double>() > o.maxError) continue;
-    if (!best || c.at("ms").get<double>() < (*best).at("ms").get<double>()) best = &c;
+  for (const Measured& c : measured) {
+    bestError = std::min(bestError, c.rmse);
+    if (!c.front || c.rmse > o.maxError) continue;
+    if (!best || c.ms < best->ms) best = &c;
   }
   if (!best) {
     char m[200];
@@ -74,15 +103,14 @@ Result<float> chooseSettings(const RenderOptions& o, Registry& registry, RenderS
   RenderConfig config;
   config.settings = settings;
   const std::vector<Knob> knobs = sceneKnobs(registry);
-  for (const auto& [name, value] : best->at("values").items()) {
+  for (const auto& [name, value] : best->values) {
     const auto k = std::find_if(knobs.begin(), knobs.end(), [&](const Knob& x) { return x.name == name; });
     if (k == knobs.end()) return Error(o.accuracyReport, "", "the report sets '" + name + "', which this scene does not have");
-    k->apply(registry, config, value.get<double>());
+    k->apply(registry, config, value);
   }
   settings = config.settings;
   std::fprintf(stderr, "nimbus: --max-error %g: chose '%s' (measured RMSE %.3g, %.1f ms per frame at %dx%d)\n", o.maxError,
-               best->at("label").get<std::string>().c_str(), best->at("rmse").get<double>(), best->at("ms").get<double>(),
-               j.at("size").at(0).get<int>(), j.at("size").at(1).get<int>());
+               best->label.c_str(), best->rmse, best->ms, size ? int((*size)[0]) : 0, size ? int((*size)[1]) : 0);
   return config.resolutionScale;
 }
 
@@ -250,7 +278,7 @@ Command addRenderCommand(CLI::App& app) {
   auto* frames = sub->add_option("--frames", o->frames,
                                  "render N frames evenly spaced over the camera path (default: 1 frame at its start)")
                      ->check(CLI::Range(1, 1000000));
-  auto* time = sub->add_option("--time", o->time, "render one frame at scene time T (seconds)");
+  auto* time = sub->add_option("--time", o->time, "render one frame at scene time T (seconds)")->check(kFiniteNumber);
   time->excludes(frames);
   frames->excludes(time);
   sub->add_option("--size", o->size, "image size WIDTHxHEIGHT")->capture_default_str();
@@ -258,7 +286,7 @@ Command addRenderCommand(CLI::App& app) {
                   "output: an image file (.png or .exr) for one frame (default out/render.png),\n"
                   "a folder for several (default out/frames)");
   sub->add_flag("--exr", o->exr, "also write a linear EXR (R, G, B, Z) beside each PNG");
-  sub->add_option("--exposure", o->exposure, "linear exposure before tone mapping")->capture_default_str();
+  sub->add_option("--exposure", o->exposure, "linear exposure before tone mapping")->capture_default_str()->check(kFiniteNumber);
   sub->add_option("--threads", o->threads, "worker threads (0 = all cores)")->capture_default_str()->check(
       CLI::Range(0, 1024));
   sub->add_option("--tile", o->tile, "tile size in pixels (rounded up to a multiple of 4 for packet rays)")
@@ -271,7 +299,7 @@ Command addRenderCommand(CLI::App& app) {
   o->mediaShadows.add(sub);
   sub->add_option("--max-error", o->maxError,
                   "choose the fastest settings of the accuracy report's front with RMSE <= E (linear HDR; says which)")
-      ->check(CLI::Range(0.0, 1e30));
+      ->check(kFiniteNumber & CLI::Range(0.0, 1e30));
   sub->add_option("--accuracy-report", o->accuracyReport, "the `nimbus accuracy` report --max-error reads")
       ->capture_default_str();
   sub->add_flag("--stats", o->stats, "print median and p95 per system and pass, and what was built");

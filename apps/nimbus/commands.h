@@ -4,6 +4,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <string>
 
@@ -12,6 +14,22 @@
 namespace nimbus::app {
 
 using Command = std::function<int()>;  // returns the exit status
+
+// Exit statuses: 0 done, 1 an error in the input or while working, 2 a
+// usage error (an unknown option, a value the option does not take).
+inline constexpr int kExitUsage = 2;
+
+// Refuses nan, inf and numbers beyond a double (CLI11's ranges let NaN
+// through: every comparison with it is false).
+inline const CLI::Validator kFiniteNumber(
+    [](std::string& text) -> std::string {
+      char* end = nullptr;
+      const double v = std::strtod(text.c_str(), &end);
+      if (end == text.c_str() || *end != '\0') return "expected a number, got '" + text + "'";
+      if (!std::isfinite(v)) return "expected a finite number, got '" + text + "'";
+      return "";
+    },
+    "FINITE");
 
 Command addRenderCommand(CLI::App& app);
 Command addInfoCommand(CLI::App& app);

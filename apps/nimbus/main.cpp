@@ -1,6 +1,8 @@
 // nimbus: render outdoor volumetric scenes on the CPU.
 #include <cstdio>
+#include <exception>
 #include <map>
+#include <new>
 
 #include "commands.h"
 
@@ -26,9 +28,21 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version are "errors" with status 0; every usage error is 2.
+    const int status = app.exit(e);
+    return status == 0 ? 0 : nimbus::app::kExitUsage;
   }
-  for (auto& [sub, run] : commands)
-    if (sub->parsed()) return run();
-  return 2;
+  // The command boundary: whatever escapes a command is reported, never an abort.
+  try {
+    for (auto& [sub, run] : commands)
+      if (sub->parsed()) return run();
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "nimbus: error: out of memory (the input asks for more than this machine can give; "
+                         "see --memory-limit)\n");
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "nimbus: error: %s\n", e.what());
+    return 1;
+  }
+  return nimbus::app::kExitUsage;
 }

@@ -1,9 +1,12 @@
 #include "nimbus/engine/json_reader.h"
 
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
+
+#include "nimbus/engine/input_file.h"
 
 namespace nimbus {
 
@@ -92,6 +95,16 @@ const json* JsonObjectReader::member(const std::string& key) {
 
 const json* JsonObjectReader::raw(const std::string& key) { return member(key); }
 
+namespace {
+std::string formatNumber(double x) {
+  std::ostringstream s;
+  s << x;
+  return s.str();
+}
+// Values are stored as float almost everywhere: check the range there.
+bool fitsFloat(double x) { return std::abs(x) <= double(std::numeric_limits<float>::max()); }
+}  // namespace
+
 std::optional<double> JsonObjectReader::number(const std::string& key) {
   const json* v = member(key);
   if (!v) return std::nullopt;
@@ -104,18 +117,15 @@ std::optional<double> JsonObjectReader::number(const std::string& key) {
     error(key, "expected a finite number");
     return std::nullopt;
   }
+  if (!fitsFloat(x)) {
+    error(key, "number " + formatNumber(x) + " is out of range (beyond a float, 3.4e38)");
+    return std::nullopt;
+  }
   return x;
 }
 
 double JsonObjectReader::number(const std::string& key, double fallback) { return number(key).value_or(fallback); }
 
-namespace {
-std::string formatNumber(double x) {
-  std::ostringstream s;
-  s << x;
-  return s.str();
-}
-}  // namespace
 
 double JsonObjectReader::numberInRange(const std::string& key, double fallback, double lo, double hi, bool loOpen,
                                        bool hiOpen) {
@@ -141,6 +151,10 @@ double JsonObjectReader::numberInRange(const std::string& key, double fallback, 
 std::optional<int64_t> JsonObjectReader::integer(const std::string& key) {
   const json* v = member(key);
   if (!v) return std::nullopt;
+  if (v->is_number_unsigned() && v->get<uint64_t>() > uint64_t(std::numeric_limits<int64_t>::max())) {
+    error(key, "integer " + std::to_string(v->get<uint64_t>()) + " is out of range");
+    return std::nullopt;
+  }
   if (v->is_number_integer() || v->is_number_unsigned()) return v->get<int64_t>();
   if (v->is_number_float()) {
     const double d = v->get<double>();
@@ -216,6 +230,11 @@ std::optional<std::vector<double>> JsonObjectReader::numbers(const std::string& 
       diagnostics_->error(pointer(key) + "/" + std::to_string(i), "expected a finite number, got " + describeType(e));
       return std::nullopt;
     }
+    if (!fitsFloat(e.get<double>())) {
+      diagnostics_->error(pointer(key) + "/" + std::to_string(i),
+                          "number " + formatNumber(e.get<double>()) + " is out of range (beyond a float, 3.4e38)");
+      return std::nullopt;
+    }
     out.push_back(e.get<double>());
   }
   return out;
@@ -289,6 +308,15 @@ Result<std::shared_ptr<JsonDocument>> JsonDocument::parse(const std::string& tex
       what = e.what();
       const auto pos = what.find("syntax error");
       if (pos != std::string::npos) what = what.substr(pos);
+    } catch (const json::exception& e) {
+      // Number overflow ("1e999"): no position is given; find the literal.
+      what = e.what();
+      const auto q0 = what.find('\''), q1 = what.rfind('\'');
+      if (q0 != std::string::npos && q1 > q0) {
+        const std::string literal = what.substr(q0 + 1, q1 - q0 - 1);
+        byte = text.find(literal) + 2;
+        what = "number " + literal + " is out of range (beyond a double)";
+      }
     }
     size_t line = 1, column = 1;
     for (size_t i = 0; i + 1 < byte && i < text.size(); ++i) {
@@ -308,9 +336,7 @@ Result<std::shared_ptr<JsonDocument>> JsonDocument::parse(const std::string& tex
 }
 
 Result<std::string> readTextFile(const std::filesystem::path& file) {
-  std::error_code ec;
-  if (!std::filesystem::exists(file, ec)) return Error(file.string(), "", "no such file");
-  if (std::filesystem::is_directory(file, ec)) return Error(file.string(), "", "is a directory, expected a file");
+  if (Status ok = checkInputFile(file); !ok) return ok.error();
   std::ifstream in(file, std::ios::binary);
   if (!in) return Error(file.string(), "", "cannot open for reading");
   std::ostringstream s;

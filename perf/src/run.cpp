@@ -4,8 +4,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "nimbus/engine/json_reader.h"
+
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <chrono>
 #include <fstream>
 #include <random>
@@ -127,60 +130,97 @@ std::string toCsv(const RunRecord& r) {
 }
 
 Result<RunRecord> parseRunJson(const std::string& text, const std::string& source) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    return Error(source, "", std::string("not valid JSON: ") + e.what());
-  }
-  if (!j.is_object() || j.value("format", "") != "nimbus-bench")
+  Result<std::shared_ptr<JsonDocument>> doc = JsonDocument::parse(text, source);
+  if (!doc) return doc.error();
+  JsonDiagnostics diag(source);
+  JsonObjectReader j((*doc)->root(), "", diag);
+  if (j.string("format", "") != "nimbus-bench")
     return Error(source, "/format", "not a `nimbus bench` run (expected \"format\": \"nimbus-bench\")");
-  try {
-    RunRecord r;
-    const auto& m = j.at("machine");
-    r.cpu = m.value("cpu", "");
-    r.cores = m.value("cores", 0);
-    r.threads = m.value("threads", 0);
-    const auto& b = j.at("build");
-    r.compiler = b.value("compiler", "");
-    r.flags = b.value("flags", "");
-    r.buildType = b.value("buildType", "");
-    r.revision = b.value("revision", "");
-    r.scene = j.at("scene").value("name", "");
-    r.sceneDigest = j.at("scene").value("digest", "");
-    r.path = j.at("path").value("name", "");
-    r.pathDigest = j.at("path").value("digest", "");
-    r.width = j.at("size").at(0).get<int>();
-    r.height = j.at("size").at(1).get<int>();
-    r.runs = j.at("runs").get<int>();
-    r.warmup = j.value("warmup", 0);
-    r.frames = j.at("frames").get<int>();
-    if (j.contains("calibration")) r.calibration = j.at("calibration").get<std::vector<double>>();
-    if (r.runs < 1 || r.frames < 1) return Error(source, "/runs", "a run needs at least one run and one frame");
-    for (const auto& s : j.at("samples")) {
-      RunSample x;
-      x.run = s.at("run").get<int>();
-      x.frame = s.at("frame").get<int>();
-      x.time = s.value("time", 0.0);
-      x.digest = std::stoull(s.at("digest").get<std::string>(), nullptr, 16);
-      for (const auto& [k, v] : s.at("ms").items()) x.ms[k] = v.get<double>();
-      if (x.run < 0 || x.run >= r.runs || x.frame < 0 || x.frame >= r.frames)
-        return Error(source, "/samples", "sample of run " + std::to_string(x.run) + ", frame " +
-                                             std::to_string(x.frame) + " is outside runs x frames");
-      r.samples.push_back(std::move(x));
-    }
-    return r;
-  } catch (const std::exception& e) {
-    return Error(source, "", std::string("malformed run: ") + e.what());
+  RunRecord r;
+  auto required = [&](JsonObjectReader& o, const std::string& key) {
+    if (!o.has(key)) o.error("", "missing key '" + key + "'");
+  };
+  auto intIn = [](JsonObjectReader& o, const std::string& key, int fallback) {
+    return int(o.integer(key, fallback, 0, 1 << 30));
+  };
+  required(j, "machine");
+  if (auto m = j.object("machine")) {
+    r.cpu = m->string("cpu", "");
+    r.cores = intIn(*m, "cores", 0);
+    r.threads = intIn(*m, "threads", 0);
   }
+  required(j, "build");
+  if (auto b = j.object("build")) {
+    r.compiler = b->string("compiler", "");
+    r.flags = b->string("flags", "");
+    r.buildType = b->string("buildType", "");
+    r.revision = b->string("revision", "");
+  }
+  for (const char* key : {"scene", "path"}) {
+    required(j, key);
+    if (auto o = j.object(key)) {
+      (std::string(key) == "scene" ? r.scene : r.path) = o->string("name", "");
+      (std::string(key) == "scene" ? r.sceneDigest : r.pathDigest) = o->string("digest", "");
+    }
+  }
+  required(j, "size");
+  if (const auto size = j.numbers("size", 2)) {
+    r.width = int((*size)[0]);
+    r.height = int((*size)[1]);
+  }
+  required(j, "runs");
+  required(j, "frames");
+  r.runs = intIn(j, "runs", 0);
+  r.warmup = intIn(j, "warmup", 0);
+  r.frames = intIn(j, "frames", 0);
+  if (const nlohmann::json* c = j.raw("calibration")) {
+    if (!c->is_array()) j.error("calibration", "expected an array of numbers");
+    else
+      for (const auto& x : *c) {
+        if (!x.is_number()) {
+          j.error("calibration", "expected an array of numbers");
+          break;
+        }
+        r.calibration.push_back(x.get<double>());
+      }
+  }
+  if (diag.ok() && (r.runs < 1 || r.frames < 1)) return Error(source, "/runs", "a run needs at least one run and one frame");
+  required(j, "samples");
+  j.objects("samples", [&](JsonObjectReader& s, size_t) {
+    RunSample x;
+    required(s, "run");
+    required(s, "frame");
+    x.run = intIn(s, "run", 0);
+    x.frame = intIn(s, "frame", 0);
+    x.time = s.number("time", 0.0);
+    const std::string digest = s.string("digest", "");
+    char* end = nullptr;
+    x.digest = std::strtoull(digest.c_str(), &end, 16);
+    if (digest.empty() || *end != '\0') s.error("digest", "expected a hexadecimal digest, got '" + digest + "'");
+    if (const nlohmann::json* ms = s.raw("ms")) {
+      if (!ms->is_object()) s.error("ms", "expected an object of milliseconds");
+      else
+        for (const auto& [k, v] : ms->items()) {
+          if (!v.is_number()) {
+            s.error("ms", "'" + k + "': expected a number");
+            continue;
+          }
+          x.ms[k] = v.get<double>();
+        }
+    }
+    if (diag.ok() && (x.run >= r.runs || x.frame >= r.frames))
+      s.error("", "sample of run " + std::to_string(x.run) + ", frame " + std::to_string(x.frame) +
+                      " is outside runs x frames");
+    r.samples.push_back(std::move(x));
+  });
+  if (!diag.ok()) return diag.errors();
+  return r;
 }
 
 Result<RunRecord> loadRun(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) return Error(file.string(), "", "cannot open");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parseRunJson(ss.str(), file.string());
+  Result<std::string> text = readTextFile(file);
+  if (!text) return text.error();
+  return parseRunJson(*text, file.string());
 }
 
 double percentile(std::vector<double> v, double q) {
