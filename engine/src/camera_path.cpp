@@ -179,14 +179,14 @@ std::optional<CameraPathCurve> readCameraPath(JsonObjectReader& object) {
   object.objects("keyframes", [&](JsonObjectReader& k, size_t i) {
     CameraKeyframe key;
     const std::optional<double> time = k.number("time");
-    const std::optional<vec3> position = k.vec3Value("position");
+    const std::optional<vec3> position = k.point("position");
     if (!time && !k.has("time")) k.error("", "missing key 'time' (seconds)");
     if (!position && !k.has("position")) k.error("", "missing key 'position' ([x, y, z] metres)");
     key.time = time.value_or(0.0);
     key.position = position.value_or(vec3(0.0f));
     if (time && !keys.empty() && !(key.time > keys.back().time))
       k.error("time", "times must increase strictly (previous keyframe is at " + std::to_string(keys.back().time) + ")");
-    key.lookAt = k.vec3Value("lookAt");
+    key.lookAt = k.point("lookAt");
     if (const auto r = k.numbers("rotation", 4)) key.rotation = quat(float((*r)[3]), float((*r)[0]), float((*r)[1]), float((*r)[2]));
     if (k.has("lookAt") && k.has("rotation")) k.error("rotation", "give either 'lookAt' or 'rotation', not both");
     if (!k.has("lookAt") && !k.has("rotation")) k.error("", "missing key 'lookAt' ([x, y, z]) or 'rotation' ([x, y, z, w])");

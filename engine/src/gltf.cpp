@@ -1,13 +1,19 @@
 // tinygltf stays in this file; the rest of the engine sees MeshAsset.
 #include "nimbus/engine/gltf.h"
 
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <set>
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/type_ptr.hpp>
+#include <nlohmann/json.hpp>
 #include <tiny_gltf.h>
+
+#include "nimbus/engine/input_file.h"
+#include "nimbus/engine/log.h"
 
 namespace nimbus {
 
@@ -74,9 +80,11 @@ struct Loader {
       return false;
     }
     if (a.count > 0) {
-      const size_t last = size_t(a.byteOffset) + (a.count - 1) * stride + elementSize;
-      if (last > size_t(bv.byteLength)) {
-        fail(at, "reads past the end of its bufferView (" + std::to_string(last) + " > " +
+      // In 128 bits: a count of 2^62 times a stride wraps in 64.
+      const unsigned __int128 last = (unsigned __int128)a.byteOffset +
+                                     (unsigned __int128)(a.count - 1) * stride + elementSize;
+      if (last > (unsigned __int128)bv.byteLength) {
+        fail(at, "accessor of " + std::to_string(a.count) + " elements reads past the end of its bufferView (" +
                      std::to_string(bv.byteLength) + " bytes)");
         return false;
       }
@@ -322,6 +330,11 @@ struct Loader {
     return m;
   }
 
+  // Node instances visited: shared children ("children": [1, 1] at every
+  // level) multiply them, so the work is bounded, not only the depth.
+  static constexpr size_t kMaxNodeInstances = 1000000;
+  size_t nodeInstances = 0;
+
   void node(int index, const mat4& parent, int depth) {
     const std::string where = "/nodes/" + std::to_string(index);
     if (index < 0 || size_t(index) >= model.nodes.size()) {
@@ -330,6 +343,12 @@ struct Loader {
     }
     if (depth > 64) {
       fail(where, "node hierarchy deeper than 64 levels (a cycle?)");
+      return;
+    }
+    if (++nodeInstances > kMaxNodeInstances) {
+      if (nodeInstances == kMaxNodeInstances + 1)
+        fail(where, "more than " + std::to_string(kMaxNodeInstances) +
+                        " node instances (nodes shared as children many times over)");
       return;
     }
     const tinygltf::Node& n = model.nodes[size_t(index)];
@@ -365,7 +384,8 @@ Result<std::shared_ptr<MeshAsset>> convert(const tinygltf::Model& model, const s
     for (size_t i = 0; i < model.nodes.size(); ++i)
       if (!isChild[i]) roots.push_back(int(i));
   }
-  for (int r : roots) loader.node(r, mat4(1.0f), 0);
+  for (int r : roots)
+    if (loader.nodeInstances <= Loader::kMaxNodeInstances) loader.node(r, mat4(1.0f), 0);
   if (!loader.errors.empty()) return loader.errors;
   if (asset->instances.empty()) return Error(file, "", "contains no triangle meshes");
   return asset;
@@ -373,9 +393,104 @@ Result<std::shared_ptr<MeshAsset>> convert(const tinygltf::Model& model, const s
 
 bool isGlb(const std::string& bytes) { return bytes.size() >= 4 && bytes.compare(0, 4, "glTF") == 0; }
 
+// The deepest nesting of arrays and objects in JSON text (strings skipped):
+// tinygltf's parser recurses per level and overflows the stack on deep input.
+size_t jsonNesting(const char* text, size_t size) {
+  size_t depth = 0, deepest = 0;
+  bool inString = false;
+  for (size_t i = 0; i < size; ++i) {
+    const char c = text[i];
+    if (inString) {
+      if (c == '\\') ++i;
+      else if (c == '"') inString = false;
+    } else if (c == '"') {
+      inString = true;
+    } else if (c == '[' || c == '{') {
+      deepest = std::max(deepest, ++depth);
+    } else if ((c == ']' || c == '}') && depth > 0) {
+      --depth;
+    }
+  }
+  return deepest;
+}
+
+// Extensions whose absence changes what a model looks like: a model that
+// requires one nimbus does not implement is refused, naming it.
+const std::set<std::string>& supportedExtensions() {
+  static const std::set<std::string> s = {};
+  return s;
+}
+
+// Buffers and images named by URI: read only from the model's folder or below.
+struct FileAccess {
+  std::filesystem::path folder;
+  std::string referrer;
+};
+
+bool readInsideFolder(std::vector<unsigned char>* out, std::string* err, const std::string& path, void* user) {
+  const FileAccess& access = *static_cast<const FileAccess*>(user);
+  const Status inside = checkInsideFolder(access.folder, path, access.referrer);
+  Status ok = inside ? checkInputFile(path) : inside;
+  if (!ok) {
+    if (err) *err += ok.error().diagnostics().front().message + "\n";
+    return false;
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    if (err) *err += path + ": cannot open for reading\n";
+    return false;
+  }
+  out->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  return true;
+}
+
 Result<std::shared_ptr<MeshAsset>> loadBytes(const std::string& bytes, const std::string& name,
                                              const std::filesystem::path& baseDir) {
+  // The JSON of a .gltf, or the JSON chunk of a .glb (its length at byte 12).
+  size_t jsonStart = 0, jsonSize = bytes.size();
+  if (isGlb(bytes) && bytes.size() >= 20) {
+    uint32_t chunk = 0;
+    std::memcpy(&chunk, bytes.data() + 12, 4);
+    jsonStart = 20;
+    jsonSize = std::min<size_t>(chunk, bytes.size() - 20);
+  }
+  constexpr size_t kMaxNesting = 256;
+  if (jsonNesting(bytes.data() + jsonStart, jsonSize) > kMaxNesting)
+    return Error(name, "", "JSON nested more than " + std::to_string(kMaxNesting) + " levels deep");
+  // Files the model names (buffers, images): beside it or below, by
+  // relative URI; data: URIs are inline. Checked here, where the URI is
+  // still as written (tinygltf joins it to the folder).
+  {
+    const nlohmann::json doc = nlohmann::json::parse(bytes.begin() + long(jsonStart),
+                                                     bytes.begin() + long(jsonStart + jsonSize), nullptr, false);
+    if (doc.is_object())
+      for (const char* list : {"buffers", "images"}) {
+        const auto it = doc.find(list);
+        if (it == doc.end() || !it->is_array()) continue;
+        for (size_t i = 0; i < it->size(); ++i) {
+          const nlohmann::json& item = (*it)[i];
+          if (!item.is_object() || !item.contains("uri") || !item["uri"].is_string()) continue;
+          const std::string uri = item["uri"].get<std::string>();
+          if (uri.rfind("data:", 0) == 0) continue;
+          const std::string where = std::string("/") + list + "/" + std::to_string(i) + "/uri";
+          if (uri.find("://") != std::string::npos)
+            return Error(name, where, "'" + uri + "': only relative file names and data: URIs are read");
+          Result<std::filesystem::path> file = resolveInside(baseDir, uri, name);
+          if (!file) return Error(name, where, file.error().diagnostics().front().message);
+        }
+      }
+  }
   tinygltf::TinyGLTF gltf;
+  FileAccess access{baseDir, name};
+  gltf.SetFsCallbacks(tinygltf::FsCallbacks{
+      [](const std::string&, void*) { return true; },  // reading says why a file cannot be read
+      [](const std::string& path, void*) { return path; },  // no expansion of ~ or variables
+      readInsideFolder,
+      [](std::string* err, const std::string&, const std::vector<unsigned char>&, void*) {
+        if (err) *err += "writing is not allowed while loading";
+        return false;
+      },
+      &access});
   tinygltf::Model model;
   std::string err, warn;
   bool ok;
@@ -389,14 +504,20 @@ Result<std::shared_ptr<MeshAsset>> loadBytes(const std::string& bytes, const std
     while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
     return Error(name, "", "not a valid glTF file: " + (err.empty() ? std::string("unknown error") : err));
   }
+  for (const std::string& e : model.extensionsRequired)
+    if (!supportedExtensions().count(e))
+      return Error(name, "/extensionsRequired", "requires the extension " + e + ", which nimbus does not implement");
+  for (const std::string& e : model.extensionsUsed)
+    if (!supportedExtensions().count(e) &&
+        std::find(model.extensionsRequired.begin(), model.extensionsRequired.end(), e) == model.extensionsRequired.end())
+      logWarning(name + ": uses the extension " + e + ", which nimbus ignores (the model may look different)");
   return convert(model, name);
 }
 
 }  // namespace
 
 Result<std::shared_ptr<MeshAsset>> loadGltf(const std::filesystem::path& file) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(file, ec)) return Error(file.string(), "", "no such file");
+  if (Status ok = checkInputFile(file); !ok) return ok.error();
   std::ifstream in(file, std::ios::binary);
   if (!in) return Error(file.string(), "", "cannot open for reading");
   std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

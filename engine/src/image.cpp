@@ -2,7 +2,10 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
+#include <limits>
 
 namespace nimbus {
 
@@ -17,9 +20,20 @@ void FrameImage::resize(int w, int h) {
 
 namespace {
 float acesFilmic(float x) {
-  // Narkowicz 2015, "ACES Filmic Tone Mapping Curve".
+  // Narkowicz 2015, "ACES Filmic Tone Mapping Curve". The curve reaches 1
+  // at x = 7.24 and stays above it: cut x at 16 first, so that the
+  // products cannot overflow (inf / inf is NaN above about 1e19).
   constexpr float a = 2.51f, b = 0.03f, c = 2.43f, d = 0.59f, e = 0.14f;
+  x = std::min(x, 16.0f);
   return std::clamp((x * (a * x + b)) / (x * (c * x + d) + e), 0.0f, 1.0f);
+}
+
+// Linear value after exposure, defined for every input: NaN and negative
+// values are black, +inf is white.
+float exposed(float linear, float exposure) {
+  const float x = linear * exposure;
+  if (std::isnan(x) || x <= 0.0f) return 0.0f;
+  return std::min(x, 16.0f);
 }
 float srgbEncode(float y) { return y <= 0.0031308f ? 12.92f * y : 1.055f * std::pow(y, 1.0f / 2.4f) - 0.055f; }
 
@@ -37,11 +51,7 @@ const std::vector<uint8_t>& srgbTable() {
 }
 }  // namespace
 
-float toneMapChannel(float linear, float exposure) {
-  float x = std::max(0.0f, linear * exposure);
-  if (!std::isfinite(x)) x = 1.0e6f;
-  return srgbEncode(acesFilmic(x));
-}
+float toneMapChannel(float linear, float exposure) { return srgbEncode(acesFilmic(exposed(linear, exposure))); }
 
 
 std::vector<uint8_t> toneMap(const FrameImage& image, const ToneMapSettings& settings) {
@@ -49,11 +59,8 @@ std::vector<uint8_t> toneMap(const FrameImage& image, const ToneMapSettings& set
   const std::vector<uint8_t>& table = srgbTable();
   const float scale = float(table.size() - 1);
   for (size_t i = 0; i < image.color.size(); ++i) {
-    for (int c = 0; c < 3; ++c) {
-      float x = std::max(0.0f, image.color[i][c] * settings.exposure);
-      if (!std::isfinite(x)) x = 1.0e6f;
-      out[i * 3 + size_t(c)] = table[size_t(acesFilmic(x) * scale + 0.5f)];
-    }
+    for (int c = 0; c < 3; ++c)
+      out[i * 3 + size_t(c)] = table[size_t(acesFilmic(exposed(image.color[i][c], settings.exposure)) * scale + 0.5f)];
   }
   return out;
 }
@@ -92,10 +99,16 @@ Status writeExr(const std::filesystem::path& file, const FrameImage& image) {
   spec.z_channel = 3;
   spec.attribute("compression", "zip");
   std::vector<float> pixels(size_t(image.width) * size_t(image.height) * 4);
+  // Colour is finite whatever the frame holds (NaN as 0, infinities as the
+  // largest float); Z is +inf where no surface was hit.
+  auto finite = [](float v) {
+    if (std::isnan(v)) return 0.0f;
+    return std::clamp(v, -std::numeric_limits<float>::max(), std::numeric_limits<float>::max());
+  };
   for (size_t i = 0; i < image.color.size(); ++i) {
-    pixels[i * 4 + 0] = image.color[i].r;
-    pixels[i * 4 + 1] = image.color[i].g;
-    pixels[i * 4 + 2] = image.color[i].b;
+    pixels[i * 4 + 0] = finite(image.color[i].r);
+    pixels[i * 4 + 1] = finite(image.color[i].g);
+    pixels[i * 4 + 2] = finite(image.color[i].b);
     pixels[i * 4 + 3] = image.depth[i];
   }
   if (!out->open(file.string(), spec)) return oiioError(file, "cannot open for writing", out->geterror());

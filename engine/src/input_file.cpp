@@ -19,6 +19,32 @@ Status checkInputFile(const fs::path& file) {
   }
 }
 
+namespace {
+
+bool isInside(const fs::path& base, const fs::path& full) {
+  auto b = base.begin(), f = full.begin();
+  for (; b != base.end() && f != full.end(); ++b, ++f)
+    if (*b != *f) break;
+  // A trailing separator leaves an empty last element of base.
+  return b == base.end() || (b->empty() && std::next(b) == base.end());
+}
+
+std::string outside(const std::string& reference, const fs::path& base) {
+  return "'" + reference + "' lies outside the folder " + base.string() +
+         " (refused: only files beside it or below may be read)";
+}
+
+}  // namespace
+
+Status checkInsideFolder(const fs::path& folder, const fs::path& file, const std::string& referrer) {
+  std::error_code ec;
+  const fs::path base = fs::weakly_canonical(folder.empty() ? fs::path(".") : folder, ec);
+  const fs::path full = fs::weakly_canonical(file, ec);
+  if (ec) return Error(referrer, "", "'" + file.string() + "': " + ec.message());
+  if (!isInside(base, full)) return Error(referrer, "", outside(file.string(), base));
+  return Ok{};
+}
+
 Result<fs::path> resolveInside(const fs::path& folder, const std::string& reference, const std::string& referrer) {
   const fs::path ref(reference);
   if (ref.is_absolute())
@@ -28,13 +54,7 @@ Result<fs::path> resolveInside(const fs::path& folder, const std::string& refere
   const fs::path base = fs::weakly_canonical(folder.empty() ? fs::path(".") : folder, ec);
   const fs::path full = fs::weakly_canonical(base / ref, ec);
   if (ec) return Error(referrer, "", "'" + reference + "': " + ec.message());
-  // Inside when base is a prefix of full, element by element.
-  auto b = base.begin(), f = full.begin();
-  for (; b != base.end() && f != full.end(); ++b, ++f)
-    if (*b != *f) break;
-  if (b != base.end() && !(b->empty() && std::next(b) == base.end()))
-    return Error(referrer, "", "'" + reference + "' lies outside the folder " + base.string() +
-                                   " (refused: only files beside it or below may be read)");
+  if (!isInside(base, full)) return Error(referrer, "", outside(reference, base));
   return full;
 }
 

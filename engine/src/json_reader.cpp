@@ -246,6 +246,16 @@ std::optional<vec3> JsonObjectReader::vec3Value(const std::string& key) {
   return vec3(float((*v)[0]), float((*v)[1]), float((*v)[2]));
 }
 
+std::optional<vec3> JsonObjectReader::point(const std::string& key) {
+  const std::optional<vec3> v = vec3Value(key);
+  if (!v) return std::nullopt;
+  if (glm::any(glm::greaterThan(glm::abs(*v), vec3(kMaxCoordinate)))) {
+    error(key, "a position must lie within 1e9 m of the origin on every axis");
+    return std::nullopt;
+  }
+  return v;
+}
+
 vec3 JsonObjectReader::vec3Value(const std::string& key, const vec3& fallback) {
   return vec3Value(key).value_or(fallback);
 }
@@ -255,6 +265,11 @@ vec3 JsonObjectReader::nonNegativeVec3(const std::string& key, const vec3& fallb
   if (!v) return fallback;
   if (v->x < 0.0f || v->y < 0.0f || v->z < 0.0f) {
     error(key, "components must be >= 0");
+    return fallback;
+  }
+  // Colours and emission: beyond this, products along a ray overflow a float.
+  if (v->x > kMaxRadiometric || v->y > kMaxRadiometric || v->z > kMaxRadiometric) {
+    error(key, "components must be at most 1e9");
     return fallback;
   }
   return *v;

@@ -525,6 +525,13 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   if (!frame.hasCamera) return Error("", "", "the scene has no camera (an entity with camera and transform)");
   const CameraView& cam = frame.camera;
   if (cam.width <= 0 || cam.height <= 0) return Error("", "", "image size must be positive");
+  // Rays must be finite (Embree asserts otherwise): a camera path or a
+  // transform gone wrong stops here with a message.
+  const glm::vec4 q(cam.rotation.x, cam.rotation.y, cam.rotation.z, cam.rotation.w);
+  if (glm::any(glm::isnan(cam.position)) || glm::any(glm::greaterThan(glm::abs(cam.position), vec3(kMaxCoordinate))) ||
+      glm::any(glm::isnan(q)) || glm::any(glm::isinf(q)) || !(cam.verticalFovRadians > 0.0f && cam.verticalFovRadians < kPi))
+    return Error("", "", "the camera is not finite or lies beyond 1e9 m (position " + std::to_string(cam.position.x) + ", " +
+                             std::to_string(cam.position.y) + ", " + std::to_string(cam.position.z) + ")");
   const auto renderStart = Clock::now();
   image.resize(cam.width, cam.height);
   profiler.counter("camera/insideSolid", frame.insideSolid.present ? 1.0 : 0.0);

@@ -36,7 +36,7 @@ namespace {
 
 void parseTransform(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext&) {
   Transform t;
-  t.position = r.vec3Value("position", t.position);
+  t.position = r.point("position").value_or(t.position);
   int orientations = int(r.has("rotation")) + int(r.has("eulerDegrees")) + int(r.has("lookAt"));
   if (orientations > 1) r.error("", "give at most one of 'rotation', 'eulerDegrees' and 'lookAt'");
   if (const auto q = r.numbers("rotation", 4)) {
@@ -52,7 +52,7 @@ void parseTransform(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoa
     t.rotation = glm::angleAxis(rad.z, vec3(0, 0, 1)) * glm::angleAxis(rad.y, vec3(0, 1, 0)) *
                  glm::angleAxis(rad.x, vec3(1, 0, 0));
   }
-  if (const auto target = r.vec3Value("lookAt")) {
+  if (const auto target = r.point("lookAt")) {
     if (glm::length(*target - t.position) < 1.0e-6f)
       r.error("lookAt", "target coincides with the position");
     else
@@ -61,15 +61,15 @@ void parseTransform(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoa
   if (const nlohmann::json* s = r.raw("scale")) {
     if (s->is_number()) {
       const float k = s->get<float>();
-      if (!(std::isfinite(k) && k > 0.0f))
-        r.error("scale", "must be a positive number or [x, y, z]");
+      if (!(std::isfinite(k) && k > 0.0f && k <= kMaxCoordinate))
+        r.error("scale", "must be a positive number (at most 1e9) or [x, y, z]");
       else
         t.scale = vec3(k);
     } else if (s->is_array() && s->size() == 3 && (*s)[0].is_number() && (*s)[1].is_number() && (*s)[2].is_number()) {
       const vec3 k((*s)[0].get<float>(), (*s)[1].get<float>(), (*s)[2].get<float>());
       if (!(std::isfinite(k.x) && std::isfinite(k.y) && std::isfinite(k.z)) || k.x == 0.0f || k.y == 0.0f ||
-          k.z == 0.0f)
-        r.error("scale", "components must be finite and non-zero");
+          k.z == 0.0f || glm::any(glm::greaterThan(glm::abs(k), vec3(kMaxCoordinate))))
+        r.error("scale", "components must be non-zero and at most 1e9 in size");
       else
         t.scale = k;
     } else {
@@ -107,7 +107,7 @@ void parseSun(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadConte
     s.direction = vec3(std::cos(el) * std::sin(az), std::sin(el), -std::cos(el) * std::cos(az));
   }
   s.color = r.nonNegativeVec3("color", s.color);
-  s.intensity = float(r.numberInRange("intensity", s.intensity, 0.0, INFINITY));
+  s.intensity = float(r.numberInRange("intensity", s.intensity, 0.0, kMaxRadiometric));
   s.angularDiameterDegrees = float(r.numberInRange("angularDiameterDegrees", s.angularDiameterDegrees, 0.0, 30.0, true));
   r.finish();
   reg.emplace<Sun>(e, s);
@@ -118,7 +118,7 @@ void parseSky(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadConte
   s.zenithColor = r.nonNegativeVec3("zenithColor", s.zenithColor);
   s.horizonColor = r.nonNegativeVec3("horizonColor", s.horizonColor);
   s.groundColor = r.nonNegativeVec3("groundColor", s.groundColor);
-  s.intensity = float(r.numberInRange("intensity", s.intensity, 0.0, INFINITY));
+  s.intensity = float(r.numberInRange("intensity", s.intensity, 0.0, kMaxRadiometric));
   s.sunGlow = float(r.numberInRange("sunGlow", s.sunGlow, 0.0, INFINITY));
   r.finish();
   reg.emplace<Sky>(e, s);

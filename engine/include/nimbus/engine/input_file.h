@@ -21,6 +21,11 @@ Status checkInputFile(const std::filesystem::path& file);
 // when it is absolute or leaves `folder` (by "..", or by a symlink), so
 // that a downloaded model cannot read /etc/passwd. The error names the
 // referrer and the reference.
+// Ok when `file` (after resolving "..", and symlinks that exist) lies in
+// `folder` or below; otherwise an error naming the referrer.
+Status checkInsideFolder(const std::filesystem::path& folder, const std::filesystem::path& file,
+                         const std::string& referrer);
+
 Result<std::filesystem::path> resolveInside(const std::filesystem::path& folder, const std::string& reference,
                                             const std::string& referrer);
 

@@ -63,8 +63,10 @@ class JsonObjectReader {
   // One of `choices`; reported otherwise.
   std::string choice(const std::string& key, const std::string& fallback, const std::vector<std::string>& choices);
   std::optional<vec3> vec3Value(const std::string& key);
+  // A position in metres: every component within +-kMaxCoordinate.
+  std::optional<vec3> point(const std::string& key);
   vec3 vec3Value(const std::string& key, const vec3& fallback);
-  // Every component >= 0 (colours, emission).
+  // Every component in [0, kMaxRadiometric] (colours, emission).
   vec3 nonNegativeVec3(const std::string& key, const vec3& fallback);
   std::optional<std::vector<double>> numbers(const std::string& key, size_t count);
 

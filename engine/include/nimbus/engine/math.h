@@ -61,4 +61,12 @@ Aabb transformAabb(const mat4& m, const Aabb& box);
 
 inline float luminance(const vec3& rgb) { return 0.2126f * rgb.r + 0.7152f * rgb.g + 0.0722f * rgb.b; }
 
+// Limits on what input may give (files and options), so that a frame's
+// arithmetic stays finite in float:
+// the largest colour, emission or light intensity,
+inline constexpr float kMaxRadiometric = 1e9f;
+// the farthest a position may lie from the origin on any axis, in metres,
+// and the largest scale (Embree refuses rays that are not finite).
+inline constexpr float kMaxCoordinate = 1e9f;
+
 }  // namespace nimbus
