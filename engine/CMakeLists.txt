@@ -16,6 +16,7 @@ add_nimbus_library(engine
     src/image.cpp
     src/input_file.cpp
     src/json_reader.cpp
+    src/memory_budget.cpp
     src/log.cpp
     src/math.cpp
     src/medium.cpp

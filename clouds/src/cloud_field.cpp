@@ -2,6 +2,8 @@
 
 #include <numeric>
 
+#include "nimbus/engine/memory_budget.h"
+
 namespace nimbus {
 
 Result<std::shared_ptr<CloudField>> CloudField::create(glm::ivec3 dims, float cellSize, std::string source) {
@@ -11,6 +13,13 @@ Result<std::shared_ptr<CloudField>> CloudField::create(glm::ivec3 dims, float ce
   const uint64_t points = uint64_t(dims.x) * uint64_t(dims.y) * uint64_t(dims.z);
   if (points > (uint64_t(1) << 31)) return Error(source, "", "the cloud lattice has too many points (" + std::to_string(points) + ")");
   if (!(cellSize > 0.0f) || !std::isfinite(cellSize)) return Error(source, "", "cell size must be positive");
+  // Density and light, the entity's lit copy of both, and the C-LOD's arrays.
+  if (Status fits = checkMemory({points, 6 * sizeof(float)},
+                                "a cloud lattice of " + std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" +
+                                    std::to_string(dims.z) + " points",
+                                source);
+      !fits)
+    return fits.error();
   const int g = std::gcd(std::gcd(cells.x, cells.y), cells.z);
   int level = 0;
   while (((g >> level) & 1) == 0) ++level;

@@ -6,6 +6,7 @@
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/clouds/cloud_medium.h"
 #include "nimbus/engine/components.h"
+#include "nimbus/engine/memory_budget.h"
 
 namespace nimbus {
 
@@ -21,7 +22,7 @@ void parseCloud(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadCon
     } else if (src->has("procedural")) {
       ProceduralCloudParams p;
       if (auto pr = src->object("procedural")) {
-        if (const auto d = pr->numbers("dims", 3)) p.dims = glm::ivec3(int((*d)[0]), int((*d)[1]), int((*d)[2]));
+        if (const auto d = pr->integers("dims", 3, 3, 1 << 16)) p.dims = glm::ivec3(int((*d)[0]), int((*d)[1]), int((*d)[2]));
         p.cellSize = float(pr->numberInRange("cellSize", p.cellSize, 0.0, 1e6, true));
         p.seed = uint32_t(pr->integer("seed", p.seed, 0, 1000000000));
         p.coverage = float(pr->numberInRange("coverage", p.coverage, 0.0, 1.0));
@@ -70,6 +71,13 @@ void parseCloud(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadCon
   c.brightColor = r.nonNegativeVec3("brightColor", c.brightColor);
   c.tableValues = int(r.integer("tableValues", c.tableValues, 2, 1024));
   c.tableLengths = int(r.integer("tableLengths", c.tableLengths, 2, 4096));
+  // The 3D table: tableValues^2 x tableLengths samples.
+  if (Status fits = checkMemory({uint64_t(c.tableValues), uint64_t(c.tableValues), uint64_t(c.tableLengths),
+                                 sizeof(PreintegratedSample)},
+                                "a pre-integration table of " + std::to_string(c.tableValues) + "x" +
+                                    std::to_string(c.tableValues) + "x" + std::to_string(c.tableLengths));
+      !fits)
+    r.error("tableValues", fits.error().diagnostics().front().message);
   r.finish();
   if (r.diagnostics().count() == before && c.field) reg.emplace<Cloud>(e, std::move(c));
 }

@@ -9,6 +9,8 @@
 #include <fstream>
 
 #include "nimbus/content/noise.h"
+#include "nimbus/engine/input_file.h"
+#include "nimbus/engine/memory_budget.h"
 
 namespace nimbus {
 
@@ -62,7 +64,19 @@ Result<std::shared_ptr<HeightField>> makeProceduralTerrain(const ProceduralTerra
 
 namespace {
 
+// The grid a w x h field is resampled to (2^n + 1 on a side), with its
+// C-LOD arrays and tiles: about 16 bytes a sample.
+Status checkHeightFieldMemory(int w, int h, const std::string& file) {
+  int n = 3;
+  while (n < std::max(w, h)) n = 2 * n - 1;
+  return checkMemory({uint64_t(n), uint64_t(n), 16},
+                     "a height field of " + std::to_string(n) + "x" + std::to_string(n) + " samples (resampled from " +
+                         std::to_string(w) + "x" + std::to_string(h) + ")",
+                     file);
+}
+
 Result<std::shared_ptr<HeightField>> loadHgt(const std::filesystem::path& file, const HeightFileParams& params) {
+  if (Status ok = checkInputFile(file); !ok) return ok.error();
   std::error_code ec;
   const auto bytes = std::filesystem::file_size(file, ec);
   if (ec) return Error(file.string(), "", "no such file");
@@ -122,8 +136,7 @@ Result<std::shared_ptr<HeightField>> loadHeightField(const std::filesystem::path
   std::string ext = file.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
   if (ext == ".hgt") return loadHgt(file, params);
-  std::error_code ec;
-  if (!std::filesystem::exists(file, ec)) return Error(file.string(), "", "no such file");
+  if (Status ok = checkInputFile(file); !ok) return ok.error();
   if (ext != ".png" && ext != ".tif" && ext != ".tiff")
     return Error(file.string(), "", "unknown height-field format '" + ext + "' (use .png, .tif, .tiff or .hgt)");
   auto in = OIIO::ImageInput::open(file.string());
@@ -131,6 +144,10 @@ Result<std::shared_ptr<HeightField>> loadHeightField(const std::filesystem::path
   const OIIO::ImageSpec spec = in->spec();
   if (spec.width < 2 || spec.height < 2) return Error(file.string(), "", "the image is smaller than 2x2");
   if (spec.width > 16385 || spec.height > 16385) return Error(file.string(), "", "larger than 16385 samples per side");
+  if (spec.nchannels > 4)
+    return Error(file.string(), "", "has " + std::to_string(spec.nchannels) +
+                                        " channels per sample; a height field has 1 (the first of up to 4 is read)");
+  if (Status fits = checkHeightFieldMemory(spec.width, spec.height, file.string()); !fits) return fits.error();
   const OIIO::TypeDesc fmt = spec.format;
   if (ext == ".png" && fmt.basetype != OIIO::TypeDesc::UINT16)
     return Error(file.string(), "", "a PNG height field must be 16-bit (this one is " + std::string(fmt.c_str()) + ")");

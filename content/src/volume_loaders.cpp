@@ -5,6 +5,7 @@
 #include <nifti1_io.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -12,8 +13,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "nimbus/engine/input_file.h"
 #include "nimbus/engine/json_reader.h"
 #include "nimbus/engine/log.h"
+#include "nimbus/engine/memory_budget.h"
 
 namespace nimbus {
 
@@ -135,6 +138,24 @@ Result<std::shared_ptr<VolumeGrid>> loadNifti(const fs::path& file) {
   vec3 spacing(std::abs(header->dx), std::abs(header->dy), std::abs(header->dz));
   for (int a = 0; a < 3; ++a)
     if (!(spacing[a] > 0.0f) || !std::isfinite(spacing[a])) spacing[a] = 1.0f;
+  // The data must be in the file, checked before anything is allocated for
+  // it: a .nii holds it after vox_offset, a .nii.gz at most 1032 times its
+  // size (deflate's largest ratio).
+  if (dims.x >= 1 && dims.y >= 1 && dims.z >= 1 && header->nbyper > 0) {
+    const std::string image = header->iname ? header->iname : name;
+    const uint64_t need = uint64_t(dims.x) * uint64_t(dims.y) * uint64_t(dims.z) * uint64_t(header->nbyper);
+    const uint64_t size = fs::file_size(image, ec);
+    unsigned char magic[2] = {0, 0};
+    std::ifstream(image, std::ios::binary).read(reinterpret_cast<char*>(magic), 2);
+    const bool gz = magic[0] == 0x1f && magic[1] == 0x8b;
+    const uint64_t offset = uint64_t(std::max<int64_t>(0, int64_t(header->iname_offset)));
+    const uint64_t available = ec ? 0 : gz ? size * 1032 : (size > offset ? size - offset : 0);
+    if (need > available)
+      return Error(name, "", "voxel data is truncated: the header declares " + std::to_string(dims.x) + "x" +
+                                 std::to_string(dims.y) + "x" + std::to_string(dims.z) + " voxels of " +
+                                 std::to_string(header->nbyper) + " bytes (" + formatBytes(need) + "), the file " +
+                                 (gz ? "can hold at most " : "holds ") + formatBytes(available));
+  }
   auto grid = VolumeGrid::create(dims, spacing * toMetres, type, name);  // refuses absurd sizes before reading data
   if (!grid) return grid.error();
   // Now the data. niftilib pads a short file with zeros without failing, so
@@ -281,17 +302,37 @@ Result<std::shared_ptr<VolumeGrid>> loadNrrd(const fs::path& file) {
     swap = endian == "big";
   }
   const VoxelType vt = ti.kind == 0 ? VoxelType::UInt8 : ti.kind == 2 ? VoxelType::UInt16 : ti.kind == 3 ? VoxelType::Int16 : VoxelType::Float32;
+  const uint64_t need = uint64_t(dims.x) * uint64_t(dims.y) * uint64_t(dims.z) * ti.bytes;
+  // The data file, beside the header or below it.
+  const bool detached = fields.count("data file") || fields.count("datafile");
+  const std::string dataField = fields.count("data file") ? "data file" : "datafile";
+  fs::path dataPath;
+  if (detached) {
+    Result<fs::path> resolved = resolveInside(file.parent_path(), fields[dataField], name);
+    if (!resolved) return Error(name, where(dataField), resolved.error().diagnostics().front().message);
+    dataPath = *resolved;
+    if (Status ok = checkInputFile(dataPath); !ok) return Error(name, where(dataField), ok.error().format());
+  }
+  // The data must be there before anything is allocated for it: raw bytes
+  // as they are, gzip at most 1032 times its size (deflate's largest ratio).
+  {
+    std::error_code sizeError;
+    const uint64_t stored = detached ? fs::file_size(dataPath, sizeError)
+                                     : (bytes.size() > pos ? uint64_t(bytes.size() - pos) : 0);
+    const uint64_t available = sizeError ? 0 : encoding == "raw" ? stored : stored * 1032;
+    if (need > available)
+      return Error(name, where("sizes"), "the data is truncated: the header declares " + formatBytes(need) + ", the " +
+                                             (detached ? "data file" : "file") + (encoding == "raw" ? " holds " : " can hold at most ") +
+                                             formatBytes(available));
+  }
   auto grid = VolumeGrid::create(dims, spacing * 1e-3f, vt, name);  // refuses absurd sizes before reading
   if (!grid) return grid.error();
   const size_t n = (*grid)->voxelCount();
-  const uint64_t need = uint64_t(n) * ti.bytes;
 
   std::vector<unsigned char> payload;
-  if (fields.count("data file") || fields.count("datafile")) {
-    const std::string df = fields.count("data file") ? fields["data file"] : fields["datafile"];
-    const fs::path dataPath = fs::path(df).is_absolute() ? fs::path(df) : file.parent_path() / df;
+  if (detached) {
     auto raw = readBytes(dataPath, 0, encoding == "raw" ? need : UINT64_MAX, "data file");
-    if (!raw) return Error(name, where(fields.count("data file") ? "data file" : "datafile"), raw.error().format());
+    if (!raw) return Error(name, where(dataField), raw.error().format());
     payload = std::move(*raw);
   } else {
     if (!ended) return Error(name, "header", "no blank line after the header, and no 'data file'");
@@ -332,12 +373,8 @@ Result<std::shared_ptr<VolumeGrid>> loadRawWithSidecar(const fs::path& sidecar) 
   const std::optional<std::string> file = r.string("file");
   if (!r.has("file")) r.error("", "missing key 'file' (the raw data file)");
   glm::ivec3 dims(0);
-  if (const auto d = r.numbers("dims", 3)) {
-    for (int a = 0; a < 3; ++a) {
-      if (!((*d)[size_t(a)] >= 1 && (*d)[size_t(a)] <= double(1 << 20) && (*d)[size_t(a)] == std::floor((*d)[size_t(a)])))
-        r.error("dims", "dimensions must be positive integers");
-      dims[a] = int((*d)[size_t(a)]);
-    }
+  if (const auto d = r.integers("dims", 3, 1, 1 << 20)) {
+    for (int a = 0; a < 3; ++a) dims[a] = int((*d)[size_t(a)]);
   } else if (!r.has("dims")) {
     r.error("", "missing key 'dims' ([x, y, z])");
   }
@@ -352,19 +389,23 @@ Result<std::shared_ptr<VolumeGrid>> loadRawWithSidecar(const fs::path& sidecar) 
   if (!diag.ok()) return diag.errors();
   const VoxelType type = typeName == "uint8" ? VoxelType::UInt8 : typeName == "uint16" ? VoxelType::UInt16
                          : typeName == "int16" ? VoxelType::Int16 : VoxelType::Float32;
-  const fs::path raw = fs::path(*file).is_absolute() ? fs::path(*file) : sidecar.parent_path() / *file;
-  auto grid = VolumeGrid::create(dims, spacing * (units == "mm" ? 1e-3f : 1.0f), type, raw.string());
-  if (!grid) return Error(sidecar.string(), "/dims", grid.error().diagnostics().front().message);
-  const size_t n = (*grid)->voxelCount();
+  Result<fs::path> resolved = resolveInside(sidecar.parent_path(), *file, sidecar.string());
+  if (!resolved) return Error(sidecar.string(), "/file", resolved.error().diagnostics().front().message);
+  const fs::path raw = *resolved;
+  if (Status ok = checkInputFile(raw); !ok) return Error(sidecar.string(), "/file", ok.error().format());
+  // The file's size must match before anything is allocated for it.
   std::error_code ec;
   const uint64_t fileSize = fs::file_size(raw, ec);
   if (ec) return Error(sidecar.string(), "/file", raw.string() + ": no such file");
-  const uint64_t need = uint64_t(header) + uint64_t(n) * bytesOf(type);
+  const uint64_t need = uint64_t(header) + uint64_t(dims.x) * uint64_t(dims.y) * uint64_t(dims.z) * bytesOf(type);
   if (fileSize != need)
     return Error(sidecar.string(), "/dims",
                  "dimensions " + std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" + std::to_string(dims.z) +
                      " of " + typeName + " need " + std::to_string(need) + " bytes, but " + raw.string() + " has " +
                      std::to_string(fileSize));
+  auto grid = VolumeGrid::create(dims, spacing * (units == "mm" ? 1e-3f : 1.0f), type, raw.string());
+  if (!grid) return Error(sidecar.string(), "/dims", grid.error().diagnostics().front().message);
+  const size_t n = (*grid)->voxelCount();
   auto data = readBytes(raw, uint64_t(header), uint64_t(n) * bytesOf(type), "");
   if (!data) return data.error();
   const bool swap = endian == "big";
@@ -472,23 +513,45 @@ Result<std::shared_ptr<VolumeGrid>> openVolumeSource(const std::string& spec, co
     int n = 64;
     const auto colon = name.find(':');
     if (colon != std::string::npos) {
-      try {
-        n = std::stoi(name.substr(colon + 1));
-      } catch (...) {
-        return Error(spec, "", "expected phantom:<name>:<size>");
-      }
+      const std::string size = name.substr(colon + 1);
+      char* end = nullptr;
+      const long v = std::strtol(size.c_str(), &end, 10);
+      if (size.empty() || *end != '\0' || v < 2 || v > 1024)
+        return Error(spec, "", "expected phantom:<name>:<size> with a size of 2 to 1024 voxels, got '" + size + "'");
+      n = int(v);
       name = name.substr(0, colon);
     }
     return makePhantom(name, n);
   }
   if (spec.rfind("mricron:", 0) == 0) {
-    const fs::path p = mricronTemplate(spec.substr(8));
-    if (p.empty())
+    const std::string file = spec.substr(8);
+    if (file.empty() || file.find('/') != std::string::npos || file == "." || file == "..")
+      return Error(spec, "", "'" + file + "' lies outside the mricron templates folder (give a file name of it)");
+    const fs::path p = mricronTemplate(file);
+    if (!p.empty()) return loadVolume(p);
+    const std::vector<std::string> there = mricronTemplates();
+    if (there.empty())
       return Error(spec, "", "not found: install the Debian package mricron-data (scripts/setup.sh does)");
-    return loadVolume(p);
+    std::string list;
+    for (const std::string& t : there) list += (list.empty() ? "" : ", ") + t;
+    return Error(spec, "", "no such template; mricron-data has: " + list);
   }
   const fs::path p(spec);
   return loadVolume(p.is_absolute() ? p : baseDir / p);
+}
+
+std::vector<std::string> mricronTemplates() {
+  std::vector<std::string> names;
+  for (const char* dir : {"/usr/share/mricron/templates", "/usr/lib/mricron/templates"}) {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+      const std::string n = e.path().filename().string();
+      if (e.is_regular_file(ec) && (n.ends_with(".nii") || n.ends_with(".nii.gz"))) names.push_back(n);
+    }
+    if (!names.empty()) break;
+  }
+  std::sort(names.begin(), names.end());
+  return names;
 }
 
 fs::path mricronTemplate(const std::string& name) {

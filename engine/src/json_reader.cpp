@@ -240,6 +240,23 @@ std::optional<std::vector<double>> JsonObjectReader::numbers(const std::string& 
   return out;
 }
 
+std::optional<std::vector<int64_t>> JsonObjectReader::integers(const std::string& key, size_t count, int64_t lo,
+                                                                int64_t hi) {
+  const std::optional<std::vector<double>> v = numbers(key, count);
+  if (!v) return std::nullopt;
+  std::vector<int64_t> out;
+  for (size_t i = 0; i < count; ++i) {
+    const double x = (*v)[i];
+    if (x != std::floor(x) || x < double(lo) || x > double(hi)) {
+      diagnostics_->error(pointer(key) + "/" + std::to_string(i), "expected an integer in [" + std::to_string(lo) + ", " +
+                                                                     std::to_string(hi) + "], got " + formatNumber(x));
+      return std::nullopt;
+    }
+    out.push_back(int64_t(x));
+  }
+  return out;
+}
+
 std::optional<vec3> JsonObjectReader::vec3Value(const std::string& key) {
   const auto v = numbers(key, 3);
   if (!v) return std::nullopt;

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "nimbus/engine/components.h"
+#include "nimbus/engine/memory_budget.h"
 #include "nimbus/media/transfer_function.h"
 
 namespace nimbus {
@@ -118,6 +119,13 @@ void parseGroundFog(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoa
   f.render = render == "emissive" ? FogRender::Emissive : render == "exact" ? FogRender::Exact : FogRender::Projected;
   f.tableValues = int(r.integer("tableValues", f.tableValues, 2, 1024));
   f.tableLengths = int(r.integer("tableLengths", f.tableLengths, 2, 4096));
+  // The 3D table: tableValues^2 x tableLengths samples.
+  if (Status fits = checkMemory({uint64_t(f.tableValues), uint64_t(f.tableValues), uint64_t(f.tableLengths),
+                                 sizeof(PreintegratedSample)},
+                                "a pre-integration table of " + std::to_string(f.tableValues) + "x" +
+                                    std::to_string(f.tableValues) + "x" + std::to_string(f.tableLengths));
+      !fits)
+    r.error("tableValues", fits.error().diagnostics().front().message);
   f.terminationTransmittance = float(r.numberInRange("earlyTermination", f.terminationTransmittance, 0.0, 1.0, false, true));
   r.finish();
   if (r.diagnostics().count() == before) reg.emplace<GroundFog>(e, std::move(f));

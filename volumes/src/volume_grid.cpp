@@ -2,6 +2,8 @@
 
 #include <sstream>
 
+#include "nimbus/engine/memory_budget.h"
+
 namespace nimbus {
 
 const char* voxelTypeName(VoxelType t) {
@@ -24,6 +26,8 @@ Result<std::shared_ptr<VolumeGrid>> VolumeGrid::create(glm::ivec3 dims, vec3 spa
   if (n > kMaxVoxels)
     return Error(source, "", "dimensions " + d.str() + " are " + std::to_string(n) + " voxels, more than the " +
                                  std::to_string(kMaxVoxels) + " this build accepts");
+  if (Status fits = checkMemory({n, sizeof(float)}, "a volume of " + d.str() + " voxels", source); !fits)
+    return fits.error();
   if (!(spacing.x > 0 && spacing.y > 0 && spacing.z > 0) || !std::isfinite(spacing.x + spacing.y + spacing.z))
     return Error(source, "", "voxel spacing must be positive and finite");
   auto g = std::make_shared<VolumeGrid>();

@@ -18,6 +18,8 @@
 
 #include <filesystem>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "nimbus/engine/result.h"
 #include "nimbus/volumes/volume_grid.h"
@@ -41,5 +43,6 @@ Result<std::shared_ptr<VolumeGrid>> openVolumeSource(const std::string& spec, co
 
 // The MRI volumes of Debian's mricron-data, when that package is installed.
 std::filesystem::path mricronTemplate(const std::string& name);  // e.g. "ch2.nii.gz"; empty when absent
+std::vector<std::string> mricronTemplates();  // the file names installed, sorted
 
 }  // namespace nimbus

@@ -69,6 +69,8 @@ class JsonObjectReader {
   // Every component in [0, kMaxRadiometric] (colours, emission).
   vec3 nonNegativeVec3(const std::string& key, const vec3& fallback);
   std::optional<std::vector<double>> numbers(const std::string& key, size_t count);
+  // `count` integers, each in [lo, hi] (33.9 and 1e30 are reported, not cut).
+  std::optional<std::vector<int64_t>> integers(const std::string& key, size_t count, int64_t lo, int64_t hi);
 
   std::optional<JsonObjectReader> object(const std::string& key);
   // Calls fn(reader, index) for each element of an array of objects.
