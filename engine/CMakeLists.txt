@@ -14,6 +14,7 @@ add_nimbus_library(engine
     src/gltf.cpp
     src/homogeneous_medium.cpp
     src/image.cpp
+    src/atomic_file.cpp
     src/input_file.cpp
     src/json_reader.cpp
     src/memory_budget.cpp

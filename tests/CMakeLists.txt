@@ -45,6 +45,12 @@ add_test(NAME cli.commands
           ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli.commands PROPERTIES LABELS cli TIMEOUT 180)
 
+# The bad-input table (tests/bad_input/cases.tsv): every hostile input ends
+# with its exit status and message, within time and memory limits.
+add_test(NAME cli.bad_input
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_input/run.sh $<TARGET_FILE:nimbus> ${PROJECT_BINARY_DIR}/test-output/bad_input)
+set_tests_properties(cli.bad_input PROPERTIES LABELS cli TIMEOUT 600)
+
 if(NIMBUS_BUILD_EDITOR)
   find_program(XVFB_RUN xvfb-run)
   if(XVFB_RUN)

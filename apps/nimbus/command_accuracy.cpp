@@ -299,6 +299,7 @@ Command addAccuracyCommand(CLI::App& app) {
       "and all-finest), render the frames, and measure median frame time and error against the reference\n"
       "renderer (RMSE, max abs, PSNR, SSIM). Writes accuracy.md (tables per knob), accuracy.svg (error\n"
       "against time with the Pareto front) and accuracy.json (for `render --max-error`).");
+  addMemoryLimitOption(sub);
   sub->add_option("scene", o->scene, "scene file or builtin:<name> (default: the built-in default scene)");
   sub->add_option("--path", o->path, "camera path file or builtin:<name> (default: the scene's own)");
   sub->add_option("--frames", o->frames, "frames spread over the path")->capture_default_str()->check(CLI::Range(1, 1000));

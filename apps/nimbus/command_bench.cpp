@@ -167,6 +167,7 @@ Command addBenchCommand(CLI::App& app) {
       "Replay a camera path headless and record per-frame, per-system wall times (JSON and CSV),\n"
       "with the machine, the build, scene and path digests and an image digest per frame.\n"
       "Deterministic: the same frames every run. Compare two runs with `nimbus compare`.");
+  addMemoryLimitOption(sub);
   sub->add_option("scene", o->scene, "scene file or builtin:<name> (default: the built-in default scene)");
   sub->add_option("--path", o->path, "camera path file or builtin:<name> (default: the scene's own path)");
   sub->add_option("--runs", o->runs, "timed replays")->capture_default_str()->check(CLI::Range(1, 1000));

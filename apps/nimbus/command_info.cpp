@@ -113,6 +113,7 @@ int runInfo(const InfoOptions& o) {
 Command addInfoCommand(CLI::App& app) {
   auto o = std::make_shared<InfoOptions>();
   CLI::App* sub = app.add_subcommand("info", "Show what a scene contains and which systems it will run.");
+  addMemoryLimitOption(sub);
   sub->add_option("scene", o->scene, "scene file or builtin:<name> (default: the built-in default scene)");
   sub->add_flag("--builtins", o->builtins, "list the built-in scenes and camera paths");
   sub->add_flag("--schema", o->schema, "list the scene-file components");

@@ -3,15 +3,19 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <set>
 
 #include "commands.h"
 #include <nlohmann/json.hpp>
 
 #include "nimbus/content/knobs.h"
+#include "nimbus/engine/atomic_file.h"
 #include "nimbus/engine/image.h"
 #include "nimbus/engine/json_reader.h"
 #include "nimbus/perf/accuracy.h"
+#include "nimbus/perf/run.h"
 #include "nimbus/engine/log.h"
+#include "nimbus/engine/memory_budget.h"
 #include "nimbus/engine/renderer.h"
 #include "progress.h"
 #include "scene_loading.h"
@@ -57,9 +61,6 @@ Result<float> chooseSettings(const RenderOptions& o, Registry& registry, RenderS
   if (j.string("format", "") != "nimbus-accuracy") return Error(o.accuracyReport, "/format", "not a `nimbus accuracy` report");
   const std::string scene = o.scene.empty() ? "builtin:default" : o.scene;
   const std::string reportScene = j.string("scene", "?");
-  if (reportScene != scene)
-    std::fprintf(stderr, "nimbus: warning: the accuracy report was measured on %s, not %s\n", reportScene.c_str(),
-                 scene.c_str());
   const std::optional<std::vector<double>> size = j.numbers("size", 2);
   struct Measured {
     std::string label;
@@ -88,6 +89,9 @@ Result<float> chooseSettings(const RenderOptions& o, Registry& registry, RenderS
     measured.push_back(std::move(m));
   });
   if (!diag.ok()) return diag.errors();
+  if (reportScene != scene)
+    std::fprintf(stderr, "nimbus: warning: the accuracy report was measured on %s, not %s\n", reportScene.c_str(),
+                 scene.c_str());
   const Measured* best = nullptr;
   double bestError = INFINITY;
   for (const Measured& c : measured) {
@@ -157,12 +161,22 @@ int runRender(const RenderOptions& o) {
     }
   } else {
     single = o.out.empty() ? fs::path("out/render.png") : fs::path(o.out);
+    std::error_code isDir;
+    if (!hasImageExtension(single) && !single.extension().empty() && !fs::is_directory(single, isDir)) {
+      std::fprintf(stderr, "nimbus: error: --out: unsupported image extension '%s' (use .png or .exr, or name a folder)\n",
+                   single.extension().string().c_str());
+      return kExitUsage;
+    }
     if (!hasImageExtension(single)) single /= "render.png";
     outDir = single.parent_path();
   }
   std::error_code ec;
   if (!outDir.empty()) fs::create_directories(outDir, ec);
   if (ec) return fail(Error(outDir.string(), "", "cannot create folder: " + ec.message()));
+  // Before any work: the images must have somewhere to go.
+  if (Status w = checkWritableFolder(outDir.empty() ? fs::path(".") : outDir); !w) return fail(w.error());
+  if (Status fits = checkMemory({uint64_t(width), uint64_t(height), 64}, "an image of " + o.size); !fits)
+    return fail(fits.error());
 
   RenderSettings settings;
   settings.threads = o.threads;
@@ -190,6 +204,8 @@ int runRender(const RenderOptions& o) {
                  renderer.threadCount() == 1 ? "" : "s");
   Progress progress("render", times.size());
   std::vector<fs::path> written;
+  // The run's frames, for its manifest: file, scene time, digest of the file's bytes.
+  nlohmann::json manifestFrames = nlohmann::json::array();
   double previous = times.front();
   for (size_t i = 0; i < times.size(); ++i) {
     const FrameTime ft{uint64_t(i), times[i], i ? times[i] - previous : 0.0};
@@ -219,6 +235,8 @@ int runRender(const RenderOptions& o) {
       Status s = writeImage(png, image, tone);
       if (!s) return fail(s.error());
       written.push_back(png);
+      if (multi)
+        manifestFrames.push_back({{"file", png.filename().string()}, {"time", times[i]}, {"digest", fileDigest(png)}});
       if (o.exr && png.extension() != ".exr") {
         fs::path exr = png;
         exr.replace_extension(".exr");
@@ -242,6 +260,29 @@ int runRender(const RenderOptions& o) {
   const fs::path csv = timingsBase.string() + (multi ? ".csv" : ".timings.csv");
   if (Status s = writeText(json, profiler.toJson()); !s) return fail(s.error());
   if (Status s = writeText(csv, profiler.toCsv()); !s) return fail(s.error());
+  // A folder of frames says which of its files this run wrote (frames are
+  // never deleted: a longer earlier run's stay, and are named here).
+  if (multi) {
+    const nlohmann::json manifest = {{"format", "nimbus-frames"},
+                                     {"version", 1},
+                                     {"scene", o.scene.empty() ? "builtin:default" : o.scene},
+                                     {"path", o.path},
+                                     {"size", {width, height}},
+                                     {"frames", manifestFrames}};
+    if (Status s = writeText(outDir / "manifest.json", manifest.dump(1) + "\n"); !s) return fail(s.error());
+    std::set<std::string> ours;
+    for (const auto& f : manifestFrames) ours.insert(f["file"].get<std::string>());
+    size_t stale = 0;
+    for (const auto& e : fs::directory_iterator(outDir, ec)) {
+      const std::string n = e.path().filename().string();
+      if (n.rfind("frame_", 0) == 0 && (n.ends_with(".png") || n.ends_with(".exr")) && !ours.count(n) &&
+          !ours.count(fs::path(n).replace_extension(".png").string()))
+        ++stale;
+    }
+    if (stale && !o.quiet)
+      std::fprintf(stderr, "nimbus: warning: %s holds %zu frame file%s this run did not write (manifest.json lists "
+                           "this run's)\n", outDir.string().c_str(), stale, stale == 1 ? "" : "s");
+  }
 
   if (o.stats) {
     std::fprintf(stdout, "%s", profiler.summaryTable().c_str());
@@ -271,6 +312,7 @@ Command addRenderCommand(CLI::App& app) {
       "Render a scene to images. Without a scene, renders the built-in default scene.\n"
       "Writes PNG (tone-mapped), optionally EXR (linear RGB + Z depth), and per-frame timings\n"
       "(JSON and CSV) beside the images.");
+  addMemoryLimitOption(sub);
   sub->add_option("scene", o->scene,
                   "scene file (JSON, docs/scene-format.md) or builtin:<name> (see `nimbus info --builtins`)");
   sub->add_option("--path", o->path,

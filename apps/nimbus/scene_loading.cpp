@@ -8,6 +8,8 @@
 
 #include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
+#include "nimbus/engine/atomic_file.h"
+#include "nimbus/engine/memory_budget.h"
 #include "nimbus/content/path_check.h"
 #include "nimbus/engine/components.h"
 
@@ -20,12 +22,28 @@ int fail(const Error& e) {
   return 1;
 }
 
-Status writeText(const std::filesystem::path& file, const std::string& text) {
-  std::ofstream out(file, std::ios::binary);
-  if (!out) return Error(file.string(), "", "cannot open for writing");
-  out << text;
-  if (!out) return Error(file.string(), "", "write failed");
-  return Ok{};
+Status writeText(const std::filesystem::path& file, const std::string& text) { return writeTextAtomically(file, text); }
+
+void addMemoryLimitOption(CLI::App* sub) {
+  sub->add_option_function<std::string>(
+         "--memory-limit",
+         [](const std::string& text) {
+           char* end = nullptr;
+           const double v = std::strtod(text.c_str(), &end);
+           const std::string unit(end);
+           const double scale = unit == "" || unit == "B" ? 1.0
+                                : unit == "K" || unit == "KB" ? 1024.0
+                                : unit == "M" || unit == "MB" ? 1048576.0
+                                : unit == "G" || unit == "GB" ? 1073741824.0
+                                : unit == "T" || unit == "TB" ? 1099511627776.0
+                                                              : -1.0;
+           if (end == text.c_str() || scale < 0.0 || !(v > 0.0) || !std::isfinite(v * scale) || v * scale > 1.8e19)
+             throw CLI::ValidationError("--memory-limit", "expected a size such as 512M, 8G or 1.5T, got '" + text + "'");
+           setMemoryLimit(uint64_t(v * scale));
+         },
+         "the most memory one allocation sized by the input may take, e.g. 8G (default: half of this machine's " +
+             formatBytes(physicalMemory()) + ")")
+      ->type_name("SIZE");
 }
 
 Result<LoadedScene> loadSceneArgument(const std::string& argument) {

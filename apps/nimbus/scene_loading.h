@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/scene_file.h"
 
@@ -27,8 +29,12 @@ bool parseSize(const std::string& text, int& width, int& height);
 
 // Prints every diagnostic of `e` as "nimbus: error: ..." and returns 1.
 int fail(const Error& e);
-// Writes `text` to `file` (errors name the file).
+// Writes `text` to `file` whole or not at all (engine/atomic_file.h).
 Status writeText(const std::filesystem::path& file, const std::string& text);
+
+// --memory-limit SIZE on a command: sets the engine's memory limit
+// (engine/memory_budget.h) when parsed.
+void addMemoryLimitOption(CLI::App* sub);
 
 // Replaces the camera path of the active camera with the one in `file`, or
 // with a built-in path ("builtin:<name>", which must belong to the scene

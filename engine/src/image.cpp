@@ -1,5 +1,8 @@
 #include "nimbus/engine/image.h"
 
+#include "nimbus/engine/atomic_file.h"
+
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -69,22 +72,36 @@ namespace {
 Status oiioError(const std::filesystem::path& file, const std::string& what, const std::string& detail) {
   return Error(file.string(), "", what + (detail.empty() ? "" : ": " + detail));
 }
+
+// The image encoded in memory, in the format of the file's extension, then
+// written whole with every write checked (OIIO's PNG writer does not report
+// a failed write: a full disk would leave a truncated PNG behind).
+Status encodeAndWrite(const std::filesystem::path& file, const OIIO::ImageSpec& spec, OIIO::TypeDesc type,
+                      const void* pixels) {
+  auto out = OIIO::ImageOutput::create(file.string());
+  if (!out) return oiioError(file, "cannot write this image format", OIIO::geterror());
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput memory(bytes);
+  if (!out->supports("ioproxy") || !out->set_ioproxy(&memory))
+    return oiioError(file, "cannot encode this image format in memory", out->geterror());
+  if (!out->open(file.string(), spec)) return oiioError(file, "cannot encode", out->geterror());
+  if (!out->write_image(type, pixels)) {
+    const std::string msg = out->geterror();
+    out->close();
+    return oiioError(file, "cannot encode", msg);
+  }
+  if (!out->close()) return oiioError(file, "cannot encode", out->geterror());
+  return writeBytesAtomically(file, bytes.data(), bytes.size());
+}
+
 }  // namespace
 
 Status writeRgb8(const std::filesystem::path& file, const Rgb8Image& image) {
-  auto out = OIIO::ImageOutput::create(file.string());
-  if (!out) return oiioError(file, "cannot write this image format", OIIO::geterror());
   OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
   spec.attribute("png:compressionLevel", 3);  // a quarter of the default's time, files about 10 % larger
-  if (!out->open(file.string(), spec)) return oiioError(file, "cannot open for writing", out->geterror());
-  if (!out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data())) {
-    const std::string msg = out->geterror();
-    out->close();
-    return oiioError(file, "write failed", msg);
-  }
-  if (!out->close()) return oiioError(file, "close failed", out->geterror());
-  return Ok{};
+  return encodeAndWrite(file, spec, OIIO::TypeDesc::UINT8, image.pixels.data());
 }
+
 
 Status writePng(const std::filesystem::path& file, const FrameImage& image, const ToneMapSettings& settings) {
   Rgb8Image rgb{image.width, image.height, toneMap(image, settings)};
@@ -92,8 +109,6 @@ Status writePng(const std::filesystem::path& file, const FrameImage& image, cons
 }
 
 Status writeExr(const std::filesystem::path& file, const FrameImage& image) {
-  auto out = OIIO::ImageOutput::create(file.string());
-  if (!out) return oiioError(file, "cannot write EXR", OIIO::geterror());
   OIIO::ImageSpec spec(image.width, image.height, 4, OIIO::TypeDesc::FLOAT);
   spec.channelnames = {"R", "G", "B", "Z"};
   spec.z_channel = 3;
@@ -111,14 +126,7 @@ Status writeExr(const std::filesystem::path& file, const FrameImage& image) {
     pixels[i * 4 + 2] = finite(image.color[i].b);
     pixels[i * 4 + 3] = image.depth[i];
   }
-  if (!out->open(file.string(), spec)) return oiioError(file, "cannot open for writing", out->geterror());
-  if (!out->write_image(OIIO::TypeDesc::FLOAT, pixels.data())) {
-    const std::string msg = out->geterror();
-    out->close();
-    return oiioError(file, "write failed", msg);
-  }
-  if (!out->close()) return oiioError(file, "close failed", out->geterror());
-  return Ok{};
+  return encodeAndWrite(file, spec, OIIO::TypeDesc::FLOAT, pixels.data());
 }
 
 Status writeImage(const std::filesystem::path& file, const FrameImage& image, const ToneMapSettings& settings) {

@@ -36,7 +36,8 @@ namespace {
 
 void parseTransform(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext&) {
   Transform t;
-  t.position = r.point("position").value_or(t.position);
+  const std::optional<vec3> position = r.point("position");
+  if (position) t.position = *position;
   int orientations = int(r.has("rotation")) + int(r.has("eulerDegrees")) + int(r.has("lookAt"));
   if (orientations > 1) r.error("", "give at most one of 'rotation', 'eulerDegrees' and 'lookAt'");
   if (const auto q = r.numbers("rotation", 4)) {
@@ -52,7 +53,9 @@ void parseTransform(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoa
     t.rotation = glm::angleAxis(rad.z, vec3(0, 0, 1)) * glm::angleAxis(rad.y, vec3(0, 1, 0)) *
                  glm::angleAxis(rad.x, vec3(1, 0, 0));
   }
-  if (const auto target = r.point("lookAt")) {
+  // (After a position that was reported, nothing is looked at from it.)
+  const bool positionReported = !position && r.has("position");
+  if (const auto target = r.point("lookAt"); target && !positionReported) {
     if (glm::length(*target - t.position) < 1.0e-6f)
       r.error("lookAt", "target coincides with the position");
     else

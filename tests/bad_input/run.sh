@@ -35,5 +35,22 @@ while IFS=$'\t' read -r name status fragment args; do
     echo "ok   $name"
   fi
 done < "$here/cases.tsv"
+# Output that loses nothing: with every write past 8 KB failing (EFBIG, as
+# on a full disk), the render fails, says so, and leaves the earlier file
+# as it was, with no temporary file beside it.
+rows=$((rows + 1))
+echo "earlier image" > "$out/kept.png"
+( trap '' XFSZ; ulimit -f 8; exec "$nimbus" render --size 512x288 -q --threads 2 --out "$out/kept.png" ) \
+  >"$out/disk-full.stdout" 2>"$out/disk-full.stderr"
+got=$?
+if [ "$got" != 1 ] || ! grep -q "kept.png" "$out/disk-full.stderr" || [ "$(cat "$out/kept.png")" != "earlier image" ] ||
+   ls -a "$out" | grep -q "partial"; then
+  failures=$((failures + 1))
+  echo "FAIL disk-full: exit $got, the earlier file or no temporary file was not kept"
+  sed 's/^/    /' "$out/disk-full.stderr" | tail -5
+else
+  echo "ok   disk-full"
+fi
+
 echo "$rows rows, $failures failed"
 [ "$failures" = 0 ]

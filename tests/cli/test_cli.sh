@@ -23,7 +23,7 @@ grep -q "render" "$out/stdout" || fail "--help does not list render"
 expect_status 0 "render --help" -- "$nimbus" render --help
 grep -q -- "--frames" "$out/stdout" || fail "render --help does not document --frames"
 expect_status 0 "info --help" -- "$nimbus" info --help
-expect_status 106 "no subcommand" -- "$nimbus"
+expect_status 2 "no subcommand" -- "$nimbus"
 
 # Default scene, one frame, PNG + EXR + timings.
 expect_status 0 "render default" -- "$nimbus" render --size 64x36 --out "$out/one.png" --exr --stats
@@ -95,7 +95,7 @@ expect_stderr "--size"
 expect_status 1 "unknown builtin" -- "$nimbus" render builtin:nothing
 expect_stderr "unknown built-in scene 'nothing'"
 expect_status 1 "unwritable output" -- "$nimbus" render --size 8x8 --out /proc/nimbus/x.png
-expect_status 108 "frames and time together" -- "$nimbus" render --frames 2 --time 1
+expect_status 2 "frames and time together" -- "$nimbus" render --frames 2 --time 1
 
 # Regression runs (smoke mode: few frames, small images; the files and the
 # verdict logic, never the timings).
@@ -114,7 +114,7 @@ grep -q "^frame .* slower" "$out/stdout" || { fail "ten times the frame time is 
 expect_status 2 "bad threshold" -- "$nimbus" compare "$out/bench/a.json" "$out/bench/a.json" --threshold lots
 expect_stderr "--threshold"
 expect_status 1 "compare a missing run" -- "$nimbus" compare "$out/bench/a.json" "$out/bench/none.json"
-expect_stderr "none.json: cannot open"
+expect_stderr "none.json: no such file"
 expect_status 1 "built-in path of another scene" -- "$nimbus" bench builtin:cloud-outside --path builtin:fog-descent --frames 1 --runs 1 --size 8x8 --out "$out/bench/x.json"
 expect_stderr "belongs to builtin:terrain"
 expect_status 1 "unknown built-in path" -- "$nimbus" render --path builtin:nowhere --size 8x8 --out "$out/x.png"

@@ -104,7 +104,7 @@ TEST(VolumeLoaders, BadFilesGiveClearErrors) {
   }
   const std::string head = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 10 10 10\nencoding: raw\n\n";
   const std::vector<BadFile> cases = {
-      {"short.nrrd", head + std::string(500, 'a'), "data is truncated: 500 bytes, the header's sizes and type need 1000"},
+      {"short.nrrd", head + std::string(500, 'a'), "the data is truncated: the header declares 1000 bytes, the file holds 500 bytes"},
       {"gz.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 10 10 10\nencoding: gzip\n\n" + gz, "gzip data is"},
       {"magic.nrrd", "PNG\nhello", "not a NRRD file"},
       {"type.nrrd", "NRRD0004\ntype: block\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n12345678",
@@ -112,7 +112,7 @@ TEST(VolumeLoaders, BadFilesGiveClearErrors) {
       {"enc.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: bzip2\n\n12345678",
        "encoding 'bzip2' is not supported"},
       {"huge.nrrd", "NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 100000\nendian: little\nencoding: raw\n\n",
-       "more than the"},
+       "the data is truncated: the header declares 3725290.3 GB, the file holds 0 bytes"},
       {"dim2.nrrd", "NRRD0004\ntype: uchar\ndimension: 2\nsizes: 2 2\nencoding: raw\n\n1234", "need a 3-dimensional volume"},
       {"endian.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n1234567812345678",
        "multi-byte types need 'endian: little'"},
@@ -121,7 +121,7 @@ TEST(VolumeLoaders, BadFilesGiveClearErrors) {
       {"mismatch.json", R"({"file": "mismatch.raw", "dims": [4, 4, 4], "type": "uint16"})", "need 128 bytes, but"},
       {"badtype.json", R"({"file": "mismatch.raw", "dims": [4, 4, 4], "type": "complex"})", "/type: unknown value 'complex'"},
       {"nodims.json", R"({"file": "mismatch.raw", "type": "uint8"})", "missing key 'dims'"},
-      {"absurd.json", R"({"file": "mismatch.raw", "dims": [100000, 100000, 1000], "type": "uint8"})", "more than the"},
+      {"absurd.json", R"({"file": "mismatch.raw", "dims": [100000, 100000, 1000], "type": "uint8"})", "need 10000000000000 bytes, but"},
       {"format.vol", "x", "unknown volume format"},
   };
   { std::ofstream(dir / "mismatch.raw", std::ios::binary) << std::string(100, 'z'); }

@@ -131,7 +131,7 @@ TEST(Compare, WarnsWhenTheMachineItselfDrifted) {
 }
 
 TEST(Compare, BadRunFilesAreErrors) {
-  EXPECT_NE(parseRunJson("{", "x.json").error().format().find("not valid JSON"), std::string::npos);
+  EXPECT_NE(parseRunJson("{", "x.json").error().format().find("line 1, column 2: syntax error"), std::string::npos);
   EXPECT_NE(parseRunJson("{\"format\": \"other\"}", "x.json").error().format().find("not a `nimbus bench` run"),
             std::string::npos);
   RunRecord a = synthetic(1.0, 1, 0.01, 1, 2);
