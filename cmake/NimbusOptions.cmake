@@ -2,8 +2,10 @@
 # Every nimbus target links nimbus::options privately.
 add_library(nimbus_options INTERFACE)
 add_library(nimbus::options ALIAS nimbus_options)
-target_compile_options(nimbus_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow=local
-                       -Wno-missing-field-initializers)
+target_compile_options(nimbus_options INTERFACE -Wall -Wextra -Wpedantic -Wno-missing-field-initializers)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(nimbus_options INTERFACE -Wshadow=local)
+endif()
 if(NIMBUS_WERROR)
   target_compile_options(nimbus_options INTERFACE -Werror)
 endif()
@@ -16,6 +18,14 @@ target_compile_options(nimbus_options INTERFACE -ffp-contract=off)
 if(NIMBUS_SANITIZE)
   target_compile_options(nimbus_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(nimbus_options INTERFACE -fsanitize=address,undefined)
+endif()
+# libFuzzer (clang): every library gets coverage instrumentation; the
+# fuzzers in fuzz/ link the fuzzer's main.
+if(NIMBUS_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "NIMBUS_FUZZ needs clang (scripts/fuzz.sh configures clang++-14)")
+  endif()
+  target_compile_options(nimbus_options INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
 # add_nimbus_library(<name> SOURCES ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...])

@@ -13,6 +13,7 @@ packages=(
   libglfw3-dev libimgui-dev libgl-dev libegl-dev libgl1-mesa-dri xvfb xauth
   libnifti2-dev libopenvdb-dev libboost-iostreams-dev mricron-data
   libgtest-dev libgmock-dev libbenchmark-dev
+  clang-14 libclang-rt-14-dev
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -54,44 +54,16 @@ Result<float> chooseSettings(const RenderOptions& o, Registry& registry, RenderS
   std::error_code ec;
   if (!fs::exists(o.accuracyReport, ec))
     return Error(o.accuracyReport, "", "no such file (make the report with `nimbus accuracy`)");
-  Result<std::shared_ptr<JsonDocument>> doc = JsonDocument::load(o.accuracyReport);
-  if (!doc) return doc.error();
-  JsonDiagnostics diag(o.accuracyReport);
-  JsonObjectReader j((*doc)->root(), "", diag);
-  if (j.string("format", "") != "nimbus-accuracy") return Error(o.accuracyReport, "/format", "not a `nimbus accuracy` report");
+  Result<std::string> text = readTextFile(o.accuracyReport);
+  if (!text) return text.error();
+  Result<AccuracyReport> report = parseAccuracyReport(*text, o.accuracyReport);
+  if (!report) return report.error();
   const std::string scene = o.scene.empty() ? "builtin:default" : o.scene;
-  const std::string reportScene = j.string("scene", "?");
-  const std::optional<std::vector<double>> size = j.numbers("size", 2);
-  struct Measured {
-    std::string label;
-    double rmse = 0.0, ms = 0.0;
-    bool front = false;
-    std::vector<std::pair<std::string, double>> values;
-  };
-  std::vector<Measured> measured;
-  if (!j.has("configurations")) j.error("", "missing key 'configurations'");
-  j.objects("configurations", [&](JsonObjectReader& c, size_t) {
-    Measured m;
-    for (const char* key : {"label", "rmse", "ms", "values"})
-      if (!c.has(key)) c.error("", std::string("missing key '") + key + "'");
-    m.label = c.string("label", "");
-    m.rmse = c.numberInRange("rmse", 0.0, 0.0, INFINITY);
-    m.ms = c.numberInRange("ms", 0.0, 0.0, INFINITY);
-    m.front = c.boolean("front", false);
-    if (const nlohmann::json* values = c.raw("values")) {
-      if (!values->is_object()) c.error("values", "expected an object of knob values");
-      else
-        for (const auto& [name, value] : values->items()) {
-          if (!value.is_number()) c.error("values", "'" + name + "': expected a number");
-          else m.values.emplace_back(name, value.get<double>());
-        }
-    }
-    measured.push_back(std::move(m));
-  });
-  if (!diag.ok()) return diag.errors();
-  if (reportScene != scene)
-    std::fprintf(stderr, "nimbus: warning: the accuracy report was measured on %s, not %s\n", reportScene.c_str(),
+  if (report->scene != scene)
+    std::fprintf(stderr, "nimbus: warning: the accuracy report was measured on %s, not %s\n", report->scene.c_str(),
                  scene.c_str());
+  using Measured = AccuracyReport::Configuration;
+  const std::vector<Measured>& measured = report->configurations;
   const Measured* best = nullptr;
   double bestError = INFINITY;
   for (const Measured& c : measured) {
@@ -114,7 +86,7 @@ Result<float> chooseSettings(const RenderOptions& o, Registry& registry, RenderS
   }
   settings = config.settings;
   std::fprintf(stderr, "nimbus: --max-error %g: chose '%s' (measured RMSE %.3g, %.1f ms per frame at %dx%d)\n", o.maxError,
-               best->label.c_str(), best->rmse, best->ms, size ? int((*size)[0]) : 0, size ? int((*size)[1]) : 0);
+               best->label.c_str(), best->rmse, best->ms, report->width, report->height);
   return config.resolutionScale;
 }
 

@@ -21,6 +21,16 @@ Status checkInputFile(const fs::path& file) {
 
 namespace {
 
+// 'text' (built by appending: GCC 12 warns falsely on "'" + std::string).
+std::string quote(const std::string& text) {
+  std::string q;
+  q.reserve(text.size() + 2);
+  q += '\'';
+  q += text;
+  q += '\'';
+  return q;
+}
+
 bool isInside(const fs::path& base, const fs::path& full) {
   auto b = base.begin(), f = full.begin();
   for (; b != base.end() && f != full.end(); ++b, ++f)
@@ -30,7 +40,7 @@ bool isInside(const fs::path& base, const fs::path& full) {
 }
 
 std::string outside(const std::string& reference, const fs::path& base) {
-  return "'" + reference + "' lies outside the folder " + base.string() +
+  return quote(reference) + " lies outside the folder " + base.string() +
          " (refused: only files beside it or below may be read)";
 }
 
@@ -40,7 +50,7 @@ Status checkInsideFolder(const fs::path& folder, const fs::path& file, const std
   std::error_code ec;
   const fs::path base = fs::weakly_canonical(folder.empty() ? fs::path(".") : folder, ec);
   const fs::path full = fs::weakly_canonical(file, ec);
-  if (ec) return Error(referrer, "", "'" + file.string() + "': " + ec.message());
+  if (ec) return Error(referrer, "", quote(file.string()) + ": " + ec.message());
   if (!isInside(base, full)) return Error(referrer, "", outside(file.string(), base));
   return Ok{};
 }
@@ -48,12 +58,12 @@ Status checkInsideFolder(const fs::path& folder, const fs::path& file, const std
 Result<fs::path> resolveInside(const fs::path& folder, const std::string& reference, const std::string& referrer) {
   const fs::path ref(reference);
   if (ref.is_absolute())
-    return Error(referrer, "", "'" + reference + "' is an absolute path, outside the folder " + folder.string() +
+    return Error(referrer, "", quote(reference) + " is an absolute path, outside the folder " + folder.string() +
                                    " (refused: only files beside it or below may be read)");
   std::error_code ec;
   const fs::path base = fs::weakly_canonical(folder.empty() ? fs::path(".") : folder, ec);
   const fs::path full = fs::weakly_canonical(base / ref, ec);
-  if (ec) return Error(referrer, "", "'" + reference + "': " + ec.message());
+  if (ec) return Error(referrer, "", quote(reference) + ": " + ec.message());
   if (!isInside(base, full)) return Error(referrer, "", outside(reference, base));
   return full;
 }

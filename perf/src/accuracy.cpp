@@ -4,7 +4,10 @@
 #include <cmath>
 #include <limits>
 
+#include <nlohmann/json.hpp>
+
 #include "nimbus/engine/check.h"
+#include "nimbus/engine/json_reader.h"
 
 namespace nimbus {
 
@@ -92,6 +95,45 @@ std::vector<size_t> paretoFront(const std::vector<TradeoffPoint>& points) {
       best = points[i].error;
     }
   return front;
+}
+
+Result<AccuracyReport> parseAccuracyReport(const std::string& text, const std::string& source) {
+  Result<std::shared_ptr<JsonDocument>> doc = JsonDocument::parse(text, source);
+  if (!doc) return doc.error();
+  JsonDiagnostics diag(source);
+  JsonObjectReader j((*doc)->root(), "", diag);
+  if (j.string("format", "") != "nimbus-accuracy") return Error(source, "/format", "not a `nimbus accuracy` report");
+  AccuracyReport report;
+  report.scene = j.string("scene", "?");
+  if (const auto size = j.integers("size", 2, 1, 1 << 20)) {
+    report.width = int((*size)[0]);
+    report.height = int((*size)[1]);
+  }
+  if (!j.has("configurations")) j.error("", "missing key 'configurations'");
+  j.objects("configurations", [&](JsonObjectReader& c, size_t) {
+    AccuracyReport::Configuration m;
+    for (const char* key : {"label", "rmse", "ms", "values"})
+      if (!c.has(key)) c.error("", std::string("missing key '") + key + "'");
+    m.label = c.string("label", "");
+    m.rmse = c.numberInRange("rmse", 0.0, 0.0, INFINITY);
+    m.ms = c.numberInRange("ms", 0.0, 0.0, INFINITY);
+    m.front = c.boolean("front", false);
+    if (const nlohmann::json* values = c.raw("values")) {
+      if (!values->is_object()) {
+        c.error("values", "expected an object of knob values");
+      } else {
+        for (const auto& [name, value] : values->items()) {
+          if (!value.is_number() || !std::isfinite(value.get<double>()))
+            c.error("values", "'" + name + "': expected a finite number");
+          else
+            m.values.emplace_back(name, value.get<double>());
+        }
+      }
+    }
+    report.configurations.push_back(std::move(m));
+  });
+  if (!diag.ok()) return diag.errors();
+  return report;
 }
 
 }  // namespace nimbus

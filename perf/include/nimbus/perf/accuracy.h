@@ -3,9 +3,11 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "nimbus/engine/image.h"
+#include "nimbus/engine/result.h"
 
 namespace nimbus {
 
@@ -27,5 +29,21 @@ struct TradeoffPoint {
 };
 // Indices of the points no other point beats in both time and error, by increasing time.
 std::vector<size_t> paretoFront(const std::vector<TradeoffPoint>& points);
+
+// A `nimbus accuracy` report (accuracy.json) as `render --max-error` reads
+// it: the scene and size it was measured at, and each configuration's
+// label, error, time, place on the front and knob values.
+struct AccuracyReport {
+  struct Configuration {
+    std::string label;
+    double rmse = 0.0, ms = 0.0;
+    bool front = false;
+    std::vector<std::pair<std::string, double>> values;
+  };
+  std::string scene;
+  int width = 0, height = 0;
+  std::vector<Configuration> configurations;
+};
+Result<AccuracyReport> parseAccuracyReport(const std::string& text, const std::string& source);
 
 }  // namespace nimbus

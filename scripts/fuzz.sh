@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# The sanitizer and fuzz job (part of the README's test command):
+#  1. builds the libraries, the loader and unit tests and the libFuzzer
+#     harnesses of fuzz/ with clang-14, AddressSanitizer and
+#     UndefinedBehaviorSanitizer into ./build-fuzz ($NIMBUS_FUZZ_BUILD_DIR);
+#  2. runs the unit tests under the sanitizers;
+#  3. replays every seed corpus fuzz/corpus/<name>/ (crashes found before
+#     are kept there as regression inputs);
+#  4. fuzzes each harness for $NIMBUS_FUZZ_SECONDS seconds (default 10),
+#     new inputs going to build-fuzz/corpus/<name>/, never into git.
+# Any sanitizer report, crash, leak or timeout fails it; third-party
+# headers are left uninstrumented (fuzz/sanitizer-ignorelist.txt) and
+# third-party libraries' own leaks suppressed (fuzz/lsan-suppressions.txt). Needs
+# clang-14 and libclang-rt-14-dev (scripts/setup.sh installs them).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build="${NIMBUS_FUZZ_BUILD_DIR:-build-fuzz}"
+seconds="${NIMBUS_FUZZ_SECONDS:-10}"
+jobs="$(nproc 2>/dev/null || echo 2)"
+if [ ! -f "$build/CMakeCache.txt" ]; then
+  CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Debug \
+    -DCMAKE_CXX_FLAGS="-O1 -g1 -fno-sanitize-recover=undefined -fsanitize-ignorelist=$PWD/fuzz/sanitizer-ignorelist.txt" \
+    -DNIMBUS_SANITIZE=ON -DNIMBUS_FUZZ=ON -DNIMBUS_BUILD_BENCH=OFF -DNIMBUS_BUILD_EDITOR=OFF >/dev/null
+fi
+tests=(engine_unit_tests volumes_unit_tests content_unit_tests terrain_unit_tests perf_unit_tests)
+cmake --build "$build" -j "$jobs" --target fuzzers "${tests[@]}"
+
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:allocator_may_return_null=1"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+export LSAN_OPTIONS="suppressions=$PWD/fuzz/lsan-suppressions.txt"
+echo "fuzz.sh: unit tests under ASan and UBSan"
+# BuiltinPaths samples every built-in path at 30 fps against full terrains:
+# minutes under ASan for code the other tests cover; it runs in ctest.
+for t in "${tests[@]}"; do
+  "$build/tests/$t" --gtest_brief=1 --gtest_filter=-BuiltinPaths.* ||
+    { echo "fuzz.sh: $t failed under the sanitizers"; exit 1; }
+done
+
+status=0
+for dir in fuzz/corpus/*/; do
+  name=$(basename "$dir")
+  fuzzer="$build/fuzz/fuzz_$name"
+  work="$build/corpus/$name"
+  mkdir -p "$work" "$build/crashes/$name"
+  echo "fuzz.sh: $name: replaying $(ls "$dir" | wc -l) seeds, then fuzzing ${seconds} s"
+  if ! "$fuzzer" -runs=0 -timeout=30 -rss_limit_mb=4096 "$dir" >"$build/crashes/$name/replay.log" 2>&1; then
+    echo "fuzz.sh: $name: a seed input fails:"; tail -30 "$build/crashes/$name/replay.log"; status=1; continue
+  fi
+  if ! "$fuzzer" -max_total_time="$seconds" -timeout=30 -rss_limit_mb=4096 -max_len=65536 \
+       -artifact_prefix="$build/crashes/$name/" "$work" "$dir" >"$build/crashes/$name/fuzz.log" 2>&1; then
+    echo "fuzz.sh: $name: fuzzing found a failure (input in $build/crashes/$name/; add it to $dir):"
+    tail -30 "$build/crashes/$name/fuzz.log"; status=1
+  fi
+done
+[ "$status" = 0 ] && echo "fuzz.sh: all sanitizer tests, seeds and fuzzing passed"
+exit "$status"
