@@ -32,17 +32,21 @@ Result<std::shared_ptr<CloudField>> importVdbCloud(const std::filesystem::path& 
   std::vector<std::string> names;
   try {
     openvdb::io::File f(where);
-    f.open(false);
+    // Delay-loaded: opening reads the grids' descriptors and metadata only;
+    // a grid's tree is read once it is the one chosen (a corrupt tree of a
+    // grid not asked for cannot make OpenVDB allocate gigabytes).
+    f.open(true);
     for (auto it = f.beginName(); it != f.endName(); ++it) names.push_back(it.gridName());
     for (const std::string& name : names) {
       if (!params.gridName.empty() && name != params.gridName) continue;
-      openvdb::GridBase::Ptr base = f.readGrid(name);
-      if (base->isType<openvdb::FloatGrid>()) {
-        grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
-        break;
+      const openvdb::GridBase::Ptr meta = f.readGridMetadata(name);
+      if (!meta->isType<openvdb::FloatGrid>()) {
+        if (!params.gridName.empty())
+          return Error(where, name, "grid '" + name + "' holds " + meta->valueType() + " values, not float");
+        continue;
       }
-      if (!params.gridName.empty())
-        return Error(where, name, "grid '" + name + "' holds " + base->valueType() + " values, not float");
+      grid = openvdb::gridPtrCast<openvdb::FloatGrid>(f.readGrid(name));
+      break;
     }
     f.close();
   } catch (const std::exception& e) {

@@ -75,6 +75,90 @@ Status checkHeightFieldMemory(int w, int h, const std::string& file) {
                      file);
 }
 
+// SRTM voids filled smoothly in linear time: Laplace's equation over the
+// voids with the valid samples fixed, by a cascade from coarse to fine
+// (cascadic multigrid). The valid samples are averaged down a pyramid of
+// half-size levels (a coarse sample is known when any of its 2x2 is); from
+// the top down, each level's unknown samples take the bilinear value of the
+// level above and are then relaxed towards the mean of their 4 neighbours
+// (Jacobi sweeps, known samples fixed). A plane stays close to a plane (a
+// harmonic function), a tile with one valid sample becomes flat at its
+// height, and the work is about 12 sweeps of the tile whatever the voids.
+void fillVoids(std::vector<float>& values, const std::vector<uint8_t>& isVoid, int n) {
+  struct Level {
+    int size = 0;
+    std::vector<float> value;
+    std::vector<uint8_t> known;
+  };
+  std::vector<Level> levels(1);
+  levels[0].size = n;
+  levels[0].value = values;
+  levels[0].known.resize(isVoid.size());
+  for (size_t k = 0; k < isVoid.size(); ++k) levels[0].known[k] = !isVoid[k];
+  // Pull: the mean of the known children.
+  while (levels.back().size > 1) {
+    const Level& fine = levels.back();
+    Level coarse;
+    coarse.size = (fine.size + 1) / 2;
+    coarse.value.assign(size_t(coarse.size) * size_t(coarse.size), 0.0f);
+    coarse.known.assign(coarse.value.size(), 0);
+    for (int j = 0; j < coarse.size; ++j)
+      for (int i = 0; i < coarse.size; ++i) {
+        double sum = 0.0;
+        int count = 0;
+        for (int dj = 0; dj < 2; ++dj)
+          for (int di = 0; di < 2; ++di) {
+            const int x = 2 * i + di, y = 2 * j + dj;
+            if (x >= fine.size || y >= fine.size) continue;
+            const size_t f = size_t(y) * size_t(fine.size) + size_t(x);
+            if (fine.known[f]) sum += fine.value[f], ++count;
+          }
+        const size_t c = size_t(j) * size_t(coarse.size) + size_t(i);
+        if (count) coarse.value[c] = float(sum / count), coarse.known[c] = 1;
+      }
+    levels.push_back(std::move(coarse));
+  }
+  // Push and relax, from the level below the top down to the tile.
+  constexpr int kSweeps = 8;
+  for (int l = int(levels.size()) - 2; l >= 0; --l) {
+    Level& fine = levels[size_t(l)];
+    const Level& coarse = levels[size_t(l) + 1];
+    const int m = fine.size, c = coarse.size;
+    auto at = [&](int x, int y) { return coarse.value[size_t(std::clamp(y, 0, c - 1)) * size_t(c) + size_t(std::clamp(x, 0, c - 1))]; };
+    std::vector<size_t> unknown;
+    for (int j = 0; j < m; ++j)
+      for (int i = 0; i < m; ++i) {
+        const size_t k = size_t(j) * size_t(m) + size_t(i);
+        if (fine.known[k]) continue;
+        unknown.push_back(k);
+        // Fine sample i lies at (i - 0.5) / 2 in the coarse level's samples.
+        const float x = (float(i) - 0.5f) * 0.5f, y = (float(j) - 0.5f) * 0.5f;
+        const int x0 = int(std::floor(x)), y0 = int(std::floor(y));
+        const float fx = x - float(x0), fy = y - float(y0);
+        fine.value[k] = (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) +
+                        fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
+      }
+    std::vector<float> next(unknown.size());
+    for (int sweep = 0; sweep < kSweeps; ++sweep) {
+      for (size_t u = 0; u < unknown.size(); ++u) {
+        const int i = int(unknown[u] % size_t(m)), j = int(unknown[u] / size_t(m));
+        float sum = 0.0f;
+        int count = 0;
+        const int d[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+        for (const auto& o : d) {
+          const int a = i + o[0], b = j + o[1];
+          if (a < 0 || b < 0 || a >= m || b >= m) continue;
+          sum += fine.value[size_t(b) * size_t(m) + size_t(a)];
+          ++count;
+        }
+        next[u] = sum / float(count);
+      }
+      for (size_t u = 0; u < unknown.size(); ++u) fine.value[unknown[u]] = next[u];
+    }
+  }
+  values = std::move(levels[0].value);
+}
+
 Result<std::shared_ptr<HeightField>> loadHgt(const std::filesystem::path& file, const HeightFileParams& params) {
   if (Status ok = checkInputFile(file); !ok) return ok.error();
   std::error_code ec;
@@ -103,27 +187,7 @@ Result<std::shared_ptr<HeightField>> loadHgt(const std::filesystem::path& file, 
     v[k] = float(s);
   }
   if (voids == v.size()) return Error(file.string(), "", "every sample is a void (-32768)");
-  // Voids: repeatedly average the valid 4-neighbours until none is left.
-  while (voids > 0) {
-    std::vector<size_t> filled;
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        const size_t k = size_t(j) * size_t(n) + size_t(i);
-        if (!isVoid[k]) continue;
-        float sum = 0.0f;
-        int count = 0;
-        const int d[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
-        for (const auto& o : d) {
-          const int a = i + o[0], b = j + o[1];
-          if (a < 0 || b < 0 || a >= n || b >= n) continue;
-          const size_t q = size_t(b) * size_t(n) + size_t(a);
-          if (!isVoid[q]) sum += v[q], ++count;
-        }
-        if (count) v[k] = sum / float(count), filled.push_back(k);
-      }
-    for (size_t k : filled) isVoid[k] = 0;
-    voids -= filled.size();
-  }
+  fillVoids(v, isVoid, n);
   // Rows run north to south in the file; ours run along +z (south), so keep them.
   for (float& x : v) x = x * params.heightScale + params.heightOffset;
   const float spacing = params.spacing > 0.0f ? params.spacing : (n == 1201 ? 92.6f : 30.9f);

@@ -25,11 +25,13 @@ struct Options {
   float accuracy = 100.0f;
   bool zeroOpacityTest = true;
   bool withCloud = true;
+  int threads = 0;  // the renderer's (0: all cores)
 };
 
 struct Rendered {
   FrameImage image;
   double tetrahedra = 0.0;
+  int threads = 0;  // what the renderer ran with
 };
 
 Rendered render(CloudTestCase c, const Options& o) {
@@ -46,8 +48,11 @@ Rendered render(CloudTestCase c, const Options& o) {
   engine.update(time, profiler);
   engine.prepareView(time, W, H, profiler);
   FrameDescription frame = engine.extract(time, W, H, profiler);
-  Renderer renderer;
+  RenderSettings settings;
+  settings.threads = o.threads;
+  Renderer renderer(settings);
   Rendered out;
+  out.threads = renderer.threadCount();
   const Status st = renderer.render(frame, out.image, profiler);
   EXPECT_TRUE(st.ok());
   profiler.endFrame();
@@ -166,20 +171,27 @@ TEST(CloudLodConvergence, ErrorFallsAsAccuracyGrows) {
   EXPECT_LT(errors.back(), 1e-6);
 }
 
-TEST(CloudDeterminism, SameImageOnOneAndTwoThreads) {
+// One thread against four, asked for explicitly, so that a one-core runner
+// runs four too (TBB would otherwise stay at the core count); the control
+// is the renderer's own thread count.
+TEST(CloudDeterminism, SameImageOnOneAndFourThreads) {
   for (CloudRenderMode mode : {CloudRenderMode::Projected, CloudRenderMode::RayCast}) {
     Options o;
     o.mode = mode;
-    FrameImage one, two;
+    Rendered one, four;
     {
       tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-      one = image(CloudTestCase::Inside, o);
+      o.threads = 1;
+      one = render(CloudTestCase::Inside, o);
     }
     {
-      tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
-      two = image(CloudTestCase::Inside, o);
+      tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 4);
+      o.threads = 4;
+      four = render(CloudTestCase::Inside, o);
     }
-    EXPECT_EQ(test::maxAbs(one, two), 0.0) << int(mode);
+    EXPECT_EQ(one.threads, 1);
+    EXPECT_EQ(four.threads, 4);
+    EXPECT_EQ(test::maxAbs(one.image, four.image), 0.0) << int(mode);
   }
 }
 

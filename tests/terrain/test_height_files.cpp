@@ -4,6 +4,8 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <cmath>
+#include <cstdio>
 #include <fstream>
 
 #include "nimbus/content/engine_setup.h"
@@ -73,6 +75,53 @@ TEST(HeightFiles, SrtmTileWithVoids) {
   EXPECT_NEAR((*g)->spacing(), 92.6f * 1200.0f / 2048.0f, 1e-3f);
   EXPECT_GT((*g)->minHeight(), 99.0f) << "the void was filled";
   EXPECT_LT((*g)->maxHeight(), 221.0f);
+}
+
+// SRTM voids are filled by Laplace's equation, which keeps a plane a plane,
+// in linear time. A 20x40 void in a tilted plane is filled close to the
+// plane (the earlier onion-peel fill made a flat mesa with a crease there),
+// and a tile with a single valid sample (quadratic before: it hung) comes
+// out flat at that sample's height.
+TEST(HeightFiles, SrtmVoidsAreFilledSmoothlyInLinearTime) {
+  const auto dir = test::outputDir("height_hgt_voids");
+  const int n = 1201;
+  auto write = [&](const std::string& name, auto height) {
+    std::vector<uint8_t> raw(size_t(n) * n * 2);
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const int16_t v = int16_t(height(i, j));
+        const size_t k = (size_t(j) * n + i) * 2;
+        raw[k] = uint8_t(uint16_t(v) >> 8);
+        raw[k + 1] = uint8_t(uint16_t(v) & 0xff);
+      }
+    std::ofstream(dir / name, std::ios::binary).write(reinterpret_cast<const char*>(raw.data()), std::streamsize(raw.size()));
+    return dir / name;
+  };
+  // The plane h = i + 2 j (metres), with a void of 40 x 20 samples.
+  const auto plane = write("N10E010.hgt", [](int i, int j) {
+    return i >= 500 && i < 540 && j >= 600 && j < 620 ? -32768 : i + 2 * j;
+  });
+  auto g = loadHeightField(plane, HeightFileParams{});
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  // Resampled bilinearly to 2049: still the plane, in the file's samples.
+  const float scale = 1200.0f / 2048.0f;
+  float worst = 0.0f, worstInVoid = 0.0f;
+  for (int j = 0; j < (*g)->size(); ++j)
+    for (int i = 0; i < (*g)->size(); ++i) {
+      const float x = float(i) * scale, y = float(j) * scale;
+      const float error = std::abs((*g)->at(i, j) - (x + 2.0f * y));
+      worst = std::max(worst, error);
+      if (x > 500 && x < 539 && y > 600 && y < 619) worstInVoid = std::max(worstInVoid, error);
+    }
+  std::printf("plane with a 40x20 void: largest error %.3f m (in the void %.3f m)\n", worst, worstInVoid);
+  EXPECT_LT(worst, 1.5f) << "measured 1.04 m";
+  EXPECT_EQ(worst, worstInVoid) << "outside the void the plane is exact";
+  // One valid sample, 1,442,400 voids.
+  const auto single = write("N11E010.hgt", [](int i, int j) { return i == 7 && j == 900 ? 321 : -32768; });
+  auto flat = loadHeightField(single, HeightFileParams{});
+  ASSERT_TRUE(flat.ok()) << flat.error().format();
+  EXPECT_EQ((*flat)->minHeight(), 321.0f);
+  EXPECT_EQ((*flat)->maxHeight(), 321.0f);
 }
 
 TEST(HeightFiles, BadFilesAreClearErrors) {

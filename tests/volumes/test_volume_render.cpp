@@ -300,6 +300,19 @@ TEST(VolumeRender, RealMriRenders) {
     lum += luminance(c);
   }
   EXPECT_GT(lum / img.color.size(), 0.1);
+  // The head itself, not only the sky, makes the frame: against the same
+  // frame with a transfer function that shows nothing, most pixels differ.
+  VolumeActor none = a;
+  none.transferFunction =
+      std::make_shared<TransferFunction>(TransferFunction::create({{0.0, vec3(0.0f)}}, {{0.0, 0.0}}).value());
+  const FrameImage sky = render(none, 48);
+  size_t covered = 0;
+  for (size_t i = 0; i < img.color.size(); ++i) {
+    const vec3 d = glm::abs(img.color[i] - sky.color[i]);
+    covered += std::max({d.x, d.y, d.z}) > 0.02f;
+  }
+  std::printf("ch2: %zu of %zu pixels show the head\n", covered, img.color.size());
+  EXPECT_GT(covered, size_t(450)) << "measured 527 of 2304";
   // Pre-integration with one sample per voxel against post-classification with 8 per voxel.
   a.shading = false;
   a.terminationTransmittance = 0.0f;
