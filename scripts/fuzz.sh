@@ -42,7 +42,7 @@ for dir in fuzz/corpus/*/; do
   fuzzer="$build/fuzz/fuzz_$name"
   work="$build/corpus/$name"
   mkdir -p "$work" "$build/crashes/$name"
-  echo "fuzz.sh: $name: replaying $(ls "$dir" | wc -l) seeds, then fuzzing ${seconds} s"
+  echo "fuzz.sh: $name: replaying $(ls "$dir" | wc -l) seeds"
   if ! "$fuzzer" -runs=0 -timeout=30 -rss_limit_mb=4096 "$dir" >"$build/crashes/$name/replay.log" 2>&1; then
     echo "fuzz.sh: $name: a seed input fails:"; tail -30 "$build/crashes/$name/replay.log"; status=1; continue
   fi
@@ -50,9 +50,10 @@ for dir in fuzz/corpus/*/; do
   # allocates what a corrupt file claims while opening it, so fuzzing VDB
   # finds that within seconds; its seeds are replayed, it is not fuzzed.
   if [ "$name" = vdb ]; then
-    echo "fuzz.sh: vdb: not fuzzed (known OpenVDB failure, fuzz/known-failures/)"
+    echo "fuzz.sh: vdb: not fuzzed (a known OpenVDB failure, fuzz/known-failures/)"
     continue
   fi
+  echo "fuzz.sh: $name: fuzzing ${seconds} s"
   if ! "$fuzzer" -max_total_time="$seconds" -timeout=30 -rss_limit_mb=4096 -max_len=65536 \
        -artifact_prefix="$build/crashes/$name/" "$work" "$dir" >"$build/crashes/$name/fuzz.log" 2>&1; then
     echo "fuzz.sh: $name: fuzzing found a failure (input in $build/crashes/$name/; add it to $dir):"
