@@ -80,7 +80,7 @@ nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
   content/test_clouds.cpp
   content/test_absent_effects.cpp
   content/test_camera_paths.cpp)
-target_link_libraries(content_unit_tests PRIVATE nimbus::volumes nimbus::clouds nimbus::terrain ZLIB::ZLIB OpenVDB::openvdb)
+target_link_libraries(content_unit_tests PRIVATE nimbus::volumes nimbus::clouds nimbus::terrain nimbus::nifti ZLIB::ZLIB OpenVDB::openvdb)
 
 nimbus_test(volume_render_tests LABEL render TIMEOUT 300 SOURCES
   volumes/test_volume_render.cpp)

@@ -6,6 +6,8 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <array>
+#include <optional>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -97,6 +99,98 @@ Result<std::vector<unsigned char>> readBytes(const fs::path& file, uint64_t offs
 }
 
 }  // namespace
+
+// ---------------------------------------------------------------- orientation
+
+// Every loader hands out grids in one anatomical frame, RAS: index x runs
+// toward the subject's right, y toward anterior, z toward superior (what
+// NIfTI's world space and 3D Slicer's RAS mean). A file stored otherwise
+// (LAS, LPS, a permutation) is reordered on load, so the same anatomy gives
+// the same grid, and the same image, however it was written.
+//
+// `toRas[o]` is the stored axis that runs along RAS axis o, backwards when
+// `flip[o]`. Oblique orientations are snapped to the nearest axes (what
+// nifti_mat44_to_orientation does) with a warning saying how far off.
+struct Orientation {
+  int stored[3] = {0, 1, 2};
+  bool flip[3] = {false, false, false};
+  float obliqueDegrees = 0.0f;
+
+  bool identity() const {
+    return stored[0] == 0 && stored[1] == 1 && stored[2] == 2 && !flip[0] && !flip[1] && !flip[2];
+  }
+  // The stored axes' directions as radiologists write them: "LAS" = stored
+  // x runs toward the left, y anterior, z superior.
+  std::string code() const {
+    std::string c(3, '?');
+    for (int o = 0; o < 3; ++o) c[size_t(stored[o])] = (flip[o] ? "LPI" : "RAS")[o];
+    return c;
+  }
+};
+
+// From the directions (in RAS, any length) of the stored axes, or nullopt
+// when they are degenerate (zero, non-finite, or two along one axis).
+std::optional<Orientation> orientationOf(const std::array<glm::dvec3, 3>& axes) {
+  Orientation o;
+  bool usedStored[3] = {false, false, false}, usedRas[3] = {false, false, false};
+  double worstCos = 1.0;
+  for (int pick = 0; pick < 3; ++pick) {  // greedy: the largest remaining component first
+    int bs = -1, br = -1;
+    double best = 0.0;
+    for (int s = 0; s < 3; ++s) {
+      const double len = glm::length(axes[size_t(s)]);
+      if (!(len > 0.0) || !std::isfinite(len)) return std::nullopt;
+      for (int r = 0; r < 3; ++r) {
+        const double c = std::abs(axes[size_t(s)][r]) / len;
+        if (!usedStored[s] && !usedRas[r] && c > best) best = c, bs = s, br = r;
+      }
+    }
+    if (bs < 0 || !(best > 1e-6)) return std::nullopt;
+    usedStored[bs] = usedRas[br] = true;
+    o.stored[br] = bs;
+    o.flip[br] = axes[size_t(bs)][br] < 0.0;
+    worstCos = std::min(worstCos, best);
+  }
+  o.obliqueDegrees = float(glm::degrees(std::acos(std::clamp(worstCos, 0.0, 1.0))));
+  return o;
+}
+
+// The grid in RAS order (the same grid when it already is), with the
+// spacing permuted alike. Logs what was done, so a reorientation is never silent.
+Result<std::shared_ptr<VolumeGrid>> reorientToRas(std::shared_ptr<VolumeGrid> in, const Orientation& o,
+                                                   const std::string& from) {
+  const std::string& name = in->source();
+  if (o.obliqueDegrees > 0.5f)
+    logWarning(name + ": the " + from + " orientation is oblique (up to " + std::to_string(int(std::lround(o.obliqueDegrees))) +
+               " degrees off the axes); shown axis-aligned as " + o.code());
+  if (o.identity()) return in;
+  const glm::ivec3 d = in->dims();
+  glm::ivec3 dims;
+  vec3 spacing;
+  for (int a = 0; a < 3; ++a) {
+    dims[a] = d[o.stored[a]];
+    spacing[a] = in->spacing()[o.stored[a]];
+  }
+  auto out = VolumeGrid::create(dims, spacing, in->sourceType(), name);
+  if (!out) return out.error();
+  // Walk the output in memory order; each output axis steps the input by
+  // +-stride of the stored axis it came from.
+  const int64_t stride[3] = {1, int64_t(d.x), int64_t(d.x) * int64_t(d.y)};
+  int64_t step[3], start = 0;
+  for (int a = 0; a < 3; ++a) {
+    step[a] = o.flip[a] ? -stride[o.stored[a]] : stride[o.stored[a]];
+    if (o.flip[a]) start += int64_t(d[o.stored[a]] - 1) * stride[o.stored[a]];
+  }
+  const float* src = in->values().data();
+  float* dst = (*out)->values().data();
+  for (int z = 0; z < dims.z; ++z)
+    for (int y = 0; y < dims.y; ++y) {
+      const float* s = src + start + z * step[2] + y * step[1];
+      for (int x = 0; x < dims.x; ++x, s += step[0]) *dst++ = *s;
+    }
+  logInfo(name + ": stored " + o.code() + " (" + from + "); reoriented to RAS");
+  return out;
+}
 
 // ---------------------------------------------------------------- NIfTI
 
@@ -192,8 +286,25 @@ Result<std::shared_ptr<VolumeGrid>> loadNifti(const fs::path& file) {
     case DT_FLOAT32: convert<float>(data, n, swap, out, slope, inter); break;
     case DT_FLOAT64: convert<double>(data, n, swap, out, slope, inter); break;
   }
-  reportNonFinite(**grid, (*grid)->finalize(), name);
-  return grid;
+  // Orientation: the sform when set (NIfTI's preferred), else the qform, else
+  // none (NIfTI's method 1: the stored axes are taken as RAS).
+  std::shared_ptr<VolumeGrid> g = *grid;
+  if (header->sform_code > 0 || header->qform_code > 0) {
+    const bool sform = header->sform_code > 0;
+    const mat44& m = sform ? header->sto_xyz : header->qto_xyz;
+    std::array<glm::dvec3, 3> axes;
+    for (int a = 0; a < 3; ++a) axes[size_t(a)] = glm::dvec3(m.m[0][a], m.m[1][a], m.m[2][a]);
+    const std::string from = sform ? "sform" : "qform";
+    if (std::optional<Orientation> o = orientationOf(axes)) {
+      auto r = reorientToRas(g, *o, from);
+      if (!r) return r.error();
+      g = *r;
+    } else {
+      logWarning(name + ": the " + from + " matrix is degenerate; the stored axes are taken as RAS");
+    }
+  }
+  reportNonFinite(*g, g->finalize(), name);
+  return g;
 }
 
 // ---------------------------------------------------------------- NRRD
@@ -278,18 +389,36 @@ Result<std::shared_ptr<VolumeGrid>> loadNrrd(const fs::path& file) {
       const float f = v == "nan" || v == "NaN" || v.empty() ? 1.0f : std::strtof(v.c_str(), nullptr);
       spacing[a] = f > 0 && std::isfinite(f) ? f : 1.0f;
     }
-  } else if (fields.count("space directions")) {
-    // "(dx,0,0) (0,dy,0) (0,0,dz)": the length of each vector.
+  }
+  // "space directions: (dx,0,0) (0,dy,0) (0,0,dz)": each stored axis's step
+  // in "space" (RAS, LPS, LAS, ...): its length is the spacing (when no
+  // "spacings" are given), its direction the orientation.
+  std::optional<Orientation> orientation;
+  if (fields.count("space directions")) {
     std::string s = fields["space directions"];
     for (char& ch : s)
       if (ch == '(' || ch == ')' || ch == ',') ch = ' ';
     std::istringstream in(s);
+    std::array<glm::dvec3, 3> axes;
+    bool ok = true;
     for (int a = 0; a < 3; ++a) {
-      vec3 v(0.0f);
+      glm::dvec3& v = axes[size_t(a)];
       in >> v.x >> v.y >> v.z;
-      const float len = glm::length(v);
-      spacing[a] = in && len > 0 && std::isfinite(len) ? len : 1.0f;
+      const double len = glm::length(v);
+      ok = ok && in && len > 0 && std::isfinite(len);
+      if (!fields.count("spacings")) spacing[a] = ok && len < 1e30 ? float(len) : 1.0f;
     }
+    // The space's axes as RAS signs.
+    const std::string space = fields.count("space") ? lower(fields["space"]) : "";
+    glm::dvec3 toRas(1.0);
+    if (space == "left-posterior-superior" || space == "lps") toRas = glm::dvec3(-1, -1, 1);
+    else if (space == "left-anterior-superior" || space == "las") toRas = glm::dvec3(-1, 1, 1);
+    else if (space != "right-anterior-superior" && space != "ras")
+      logWarning(name + ": " + (space.empty() ? std::string("no anatomical 'space'") : "space '" + fields["space"] + "'") +
+                 "; its axes are taken as RAS");
+    for (glm::dvec3& v : axes) v *= toRas;
+    if (ok) orientation = orientationOf(axes);
+    if (!orientation) logWarning(name + ": " + where("space directions") + " is degenerate; the stored axes are taken as RAS");
   }
   const std::string encoding = lower(fields["encoding"]);
   if (encoding != "raw" && encoding != "gzip" && encoding != "gz")
@@ -359,8 +488,14 @@ Result<std::shared_ptr<VolumeGrid>> loadNrrd(const fs::path& file) {
     case 6: convert<float>(payload.data(), n, swap, out); break;
     case 7: convert<double>(payload.data(), n, swap, out); break;
   }
-  reportNonFinite(**grid, (*grid)->finalize(), name);
-  return grid;
+  std::shared_ptr<VolumeGrid> g = *grid;
+  if (orientation) {
+    auto r = reorientToRas(g, *orientation, "space directions");
+    if (!r) return r.error();
+    g = *r;
+  }
+  reportNonFinite(*g, g->finalize(), name);
+  return g;
 }
 
 // ---------------------------------------------------------------- raw + sidecar
@@ -477,7 +612,8 @@ Status writeNrrd(const VolumeGrid& g, const fs::path& file, bool gzip, VoxelType
   const char* tn = type == VoxelType::UInt8 ? "uchar" : type == VoxelType::UInt16 ? "ushort" : type == VoxelType::Int16 ? "short" : "float";
   const vec3 mm = g.spacing() * 1000.0f;
   out << "NRRD0004\n# written by nimbus\ntype: " << tn << "\ndimension: 3\nsizes: " << g.dims().x << " " << g.dims().y
-      << " " << g.dims().z << "\nspacings: " << mm.x << " " << mm.y << " " << mm.z << "\nendian: little\nencoding: "
+      << " " << g.dims().z << "\nspace: right-anterior-superior\nspace directions: (" << mm.x << ",0,0) (0," << mm.y
+      << ",0) (0,0," << mm.z << ")\nendian: little\nencoding: "
       << (gzip ? "gzip" : "raw") << "\n\n";
   out.write(reinterpret_cast<const char*>(data.data()), std::streamsize(data.size()));
   if (!out) return Error(file.string(), "", "write failed");

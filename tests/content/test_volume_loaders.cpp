@@ -2,12 +2,18 @@
 // writers, and a table of bad files that must give clear errors.
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <fstream>
+#include <functional>
+#include <nifti1.h>
 #include <zlib.h>
 
 #include "nimbus/content/phantoms.h"
 #include "nimbus/content/volume_loaders.h"
+#include "nimbus/engine/components.h"
 #include "nimbus/engine/log.h"
+#include "nimbus/volumes/module.h"
+#include "nimbus/volumes/volume_actor.h"
 #include "test_support.h"
 
 namespace nimbus {
@@ -147,6 +153,139 @@ TEST(VolumeLoaders, BadFilesGiveClearErrors) {
   ASSERT_FALSE(cut.ok());
   EXPECT_NE(cut.error().format().find("cut.nii: voxel data is truncated"), std::string::npos) << cut.error().format();
   EXPECT_FALSE(loadVolume(dir / "missing.nrrd").ok());
+}
+
+// ---- orientation: the same anatomy stored RAS, LAS, permuted, qform-flipped
+// and LPS loads as one grid and renders as one image.
+
+// An asymmetric "anatomy" in RAS: every voxel distinct, so any flip or
+// permutation left undone changes the grid.
+constexpr int kR = 12, kA = 10, kS = 8;
+float anatomy(int r, int a, int s) {
+  const float blob = (r - 8) * (r - 8) + (a - 3) * (a - 3) + (s - 5) * (s - 5) < 10 ? 200.0f : 0.0f;
+  return blob + float(r + kR * (a + kA * s)) * 0.1f;
+}
+
+// Writes a float32 .nii whose stored voxel (i, j, k) is value(i, j, k).
+void writeNifti(const fs::path& file, glm::ivec3 dims, const std::function<float(int, int, int)>& value,
+                const std::function<void(nifti_1_header&)>& orient) {
+  nifti_1_header h{};
+  h.sizeof_hdr = 348;
+  h.dim[0] = 3;
+  h.dim[1] = short(dims.x), h.dim[2] = short(dims.y), h.dim[3] = short(dims.z);
+  h.dim[4] = h.dim[5] = h.dim[6] = h.dim[7] = 1;
+  h.datatype = DT_FLOAT32;
+  h.bitpix = 32;
+  h.pixdim[0] = 1.0f;
+  h.pixdim[1] = h.pixdim[2] = h.pixdim[3] = 2.0f;
+  h.vox_offset = 352.0f;
+  h.xyzt_units = NIFTI_UNITS_MM;
+  std::memcpy(h.magic, "n+1", 4);
+  orient(h);
+  std::vector<float> data;
+  for (int k = 0; k < dims.z; ++k)
+    for (int j = 0; j < dims.y; ++j)
+      for (int i = 0; i < dims.x; ++i) data.push_back(value(i, j, k));
+  std::ofstream out(file, std::ios::binary);
+  out.write(reinterpret_cast<const char*>(&h), sizeof h);
+  out.write("\0\0\0\0", 4);
+  out.write(reinterpret_cast<const char*>(data.data()), std::streamsize(data.size() * 4));
+}
+
+// An sform whose columns are the stored axes' RAS directions (2 mm steps).
+void sform(nifti_1_header& h, glm::ivec3 c0, glm::ivec3 c1, glm::ivec3 c2) {
+  h.sform_code = NIFTI_XFORM_MNI_152;
+  float* rows[3] = {h.srow_x, h.srow_y, h.srow_z};
+  for (int r = 0; r < 3; ++r) {
+    rows[r][0] = 2.0f * float(c0[r]), rows[r][1] = 2.0f * float(c1[r]), rows[r][2] = 2.0f * float(c2[r]);
+    rows[r][3] = 0.0f;
+  }
+}
+
+FrameImage renderGrid(std::shared_ptr<VolumeGrid> grid) {
+  Registry r;
+  const Entity cam = r.create();
+  // Looking along +y (anterior) from behind, with x (right) across the image.
+  r.emplace<Transform>(cam, Transform{vec3(0.0f, -0.06f, 0.0f), glm::quatLookAt(vec3(0, 1, 0), vec3(0, 0, 1)), vec3(1)});
+  r.emplace<Camera>(cam, Camera{45.0f, 0.001f, 10.0f});
+  VolumeActor a;
+  a.grid = grid;
+  a.transferFunction = std::make_shared<TransferFunction>(
+      transferFunctionPreset("ct-bone")->rescaled(0.0, 1.0, grid->minValue(), grid->maxValue()));
+  r.emplace<VolumeActor>(r.create(), a);
+  auto engine = std::make_unique<Engine>(std::move(r));
+  registerVolumesSystems(*engine);
+  return test::renderFrame(*engine, 32, 32, 0.0);
+}
+
+TEST(VolumeLoaders, OrientationIsAppliedSoRasAndLasGiveOneImage) {
+  const auto dir = test::outputDir("volume_orientation");
+  const glm::ivec3 ras(kR, kA, kS);
+  writeNifti(dir / "ras.nii", ras, anatomy, [](nifti_1_header& h) { sform(h, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}); });
+  // LAS: stored x runs toward the left.
+  writeNifti(dir / "las.nii", ras, [](int i, int j, int k) { return anatomy(kR - 1 - i, j, k); },
+             [](nifti_1_header& h) { sform(h, {-1, 0, 0}, {0, 1, 0}, {0, 0, 1}); });
+  // Stored axes superior, right, posterior (a permutation and a flip).
+  writeNifti(dir / "srp.nii", glm::ivec3(kS, kR, kA), [](int i, int j, int k) { return anatomy(j, kA - 1 - k, i); },
+             [](nifti_1_header& h) { sform(h, {0, 0, 1}, {1, 0, 0}, {0, -1, 0}); });
+  // A qform only: identity rotation with qfac -1, so stored z runs inferior.
+  writeNifti(dir / "qform_rai.nii", ras, [](int i, int j, int k) { return anatomy(i, j, kS - 1 - k); },
+             [](nifti_1_header& h) {
+               h.qform_code = NIFTI_XFORM_SCANNER_ANAT;
+               h.pixdim[0] = -1.0f;
+             });
+  // NRRD in LPS (DICOM's frame): stored x toward the left, y toward posterior.
+  {
+    std::ofstream out(dir / "lps.nrrd", std::ios::binary);
+    out << "NRRD0004\ntype: float\ndimension: 3\nsizes: " << kR << " " << kA << " " << kS
+        << "\nspace: left-posterior-superior\nspace directions: (2,0,0) (0,2,0) (0,0,2)\nendian: little\nencoding: raw\n\n";
+    for (int k = 0; k < kS; ++k)
+      for (int j = 0; j < kA; ++j)
+        for (int i = 0; i < kR; ++i) {
+          const float v = anatomy(kR - 1 - i, kA - 1 - j, k);
+          out.write(reinterpret_cast<const char*>(&v), 4);
+        }
+  }
+  auto reference = loadVolume(dir / "ras.nii");
+  ASSERT_TRUE(reference.ok()) << reference.error().format();
+  ASSERT_EQ((*reference)->dims(), ras);
+  EXPECT_EQ((*reference)->at(3, 4, 5), anatomy(3, 4, 5));
+  const FrameImage expected = renderGrid(*reference);
+  for (const char* f : {"las.nii", "srp.nii", "qform_rai.nii", "lps.nrrd"}) {
+    auto g = loadVolume(dir / f);
+    ASSERT_TRUE(g.ok()) << g.error().format();
+    EXPECT_EQ((*g)->dims(), ras) << f;
+    EXPECT_EQ((*g)->spacing(), vec3(0.002f)) << f;
+    EXPECT_EQ((*g)->values(), (*reference)->values()) << f;
+    EXPECT_EQ(renderGrid(*g).color, expected.color) << f;
+  }
+  // Positive control: the LAS file's voxels as stored give another image,
+  // so the comparison above would see an orientation left unapplied.
+  auto stored = VolumeGrid::create(ras, vec3(0.002f), VoxelType::Float32, "las as stored");
+  ASSERT_TRUE(stored.ok());
+  for (int k = 0; k < kS; ++k)
+    for (int j = 0; j < kA; ++j)
+      for (int i = 0; i < kR; ++i) (*stored)->at(i, j, k) = anatomy(kR - 1 - i, j, k);
+  (*stored)->finalize();
+  const FrameImage mirrored = renderGrid(*stored);
+  size_t differing = 0;
+  for (size_t i = 0; i < expected.color.size(); ++i) differing += mirrored.color[i] != expected.color[i];
+  EXPECT_GT(differing, expected.color.size() / 20) << "the blob should move across the image";
+}
+
+TEST(VolumeLoaders, MricronTemplatesStoredLasComeOutRas) {
+  // jhu189 is stored R2L (LAS) in mricron-data: after loading, its left and
+  // right halves are mirrored from the file's order.
+  const fs::path jhu = mricronTemplate("jhu189.nii.gz");
+  ASSERT_FALSE(jhu.empty());
+  std::vector<std::string> log;
+  const LogSink previous = setLogSink([&](LogLevel, const std::string& m) { log.push_back(m); });
+  auto g = loadVolume(jhu);
+  setLogSink(previous);
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  bool said = false;
+  for (const std::string& line : log) said = said || line.find("stored LAS (sform); reoriented to RAS") != std::string::npos;
+  EXPECT_TRUE(said) << "the log should say the volume was reoriented";
 }
 
 TEST(Phantoms, KnownValues) {

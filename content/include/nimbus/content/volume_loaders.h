@@ -9,6 +9,12 @@
 //   encodings raw and gzip; types uchar/char, short/ushort, int/uint, float,
 //   double; endian little/big; spacing from "spacings" or "space directions"
 //   (taken as mm, as NRRD's medical users write them).
+// Every grid comes out in one anatomical frame, RAS: index x toward the
+// subject's right, y anterior, z superior. A file stored otherwise is
+// reordered on load (axis flips and permutations, from NIfTI's sform, else
+// its qform; from NRRD's "space" and "space directions"), and the log says
+// so. Oblique orientations snap to the nearest axes, with a warning. A
+// NIfTI file with neither form, or a NRRD with no directions, is taken as RAS.
 // - Raw with a JSON sidecar (.json): {"file": "head.raw", "dims": [x, y, z],
 //   "type": "uint8"|"uint16"|"int16"|"float32", "endian": "little"|"big",
 //   "spacing": [x, y, z], "units": "mm"|"m", "headerBytes": 0}.
