@@ -1,9 +1,14 @@
+#include <cstdio>
 #include <memory>
+#include <sstream>
 
 #include "commands.h"
+#include "nimbus/clouds/cloud.h"
 #include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/path_check.h"
 #include "nimbus/engine/components.h"
+#include "nimbus/terrain/terrain.h"
+#include "nimbus/volumes/volume_actor.h"
 #include "scene_loading.h"
 
 namespace nimbus::app {
@@ -18,7 +23,50 @@ struct InfoOptions {
   bool checkPath = false;
   double fps = 30.0;
   float clearance = 0.0f;
+  std::vector<float> at;  // x, z: the terrain heights there
 };
+
+std::string format(const char* fmt, double a, double b, double c) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, fmt, a, b, c);
+  return buf;
+}
+
+// Where an entity's content lies in the world, for level authors placing
+// things: the world box, and for grids their size and resampling.
+std::string placement(const Registry& r, Entity e) {
+  const Transform* t = r.tryGet<Transform>(e);
+  const mat4 world = t ? t->matrix() : mat4(1.0f);
+  auto box = [](const Aabb& b) {
+    return format("world (%.6g, %.6g, %.6g)", b.min.x, b.min.y, b.min.z) + format(" to (%.6g, %.6g, %.6g)", b.max.x, b.max.y, b.max.z);
+  };
+  std::string out;
+  if (const Terrain* terrain = r.tryGet<Terrain>(e); terrain && terrain->field) {
+    const HeightField& f = *terrain->field;
+    const glm::ivec2 src = f.sourceSize();
+    const vec3 centre = t ? t->position : vec3(0.0f);
+    const vec2 x = f.extent();
+    out += "  [" + std::to_string(f.size()) + "^2 grid";
+    if (src != glm::ivec2(f.size())) out += " resampled from " + std::to_string(src.x) + "x" + std::to_string(src.y);
+    out += format(", %.6g x %.6g m, spacing %.4g", x.x, x.y, f.spacing().x) + format(" x %.4g m, heights %.6g to %.6g m, ", f.spacing().y, f.minHeight(), f.maxHeight()) +
+           box(Aabb{centre + vec3(-0.5f * x.x, f.minHeight(), -0.5f * x.y), centre + vec3(0.5f * x.x, f.maxHeight(), 0.5f * x.y)}) + "]";
+  }
+  if (const VolumeActor* a = r.tryGet<VolumeActor>(e); a && a->grid) {
+    const VolumeGrid& g = *a->grid;
+    const vec3 x = g.extent();
+    out += "  [" + std::to_string(g.dims().x) + "x" + std::to_string(g.dims().y) + "x" + std::to_string(g.dims().z) + " " +
+           voxelTypeName(g.sourceType()) + format(", %.4g x %.4g x %.4g m, ", x.x, x.y, x.z) +
+           format("values %.6g to %.6g%.0s, ", g.minValue(), g.maxValue(), 0.0) +
+           box(transformAabb(world, Aabb{-0.5f * x, 0.5f * x})) + "]";
+  }
+  if (const Cloud* c = r.tryGet<Cloud>(e); c && c->field) {
+    const vec3 x = c->field->extent();
+    out += "  [" + std::to_string(c->field->dims().x) + "x" + std::to_string(c->field->dims().y) + "x" +
+           std::to_string(c->field->dims().z) + format(" lattice, %.6g x %.6g x %.6g m, ", x.x, x.y, x.z) +
+           box(transformAabb(world, Aabb{-0.5f * x, 0.5f * x})) + "]";
+  }
+  return out;
+}
 
 int runInfo(const InfoOptions& o) {
   if (o.builtins) {
@@ -54,7 +102,7 @@ int runInfo(const InfoOptions& o) {
       std::string components;
       for (std::string_view c : r.componentNames(e))
         if (c != "name") components += (components.empty() ? "" : ", ") + std::string(c);
-      std::string extra;
+      std::string extra = placement(r, e);
       if (const Mesh* m = r.tryGet<Mesh>(e); m && m->asset)
         extra = "  [" + std::to_string(m->asset->triangleCount()) + " triangles, " + m->asset->source + "]";
       if (const CameraPath* p = r.tryGet<CameraPath>(e); p && p->curve)
@@ -63,6 +111,20 @@ int runInfo(const InfoOptions& o) {
       std::printf("  #%-3u %-16s %s%s\n", index, name ? name->value.c_str() : "-", components.c_str(), extra.c_str());
     }
     if (!found && index >= r.entityCount() * 2 + 16) break;
+  }
+  if (o.at.size() == 2) {
+    std::printf("terrain height at x = %g, z = %g:\n", double(o.at[0]), double(o.at[1]));
+    size_t terrains = 0;
+    r.view<Terrain>().each([&](Entity e, const Terrain& t) {
+      if (!t.field) return;
+      ++terrains;
+      const Name* name = r.tryGet<Name>(e);
+      const Transform* tr = r.tryGet<Transform>(e);
+      const std::optional<float> y = terrainSurfaceHeight(*t.field, tr ? tr->position : vec3(0.0f), o.at[0], o.at[1]);
+      if (y) std::printf("  %-16s y = %.3f m\n", name ? name->value.c_str() : "-", double(*y));
+      else std::printf("  %-16s outside it\n", name ? name->value.c_str() : "-");
+    });
+    if (!terrains) std::printf("  (the scene has no terrain)\n");
   }
   std::printf("systems (update phase):\n");
   for (const auto& s : engine.systems().describe(r)) {
@@ -124,6 +186,10 @@ Command addInfoCommand(CLI::App& app) {
   sub->add_option("--clearance", o->clearance, "with --path: closer than this many metres above a surface counts as under it")
       ->capture_default_str()
       ->check(kFiniteNumber & CLI::Range(0.0f, 1e5f));
+  sub->add_option("--at", o->at, "x,z in world metres: print each terrain's surface height there (for placing entities)")
+      ->delimiter(',')
+      ->expected(2)
+      ->check(kFiniteNumber & CLI::Range(-kMaxCoordinate, kMaxCoordinate));
   return [o, path] {
     o->checkPath = path->count() > 0;
     if (o->path == "scene") o->path.clear();

@@ -183,7 +183,7 @@ Registry makeDefaultScene() {
     // Generated once per process (tests and tools build the default scene often).
     static const std::shared_ptr<HeightField> raw = *makeProceduralTerrain(p);
     const int n = raw->size();
-    const float half = 0.5f * raw->extent();
+    const float half = 0.5f * raw->extent().x;  // square: p.spacing on both axes
     std::vector<float> sorted = raw->heights();
     std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
     const float plateau = sorted[sorted.size() / 2];

@@ -5,11 +5,14 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <optional>
 #include <fstream>
 
 #include "nimbus/content/noise.h"
 #include "nimbus/engine/input_file.h"
+#include "nimbus/engine/log.h"
 #include "nimbus/engine/memory_budget.h"
 
 namespace nimbus {
@@ -159,6 +162,18 @@ void fillVoids(std::vector<float>& values, const std::vector<uint8_t>& isVoid, i
   values = std::move(levels[0].value);
 }
 
+// The latitude of an SRTM tile's south edge from its name: N47E008 -> 47,
+// S13W072 -> -13; nullopt when the name is not of that form.
+std::optional<float> hgtLatitude(const std::filesystem::path& file) {
+  const std::string stem = file.stem().string();
+  if (stem.size() < 7 || (stem[0] != 'N' && stem[0] != 'S' && stem[0] != 'n' && stem[0] != 's')) return std::nullopt;
+  if (!std::isdigit(static_cast<unsigned char>(stem[1])) || !std::isdigit(static_cast<unsigned char>(stem[2]))) return std::nullopt;
+  if (std::toupper(static_cast<unsigned char>(stem[3])) != 'E' && std::toupper(static_cast<unsigned char>(stem[3])) != 'W') return std::nullopt;
+  const int degrees = (stem[1] - '0') * 10 + (stem[2] - '0');
+  if (degrees > 89) return std::nullopt;
+  return float(std::toupper(static_cast<unsigned char>(stem[0])) == 'S' ? -degrees : degrees);
+}
+
 Result<std::shared_ptr<HeightField>> loadHgt(const std::filesystem::path& file, const HeightFileParams& params) {
   if (Status ok = checkInputFile(file); !ok) return ok.error();
   std::error_code ec;
@@ -190,7 +205,15 @@ Result<std::shared_ptr<HeightField>> loadHgt(const std::filesystem::path& file, 
   fillVoids(v, isVoid, n);
   // Rows run north to south in the file; ours run along +z (south), so keep them.
   for (float& x : v) x = x * params.heightScale + params.heightOffset;
-  const float spacing = params.spacing > 0.0f ? params.spacing : (n == 1201 ? 92.6f : 30.9f);
+  // 1 or 3 arc-seconds: north-south a fixed length (111.2 km a degree), east-
+  // west shorter by cos(latitude) at the tile's middle row, the latitude of
+  // its south edge read from the name (N47E008.hgt: 47 N to 48 N).
+  const float northSouth = (n == 1201 ? 3.0f : 1.0f) * 111195.0f / 3600.0f;
+  std::optional<float> latitude = hgtLatitude(file);
+  if (!latitude && !(params.spacing.x > 0.0f))
+    logWarning(file.string() + ": the name does not give the latitude (like N47E008.hgt); east-west spacing taken as north-south");
+  const float eastWest = northSouth * (latitude ? std::cos(glm::radians(*latitude + 0.5f)) : 1.0f);
+  const vec2 spacing(params.spacing.x > 0.0f ? params.spacing.x : eastWest, params.spacing.y > 0.0f ? params.spacing.y : northSouth);
   return std::make_shared<HeightField>(resampleToPowerOfTwoPlusOne(n, n, v, spacing, file.string()));
 }
 
@@ -231,7 +254,7 @@ Result<std::shared_ptr<HeightField>> loadHeightField(const std::filesystem::path
     if (!std::isfinite(x)) return Error(file.string(), "", "sample " + std::to_string(k) + " is not finite");
     v[k] = float(x * params.heightScale + params.heightOffset);
   }
-  const float spacing = params.spacing > 0.0f ? params.spacing : 30.0f;
+  const vec2 spacing(params.spacing.x > 0.0f ? params.spacing.x : 30.0f, params.spacing.y > 0.0f ? params.spacing.y : 30.0f);
   return std::make_shared<HeightField>(resampleToPowerOfTwoPlusOne(spec.width, spec.height, v, spacing, file.string()));
 }
 

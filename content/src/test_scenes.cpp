@@ -259,7 +259,7 @@ TerrainTestScene makeTerrainFlythroughScene(int size, double seconds) {
   auto made = makeProceduralTerrain(p);
   NIMBUS_CHECK_MSG(made.ok(), made.error().format());
   const HeightField& f = **made;
-  const float half = 0.5f * f.extent();
+  const float half = 0.5f * f.extent().x;  // square: p.spacing on both axes
   // The lowest sample in the middle third: the valley to descend into.
   float lowest = INFINITY;
   vec3 valley(0.0f);

@@ -98,7 +98,7 @@ void FogMedium::prepare(const CameraView& view, const float* surfaceDepth, const
     return vec3(all.x > 0.0f ? part.x / all.x : 0.0f, all.y > 0.0f ? part.y / all.y : 0.0f,
                 all.z > 0.0f ? part.z / all.z : 0.0f);
   };
-  const float spacing = std::max(0.5f * (data_.ground ? data_.ground->spacing() : 1e30f), sun_ ? sun_->detail() : 0.0f);
+  const float spacing = std::max(0.5f * (data_.ground ? std::min(data_.ground->spacing().x, data_.ground->spacing().y) : 1e30f), sun_ ? sun_->detail() : 0.0f);
   // Coarse: the vertices' sunlight, asked along the fragments only of
   // tetrahedra a shadow's edge crosses (their vertices disagree).
   light_ = ProjectionLight{sun_.get(), this, share(data_.skyLight), share(data_.sunLight), spacing,
@@ -167,14 +167,15 @@ void FogMedium::layerSegments(const Ray& ray, float tMin, float tMax, std::vecto
   if (!intersectAabb(ray, data_.bounds, tMin, tMax, t0, t1) || !(t1 > t0)) return;
   const HeightField& ground = *data_.ground;
   const HeightField& thick = *data_.thickness;
-  const float inv = 1.0f / ground.spacing(), last = float(ground.size() - 1);
-  const float ds = 0.5f * ground.spacing();
+  const vec2 inv = 1.0f / ground.spacing();
+  const float last = float(ground.size() - 1);
+  const float ds = 0.5f * std::min(ground.spacing().x, ground.spacing().y);
   const float alpha1 = float(-std::expm1(-double(data_.extinction)));  // the TF's opacity at s = 1, per metre
   const int steps = int(std::ceil((t1 - t0) / ds));
   for (int k = 0; k < steps; ++k) {
     const float a = t0 + float(k) * ds, b = std::min(t1, a + ds);
     const vec3 p = ray.origin + (0.5f * (a + b)) * ray.direction - data_.worldOffset;
-    const float gi = p.x * inv, gj = p.z * inv;
+    const float gi = p.x * inv.x, gj = p.z * inv.y;
     if (!(gi >= 0.0f && gi <= last && gj >= 0.0f && gj <= last)) continue;
     const float T = thick.sample(gi, gj);
     if (!(T > 0.0f)) continue;

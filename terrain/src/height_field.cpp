@@ -9,11 +9,11 @@ namespace nimbus {
 
 bool isPowerOfTwoPlusOne(int n) { return n >= 3 && ((n - 1) & (n - 2)) == 0; }
 
-HeightField::HeightField(int size, float spacing, std::vector<float> heights, std::string source)
-    : size_(size), spacing_(spacing), heights_(std::move(heights)), source_(std::move(source)) {
+HeightField::HeightField(int size, vec2 spacing, std::vector<float> heights, std::string source)
+    : size_(size), spacing_(spacing), sourceSize_(size), heights_(std::move(heights)), source_(std::move(source)) {
   NIMBUS_CHECK_MSG(isPowerOfTwoPlusOne(size), "height field size " << size << " is not 2^n + 1");
   NIMBUS_CHECK_EQ(heights_.size(), size_t(size) * size_t(size));
-  NIMBUS_CHECK(spacing > 0.0f);
+  NIMBUS_CHECK(spacing.x > 0.0f && spacing.y > 0.0f);
   while ((1 << levels_) < size - 1) ++levels_;
   const auto [lo, hi] = std::minmax_element(heights_.begin(), heights_.end());
   min_ = *lo;
@@ -33,12 +33,12 @@ float HeightField::sample(float gi, float gj) const {
 vec3 HeightField::normal(int i, int j) const {
   const int i0 = std::max(0, i - 1), i1 = std::min(size_ - 1, i + 1);
   const int j0 = std::max(0, j - 1), j1 = std::min(size_ - 1, j + 1);
-  const float dx = (at(i1, j) - at(i0, j)) / (float(i1 - i0) * spacing_);
-  const float dz = (at(i, j1) - at(i, j0)) / (float(j1 - j0) * spacing_);
+  const float dx = (at(i1, j) - at(i0, j)) / (float(i1 - i0) * spacing_.x);
+  const float dz = (at(i, j1) - at(i, j0)) / (float(j1 - j0) * spacing_.y);
   return glm::normalize(vec3(-dx, 1.0f, -dz));
 }
 
-HeightField resampleToPowerOfTwoPlusOne(int w, int h, const std::vector<float>& values, float spacing,
+HeightField resampleToPowerOfTwoPlusOne(int w, int h, const std::vector<float>& values, vec2 spacing,
                                         std::string source) {
   NIMBUS_CHECK(w >= 2 && h >= 2 && values.size() == size_t(w) * size_t(h));
   int n = 3;
@@ -55,8 +55,10 @@ HeightField resampleToPowerOfTwoPlusOne(int w, int h, const std::vector<float>& 
       out[size_t(j) * size_t(n) + size_t(i)] =
           (1.0f - fy) * ((1.0f - fx) * v(x0, y0) + fx * v(x0 + 1, y0)) + fy * ((1.0f - fx) * v(x0, y0 + 1) + fx * v(x0 + 1, y0 + 1));
     }
-  const float newSpacing = spacing * float(std::max(w, h) - 1) / float(n - 1);
-  return HeightField(n, newSpacing, std::move(out), std::move(source));
+  const vec2 newSpacing = spacing * vec2(float(w - 1), float(h - 1)) / float(n - 1);
+  HeightField field(n, newSpacing, std::move(out), std::move(source));
+  field.sourceSize_ = glm::ivec2(w, h);
+  return field;
 }
 
 }  // namespace nimbus

@@ -5,6 +5,8 @@
 #include <cstring>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/memory_budget.h"
 #include "nimbus/media/transfer_function.h"
@@ -47,7 +49,14 @@ void parseTerrain(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadC
     } else {
       const std::optional<std::string> file = src->string("file");
       HeightFileParams p;
-      p.spacing = float(src->numberInRange("spacing", p.spacing, 0.0, 1e5));
+      // "spacing": one number for both axes, or [x, z].
+      if (const nlohmann::json* sp = src->raw("spacing")) {
+        auto valid = [](const nlohmann::json& v) { return v.is_number() && v.get<double>() > 0.0 && v.get<double>() <= 1e5; };
+        if (valid(*sp)) p.spacing = vec2(float(sp->get<double>()));
+        else if (sp->is_array() && sp->size() == 2 && valid((*sp)[0]) && valid((*sp)[1]))
+          p.spacing = vec2(float((*sp)[0].get<double>()), float((*sp)[1].get<double>()));
+        else src->error("spacing", "expected metres between samples in (0, 1e5]: a number, or [x, z]");
+      }
       p.heightScale = float(src->number("heightScale", p.heightScale));
       p.heightOffset = float(src->number("heightOffset", p.heightOffset));
       if (file && r.diagnostics().count() == before) {
@@ -135,7 +144,7 @@ void parseGroundFog(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoa
 vec3 terrainOffset(const Registry& reg, Entity e, const HeightField& field) {
   const Transform* t = reg.tryGet<Transform>(e);
   const vec3 p = t ? t->position : vec3(0.0f);
-  return p - vec3(0.5f * field.extent(), 0.0f, 0.5f * field.extent());
+  return p - vec3(0.5f * field.extent().x, 0.0f, 0.5f * field.extent().y);
 }
 
 std::vector<vec4> frustumPlanes(const CameraView& cam, const vec3& offset) {
@@ -205,8 +214,8 @@ float pixelAccuracy(float pixelError, float minimumAccuracy, int imageHeight, fl
 }
 
 std::optional<float> terrainSurfaceHeight(const HeightField& field, const vec3& centre, float x, float z) {
-  const float gi = (x - centre.x) / field.spacing() + 0.5f * float(field.size() - 1);
-  const float gj = (z - centre.z) / field.spacing() + 0.5f * float(field.size() - 1);
+  const float gi = (x - centre.x) / field.spacing().x + 0.5f * float(field.size() - 1);
+  const float gj = (z - centre.z) / field.spacing().y + 0.5f * float(field.size() - 1);
   const float last = float(field.size() - 1);
   if (!(gi >= 0.0f && gi <= last && gj >= 0.0f && gj <= last)) return std::nullopt;
   return centre.y + field.sample(gi, gj);
@@ -362,7 +371,7 @@ void TerrainResources::install(Engine& engine) {
       if (!fog) return;
       // The fog's table over (s_front, s_back, length): colour from the top
       // (s = 0) to the bottom (s = 1) colour, extinction linear in s.
-      const float maxLength = std::sqrt(2.0f) * field.extent() + 2.0f * float(s.lod->fog()->maxHeight());
+      const float maxLength = std::sqrt(2.0f) * std::max(field.extent().x, field.extent().y) + 2.0f * float(s.lod->fog()->maxHeight());
       const uint64_t key = hashFloats({fog->extinction, fog->bottomColor.x, fog->bottomColor.y, fog->bottomColor.z,
                                        fog->topColor.x, fog->topColor.y, fog->topColor.z, float(fog->tableValues),
                                        float(fog->tableLengths), maxLength});
@@ -399,7 +408,7 @@ void TerrainResources::install(Engine& engine) {
       const vec3 offset = terrainOffset(registry, e, field);
       const CameraView& cam = frame.camera;
       // A camera under the surface sees only rock (path_check.h reports it).
-      const vec3 centre = offset + vec3(0.5f * field.extent(), 0.0f, 0.5f * field.extent());
+      const vec3 centre = offset + vec3(0.5f * field.extent().x, 0.0f, 0.5f * field.extent().y);
       const std::optional<float> ground = terrainSurfaceHeight(field, centre, cam.position.x, cam.position.z);
       if (ground && cam.position.y < *ground && !frame.insideSolid.present) {
         const Name* name = registry.tryGet<Name>(e);
@@ -441,7 +450,7 @@ void TerrainResources::install(Engine& engine) {
       d.topColor = fog->topColor;
       const HeightField& F = *s.lod->fog();
       d.bounds = Aabb{offset + vec3(0.0f, field.minHeight(), 0.0f),
-                      offset + vec3(field.extent(), field.maxHeight() + F.maxHeight(), field.extent())};
+                      offset + vec3(field.extent().x, field.maxHeight() + F.maxHeight(), field.extent().y)};
       profiler.counter("fog/prismsEmitted", double(d.prisms.size()));
       frame.media.push_back(std::make_unique<FogMedium>(std::move(d)));
     });

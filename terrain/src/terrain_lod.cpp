@@ -149,7 +149,7 @@ void TerrainLod::computeErrors() {
 
 void TerrainLod::propagate() {
   const float K = propagationFactor(C_);
-  const float spacing = terrain_->spacing();
+  const float spacing = terrain_->blockSpacing();
   for (int h = 1; h <= (n_ - 1) / 2; h *= 2) {
     const int perAxis = (n_ - 1) / (2 * h);
     for (int b = 0; b < perAxis; ++b)
@@ -173,24 +173,24 @@ void TerrainLod::propagate() {
 }
 
 float TerrainLod::criterion(const vec3& eye, int ci, int cj, int h, const TerrainLodParams& p) const {
-  const float sp = terrain_->spacing();
-  const float dx = eye.x - float(ci) * sp, dz = eye.z - float(cj) * sp;
+  const vec2 sp = terrain_->spacing();
+  const float dx = eye.x - float(ci) * sp.x, dz = eye.z - float(cj) * sp.y;
   const float v = std::max({0.0f, eye.y - eyeOffsetMax_, eyeOffsetMin_ - eye.y});
   const float l = std::sqrt(dx * dx + dz * dz + v * v);
-  const float d = 2.0f * float(h) * sp;
+  const float d = 2.0f * float(h) * terrain_->blockSpacing();
   return l / (d * C_ * std::max(p.accuracy * d2_[index(ci, cj)], 1.0f));
 }
 
 bool TerrainLod::culled(int ci, int cj) const { return culled_[index(ci, cj)] != 0; }
 
 bool TerrainLod::boxOutside(int ci, int cj, int h, const TerrainCulling& culling) const {
-  const float sp = terrain_->spacing();
+  const vec2 sp = terrain_->spacing();
   const size_t c = index(ci, cj);
-  vec3 lo(float(ci - h) * sp, boxMin_[c], float(cj - h) * sp), hi(float(ci + h) * sp, boxMax_[c], float(cj + h) * sp);
+  vec3 lo(float(ci - h) * sp.x, boxMin_[c], float(cj - h) * sp.y), hi(float(ci + h) * sp.x, boxMax_[c], float(cj + h) * sp.y);
   // Shadows: the node darkens what lies away from the sun, down to the lowest sample.
   const vec3 s = culling.towardsSun;
   if (s.y > 0.0f) {
-    const float reach = std::min((hi.y - eyeOffsetMin_) / std::max(s.y, 0.05f), terrain_->extent());
+    const float reach = std::min((hi.y - eyeOffsetMin_) / std::max(s.y, 0.05f), std::max(terrain_->extent().x, terrain_->extent().y));
     const vec3 shift = -s * reach;
     lo = glm::min(lo, lo + shift);
     hi = glm::max(hi, hi + shift);
@@ -245,7 +245,7 @@ struct Emitter {
   const HeightField& H;
   const HeightField* F;
   int n;
-  float sp;
+  vec2 sp;  // metres between samples along x and z
   vec3 eye;
   int tileHalf;
   bool withFog;
@@ -277,7 +277,7 @@ struct Emitter {
     }
     const uint32_t id = uint32_t(tile->samples.size());
     tile->samples.push_back(v.sample);
-    tile->positions.push_back(vec3(float(i) * sp - tile->origin.x, v.h, float(j) * sp - tile->origin.z));
+    tile->positions.push_back(vec3(float(i) * sp.x - tile->origin.x, v.h, float(j) * sp.y - tile->origin.z));
     if (F) tile->fogTop.push_back(v.h + v.t);
     if (slot) *slot = int32_t(id);
     return id;
@@ -292,7 +292,7 @@ struct Emitter {
       const Value* vs[3] = {&c, &b, &a};
       for (int k = 0; k < 3; ++k) {
         const int i = int(vs[k]->sample % uint32_t(n)), j = int(vs[k]->sample / uint32_t(n));
-        p.bottom[k] = vec3(float(i) * sp, vs[k]->h, float(j) * sp);
+        p.bottom[k] = vec3(float(i) * sp.x, vs[k]->h, float(j) * sp.y);
         p.thickness[k] = vs[k]->t;
         p.sample[k] = vs[k]->sample;
       }
@@ -303,7 +303,7 @@ struct Emitter {
     out.tiles.emplace_back();
     tile = &out.tiles.back();
     tile->node = uint32_t(cj) * uint32_t(n) + uint32_t(ci);
-    tile->origin = vec3(float(ci - h) * sp, 0.0f, float(cj - h) * sp);
+    tile->origin = vec3(float(ci - h) * sp.x, 0.0f, float(cj - h) * sp.y);
     if (h <= tileHalf) {
       tileI0 = ci - h, tileJ0 = cj - h, tileSpan = 2 * h + 1;
       local.assign(size_t(tileSpan) * size_t(tileSpan), -1);
@@ -340,7 +340,8 @@ struct Emitter {
       has[e] = we > 0.0f;
       if (has[e]) m[e] = make(mid[e][0], mid[e][1], 0.5f * (a.h + b.h), 0.5f * (a.t + b.t), we);
     }
-    const float ex = eye.x - float(ci) * sp, ez = eye.z - float(cj) * sp;
+    // The eye from the node centre in samples: the wedges' diagonals are the grid's.
+    const float ex = eye.x / sp.x - float(ci), ez = eye.z / sp.y - float(cj);
     if (!leaf) {
       const int q = h / 2;
       // Quadrants back to front: the far side of x = ci first, then of z = cj.

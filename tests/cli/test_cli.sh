@@ -76,6 +76,17 @@ expect_stderr "warning: camera under terrain 'hill' at t = 2.00 s"
 [ "$(grep -c 'warning: camera under' "$out/stderr")" = 1 ] || fail "bench should warn once per run"
 expect_status 0 "info --path under the terrain" -- "$nimbus" info "$out/dip.json" --path scene
 grep -qE "camera under terrain 'hill' at t = [0-9.]+-[0-9.]+ s" "$out/stdout" || { fail "info --path does not list the times"; cat "$out/stdout"; }
+# Placement help: info gives each terrain's height at a point, and each
+# terrain, volume and cloud its size and world box.
+expect_status 0 "info --at" -- "$nimbus" info "$out/dip.json" --at 0,0
+grep -qE "^  hill +y = [0-9.-]+ m" "$out/stdout" || { fail "info --at gives no height"; cat "$out/stdout"; }
+grep -q "65^2 grid, 1920 x 1920 m, spacing 30 x 30 m" "$out/stdout" || { fail "info lacks the terrain's size"; cat "$out/stdout"; }
+expect_status 0 "info --at outside" -- "$nimbus" info "$out/dip.json" --at 5000,0
+grep -qE "^  hill +outside it" "$out/stdout" || { fail "info --at outside the terrain"; cat "$out/stdout"; }
+expect_status 2 "info --at with one number" -- "$nimbus" info "$out/dip.json" --at 5
+expect_status 0 "info on volumes and clouds" -- "$nimbus" info
+grep -qE "mri head .*181x217x181 uint8, .* world \(" "$out/stdout" || { fail "info lacks the volume's placement"; cat "$out/stdout"; }
+grep -qE "cumulus .*lattice, 3200 x 400 x 3200 m, world \(" "$out/stdout" || { fail "info lacks the cloud's placement"; cat "$out/stdout"; }
 expect_status 0 "info --path above the terrain" -- "$nimbus" info builtin:terrain --path builtin:fog-descent
 grep -q "camera path check (271 frames at 30 fps.*: clear" "$out/stdout" || { fail "the fog descent should be clear"; cat "$out/stdout"; }
 grep -q "warning" "$out/stderr" && fail "a clear path got a warning"

@@ -11,6 +11,7 @@
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/terrain_sources.h"
 #include "nimbus/engine/scene_file.h"
+#include "nimbus/terrain/module.h"
 #include "nimbus/terrain/terrain.h"
 #include "test_support.h"
 
@@ -25,7 +26,7 @@ TEST(HeightFiles, Png16RoundTrip) {
   const auto dir = test::outputDir("height_png");
   ASSERT_TRUE(writeHeightFieldPng(*f, dir / "h.png", 0.0f, 1000.0f).ok());
   HeightFileParams hp;
-  hp.spacing = 10.0f;
+  hp.spacing = vec2(10.0f);
   hp.heightScale = 1000.0f / 65535.0f;
   auto g = loadHeightField(dir / "h.png", hp);
   ASSERT_TRUE(g.ok()) << g.error().format();
@@ -45,11 +46,13 @@ TEST(HeightFiles, FloatTiffIsResampledToTwoToTheNPlusOne) {
   ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
   out->close();
   HeightFileParams hp;
-  hp.spacing = 30.0f;
+  hp.spacing = vec2(30.0f);
   auto g = loadHeightField(dir / "h.tif", hp);
   ASSERT_TRUE(g.ok()) << g.error().format();
   EXPECT_EQ((*g)->size(), 129);
-  EXPECT_NEAR((*g)->extent(), 99.0f * 30.0f, 1e-2f);  // the extent is kept
+  EXPECT_NEAR((*g)->extent().x, 99.0f * 30.0f, 1e-2f);  // the extent is kept
+  EXPECT_NEAR((*g)->extent().y, 99.0f * 30.0f, 1e-2f);
+  EXPECT_EQ((*g)->sourceSize(), glm::ivec2(100, 100));
   // A plane stays a plane under bilinear resampling: corners and middle.
   EXPECT_NEAR((*g)->at(0, 0), 0.0f, 1e-3f);
   EXPECT_NEAR((*g)->at(128, 128), 2.0f * 99.0f + 3.0f * 99.0f, 1e-2f);
@@ -72,7 +75,11 @@ TEST(HeightFiles, SrtmTileWithVoids) {
   auto g = loadHeightField(dir / "N47E008.hgt", HeightFileParams{});
   ASSERT_TRUE(g.ok()) << g.error().format();
   EXPECT_EQ((*g)->size(), 2049);
-  EXPECT_NEAR((*g)->spacing(), 92.6f * 1200.0f / 2048.0f, 1e-3f);
+  // 3 arc-seconds: 92.66 m north-south; east-west times cos(47.5 degrees).
+  const float northSouth = 3.0f * 111195.0f / 3600.0f;
+  EXPECT_NEAR((*g)->spacing().y, northSouth * 1200.0f / 2048.0f, 1e-3f);
+  EXPECT_NEAR((*g)->spacing().x, northSouth * std::cos(47.5f * 3.14159265f / 180.0f) * 1200.0f / 2048.0f, 1e-3f);
+  EXPECT_NEAR((*g)->extent().x / (*g)->extent().y, 0.6756f, 1e-3f) << "a tile at 47 N is two thirds as wide as it is tall";
   EXPECT_GT((*g)->minHeight(), 99.0f) << "the void was filled";
   EXPECT_LT((*g)->maxHeight(), 221.0f);
 }
@@ -122,6 +129,66 @@ TEST(HeightFiles, SrtmVoidsAreFilledSmoothlyInLinearTime) {
   ASSERT_TRUE(flat.ok()) << flat.error().format();
   EXPECT_EQ((*flat)->minHeight(), 321.0f);
   EXPECT_EQ((*flat)->maxHeight(), 321.0f);
+}
+
+// A non-square raster keeps its extent on each axis: a 257x129 cone of
+// radius 500 m at 10 m spacing stays round (it rendered as a 500x1000 m
+// ellipse when both axes took one spacing after resampling to 257^2).
+TEST(HeightFiles, NonSquareRasterKeepsItsExtentPerAxis) {
+  const auto dir = test::outputDir("height_nonsquare");
+  const int w = 257, h = 129;
+  const float spacing = 10.0f, radius = 500.0f;
+  std::vector<float> px(size_t(w) * h);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const float x = (float(i) - 128.0f) * spacing, z = (float(j) - 64.0f) * spacing;
+      px[size_t(j) * w + i] = std::max(0.0f, radius - std::sqrt(x * x + z * z));  // 1 m up per metre in
+    }
+  auto out = OIIO::ImageOutput::create((dir / "cone.tif").string());
+  ASSERT_TRUE(out->open((dir / "cone.tif").string(), OIIO::ImageSpec(w, h, 1, OIIO::TypeDesc::FLOAT)));
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
+  out->close();
+  HeightFileParams hp;
+  hp.spacing = vec2(spacing);
+  auto g = loadHeightField(dir / "cone.tif", hp);
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  const HeightField& f = **g;
+  EXPECT_EQ(f.size(), 257);
+  EXPECT_EQ(f.sourceSize(), glm::ivec2(w, h));
+  EXPECT_EQ(f.extent(), vec2(2560.0f, 1280.0f));
+  EXPECT_EQ(f.spacing(), vec2(10.0f, 5.0f));
+  // Placed at the origin, the cone is as wide along z as along x.
+  const vec3 centre(0.0f);
+  for (const vec2 dir2 : {vec2(1, 0), vec2(-1, 0), vec2(0, 1), vec2(0, -1), glm::normalize(vec2(1, 1))}) {
+    for (const float r : {0.0f, 250.0f, 480.0f}) {
+      const std::optional<float> y = terrainSurfaceHeight(f, centre, r * dir2.x, r * dir2.y);
+      ASSERT_TRUE(y.has_value());
+      EXPECT_NEAR(*y, radius - r, 3.0f) << "at " << r << " m along (" << dir2.x << ", " << dir2.y << ")";
+    }
+    const std::optional<float> outside = terrainSurfaceHeight(f, centre, 560.0f * dir2.x, 560.0f * dir2.y);
+    ASSERT_TRUE(outside.has_value());
+    EXPECT_EQ(*outside, 0.0f);
+  }
+  // Positive control: with one spacing for both axes (the old behaviour)
+  // the cone would reach 1000 m along z, where this field is flat.
+  EXPECT_EQ(terrainSurfaceHeight(f, centre, 0.0f, 640.0f).value_or(-1.0f), 0.0f);
+}
+
+TEST(HeightFiles, SceneSpacingPerAxis) {
+  const auto dir = test::outputDir("height_scene_axes");
+  std::vector<float> px(size_t(33) * 33, 1.0f);
+  auto out = OIIO::ImageOutput::create((dir / "flat.tif").string());
+  ASSERT_TRUE(out->open((dir / "flat.tif").string(), OIIO::ImageSpec(33, 33, 1, OIIO::TypeDesc::FLOAT)));
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
+  out->close();
+  auto scene = parseScene(R"({"entities": [{"terrain": {"source": {"file": "flat.tif", "spacing": [10, 20]}}}]})", "scene.json",
+                          dir, fullSceneSchema());
+  ASSERT_TRUE(scene.ok()) << scene.error().format();
+  scene->view<Terrain>().each([&](Entity, const Terrain& t) { EXPECT_EQ(t.field->extent(), vec2(320.0f, 640.0f)); });
+  auto bad = parseScene(R"({"entities": [{"terrain": {"source": {"file": "flat.tif", "spacing": [10, -1]}}}]})", "scene.json",
+                        dir, fullSceneSchema());
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().format().find("[x, z]"), std::string::npos) << bad.error().format();
 }
 
 TEST(HeightFiles, BadFilesAreClearErrors) {

@@ -45,7 +45,7 @@ std::vector<Tri> triangles(const TerrainMesh& m) {
 
 vec3 randomEye(std::mt19937& rng, const HeightField& f) {
   std::uniform_real_distribution<float> u(-0.2f, 1.2f), h(0.0f, 1.0f);
-  return vec3(u(rng) * f.extent(), f.maxHeight() * (0.2f + 2.0f * h(rng) * h(rng)), u(rng) * f.extent());
+  return vec3(u(rng) * f.extent().x, f.maxHeight() * (0.2f + 2.0f * h(rng) * h(rng)), u(rng) * f.extent().x);
 }
 
 TerrainLodParams params(float c, float C = 4.0f, bool morph = true) {
@@ -108,6 +108,34 @@ TEST(TerrainLod, WatertightForRandomCameras) {
   }
 }
 
+// A field with a spacing per axis (a resampled non-square raster, or an
+// SRTM tile): the mesh stays watertight and every vertex sits at its
+// sample's (i * spacing.x, j * spacing.z).
+TEST(TerrainLod, AnisotropicSpacingPlacesSamplesPerAxis) {
+  auto square = rough();
+  auto f = std::make_shared<HeightField>(square->size(), vec2(20.0f, 8.0f), square->heights());
+  const int n = f->size();
+  TerrainLod lod(f, nullptr, 4.0f);
+  std::mt19937 rng(5);
+  TerrainMesh mesh;
+  size_t vertices = 0;
+  for (int k = 0; k < 20; ++k) {
+    vec3 eye = randomEye(rng, *f);
+    eye.z *= f->extent().y / f->extent().x;
+    lod.update(eye, params(k % 2 == 0 ? 5.0f : 60.0f));
+    lod.mesh(eye, 8, false, mesh);
+    ASSERT_NO_FATAL_FAILURE(expectWatertight(mesh, n)) << "eye " << k;
+    for (const TerrainTile& t : mesh.tiles)
+      for (size_t v = 0; v < t.samples.size(); ++v, ++vertices) {
+        const int i = int(t.samples[v] % uint32_t(n)), j = int(t.samples[v] / uint32_t(n));
+        const vec3 p = t.positions[v] + t.origin;
+        ASSERT_NEAR(p.x, float(i) * 20.0f, 1e-3f);
+        ASSERT_NEAR(p.z, float(j) * 8.0f, 1e-3f);
+      }
+  }
+  EXPECT_GT(vertices, 1000u);
+}
+
 TEST(TerrainLod, RefinedNodesHaveRefinedParentsAndNeighbours) {
   auto f = rough();
   const int n = f->size();
@@ -142,7 +170,7 @@ TEST(TerrainLod, RefinedNodesHaveRefinedParentsAndNeighbours) {
 TEST(TerrainLod, MonotoneInAccuracyFullGridAndFlatStaysCoarse) {
   auto f = rough();
   TerrainLod lod(f, nullptr, 4.0f);
-  const vec3 eye(0.3f * f->extent(), 900.0f, 0.4f * f->extent());
+  const vec3 eye(0.3f * f->extent().x, 900.0f, 0.4f * f->extent().x);
   TerrainMesh mesh;
   size_t previous = 0;
   for (float c : {0.0f, 1.0f, 3.0f, 10.0f, 30.0f, 100.0f, 1000.0f}) {
@@ -204,12 +232,12 @@ float largestJump(const std::shared_ptr<HeightField>& f, float step, bool morphi
   TerrainMesh mesh;
   std::vector<float> previous;
   float worst = 0.0f;
-  const vec3 start(0.1f * f->extent(), 500.0f, 0.5f * f->extent()), dir(1.0f, 0.0f, 0.0f);
+  const vec3 start(0.1f * f->extent().x, 500.0f, 0.5f * f->extent().x), dir(1.0f, 0.0f, 0.0f);
   for (int k = 0; k < frames; ++k) {
     const vec3 eye = start + float(k) * step * dir;
     lod.update(eye, params(30.0f, 4.0f, morphing));
     lod.mesh(eye, 8, false, mesh);
-    std::vector<float> h = surfaceAtSamples(mesh, f->size(), f->spacing());
+    std::vector<float> h = surfaceAtSamples(mesh, f->size(), f->spacing().x);
     if (!previous.empty())
       for (size_t i = 0; i < h.size(); ++i) worst = std::max(worst, std::abs(h[i] - previous[i]));
     previous = std::move(h);
@@ -253,14 +281,14 @@ TEST(TerrainLod, ScreenSpaceErrorStaysUnderThePixelBudget) {
     float worst = 0.0f;
     for (int k = 0; k < 12; ++k) {
       const vec3 eye = randomEye(rng, *f);
-      const vec3 target(std::uniform_real_distribution<float>(0.2f, 0.8f)(rng) * f->extent(), 0.0f,
-                        std::uniform_real_distribution<float>(0.2f, 0.8f)(rng) * f->extent());
+      const vec3 target(std::uniform_real_distribution<float>(0.2f, 0.8f)(rng) * f->extent().x, 0.0f,
+                        std::uniform_real_distribution<float>(0.2f, 0.8f)(rng) * f->extent().x);
       cam.position = eye;
       cam.rotation = lookAtRotation(eye, target);
       TerrainLodParams p = params(pixelAccuracy(tau, 8.0f, cam.height, cam.verticalFovRadians), 8.0f);
       lod.update(eye, p);
       lod.mesh(eye, 8, false, mesh);
-      const std::vector<float> approx = surfaceAtSamples(mesh, n, f->spacing());
+      const std::vector<float> approx = surfaceAtSamples(mesh, n, f->spacing().x);
       const vec3 fwd = cam.forward(), right = cam.right(), up = cam.up();
       const float focal = 0.5f * float(cam.height) / tanY;
       auto project = [&](const vec3& q) {
@@ -270,7 +298,7 @@ TEST(TerrainLod, ScreenSpaceErrorStaysUnderThePixelBudget) {
       };
       for (int j = 0; j < n; ++j)
         for (int i = 0; i < n; ++i) {
-          const vec3 truth(float(i) * f->spacing(), f->at(i, j), float(j) * f->spacing());
+          const vec3 truth(float(i) * f->spacing().x, f->at(i, j), float(j) * f->spacing().x);
           const float z = glm::dot(truth - eye, fwd);
           if (z < 1.0f) continue;
           const vec2 a = project(truth);
@@ -289,7 +317,7 @@ TEST(TerrainLod, FogDrivesRefinementAndPrismsConform) {
   auto f = rough();
   auto fog = fogFillingValleys(*f, 150.0f);
   TerrainLod withFog(f, fog, 4.0f), without(f, nullptr, 4.0f);
-  const vec3 eye(0.5f * f->extent(), 700.0f, 0.5f * f->extent());
+  const vec3 eye(0.5f * f->extent().x, 700.0f, 0.5f * f->extent().x);
   TerrainMesh a, b;
   withFog.update(eye, params(20.0f));
   withFog.mesh(eye, 8, true, a);
@@ -314,7 +342,7 @@ TEST(TerrainLod, FogDrivesRefinementAndPrismsConform) {
       std::sort(face.begin(), face.end());
       faces[face]++;
     }
-  const float e = f->extent();
+  const float e = f->extent().x;
   int open = 0;
   for (const auto& [face, count] : faces) {
     ASSERT_LE(count, 2);
@@ -337,7 +365,7 @@ TEST(TerrainLod, FogDrivesRefinementAndPrismsConform) {
 TEST(TerrainLod, ZeroThicknessFogMakesNoPrisms) {
   auto f = rough();
   TerrainLod lod(f, fogFillingValleys(*f, -10.0f), 4.0f);
-  const vec3 eye(0.5f * f->extent(), 700.0f, 0.5f * f->extent());
+  const vec3 eye(0.5f * f->extent().x, 700.0f, 0.5f * f->extent().x);
   TerrainMesh m;
   lod.update(eye, params(20.0f));
   lod.mesh(eye, 8, true, m);
@@ -356,7 +384,7 @@ TEST(TerrainLod, PropagationFactorAndPixelAccuracy) {
 TEST(TerrainLod, FrustumCullingDropsNodesBehindTheCamera) {
   auto f = rough();
   TerrainLod lod(f, nullptr, 4.0f);
-  const vec3 eye(0.5f * f->extent(), 700.0f, 0.5f * f->extent());
+  const vec3 eye(0.5f * f->extent().x, 700.0f, 0.5f * f->extent().x);
   TerrainMesh all, culled;
   lod.update(eye, params(30.0f));
   lod.mesh(eye, 8, false, all);
@@ -369,7 +397,7 @@ TEST(TerrainLod, FrustumCullingDropsNodesBehindTheCamera) {
   lod.mesh(eye, 8, false, culled);
   EXPECT_LT(culled.triangles(), all.triangles() * 3 / 4);
   for (const TerrainTile& t : culled.tiles)
-    for (const vec3& v : t.positions) EXPECT_GE(v.x + t.origin.x, eye.x - 2.0f * f->extent() / 16.0f);
+    for (const vec3& v : t.positions) EXPECT_GE(v.x + t.origin.x, eye.x - 2.0f * f->extent().x / 16.0f);
   // With the sun low in -x, nodes behind the plane that shadow the kept half stay.
   c.towardsSun = glm::normalize(vec3(-1.0f, 0.3f, 0.0f));
   lod.update(eye, p, &c);

@@ -18,9 +18,10 @@ Result<std::shared_ptr<HeightField>> makeProceduralTerrain(const ProceduralTerra
 
 // 16-bit PNG, 8/16-bit or float TIFF (GeoTIFF rasters: the first channel;
 // georeferencing is not read) through OpenImageIO, and SRTM .hgt tiles
-// (big-endian int16, 1201^2 or 3601^2; voids filled from neighbours).
+// (big-endian int16, 1201^2 or 3601^2; voids filled smoothly; east-west
+// spacing shrunk by cos(latitude), the latitude from the file name).
 // Integer samples are in stored units (times heightScale), floats in metres.
-// Sizes other than 2^n + 1 are resampled (height_field.h).
+// Sizes other than 2^n + 1 are resampled, each axis keeping its extent (height_field.h).
 Result<std::shared_ptr<HeightField>> loadHeightField(const std::filesystem::path& file, const HeightFileParams& params);
 
 // Writes a height field as a 16-bit PNG (values mapped linearly from

@@ -29,7 +29,10 @@ struct ProceduralTerrainParams {
 };
 
 struct HeightFileParams {
-  float spacing = 0.0f;       // metres between samples (0: 30 m, or from the .hgt tile's latitude)
+  // Metres between samples along x (columns, east) and z (rows, south);
+  // 0 on an axis: 30 m, or for .hgt tiles 1 or 3 arc-seconds north-south
+  // and that times cos(latitude) east-west, the latitude from the file name.
+  vec2 spacing{0.0f};
   float heightScale = 1.0f;   // metres per stored unit (16-bit PNG / TIFF integers; .hgt is metres)
   float heightOffset = 0.0f;  // metres added
 };
