@@ -187,20 +187,80 @@ struct Loader {
     return result;
   }
 
+  // A finite number of a tinygltf extension value, or the fallback when absent.
+  std::optional<double> extensionNumber(const tinygltf::Value& v, const char* key, double fallback, const std::string& at) {
+    if (!v.Has(key)) return fallback;
+    const tinygltf::Value& x = v.Get(key);
+    if (!x.IsNumber() || !std::isfinite(x.GetNumberAsDouble()) || std::abs(x.GetNumberAsDouble()) > 1e9) {
+      fail(at + "/" + key, "expected a finite number of at most 1e9 in size");
+      return std::nullopt;
+    }
+    return x.GetNumberAsDouble();
+  }
+  std::optional<vec2> extensionPair(const tinygltf::Value& v, const char* key, vec2 fallback, const std::string& at) {
+    if (!v.Has(key)) return fallback;
+    const tinygltf::Value& x = v.Get(key);
+    if (!x.IsArray() || x.ArrayLen() != 2 || !x.Get(0).IsNumber() || !x.Get(1).IsNumber() ||
+        !std::isfinite(x.Get(0).GetNumberAsDouble()) || !std::isfinite(x.Get(1).GetNumberAsDouble()) ||
+        std::abs(x.Get(0).GetNumberAsDouble()) > 1e9 || std::abs(x.Get(1).GetNumberAsDouble()) > 1e9) {
+      fail(at + "/" + key, "expected two finite numbers of at most 1e9 in size");
+      return std::nullopt;
+    }
+    return vec2(float(x.Get(0).GetNumberAsDouble()), float(x.Get(1).GetNumberAsDouble()));
+  }
+
+  // A textureInfo's texture and its KHR_texture_transform (the identity without).
+  std::shared_ptr<const Texture> textureInfo(const tinygltf::TextureInfo& info, const std::string& at, glm::mat3& transform) {
+    if (info.index < 0) return nullptr;
+    int texCoord = info.texCoord;
+    auto ext = info.extensions.find("KHR_texture_transform");
+    if (ext != info.extensions.end()) {
+      const std::string where = at + "/extensions/KHR_texture_transform";
+      const tinygltf::Value& v = ext->second;
+      const std::optional<vec2> offset = extensionPair(v, "offset", vec2(0.0f), where);
+      const std::optional<vec2> scale = extensionPair(v, "scale", vec2(1.0f), where);
+      const std::optional<double> rotation = extensionNumber(v, "rotation", 0.0, where);
+      const std::optional<double> coord = extensionNumber(v, "texCoord", double(texCoord), where);
+      if (!offset || !scale || !rotation || !coord) return nullptr;
+      transform = textureTransform(*offset, float(*rotation), *scale);
+      texCoord = int(*coord);
+    }
+    if (texCoord != 0) {
+      fail(at, "only TEXCOORD_0 is supported for textures (this one uses TEXCOORD_" + std::to_string(texCoord) + ")");
+      return nullptr;
+    }
+    return texture(info.index);
+  }
+
   void materials() {
     for (size_t i = 0; i < model.materials.size(); ++i) {
       const tinygltf::Material& m = model.materials[i];
+      const std::string at = "/materials/" + std::to_string(i);
       Material out;
       out.name = m.name;
       const auto& f = m.pbrMetallicRoughness.baseColorFactor;
       if (f.size() == 4) out.baseColorFactor = vec4(float(f[0]), float(f[1]), float(f[2]), float(f[3]));
-      const int tex = m.pbrMetallicRoughness.baseColorTexture.index;
-      if (tex >= 0) {
-        if (m.pbrMetallicRoughness.baseColorTexture.texCoord != 0)
-          fail("/materials/" + std::to_string(i), "only TEXCOORD_0 is supported for the base-colour texture");
-        else
-          out.baseColorTexture = texture(tex);
+      out.baseColorTexture = textureInfo(m.pbrMetallicRoughness.baseColorTexture, at + "/pbrMetallicRoughness/baseColorTexture",
+                                         out.baseColorUvTransform);
+      // Emission: emissiveFactor (0 by default) times KHR_materials_emissive_strength.
+      vec3 emissive(0.0f);
+      if (m.emissiveFactor.size() == 3) {
+        for (int c = 0; c < 3; ++c) {
+          const double v = m.emissiveFactor[size_t(c)];
+          if (!(v >= 0.0 && v <= 1.0)) fail(at + "/emissiveFactor", "components must lie in [0, 1]");
+          else emissive[c] = float(v);
+        }
       }
+      auto strength = m.extensions.find("KHR_materials_emissive_strength");
+      if (strength != m.extensions.end()) {
+        const std::string where = at + "/extensions/KHR_materials_emissive_strength";
+        const std::optional<double> k = extensionNumber(strength->second, "emissiveStrength", 1.0, where);
+        if (k && *k < 0.0) fail(where + "/emissiveStrength", "must not be negative");
+        else if (k) emissive *= float(*k);
+      }
+      out.emissive = emissive;
+      if (emissive != vec3(0.0f))
+        out.emissiveTexture = textureInfo(m.emissiveTexture, at + "/emissiveTexture", out.emissiveUvTransform);
       asset->materials.push_back(out);
     }
   }
@@ -417,7 +477,7 @@ size_t jsonNesting(const char* text, size_t size) {
 // Extensions whose absence changes what a model looks like: a model that
 // requires one nimbus does not implement is refused, naming it.
 const std::set<std::string>& supportedExtensions() {
-  static const std::set<std::string> s = {};
+  static const std::set<std::string> s = {"KHR_texture_transform", "KHR_materials_emissive_strength"};
   return s;
 }
 

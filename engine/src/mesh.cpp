@@ -26,6 +26,12 @@ int wrap(int i, int n) {
 vec4 Texture::sample(vec2 uv) const {
   if (width <= 0 || height <= 0) return vec4(1.0f);
   const auto& lut = srgbToLinearTable();
+  // Far-out coordinates (a file's, or a texture transform's) are wrapped
+  // first so that the texel index fits an int; non-finite ones take texel 0.
+  for (int a = 0; a < 2; ++a) {
+    if (!std::isfinite(uv[a])) uv[a] = 0.0f;
+    else if (std::abs(uv[a]) > 1e6f) uv[a] -= std::floor(uv[a]);
+  }
   // Texel centres at (i + 0.5) / width.
   const float fx = uv.x * float(width) - 0.5f;
   const float fy = uv.y * float(height) - 0.5f;
@@ -40,6 +46,15 @@ vec4 Texture::sample(vec2 uv) const {
   const vec4 top = glm::mix(texel(x0, y0), texel(x1, y0), ax);
   const vec4 bottom = glm::mix(texel(x0, y1), texel(x1, y1), ax);
   return glm::mix(top, bottom, ay);
+}
+
+glm::mat3 textureTransform(vec2 offset, float rotation, vec2 scale) {
+  const float c = std::cos(rotation), s = std::sin(rotation);
+  // Columns (glm is column-major): T * R * S.
+  const glm::mat3 T(1, 0, 0, 0, 1, 0, offset.x, offset.y, 1);
+  const glm::mat3 R(c, -s, 0, s, c, 0, 0, 0, 1);
+  const glm::mat3 S(scale.x, 0, 0, 0, scale.y, 0, 0, 0, 1);
+  return T * R * S;
 }
 
 Aabb TriangleMesh::bounds() const {

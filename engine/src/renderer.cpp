@@ -205,18 +205,25 @@ vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& dir, const
 
   const uint32_t i0 = m.indices[3 * hit.prim], i1 = m.indices[3 * hit.prim + 1], i2 = m.indices[3 * hit.prim + 2];
   const float w = 1.0f - hit.u - hit.v;
-  vec4 base = inst.material->baseColorFactor;
-  if (inst.material->baseColorTexture && !m.uvs.empty()) {
-    const vec2 uv = w * m.uvs[i0] + hit.u * m.uvs[i1] + hit.v * m.uvs[i2];
-    base *= inst.material->baseColorTexture->sample(uv);
-  }
+  const Material& material = *inst.material;
+  vec4 base = material.baseColorFactor;
+  const vec2 uv = m.uvs.empty() ? vec2(0.0f) : w * m.uvs[i0] + hit.u * m.uvs[i1] + hit.v * m.uvs[i2];
+  if (material.baseColorTexture && !m.uvs.empty())
+    base *= material.baseColorTexture->sample(vec2(material.baseColorUvTransform * vec3(uv, 1.0f)));
   if (!m.colors.empty()) base *= w * m.colors[i0] + hit.u * m.colors[i1] + hit.v * m.colors[i2];
   const vec3 albedo = glm::clamp(vec3(base), vec3(0.0f), vec3(1.0f));
 
   vec3 irradiance = frame.sky.irradiance(n);
   if (frame.sun.present && sunVisible)
     irradiance += frame.sun.irradiance * (sunTransmittance * std::max(0.0f, glm::dot(n, frame.sun.directionToSun)));
-  return albedo * irradiance * (1.0f / kPi);
+  vec3 radiance = albedo * irradiance * (1.0f / kPi);
+  if (material.emissive != vec3(0.0f)) {
+    vec3 e = material.emissive;
+    if (material.emissiveTexture && !m.uvs.empty())
+      e *= vec3(material.emissiveTexture->sample(vec2(material.emissiveUvTransform * vec3(uv, 1.0f))));
+    radiance += e;
+  }
+  return radiance;
 }
 
 void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int by, const TileRect& tile,

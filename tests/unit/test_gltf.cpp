@@ -114,6 +114,65 @@ TEST(Gltf, MalformedFilesAreErrors) {
   EXPECT_NE(missing.error().format().find("no such file"), std::string::npos);
 }
 
+// KHR_texture_transform and KHR_materials_emissive_strength, required by a
+// file, are implemented; the transform follows the extension's example (the
+// lower-left quadrant, rotated clockwise 90 degrees).
+TEST(Gltf, TextureTransformAndEmissiveStrength) {
+  const std::string box = readAll(test::assetPath("BoxTextured.gltf"));
+  auto patched = [&](const std::string& material, const std::string& extensions) {
+    std::string s = box;
+    const std::string from = R"("baseColorTexture": {
+                    "index": 0
+                }
+            }
+        }
+    ],)";
+    const auto at = s.find(from);
+    EXPECT_NE(at, std::string::npos);
+    s.replace(at, from.size(), material);
+    return s.replace(s.find('{') + 1, 0, extensions);
+  };
+  const std::string quadrant = patched(R"("baseColorTexture": {"index": 0, "extensions": {"KHR_texture_transform":
+      {"offset": [0, 1], "rotation": 1.57079632679, "scale": [0.5, 0.5]}}}},
+      "emissiveFactor": [1, 0.5, 0.25], "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 4}}}],)",
+                                       R"("extensionsRequired": ["KHR_texture_transform", "KHR_materials_emissive_strength"],
+      "extensionsUsed": ["KHR_texture_transform", "KHR_materials_emissive_strength"],)");
+  auto r = loadGltfFromMemory(quadrant, "quadrant.gltf");
+  ASSERT_TRUE(r.ok()) << r.error().format();
+  const Material& m = (*r)->materials.at(0);
+  auto uv = [&](float u, float v) { return vec2(m.baseColorUvTransform * vec3(u, v, 1.0f)); };
+  // The unit square maps onto u in [0, 0.5], v in [0.5, 1]: the lower-left
+  // quadrant (v = 1 is the image's bottom row), turned so that the image
+  // appears rotated clockwise.
+  const vec2 corners[4] = {uv(0, 0), uv(1, 0), uv(1, 1), uv(0, 1)};
+  const vec2 expected[4] = {vec2(0.0f, 1.0f), vec2(0.0f, 0.5f), vec2(0.5f, 0.5f), vec2(0.5f, 1.0f)};
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_NEAR(corners[k].x, expected[k].x, 1e-6f) << k;
+    EXPECT_NEAR(corners[k].y, expected[k].y, 1e-6f) << k;
+  }
+  EXPECT_EQ(m.emissive, vec3(4.0f, 2.0f, 1.0f));
+  // Without the extension the transform is the identity and nothing emits.
+  auto plain = loadGltfFromMemory(box, "plain.gltf");
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ((*plain)->materials.at(0).baseColorUvTransform, glm::mat3(1.0f));
+  EXPECT_EQ((*plain)->materials.at(0).emissive, vec3(0.0f));
+  // Bad values are errors at their place.
+  auto bad = loadGltfFromMemory(patched(R"("baseColorTexture": {"index": 0, "extensions": {"KHR_texture_transform":
+      {"scale": [1, "x"]}}}}}],)", ""), "bad.gltf");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().format().find("/materials/0/pbrMetallicRoughness/baseColorTexture/extensions/KHR_texture_transform/scale"),
+            std::string::npos) << bad.error().format();
+  auto uv1 = loadGltfFromMemory(patched(R"("baseColorTexture": {"index": 0, "extensions": {"KHR_texture_transform":
+      {"texCoord": 1}}}}}],)", ""), "uv1.gltf");
+  ASSERT_FALSE(uv1.ok());
+  EXPECT_NE(uv1.error().format().find("TEXCOORD_1"), std::string::npos) << uv1.error().format();
+  // Other required extensions are still refused by name.
+  auto draco = loadGltfFromMemory(patched(R"("baseColorTexture": {"index": 0}}}],)",
+                                          R"("extensionsRequired": ["KHR_draco_mesh_compression"],)"), "draco.gltf");
+  ASSERT_FALSE(draco.ok());
+  EXPECT_NE(draco.error().format().find("KHR_draco_mesh_compression"), std::string::npos);
+}
+
 TEST(Gltf, OutOfRangeIndexIsAnError) {
   // A hand-made file: 3 vertices, an index of 5.
   auto tri = std::make_shared<MeshAsset>();

@@ -90,6 +90,43 @@ TEST(Surfaces, TextureAndVertexColour) {
   EXPECT_NEAR(blue.r, 0.0f, 1e-3f);
 }
 
+// glTF's texture transform mirrors the texture in the render (u -> 1 - u),
+// and emission is added to the reflected light.
+TEST(Surfaces, TextureTransformAndEmission) {
+  auto render = [](const glm::mat3& uvTransform, const vec3& emissive, float sun) {
+    Registry r = topDownScene(vec3(0, 1, 0), sun, vec4(1.0f));
+    auto plane = makePlaneMesh(vec4(1.0f), 1);
+    plane->materials[0].baseColorTexture = makeCheckerTexture(vec3(1, 0, 0), vec3(0, 0, 1), 2, 16);
+    plane->materials[0].baseColorUvTransform = uvTransform;
+    plane->materials[0].emissive = emissive;
+    r.get<Mesh>(r.view<Mesh>().front()).asset = plane;
+    r.get<Transform>(r.view<Mesh>().front()).scale = vec3(12.0f);  // fills the view
+    Engine engine(std::move(r));
+    return test::renderFrame(engine, 64, 64, 0.0);
+  };
+  const FrameImage plain = render(glm::mat3(1.0f), vec3(0.0f), kPi);
+  const FrameImage mirrored = render(textureTransform(vec2(1.0f, 0.0f), 0.0f, vec2(-1.0f, 1.0f)), vec3(0.0f), kPi);
+  // Left and right swap: each pixel matches its mirror image across the middle column...
+  size_t same = 0;
+  for (int y = 4; y < 60; y += 8)
+    for (int x = 4; x < 60; x += 8) {
+      EXPECT_NEAR(mirrored.at(x, y).r, plain.at(63 - x, y).r, 1e-3f) << x << "," << y;
+      same += glm::length(mirrored.at(x, y) - plain.at(x, y)) < 1e-3f;
+    }
+  // ...and not itself (the checker's cells change sides).
+  EXPECT_EQ(same, 0u);
+  // In the dark, an emissive surface shows its emission alone; under the
+  // sun, emission and reflection add.
+  const FrameImage dark = render(glm::mat3(1.0f), vec3(0.5f, 1.0f, 2.0f), 0.0f);
+  for (float d : dark.depth) ASSERT_TRUE(std::isfinite(d)) << "the plane should fill the view";
+  for (const vec3& c : dark.color) EXPECT_EQ(c, vec3(0.5f, 1.0f, 2.0f));
+  const FrameImage both = render(glm::mat3(1.0f), vec3(0.5f, 1.0f, 2.0f), kPi);
+  for (size_t i = 0; i < both.color.size(); ++i) {
+    EXPECT_NEAR(both.color[i].r, plain.color[i].r + 0.5f, 1e-5f);
+    EXPECT_NEAR(both.color[i].b, plain.color[i].b + 2.0f, 1e-5f);
+  }
+}
+
 TEST(Surfaces, EmptySceneShowsSkyAndNoCameraIsAnError) {
   Registry r;
   const Entity cam = r.create();

@@ -2,7 +2,10 @@
 // buffers and images, and .glb. Nodes are flattened into MeshAsset instances
 // (transforms composed down the hierarchy; a mesh used by several nodes is
 // stored once). Triangle primitives only; base-colour factor, base-colour
-// texture (TEXCOORD_0) and COLOR_0 are kept. Malformed files (bad JSON,
+// texture (TEXCOORD_0), emissive factor and texture, and COLOR_0 are kept.
+// Extensions implemented: KHR_texture_transform (on both textures) and
+// KHR_materials_emissive_strength. A file that requires any other is
+// refused naming it; one that only uses another gets a warning. Malformed files (bad JSON,
 // out-of-range accessors or indices, missing buffers) are errors naming the
 // file and the glTF object, never crashes.
 #pragma once

@@ -31,7 +31,25 @@ struct Material {
   std::string name;
   vec4 baseColorFactor{1.0f};  // linear RGBA
   std::shared_ptr<const Texture> baseColorTexture;
+  // glTF KHR_texture_transform: the texture is sampled at
+  // baseColorUvTransform * (u, v, 1) (identity without the extension).
+  glm::mat3 baseColorUvTransform{1.0f};
+  // Emitted radiance added to the reflected light (linear RGB, in the
+  // renderer's radiance units, where the sky's zenith is about its
+  // intensity): glTF's emissiveFactor times KHR_materials_emissive_strength,
+  // times the emissive texture when there is one.
+  vec3 emissive{0.0f};
+  std::shared_ptr<const Texture> emissiveTexture;
+  glm::mat3 emissiveUvTransform{1.0f};
 };
+
+// glTF KHR_texture_transform's uv matrix: scale, then rotate the UVs by
+// `rotation` radians counter-clockwise, then offset. The extension's GLSL
+// listing has the rotation's sign the other way round from its own prose
+// and example (the lower-left quadrant rotated clockwise); this follows the
+// example, as the Khronos sample TextureTransformTest and the known
+// implementations do: u' = cos r * u + sin r * v, v' = -sin r * u + cos r * v.
+glm::mat3 textureTransform(vec2 offset, float rotation, vec2 scale);
 
 struct TriangleMesh {
   std::string name;
