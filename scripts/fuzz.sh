@@ -6,8 +6,9 @@
 #  2. runs the unit tests under the sanitizers;
 #  3. replays every seed corpus fuzz/corpus/<name>/ (crashes found before
 #     are kept there as regression inputs);
-#  4. fuzzes each harness for $NIMBUS_FUZZ_SECONDS seconds (default 10),
-#     new inputs going to build-fuzz/corpus/<name>/, never into git.
+#  4. fuzzes each harness for $NIMBUS_FUZZ_SECONDS seconds (default 10)
+#     from seed $NIMBUS_FUZZ_SEED (default 1), new inputs going to
+#     build-fuzz/corpus/<name>/, never into git.
 # Any sanitizer report, crash, leak or timeout fails it; third-party
 # headers are left uninstrumented (fuzz/sanitizer-ignorelist.txt) and
 # third-party libraries' own leaks suppressed (fuzz/lsan-suppressions.txt). Needs
@@ -46,15 +47,10 @@ for dir in fuzz/corpus/*/; do
   if ! "$fuzzer" -runs=0 -timeout=30 -rss_limit_mb=4096 "$dir" >"$build/crashes/$name/replay.log" 2>&1; then
     echo "fuzz.sh: $name: a seed input fails:"; tail -30 "$build/crashes/$name/replay.log"; status=1; continue
   fi
-  # A known failure, until fixed (fuzz/known-failures/README.md): OpenVDB
-  # allocates what a corrupt file claims while opening it, so fuzzing VDB
-  # finds that within seconds; its seeds are replayed, it is not fuzzed.
-  if [ "$name" = vdb ]; then
-    echo "fuzz.sh: vdb: not fuzzed (a known OpenVDB failure, fuzz/known-failures/)"
-    continue
-  fi
   echo "fuzz.sh: $name: fuzzing ${seconds} s"
-  if ! "$fuzzer" -max_total_time="$seconds" -timeout=30 -rss_limit_mb=4096 -max_len=65536 \
+  # -seed=1: the same mutations on every run of one build, so CI does not
+  # pass or fail by chance; fuzz longer (or another seed) by hand to explore.
+  if ! "$fuzzer" -seed="${NIMBUS_FUZZ_SEED:-1}" -max_total_time="$seconds" -timeout=30 -rss_limit_mb=4096 -max_len=65536 \
        -artifact_prefix="$build/crashes/$name/" "$work" "$dir" >"$build/crashes/$name/fuzz.log" 2>&1; then
     echo "fuzz.sh: $name: fuzzing found a failure (input in $build/crashes/$name/; add it to $dir):"
     tail -30 "$build/crashes/$name/fuzz.log"; status=1

@@ -4,6 +4,7 @@
 // lighting is recomputed only when the sun or the cloud changes.
 #include <gtest/gtest.h>
 #include <openvdb/openvdb.h>
+#include <openvdb/tools/LevelSetSphere.h>
 #include <tbb/global_control.h>
 
 #include "nimbus/content/clouds.h"
@@ -11,6 +12,7 @@
 #include "nimbus/engine/components.h"
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/clouds/module.h"
+#include "nimbus/engine/log.h"
 #include "test_support.h"
 
 namespace nimbus {
@@ -149,7 +151,7 @@ TEST(VdbCloud, BadFilesGiveMessages) {
   test::writeFile(dir / "text.vdb", "not a vdb file\n");
   auto text = importVdbCloud(dir / "text.vdb", {});
   ASSERT_FALSE(text.ok());
-  EXPECT_NE(text.error().format().find("not a readable OpenVDB file"), std::string::npos) << text.error().format();
+  EXPECT_NE(text.error().format().find("not an OpenVDB file"), std::string::npos) << text.error().format();
   // A file with a vector grid only.
   openvdb::initialize();
   openvdb::Vec3SGrid::Ptr v = openvdb::Vec3SGrid::create();
@@ -165,7 +167,89 @@ TEST(VdbCloud, BadFilesGiveMessages) {
   named.gridName = "density";
   auto wrong = importVdbCloud(dir / "vector.vdb", named);
   ASSERT_FALSE(wrong.ok());
-  EXPECT_NE(wrong.error().format().find("no grid named 'density'"), std::string::npos) << wrong.error().format();
+  EXPECT_NE(wrong.error().format().find("no float grid named 'density'"), std::string::npos) << wrong.error().format();
+}
+
+// Which grid: "density" before others whatever the order, else the first
+// fog volume; the log says which. A level set is converted (inside dense),
+// not rendered as a translucent box of distances.
+TEST(VdbCloud, PrefersDensityAndConvertsLevelSets) {
+  const auto dir = test::outputDir("vdb_cloud_choice");
+  openvdb::initialize();
+  auto box = [](const char* name, float value, openvdb::GridClass c) {
+    openvdb::FloatGrid::Ptr g = openvdb::FloatGrid::create(0.0f);
+    g->setName(name);
+    g->setGridClass(c);
+    g->setTransform(openvdb::math::Transform::createLinearTransform(10.0));
+    g->fill(openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(15)), value, true);
+    return g;
+  };
+  {
+    openvdb::io::File out((dir / "heat_smoke.vdb").string());
+    out.write({box("heat", 5.0f, openvdb::GRID_UNKNOWN), box("smoke", 1.0f, openvdb::GRID_FOG_VOLUME),
+               box("density", 2.0f, openvdb::GRID_FOG_VOLUME)});
+    out.close();
+  }
+  std::vector<std::string> log;
+  const LogSink previous = setLogSink([&](LogLevel, const std::string& m) { log.push_back(m); });
+  auto r = importVdbCloud(dir / "heat_smoke.vdb", {});
+  setLogSink(previous);
+  ASSERT_TRUE(r.ok()) << r.error().format();
+  EXPECT_FLOAT_EQ((*r)->maxDensity(), 2.0f) << "the grid called density, not the alphabetically first";
+  bool said = false;
+  for (const std::string& m : log) said = said || m.find("using grid 'density'; also in the file: heat, smoke") != std::string::npos;
+  EXPECT_TRUE(said) << "the log names the grid used and the others";
+  {
+    openvdb::io::File out((dir / "heat_smoke2.vdb").string());
+    out.write({box("heat", 5.0f, openvdb::GRID_UNKNOWN), box("smoke", 1.0f, openvdb::GRID_FOG_VOLUME)});
+    out.close();
+  }
+  auto fog = importVdbCloud(dir / "heat_smoke2.vdb", {});
+  ASSERT_TRUE(fog.ok()) << fog.error().format();
+  EXPECT_FLOAT_EQ((*fog)->maxDensity(), 1.0f) << "without density, the fog volume";
+  // A level-set sphere of radius 100 m: density 1 inside, 0 outside.
+  {
+    openvdb::FloatGrid::Ptr ls = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(100.0f, openvdb::Vec3f(0.0f), 5.0f);
+    ls->setName("surface");
+    openvdb::io::File out((dir / "sphere_ls.vdb").string());
+    out.write({ls});
+    out.close();
+  }
+  VdbImportParams p;
+  p.cellSize = 5.0f;
+  auto sphere = importVdbCloud(dir / "sphere_ls.vdb", p);
+  ASSERT_TRUE(sphere.ok()) << sphere.error().format();
+  const CloudField& f = **sphere;
+  size_t inside = 0, outside = 0, wrong = 0;
+  for (int k = 0; k < f.dims().z; ++k)
+    for (int j = 0; j < f.dims().y; ++j)
+      for (int i = 0; i < f.dims().x; ++i) {
+        const float r2 = glm::length(f.indexToCloud(vec3(float(i), float(j), float(k))));
+        const float d = f.density()[f.index(i, j, k)];
+        if (r2 < 95.0f) ++inside, wrong += d != 1.0f;
+        if (r2 > 105.0f) ++outside, wrong += d != 0.0f;
+      }
+  EXPECT_GT(inside, 1000u);
+  EXPECT_GT(outside, 1000u);
+  EXPECT_EQ(wrong, 0u) << "inside the surface dense, outside empty, more than a voxel from it";
+}
+
+// Files fuzz_vdb found that made OpenVDB allocate gigabytes or loop for
+// hours (a missing grid-offset flag, a 4 GB string, a vec3d stored in 12
+// bytes, the delayed-load table's counts, 4 billion root tiles) or our own
+// code overflow (an infinite extent): refused with a message, before
+// OpenVDB reads what does not fit.
+TEST(VdbCloud, CorruptLengthsAreRefusedBeforeOpenVdbAllocates) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"oom-at-open.vdb", "without grid offsets"},      {"oom-metadata.vdb", "beyond the file's end"},
+      {"oom-metadata-size.vdb", "beyond the file's end"}, {"oom-delayed-load.vdb", "beyond the file's end"},
+      {"hang-tile-count.vdb", "a grid's tree is truncated"}, {"ubsan-extent.vdb", "beyond 1e9 m"}};
+  for (const auto& [name, fragment] : cases) {
+    const auto file = test::sourceDir() / "fuzz" / "corpus" / "vdb" / name;
+    auto r = importVdbCloud(file, {});
+    ASSERT_FALSE(r.ok()) << name;
+    EXPECT_NE(r.error().format().find(fragment), std::string::npos) << name << ": " << r.error().format();
+  }
 }
 
 TEST(CloudScene, LoadsProceduralAndVdbClouds) {

@@ -23,8 +23,11 @@ namespace nimbus {
 // Deterministic: the same parameters give the same field on any thread count.
 Result<std::shared_ptr<CloudField>> makeCumulusField(const ProceduralCloudParams& params);
 
-// The first float grid of a .vdb file (or the one named), resampled
-// trilinearly onto a C-LOD lattice covering its active voxels: the longest
+// A float grid of a .vdb file, resampled trilinearly onto a C-LOD lattice
+// covering its active voxels. The grid is the one named, else the one called
+// "density", else the first fog volume, else the first float grid; the log
+// says which, and what else the file holds. A level set (grid class) becomes
+// density 1 inside the surface and 0 outside, ramped over one voxel. The longest
 // axis gets maxCells cells (or the lattice takes cellSize metres per cell),
 // the other axes are rounded up to a multiple of the root size, the data
 // centred in them. Negative and non-finite values become 0.
