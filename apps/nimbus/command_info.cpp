@@ -57,6 +57,9 @@ std::string placement(const Registry& r, Entity e) {
     out += "  [" + std::to_string(g.dims().x) + "x" + std::to_string(g.dims().y) + "x" + std::to_string(g.dims().z) + " " +
            voxelTypeName(g.sourceType()) + format(", %.4g x %.4g x %.4g m, ", x.x, x.y, x.z) +
            format("values %.6g to %.6g%.0s, ", g.minValue(), g.maxValue(), 0.0) +
+           (a->transferFunction ? format("transfer function over %.6g to %.6g%.0s (presets: the 0.5th to 99.5th percentile), ",
+                                         a->transferFunction->minValue(), a->transferFunction->maxValue(), 0.0)
+                                : std::string()) +
            box(transformAabb(world, Aabb{-0.5f * x, 0.5f * x})) + "]";
   }
   if (const Cloud* c = r.tryGet<Cloud>(e); c && c->field) {

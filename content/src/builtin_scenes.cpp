@@ -49,8 +49,8 @@ VolumeActor headActor(bool shaded) {
     preset = "ct-soft-tissue";
   }
   a.grid = grid;
-  a.transferFunction = std::make_shared<TransferFunction>(
-      transferFunctionPreset(preset)->rescaled(0.0, 1.0, grid->minValue(), grid->maxValue()));
+  const auto [lo, hi] = grid->robustRange();
+  a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset(preset)->rescaled(0.0, 1.0, lo, hi));
   a.shading = shaded;
   return a;
 }

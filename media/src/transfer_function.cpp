@@ -186,9 +186,10 @@ Result<TransferFunction> transferFunctionPreset(const std::string& name) {
                                      {0.75, {0.98f, 0.95f, 0.9f}}, {1.0, {1.0f, 1.0f, 1.0f}}},
                                     {{0.0, 0.0}, {0.28, 0.0}, {0.4, 0.04}, {0.6, 0.1}, {0.75, 0.5}, {1.0, 0.8}}, name);
   if (name == "mri-head")
-    // T1 with the scalp and face: skin faint and warm, brain behind it.
-    return TransferFunction::create({{0.0, {0.0f, 0.0f, 0.0f}}, {0.15, {0.8f, 0.55f, 0.45f}}, {0.5, {0.9f, 0.8f, 0.7f}},
-                                     {1.0, {1.0f, 1.0f, 1.0f}}},
+    // T1 with the scalp and face: the skin surface in skin tones (fat under
+    // the skin is bright in T1, so high values stay warm too), brain behind it.
+    return TransferFunction::create({{0.0, {0.0f, 0.0f, 0.0f}}, {0.12, {0.5f, 0.25f, 0.2f}}, {0.3, {0.8f, 0.5f, 0.38f}},
+                                     {0.6, {0.85f, 0.58f, 0.45f}}, {1.0, {0.95f, 0.78f, 0.68f}}},
                                     {{0.0, 0.0}, {0.1, 0.0}, {0.2, 0.06}, {0.45, 0.08}, {0.7, 0.4}, {1.0, 0.8}}, name);
   if (name == "cloud")
     return TransferFunction::create({{0.0, {1.0f, 1.0f, 1.0f}}, {1.0, {1.0f, 1.0f, 1.0f}}},

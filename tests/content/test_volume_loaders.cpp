@@ -288,6 +288,43 @@ TEST(VolumeLoaders, MricronTemplatesStoredLasComeOutRas) {
   EXPECT_TRUE(said) << "the log should say the volume was reoriented";
 }
 
+// Presets are mapped onto the 0.5th to 99.5th percentiles: a few outliers no
+// longer squeeze the data into the bottom of the transfer function.
+TEST(VolumeGrid, RobustRangeIgnoresOutliers) {
+  auto g = VolumeGrid::create(glm::ivec3(100, 100, 10), vec3(0.001f), VoxelType::Float32).value();
+  for (size_t i = 0; i < g->voxelCount(); ++i) g->values()[i] = float(i % 1000);  // 0..999, 100 of each
+  g->values()[1234] = 1e6f;  // one hot voxel
+  g->finalize();
+  EXPECT_EQ(g->maxValue(), 1e6f);
+  const auto [lo, hi] = g->robustRange();
+  // Ranks 500 and 99,500 of 100,000: values 5 and 995 (within a value: the
+  // histogram is linear within a bin, the data a step per value).
+  EXPECT_NEAR(lo, 5.0f, 1.0f);
+  EXPECT_NEAR(hi, 995.0f, 1.0f);
+  // Constant data keeps its (empty) range rather than inventing one.
+  auto flat = VolumeGrid::create(glm::ivec3(4), vec3(0.001f), VoxelType::Float32).value();
+  std::fill(flat->values().begin(), flat->values().end(), 7.0f);
+  flat->finalize();
+  EXPECT_EQ(flat->robustRange(), std::make_pair(7.0f, 7.0f));
+}
+
+TEST(VolumeGrid, RobustRangeOfInia19) {
+  // inia19 (float) in mricron-data: its maximum is far above its brain.
+  const fs::path inia = mricronTemplate("inia19-t1-brain.nii.gz");
+  ASSERT_FALSE(inia.empty());
+  auto g = loadVolume(inia);
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  const auto [lo, hi] = (*g)->robustRange();
+  std::printf("inia19: values %g to %g, robust range %g to %g\n", (*g)->minValue(), (*g)->maxValue(), lo, hi);
+  EXPECT_LT(hi, 0.8f * (*g)->maxValue()) << "outliers above the 99.5th percentile";
+  // Positive control: how many voxels reach the top half of each mapping.
+  size_t fullHalf = 0, robustHalf = 0;
+  const float fullMid = 0.5f * ((*g)->minValue() + (*g)->maxValue()), robustMid = 0.5f * (lo + hi);
+  for (float v : (*g)->values()) fullHalf += v > fullMid, robustHalf += v > robustMid;
+  std::printf("inia19: voxels in the top half of the transfer function: %zu (min/max) vs %zu (robust)\n", fullHalf, robustHalf);
+  EXPECT_GT(robustHalf, 2 * fullHalf);
+}
+
 TEST(Phantoms, KnownValues) {
   auto s = makeSpherePhantom(33, 0.5f);
   EXPECT_NEAR(s->at(16, 16, 16), 1.0f, 1e-6f);

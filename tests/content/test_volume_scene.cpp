@@ -41,8 +41,8 @@ TEST(VolumeScene, LoadsActorsFromFilesAndPhantoms) {
       EXPECT_EQ(a.gradient, GradientEstimator::Regression3);
       EXPECT_EQ(a.isosurfaces.size(), 1u);
       EXPECT_EQ(a.cuttingPlanes.size(), 1u);
-      // A preset without a range is mapped onto the data range.
-      EXPECT_NEAR(a.transferFunction->maxValue(), a.grid->maxValue(), 1e-4);
+      // A preset without a range is mapped onto the data's robust range.
+      EXPECT_NEAR(a.transferFunction->maxValue(), a.grid->robustRange().second, 1e-4);
     }
     if (n.value == "c") {
       EXPECT_EQ(a.grid->dims(), glm::ivec3(181, 217, 181));

@@ -43,7 +43,7 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     }
   }
   // The transfer function: a file, inline points, or a preset mapped onto
-  // the data range unless a range is given.
+  // the data's robust range (0.5th to 99.5th percentile) unless a range is given.
   if (r.has("transferFunction")) {
     if (auto tfr = r.object("transferFunction")) {
       std::optional<TransferFunction> tf;
@@ -60,14 +60,16 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
       } else {
         const bool presetWithoutRange = tfr->has("preset") && !tfr->has("range");
         tf = readTransferFunction(*tfr);
-        if (tf && presetWithoutRange && a.grid)
-          tf = tf->rescaled(0.0, 1.0, a.grid->minValue(), a.grid->maxValue());
+        if (tf && presetWithoutRange && a.grid) {
+          const auto [lo, hi] = a.grid->robustRange();
+          tf = tf->rescaled(0.0, 1.0, lo, hi);
+        }
       }
       if (tf) a.transferFunction = std::make_shared<TransferFunction>(*tf);
     }
   } else if (a.grid) {
-    a.transferFunction = std::make_shared<TransferFunction>(
-        transferFunctionPreset("grey-ramp")->rescaled(0.0, 1.0, a.grid->minValue(), a.grid->maxValue()));
+    const auto [lo, hi] = a.grid->robustRange();
+    a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("grey-ramp")->rescaled(0.0, 1.0, lo, hi));
   }
   std::vector<std::string> modes;
   for (const auto& [n, m] : modeNames()) modes.push_back(n);

@@ -62,6 +62,10 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
   const VolumeGrid& g = *data_.actor.grid;
   bounds_ = transformAabb(data_.worldFromIndex, Aabb{vec3(0.0f), vec3(g.dims() - 1)});
   cameraIndex_ = vec3(indexFromWorld_ * vec4(0.0f, 0.0f, 0.0f, 1.0f));
+  // The bubble model's kappa is per unit of gradient relative to the data
+  // range, so 8-bit and float data of one anatomy look alike.
+  const float range = g.maxValue() - g.minValue();
+  bubbleKappa_ = data_.actor.bubbleOpacity / (range > 0.0f ? range : 1.0f);
   for (const CuttingPlane& c : data_.actor.cuttingPlanes) {
     const vec3 n = glm::normalize(c.normal);
     // dot(n, p_volume) > offset with p_volume = p_index * spacing - extent / 2.
@@ -298,7 +302,7 @@ void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float 
           if (bubble) {
             // Opacity kappa * |grad| per voxel step (000, Eq. 4.20), corrected for the step length.
             const float gmag = 0.5f * (glm::length(ga) + glm::length(gb));
-            s.opticalDepth = opticalDepthOfAlpha(std::min(a.bubbleOpacity * gmag, 1.0f)) * (pieceLen / data_.voxelWorld);
+            s.opticalDepth = opticalDepthOfAlpha(std::min(bubbleKappa_ * gmag, 1.0f)) * (pieceLen / data_.voxelWorld);
           } else if (data_.table) {
             PreintegratedSample p = data_.table->lookup(sFrom, sTo);
             // Only the last step and split pieces differ from the table's length.
@@ -765,7 +769,7 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
       dvec3 c(0.0);
       if (a.mode == VolumeRenderMode::Bubble) {
         const float gmag = glm::length(data_.gradients->sampleGradient(pm));
-        tau = double(opticalDepthOfAlpha(std::min(a.bubbleOpacity * gmag, 1.0f))) * (len / data_.voxelWorld);
+        tau = double(opticalDepthOfAlpha(std::min(bubbleKappa_ * gmag, 1.0f))) * (len / data_.voxelWorld);
       } else {
         const float sm = value(pm);
         const double sigma = tf.extinction(sm) / double(data_.unitDistance);

@@ -72,7 +72,10 @@ struct VolumeActor {
   float specular = 0.3f;          // Blinn-Phong, exponent 16 (001)
   std::vector<Isosurface> isosurfaces;
   float lmipThreshold = 0.5f;     // data value
-  float bubbleOpacity = 0.05f;    // kappa: opacity per unit gradient magnitude per voxel step (000)
+  // kappa: opacity per voxel step per unit of gradient magnitude, the
+  // gradient measured in data ranges per voxel (|grad| / (max - min)), so
+  // it does not depend on the data's units (000 Eq. 4.20, normalised).
+  float bubbleOpacity = 0.05f;
   bool bubbleIsosurface = true;   // the combined model: an opaque shaded isosurface at isosurfaces[0]
   std::vector<CuttingPlane> cuttingPlanes;  // DVR modes clip the ray; iso-visible draws the cut face
   float roiThreshold = 0.0f;  // iso-visible: the cut face shows the data where it exceeds this

@@ -13,6 +13,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "nimbus/engine/math.h"
@@ -89,6 +90,12 @@ class VolumeGrid {
   size_t finalize();
   float minValue() const { return min_; }
   float maxValue() const { return max_; }
+  // The values between two quantiles (by default the 0.5th and 99.5th
+  // percentiles), for mapping transfer-function presets: a few outliers
+  // (a float scan's hot voxels, metal in CT) no longer squeeze the data into
+  // the bottom of the range. The full range when the quantiles coincide.
+  static constexpr double kRobustLow = 0.005, kRobustHigh = 0.995;
+  std::pair<float, float> robustRange(double lowFraction = kRobustLow, double highFraction = kRobustHigh) const;
 
   // Bumped by every mutation through changed() (call it after writing
   // values(), then finalize() if the range may have moved): derived data
