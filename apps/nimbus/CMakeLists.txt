@@ -6,7 +6,8 @@ add_executable(nimbus
   command_render.cpp
   command_info.cpp
   command_bench.cpp
-  command_accuracy.cpp)
+  command_accuracy.cpp
+  accuracy_support.cpp)
 target_link_libraries(nimbus PRIVATE nimbus::engine nimbus::terrain nimbus::volumes nimbus::clouds nimbus::content nimbus::perf
                       nimbus::cli11 nimbus::options)
 set_target_properties(nimbus PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

@@ -5,6 +5,7 @@
 #include <memory>
 #include <set>
 
+#include "accuracy_support.h"
 #include "commands.h"
 #include <nlohmann/json.hpp>
 
@@ -46,11 +47,18 @@ struct RenderOptions {
   bool quiet = false;
   double maxError = -1.0;  // < 0: not given
   std::string accuracyReport = "out/accuracy/accuracy.json";
+  bool noVerify = false;
+  int verifyFrames = 3;
+  bool reference = false;
 };
 
-// --max-error: the fastest configuration on the report's front whose error
-// is within the bound, applied to the scene. Returns the resolution scale.
-Result<float> chooseSettings(const RenderOptions& o, Registry& registry, RenderSettings& settings) {
+// --max-error: the fastest configuration on the report's front whose
+// measured error is within the bound, applied to the scene, then verified:
+// it and the reference render a sample of this render's frames at the
+// report's size, and when the measured RMSE exceeds the bound the next
+// (slower, finer) front point is tried. Returns the resolution scale.
+Result<float> chooseSettings(const RenderOptions& o, Engine& engine, RenderSettings& settings,
+                             const std::vector<double>& times) {
   std::error_code ec;
   if (!fs::exists(o.accuracyReport, ec))
     return Error(o.accuracyReport, "", "no such file (make the report with `nimbus accuracy`)");
@@ -58,36 +66,97 @@ Result<float> chooseSettings(const RenderOptions& o, Registry& registry, RenderS
   if (!text) return text.error();
   Result<AccuracyReport> report = parseAccuracyReport(*text, o.accuracyReport);
   if (!report) return report.error();
+  // What the report measured, against what is rendered now.
   const std::string scene = o.scene.empty() ? "builtin:default" : o.scene;
+  const std::string path = o.path.empty() ? "the scene's own" : o.path;
   if (report->scene != scene)
     std::fprintf(stderr, "nimbus: warning: the accuracy report was measured on %s, not %s\n", report->scene.c_str(),
                  scene.c_str());
+  if (report->path != path)
+    std::fprintf(stderr, "nimbus: warning: the accuracy report was measured on the path %s, not %s\n",
+                 report->path.c_str(), path.c_str());
+  int width = 0, height = 0;
+  parseSize(o.size, width, height);
+  if (report->width != width || report->height != height)
+    std::fprintf(stderr,
+                 "nimbus: warning: the accuracy report was measured at %dx%d, this render is %dx%d (errors depend on "
+                 "the size; the bound is verified at %dx%d)\n",
+                 report->width, report->height, width, height, report->width, report->height);
   using Measured = AccuracyReport::Configuration;
-  const std::vector<Measured>& measured = report->configurations;
-  const Measured* best = nullptr;
+  std::vector<const Measured*> candidates;  // front points, fastest first
   double bestError = INFINITY;
-  for (const Measured& c : measured) {
+  for (const Measured& c : report->configurations) {
     bestError = std::min(bestError, c.rmse);
-    if (!c.front || c.rmse > o.maxError) continue;
-    if (!best || c.ms < best->ms) best = &c;
+    if (c.front) candidates.push_back(&c);
   }
-  if (!best) {
+  // Only those the report measured within the bound, fastest first.
+  std::erase_if(candidates, [&](const Measured* c) { return c->rmse > o.maxError; });
+  std::sort(candidates.begin(), candidates.end(), [](const Measured* a, const Measured* b) { return a->ms < b->ms; });
+  if (candidates.empty()) {
     char m[200];
     std::snprintf(m, sizeof m, "no measured configuration has RMSE <= %g (the most accurate has %g)", o.maxError, bestError);
     return Error(o.accuracyReport, "", m);
   }
-  RenderConfig config;
-  config.settings = settings;
-  const std::vector<Knob> knobs = sceneKnobs(registry);
-  for (const auto& [name, value] : best->values) {
-    const auto k = std::find_if(knobs.begin(), knobs.end(), [&](const Knob& x) { return x.name == name; });
-    if (k == knobs.end()) return Error(o.accuracyReport, "", "the report sets '" + name + "', which this scene does not have");
-    k->apply(registry, config, value);
+  const std::vector<Knob> knobs = sceneKnobs(engine.registry());
+  auto apply = [&](const Measured& c, RenderConfig& config) -> Status {
+    config.settings = settings;
+    for (const auto& [name, value] : c.values) {
+      const auto k = std::find_if(knobs.begin(), knobs.end(), [&](const Knob& x) { return x.name == name; });
+      if (k == knobs.end()) return Error(o.accuracyReport, "", "the report sets '" + name + "', which this scene does not have");
+      k->apply(engine.registry(), config, value);
+    }
+    return Ok{};
+  };
+  if (o.noVerify) {
+    RenderConfig config;
+    if (Status s = apply(*candidates.front(), config); !s) return s.error();
+    settings = config.settings;
+    std::fprintf(stderr, "nimbus: --max-error %g: chose '%s' (measured RMSE %.3g, %.1f ms per frame at %dx%d; not verified)\n",
+                 o.maxError, candidates.front()->label.c_str(), candidates.front()->rmse, candidates.front()->ms,
+                 report->width, report->height);
+    return config.resolutionScale;
   }
-  settings = config.settings;
-  std::fprintf(stderr, "nimbus: --max-error %g: chose '%s' (measured RMSE %.3g, %.1f ms per frame at %dx%d)\n", o.maxError,
-               best->label.c_str(), best->rmse, best->ms, report->width, report->height);
-  return config.resolutionScale;
+  // The sample: up to --verify-frames of this render's frames, spread evenly.
+  std::vector<double> sample;
+  const size_t n = std::min(times.size(), size_t(std::max(1, o.verifyFrames)));
+  for (size_t i = 0; i < n; ++i) sample.push_back(times[n == 1 ? 0 : i * (times.size() - 1) / (n - 1)]);
+  Result<LoadedScene> truth = loadSceneArgument(o.scene);
+  if (!truth) return truth.error();
+  if (!o.path.empty())
+    if (Status s = applyCameraPath(*truth->engine, o.path, o.scene); !s) return s.error();
+  RenderConfig refConfig;
+  refConfig.settings = settings;
+  applyReference(truth->engine->registry(), refConfig);
+  std::vector<FrameImage> refs, images;
+  Status status = Ok{};
+  const int vw = report->width, vh = report->height;
+  std::fprintf(stderr, "nimbus: --max-error %g: verifying on %zu frame%s at %dx%d against the reference\n", o.maxError,
+               sample.size(), sample.size() == 1 ? "" : "s", vw, vh);
+  renderFrames(*truth->engine, refConfig, sample, vw, vh, 0, refs, status);
+  if (!status) return status.error();
+  for (const Measured* c : candidates) {
+    RenderConfig config;
+    if (Status s = apply(*c, config); !s) return s.error();
+    renderFrames(engine, config, sample, vw, vh, 0, images, status);
+    if (!status) return status.error();
+    const double measured = aggregate(images, refs).rmse;
+    if (measured <= o.maxError) {
+      settings = config.settings;
+      std::fprintf(stderr,
+                   "nimbus: --max-error %g: chose '%s' (report: RMSE %.3g, %.1f ms per frame; verified on this "
+                   "render's frames: RMSE %.3g)\n",
+                   o.maxError, c->label.c_str(), c->rmse, c->ms, measured);
+      return config.resolutionScale;
+    }
+    std::fprintf(stderr, "nimbus: --max-error %g: '%s' measures RMSE %.3g on this render's frames (report: %.3g); trying a finer one\n",
+                 o.maxError, c->label.c_str(), measured, c->rmse);
+  }
+  char m[240];
+  std::snprintf(m, sizeof m,
+                "no configuration on the report's front keeps RMSE <= %g on this render's frames; raise --max-error, "
+                "measure a report on this path (`nimbus accuracy --path`), or render the truth with --reference",
+                o.maxError);
+  return Error(o.accuracyReport, "", m);
 }
 
 bool hasImageExtension(const fs::path& p) {
@@ -158,9 +227,17 @@ int runRender(const RenderOptions& o) {
   o.mediaShadows.apply(settings);
   float resolutionScale = 1.0f;
   if (o.maxError >= 0.0) {
-    Result<float> chosen = chooseSettings(o, engine.registry(), settings);
+    Result<float> chosen = chooseSettings(o, engine, settings, times);
     if (!chosen) return fail(chosen.error());
     resolutionScale = *chosen;
+  }
+  if (o.reference) {
+    RenderConfig config;
+    config.settings = settings;
+    applyReference(engine.registry(), config);
+    settings = config.settings;
+    resolutionScale = config.resolutionScale;
+    if (!o.quiet) std::fprintf(stderr, "nimbus: rendering the reference: %s\n", referenceDescription().c_str());
   }
   const int renderWidth = std::max(1, int(std::lround(width * resolutionScale)));
   const int renderHeight = std::max(1, int(std::lround(height * resolutionScale)));
@@ -311,11 +388,23 @@ Command addRenderCommand(CLI::App& app) {
       ->check(CLI::IsMember({"packet", "single"}));
   sub->add_flag("--no-shadows", o->noShadows, "skip sun shadow rays");
   o->mediaShadows.add(sub);
-  sub->add_option("--max-error", o->maxError,
-                  "choose the fastest settings of the accuracy report's front with RMSE <= E (linear HDR; says which)")
-      ->check(kFiniteNumber & CLI::Range(0.0, 1e30));
+  CLI::Option* maxError =
+      sub->add_option("--max-error", o->maxError,
+                      "choose the fastest settings of the accuracy report's front with RMSE <= E (linear HDR), verify "
+                      "them against the reference on a sample of this render's frames at the report's size, and fall "
+                      "back to finer front points if the bound fails (says which)")
+          ->check(kFiniteNumber & CLI::Range(0.0, 1e30));
   sub->add_option("--accuracy-report", o->accuracyReport, "the `nimbus accuracy` report --max-error reads")
       ->capture_default_str();
+  sub->add_flag("--no-verify", o->noVerify, "with --max-error: trust the report, render no verification frames")
+      ->needs(maxError);
+  sub->add_option("--verify-frames", o->verifyFrames, "with --max-error: frames of this render the choice is verified on")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100))
+      ->needs(maxError);
+  sub->add_flag("--reference", o->reference,
+                "render with the reference settings `nimbus accuracy` compares against (exact, slow): the truth to look at")
+      ->excludes(maxError);
   sub->add_flag("--stats", o->stats, "print median and p95 per system and pass, and what was built");
   sub->add_flag("--quiet,-q", o->quiet, "no progress or summary on stderr");
   return [o, time] {

@@ -105,6 +105,7 @@ Result<AccuracyReport> parseAccuracyReport(const std::string& text, const std::s
   if (j.string("format", "") != "nimbus-accuracy") return Error(source, "/format", "not a `nimbus accuracy` report");
   AccuracyReport report;
   report.scene = j.string("scene", "?");
+  report.path = j.string("path", "the scene's own");
   if (const auto size = j.integers("size", 2, 1, 1 << 20)) {
     report.width = int((*size)[0]);
     report.height = int((*size)[1]);

@@ -142,6 +142,25 @@ grep -q "## cloud.accuracy" "$out/acc/accuracy.md" || fail "the report lacks the
 grep -q '"front": true' "$out/acc/accuracy.json" || fail "the report has no Pareto front"
 expect_status 0 "render --max-error" -- "$nimbus" render builtin:cloud-outside --max-error 1 --accuracy-report "$out/acc/accuracy.json" --size 16x9 --out "$out/me.png"
 expect_stderr "--max-error 1: chose"
+grep -q "verified on this render's frames: RMSE" "$out/stderr" || fail "--max-error does not verify its choice"
+# A report that claims too little error for its cheapest point: the
+# verification measures it, says so, and falls back to a finer front point.
+python3 - "$out/acc/accuracy.json" "$out/acc/lying.json" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+cheapest = min((c for c in d["configurations"] if c["front"]), key=lambda c: c["ms"])
+cheapest["rmse"] = 1e-9
+json.dump(d, open(sys.argv[2], "w"))
+PY
+expect_status 0 "render --max-error falls back" -- "$nimbus" render builtin:cloud-outside --max-error 0.001 --accuracy-report "$out/acc/lying.json" --size 16x9 --out "$out/me2.png"
+expect_stderr "(report: 1e-09); trying a finer one"
+expect_stderr "verified on this render's frames"
+expect_stderr "the accuracy report was measured at 48x27, this render is 16x9"
+expect_status 0 "render --max-error --no-verify" -- "$nimbus" render builtin:cloud-outside --max-error 1 --no-verify --accuracy-report "$out/acc/accuracy.json" --size 16x9 --out "$out/me3.png"
+expect_stderr "not verified"
+expect_status 2 "--reference excludes --max-error" -- "$nimbus" render builtin:cloud-outside --reference --max-error 1 --size 16x9 --out "$out/r.png"
+expect_status 0 "render --reference" -- "$nimbus" render builtin:cloud-outside --reference --size 16x9 --out "$out/ref.png"
+expect_stderr "rendering the reference"
 expect_status 1 "render --max-error too small" -- "$nimbus" render builtin:cloud-outside --max-error 0 --accuracy-report "$out/acc/accuracy.json" --size 16x9 --out "$out/me0.png"
 expect_stderr "no measured configuration has RMSE <= 0"
 

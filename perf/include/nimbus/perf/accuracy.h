@@ -41,6 +41,7 @@ struct AccuracyReport {
     std::vector<std::pair<std::string, double>> values;
   };
   std::string scene;
+  std::string path;  // the camera path it was measured on ("the scene's own" or a file / builtin:<name>)
   int width = 0, height = 0;
   std::vector<Configuration> configurations;
 };
