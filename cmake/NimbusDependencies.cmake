@@ -26,6 +26,9 @@ find_package(OpenVDB REQUIRED COMPONENTS openvdb)
 find_package(PkgConfig REQUIRED)
 # OpenImageIO's CMake config names /usr/include/opencv4 (Debian snag), so use pkg-config.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+# FFmpeg 5.1 (libavcodec-dev, libavformat-dev, libavutil-dev, libswscale-dev):
+# `render --video` encodes the frames.
+pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET libavcodec libavformat libavutil libswscale)
 
 find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
 add_library(nimbus_cli11 INTERFACE)

@@ -7,7 +7,8 @@ add_executable(nimbus
   command_info.cpp
   command_bench.cpp
   command_accuracy.cpp
-  accuracy_support.cpp)
+  accuracy_support.cpp
+  video.cpp)
 target_link_libraries(nimbus PRIVATE nimbus::engine nimbus::terrain nimbus::volumes nimbus::clouds nimbus::content nimbus::perf
-                      nimbus::cli11 nimbus::options)
+                      nimbus::cli11 nimbus::options PkgConfig::FFMPEG)
 set_target_properties(nimbus PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <set>
 
 #include "accuracy_support.h"
@@ -20,6 +21,7 @@
 #include "nimbus/engine/renderer.h"
 #include "progress.h"
 #include "scene_loading.h"
+#include "video.h"
 
 namespace nimbus::app {
 
@@ -50,6 +52,8 @@ struct RenderOptions {
   bool noVerify = false;
   int verifyFrames = 3;
   bool reference = false;
+  std::string video;
+  double fps = 0.0;  // 0: from the path
 };
 
 // --max-error: the fastest configuration on the report's front whose
@@ -218,6 +222,25 @@ int runRender(const RenderOptions& o) {
   if (Status w = checkWritableFolder(outDir.empty() ? fs::path(".") : outDir); !w) return fail(w.error());
   if (Status fits = checkMemory({uint64_t(width), uint64_t(height), 64}, "an image of " + o.size); !fits)
     return fail(fits.error());
+  // --video: the frames as they are rendered, at the path's own rate.
+  double videoFps = o.fps;
+  if (!o.video.empty()) {
+    if (!multi) {
+      std::fprintf(stderr, "nimbus: error: --video needs several frames (--frames N)\n");
+      return kExitUsage;
+    }
+    if (!videoFormatKnown(o.video)) {
+      std::fprintf(stderr, "nimbus: error: --video: no video container for '%s' (use .mp4, .mkv or .mov)\n", o.video.c_str());
+      return kExitUsage;
+    }
+    if (width % 2 || height % 2) {
+      std::fprintf(stderr, "nimbus: error: --video needs an even width and height, not %dx%d\n", width, height);
+      return kExitUsage;
+    }
+    const fs::path folder = fs::path(o.video).parent_path();
+    if (Status w = checkWritableFolder(folder.empty() ? fs::path(".") : folder); !w) return fail(w.error());
+    if (!(videoFps > 0.0)) videoFps = t1 > t0 ? double(times.size() - 1) / (t1 - t0) : 30.0;
+  }
 
   RenderSettings settings;
   settings.threads = o.threads;
@@ -251,6 +274,16 @@ int runRender(const RenderOptions& o) {
     std::fprintf(stderr, "nimbus: rendering %s, %zu frame%s at %dx%d on %d thread%s\n", scene->label.c_str(),
                  times.size(), multi ? "s" : "", width, height, renderer.threadCount(),
                  renderer.threadCount() == 1 ? "" : "s");
+  std::unique_ptr<VideoEncoder> video;
+  std::optional<Diagnostic> videoFailure;
+  if (!o.video.empty()) {
+    auto opened = VideoEncoder::open(o.video, width, height, videoFps);
+    if (!opened) return fail(opened.error());
+    video = std::move(*opened);
+    if (!o.quiet)
+      std::fprintf(stderr, "nimbus: encoding %s with %s at %.3g frames per second\n", o.video.c_str(),
+                   video->codecName().c_str(), videoFps);
+  }
   Progress progress("render", times.size());
   std::vector<fs::path> written;
   // The run's frames, for its manifest: file, scene time, digest of the file's bytes.
@@ -284,6 +317,14 @@ int runRender(const RenderOptions& o) {
       Status s = writeImage(png, image, tone);
       if (!s) return fail(s.error());
       written.push_back(png);
+      // A failed encode stops the video, never the frames.
+      if (video) {
+        if (Status v = video->add(toneMap(image, tone)); !v) {
+          videoFailure = v.error().diagnostics().front();
+          std::fprintf(stderr, "\nnimbus: error: %s; the video is abandoned, the frames go on\n", videoFailure->format().c_str());
+          video.reset();
+        }
+      }
       if (multi)
         manifestFrames.push_back({{"file", png.filename().string()}, {"time", times[i]}, {"digest", fileDigest(png)}});
       if (o.exr && png.extension() != ".exr") {
@@ -302,6 +343,13 @@ int runRender(const RenderOptions& o) {
     if (!o.quiet && multi) progress.update(i + 1, detail);
   }
   if (!o.quiet && multi) progress.finish();
+  if (video) {
+    if (Status v = video->finish(); !v) {
+      videoFailure = v.error().diagnostics().front();
+      std::fprintf(stderr, "nimbus: error: %s; the %zu frames are in %s/\n", videoFailure->format().c_str(),
+                   manifestFrames.size(), outDir.string().c_str());
+    }
+  }
 
   // Per-frame, per-system timings beside the images.
   const fs::path timingsBase = multi ? outDir / "timings" : fs::path(single).replace_extension("");
@@ -317,6 +365,7 @@ int runRender(const RenderOptions& o) {
                                      {"scene", o.scene.empty() ? "builtin:default" : o.scene},
                                      {"path", o.path},
                                      {"size", {width, height}},
+                                     {"video", video && !videoFailure ? fs::path(o.video).filename().string() : ""},
                                      {"frames", manifestFrames}};
     if (Status s = writeText(outDir / "manifest.json", manifest.dump(1) + "\n"); !s) return fail(s.error());
     std::set<std::string> ours;
@@ -348,7 +397,11 @@ int runRender(const RenderOptions& o) {
                    outDir.string().c_str(), json.string().c_str(), csv.string().c_str());
     else
       for (const fs::path& p : written) std::fprintf(stderr, "nimbus: wrote %s\n", p.string().c_str());
+    if (video && !videoFailure)
+      std::fprintf(stderr, "nimbus: wrote %s (%s, %lld frames at %.3g fps)\n", o.video.c_str(), video->codecName().c_str(),
+                   static_cast<long long>(video->frames()), videoFps);
   }
+  if (videoFailure) return 1;  // said when it happened
   return 0;
 }
 
@@ -377,6 +430,10 @@ Command addRenderCommand(CLI::App& app) {
                   "output: an image file (.png or .exr) for one frame (default out/render.png),\n"
                   "a folder for several (default out/frames)");
   sub->add_flag("--exr", o->exr, "also write a linear EXR (R, G, B, Z) beside each PNG");
+  sub->add_option("--video", o->video,
+                  "with --frames: also encode the frames into this video (.mp4, .mkv, .mov; H.264 where FFmpeg has it)");
+  sub->add_option("--fps", o->fps, "the video's frame rate (default: the path's, so it plays in real time)")
+      ->check(kFiniteNumber & CLI::Range(0.01, 1000.0));
   sub->add_option("--exposure", o->exposure, "linear exposure before tone mapping")->capture_default_str()->check(kFiniteNumber);
   sub->add_option("--threads", o->threads, "worker threads (0 = all cores)")->capture_default_str()->check(
       CLI::Range(0, 1024));

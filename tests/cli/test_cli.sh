@@ -135,6 +135,30 @@ grep -q '"name": "builtin:volume-orbit"' "$out/bench/orbit.json" || fail "the ru
 expect_status 0 "info lists built-in paths" -- "$nimbus" info --builtins
 grep -q "fog-descent" "$out/stdout" || fail "info --builtins lacks the built-in paths"
 
+# Video: the frames encoded as they render, at the path's own rate; bad
+# requests are usage errors; a failed encode keeps every frame.
+expect_status 0 "render --video" -- "$nimbus" render builtin:volume-head --frames 9 --size 32x24 --out "$out/vframes" --video "$out/orbit.mp4"
+expect_stderr "wrote $out/orbit.mp4"
+if command -v ffprobe >/dev/null; then
+  probe=$(ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=codec_name,width,height,r_frame_rate,nb_read_frames -of default=nw=1 "$out/orbit.mp4")
+  for want in codec_name=h264 width=32 height=24 nb_read_frames=9 r_frame_rate=1/1; do
+    echo "$probe" | grep -qx "$want" || { fail "the video's $want is missing: $probe"; }
+  done
+else
+  fail "ffprobe (Debian package ffmpeg) is needed to check the video"
+fi
+grep -q '"video": "orbit.mp4"' "$out/vframes/manifest.json" || fail "the manifest does not name the video"
+expect_status 2 "--video with one frame" -- "$nimbus" render builtin:volume-head --size 32x24 --out "$out/v1.png" --video "$out/v1.mp4"
+expect_status 2 "--video with an odd size" -- "$nimbus" render builtin:volume-head --frames 3 --size 33x24 --out "$out/vodd" --video "$out/vodd.mp4"
+expect_status 2 "--video with an unknown container" -- "$nimbus" render builtin:volume-head --frames 3 --size 32x24 --out "$out/vx" --video "$out/v.nosuchformat"
+# The file-size limit stops the video's last write, never a frame: every
+# frame is kept, no half-written video is left, and the status says so.
+( trap '' XFSZ; ulimit -f 12; exec "$nimbus" render builtin:volume-head --frames 30 --size 64x48 -q --out "$out/vfull" --video "$out/vfull.mp4" ) >"$out/stdout" 2>"$out/stderr"
+[ $? = 1 ] || fail "a failed encode should exit 1"
+expect_stderr "vfull.mp4: cannot finish the video: File too large; the 30 frames are in"
+[ "$(ls "$out/vfull"/frame_*.png | wc -l)" = 30 ] || fail "a failed encode lost frames"
+[ ! -e "$out/vfull.mp4" ] && [ ! -e "$out/.vfull.mp4.part" ] || fail "a failed encode left a video behind"
+
 # The accuracy report (smoke mode) and --max-error reading it.
 expect_status 0 "accuracy" -- "$nimbus" accuracy builtin:cloud-outside --frames 1 --repeat 1 --size 48x27 --out "$out/acc"
 for f in accuracy.md accuracy.svg accuracy.json; do [ -s "$out/acc/$f" ] || fail "accuracy did not write $f"; done
