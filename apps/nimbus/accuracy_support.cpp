@@ -9,8 +9,8 @@
 
 namespace nimbus::app {
 
-double renderFrames(Engine& engine, const RenderConfig& config, const std::vector<double>& times, int width, int height,
-                    int repeat, std::vector<FrameImage>& images, Status& status) {
+FrameTimes renderFrames(Engine& engine, const RenderConfig& config, const std::vector<double>& times, int width,
+                        int height, int repeat, std::vector<FrameImage>& images, Status& status) {
   RenderSettings s = config.settings;
   Renderer renderer(s);
   const int w = std::max(1, int(std::lround(width * config.resolutionScale)));
@@ -29,12 +29,13 @@ double renderFrames(Engine& engine, const RenderConfig& config, const std::vecto
       FrameImage image;
       status = renderer.render(frame, image, profiler);
       profiler.endFrame();
-      if (!status) return 0.0;
+      if (!status) return {};
       if (pass >= 1) ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
       if (pass == std::min(1, repeat))
         images.push_back(w == width && h == height ? std::move(image) : resampleImage(image, width, height));
     }
-  return ms.empty() ? 0.0 : percentile(ms, 0.5);
+  if (ms.empty()) return {};
+  return FrameTimes{percentile(ms, 0.5), percentile(ms, 0.1), percentile(ms, 0.9)};
 }
 
 ImageError aggregate(const std::vector<FrameImage>& images, const std::vector<FrameImage>& refs) {

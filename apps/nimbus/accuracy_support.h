@@ -16,11 +16,14 @@ namespace nimbus::app {
 // Renders `times` with `config` at width x height (rendered at the
 // configuration's resolution scale, resampled to full size): one pass to
 // build tables and caches, then `repeat` timed passes. Returns the median
-// frame time (update, view, extract, render) in ms; `images` gets the
-// first timed pass's frames. With repeat 0 the one pass gives the images
-// and the time is 0.
-double renderFrames(Engine& engine, const RenderConfig& config, const std::vector<double>& times, int width, int height,
-                    int repeat, std::vector<FrameImage>& images, Status& status);
+// frame time (update, view, extract, render) in ms with its 10th and 90th
+// percentiles; `images` gets the first timed pass's frames. With repeat 0
+// the one pass gives the images and the times are 0.
+struct FrameTimes {
+  double median = 0.0, p10 = 0.0, p90 = 0.0;  // ms over every timed frame of every pass
+};
+FrameTimes renderFrames(Engine& engine, const RenderConfig& config, const std::vector<double>& times, int width,
+                        int height, int repeat, std::vector<FrameImage>& images, Status& status);
 
 // RMSE over all the frames' pixels and channels, the largest difference,
 // PSNR (peak: the references' brightest channel) and mean SSIM.

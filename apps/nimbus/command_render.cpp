@@ -54,6 +54,7 @@ struct RenderOptions {
   bool reference = false;
   std::string video;
   double fps = 0.0;  // 0: from the path
+  int spp = 1;
 };
 
 // --max-error: the fastest configuration on the report's front whose
@@ -248,6 +249,7 @@ int runRender(const RenderOptions& o) {
   settings.rayMode = o.rays == "single" ? RayMode::Single : RayMode::Packet;
   settings.shadows = !o.noShadows;
   o.mediaShadows.apply(settings);
+  settings.samplesPerPixel = o.spp;
   float resolutionScale = 1.0f;
   if (o.maxError >= 0.0) {
     Result<float> chosen = chooseSettings(o, engine, settings, times);
@@ -435,6 +437,11 @@ Command addRenderCommand(CLI::App& app) {
   sub->add_option("--fps", o->fps, "the video's frame rate (default: the path's, so it plays in real time)")
       ->check(kFiniteNumber & CLI::Range(0.01, 1000.0));
   sub->add_option("--exposure", o->exposure, "linear exposure before tone mapping")->capture_default_str()->check(kFiniteNumber);
+  sub->add_option("--spp", o->spp,
+                  "anti-aliasing: N primary rays per pixel at fixed stratified offsets, averaged (bit-identical on any "
+                  "thread count; the frame is rendered N times)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 256));
   sub->add_option("--threads", o->threads, "worker threads (0 = all cores)")->capture_default_str()->check(
       CLI::Range(0, 1024));
   sub->add_option("--tile", o->tile, "tile size in pixels (rounded up to a multiple of 4 for packet rays)")

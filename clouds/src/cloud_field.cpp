@@ -1,5 +1,7 @@
 #include "nimbus/clouds/cloud_field.h"
 
+#include <cmath>
+
 #include <numeric>
 
 #include "nimbus/engine/memory_budget.h"
@@ -36,12 +38,23 @@ Result<std::shared_ptr<CloudField>> CloudField::create(glm::ivec3 dims, float ce
   return f;
 }
 
-void CloudField::updateRanges() {
+size_t CloudField::updateRanges() {
   maxDensity_ = 0.0f;
   maxLight_ = 0.0f;
-  for (float v : density_) maxDensity_ = std::max(maxDensity_, v);
-  for (float v : light_) maxLight_ = std::max(maxLight_, v);
+  size_t replaced = 0;
+  for (float& v : density_) {
+    if (!(std::abs(v) <= kMaxRadiometric)) {  // NaN, infinite or absurd
+      v = 0.0f;
+      ++replaced;
+    }
+    maxDensity_ = std::max(maxDensity_, v);
+  }
+  for (float& v : light_) {
+    if (!std::isfinite(v)) v = 0.0f;
+    maxLight_ = std::max(maxLight_, v);
+  }
   touch();
+  return replaced;
 }
 
 float CloudField::sampleDensity(const vec3& p) const {

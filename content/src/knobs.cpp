@@ -124,6 +124,9 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
   k.push_back({"resolutionScale", "image resolution scale (rendered small, resampled)", {0.5, 0.75, 1}, 1,
                [](double v) { return number(v, "x"); },
                [](Registry&, RenderConfig& c, double v) { c.resolutionScale = float(v); }});
+  k.push_back({"samplesPerPixel", "anti-aliasing: primary rays per pixel (stratified, averaged; the reference takes 16)",
+               {1, 4, 9}, 1, [](double v) { return number(v, " spp"); },
+               [](Registry&, RenderConfig& c, double v) { c.settings.samplesPerPixel = int(v); }});
   return k;
 }
 
@@ -144,6 +147,7 @@ void applyReference(Registry& r, RenderConfig& c) {
   r.context<VolumeRenderOptions>().reference = true;
   c.settings.mediaShadows = MediaShadows::Exact;
   c.settings.lightShafts = LightShafts::Exact;
+  c.settings.samplesPerPixel = kReferenceSamplesPerPixel;
   c.resolutionScale = 1.0f;
 }
 
@@ -151,7 +155,7 @@ std::string referenceDescription() {
   return "terrain refined to 0.1 px; fog by exact ray crossing of its tetrahedra, 128 x 128 x 1024 table; clouds on the "
          "full-resolution lattice with exact ray integration, 128 x 128 x 256 table; volume actors brute force "
          "(fine steps, double precision); media shadows exact per shadow ray; sunlight in media by exact rays (the fog's every half terrain sample along "
-         "each ray); full image size";
+         "each ray); full image size, 16 stratified samples per pixel";
 }
 
 }  // namespace nimbus

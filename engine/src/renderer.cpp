@@ -239,7 +239,7 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
     const bool inside = x < tile.x1 && y < tile.y1;
     valid[lane] = inside ? -1 : 0;
     index[lane] = inside ? (y - tile.y0) * tileW + (x - tile.x0) : -1;
-    const vec3 dir = inside ? basis.direction(float(x) + 0.5f, float(y) + 0.5f) : cam.forward();
+    const vec3 dir = inside ? basis.direction(float(x) + cam.subpixel.x, float(y) + cam.subpixel.y) : cam.forward();
     if (inside) w.directions[size_t(index[lane])] = dir;
     rh.ray.org_x[lane] = cam.position.x;
     rh.ray.org_y[lane] = cam.position.y;
@@ -343,7 +343,7 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
                                       WorkerScratch& w) const {
   const CameraView& cam = frame.camera;
   const size_t i = size_t((y - tile.y0) * (tile.x1 - tile.x0) + (x - tile.x0));
-  const vec3 dir = w.basis.direction(float(x) + 0.5f, float(y) + 0.5f);
+  const vec3 dir = w.basis.direction(float(x) + frame.camera.subpixel.x, float(y) + frame.camera.subpixel.y);
   w.directions[i] = dir;
   const auto t0 = Clock::now();
   SurfaceSample s;
@@ -435,7 +435,7 @@ void Renderer::Impl::mediaTile(const FrameDescription& frame, const TileRect& ti
   for (int y = tile.y0; y < tile.y1; ++y)
     for (int x = tile.x0; x < tile.x1; ++x) {
       const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
-      w.directions[i] = w.basis.direction(float(x) + 0.5f, float(y) + 0.5f);
+      w.directions[i] = w.basis.direction(float(x) + cam.subpixel.x, float(y) + cam.subpixel.y);
       w.tSurface[i] = std::min(image.depth[size_t(y) * size_t(image.width) + size_t(x)], cam.farT(w.directions[i]));
     }
 
@@ -527,6 +527,16 @@ Renderer::~Renderer() = default;
 
 const RenderSettings& Renderer::settings() const { return impl_->settings; }
 int Renderer::threadCount() const { return impl_->threads; }
+
+vec2 subpixelSample(int k, int n) {
+  if (n <= 1) return vec2(0.5f);
+  const int side = int(std::lround(std::sqrt(double(n))));
+  if (side * side == n) return vec2((float(k % side) + 0.5f) / float(side), (float(k / side) + 0.5f) / float(side));
+  // Roberts' R2 sequence: well spread for any count.
+  const double a1 = 0.7548776662466927, a2 = 0.5698402909980532;
+  const double x = 0.5 + a1 * double(k), y = 0.5 + a2 * double(k);
+  return vec2(float(x - std::floor(x)), float(y - std::floor(y)));
+}
 
 Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& profiler) {
   if (!frame.hasCamera) return Error("", "", "the scene has no camera (an entity with camera and transform)");
@@ -663,23 +673,52 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     impl_->shadowMedia.clear();  // the surfaces' shading asks no medium
     impl_->shadowMaps.clear();
   }
-  // Phase 1: the opaque surfaces of the whole frame (radiance and depth).
-  forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->surfaceTile(frame, rect, image, w); });
-  // Phase 2: media that need the whole view and the depth (rasterising ones).
-  if (!frame.media.empty()) {
-    Profiler::Scope scope(profiler, "render/media/prepare");
-    static const std::shared_ptr<const SunVisibility> none;
-    impl_->arena.execute([&] {
-      for (auto& m : frame.media) {
-        const bool lit = sunLight && std::find(litMedia.begin(), litMedia.end(), m.get()) != litMedia.end();
-        m->prepare(cam, image.depth.data(), lit ? sunLight : none);
+  // One sample: the surfaces, the media's preparation, the media over the
+  // surfaces, each pixel's ray through x + subpixel.
+  auto renderSample = [&](FrameImage& target) {
+    // Phase 1: the opaque surfaces of the whole frame (radiance and depth).
+    forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->surfaceTile(frame, rect, target, w); });
+    // Phase 2: media that need the whole view and the depth (rasterising ones).
+    if (!frame.media.empty()) {
+      Profiler::Scope scope(profiler, "render/media/prepare");
+      static const std::shared_ptr<const SunVisibility> none;
+      impl_->arena.execute([&] {
+        for (auto& m : frame.media) {
+          const bool lit = sunLight && std::find(litMedia.begin(), litMedia.end(), m.get()) != litMedia.end();
+          m->prepare(cam, target.depth.data(), lit ? sunLight : none);
+        }
+      });
+    }
+    // Phase 3: each pixel's media over its surface.
+    if (!frame.media.empty())
+      forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->mediaTile(frame, rect, target, w); });
+    for (const auto& m : frame.media) m->report(profiler);  // after the work the counters count
+  };
+  const int spp = std::max(1, settings.samplesPerPixel);
+  if (spp == 1) {
+    frame.camera.subpixel = vec2(0.5f);
+    renderSample(image);
+  } else {
+    // Anti-aliasing: the mean of spp samples at fixed offsets, summed in
+    // sample order (bit-identical on any thread count); depth is the
+    // nearest any sample saw.
+    FrameImage sample;
+    sample.resize(cam.width, cam.height);
+    std::fill(image.color.begin(), image.color.end(), vec3(0.0f));
+    std::fill(image.depth.begin(), image.depth.end(), kInfinity);
+    for (int k = 0; k < spp; ++k) {
+      frame.camera.subpixel = subpixelSample(k, spp);
+      renderSample(sample);
+      for (size_t i = 0; i < image.color.size(); ++i) {
+        image.color[i] += sample.color[i];
+        image.depth[i] = std::min(image.depth[i], sample.depth[i]);
       }
-    });
-    for (const auto& m : frame.media) m->report(profiler);
+    }
+    const float inv = 1.0f / float(spp);
+    for (vec3& c : image.color) c *= inv;
+    frame.camera.subpixel = vec2(0.5f);
+    profiler.counter("render/samplesPerPixel", double(spp));
   }
-  // Phase 3: each pixel's media over its surface.
-  if (!frame.media.empty())
-    forTiles([&](const TileRect& rect, WorkerScratch& w) { impl_->mediaTile(frame, rect, image, w); });
 
   double trace = 0, shade = 0, composite = 0;
   uint64_t primary = 0, shadow = 0, overlap = 0, mediaShadowRays = 0;

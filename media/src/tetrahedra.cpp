@@ -522,7 +522,7 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
           plane(&Attr::ub, Pub);
         }
         for (int y = y0; y <= y1; ++y) {
-          const float cy = float(y) + 0.5f;
+          const float cy = float(y) + view.subpixel.y;
           const float ry = (0.5f * float(view.height) - cy) / pr.sy;  // the pixel ray's tan in y
           // The row's span from the three edges (then the exact test at its ends).
           float lo = float(px0), hi = float(px1 - 1);
@@ -530,16 +530,16 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
           for (int i = 0; i < 3; ++i) {
             const float r = B[i] * cy + C[i];
             if (A[i] > 0.0f)
-              lo = std::max(lo, -r / A[i] - 0.5f);
+              lo = std::max(lo, -r / A[i] - view.subpixel.x);
             else if (A[i] < 0.0f)
-              hi = std::min(hi, -r / A[i] - 0.5f);
+              hi = std::min(hi, -r / A[i] - view.subpixel.x);
             else if (r < 0.0f)
               empty = true;
           }
           if (empty || hi < lo - 1.0f) continue;
           const int xa = std::max(px0, int(std::floor(lo)) - 1), xb = std::min(px1 - 1, int(std::ceil(hi)) + 1);
           for (int x = xa; x <= xb; ++x) {
-            const float cx = float(x) + 0.5f;
+            const float cx = float(x) + view.subpixel.x;
             const float e0 = A[0] * cx + B[0] * cy + C[0], e1 = A[1] * cx + B[1] * cy + C[1],
                         e2 = A[2] * cx + B[2] * cy + C[2];
             if (e0 < 0.0f || e1 < 0.0f || e2 < 0.0f) continue;

@@ -135,6 +135,11 @@ grep -q '"name": "builtin:volume-orbit"' "$out/bench/orbit.json" || fail "the ru
 expect_status 0 "info lists built-in paths" -- "$nimbus" info --builtins
 grep -q "fog-descent" "$out/stdout" || fail "info --builtins lacks the built-in paths"
 
+# Anti-aliasing: --spp N, bounded, documented.
+expect_status 0 "render --spp 4" -- "$nimbus" render builtin:media-mesh-inside --spp 4 --size 32x18 --out "$out/aa.png"
+expect_status 2 "render --spp 0" -- "$nimbus" render builtin:media-mesh-inside --spp 0 --size 32x18 --out "$out/aa0.png"
+"$nimbus" render --help | grep -q -- "--spp" || fail "render --help lacks --spp"
+
 # Video: the frames encoded as they render, at the path's own rate; bad
 # requests are usage errors; a failed encode keeps every frame.
 expect_status 0 "render --video" -- "$nimbus" render builtin:volume-head --frames 9 --size 32x24 --out "$out/vframes" --video "$out/orbit.mp4"

@@ -86,10 +86,18 @@ TEST_P(CloudPaths, ProjectedTetrahedraMatchExactRayIntegration) {
   save(a, caseName(c) + "-projected");
   save(b, caseName(c) + "-exact");
   const Diff d = relative(a, b);
-  std::printf("%s: projected vs exact: relative RMSE %.5f, max %.4f\n", caseName(c).c_str(), d.rmse, d.max);
-  const bool inside = c == CloudTestCase::Inside || c == CloudTestCase::NearPlane;
-  EXPECT_LT(d.rmse, inside ? 0.02 : 0.002);
-  EXPECT_LT(d.max, inside ? 0.05 : 0.01);
+  std::printf("%s: projected vs exact: relative RMSE %.3g, max %.3g\n", caseName(c).c_str(), d.rmse, d.max);
+  // Per case, about 1.5x the measured relative RMSE and max (printed above):
+  // outside and mesh-inside 6.6e-7 and 1.2e-5, near-plane 3.2e-5 and 3.7e-4,
+  // inside (the perspective error of the largest tetrahedra) 3.2e-3 and 0.042.
+  struct Bound {
+    double rmse, max;
+  };
+  const Bound bound = c == CloudTestCase::Inside      ? Bound{4.8e-3, 0.063}
+                      : c == CloudTestCase::NearPlane ? Bound{4.8e-5, 5.5e-4}
+                                                      : Bound{1.0e-6, 1.9e-5};
+  EXPECT_LT(d.rmse, bound.rmse);
+  EXPECT_LT(d.max, bound.max);
 }
 
 // With c huge every node is refined, the mesh is the lattice itself, and the

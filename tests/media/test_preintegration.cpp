@@ -2,6 +2,8 @@
 // rendering integral, and the properties paper 001's digest lists.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <random>
 
 #include "nimbus/engine/medium.h"
@@ -92,6 +94,10 @@ TEST(Preintegration, ExactConvergesWithSubdivision) {
   EXPECT_LT(previous, first / 4.0) << "eight pieces per node interval should be far better than one";
 }
 
+// Measured worst differences (printed below): 0.00119 at d = 0.01 and
+// 0.0279 at d = 0.05 (the O((tau d)^2) term); bounds 1.5x of them.
+constexpr double kFastErrorD001 = 0.0018, kFastErrorD005 = 0.042;
+
 TEST(Preintegration, FastMatchesExactWhenTauDIsSmall) {
   const TransferFunction tf = randomTf(6, 20);
   for (double d : {0.01, 0.05}) {
@@ -102,7 +108,8 @@ TEST(Preintegration, FastMatchesExactWhenTauDIsSmall) {
       for (int j = 0; j < 64; ++j)
         worst = std::max(worst, double(glm::length(fast.entry(i, j).color - exact.entry(i, j).color)));
     // The missing self-attenuation is O((tau d)^2); tau <= 13.8 here.
-    EXPECT_LT(worst, 2.0 * d * d * 13.8 * 13.8 + 1e-3) << "d = " << d;
+    std::printf("fast vs exact pre-integration, d = %g: worst colour difference %.4g\n", d, worst);
+    EXPECT_LT(worst, (d < 0.02 ? kFastErrorD001 : kFastErrorD005)) << "d = " << d;
   }
 }
 

@@ -63,11 +63,12 @@ TEST(ParetoFront, KeepsOnlyTheUnbeaten) {
 
 TEST(Knobs, OnlyTheEffectsTheSceneHasAndEachKnobActs) {
   Registry r;
-  EXPECT_EQ(sceneKnobs(r).size(), 1u) << "an empty scene has only the resolution scale";
+  EXPECT_EQ(sceneKnobs(r).size(), 2u) << "an empty scene has only the image knobs: resolution scale and samples per pixel";
   const Entity e = r.create();
   r.emplace<Cloud>(e, Cloud{});
   std::vector<Knob> k = sceneKnobs(r);
-  for (const Knob& x : k) EXPECT_TRUE(x.name.rfind("cloud.", 0) == 0 || x.name == "resolutionScale") << x.name;
+  for (const Knob& x : k)
+    EXPECT_TRUE(x.name.rfind("cloud.", 0) == 0 || x.name == "resolutionScale" || x.name == "samplesPerPixel") << x.name;
   RenderConfig config;
   for (const Knob& x : k)
     if (x.name == "cloud.accuracy") x.apply(r, config, 30.0);
@@ -82,13 +83,16 @@ TEST(Knobs, OnlyTheEffectsTheSceneHasAndEachKnobActs) {
       x.apply(r, config, 0.5);
     }
     if (x.name == "resolutionScale") x.apply(r, config, 0.5);
+    if (x.name == "samplesPerPixel") x.apply(r, config, 4);
   }
   EXPECT_TRUE(terrain);
   EXPECT_EQ(r.get<Terrain>(e).pixelError, 0.5f);
   EXPECT_EQ(config.resolutionScale, 0.5f);
+  EXPECT_EQ(config.settings.samplesPerPixel, 4);
   applyReference(r, config);
   EXPECT_EQ(r.get<Cloud>(e).render, CloudRenderMode::Reference);
   EXPECT_EQ(config.resolutionScale, 1.0f);
+  EXPECT_EQ(config.settings.samplesPerPixel, kReferenceSamplesPerPixel);
 }
 
 }  // namespace

@@ -17,8 +17,15 @@ std::filesystem::path outputDir(const std::string& name) {
 
 std::filesystem::path assetPath(const std::string& file) { return sourceDir() / "content" / "assets" / file; }
 
-FrameImage renderFrame(Engine& engine, int width, int height, double time, const RenderSettings& settings) {
-  Profiler profiler;
+double counter(const Profiler& profile, const std::string& name) {
+  const FrameProfile* f = profile.lastFrame();
+  return f ? f->counter(name) : 0.0;
+}
+
+FrameImage renderFrame(Engine& engine, int width, int height, double time, const RenderSettings& settings,
+                       Profiler* profile) {
+  Profiler local;
+  Profiler& profiler = profile ? *profile : local;
   profiler.beginFrame(0, time);
   const FrameTime ft{0, time, 0.0};
   engine.update(ft, profiler);

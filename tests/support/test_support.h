@@ -15,8 +15,12 @@ std::filesystem::path sourceDir();
 std::filesystem::path outputDir(const std::string& name);
 std::filesystem::path assetPath(const std::string& file);  // content/assets/<file>
 
-// Renders one frame of `engine` at scene time `time`.
-FrameImage renderFrame(Engine& engine, int width, int height, double time, const RenderSettings& settings = {});
+// Renders one frame of `engine` at scene time `time`; `profile`, when
+// given, receives the frame's entries and counters (the work done).
+FrameImage renderFrame(Engine& engine, int width, int height, double time, const RenderSettings& settings = {},
+                       Profiler* profile = nullptr);
+// A counter of the profile's last frame (0 when absent).
+double counter(const Profiler& profile, const std::string& name);
 
 // Writes `text` to a file.
 void writeFile(const std::filesystem::path& file, const std::string& text);

@@ -35,6 +35,39 @@ TEST(Determinism, BitIdenticalAcrossThreadsAndTiles) {
   }
 }
 
+// Anti-aliasing renders the whole frame (surfaces, fog, clouds, the head,
+// their shadows) once per sample and averages in sample order: still
+// bit-identical on any thread count and tile size. Positive control: four
+// samples give another image than one, closer to a 64-sample one at the
+// edges (the RMSE against it falls).
+TEST(Determinism, AntiAliasingIsBitIdenticalAndReducesAliasing) {
+  auto engine = createEngine(makeDefaultScene());
+  auto render = [&](int spp, int threads, int tile) {
+    RenderSettings s;
+    s.threads = threads;
+    s.tileSize = tile;
+    s.samplesPerPixel = spp;
+    return test::renderFrame(*engine, 150, 86, 0.0, s);
+  };
+  const FrameImage four = render(4, 1, 32);
+  EXPECT_EQ(imageDigest(render(4, 2, 7)), imageDigest(four));
+  EXPECT_EQ(imageDigest(render(4, 2, 64)), imageDigest(four));
+  EXPECT_EQ(imageDigest(render(5, 2, 16)), imageDigest(render(5, 1, 33))) << "R2 offsets for a count that is not a square";
+  const FrameImage one = render(1, 2, 32), many = render(64, 2, 32);
+  EXPECT_NE(imageDigest(one), imageDigest(four));
+  auto rmse = [&](const FrameImage& a) {
+    double sum = 0.0;
+    for (size_t i = 0; i < a.color.size(); ++i) {
+      const vec3 d = a.color[i] - many.color[i];
+      sum += double(glm::dot(d, d));
+    }
+    return std::sqrt(sum / double(3 * a.color.size()));
+  };
+  const double e1 = rmse(one), e4 = rmse(four);
+  std::printf("RMSE against 64 samples: 1 sample %.4g, 4 samples %.4g\n", e1, e4);
+  EXPECT_LT(e4, 0.5 * e1);  // measured: 0.39 of it (0.0103 against 0.0262)
+}
+
 TEST(Determinism, PacketAndSingleRaysAgreeClosely) {
   // Not required to be bit-identical, but the two query paths must see the same scene.
   auto a = createEngine(makeDefaultScene()), b = createEngine(makeDefaultScene());

@@ -92,6 +92,11 @@ TEST(ShearWarp, SkippingIsLossless) {
     const ShearWarpImage every = sw.render(v, shading, false, 0.0f);
     EXPECT_EQ(skipped.color, every.color);
     EXPECT_EQ(skipped.alpha, every.alpha);
+    // Positive control: the masks skipped slice samples.
+    std::printf("shear-warp, shading %d: %llu of %llu samples\n", int(shading), static_cast<unsigned long long>(skipped.samples),
+                static_cast<unsigned long long>(every.samples));
+    EXPECT_GT(every.samples, 0u);
+    EXPECT_LT(double(skipped.samples), 0.9 * double(every.samples)) << "the masks skipped nothing";
   }
 }
 

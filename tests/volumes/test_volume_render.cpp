@@ -26,10 +26,15 @@ VolumeActor actorFor(std::shared_ptr<const VolumeGrid> grid, const std::string& 
   return a;
 }
 
-FrameImage render(VolumeActor a, int size = 64, bool reference = false) {
+// The skipping tests' positive control: at most this fraction of the
+// samples of the plain path. Measured (printed by the tests): 0.61 for DVR
+// with empty-space skipping, 0.86 for MIP and 0.61 for LMIP by interval codes.
+constexpr double kSkippedFraction = 0.9;
+
+FrameImage render(VolumeActor a, int size = 64, bool reference = false, Profiler* profile = nullptr) {
   auto engine = test::volumeScene(std::move(a));
   if (reference) engine->registry().context<VolumeRenderOptions>().reference = true;
-  return test::renderFrame(*engine, size, size, 0.0);
+  return test::renderFrame(*engine, size, size, 0.0, {}, profile);
 }
 
 // A random, high-frequency transfer function (paper 001, Fig. 10).
@@ -55,10 +60,16 @@ TEST(VolumeRender, EmptySpaceSkippingIsExact) {
       a.shading = shading;
       a.terminationTransmittance = 0.0f;
       a.emptySpaceSkipping = false;
-      const FrameImage plain = render(a);
+      Profiler every, some;
+      const FrameImage plain = render(a, 64, false, &every);
       a.emptySpaceSkipping = true;
-      const FrameImage skipped = render(a);
+      const FrameImage skipped = render(a, 64, false, &some);
       EXPECT_EQ(imageDigest(plain), imageDigest(skipped)) << "classification " << int(cls) << " shading " << shading;
+      // Positive control: the same image from fewer samples.
+      const double all = test::counter(every, "volumes/samples"), taken = test::counter(some, "volumes/samples");
+      std::printf("empty-space skipping, classification %d shading %d: %.0f of %.0f samples\n", int(cls), int(shading), taken, all);
+      EXPECT_GT(all, 0.0);
+      EXPECT_LT(taken, kSkippedFraction * all) << "nothing was skipped";
     }
   }
 }
@@ -138,10 +149,16 @@ TEST(VolumeRender, FastMipEqualsBruteForce) {
     a.mode = mode;
     a.lmipThreshold = 0.3f * grid->maxValue();
     a.emptySpaceSkipping = false;
-    const FrameImage brute = render(a);
+    Profiler every, some;
+    const FrameImage brute = render(a, 64, false, &every);
     a.emptySpaceSkipping = true;
-    const FrameImage fast = render(a);
+    const FrameImage fast = render(a, 64, false, &some);
     EXPECT_EQ(imageDigest(brute), imageDigest(fast)) << "mode " << int(mode);
+    // Positive control: the interval-coded MIP skipped samples.
+    const double all = test::counter(every, "volumes/samples"), taken = test::counter(some, "volumes/samples");
+    std::printf("fast MIP, mode %d: %.0f of %.0f samples\n", int(mode), taken, all);
+    EXPECT_GT(all, 0.0);
+    EXPECT_LT(taken, kSkippedFraction * all) << "nothing was skipped";
   }
 }
 

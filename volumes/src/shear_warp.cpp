@@ -3,6 +3,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <atomic>
 #include <bit>
 
 namespace nimbus {
@@ -193,7 +194,9 @@ ShearWarpImage BinaryShearWarp::render(const OrthoView& view, ShearWarpShading s
   // Intermediate image: one composited ray per base column (u, v).
   std::vector<vec4> inter(size_t(s.width) * size_t(s.height), vec4(0.0f));
   std::vector<float> interDepth(inter.size(), INFINITY);
+  std::atomic<uint64_t> samples{0};
   tbb::parallel_for(tbb::blocked_range<int>(0, s.height), [&](const tbb::blocked_range<int>& rows) {
+    uint64_t classified = 0;
     std::vector<uint64_t> column(static_cast<size_t>(W), 0);
     for (int v = rows.begin(); v != rows.end(); ++v) {
       for (int u = 0; u < s.width; ++u) {
@@ -218,6 +221,7 @@ ShearWarpImage BinaryShearWarp::render(const OrthoView& view, ShearWarpShading s
           const float v01 = voxel(g, ax, cell.x, cell.y + 1, k), v11 = voxel(g, ax, cell.x + 1, cell.y + 1, k);
           const float value = glm::mix(glm::mix(v00, v10, frac.x), glm::mix(v01, v11, frac.x), frac.y);
           vec3 c;
+          ++classified;
           const float alpha = classify(value, sliceLength, c);
           if (alpha <= 0.0f) continue;
           if (depth == INFINITY) depth = float(k);
@@ -236,11 +240,13 @@ ShearWarpImage BinaryShearWarp::render(const OrthoView& view, ShearWarpShading s
         interDepth[at] = depth;
       }
     }
+    samples.fetch_add(classified, std::memory_order_relaxed);
   });
 
   // Warp: each final pixel's ray crosses slice 0 at (u0, v0); the intermediate
   // image holds base positions u0 = u - origin.
   ShearWarpImage out;
+  out.samples = samples.load();
   out.width = view.width;
   out.height = view.height;
   out.color.assign(size_t(view.width) * size_t(view.height), vec3(0.0f));

@@ -88,6 +88,8 @@ std::string_view VolumeMedium::kind() const {
   return "volume";
 }
 
+void VolumeMedium::report(Profiler& profiler) const { profiler.counter("volumes/samples", double(samplesTaken())); }
+
 void VolumeMedium::prepare(const CameraView& view, const float*, const std::shared_ptr<const SunVisibility>&) {
   cameraWorld_ = view.position;
   cameraIndex_ = vec3(indexFromWorld_ * vec4(view.position, 1.0f));

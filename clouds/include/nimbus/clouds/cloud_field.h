@@ -37,8 +37,9 @@ class CloudField {
   const std::vector<float>& light() const { return light_; }
   float maxDensity() const { return maxDensity_; }
   float maxLight() const { return maxLight_; }
-  // Recomputes the maxima after the fields change.
-  void updateRanges();
+  // Recomputes the maxima after the fields change. Densities that are NaN,
+  // infinite or beyond 1e9 become 0 (empty) first; returns how many.
+  size_t updateRanges();
 
   // Trilinear density at an index-space point (for lighting and tests).
   float sampleDensity(const vec3& p) const;

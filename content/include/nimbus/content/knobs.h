@@ -35,6 +35,8 @@ std::vector<Knob> sceneKnobs(const Registry& scene);
 // ray integration), terrain refined to 0.1 px, fine pre-integration tables,
 // brute-force volume actors, full image size.
 void applyReference(Registry& scene, RenderConfig& config);
+// The reference's anti-aliasing: finer than the samplesPerPixel knob's values.
+inline constexpr int kReferenceSamplesPerPixel = 16;
 std::string referenceDescription();
 
 }  // namespace nimbus

@@ -30,7 +30,9 @@
 // opaque surfaces of the whole frame first, then calls prepare() once per
 // medium on the main thread (it may run its own parallel loops), then
 // segments() concurrently from worker threads: segments() must be const
-// and thread-safe.
+// and thread-safe. With anti-aliasing (RenderSettings::samplesPerPixel) the
+// frame is rendered once per sample, each with its view.subpixel, and
+// prepare() is called again for each: it replaces what the last one made.
 #pragma once
 
 #include <memory>
@@ -106,8 +108,9 @@ class Medium {
   // (lit media: fog, clouds), so that prepare() wants a SunVisibility.
   virtual bool receivesSunLight() const { return false; }
 
-  // Counters of this frame's work after prepare() (main thread), e.g. the
-  // tetrahedra a projecting medium drew.
+  // Counters of this frame's work (main thread, after the frame's media
+  // have answered every pixel), e.g. the tetrahedra a projecting medium
+  // drew, the samples a ray caster took.
   virtual void report(Profiler& /*profiler*/) const {}
 
   // Appends this medium's segments along `ray` within [tMin, tMax], sorted by

@@ -44,7 +44,15 @@ struct RenderSettings {
   // pixel's ray (fine), or exact rays.
   LightShafts lightShafts = LightShafts::Coarse;
   int lightShaftMapResolution = 512;
+  // Anti-aliasing: primary rays per pixel at fixed offsets (subpixelSample),
+  // averaged. 1 = the pixel centre. The whole frame (surfaces, media
+  // preparation, compositing) is rendered once per sample.
+  int samplesPerPixel = 1;
 };
+
+// Sample k of n within a pixel, in [0, 1)^2: a stratified grid (cell
+// centres) when n is a square, else Roberts' R2 sequence; (0.5, 0.5) for n = 1.
+vec2 subpixelSample(int k, int n);
 
 class Renderer {
  public:

@@ -26,6 +26,10 @@ struct CameraView {
   float farPlane = 1.0e5f;  // along the view axis, metres
   int width = 1;
   int height = 1;
+  // Where in each pixel its primary ray passes, in pixels from the pixel's
+  // top-left corner: the centre, or one sample's offset when the renderer
+  // anti-aliases (RenderSettings::samplesPerPixel).
+  vec2 subpixel{0.5f, 0.5f};
 
   vec3 forward() const { return rotation * vec3(0.0f, 0.0f, -1.0f); }
   vec3 right() const { return rotation * vec3(1.0f, 0.0f, 0.0f); }
@@ -33,7 +37,8 @@ struct CameraView {
   float aspect() const { return float(width) / float(height); }
 
   // Primary ray through image position (px, py) in pixels; (0,0) is the
-  // top-left corner of the image, pixel centres are at +0.5.
+  // top-left corner of the image, pixel centres are at +0.5 (pixel x's ray
+  // passes through x + subpixel.x).
   Ray ray(float px, float py) const;
   RayBasis basis() const;
   // Distance along a unit ray from the camera at which it crosses the near

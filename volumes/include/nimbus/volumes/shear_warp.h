@@ -47,6 +47,7 @@ struct ShearWarpImage {
   std::vector<vec3> color;    // associated (premultiplied) colour
   std::vector<float> alpha;   // opacity
   std::vector<float> depth;   // metres along the view from the image plane to the first visible sample; inf if none
+  uint64_t samples = 0;       // slice samples classified (what the masks skip)
 };
 
 enum class ShearWarpShading { Blend, FirstHitShaded };

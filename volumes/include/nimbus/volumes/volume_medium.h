@@ -67,6 +67,8 @@ class VolumeMedium final : public Medium {
   const VolumeFrameData& data() const { return data_; }
   // Samples of the volume taken so far this frame (all threads).
   uint64_t samplesTaken() const { return samples_.load(std::memory_order_relaxed); }
+  // Counter volumes/samples: the samples the rays took (what skipping saves).
+  void report(Profiler& profiler) const override;
 
  private:
   struct Ray3 {
