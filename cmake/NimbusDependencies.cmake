@@ -26,6 +26,9 @@ find_package(OpenVDB REQUIRED COMPONENTS openvdb)
 find_package(PkgConfig REQUIRED)
 # OpenImageIO's CMake config names /usr/include/opencv4 (Debian snag), so use pkg-config.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+# GDAL 3.6 (libgdal-dev): DEMs (GeoTIFF with georeferencing and nodata,
+# ESRI ASCII grids, ...) for the terrain.
+find_package(GDAL CONFIG REQUIRED)
 # FFmpeg 5.1 (libavcodec-dev, libavformat-dev, libavutil-dev, libswscale-dev):
 # `render --video` encodes the frames.
 pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET libavcodec libavformat libavutil libswscale)

@@ -12,7 +12,7 @@ packages=(
   libopenimageio-dev libembree-dev libtbb-dev
   libglfw3-dev libimgui-dev libgl-dev libegl-dev libgl1-mesa-dri xvfb xauth
   libnifti2-dev libopenvdb-dev libboost-iostreams-dev mricron-data
-  libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg
+  libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg libgdal-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang-14 libclang-rt-14-dev
 )

@@ -88,13 +88,14 @@ target_link_libraries(volume_render_tests PRIVATE nimbus::volumes)
 
 nimbus_test(cloud_render_tests LABEL render TIMEOUT 300 SOURCES
   clouds/test_cloud_render.cpp
-  volumes/test_media_shadows.cpp)
+  volumes/test_media_shadows.cpp
+  volumes/test_hard_cases.cpp)
 target_link_libraries(cloud_render_tests PRIVATE nimbus::volumes nimbus::clouds)
 
 nimbus_test(terrain_unit_tests LABEL unit TIMEOUT 180 SOURCES
   terrain/test_terrain_lod.cpp
   terrain/test_height_files.cpp)
-target_link_libraries(terrain_unit_tests PRIVATE nimbus::terrain PkgConfig::OIIO)
+target_link_libraries(terrain_unit_tests PRIVATE nimbus::terrain PkgConfig::OIIO GDAL::GDAL)
 
 nimbus_test(terrain_render_tests LABEL render TIMEOUT 300 SOURCES
   terrain/test_terrain_render.cpp

@@ -1,6 +1,9 @@
 #include "nimbus/content/terrain_sources.h"
 
 #include <OpenImageIO/imageio.h>
+#include <cpl_conv.h>
+#include <gdal.h>
+#include <ogr_srs_api.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -9,6 +12,7 @@
 #include <cmath>
 #include <optional>
 #include <fstream>
+#include <mutex>
 
 #include "nimbus/content/noise.h"
 #include "nimbus/engine/input_file.h"
@@ -78,7 +82,7 @@ Status checkHeightFieldMemory(int w, int h, const std::string& file) {
                      file);
 }
 
-// SRTM voids filled smoothly in linear time: Laplace's equation over the
+// Voids (SRTM's, a DEM's nodata) filled smoothly in linear time: Laplace's equation over the
 // voids with the valid samples fixed, by a cascade from coarse to fine
 // (cascadic multigrid). The valid samples are averaged down a pyramid of
 // half-size levels (a coarse sample is known when any of its 2x2 is); from
@@ -87,36 +91,39 @@ Status checkHeightFieldMemory(int w, int h, const std::string& file) {
 // (Jacobi sweeps, known samples fixed). A plane stays close to a plane (a
 // harmonic function), a tile with one valid sample becomes flat at its
 // height, and the work is about 12 sweeps of the tile whatever the voids.
-void fillVoids(std::vector<float>& values, const std::vector<uint8_t>& isVoid, int n) {
+// Any width and height.
+void fillVoids(std::vector<float>& values, const std::vector<uint8_t>& isVoid, int width, int height) {
   struct Level {
-    int size = 0;
+    int w = 0, h = 0;
     std::vector<float> value;
     std::vector<uint8_t> known;
+    size_t at(int x, int y) const { return size_t(y) * size_t(w) + size_t(x); }
   };
   std::vector<Level> levels(1);
-  levels[0].size = n;
+  levels[0].w = width;
+  levels[0].h = height;
   levels[0].value = values;
   levels[0].known.resize(isVoid.size());
   for (size_t k = 0; k < isVoid.size(); ++k) levels[0].known[k] = !isVoid[k];
   // Pull: the mean of the known children.
-  while (levels.back().size > 1) {
+  while (levels.back().w > 1 || levels.back().h > 1) {
     const Level& fine = levels.back();
     Level coarse;
-    coarse.size = (fine.size + 1) / 2;
-    coarse.value.assign(size_t(coarse.size) * size_t(coarse.size), 0.0f);
+    coarse.w = (fine.w + 1) / 2, coarse.h = (fine.h + 1) / 2;
+    coarse.value.assign(size_t(coarse.w) * size_t(coarse.h), 0.0f);
     coarse.known.assign(coarse.value.size(), 0);
-    for (int j = 0; j < coarse.size; ++j)
-      for (int i = 0; i < coarse.size; ++i) {
+    for (int j = 0; j < coarse.h; ++j)
+      for (int i = 0; i < coarse.w; ++i) {
         double sum = 0.0;
         int count = 0;
         for (int dj = 0; dj < 2; ++dj)
           for (int di = 0; di < 2; ++di) {
             const int x = 2 * i + di, y = 2 * j + dj;
-            if (x >= fine.size || y >= fine.size) continue;
-            const size_t f = size_t(y) * size_t(fine.size) + size_t(x);
+            if (x >= fine.w || y >= fine.h) continue;
+            const size_t f = fine.at(x, y);
             if (fine.known[f]) sum += fine.value[f], ++count;
           }
-        const size_t c = size_t(j) * size_t(coarse.size) + size_t(i);
+        const size_t c = coarse.at(i, j);
         if (count) coarse.value[c] = float(sum / count), coarse.known[c] = 1;
       }
     levels.push_back(std::move(coarse));
@@ -126,12 +133,11 @@ void fillVoids(std::vector<float>& values, const std::vector<uint8_t>& isVoid, i
   for (int l = int(levels.size()) - 2; l >= 0; --l) {
     Level& fine = levels[size_t(l)];
     const Level& coarse = levels[size_t(l) + 1];
-    const int m = fine.size, c = coarse.size;
-    auto at = [&](int x, int y) { return coarse.value[size_t(std::clamp(y, 0, c - 1)) * size_t(c) + size_t(std::clamp(x, 0, c - 1))]; };
+    auto at = [&](int x, int y) { return coarse.value[coarse.at(std::clamp(x, 0, coarse.w - 1), std::clamp(y, 0, coarse.h - 1))]; };
     std::vector<size_t> unknown;
-    for (int j = 0; j < m; ++j)
-      for (int i = 0; i < m; ++i) {
-        const size_t k = size_t(j) * size_t(m) + size_t(i);
+    for (int j = 0; j < fine.h; ++j)
+      for (int i = 0; i < fine.w; ++i) {
+        const size_t k = fine.at(i, j);
         if (fine.known[k]) continue;
         unknown.push_back(k);
         // Fine sample i lies at (i - 0.5) / 2 in the coarse level's samples.
@@ -144,14 +150,14 @@ void fillVoids(std::vector<float>& values, const std::vector<uint8_t>& isVoid, i
     std::vector<float> next(unknown.size());
     for (int sweep = 0; sweep < kSweeps; ++sweep) {
       for (size_t u = 0; u < unknown.size(); ++u) {
-        const int i = int(unknown[u] % size_t(m)), j = int(unknown[u] / size_t(m));
+        const int i = int(unknown[u] % size_t(fine.w)), j = int(unknown[u] / size_t(fine.w));
         float sum = 0.0f;
         int count = 0;
         const int d[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
         for (const auto& o : d) {
           const int a = i + o[0], b = j + o[1];
-          if (a < 0 || b < 0 || a >= m || b >= m) continue;
-          sum += fine.value[size_t(b) * size_t(m) + size_t(a)];
+          if (a < 0 || b < 0 || a >= fine.w || b >= fine.h) continue;
+          sum += fine.value[fine.at(a, b)];
           ++count;
         }
         next[u] = sum / float(count);
@@ -202,7 +208,7 @@ Result<std::shared_ptr<HeightField>> loadHgt(const std::filesystem::path& file, 
     v[k] = float(s);
   }
   if (voids == v.size()) return Error(file.string(), "", "every sample is a void (-32768)");
-  fillVoids(v, isVoid, n);
+  fillVoids(v, isVoid, n, n);
   // Rows run north to south in the file; ours run along +z (south), so keep them.
   for (float& x : v) x = x * params.heightScale + params.heightOffset;
   // 1 or 3 arc-seconds: north-south a fixed length (111.2 km a degree), east-
@@ -217,6 +223,90 @@ Result<std::shared_ptr<HeightField>> loadHgt(const std::filesystem::path& file, 
   return std::make_shared<HeightField>(resampleToPowerOfTwoPlusOne(n, n, v, spacing, file.string()));
 }
 
+// DEMs through GDAL (GeoTIFF, ESRI ASCII grids, and the other rasters GDAL
+// reads): band 1, its nodata value as voids (filled like SRTM voids), the
+// spacing from the geotransform in the CRS's units (metres for projected
+// CRSs, converted from feet and other linear units; degrees for geographic
+// ones, converted at the raster's middle latitude), heights in metres from
+// the band's unit ("ft", "us-ft" converted). A raster without a CRS is
+// taken as metres, with a note.
+Result<std::shared_ptr<HeightField>> loadWithGdal(const std::filesystem::path& file, const HeightFileParams& params) {
+  const std::string name = file.string();
+  static std::once_flag registered;
+  std::call_once(registered, [] {
+    GDALAllRegister();
+    CPLSetErrorHandler(CPLQuietErrorHandler);  // errors come back through us, with the file's name
+  });
+  struct Close {
+    GDALDatasetH d;
+    ~Close() {
+      if (d) GDALClose(d);
+    }
+  } ds{GDALOpenEx(name.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY, nullptr, nullptr, nullptr)};
+  if (!ds.d) return Error(name, "", std::string("cannot read the raster: ") + CPLGetLastErrorMsg());
+  const int w = GDALGetRasterXSize(ds.d), h = GDALGetRasterYSize(ds.d);
+  if (w < 2 || h < 2) return Error(name, "", "the raster is smaller than 2x2");
+  if (w > 16385 || h > 16385) return Error(name, "", "larger than 16385 samples per side");
+  if (GDALGetRasterCount(ds.d) < 1) return Error(name, "", "the raster has no band");
+  if (Status fits = checkHeightFieldMemory(w, h, name); !fits) return fits.error();
+  GDALRasterBandH band = GDALGetRasterBand(ds.d, 1);
+  std::vector<float> v(size_t(w) * size_t(h));
+  if (GDALRasterIO(band, GF_Read, 0, 0, w, h, v.data(), w, h, GDT_Float32, 0, 0) != CE_None)
+    return Error(name, "", std::string("cannot decode the raster: ") + CPLGetLastErrorMsg());
+  // Voids: the nodata value, and anything not finite.
+  int hasNoData = 0;
+  const double noData = GDALGetRasterNoDataValue(band, &hasNoData);
+  std::vector<uint8_t> isVoid(v.size(), 0);
+  size_t voids = 0;
+  for (size_t k = 0; k < v.size(); ++k)
+    if (!std::isfinite(v[k]) || (hasNoData && (double(v[k]) == noData || float(noData) == v[k]))) isVoid[k] = 1, ++voids;
+  if (voids == v.size()) return Error(name, "", "every sample is nodata");
+  // Heights in metres.
+  const std::string unit = GDALGetRasterUnitType(band) ? GDALGetRasterUnitType(band) : "";
+  double heightUnit = 1.0;
+  if (unit == "ft" || unit == "foot" || unit == "feet") heightUnit = 0.3048;
+  else if (unit == "us-ft" || unit == "US survey foot") heightUnit = 1200.0 / 3937.0;
+  for (size_t k = 0; k < v.size(); ++k)
+    if (!isVoid[k]) v[k] = float(double(v[k]) * heightUnit);
+  if (voids) {
+    fillVoids(v, isVoid, w, h);
+    logInfo(name + ": " + std::to_string(voids) + " nodata samples filled smoothly");
+  }
+  for (float& x : v) x = x * params.heightScale + params.heightOffset;
+  // Spacing from the georeferencing.
+  double gt[6] = {0, 1, 0, 0, 0, -1};
+  const bool georeferenced = GDALGetGeoTransform(ds.d, gt) == CE_None;
+  if (georeferenced && (gt[2] != 0.0 || gt[4] != 0.0))
+    logWarning(name + ": the raster is rotated in its CRS; the rotation is ignored");
+  vec2 spacing(30.0f);
+  std::string frame = "no georeferencing: 30 m samples unless \"spacing\" says";
+  if (georeferenced) {
+    double sx = std::abs(gt[1]), sy = std::abs(gt[5]);
+    OGRSpatialReferenceH srs = GDALGetSpatialRef(ds.d);
+    if (srs && OSRIsGeographic(srs)) {
+      const double middle = gt[3] + gt[5] * 0.5 * double(h);  // latitude of the middle row
+      const double metresPerDegree = 111195.0;  // the mean Earth radius's degree
+      sx *= metresPerDegree * std::cos(middle * 3.14159265358979323846 / 180.0);
+      sy *= metresPerDegree;
+      frame = "geographic CRS, degrees at latitude " + std::to_string(int(std::lround(middle)));
+    } else if (srs) {
+      char* unitName = nullptr;
+      const double toMetres = OSRGetLinearUnits(srs, &unitName);
+      sx *= toMetres, sy *= toMetres;
+      frame = std::string("projected CRS in ") + (unitName ? unitName : "metres");
+    } else {
+      frame = "no CRS: the geotransform is taken as metres";
+    }
+    if (!(sx > 0.0 && sy > 0.0 && sx < 1e6 && sy < 1e6)) return Error(name, "", "the geotransform's pixel size is not usable");
+    spacing = vec2(float(sx), float(sy));
+  }
+  if (params.spacing.x > 0.0f) spacing.x = params.spacing.x;
+  if (params.spacing.y > 0.0f) spacing.y = params.spacing.y;
+  logInfo(name + ": " + std::to_string(w) + "x" + std::to_string(h) + " samples (" + frame + "), spacing " +
+          std::to_string(spacing.x) + " x " + std::to_string(spacing.y) + " m");
+  return std::make_shared<HeightField>(resampleToPowerOfTwoPlusOne(w, h, v, spacing, name));
+}
+
 }  // namespace
 
 Result<std::shared_ptr<HeightField>> loadHeightField(const std::filesystem::path& file, const HeightFileParams& params) {
@@ -224,8 +314,10 @@ Result<std::shared_ptr<HeightField>> loadHeightField(const std::filesystem::path
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
   if (ext == ".hgt") return loadHgt(file, params);
   if (Status ok = checkInputFile(file); !ok) return ok.error();
-  if (ext != ".png" && ext != ".tif" && ext != ".tiff")
-    return Error(file.string(), "", "unknown height-field format '" + ext + "' (use .png, .tif, .tiff or .hgt)");
+  if (ext == ".tif" || ext == ".tiff" || ext == ".asc" || ext == ".dem" || ext == ".img" || ext == ".vrt")
+    return loadWithGdal(file, params);
+  if (ext != ".png")
+    return Error(file.string(), "", "unknown height-field format '" + ext + "' (use .png, .tif, .tiff, .asc, .dem, .img, .vrt or .hgt)");
   auto in = OIIO::ImageInput::open(file.string());
   if (!in) return Error(file.string(), "", "cannot read the image: " + OIIO::geterror());
   const OIIO::ImageSpec spec = in->spec();

@@ -3,10 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <OpenImageIO/imageio.h>
+#include <gdal.h>
+#include <ogr_srs_api.h>
 
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <functional>
+#include <optional>
 
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/terrain_sources.h"
@@ -189,6 +193,102 @@ TEST(HeightFiles, SceneSpacingPerAxis) {
                         dir, fullSceneSchema());
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.error().format().find("[x, z]"), std::string::npos) << bad.error().format();
+}
+
+// DEMs through GDAL: a GeoTIFF's geotransform gives the spacing in its CRS's
+// units (UTM metres, US survey feet, degrees at the raster's latitude), its
+// nodata value marks voids that are filled, and the band's unit converts
+// the heights; an ESRI ASCII grid reads the same way.
+std::filesystem::path writeGeoTiff(const std::filesystem::path& file, int w, int h, const double gt[6], const char* srs,
+                                   const std::function<float(int, int)>& value, std::optional<double> noData = {},
+                                   const char* heightUnit = nullptr) {
+  GDALAllRegister();
+  GDALDriverH driver = GDALGetDriverByName("GTiff");
+  GDALDatasetH ds = GDALCreate(driver, file.string().c_str(), w, h, 1, GDT_Float32, nullptr);
+  EXPECT_NE(ds, nullptr);
+  GDALSetGeoTransform(ds, const_cast<double*>(gt));
+  if (srs) {
+    OGRSpatialReferenceH ref = OSRNewSpatialReference(nullptr);
+    OSRSetFromUserInput(ref, srs);
+    GDALSetSpatialRef(ds, ref);
+    OSRDestroySpatialReference(ref);
+  }
+  GDALRasterBandH band = GDALGetRasterBand(ds, 1);
+  if (noData) GDALSetRasterNoDataValue(band, *noData);
+  if (heightUnit) GDALSetRasterUnitType(band, heightUnit);
+  std::vector<float> px(size_t(w) * h);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) px[size_t(j) * w + i] = value(i, j);
+  EXPECT_EQ(GDALRasterIO(band, GF_Write, 0, 0, w, h, px.data(), w, h, GDT_Float32, 0, 0), CE_None);
+  GDALClose(ds);
+  return file;
+}
+
+TEST(HeightFiles, GeoTiffThroughGdal) {
+  const auto dir = test::outputDir("height_geotiff");
+  // UTM 32N, 25 m east-west and 30 m north-south pixels, a plane with a
+  // 6x4 block of nodata.
+  const double utm[6] = {500000.0, 25.0, 0.0, 5200000.0, 0.0, -30.0};
+  const auto plane = writeGeoTiff(dir / "utm.tif", 65, 33, utm, "EPSG:32632", [](int i, int j) {
+    return i >= 20 && i < 26 && j >= 10 && j < 14 ? -9999.0f : 100.0f + 2.0f * float(i) + 1.0f * float(j);
+  }, -9999.0);
+  auto g = loadHeightField(plane, {});
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  EXPECT_EQ((*g)->sourceSize(), glm::ivec2(65, 33));
+  EXPECT_NEAR((*g)->extent().x, 64.0f * 25.0f, 1e-2f);
+  EXPECT_NEAR((*g)->extent().y, 32.0f * 30.0f, 1e-2f);
+  EXPECT_GT((*g)->minHeight(), 99.0f) << "the nodata block is filled, not -9999";
+  // The plane is kept where the block was (Laplace keeps a plane a plane):
+  // the resampled grid's samples over it, against the plane.
+  const HeightField& f = **g;
+  float worst = 0.0f;
+  for (int j = 0; j < f.size(); ++j)
+    for (int i = 0; i < f.size(); ++i) {
+      const float x = float(i) * 64.0f / float(f.size() - 1), y = float(j) * 32.0f / float(f.size() - 1);
+      worst = std::max(worst, std::abs(f.at(i, j) - (100.0f + 2.0f * x + y)));
+    }
+  std::printf("GeoTIFF plane with a nodata block: largest error %.3f m\n", worst);
+  EXPECT_LT(worst, 0.5f);
+  // US survey feet, horizontally (EPSG:2263) and vertically (the band's unit).
+  const double feet[6] = {1000000.0, 10.0, 0.0, 200000.0, 0.0, -10.0};
+  auto ny = loadHeightField(writeGeoTiff(dir / "feet.tif", 33, 33, feet, "EPSG:2263", [](int, int) { return 100.0f; },
+                                         std::nullopt, "ft"), {});
+  ASSERT_TRUE(ny.ok()) << ny.error().format();
+  EXPECT_NEAR((*ny)->spacing().x, 10.0f * 1200.0f / 3937.0f, 1e-3f);
+  EXPECT_NEAR((*ny)->minHeight(), 30.48f, 1e-3f);
+  // Geographic degrees: 1 arc-second pixels around 47.5 N.
+  const double wgs[6] = {8.0, 1.0 / 3600.0, 0.0, 47.5 + 16.0 / 3600.0, 0.0, -1.0 / 3600.0};
+  auto geo = loadHeightField(writeGeoTiff(dir / "wgs84.tif", 33, 33, wgs, "EPSG:4326", [](int i, int) { return float(i); }), {});
+  ASSERT_TRUE(geo.ok()) << geo.error().format();
+  EXPECT_NEAR((*geo)->spacing().y, 111195.0f / 3600.0f, 1e-2f);
+  EXPECT_NEAR((*geo)->spacing().x, 111195.0f / 3600.0f * std::cos(47.5f * 3.14159265f / 180.0f), 1e-2f);
+  // The scene's spacing overrides the file's.
+  HeightFileParams override;
+  override.spacing = vec2(5.0f, 0.0f);
+  auto mixed = loadHeightField(plane, override);
+  ASSERT_TRUE(mixed.ok());
+  EXPECT_NEAR((*mixed)->extent().x, 64.0f * 5.0f, 1e-2f);
+  EXPECT_NEAR((*mixed)->extent().y, 32.0f * 30.0f, 1e-2f);
+}
+
+TEST(HeightFiles, EsriAsciiGridThroughGdal) {
+  const auto dir = test::outputDir("height_ascii");
+  std::string text = "ncols 5\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 20\nNODATA_value -9999\n";
+  text += "10 11 12 13 14\n10 11 -9999 13 14\n10 11 12 13 14\n";
+  test::writeFile(dir / "dem.asc", text);
+  auto g = loadHeightField(dir / "dem.asc", {});
+  ASSERT_TRUE(g.ok()) << g.error().format();
+  EXPECT_EQ((*g)->sourceSize(), glm::ivec2(5, 3));
+  EXPECT_NEAR((*g)->extent().x, 80.0f, 1e-3f);
+  EXPECT_NEAR((*g)->extent().y, 40.0f, 1e-3f);
+  EXPECT_NEAR((*g)->minHeight(), 10.0f, 1e-3f);
+  EXPECT_NEAR((*g)->maxHeight(), 14.0f, 1e-3f);
+  test::writeFile(dir / "empty.asc", "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nNODATA_value -1\n-1 -1\n-1 -1\n");
+  auto none = loadHeightField(dir / "empty.asc", {});
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.error().format().find("every sample is nodata"), std::string::npos) << none.error().format();
+  test::writeFile(dir / "broken.asc", "ncols 5\nnrows x\n");
+  EXPECT_FALSE(loadHeightField(dir / "broken.asc", {}).ok());
 }
 
 TEST(HeightFiles, BadFilesAreClearErrors) {

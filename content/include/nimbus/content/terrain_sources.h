@@ -16,8 +16,10 @@ namespace nimbus {
 // range from the lowest to the highest sample; parallel, deterministic.
 Result<std::shared_ptr<HeightField>> makeProceduralTerrain(const ProceduralTerrainParams& params);
 
-// 16-bit PNG, 8/16-bit or float TIFF (GeoTIFF rasters: the first channel;
-// georeferencing is not read) through OpenImageIO, and SRTM .hgt tiles
+// 16-bit PNG through OpenImageIO; GeoTIFF, ESRI ASCII grids (.asc) and the
+// other DEMs GDAL reads (.tif, .tiff, .dem, .img, .vrt) through GDAL, with
+// nodata as voids and the spacing from the georeferencing (metres from the
+// CRS's units, or degrees at the raster's latitude); and SRTM .hgt tiles
 // (big-endian int16, 1201^2 or 3601^2; voids filled smoothly; east-west
 // spacing shrunk by cos(latitude), the latitude from the file name).
 // Integer samples are in stored units (times heightScale), floats in metres.
