@@ -343,7 +343,7 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
                                       WorkerScratch& w) const {
   const CameraView& cam = frame.camera;
   const size_t i = size_t((y - tile.y0) * (tile.x1 - tile.x0) + (x - tile.x0));
-  const vec3 dir = w.basis.direction(float(x) + frame.camera.subpixel.x, float(y) + frame.camera.subpixel.y);
+  const vec3 dir = w.basis.direction(float(x) + cam.subpixel.x, float(y) + cam.subpixel.y);
   w.directions[i] = dir;
   const auto t0 = Clock::now();
   SurfaceSample s;
