@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <optional>
 #include <fstream>
 #include <mutex>
@@ -80,6 +81,20 @@ Status checkHeightFieldMemory(int w, int h, const std::string& file) {
                      "a height field of " + std::to_string(n) + "x" + std::to_string(n) + " samples (resampled from " +
                          std::to_string(w) + "x" + std::to_string(h) + ")",
                      file);
+}
+
+// Heights must be positions the renderer can hold: finite and within
+// kMaxCoordinate (1e9 m) after heightScale and heightOffset.
+Status checkHeights(const std::vector<float>& v, const std::string& file) {
+  for (size_t k = 0; k < v.size(); ++k)
+    if (!(std::abs(v[k]) <= kMaxCoordinate))
+    {
+      char value[32];
+      std::snprintf(value, sizeof value, "%g", double(v[k]));
+      return Error(file, "", "sample " + std::to_string(k) + " is " + value +
+                                 " m after heightScale and heightOffset: heights must lie within 1e9 m");
+    }
+  return Ok{};
 }
 
 // Voids (SRTM's, a DEM's nodata) filled smoothly in linear time: Laplace's equation over the
@@ -211,6 +226,7 @@ Result<std::shared_ptr<HeightField>> loadHgt(const std::filesystem::path& file, 
   fillVoids(v, isVoid, n, n);
   // Rows run north to south in the file; ours run along +z (south), so keep them.
   for (float& x : v) x = x * params.heightScale + params.heightOffset;
+  if (Status ok = checkHeights(v, file.string()); !ok) return ok.error();
   // 1 or 3 arc-seconds: north-south a fixed length (111.2 km a degree), east-
   // west shorter by cos(latitude) at the tile's middle row, the latitude of
   // its south edge read from the name (N47E008.hgt: 47 N to 48 N).
@@ -243,7 +259,10 @@ Result<std::shared_ptr<HeightField>> loadWithGdal(const std::filesystem::path& f
       if (d) GDALClose(d);
     }
   } ds{GDALOpenEx(name.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY, nullptr, nullptr, nullptr)};
-  if (!ds.d) return Error(name, "", std::string("cannot read the raster: ") + CPLGetLastErrorMsg());
+  if (!ds.d) {
+    const std::string why = CPLGetLastErrorMsg();
+    return Error(name, "", "cannot read the raster" + (why.empty() ? std::string(" (not a format GDAL reads, or corrupt)") : ": " + why));
+  }
   const int w = GDALGetRasterXSize(ds.d), h = GDALGetRasterYSize(ds.d);
   if (w < 2 || h < 2) return Error(name, "", "the raster is smaller than 2x2");
   if (w > 16385 || h > 16385) return Error(name, "", "larger than 16385 samples per side");
@@ -273,6 +292,7 @@ Result<std::shared_ptr<HeightField>> loadWithGdal(const std::filesystem::path& f
     logInfo(name + ": " + std::to_string(voids) + " nodata samples filled smoothly");
   }
   for (float& x : v) x = x * params.heightScale + params.heightOffset;
+  if (Status ok = checkHeights(v, name); !ok) return ok.error();
   // Spacing from the georeferencing.
   double gt[6] = {0, 1, 0, 0, 0, -1};
   const bool georeferenced = GDALGetGeoTransform(ds.d, gt) == CE_None;
@@ -346,6 +366,7 @@ Result<std::shared_ptr<HeightField>> loadHeightField(const std::filesystem::path
     if (!std::isfinite(x)) return Error(file.string(), "", "sample " + std::to_string(k) + " is not finite");
     v[k] = float(x * params.heightScale + params.heightOffset);
   }
+  if (Status ok = checkHeights(v, file.string()); !ok) return ok.error();
   const vec2 spacing(params.spacing.x > 0.0f ? params.spacing.x : 30.0f, params.spacing.y > 0.0f ? params.spacing.y : 30.0f);
   return std::make_shared<HeightField>(resampleToPowerOfTwoPlusOne(spec.width, spec.height, v, spacing, file.string()));
 }

@@ -289,6 +289,14 @@ TEST(HeightFiles, EsriAsciiGridThroughGdal) {
   EXPECT_NE(none.error().format().find("every sample is nodata"), std::string::npos) << none.error().format();
   test::writeFile(dir / "broken.asc", "ncols 5\nnrows x\n");
   EXPECT_FALSE(loadHeightField(dir / "broken.asc", {}).ok());
+  // Heights the renderer cannot hold are refused: a 1e30 sample, or a scale that makes one.
+  test::writeFile(dir / "huge.asc", "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n1e30 3\n");
+  auto huge = loadHeightField(dir / "huge.asc", {});
+  ASSERT_FALSE(huge.ok());
+  EXPECT_NE(huge.error().format().find("heights must lie within 1e9 m"), std::string::npos) << huge.error().format();
+  HeightFileParams scale;
+  scale.heightScale = 1e30f;
+  EXPECT_FALSE(loadHeightField(dir / "dem.asc", scale).ok());
 }
 
 TEST(HeightFiles, BadFilesAreClearErrors) {
