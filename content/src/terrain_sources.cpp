@@ -348,18 +348,15 @@ Result<std::shared_ptr<HeightField>> loadHeightField(const std::filesystem::path
                                         " channels per sample; a height field has 1 (the first of up to 4 is read)");
   if (Status fits = checkHeightFieldMemory(spec.width, spec.height, file.string()); !fits) return fits.error();
   const OIIO::TypeDesc fmt = spec.format;
-  if (ext == ".png" && fmt.basetype != OIIO::TypeDesc::UINT16)
+  if (fmt.basetype != OIIO::TypeDesc::UINT16)
     return Error(file.string(), "", "a PNG height field must be 16-bit (this one is " + std::string(fmt.c_str()) + ")");
   std::vector<float> px(size_t(spec.width) * size_t(spec.height) * size_t(spec.nchannels));
   if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data()))
     return Error(file.string(), "", "cannot decode the image: " + in->geterror());
   in->close();
-  // OIIO gives integer formats normalised to [0, 1]: back to stored units.
-  double unit = 1.0;
-  if (fmt.basetype == OIIO::TypeDesc::UINT16) unit = 65535.0;
-  else if (fmt.basetype == OIIO::TypeDesc::UINT8) unit = 255.0;
-  else if (fmt.basetype == OIIO::TypeDesc::INT16) unit = 32767.0;
-  else if (fmt.basetype == OIIO::TypeDesc::UINT32) unit = 4294967295.0;
+  // OIIO gives 16-bit samples normalised to [0, 1]: back to stored units.
+  // (Only 16-bit PNG comes this way; TIFF and the other DEMs go through GDAL.)
+  const double unit = 65535.0;
   std::vector<float> v(size_t(spec.width) * size_t(spec.height));
   for (size_t k = 0; k < v.size(); ++k) {
     const double x = double(px[k * size_t(spec.nchannels)]) * unit;
