@@ -15,6 +15,7 @@ option(NIMBUS_BUILD_BENCH "Build the Google Benchmark targets" ON)
 option(NIMBUS_BUILD_EDITOR "Build the GLFW + Dear ImGui editor" ON)
 option(NIMBUS_WERROR "Treat warnings as errors" OFF)
 option(NIMBUS_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+option(NIMBUS_SANITIZE_THREAD "Build with ThreadSanitizer; loops run on std::threads (parallel.h)" OFF)
 option(NIMBUS_FUZZ "Build the libFuzzer harnesses of fuzz/ (clang)" OFF)
 set(NIMBUS_ARCH "x86-64-v3" CACHE STRING "Value for -march (empty for the compiler default)")
 

@@ -7,13 +7,13 @@
 // tetrahedra per frame as counters. Run:
 //   build/bin/nimbus_bench --benchmark_filter=Cloud --benchmark_repetitions=3
 #include <benchmark/benchmark.h>
-#include <tbb/global_control.h>
 
 #include <chrono>
 
 #include "bench_support.h"
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
+#include "nimbus/engine/parallel.h"
 #include "nimbus/engine/renderer.h"
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/clouds/cloud_medium.h"
@@ -39,12 +39,11 @@ void configure(Engine& engine, CloudRenderMode mode, float accuracy) {
   });
 }
 
-
 // Args: width (height = width * 9 / 16), threads, inside (0: along the flight,
 // 1: inside the cloud), exact (0: PT, 1: ray), c (the C-LOD accuracy).
 void BM_CloudFrame(benchmark::State& state) {
   const int width = int(state.range(0)), height = width * 9 / 16;
-  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(state.range(1)));
+  ParallelismLimit threads(int(state.range(1)));
   const bool inside = state.range(2) != 0;
   const CloudRenderMode mode = state.range(3) ? CloudRenderMode::RayCast : CloudRenderMode::Projected;
   Engine& engine = paperClouds();

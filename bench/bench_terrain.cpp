@@ -8,7 +8,6 @@
 // Run:
 //   build/bin/nimbus_bench --benchmark_filter='Terrain|WholeScene' --benchmark_repetitions=3
 #include <benchmark/benchmark.h>
-#include <tbb/global_control.h>
 
 #include <chrono>
 
@@ -17,6 +16,7 @@
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
+#include "nimbus/engine/parallel.h"
 #include "nimbus/engine/renderer.h"
 #include "nimbus/terrain/module.h"
 #include "nimbus/clouds/module.h"
@@ -84,7 +84,7 @@ void runFrames(benchmark::State& state, Engine& engine, const std::vector<double
 
 // Args: width (height = width * 9 / 16), threads, pixel error x 10, fog (1 projected, 2 emissive).
 void BM_TerrainFrame(benchmark::State& state) {
-  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(state.range(1)));
+  ParallelismLimit threads(int(state.range(1)));
   Engine& engine = terrainEngine();
   const int fogMode = int(state.range(3));
   engine.registry().view<Terrain>().each([&](Entity, Terrain& t) { t.pixelError = float(state.range(2)) / 10.0f; });
@@ -106,7 +106,7 @@ BENCHMARK(BM_TerrainFrame)
 // The whole default scene over t = 12..30 s (out of the level, through the
 // clouds, over the mountains, into the fog): the paper's full scene.
 void BM_WholeSceneFrame(benchmark::State& state) {
-  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(state.range(1)));
+  ParallelismLimit threads(int(state.range(1)));
   static std::unique_ptr<Engine> engine = createEngine(makeDefaultScene());
   std::vector<double> times;
   for (int i = 0; i < 16; ++i) times.push_back(12.0 + 18.0 * (i + 0.5) / 16.0);

@@ -9,5 +9,4 @@ add_nimbus_library(clouds
     src/cloud_medium.cpp
     src/cloud_resources.cpp
     src/module.cpp
-  PUBLIC_DEPS nimbus::engine nimbus::media
-  PRIVATE_DEPS TBB::tbb)
+  PUBLIC_DEPS nimbus::engine nimbus::media)

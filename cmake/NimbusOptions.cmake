@@ -19,6 +19,15 @@ if(NIMBUS_SANITIZE)
   target_compile_options(nimbus_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(nimbus_options INTERFACE -fsanitize=address,undefined)
 endif()
+# ThreadSanitizer (scripts/tsan.sh): parallel.h then runs loops on
+# std::threads, whose synchronisation TSan sees (oneTBB's it cannot).
+if(NIMBUS_SANITIZE_THREAD)
+  if(NIMBUS_SANITIZE)
+    message(FATAL_ERROR "NIMBUS_SANITIZE (address) and NIMBUS_SANITIZE_THREAD cannot be combined")
+  endif()
+  target_compile_options(nimbus_options INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(nimbus_options INTERFACE -fsanitize=thread)
+endif()
 # libFuzzer (clang): every library gets coverage instrumentation; the
 # fuzzers in fuzz/ link the fuzzer's main.
 if(NIMBUS_FUZZ)

@@ -24,4 +24,4 @@ add_nimbus_library(content
     src/volume_loaders.cpp
     ${embedded_box}
   PUBLIC_DEPS nimbus::engine nimbus::terrain nimbus::volumes nimbus::clouds
-  PRIVATE_DEPS nimbus::nifti ZLIB::ZLIB OpenVDB::openvdb PkgConfig::OIIO TBB::tbb GDAL::GDAL)
+  PRIVATE_DEPS nimbus::nifti ZLIB::ZLIB OpenVDB::openvdb PkgConfig::OIIO GDAL::GDAL)

@@ -31,5 +31,10 @@ add_nimbus_library(engine
     src/sky.cpp
     src/systems.cpp
     src/view.cpp
-  PUBLIC_DEPS glm::glm nlohmann_json::nlohmann_json
-  PRIVATE_DEPS embree TBB::tbb TinyGLTF::TinyGLTF PkgConfig::OIIO Threads::Threads)
+  PUBLIC_DEPS glm::glm nlohmann_json::nlohmann_json TBB::tbb Threads::Threads
+  PRIVATE_DEPS embree TinyGLTF::TinyGLTF PkgConfig::OIIO)
+# parallel.h's backend is part of the interface: every target that includes
+# it must agree, so the choice travels with nimbus::engine.
+if(NIMBUS_SANITIZE_THREAD)
+  target_compile_definitions(nimbus_engine PUBLIC NIMBUS_PARALLEL_STD_THREADS)
+endif()

@@ -6,5 +6,4 @@ add_nimbus_library(media
     src/preintegration.cpp
     src/tetrahedra.cpp
     src/transfer_function.cpp
-  PUBLIC_DEPS nimbus::engine
-  PRIVATE_DEPS TBB::tbb)
+  PUBLIC_DEPS nimbus::engine)

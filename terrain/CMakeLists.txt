@@ -9,5 +9,4 @@ add_nimbus_library(terrain
     src/height_field.cpp
     src/module.cpp
     src/terrain_lod.cpp
-  PUBLIC_DEPS nimbus::engine nimbus::media
-  PRIVATE_DEPS TBB::tbb)
+  PUBLIC_DEPS nimbus::engine nimbus::media)

@@ -107,3 +107,9 @@ nimbus_test(perf_unit_tests LABEL unit TIMEOUT 120 SOURCES
   perf/test_compare.cpp
   perf/test_accuracy.cpp)
 target_link_libraries(perf_unit_tests PRIVATE nimbus::perf nimbus::content nimbus::terrain nimbus::volumes nimbus::clouds)
+
+# nimbus's own threaded code on 1, 2 and 4 threads; scripts/tsan.sh builds
+# this target alone under ThreadSanitizer.
+nimbus_test(thread_tests LABEL unit TIMEOUT 300 SOURCES
+  threads/test_threads.cpp)
+target_link_libraries(thread_tests PRIVATE nimbus::volumes nimbus::clouds nimbus::terrain)

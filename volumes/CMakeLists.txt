@@ -13,5 +13,4 @@ add_nimbus_library(volumes
     src/volume_grid.cpp
     src/volume_medium.cpp
     src/volume_resources.cpp
-  PUBLIC_DEPS nimbus::engine nimbus::media
-  PRIVATE_DEPS TBB::tbb)
+  PUBLIC_DEPS nimbus::engine nimbus::media)

@@ -1,7 +1,6 @@
 #include "nimbus/clouds/cloud.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -11,7 +10,7 @@ void lightCloudPaper(CloudField& field, const vec3& towardsSun, float ambient) {
   const std::vector<float>& f = field.density();
   std::vector<float>& g = field.light();
   const float fmax = std::max(field.maxDensity(), 1e-30f);
-  tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& r) {
+  parallelFor(0, n.z, 1, [&](IndexRange r) {
     for (int z = r.begin(); z != r.end(); ++z)
       for (int y = 0; y < n.y; ++y)
         for (int x = 0; x < n.x; ++x) {
@@ -59,7 +58,7 @@ void lightCloudSingleScattering(CloudField& field, const vec3& towardsSun, float
   // From the slice nearest the sun, away from it.
   for (int step = 0; step < K; ++step) {
     const int k = stepK > 0 ? K - 1 - step : step;
-    tbb::parallel_for(tbb::blocked_range<int>(0, B), [&](const tbb::blocked_range<int>& r) {
+    parallelFor(0, B, 1, [&](IndexRange r) {
       for (int b = r.begin(); b != r.end(); ++b)
         for (int a = 0; a < A; ++a) {
           const size_t i = size_t(b) * size_t(A) + size_t(a);

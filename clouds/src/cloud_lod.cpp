@@ -2,10 +2,8 @@
 
 #include <functional>
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include "nimbus/engine/check.h"
+#include "nimbus/engine/parallel.h"
 #include "nimbus/media/tetrahedra.h"
 
 namespace nimbus {
@@ -91,7 +89,7 @@ void CloudLod::computeErrors(float minimumAccuracy) {
   for (int l = 1; l <= levels_; ++l) {
     const glm::ivec3 c = levelCount_[size_t(l)];
     const int h = 1 << (l - 1);
-    tbb::parallel_for(tbb::blocked_range<int>(0, c.z), [&](const tbb::blocked_range<int>& r) {
+    parallelFor(0, c.z, 1, [&](IndexRange r) {
       float vf[27], vg[27];
       for (int z = r.begin(); z != r.end(); ++z)
         for (int y = 0; y < c.y; ++y)

@@ -3,9 +3,6 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Interpolation.h>
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -18,6 +15,7 @@
 #include "nimbus/content/clouds.h"
 #include "nimbus/engine/log.h"
 #include "nimbus/engine/memory_budget.h"
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -319,7 +317,7 @@ Result<std::shared_ptr<CloudField>> importVdbCloud(const std::filesystem::path& 
   const bool levelSet = choice.levelSet;
   const float voxel = float(grid->voxelSize()[0]);
   std::vector<float>& density = field->density();
-  tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& r) {
+  parallelFor(0, n.z, 1, [&](IndexRange r) {
     openvdb::FloatGrid::ConstAccessor acc = grid->getConstAccessor();
     for (int k = r.begin(); k != r.end(); ++k)
       for (int j = 0; j < n.y; ++j)

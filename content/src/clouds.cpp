@@ -1,12 +1,10 @@
 #include "nimbus/content/clouds.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cmath>
 
 #include "nimbus/content/noise.h"
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -36,7 +34,7 @@ Result<std::shared_ptr<CloudField>> makeCumulusField(const ProceduralCloudParams
   const float coverage = std::clamp(p.coverage, 0.0f, 1.0f);
   std::vector<float>& density = field->density();
 
-  tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& range) {
+  parallelFor(0, n.z, 1, [&](IndexRange range) {
     std::vector<float> cover(size_t(n.x));
     for (int k = range.begin(); k != range.end(); ++k) {
       const float Z = float(k) * p.cellSize;

@@ -4,8 +4,6 @@
 #include <cpl_conv.h>
 #include <gdal.h>
 #include <ogr_srs_api.h>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cctype>
@@ -19,6 +17,7 @@
 #include "nimbus/engine/input_file.h"
 #include "nimbus/engine/log.h"
 #include "nimbus/engine/memory_budget.h"
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -49,7 +48,7 @@ Result<std::shared_ptr<HeightField>> makeProceduralTerrain(const ProceduralTerra
   // Features scale with the extent in samples so that a 2049 field is the
   // paper's size; 8 major ranges across.
   const int octaves = std::max(4, int(std::log2(float(n))) - 1);
-  tbb::parallel_for(tbb::blocked_range<int>(0, n, 8), [&](const tbb::blocked_range<int>& r) {
+  parallelFor(0, n, 8, [&](IndexRange r) {
     for (int j = r.begin(); j != r.end(); ++j)
       for (int i = 0; i < n; ++i) {
         const float x = 6.0f * float(i) / float(n - 1), y = 6.0f * float(j) / float(n - 1);

@@ -1,9 +1,8 @@
 #include "frame_sun_visibility.h"
 
-#include "embree_surfaces.h"
+#include "nimbus/engine/parallel.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+#include "embree_surfaces.h"
 
 #include <algorithm>
 #include <cmath>
@@ -57,7 +56,7 @@ SurfaceShadowMap SurfaceShadowMap::build(const EmbreeSurfaces& surfaces, const v
   // Parallel rays in 4 x 4 texel packets (coherent: Embree's packet
   // traversal), block rows in parallel.
   const int blocks = (resolution + 3) / 4;
-  tbb::parallel_for(tbb::blocked_range<int>(0, blocks), [&](const tbb::blocked_range<int>& rows) {
+  parallelFor(0, blocks, 1, [&](IndexRange rows) {
     for (int bj = rows.begin(); bj != rows.end(); ++bj)
       for (int bi = 0; bi < blocks; ++bi) {
         alignas(64) int valid[16];

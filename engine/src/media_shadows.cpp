@@ -1,7 +1,6 @@
 #include "nimbus/engine/media_shadows.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+#include "nimbus/engine/parallel.h"
 
 #include <algorithm>
 #include <cmath>
@@ -44,7 +43,7 @@ SunShadowMap SunShadowMap::build(const Medium& medium, const vec3& towardsSun, i
   m.tau_.assign(size_t(resolution) * size_t(resolution) * size_t(slices + 1), 0.0f);
   m.range_.assign(size_t(resolution) * size_t(resolution), vec2(0.0f));
   const float margin = 1e-3f * (hi.z - lo.z) + 1e-3f, length = (hi.z - lo.z) + 2.0f * margin;
-  tbb::parallel_for(tbb::blocked_range<int>(0, resolution), [&](const tbb::blocked_range<int>& rows) {
+  parallelFor(0, resolution, 1, [&](IndexRange rows) {
     std::vector<MediumSegment> segs;
     for (int j = rows.begin(); j != rows.end(); ++j)
       for (int i = 0; i < resolution; ++i) {

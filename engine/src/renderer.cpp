@@ -1,11 +1,5 @@
 #include "nimbus/engine/renderer.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/enumerable_thread_specific.h>
-#include <tbb/info.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
-
 #include <chrono>
 #include <algorithm>
 #include <map>
@@ -13,6 +7,7 @@
 #include "embree_surfaces.h"
 #include "frame_sun_visibility.h"
 #include "nimbus/engine/compositor.h"
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -103,10 +98,10 @@ bool tileMaySee(const CameraView& cam, const TileRect& t, const Aabb& box) {
 struct Renderer::Impl {
   RenderSettings settings;
   int threads = 1;
-  tbb::task_arena arena;
+  ThreadArena arena;
   EmbreeSurfaces surfaces;
   // Kept between frames so that tiles do not allocate in steady state.
-  tbb::enumerable_thread_specific<WorkerScratch> scratch;
+  PerWorker<WorkerScratch> scratch;
   // This frame's media that cast sun shadows on surfaces, and their maps
   // (Coarse; built too when light shafts need them).
   std::vector<const Medium*> shadowMedia;
@@ -123,7 +118,7 @@ struct Renderer::Impl {
 
   explicit Impl(const RenderSettings& s)
       : settings(s),
-        threads(s.threads > 0 ? s.threads : std::max(1, tbb::info::default_concurrency())),
+        threads(s.threads > 0 ? s.threads : defaultConcurrency()),
         arena(threads),
         surfaces(threads) {}
 
@@ -573,14 +568,14 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   if (packet) tile = (tile + kBlock - 1) / kBlock * kBlock;
   const int tilesX = (cam.width + tile - 1) / tile, tilesY = (cam.height + tile - 1) / tile;
 
-  tbb::enumerable_thread_specific<WorkerScratch>& scratch = impl_->scratch;
-  for (WorkerScratch& w : scratch) w.resetCounters();
+  PerWorker<WorkerScratch>& scratch = impl_->scratch;
+  scratch.forEach([](WorkerScratch& w) { w.resetCounters(); });
   const RayBasis basis = cam.basis();
   auto forTiles = [&](auto&& fn) {
     impl_->arena.execute([&] {
-      tbb::parallel_for(
-          tbb::blocked_range<int>(0, tilesX * tilesY, 1),
-          [&](const tbb::blocked_range<int>& r) {
+      parallelFor(
+          0, tilesX * tilesY, 1,
+          [&](IndexRange r) {
             WorkerScratch& w = scratch.local();
             w.basis = basis;
             for (int t = r.begin(); t != r.end(); ++t) {
@@ -590,7 +585,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
               fn(rect, w);
             }
           },
-          tbb::simple_partitioner());
+          Partition::Simple);
     });
   };
   // Who shadows the sun for whom: media on surfaces (media shadows), and
@@ -724,7 +719,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   uint64_t primary = 0, shadow = 0, overlap = 0, mediaShadowRays = 0;
   double mediaShadowMs = 0.0;
   std::vector<double> medium(frame.media.size(), 0.0);
-  for (const WorkerScratch& w : scratch) {
+  scratch.forEach([&](const WorkerScratch& w) {
     trace += w.traceMs;
     shade += w.shadeMs;
     composite += w.compositeMs;
@@ -734,7 +729,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     mediaShadowRays += w.mediaShadowRays;
     mediaShadowMs += w.mediaShadowMs;
     for (size_t m = 0; m < w.mediumMs.size(); ++m) medium[m] += w.mediumMs[m];
-  }
+  });
   profiler.record("render/surfaces/trace", trace, true);
   profiler.record("render/surfaces/shade", shade, true);
   // One entry per kind of medium (all homogeneous boxes together, say).

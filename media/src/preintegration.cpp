@@ -1,12 +1,10 @@
 #include "nimbus/media/preintegration.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 
 #include "nimbus/engine/check.h"
 #include "nimbus/engine/medium.h"
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -108,7 +106,7 @@ void PreintegrationTable2D::computeEntries(const TransferFunction& tf, double lo
   if (params_.method == PreintegrationMethod::Fast) {
     const std::vector<double>& T = nodeT_;
     const std::vector<dvec3>& K = nodeK_;
-    tbb::parallel_for(tbb::blocked_range<int>(0, n, 16), [&](const tbb::blocked_range<int>& r) {
+    parallelFor(0, n, 16, [&](IndexRange r) {
       for (int i = r.begin(); i != r.end(); ++i) {
         for (int j = 0; j < n; ++j) {
           if (i == j) continue;
@@ -132,7 +130,7 @@ void PreintegrationTable2D::computeEntries(const TransferFunction& tf, double lo
   // Entries (i, j), |j - i| = m, cross q*m pieces of length d / (q*m): the
   // exponentials depend on m only, so compute them once per diagonal.
   std::vector<size_t> updatedPerDiagonal(size_t(n), 0);
-  tbb::parallel_for(tbb::blocked_range<int>(1, n, 1), [&](const tbb::blocked_range<int>& r) {
+  parallelFor(1, n, 1, [&](IndexRange r) {
     std::vector<double> trans(static_cast<size_t>(pieces), 0.0), depth(static_cast<size_t>(pieces), 0.0);
     std::vector<dvec3> emitted(static_cast<size_t>(pieces), dvec3(0.0));
     for (int m = r.begin(); m != r.end(); ++m) {
@@ -187,7 +185,7 @@ PreintegrationTable3D PreintegrationTable3D::build(const TransferFunction& tf, c
   t.slices_.assign(size_t(lengths), first);
   const int pieces =
       params.method == PreintegrationMethod::Exact ? params.exactSubdivisions * (first.n_ - 1) : first.n_ - 1;
-  tbb::parallel_for(tbb::blocked_range<int>(0, lengths - 1, 1), [&](const tbb::blocked_range<int>& r) {
+  parallelFor(0, lengths - 1, 1, [&](IndexRange r) {
     for (int l = r.begin(); l != r.end(); ++l) {
       PreintegrationTable2D& slice = t.slices_[size_t(l)];
       slice.length_ = maxLength * double(l) / double(lengths - 1);

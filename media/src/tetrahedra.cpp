@@ -1,7 +1,6 @@
 #include "nimbus/media/tetrahedra.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+#include "nimbus/engine/parallel.h"
 
 #include <algorithm>
 #include <array>
@@ -456,7 +455,7 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
   const auto binned = std::chrono::steady_clock::now();
   std::atomic<uint64_t> fragments{0}, terminated{0}, sunSampled{0};
   const float cut = terminationTransmittance;
-  tbb::parallel_for(tbb::blocked_range<int>(0, tilesX * tilesY, 1), [&](const tbb::blocked_range<int>& range) {
+  parallelFor(0, tilesX * tilesY, 1, [&](IndexRange range) {
     uint64_t local = 0, skipped = 0, asked = 0;
     for (int tile = range.begin(); tile != range.end(); ++tile) {
       const int tx = tile % tilesX, ty = tile / tilesX;

@@ -4,10 +4,8 @@
 #include <chrono>
 #include <cmath>
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include "nimbus/engine/hash.h"
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -82,13 +80,13 @@ void FogMedium::prepare(const CameraView& view, const float* surfaceDepth, const
   const bool atVertices = sun_ && sun_->mode() == LightShafts::Coarse;
   if (atVertices) {
     prismSun_.resize(data_.prisms.size());
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, data_.prisms.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-      for (size_t i = r.begin(); i != r.end(); ++i) {
-        const FogPrism& p = data_.prisms[i];
+    parallelFor(0, int(data_.prisms.size()), 256, [&](IndexRange r) {
+      for (int i = r.begin(); i != r.end(); ++i) {
+        const FogPrism& p = data_.prisms[size_t(i)];
         for (int v = 0; v < 3; ++v) {
           const vec3 bottom = p.bottom[v] + data_.worldOffset;
-          prismSun_[i][size_t(v)] = sun_->visibility(bottom, this);
-          prismSun_[i][size_t(3 + v)] = sun_->visibility(bottom + vec3(0.0f, p.thickness[v], 0.0f), this);
+          prismSun_[size_t(i)][size_t(v)] = sun_->visibility(bottom, this);
+          prismSun_[size_t(i)][size_t(3 + v)] = sun_->visibility(bottom + vec3(0.0f, p.thickness[v], 0.0f), this);
         }
       }
     });

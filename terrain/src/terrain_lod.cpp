@@ -1,13 +1,11 @@
 #include "nimbus/terrain/terrain_lod.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 
 #include "nimbus/engine/check.h"
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -114,7 +112,7 @@ void TerrainLod::computeErrors() {
   eyeOffsetMax_ = hi;
   for (int h = 1; h <= (n_ - 1) / 2; h *= 2) {
     const int perAxis = (n_ - 1) / (2 * h);
-    tbb::parallel_for(tbb::blocked_range<int>(0, perAxis * perAxis, 1), [&](const tbb::blocked_range<int>& r) {
+    parallelFor(0, perAxis * perAxis, 1, [&](IndexRange r) {
       for (int k = r.begin(); k != r.end(); ++k) {
         const int ci = h + 2 * h * (k % perAxis), cj = h + 2 * h * (k / perAxis);
         double err = 0.0, fogMax = 0.0;

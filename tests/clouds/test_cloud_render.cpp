@@ -4,7 +4,6 @@
 // full-resolution lattice as c grows, depth compositing with opaque
 // geometry, the zero-opacity test, and thread-count independence.
 #include <gtest/gtest.h>
-#include <tbb/global_control.h>
 
 #include <cstdio>
 
@@ -12,6 +11,7 @@
 #include "nimbus/engine/components.h"
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/clouds/module.h"
+#include "nimbus/engine/parallel.h"
 #include "test_support.h"
 #include "../volumes/volume_test_scene.h"
 
@@ -188,12 +188,12 @@ TEST(CloudDeterminism, SameImageOnOneAndFourThreads) {
     o.mode = mode;
     Rendered one, four;
     {
-      tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+      ParallelismLimit limit(1);
       o.threads = 1;
       one = render(CloudTestCase::Inside, o);
     }
     {
-      tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 4);
+      ParallelismLimit limit(4);
       o.threads = 4;
       four = render(CloudTestCase::Inside, o);
     }

@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/LevelSetSphere.h>
-#include <tbb/global_control.h>
 
 #include "nimbus/content/clouds.h"
 #include "nimbus/content/engine_setup.h"
@@ -13,6 +12,7 @@
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/clouds/module.h"
 #include "nimbus/engine/log.h"
+#include "nimbus/engine/parallel.h"
 #include "test_support.h"
 
 namespace nimbus {
@@ -30,11 +30,11 @@ ProceduralCloudParams smallParams() {
 TEST(ProceduralCloud, DeterministicOnAnyThreadCount) {
   std::shared_ptr<CloudField> one, two, again;
   {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    ParallelismLimit limit(1);
     one = *makeCumulusField(smallParams());
   }
   {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    ParallelismLimit limit(2);
     two = *makeCumulusField(smallParams());
     again = *makeCumulusField(smallParams());
   }

@@ -1,7 +1,6 @@
 #include "nimbus/volumes/bricks.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -9,7 +8,7 @@ namespace {
 
 // Min and max of the bricks in `bricks` (brick indices).
 void fillBricks(const VolumeGrid& grid, const GridBox& bricks, BrickGrid& b) {
-  tbb::parallel_for(tbb::blocked_range<int>(bricks.lo.z, bricks.hi.z + 1), [&](const tbb::blocked_range<int>& r) {
+  parallelFor(bricks.lo.z, bricks.hi.z + 1, 1, [&](IndexRange r) {
     for (int bz = r.begin(); bz != r.end(); ++bz)
       for (int by = bricks.lo.y; by <= bricks.hi.y; ++by)
         for (int bx = bricks.lo.x; bx <= bricks.hi.x; ++bx) {

@@ -1,7 +1,6 @@
 #include "nimbus/volumes/gradients.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+#include "nimbus/engine/parallel.h"
 
 #include <algorithm>
 
@@ -26,7 +25,7 @@ namespace {
 void updateMaxMagnitude(GradientVolume& g, int z0, int z1) {
   g.sliceMax.resize(size_t(g.dims.z), 0.0f);
   const size_t slice = size_t(g.dims.x) * size_t(g.dims.y);
-  tbb::parallel_for(tbb::blocked_range<int>(z0, z1 + 1), [&](const tbb::blocked_range<int>& r) {
+  parallelFor(z0, z1 + 1, 1, [&](IndexRange r) {
     for (int z = r.begin(); z != r.end(); ++z) {
       float m = 0.0f;
       for (size_t i = size_t(z) * slice; i < size_t(z + 1) * slice; ++i) m = std::max(m, glm::length(g.gradient[i]));
@@ -39,7 +38,7 @@ void updateMaxMagnitude(GradientVolume& g, int z0, int z1) {
 // Central differences at the voxels of `box`, one-sided at the border.
 void centralDifferences(const VolumeGrid& grid, const GridBox& box, GradientVolume& out) {
   const glm::ivec3 n = grid.dims();
-  tbb::parallel_for(tbb::blocked_range<int>(box.lo.z, box.hi.z + 1), [&](const tbb::blocked_range<int>& r) {
+  parallelFor(box.lo.z, box.hi.z + 1, 1, [&](IndexRange r) {
     for (int z = r.begin(); z != r.end(); ++z)
       for (int y = box.lo.y; y <= box.hi.y; ++y)
         for (int x = box.lo.x; x <= box.hi.x; ++x) {
@@ -69,7 +68,7 @@ void regression(const VolumeGrid& grid, const std::vector<RegressionTap>& taps, 
   }
   const vec3 wA(float(1.0 / sumWx2), float(1.0 / sumWy2), float(1.0 / sumWz2));
   const float wD = float(1.0 / sumW);
-  tbb::parallel_for(tbb::blocked_range<int>(box.lo.z, box.hi.z + 1), [&](const tbb::blocked_range<int>& r) {
+  parallelFor(box.lo.z, box.hi.z + 1, 1, [&](IndexRange r) {
     for (int z = r.begin(); z != r.end(); ++z)
       for (int y = box.lo.y; y <= box.hi.y; ++y)
         for (int x = box.lo.x; x <= box.hi.x; ++x) {

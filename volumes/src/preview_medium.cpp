@@ -1,5 +1,7 @@
 #include "nimbus/volumes/preview_medium.h"
 
+#include <algorithm>
+
 #include <glm/gtc/matrix_transform.hpp>
 
 namespace nimbus {
@@ -32,6 +34,11 @@ void PreviewMedium::prepare(const CameraView& camera, const float*, const std::s
   view_.width = view_.height = size;
   view_.center = vec3(0.0f);
   image_ = render_(view_);
+}
+
+void PreviewMedium::report(Profiler& profiler) const {
+  profiler.counter("volumes/previewPixels", double(std::count_if(image_.alpha.begin(), image_.alpha.end(), [](float a) { return a > 0.0f; })));
+  profiler.counter("volumes/samples", double(image_.samples));
 }
 
 void PreviewMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {

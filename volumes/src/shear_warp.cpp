@@ -1,7 +1,6 @@
 #include "nimbus/volumes/shear_warp.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+#include "nimbus/engine/parallel.h"
 
 #include <atomic>
 #include <bit>
@@ -26,7 +25,7 @@ BinaryShearWarp::BinaryShearWarp(std::shared_ptr<const VolumeGrid> grid, std::sh
     const glm::ivec3 ax = axes(c);
     const int K = dims(ax.x), A = dims(ax.y) - 1, B = dims(ax.z) - 1, W = wordsPerColumn(c);
     base_[c].assign(size_t(A) * size_t(B) * size_t(W), 0);
-    tbb::parallel_for(tbb::blocked_range<int>(0, B), [&](const tbb::blocked_range<int>& r) {
+    parallelFor(0, B, 1, [&](IndexRange r) {
       for (int j = r.begin(); j != r.end(); ++j)
         for (int i = 0; i < A; ++i)
           for (int k = 0; k < K; ++k) {
@@ -195,7 +194,7 @@ ShearWarpImage BinaryShearWarp::render(const OrthoView& view, ShearWarpShading s
   std::vector<vec4> inter(size_t(s.width) * size_t(s.height), vec4(0.0f));
   std::vector<float> interDepth(inter.size(), INFINITY);
   std::atomic<uint64_t> samples{0};
-  tbb::parallel_for(tbb::blocked_range<int>(0, s.height), [&](const tbb::blocked_range<int>& rows) {
+  parallelFor(0, s.height, 1, [&](IndexRange rows) {
     uint64_t classified = 0;
     std::vector<uint64_t> column(static_cast<size_t>(W), 0);
     for (int v = rows.begin(); v != rows.end(); ++v) {
@@ -299,7 +298,7 @@ ShearWarpImage BinaryShearWarp::rayCast(const OrthoView& view, ShearWarpShading 
   out.depth.assign(out.color.size(), INFINITY);
   const Frame f = frameOf(view);
   const vec3 half = 0.5f * g.extent();
-  tbb::parallel_for(tbb::blocked_range<int>(0, view.height), [&](const tbb::blocked_range<int>& rows) {
+  parallelFor(0, view.height, 1, [&](IndexRange rows) {
     for (int y = rows.begin(); y != rows.end(); ++y) {
       for (int x = 0; x < view.width; ++x) {
         const vec3 P = view.center + (float(x) + 0.5f - 0.5f * float(view.width)) * view.pixelSize * f.right +

@@ -1,6 +1,6 @@
 #include "nimbus/volumes/visible_iso.h"
 
-#include <tbb/parallel_for.h>
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -42,7 +42,9 @@ VisibleIsoSurface::VisibleIsoSurface(std::shared_ptr<const VolumeGrid> grid, flo
       }
     }
   extracted_.resize(regions_.size());
-  tbb::parallel_for(size_t(0), regions_.size(), [&](size_t i) { extract(regions_[i], seg, *gradients); });
+  parallelFor(0, int(regions_.size()), 1, [&](IndexRange r) {
+    for (int i = r.begin(); i != r.end(); ++i) extract(regions_[size_t(i)], seg, *gradients);
+  });
   // The reference: every segmented voxel, per axis.
   for (int c = 0; c < 3; ++c) {
     const glm::ivec3 ax = axesOf(c);

@@ -1,6 +1,6 @@
 // The CPU frame renderer: surfaces through Embree, then media, per tile.
 //
-// For each tile (in parallel on a oneTBB arena of `threads` workers):
+// For each tile (in parallel on a ThreadArena of `threads` workers, parallel.h):
 //   1. primary rays against all opaque geometry (Embree; 16-wide packets
 //      over 4x4 pixel blocks, or single rays), depth = distance along the ray;
 //   2. sun shadows by occlusion rays, Lambert + sky-ambient shading with

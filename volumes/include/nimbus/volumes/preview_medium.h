@@ -29,6 +29,9 @@ class PreviewMedium final : public Medium {
   // The previews answer only the camera's pixels: they cast no sun shadows.
   bool castsShadows() const override { return false; }
   float opticalDepth(const Ray&, float, float) const override { return 0.0f; }
+  // volumes/previewPixels: pixels of the parallel projection the volume
+  // covers; volumes/samples: the shear-warp's classified slice samples.
+  void report(Profiler& profiler) const override;
 
  private:
   VolumeFrameData data_;

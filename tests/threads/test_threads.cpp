@@ -1,0 +1,289 @@
+// nimbus's own threaded code: the loops of parallel.h, and every stage that
+// runs them (surface and media tiles, media shadow maps, the sun-space depth
+// map and light shafts, terrain refinement and fog prisms, cloud lighting,
+// octree and projected-tetrahedra raster, pre-integration tables, gradients,
+// bricks, shear-warp, visible isosurfaces), on 1, 2 and 4 threads, plus two
+// engines rendering at once from their own threads over shared assets.
+//
+// In the normal build these are determinism tests. scripts/tsan.sh builds
+// them with ThreadSanitizer, where parallel.h runs the loops on
+// std::threads (TSan cannot see oneTBB's synchronisation); any data race in
+// those stages then fails the run, whatever the images say.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+#include <set>
+#include <stdexcept>
+#include <thread>
+
+#include "nimbus/content/engine_setup.h"
+#include "nimbus/content/phantoms.h"
+#include "nimbus/content/test_scenes.h"
+#include "nimbus/engine/parallel.h"
+#include "nimbus/media/transfer_function.h"
+#include "test_support.h"
+#include "../volumes/volume_test_scene.h"
+
+#if defined(__SANITIZE_THREAD__)
+#define NIMBUS_UNDER_TSAN 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define NIMBUS_UNDER_TSAN 1
+#endif
+#endif
+
+namespace nimbus {
+namespace {
+
+// Positive control of the TSan job: a loop body that writes one shared
+// counter without synchronisation is reported (the child process dies
+// with TSan's report), so the job sees through parallelFor to the bodies.
+TEST(Parallel, ThreadSanitizerReportsARacyBody) {
+#ifndef NIMBUS_UNDER_TSAN
+  GTEST_SKIP() << "only under ThreadSanitizer (scripts/tsan.sh)";
+#else
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_DEATH(
+      {
+        long shared = 0;
+        ThreadArena arena(4);
+        arena.execute([&] {
+          parallelFor(0, 4000, 1, [&](IndexRange r) {
+            // The first chunk waits, so that other workers take chunks meanwhile.
+            if (r.begin() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+            for (int i = r.begin(); i != r.end(); ++i) shared = shared + 1;
+          }, Partition::Simple);
+        });
+        std::printf("%ld\n", shared);
+      },
+      "data race");
+#endif
+}
+
+TEST(Parallel, EveryIndexRunsOnceInChunksTheGrainAllows) {
+  for (Partition partition : {Partition::Auto, Partition::Simple})
+    for (int n : {0, 1, 7, 100, 1001})
+      for (int grain : {1, 3, 64}) {
+        std::vector<std::atomic<int>> visits(size_t(n) + 10);
+        std::atomic<int> largestChunk{0}, emptyChunks{0};
+        parallelFor(
+            5, 5 + n, grain,
+            [&](IndexRange r) {
+              if (r.size() <= 0) ++emptyChunks;
+              int seen = largestChunk.load();
+              while (r.size() > seen && !largestChunk.compare_exchange_weak(seen, r.size())) {
+              }
+              for (int i = r.begin(); i != r.end(); ++i) ++visits[size_t(i - 5)];
+            },
+            partition);
+        for (int i = 0; i < n; ++i) ASSERT_EQ(visits[size_t(i)].load(), 1) << "index " << i << " of " << n;
+        EXPECT_EQ(emptyChunks.load(), 0);
+        if (partition == Partition::Simple) {
+          EXPECT_LE(largestChunk.load(), grain) << "n " << n;
+        }
+      }
+}
+
+// An arena of two runs a loop on at most two threads, and (positive
+// control) really on two: the first chunk waits until another thread has
+// taken a chunk.
+TEST(Parallel, ArenaRunsLoopsOnItsThreadsOnly) {
+  std::mutex mutex;
+  std::set<std::thread::id> ids;
+  ThreadArena arena(2);
+  EXPECT_EQ(arena.threads(), 2);
+  arena.execute([&] {
+    parallelFor(0, 64, 1, [&](IndexRange) {
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        ids.insert(std::this_thread::get_id());
+      }
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+      while (std::chrono::steady_clock::now() < until) {
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          if (ids.size() >= 2) break;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+    }, Partition::Simple);
+  });
+  EXPECT_EQ(ids.size(), 2u);
+}
+
+TEST(Parallel, NestedLoopsRunAndExceptionsReachTheCaller) {
+  std::vector<std::atomic<int>> visits(40 * 30);
+  parallelFor(0, 40, 1, [&](IndexRange outer) {
+    for (int i = outer.begin(); i != outer.end(); ++i)
+      parallelFor(0, 30, 4, [&](IndexRange inner) {
+        for (int j = inner.begin(); j != inner.end(); ++j) ++visits[size_t(i * 30 + j)];
+      });
+  });
+  for (const auto& v : visits) ASSERT_EQ(v.load(), 1);
+  EXPECT_THROW(parallelFor(0, 100, 1,
+                           [&](IndexRange r) {
+                             if (r.begin() <= 57 && 57 < r.end()) throw std::runtime_error("index 57");
+                           }),
+               std::runtime_error);
+}
+
+// Each worker gets its own item (plain, unsynchronised counters lose
+// nothing), and items are kept from loop to loop (no more of them than
+// workers, however many loops ran).
+TEST(Parallel, PerWorkerItemsAreOwnedByOneWorkerAndKept) {
+  struct Counter {
+    long count = 0;
+  };
+  PerWorker<Counter> perWorker;
+  ThreadArena arena(4);
+  for (int loop = 0; loop < 20; ++loop)
+    arena.execute([&] {
+      parallelFor(0, 1000, 1, [&](IndexRange r) {
+        Counter& c = perWorker.local();
+        for (int i = r.begin(); i != r.end(); ++i) ++c.count;
+      });
+    });
+  long total = 0;
+  int items = 0;
+  perWorker.forEach([&](Counter& c) {
+    total += c.count;
+    ++items;
+  });
+  EXPECT_EQ(total, 20 * 1000);
+  EXPECT_GE(items, 1);
+  EXPECT_LE(items, std::max(4, defaultConcurrency()));
+}
+
+// ------------------------------------------------------------ the stages
+
+struct Rendered {
+  uint64_t digest = 0;
+  Profiler profile;
+};
+
+Rendered renderWith(Engine& engine, int threads, double time, RenderSettings s = {}, int width = 72, int height = 48) {
+  Rendered out;
+  s.threads = threads;
+  s.tileSize = 16;
+  out.digest = imageDigest(test::renderFrame(engine, width, height, time, s, &out.profile));
+  return out;
+}
+
+// Renders on 1, 2 and 4 threads (one engine, frame-to-frame state kept as
+// in a flythrough) and expects one image; returns the 1-thread profile.
+Profiler sameOnAllThreadCounts(Engine& engine, double time, const RenderSettings& s, const std::string& what) {
+  Rendered one = renderWith(engine, 1, time, s);
+  for (int threads : {2, 4}) EXPECT_EQ(renderWith(engine, threads, time, s).digest, one.digest) << what << ", " << threads << " threads";
+  return std::move(one.profile);
+}
+
+// Terrain C-LOD refinement, tiles, ground-fog prisms with light shafts at
+// their vertices (coarse) and along the rays (fine), the surfaces'
+// sun-space depth map, surface tiles in packet and single-ray mode.
+TEST(Threads, TerrainAndFogStagesAgreeOnEveryThreadCount) {
+  TerrainTestScene scene = makeTerrainFlythroughScene(257, 20.0);
+  auto engine = createEngine(std::move(scene.registry));
+  for (LightShafts shafts : {LightShafts::Coarse, LightShafts::Fine}) {
+    RenderSettings s;
+    s.lightShafts = shafts;
+    const Profiler p = sameOnAllThreadCounts(*engine, 14.0, s, shafts == LightShafts::Coarse ? "coarse shafts" : "fine shafts");
+    EXPECT_GT(test::counter(p, "shadows/surfaceMapBytes"), 0.0) << "the sun-space depth map was built";
+    EXPECT_GT(test::counter(p, "fog/fragments"), 1000.0) << "the fog is in view";
+    EXPECT_GT(test::counter(p, "terrain/triangles"), 1000.0);
+  }
+  RenderSettings single;
+  single.rayMode = RayMode::Single;
+  sameOnAllThreadCounts(*engine, 6.0, single, "single rays");
+}
+
+// Cloud lighting, the octree C-LOD, the projected-tetrahedra raster,
+// media shadow maps on a mesh standing in the cloud.
+TEST(Threads, CloudStagesAgreeOnEveryThreadCount) {
+  for (CloudTestCase c : {CloudTestCase::Inside, CloudTestCase::MeshInside}) {
+    CloudTestScene scene = makeCloudTestScene(c);
+    auto engine = createEngine(std::move(scene.registry));
+    const Profiler p = sameOnAllThreadCounts(*engine, 0.0, {}, cloudTestCaseName(c));
+    EXPECT_GT(test::counter(p, "clouds/fragments"), 1000.0) << "the cloud is in view";
+    if (c == CloudTestCase::MeshInside) {
+      EXPECT_GT(test::counter(p, "shadows/mapsBuilt") + test::counter(p, "shadows/mapsKept"), 0.0)
+          << "the cloud's shadow map on the box was made";
+    }
+  }
+}
+
+// Every volume mode whose preparation or sampling runs parallel loops:
+// pre-integration tables (exact and fast), gradients (shaded DVR,
+// regression), bricks and empty-space codes, MIP, shear-warp, visible
+// isosurfaces, the bubble model.
+TEST(Threads, VolumeStagesAgreeOnEveryThreadCount) {
+  auto grid = std::shared_ptr<const VolumeGrid>(makeSheppLogan(48));
+  auto tf = std::make_shared<TransferFunction>(
+      transferFunctionPreset("ct-soft-tissue")->rescaled(0, 1, grid->minValue(), grid->maxValue()));
+  struct Case {
+    const char* name;
+    VolumeRenderMode mode;
+    Classification classification;
+    bool shading;
+    GradientEstimator gradient;
+  };
+  const Case cases[] = {
+      {"dvr exact shaded", VolumeRenderMode::Dvr, Classification::PreintegratedExact, true, GradientEstimator::CentralDifferences},
+      {"dvr fast regression", VolumeRenderMode::Dvr, Classification::PreintegratedFast, true, GradientEstimator::Regression3},
+      {"mip", VolumeRenderMode::Mip, Classification::PreintegratedExact, false, GradientEstimator::CentralDifferences},
+      {"shear-warp", VolumeRenderMode::ShearWarp, Classification::PreintegratedExact, false, GradientEstimator::CentralDifferences},
+      {"iso-visible", VolumeRenderMode::IsoVisible, Classification::PreintegratedExact, false, GradientEstimator::CentralDifferences},
+      {"bubble", VolumeRenderMode::Bubble, Classification::PreintegratedExact, false, GradientEstimator::CentralDifferences},
+  };
+  for (const Case& c : cases) {
+    VolumeActor a;
+    a.grid = grid;
+    a.transferFunction = tf;
+    a.mode = c.mode;
+    a.classification = c.classification;
+    a.shading = c.shading;
+    a.gradient = c.gradient;
+    a.tableResolution = 64;
+    a.isosurfaces = {Isosurface{0.5f * (grid->minValue() + grid->maxValue())}};
+    auto engine = test::volumeScene(a);
+    const Profiler p = sameOnAllThreadCounts(*engine, 0.0, {}, c.name);
+    const double work = test::counter(p, c.mode == VolumeRenderMode::IsoVisible ? "volumes/previewPixels" : "volumes/samples");
+    EXPECT_GT(work, 1000.0) << c.name << ": the volume is in view";
+  }
+}
+
+// Two engines render at once, each from its own thread, over assets they
+// share (one volume grid, one cloud field): what is shared must be
+// immutable or synchronised. Each gives the image it gives alone.
+TEST(Threads, EnginesRenderConcurrentlyOverSharedAssets) {
+  auto grid = std::shared_ptr<const VolumeGrid>(makeSheppLogan(40));
+  auto tf = std::make_shared<TransferFunction>(
+      transferFunctionPreset("ct-bone")->rescaled(0, 1, grid->minValue(), grid->maxValue()));
+  auto makeVolume = [&] {
+    VolumeActor a;
+    a.grid = grid;
+    a.transferFunction = tf;
+    a.shading = true;
+    a.tableResolution = 64;
+    return test::volumeScene(a);
+  };
+  auto makeCloud = [] { return createEngine(makeCloudTestScene(CloudTestCase::Outside).registry); };
+  std::unique_ptr<Engine> engines[4] = {makeVolume(), makeVolume(), makeCloud(), makeCloud()};
+  uint64_t alone[4], together[4];
+  for (int i = 0; i < 4; ++i) alone[i] = renderWith(*engines[i], 2, 0.5).digest;
+  {
+    std::unique_ptr<Engine> fresh[4] = {makeVolume(), makeVolume(), makeCloud(), makeCloud()};
+    std::vector<std::thread> threads;
+    for (int i = 0; i < 4; ++i)
+      threads.emplace_back([&, i] { together[i] = renderWith(*fresh[i], 2, 0.5).digest; });
+    for (std::thread& t : threads) t.join();
+  }
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(together[i], alone[i]) << "engine " << i;
+  EXPECT_EQ(alone[0], alone[1]);
+  EXPECT_NE(alone[0], alone[2]) << "positive control: the two kinds of scene differ";
+}
+
+}  // namespace
+}  // namespace nimbus
