@@ -56,8 +56,8 @@ if(NIMBUS_BUILD_EDITOR)
   if(XVFB_RUN)
     add_test(NAME editor.window
       COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_editor.sh $<TARGET_FILE:nimbus-editor>
-              ${PROJECT_BINARY_DIR}/test-output/editor)
-    set_tests_properties(editor.window PROPERTIES LABELS editor TIMEOUT 120)
+              ${PROJECT_BINARY_DIR}/test-output/editor $<TARGET_FILE:nimbus>)
+    set_tests_properties(editor.window PROPERTIES LABELS editor TIMEOUT 300)
   else()
     message(WARNING "xvfb-run not found: the editor test is not registered (scripts/setup.sh installs xvfb)")
   endif()
@@ -113,3 +113,11 @@ target_link_libraries(perf_unit_tests PRIVATE nimbus::perf nimbus::content nimbu
 nimbus_test(thread_tests LABEL unit TIMEOUT 300 SOURCES
   threads/test_threads.cpp)
 target_link_libraries(thread_tests PRIVATE nimbus::volumes nimbus::clouds nimbus::terrain)
+
+# The editor's headless parts (no window): the transfer-function model, the
+# saved document, the render thread.
+if(NIMBUS_BUILD_EDITOR)
+  nimbus_test(editor_unit_tests LABEL unit TIMEOUT 180 SOURCES
+    editor/test_editor_core.cpp)
+  target_link_libraries(editor_unit_tests PRIVATE nimbus::editor nimbus::volumes nimbus::content)
+endif()

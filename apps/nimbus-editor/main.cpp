@@ -8,7 +8,11 @@
 #include "scene_loading.h"
 
 int main(int argc, char** argv) {
-  CLI::App app{"nimbus-editor: renders a scene on the CPU and shows it in a window with playback and timing panels.",
+  CLI::App app{"nimbus-editor: renders a scene on the CPU in a window (on its own thread, preview while anything\n"
+               "moves, then full quality) with panels to pick entities, shape a volume's transfer function on its\n"
+               "histogram, record and save camera paths, and save the scene. Needs a display (xvfb-run works).\n"
+               "Keys: click picks; right-drag looks; WASD/arrows fly (wheel: speed); O orbits; K records a path key;\n"
+               "Ctrl+Z/Ctrl+Y undo/redo; Ctrl+S saves. docs/editor.md has the rest.",
                "nimbus-editor"};
   std::string scene, size = "1280x720";
   nimbus::ViewerOptions options;
@@ -19,7 +23,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.05f, 1.0f));
   app.add_option("--threads", options.render.threads, "render threads (0 = all cores)")->check(CLI::Range(0, 1024));
   app.add_option("--frames", options.frames, "quit after N frames (0 = when the window closes)")->check(CLI::Range(0, 100000000));
-  app.add_option("--screenshot", options.screenshot, "write the window of the last frame to this PNG (with --frames)");
+  app.add_option("--screenshot", options.screenshot, "write the window of the last frame to this PNG (with --frames or --script)");
+  app.add_option("--script", options.script, "run the editing commands in this file, then quit (docs/editor.md)");
+  app.add_option("--stats", options.statsFile, "write UI statistics (frames, missed UI frames, edit latencies) as JSON at exit");
+  app.add_option("--preview-scale", options.previewScale, "preview resolution relative to the full one while moving")
+      ->capture_default_str()
+      ->check(CLI::Range(0.05f, 1.0f));
   CLI11_PARSE(app, argc, argv);
   if (!nimbus::app::parseSize(size, options.windowWidth, options.windowHeight)) {
     std::fprintf(stderr, "nimbus-editor: error: --size: expected WIDTHxHEIGHT, got '%s'\n", size.c_str());
@@ -31,9 +40,10 @@ int main(int argc, char** argv) {
     return 1;
   }
   options.title = "nimbus - " + loaded->label;
+  if (!scene.empty() && scene.rfind("builtin:", 0) != 0) options.sceneFile = scene;
   if (const nimbus::CameraPathCurve* path = nimbus::activeCameraPath(loaded->engine->registry())) {
     options.warnings = nimbus::app::pathObstructionLines(*loaded->engine, nimbus::pathFrameTimes(*path, 30.0));
     nimbus::app::printPathWarnings(options.warnings, "nimbus-editor");
   }
-  return nimbus::runViewer(*loaded->engine, options);
+  return nimbus::runViewer(std::move(loaded->engine), options);
 }

@@ -1,8 +1,13 @@
 // nimbus: render outdoor volumetric scenes on the CPU.
+#include <unistd.h>
+
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <map>
 #include <new>
+#include <string>
+#include <vector>
 
 #include "commands.h"
 
@@ -25,6 +30,26 @@ int main(int argc, char** argv) {
   add(nimbus::app::addBenchCommand);
   add(nimbus::app::addCompareCommand);
   add(nimbus::app::addAccuracyCommand);
+  // `nimbus edit ...` is `nimbus-editor ...` (the binary beside this one).
+  CLI::App* edit = app.add_subcommand("edit", "open the editor: the same as nimbus-editor with these arguments "
+                                              "(`nimbus edit --help` shows them)");
+  edit->prefix_command();
+  edit->set_help_flag();
+  edit->allow_extras();
+  commands[edit] = [edit, argv]() -> int {
+    std::error_code ec;
+    std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+    if (ec) self = argv[0];
+    const std::string editor = (self.parent_path() / "nimbus-editor").string();
+    std::vector<std::string> args = {editor};
+    for (const std::string& a : edit->remaining()) args.push_back(a);
+    std::vector<char*> cargs;
+    for (std::string& a : args) cargs.push_back(a.data());
+    cargs.push_back(nullptr);
+    execv(editor.c_str(), cargs.data());
+    std::fprintf(stderr, "nimbus: error: cannot start %s (built with NIMBUS_BUILD_EDITOR?)\n", editor.c_str());
+    return 1;
+  };
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -245,6 +245,7 @@ void CloudsModule::install(Engine& engine) {
       profiler.counter("clouds/tetrahedra", d.mesh ? double(d.mesh->tetrahedra()) : 0.0);
       profiler.counter("clouds/leaves", d.mesh ? double(d.mesh->leaves.size()) : 0.0);
       frame.media.push_back(std::make_unique<CloudMedium>(std::move(d)));
+      frame.media.back()->setEntity(e.index);
     });
   });
 }

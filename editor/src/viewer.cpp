@@ -2,31 +2,1028 @@
 
 #include <GLFW/glfw3.h>
 #include <imgui.h>
+#include <imgui_stdlib.h>
 #include <backends/imgui_impl_glfw.h>
 #include <backends/imgui_impl_opengl3.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <deque>
+#include <fstream>
+#include <mutex>
+#include <optional>
+#include <sstream>
 
+#include "nimbus/editor/document.h"
+#include "nimbus/editor/render_service.h"
+#include "nimbus/editor/tf_edit.h"
+#include "nimbus/engine/atomic_file.h"
+#include "nimbus/engine/components.h"
 #include "nimbus/engine/image.h"
+#include "nimbus/media/preintegration.h"
+#include "nimbus/volumes/volume_actor.h"
 
 namespace nimbus {
 
 namespace {
 
-struct UiState {
-  double time = 0.0;
-  bool playing = true;
-  float speed = 1.0f;
-  float renderScale = 0.5f;
-  bool shadows = true;
-};
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 void errorCallback(int code, const char* message) { std::fprintf(stderr, "nimbus-editor: GLFW error %d: %s\n", code, message); }
 
+vec3 forwardOf(float yaw, float pitch) {
+  return vec3(std::sin(yaw) * std::cos(pitch), std::sin(pitch), -std::cos(yaw) * std::cos(pitch));
+}
+
+// What the render thread tells the UI about the selected volume actor:
+// filled by commands run there, read by the UI under the lock.
+struct VolumeView {
+  std::mutex mutex;
+  bool ready = false;
+  uint32_t entity = 0;
+  Histogram histogram;
+  TransferFunction tf;
+  Classification classification = Classification::PreintegratedExact;
+  // The pre-integration table of the current function (unit length), as
+  // RGB: fast while dragging, exact when the drag ends (paper 001).
+  std::vector<uint8_t> table;
+  int tableSize = 0;
+  bool tableExact = false;
+};
+
+std::vector<uint8_t> tableImage(const TransferFunction& tf, double lo, double hi, int n, bool exact) {
+  PreintegrationParams p;
+  p.resolution = n;
+  p.valueMin = lo;
+  p.valueMax = hi;
+  p.method = exact ? PreintegrationMethod::Exact : PreintegrationMethod::Fast;
+  const PreintegrationTable2D t = PreintegrationTable2D::build(tf, p, 1.0);
+  std::vector<uint8_t> rgb(size_t(n) * size_t(n) * 3);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const PreintegratedSample& e = t.entry(i, n - 1 - j);  // s_b up
+      for (int c = 0; c < 3; ++c)
+        rgb[(size_t(j) * size_t(n) + size_t(i)) * 3 + size_t(c)] =
+            uint8_t(std::clamp(toneMapChannel(e.color[c], 1.0f), 0.0f, 1.0f) * 255.0f + 0.5f);
+    }
+  return rgb;
+}
+
+struct Snapshot {
+  uint32_t entity = 0;
+  bool hasTf = false;
+  TfEditModel tf;
+  std::vector<CameraKeyframe> keys;
+};
+
+class Editor {
+ public:
+  Editor(GLFWwindow* window, std::unique_ptr<Engine> engine, const ViewerOptions& options)
+      : window_(window), options_(options), service_(std::move(engine), options.render, options.previewScale) {
+    if (!options.sceneFile.empty()) {
+      Result<SceneDocument> d = SceneDocument::open(options.sceneFile);
+      if (d)
+        document_ = std::move(*d);
+      else
+        message_ = d.error().format();
+    }
+    glGenTextures(2, textures_);
+    for (GLuint t : textures_) {
+      glBindTexture(GL_TEXTURE_2D, t);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    }
+    if (!options.script.empty()) {
+      std::ifstream in(options.script);
+      if (!in) {
+        scriptFailed("cannot read the script " + options.script);
+      } else {
+        for (std::string line; std::getline(in, line);) script_.push_back(line);
+      }
+      scripted_ = true;
+    }
+    pathFile_ = "path.json";
+    tfFile_ = "transfer-function.json";
+  }
+  ~Editor() { glDeleteTextures(2, textures_); }
+
+  // One UI frame; false when the editor should close.
+  bool frame();
+  int exitCode() const { return exitCode_; }
+  void writeStats() const;
+
+ private:
+  // ---- operations shared by the panels and the script
+  void select(Entity e);
+  void pickAt(float u, float v);
+  void applyTf(bool dragging);
+  void report(const Status& s) {
+    if (!s) {
+      message_ = s.error().format();
+      std::fprintf(stderr, "nimbus-editor: %s\n", message_.c_str());
+    }
+  }
+  // Applies a model edit's outcome: on success the undo step and the new
+  // function for the render thread, else the message. True on success.
+  template <class Edit>
+  bool tfEdit(Edit&& edit, bool dragging = false) {
+    TfEditModel before = tf_;
+    const Status s = edit(tf_);
+    if (s) {
+      undo_.push_back(Snapshot{selected_.index, true, std::move(before), keys_});
+      redo_.clear();
+      applyTf(dragging);
+    }
+    report(s);
+    return s.ok();
+  }
+  void startFlying() {
+    if (flying_) return;
+    flying_ = true;
+    position_ = frame_.camera.position;
+    const vec3 f = frame_.camera.rotation * vec3(0, 0, -1);
+    yaw_ = std::atan2(f.x, -f.z);
+    pitch_ = std::asin(std::clamp(f.y, -1.0f, 1.0f));
+  }
+  CameraPose pose() const { return CameraPose{position_, lookAtRotation(position_, position_ + forwardOf(yaw_, pitch_))}; }
+  void recordKey();
+  Status savePath(const std::string& file);
+  Status saveTf(const std::string& file);
+  Status loadTf(const std::string& file);
+  Status saveScene(const std::string& file);
+  void pushUndo();
+  void undo();
+  void redo();
+  Snapshot snapshot() const;
+  void restore(const Snapshot& s);
+
+  // ---- panels
+  void drawViewport(float width, float height);
+  void drawScenePanel();
+  void drawTfPanel();
+  void drawPathPanel();
+  void drawPerfPanel();
+  void handleInput(double dt);
+  bool runScript();
+  void scriptFailed(const std::string& why) {
+    std::fprintf(stderr, "nimbus-editor: script: %s\n", why.c_str());
+    exitCode_ = 1;
+    quit_ = true;
+  }
+
+  GLFWwindow* window_;
+  ViewerOptions options_;
+  RenderService service_;
+  std::optional<SceneDocument> document_;
+  GLuint textures_[2] = {0, 0};  // frame, table
+  PublishedFrame frame_;
+  uint64_t uiFrames_ = 0, missedUiFrames_ = 0;
+  std::deque<float> renderMs_, uiMs_;
+  std::string message_;
+
+  // camera
+  bool flying_ = false, orbit_ = false;
+  vec3 position_{0.0f}, orbitTarget_{0.0f};
+  float yaw_ = 0.0f, pitch_ = 0.0f, speed_ = 10.0f, orbitDistance_ = 5.0f;
+  bool moving_ = false;
+  double time_ = 0.0;
+  bool playing_ = false;
+  float playSpeed_ = 1.0f;
+  float renderScale_ = 0.5f;
+  int viewWidth_ = 640, viewHeight_ = 360;
+
+  // selection and transfer function
+  Entity selected_;
+  bool selectedIsVolume_ = false;
+  std::shared_ptr<VolumeView> volume_ = std::make_shared<VolumeView>();
+  bool volumeLoaded_ = false;
+  TfEditModel tf_;
+  OpacityScale opacityScale_;
+  bool logHistogram_ = true;
+  int dragPoint_ = -1;
+  bool windowLeveling_ = false;
+  std::string tfFile_, pathFile_, sceneSaveAs_;
+  bool overwriteChanged_ = false;
+
+  // path
+  std::vector<CameraKeyframe> keys_;
+  bool recordContinuously_ = false;
+  float recordRate_ = 2.0f;
+  double lastRecord_ = -1e9;
+  double recordClock_ = 0.0;
+
+  // undo
+  std::vector<Snapshot> undo_, redo_;
+
+  // edit latency: posted command id -> when
+  struct PendingEdit {
+    uint64_t id;
+    Clock::time_point posted;
+    bool previewSeen = false;
+  };
+  std::vector<PendingEdit> pendingEdits_;
+  std::vector<double> previewLatencyMs_, finalLatencyMs_;
+  // Refinement: from the last change (a new view or an edit) to its final frame.
+  Clock::time_point lastChange_ = Clock::now();
+  ViewRequest lastView_;
+  std::vector<double> refineMs_, uiMsWhileRendering_;
+
+  // script
+  bool scripted_ = false, quit_ = false, askQuit_ = false, screenshotNow_ = false;
+  std::vector<std::string> script_;
+  std::string screenshotFile_;
+  size_t scriptLine_ = 0;
+  std::optional<Clock::time_point> waitStart_;
+  bool waitingPick_ = false;
+  std::shared_ptr<std::optional<PickHit>> pickResult_ = std::make_shared<std::optional<PickHit>>();
+  int exitCode_ = 0;
+};
+
+void Editor::select(Entity e) {
+  selected_ = e;
+  selectedIsVolume_ = false;
+  volumeLoaded_ = false;
+  for (const EntitySummary& s : service_.entities())
+    if (s.entity == e)
+      for (const std::string& c : s.components)
+        if (c == VolumeActor::kName) selectedIsVolume_ = true;
+  {
+    std::lock_guard<std::mutex> lock(volume_->mutex);
+    volume_->ready = false;
+  }
+  if (!selectedIsVolume_) return;
+  // The histogram, computed once per volume here (on the render thread),
+  // over the data's full range.
+  service_.post([view = volume_, e](Engine& engine) {
+    const VolumeActor* a = engine.registry().tryGet<VolumeActor>(e);
+    if (!a || !a->grid || !a->transferFunction) return;
+    Histogram h = computeHistogram(*a->grid, 256, a->grid->minValue(), a->grid->maxValue());
+    std::vector<uint8_t> table = tableImage(*a->transferFunction, a->grid->minValue(), a->grid->maxValue(), 96, true);
+    std::lock_guard<std::mutex> lock(view->mutex);
+    view->entity = e.index;
+    view->histogram = std::move(h);
+    view->tf = *a->transferFunction;
+    view->classification = a->classification;
+    view->table = std::move(table);
+    view->tableSize = 96;
+    view->tableExact = true;
+    view->ready = true;
+  });
+}
+
+void Editor::pickAt(float u, float v) {
+  *pickResult_ = std::nullopt;
+  waitingPick_ = true;
+  service_.pick(u, v, [result = pickResult_](const PickHit& hit) { *result = hit; });
+}
+
+void Editor::applyTf(bool dragging) {
+  Result<TransferFunction> built = tf_.build();
+  if (!built) {
+    report(built.error());
+    return;
+  }
+  auto tf = std::make_shared<const TransferFunction>(*built);
+  const Classification original = volume_->classification;
+  const Entity e = selected_;
+  const double lo = volume_->histogram.lo, hi = volume_->histogram.hi;
+  const uint64_t id = service_.post([tf, e, dragging, original, lo, hi, view = volume_](Engine& engine) {
+    VolumeActor* a = engine.registry().tryGet<VolumeActor>(e);
+    if (!a) return;
+    a->transferFunction = tf;
+    // Paper 001: the fast table while dragging, the exact one when it ends.
+    if (original == Classification::PreintegratedExact)
+      a->classification = dragging ? Classification::PreintegratedFast : Classification::PreintegratedExact;
+    std::vector<uint8_t> table = tableImage(*tf, lo, hi, 96, !dragging);
+    std::lock_guard<std::mutex> lock(view->mutex);
+    view->table = std::move(table);
+    view->tableExact = !dragging;
+  });
+  pendingEdits_.push_back(PendingEdit{id, Clock::now()});
+  lastChange_ = Clock::now();
+  if (document_) document_->setTransferFunction(e.index, *built);
+}
+
+Snapshot Editor::snapshot() const { return Snapshot{selected_.index, volumeLoaded_, tf_, keys_}; }
+
+void Editor::restore(const Snapshot& s) {
+  keys_ = s.keys;
+  if (s.hasTf && volumeLoaded_ && s.entity == selected_.index) {
+    tf_ = s.tf;
+    applyTf(false);
+  }
+}
+
+void Editor::pushUndo() {
+  undo_.push_back(snapshot());
+  if (undo_.size() > 256) undo_.erase(undo_.begin());
+  redo_.clear();
+}
+
+void Editor::undo() {
+  if (undo_.empty()) return;
+  redo_.push_back(snapshot());
+  restore(undo_.back());
+  undo_.pop_back();
+}
+
+void Editor::redo() {
+  if (redo_.empty()) return;
+  undo_.push_back(snapshot());
+  restore(redo_.back());
+  redo_.pop_back();
+}
+
+void Editor::recordKey() {
+  pushUndo();
+  const CameraPose p = flying_ ? pose() : frame_.camera;
+  const double t = keys_.empty() ? 0.0 : keys_.back().time + std::max(0.5, recordClock_ - lastRecord_);
+  keys_.push_back(CameraKeyframe{t, p.position, p.rotation, std::nullopt});
+  lastRecord_ = recordClock_;
+}
+
+Status Editor::savePath(const std::string& file) {
+  Result<CameraPathCurve> curve = CameraPathCurve::create(keys_, file);
+  if (!curve) return curve.error();
+  if (Status s = saveWithBackup(file, cameraPathToJson(*curve)); !s) return s;
+  // The recorded path drives the camera from now on (playback, the scene's save).
+  auto shared = std::make_shared<const CameraPathCurve>(*curve);
+  service_.post([shared](Engine& engine) {
+    Registry& r = engine.registry();
+    const Entity cam = r.view<Camera, Transform>().front();
+    if (!cam.valid()) return;
+    if (CameraPath* p = r.tryGet<CameraPath>(cam))
+      p->curve = shared;
+    else
+      r.emplace<CameraPath>(cam, CameraPath{shared});
+  });
+  if (document_) {
+    for (const EntitySummary& s : service_.entities())
+      for (const std::string& c : s.components)
+        if (c == Camera::kName) {
+          document_->setCameraPath(s.entity.index, *curve);
+          goto done;
+        }
+  }
+done:
+  message_ = "saved the camera path (" + std::to_string(keys_.size()) + " keys) to " + file;
+  return Ok{};
+}
+
+Status Editor::saveTf(const std::string& file) {
+  Result<TransferFunction> built = tf_.build();
+  if (!built) return built.error();
+  if (Status s = saveWithBackup(file, transferFunctionToJson(*built)); !s) return s;
+  message_ = "saved the transfer function to " + file;
+  return Ok{};
+}
+
+Status Editor::loadTf(const std::string& file) {
+  Result<TransferFunction> tf = loadTransferFunction(file);
+  if (!tf) return tf.error();
+  pushUndo();
+  tf_ = TfEditModel(*tf, volume_->histogram.lo, volume_->histogram.hi);
+  applyTf(false);
+  message_ = "loaded " + file;
+  return Ok{};
+}
+
+Status Editor::saveScene(const std::string& file) {
+  if (!document_) return Error("", "", "a built-in scene has no scene file to save yet (the scene writer is open work); save its transfer functions and camera path with their own buttons");
+  const Status s = document_->save(file, overwriteChanged_);
+  overwriteChanged_ = !s && s.error().format().find("changed on disk") != std::string::npos;
+  if (s) message_ = "saved " + document_->file().string();
+  return s;
+}
+
+// ------------------------------------------------------------------ script
+
+std::vector<std::string> words(const std::string& line) {
+  std::istringstream in(line);
+  std::vector<std::string> w;
+  for (std::string s; in >> s;) {
+    if (s[0] == '#') break;
+    w.push_back(s);
+  }
+  return w;
+}
+
+// Runs script lines until one must wait for the render thread; false when
+// the script is done.
+bool Editor::runScript() {
+  while (scriptLine_ < script_.size() && !quit_) {
+    const std::vector<std::string> w = words(script_[scriptLine_]);
+    const std::string where = options_.script + ":" + std::to_string(scriptLine_ + 1) + ": ";
+    if (w.empty()) {
+      ++scriptLine_;
+      continue;
+    }
+    auto num = [&](size_t i) {
+      if (i >= w.size()) throw std::runtime_error("'" + w[0] + "' needs more arguments");
+      return std::stod(w[i]);
+    };
+    try {
+      const std::string& c = w[0];
+      if (c == "wait-final") {  // until the view is rendered final with every edit
+        if (!waitStart_) {  // one UI frame first, so that this frame's view reaches the render thread
+          waitStart_ = Clock::now();
+          return true;
+        }
+        const bool done = service_.waitIdle(0.0) && frame_.sequence == service_.published() &&
+                          frame_.state == RenderState::Final && frame_.commandsApplied >= service_.posted();
+        if (!done) {
+          if (msSince(*waitStart_) > 300000.0) throw std::runtime_error("no final frame within 300 s");
+          return true;
+        }
+        waitStart_.reset();
+      } else if (c == "fly") {  // fly RIGHT UP FORWARD (metres, camera frame)
+        startFlying();
+        const vec3 f = forwardOf(yaw_, pitch_), r = glm::normalize(glm::cross(f, vec3(0, 1, 0)));
+        position_ += float(num(1)) * r + float(num(2)) * vec3(0, 1, 0) + float(num(3)) * f;
+      } else if (c == "look") {  // look YAW PITCH (degrees, added)
+        startFlying();
+        yaw_ += glm::radians(float(num(1)));
+        pitch_ = std::clamp(pitch_ + glm::radians(float(num(2))), -1.5f, 1.5f);
+      } else if (c == "pick") {  // pick U V (0..1 of the image), then wait for the answer
+        if (!waitingPick_) pickAt(float(num(1)), float(num(2)));
+        if (!pickResult_->has_value()) return true;
+        waitingPick_ = false;
+        const PickHit hit = **pickResult_;
+        if (!hit.hit) throw std::runtime_error("the pick met nothing");
+        for (const EntitySummary& s : service_.entities())
+          if (s.entity.index == hit.entity) select(s.entity);
+        std::printf("nimbus-editor: picked entity %u (%s)\n", hit.entity, hit.medium ? "medium" : "surface");
+      } else if (c == "expect-selected") {  // expect-selected COMPONENT
+        if (w.size() < 2) throw std::runtime_error("expect-selected needs a component name");
+        bool has = false;
+        for (const EntitySummary& s : service_.entities())
+          if (s.entity == selected_)
+            for (const std::string& k : s.components) has = has || k == w[1];
+        if (!has) throw std::runtime_error("the selected entity has no " + w[1]);
+      } else if (c == "wait-volume") {  // until the selected volume's histogram arrived
+        if (!volumeLoaded_) return true;
+      } else if (c == "tf-add") {
+        tfEdit([&](TfEditModel& model) { return model.addOpacityPoint(num(1), num(2)); });
+      } else if (c == "tf-move") {  // tf-move INDEX VALUE ALPHA [drag]: a drag step, or its end
+        const bool drag = w.size() > 4 && w[4] == "drag";
+        tfEdit([&](TfEditModel& model) { return model.moveOpacityPoint(size_t(num(1)), num(2), num(3)); }, drag);
+      } else if (c == "tf-remove") {
+        tfEdit([&](TfEditModel& model) { return model.removeOpacityPoint(size_t(num(1))); });
+      } else if (c == "tf-color") {
+        tfEdit([&](TfEditModel& model) { return model.setColor(size_t(num(1)), vec3(float(num(2)), float(num(3)), float(num(4)))); });
+      } else if (c == "tf-range") {
+        tfEdit([&](TfEditModel& model) { return model.setRange(num(1), num(2)); });
+      } else if (c == "tf-window") {
+        tfEdit([&](TfEditModel& model) { return model.windowLevel(num(1), num(2)); });
+      } else if (c == "tf-save") {
+        report(saveTf(w.at(1)));
+      } else if (c == "tf-load") {
+        report(loadTf(w.at(1)));
+      } else if (c == "key") {
+        recordKey();
+      } else if (c == "advance") {  // advance SECONDS of recording clock
+        recordClock_ += num(1);
+      } else if (c == "path-save") {
+        report(savePath(w.at(1)));
+      } else if (c == "scene-save") {
+        report(saveScene(w.size() > 1 ? w[1] : ""));
+      } else if (c == "undo") {
+        undo();
+      } else if (c == "redo") {
+        redo();
+      } else if (c == "frame-save") {  // the last rendered frame (final quality when waited for)
+        const Status s = writeRgb8(w.at(1), Rgb8Image{frame_.width, frame_.height, frame_.rgb});
+        if (!s) throw std::runtime_error(s.error().format());
+      } else if (c == "screenshot") {
+        screenshotFile_ = w.at(1);
+        ++scriptLine_;
+        screenshotNow_ = true;
+        return true;
+      } else if (c == "expect-message") {  // expect-message TEXT...: the last message contains it
+        std::string text;
+        for (size_t i = 1; i < w.size(); ++i) text += (i > 1 ? " " : "") + w[i];
+        if (message_.find(text) == std::string::npos)
+          throw std::runtime_error("expected a message containing '" + text + "', got '" + message_ + "'");
+      } else if (c == "quit") {
+        quit_ = true;
+      } else {
+        throw std::runtime_error("unknown command '" + c + "'");
+      }
+    } catch (const std::exception& e) {
+      scriptFailed(where + e.what());
+      return false;
+    }
+    ++scriptLine_;
+  }
+  return scriptLine_ < script_.size();
+}
+
+// ------------------------------------------------------------------ input
+
+void Editor::handleInput(double dt) {
+  ImGuiIO& io = ImGui::GetIO();
+  moving_ = false;
+  if (!io.WantCaptureKeyboard) {
+    const bool ctrl = io.KeyCtrl;
+    if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_Z, false)) undo();
+    if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_Y, false)) redo();
+    if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_S, false)) report(saveScene(""));
+    if (!ctrl && ImGui::IsKeyPressed(GLFW_KEY_K, false)) recordKey();
+    if (!ctrl && ImGui::IsKeyPressed(GLFW_KEY_O, false)) orbit_ = !orbit_;
+    vec3 move(0.0f);
+    auto down = [&](int a, int b) { return glfwGetKey(window_, a) == GLFW_PRESS || glfwGetKey(window_, b) == GLFW_PRESS; };
+    if (!ctrl) {
+      if (down(GLFW_KEY_W, GLFW_KEY_UP)) move.z += 1.0f;
+      if (down(GLFW_KEY_S, GLFW_KEY_DOWN)) move.z -= 1.0f;
+      if (down(GLFW_KEY_D, GLFW_KEY_RIGHT)) move.x += 1.0f;
+      if (down(GLFW_KEY_A, GLFW_KEY_LEFT)) move.x -= 1.0f;
+      if (down(GLFW_KEY_E, GLFW_KEY_PAGE_UP)) move.y += 1.0f;
+      if (down(GLFW_KEY_Q, GLFW_KEY_PAGE_DOWN)) move.y -= 1.0f;
+    }
+    if (move != vec3(0.0f)) {
+      startFlying();
+      const vec3 f = forwardOf(yaw_, pitch_), r = glm::normalize(glm::cross(f, vec3(0, 1, 0)));
+      position_ += float(dt) * speed_ * (move.x * r + move.y * vec3(0, 1, 0) + move.z * f);
+      moving_ = true;
+    }
+  }
+}
+
+void Editor::drawViewport(float width, float height) {
+  ImGuiIO& io = ImGui::GetIO();
+  const ImVec2 origin = ImGui::GetCursorScreenPos();
+  ImGui::Image(reinterpret_cast<ImTextureID>(static_cast<intptr_t>(textures_[0])), ImVec2(width, height));
+  const bool hovered = ImGui::IsItemHovered();
+  const float u = (io.MousePos.x - origin.x) / width, v = (io.MousePos.y - origin.y) / height;
+  if (hovered && ImGui::IsMouseClicked(ImGuiMouseButton_Left) && !orbit_) pickAt(u, v);
+  if (hovered && io.MouseWheel != 0.0f) {
+    if (orbit_)
+      orbitDistance_ = std::max(0.01f, orbitDistance_ * std::pow(0.9f, io.MouseWheel));
+    else
+      speed_ = std::clamp(speed_ * std::pow(1.25f, io.MouseWheel), 0.01f, 1.0e5f);
+  }
+  const bool looking = ImGui::IsMouseDragging(ImGuiMouseButton_Right) || (orbit_ && ImGui::IsMouseDragging(ImGuiMouseButton_Left));
+  if (hovered || looking) {
+    if (looking) {
+      startFlying();
+      yaw_ += io.MouseDelta.x * 0.005f;
+      pitch_ = std::clamp(pitch_ - io.MouseDelta.y * 0.005f, -1.5f, 1.5f);
+      moving_ = true;
+    }
+  }
+  if (orbit_ && flying_) {
+    // Around the selected entity's picked point: the camera keeps its
+    // distance and looks at it.
+    position_ = orbitTarget_ - orbitDistance_ * forwardOf(yaw_, pitch_);
+  }
+  // State line over the image.
+  char state[96];
+  if (frame_.state == RenderState::Preview && service_.state() == RenderState::Refining)
+    std::snprintf(state, sizeof state, "refining %d %%", int(service_.progress() * 100.0f));
+  else
+    std::snprintf(state, sizeof state, "%s", renderStateName(frame_.state));
+  ImGui::GetWindowDrawList()->AddText(ImVec2(origin.x + 8, origin.y + 6), IM_COL32(255, 255, 255, 230), state);
+  if (flying_) {
+    char fly[96];
+    std::snprintf(fly, sizeof fly, "%s, speed %.3g m/s", orbit_ ? "orbit" : "fly", speed_);
+    ImGui::GetWindowDrawList()->AddText(ImVec2(origin.x + 8, origin.y + 22), IM_COL32(255, 255, 255, 200), fly);
+  }
+}
+
+void Editor::drawScenePanel() {
+  ImGui::TextUnformatted(document_ ? document_->file().string().c_str() : "built-in scene");
+  if (document_ && document_->dirty()) {
+    ImGui::SameLine();
+    ImGui::TextColored(ImVec4(1, 0.8f, 0.3f, 1), "(unsaved)");
+  }
+  if (ImGui::Button("save scene")) report(saveScene(""));
+  ImGui::SameLine();
+  if (ImGui::Button("undo")) undo();
+  ImGui::SameLine();
+  if (ImGui::Button("redo")) redo();
+  if (ImGui::BeginListBox("entities", ImVec2(-1, 140))) {
+    for (const EntitySummary& e : service_.entities()) {
+      std::string label = (e.name.empty() ? "entity " + std::to_string(e.entity.index) : e.name) + "  [";
+      for (size_t i = 0; i < e.components.size(); ++i) label += (i ? ", " : "") + e.components[i];
+      label += "]##" + std::to_string(e.entity.index);
+      if (ImGui::Selectable(label.c_str(), e.entity == selected_)) select(e.entity);
+    }
+    ImGui::EndListBox();
+  }
+  float t = float(time_);
+  if (ImGui::SliderFloat("time (s)", &t, 0.0f, 60.0f)) {
+    time_ = t;
+    flying_ = false;
+  }
+  ImGui::Checkbox("play", &playing_);
+  ImGui::SameLine();
+  ImGui::SliderFloat("speed", &playSpeed_, 0.05f, 4.0f);
+  ImGui::SliderFloat("resolution scale", &renderScale_, 0.1f, 1.0f);
+  if (flying_ && ImGui::Button("back to the camera path")) flying_ = false;
+  for (const std::string& warning : options_.warnings)
+    ImGui::TextColored(ImVec4(1.0f, 0.75f, 0.2f, 1.0f), "warning: %s", warning.c_str());
+}
+
+void Editor::drawTfPanel() {
+  if (!selectedIsVolume_) {
+    ImGui::TextWrapped("Select a volume actor (click it in the view, or in the entity list) to edit its transfer function.");
+    return;
+  }
+  if (!volumeLoaded_) {
+    ImGui::TextUnformatted("computing the histogram ...");
+    return;
+  }
+  ImGui::Checkbox("log histogram", &logHistogram_);
+  ImGui::SameLine();
+  ImGui::Checkbox("power scale (fine near 0)", &opacityScale_.power);
+  // The canvas: histogram, opacity curve, points.
+  const ImVec2 size(ImGui::GetContentRegionAvail().x, 170);
+  const ImVec2 p0 = ImGui::GetCursorScreenPos();
+  ImGui::InvisibleButton("tf-canvas", size, ImGuiButtonFlags_MouseButtonLeft | ImGuiButtonFlags_MouseButtonRight |
+                                                ImGuiButtonFlags_MouseButtonMiddle);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  dl->AddRectFilled(p0, ImVec2(p0.x + size.x, p0.y + size.y), IM_COL32(25, 25, 30, 255));
+  const Histogram& h = volume_->histogram;
+  const double lo = h.lo, hi = h.hi;
+  auto xOf = [&](double value) { return p0.x + float((value - lo) / (hi - lo)) * size.x; };
+  auto yOf = [&](double alpha) { return p0.y + size.y - opacityScale_.toScreen(alpha) * size.y; };
+  for (size_t i = 0; i < h.counts.size(); ++i) {
+    const float x0 = p0.x + size.x * float(i) / float(h.counts.size()), x1 = p0.x + size.x * float(i + 1) / float(h.counts.size());
+    dl->AddRectFilled(ImVec2(x0, p0.y + size.y * (1.0f - h.height(i, logHistogram_))), ImVec2(x1, p0.y + size.y),
+                      IM_COL32(90, 90, 100, 255));
+  }
+  const auto& pts = tf_.opacity();
+  for (size_t i = 0; i + 1 < pts.size(); ++i)
+    dl->AddLine(ImVec2(xOf(pts[i].value), yOf(pts[i].alpha)), ImVec2(xOf(pts[i + 1].value), yOf(pts[i + 1].alpha)),
+                IM_COL32(255, 255, 255, 255), 2.0f);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const vec3 c = glm::clamp(tf_.colors().empty() ? vec3(1.0f) : vec3(0.0f), vec3(0.0f), vec3(1.0f));
+    (void)c;
+    dl->AddCircleFilled(ImVec2(xOf(pts[i].value), yOf(pts[i].alpha)), int(i) == dragPoint_ ? 6.0f : 4.5f,
+                        IM_COL32(255, 220, 120, 255));
+  }
+  ImGuiIO& io = ImGui::GetIO();
+  const double mv = lo + double((io.MousePos.x - p0.x) / size.x) * (hi - lo);
+  const double ma = opacityScale_.fromScreen(1.0f - (io.MousePos.y - p0.y) / size.y);
+  if (ImGui::IsItemActivated() && ImGui::IsMouseClicked(ImGuiMouseButton_Left)) {
+    dragPoint_ = tf_.nearestOpacityPoint(mv, ma, 8.0 / size.x * (hi - lo), 8.0 / size.y, opacityScale_);
+    if (dragPoint_ < 0 && tfEdit([&](TfEditModel& model) { return model.addOpacityPoint(mv, ma); }))
+      dragPoint_ = tf_.nearestOpacityPoint(mv, ma, 8.0 / size.x * (hi - lo), 8.0 / size.y, opacityScale_);
+    else if (dragPoint_ >= 0)
+      pushUndo();
+  }
+  if (ImGui::IsItemActive() && dragPoint_ >= 0 && ImGui::IsMouseDragging(ImGuiMouseButton_Left)) {
+    report(tf_.moveOpacityPoint(size_t(dragPoint_), mv, ma));
+    applyTf(true);
+    moving_ = true;
+  }
+  if (ImGui::IsItemDeactivated() && dragPoint_ >= 0) {
+    applyTf(false);  // the exact table when the drag ends
+    dragPoint_ = -1;
+  }
+  if (ImGui::IsItemHovered() && ImGui::IsMouseClicked(ImGuiMouseButton_Right)) {
+    const int i = tf_.nearestOpacityPoint(mv, ma, 8.0 / size.x * (hi - lo), 8.0 / size.y, opacityScale_);
+    if (i >= 0) tfEdit([&](TfEditModel& model) { return model.removeOpacityPoint(size_t(i)); });
+  }
+  // Window/level: middle-drag moves (x) and widens (y) the whole function.
+  if (ImGui::IsItemActive() && ImGui::IsMouseDragging(ImGuiMouseButton_Middle)) {
+    if (!windowLeveling_) pushUndo();
+    windowLeveling_ = true;
+    const double width = tf_.pointsHi() - tf_.pointsLo();
+    report(tf_.windowLevel(double(io.MouseDelta.x / size.x) * (hi - lo), std::exp(-0.01 * double(io.MouseDelta.y))));
+    (void)width;
+    applyTf(true);
+    moving_ = true;
+  } else if (windowLeveling_) {
+    windowLeveling_ = false;
+    applyTf(false);
+  }
+  ImGui::TextDisabled("click: add or drag a point; right-click: delete; middle-drag: window/level");
+  // Colour stops.
+  auto& colors = tf_.colors();
+  for (size_t i = 0; i < colors.size(); ++i) {
+    ImGui::PushID(int(i));
+    float rgb[3] = {colors[i].color.x, colors[i].color.y, colors[i].color.z};
+    if (ImGui::ColorEdit3("##c", rgb, ImGuiColorEditFlags_NoInputs)) {
+      if (ImGui::IsItemActivated()) pushUndo();
+      report(tf_.setColor(i, vec3(rgb[0], rgb[1], rgb[2])));
+      applyTf(ImGui::IsItemActive());
+    }
+    ImGui::SameLine();
+    ImGui::Text("%.4g", colors[i].value);
+    if ((i % 4) != 3 && i + 1 < colors.size()) ImGui::SameLine();
+    ImGui::PopID();
+  }
+  double range[2] = {tf_.pointsLo(), tf_.pointsHi()};
+  if (ImGui::InputScalarN("range", ImGuiDataType_Double, range, 2, nullptr, nullptr, "%.4g", ImGuiInputTextFlags_EnterReturnsTrue))
+    tfEdit([&](TfEditModel& model) { return model.setRange(range[0], range[1]); });
+  // Presets, mapped onto the data's robust range.
+  if (ImGui::BeginCombo("preset", "choose ...")) {
+    for (const std::string& name : transferFunctionPresetNames()) {
+      if (ImGui::Selectable(name.c_str())) {
+        Result<TransferFunction> p = transferFunctionPreset(name);
+        if (p) {
+          pushUndo();
+          tf_ = TfEditModel(p->rescaled(0, 1, tf_.dataLo(), tf_.dataHi()), tf_.dataLo(), tf_.dataHi());
+          applyTf(false);
+        }
+      }
+      // Thumbnail: colour times opacity along the range.
+      ImGui::SameLine(150);
+      const ImVec2 q = ImGui::GetCursorScreenPos();
+      Result<TransferFunction> p = transferFunctionPreset(name);
+      if (p)
+        for (int k = 0; k < 48; ++k) {
+          const double s = (k + 0.5) / 48.0;
+          const vec3 c = glm::clamp(p->color(s) * float(std::sqrt(p->alpha(s))), vec3(0.0f), vec3(1.0f));
+          ImGui::GetWindowDrawList()->AddRectFilled(ImVec2(q.x + 2.0f * float(k), q.y), ImVec2(q.x + 2.0f * float(k + 1), q.y + 12),
+                                                    IM_COL32(int(c.x * 255), int(c.y * 255), int(c.z * 255), 255));
+        }
+      ImGui::NewLine();
+    }
+    ImGui::EndCombo();
+  }
+  ImGui::InputText("file", &tfFile_);
+  if (ImGui::Button("save TF")) report(saveTf(tfFile_));
+  ImGui::SameLine();
+  if (ImGui::Button("load TF")) report(loadTf(tfFile_));
+  // The pre-integration table (s_f across, s_b up).
+  {
+    std::lock_guard<std::mutex> lock(volume_->mutex);
+    if (volume_->tableSize > 0) {
+      glBindTexture(GL_TEXTURE_2D, textures_[1]);
+      glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, volume_->tableSize, volume_->tableSize, 0, GL_RGB, GL_UNSIGNED_BYTE,
+                   volume_->table.data());
+      ImGui::Image(reinterpret_cast<ImTextureID>(static_cast<intptr_t>(textures_[1])), ImVec2(128, 128));
+      ImGui::SameLine();
+      ImGui::TextWrapped("pre-integration table (s_f across, s_b up), %s", volume_->tableExact ? "exact" : "fast (dragging)");
+    }
+  }
+}
+
+void Editor::drawPathPanel() {
+  if (ImGui::Button("record key (K)")) recordKey();
+  ImGui::SameLine();
+  ImGui::Checkbox("continuously", &recordContinuously_);
+  ImGui::SameLine();
+  ImGui::SetNextItemWidth(80);
+  ImGui::DragFloat("keys/s", &recordRate_, 0.1f, 0.1f, 30.0f);
+  if (ImGui::BeginTable("keys", 3, ImGuiTableFlags_Borders | ImGuiTableFlags_ScrollY, ImVec2(0, 110))) {
+    for (size_t i = 0; i < keys_.size(); ++i) {
+      ImGui::TableNextRow();
+      ImGui::TableNextColumn();
+      ImGui::Text("%zu", i);
+      ImGui::TableNextColumn();
+      ImGui::PushID(int(i));
+      float t = float(keys_[i].time);
+      if (ImGui::DragFloat("##t", &t, 0.05f, 0.0f, 1e6f, "%.2f s")) {
+        if (ImGui::IsItemActivated()) pushUndo();
+        keys_[i].time = t;
+      }
+      ImGui::PopID();
+      ImGui::TableNextColumn();
+      ImGui::Text("%.1f %.1f %.1f", keys_[i].position.x, keys_[i].position.y, keys_[i].position.z);
+    }
+    ImGui::EndTable();
+  }
+  ImGui::InputText("path file", &pathFile_);
+  if (ImGui::Button("save path and play it")) {
+    const Status s = savePath(pathFile_);
+    report(s);
+    if (s) {
+      flying_ = false;
+      time_ = keys_.empty() ? 0.0 : keys_.front().time;
+      playing_ = true;
+    }
+  }
+  ImGui::SameLine();
+  if (ImGui::Button("clear")) {
+    pushUndo();
+    keys_.clear();
+  }
+}
+
+void Editor::drawPerfPanel() {
+  auto median = [](std::deque<float> v) {
+    if (v.empty()) return 0.0f;
+    std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  ImGui::Text("UI %.1f ms (median), missed UI frames %llu of %llu", double(median(uiMs_)),
+              (unsigned long long)missedUiFrames_, (unsigned long long)uiFrames_);
+  ImGui::Text("render %.1f ms (%s, %dx%d)", frame_.renderMs, renderStateName(frame_.state), frame_.width, frame_.height);
+  std::vector<float> r(renderMs_.begin(), renderMs_.end());
+  if (!r.empty()) ImGui::PlotLines("render ms", r.data(), int(r.size()), 0, nullptr, 0.0f, FLT_MAX, ImVec2(0, 50));
+  if (ImGui::BeginTable("passes", 2, ImGuiTableFlags_RowBg | ImGuiTableFlags_Borders)) {
+    for (const ProfileEntry& e : frame_.entries) {
+      ImGui::TableNextRow();
+      ImGui::TableNextColumn();
+      ImGui::TextUnformatted(e.name.c_str());
+      ImGui::TableNextColumn();
+      if (e.ran)
+        ImGui::Text("%8.2f ms%s", e.milliseconds, e.cpuTime ? " cpu" : "");
+      else
+        ImGui::TextUnformatted("not run");
+    }
+    ImGui::EndTable();
+  }
+}
+
+bool Editor::frame() {
+  const auto uiStart = Clock::now();
+  static Clock::time_point last = Clock::now();
+  const double dt = std::min(0.1, std::chrono::duration<double>(uiStart - last).count());
+  last = uiStart;
+  glfwPollEvents();
+  if (glfwWindowShouldClose(window_)) {
+    if (document_ && document_->dirty() && !scripted_) {
+      glfwSetWindowShouldClose(window_, GLFW_FALSE);
+      askQuit_ = true;
+    } else {
+      return false;
+    }
+  }
+
+  // What the render thread finished (never waits: a copy under its lock).
+  double serviceMs = 0.0;
+  {
+    const auto t0 = Clock::now();
+    if (service_.takeFrame(frame_)) {
+      glBindTexture(GL_TEXTURE_2D, textures_[0]);
+      glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, frame_.width, frame_.height, 0, GL_RGB, GL_UNSIGNED_BYTE, frame_.rgb.data());
+      renderMs_.push_back(float(frame_.renderMs));
+      if (frame_.state == RenderState::Final) refineMs_.push_back(msSince(lastChange_));
+      if (renderMs_.size() > 240) renderMs_.pop_front();
+      if (!frame_.error.empty()) message_ = frame_.error;
+      for (auto it = pendingEdits_.begin(); it != pendingEdits_.end();) {
+        if (frame_.commandsApplied >= it->id && !it->previewSeen) {
+          it->previewSeen = true;
+          previewLatencyMs_.push_back(msSince(it->posted));
+        }
+        if (frame_.commandsApplied >= it->id && frame_.state == RenderState::Final) {
+          finalLatencyMs_.push_back(msSince(it->posted));
+          it = pendingEdits_.erase(it);
+        } else {
+          ++it;
+        }
+      }
+    }
+    serviceMs += msSince(t0);
+  }
+  if (pickResult_->has_value() && waitingPick_ && !scripted_) {
+    const PickHit hit = **pickResult_;
+    waitingPick_ = false;
+    if (hit.hit) {
+      for (const EntitySummary& s : service_.entities())
+        if (s.entity.index == hit.entity) select(s.entity);
+      const vec3 dir = frame_.camera.rotation * vec3(0, 0, -1);
+      orbitTarget_ = frame_.camera.position + hit.t * dir;
+      orbitDistance_ = std::max(0.01f, hit.t);
+    } else {
+      selected_ = Entity{};
+      selectedIsVolume_ = false;
+    }
+  }
+  if (selectedIsVolume_ && !volumeLoaded_) {
+    std::lock_guard<std::mutex> lock(volume_->mutex);
+    if (volume_->ready && volume_->entity == selected_.index) {
+      tf_ = TfEditModel(volume_->tf, volume_->histogram.lo, volume_->histogram.hi);
+      volumeLoaded_ = true;
+    }
+  }
+
+  ImGui_ImplOpenGL3_NewFrame();
+  ImGui_ImplGlfw_NewFrame();
+  ImGui::NewFrame();
+  handleInput(dt);
+  if (scripted_ && !quit_ && !screenshotNow_) runScript();
+  if (scripted_ && scriptLine_ >= script_.size() && !screenshotNow_) quit_ = true;
+  if (playing_ && !flying_) time_ += dt * double(playSpeed_);
+  recordClock_ += dt;
+  if (recordContinuously_ && recordClock_ - lastRecord_ >= 1.0 / double(recordRate_)) recordKey();
+
+  int fbw = 0, fbh = 0;
+  glfwGetFramebufferSize(window_, &fbw, &fbh);
+  const float panelWidth = std::min(430.0f, float(fbw) * 0.45f);
+  const float viewW = std::max(16.0f, float(fbw) - panelWidth), viewH = float(fbh);
+  viewWidth_ = std::max(8, int(viewW * renderScale_));
+  viewHeight_ = std::max(8, int(viewH * renderScale_));
+
+  ImGui::SetNextWindowPos(ImVec2(0, 0));
+  ImGui::SetNextWindowSize(ImVec2(viewW, viewH));
+  ImGui::PushStyleVar(ImGuiStyleVar_WindowPadding, ImVec2(0, 0));
+  ImGui::Begin("viewport", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoBringToFrontOnFocus |
+                                        ImGuiWindowFlags_NoScrollWithMouse);
+  drawViewport(viewW, viewH);
+  ImGui::End();
+  ImGui::PopStyleVar();
+
+  ImGui::SetNextWindowPos(ImVec2(viewW, 0));
+  ImGui::SetNextWindowSize(ImVec2(panelWidth, float(fbh)));
+  ImGui::Begin("nimbus", nullptr, ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse);
+  if (!message_.empty()) ImGui::TextColored(ImVec4(1.0f, 0.7f, 0.4f, 1.0f), "%s", message_.c_str());
+  if (ImGui::CollapsingHeader("scene", ImGuiTreeNodeFlags_DefaultOpen)) drawScenePanel();
+  if (ImGui::CollapsingHeader("transfer function", ImGuiTreeNodeFlags_DefaultOpen)) drawTfPanel();
+  if (ImGui::CollapsingHeader("camera path", ImGuiTreeNodeFlags_DefaultOpen)) drawPathPanel();
+  if (ImGui::CollapsingHeader("performance", ImGuiTreeNodeFlags_DefaultOpen)) drawPerfPanel();
+  ImGui::End();
+
+  if (askQuit_) {
+    ImGui::OpenPopup("unsaved changes");
+    askQuit_ = false;
+  }
+  if (ImGui::BeginPopupModal("unsaved changes", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    ImGui::TextUnformatted("The scene has unsaved changes.");
+    if (ImGui::Button("save and quit")) {
+      const Status s = saveScene("");
+      report(s);
+      if (s) quit_ = true;
+      ImGui::CloseCurrentPopup();
+    }
+    ImGui::SameLine();
+    if (ImGui::Button("quit without saving")) quit_ = true;
+    ImGui::SameLine();
+    if (ImGui::Button("cancel")) ImGui::CloseCurrentPopup();
+    ImGui::EndPopup();
+  }
+  ImGui::Render();
+
+  // The view the render thread is to show next.
+  {
+    const auto t0 = Clock::now();
+    ViewRequest view;
+    view.width = viewWidth_;
+    view.height = viewHeight_;
+    view.time = time_;
+    view.flying = flying_;
+    if (flying_) view.pose = pose();
+    view.moving = moving_ || (playing_ && !flying_);
+    if (!(view == lastView_)) lastChange_ = Clock::now();
+    lastView_ = view;
+    service_.setView(view);
+    serviceMs += msSince(t0);
+  }
+
+  glViewport(0, 0, fbw, fbh);
+  glClearColor(0, 0, 0, 1);
+  glClear(GL_COLOR_BUFFER_BIT);
+  ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+  ++uiFrames_;
+  const bool lastFrame = (options_.frames > 0 && uiFrames_ >= uint64_t(options_.frames)) || quit_;
+  std::string shot = screenshotNow_ ? screenshotFile_ : (lastFrame ? options_.screenshot : "");
+  if (!shot.empty()) {
+    Rgb8Image img{fbw, fbh, std::vector<uint8_t>(size_t(fbw) * size_t(fbh) * 3)};
+    std::vector<uint8_t> flipped(img.pixels.size());
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    glReadBuffer(GL_BACK);
+    glReadPixels(0, 0, fbw, fbh, GL_RGB, GL_UNSIGNED_BYTE, flipped.data());
+    for (int y = 0; y < fbh; ++y)  // OpenGL rows go bottom-up
+      std::copy_n(&flipped[size_t(fbh - 1 - y) * size_t(fbw) * 3], size_t(fbw) * 3, &img.pixels[size_t(y) * size_t(fbw) * 3]);
+    const Status s = writeRgb8(shot, img);
+    if (!s) {
+      std::fprintf(stderr, "nimbus-editor: %s\n", s.error().format().c_str());
+      exitCode_ = 1;
+    }
+    screenshotNow_ = false;
+  }
+  glfwSwapBuffers(window_);
+  // A UI frame is missed when the calls into the render service (taking
+  // the frame, posting the view) took longer than a 60 Hz frame: the UI
+  // would have waited on the renderer.
+  if (serviceMs > 1000.0 / 60.0) ++missedUiFrames_;
+  uiMs_.push_back(float(msSince(uiStart)));
+  if (service_.state() != RenderState::Final) uiMsWhileRendering_.push_back(msSince(uiStart));
+  if (uiMs_.size() > 240) uiMs_.pop_front();
+  return !lastFrame;
+}
+
+void Editor::writeStats() const {
+  if (options_.statsFile.empty()) return;
+  auto list = [](const std::vector<double>& v) {
+    std::string s = "[";
+    for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + std::to_string(v[i]);
+    return s + "]";
+  };
+  std::string uiMs = "[";
+  for (size_t i = 0; i < uiMs_.size(); ++i) uiMs += (i ? ", " : "") + std::to_string(uiMs_[i]);
+  uiMs += "]";
+  const std::string json = "{\n  \"uiFrames\": " + std::to_string(uiFrames_) + ",\n  \"missedUiFrames\": " +
+                           std::to_string(missedUiFrames_) + ",\n  \"recentUiFrameMs\": " + uiMs +
+                           ",\n  \"editToPreviewMs\": " + list(previewLatencyMs_) + ",\n  \"editToFinalMs\": " +
+                           list(finalLatencyMs_) + ",\n  \"refineMs\": " + list(refineMs_) +
+                           ",\n  \"uiFrameMsWhileRendering\": " + list(uiMsWhileRendering_) + "\n}\n";
+  const Status s = writeTextAtomically(options_.statsFile, json);
+  if (!s) std::fprintf(stderr, "nimbus-editor: %s\n", s.error().format().c_str());
+}
+
 }  // namespace
 
-int runViewer(Engine& engine, const ViewerOptions& options) {
+int runViewer(std::unique_ptr<Engine> engine, const ViewerOptions& options) {
   glfwSetErrorCallback(errorCallback);
   if (!glfwInit()) {
     std::fprintf(stderr, "nimbus-editor: cannot initialise GLFW (no display? try xvfb-run)\n");
@@ -48,143 +1045,20 @@ int runViewer(Engine& engine, const ViewerOptions& options) {
   ImGui::GetIO().IniFilename = nullptr;  // no imgui.ini beside the user's files
   ImGui_ImplGlfw_InitForOpenGL(window, true);
   ImGui_ImplOpenGL3_Init("#version 330");
-
-  GLuint texture = 0;
-  glGenTextures(1, &texture);
-  glBindTexture(GL_TEXTURE_2D, texture);
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-
-  UiState ui;
-  ui.renderScale = options.renderScale;
-  ui.shadows = options.render.shadows;
-  ui.time = engine.pathStart();
-  UiState pending = ui;
-  RenderSettings settings = options.render;
-  auto renderer = std::make_unique<Renderer>(settings);
-  Profiler profiler;
-  FrameImage image;
-  uint64_t frameIndex = 0;
-  auto last = std::chrono::steady_clock::now();
-  int exitCode = 0;
-
-  while (!glfwWindowShouldClose(window)) {
-    // Input.
-    glfwPollEvents();
-    const auto now = std::chrono::steady_clock::now();
-    const double dt = std::chrono::duration<double>(now - last).count();
-    last = now;
-
-    // Apply the edits of the previous frame's UI, between frames.
-    if (pending.shadows != ui.shadows) {
-      settings.shadows = pending.shadows;
-      renderer = std::make_unique<Renderer>(settings);
+  int code = 0;
+  {
+    Editor editor(window, std::move(engine), options);
+    while (editor.frame()) {
     }
-    ui = pending;
-    if (ui.playing) {
-      ui.time += dt * ui.speed;
-      if (engine.pathEnd() > engine.pathStart() && ui.time > engine.pathEnd()) ui.time = engine.pathStart();
-    }
-    pending.time = ui.time;
-
-    // Update, extract, render.
-    int fbw = 0, fbh = 0;
-    glfwGetFramebufferSize(window, &fbw, &fbh);
-    const int w = std::max(8, int(float(fbw) * ui.renderScale)), h = std::max(8, int(float(fbh) * ui.renderScale));
-    profiler.beginFrame(frameIndex, ui.time);
-    const FrameTime ft{frameIndex, ui.time, dt};
-    engine.update(ft, profiler);
-    engine.prepareView(ft, w, h, profiler);
-    FrameDescription frame = engine.extract(ft, w, h, profiler);
-    const Status rendered = renderer->render(frame, image, profiler);
-    profiler.endFrame();
-    if (!rendered) {
-      std::fprintf(stderr, "nimbus-editor: %s\n", rendered.error().format().c_str());
-      exitCode = 1;
-      break;
-    }
-    const std::vector<uint8_t> rgb = toneMap(image);
-    glBindTexture(GL_TEXTURE_2D, texture);
-    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, image.width, image.height, 0, GL_RGB, GL_UNSIGNED_BYTE, rgb.data());
-
-    // UI.
-    ImGui_ImplOpenGL3_NewFrame();
-    ImGui_ImplGlfw_NewFrame();
-    ImGui::NewFrame();
-    ImGui::SetNextWindowPos(ImVec2(0, 0));
-    ImGui::SetNextWindowSize(ImVec2(float(fbw), float(fbh)));
-    ImGui::Begin("frame", nullptr,
-                 ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoBackground | ImGuiWindowFlags_NoBringToFrontOnFocus |
-                     ImGuiWindowFlags_NoInputs);
-    ImGui::SetCursorPos(ImVec2(0, 0));
-    ImGui::Image(reinterpret_cast<ImTextureID>(static_cast<intptr_t>(texture)), ImVec2(float(fbw), float(fbh)));
-    ImGui::End();
-
-    ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_FirstUseEver);
-    ImGui::SetNextWindowSize(ImVec2(380, 330), ImGuiCond_FirstUseEver);
-    ImGui::Begin("nimbus");
-    ImGui::Text("%dx%d, %d threads", w, h, renderer->threadCount());
-    float t = float(pending.time);
-    if (ImGui::SliderFloat("time (s)", &t, float(engine.pathStart()), float(std::max(engine.pathEnd(), engine.pathStart() + 1e-3))))
-      pending.time = t;
-    ImGui::Checkbox("play", &pending.playing);
-    ImGui::SameLine();
-    ImGui::SliderFloat("speed", &pending.speed, 0.05f, 4.0f);
-    ImGui::SliderFloat("resolution scale", &pending.renderScale, 0.1f, 1.0f);
-    ImGui::Checkbox("sun shadows", &pending.shadows);
-    for (const std::string& warning : options.warnings)
-      ImGui::TextColored(ImVec4(1.0f, 0.75f, 0.2f, 1.0f), "warning: %s", warning.c_str());
-    if (frame.insideSolid.present)
-      ImGui::TextColored(ImVec4(1.0f, 0.4f, 0.3f, 1.0f), "camera inside %s: showing its colour", frame.insideSolid.what.c_str());
-    if (ImGui::BeginTable("passes", 2, ImGuiTableFlags_RowBg | ImGuiTableFlags_Borders)) {
-      for (const ProfileEntry& e : profiler.lastFrame()->entries) {
-        ImGui::TableNextRow();
-        ImGui::TableNextColumn();
-        ImGui::TextUnformatted(e.name.c_str());
-        ImGui::TableNextColumn();
-        if (e.ran)
-          ImGui::Text("%8.2f ms%s", e.milliseconds, e.cpuTime ? " cpu" : "");
-        else
-          ImGui::TextUnformatted("not run");
-      }
-      ImGui::EndTable();
-    }
-    ImGui::End();
-    ImGui::Render();
-
-    // Present.
-    glViewport(0, 0, fbw, fbh);
-    glClearColor(0, 0, 0, 1);
-    glClear(GL_COLOR_BUFFER_BIT);
-    ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
-    ++frameIndex;
-    const bool lastFrame = options.frames > 0 && frameIndex >= uint64_t(options.frames);
-    if (lastFrame && !options.screenshot.empty()) {
-      Rgb8Image shot{fbw, fbh, std::vector<uint8_t>(size_t(fbw) * size_t(fbh) * 3)};
-      std::vector<uint8_t> flipped(shot.pixels.size());
-      glPixelStorei(GL_PACK_ALIGNMENT, 1);
-      glReadBuffer(GL_BACK);
-      glReadPixels(0, 0, fbw, fbh, GL_RGB, GL_UNSIGNED_BYTE, flipped.data());
-      for (int y = 0; y < fbh; ++y)  // OpenGL rows go bottom-up
-        std::copy_n(&flipped[size_t(fbh - 1 - y) * size_t(fbw) * 3], size_t(fbw) * 3, &shot.pixels[size_t(y) * size_t(fbw) * 3]);
-      const Status s = writeRgb8(options.screenshot, shot);
-      if (!s) {
-        std::fprintf(stderr, "nimbus-editor: %s\n", s.error().format().c_str());
-        exitCode = 1;
-      }
-    }
-    glfwSwapBuffers(window);
-    if (lastFrame) break;
+    editor.writeStats();
+    code = editor.exitCode();
   }
-
-  glDeleteTextures(1, &texture);
   ImGui_ImplOpenGL3_Shutdown();
   ImGui_ImplGlfw_Shutdown();
   ImGui::DestroyContext();
   glfwDestroyWindow(window);
   glfwTerminate();
-  return exitCode;
+  return code;
 }
 
 }  // namespace nimbus

@@ -102,6 +102,7 @@ void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
                         : &defaultMaterial();
       si.toWorld = toWorld;
       si.normalToWorld = glm::transpose(glm::inverse(mat3(toWorld)));
+      si.entity = draw.entity;
       instances_.push_back(si);
     }
   }

@@ -26,6 +26,7 @@ struct SurfaceInstance {
   const Material* material = nullptr;
   mat4 toWorld{1.0f};
   mat3 normalToWorld{1.0f};  // inverse transpose of toWorld's linear part
+  uint32_t entity = 0;       // MeshDraw::entity (picking)
 };
 
 // Whether anything in `scene` lies on the ray origin + t dir, t in (tnear, inf).

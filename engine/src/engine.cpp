@@ -59,6 +59,7 @@ void extractHomogeneousMedia(const Registry& registry, FrameDescription& frame, 
     const mat4 matrix = t ? t->matrix() : mat4(1.0f);
     if (std::abs(glm::determinant(matrix)) < 1.0e-20f) return;  // degenerate box: no volume
     frame.media.push_back(std::make_unique<HomogeneousBoxMedium>(matrix, m));
+    frame.media.back()->setEntity(e.index);
   });
 }
 

@@ -1,5 +1,6 @@
 #include "nimbus/engine/renderer.h"
 
+#include <atomic>
 #include <chrono>
 #include <algorithm>
 #include <map>
@@ -115,6 +116,8 @@ struct Renderer::Impl {
     std::shared_ptr<const SunShadowMap> map;
   };
   std::vector<KeptMap> keptMaps;
+  // Tiles done and to do in this render (progress(), read from other threads).
+  std::atomic<int> tilesDone{0}, tilesTotal{0};
 
   explicit Impl(const RenderSettings& s)
       : settings(s),
@@ -523,6 +526,63 @@ Renderer::~Renderer() = default;
 const RenderSettings& Renderer::settings() const { return impl_->settings; }
 int Renderer::threadCount() const { return impl_->threads; }
 
+float Renderer::progress() const {
+  const int total = impl_->tilesTotal.load(std::memory_order_relaxed);
+  return total > 0 ? std::min(1.0f, float(impl_->tilesDone.load(std::memory_order_relaxed)) / float(total)) : 0.0f;
+}
+
+PickHit Renderer::pick(const FrameDescription& frame, float x, float y) const {
+  PickHit best;
+  if (!frame.hasCamera) return best;
+  const CameraView& cam = frame.camera;
+  const vec3 dir = cam.basis().direction(x, y);
+  const float tNear = cam.nearT(dir);
+  float tFar = cam.farT(dir);
+  if (!impl_->surfaces.empty()) {
+    RTCRayHit rh;
+    rh.ray.org_x = cam.position.x;
+    rh.ray.org_y = cam.position.y;
+    rh.ray.org_z = cam.position.z;
+    rh.ray.dir_x = dir.x;
+    rh.ray.dir_y = dir.y;
+    rh.ray.dir_z = dir.z;
+    rh.ray.tnear = tNear;
+    rh.ray.tfar = tFar;
+    rh.ray.time = 0.0f;
+    rh.ray.mask = 0xffffffffu;
+    rh.ray.id = 0;
+    rh.ray.flags = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    rtcIntersect1(impl_->surfaces.scene(), &ctx, &rh);
+    if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
+      best = PickHit{true, false, impl_->surfaces.instance(rh.hit.instID[0]).entity, rh.ray.tfar};
+      tFar = rh.ray.tfar;
+    }
+  }
+  // Media by their bounds: the nearest entry in front of the surface. Media
+  // around the camera (their bounds hold it) are picked only when the ray
+  // meets nothing else, so that a fog layer one stands in does not hide
+  // everything in it.
+  float entered = INFINITY;
+  PickHit around;
+  for (const auto& m : frame.media) {
+    if (m->entity() == Medium::kNoEntity) continue;
+    float t0, t1;
+    if (!intersectAabb(Ray{cam.position, dir}, m->bounds(), tNear, tFar, t0, t1)) continue;
+    if (t0 <= tNear) {
+      if (!around.hit) around = PickHit{true, true, m->entity(), t0};
+    } else if (t0 < entered) {
+      entered = t0;
+      best = PickHit{true, true, m->entity(), t0};
+    }
+  }
+  if (!best.hit) best = around;
+  return best;
+}
+
 vec2 subpixelSample(int k, int n) {
   if (n <= 1) return vec2(0.5f);
   const int side = int(std::lround(std::sqrt(double(n))));
@@ -568,6 +628,9 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   if (packet) tile = (tile + kBlock - 1) / kBlock * kBlock;
   const int tilesX = (cam.width + tile - 1) / tile, tilesY = (cam.height + tile - 1) / tile;
 
+  impl_->tilesDone.store(0, std::memory_order_relaxed);
+  impl_->tilesTotal.store(tilesX * tilesY * (frame.media.empty() ? 1 : 2) * std::max(1, impl_->settings.samplesPerPixel),
+                          std::memory_order_relaxed);
   PerWorker<WorkerScratch>& scratch = impl_->scratch;
   scratch.forEach([](WorkerScratch& w) { w.resetCounters(); });
   const RayBasis basis = cam.basis();
@@ -583,6 +646,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
               const TileRect rect{tx * tile, ty * tile, std::min(cam.width, (tx + 1) * tile),
                                   std::min(cam.height, (ty + 1) * tile)};
               fn(rect, w);
+              impl_->tilesDone.fetch_add(1, std::memory_order_relaxed);
             }
           },
           Partition::Simple);

@@ -453,6 +453,7 @@ void TerrainResources::install(Engine& engine) {
                       offset + vec3(field.extent().x, field.maxHeight() + F.maxHeight(), field.extent().y)};
       profiler.counter("fog/prismsEmitted", double(d.prisms.size()));
       frame.media.push_back(std::make_unique<FogMedium>(std::move(d)));
+      frame.media.back()->setEntity(e.index);
     });
   });
 }

@@ -38,18 +38,19 @@ def read_png(path):
         prev = line
     return width, height, channels, rows
 
-w, h, ch, rows = read_png(sys.argv[1])
-colours = {rows[y][x * ch:x * ch + 3] for y in range(h) for x in range(w)}
-print(f"size {w}x{h} colours {len(colours)}")
-for spec in sys.argv[2:]:
-    x0, y0, x1, y1 = map(int, spec.split(","))
-    n, s, bright, dark = 0, [0, 0, 0], 0, 0
-    for y in range(y0, y1):
-        for x in range(x0, x1):
-            px = rows[y][x * ch:x * ch + 3]
-            for k in range(3): s[k] += px[k]
-            m = sum(px) / 3
-            bright += m > 200
-            dark += m < 60
-            n += 1
-    print(f"region {spec} mean {s[0] / n:.0f} {s[1] / n:.0f} {s[2] / n:.0f} bright {bright / n:.3f} dark {dark / n:.3f}")
+if __name__ == "__main__":
+    w, h, ch, rows = read_png(sys.argv[1])
+    colours = {rows[y][x * ch:x * ch + 3] for y in range(h) for x in range(w)}
+    print(f"size {w}x{h} colours {len(colours)}")
+    for spec in sys.argv[2:]:
+        x0, y0, x1, y1 = map(int, spec.split(","))
+        n, s, bright, dark = 0, [0, 0, 0], 0, 0
+        for y in range(y0, y1):
+            for x in range(x0, x1):
+                px = rows[y][x * ch:x * ch + 3]
+                for k in range(3): s[k] += px[k]
+                m = sum(px) / 3
+                bright += m > 200
+                dark += m < 60
+                n += 1
+        print(f"region {spec} mean {s[0] / n:.0f} {s[1] / n:.0f} {s[2] / n:.0f} bright {bright / n:.3f} dark {dark / n:.3f}")

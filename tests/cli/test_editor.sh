@@ -1,20 +1,22 @@
 #!/usr/bin/env bash
 # The editor under Xvfb (Mesa llvmpipe): opens a window, renders frames,
-# writes a screenshot that shows the frame and the UI. Usage: test_editor.sh EDITOR OUTDIR
+# writes a screenshot that shows the frame and the UI; a scripted editing
+# run; bad input; the UI never waiting on the renderer.
+# Usage: test_editor.sh EDITOR OUTDIR NIMBUS
 set -u
-editor=$1
-out=$2
+editor=$(realpath "$1")
+out=$(realpath -m "$2")
+nimbus=$(realpath "$3")
 rm -rf "$out" && mkdir -p "$out"
-xvfb-run -a -s "-screen 0 800x600x24" "$editor" --frames 4 --size 480x270 --screenshot "$out/shot.png" || {
+printf 'wait-final\nquit\n' > "$out/shot.txt"
+xvfb-run -a -s "-screen 0 800x600x24" "$editor" --script "$out/shot.txt" --size 480x270 --screenshot "$out/shot.png" || {
   echo "FAIL: nimbus-editor exited with $?"; exit 1; }
 [ -s "$out/shot.png" ] || { echo "FAIL: no screenshot"; exit 1; }
 # What the window shows, read from the screenshot's pixels: the rendered
-# frame beside the panel (the default scene: a bright sky and mountains at
-# the top right, green ground at the bottom right) and the panel (dark, with
-# light text). Measured: 2693 colours; top right mean 159 173 157; bottom
-# right 139 151 124; panel 88 % dark, 6 % bright. A blank or black window,
-# or a missing panel, fails.
-regions=$(python3 "$(dirname "$0")/png_regions.py" "$out/shot.png" 400,0,480,40 400,200,480,270 20,150,360,260) || {
+# frame left of the panel (the default scene: a bright sky and mountains at
+# the frame's top right, green ground at its bottom right) and the panel
+# (dark, with light text). A blank or black window, or a missing panel, fails.
+regions=$(python3 "$(dirname "$0")/png_regions.py" "$out/shot.png" 184,0,264,40 184,200,264,270 280,150,470,260) || {
   echo "FAIL: cannot read the screenshot"; exit 1; }
 echo "$regions"
 echo "$regions" | python3 -c '
@@ -48,4 +50,133 @@ xvfb-run -a -s "-screen 0 800x600x24" "$editor" "$out/dip.json" --frames 2 --siz
   echo "FAIL: the editor failed on a path under the terrain"; cat "$out/stderr"; exit 1; }
 [ "$(grep -c "warning: camera under terrain 'hill' at t = " "$out/stderr")" = 1 ] || {
   echo "FAIL: no single warning naming the times"; cat "$out/stderr"; exit 1; }
-echo "editor checks passed"
+
+here="$(cd "$(dirname "$0")" && pwd)"
+stat() { python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])' "$1" "$2"; }
+
+# A scripted editing run (docs/editor.md): load a scene with a volume actor,
+# fly, pick the actor, drag an opacity point and change a colour stop,
+# record a three-key path, save. The panels' screenshots stay in $out/edit/.
+mkdir -p "$out/edit" && cd "$out/edit" || exit 1
+cat > scene.json <<'JSON'
+{"format": "nimbus-scene", "version": 1, "entities": [
+  {"name": "camera", "transform": {"position": [0, 0.1, 0.8], "lookAt": [0, 0, 0]}, "camera": {"fov": 40, "near": 0.01}},
+  {"name": "sun", "sun": {"elevationDegrees": 50, "azimuthDegrees": 30}},
+  {"name": "sky", "sky": {}},
+  {"name": "ball", "volumeActor": {"volume": "phantom:sphere:64", "transferFunction": {"preset": "ct-bone"}}}
+]}
+JSON
+cp scene.json original.json
+cat > edit.txt <<'TXT'
+wait-final
+fly 0 0 0.02
+wait-final
+frame-save before.png
+pick 0.5 0.5
+expect-selected volumeActor
+wait-volume
+screenshot panels-selected.png
+tf-move 1 0.5 0.5 drag
+tf-move 1 0.6 0.7
+tf-color 0 1 0.2 0.1
+wait-final
+frame-save after.png
+screenshot panels-edited.png
+key
+fly 0.05 0 0
+advance 1
+key
+fly 0.05 0 0.02
+advance 1
+key
+path-save recorded.path.json
+scene-save
+scene-save a.json
+undo
+undo
+undo
+undo
+undo
+undo
+scene-save undone.json
+redo
+redo
+redo
+redo
+redo
+redo
+scene-save b.json
+screenshot panels-saved.png
+quit
+TXT
+xvfb-run -a -s "-screen 0 1280x1024x24" "$editor" scene.json --size 1200x900 --script edit.txt --stats stats.json > log 2>&1 || {
+  echo "FAIL: the scripted editing run failed"; cat log; exit 1; }
+for f in panels-selected.png panels-edited.png panels-saved.png before.png after.png scene.json.bak scene.ball.tf.json scene.path.json recorded.path.json; do
+  [ -s "$f" ] || { echo "FAIL: the editing run wrote no $f"; cat log; exit 1; }
+done
+cmp -s scene.json.bak original.json || { echo "FAIL: the backup is not the scene as it was"; exit 1; }
+# The edit changed the frame over the volume and nowhere else (the sky
+# around its box is bit-identical).
+diff=$(python3 "$here/png_diff.py" before.png after.png 0,0,0.12,0.12 0.88,0,1,0.12 0.4,0.4,0.6,0.6) || { echo "FAIL: cannot compare frames"; exit 1; }
+echo "$diff"
+echo "$diff" | python3 -c '
+import sys
+l = sys.stdin.read().split("\n")
+corner1, corner2, centre = (float(l[i].split()[-1]) for i in (1, 2, 3))
+ok = corner1 == 0 and corner2 == 0 and centre > 0.2
+print("frame checks passed" if ok else "FAIL: the edit should change the centre (%.3f) and not the corners (%.3f, %.3f)" % (centre, corner1, corner2))
+sys.exit(0 if ok else 1)' || exit 1
+# Undo and redo round-trip the edits exactly (three keys, a colour, two
+# drag steps); undoing really undid them.
+cmp -s a.ball.tf.json b.ball.tf.json || { echo "FAIL: redo did not restore the transfer function exactly"; exit 1; }
+cmp -s <(sed 's/"a\./"X./g' a.json) <(sed 's/"b\./"X./g' b.json) || { echo "FAIL: the scene after undo and redo differs"; exit 1; }
+cmp -s a.ball.tf.json undone.ball.tf.json && { echo "FAIL: undo changed nothing"; exit 1; }
+# The UI never waited on the render thread.
+[ "$(stat stats.json missedUiFrames)" = 0 ] || { echo "FAIL: missed UI frames"; cat stats.json; exit 1; }
+# The saved scene and path reload in the CLI.
+"$nimbus" render scene.json --out cli.png --size 160x90 > /dev/null 2>&1 || { echo "FAIL: nimbus render of the saved scene"; exit 1; }
+"$nimbus" render original.json --path recorded.path.json --frames 3 --out path-frames --size 160x90 > /dev/null 2>&1 || {
+  echo "FAIL: nimbus render --path of the recorded path"; exit 1; }
+
+# Bad input: a clear message, no crash, the editor goes on, no file lost.
+echo 'not json' > malformed.json
+cp original.json pristine.json
+cat > bad.txt <<'TXT'
+wait-final
+pick 0.5 0.5
+wait-volume
+tf-remove 0
+tf-remove 0
+tf-remove 0
+tf-remove 0
+tf-remove 0
+expect-message at least two opacity points
+tf-range 5 1
+expect-message inverted range
+tf-range 1 1
+expect-message zero-width range
+tf-load malformed.json
+expect-message malformed.json
+tf-save /proc/nimbus-editor-test/tf.json
+expect-message /proc/nimbus-editor-test/tf.json
+quit
+TXT
+xvfb-run -a -s "-screen 0 1024x768x24" "$editor" original.json --size 900x600 --script bad.txt > badlog 2>&1 || {
+  echo "FAIL: the bad-input run failed"; cat badlog; exit 1; }
+cmp -s original.json pristine.json || { echo "FAIL: the bad-input run changed the scene file"; exit 1; }
+for m in "at least two opacity points" "inverted range" "zero-width range" "malformed.json"; do
+  grep -q "$m" badlog || { echo "FAIL: no message '$m' on stderr"; cat badlog; exit 1; }
+done
+
+# The default scene: its final frames take far longer than a UI frame, and
+# the UI still never waits.
+cat > fly.txt <<'TXT'
+wait-final
+fly 0 0 20
+wait-final
+quit
+TXT
+xvfb-run -a -s "-screen 0 800x600x24" "$editor" --size 640x360 --script fly.txt --stats default-stats.json > flylog 2>&1 || {
+  echo "FAIL: the default-scene run failed"; cat flylog; exit 1; }
+[ "$(stat default-stats.json missedUiFrames)" = 0 ] || { echo "FAIL: missed UI frames on the default scene"; cat default-stats.json; exit 1; }
+echo "editor checks passed (screenshots in $out/edit/)"

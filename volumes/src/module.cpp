@@ -267,6 +267,7 @@ void VolumesModule::install(Engine& engine) {
         frame.media.push_back(std::make_unique<PreviewMedium>(p.data, p.previewKind, p.preview));
       else
         frame.media.push_back(std::make_unique<VolumeMedium>(p.data));
+      frame.media.back()->setEntity(e.index);
     });
   });
 }

@@ -226,6 +226,14 @@ class Registry {
     return e.index < generations_.size() && generations_[e.index] == e.generation && live_[e.index];
   }
   size_t entityCount() const { return liveCount_; }
+  // The live entities, in index order.
+  std::vector<Entity> entities() const {
+    std::vector<Entity> out;
+    out.reserve(liveCount_);
+    for (uint32_t i = 0; i < uint32_t(live_.size()); ++i)
+      if (live_[i]) out.push_back(Entity{i, generations_[i]});
+    return out;
+  }
 
   template <class T, class... Args>
   T& emplace(Entity e, Args&&... args) {

@@ -35,6 +35,7 @@
 // prepare() is called again for each: it replaces what the last one made.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <string_view>
 #include <vector>
@@ -129,6 +130,15 @@ class Medium {
   // Lets the renderer keep this medium's sun-space shadow map between
   // frames (media_shadows.h); the default rebuilds it every frame.
   virtual ShadowIdentity shadowIdentity() const { return {}; }
+
+  // The index of the entity the extractor made this medium for (picking in
+  // the editor); kNoEntity when none was set.
+  static constexpr uint32_t kNoEntity = 0xffffffffu;
+  uint32_t entity() const { return entity_; }
+  void setEntity(uint32_t index) { entity_ = index; }
+
+ private:
+  uint32_t entity_ = kNoEntity;
 };
 
 // Pre-integrated values of a homogeneous stretch: optical depth sigma*length

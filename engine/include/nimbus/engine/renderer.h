@@ -54,6 +54,16 @@ struct RenderSettings {
 // centres) when n is a square, else Roberts' R2 sequence; (0.5, 0.5) for n = 1.
 vec2 subpixelSample(int k, int n);
 
+// What the ray through a point of the image meets first (the editor's
+// picking): the nearest surface, or a medium whose bounds the ray enters
+// before that surface (the nearest such entry).
+struct PickHit {
+  bool hit = false;
+  bool medium = false;    // a medium's bounds rather than a surface
+  uint32_t entity = 0;    // the entity's index
+  float t = 0.0f;         // metres along the ray to the surface or the bounds' entry
+};
+
 class Renderer {
  public:
   explicit Renderer(const RenderSettings& settings = {});
@@ -76,6 +86,15 @@ class Renderer {
   // camera/insideSolid; render/media/sunLight (wall: the surfaces' sun-space
   // depth map) and shadows/surfaceMapBytes when a lit medium can be shadowed.
   Status render(FrameDescription& frame, FrameImage& image, Profiler& profiler);
+
+  // The first thing along the camera ray through image point (x, y) (pixels,
+  // 0.5 = the first pixel's centre) of `frame`, which must be the frame this
+  // renderer rendered last (its surfaces are the ones committed then).
+  PickHit pick(const FrameDescription& frame, float x, float y) const;
+
+  // The fraction of the current (or last) render's tiles done, over all its
+  // passes and samples; safe to read from another thread while render() runs.
+  float progress() const;
 
  private:
   struct Impl;

@@ -1,0 +1,61 @@
+// What the editor saves. For a scene opened from a file: that file's JSON,
+// kept as loaded, with the edits made since applied to it (a transfer
+// function becomes a file beside the scene, referenced from the volume
+// actor; a recorded camera path a path file referenced from the camera),
+// so everything the user wrote by hand survives a save. Built-in scenes
+// have no file: their transfer functions and paths save as files, the scene
+// itself does not yet (issue 13: the scene writer is open work).
+//
+// Saving is safe: every file is written whole or not at all (a temporary
+// file, then rename), the version it replaces is kept as <file>.bak, and a
+// scene file that changed on disk since it was opened or last saved is not
+// overwritten unless asked (the message says so).
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "nimbus/engine/camera_path.h"
+#include "nimbus/engine/result.h"
+#include "nimbus/media/transfer_function.h"
+
+namespace nimbus {
+
+// Writes `text` atomically, keeping the file it replaces as <file>.bak.
+Status saveWithBackup(const std::filesystem::path& file, const std::string& text);
+
+class SceneDocument {
+ public:
+  SceneDocument() = default;  // a built-in scene: no file
+  static Result<SceneDocument> open(const std::filesystem::path& file);
+
+  bool hasFile() const { return !file_.empty(); }
+  const std::filesystem::path& file() const { return file_; }
+  bool dirty() const { return dirty_; }
+
+  // Edits of entity `index` (its position in the file's "entities").
+  void setTransferFunction(uint32_t index, const TransferFunction& tf);
+  void setCameraPath(uint32_t index, const CameraPathCurve& path);
+
+  // The scene JSON with the edits applied (files named as save() names them).
+  Result<std::string> sceneText(const std::filesystem::path& target) const;
+  // Writes the scene to `target` (default: the file it came from) and the
+  // transfer-function and path files beside it (<scene>.<entity>.tf.json,
+  // <scene>.path.json).
+  Status save(std::filesystem::path target = {}, bool overwriteChanged = false);
+
+ private:
+  std::string sideFile(const std::filesystem::path& target, const std::string& suffix) const;
+  std::filesystem::path file_;
+  nlohmann::ordered_json json_;  // in the file's key order
+  std::optional<std::filesystem::file_time_type> stamp_;  // of file_ when opened or last saved
+  std::map<uint32_t, TransferFunction> tfs_;
+  std::map<uint32_t, CameraPathCurve> paths_;
+  bool dirty_ = false;
+};
+
+}  // namespace nimbus
