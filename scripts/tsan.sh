@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The ThreadSanitizer job (part of the README's test command): builds the
-# libraries and tests/threads/ with clang-14 and -fsanitize=thread into
-# ./build-tsan ($NIMBUS_TSAN_BUILD_DIR) and runs thread_tests: every
-# threaded stage of the renderer on 1, 2 and 4 threads, and engines
-# rendering at once from their own threads.
+# libraries, tests/threads/ and the editor's headless tests with clang-14
+# and -fsanitize=thread into ./build-tsan ($NIMBUS_TSAN_BUILD_DIR) and runs
+# thread_tests (every threaded stage of the renderer on 1, 2 and 4 threads,
+# engines rendering at once from their own threads) and editor_unit_tests
+# (the editor's render thread: commands posted from another thread while it
+# renders, picks, frames taken).
 #
 # Scope (issue 12): nimbus's own synchronisation. In this build parallel.h
 # runs every loop on std::threads, whose start, hand-out and join TSan sees;
@@ -20,10 +22,13 @@ jobs="$(nproc 2>/dev/null || echo 2)"
 if [ ! -f "$build/CMakeCache.txt" ]; then
   CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Debug \
     -DCMAKE_CXX_FLAGS="-O1 -g1" -DNIMBUS_SANITIZE_THREAD=ON \
-    -DNIMBUS_BUILD_BENCH=OFF -DNIMBUS_BUILD_EDITOR=OFF >/dev/null
+    -DNIMBUS_BUILD_BENCH=OFF >/dev/null
 fi
-cmake --build "$build" -j "$jobs" --target thread_tests
-echo "tsan.sh: thread_tests under ThreadSanitizer"
+tests=(thread_tests editor_unit_tests)
+cmake --build "$build" -j "$jobs" --target "${tests[@]}"
 export TSAN_OPTIONS="halt_on_error=1:abort_on_error=1:second_deadlock_stack=1:history_size=4:suppressions=$PWD/tests/threads/tsan-suppressions.txt"
-"$build/tests/thread_tests" --gtest_brief=1 || { echo "tsan.sh: thread_tests failed under ThreadSanitizer"; exit 1; }
+for t in "${tests[@]}"; do
+  echo "tsan.sh: $t under ThreadSanitizer"
+  "$build/tests/$t" --gtest_brief=1 || { echo "tsan.sh: $t failed under ThreadSanitizer"; exit 1; }
+done
 echo "tsan.sh: no data races"

@@ -105,6 +105,7 @@ class Editor {
       }
       scripted_ = true;
     }
+    renderScale_ = std::clamp(options.renderScale, 0.05f, 1.0f);
     pathFile_ = "path.json";
     tfFile_ = "transfer-function.json";
   }
@@ -228,6 +229,7 @@ class Editor {
   std::vector<double> previewLatencyMs_, finalLatencyMs_;
   // Refinement: from the last change (a new view or an edit) to its final frame.
   Clock::time_point lastChange_ = Clock::now();
+  bool lastChangeWasView_ = true;
   ViewRequest lastView_;
   std::vector<double> refineMs_, uiMsWhileRendering_;
 
@@ -304,6 +306,7 @@ void Editor::applyTf(bool dragging) {
   });
   pendingEdits_.push_back(PendingEdit{id, Clock::now()});
   lastChange_ = Clock::now();
+  lastChangeWasView_ = false;
   if (document_) document_->setTransferFunction(e.index, *built);
 }
 
@@ -476,8 +479,8 @@ bool Editor::runScript() {
         tfEdit([&](TfEditModel& model) { return model.setColor(size_t(num(1)), vec3(float(num(2)), float(num(3)), float(num(4)))); });
       } else if (c == "tf-range") {
         tfEdit([&](TfEditModel& model) { return model.setRange(num(1), num(2)); });
-      } else if (c == "tf-window") {
-        tfEdit([&](TfEditModel& model) { return model.windowLevel(num(1), num(2)); });
+      } else if (c == "tf-window") {  // tf-window SHIFT SCALE [drag]
+        tfEdit([&](TfEditModel& model) { return model.windowLevel(num(1), num(2)); }, w.size() > 3 && w[3] == "drag");
       } else if (c == "tf-save") {
         report(saveTf(w.at(1)));
       } else if (c == "tf-load") {
@@ -857,7 +860,7 @@ bool Editor::frame() {
       glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
       glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, frame_.width, frame_.height, 0, GL_RGB, GL_UNSIGNED_BYTE, frame_.rgb.data());
       renderMs_.push_back(float(frame_.renderMs));
-      if (frame_.state == RenderState::Final) refineMs_.push_back(msSince(lastChange_));
+      if (frame_.state == RenderState::Final && lastChangeWasView_) refineMs_.push_back(msSince(lastChange_));
       if (renderMs_.size() > 240) renderMs_.pop_front();
       if (!frame_.error.empty()) message_ = frame_.error;
       for (auto it = pendingEdits_.begin(); it != pendingEdits_.end();) {
@@ -963,7 +966,10 @@ bool Editor::frame() {
     view.flying = flying_;
     if (flying_) view.pose = pose();
     view.moving = moving_ || (playing_ && !flying_);
-    if (!(view == lastView_)) lastChange_ = Clock::now();
+    if (!(view == lastView_)) {
+      lastChange_ = Clock::now();
+      lastChangeWasView_ = true;
+    }
     lastView_ = view;
     service_.setView(view);
     serviceMs += msSince(t0);
@@ -1015,7 +1021,7 @@ void Editor::writeStats() const {
   const std::string json = "{\n  \"uiFrames\": " + std::to_string(uiFrames_) + ",\n  \"missedUiFrames\": " +
                            std::to_string(missedUiFrames_) + ",\n  \"recentUiFrameMs\": " + uiMs +
                            ",\n  \"editToPreviewMs\": " + list(previewLatencyMs_) + ",\n  \"editToFinalMs\": " +
-                           list(finalLatencyMs_) + ",\n  \"refineMs\": " + list(refineMs_) +
+                           list(finalLatencyMs_) + ",\n  \"refineAfterViewChangeMs\": " + list(refineMs_) +
                            ",\n  \"uiFrameMsWhileRendering\": " + list(uiMsWhileRendering_) + "\n}\n";
   const Status s = writeTextAtomically(options_.statsFile, json);
   if (!s) std::fprintf(stderr, "nimbus-editor: %s\n", s.error().format().c_str());

@@ -20,10 +20,17 @@ expect_stderr() {  # expect_stderr FRAGMENT
 # Help and version.
 expect_status 0 "--help" -- "$nimbus" --help
 grep -q "render" "$out/stdout" || fail "--help does not list render"
+grep -q "edit" "$out/stdout" || fail "--help does not list edit"
 expect_status 0 "render --help" -- "$nimbus" render --help
 grep -q -- "--frames" "$out/stdout" || fail "render --help does not document --frames"
 expect_status 0 "info --help" -- "$nimbus" info --help
 expect_status 2 "no subcommand" -- "$nimbus"
+# `nimbus edit` is nimbus-editor (when the editor is built beside it).
+if [ -x "$(dirname "$nimbus")/nimbus-editor" ]; then
+  expect_status 0 "edit --help" -- "$nimbus" edit --help
+  grep -q "nimbus-editor" "$out/stdout" || fail "nimbus edit --help does not show the editor's help"
+  grep -q -- "--script" "$out/stdout" || fail "nimbus edit --help does not document --script"
+fi
 
 # Default scene, one frame, PNG + EXR + timings.
 expect_status 0 "render default" -- "$nimbus" render --size 64x36 --out "$out/one.png" --exr --stats

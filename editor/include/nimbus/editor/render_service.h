@@ -116,7 +116,7 @@ class RenderService {
   std::vector<std::pair<uint64_t, Command>> commands_;
   uint64_t posted_ = 0;
   ViewRequest view_;
-  bool viewChanged_ = true;
+  bool viewChanged_ = false;  // nothing renders before the first setView()
   bool stop_ = false;
   bool busy_ = false;
   PublishedFrame published_;
