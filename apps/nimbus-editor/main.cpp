@@ -40,7 +40,10 @@ int main(int argc, char** argv) {
     return 1;
   }
   options.title = "nimbus - " + loaded->label;
-  if (!scene.empty() && scene.rfind("builtin:", 0) != 0) options.sceneFile = scene;
+  if (scene.rfind("builtin:", 0) == 0)
+    options.builtinName = scene.substr(8);
+  else if (!scene.empty())
+    options.sceneFile = scene;
   if (const nimbus::CameraPathCurve* path = nimbus::activeCameraPath(loaded->engine->registry())) {
     options.warnings = nimbus::app::pathObstructionLines(*loaded->engine, nimbus::pathFrameTimes(*path, 30.0));
     nimbus::app::printPathWarnings(options.warnings, "nimbus-editor");

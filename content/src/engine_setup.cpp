@@ -1,6 +1,7 @@
 #include "nimbus/content/engine_setup.h"
 
 #include "nimbus/clouds/module.h"
+#include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/clouds.h"
 #include "nimbus/content/path_check.h"
 #include "nimbus/content/terrain_sources.h"
@@ -26,6 +27,11 @@ const SceneSchema& fullSceneSchema() {
     TerrainResources(TerrainContent{makeProceduralTerrain, loadHeightField}).registerComponents(s);
     CloudsModule(CloudsContent{makeCumulusField, importVdbCloud}).registerComponents(s);
     VolumesModule(VolumesContent{openVolumeSource}).registerComponents(s);
+    // "base": "builtin:<name>" (scene_file.h): a built-in scene with edits.
+    s.setBaseResolver([](const std::string& base) -> Result<Registry> {
+      if (base.rfind("builtin:", 0) != 0) return Error("", "", "expected \"builtin:<name>\", got '" + base + "'");
+      return makeBuiltinScene(base.substr(8));
+    });
     return s;
   }();
   return schema;

@@ -1,5 +1,6 @@
 #include "nimbus/editor/document.h"
 
+#include <cctype>
 #include <system_error>
 
 #include "nimbus/engine/atomic_file.h"
@@ -33,14 +34,31 @@ Result<SceneDocument> SceneDocument::open(const fs::path& file) {
   return d;
 }
 
-void SceneDocument::setTransferFunction(uint32_t index, const TransferFunction& tf) {
+SceneDocument SceneDocument::builtin(const std::string& name) {
+  SceneDocument d;
+  d.json_ = {{"format", "nimbus-scene"}, {"version", 1}, {"base", "builtin:" + name}, {"edits", nlohmann::ordered_json::array()}};
+  return d;
+}
+
+void SceneDocument::setTransferFunction(uint32_t index, const TransferFunction& tf, const std::string& name) {
   tfs_.insert_or_assign(index, tf);
+  if (!name.empty()) names_[index] = name;
   dirty_ = true;
 }
 
-void SceneDocument::setCameraPath(uint32_t index, const CameraPathCurve& path) {
+void SceneDocument::setCameraPath(uint32_t index, const CameraPathCurve& path, const std::string& name) {
   paths_.insert_or_assign(index, path);
+  if (!name.empty()) names_[index] = name;
   dirty_ = true;
+}
+
+std::string SceneDocument::entityName(uint32_t index) const {
+  if (auto it = names_.find(index); it != names_.end()) return it->second;
+  if (!based() && json_.contains("entities") && index < json_["entities"].size()) {
+    const auto& e = json_["entities"][index];
+    if (e.contains("name") && e["name"].is_string()) return e["name"].get<std::string>();
+  }
+  return "entity" + std::to_string(index);
 }
 
 std::string SceneDocument::sideFile(const fs::path& target, const std::string& suffix) const {
@@ -48,18 +66,42 @@ std::string SceneDocument::sideFile(const fs::path& target, const std::string& s
 }
 
 Result<std::string> SceneDocument::sceneText(const fs::path& target) const {
-  if (!hasFile()) return Error("", "", "a built-in scene has no scene file to save yet (the scene writer is open work); save its transfer functions and camera paths");
+  if (json_.is_null()) return Error("", "", "nothing to save");
   nlohmann::ordered_json out = json_;
+  // A file name fit for a file: the entity's name without separators.
+  auto fileName = [&](uint32_t i, const std::string& suffix) {
+    std::string n = entityName(i);
+    for (char& c : n)
+      if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') c = '-';
+    return sideFile(target, n + "." + suffix);
+  };
+  if (based()) {
+    // Edits of the base scene: this save's replace earlier ones of the same component.
+    nlohmann::ordered_json& edits = out["edits"];
+    if (!edits.is_array()) edits = nlohmann::ordered_json::array();
+    auto editOf = [&](uint32_t i, const std::string& key, nlohmann::ordered_json value) {
+      for (auto it = edits.begin(); it != edits.end();) {
+        if (it->value("entity", -1) == int64_t(i) && it->contains(key)) {
+          it->erase(key);
+          if (it->size() <= 2) {  // only entity and name left
+            it = edits.erase(it);
+            continue;
+          }
+        }
+        ++it;
+      }
+      edits.push_back({{"entity", i}, {"name", entityName(i)}, {key, std::move(value)}});
+    };
+    for (const auto& [i, tf] : tfs_) editOf(i, "volumeActor", {{"transferFunction", {{"file", fileName(i, "tf.json")}}}});
+    for (const auto& [i, path] : paths_) editOf(i, "cameraPath", {{"file", sideFile(target, "path.json")}});
+    return out.dump(2) + "\n";
+  }
   nlohmann::ordered_json& entities = out["entities"];
   if (!entities.is_array()) return Error(file_.string(), "/entities", "expected an array");
-  auto entityName = [&](uint32_t i) {
-    const nlohmann::ordered_json& e = entities[i];
-    return e.contains("name") && e["name"].is_string() ? e["name"].get<std::string>() : "entity" + std::to_string(i);
-  };
   for (const auto& [i, tf] : tfs_) {
     if (i >= entities.size() || !entities[i].contains("volumeActor"))
       return Error(file_.string(), "/entities/" + std::to_string(i), "no volume actor to give the transfer function");
-    entities[i]["volumeActor"]["transferFunction"] = {{"file", sideFile(target, entityName(i) + ".tf.json")}};
+    entities[i]["volumeActor"]["transferFunction"] = {{"file", fileName(i, "tf.json")}};
   }
   for (const auto& [i, path] : paths_) {
     if (i >= entities.size()) return Error(file_.string(), "/entities/" + std::to_string(i), "no such entity for the camera path");
@@ -73,6 +115,7 @@ Result<std::string> SceneDocument::sceneText(const fs::path& target) const {
 
 Status SceneDocument::save(fs::path target, bool overwriteChanged) {
   if (target.empty()) target = file_;
+  if (target.empty()) return Error("", "", "a built-in scene has no file yet: save it under a name (scene-save FILE, or the file box)");
   Result<std::string> text = sceneText(target);
   if (!text) return text.error();
   std::error_code ec;
@@ -82,17 +125,20 @@ Status SceneDocument::save(fs::path target, bool overwriteChanged) {
       return Error(target.string(), "", "changed on disk since it was opened; not overwritten (save under another name, or save again to overwrite)");
   }
   const fs::path folder = target.parent_path().empty() ? fs::path(".") : target.parent_path();
-  if (fs::weakly_canonical(folder, ec) != fs::weakly_canonical(file_.parent_path().empty() ? fs::path(".") : file_.parent_path(), ec))
+  if (!file_.empty() && !based() &&
+      fs::weakly_canonical(folder, ec) != fs::weakly_canonical(file_.parent_path().empty() ? fs::path(".") : file_.parent_path(), ec))
     return Error(target.string(), "", "save beside " + file_.filename().string() + ": the files it names are relative to its folder");
   for (const auto& [i, tf] : tfs_) {
-    const nlohmann::ordered_json& e = json_["entities"][i];
-    const std::string name = e.contains("name") && e["name"].is_string() ? e["name"].get<std::string>() : "entity" + std::to_string(i);
-    if (Status s = saveWithBackup(folder / sideFile(target, name + ".tf.json"), transferFunctionToJson(tf)); !s) return s;
+    std::string n = entityName(i);
+    for (char& c : n)
+      if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') c = '-';
+    if (Status s = saveWithBackup(folder / sideFile(target, n + ".tf.json"), transferFunctionToJson(tf)); !s) return s;
   }
   for (const auto& [i, path] : paths_)
     if (Status s = saveWithBackup(folder / sideFile(target, "path.json"), cameraPathToJson(path)); !s) return s;
   if (Status s = saveWithBackup(target, *text); !s) return s;
   file_ = target;
+  if (based()) json_ = nlohmann::ordered_json::parse(*text);  // later saves keep these edits
   stamp_ = fs::last_write_time(target, ec);
   if (ec) stamp_.reset();
   dirty_ = false;

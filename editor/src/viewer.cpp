@@ -89,7 +89,10 @@ class Editor {
         document_ = std::move(*d);
       else
         message_ = d.error().format();
+    } else {
+      document_ = SceneDocument::builtin(options.builtinName);
     }
+    sceneSaveAs_ = options.sceneFile.empty() ? options.builtinName + ".scene.json" : options.sceneFile;
     glGenTextures(2, textures_);
     for (GLuint t : textures_) {
       glBindTexture(GL_TEXTURE_2D, t);
@@ -155,6 +158,7 @@ class Editor {
   Status saveTf(const std::string& file);
   Status loadTf(const std::string& file);
   Status saveScene(const std::string& file);
+  std::string entityName(Entity e) const;
   void pushUndo();
   void undo();
   void redo();
@@ -307,7 +311,13 @@ void Editor::applyTf(bool dragging) {
   pendingEdits_.push_back(PendingEdit{id, Clock::now()});
   lastChange_ = Clock::now();
   lastChangeWasView_ = false;
-  if (document_) document_->setTransferFunction(e.index, *built);
+  if (document_) document_->setTransferFunction(e.index, *built, entityName(e));
+}
+
+std::string Editor::entityName(Entity e) const {
+  for (const EntitySummary& s : service_.entities())
+    if (s.entity == e) return s.name;
+  return "";
 }
 
 Snapshot Editor::snapshot() const { return Snapshot{selected_.index, volumeLoaded_, tf_, keys_}; }
@@ -367,7 +377,7 @@ Status Editor::savePath(const std::string& file) {
     for (const EntitySummary& s : service_.entities())
       for (const std::string& c : s.components)
         if (c == Camera::kName) {
-          document_->setCameraPath(s.entity.index, *curve);
+          document_->setCameraPath(s.entity.index, *curve, s.name);
           goto done;
         }
   }
@@ -395,8 +405,8 @@ Status Editor::loadTf(const std::string& file) {
 }
 
 Status Editor::saveScene(const std::string& file) {
-  if (!document_) return Error("", "", "a built-in scene has no scene file to save yet (the scene writer is open work); save its transfer functions and camera path with their own buttons");
-  const Status s = document_->save(file, overwriteChanged_);
+  if (!document_) return Error("", "", "the scene could not be opened for saving");
+  const Status s = document_->save(file.empty() && !document_->hasFile() ? sceneSaveAs_ : file, overwriteChanged_);
   overwriteChanged_ = !s && s.error().format().find("changed on disk") != std::string::npos;
   if (s) message_ = "saved " + document_->file().string();
   return s;
@@ -597,11 +607,13 @@ void Editor::drawViewport(float width, float height) {
 }
 
 void Editor::drawScenePanel() {
-  ImGui::TextUnformatted(document_ ? document_->file().string().c_str() : "built-in scene");
+  ImGui::TextUnformatted(document_ && document_->hasFile() ? document_->file().string().c_str()
+                                                            : ("built-in scene '" + options_.builtinName + "'").c_str());
   if (document_ && document_->dirty()) {
     ImGui::SameLine();
     ImGui::TextColored(ImVec4(1, 0.8f, 0.3f, 1), "(unsaved)");
   }
+  if (!document_ || !document_->hasFile()) ImGui::InputText("save as", &sceneSaveAs_);
   if (ImGui::Button("save scene")) report(saveScene(""));
   ImGui::SameLine();
   if (ImGui::Button("undo")) undo();

@@ -24,6 +24,13 @@ const SceneSchema::Parser* SceneSchema::find(const std::string& key) const {
   return it == entries_.end() ? nullptr : &it->second.parser;
 }
 
+void SceneSchema::addEditor(const std::string& key, Parser editor) { entries_.at(key).editor = std::move(editor); }
+
+const SceneSchema::Parser* SceneSchema::findEditor(const std::string& key) const {
+  auto it = entries_.find(key);
+  return it == entries_.end() || !it->second.editor ? nullptr : &it->second.editor;
+}
+
 std::vector<std::string> SceneSchema::keys() const {
   std::vector<std::string> out;
   for (const auto& [k, v] : entries_) out.push_back(k);
@@ -238,11 +245,49 @@ Result<Registry> parseScene(const std::string& text, const std::string& fileName
   if (root.has("format") && root.string("format", "") != "nimbus-scene")
     root.error("format", "expected \"nimbus-scene\"");
   (void)root.integer("version", 1, 1, 1);
-  if (!root.has("entities")) root.error("", "missing key 'entities' (an array of entity objects)");
-
   Registry registry;
   SceneAssets assets;
   SceneLoadContext ctx{baseDir, &assets};
+  if (root.has("base")) {
+    // A built-in scene with edits.
+    const std::string base = root.string("base", "");
+    if (!schema.baseResolver()) {
+      root.error("base", "this program cannot load base scenes");
+    } else if (root.has("entities")) {
+      root.error("entities", "a scene with a 'base' lists 'edits', not 'entities'");
+    } else if (Result<Registry> start = schema.baseResolver()(base); !start) {
+      root.error("base", start.error().format());
+    } else {
+      registry = std::move(start).value();
+      const std::vector<Entity> entities = registry.entities();
+      root.objects("edits", [&](JsonObjectReader& edit, size_t) {
+        const int64_t index = edit.integer("entity", -1, 0, int64_t(entities.size()) - 1);
+        if (index < 0) {
+          if (!edit.has("entity")) edit.error("", "missing key 'entity' (the entity's index in the base scene)");
+          return;
+        }
+        const Entity e = entities[size_t(index)];
+        if (const std::optional<std::string> name = edit.string("name")) {
+          const Name* n = registry.tryGet<Name>(e);
+          if (!n || n->value != *name)
+            edit.error("name", "entity " + std::to_string(index) + " of " + base + " is '" + (n ? n->value : "") +
+                                   "', not '" + *name + "' (the built-in scene changed?)");
+        }
+        for (const std::string& key : schema.keys()) {
+          if (!edit.has(key)) continue;
+          std::optional<JsonObjectReader> component = edit.object(key);
+          const SceneSchema::Parser* editor = schema.findEditor(key);
+          (editor ? *editor : *schema.find(key))(*component, registry, e, ctx);
+        }
+        edit.finish();
+      });
+    }
+    root.finish();
+    if (!diag.ok()) return diag.errors();
+    return registry;
+  }
+  if (!root.has("entities")) root.error("", "missing key 'entities' (an array of entity objects)");
+
   const std::vector<std::string> known = [&] {
     std::vector<std::string> k = schema.keys();
     k.push_back("name");

@@ -174,9 +174,21 @@ cat > fly.txt <<'TXT'
 wait-final
 fly 0 0 20
 wait-final
+key
+fly 0 5 20
+advance 2
+key
+path-save default.path.json
+scene-save default-edited.json
 quit
 TXT
 xvfb-run -a -s "-screen 0 800x600x24" "$editor" --size 640x360 --script fly.txt --stats default-stats.json > flylog 2>&1 || {
   echo "FAIL: the default-scene run failed"; cat flylog; exit 1; }
 [ "$(stat default-stats.json missedUiFrames)" = 0 ] || { echo "FAIL: missed UI frames on the default scene"; cat default-stats.json; exit 1; }
+# A built-in scene saves as its base with the edits, and renders in the CLI
+# as the built-in scene with the recorded path does.
+grep -q '"base": "builtin:default"' default-edited.json || { echo "FAIL: the saved default scene names no base"; cat default-edited.json; exit 1; }
+"$nimbus" render default-edited.json --time 1 --size 96x54 --out saved.png > /dev/null 2>&1 || { echo "FAIL: nimbus render of the saved default scene"; exit 1; }
+"$nimbus" render --path default.path.json --time 1 --size 96x54 --out builtin.png > /dev/null 2>&1 || { echo "FAIL: nimbus render --path"; exit 1; }
+cmp -s saved.png builtin.png || { echo "FAIL: the saved default scene renders another picture than the built-in scene with its path"; exit 1; }
 echo "editor checks passed (screenshots in $out/edit/)"

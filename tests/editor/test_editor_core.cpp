@@ -5,12 +5,14 @@
 // an edit changing the picture only where the data has the edited values).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <thread>
 #include <utility>
 
+#include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/phantoms.h"
 #include "nimbus/editor/document.h"
@@ -188,11 +190,75 @@ TEST(SceneDocument, AFailedSaveLosesNothing) {
   std::ifstream in(scene);
   EXPECT_EQ(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()), kScene);
   EXPECT_TRUE(doc->dirty());
-  // Built-in scenes have no file: a clear message, not a crash.
-  SceneDocument builtin;
-  const Status s = builtin.save("x.json");
+  // A built-in scene without a file name: a clear message, not a crash.
+  SceneDocument builtin = SceneDocument::builtin("volume-head");
+  const Status s = builtin.save();
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.error().format().find("built-in scene"), std::string::npos);
+  EXPECT_NE(s.error().format().find("save it under a name"), std::string::npos);
+}
+
+// A built-in scene saves as its base plus the edits, and loads as the
+// built-in scene with those edits: the same picture as the edited scene.
+TEST(SceneDocument, BuiltInScenesSaveAsTheirBaseWithTheEdits) {
+  const fs::path dir = test::outputDir("editor_document_builtin");
+  Registry base = std::move(makeBuiltinScene("volume-head")).value();
+  Entity actor, camera;
+  std::string actorName;
+  for (Entity e : base.entities()) {
+    if (base.has<VolumeActor>(e)) actor = e;
+    if (base.has<Camera>(e)) camera = e;
+  }
+  ASSERT_TRUE(actor.valid() && camera.valid());
+  if (const Name* n = base.tryGet<Name>(actor)) actorName = n->value;
+  const VolumeActor& a = base.get<VolumeActor>(actor);
+  const TransferFunction edited = transferFunctionPreset("ct-bone")->rescaled(0, 1, a.grid->minValue(), a.grid->maxValue());
+  SceneDocument doc = SceneDocument::builtin("volume-head");
+  doc.setTransferFunction(actor.index, edited, actorName);
+  Result<CameraPathCurve> path = CameraPathCurve::create(
+      {{0.0, vec3(0, 0.1f, 0.6f), std::nullopt, vec3(0.0f)}, {2.0, vec3(0.3f, 0.1f, 0.6f), std::nullopt, vec3(0.0f)}});
+  doc.setCameraPath(camera.index, *path, "camera");
+  const Status saved = doc.save(dir / "head.json");
+  ASSERT_TRUE(saved.ok()) << saved.error().format();
+  Result<Registry> loaded = loadScene(dir / "head.json", fullSceneSchema());
+  ASSERT_TRUE(loaded.ok()) << loaded.error().format();
+  // The loaded scene is the built-in one with the edits...
+  EXPECT_EQ(loaded->entityCount(), base.entityCount());
+  EXPECT_EQ(loaded->get<VolumeActor>(actor).transferFunction->hash(), edited.hash());
+  ASSERT_TRUE(loaded->has<CameraPath>(camera));
+  EXPECT_EQ(loaded->get<CameraPath>(camera).curve->keys().size(), 2u);
+  // ... and renders what the edited built-in scene renders.
+  base.get<VolumeActor>(actor).transferFunction = std::make_shared<TransferFunction>(edited);
+  base.get<CameraPath>(camera).curve = std::make_shared<CameraPathCurve>(*path);
+  auto a1 = createEngine(std::move(base)), a2 = createEngine(std::move(loaded).value());
+  const FrameImage f1 = test::renderFrame(*a1, 64, 48, 1.0), f2 = test::renderFrame(*a2, 64, 48, 1.0);
+  EXPECT_EQ(imageDigest(f1), imageDigest(f2));
+  // Positive control: without the edits the picture differs.
+  auto plain = createEngine(std::move(makeBuiltinScene("volume-head")).value());
+  EXPECT_NE(imageDigest(test::renderFrame(*plain, 64, 48, 1.0)), imageDigest(f1));
+  // A second save keeps one edit per component (no duplicates).
+  ASSERT_TRUE(doc.save().ok());
+  std::ifstream in(dir / "head.json");
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(std::count(text.begin(), text.end(), '{') , std::count(text.begin(), text.end(), '}'));
+  size_t edits = 0;
+  for (size_t p = text.find("\"entity\""); p != std::string::npos; p = text.find("\"entity\"", p + 1)) ++edits;
+  EXPECT_EQ(edits, 2u);
+}
+
+// Bad edits of a base scene are errors with their place.
+TEST(SceneDocument, BaseSceneEditsAreChecked) {
+  const fs::path dir = test::outputDir("editor_document_base_bad");
+  test::writeFile(dir / "a.json", R"({"format": "nimbus-scene", "version": 1, "base": "builtin:volume-head",
+    "edits": [{"entity": 999, "cameraPath": {}}, {"entity": 0, "name": "not its name"}]})");
+  Result<Registry> r = loadScene(dir / "a.json", fullSceneSchema());
+  ASSERT_FALSE(r.ok());
+  const std::string m = r.error().format();
+  EXPECT_NE(m.find("/edits/0/entity"), std::string::npos) << m;
+  EXPECT_NE(m.find("/edits/1/name"), std::string::npos) << m;
+  test::writeFile(dir / "b.json", R"({"format": "nimbus-scene", "version": 1, "base": "builtin:nope", "edits": []})");
+  Result<Registry> b = loadScene(dir / "b.json", fullSceneSchema());
+  ASSERT_FALSE(b.ok());
+  EXPECT_NE(b.error().format().find("unknown built-in scene 'nope'"), std::string::npos) << b.error().format();
 }
 
 // ------------------------------------------------------------ render thread

@@ -21,6 +21,33 @@ const std::vector<std::pair<std::string, VolumeRenderMode>>& modeNames() {
   return names;
 }
 
+// A volume actor's transfer function: a file, inline points, or a preset
+// mapped onto the data's robust range (0.5th to 99.5th percentile) unless a
+// range is given.
+std::optional<TransferFunction> readActorTransferFunction(JsonObjectReader& tfr, const VolumeGrid* grid,
+                                                          const SceneLoadContext& ctx) {
+  std::optional<TransferFunction> tf;
+  if (tfr.has("file")) {
+    const std::optional<std::string> file = tfr.string("file");
+    tfr.finish();
+    if (file) {
+      Result<TransferFunction> loaded = loadTransferFunction(ctx.resolve(*file));
+      if (!loaded)
+        for (const Diagnostic& d : loaded.error().diagnostics()) tfr.error("file", d.format());
+      else
+        tf = *loaded;
+    }
+  } else {
+    const bool presetWithoutRange = tfr.has("preset") && !tfr.has("range");
+    tf = readTransferFunction(tfr);
+    if (tf && presetWithoutRange && grid) {
+      const auto [lo, hi] = grid->robustRange();
+      tf = tf->rescaled(0.0, 1.0, lo, hi);
+    }
+  }
+  return tf;
+}
+
 void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx,
                       const VolumeSource& source) {
   VolumeActor a;
@@ -42,31 +69,10 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
       }
     }
   }
-  // The transfer function: a file, inline points, or a preset mapped onto
-  // the data's robust range (0.5th to 99.5th percentile) unless a range is given.
   if (r.has("transferFunction")) {
-    if (auto tfr = r.object("transferFunction")) {
-      std::optional<TransferFunction> tf;
-      if (tfr->has("file")) {
-        const std::optional<std::string> file = tfr->string("file");
-        tfr->finish();
-        if (file) {
-          Result<TransferFunction> loaded = loadTransferFunction(ctx.resolve(*file));
-          if (!loaded)
-            for (const Diagnostic& d : loaded.error().diagnostics()) tfr->error("file", d.format());
-          else
-            tf = *loaded;
-        }
-      } else {
-        const bool presetWithoutRange = tfr->has("preset") && !tfr->has("range");
-        tf = readTransferFunction(*tfr);
-        if (tf && presetWithoutRange && a.grid) {
-          const auto [lo, hi] = a.grid->robustRange();
-          tf = tf->rescaled(0.0, 1.0, lo, hi);
-        }
-      }
-      if (tf) a.transferFunction = std::make_shared<TransferFunction>(*tf);
-    }
+    if (auto tfr = r.object("transferFunction"))
+      if (std::optional<TransferFunction> tf = readActorTransferFunction(*tfr, a.grid.get(), ctx))
+        a.transferFunction = std::make_shared<TransferFunction>(*tf);
   } else if (a.grid) {
     const auto [lo, hi] = a.grid->robustRange();
     a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("grey-ramp")->rescaled(0.0, 1.0, lo, hi));
@@ -146,6 +152,19 @@ void registerVolumesComponents(SceneSchema& schema, VolumesContent content) {
              [source](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseVolumeActor(r, reg, e, ctx, source);
              });
+  // Edits of a base scene's actor: its transfer function only.
+  schema.addEditor("volumeActor", [](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
+    VolumeActor* a = reg.tryGet<VolumeActor>(e);
+    if (!a) {
+      r.error("", "the entity has no volume actor to edit");
+      return;
+    }
+    if (!r.has("transferFunction")) r.error("", "an edit of a volume actor gives its 'transferFunction'");
+    if (auto tfr = r.object("transferFunction"))
+      if (std::optional<TransferFunction> tf = readActorTransferFunction(*tfr, a->grid.get(), ctx))
+        a->transferFunction = std::make_shared<TransferFunction>(*tf);
+    r.finish();
+  });
 }
 
 namespace {

@@ -2,9 +2,9 @@
 // kept as loaded, with the edits made since applied to it (a transfer
 // function becomes a file beside the scene, referenced from the volume
 // actor; a recorded camera path a path file referenced from the camera),
-// so everything the user wrote by hand survives a save. Built-in scenes
-// have no file: their transfer functions and paths save as files, the scene
-// itself does not yet (issue 13: the scene writer is open work).
+// so everything the user wrote by hand survives a save. A built-in scene
+// saves as a scene with a base (scene_file.h): "base": "builtin:<name>"
+// and the edits, so its procedural content stays procedural.
 //
 // Saving is safe: every file is written whole or not at all (a temporary
 // file, then rename), the version it replaces is kept as <file>.bak, and a
@@ -30,16 +30,18 @@ Status saveWithBackup(const std::filesystem::path& file, const std::string& text
 
 class SceneDocument {
  public:
-  SceneDocument() = default;  // a built-in scene: no file
+  SceneDocument() = default;  // nothing to save
   static Result<SceneDocument> open(const std::filesystem::path& file);
+  // A built-in scene ("default", "volume-head", ...): saved with a base.
+  static SceneDocument builtin(const std::string& name);
 
   bool hasFile() const { return !file_.empty(); }
   const std::filesystem::path& file() const { return file_; }
   bool dirty() const { return dirty_; }
 
   // Edits of entity `index` (its position in the file's "entities").
-  void setTransferFunction(uint32_t index, const TransferFunction& tf);
-  void setCameraPath(uint32_t index, const CameraPathCurve& path);
+  void setTransferFunction(uint32_t index, const TransferFunction& tf, const std::string& name = "");
+  void setCameraPath(uint32_t index, const CameraPathCurve& path, const std::string& name = "");
 
   // The scene JSON with the edits applied (files named as save() names them).
   Result<std::string> sceneText(const std::filesystem::path& target) const;
@@ -55,6 +57,9 @@ class SceneDocument {
   std::optional<std::filesystem::file_time_type> stamp_;  // of file_ when opened or last saved
   std::map<uint32_t, TransferFunction> tfs_;
   std::map<uint32_t, CameraPathCurve> paths_;
+  std::map<uint32_t, std::string> names_;  // entity names given with the edits
+  bool based() const { return json_.contains("base"); }
+  std::string entityName(uint32_t index) const;
   bool dirty_ = false;
 };
 

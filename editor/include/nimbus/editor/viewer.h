@@ -36,7 +36,8 @@ struct ViewerOptions {
   int frames = 0;               // stop after this many UI frames (0: until the window closes)
   std::string screenshot;       // write the last frame's window contents here (PNG)
   std::string script;           // run these commands (see docs/editor.md)
-  std::string sceneFile;        // the scene file opened (empty: built-in), for saving
+  std::string sceneFile;        // the scene file opened, for saving
+  std::string builtinName = "default";  // the built-in scene opened when there is no file
   std::string statsFile;        // write UI statistics (JSON) here at exit
   RenderSettings render;
   std::vector<std::string> warnings;  // shown in the playback panel (e.g. where the camera path goes under the ground)

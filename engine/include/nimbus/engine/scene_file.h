@@ -8,6 +8,18 @@
 // terrain and volumes register theirs, so the engine never needs to know them.
 // File references are resolved relative to the scene file's folder.
 //
+// A scene may instead start from a built-in one and change some of its
+// entities (what the editor saves for a built-in scene, whose content is
+// procedural):
+//   {"format": "nimbus-scene", "version": 1, "base": "builtin:default",
+//    "edits": [{"entity": 12, "name": "mri head",
+//               "volumeActor": {"transferFunction": {"file": "head.tf.json"}}}, ...]}
+// `entity` is the entity's index in the built-in scene (its creation
+// order, fixed by the code) and `name`, when given, must be its name. Each
+// component key replaces that component, parsed as usual, except where the
+// component registers an edit parser, which changes only the members it
+// is given (a volume actor's transfer function).
+//
 // Loading is all-or-nothing: every problem found is reported (file, JSON
 // pointer, message) and no registry is returned unless there were none.
 #pragma once
@@ -48,6 +60,15 @@ class SceneSchema {
 
   void add(std::string key, std::string summary, Parser parser);
   const Parser* find(const std::string& key) const;
+  // Edit parsers: change an existing component from the members given
+  // (the `edits` of a scene with a `base`).
+  void addEditor(const std::string& key, Parser editor);
+  const Parser* findEditor(const std::string& key) const;
+  // What a `base` names ("builtin:<name>"): the scene to start from. Set by
+  // content's fullSceneSchema(); without it `base` is an error.
+  using BaseResolver = std::function<Result<Registry>(const std::string& base)>;
+  void setBaseResolver(BaseResolver resolver) { base_ = std::move(resolver); }
+  const BaseResolver& baseResolver() const { return base_; }
   std::vector<std::string> keys() const;
   const std::string& summary(const std::string& key) const;
 
@@ -55,8 +76,10 @@ class SceneSchema {
   struct Entry {
     std::string summary;
     Parser parser;
+    Parser editor;
   };
   std::map<std::string, Entry> entries_;
+  BaseResolver base_;
 };
 
 // transform, camera, sun, sky, mesh, cameraPath, homogeneousMedium.
