@@ -36,10 +36,9 @@ void place(Registry& r, Entity e, const vec3& position, const vec3& scale, const
 }
 
 // The MRI head of Debian's mricron-data when installed, else the Shepp-Logan phantom.
-VolumeActor headActor(bool shaded) {
+VolumeActor headActor(bool shaded, std::string preset = "mri-head") {
   VolumeActor a;
   std::shared_ptr<const VolumeGrid> grid;
-  std::string preset = "mri-head";
   const auto ch2 = mricronTemplate("ch2.nii.gz");
   if (!ch2.empty()) {
     if (auto g = loadVolume(ch2); g.ok()) grid = *g;
@@ -60,7 +59,9 @@ quat rasToWorld() { return glm::angleAxis(glm::radians(-90.0f), vec3(1, 0, 0)); 
 
 }  // namespace
 
-Registry makeVolumeHeadScene() {
+Registry makeVolumeHeadScene() { return makeVolumeHeadScene(false); }
+
+Registry makeVolumeHeadScene(bool cutaway) {
   Registry r;
   r.emplace<Sun>(named(r, "sun"), Sun{glm::normalize(vec3(0.6f, 0.7f, 0.4f)), vec3(1.0f, 0.96f, 0.9f), 2.5f, 0.53f});
   Sky sky;
@@ -68,12 +69,18 @@ Registry makeVolumeHeadScene() {
   r.emplace<Sky>(named(r, "sky"), sky);
   const Entity head = named(r, "head");
   r.emplace<Transform>(head, Transform{vec3(0.0f), glm::angleAxis(glm::radians(180.0f), vec3(0, 1, 0)) * rasToWorld(), vec3(1.0f)});
-  r.emplace<VolumeActor>(head, headActor(true));
+  VolumeActor actor = headActor(true, cutaway ? "mri-anatomy" : "mri-head");
+  // The cut-away: the subject's right half removed (RAS +x), so the
+  // mid-sagittal section faces the camera (world -x).
+  if (cutaway) actor.cuttingPlanes.push_back(CuttingPlane{vec3(1, 0, 0), 0.0f});
+  r.emplace<VolumeActor>(head, std::move(actor));
   const Entity cam = named(r, "camera");
   r.emplace<Camera>(cam, Camera{35.0f, 0.01f, 50.0f});
   std::vector<CameraKeyframe> keys;
   for (int i = 0; i <= 8; ++i) {
-    const float a = glm::radians(45.0f * float(i));
+    // The cut-away swings over its cut face (from -60 to +60 degrees around
+    // world -x); the whole head orbits.
+    const float a = cutaway ? glm::radians(-90.0f + 15.0f * float(i - 4)) : glm::radians(45.0f * float(i));
     keys.push_back(CameraKeyframe{1.0 * i, 0.45f * vec3(std::sin(a), 0.2f, std::cos(a)), std::nullopt, vec3(0.0f)});
   }
   auto curve = CameraPathCurve::create(std::move(keys), "volume-head orbit");
@@ -262,7 +269,8 @@ Registry makeDefaultScene() {
 std::vector<BuiltinSceneInfo> builtinScenes() {
   std::vector<BuiltinSceneInfo> out = {
       {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, cumulus clouds, 2049^2 C-LOD mountains with valley fog, a 30 s camera path"},
-      {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"}};
+      {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"},
+      {"volume-head-cutaway", "the MRI head cut along the mid-sagittal plane (mri-anatomy preset: skin, skull and brain on the cut face), an 8 s swing over the cut"}};
   out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});
   out.push_back({"terrain", "paper 004's terrain: 2049^2 procedural mountains (20.5 km) with valley fog, and a 20 s flight over them and into the fog"});
   out.push_back({"clouds-paper", "paper 004's configuration: a 513x65x513 cumulus field (20 m cells) and the same 20 s flight"});
@@ -275,6 +283,7 @@ std::vector<BuiltinSceneInfo> builtinScenes() {
 Result<Registry> makeBuiltinScene(const std::string& name) {
   if (name == "default") return makeDefaultScene();
   if (name == "volume-head") return makeVolumeHeadScene();
+  if (name == "volume-head-cutaway") return makeVolumeHeadScene(true);
   if (name == "clouds") return makeCloudFlythroughScene({257, 33, 257}).registry;
   if (name == "terrain") return makeTerrainFlythroughScene().registry;
   if (name == "clouds-paper") return makeCloudFlythroughScene({513, 65, 513}).registry;

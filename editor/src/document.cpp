@@ -52,6 +52,13 @@ void SceneDocument::setCameraPath(uint32_t index, const CameraPathCurve& path, c
   dirty_ = true;
 }
 
+void SceneDocument::setComponent(uint32_t index, const std::string& key, nlohmann::ordered_json value,
+                                 const std::string& name) {
+  components_[{index, key}] = std::move(value);
+  if (!name.empty()) names_[index] = name;
+  dirty_ = true;
+}
+
 std::string SceneDocument::entityName(uint32_t index) const {
   if (auto it = names_.find(index); it != names_.end()) return it->second;
   if (!based() && json_.contains("entities") && index < json_["entities"].size()) {
@@ -94,6 +101,7 @@ Result<std::string> SceneDocument::sceneText(const fs::path& target) const {
     };
     for (const auto& [i, tf] : tfs_) editOf(i, "volumeActor", {{"transferFunction", {{"file", fileName(i, "tf.json")}}}});
     for (const auto& [i, path] : paths_) editOf(i, "cameraPath", {{"file", sideFile(target, "path.json")}});
+    for (const auto& [at, value] : components_) editOf(at.first, at.second, value);
     return out.dump(2) + "\n";
   }
   nlohmann::ordered_json& entities = out["entities"];
@@ -102,6 +110,10 @@ Result<std::string> SceneDocument::sceneText(const fs::path& target) const {
     if (i >= entities.size() || !entities[i].contains("volumeActor"))
       return Error(file_.string(), "/entities/" + std::to_string(i), "no volume actor to give the transfer function");
     entities[i]["volumeActor"]["transferFunction"] = {{"file", fileName(i, "tf.json")}};
+  }
+  for (const auto& [at, value] : components_) {
+    if (at.first >= entities.size()) return Error(file_.string(), "/entities/" + std::to_string(at.first), "no such entity");
+    entities[at.first][at.second] = value;
   }
   for (const auto& [i, path] : paths_) {
     if (i >= entities.size()) return Error(file_.string(), "/entities/" + std::to_string(i), "no such entity for the camera path");

@@ -16,6 +16,8 @@
 #include <optional>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "nimbus/editor/document.h"
 #include "nimbus/editor/render_service.h"
 #include "nimbus/editor/tf_edit.h"
@@ -72,11 +74,43 @@ std::vector<uint8_t> tableImage(const TransferFunction& tf, double lo, double hi
   return rgb;
 }
 
+// The selected entity's transform, camera and sun, copied by the render
+// thread for the inspector (which edits a copy and posts it back).
+struct Inspected {
+  std::optional<Transform> transform;
+  std::optional<Camera> camera;
+  std::optional<Sun> sun;
+};
+struct InspectorView {
+  std::mutex mutex;
+  bool ready = false;
+  uint32_t entity = 0;
+  Inspected values;
+};
+
+// The scene format's form of each inspected component (docs/scene-format.md).
+nlohmann::ordered_json toJson(const Transform& t) {
+  return {{"position", {t.position.x, t.position.y, t.position.z}},
+          {"rotation", {t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w}},
+          {"scale", {t.scale.x, t.scale.y, t.scale.z}}};
+}
+nlohmann::ordered_json toJson(const Camera& c) {
+  return {{"fov", c.verticalFovDegrees}, {"near", c.nearPlane}, {"far", c.farPlane}};
+}
+nlohmann::ordered_json toJson(const Sun& s) {
+  return {{"direction", {s.direction.x, s.direction.y, s.direction.z}},
+          {"color", {s.color.x, s.color.y, s.color.z}},
+          {"intensity", s.intensity},
+          {"angularDiameterDegrees", s.angularDiameterDegrees}};
+}
+
 struct Snapshot {
   uint32_t entity = 0;
   bool hasTf = false;
   TfEditModel tf;
   std::vector<CameraKeyframe> keys;
+  bool hasInspected = false;
+  Inspected inspected;
 };
 
 class Editor {
@@ -168,6 +202,9 @@ class Editor {
   // ---- panels
   void drawViewport(float width, float height);
   void drawScenePanel();
+  void drawInspector();
+  bool takeInspected();
+  void applyInspected();
   void drawTfPanel();
   void drawPathPanel();
   void drawPerfPanel();
@@ -186,6 +223,7 @@ class Editor {
   GLuint textures_[2] = {0, 0};  // frame, table
   PublishedFrame frame_;
   uint64_t uiFrames_ = 0, missedUiFrames_ = 0;
+  Clock::time_point lastUiFrame_ = Clock::now();
   std::deque<float> renderMs_, uiMs_;
   std::string message_;
 
@@ -204,6 +242,9 @@ class Editor {
   Entity selected_;
   bool selectedIsVolume_ = false;
   std::shared_ptr<VolumeView> volume_ = std::make_shared<VolumeView>();
+  std::shared_ptr<InspectorView> inspector_ = std::make_shared<InspectorView>();
+  bool inspectedLoaded_ = false;
+  Inspected inspected_;  // the UI's copy of the selected entity's components
   bool volumeLoaded_ = false;
   TfEditModel tf_;
   OpacityScale opacityScale_;
@@ -260,6 +301,22 @@ void Editor::select(Entity e) {
     std::lock_guard<std::mutex> lock(volume_->mutex);
     volume_->ready = false;
   }
+  inspectedLoaded_ = false;
+  {
+    std::lock_guard<std::mutex> lock(inspector_->mutex);
+    inspector_->ready = false;
+  }
+  service_.post([view = inspector_, e](Engine& engine) {
+    const Registry& r = engine.registry();
+    Inspected v;
+    if (const Transform* t = r.tryGet<Transform>(e)) v.transform = *t;
+    if (const Camera* c = r.tryGet<Camera>(e)) v.camera = *c;
+    if (const Sun* s = r.tryGet<Sun>(e)) v.sun = *s;
+    std::lock_guard<std::mutex> lock(view->mutex);
+    view->entity = e.index;
+    view->values = v;
+    view->ready = true;
+  });
   if (!selectedIsVolume_) return;
   // The histogram, computed once per volume here (on the render thread),
   // over the data's full range.
@@ -320,7 +377,9 @@ std::string Editor::entityName(Entity e) const {
   return "";
 }
 
-Snapshot Editor::snapshot() const { return Snapshot{selected_.index, volumeLoaded_, tf_, keys_}; }
+Snapshot Editor::snapshot() const {
+  return Snapshot{selected_.index, volumeLoaded_, tf_, keys_, inspectedLoaded_, inspected_};
+}
 
 void Editor::restore(const Snapshot& s) {
   keys_ = s.keys;
@@ -328,6 +387,34 @@ void Editor::restore(const Snapshot& s) {
     tf_ = s.tf;
     applyTf(false);
   }
+  if (s.hasInspected && inspectedLoaded_ && s.entity == selected_.index) {
+    inspected_ = s.inspected;
+    applyInspected();
+  }
+}
+
+// Posts the inspector's copy to the render thread and records it for saving.
+void Editor::applyInspected() {
+  const Entity e = selected_;
+  const Inspected v = inspected_;
+  const uint64_t id = service_.post([e, v](Engine& engine) {
+    Registry& r = engine.registry();
+    if (!r.alive(e)) return;
+    if (v.transform) {
+      if (CameraPath* p = r.tryGet<CameraPath>(e)) p->curve.reset();  // a moved camera leaves its path
+      r.emplace<Transform>(e, *v.transform);
+    }
+    if (v.camera) r.emplace<Camera>(e, *v.camera);
+    if (v.sun) r.emplace<Sun>(e, *v.sun);
+  });
+  pendingEdits_.push_back(PendingEdit{id, Clock::now()});
+  lastChange_ = Clock::now();
+  lastChangeWasView_ = false;
+  if (!document_) return;
+  const std::string name = entityName(e);
+  if (v.transform) document_->setComponent(e.index, Transform::kName, toJson(*v.transform), name);
+  if (v.camera) document_->setComponent(e.index, Camera::kName, toJson(*v.camera), name);
+  if (v.sun) document_->setComponent(e.index, Sun::kName, toJson(*v.sun), name);
 }
 
 void Editor::pushUndo() {
@@ -374,14 +461,12 @@ Status Editor::savePath(const std::string& file) {
       r.emplace<CameraPath>(cam, CameraPath{shared});
   });
   if (document_) {
-    for (const EntitySummary& s : service_.entities())
-      for (const std::string& c : s.components)
-        if (c == Camera::kName) {
-          document_->setCameraPath(s.entity.index, *curve, s.name);
-          goto done;
-        }
+    const std::vector<EntitySummary> entities = service_.entities();
+    const auto camera = std::find_if(entities.begin(), entities.end(), [](const EntitySummary& e) {
+      return std::find(e.components.begin(), e.components.end(), Camera::kName) != e.components.end();
+    });
+    if (camera != entities.end()) document_->setCameraPath(camera->entity.index, *curve, camera->name);
   }
-done:
   message_ = "saved the camera path (" + std::to_string(keys_.size()) + " keys) to " + file;
   return Ok{};
 }
@@ -503,6 +588,12 @@ bool Editor::runScript() {
         report(savePath(w.at(1)));
       } else if (c == "scene-save") {
         report(saveScene(w.size() > 1 ? w[1] : ""));
+      } else if (c == "set-position") {  // set-position X Y Z: the selected entity's transform
+        if (!takeInspected()) return true;  // the render thread's copy is on its way
+        if (!inspected_.transform) throw std::runtime_error("the selected entity has no transform");
+        pushUndo();
+        inspected_.transform->position = vec3(float(num(1)), float(num(2)), float(num(3)));
+        applyInspected();
       } else if (c == "undo") {
         undo();
       } else if (c == "redo") {
@@ -579,13 +670,11 @@ void Editor::drawViewport(float width, float height) {
       speed_ = std::clamp(speed_ * std::pow(1.25f, io.MouseWheel), 0.01f, 1.0e5f);
   }
   const bool looking = ImGui::IsMouseDragging(ImGuiMouseButton_Right) || (orbit_ && ImGui::IsMouseDragging(ImGuiMouseButton_Left));
-  if (hovered || looking) {
-    if (looking) {
-      startFlying();
-      yaw_ += io.MouseDelta.x * 0.005f;
-      pitch_ = std::clamp(pitch_ - io.MouseDelta.y * 0.005f, -1.5f, 1.5f);
-      moving_ = true;
-    }
+  if (looking) {
+    startFlying();
+    yaw_ += io.MouseDelta.x * 0.005f;
+    pitch_ = std::clamp(pitch_ - io.MouseDelta.y * 0.005f, -1.5f, 1.5f);
+    moving_ = true;
   }
   if (orbit_ && flying_) {
     // Around the selected entity's picked point: the camera keeps its
@@ -628,6 +717,7 @@ void Editor::drawScenePanel() {
     }
     ImGui::EndListBox();
   }
+  drawInspector();
   float t = float(time_);
   if (ImGui::SliderFloat("time (s)", &t, 0.0f, 60.0f)) {
     time_ = t;
@@ -640,6 +730,70 @@ void Editor::drawScenePanel() {
   if (flying_ && ImGui::Button("back to the camera path")) flying_ = false;
   for (const std::string& warning : options_.warnings)
     ImGui::TextColored(ImVec4(1.0f, 0.75f, 0.2f, 1.0f), "warning: %s", warning.c_str());
+}
+
+bool Editor::takeInspected() {
+  if (inspectedLoaded_) return true;
+  if (!selected_.valid()) return false;
+  std::lock_guard<std::mutex> lock(inspector_->mutex);
+  if (!inspector_->ready || inspector_->entity != selected_.index) return false;
+  inspected_ = inspector_->values;
+  inspectedLoaded_ = true;
+  return true;
+}
+
+void Editor::drawInspector() {
+  if (!takeInspected()) return;
+  // Every change is applied at once; a drag is one undo step.
+  bool changed = false, started = false;
+  auto track = [&](bool edited) {
+    started = started || ImGui::IsItemActivated();
+    changed = changed || edited;
+  };
+  if (inspected_.transform) {
+    Transform& t = *inspected_.transform;
+    ImGui::TextDisabled("transform");
+    track(ImGui::DragFloat3("position (m)", &t.position.x, 0.05f, -1e9f, 1e9f, "%.3f"));
+    vec3 euler = glm::degrees(glm::eulerAngles(t.rotation));
+    if (ImGui::DragFloat3("rotation (deg, x y z)", &euler.x, 0.5f, -360.0f, 360.0f, "%.1f")) {
+      t.rotation = quat(glm::radians(euler));
+      changed = true;
+    }
+    started = started || ImGui::IsItemActivated();
+    track(ImGui::DragFloat3("scale", &t.scale.x, 0.01f, 1e-6f, 1e9f, "%.4g"));
+  }
+  if (inspected_.camera) {
+    Camera& c = *inspected_.camera;
+    ImGui::TextDisabled("camera");
+    track(ImGui::DragFloat("fov (deg, vertical)", &c.verticalFovDegrees, 0.2f, 1.0f, 179.0f, "%.1f"));
+    track(ImGui::DragFloat("near (m)", &c.nearPlane, 0.001f, 1e-4f, c.farPlane * 0.99f, "%.4g"));
+    track(ImGui::DragFloat("far (m)", &c.farPlane, 10.0f, c.nearPlane * 1.01f, 1e9f, "%.4g"));
+  }
+  if (inspected_.sun) {
+    Sun& sun = *inspected_.sun;
+    ImGui::TextDisabled("sun");
+    float el = glm::degrees(std::asin(std::clamp(sun.direction.y, -1.0f, 1.0f)));
+    float az = glm::degrees(std::atan2(sun.direction.x, -sun.direction.z));
+    const bool e1 = ImGui::DragFloat("elevation (deg)", &el, 0.2f, -90.0f, 90.0f, "%.1f");
+    started = started || ImGui::IsItemActivated();
+    const bool e2 = ImGui::DragFloat("azimuth (deg, from -z to +x)", &az, 0.5f, -360.0f, 360.0f, "%.1f");
+    started = started || ImGui::IsItemActivated();
+    if (e1 || e2) {
+      const float a = glm::radians(az), b = glm::radians(el);
+      sun.direction = vec3(std::cos(b) * std::sin(a), std::sin(b), -std::cos(b) * std::cos(a));
+      changed = true;
+    }
+    track(ImGui::ColorEdit3("colour", &sun.color.x, ImGuiColorEditFlags_Float));
+    track(ImGui::DragFloat("intensity (W/m^2 per unit colour)", &sun.intensity, 0.02f, 0.0f, 1e9f, "%.3f"));
+    track(ImGui::DragFloat("angular diameter (deg)", &sun.angularDiameterDegrees, 0.01f, 0.0f, 30.0f, "%.2f"));
+  }
+  if (started) pushUndo();
+  if (changed) {
+    if (inspected_.camera && inspected_.camera->farPlane <= inspected_.camera->nearPlane)
+      inspected_.camera->farPlane = inspected_.camera->nearPlane * 1.01f;
+    applyInspected();
+    moving_ = true;
+  }
 }
 
 void Editor::drawTfPanel() {
@@ -675,8 +829,6 @@ void Editor::drawTfPanel() {
     dl->AddLine(ImVec2(xOf(pts[i].value), yOf(pts[i].alpha)), ImVec2(xOf(pts[i + 1].value), yOf(pts[i + 1].alpha)),
                 IM_COL32(255, 255, 255, 255), 2.0f);
   for (size_t i = 0; i < pts.size(); ++i) {
-    const vec3 c = glm::clamp(tf_.colors().empty() ? vec3(1.0f) : vec3(0.0f), vec3(0.0f), vec3(1.0f));
-    (void)c;
     dl->AddCircleFilled(ImVec2(xOf(pts[i].value), yOf(pts[i].alpha)), int(i) == dragPoint_ ? 6.0f : 4.5f,
                         IM_COL32(255, 220, 120, 255));
   }
@@ -707,9 +859,7 @@ void Editor::drawTfPanel() {
   if (ImGui::IsItemActive() && ImGui::IsMouseDragging(ImGuiMouseButton_Middle)) {
     if (!windowLeveling_) pushUndo();
     windowLeveling_ = true;
-    const double width = tf_.pointsHi() - tf_.pointsLo();
     report(tf_.windowLevel(double(io.MouseDelta.x / size.x) * (hi - lo), std::exp(-0.01 * double(io.MouseDelta.y))));
-    (void)width;
     applyTf(true);
     moving_ = true;
   } else if (windowLeveling_) {
@@ -850,9 +1000,8 @@ void Editor::drawPerfPanel() {
 
 bool Editor::frame() {
   const auto uiStart = Clock::now();
-  static Clock::time_point last = Clock::now();
-  const double dt = std::min(0.1, std::chrono::duration<double>(uiStart - last).count());
-  last = uiStart;
+  const double dt = std::min(0.1, std::chrono::duration<double>(uiStart - lastUiFrame_).count());
+  lastUiFrame_ = uiStart;
   glfwPollEvents();
   if (glfwWindowShouldClose(window_)) {
     if (document_ && document_->dirty() && !scripted_) {

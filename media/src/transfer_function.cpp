@@ -167,7 +167,7 @@ TransferFunction TransferFunction::rescaled(double a0, double a1, double b0, dou
 }
 
 std::vector<std::string> transferFunctionPresetNames() {
-  return {"ct-bone", "ct-soft-tissue", "mri-brain", "mri-head", "cloud", "grey-ramp"};
+  return {"ct-bone", "ct-soft-tissue", "mri-brain", "mri-head", "mri-anatomy", "cloud", "grey-ramp"};
 }
 
 Result<TransferFunction> transferFunctionPreset(const std::string& name) {
@@ -191,6 +191,19 @@ Result<TransferFunction> transferFunctionPreset(const std::string& name) {
     return TransferFunction::create({{0.0, {0.0f, 0.0f, 0.0f}}, {0.12, {0.5f, 0.25f, 0.2f}}, {0.3, {0.8f, 0.5f, 0.38f}},
                                      {0.6, {0.85f, 0.58f, 0.45f}}, {1.0, {0.95f, 0.78f, 0.68f}}},
                                     {{0.0, 0.0}, {0.1, 0.0}, {0.2, 0.06}, {0.45, 0.08}, {0.7, 0.4}, {1.0, 0.8}}, name);
+  if (name == "mri-anatomy")
+    // T1 for a cut-away (a cutting plane through the head): every tissue
+    // dense enough to read on the cut face. CSF and the skull (dark in T1)
+    // a faint blue-grey band, grey matter pinkish, white matter near white,
+    // the fat under the skin warm; the air clear. Tuned on Colin27 (ch2)
+    // mapped onto its robust range: the mid-sagittal section shows the gyri,
+    // the corpus callosum, the cerebellum and brainstem, the skull and scalp
+    // (builtin:volume-head-cutaway).
+    return TransferFunction::create({{0.0, {0.0f, 0.0f, 0.0f}}, {0.1, {0.35f, 0.38f, 0.45f}}, {0.34, {0.78f, 0.58f, 0.52f}},
+                                     {0.55, {0.97f, 0.93f, 0.87f}}, {0.79, {0.95f, 0.74f, 0.6f}}, {1.0, {1.0f, 0.85f, 0.75f}}},
+                                    {{0.0, 0.0}, {0.08, 0.0}, {0.15, 0.04}, {0.28, 0.04}, {0.39, 0.35}, {0.55, 0.7},
+                                     {0.7, 0.75}, {0.81, 0.95}, {1.0, 1.0}},
+                                    name);
   if (name == "cloud")
     return TransferFunction::create({{0.0, {1.0f, 1.0f, 1.0f}}, {1.0, {1.0f, 1.0f, 1.0f}}},
                                     {{0.0, 0.0}, {0.05, 0.0}, {0.4, 0.3}, {1.0, 0.9}}, name);

@@ -63,7 +63,7 @@ cat > scene.json <<'JSON'
   {"name": "camera", "transform": {"position": [0, 0.1, 0.8], "lookAt": [0, 0, 0]}, "camera": {"fov": 40, "near": 0.01}},
   {"name": "sun", "sun": {"elevationDegrees": 50, "azimuthDegrees": 30}},
   {"name": "sky", "sky": {}},
-  {"name": "ball", "volumeActor": {"volume": "phantom:sphere:64", "transferFunction": {"preset": "ct-bone"}}}
+  {"name": "ball", "transform": {"position": [0, 0, 0]}, "volumeActor": {"volume": "phantom:sphere:64", "transferFunction": {"preset": "ct-bone"}}}
 ]}
 JSON
 cp scene.json original.json
@@ -82,6 +82,7 @@ tf-color 0 1 0.2 0.1
 wait-final
 frame-save after.png
 screenshot panels-edited.png
+set-position 0 0.01 0
 key
 fly 0.05 0 0
 advance 1
@@ -98,7 +99,9 @@ undo
 undo
 undo
 undo
+undo
 scene-save undone.json
+redo
 redo
 redo
 redo
@@ -126,11 +129,17 @@ corner1, corner2, centre = (float(l[i].split()[-1]) for i in (1, 2, 3))
 ok = corner1 == 0 and corner2 == 0 and centre > 0.2
 print("frame checks passed" if ok else "FAIL: the edit should change the centre (%.3f) and not the corners (%.3f, %.3f)" % (centre, corner1, corner2))
 sys.exit(0 if ok else 1)' || exit 1
-# Undo and redo round-trip the edits exactly (three keys, a colour, two
-# drag steps); undoing really undid them.
+# Undo and redo round-trip the edits exactly (three keys, a move in the
+# inspector, a colour, two drag steps); undoing really undid them.
 cmp -s a.ball.tf.json b.ball.tf.json || { echo "FAIL: redo did not restore the transfer function exactly"; exit 1; }
 cmp -s <(sed 's/"a\./"X./g' a.json) <(sed 's/"b\./"X./g' b.json) || { echo "FAIL: the scene after undo and redo differs"; exit 1; }
 cmp -s a.ball.tf.json undone.ball.tf.json && { echo "FAIL: undo changed nothing"; exit 1; }
+python3 - <<'PY' || { echo "FAIL: the inspector's move is not in the saved scene (or undo kept it)"; exit 1; }
+import json
+pos = lambda f: json.load(open(f))["entities"][3]["transform"]["position"]
+a, u = pos("a.json"), pos("undone.json")
+assert abs(a[1] - 0.01) < 1e-6 and abs(u[1]) < 1e-6, (a, u)
+PY
 # The UI never waited on the render thread.
 [ "$(stat stats.json missedUiFrames)" = 0 ] || { echo "FAIL: missed UI frames"; cat stats.json; exit 1; }
 # The saved scene and path reload in the CLI.

@@ -3,6 +3,11 @@
 // for what a scene uses and released when it is gone.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/phantoms.h"
 #include "nimbus/content/volume_loaders.h"
@@ -108,6 +113,47 @@ TEST(VolumeScene, DerivedDataOnlyForWhatTheSceneUses) {
   test::renderFrame(*engine, 16, 16, 0.0);
   EXPECT_EQ(resources->entryCount(), 0u);
   EXPECT_EQ(resources->bytesHeld(), 0u);
+}
+
+}  // namespace
+}  // namespace nimbus
+
+namespace nimbus {
+namespace {
+
+// The cut-away head (builtin:volume-head-cutaway): facing the cut, the
+// section's tissues (brain, skull, scalp) make a structured picture where
+// the uncut head shows a smooth skin surface. Measured on Colin27 (ch2) at
+// 96x96: the luminance's standard deviation over the middle ninth,
+// relative to its mean, is printed; the cut raises it well above the skin's.
+// Measured: 0.638 cut, 0.338 uncut (1.89x); the bound leaves 20 %.
+constexpr double kCutawayContrast = 1.5;
+
+double centreDeviation(const FrameImage& f) {
+  double sum = 0.0, sq = 0.0;
+  int n = 0;
+  for (int y = f.height / 3; y < 2 * f.height / 3; ++y)
+    for (int x = f.width / 3; x < 2 * f.width / 3; ++x) {
+      const vec3 c = f.color[size_t(y) * size_t(f.width) + size_t(x)];
+      const double l = 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z;
+      sum += l;
+      sq += l * l;
+      ++n;
+    }
+  const double mean = sum / n;
+  return std::sqrt(std::max(0.0, sq / n - mean * mean)) / std::max(mean, 1e-9);
+}
+
+TEST(VolumeScene, CutawayShowsTheSectionWhereTheHeadShowsSkin) {
+  if (mricronTemplate("ch2.nii.gz").empty()) GTEST_SKIP() << "needs mricron-data's ch2.nii.gz";
+  Registry cut = makeVolumeHeadScene(true);
+  Registry whole = makeVolumeHeadScene(true);
+  whole.view<VolumeActor>().each([](Entity, VolumeActor& a) { a.cuttingPlanes.clear(); });
+  auto a = createEngine(std::move(cut)), b = createEngine(std::move(whole));
+  const double dCut = centreDeviation(test::renderFrame(*a, 96, 96, 4.0));
+  const double dWhole = centreDeviation(test::renderFrame(*b, 96, 96, 4.0));
+  std::printf("relative luminance deviation over the centre: cut %.3f, uncut %.3f\n", dCut, dWhole);
+  EXPECT_GT(dCut, kCutawayContrast * dWhole);
 }
 
 }  // namespace

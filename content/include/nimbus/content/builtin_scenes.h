@@ -48,5 +48,9 @@ Registry makeDefaultScene();
 // The MRI head (Colin27 from Debian's mricron-data, or the Shepp-Logan
 // phantom without it) as a shaded volume actor, with an 8 s orbit.
 Registry makeVolumeHeadScene();
+// The same head cut in half along the mid-sagittal plane, with the
+// mri-anatomy preset, so skin, skull and brain read on the cut face; its
+// camera swings over the cut.
+Registry makeVolumeHeadScene(bool cutaway);
 
 }  // namespace nimbus

@@ -42,6 +42,9 @@ class SceneDocument {
   // Edits of entity `index` (its position in the file's "entities").
   void setTransferFunction(uint32_t index, const TransferFunction& tf, const std::string& name = "");
   void setCameraPath(uint32_t index, const CameraPathCurve& path, const std::string& name = "");
+  // A whole component as the scene format writes it (the inspector's
+  // transform, camera and sun edits): replaces the entity's member `key`.
+  void setComponent(uint32_t index, const std::string& key, nlohmann::ordered_json value, const std::string& name = "");
 
   // The scene JSON with the edits applied (files named as save() names them).
   Result<std::string> sceneText(const std::filesystem::path& target) const;
@@ -58,6 +61,7 @@ class SceneDocument {
   std::map<uint32_t, TransferFunction> tfs_;
   std::map<uint32_t, CameraPathCurve> paths_;
   std::map<uint32_t, std::string> names_;  // entity names given with the edits
+  std::map<std::pair<uint32_t, std::string>, nlohmann::ordered_json> components_;
   bool based() const { return json_.contains("base"); }
   std::string entityName(uint32_t index) const;
   bool dirty_ = false;

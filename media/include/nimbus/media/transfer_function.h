@@ -80,7 +80,7 @@ class TransferFunction {
 };
 
 // Presets written for data normalised to [0, 1]: "ct-bone", "ct-soft-tissue",
-// "mri-brain", "mri-head", "cloud", "grey-ramp".
+// "mri-brain", "mri-head", "mri-anatomy" (for cut-aways), "cloud", "grey-ramp".
 std::vector<std::string> transferFunctionPresetNames();
 Result<TransferFunction> transferFunctionPreset(const std::string& name);
 
