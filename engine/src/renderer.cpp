@@ -94,6 +94,26 @@ bool tileMaySee(const CameraView& cam, const TileRect& t, const Aabb& box) {
   return true;
 }
 
+// One ray over [tNear, tFar] with no hit yet, for rtcIntersect1.
+RTCRayHit rayHit(const vec3& origin, const vec3& dir, float tNear, float tFar) {
+  RTCRayHit rh;
+  rh.ray.org_x = origin.x;
+  rh.ray.org_y = origin.y;
+  rh.ray.org_z = origin.z;
+  rh.ray.dir_x = dir.x;
+  rh.ray.dir_y = dir.y;
+  rh.ray.dir_z = dir.z;
+  rh.ray.tnear = tNear;
+  rh.ray.tfar = tFar;
+  rh.ray.time = 0.0f;
+  rh.ray.mask = 0xffffffffu;
+  rh.ray.id = 0;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  return rh;
+}
+
 }  // namespace
 
 struct Renderer::Impl {
@@ -346,21 +366,7 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
   const auto t0 = Clock::now();
   SurfaceSample s;
   if (!surfaces.empty()) {
-    RTCRayHit rh;
-    rh.ray.org_x = cam.position.x;
-    rh.ray.org_y = cam.position.y;
-    rh.ray.org_z = cam.position.z;
-    rh.ray.dir_x = dir.x;
-    rh.ray.dir_y = dir.y;
-    rh.ray.dir_z = dir.z;
-    rh.ray.tnear = cam.nearT(dir);
-    rh.ray.tfar = cam.farT(dir);
-    rh.ray.time = 0.0f;
-    rh.ray.mask = 0xffffffffu;
-    rh.ray.id = 0;
-    rh.ray.flags = 0;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    RTCRayHit rh = rayHit(cam.position, dir, cam.nearT(dir), cam.farT(dir));
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     rtcIntersect1(surfaces.scene(), &ctx, &rh);
@@ -539,21 +545,7 @@ PickHit Renderer::pick(const FrameDescription& frame, float x, float y) const {
   const float tNear = cam.nearT(dir);
   float tFar = cam.farT(dir);
   if (!impl_->surfaces.empty()) {
-    RTCRayHit rh;
-    rh.ray.org_x = cam.position.x;
-    rh.ray.org_y = cam.position.y;
-    rh.ray.org_z = cam.position.z;
-    rh.ray.dir_x = dir.x;
-    rh.ray.dir_y = dir.y;
-    rh.ray.dir_z = dir.z;
-    rh.ray.tnear = tNear;
-    rh.ray.tfar = tFar;
-    rh.ray.time = 0.0f;
-    rh.ray.mask = 0xffffffffu;
-    rh.ray.id = 0;
-    rh.ray.flags = 0;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    RTCRayHit rh = rayHit(cam.position, dir, tNear, tFar);
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     rtcIntersect1(impl_->surfaces.scene(), &ctx, &rh);
