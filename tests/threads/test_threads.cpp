@@ -95,14 +95,16 @@ TEST(Parallel, ArenaRunsLoopsOnItsThreadsOnly) {
   std::set<std::thread::id> ids;
   ThreadArena arena(2);
   EXPECT_EQ(arena.threads(), 2);
+  // oneTBB gives an arena no more threads than the machine has cores.
+  const size_t expected = kStdThreadBackend ? 2u : size_t(std::min(2, defaultConcurrency()));
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);  // once, for the whole loop
   arena.execute([&] {
     parallelFor(0, 64, 1, [&](IndexRange) {
       {
         std::lock_guard<std::mutex> lock(mutex);
         ids.insert(std::this_thread::get_id());
       }
-      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
-      while (std::chrono::steady_clock::now() < until) {
+      while (expected > 1 && std::chrono::steady_clock::now() < until) {
         {
           std::lock_guard<std::mutex> lock(mutex);
           if (ids.size() >= 2) break;
@@ -111,7 +113,7 @@ TEST(Parallel, ArenaRunsLoopsOnItsThreadsOnly) {
       }
     }, Partition::Simple);
   });
-  EXPECT_EQ(ids.size(), 2u);
+  EXPECT_EQ(ids.size(), expected);
 }
 
 TEST(Parallel, NestedLoopsRunAndExceptionsReachTheCaller) {
