@@ -53,8 +53,12 @@ void SceneDocument::setCameraPath(uint32_t index, const CameraPathCurve& path, c
 }
 
 void SceneDocument::setComponent(uint32_t index, const std::string& key, nlohmann::ordered_json value,
-                                 const std::string& name) {
-  components_[{index, key}] = std::move(value);
+                                 const std::string& name, bool merge) {
+  ComponentEdit& edit = components_[{index, key}];
+  if (merge && edit.merge && edit.value.is_object())
+    edit.value.update(value);
+  else
+    edit = ComponentEdit{std::move(value), merge};
   if (!name.empty()) names_[index] = name;
   dirty_ = true;
 }
@@ -99,9 +103,19 @@ Result<std::string> SceneDocument::sceneText(const fs::path& target) const {
       }
       edits.push_back({{"entity", i}, {"name", entityName(i)}, {key, std::move(value)}});
     };
-    for (const auto& [i, tf] : tfs_) editOf(i, "volumeActor", {{"transferFunction", {{"file", fileName(i, "tf.json")}}}});
-    for (const auto& [i, path] : paths_) editOf(i, "cameraPath", {{"file", sideFile(target, "path.json")}});
-    for (const auto& [at, value] : components_) editOf(at.first, at.second, value);
+    // One edit object per (entity, component): a volume actor's transfer
+    // function and knobs go together.
+    std::map<std::pair<uint32_t, std::string>, nlohmann::ordered_json> objects;
+    for (const auto& [i, tf] : tfs_) objects[{i, "volumeActor"}]["transferFunction"] = {{"file", fileName(i, "tf.json")}};
+    for (const auto& [i, path] : paths_) objects[{i, "cameraPath"}] = {{"file", sideFile(target, "path.json")}};
+    for (const auto& [at, edit] : components_) {
+      nlohmann::ordered_json& o = objects[at];
+      if (edit.merge && o.is_object())
+        o.update(edit.value);
+      else
+        o = edit.value;
+    }
+    for (const auto& [at, value] : objects) editOf(at.first, at.second, value);
     return out.dump(2) + "\n";
   }
   nlohmann::ordered_json& entities = out["entities"];
@@ -111,9 +125,13 @@ Result<std::string> SceneDocument::sceneText(const fs::path& target) const {
       return Error(file_.string(), "/entities/" + std::to_string(i), "no volume actor to give the transfer function");
     entities[i]["volumeActor"]["transferFunction"] = {{"file", fileName(i, "tf.json")}};
   }
-  for (const auto& [at, value] : components_) {
+  for (const auto& [at, edit] : components_) {
     if (at.first >= entities.size()) return Error(file_.string(), "/entities/" + std::to_string(at.first), "no such entity");
-    entities[at.first][at.second] = value;
+    nlohmann::ordered_json& member = entities[at.first][at.second];
+    if (edit.merge && member.is_object())
+      member.update(edit.value);
+    else
+      member = edit.value;
   }
   for (const auto& [i, path] : paths_) {
     if (i >= entities.size()) return Error(file_.string(), "/entities/" + std::to_string(i), "no such entity for the camera path");

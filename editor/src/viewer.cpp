@@ -25,6 +25,7 @@
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/image.h"
 #include "nimbus/media/preintegration.h"
+#include "nimbus/volumes/module.h"
 #include "nimbus/volumes/volume_actor.h"
 
 namespace nimbus {
@@ -76,10 +77,38 @@ std::vector<uint8_t> tableImage(const TransferFunction& tf, double lo, double hi
 
 // The selected entity's transform, camera and sun, copied by the render
 // thread for the inspector (which edits a copy and posts it back).
+// A volume actor's mode and knobs (what the inspector edits of it).
+struct VolumeKnobs {
+  VolumeRenderMode mode = VolumeRenderMode::Dvr;
+  Classification classification = Classification::PreintegratedExact;
+  float step = 1.0f, earlyTermination = 1.0f / 512.0f, emission = 1.0f, specular = 0.3f;
+  int tableResolution = 256, exactSubdivisions = 4;
+  bool accelerate = true, shading = false, hasIsosurfaces = false;
+  bool operator==(const VolumeKnobs&) const = default;
+  static VolumeKnobs of(const VolumeActor& a) {
+    return VolumeKnobs{a.mode, a.classification, a.stepVoxels, a.terminationTransmittance, a.emission, a.specular,
+                       a.tableResolution, a.exactSubdivisions, a.emptySpaceSkipping, a.shading, !a.isosurfaces.empty()};
+  }
+  void applyTo(VolumeActor& a) const {
+    a.mode = mode;
+    a.classification = classification;
+    a.stepVoxels = step;
+    a.terminationTransmittance = earlyTermination;
+    a.emission = emission;
+    a.specular = specular;
+    a.tableResolution = tableResolution;
+    a.exactSubdivisions = exactSubdivisions;
+    a.emptySpaceSkipping = accelerate;
+    a.shading = shading;
+  }
+};
+const char* kClassificationNames[] = {"preintegrated", "preintegrated-fast", "post"};  // Classification's order
+
 struct Inspected {
   std::optional<Transform> transform;
   std::optional<Camera> camera;
   std::optional<Sun> sun;
+  std::optional<VolumeKnobs> volume;
 };
 struct InspectorView {
   std::mutex mutex;
@@ -96,6 +125,21 @@ nlohmann::ordered_json toJson(const Transform& t) {
 }
 nlohmann::ordered_json toJson(const Camera& c) {
   return {{"fov", c.verticalFovDegrees}, {"near", c.nearPlane}, {"far", c.farPlane}};
+}
+nlohmann::ordered_json toJson(const VolumeKnobs& k) {
+  std::string mode = "dvr";
+  for (const auto& [n, m] : volumeModeNames())
+    if (m == k.mode) mode = n;
+  return {{"mode", mode},
+          {"classification", kClassificationNames[int(k.classification)]},
+          {"step", k.step},
+          {"tableResolution", k.tableResolution},
+          {"exactSubdivisions", k.exactSubdivisions},
+          {"earlyTermination", k.earlyTermination},
+          {"accelerate", k.accelerate},
+          {"emission", k.emission},
+          {"shading", k.shading},
+          {"specular", k.specular}};
 }
 nlohmann::ordered_json toJson(const Sun& s) {
   return {{"direction", {s.direction.x, s.direction.y, s.direction.z}},
@@ -204,7 +248,9 @@ class Editor {
   void drawScenePanel();
   void drawInspector();
   bool takeInspected();
-  void applyInspected();
+  // Which inspected components an edit changed.
+  enum : int { kTransform = 1, kCamera = 2, kSun = 4, kVolume = 8, kAll = 15 };
+  void applyInspected(int what);
   void drawTfPanel();
   void drawPathPanel();
   void drawPerfPanel();
@@ -312,6 +358,7 @@ void Editor::select(Entity e) {
     if (const Transform* t = r.tryGet<Transform>(e)) v.transform = *t;
     if (const Camera* c = r.tryGet<Camera>(e)) v.camera = *c;
     if (const Sun* s = r.tryGet<Sun>(e)) v.sun = *s;
+    if (const VolumeActor* a = r.tryGet<VolumeActor>(e)) v.volume = VolumeKnobs::of(*a);
     std::lock_guard<std::mutex> lock(view->mutex);
     view->entity = e.index;
     view->values = v;
@@ -388,15 +435,40 @@ void Editor::restore(const Snapshot& s) {
     applyTf(false);
   }
   if (s.hasInspected && inspectedLoaded_ && s.entity == selected_.index) {
+    // Post only what differs, so that undoing a camera's fov does not also
+    // re-place it (which takes it off its path).
+    const Inspected& a = inspected_;
+    const Inspected& b = s.inspected;
+    auto sameTransform = [](const std::optional<Transform>& x, const std::optional<Transform>& y) {
+      return x.has_value() == y.has_value() &&
+             (!x || (x->position == y->position && x->rotation == y->rotation && x->scale == y->scale));
+    };
+    int what = 0;
+    if (!sameTransform(a.transform, b.transform)) what |= kTransform;
+    if (a.camera.has_value() != b.camera.has_value() ||
+        (a.camera && (a.camera->verticalFovDegrees != b.camera->verticalFovDegrees ||
+                      a.camera->nearPlane != b.camera->nearPlane || a.camera->farPlane != b.camera->farPlane)))
+      what |= kCamera;
+    if (a.sun.has_value() != b.sun.has_value() ||
+        (a.sun && (a.sun->direction != b.sun->direction || a.sun->color != b.sun->color ||
+                   a.sun->intensity != b.sun->intensity || a.sun->angularDiameterDegrees != b.sun->angularDiameterDegrees)))
+      what |= kSun;
+    if (a.volume.has_value() != b.volume.has_value() ||
+        (a.volume && !(*a.volume == *b.volume)))
+      what |= kVolume;
     inspected_ = s.inspected;
-    applyInspected();
+    if (what) applyInspected(what);
   }
 }
 
 // Posts the inspector's copy to the render thread and records it for saving.
-void Editor::applyInspected() {
+void Editor::applyInspected(int what) {
   const Entity e = selected_;
-  const Inspected v = inspected_;
+  Inspected v = inspected_;
+  if (!(what & kTransform)) v.transform.reset();
+  if (!(what & kCamera)) v.camera.reset();
+  if (!(what & kSun)) v.sun.reset();
+  if (!(what & kVolume)) v.volume.reset();
   const uint64_t id = service_.post([e, v](Engine& engine) {
     Registry& r = engine.registry();
     if (!r.alive(e)) return;
@@ -406,6 +478,7 @@ void Editor::applyInspected() {
     }
     if (v.camera) r.emplace<Camera>(e, *v.camera);
     if (v.sun) r.emplace<Sun>(e, *v.sun);
+    if (VolumeActor* a = r.tryGet<VolumeActor>(e); a && v.volume) v.volume->applyTo(*a);
   });
   pendingEdits_.push_back(PendingEdit{id, Clock::now()});
   lastChange_ = Clock::now();
@@ -415,6 +488,7 @@ void Editor::applyInspected() {
   if (v.transform) document_->setComponent(e.index, Transform::kName, toJson(*v.transform), name);
   if (v.camera) document_->setComponent(e.index, Camera::kName, toJson(*v.camera), name);
   if (v.sun) document_->setComponent(e.index, Sun::kName, toJson(*v.sun), name);
+  if (v.volume) document_->setComponent(e.index, VolumeActor::kName, toJson(*v.volume), name, true);
 }
 
 void Editor::pushUndo() {
@@ -593,7 +667,13 @@ bool Editor::runScript() {
         if (!inspected_.transform) throw std::runtime_error("the selected entity has no transform");
         pushUndo();
         inspected_.transform->position = vec3(float(num(1)), float(num(2)), float(num(3)));
-        applyInspected();
+        applyInspected(kTransform);
+      } else if (c == "set-step") {  // set-step VOXELS: the selected volume actor's ray step
+        if (!takeInspected()) return true;
+        if (!inspected_.volume) throw std::runtime_error("the selected entity has no volume actor");
+        pushUndo();
+        inspected_.volume->step = std::clamp(float(num(1)), 0.01f, 16.0f);
+        applyInspected(kVolume);
       } else if (c == "undo") {
         undo();
       } else if (c == "redo") {
@@ -745,24 +825,27 @@ bool Editor::takeInspected() {
 void Editor::drawInspector() {
   if (!takeInspected()) return;
   // Every change is applied at once; a drag is one undo step.
-  bool changed = false, started = false;
+  int changed = 0, section = 0;
+  bool started = false;
   auto track = [&](bool edited) {
     started = started || ImGui::IsItemActivated();
-    changed = changed || edited;
+    if (edited) changed |= section;
   };
   if (inspected_.transform) {
+    section = kTransform;
     Transform& t = *inspected_.transform;
     ImGui::TextDisabled("transform");
     track(ImGui::DragFloat3("position (m)", &t.position.x, 0.05f, -1e9f, 1e9f, "%.3f"));
     vec3 euler = glm::degrees(glm::eulerAngles(t.rotation));
     if (ImGui::DragFloat3("rotation (deg, x y z)", &euler.x, 0.5f, -360.0f, 360.0f, "%.1f")) {
       t.rotation = quat(glm::radians(euler));
-      changed = true;
+      changed |= kTransform;
     }
     started = started || ImGui::IsItemActivated();
     track(ImGui::DragFloat3("scale", &t.scale.x, 0.01f, 1e-6f, 1e9f, "%.4g"));
   }
   if (inspected_.camera) {
+    section = kCamera;
     Camera& c = *inspected_.camera;
     ImGui::TextDisabled("camera");
     track(ImGui::DragFloat("fov (deg, vertical)", &c.verticalFovDegrees, 0.2f, 1.0f, 179.0f, "%.1f"));
@@ -770,6 +853,7 @@ void Editor::drawInspector() {
     track(ImGui::DragFloat("far (m)", &c.farPlane, 10.0f, c.nearPlane * 1.01f, 1e9f, "%.4g"));
   }
   if (inspected_.sun) {
+    section = kSun;
     Sun& sun = *inspected_.sun;
     ImGui::TextDisabled("sun");
     float el = glm::degrees(std::asin(std::clamp(sun.direction.y, -1.0f, 1.0f)));
@@ -781,17 +865,56 @@ void Editor::drawInspector() {
     if (e1 || e2) {
       const float a = glm::radians(az), b = glm::radians(el);
       sun.direction = vec3(std::cos(b) * std::sin(a), std::sin(b), -std::cos(b) * std::cos(a));
-      changed = true;
+      changed |= kSun;
     }
     track(ImGui::ColorEdit3("colour", &sun.color.x, ImGuiColorEditFlags_Float));
     track(ImGui::DragFloat("intensity (W/m^2 per unit colour)", &sun.intensity, 0.02f, 0.0f, 1e9f, "%.3f"));
     track(ImGui::DragFloat("angular diameter (deg)", &sun.angularDiameterDegrees, 0.01f, 0.0f, 30.0f, "%.2f"));
   }
+  if (inspected_.volume) {
+    section = kVolume;
+    VolumeKnobs& k = *inspected_.volume;
+    ImGui::TextDisabled("volume actor");
+    if (ImGui::BeginCombo("mode", [&] {
+          for (const auto& [n, m] : volumeModeNames())
+            if (m == k.mode) return n.c_str();
+          return "?";
+        }())) {
+      for (const auto& [n, m] : volumeModeNames()) {
+        // Isosurface modes need an isosurface (added in the scene file).
+        const bool needsIso = m == VolumeRenderMode::Isosurface || m == VolumeRenderMode::Mixed || m == VolumeRenderMode::IsoVisible;
+        if (ImGui::Selectable(n.c_str(), m == k.mode, needsIso && !k.hasIsosurfaces ? ImGuiSelectableFlags_Disabled : 0)) {
+          pushUndo();
+          k.mode = m;
+          changed |= kVolume;
+        }
+      }
+      ImGui::EndCombo();
+    }
+    int cls = int(k.classification);
+    if (ImGui::Combo("classification", &cls, kClassificationNames, 3)) {
+      pushUndo();
+      k.classification = Classification(cls);
+      changed |= kVolume;
+    }
+    track(ImGui::DragFloat("step (voxels)", &k.step, 0.01f, 0.01f, 16.0f, "%.2f"));
+    track(ImGui::DragInt("table resolution", &k.tableResolution, 4.0f, 2, 4096));
+    track(ImGui::DragInt("exact subdivisions", &k.exactSubdivisions, 0.2f, 1, 64));
+    track(ImGui::DragFloat("early termination (transmittance)", &k.earlyTermination, 0.0005f, 0.0f, 1.0f, "%.4f"));
+    track(ImGui::Checkbox("empty-space skipping", &k.accelerate));
+    track(ImGui::Checkbox("shading", &k.shading));
+    track(ImGui::DragFloat("specular", &k.specular, 0.01f, 0.0f, 100.0f, "%.2f"));
+    track(ImGui::DragFloat("emission", &k.emission, 0.01f, 0.0f, 1e9f, "%.3f"));
+    k.step = std::clamp(k.step, 0.01f, 16.0f);
+    k.tableResolution = std::clamp(k.tableResolution, 2, 4096);
+    k.exactSubdivisions = std::clamp(k.exactSubdivisions, 1, 64);
+    k.earlyTermination = std::clamp(k.earlyTermination, 0.0f, 1.0f);
+  }
   if (started) pushUndo();
   if (changed) {
     if (inspected_.camera && inspected_.camera->farPlane <= inspected_.camera->nearPlane)
       inspected_.camera->farPlane = inspected_.camera->nearPlane * 1.01f;
-    applyInspected();
+    applyInspected(changed);
     moving_ = true;
   }
 }

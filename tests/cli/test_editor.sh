@@ -83,6 +83,7 @@ wait-final
 frame-save after.png
 screenshot panels-edited.png
 set-position 0 0.01 0
+set-step 0.5
 key
 fly 0.05 0 0
 advance 1
@@ -100,7 +101,9 @@ undo
 undo
 undo
 undo
+undo
 scene-save undone.json
+redo
 redo
 redo
 redo
@@ -129,16 +132,19 @@ corner1, corner2, centre = (float(l[i].split()[-1]) for i in (1, 2, 3))
 ok = corner1 == 0 and corner2 == 0 and centre > 0.2
 print("frame checks passed" if ok else "FAIL: the edit should change the centre (%.3f) and not the corners (%.3f, %.3f)" % (centre, corner1, corner2))
 sys.exit(0 if ok else 1)' || exit 1
-# Undo and redo round-trip the edits exactly (three keys, a move in the
-# inspector, a colour, two drag steps); undoing really undid them.
+# Undo and redo round-trip the edits exactly (three keys, a move and a ray
+# step in the inspector, a colour, two drag steps); undoing really undid them.
 cmp -s a.ball.tf.json b.ball.tf.json || { echo "FAIL: redo did not restore the transfer function exactly"; exit 1; }
 cmp -s <(sed 's/"a\./"X./g' a.json) <(sed 's/"b\./"X./g' b.json) || { echo "FAIL: the scene after undo and redo differs"; exit 1; }
 cmp -s a.ball.tf.json undone.ball.tf.json && { echo "FAIL: undo changed nothing"; exit 1; }
 python3 - <<'PY' || { echo "FAIL: the inspector's move is not in the saved scene (or undo kept it)"; exit 1; }
 import json
-pos = lambda f: json.load(open(f))["entities"][3]["transform"]["position"]
-a, u = pos("a.json"), pos("undone.json")
-assert abs(a[1] - 0.01) < 1e-6 and abs(u[1]) < 1e-6, (a, u)
+ball = lambda f: json.load(open(f))["entities"][3]
+a, u = ball("a.json"), ball("undone.json")
+assert abs(a["transform"]["position"][1] - 0.01) < 1e-6 and abs(u["transform"]["position"][1]) < 1e-6, (a, u)
+# The knob merges into the actor: its volume and transfer function stay.
+v = a["volumeActor"]
+assert v["step"] == 0.5 and v["volume"] == "phantom:sphere:64" and v["transferFunction"] == {"file": "a.ball.tf.json"}, v
 PY
 # The UI never waited on the render thread.
 [ "$(stat stats.json missedUiFrames)" = 0 ] || { echo "FAIL: missed UI frames"; cat stats.json; exit 1; }

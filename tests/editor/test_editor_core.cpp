@@ -217,6 +217,9 @@ TEST(SceneDocument, BuiltInScenesSaveAsTheirBaseWithTheEdits) {
   Result<CameraPathCurve> path = CameraPathCurve::create(
       {{0.0, vec3(0, 0.1f, 0.6f), std::nullopt, vec3(0.0f)}, {2.0, vec3(0.3f, 0.1f, 0.6f), std::nullopt, vec3(0.0f)}});
   doc.setCameraPath(camera.index, *path, "camera");
+  // An inspector edit of the actor's knobs goes into the same edit as its
+  // transfer function.
+  doc.setComponent(actor.index, VolumeActor::kName, {{"step", 2.0}, {"shading", false}}, actorName, true);
   const Status saved = doc.save(dir / "head.json");
   ASSERT_TRUE(saved.ok()) << saved.error().format();
   Result<Registry> loaded = loadScene(dir / "head.json", fullSceneSchema());
@@ -224,10 +227,14 @@ TEST(SceneDocument, BuiltInScenesSaveAsTheirBaseWithTheEdits) {
   // The loaded scene is the built-in one with the edits...
   EXPECT_EQ(loaded->entityCount(), base.entityCount());
   EXPECT_EQ(loaded->get<VolumeActor>(actor).transferFunction->hash(), edited.hash());
+  EXPECT_EQ(loaded->get<VolumeActor>(actor).stepVoxels, 2.0f);
+  EXPECT_FALSE(loaded->get<VolumeActor>(actor).shading);
   ASSERT_TRUE(loaded->has<CameraPath>(camera));
   EXPECT_EQ(loaded->get<CameraPath>(camera).curve->keys().size(), 2u);
   // ... and renders what the edited built-in scene renders.
   base.get<VolumeActor>(actor).transferFunction = std::make_shared<TransferFunction>(edited);
+  base.get<VolumeActor>(actor).stepVoxels = 2.0f;
+  base.get<VolumeActor>(actor).shading = false;
   base.get<CameraPath>(camera).curve = std::make_shared<CameraPathCurve>(*path);
   auto a1 = createEngine(std::move(base)), a2 = createEngine(std::move(loaded).value());
   const FrameImage f1 = test::renderFrame(*a1, 64, 48, 1.0), f2 = test::renderFrame(*a2, 64, 48, 1.0);

@@ -10,9 +10,7 @@
 
 namespace nimbus {
 
-namespace {
-
-const std::vector<std::pair<std::string, VolumeRenderMode>>& modeNames() {
+const std::vector<std::pair<std::string, VolumeRenderMode>>& volumeModeNames() {
   static const std::vector<std::pair<std::string, VolumeRenderMode>> names = {
       {"dvr", VolumeRenderMode::Dvr},   {"isosurface", VolumeRenderMode::Isosurface},
       {"mixed", VolumeRenderMode::Mixed}, {"mip", VolumeRenderMode::Mip},
@@ -20,6 +18,10 @@ const std::vector<std::pair<std::string, VolumeRenderMode>>& modeNames() {
       {"shear-warp", VolumeRenderMode::ShearWarp}, {"iso-visible", VolumeRenderMode::IsoVisible}};
   return names;
 }
+
+namespace {
+
+const std::vector<std::pair<std::string, VolumeRenderMode>>& modeNames() { return volumeModeNames(); }
 
 // A volume actor's transfer function: a file, inline points, or a preset
 // mapped onto the data's robust range (0.5th to 99.5th percentile) unless a
@@ -46,6 +48,49 @@ std::optional<TransferFunction> readActorTransferFunction(JsonObjectReader& tfr,
     }
   }
   return tf;
+}
+
+std::string modeName(VolumeRenderMode mode) {
+  for (const auto& [n, m] : modeNames())
+    if (m == mode) return n;
+  return "dvr";
+}
+
+// The actor's render mode and accuracy and appearance knobs; members not
+// given keep a's values (the defaults for a new actor, the current ones for
+// an edit of a base scene's actor).
+void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
+  std::vector<std::string> modes;
+  for (const auto& [n, m] : modeNames()) modes.push_back(n);
+  const std::string mode = r.choice("mode", modeName(a.mode), modes);
+  for (const auto& [n, m] : modeNames())
+    if (n == mode) a.mode = m;
+  const std::string cls = r.choice("classification",
+                                   a.classification == Classification::PostClassified      ? "post"
+                                   : a.classification == Classification::PreintegratedFast ? "preintegrated-fast"
+                                                                                           : "preintegrated",
+                                   {"preintegrated", "preintegrated-fast", "post"});
+  a.classification = cls == "post" ? Classification::PostClassified
+                     : cls == "preintegrated-fast" ? Classification::PreintegratedFast
+                                                   : Classification::PreintegratedExact;
+  a.stepVoxels = float(r.numberInRange("step", a.stepVoxels, 0.01, 16.0));
+  a.tableResolution = int(r.integer("tableResolution", a.tableResolution, 2, 4096));
+  a.exactSubdivisions = int(r.integer("exactSubdivisions", a.exactSubdivisions, 1, 64));
+  a.terminationTransmittance = float(r.numberInRange("earlyTermination", a.terminationTransmittance, 0.0, 1.0, false, true));
+  a.emptySpaceSkipping = r.boolean("accelerate", a.emptySpaceSkipping);
+  a.unitDistance = float(r.numberInRange("unitDistance", a.unitDistance, 0.0, 1e9));
+  a.emission = float(r.numberInRange("emission", a.emission, 0.0, 1e9));
+  a.shading = r.boolean("shading", a.shading);
+  const std::string grad = r.choice("gradient",
+                                    a.gradient == GradientEstimator::Regression3   ? "regression3"
+                                    : a.gradient == GradientEstimator::Regression5 ? "regression5"
+                                                                                   : "central",
+                                    {"central", "regression3", "regression5"});
+  a.gradient = grad == "regression3"   ? GradientEstimator::Regression3
+               : grad == "regression5" ? GradientEstimator::Regression5
+                                       : GradientEstimator::CentralDifferences;
+  a.regressionBlend = float(r.numberInRange("regressionBlend", a.regressionBlend, 0.0, 1.0));
+  a.specular = float(r.numberInRange("specular", a.specular, 0.0, 100.0));
 }
 
 void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx,
@@ -77,29 +122,7 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     const auto [lo, hi] = a.grid->robustRange();
     a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("grey-ramp")->rescaled(0.0, 1.0, lo, hi));
   }
-  std::vector<std::string> modes;
-  for (const auto& [n, m] : modeNames()) modes.push_back(n);
-  const std::string mode = r.choice("mode", "dvr", modes);
-  for (const auto& [n, m] : modeNames())
-    if (n == mode) a.mode = m;
-  const std::string cls = r.choice("classification", "preintegrated", {"preintegrated", "preintegrated-fast", "post"});
-  a.classification = cls == "post" ? Classification::PostClassified
-                     : cls == "preintegrated-fast" ? Classification::PreintegratedFast
-                                                   : Classification::PreintegratedExact;
-  a.stepVoxels = float(r.numberInRange("step", a.stepVoxels, 0.01, 16.0));
-  a.tableResolution = int(r.integer("tableResolution", a.tableResolution, 2, 4096));
-  a.exactSubdivisions = int(r.integer("exactSubdivisions", a.exactSubdivisions, 1, 64));
-  a.terminationTransmittance = float(r.numberInRange("earlyTermination", a.terminationTransmittance, 0.0, 1.0, false, true));
-  a.emptySpaceSkipping = r.boolean("accelerate", a.emptySpaceSkipping);
-  a.unitDistance = float(r.numberInRange("unitDistance", a.unitDistance, 0.0, 1e9));
-  a.emission = float(r.numberInRange("emission", a.emission, 0.0, 1e9));
-  a.shading = r.boolean("shading", a.shading);
-  const std::string grad = r.choice("gradient", "central", {"central", "regression3", "regression5"});
-  a.gradient = grad == "regression3"   ? GradientEstimator::Regression3
-               : grad == "regression5" ? GradientEstimator::Regression5
-                                       : GradientEstimator::CentralDifferences;
-  a.regressionBlend = float(r.numberInRange("regressionBlend", a.regressionBlend, 0.0, 1.0));
-  a.specular = float(r.numberInRange("specular", a.specular, 0.0, 100.0));
+  readActorKnobs(r, a);
   r.objects("isosurfaces", [&](JsonObjectReader& iso, size_t) {
     Isosurface s;
     if (!iso.has("value")) iso.error("", "missing key 'value'");
@@ -125,7 +148,7 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
   if ((a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed ||
        a.mode == VolumeRenderMode::IsoVisible) && a.isosurfaces.empty() &&
       r.diagnostics().count() == before)
-    r.error("isosurfaces", "mode '" + mode + "' needs at least one isosurface");
+    r.error("isosurfaces", "mode '" + modeName(a.mode) + "' needs at least one isosurface");
   if (a.mode == VolumeRenderMode::Bubble && a.bubbleIsosurface && a.isosurfaces.empty() && a.grid)
     a.isosurfaces.push_back(Isosurface{0.5f * (a.grid->minValue() + a.grid->maxValue()), vec3(0.9f), 1.0f});
   r.finish();
@@ -152,17 +175,19 @@ void registerVolumesComponents(SceneSchema& schema, VolumesContent content) {
              [source](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseVolumeActor(r, reg, e, ctx, source);
              });
-  // Edits of a base scene's actor: its transfer function only.
+  // Edits of a base scene's actor: its transfer function and knobs (not its
+  // volume, isosurfaces or cutting planes).
   schema.addEditor("volumeActor", [](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
     VolumeActor* a = reg.tryGet<VolumeActor>(e);
     if (!a) {
       r.error("", "the entity has no volume actor to edit");
       return;
     }
-    if (!r.has("transferFunction")) r.error("", "an edit of a volume actor gives its 'transferFunction'");
-    if (auto tfr = r.object("transferFunction"))
-      if (std::optional<TransferFunction> tf = readActorTransferFunction(*tfr, a->grid.get(), ctx))
-        a->transferFunction = std::make_shared<TransferFunction>(*tf);
+    if (r.has("transferFunction"))
+      if (auto tfr = r.object("transferFunction"))
+        if (std::optional<TransferFunction> tf = readActorTransferFunction(*tfr, a->grid.get(), ctx))
+          a->transferFunction = std::make_shared<TransferFunction>(*tf);
+    readActorKnobs(r, *a);
     r.finish();
   });
 }

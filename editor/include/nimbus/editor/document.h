@@ -42,9 +42,11 @@ class SceneDocument {
   // Edits of entity `index` (its position in the file's "entities").
   void setTransferFunction(uint32_t index, const TransferFunction& tf, const std::string& name = "");
   void setCameraPath(uint32_t index, const CameraPathCurve& path, const std::string& name = "");
-  // A whole component as the scene format writes it (the inspector's
-  // transform, camera and sun edits): replaces the entity's member `key`.
-  void setComponent(uint32_t index, const std::string& key, nlohmann::ordered_json value, const std::string& name = "");
+  // A component as the scene format writes it (the inspector's edits):
+  // replaces the entity's member `key` (transform, camera, sun), or with
+  // `merge` sets only the members given (a volume actor's knobs).
+  void setComponent(uint32_t index, const std::string& key, nlohmann::ordered_json value, const std::string& name = "",
+                    bool merge = false);
 
   // The scene JSON with the edits applied (files named as save() names them).
   Result<std::string> sceneText(const std::filesystem::path& target) const;
@@ -61,7 +63,11 @@ class SceneDocument {
   std::map<uint32_t, TransferFunction> tfs_;
   std::map<uint32_t, CameraPathCurve> paths_;
   std::map<uint32_t, std::string> names_;  // entity names given with the edits
-  std::map<std::pair<uint32_t, std::string>, nlohmann::ordered_json> components_;
+  struct ComponentEdit {
+    nlohmann::ordered_json value;
+    bool merge = false;
+  };
+  std::map<std::pair<uint32_t, std::string>, ComponentEdit> components_;
   bool based() const { return json_.contains("base"); }
   std::string entityName(uint32_t index) const;
   bool dirty_ = false;

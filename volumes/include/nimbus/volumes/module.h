@@ -8,9 +8,12 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/scene_file.h"
+#include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/volume_grid.h"
 #include "nimbus/volumes/volume_resources.h"
 
@@ -28,6 +31,8 @@ struct VolumesContent {
 
 // The volumeActor component.
 void registerVolumesComponents(SceneSchema& schema, VolumesContent content);
+// The scene format's names of the render modes ("dvr", "mip", ...).
+const std::vector<std::pair<std::string, VolumeRenderMode>>& volumeModeNames();
 
 // Front-end choices that apply to every actor of the engine.
 struct VolumeRenderOptions {
