@@ -59,20 +59,27 @@ std::string modeName(VolumeRenderMode mode) {
 // The actor's render mode and accuracy and appearance knobs; members not
 // given keep a's values (the defaults for a new actor, the current ones for
 // an edit of a base scene's actor).
+// One of `names` by its name (reported otherwise); `current` when absent.
+template <class E>
+E readChoice(JsonObjectReader& r, const std::string& key, E current, const std::vector<std::pair<std::string, E>>& names) {
+  std::vector<std::string> choices;
+  std::string now = names.front().first;
+  for (const auto& [n, v] : names) {
+    choices.push_back(n);
+    if (v == current) now = n;
+  }
+  const std::string got = r.choice(key, now, choices);
+  for (const auto& [n, v] : names)
+    if (n == got) return v;
+  return current;
+}
+
 void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
-  std::vector<std::string> modes;
-  for (const auto& [n, m] : modeNames()) modes.push_back(n);
-  const std::string mode = r.choice("mode", modeName(a.mode), modes);
-  for (const auto& [n, m] : modeNames())
-    if (n == mode) a.mode = m;
-  const std::string cls = r.choice("classification",
-                                   a.classification == Classification::PostClassified      ? "post"
-                                   : a.classification == Classification::PreintegratedFast ? "preintegrated-fast"
-                                                                                           : "preintegrated",
-                                   {"preintegrated", "preintegrated-fast", "post"});
-  a.classification = cls == "post" ? Classification::PostClassified
-                     : cls == "preintegrated-fast" ? Classification::PreintegratedFast
-                                                   : Classification::PreintegratedExact;
+  a.mode = readChoice(r, "mode", a.mode, modeNames());
+  a.classification = readChoice(r, "classification", a.classification,
+                                {{"preintegrated", Classification::PreintegratedExact},
+                                 {"preintegrated-fast", Classification::PreintegratedFast},
+                                 {"post", Classification::PostClassified}});
   a.stepVoxels = float(r.numberInRange("step", a.stepVoxels, 0.01, 16.0));
   a.tableResolution = int(r.integer("tableResolution", a.tableResolution, 2, 4096));
   a.exactSubdivisions = int(r.integer("exactSubdivisions", a.exactSubdivisions, 1, 64));
@@ -81,14 +88,10 @@ void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
   a.unitDistance = float(r.numberInRange("unitDistance", a.unitDistance, 0.0, 1e9));
   a.emission = float(r.numberInRange("emission", a.emission, 0.0, 1e9));
   a.shading = r.boolean("shading", a.shading);
-  const std::string grad = r.choice("gradient",
-                                    a.gradient == GradientEstimator::Regression3   ? "regression3"
-                                    : a.gradient == GradientEstimator::Regression5 ? "regression5"
-                                                                                   : "central",
-                                    {"central", "regression3", "regression5"});
-  a.gradient = grad == "regression3"   ? GradientEstimator::Regression3
-               : grad == "regression5" ? GradientEstimator::Regression5
-                                       : GradientEstimator::CentralDifferences;
+  a.gradient = readChoice(r, "gradient", a.gradient,
+                          {{"central", GradientEstimator::CentralDifferences},
+                           {"regression3", GradientEstimator::Regression3},
+                           {"regression5", GradientEstimator::Regression5}});
   a.regressionBlend = float(r.numberInRange("regressionBlend", a.regressionBlend, 0.0, 1.0));
   a.specular = float(r.numberInRange("specular", a.specular, 0.0, 100.0));
 }
