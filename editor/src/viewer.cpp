@@ -595,7 +595,9 @@ bool Editor::runScript() {
     }
     auto num = [&](size_t i) {
       if (i >= w.size()) throw std::runtime_error("'" + w[0] + "' needs more arguments");
-      return std::stod(w[i]);
+      const double v = std::stod(w[i]);  // throws on garbage and on 1e999
+      if (!std::isfinite(v) || std::abs(v) > 1e9) throw std::runtime_error("'" + w[i] + "': expected a finite number within 1e9");
+      return v;
     };
     try {
       const std::string& c = w[0];

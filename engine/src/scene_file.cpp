@@ -250,13 +250,18 @@ Result<Registry> parseScene(const std::string& text, const std::string& fileName
   SceneLoadContext ctx{baseDir, &assets};
   if (root.has("base")) {
     // A built-in scene with edits.
-    const std::string base = root.string("base", "");
-    if (!schema.baseResolver()) {
+    const std::optional<std::string> base = root.string("base");  // a non-string is reported
+    Result<Registry> start = Error("", "", "");
+    if (!base) {
+    } else if (!schema.baseResolver()) {
       root.error("base", "this program cannot load base scenes");
     } else if (root.has("entities")) {
       root.error("entities", "a scene with a 'base' lists 'edits', not 'entities'");
-    } else if (Result<Registry> start = schema.baseResolver()(base); !start) {
+    } else if (start = schema.baseResolver()(*base); !start) {
       root.error("base", start.error().format());
+    }
+    if (!start) {
+      (void)root.raw("edits");  // not read without a base: no "unknown key" on top
     } else {
       registry = std::move(start).value();
       const std::vector<Entity> entities = registry.entities();
@@ -270,7 +275,7 @@ Result<Registry> parseScene(const std::string& text, const std::string& fileName
         if (const std::optional<std::string> name = edit.string("name")) {
           const Name* n = registry.tryGet<Name>(e);
           if (!n || n->value != *name)
-            edit.error("name", "entity " + std::to_string(index) + " of " + base + " is '" + (n ? n->value : "") +
+            edit.error("name", "entity " + std::to_string(index) + " of " + *base + " is '" + (n ? n->value : "") +
                                    "', not '" + *name + "' (the built-in scene changed?)");
         }
         for (const std::string& key : schema.keys()) {
