@@ -9,5 +9,5 @@ add_nimbus_library(editor
     src/render_service.cpp
     src/tf_edit.cpp
     src/viewer.cpp
-  PUBLIC_DEPS nimbus::engine nimbus::media nimbus::volumes
+  PUBLIC_DEPS nimbus::engine nimbus::media nimbus::volumes nimbus::clouds
   PRIVATE_DEPS glfw OpenGL::GL PkgConfig::IMGUI)

@@ -79,7 +79,8 @@ nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
   content/test_volume_scene.cpp
   content/test_clouds.cpp
   content/test_absent_effects.cpp
-  content/test_camera_paths.cpp)
+  content/test_camera_paths.cpp
+  content/test_scene_writer.cpp)
 target_link_libraries(content_unit_tests PRIVATE nimbus::volumes nimbus::clouds nimbus::terrain nimbus::nifti ZLIB::ZLIB OpenVDB::openvdb)
 
 nimbus_test(volume_render_tests LABEL render TIMEOUT 300 SOURCES

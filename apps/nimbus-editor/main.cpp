@@ -3,6 +3,7 @@
 
 #include <cstdio>
 
+#include "nimbus/content/engine_setup.h"
 #include "nimbus/content/path_check.h"
 #include "nimbus/editor/viewer.h"
 #include "scene_loading.h"
@@ -40,6 +41,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   options.title = "nimbus - " + loaded->label;
+  options.schema = &nimbus::fullSceneSchema();
   if (scene.rfind("builtin:", 0) == 0)
     options.builtinName = scene.substr(8);
   else if (!scene.empty())

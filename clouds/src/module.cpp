@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <glm/gtc/matrix_transform.hpp>
+#include <nlohmann/json.hpp>
 
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/clouds/cloud_medium.h"
@@ -12,10 +13,15 @@ namespace nimbus {
 
 namespace {
 
+const std::vector<std::pair<std::string, CloudLighting>> kLightingNames = {
+    {"single-scattering", CloudLighting::SingleScattering}, {"paper", CloudLighting::Paper}};
+const std::vector<std::pair<std::string, CloudRenderMode>> kRenderNames = {
+    {"projected", CloudRenderMode::Projected}, {"ray", CloudRenderMode::RayCast}, {"reference", CloudRenderMode::Reference}};
+
 void parseCloud(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx, const CloudsContent& content) {
-  Cloud c;
+  Cloud c = ctx.start<Cloud>(reg, e);
   const size_t before = r.diagnostics().count();
-  if (!r.has("source")) r.error("", "missing key 'source' ({\"procedural\": {...}} or {\"vdb\": file})");
+  if (!r.has("source") && !c.field) r.error("", "missing key 'source' ({\"procedural\": {...}} or {\"vdb\": file})");
   if (auto src = r.object("source")) {
     if (src->has("procedural") == src->has("vdb")) {
       src->error("", "give exactly one of 'procedural' and 'vdb'");
@@ -51,13 +57,8 @@ void parseCloud(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadCon
     }
     src->finish();
   }
-  c.lighting = r.choice("lighting", "single-scattering", {"single-scattering", "paper"}) == "paper"
-                   ? CloudLighting::Paper
-                   : CloudLighting::SingleScattering;
-  const std::string render = r.choice("render", "projected", {"projected", "ray", "reference"});
-  c.render = render == "ray" ? CloudRenderMode::RayCast
-             : render == "reference" ? CloudRenderMode::Reference
-                                     : CloudRenderMode::Projected;
+  c.lighting = readChoice(r, "lighting", c.lighting, kLightingNames);
+  c.render = readChoice(r, "render", c.render, kRenderNames);
   c.lod.accuracy = float(r.numberInRange("accuracy", c.lod.accuracy, 0.0, 1e9));
   c.lod.minimumAccuracy = float(r.numberInRange("minimumAccuracy", c.lod.minimumAccuracy, 1.0, 1e6));
   c.lod.morphing = r.boolean("morphing", c.lod.morphing);
@@ -80,6 +81,27 @@ void parseCloud(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadCon
     r.error("tableValues", fits.error().diagnostics().front().message);
   r.finish();
   if (r.diagnostics().count() == before && c.field) reg.emplace<Cloud>(e, std::move(c));
+}
+
+// Every member but the source (the density field's procedure or file).
+ComponentMembers writeCloud(const Cloud& c) {
+  using ojson = nlohmann::ordered_json;
+  auto v3 = [](const vec3& v) { return ojson::array({v.x, v.y, v.z}); };
+  return {ojson{{"lighting", choiceName(c.lighting, kLightingNames)},
+                {"render", choiceName(c.render, kRenderNames)},
+                {"accuracy", c.lod.accuracy},
+                {"minimumAccuracy", c.lod.minimumAccuracy},
+                {"morphing", c.lod.morphing},
+                {"extinction", c.extinction},
+                {"densityThreshold", c.densityThreshold},
+                {"zeroOpacityTest", c.zeroOpacityTest},
+                {"earlyTermination", c.terminationTransmittance},
+                {"ambient", c.ambient},
+                {"darkColor", v3(c.darkColor)},
+                {"brightColor", v3(c.brightColor)},
+                {"tableValues", c.tableValues},
+                {"tableLengths", c.tableLengths}},
+          true};
 }
 
 mat4 cloudWorldFromIndex(const Registry& registry, Entity e, const CloudField& field) {
@@ -110,13 +132,15 @@ std::vector<vec4> frustumInIndexSpace(const CameraView& cam, const mat4& worldFr
 }  // namespace
 
 void registerCloudsComponents(SceneSchema& schema, CloudsContent content) {
-  schema.add("cloud",
+  schema.add<Cloud>("cloud",
              "source ({procedural: {dims, cellSize, seed, coverage}} | {vdb: file, cellSize, maxCells, grid}), "
              "lighting (single-scattering, paper), render (projected, ray, reference), accuracy, minimumAccuracy, "
              "morphing, extinction, densityThreshold, zeroOpacityTest, earlyTermination, ambient, darkColor, brightColor, tableValues, tableLengths",
              [content](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseCloud(r, reg, e, ctx, content);
-             });
+             },
+             writeCloud,
+             nlohmann::ordered_json{{"source", {{"procedural", {{"dims", {49, 25, 49}}, {"cellSize", 20}, {"seed", 7}}}}}});
 }
 
 std::shared_ptr<CloudResources> registerCloudsSystems(Engine& engine) {

@@ -1,6 +1,7 @@
 #include "nimbus/editor/document.h"
 
 #include <cctype>
+#include <limits>
 #include <system_error>
 
 #include "nimbus/engine/atomic_file.h"
@@ -63,10 +64,30 @@ void SceneDocument::setComponent(uint32_t index, const std::string& key, nlohman
   dirty_ = true;
 }
 
+void SceneDocument::addEntity(uint32_t index, const std::string& name) {
+  added_[index] = name;
+  removed_.erase(index);
+  names_[index] = name;
+  dirty_ = true;
+}
+
+void SceneDocument::removeEntity(uint32_t index) {
+  removed_.insert(index);
+  dirty_ = true;
+}
+
+size_t SceneDocument::firstInArray() const {
+  if (!based()) return 0;
+  if (!loadedEntities_) return std::numeric_limits<size_t>::max();
+  const size_t inFile = json_.contains("entities") && json_["entities"].is_array() ? json_["entities"].size() : 0;
+  return *loadedEntities_ >= inFile ? *loadedEntities_ - inFile : 0;
+}
+
 std::string SceneDocument::entityName(uint32_t index) const {
   if (auto it = names_.find(index); it != names_.end()) return it->second;
-  if (!based() && json_.contains("entities") && index < json_["entities"].size()) {
-    const auto& e = json_["entities"][index];
+  const size_t first = firstInArray();
+  if (json_.contains("entities") && index >= first && index - first < json_["entities"].size()) {
+    const auto& e = json_["entities"][index - first];
     if (e.contains("name") && e["name"].is_string()) return e["name"].get<std::string>();
   }
   return "entity" + std::to_string(index);
@@ -86,60 +107,78 @@ Result<std::string> SceneDocument::sceneText(const fs::path& target) const {
       if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') c = '-';
     return sideFile(target, n + "." + suffix);
   };
-  if (based()) {
-    // Edits of the base scene: this save's replace earlier ones of the same component.
-    nlohmann::ordered_json& edits = out["edits"];
-    if (!edits.is_array()) edits = nlohmann::ordered_json::array();
-    auto editOf = [&](uint32_t i, const std::string& key, nlohmann::ordered_json value) {
-      for (auto it = edits.begin(); it != edits.end();) {
-        if (it->value("entity", -1) == int64_t(i) && it->contains(key)) {
-          it->erase(key);
-          if (it->size() <= 2) {  // only entity and name left
-            it = edits.erase(it);
-            continue;
-          }
-        }
-        ++it;
-      }
-      edits.push_back({{"entity", i}, {"name", entityName(i)}, {key, std::move(value)}});
-    };
-    // One edit object per (entity, component): a volume actor's transfer
-    // function and knobs go together.
-    std::map<std::pair<uint32_t, std::string>, nlohmann::ordered_json> objects;
-    for (const auto& [i, tf] : tfs_) objects[{i, "volumeActor"}]["transferFunction"] = {{"file", fileName(i, "tf.json")}};
-    for (const auto& [i, path] : paths_) objects[{i, "cameraPath"}] = {{"file", sideFile(target, "path.json")}};
-    for (const auto& [at, edit] : components_) {
-      nlohmann::ordered_json& o = objects[at];
-      if (edit.merge && o.is_object())
-        o.update(edit.value);
-      else
-        o = edit.value;
-    }
-    for (const auto& [at, value] : objects) editOf(at.first, at.second, value);
-    return out.dump(2) + "\n";
-  }
-  nlohmann::ordered_json& entities = out["entities"];
-  if (!entities.is_array()) return Error(file_.string(), "/entities", "expected an array");
+  // What each entity gets, per component (null: removed): a volume actor's
+  // transfer function and knobs go together.
+  std::map<std::pair<uint32_t, std::string>, nlohmann::ordered_json> objects;
+  std::set<std::pair<uint32_t, std::string>> merged;
   for (const auto& [i, tf] : tfs_) {
-    if (i >= entities.size() || !entities[i].contains("volumeActor"))
-      return Error(file_.string(), "/entities/" + std::to_string(i), "no volume actor to give the transfer function");
-    entities[i]["volumeActor"]["transferFunction"] = {{"file", fileName(i, "tf.json")}};
-  }
-  for (const auto& [at, edit] : components_) {
-    if (at.first >= entities.size()) return Error(file_.string(), "/entities/" + std::to_string(at.first), "no such entity");
-    nlohmann::ordered_json& member = entities[at.first][at.second];
-    if (edit.merge && member.is_object())
-      member.update(edit.value);
-    else
-      member = edit.value;
+    objects[{i, "volumeActor"}]["transferFunction"] = {{"file", fileName(i, "tf.json")}};
+    merged.insert({i, "volumeActor"});
   }
   for (const auto& [i, path] : paths_) {
-    if (i >= entities.size()) return Error(file_.string(), "/entities/" + std::to_string(i), "no such entity for the camera path");
-    nlohmann::ordered_json cp = entities[i].contains("cameraPath") ? entities[i]["cameraPath"] : nlohmann::ordered_json::object();
-    cp.erase("keyframes");
-    cp["file"] = sideFile(target, "path.json");
-    entities[i]["cameraPath"] = cp;
+    objects[{i, "cameraPath"}] = {{"file", sideFile(target, "path.json")}};
+    merged.insert({i, "cameraPath"});
   }
+  for (const auto& [at, edit] : components_) {
+    nlohmann::ordered_json& o = objects[at];
+    if (edit.merge && o.is_object() && edit.value.is_object()) {
+      o.update(edit.value);
+    } else {
+      o = edit.value;
+      if (!edit.merge) merged.erase(at);
+    }
+    if (edit.merge) merged.insert(at);
+  }
+
+  if (!out.contains("entities") && (!based() || !added_.empty())) out["entities"] = nlohmann::ordered_json::array();
+  if (out.contains("entities") && !out["entities"].is_array()) return Error(file_.string(), "/entities", "expected an array");
+  const size_t first = firstInArray();
+  for (const auto& [i, name] : added_) {
+    nlohmann::ordered_json& entities = out["entities"];
+    if (i < first) return Error("", "", "entity " + std::to_string(i) + " cannot be added before the loaded ones");
+    while (entities.size() <= i - first) entities.push_back(nlohmann::ordered_json::object());
+    entities[i - first]["name"] = name;
+  }
+  nlohmann::ordered_json edits = based() && out.contains("edits") && out["edits"].is_array() ? out["edits"]
+                                                                                                : nlohmann::ordered_json::array();
+  for (const auto& [at, value] : objects) {
+    const auto [i, key] = at;
+    if (i >= first) {  // an entity of the file's array
+      nlohmann::ordered_json& entities = out["entities"];
+      if (i - first >= entities.size()) return Error(file_.string(), "/entities/" + std::to_string(i - first), "no such entity");
+      nlohmann::ordered_json& entity = entities[i - first];
+      if (value.is_null())
+        entity.erase(key);
+      else if (merged.count(at) && entity.contains(key) && entity[key].is_object())
+        entity[key].update(value);
+      else
+        entity[key] = value;
+      if (key == "cameraPath" && paths_.count(i) && entity[key].is_object()) entity[key].erase("keyframes");
+      continue;
+    }
+    // An edit of the base scene: this save's replaces earlier ones of the same component.
+    for (auto it = edits.begin(); it != edits.end();) {
+      if (it->value("entity", -1) == int64_t(i) && it->contains(key)) {
+        it->erase(key);
+        if (it->size() <= 2) {  // only entity and name left
+          it = edits.erase(it);
+          continue;
+        }
+      }
+      ++it;
+    }
+    edits.push_back({{"entity", i}, {"name", entityName(i)}, {key, value}});
+  }
+  // Removed entities: an edit for the base's, gone from the array for the rest.
+  for (auto it = removed_.rbegin(); it != removed_.rend(); ++it) {
+    if (*it >= first) {
+      nlohmann::ordered_json& entities = out["entities"];
+      if (*it - first < entities.size()) entities.erase(entities.begin() + std::ptrdiff_t(*it - first));
+    } else {
+      edits.push_back({{"entity", *it}, {"name", entityName(*it)}, {"remove", true}});
+    }
+  }
+  if (based()) out["edits"] = edits;
   return out.dump(2) + "\n";
 }
 
@@ -168,7 +207,7 @@ Status SceneDocument::save(fs::path target, bool overwriteChanged) {
     if (Status s = saveWithBackup(folder / sideFile(target, "path.json"), cameraPathToJson(path)); !s) return s;
   if (Status s = saveWithBackup(target, *text); !s) return s;
   file_ = target;
-  if (based()) json_ = nlohmann::ordered_json::parse(*text);  // later saves keep these edits
+  // (json_ stays as opened: every save writes it with all the edits made since.)
   stamp_ = fs::last_write_time(target, ec);
   if (ec) stamp_.reset();
   dirty_ = false;

@@ -1,5 +1,7 @@
 #include "nimbus/editor/render_service.h"
 
+#include "nimbus/engine/scene_file.h"
+
 #include <algorithm>
 #include <chrono>
 
@@ -127,9 +129,12 @@ void RenderService::refreshEntities() {
     EntitySummary s;
     s.entity = e;
     if (const Name* n = r.tryGet<Name>(e)) s.name = n->value;
-    for (std::string_view c : r.componentNames(e))
-      if (c != Name::kName) s.components.emplace_back(c);
-    list.push_back(std::move(s));
+    bool any = false;
+    for (std::string_view c : r.componentNames(e)) {
+      any = true;
+      if (c != Name::kName && c != SceneSources::kName) s.components.emplace_back(c);
+    }
+    if (any) list.push_back(std::move(s));  // (the editor empties a removed entity; its index stays taken)
   }
   std::lock_guard<std::mutex> lock(mutex_);
   entities_ = std::move(list);

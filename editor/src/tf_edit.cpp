@@ -23,13 +23,17 @@ float Histogram::height(size_t i, bool logScale) const {
 }
 
 Histogram computeHistogram(const VolumeGrid& grid, int bins, double lo, double hi) {
+  return computeHistogram(grid.values(), bins, lo, hi);
+}
+
+Histogram computeHistogram(const std::vector<float>& values, int bins, double lo, double hi) {
   Histogram h;
   h.lo = lo;
   h.hi = hi > lo ? hi : lo + 1.0;
   h.counts.assign(size_t(std::max(1, bins)), 0);
   const double scale = double(h.counts.size()) / (h.hi - h.lo);
   const long last = long(h.counts.size()) - 1;
-  for (float v : grid.values()) {
+  for (float v : values) {
     const long b = std::clamp(long(std::floor((double(v) - h.lo) * scale)), 0L, last);
     ++h.counts[size_t(b)];
   }

@@ -7,6 +7,7 @@
 #include <backends/imgui_impl_opengl3.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -18,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "nimbus/clouds/cloud.h"
 #include "nimbus/editor/document.h"
 #include "nimbus/editor/render_service.h"
 #include "nimbus/editor/tf_edit.h"
@@ -57,6 +59,15 @@ struct VolumeView {
   bool tableExact = false;
 };
 
+// The selected cloud's density histogram (over [0, max density]), computed
+// once per cloud on the render thread.
+struct CloudView {
+  std::mutex mutex;
+  bool ready = false;
+  uint32_t entity = 0;
+  Histogram histogram;
+};
+
 std::vector<uint8_t> tableImage(const TransferFunction& tf, double lo, double hi, int n, bool exact) {
   PreintegrationParams p;
   p.resolution = n;
@@ -75,86 +86,58 @@ std::vector<uint8_t> tableImage(const TransferFunction& tf, double lo, double hi
   return rgb;
 }
 
-// The selected entity's transform, camera and sun, copied by the render
-// thread for the inspector (which edits a copy and posts it back).
-// A volume actor's mode and knobs (what the inspector edits of it).
-struct VolumeKnobs {
-  VolumeRenderMode mode = VolumeRenderMode::Dvr;
-  Classification classification = Classification::PreintegratedExact;
-  float step = 1.0f, earlyTermination = 1.0f / 512.0f, emission = 1.0f, specular = 0.3f;
-  int tableResolution = 256, exactSubdivisions = 4;
-  bool accelerate = true, shading = false, hasIsosurfaces = false;
-  bool operator==(const VolumeKnobs&) const = default;
-  static VolumeKnobs of(const VolumeActor& a) {
-    return VolumeKnobs{a.mode, a.classification, a.stepVoxels, a.terminationTransmittance, a.emission, a.specular,
-                       a.tableResolution, a.exactSubdivisions, a.emptySpaceSkipping, a.shading, !a.isosurfaces.empty()};
-  }
-  void applyTo(VolumeActor& a) const {
-    a.mode = mode;
-    a.classification = classification;
-    a.stepVoxels = step;
-    a.terminationTransmittance = earlyTermination;
-    a.emission = emission;
-    a.specular = specular;
-    a.tableResolution = tableResolution;
-    a.exactSubdivisions = exactSubdivisions;
-    a.emptySpaceSkipping = accelerate;
-    a.shading = shading;
-  }
-};
-const char* kClassificationNames[] = {"preintegrated", "preintegrated-fast", "post"};  // Classification's order
-
-struct Inspected {
-  std::optional<Transform> transform;
-  std::optional<Camera> camera;
-  std::optional<Sun> sun;
-  std::optional<VolumeKnobs> volume;
-};
+// The selected entity's components, copied by the render thread for the
+// inspector. An edit makes a new copy (the old one stays with the undo
+// step), checks it by the scene format's own parser (applyComponentEdit)
+// and posts it back whole; the render thread replaces the entity's
+// components with it. Copies are never changed once made, so both threads
+// may read them.
 struct InspectorView {
   std::mutex mutex;
   bool ready = false;
   uint32_t entity = 0;
-  Inspected values;
+  std::shared_ptr<const Registry> copy;
+  std::string error;  // of an edit the render thread applied (adding a component)
 };
 
-// The scene format's form of each inspected component (docs/scene-format.md).
-nlohmann::ordered_json toJson(const Transform& t) {
-  return {{"position", {t.position.x, t.position.y, t.position.z}},
-          {"rotation", {t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w}},
-          {"scale", {t.scale.x, t.scale.y, t.scale.z}}};
+// A fresh registry holding a copy of entity e's components (as its only entity).
+std::shared_ptr<Registry> copyEntity(const Registry& from, Entity e, const SceneSchema& schema) {
+  auto copy = std::make_shared<Registry>();
+  copyComponents(from, e, *copy, copy->create(), schema);
+  return copy;
 }
-nlohmann::ordered_json toJson(const Camera& c) {
-  return {{"fov", c.verticalFovDegrees}, {"near", c.nearPlane}, {"far", c.farPlane}};
+Entity onlyEntity(const Registry& copy) { return copy.entities().front(); }
+
+// Units of the members the inspector shows, by member name (the scene
+// format's; docs/scene-format.md).
+const char* unitOf(const std::string& key, const std::string& member) {
+  static const std::map<std::string, const char*> units = {
+      {"position", "m"}, {"scale", "x"}, {"fov", "deg, vertical"}, {"near", "m"}, {"far", "m"},
+      {"angularDiameterDegrees", "deg"}, {"intensity", "W/m^2 per unit colour"}, {"sigmaT", "1/m"},
+      {"emission", "radiance/m"}, {"step", "voxels"}, {"unitDistance", "m; 0 = one voxel"},
+      {"earlyTermination", "transmittance"}, {"pixelError", "px"}, {"tileSize", "cells"},
+      {"clampAboveTerrain", "m"}, {"tableValues", "entries"}, {"tableLengths", "entries"},
+      {"tableResolution", "entries"}, {"accuracy", "c"}, {"minimumAccuracy", "C"}, {"offset", "index units"},
+      {"lmipThreshold", "data value"}, {"roiThreshold", "data value"}, {"value", "data value"},
+      {"snowLine", "height fraction"}, {"rockSlope", "slope"}, {"densityThreshold", "of max density"}};
+  if (key == "cloud" && member == "extinction") return "1/m at max density";
+  if (key == "groundFog" && member == "extinction") return "1/m at the ground";
+  auto it = units.find(member);
+  return it == units.end() ? "" : it->second;
 }
-nlohmann::ordered_json toJson(const VolumeKnobs& k) {
-  std::string mode = "dvr";
-  for (const auto& [n, m] : volumeModeNames())
-    if (m == k.mode) mode = n;
-  return {{"mode", mode},
-          {"classification", kClassificationNames[int(k.classification)]},
-          {"step", k.step},
-          {"tableResolution", k.tableResolution},
-          {"exactSubdivisions", k.exactSubdivisions},
-          {"earlyTermination", k.earlyTermination},
-          {"accelerate", k.accelerate},
-          {"emission", k.emission},
-          {"shading", k.shading},
-          {"specular", k.specular}};
-}
-nlohmann::ordered_json toJson(const Sun& s) {
-  return {{"direction", {s.direction.x, s.direction.y, s.direction.z}},
-          {"color", {s.color.x, s.color.y, s.color.z}},
-          {"intensity", s.intensity},
-          {"angularDiameterDegrees", s.angularDiameterDegrees}};
+
+// Colour-valued members (drawn with a colour picker).
+bool isColour(const std::string& member, const std::string& parent) {
+  return member.find("olor") != std::string::npos || parent == "material";
 }
 
 struct Snapshot {
   uint32_t entity = 0;
+  std::shared_ptr<const Registry> copy;  // the entity's components (null: not loaded)
+  std::optional<SceneDocument> document;
   bool hasTf = false;
   TfEditModel tf;
   std::vector<CameraKeyframe> keys;
-  bool hasInspected = false;
-  Inspected inspected;
 };
 
 class Editor {
@@ -171,6 +154,14 @@ class Editor {
       document_ = SceneDocument::builtin(options.builtinName);
     }
     sceneSaveAs_ = options.sceneFile.empty() ? options.builtinName + ".scene.json" : options.sceneFile;
+    schema_ = options.schema;
+    if (!options.sceneFile.empty() && !std::filesystem::path(options.sceneFile).parent_path().empty())
+      sceneDir_ = std::filesystem::path(options.sceneFile).parent_path();
+    if (document_) {
+      uint32_t bound = 0;
+      for (const EntitySummary& e : service_.entities()) bound = std::max(bound, e.entity.index + 1);
+      document_->setLoadedEntityCount(bound);
+    }
     glGenTextures(2, textures_);
     for (GLuint t : textures_) {
       glBindTexture(GL_TEXTURE_2D, t);
@@ -212,11 +203,10 @@ class Editor {
   // function for the render thread, else the message. True on success.
   template <class Edit>
   bool tfEdit(Edit&& edit, bool dragging = false) {
-    TfEditModel before = tf_;
+    Snapshot before = snapshot();
     const Status s = edit(tf_);
     if (s) {
-      undo_.push_back(Snapshot{selected_.index, true, std::move(before), keys_});
-      redo_.clear();
+      pushUndo(std::move(before));
       applyTf(dragging);
     }
     report(s);
@@ -238,20 +228,34 @@ class Editor {
   Status saveScene(const std::string& file);
   std::string entityName(Entity e) const;
   void pushUndo();
+  void pushUndo(Snapshot s);
   void undo();
   void redo();
   Snapshot snapshot() const;
   void restore(const Snapshot& s);
+  // ---- the inspector's edits (every component, through the scene format)
+  bool takeCopy();  // the selected entity's copy, once the render thread sent it
+  void followCopy();  // the panels follow a new copy
+  void requestVolumeView(Entity e);
+  void takeAddedEntity();
+  void refreshMembers();
+  // Changes the selected entity's component `key` by `members` (null
+  // removes it): checked on a new copy, then posted and recorded for saving.
+  bool editComponent(const std::string& key, const nlohmann::ordered_json& members);
+  void addComponent(const std::string& key);
+  void addEntity();
+  void removeEntity();
+  // Posts `copy` as entity e's components; `dragging`: the fast table.
+  uint64_t postCopy(Entity e, std::shared_ptr<const Registry> copy, bool dragging = false);
+  bool drawMember(const std::string& key, const std::string& name, const std::string& pointer,
+                  nlohmann::ordered_json& value, const std::string& parent);
 
   // ---- panels
   void drawViewport(float width, float height);
   void drawScenePanel();
   void drawInspector();
-  bool takeInspected();
-  // Which inspected components an edit changed.
-  enum : int { kTransform = 1, kCamera = 2, kSun = 4, kVolume = 8, kAll = 15 };
-  void applyInspected(int what);
   void drawTfPanel();
+  void drawCloudPanel();
   void drawPathPanel();
   void drawPerfPanel();
   void handleInput(double dt);
@@ -289,8 +293,21 @@ class Editor {
   bool selectedIsVolume_ = false;
   std::shared_ptr<VolumeView> volume_ = std::make_shared<VolumeView>();
   std::shared_ptr<InspectorView> inspector_ = std::make_shared<InspectorView>();
-  bool inspectedLoaded_ = false;
-  Inspected inspected_;  // the UI's copy of the selected entity's components
+  const SceneSchema* schema_ = nullptr;
+  std::filesystem::path sceneDir_ = ".";  // resolves the paths in edits
+  std::shared_ptr<const Registry> copy_;  // the selected entity's components (null until they arrive)
+  std::map<std::string, nlohmann::ordered_json> members_;  // copy_'s, as the writers give them
+  std::map<std::string, MemberRule> rules_;                // by pointer, from the parser
+  std::optional<Snapshot> armed_;  // the undo step of a drag, pushed at its first change
+  std::string addKey_;
+  // An added entity: (generation << 32 | index) + 1 once made, 0 before.
+  std::shared_ptr<std::atomic<uint64_t>> addedEntity_ = std::make_shared<std::atomic<uint64_t>>(0);
+  std::optional<Snapshot> addedBefore_;
+  vec3 addedAt_{0.0f};
+  bool volumeRequested_ = false;
+  bool cloudRequested_ = false;
+  std::shared_ptr<CloudView> cloud_ = std::make_shared<CloudView>();
+  bool waitingAdd_ = false;
   bool volumeLoaded_ = false;
   TfEditModel tf_;
   OpacityScale opacityScale_;
@@ -347,24 +364,28 @@ void Editor::select(Entity e) {
     std::lock_guard<std::mutex> lock(volume_->mutex);
     volume_->ready = false;
   }
-  inspectedLoaded_ = false;
+  copy_.reset();
+  members_.clear();
   {
     std::lock_guard<std::mutex> lock(inspector_->mutex);
     inspector_->ready = false;
   }
-  service_.post([view = inspector_, e](Engine& engine) {
-    const Registry& r = engine.registry();
-    Inspected v;
-    if (const Transform* t = r.tryGet<Transform>(e)) v.transform = *t;
-    if (const Camera* c = r.tryGet<Camera>(e)) v.camera = *c;
-    if (const Sun* s = r.tryGet<Sun>(e)) v.sun = *s;
-    if (const VolumeActor* a = r.tryGet<VolumeActor>(e)) v.volume = VolumeKnobs::of(*a);
-    std::lock_guard<std::mutex> lock(view->mutex);
-    view->entity = e.index;
-    view->values = v;
-    view->ready = true;
-  });
-  if (!selectedIsVolume_) return;
+  if (schema_)
+    service_.post([view = inspector_, e, schema = schema_](Engine& engine) {
+      std::shared_ptr<const Registry> copy = copyEntity(engine.registry(), e, *schema);
+      std::lock_guard<std::mutex> lock(view->mutex);
+      view->entity = e.index;
+      view->copy = std::move(copy);
+      view->error.clear();
+      view->ready = true;
+    });
+  volumeRequested_ = false;
+  cloudRequested_ = false;
+  if (selectedIsVolume_) requestVolumeView(e);
+}
+
+void Editor::requestVolumeView(Entity e) {
+  volumeRequested_ = true;
   // The histogram, computed once per volume here (on the render thread),
   // over the data's full range.
   service_.post([view = volume_, e](Engine& engine) {
@@ -390,32 +411,42 @@ void Editor::pickAt(float u, float v) {
   service_.pick(u, v, [result = pickResult_](const PickHit& hit) { *result = hit; });
 }
 
-void Editor::applyTf(bool dragging) {
-  Result<TransferFunction> built = tf_.build();
-  if (!built) {
-    report(built.error());
-    return;
-  }
-  auto tf = std::make_shared<const TransferFunction>(*built);
-  const Classification original = volume_->classification;
-  const Entity e = selected_;
-  const double lo = volume_->histogram.lo, hi = volume_->histogram.hi;
-  const uint64_t id = service_.post([tf, e, dragging, original, lo, hi, view = volume_](Engine& engine) {
-    VolumeActor* a = engine.registry().tryGet<VolumeActor>(e);
-    if (!a) return;
-    a->transferFunction = tf;
+uint64_t Editor::postCopy(Entity e, std::shared_ptr<const Registry> copy, bool dragging) {
+  const uint64_t id = service_.post([e, copy, dragging, schema = schema_, view = volume_](Engine& engine) {
+    Registry& r = engine.registry();
+    if (!r.alive(e) || !schema) return;
+    copyComponents(*copy, onlyEntity(*copy), r, e, *schema);
+    VolumeActor* a = r.tryGet<VolumeActor>(e);
+    if (!a || !a->transferFunction || !a->grid) return;
     // Paper 001: the fast table while dragging, the exact one when it ends.
-    if (original == Classification::PreintegratedExact)
-      a->classification = dragging ? Classification::PreintegratedFast : Classification::PreintegratedExact;
-    std::vector<uint8_t> table = tableImage(*tf, lo, hi, 96, !dragging);
+    if (dragging && a->classification == Classification::PreintegratedExact)
+      a->classification = Classification::PreintegratedFast;
+    std::vector<uint8_t> table = tableImage(*a->transferFunction, a->grid->minValue(), a->grid->maxValue(), 96, !dragging);
     std::lock_guard<std::mutex> lock(view->mutex);
+    if (view->entity != e.index) return;
     view->table = std::move(table);
     view->tableExact = !dragging;
   });
   pendingEdits_.push_back(PendingEdit{id, Clock::now()});
   lastChange_ = Clock::now();
   lastChangeWasView_ = false;
-  if (document_) document_->setTransferFunction(e.index, *built, entityName(e));
+  return id;
+}
+
+void Editor::applyTf(bool dragging) {
+  Result<TransferFunction> built = tf_.build();
+  if (!built) {
+    report(built.error());
+    return;
+  }
+  if (!copy_ || !schema_) return;
+  std::shared_ptr<Registry> copy = copyEntity(*copy_, onlyEntity(*copy_), *schema_);
+  VolumeActor* a = copy->tryGet<VolumeActor>(onlyEntity(*copy));
+  if (!a) return;
+  a->transferFunction = std::make_shared<const TransferFunction>(*built);
+  copy_ = copy;
+  postCopy(selected_, copy_, dragging);
+  if (document_) document_->setTransferFunction(selected_.index, *built, entityName(selected_));
 }
 
 std::string Editor::entityName(Entity e) const {
@@ -425,90 +456,247 @@ std::string Editor::entityName(Entity e) const {
 }
 
 Snapshot Editor::snapshot() const {
-  return Snapshot{selected_.index, volumeLoaded_, tf_, keys_, inspectedLoaded_, inspected_};
+  return Snapshot{selected_.index, copy_, document_, volumeLoaded_, tf_, keys_};
 }
 
 void Editor::restore(const Snapshot& s) {
   keys_ = s.keys;
-  if (s.hasTf && volumeLoaded_ && s.entity == selected_.index) {
-    tf_ = s.tf;
-    applyTf(false);
+  document_ = s.document;
+  if (!s.copy) return;
+  Entity e;
+  for (const EntitySummary& x : service_.entities())
+    if (x.entity.index == s.entity) e = x.entity;
+  if (!e.valid() && selected_.index == s.entity) e = selected_;
+  if (!e.valid()) {  // an entity emptied (removed) is not listed: its handle is index and generation 0 or later
+    e.index = s.entity;
+    e.generation = selected_.index == s.entity ? selected_.generation : 0;
   }
-  if (s.hasInspected && inspectedLoaded_ && s.entity == selected_.index) {
-    // Post only what differs, so that undoing a camera's fov does not also
-    // re-place it (which takes it off its path).
-    const Inspected& a = inspected_;
-    const Inspected& b = s.inspected;
-    auto sameTransform = [](const std::optional<Transform>& x, const std::optional<Transform>& y) {
-      return x.has_value() == y.has_value() &&
-             (!x || (x->position == y->position && x->rotation == y->rotation && x->scale == y->scale));
-    };
-    int what = 0;
-    if (!sameTransform(a.transform, b.transform)) what |= kTransform;
-    if (a.camera.has_value() != b.camera.has_value() ||
-        (a.camera && (a.camera->verticalFovDegrees != b.camera->verticalFovDegrees ||
-                      a.camera->nearPlane != b.camera->nearPlane || a.camera->farPlane != b.camera->farPlane)))
-      what |= kCamera;
-    if (a.sun.has_value() != b.sun.has_value() ||
-        (a.sun && (a.sun->direction != b.sun->direction || a.sun->color != b.sun->color ||
-                   a.sun->intensity != b.sun->intensity || a.sun->angularDiameterDegrees != b.sun->angularDiameterDegrees)))
-      what |= kSun;
-    if (a.volume.has_value() != b.volume.has_value() ||
-        (a.volume && !(*a.volume == *b.volume)))
-      what |= kVolume;
-    inspected_ = s.inspected;
-    if (what) applyInspected(what);
+  postCopy(e, s.copy);
+  if (s.entity == selected_.index) {
+    copy_ = s.copy;
+    followCopy();
+    if (s.hasTf && volumeLoaded_) tf_ = s.tf;
   }
 }
 
-// Posts the inspector's copy to the render thread and records it for saving.
-void Editor::applyInspected(int what) {
-  const Entity e = selected_;
-  Inspected v = inspected_;
-  if (!(what & kTransform)) v.transform.reset();
-  if (!(what & kCamera)) v.camera.reset();
-  if (!(what & kSun)) v.sun.reset();
-  if (!(what & kVolume)) v.volume.reset();
-  const uint64_t id = service_.post([e, v](Engine& engine) {
-    Registry& r = engine.registry();
-    if (!r.alive(e)) return;
-    if (v.transform) {
-      if (CameraPath* p = r.tryGet<CameraPath>(e)) p->curve.reset();  // a moved camera leaves its path
-      r.emplace<Transform>(e, *v.transform);
-    }
-    if (v.camera) r.emplace<Camera>(e, *v.camera);
-    if (v.sun) r.emplace<Sun>(e, *v.sun);
-    if (VolumeActor* a = r.tryGet<VolumeActor>(e); a && v.volume) v.volume->applyTo(*a);
-  });
-  pendingEdits_.push_back(PendingEdit{id, Clock::now()});
-  lastChange_ = Clock::now();
-  lastChangeWasView_ = false;
-  if (!document_) return;
-  const std::string name = entityName(e);
-  if (v.transform) document_->setComponent(e.index, Transform::kName, toJson(*v.transform), name);
-  if (v.camera) document_->setComponent(e.index, Camera::kName, toJson(*v.camera), name);
-  if (v.sun) document_->setComponent(e.index, Sun::kName, toJson(*v.sun), name);
-  if (v.volume) document_->setComponent(e.index, VolumeActor::kName, toJson(*v.volume), name, true);
-}
+void Editor::pushUndo() { pushUndo(snapshot()); }
 
-void Editor::pushUndo() {
-  undo_.push_back(snapshot());
+void Editor::pushUndo(Snapshot s) {
+  undo_.push_back(std::move(s));
   if (undo_.size() > 256) undo_.erase(undo_.begin());
   redo_.clear();
 }
 
 void Editor::undo() {
   if (undo_.empty()) return;
-  redo_.push_back(snapshot());
+  Snapshot now = snapshot();
+  now.entity = undo_.back().entity;  // the same entity's state, for redo
+  if (now.entity != selected_.index) now.copy.reset();
+  redo_.push_back(std::move(now));
   restore(undo_.back());
   undo_.pop_back();
 }
 
 void Editor::redo() {
   if (redo_.empty()) return;
-  undo_.push_back(snapshot());
+  Snapshot now = snapshot();
+  now.entity = redo_.back().entity;
+  if (now.entity != selected_.index) now.copy.reset();
+  undo_.push_back(std::move(now));
   restore(redo_.back());
   redo_.pop_back();
+}
+
+bool Editor::takeCopy() {
+  if (copy_) return true;
+  if (!selected_.valid() || !schema_) return false;
+  std::lock_guard<std::mutex> lock(inspector_->mutex);
+  if (!inspector_->ready || inspector_->entity != selected_.index) return false;
+  if (!inspector_->error.empty()) {
+    message_ = inspector_->error;
+    inspector_->error.clear();
+  }
+  copy_ = inspector_->copy;
+  followCopy();
+  return true;
+}
+
+void Editor::followCopy() {
+  refreshMembers();
+  const bool isCloud = copy_ && copy_->has<Cloud>(onlyEntity(*copy_));
+  if (isCloud && !cloudRequested_) {
+    cloudRequested_ = true;
+    {
+      std::lock_guard<std::mutex> lock(cloud_->mutex);
+      cloud_->ready = false;
+    }
+    service_.post([view = cloud_, e = selected_](Engine& engine) {
+      const Cloud* c = engine.registry().tryGet<Cloud>(e);
+      if (!c || !c->field) return;
+      Histogram h = computeHistogram(c->field->density(), 128, 0.0, std::max(1e-6f, c->field->maxDensity()));
+      std::lock_guard<std::mutex> lock(view->mutex);
+      view->entity = e.index;
+      view->histogram = std::move(h);
+      view->ready = true;
+    });
+  }
+  selectedIsVolume_ = copy_ && copy_->has<VolumeActor>(onlyEntity(*copy_));
+  if (!selectedIsVolume_) volumeLoaded_ = false;
+  if (selectedIsVolume_ && !volumeRequested_) requestVolumeView(selected_);
+}
+
+void Editor::refreshMembers() {
+  members_.clear();
+  rules_.clear();
+  if (!copy_ || !schema_) return;
+  const Entity e = onlyEntity(*copy_);
+  for (const std::string& key : schema_->keys()) {
+    std::optional<ComponentMembers> m = schema_->component(key)->write(*copy_, e);
+    if (!m) continue;
+    members_[key] = m->json;
+    // The parser's own limits for every member: read them back on a scratch copy.
+    std::shared_ptr<Registry> probe = copyEntity(*copy_, e, *schema_);
+    (void)applyComponentEdit(*probe, onlyEntity(*probe), *schema_, key, m->json, sceneDir_, "inspector", &rules_);
+  }
+}
+
+bool Editor::editComponent(const std::string& key, const nlohmann::ordered_json& members) {
+  if (!takeCopy()) return false;
+  std::shared_ptr<Registry> copy = copyEntity(*copy_, onlyEntity(*copy_), *schema_);
+  const Entity ce = onlyEntity(*copy);
+  const std::optional<ComponentMembers> before = schema_->component(key)->write(*copy_, onlyEntity(*copy_));
+  if (Status s = applyComponentEdit(*copy, ce, *schema_, key, members, sceneDir_, "inspector"); !s) {
+    report(s);
+    refreshMembers();  // the widgets show the values in force
+    return false;
+  }
+  // A camera moved by hand leaves its path (undo brings the path back).
+  bool leftPath = false;
+  if (key == Transform::kName && copy->has<CameraPath>(ce)) {
+    copy->remove<CameraPath>(ce);
+    leftPath = true;
+  }
+  if (armed_) {
+    pushUndo(std::move(*armed_));
+    armed_.reset();
+  } else {
+    pushUndo();
+  }
+  copy_ = copy;
+  postCopy(selected_, copy_);
+  if (document_) {
+    const std::string name = entityName(selected_);
+    const std::optional<ComponentMembers> after = schema_->component(key)->write(*copy_, ce);
+    if (!after) {
+      document_->removeComponent(selected_.index, key);
+    } else if (!after->needsSource || !before) {
+      // Complete in its members: written whole (a new component: with its source).
+      nlohmann::ordered_json json = after->json;
+      if (!before)
+        for (auto it = members.begin(); it != members.end(); ++it)
+          if (!json.contains(it.key())) json[it.key()] = it.value();
+      document_->setComponent(selected_.index, key, json, name, false);
+    } else {
+      // Only the members that changed, merged into what the file says.
+      nlohmann::ordered_json changed = nlohmann::ordered_json::object();
+      for (auto it = after->json.begin(); it != after->json.end(); ++it)
+        if (!before->json.contains(it.key()) || before->json[it.key()] != it.value()) changed[it.key()] = it.value();
+      if (key == VolumeActor::kName) changed.erase("transferFunction");  // the transfer-function file carries it
+      if (!changed.empty()) document_->setComponent(selected_.index, key, changed, name, true);
+    }
+    if (leftPath) document_->removeComponent(selected_.index, CameraPath::kName);
+  }
+  if (leftPath) message_ = "the camera left its path (undo brings it back)";
+  followCopy();
+  return true;
+}
+
+void Editor::addComponent(const std::string& key) {
+  if (!takeCopy() || !schema_ || !schema_->component(key)) return;
+  if (members_.count(key)) {
+    message_ = "the entity already has a " + key;
+    return;
+  }
+  // Made on the render thread: its source (a volume, a height field) may take a while to load.
+  const Snapshot before = snapshot();
+  const nlohmann::ordered_json example = schema_->component(key)->example;
+  pushUndo(before);
+  if (document_) document_->setComponent(selected_.index, key, example, entityName(selected_), false);
+  copy_.reset();
+  {
+    std::lock_guard<std::mutex> lock(inspector_->mutex);
+    inspector_->ready = false;
+  }
+  const uint64_t id = service_.post([view = inspector_, e = selected_, schema = schema_, key, example, dir = sceneDir_](Engine& engine) {
+    const Status s = applyComponentEdit(engine.registry(), e, *schema, key, example, dir, "example " + key);
+    std::shared_ptr<const Registry> copy = copyEntity(engine.registry(), e, *schema);
+    std::lock_guard<std::mutex> lock(view->mutex);
+    view->entity = e.index;
+    view->copy = std::move(copy);
+    view->error = s ? "" : s.error().format();
+    view->ready = true;
+  });
+  pendingEdits_.push_back(PendingEdit{id, Clock::now()});
+  lastChange_ = Clock::now();
+  lastChangeWasView_ = false;
+}
+
+void Editor::addEntity() {
+  if (!schema_) return;
+  // A new entity with a transform in front of the camera; its index never
+  // reuses a removed one's (indices name entities in the saved scene).
+  const vec3 at = frame_.camera.position + 10.0f * (frame_.camera.rotation * vec3(0, 0, -1));
+  addedAt_ = at;
+  addedEntity_->store(0);
+  addedBefore_ = snapshot();
+  service_.post([result = addedEntity_, at](Engine& engine) {
+    Registry& r = engine.registry();
+    const Entity e = r.create(false);
+    r.emplace<Name>(e, Name{"entity " + std::to_string(e.index)});
+    r.emplace<Transform>(e, Transform{at, quat(1, 0, 0, 0), vec3(1.0f)});
+    result->store((uint64_t(e.generation) << 32 | e.index) + 1);
+  });
+}
+
+// The entity addEntity() asked for, once the render thread made it: the
+// undo step (back to an empty entity and the document before) and the
+// document's new entity.
+void Editor::takeAddedEntity() {
+  const uint64_t code = addedEntity_->exchange(0);
+  if (code == 0 || !addedBefore_) return;
+  Entity e;
+  e.index = uint32_t((code - 1) & 0xffffffffu);
+  e.generation = uint32_t((code - 1) >> 32);
+  Snapshot before = std::move(*addedBefore_);
+  addedBefore_.reset();
+  before.entity = e.index;
+  auto empty = std::make_shared<Registry>();
+  (void)empty->create();
+  before.copy = empty;
+  pushUndo(std::move(before));
+  const std::string name = "entity " + std::to_string(e.index);
+  if (document_) {
+    document_->addEntity(e.index, name);
+    document_->setComponent(e.index, Transform::kName,
+                            {{"position", {addedAt_.x, addedAt_.y, addedAt_.z}}, {"rotation", {0, 0, 0, 1}}, {"scale", {1, 1, 1}}},
+                            name);
+  }
+  select(e);
+  message_ = "added '" + name + "': give it components below";
+}
+
+void Editor::removeEntity() {
+  if (!takeCopy()) return;
+  pushUndo();
+  auto empty = std::make_shared<Registry>();
+  (void)empty->create();
+  postCopy(selected_, empty);
+  if (document_) document_->removeEntity(selected_.index);
+  message_ = "removed '" + entityName(selected_) + "' (undo brings it back)";
+  selected_ = Entity{};
+  selectedIsVolume_ = false;
+  copy_.reset();
+  members_.clear();
 }
 
 void Editor::recordKey() {
@@ -665,17 +853,49 @@ bool Editor::runScript() {
       } else if (c == "scene-save") {
         report(saveScene(w.size() > 1 ? w[1] : ""));
       } else if (c == "set-position") {  // set-position X Y Z: the selected entity's transform
-        if (!takeInspected()) return true;  // the render thread's copy is on its way
-        if (!inspected_.transform) throw std::runtime_error("the selected entity has no transform");
-        pushUndo();
-        inspected_.transform->position = vec3(float(num(1)), float(num(2)), float(num(3)));
-        applyInspected(kTransform);
+        if (!takeCopy()) return true;  // the render thread's copy is on its way
+        if (!members_.count(Transform::kName)) throw std::runtime_error("the selected entity has no transform");
+        if (!editComponent(Transform::kName, {{"position", {num(1), num(2), num(3)}}})) throw std::runtime_error(message_);
       } else if (c == "set-step") {  // set-step VOXELS: the selected volume actor's ray step
-        if (!takeInspected()) return true;
-        if (!inspected_.volume) throw std::runtime_error("the selected entity has no volume actor");
-        pushUndo();
-        inspected_.volume->step = std::clamp(float(num(1)), 0.01f, 16.0f);
-        applyInspected(kVolume);
+        if (!takeCopy()) return true;
+        if (!members_.count(VolumeActor::kName)) throw std::runtime_error("the selected entity has no volume actor");
+        editComponent(VolumeActor::kName, {{"step", num(1)}});  // a bad step is a message (expect-message)
+      } else if (c == "set") {  // set COMPONENT MEMBER JSON: any member, as the scene format writes it
+        if (!takeCopy()) return true;
+        if (w.size() < 4) throw std::runtime_error("set needs COMPONENT MEMBER VALUE");
+        std::string value;
+        for (size_t i = 3; i < w.size(); ++i) value += (i > 3 ? " " : "") + w[i];
+        const nlohmann::ordered_json v = nlohmann::ordered_json::parse(value, nullptr, false);
+        if (v.is_discarded()) throw std::runtime_error("'" + value + "' is not JSON");
+        if (!members_.count(w[1])) throw std::runtime_error("the selected entity has no " + w[1]);
+        editComponent(w[1], {{w[2], v}});
+      } else if (c == "add-component") {  // add-component KEY: the component's example
+        if (!takeCopy()) return true;
+        addComponent(w.at(1));
+      } else if (c == "remove-component") {
+        if (!takeCopy()) return true;
+        if (!members_.count(w.at(1))) throw std::runtime_error("the selected entity has no " + w[1]);
+        editComponent(w[1], nullptr);
+      } else if (c == "add-entity") {  // then waits until it is made and selected
+        if (!addedBefore_ && !waitingAdd_) {
+          addEntity();
+          waitingAdd_ = true;
+        }
+        if (addedBefore_) return true;
+        waitingAdd_ = false;
+      } else if (c == "remove-entity") {
+        if (!takeCopy()) return true;
+        removeEntity();
+      } else if (c == "select") {  // select NAME
+        std::string name;
+        for (size_t i = 1; i < w.size(); ++i) name += (i > 1 ? " " : "") + w[i];
+        bool found = false;
+        for (const EntitySummary& x : service_.entities())
+          if (x.name == name && !found) {
+            select(x.entity);
+            found = true;
+          }
+        if (!found) throw std::runtime_error("no entity named '" + name + "'");
       } else if (c == "undo") {
         undo();
       } else if (c == "redo") {
@@ -814,116 +1034,227 @@ void Editor::drawScenePanel() {
     ImGui::TextColored(ImVec4(1.0f, 0.75f, 0.2f, 1.0f), "warning: %s", warning.c_str());
 }
 
-bool Editor::takeInspected() {
-  if (inspectedLoaded_) return true;
-  if (!selected_.valid()) return false;
-  std::lock_guard<std::mutex> lock(inspector_->mutex);
-  if (!inspector_->ready || inspector_->entity != selected_.index) return false;
-  inspected_ = inspector_->values;
-  inspectedLoaded_ = true;
-  return true;
+// One member's widget, by its JSON type and the parser's rule for it;
+// true when the user changed `value`.
+bool Editor::drawMember(const std::string& key, const std::string& name, const std::string& pointer,
+                        nlohmann::ordered_json& value, const std::string& parent) {
+  const auto rule = rules_.find(pointer);
+  const MemberRule* r = rule == rules_.end() ? nullptr : &rule->second;
+  const std::string unit = unitOf(key, name);
+  const std::string label = name + (unit.empty() ? "" : " (" + unit + ")") + "##" + pointer;
+  bool changed = false;
+  auto clampTo = [&](double x) {
+    if (!r) return x;
+    const double eps = 1e-6 * std::max(1.0, std::abs(x));
+    if (x < r->lo || (r->loOpen && x <= r->lo)) x = r->loOpen ? r->lo + eps : r->lo;
+    if (x > r->hi || (r->hiOpen && x >= r->hi)) x = r->hiOpen ? r->hi - eps : r->hi;
+    return x;
+  };
+  if (value.is_boolean()) {
+    bool b = value.get<bool>();
+    if (ImGui::Checkbox(label.c_str(), &b)) value = b, changed = true;
+  } else if (value.is_string() && r && r->kind == MemberRule::Kind::Choice) {
+    const std::string now = value.get<std::string>();
+    if (ImGui::BeginCombo(label.c_str(), now.c_str())) {
+      for (const std::string& c : r->choices)
+        if (ImGui::Selectable(c.c_str(), c == now)) value = c, changed = true;
+      ImGui::EndCombo();
+    }
+  } else if (value.is_string()) {
+    std::string text = value.get<std::string>();
+    if (ImGui::InputText(label.c_str(), &text, ImGuiInputTextFlags_EnterReturnsTrue)) value = text, changed = true;
+  } else if (value.is_number_integer() || (value.is_number() && r && r->kind == MemberRule::Kind::Integer)) {
+    int x = int(std::clamp<int64_t>(value.get<int64_t>(), -2000000000, 2000000000));
+    const int lo = r ? int(std::max(-2e9, r->lo)) : 0, hi = r ? int(std::min(2e9, r->hi)) : 0;
+    if (ImGui::DragInt(label.c_str(), &x, std::max(0.2f, std::abs(float(x)) * 0.01f), lo, hi))
+      value = int64_t(clampTo(x)), changed = true;
+  } else if (value.is_number()) {
+    double x = value.get<double>();
+    const double lo = r && std::isfinite(r->lo) ? r->lo : -1e9, hi = r && std::isfinite(r->hi) ? r->hi : 1e9;
+    const float speed = float(std::max(1e-4, std::abs(x) * 0.005));
+    if (ImGui::DragScalar(label.c_str(), ImGuiDataType_Double, &x, speed, &lo, &hi, "%.5g"))
+      value = clampTo(x), changed = true;
+  } else if (value.is_array() && value.size() == 3 && value[0].is_number() && value[1].is_number() && value[2].is_number()) {
+    float v[3] = {value[0].get<float>(), value[1].get<float>(), value[2].get<float>()};
+    const bool nonNegative = r && r->kind == MemberRule::Kind::NonNegativeVec3;
+    const bool edited = isColour(name, parent)
+                            ? ImGui::ColorEdit3(label.c_str(), v, ImGuiColorEditFlags_Float | ImGuiColorEditFlags_HDR)
+                            : ImGui::DragFloat3(label.c_str(), v, std::max(1e-3f, 0.005f * std::abs(v[0]) + 0.005f * std::abs(v[1])),
+                                                nonNegative ? 0.0f : -1e9f, 1e9f, "%.4g");
+    if (edited) {
+      for (int i = 0; i < 3; ++i) v[i] = nonNegative ? std::max(0.0f, v[i]) : v[i];
+      value = {v[0], v[1], v[2]};
+      changed = true;
+    }
+  } else if (value.is_array() && value.size() == 4 && name == "rotation") {
+    // A quaternion [x, y, z, w], shown as Euler angles.
+    const quat q(value[3].get<float>(), value[0].get<float>(), value[1].get<float>(), value[2].get<float>());
+    vec3 euler = glm::degrees(glm::eulerAngles(q));
+    if (ImGui::DragFloat3(("rotation (deg, x y z)##" + pointer).c_str(), &euler.x, 0.5f, -360.0f, 360.0f, "%.1f")) {
+      const quat n = quat(glm::radians(euler));
+      value = {n.x, n.y, n.z, n.w};
+      changed = true;
+    }
+  } else if (value.is_object()) {
+    if (ImGui::TreeNode(label.c_str())) {
+      for (auto it = value.begin(); it != value.end(); ++it)
+        changed |= drawMember(key, it.key(), pointer + "/" + it.key(), it.value(), name);
+      ImGui::TreePop();
+    }
+  } else if (value.is_array() && (value.empty() || value[0].is_object())) {
+    // A list of objects (isosurfaces, cutting planes): edit, add, remove.
+    if (ImGui::TreeNode((name + " (" + std::to_string(value.size()) + ")##" + pointer).c_str())) {
+      for (size_t i = 0; i < value.size(); ++i) {
+        ImGui::PushID(int(i));
+        for (auto it = value[i].begin(); it != value[i].end(); ++it)
+          changed |= drawMember(key, it.key(), pointer + "/" + std::to_string(i) + "/" + it.key(), it.value(), name);
+        if (ImGui::SmallButton("remove")) {
+          value.erase(value.begin() + std::ptrdiff_t(i));
+          changed = true;
+          ImGui::PopID();
+          break;
+        }
+        ImGui::Separator();
+        ImGui::PopID();
+      }
+      if (!value.empty() && ImGui::SmallButton(("add another##" + pointer).c_str())) {
+        value.push_back(value.back());
+        changed = true;
+      }
+      ImGui::TreePop();
+    }
+  } else {
+    ImGui::TextDisabled("%s: %s", name.c_str(), value.dump().substr(0, 60).c_str());
+  }
+  if (ImGui::IsItemActivated() && !armed_) armed_ = snapshot();  // a drag is one undo step
+  if (r && ImGui::IsItemHovered()) ImGui::SetTooltip("%s: %s", name.c_str(), r->describe().c_str());
+  return changed;
 }
 
 void Editor::drawInspector() {
-  if (!takeInspected()) return;
-  // Every change is applied at once; a drag is one undo step.
-  int changed = 0, section = 0;
-  bool started = false;
-  auto track = [&](bool edited) {
-    started = started || ImGui::IsItemActivated();
-    if (edited) changed |= section;
-  };
-  if (inspected_.transform) {
-    section = kTransform;
-    Transform& t = *inspected_.transform;
-    ImGui::TextDisabled("transform");
-    track(ImGui::DragFloat3("position (m)", &t.position.x, 0.05f, -1e9f, 1e9f, "%.3f"));
-    vec3 euler = glm::degrees(glm::eulerAngles(t.rotation));
-    if (ImGui::DragFloat3("rotation (deg, x y z)", &euler.x, 0.5f, -360.0f, 360.0f, "%.1f")) {
-      t.rotation = quat(glm::radians(euler));
-      changed |= kTransform;
-    }
-    started = started || ImGui::IsItemActivated();
-    track(ImGui::DragFloat3("scale", &t.scale.x, 0.01f, 1e-6f, 1e9f, "%.4g"));
+  if (!schema_) return;
+  if (!selected_.valid()) {
+    if (ImGui::Button("add entity")) addEntity();
+    return;
   }
-  if (inspected_.camera) {
-    section = kCamera;
-    Camera& c = *inspected_.camera;
-    ImGui::TextDisabled("camera");
-    track(ImGui::DragFloat("fov (deg, vertical)", &c.verticalFovDegrees, 0.2f, 1.0f, 179.0f, "%.1f"));
-    track(ImGui::DragFloat("near (m)", &c.nearPlane, 0.001f, 1e-4f, c.farPlane * 0.99f, "%.4g"));
-    track(ImGui::DragFloat("far (m)", &c.farPlane, 10.0f, c.nearPlane * 1.01f, 1e9f, "%.4g"));
+  if (!takeCopy()) {
+    ImGui::TextDisabled("loading the components ...");
+    return;
   }
-  if (inspected_.sun) {
-    section = kSun;
-    Sun& sun = *inspected_.sun;
-    ImGui::TextDisabled("sun");
-    float el = glm::degrees(std::asin(std::clamp(sun.direction.y, -1.0f, 1.0f)));
-    float az = glm::degrees(std::atan2(sun.direction.x, -sun.direction.z));
-    const bool e1 = ImGui::DragFloat("elevation (deg)", &el, 0.2f, -90.0f, 90.0f, "%.1f");
-    started = started || ImGui::IsItemActivated();
-    const bool e2 = ImGui::DragFloat("azimuth (deg, from -z to +x)", &az, 0.5f, -360.0f, 360.0f, "%.1f");
-    started = started || ImGui::IsItemActivated();
-    if (e1 || e2) {
-      const float a = glm::radians(az), b = glm::radians(el);
-      sun.direction = vec3(std::cos(b) * std::sin(a), std::sin(b), -std::cos(b) * std::cos(a));
-      changed |= kSun;
-    }
-    track(ImGui::ColorEdit3("colour", &sun.color.x, ImGuiColorEditFlags_Float));
-    track(ImGui::DragFloat("intensity (W/m^2 per unit colour)", &sun.intensity, 0.02f, 0.0f, 1e9f, "%.3f"));
-    track(ImGui::DragFloat("angular diameter (deg)", &sun.angularDiameterDegrees, 0.01f, 0.0f, 30.0f, "%.2f"));
-  }
-  if (inspected_.volume) {
-    section = kVolume;
-    VolumeKnobs& k = *inspected_.volume;
-    ImGui::TextDisabled("volume actor");
-    if (ImGui::BeginCombo("mode", [&] {
-          for (const auto& [n, m] : volumeModeNames())
-            if (m == k.mode) return n.c_str();
-          return "?";
-        }())) {
-      for (const auto& [n, m] : volumeModeNames()) {
-        // Isosurface modes need an isosurface (added in the scene file).
-        const bool needsIso = m == VolumeRenderMode::Isosurface || m == VolumeRenderMode::Mixed || m == VolumeRenderMode::IsoVisible;
-        if (ImGui::Selectable(n.c_str(), m == k.mode, needsIso && !k.hasIsosurfaces ? ImGuiSelectableFlags_Disabled : 0)) {
-          pushUndo();
-          k.mode = m;
-          changed |= kVolume;
+  ImGui::TextDisabled("components (hover a member for its valid range)");
+  std::string editKey;
+  nlohmann::ordered_json edit;
+  std::string removeKey;
+  for (auto& [key, members] : members_) {
+    ImGui::PushID(key.c_str());
+    const bool open = ImGui::CollapsingHeader(key.c_str(), ImGuiTreeNodeFlags_DefaultOpen);
+    ImGui::SameLine(ImGui::GetContentRegionAvail().x - 50);
+    if (ImGui::SmallButton("remove")) removeKey = key;
+    if (open) {
+      for (auto it = members.begin(); it != members.end(); ++it) {
+        const std::string& name = it.key();
+        if (key == VolumeActor::kName && name == "transferFunction") {
+          ImGui::TextDisabled("transferFunction: the transfer-function panel");
+          continue;
+        }
+        if (key == CameraPath::kName && name == "keyframes") {
+          ImGui::TextDisabled("keyframes: %zu (the camera-path panel)", it.value().size());
+          continue;
+        }
+        if (drawMember(key, name, "/" + key + "/" + name, it.value(), key)) {
+          editKey = key;
+          edit = {{name, it.value()}};
         }
       }
-      ImGui::EndCombo();
     }
-    int cls = int(k.classification);
-    if (ImGui::Combo("classification", &cls, kClassificationNames, 3)) {
-      pushUndo();
-      k.classification = Classification(cls);
-      changed |= kVolume;
-    }
-    track(ImGui::DragFloat("step (voxels)", &k.step, 0.01f, 0.01f, 16.0f, "%.2f"));
-    track(ImGui::DragInt("table resolution", &k.tableResolution, 4.0f, 2, 4096));
-    track(ImGui::DragInt("exact subdivisions", &k.exactSubdivisions, 0.2f, 1, 64));
-    track(ImGui::DragFloat("early termination (transmittance)", &k.earlyTermination, 0.0005f, 0.0f, 1.0f, "%.4f"));
-    track(ImGui::Checkbox("empty-space skipping", &k.accelerate));
-    track(ImGui::Checkbox("shading", &k.shading));
-    track(ImGui::DragFloat("specular", &k.specular, 0.01f, 0.0f, 100.0f, "%.2f"));
-    track(ImGui::DragFloat("emission", &k.emission, 0.01f, 0.0f, 1e9f, "%.3f"));
-    k.step = std::clamp(k.step, 0.01f, 16.0f);
-    k.tableResolution = std::clamp(k.tableResolution, 2, 4096);
-    k.exactSubdivisions = std::clamp(k.exactSubdivisions, 1, 64);
-    k.earlyTermination = std::clamp(k.earlyTermination, 0.0f, 1.0f);
+    ImGui::PopID();
   }
-  if (started) pushUndo();
-  if (changed) {
-    if (inspected_.camera && inspected_.camera->farPlane <= inspected_.camera->nearPlane)
-      inspected_.camera->farPlane = inspected_.camera->nearPlane * 1.01f;
-    applyInspected(changed);
+  if (!editKey.empty()) {
+    editComponent(editKey, edit);
+    moving_ = true;
+  }
+  if (!ImGui::IsAnyItemActive()) armed_.reset();
+  if (!removeKey.empty()) editComponent(removeKey, nullptr);
+  // Adding and removing.
+  if (ImGui::BeginCombo("add component", "choose ...")) {
+    for (const std::string& key : schema_->keys())
+      if (!members_.count(key) && ImGui::Selectable(key.c_str())) addComponent(key);
+    ImGui::EndCombo();
+  }
+  if (ImGui::Button("add entity")) addEntity();
+  ImGui::SameLine();
+  if (ImGui::Button("remove entity")) removeEntity();
+}
+
+// A cloud's density-to-opacity and light-to-colour (paper 004, Sec. 5.1):
+// not a free curve but the paper's ramp, extinction x max(f - f0, 0) /
+// (f_max - f0), drawn over the density histogram, with its threshold f0
+// dragged on the curve and the colours of shadowed and sunlit cloud.
+void Editor::drawCloudPanel() {
+  const nlohmann::ordered_json c = members_[Cloud::kName];  // (an edit below rebuilds members_)
+  nlohmann::ordered_json edit;
+  Histogram h;
+  {
+    std::lock_guard<std::mutex> lock(cloud_->mutex);
+    if (!cloud_->ready || cloud_->entity != selected_.index) {
+      ImGui::TextUnformatted("computing the density histogram ...");
+      return;
+    }
+    h = cloud_->histogram;
+  }
+  ImGui::Checkbox("log histogram##cloud", &logHistogram_);
+  const ImVec2 size(ImGui::GetContentRegionAvail().x, 120);
+  const ImVec2 p0 = ImGui::GetCursorScreenPos();
+  ImGui::InvisibleButton("cloud-canvas", size);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  dl->AddRectFilled(p0, ImVec2(p0.x + size.x, p0.y + size.y), IM_COL32(25, 25, 30, 255));
+  for (size_t i = 0; i < h.counts.size(); ++i) {
+    const float x0 = p0.x + size.x * float(i) / float(h.counts.size()), x1 = p0.x + size.x * float(i + 1) / float(h.counts.size());
+    dl->AddRectFilled(ImVec2(x0, p0.y + size.y * (1.0f - h.height(i, logHistogram_))), ImVec2(x1, p0.y + size.y),
+                      IM_COL32(90, 90, 100, 255));
+  }
+  const float f0 = c.value("densityThreshold", 0.05f);
+  const ImVec2 knee(p0.x + f0 * size.x, p0.y + size.y), top(p0.x + size.x, p0.y);
+  dl->AddLine(ImVec2(p0.x, p0.y + size.y), knee, IM_COL32(255, 255, 255, 255), 2.0f);
+  dl->AddLine(knee, top, IM_COL32(255, 255, 255, 255), 2.0f);
+  dl->AddCircleFilled(knee, 5.0f, IM_COL32(255, 220, 120, 255));
+  if (ImGui::IsItemActivated()) armed_ = snapshot();
+  if (ImGui::IsItemActive() && ImGui::IsMouseDragging(ImGuiMouseButton_Left)) {
+    const double f = std::clamp(double((ImGui::GetIO().MousePos.x - p0.x) / size.x), 0.0, 0.999);
+    edit = {{"densityThreshold", f}};
+  }
+  ImGui::TextDisabled("density (0 .. max) across; drag the knee: densityThreshold f0 = %.3f", f0);
+  // The colour ramp from shadowed to sunlit (light g from 0 to 1).
+  const auto& d = c.at("darkColor");
+  const auto& b = c.at("brightColor");
+  const vec3 dark(d[0].get<float>(), d[1].get<float>(), d[2].get<float>());
+  const vec3 bright(b[0].get<float>(), b[1].get<float>(), b[2].get<float>());
+  const ImVec2 q = ImGui::GetCursorScreenPos();
+  for (int k = 0; k < 64; ++k) {
+    const vec3 col = glm::clamp(glm::mix(dark, bright, (k + 0.5f) / 64.0f) * ((k + 0.5f) / 64.0f), vec3(0.0f), vec3(1.0f));
+    dl->AddRectFilled(ImVec2(q.x + size.x * k / 64.0f, q.y), ImVec2(q.x + size.x * (k + 1) / 64.0f, q.y + 12),
+                      IM_COL32(int(col.x * 255), int(col.y * 255), int(col.z * 255), 255));
+  }
+  ImGui::Dummy(ImVec2(size.x, 14));
+  ImGui::TextDisabled("colour = g x chromaticity, g = light from 0 (shadowed) to 1 (sunlit)");
+  for (const char* member : {"extinction", "darkColor", "brightColor", "ambient"}) {
+    nlohmann::ordered_json v = c.at(member);
+    if (drawMember(Cloud::kName, member, std::string("/cloud/") + member, v, Cloud::kName)) edit = {{member, v}};
+  }
+  if (!edit.is_null()) {
+    editComponent(Cloud::kName, edit);
     moving_ = true;
   }
 }
 
 void Editor::drawTfPanel() {
+  if (!selectedIsVolume_ && members_.count(Cloud::kName)) {
+    drawCloudPanel();
+    return;
+  }
   if (!selectedIsVolume_) {
-    ImGui::TextWrapped("Select a volume actor (click it in the view, or in the entity list) to edit its transfer function.");
+    ImGui::TextWrapped("Select a volume actor or a cloud (click it in the view, or in the entity list) to edit its "
+                       "transfer function.");
     return;
   }
   if (!volumeLoaded_) {
@@ -1164,6 +1495,7 @@ bool Editor::frame() {
     }
     serviceMs += msSince(t0);
   }
+  takeAddedEntity();
   if (pickResult_->has_value() && waitingPick_ && !scripted_) {
     const PickHit hit = **pickResult_;
     waitingPick_ = false;

@@ -9,9 +9,9 @@ uint32_t detail::nextComponentTypeId() {
   return next++;
 }
 
-Entity Registry::create() {
+Entity Registry::create(bool reuseIndex) {
   Entity e;
-  if (!freeList_.empty()) {
+  if (reuseIndex && !freeList_.empty()) {
     e.index = freeList_.back();
     freeList_.pop_back();
     e.generation = generations_[e.index];

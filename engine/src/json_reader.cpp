@@ -127,8 +127,30 @@ std::optional<double> JsonObjectReader::number(const std::string& key) {
 double JsonObjectReader::number(const std::string& key, double fallback) { return number(key).value_or(fallback); }
 
 
+std::string MemberRule::describe() const {
+  auto f = [](double x) { return formatNumber(x); };
+  switch (kind) {
+    case Kind::Boolean:
+      return "true or false";
+    case Kind::Choice: {
+      std::string list;
+      for (const std::string& c : choices) list += (list.empty() ? "" : ", ") + c;
+      return "one of: " + list;
+    }
+    case Kind::NonNegativeVec3:
+      return "[x, y, z], each in [0, 1e9]";
+    default:
+      break;
+  }
+  if (std::isinf(lo) && std::isinf(hi)) return kind == Kind::Integer ? "any integer" : "any number";
+  if (std::isinf(hi)) return std::string(loOpen ? "> " : ">= ") + f(lo);
+  if (std::isinf(lo)) return std::string(hiOpen ? "< " : "<= ") + f(hi);
+  return std::string(loOpen ? "(" : "[") + f(lo) + ", " + f(hi) + (hiOpen ? ")" : "]");
+}
+
 double JsonObjectReader::numberInRange(const std::string& key, double fallback, double lo, double hi, bool loOpen,
                                        bool hiOpen) {
+  diagnostics_->rule(pointer(key), MemberRule{MemberRule::Kind::Number, lo, hi, loOpen, hiOpen, {}});
   const std::optional<double> x = number(key);
   if (!x) return fallback;
   const bool okLo = loOpen ? *x > lo : *x >= lo;
@@ -167,6 +189,7 @@ std::optional<int64_t> JsonObjectReader::integer(const std::string& key) {
 }
 
 int64_t JsonObjectReader::integer(const std::string& key, int64_t fallback, int64_t lo, int64_t hi) {
+  diagnostics_->rule(pointer(key), MemberRule{MemberRule::Kind::Integer, double(lo), double(hi), false, false, {}});
   const std::optional<int64_t> x = integer(key);
   if (!x) return fallback;
   if (*x < lo || *x > hi) {
@@ -177,6 +200,7 @@ int64_t JsonObjectReader::integer(const std::string& key, int64_t fallback, int6
 }
 
 bool JsonObjectReader::boolean(const std::string& key, bool fallback) {
+  diagnostics_->rule(pointer(key), MemberRule{MemberRule::Kind::Boolean});
   const json* v = member(key);
   if (!v) return fallback;
   if (!v->is_boolean()) {
@@ -202,6 +226,7 @@ std::string JsonObjectReader::string(const std::string& key, const std::string& 
 
 std::string JsonObjectReader::choice(const std::string& key, const std::string& fallback,
                                      const std::vector<std::string>& choices) {
+  diagnostics_->rule(pointer(key), MemberRule{MemberRule::Kind::Choice, -INFINITY, INFINITY, false, false, choices});
   const std::optional<std::string> s = string(key);
   if (!s) return fallback;
   for (const std::string& c : choices)
@@ -278,6 +303,7 @@ vec3 JsonObjectReader::vec3Value(const std::string& key, const vec3& fallback) {
 }
 
 vec3 JsonObjectReader::nonNegativeVec3(const std::string& key, const vec3& fallback) {
+  diagnostics_->rule(pointer(key), MemberRule{MemberRule::Kind::NonNegativeVec3});
   const std::optional<vec3> v = vec3Value(key);
   if (!v) return fallback;
   if (v->x < 0.0f || v->y < 0.0f || v->z < 0.0f) {

@@ -20,10 +20,15 @@ double msSince(Clock::time_point t) { return std::chrono::duration<double, std::
 
 vec3 readColor(JsonObjectReader& r, const std::string& key, const vec3& fallback) { return r.nonNegativeVec3(key, fallback); }
 
+const std::vector<std::pair<std::string, FogProfile>> kProfileNames = {{"linear", FogProfile::Linear},
+                                                                          {"constant", FogProfile::Constant}};
+const std::vector<std::pair<std::string, FogRender>> kFogRenderNames = {
+    {"projected", FogRender::Projected}, {"emissive", FogRender::Emissive}, {"exact", FogRender::Exact}};
+
 void parseTerrain(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx, const TerrainContent& content) {
-  Terrain t;
+  Terrain t = ctx.start<Terrain>(reg, e);
   const size_t before = r.diagnostics().count();
-  if (!r.has("source")) r.error("", "missing key 'source' ({\"procedural\": {...}} or {\"file\": path})");
+  if (!r.has("source") && !t.field) r.error("", "missing key 'source' ({\"procedural\": {...}} or {\"file\": path})");
   if (auto src = r.object("source")) {
     if (src->has("procedural") == src->has("file")) {
       src->error("", "give exactly one of 'procedural' and 'file'");
@@ -92,9 +97,16 @@ void parseTerrain(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadC
 
 void parseGroundFog(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx,
                     const TerrainContent& content) {
-  GroundFog f;
+  GroundFog f = ctx.start<GroundFog>(reg, e);
+  const bool isNew = !(ctx.editing && reg.tryGet<GroundFog>(e));
   const size_t before = r.diagnostics().count();
-  if (auto src = r.object("source")) {
+  if (r.has("source")) {
+    f.map.reset();  // a new source replaces the old one
+    f.valleyLevel = 0.0f;
+    f.mapScale = 1.0f;
+  }
+  if (!r.has("source") && !isNew) {
+  } else if (auto src = r.object("source")) {
     if (src->has("valleys") == src->has("file")) {
       src->error("", "give exactly one of 'valleys' and 'file'");
     } else if (src->has("valleys")) {
@@ -123,9 +135,8 @@ void parseGroundFog(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoa
   f.extinction = float(r.numberInRange("extinction", f.extinction, 0.0, 10.0));
   f.bottomColor = r.nonNegativeVec3("bottomColor", f.bottomColor);
   f.topColor = r.nonNegativeVec3("topColor", f.topColor);
-  f.profile = r.choice("profile", "linear", {"linear", "constant"}) == "constant" ? FogProfile::Constant : FogProfile::Linear;
-  const std::string render = r.choice("render", "projected", {"projected", "emissive", "exact"});
-  f.render = render == "emissive" ? FogRender::Emissive : render == "exact" ? FogRender::Exact : FogRender::Projected;
+  f.profile = readChoice(r, "profile", f.profile, kProfileNames);
+  f.render = readChoice(r, "render", f.render, kFogRenderNames);
   f.tableValues = int(r.integer("tableValues", f.tableValues, 2, 1024));
   f.tableLengths = int(r.integer("tableLengths", f.tableLengths, 2, 4096));
   // The 3D table: tableValues^2 x tableLengths samples.
@@ -138,6 +149,44 @@ void parseGroundFog(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoa
   f.terminationTransmittance = float(r.numberInRange("earlyTermination", f.terminationTransmittance, 0.0, 1.0, false, true));
   r.finish();
   if (r.diagnostics().count() == before) reg.emplace<GroundFog>(e, std::move(f));
+}
+
+using ojson = nlohmann::ordered_json;
+ojson v3(const vec3& v) { return ojson::array({v.x, v.y, v.z}); }
+
+// Every member but the source (the height field's procedure or file).
+ComponentMembers writeTerrain(const Terrain& t) {
+  const TerrainMaterial& m = t.material;
+  return {ojson{{"pixelError", t.pixelError},
+                {"minimumAccuracy", t.lod.minimumAccuracy},
+                {"morphing", t.lod.morphing},
+                {"frustumCulling", t.lod.frustumCulling},
+                {"tileSize", t.tileSize},
+                {"material", ojson{{"grass", v3(m.grass)},
+                                   {"dryGrass", v3(m.dryGrass)},
+                                   {"rock", v3(m.rock)},
+                                   {"snow", v3(m.snow)},
+                                   {"snowLine", m.snowLine},
+                                   {"rockSlope", m.rockSlope}}}},
+          true};
+}
+
+// Every member; the source too when it is the valleys' level (a fog map is a file).
+ComponentMembers writeGroundFog(const GroundFog& f) {
+  ComponentMembers out;
+  if (f.map)
+    out.needsSource = true;
+  else
+    out.json["source"] = ojson{{"valleys", {{"level", f.valleyLevel}}}};
+  out.json["extinction"] = f.extinction;
+  out.json["bottomColor"] = v3(f.bottomColor);
+  out.json["topColor"] = v3(f.topColor);
+  out.json["profile"] = choiceName(f.profile, kProfileNames);
+  out.json["render"] = choiceName(f.render, kFogRenderNames);
+  out.json["tableValues"] = f.tableValues;
+  out.json["tableLengths"] = f.tableLengths;
+  out.json["earlyTermination"] = f.terminationTransmittance;
+  return out;
 }
 
 // Where the terrain's local frame sits in the world: centred on the Transform position.
@@ -288,19 +337,21 @@ size_t TerrainResources::bytesHeld() const {
 }
 
 void registerTerrainComponents(SceneSchema& schema, TerrainContent content) {
-  schema.add("terrain",
+  schema.add<Terrain>("terrain",
              "height field: source ({procedural: {size, spacing, height, seed}} | {file, spacing, heightScale, "
              "heightOffset}), pixelError, minimumAccuracy, morphing, frustumCulling, tileSize, material",
              [content](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseTerrain(r, reg, e, ctx, content);
-             });
-  schema.add("groundFog",
+             },
+             writeTerrain, ojson{{"source", {{"procedural", {{"size", 513}, {"spacing", 10}, {"height", 600}, {"seed", 1}}}}}});
+  schema.add<GroundFog>("groundFog",
              "fog layer on the entity's terrain: source ({valleys: {level}} | {file, scale}), extinction, "
              "bottomColor, topColor, profile (linear, constant), render (projected, emissive, exact), tableValues, "
              "tableLengths, earlyTermination",
              [content](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseGroundFog(r, reg, e, ctx, content);
-             });
+             },
+             writeGroundFog, ojson{{"source", {{"valleys", {{"level", 120}}}}}});
 }
 
 void registerTerrainComponents(SceneSchema& schema) { registerTerrainComponents(schema, TerrainContent{}); }

@@ -57,29 +57,26 @@ std::string modeName(VolumeRenderMode mode) {
 }
 
 // The actor's render mode and accuracy and appearance knobs; members not
-// given keep a's values (the defaults for a new actor, the current ones for
-// an edit of a base scene's actor).
-// One of `names` by its name (reported otherwise); `current` when absent.
-template <class E>
-E readChoice(JsonObjectReader& r, const std::string& key, E current, const std::vector<std::pair<std::string, E>>& names) {
-  std::vector<std::string> choices;
-  std::string now = names.front().first;
-  for (const auto& [n, v] : names) {
-    choices.push_back(n);
-    if (v == current) now = n;
-  }
-  const std::string got = r.choice(key, now, choices);
-  for (const auto& [n, v] : names)
-    if (n == got) return v;
-  return current;
+// given keep a's values (the defaults for a new actor, the current ones in
+// an edit).
+const std::vector<std::pair<std::string, Classification>>& classificationNames() {
+  static const std::vector<std::pair<std::string, Classification>> names = {
+      {"preintegrated", Classification::PreintegratedExact},
+      {"preintegrated-fast", Classification::PreintegratedFast},
+      {"post", Classification::PostClassified}};
+  return names;
+}
+const std::vector<std::pair<std::string, GradientEstimator>>& gradientNames() {
+  static const std::vector<std::pair<std::string, GradientEstimator>> names = {
+      {"central", GradientEstimator::CentralDifferences},
+      {"regression3", GradientEstimator::Regression3},
+      {"regression5", GradientEstimator::Regression5}};
+  return names;
 }
 
 void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
   a.mode = readChoice(r, "mode", a.mode, modeNames());
-  a.classification = readChoice(r, "classification", a.classification,
-                                {{"preintegrated", Classification::PreintegratedExact},
-                                 {"preintegrated-fast", Classification::PreintegratedFast},
-                                 {"post", Classification::PostClassified}});
+  a.classification = readChoice(r, "classification", a.classification, classificationNames());
   a.stepVoxels = float(r.numberInRange("step", a.stepVoxels, 0.01, 16.0));
   a.tableResolution = int(r.integer("tableResolution", a.tableResolution, 2, 4096));
   a.exactSubdivisions = int(r.integer("exactSubdivisions", a.exactSubdivisions, 1, 64));
@@ -88,20 +85,18 @@ void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
   a.unitDistance = float(r.numberInRange("unitDistance", a.unitDistance, 0.0, 1e9));
   a.emission = float(r.numberInRange("emission", a.emission, 0.0, 1e9));
   a.shading = r.boolean("shading", a.shading);
-  a.gradient = readChoice(r, "gradient", a.gradient,
-                          {{"central", GradientEstimator::CentralDifferences},
-                           {"regression3", GradientEstimator::Regression3},
-                           {"regression5", GradientEstimator::Regression5}});
+  a.gradient = readChoice(r, "gradient", a.gradient, gradientNames());
   a.regressionBlend = float(r.numberInRange("regressionBlend", a.regressionBlend, 0.0, 1.0));
   a.specular = float(r.numberInRange("specular", a.specular, 0.0, 100.0));
 }
 
 void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx,
                       const VolumeSource& source) {
-  VolumeActor a;
+  VolumeActor a = ctx.start<VolumeActor>(reg, e);
+  const bool isNew = !a.grid;
   const size_t before = r.diagnostics().count();
   // The grid.
-  if (!r.has("volume")) r.error("", "missing key 'volume' (a file, phantom:<name> or mricron:<file>)");
+  if (!r.has("volume") && isNew) r.error("", "missing key 'volume' (a file, phantom:<name> or mricron:<file>)");
   if (const auto spec = r.string("volume")) {
     const std::string key = "volume/" + ctx.resolve(*spec).string();
     auto it = ctx.assets->shared.find(key);
@@ -121,11 +116,12 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     if (auto tfr = r.object("transferFunction"))
       if (std::optional<TransferFunction> tf = readActorTransferFunction(*tfr, a.grid.get(), ctx))
         a.transferFunction = std::make_shared<TransferFunction>(*tf);
-  } else if (a.grid) {
+  } else if (a.grid && (isNew || r.has("volume"))) {
     const auto [lo, hi] = a.grid->robustRange();
     a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("grey-ramp")->rescaled(0.0, 1.0, lo, hi));
   }
   readActorKnobs(r, a);
+  if (r.has("isosurfaces")) a.isosurfaces.clear();
   r.objects("isosurfaces", [&](JsonObjectReader& iso, size_t) {
     Isosurface s;
     if (!iso.has("value")) iso.error("", "missing key 'value'");
@@ -136,9 +132,11 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     a.isosurfaces.push_back(s);
   });
   if (a.isosurfaces.size() > 4) r.error("isosurfaces", "at most 4 isosurfaces");
-  a.lmipThreshold = float(r.number("lmipThreshold", a.grid ? 0.5 * (a.grid->minValue() + a.grid->maxValue()) : 0.5));
+  const bool gridDefaults = a.grid && (isNew || r.has("volume"));  // thresholds from the data
+  a.lmipThreshold = float(r.number("lmipThreshold", gridDefaults ? 0.5 * (a.grid->minValue() + a.grid->maxValue()) : a.lmipThreshold));
   a.bubbleOpacity = float(r.numberInRange("bubbleOpacity", a.bubbleOpacity, 0.0, 1e6));
   a.bubbleIsosurface = r.boolean("bubbleIsosurface", a.bubbleIsosurface);
+  if (r.has("cuttingPlanes")) a.cuttingPlanes.clear();
   r.objects("cuttingPlanes", [&](JsonObjectReader& c, size_t) {
     CuttingPlane p;
     p.normal = c.vec3Value("normal", p.normal);
@@ -147,7 +145,7 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     c.finish();
     a.cuttingPlanes.push_back(p);
   });
-  a.roiThreshold = float(r.number("roiThreshold", a.grid ? a.grid->minValue() + 0.05 * (a.grid->maxValue() - a.grid->minValue()) : 0.0));
+  a.roiThreshold = float(r.number("roiThreshold", gridDefaults ? a.grid->minValue() + 0.05 * (a.grid->maxValue() - a.grid->minValue()) : a.roiThreshold));
   if ((a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed ||
        a.mode == VolumeRenderMode::IsoVisible) && a.isosurfaces.empty() &&
       r.diagnostics().count() == before)
@@ -168,31 +166,54 @@ bool needsGradients(const VolumeActor& a) {
          a.mode == VolumeRenderMode::Mixed || a.mode == VolumeRenderMode::Bubble;
 }
 
+// Every member the parser reads but the volume (the source): the transfer
+// function inline, in data values.
+ComponentMembers writeVolumeActor(const VolumeActor& a) {
+  using ojson = nlohmann::ordered_json;
+  auto v3 = [](const vec3& v) { return ojson::array({v.x, v.y, v.z}); };
+  ojson j;
+  if (a.transferFunction) {
+    ojson tf = ojson::parse(transferFunctionToJson(*a.transferFunction));
+    tf.erase("format");
+    j["transferFunction"] = tf;
+  }
+  j["mode"] = choiceName(a.mode, modeNames());
+  j["classification"] = choiceName(a.classification, classificationNames());
+  j["step"] = a.stepVoxels;
+  j["tableResolution"] = a.tableResolution;
+  j["exactSubdivisions"] = a.exactSubdivisions;
+  j["earlyTermination"] = a.terminationTransmittance;
+  j["accelerate"] = a.emptySpaceSkipping;
+  j["unitDistance"] = a.unitDistance;
+  j["emission"] = a.emission;
+  j["shading"] = a.shading;
+  j["gradient"] = choiceName(a.gradient, gradientNames());
+  j["regressionBlend"] = a.regressionBlend;
+  j["specular"] = a.specular;
+  j["isosurfaces"] = ojson::array();
+  for (const Isosurface& s : a.isosurfaces)
+    j["isosurfaces"].push_back(ojson{{"value", s.value}, {"color", v3(s.color)}, {"opacity", s.opacity}});
+  j["lmipThreshold"] = a.lmipThreshold;
+  j["bubbleOpacity"] = a.bubbleOpacity;
+  j["bubbleIsosurface"] = a.bubbleIsosurface;
+  j["cuttingPlanes"] = ojson::array();
+  for (const CuttingPlane& p : a.cuttingPlanes) j["cuttingPlanes"].push_back(ojson{{"normal", v3(p.normal)}, {"offset", p.offset}});
+  j["roiThreshold"] = a.roiThreshold;
+  return {j, true};
+}
+
 }  // namespace
 
 void registerVolumesComponents(SceneSchema& schema, VolumesContent content) {
   const VolumeSource source = content.volume;
-  schema.add("volumeActor",
-             "volume (file | phantom:<name> | mricron:<file>), transferFunction, mode (dvr, isosurface, mixed, mip, "
-             "lmip, bubble, shear-warp, iso-visible), classification, step, shading, gradient, isosurfaces, cuttingPlanes, ...",
-             [source](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
-               parseVolumeActor(r, reg, e, ctx, source);
-             });
-  // Edits of a base scene's actor: its transfer function and knobs (not its
-  // volume, isosurfaces or cutting planes).
-  schema.addEditor("volumeActor", [](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
-    VolumeActor* a = reg.tryGet<VolumeActor>(e);
-    if (!a) {
-      r.error("", "the entity has no volume actor to edit");
-      return;
-    }
-    if (r.has("transferFunction"))
-      if (auto tfr = r.object("transferFunction"))
-        if (std::optional<TransferFunction> tf = readActorTransferFunction(*tfr, a->grid.get(), ctx))
-          a->transferFunction = std::make_shared<TransferFunction>(*tf);
-    readActorKnobs(r, *a);
-    r.finish();
-  });
+  schema.add<VolumeActor>(
+      "volumeActor",
+      "volume (file | phantom:<name> | mricron:<file>), transferFunction, mode (dvr, isosurface, mixed, mip, "
+      "lmip, bubble, shear-warp, iso-visible), classification, step, shading, gradient, isosurfaces, cuttingPlanes, ...",
+      [source](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
+        parseVolumeActor(r, reg, e, ctx, source);
+      },
+      writeVolumeActor, nlohmann::ordered_json{{"volume", "phantom:sphere"}, {"transferFunction", {{"preset", "ct-bone"}}}});
 }
 
 namespace {

@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <map>
 #include <optional>
+#include <set>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -45,8 +46,18 @@ class SceneDocument {
   // A component as the scene format writes it (the inspector's edits):
   // replaces the entity's member `key` (transform, camera, sun), or with
   // `merge` sets only the members given (a volume actor's knobs).
+  // A null `value` removes the component.
   void setComponent(uint32_t index, const std::string& key, nlohmann::ordered_json value, const std::string& name = "",
                     bool merge = false);
+  void removeComponent(uint32_t index, const std::string& key) { setComponent(index, key, nullptr); }
+  // Entities the editor added (after the loaded ones; their components come
+  // by setComponent) and removed (by their index).
+  void addEntity(uint32_t index, const std::string& name);
+  void removeEntity(uint32_t index);
+  // How many entities the loaded scene had (for a scene with a base: the
+  // base's and those the file added; one past the largest index), so that
+  // indices can be mapped; needed before entities are added to such a scene.
+  void setLoadedEntityCount(size_t count) { loadedEntities_ = count; }
 
   // The scene JSON with the edits applied (files named as save() names them).
   Result<std::string> sceneText(const std::filesystem::path& target) const;
@@ -68,7 +79,13 @@ class SceneDocument {
     bool merge = false;
   };
   std::map<std::pair<uint32_t, std::string>, ComponentEdit> components_;
+  std::map<uint32_t, std::string> added_;  // index -> name
+  std::set<uint32_t> removed_;
+  std::optional<size_t> loadedEntities_;  // unknown: every index is the base's
   bool based() const { return json_.contains("base"); }
+  // Index of the first entity that is in the file's "entities" array (the
+  // base's come before it).
+  size_t firstInArray() const;
   std::string entityName(uint32_t index) const;
   bool dirty_ = false;
 };

@@ -31,6 +31,7 @@ struct Histogram {
   float height(size_t i, bool logScale) const;
 };
 Histogram computeHistogram(const VolumeGrid& grid, int bins, double lo, double hi);
+Histogram computeHistogram(const std::vector<float>& values, int bins, double lo, double hi);
 
 // How the opacity axis is drawn: alpha itself, or alpha^(1/gamma) so that
 // the bottom of the axis (nearly transparent, where volume rendering's

@@ -219,7 +219,9 @@ class Registry {
   Registry(Registry&&) = default;
   Registry& operator=(Registry&&) = default;
 
-  Entity create();
+  // A new entity; it reuses a destroyed one's index unless `reuseIndex` is
+  // false (the editor: indices name entities in the saved scene).
+  Entity create(bool reuseIndex = true);
   // Removes all of e's components and invalidates the handle. No-op on a dead entity.
   void destroy(Entity e);
   bool alive(Entity e) const {

@@ -7,11 +7,14 @@
 #pragma once
 
 #include <filesystem>
+#include <cmath>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json_fwd.hpp>
@@ -21,9 +24,25 @@
 
 namespace nimbus {
 
+// What a reader asked of a member: its kind and valid range or choices
+// (the editor's inspector shows them beside each member, so that the limits
+// shown are the ones the parser applies).
+struct MemberRule {
+  enum class Kind { Number, Integer, Boolean, Choice, NonNegativeVec3 } kind = Kind::Number;
+  double lo = -INFINITY, hi = INFINITY;
+  bool loOpen = false, hiOpen = false;
+  std::vector<std::string> choices;
+  std::string describe() const;  // "[0.01, 16]", "one of: a, b", ...
+};
+
 class JsonDiagnostics {
  public:
   explicit JsonDiagnostics(std::string file) : file_(std::move(file)) {}
+  // Records the rule of each member read, by JSON pointer, while set.
+  void recordRules(std::map<std::string, MemberRule>* rules) { rules_ = rules; }
+  void rule(const std::string& pointer, MemberRule r) {
+    if (rules_) (*rules_)[pointer] = std::move(r);
+  }
   void error(const std::string& pointer, const std::string& message) { errors_.add({file_, pointer, message}); }
   bool ok() const { return errors_.empty(); }
   size_t count() const { return errors_.diagnostics().size(); }
@@ -33,6 +52,7 @@ class JsonDiagnostics {
  private:
   std::string file_;
   Error errors_;
+  std::map<std::string, MemberRule>* rules_ = nullptr;
 };
 
 class JsonObjectReader {
@@ -91,6 +111,30 @@ class JsonObjectReader {
   std::set<std::string> used_;   // keys read that are present
   std::set<std::string> asked_;  // keys asked for (for "did you mean")
 };
+
+// One of `names` by its name (an unknown one is reported); `current` when
+// the key is absent (the default for a new component, the current value in
+// an edit).
+template <class E>
+E readChoice(JsonObjectReader& r, const std::string& key, E current, const std::vector<std::pair<std::string, E>>& names) {
+  std::vector<std::string> choices;
+  std::string now = names.front().first;
+  for (const auto& [n, v] : names) {
+    choices.push_back(n);
+    if (v == current) now = n;
+  }
+  const std::string got = r.choice(key, now, choices);
+  for (const auto& [n, v] : names)
+    if (n == got) return v;
+  return current;
+}
+// The name of `value` in `names` (the first name if none matches).
+template <class E>
+std::string choiceName(E value, const std::vector<std::pair<std::string, E>>& names) {
+  for (const auto& [n, v] : names)
+    if (v == value) return n;
+  return names.front().first;
+}
 
 // A parsed JSON document; keeps the tree alive for its readers.
 class JsonDocument {
