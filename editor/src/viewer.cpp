@@ -243,6 +243,7 @@ class Editor {
   // removes it): checked on a new copy, then posted and recorded for saving.
   bool editComponent(const std::string& key, const nlohmann::ordered_json& members);
   void addComponent(const std::string& key);
+  void editOnRenderThread(const std::string& key, const nlohmann::ordered_json& members, bool merge);
   void addEntity();
   void removeEntity();
   // Posts `copy` as entity e's components; `dragging`: the fast table.
@@ -308,6 +309,8 @@ class Editor {
   bool cloudRequested_ = false;
   std::shared_ptr<CloudView> cloud_ = std::make_shared<CloudView>();
   bool waitingAdd_ = false;
+  bool undoIfFailed_ = false;  // the render thread's edit: undo its step unless it succeeds
+  std::map<std::string, nlohmann::ordered_json> sources_;  // copy_'s sources as loaded, by component
   bool volumeLoaded_ = false;
   TfEditModel tf_;
   OpacityScale opacityScale_;
@@ -512,11 +515,20 @@ bool Editor::takeCopy() {
   if (!selected_.valid() || !schema_) return false;
   std::lock_guard<std::mutex> lock(inspector_->mutex);
   if (!inspector_->ready || inspector_->entity != selected_.index) return false;
-  if (!inspector_->error.empty()) {
-    message_ = inspector_->error;
-    inspector_->error.clear();
-  }
+  const std::string error = inspector_->error;
+  inspector_->error.clear();
   copy_ = inspector_->copy;
+  if (undoIfFailed_) {
+    undoIfFailed_ = false;
+    if (!error.empty() && !undo_.empty()) {  // the edit changed nothing: neither may the document
+      document_ = undo_.back().document;
+      undo_.pop_back();
+    }
+  }
+  if (!error.empty()) {
+    message_ = error;
+    std::fprintf(stderr, "nimbus-editor: %s\n", error.c_str());
+  }
   followCopy();
   return true;
 }
@@ -548,8 +560,10 @@ void Editor::followCopy() {
 void Editor::refreshMembers() {
   members_.clear();
   rules_.clear();
+  sources_.clear();
   if (!copy_ || !schema_) return;
   const Entity e = onlyEntity(*copy_);
+  if (const SceneSources* src = copy_->tryGet<SceneSources>(e)) sources_ = src->members;
   for (const std::string& key : schema_->keys()) {
     std::optional<ComponentMembers> m = schema_->component(key)->write(*copy_, e);
     if (!m) continue;
@@ -617,18 +631,23 @@ void Editor::addComponent(const std::string& key) {
     message_ = "the entity already has a " + key;
     return;
   }
-  // Made on the render thread: its source (a volume, a height field) may take a while to load.
-  const Snapshot before = snapshot();
-  const nlohmann::ordered_json example = schema_->component(key)->example;
-  pushUndo(before);
-  if (document_) document_->setComponent(selected_.index, key, example, entityName(selected_), false);
+  editOnRenderThread(key, schema_->component(key)->example, false);
+}
+
+// An edit that loads data (a new component's source, a changed source) runs
+// on the render thread, which then sends the new copy back; a problem is a
+// message and the undo step is taken back when the copy arrives.
+void Editor::editOnRenderThread(const std::string& key, const nlohmann::ordered_json& members, bool merge) {
+  pushUndo();
+  if (document_) document_->setComponent(selected_.index, key, members, entityName(selected_), merge);
   copy_.reset();
+  members_.clear();
   {
     std::lock_guard<std::mutex> lock(inspector_->mutex);
     inspector_->ready = false;
   }
-  const uint64_t id = service_.post([view = inspector_, e = selected_, schema = schema_, key, example, dir = sceneDir_](Engine& engine) {
-    const Status s = applyComponentEdit(engine.registry(), e, *schema, key, example, dir, "example " + key);
+  const uint64_t id = service_.post([view = inspector_, e = selected_, schema = schema_, key, members, dir = sceneDir_](Engine& engine) {
+    const Status s = applyComponentEdit(engine.registry(), e, *schema, key, members, dir, key);
     std::shared_ptr<const Registry> copy = copyEntity(engine.registry(), e, *schema);
     std::lock_guard<std::mutex> lock(view->mutex);
     view->entity = e.index;
@@ -636,6 +655,7 @@ void Editor::addComponent(const std::string& key) {
     view->error = s ? "" : s.error().format();
     view->ready = true;
   });
+  undoIfFailed_ = true;
   pendingEdits_.push_back(PendingEdit{id, Clock::now()});
   lastChange_ = Clock::now();
   lastChangeWasView_ = false;
@@ -869,6 +889,18 @@ bool Editor::runScript() {
         if (v.is_discarded()) throw std::runtime_error("'" + value + "' is not JSON");
         if (!members_.count(w[1])) throw std::runtime_error("the selected entity has no " + w[1]);
         editComponent(w[1], {{w[2], v}});
+      } else if (c == "set-source") {  // set-source COMPONENT MEMBER JSON: what it is made from (reloads)
+        if (!takeCopy()) return true;
+        if (w.size() < 4) throw std::runtime_error("set-source needs COMPONENT MEMBER VALUE");
+        std::string value;
+        for (size_t i = 3; i < w.size(); ++i) value += (i > 3 ? " " : "") + w[i];
+        const nlohmann::ordered_json v = nlohmann::ordered_json::parse(value, nullptr, false);
+        if (v.is_discarded()) throw std::runtime_error("'" + value + "' is not JSON");
+        auto src = sources_.find(w[1]);
+        if (src == sources_.end()) throw std::runtime_error("the selected entity's " + w[1] + " has no source from a file");
+        nlohmann::ordered_json source = src->second;
+        source[w[2]] = v;
+        editOnRenderThread(w[1], source, true);
       } else if (c == "add-component") {  // add-component KEY: the component's example
         if (!takeCopy()) return true;
         addComponent(w.at(1));
@@ -1145,6 +1177,7 @@ void Editor::drawInspector() {
   std::string editKey;
   nlohmann::ordered_json edit;
   std::string removeKey;
+  std::pair<std::string, nlohmann::ordered_json> sourceEdit;
   for (auto& [key, members] : members_) {
     ImGui::PushID(key.c_str());
     const bool open = ImGui::CollapsingHeader(key.c_str(), ImGuiTreeNodeFlags_DefaultOpen);
@@ -1166,8 +1199,23 @@ void Editor::drawInspector() {
           edit = {{name, it.value()}};
         }
       }
+      // What it was made from: changing it loads the data again (on the render thread).
+      if (auto src = sources_.find(key); src != sources_.end() && !src->second.empty()) {
+        ImGui::TextDisabled("source (a change loads it again)");
+        nlohmann::ordered_json source = src->second;
+        bool changed = false;
+        for (auto it = source.begin(); it != source.end(); ++it)
+          changed |= drawMember(key, it.key(), "/" + key + "/" + it.key(), it.value(), key);
+        if (changed) sourceEdit = {key, source};
+      } else if (schema_->component(key)->write(*copy_, onlyEntity(*copy_))->needsSource) {
+        ImGui::TextDisabled("source: made in code (the built-in scene)");
+      }
     }
     ImGui::PopID();
+  }
+  if (!sourceEdit.first.empty()) {
+    editOnRenderThread(sourceEdit.first, sourceEdit.second, true);
+    return;
   }
   if (!editKey.empty()) {
     editComponent(editKey, edit);

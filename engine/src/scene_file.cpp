@@ -1,6 +1,8 @@
 #include "nimbus/engine/scene_file.h"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 
 #include <nlohmann/json.hpp>
@@ -14,6 +16,28 @@ namespace nimbus {
 std::filesystem::path SceneLoadContext::resolve(const std::string& path) const {
   const std::filesystem::path p(path);
   return p.is_absolute() ? p : baseDir / p;
+}
+
+void shortestFloats(nlohmann::ordered_json& json) {
+  if (json.is_object()) {
+    for (auto it = json.begin(); it != json.end(); ++it)
+      if (it.key() != "transferFunction") shortestFloats(it.value());
+  } else if (json.is_array()) {
+    for (auto& v : json) shortestFloats(v);
+  } else if (json.is_number_float()) {
+    const double d = json.get<double>();
+    const float f = float(d);
+    if (double(f) != d || !std::isfinite(f)) return;  // not a float
+    char text[32];
+    for (int digits = 6; digits <= 9; ++digits) {
+      std::snprintf(text, sizeof text, "%.*g", digits, double(f));
+      const double shortest = std::strtod(text, nullptr);
+      if (float(shortest) == f) {
+        json = shortest;
+        return;
+      }
+    }
+  }
 }
 
 const SceneSchema::Component* SceneSchema::component(const std::string& key) const {

@@ -153,6 +153,117 @@ PY
 "$nimbus" render original.json --path recorded.path.json --frames 3 --out path-frames --size 160x90 > /dev/null 2>&1 || {
   echo "FAIL: nimbus render --path of the recorded path"; exit 1; }
 
+# Every component in the inspector: members of a cloud, a terrain's nested
+# material, the fog, a medium box; a source changed (reloaded); components
+# removed and added; an entity added and removed. Refused values are
+# messages. Undo takes the document back byte for byte; redo gives the
+# edited scene again; the saved scene loads and renders in the CLI.
+mkdir -p "$out/every" && cd "$out/every" || exit 1
+cat > scene.json <<'JSON'
+{"format": "nimbus-scene", "version": 1, "entities": [
+  {"name": "camera", "transform": {"position": [0, 40, 170], "lookAt": [0, 20, 0]}, "camera": {"fov": 50}},
+  {"name": "sun", "sun": {"elevationDegrees": 35, "azimuthDegrees": 40}},
+  {"name": "sky", "sky": {}},
+  {"name": "ground", "terrain": {"source": {"procedural": {"size": 65, "spacing": 6, "height": 30, "seed": 3}}},
+   "groundFog": {"source": {"valleys": {"level": 8}}}},
+  {"name": "cloud", "transform": {"position": [0, 60, -40]},
+   "cloud": {"source": {"procedural": {"dims": [25, 13, 25], "cellSize": 8, "seed": 5}}}},
+  {"name": "smoke", "transform": {"position": [-30, 20, 40], "scale": 10}, "homogeneousMedium": {"sigmaT": 0.1}},
+  {"name": "ball", "transform": {"position": [30, 25, 40], "scale": 0.5},
+   "volumeActor": {"volume": "phantom:sphere:32", "transferFunction": {"preset": "ct-bone"}}}
+]}
+JSON
+cp scene.json original.json
+cat > every.txt <<'TXT'
+wait-final
+scene-save start.json
+select cloud
+set cloud densityThreshold 0.2
+set cloud render "ray"
+set cloud tableValues 1
+expect-message tableValues: must be in [2, 1024]
+wait-final
+screenshot panels-cloud.png
+select ground
+set terrain material {"snowLine": 0.5, "rockSlope": 0.4}
+set groundFog extinction 0.01
+set groundFog profile "constant"
+select smoke
+set homogeneousMedium sigmaT 0.3
+remove-component homogeneousMedium
+add-component mesh
+select ball
+set-source volumeActor volume "phantom:torus:32"
+set volumeActor isosurfaces [{"value": 0.5, "color": [1, 0, 0], "opacity": 1}]
+set volumeActor mode "mixed"
+wait-final
+screenshot panels-ball.png
+add-entity
+add-component homogeneousMedium
+set transform position [0, 30, 60]
+add-entity
+remove-entity
+wait-final
+frame-save edited.png
+scene-save a.json
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+undo
+scene-save undone.json
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+redo
+scene-save b.json
+quit
+TXT
+xvfb-run -a -s "-screen 0 1280x1024x24" "$editor" scene.json --size 1200x900 --script every.txt --stats stats.json > log 2>&1 || {
+  echo "FAIL: the every-component run failed"; cat log; exit 1; }
+cmp -s start.json undone.json || { echo "FAIL: undoing every edit does not give the scene as it was"; diff start.json undone.json | head; exit 1; }
+cmp -s <(sed 's/"a\./"X./g' a.json) <(sed 's/"b\./"X./g' b.json) || { echo "FAIL: redo does not give the edited scene"; diff a.json b.json | head; exit 1; }
+python3 - <<'PY' || { echo "FAIL: the saved scene lacks the edits"; cat a.json; exit 1; }
+import json
+s = json.load(open("a.json"))["entities"]
+by = {e.get("name"): e for e in s}
+assert by["cloud"]["cloud"]["densityThreshold"] == 0.2 and by["cloud"]["cloud"]["render"] == "ray", by["cloud"]
+assert by["cloud"]["cloud"]["source"]["procedural"]["seed"] == 5, by["cloud"]   # the source stays
+assert by["ground"]["terrain"]["material"]["snowLine"] == 0.5, by["ground"]
+assert by["ground"]["groundFog"]["profile"] == "constant", by["ground"]
+assert "homogeneousMedium" not in by["smoke"] and by["smoke"]["mesh"]["primitive"] == "box", by["smoke"]
+v = by["ball"]["volumeActor"]
+assert v["volume"] == "phantom:torus:32" and v["mode"] == "mixed" and len(v["isosurfaces"]) == 1, v
+assert len(s) == 8, [e.get("name") for e in s]  # one entity added, the other removed
+assert s[7]["homogeneousMedium"]["sigmaT"] == 0.1 and s[7]["transform"]["position"] == [0, 30, 60], s[7]
+PY
+"$nimbus" render a.json --out cli.png --size 160x90 > /dev/null 2>&1 || { echo "FAIL: nimbus render of the scene the inspector edited"; exit 1; }
+[ "$(stat stats.json missedUiFrames)" = 0 ] || { echo "FAIL: missed UI frames in the every-component run"; cat stats.json; exit 1; }
+cd "$out/edit" || exit 1
+
 # Bad input: a clear message, no crash, the editor goes on, no file lost.
 echo 'not json' > malformed.json
 cp original.json pristine.json
@@ -206,4 +317,4 @@ grep -q '"base": "builtin:default"' default-edited.json || { echo "FAIL: the sav
 "$nimbus" render default-edited.json --time 1 --size 96x54 --out saved.png > /dev/null 2>&1 || { echo "FAIL: nimbus render of the saved default scene"; exit 1; }
 "$nimbus" render --path default.path.json --time 1 --size 96x54 --out builtin.png > /dev/null 2>&1 || { echo "FAIL: nimbus render --path"; exit 1; }
 cmp -s saved.png builtin.png || { echo "FAIL: the saved default scene renders another picture than the built-in scene with its path"; exit 1; }
-echo "editor checks passed (screenshots in $out/edit/)"
+echo "editor checks passed (screenshots in $out/edit/ and $out/every/)"

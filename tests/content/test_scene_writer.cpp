@@ -4,7 +4,6 @@
 // all or nothing; base scenes add, remove and edit entities.
 #include <gtest/gtest.h>
 
-#include <fstream>
 
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/content/engine_setup.h"
@@ -60,11 +59,6 @@ std::filesystem::path writeSceneFiles(const std::string& name) {
 FrameImage render(Registry registry) {
   std::unique_ptr<Engine> engine = createEngine(std::move(registry));
   return test::renderFrame(*engine, 96, 64, 0.0);
-}
-
-std::string readText(const std::filesystem::path& file) {
-  std::ifstream in(file);
-  return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
 TEST(SceneWriter, ParseWriteParseGivesTheSamePicture) {

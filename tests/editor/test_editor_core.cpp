@@ -103,7 +103,9 @@ TEST(TfEdit, HistogramCountsEveryVoxel) {
   EXPECT_EQ(h.height(0, false) <= 1.0f, true);
   // The log scale lifts small bins.
   for (size_t i = 0; i < h.counts.size(); ++i) {
-    if (h.counts[i] > 0 && h.counts[i] < h.peak()) EXPECT_GT(h.height(i, true), h.height(i, false));
+    if (h.counts[i] > 0 && h.counts[i] < h.peak()) {
+      EXPECT_GT(h.height(i, true), h.height(i, false));
+    }
   }
 }
 

@@ -96,6 +96,11 @@ struct SceneSources {
   std::map<std::string, nlohmann::ordered_json> members;  // by component key
 };
 
+// Numbers that are floats (a component's members) written in the fewest
+// digits that read back as the same float (0.2f as 0.2, not
+// 0.20000000298023224); the transfer function's doubles stay as they are.
+void shortestFloats(nlohmann::ordered_json& json);
+
 class SceneSchema {
  public:
   using Parser = std::function<void(JsonObjectReader& component, Registry& registry, Entity entity,
@@ -114,7 +119,9 @@ class SceneSchema {
     c.write = [writer = std::move(writer)](const Registry& r, Entity e) -> std::optional<ComponentMembers> {
       const T* t = r.tryGet<T>(e);
       if (!t) return std::nullopt;
-      return writer(*t);
+      ComponentMembers m = writer(*t);
+      shortestFloats(m.json);
+      return m;
     };
     c.remove = [](Registry& r, Entity e) { r.remove<T>(e); };
     c.copy = [](const Registry& from, Entity e, Registry& to, Entity f) {
