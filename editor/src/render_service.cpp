@@ -59,6 +59,7 @@ uint64_t RenderService::post(Command command) {
     id = ++posted_;
     commands_.emplace_back(id, std::move(command));
   }
+  cancelRefinement();
   wake_.notify_all();
   return id;
 }
@@ -80,7 +81,17 @@ void RenderService::setView(const ViewRequest& view) {
     view_ = view;
     viewChanged_ = true;
   }
+  cancelRefinement();
   wake_.notify_all();
+}
+
+void RenderService::cancelRefinement() {
+  // A full-quality frame of a view or scene that is already out of date:
+  // stop it, so that the change is seen at the next preview, not after it.
+  if (state_.load() == RenderState::Refining) {
+    full_->cancel();
+    ++cancelled_;
+  }
 }
 
 bool RenderService::takeFrame(PublishedFrame& out) {
@@ -178,6 +189,7 @@ void RenderService::run() {
       const bool preview = changed;
       refinePending = preview && !view.moving;
       Renderer& renderer = preview ? *preview_ : *full_;
+      if (!preview) full_->resetCancel();  // from here on, a change cancels this frame (cancelRefinement)
       state_.store(preview ? RenderState::Preview : RenderState::Refining);
       const float scale = preview ? previewScale_ : 1.0f;
       const int w = std::max(8, int(float(view.width) * scale)), h = std::max(8, int(float(view.height) * scale));
@@ -206,6 +218,10 @@ void RenderService::run() {
       const Status rendered = renderer.render(frame, image, profiler);
       profiler.endFrame();
       ++frameIndex;
+      if (!preview && !rendered && rendered.error().diagnostics().front().message == "cancelled") {
+        state_.store(RenderState::Preview);  // what is on screen; a refinement follows the change
+        continue;
+      }
       PublishedFrame out;
       out.width = image.width;
       out.height = image.height;

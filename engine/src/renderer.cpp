@@ -138,6 +138,7 @@ struct Renderer::Impl {
   std::vector<KeptMap> keptMaps;
   // Tiles done and to do in this render (progress(), read from other threads).
   std::atomic<int> tilesDone{0}, tilesTotal{0};
+  std::atomic<bool> cancelled{false};  // cancel(): the remaining tiles are skipped
 
   explicit Impl(const RenderSettings& s)
       : settings(s),
@@ -634,6 +635,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
             WorkerScratch& w = scratch.local();
             w.basis = basis;
             for (int t = r.begin(); t != r.end(); ++t) {
+              if (impl_->cancelled.load(std::memory_order_relaxed)) return;
               const int tx = t % tilesX, ty = t / tilesX;
               const TileRect rect{tx * tile, ty * tile, std::min(cam.width, (tx + 1) * tile),
                                   std::min(cam.height, (ty + 1) * tile)};
@@ -806,7 +808,11 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   profiler.counter("rays/primary", double(primary));
   profiler.counter("rays/shadow", double(shadow));
   profiler.record("render", msSince(renderStart));
+  if (impl_->cancelled.load(std::memory_order_relaxed)) return Error("", "", "cancelled");
   return Ok{};
 }
+
+void Renderer::cancel() { impl_->cancelled.store(true, std::memory_order_relaxed); }
+void Renderer::resetCancel() { impl_->cancelled.store(false, std::memory_order_relaxed); }
 
 }  // namespace nimbus

@@ -362,5 +362,59 @@ TEST(RenderService, EditsShowInAPreviewThenFinalAndOnlyWhereTheDataHasTheEditedV
   EXPECT_EQ(unchangedOutside, outside) << "pixels away from the sphere did not";
 }
 
+
+// A change while a full-quality frame renders cancels that frame (its
+// remaining tiles are skipped): the out-of-date frame is never published,
+// the change shows at the next preview, and the final frame that follows
+// is the one an uninterrupted render of the changed scene gives.
+TEST(RenderService, AChangeCancelsTheFullFrameInProgress) {
+  auto makeEngine = [] {
+    VolumeActor a;
+    a.grid = makeSpherePhantom(48, 0.5f);
+    a.transferFunction = std::make_shared<TransferFunction>(
+        *TransferFunction::create({{0.0, vec3(1.0f)}, {1.0, vec3(1.0f)}}, {{0.0, 0.0}, {0.4, 0.0}, {1.0, 0.3}}));
+    return test::volumeScene(a);
+  };
+  auto edited = std::make_shared<const TransferFunction>(
+      *TransferFunction::create({{0.0, vec3(1.0f)}, {1.0, vec3(0.2f, 0.3f, 1.0f)}}, {{0.0, 0.0}, {0.4, 0.0}, {1.0, 0.8}}));
+  auto edit = [edited](Engine& e) {
+    e.registry().view<VolumeActor>().each([&](Entity, VolumeActor& a) { a.transferFunction = edited; });
+  };
+  RenderSettings settings;
+  settings.samplesPerPixel = 4;  // a long full-quality frame (the preview takes one sample)
+  ViewRequest view;
+  view.width = 480;
+  view.height = 320;
+
+  RenderService service(makeEngine(), settings, 0.25f);
+  Frames frames;
+  service.observe([&](const PublishedFrame& f) {
+    std::lock_guard<std::mutex> lock(frames.mutex);
+    frames.seen.push_back(f);
+  });
+  service.setView(view);
+  for (int i = 0; i < 600000 && service.state() != RenderState::Refining; ++i)
+    std::this_thread::sleep_for(std::chrono::microseconds(100));
+  ASSERT_EQ(service.state(), RenderState::Refining);
+  const uint64_t id = service.post(edit);
+  PublishedFrame latest;
+  const std::vector<PublishedFrame> seen = collect(service, frames, latest);
+  EXPECT_GE(service.refinementsCancelled(), 1u) << "positive control: the full frame in progress was stopped";
+  for (const PublishedFrame& f : seen)
+    EXPECT_FALSE(f.state == RenderState::Final && f.commandsApplied < id) << "an out-of-date final frame was published";
+  ASSERT_EQ(latest.state, RenderState::Final);
+  EXPECT_GE(latest.commandsApplied, id);
+
+  // The same final frame as a service that was never interrupted.
+  RenderService plain(makeEngine(), settings, 0.25f);
+  plain.post(edit);
+  plain.setView(view);
+  ASSERT_TRUE(plain.waitIdle(120.0));
+  PublishedFrame reference;
+  ASSERT_TRUE(plain.takeFrame(reference));
+  EXPECT_EQ(plain.refinementsCancelled(), 0u);
+  EXPECT_TRUE(reference.rgb == latest.rgb) << "the cancelled frame left a trace";
+}
+
 }  // namespace
 }  // namespace nimbus

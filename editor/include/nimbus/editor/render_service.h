@@ -11,7 +11,10 @@
 // knobs (no light shafts or media shadow maps, one sample per pixel):
 // "preview". When the view is still, one full-size frame with the full
 // settings follows ("refining", with the fraction of its tiles done), then
-// "final", and the thread sleeps until something changes.
+// "final", and the thread sleeps until something changes. A change while
+// a full-quality frame renders cancels it (Renderer::cancel: its remaining
+// tiles are skipped), so an edit shows at the next preview rather than
+// after a full frame that is already out of date.
 #pragma once
 
 #include <atomic>
@@ -101,10 +104,14 @@ class RenderService {
   // last view rendered final) or `timeoutSeconds` pass; for tests and
   // scripts. Returns whether it became idle.
   bool waitIdle(double timeoutSeconds);
+  // Full-quality frames stopped because the view or the scene changed
+  // while they rendered (post() and setView() cancel them).
+  uint64_t refinementsCancelled() const { return cancelled_.load(); }
 
  private:
   void run();
   void refreshEntities();
+  void cancelRefinement();
 
   std::unique_ptr<Engine> engine_;
   RenderSettings settings_;
@@ -129,6 +136,7 @@ class RenderService {
   std::function<void(const PublishedFrame&)> observer_;
 
   std::atomic<RenderState> state_{RenderState::Idle};
+  std::atomic<uint64_t> cancelled_{0};
   std::thread thread_;
 };
 

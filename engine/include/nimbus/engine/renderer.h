@@ -95,6 +95,12 @@ class Renderer {
   // The fraction of the current (or last) render's tiles done, over all its
   // passes and samples; safe to read from another thread while render() runs.
   float progress() const;
+  // Asks render() to stop, from another thread: its remaining tiles are
+  // skipped and it returns the error "cancelled" (the image is incomplete).
+  // Holds until resetCancel(), so that a cancel just before a render
+  // starts stops it too; the caller resets before the render it may cancel.
+  void cancel();
+  void resetCancel();
 
  private:
   struct Impl;
