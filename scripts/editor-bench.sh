@@ -36,11 +36,30 @@ mkdir -p "$out"
   for i in 1 2 3 4 5; do echo "fly 0 0 5"; echo "wait-final"; done
   echo "quit"
 } > "$out/default.txt"
-run() {  # scene script stats
-  xvfb-run -a -s "-screen 0 1400x800x24" "$editor" "$1" --size 1280x720 --scale "$scale" --script "$2" --stats "$3" >/dev/null
+# A drag at a mouse's pace: a window/level step every 60 ms, not waiting
+# for frames, then the release; with and without cancelling the
+# full-quality frame a step makes out of date (--no-cancel).
+{
+  echo "wait-final"
+  echo "pick 0.5 0.5"
+  echo "expect-selected volumeActor"
+  echo "wait-volume"
+  echo "wait-final"
+  for i in $(seq 1 12); do
+    if [ $((i % 2)) = 0 ]; then echo "tf-window -2 1 drag"; else echo "tf-window 2 1 drag"; fi
+    echo "wait-ms 60"
+  done
+  echo "tf-window 0 1"
+  echo "wait-final"
+  echo "quit"
+} > "$out/drag.txt"
+run() {  # scene script stats [editor options]
+  xvfb-run -a -s "-screen 0 1400x800x24" "$editor" "$1" --size 1280x720 --scale "$scale" --script "$2" --stats "$3" "${@:4}" >/dev/null
 }
 run builtin:volume-head "$out/head.txt" "$out/head-stats.json"
 run builtin:default "$out/default.txt" "$out/default-stats.json"
+run builtin:volume-head "$out/drag.txt" "$out/drag-stats.json"
+run builtin:volume-head "$out/drag.txt" "$out/drag-nocancel-stats.json" --no-cancel
 python3 - "$out" "$scale" <<'PY'
 import json, sys, statistics as st
 out, scale = sys.argv[1], sys.argv[2]
@@ -55,4 +74,10 @@ for name in ("head", "default"):
         print(f"  TF edit released (exact table)      -> frame on screen: preview {med(p[6:]):.0f} ms, full resolution {med(f[6:]):.0f} ms")
     print(f"  refine to full quality after the camera stops: {med(d['refineAfterViewChangeMs'][1:]):.0f} ms (median of {len(d['refineAfterViewChangeMs']) - 1})")
     print(f"  UI while rendering: {1000.0 / med(ui):.0f} frames/s (median {med(ui):.1f} ms), missed UI frames {d['missedUiFrames']} of {d['uiFrames']}")
+print("head, a drag (a window/level step every 60 ms, then the release):")
+for name, label in (("drag", "cancelling"), ("drag-nocancel", "not cancelling (--no-cancel)")):
+    d = json.load(open(f"{out}/{name}-stats.json"))
+    p = d["editToPreviewMs"][:12]
+    print(f"  {label}: step -> its frame on screen median {med(p):.0f} ms, worst {max(p) if p else float('nan'):.0f} ms; "
+          f"full-quality frames cancelled {d['refinementsCancelled']}; release -> final {d['editToFinalMs'][-1] if d['editToFinalMs'] else float('nan'):.0f} ms")
 PY

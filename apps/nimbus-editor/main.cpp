@@ -30,7 +30,12 @@ int main(int argc, char** argv) {
   app.add_option("--preview-scale", options.previewScale, "preview resolution relative to the full one while moving")
       ->capture_default_str()
       ->check(CLI::Range(0.05f, 1.0f));
+  bool noCancel = false;
+  app.add_flag("--no-cancel", noCancel,
+               "let a full-quality frame finish when the view or the scene changes while it renders (to compare; "
+               "by default the change cancels it)");
   CLI11_PARSE(app, argc, argv);
+  options.cancelRefinement = !noCancel;
   if (!nimbus::app::parseSize(size, options.windowWidth, options.windowHeight)) {
     std::fprintf(stderr, "nimbus-editor: error: --size: expected WIDTHxHEIGHT, got '%s'\n", size.c_str());
     return 2;

@@ -88,7 +88,7 @@ void RenderService::setView(const ViewRequest& view) {
 void RenderService::cancelRefinement() {
   // A full-quality frame of a view or scene that is already out of date:
   // stop it, so that the change is seen at the next preview, not after it.
-  if (state_.load() == RenderState::Refining) {
+  if (cancelOn_.load() && state_.load() == RenderState::Refining) {
     full_->cancel();
     ++cancelled_;
   }

@@ -155,6 +155,7 @@ class Editor {
     }
     sceneSaveAs_ = options.sceneFile.empty() ? options.builtinName + ".scene.json" : options.sceneFile;
     schema_ = options.schema;
+    service_.setCancelRefinement(options.cancelRefinement);
     if (!options.sceneFile.empty() && !std::filesystem::path(options.sceneFile).parent_path().empty())
       sceneDir_ = std::filesystem::path(options.sceneFile).parent_path();
     if (document_) {
@@ -845,6 +846,13 @@ bool Editor::runScript() {
           if (s.entity == selected_)
             for (const std::string& k : s.components) has = has || k == w[1];
         if (!has) throw std::runtime_error("the selected entity has no " + w[1]);
+      } else if (c == "wait-ms") {  // wait-ms N: UI frames go on for N ms (a drag's pace)
+        if (!waitStart_) {
+          waitStart_ = Clock::now();
+          return true;
+        }
+        if (msSince(*waitStart_) < num(1)) return true;
+        waitStart_.reset();
       } else if (c == "wait-volume") {  // until the selected volume's histogram arrived
         if (!volumeLoaded_) return true;
       } else if (c == "tf-add") {
@@ -1688,7 +1696,8 @@ void Editor::writeStats() const {
                            std::to_string(missedUiFrames_) + ",\n  \"recentUiFrameMs\": " + uiMs +
                            ",\n  \"editToPreviewMs\": " + list(previewLatencyMs_) + ",\n  \"editToFinalMs\": " +
                            list(finalLatencyMs_) + ",\n  \"refineAfterViewChangeMs\": " + list(refineMs_) +
-                           ",\n  \"uiFrameMsWhileRendering\": " + list(uiMsWhileRendering_) + "\n}\n";
+                           ",\n  \"uiFrameMsWhileRendering\": " + list(uiMsWhileRendering_) +
+                           ",\n  \"refinementsCancelled\": " + std::to_string(service_.refinementsCancelled()) + "\n}\n";
   const Status s = writeTextAtomically(options_.statsFile, json);
   if (!s) std::fprintf(stderr, "nimbus-editor: %s\n", s.error().format().c_str());
 }

@@ -380,8 +380,8 @@ void parseComponents(JsonObjectReader& entity, const nlohmann::json& object, Reg
       if (SceneSources* s = registry.tryGet<SceneSources>(e)) s->members.erase(key);
       continue;
     }
-    std::optional<JsonObjectReader> component = entity.object(key);
-    if (component) parseComponent(c, key, *component, object.at(key), registry, e, ctx);
+    std::optional<JsonObjectReader> component = entity.object(key);  // a non-object is reported
+    if (component && object.at(key).is_object()) parseComponent(c, key, *component, object.at(key), registry, e, ctx);
   }
   // A camera path supplies its entity's transform: no dummy one is needed.
   if (const CameraPath* p = registry.tryGet<CameraPath>(e); p && p->curve && !registry.tryGet<Transform>(e)) {

@@ -107,6 +107,8 @@ class RenderService {
   // Full-quality frames stopped because the view or the scene changed
   // while they rendered (post() and setView() cancel them).
   uint64_t refinementsCancelled() const { return cancelled_.load(); }
+  // Off: a full-quality frame always finishes (for comparing; on by default).
+  void setCancelRefinement(bool on) { cancelOn_.store(on); }
 
  private:
   void run();
@@ -137,6 +139,7 @@ class RenderService {
 
   std::atomic<RenderState> state_{RenderState::Idle};
   std::atomic<uint64_t> cancelled_{0};
+  std::atomic<bool> cancelOn_{true};
   std::thread thread_;
 };
 

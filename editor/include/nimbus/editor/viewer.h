@@ -41,6 +41,7 @@ struct ViewerOptions {
   std::string builtinName = "default";  // the built-in scene opened when there is no file
   std::string statsFile;        // write UI statistics (JSON) here at exit
   RenderSettings render;
+  bool cancelRefinement = true;  // a change cancels the full-quality frame in progress
   const SceneSchema* schema = nullptr;  // the scene format (the inspector edits through it); null: no inspector
   std::vector<std::string> warnings;  // shown in the playback panel (e.g. where the camera path goes under the ground)
 };
