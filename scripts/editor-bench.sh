@@ -36,9 +36,9 @@ mkdir -p "$out"
   for i in 1 2 3 4 5; do echo "fly 0 0 5"; echo "wait-final"; done
   echo "quit"
 } > "$out/default.txt"
-# A drag at a mouse's pace: a window/level step every 60 ms, not waiting
-# for frames, then the release; with and without cancelling the
-# full-quality frame a step makes out of date (--no-cancel).
+# A slow drag: a window/level step every 400 ms (longer than a preview,
+# shorter than a full frame), not waiting for frames, then the release;
+# with and without cancelling the full frame a step makes out of date.
 {
   echo "wait-final"
   echo "pick 0.5 0.5"
@@ -47,7 +47,7 @@ mkdir -p "$out"
   echo "wait-final"
   for i in $(seq 1 12); do
     if [ $((i % 2)) = 0 ]; then echo "tf-window -2 1 drag"; else echo "tf-window 2 1 drag"; fi
-    echo "wait-ms 60"
+    echo "wait-ms 400"
   done
   echo "tf-window 0 1"
   echo "wait-final"
@@ -74,7 +74,7 @@ for name in ("head", "default"):
         print(f"  TF edit released (exact table)      -> frame on screen: preview {med(p[6:]):.0f} ms, full resolution {med(f[6:]):.0f} ms")
     print(f"  refine to full quality after the camera stops: {med(d['refineAfterViewChangeMs'][1:]):.0f} ms (median of {len(d['refineAfterViewChangeMs']) - 1})")
     print(f"  UI while rendering: {1000.0 / med(ui):.0f} frames/s (median {med(ui):.1f} ms), missed UI frames {d['missedUiFrames']} of {d['uiFrames']}")
-print("head, a drag (a window/level step every 60 ms, then the release):")
+print("head, a drag (a window/level step every 400 ms, then the release):")
 for name, label in (("drag", "cancelling"), ("drag-nocancel", "not cancelling (--no-cancel)")):
     d = json.load(open(f"{out}/{name}-stats.json"))
     p = d["editToPreviewMs"][:12]
