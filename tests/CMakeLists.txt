@@ -84,7 +84,8 @@ nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
 target_link_libraries(content_unit_tests PRIVATE nimbus::volumes nimbus::clouds nimbus::terrain nimbus::nifti ZLIB::ZLIB OpenVDB::openvdb)
 
 nimbus_test(volume_render_tests LABEL render TIMEOUT 300 SOURCES
-  volumes/test_volume_render.cpp)
+  volumes/test_volume_render.cpp
+  volumes/test_live_edit.cpp)
 target_link_libraries(volume_render_tests PRIVATE nimbus::volumes)
 
 nimbus_test(cloud_render_tests LABEL render TIMEOUT 300 SOURCES

@@ -5,6 +5,7 @@
 add_nimbus_library(volumes
   SOURCES
     src/bricks.cpp
+    src/erosion.cpp
     src/gradients.cpp
     src/module.cpp
     src/preview_medium.cpp

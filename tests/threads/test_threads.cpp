@@ -22,8 +22,10 @@
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/phantoms.h"
 #include "nimbus/content/test_scenes.h"
+#include "nimbus/engine/hash.h"
 #include "nimbus/engine/parallel.h"
 #include "nimbus/media/transfer_function.h"
+#include "nimbus/volumes/erosion.h"
 #include "test_support.h"
 #include "../volumes/volume_test_scene.h"
 
@@ -285,6 +287,59 @@ TEST(Threads, EnginesRenderConcurrentlyOverSharedAssets) {
   for (int i = 0; i < 4; ++i) EXPECT_EQ(together[i], alone[i]) << "engine " << i;
   EXPECT_EQ(alone[0], alone[1]);
   EXPECT_NE(alone[0], alone[2]) << "positive control: the two kinds of scene differ";
+}
+
+
+// A tool thread erodes a live-edited actor at about 1 kHz while frames
+// render (erosion.h): the renderer never waits for the tool, and every
+// frame shows one state of the edit sequence, the state after a prefix of
+// the burrs (checked against a sequential replay). Under TSan (tsan.sh) this
+// is also the race check of the edit queue and the grid.
+TEST(Threads, AToolThreadErodesWhileFramesRenderAndEachFrameIsOneState) {
+  VolumeActor a;
+  a.grid = makeSpherePhantom(40, 0.6f);
+  a.transferFunction = std::make_shared<TransferFunction>(
+      *TransferFunction::create({{0.0, vec3(1.0f)}, {1.0, vec3(1.0f)}}, {{0.0, 0.0}, {0.3, 0.0}, {1.0, 0.6}}));
+  a.tableResolution = 64;
+  makeEditable(a);
+  const std::shared_ptr<const VolumeGrid> original = std::make_shared<VolumeGrid>(*a.grid);
+  const std::shared_ptr<VolumeEdits> edits = a.edits;
+  auto engine = test::volumeScene(a);
+  const vec3 e = original->extent();
+  std::vector<Burr> burrs;
+  for (int i = 0; i < 300; ++i) {
+    const float t = float(i) / 299.0f;
+    burrs.push_back(Burr{vec3(0.3f * e.x * std::cos(6.0f * t), 0.3f * e.y * std::sin(6.0f * t), (0.3f - 0.3f * t) * e.z),
+                         0.06f * e.x, 0.02f * e.x, 0.5f});
+  }
+  std::atomic<bool> done{false};
+  std::thread tool([&] {
+    for (const Burr& b : burrs) {
+      edits->submit(b);
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    done = true;
+  });
+  auto hashOf = [](const VolumeGrid& g) {
+    Hasher h;
+    for (float v : g.values()) h.add(v);
+    return h.value;
+  };
+  std::vector<std::pair<uint64_t, uint64_t>> frames;  // (burrs applied, grid hash) per frame
+  while (!done || edits->pending() > 0) {
+    test::renderFrame(*engine, 48, 32, 0.0);
+    frames.push_back({edits->applied(), hashOf(*edits->grid())});
+  }
+  tool.join();
+  ASSERT_GE(frames.size(), 2u);
+  EXPECT_EQ(frames.back().first, burrs.size());
+  // The replay: the grid after the first n burrs, for each frame's n.
+  VolumeGrid replay = *original;
+  size_t n = 0;
+  for (const auto& [applied, hash] : frames) {
+    for (; n < applied; ++n) erode(replay, burrs[n], edits->emptyValue());
+    EXPECT_EQ(hashOf(replay), hash) << "a frame after " << applied << " burrs is not that state";
+  }
 }
 
 }  // namespace

@@ -121,6 +121,15 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("grey-ramp")->rescaled(0.0, 1.0, lo, hi));
   }
   readActorKnobs(r, a);
+  // Live editing (erosion.h): the actor's own copy of the data, its range fixed.
+  const bool editable = r.boolean("editable", a.edits != nullptr);
+  const std::optional<double> empty = r.number("emptyValue");
+  if (!editable) {
+    a.edits.reset();
+    a.valueRange.reset();
+  } else if (a.grid && (!a.edits || r.has("volume") || empty)) {
+    makeEditable(a, empty ? std::optional<float>(float(*empty)) : std::nullopt);
+  }
   if (r.has("isosurfaces")) a.isosurfaces.clear();
   r.objects("isosurfaces", [&](JsonObjectReader& iso, size_t) {
     Isosurface s;
@@ -199,6 +208,8 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
   j["cuttingPlanes"] = ojson::array();
   for (const CuttingPlane& p : a.cuttingPlanes) j["cuttingPlanes"].push_back(ojson{{"normal", v3(p.normal)}, {"offset", p.offset}});
   j["roiThreshold"] = a.roiThreshold;
+  j["editable"] = a.edits != nullptr;
+  if (a.edits) j["emptyValue"] = a.edits->emptyValue();
   return {j, true};
 }
 
@@ -238,6 +249,15 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
 
 void VolumesModule::install(Engine& engine) {
   const std::shared_ptr<VolumeResources> resources = resources_;
+  // Live-edited actors (erosion.h): the burrs their tools submitted since
+  // the last frame, applied before this frame's view and render.
+  engine.systems().add<VolumeActor>("volumeEdits", [](Registry& registry, const FrameTime&, Profiler& profiler) {
+    size_t applied = 0;
+    registry.view<VolumeActor>().each([&](Entity, VolumeActor& a) {
+      if (a.edits) applied += a.edits->apply();
+    });
+    profiler.counter("volumes/editsApplied", double(applied));
+  });
   // What the view phase prepared for each volume actor (below).
   auto actors = std::make_shared<std::map<uint64_t, PreparedActor>>();
   // Every frame, before the view's preparers use it: drop what the previous frame did not use.
@@ -272,8 +292,8 @@ void VolumesModule::install(Engine& engine) {
       if (usesTable(a) && !d.reference) {
         PreintegrationParams p;
         p.resolution = a.tableResolution;
-        p.valueMin = grid.minValue();
-        p.valueMax = grid.maxValue();
+        p.valueMin = a.valueRange ? a.valueRange->first : grid.minValue();
+        p.valueMax = a.valueRange ? a.valueRange->second : grid.maxValue();
         p.method = a.classification == Classification::PreintegratedExact ? PreintegrationMethod::Exact
                                                                           : PreintegrationMethod::Fast;
         p.exactSubdivisions = a.exactSubdivisions;

@@ -5,11 +5,14 @@
 #pragma once
 
 #include <memory>
+#include <optional>
+#include <utility>
 #include <string>
 #include <vector>
 
 #include "nimbus/engine/math.h"
 #include "nimbus/media/transfer_function.h"
+#include "nimbus/volumes/erosion.h"
 #include "nimbus/volumes/volume_grid.h"
 
 namespace nimbus {
@@ -79,6 +82,19 @@ struct VolumeActor {
   bool bubbleIsosurface = true;   // the combined model: an opaque shaded isosurface at isosurfaces[0]
   std::vector<CuttingPlane> cuttingPlanes;  // DVR modes clip the ray; iso-visible draws the cut face
   float roiThreshold = 0.0f;  // iso-visible: the cut face shows the data where it exceeds this
+
+  // Live editing (erosion.h, paper 002): the tool's queue, whose grid is
+  // `grid`; null for a static actor. The value range the tables span:
+  // fixed when the actor is made editable (the data's range then), so that
+  // an edit never rebuilds them; unset, the grid's current range.
+  std::shared_ptr<VolumeEdits> edits;
+  std::optional<std::pair<float, float>> valueRange;
 };
+
+// Makes `actor` editable: its grid becomes its own copy (edits must not
+// reach other actors sharing the data), its value range is fixed at the
+// data's, and edits move values towards `emptyValue` (default: the data's
+// minimum, air).
+void makeEditable(VolumeActor& actor, std::optional<float> emptyValue = std::nullopt);
 
 }  // namespace nimbus

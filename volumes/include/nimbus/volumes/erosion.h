@@ -1,0 +1,83 @@
+// Live editing of a volume actor's voxels (paper 002: a surgical
+// simulator's burr erodes bone while the volume is displayed).
+//
+// The tool and the renderer never touch the same voxels at the same time.
+// A tool (on its own thread, at its own rate: the paper's haptic loop runs
+// at 1 kHz) submits burrs to the actor's VolumeEdits queue, which holds
+// them under a lock taken only to push or to take the queue. The engine's
+// update phase (the "volumeEdits" system, on the frame thread) applies
+// every burr submitted so far to the grid, before the frame's view and
+// render, and tells the grid which voxels changed (VolumeGrid::changed),
+// so derived data (bricks, empty flags, gradients) is updated only there.
+//
+// Consistency: every frame shows the state after a prefix of the submitted
+// burrs, never a partly applied one, so no frame mixes two states; a burr
+// submitted before a frame's update phase starts is in that frame (edit to
+// display: one frame). The tool never waits for a render and the renderer
+// never waits for the tool. When burrs come faster than frames, a frame
+// applies all of them (the cost grows with the edited region, not the
+// volume); at most kMaxPending wait, and submit() refuses more.
+//
+// An editable actor's value range is fixed when it is made (the data's
+// range as loaded, VolumeActor::valueRange): erosion moves values towards
+// `emptyValue`, inside that range, so edits never rebuild the transfer
+// function's tables.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "nimbus/engine/math.h"
+#include "nimbus/volumes/volume_grid.h"
+
+namespace nimbus {
+
+// A spherical burr with a smooth edge. Where it reaches, a voxel's value v
+// moves towards the empty value e: v' = v + s w(d) (e - v), with s the
+// strength and w(d) = 1 for d <= radius - falloff, falling smoothly
+// (smoothstep) to 0 at d = radius.
+struct Burr {
+  vec3 centre{0.0f};      // volume space, metres (VolumeGrid::indexToVolume)
+  float radius = 0.0f;    // metres
+  float falloff = 0.0f;   // metres, in [0, radius]: the width of the soft edge
+  float strength = 1.0f;  // in (0, 1]: the share of the material removed at full weight
+};
+
+// Applies `burr` to `grid` and returns the box of voxels written; empty
+// when it misses the grid or cannot act (radius not positive, a field not
+// finite, strength not positive). Falloff is clamped to [0, radius] and
+// strength to at most 1. Does not call grid.changed() (VolumeEdits does).
+GridBox erode(VolumeGrid& grid, const Burr& burr, float emptyValue);
+
+class VolumeEdits {
+ public:
+  static constexpr size_t kMaxPending = size_t(1) << 20;
+
+  VolumeEdits(std::shared_ptr<VolumeGrid> grid, float emptyValue) : grid_(std::move(grid)), empty_(emptyValue) {}
+
+  // Any thread. False (and nothing queued) when kMaxPending burrs wait.
+  bool submit(const Burr& burr);
+  size_t pending() const;
+
+  // The frame thread (the volumeEdits system): applies every burr
+  // submitted so far, in order, then grid.changed(the box they wrote).
+  // Returns how many it applied.
+  size_t apply();
+  uint64_t applied() const { return applied_; }    // frame thread
+  uint64_t refused() const;                         // submit() calls refused, any thread
+
+  const std::shared_ptr<VolumeGrid>& grid() const { return grid_; }
+  float emptyValue() const { return empty_; }
+
+ private:
+  mutable std::mutex mutex_;
+  std::vector<Burr> queue_;
+  uint64_t refused_ = 0;
+  std::shared_ptr<VolumeGrid> grid_;
+  float empty_;
+  uint64_t applied_ = 0;
+};
+
+}  // namespace nimbus

@@ -1,0 +1,84 @@
+#include "nimbus/volumes/erosion.h"
+
+#include "nimbus/volumes/volume_actor.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace nimbus {
+
+GridBox erode(VolumeGrid& grid, const Burr& burr, float emptyValue) {
+  const bool finite = std::isfinite(burr.centre.x) && std::isfinite(burr.centre.y) && std::isfinite(burr.centre.z) &&
+                      std::isfinite(burr.radius) && std::isfinite(burr.falloff) && std::isfinite(burr.strength) &&
+                      std::isfinite(emptyValue);
+  if (!finite || !(burr.radius > 0.0f) || !(burr.strength > 0.0f)) return {};
+  const float radius = burr.radius, falloff = std::clamp(burr.falloff, 0.0f, radius);
+  const float strength = std::min(burr.strength, 1.0f), inner = radius - falloff;
+  // The voxels within the radius: a box in index space, clipped to the grid.
+  const vec3 c = grid.volumeToIndex(burr.centre), r = vec3(radius) / grid.spacing();
+  const glm::ivec3 dims = grid.dims();
+  const vec3 lo = glm::ceil(c - r), hi = glm::floor(c + r);
+  if (glm::any(glm::greaterThan(lo, vec3(dims - 1))) || glm::any(glm::lessThan(hi, vec3(0.0f)))) return {};
+  GridBox box{glm::max(glm::ivec3(lo), glm::ivec3(0)), glm::min(glm::ivec3(hi), dims - 1)};
+  GridBox written;
+  for (int z = box.lo.z; z <= box.hi.z; ++z)
+    for (int y = box.lo.y; y <= box.hi.y; ++y)
+      for (int x = box.lo.x; x <= box.hi.x; ++x) {
+        const float d = glm::length((vec3(x, y, z) - c) * grid.spacing());
+        if (d >= radius) continue;
+        const float w = d <= inner ? 1.0f : 1.0f - glm::smoothstep(inner, radius, d);
+        float& v = grid.at(x, y, z);
+        // Between v and the empty value, whatever the rounding (so the
+        // fixed range holds), and exactly the empty value at full weight.
+        const float k = strength * w;
+        const float nv = k >= 1.0f ? emptyValue
+                                   : std::clamp(v + k * (emptyValue - v), std::min(v, emptyValue), std::max(v, emptyValue));
+        if (nv == v) continue;
+        v = nv;
+        written = written.merged(GridBox{glm::ivec3(x, y, z), glm::ivec3(x, y, z)});
+      }
+  return written;
+}
+
+bool VolumeEdits::submit(const Burr& burr) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (queue_.size() >= kMaxPending) {
+    ++refused_;
+    return false;
+  }
+  queue_.push_back(burr);
+  return true;
+}
+
+size_t VolumeEdits::pending() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return queue_.size();
+}
+
+uint64_t VolumeEdits::refused() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return refused_;
+}
+
+size_t VolumeEdits::apply() {
+  std::vector<Burr> burrs;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    burrs.swap(queue_);
+  }
+  GridBox written;
+  for (const Burr& b : burrs) written = written.merged(erode(*grid_, b, empty_));
+  if (!written.empty()) grid_->changed(written);
+  applied_ += burrs.size();
+  return burrs.size();
+}
+
+void makeEditable(VolumeActor& actor, std::optional<float> emptyValue) {
+  if (!actor.grid) return;
+  auto own = std::make_shared<VolumeGrid>(*actor.grid);
+  actor.valueRange = std::make_pair(own->minValue(), own->maxValue());
+  actor.edits = std::make_shared<VolumeEdits>(own, emptyValue.value_or(own->minValue()));
+  actor.grid = own;
+}
+
+}  // namespace nimbus
