@@ -141,5 +141,55 @@ TEST(LiveEdit, ScenesMakeActorsEditable) {
   EXPECT_EQ((*written)["volumeActor"]["emptyValue"], -1);
 }
 
+
+// Shading on the fly (paper 002): an editable actor holds no gradient
+// volume, and its shaded frames after edits equal a fresh actor's of the
+// edited voxels; the paper's faithful square root and the headlight are
+// knobs that change the picture.
+TEST(LiveEdit, ShadingIsComputedOnTheFlyWithoutAGradientVolume) {
+  VolumeActor staticActor = sphereActor();
+  staticActor.shading = true;
+  Profiler withVolume;
+  test::renderFrame(*test::volumeScene(staticActor), 64, 48, 0.0, {}, &withVolume);
+  EXPECT_GT(test::counter(withVolume, "volumes/gradientVoxels"), 0.0) << "positive control: a static actor builds one";
+
+  for (ShadingGradient mode : {ShadingGradient::LiveOpacity, ShadingGradient::LiveCentral}) {
+    VolumeActor a = sphereActor();
+    a.shading = true;
+    a.shadingGradient = mode;
+    makeEditable(a);
+    ASSERT_EQ(a.shadingGradient, mode);
+    const std::shared_ptr<VolumeEdits> edits = a.edits;
+    auto engine = test::volumeScene(a);
+    Profiler p;
+    const FrameImage before = test::renderFrame(*engine, 64, 48, 0.0, {}, &p);
+    EXPECT_EQ(test::counter(p, "volumes/gradientVoxels"), 0.0) << "no gradient volume for live data";
+    for (const Burr& b : pathInto(*edits->grid(), 5)) edits->submit(b);
+    const FrameImage after = test::renderFrame(*engine, 64, 48, 0.0);
+    EXPECT_FALSE(after.color == before.color);
+    VolumeActor fresh = sphereActor();
+    fresh.shading = true;
+    fresh.shadingGradient = mode;
+    fresh.grid = std::make_shared<VolumeGrid>(*edits->grid());
+    fresh.valueRange = a.valueRange;
+    EXPECT_TRUE(test::renderFrame(*test::volumeScene(fresh), 64, 48, 0.0).color == after.color)
+        << "shaded edit equals rebuild, mode " << int(mode);
+  }
+
+  // The paper's knobs: its square-root polynomial and its headlight.
+  auto render = [&](bool approximate, bool headlight) {
+    VolumeActor a = sphereActor();
+    a.shading = true;
+    a.shadingGradient = ShadingGradient::LiveOpacity;
+    a.approximateSqrt = approximate;
+    a.headlight = headlight;
+    return test::renderFrame(*test::volumeScene(a), 64, 48, 0.0);
+  };
+  const FrameImage exact = render(false, false);
+  EXPECT_FALSE(render(true, false).color == exact.color);
+  EXPECT_FALSE(render(false, true).color == exact.color);
+  for (const vec3& c : exact.color) EXPECT_TRUE(std::isfinite(c.x) && c.x >= 0.0f);
+}
+
 }  // namespace
 }  // namespace nimbus

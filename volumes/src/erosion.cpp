@@ -79,6 +79,8 @@ void makeEditable(VolumeActor& actor, std::optional<float> emptyValue) {
   actor.valueRange = std::make_pair(own->minValue(), own->maxValue());
   actor.edits = std::make_shared<VolumeEdits>(own, emptyValue.value_or(own->minValue()));
   actor.grid = own;
+  // No gradient volume for live data: shading computes its gradient on the fly.
+  if (actor.shadingGradient == ShadingGradient::Precomputed) actor.shadingGradient = ShadingGradient::LiveOpacity;
 }
 
 }  // namespace nimbus

@@ -74,6 +74,14 @@ const std::vector<std::pair<std::string, GradientEstimator>>& gradientNames() {
   return names;
 }
 
+const std::vector<std::pair<std::string, ShadingGradient>>& shadingGradientNames() {
+  static const std::vector<std::pair<std::string, ShadingGradient>> names = {
+      {"precomputed", ShadingGradient::Precomputed},
+      {"live-central", ShadingGradient::LiveCentral},
+      {"live-opacity", ShadingGradient::LiveOpacity}};
+  return names;
+}
+
 void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
   a.mode = readChoice(r, "mode", a.mode, modeNames());
   a.classification = readChoice(r, "classification", a.classification, classificationNames());
@@ -88,6 +96,9 @@ void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
   a.gradient = readChoice(r, "gradient", a.gradient, gradientNames());
   a.regressionBlend = float(r.numberInRange("regressionBlend", a.regressionBlend, 0.0, 1.0));
   a.specular = float(r.numberInRange("specular", a.specular, 0.0, 100.0));
+  a.shadingGradient = readChoice(r, "shadingGradient", a.shadingGradient, shadingGradientNames());
+  a.headlight = r.boolean("headlight", a.headlight);
+  a.approximateSqrt = r.boolean("approximateSqrt", a.approximateSqrt);
 }
 
 void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx,
@@ -130,6 +141,8 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
   } else if (a.grid && (!a.edits || r.has("volume") || empty)) {
     makeEditable(a, empty ? std::optional<float>(float(*empty)) : std::nullopt);
   }
+  if (a.edits && a.shadingGradient == ShadingGradient::Precomputed)
+    r.error("shadingGradient", "an editable actor shades with live gradients (live-central or live-opacity), not precomputed");
   if (r.has("isosurfaces")) a.isosurfaces.clear();
   r.objects("isosurfaces", [&](JsonObjectReader& iso, size_t) {
     Isosurface s;
@@ -171,6 +184,8 @@ bool usesTable(const VolumeActor& a) {
 }
 
 bool needsGradients(const VolumeActor& a) {
+  // Live gradients are computed per sample from the data: no gradient volume.
+  if (a.edits || a.shadingGradient != ShadingGradient::Precomputed) return false;
   return a.shading || a.gradient != GradientEstimator::CentralDifferences || a.mode == VolumeRenderMode::Isosurface ||
          a.mode == VolumeRenderMode::Mixed || a.mode == VolumeRenderMode::Bubble;
 }
@@ -199,6 +214,9 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
   j["gradient"] = choiceName(a.gradient, gradientNames());
   j["regressionBlend"] = a.regressionBlend;
   j["specular"] = a.specular;
+  j["shadingGradient"] = choiceName(a.shadingGradient, shadingGradientNames());
+  j["headlight"] = a.headlight;
+  j["approximateSqrt"] = a.approximateSqrt;
   j["isosurfaces"] = ojson::array();
   for (const Isosurface& s : a.isosurfaces)
     j["isosurfaces"].push_back(ojson{{"value", s.value}, {"color", v3(s.color)}, {"opacity", s.opacity}});

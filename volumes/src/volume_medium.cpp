@@ -121,12 +121,62 @@ float VolumeMedium::value(const vec3& p) const {
   return data_.actor.grid->sample(p);
 }
 
+bool VolumeMedium::hasGradient() const {
+  return data_.gradients || data_.actor.shadingGradient != ShadingGradient::Precomputed;
+}
+
+vec3 VolumeMedium::gradientAt(const vec3& p) const {
+  const VolumeActor& a = data_.actor;
+  const VolumeGrid& g = *a.grid;
+  const vec3 x(1, 0, 0), y(0, 1, 0), z(0, 0, 1);
+  switch (a.shadingGradient) {
+    case ShadingGradient::LiveCentral:
+      return 0.5f * vec3(g.sample(p + x) - g.sample(p - x), g.sample(p + y) - g.sample(p - y), g.sample(p + z) - g.sample(p - z));
+    case ShadingGradient::LiveOpacity: {
+      const TransferFunction& tf = *a.transferFunction;
+      const float a0 = float(tf.alpha(g.sample(p)));
+      return vec3(float(tf.alpha(g.sample(p + x))) - a0, float(tf.alpha(g.sample(p + y))) - a0,
+                  float(tf.alpha(g.sample(p + z))) - a0);
+    }
+    case ShadingGradient::Precomputed:
+      break;
+  }
+  return data_.gradients ? data_.gradients->sampleGradient(p) : vec3(0.0f);
+}
+
+vec3 VolumeMedium::paperLight(const vec3& g, const vec3& viewDir) const {
+  const vec3 ambient = data_.sky.irradiance(-viewDir) * (1.0f / kPi);
+  vec3 direct(0.0f), towardsLight(0.0f);
+  if (data_.actor.headlight) {
+    towardsLight = -viewDir;
+    direct = (data_.sun.present ? data_.sun.irradiance : vec3(kPi)) * (1.0f / kPi);
+  } else if (data_.sun.present) {
+    towardsLight = data_.sun.directionToSun;
+    direct = data_.sun.irradiance * (1.0f / kPi);
+  }
+  const float x = glm::dot(g, g);
+  if (!(x > 0.0f)) return ambient + direct;
+  // |g| exactly, or as the paper's combiners did (no square root in them).
+  const float strength = data_.actor.approximateSqrt ? 0.375f + 0.75f * x - 0.125f * x * x : std::sqrt(x);
+  // g . L, un-normalised (|g| (n . L)); the surface faces against the
+  // opacity's rise, n = -g / |g|, moved to world space as a covector.
+  const vec3 w = normalToWorld_ * g;
+  const float wl = glm::length(w);
+  const float gl = wl > 0.0f ? std::sqrt(x) * std::max(0.0f, glm::dot(-w / wl, towardsLight)) : 0.0f;
+  return ambient * strength + direct * gl;
+}
+
 vec3 VolumeMedium::lighting(const vec3& gradientIndex, const vec3& viewDir, float& specular) const {
   specular = 0.0f;
   const float flatWeight = 0.5f;
   const vec3 flat = (data_.sky.irradiance(-viewDir) + flatWeight * data_.sun.irradiance) * (1.0f / kPi);
   const float gl = glm::length(gradientIndex);
-  const float gmax = data_.gradients ? data_.gradients->maxMagnitude : 1.0f;
+  // The fade's scale: the gradient volume's largest magnitude; live central
+  // differences, the value range; the opacity's differences, 1.
+  const float range = data_.actor.grid->maxValue() - data_.actor.grid->minValue();
+  const float gmax = data_.gradients                                                   ? data_.gradients->maxMagnitude
+                     : data_.actor.shadingGradient == ShadingGradient::LiveCentral ? (range > 0.0f ? range : 1.0f)
+                                                                                       : 1.0f;
   // Homogeneous regions have no normal: fade to flat lighting as |g| -> 0.
   const float w = std::clamp(gl / (0.05f * gmax + 1e-30f), 0.0f, 1.0f);
   if (w <= 0.0f) return flat;
@@ -149,7 +199,7 @@ vec3 VolumeMedium::lighting(const vec3& gradientIndex, const vec3& viewDir, floa
 
 MediumSegment VolumeMedium::isoLayer(const Isosurface& iso, float alpha, float t, const vec3& p,
                                      const vec3& viewDir) const {
-  const vec3 g = data_.gradients ? data_.gradients->sampleGradient(p) : vec3(0.0f);
+  const vec3 g = gradientAt(p);
   float spec = 0.0f;
   const vec3 light = lighting(g, viewDir, spec);
   alpha = std::clamp(alpha, 0.0f, 1.0f);
@@ -241,7 +291,8 @@ void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float 
                          (a.mode == VolumeRenderMode::Bubble && a.bubbleIsosurface);
   const bool volumeTerm = a.mode != VolumeRenderMode::Isosurface;
   const bool bubble = a.mode == VolumeRenderMode::Bubble;
-  const bool shaded = a.shading && data_.gradients && !bubble;
+  const bool shaded = a.shading && hasGradient() && !bubble;
+  const bool paper = shaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const float cut = a.terminationTransmittance;
   const vec3& dir = ray.ray.direction;
   const TransferFunction& tf = *a.transferFunction;
@@ -261,13 +312,13 @@ void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float 
     float ta = t0 + float(kBegin) * dt;
     vec3 pa = r.o + ta * r.d;
     float sa = value(pa);
-    vec3 ga = shaded || bubble ? data_.gradients->sampleGradient(pa) : vec3(0.0f);
+    vec3 ga = shaded || bubble ? gradientAt(pa) : vec3(0.0f);
     taken += uint64_t(kEnd - kBegin + 1);
     for (int k = kBegin; k < kEnd; ++k) {
       const float tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
       const vec3 pb = r.o + tb * r.d;
       const float sb = value(pb);
-      const vec3 gb = shaded || bubble ? data_.gradients->sampleGradient(pb) : vec3(0.0f);
+      const vec3 gb = shaded || bubble ? gradientAt(pb) : vec3(0.0f);
       const float len = tb - ta;
 
       // Iso crossings inside this step, front to back (front excluded, back included).
@@ -316,7 +367,9 @@ void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float 
             s = homogeneousSegment(s.tNear, s.tFar, sigma, sigma * tf.color(sFrom));
           }
           if (!bubble) {
-            if (shaded) {
+            if (paper) {
+              s.radiance *= paperLight(0.5f * (ga + gb), dir);
+            } else if (shaded) {
               float spec = 0.0f;
               const vec3 light = lighting(ga + gb, dir, spec);
               s.radiance = s.radiance * light + vec3(spec * -std::expm1(-s.opticalDepth));
@@ -357,7 +410,8 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
     nonEmptyIntervals(r, t0, t1, intervals);
   else
     intervals.assign(1, vec2(t0, t1));
-  const bool shaded = a.shading && data_.gradients;
+  const bool shaded = a.shading && hasGradient();
+  const bool paper = shaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const bool regression = data_.gradients && !data_.gradients->filtered.empty();
   if (!shaded && !regression) {
     marchDvrTableSimd(ray, r, t0, t1, out);
@@ -383,7 +437,7 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
     if (kBegin >= kEnd) continue;
     float ta = t0 + float(kBegin) * dt;
     float sa = sampleAt(r.o + ta * r.d);
-    vec3 ga = shaded ? data_.gradients->sampleGradient(r.o + ta * r.d) : vec3(0.0f);
+    vec3 ga = shaded ? gradientAt(r.o + ta * r.d) : vec3(0.0f);
     taken += uint64_t(kEnd - kBegin + 1);
     for (int k = kBegin; k < kEnd; ++k) {
       const float tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
@@ -392,10 +446,12 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
       PreintegratedSample p = table.lookup(sa, sb);
       if (k + 1 == steps && std::abs((tb - ta) - dt) > 1e-4f * dt) p = adjustLength(p, dt, tb - ta);
       vec3 gb(0.0f);
-      if (shaded) gb = data_.gradients->sampleGradient(pb);
+      if (shaded) gb = gradientAt(pb);
       if (p.opticalDepth > 0.0f || p.color != vec3(0.0f)) {
         vec3 radiance;
-        if (shaded) {
+        if (paper) {
+          radiance = p.color * paperLight(0.5f * (ga + gb), dir);
+        } else if (shaded) {
           float spec = 0.0f;
           const vec3 light = lighting(ga + gb, dir, spec);
           radiance = p.color * light + vec3(spec * -std::expm1(-p.opticalDepth));
@@ -737,7 +793,7 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
     emit.emit(MediumSegment{bestT, bestT, opticalDepthOfAlpha(alpha), alpha * tf.color(best) * a.emission});
     return;
   }
-  const bool shaded = a.shading && data_.gradients;
+  const bool shaded = a.shading && hasGradient();
   double T = 1.0;
   dvec3 L(0.0);
   float previous = value(r.o + t0 * r.d);
@@ -770,7 +826,7 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
       double tau = 0.0;
       dvec3 c(0.0);
       if (a.mode == VolumeRenderMode::Bubble) {
-        const float gmag = glm::length(data_.gradients->sampleGradient(pm));
+        const float gmag = glm::length(gradientAt(pm));
         tau = double(opticalDepthOfAlpha(std::min(bubbleKappa_ * gmag, 1.0f))) * (len / data_.voxelWorld);
       } else {
         const float sm = value(pm);
@@ -779,7 +835,7 @@ void VolumeMedium::marchReference(const PixelRay& ray, const Ray3& r, float t0, 
         double specular = 0.0;
         if (shaded) {
           float spec = 0.0f;
-          q *= dvec3(lighting(data_.gradients->sampleGradient(pm), dir, spec));
+          q *= dvec3(lighting(gradientAt(pm), dir, spec));
           specular = spec;
         } else {
           q *= a.emission;

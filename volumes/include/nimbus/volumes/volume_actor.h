@@ -40,6 +40,14 @@ enum class GradientEstimator {
   Regression5,  // ... over 5^3
 };
 
+// Where shading's gradient comes from.
+enum class ShadingGradient {
+  Precomputed,  // a gradient volume built once from the data (gradient estimator above); static data
+  LiveCentral,  // central differences of the data at each sample, on the fly (6 more samples): no gradient volume
+  LiveOpacity,  // paper 002: forward differences of the classified opacity (3 more samples and opacity
+                // lookups) and the paper's two-branch, un-normalised model (Eq. 4); no gradient volume
+};
+
 struct Isosurface {
   float value = 0.5f;
   vec3 color{0.9f};
@@ -73,6 +81,9 @@ struct VolumeActor {
   GradientEstimator gradient = GradientEstimator::CentralDifferences;
   float regressionBlend = 0.5f;   // w1 of the regression interpolation f = w1 f1 + (1 - w1) f2; 1 = trilinear
   float specular = 0.3f;          // Blinn-Phong, exponent 16 (001)
+  ShadingGradient shadingGradient = ShadingGradient::Precomputed;  // editable actors: never Precomputed
+  bool headlight = false;         // paper 002: the direct light along the view axis, not from the sun
+  bool approximateSqrt = false;   // paper 002's faithful mode: |g| by its Taylor polynomial 3/8 + 3x/4 - x^2/8 (x = |g|^2)
   std::vector<Isosurface> isosurfaces;
   float lmipThreshold = 0.5f;     // data value
   // kappa: opacity per voxel step per unit of gradient magnitude, the

@@ -77,6 +77,14 @@ class VolumeMedium final : public Medium {
   bool clip(const PixelRay& ray, float tMin, float tMax, Ray3& r, float& t0, float& t1) const;
   float value(const vec3& p) const;
   vec3 lighting(const vec3& gradientIndex, const vec3& viewDir, float& specular) const;
+  // Shading's gradient at an index-space point: the gradient volume's, or
+  // computed from the live data (ShadingGradient); whether there is one.
+  vec3 gradientAt(const vec3& p) const;
+  bool hasGradient() const;
+  // Paper 002, Eq. 4: ambient x |g| + direct x max(g . L, 0) where |g| > 0,
+  // ambient + direct where it is 0 (the interior, which Eq. 3 left hollow);
+  // g is the opacity's forward difference per voxel.
+  vec3 paperLight(const vec3& g, const vec3& viewDir) const;
   void nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vector<vec2>& out) const;
   void marchDvr(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   // The hot path: DVR with a pre-integration table and no isosurfaces.
