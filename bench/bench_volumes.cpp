@@ -3,15 +3,20 @@
 // per render mode, 1 and 2 threads, samples per second, and the speed-up
 // from the accelerations; the derived data's update after an edit. Run:
 //   build/bin/nimbus_bench --benchmark_filter=Volume --benchmark_repetitions=3
+// Live editing (paper 002): BM_LiveEdit, the temporal-bone phantom.
 #include <benchmark/benchmark.h>
 
+#include <atomic>
 #include <chrono>
+#include <thread>
 
 #include "nimbus/content/engine_setup.h"
+#include "nimbus/content/phantoms.h"
 #include "nimbus/content/volume_loaders.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/renderer.h"
 #include "nimbus/volumes/module.h"
+#include "nimbus/volumes/erosion.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/volume_medium.h"
 
@@ -172,6 +177,108 @@ BENCHMARK(BM_VolumeEditDerivedData)
     ->Unit(benchmark::kMillisecond)
     ->UseManualTime()
     ->Iterations(5);
+
+
+// Live editing (paper 002, erosion.h): the temporal-bone phantom (256 x 256
+// x 128, 8-bit, the paper's size) shaded DVR at 320x240 or 640x480, 2
+// threads, median over an orbit of 8 views 10 degrees apart (the paper's
+// slices allow 30 degrees off axis), with or without a tool thread
+// submitting burrs at 1 kHz. shading: 0 unshaded, 1 precomputed gradient
+// volume (a static actor), 2 paper 002 (opacity forward differences, on
+// the fly), 3 live central differences.
+void BM_LiveEdit(benchmark::State& state) {
+  static const std::shared_ptr<const VolumeGrid> bone = makeTemporalBonePhantom();
+  const int shading = int(state.range(0)), width = int(state.range(1)), height = width * 3 / 4;
+  const bool tool = state.range(2) != 0;
+  Registry r;
+  const Entity cam = r.create();
+  r.emplace<Transform>(cam, Transform{vec3(0, 0, 0.16f), quat(1, 0, 0, 0), vec3(1)});
+  r.emplace<Camera>(cam, Camera{35.0f, 0.005f, 10.0f});
+  r.emplace<Sun>(r.create(), Sun{});
+  r.emplace<Sky>(r.create(), Sky{});
+  const Entity e = r.create();
+  r.emplace<Transform>(e, Transform{vec3(0), quat(1, 0, 0, 0), vec3(1)});
+  VolumeActor a;
+  a.grid = bone;
+  a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+      {{0.0, vec3(0.0f)}, {60.0, vec3(0.8f, 0.5f, 0.4f)}, {220.0, vec3(1.0f, 0.97f, 0.9f)}, {255.0, vec3(1.0f)}},
+      {{0.0, 0.0}, {40.0, 0.0}, {70.0, 0.02}, {150.0, 0.05}, {200.0, 0.6}, {255.0, 0.8}}));
+  a.shading = shading != 0;
+  if (shading == 2) a.shadingGradient = ShadingGradient::LiveOpacity;
+  if (shading == 3) a.shadingGradient = ShadingGradient::LiveCentral;
+  if (shading >= 2) makeEditable(a);
+  const std::shared_ptr<VolumeEdits> edits = a.edits;
+  r.emplace<VolumeActor>(e, a);
+  auto enginePtr = createEngine(std::move(r));
+  Engine& engine = *enginePtr;
+  RenderSettings s;
+  s.threads = 2;
+  Renderer renderer(s);
+  FrameImage image;
+  std::vector<double> ms;
+  uint64_t samples = 0, burrsShown = 0;
+  double seconds = 0.0;
+  std::atomic<bool> stop{false};
+  std::thread toolThread;
+  if (tool && edits)
+    toolThread = std::thread([&] {
+      const vec3 ext = bone->extent();
+      for (int i = 0; !stop; ++i) {
+        const float t = float(i % 4000) / 4000.0f;
+        edits->submit(Burr{vec3(0.3f * ext.x * std::cos(12.0f * t), 0.3f * ext.y * std::sin(12.0f * t), 0.3f * ext.z),
+                           0.0015f, 0.0005f, 0.2f});
+        std::this_thread::sleep_for(std::chrono::microseconds(1000));
+      }
+    });
+  auto frame = [&](int i) {
+    Transform& camT = engine.registry().get<Transform>(cam);
+    const float angle = glm::radians(10.0f * float(i % 8) - 35.0f);
+    camT.position = 0.16f * vec3(std::sin(angle), 0.1f, std::cos(angle));
+    camT.rotation = lookAtRotation(camT.position, vec3(0));
+    Profiler p;
+    p.beginFrame(0, 0);
+    const auto start = std::chrono::steady_clock::now();
+    engine.update(FrameTime{}, p);  // the burrs submitted since the last frame
+    engine.prepareView(FrameTime{}, width, height, p);
+    FrameDescription f = engine.extract(FrameTime{}, width, height, p);
+    (void)renderer.render(f, image, p);
+    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    p.endFrame();
+    for (const auto& m : f.media)
+      if (auto* v = dynamic_cast<const VolumeMedium*>(m.get())) samples += v->samplesTaken();
+    if (const FrameProfile* fp = p.lastFrame())
+      for (const ProfileCounter& c : fp->counters)
+        if (c.name == "volumes/editsApplied") burrsShown += uint64_t(c.value);
+    return t;
+  };
+  frame(0);
+  samples = 0;
+  burrsShown = 0;
+  for (auto _ : state)
+    for (int i = 0; i < 8; ++i) {
+      const double t = frame(i);
+      ms.push_back(t * 1e3);
+      seconds += t;
+    }
+  stop = true;
+  if (toolThread.joinable()) toolThread.join();
+  std::sort(ms.begin(), ms.end());
+  state.counters["frame_median_ms"] = ms[ms.size() / 2];
+  state.counters["fps"] = 1000.0 / ms[ms.size() / 2];
+  state.counters["Msamples_per_s"] = double(samples) * 1e-6 / seconds;
+  state.counters["burrs_per_frame"] = double(burrsShown) / double(ms.size());
+}
+BENCHMARK(BM_LiveEdit)
+    ->ArgNames({"shading", "width", "tool"})
+    ->Apply([](benchmark::internal::Benchmark* b) {
+      for (int width : {320, 640}) {
+        for (int shading : {0, 1, 2, 3}) b->Args({shading, width, 0});
+        for (int shading : {2, 3}) b->Args({shading, width, 1});
+      }
+    })
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
 
 }  // namespace
 }  // namespace nimbus

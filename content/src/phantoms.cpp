@@ -1,5 +1,6 @@
 #include "nimbus/content/phantoms.h"
 
+#include <cmath>
 #include <functional>
 
 namespace nimbus {
@@ -73,7 +74,52 @@ std::shared_ptr<VolumeGrid> makeLinearField(int n, const vec3& gradient, float s
   });
 }
 
-std::vector<std::string> phantomNames() { return {"sphere", "torus", "marschner-lobb", "shepp-logan"}; }
+std::shared_ptr<VolumeGrid> makeTemporalBonePhantom(glm::ivec3 dims, float spacingMetres) {
+  auto g = VolumeGrid::create(dims, vec3(spacingMetres), VoxelType::UInt8, "phantom:temporal-bone").value();
+  // Positions in [-1, 1]^3 of the grid's box.
+  const vec3 half = 0.5f * vec3(dims - 1);
+  auto unit = [&](int x, int y, int z) { return (vec3(x, y, z) - half) / half; };
+  // Air cells: spheres inside the bone, from a fixed linear congruential sequence.
+  struct Cell {
+    vec3 centre;
+    float radius;
+  };
+  std::vector<Cell> cells;
+  uint32_t state = 20041;
+  auto next = [&] {
+    state = state * 1664525u + 1013904223u;
+    return float(state >> 8) / float(1u << 24);
+  };
+  for (int i = 0; i < 400; ++i) {
+    const vec3 c(-0.55f + 1.1f * next(), -0.5f + 1.0f * next(), -0.55f + 1.1f * next());
+    cells.push_back(Cell{c, 0.02f + 0.05f * next()});
+  }
+  for (int z = 0; z < dims.z; ++z)
+    for (int y = 0; y < dims.y; ++y)
+      for (int x = 0; x < dims.x; ++x) {
+        const vec3 p = unit(x, y, z);
+        float v = 0.0f;
+        if (glm::dot(p / vec3(0.95f, 0.9f, 0.95f), p / vec3(0.95f, 0.9f, 0.95f)) < 1.0f) v = 60.0f;  // soft tissue
+        const vec3 b = p / vec3(0.7f, 0.65f, 0.75f);
+        if (glm::dot(b, b) < 1.0f) {
+          v = 220.0f + 20.0f * std::sin(9.0f * p.x) * std::cos(7.0f * p.y);  // bone, with some texture
+          for (const Cell& c : cells) {
+            const vec3 d = (p - c.centre) * vec3(1.0f, 1.0f, 0.5f);  // z is half the voxels: cells stay round in metres
+            if (glm::dot(d, d) < c.radius * c.radius) {
+              v = 10.0f;  // air
+              break;
+            }
+          }
+          const float canal = glm::length(vec2(p.y + 0.1f, p.z - 0.15f));
+          if (canal < 0.08f) v = 30.0f;
+        }
+        g->at(x, y, z) = std::round(v);
+      }
+  g->finalize();
+  return g;
+}
+
+std::vector<std::string> phantomNames() { return {"sphere", "torus", "marschner-lobb", "shepp-logan", "temporal-bone"}; }
 
 Result<std::shared_ptr<VolumeGrid>> makePhantom(const std::string& name, int n) {
   if (n < 4 || n > 1024) return Error("", "", "phantom size must be in [4, 1024], got " + std::to_string(n));
@@ -81,6 +127,7 @@ Result<std::shared_ptr<VolumeGrid>> makePhantom(const std::string& name, int n) 
   if (name == "torus") return makeTorusPhantom(n);
   if (name == "marschner-lobb") return makeMarschnerLobb(n);
   if (name == "shepp-logan") return makeSheppLogan(n);
+  if (name == "temporal-bone") return makeTemporalBonePhantom(glm::ivec3(n, n, std::max(2, n / 2)));
   std::string list;
   for (const std::string& p : phantomNames()) list += (list.empty() ? "" : ", ") + p;
   return Error("", "", "unknown phantom '" + name + "' (known: " + list + ")");

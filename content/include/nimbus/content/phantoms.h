@@ -25,7 +25,14 @@ std::shared_ptr<VolumeGrid> makeSheppLogan(int n, float sizeMetres = 0.2f);
 // A linear ramp a.x + b.y + c.z (a test field whose gradient is exact).
 std::shared_ptr<VolumeGrid> makeLinearField(int n, const vec3& gradient, float sizeMetres = 0.2f);
 
-std::vector<std::string> phantomNames();  // "sphere", "torus", "marschner-lobb", "shepp-logan"
+// A temporal-bone-like CT phantom of paper 002's size (256 x 256 x 128
+// voxels of 0.3 mm, 8-bit values): soft tissue (about 60) around a block
+// of bone (about 220) riddled with mastoid air cells (about 10, a few
+// hundred small spheres placed by a fixed seed) and crossed by a canal;
+// air (0) outside. The live-edit tests and benchmarks carve it.
+std::shared_ptr<VolumeGrid> makeTemporalBonePhantom(glm::ivec3 dims = glm::ivec3(256, 256, 128), float spacingMetres = 0.0003f);
+
+std::vector<std::string> phantomNames();  // "sphere", "torus", "marschner-lobb", "shepp-logan", "temporal-bone"
 Result<std::shared_ptr<VolumeGrid>> makePhantom(const std::string& name, int n);
 
 }  // namespace nimbus
