@@ -117,10 +117,12 @@ const char* unitOf(const std::string& key, const std::string& member) {
       {"emission", "radiance/m"}, {"step", "voxels"}, {"unitDistance", "m; 0 = one voxel"},
       {"earlyTermination", "transmittance"}, {"pixelError", "px"}, {"tileSize", "cells"},
       {"clampAboveTerrain", "m"}, {"tableValues", "entries"}, {"tableLengths", "entries"},
-      {"tableResolution", "entries"}, {"accuracy", "c"}, {"minimumAccuracy", "C"}, {"offset", "index units"},
+      {"tableResolution", "entries"}, {"accuracy", "c"}, {"minimumAccuracy", "C"}, {"offset", "m, volume space"},
       {"lmipThreshold", "data value"}, {"roiThreshold", "data value"}, {"value", "data value"},
       {"snowLine", "height fraction"}, {"rockSlope", "slope"}, {"densityThreshold", "of max density"}};
   if (key == "cloud" && member == "extinction") return "1/m at max density";
+  if (key == "volumeActor" && member == "emission") return "x, unshaded brightness";
+  if (key == "sky" && member == "intensity") return "x";
   if (key == "groundFog" && member == "extinction") return "1/m at the ground";
   auto it = units.find(member);
   return it == units.end() ? "" : it->second;
@@ -808,6 +810,13 @@ bool Editor::runScript() {
       if (!std::isfinite(v) || std::abs(v) > 1e9) throw std::runtime_error("'" + w[i] + "': expected a finite number within 1e9");
       return v;
     };
+    auto jsonFrom = [&](size_t first) {  // the words from `first` on, as one JSON value
+      std::string text;
+      for (size_t i = first; i < w.size(); ++i) text += (i > first ? " " : "") + w[i];
+      nlohmann::ordered_json v = nlohmann::ordered_json::parse(text, nullptr, false);
+      if (v.is_discarded()) throw std::runtime_error("'" + text + "' is not JSON");
+      return v;
+    };
     try {
       const std::string& c = w[0];
       if (c == "wait-final") {  // until the view is rendered final with every edit
@@ -891,19 +900,13 @@ bool Editor::runScript() {
       } else if (c == "set") {  // set COMPONENT MEMBER JSON: any member, as the scene format writes it
         if (!takeCopy()) return true;
         if (w.size() < 4) throw std::runtime_error("set needs COMPONENT MEMBER VALUE");
-        std::string value;
-        for (size_t i = 3; i < w.size(); ++i) value += (i > 3 ? " " : "") + w[i];
-        const nlohmann::ordered_json v = nlohmann::ordered_json::parse(value, nullptr, false);
-        if (v.is_discarded()) throw std::runtime_error("'" + value + "' is not JSON");
+        const nlohmann::ordered_json v = jsonFrom(3);
         if (!members_.count(w[1])) throw std::runtime_error("the selected entity has no " + w[1]);
         editComponent(w[1], {{w[2], v}});
       } else if (c == "set-source") {  // set-source COMPONENT MEMBER JSON: what it is made from (reloads)
         if (!takeCopy()) return true;
         if (w.size() < 4) throw std::runtime_error("set-source needs COMPONENT MEMBER VALUE");
-        std::string value;
-        for (size_t i = 3; i < w.size(); ++i) value += (i > 3 ? " " : "") + w[i];
-        const nlohmann::ordered_json v = nlohmann::ordered_json::parse(value, nullptr, false);
-        if (v.is_discarded()) throw std::runtime_error("'" + value + "' is not JSON");
+        const nlohmann::ordered_json v = jsonFrom(3);
         auto src = sources_.find(w[1]);
         if (src == sources_.end()) throw std::runtime_error("the selected entity's " + w[1] + " has no source from a file");
         nlohmann::ordered_json source = src->second;

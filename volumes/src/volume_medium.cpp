@@ -66,6 +66,12 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
   // range, so 8-bit and float data of one anatomy look alike.
   const float range = g.maxValue() - g.minValue();
   bubbleKappa_ = data_.actor.bubbleOpacity / (range > 0.0f ? range : 1.0f);
+  // The shading fade's scale (lighting()): the gradient volume's largest
+  // magnitude; for live central differences the value range; for the
+  // opacity's differences 1.
+  gradientScale_ = data_.gradients ? data_.gradients->maxMagnitude
+                   : data_.actor.shadingGradient == ShadingGradient::LiveCentral ? (range > 0.0f ? range : 1.0f)
+                                                                                 : 1.0f;
   for (const CuttingPlane& c : data_.actor.cuttingPlanes) {
     const vec3 n = glm::normalize(c.normal);
     // dot(n, p_volume) > offset with p_volume = p_index * spacing - extent / 2.
@@ -171,12 +177,7 @@ vec3 VolumeMedium::lighting(const vec3& gradientIndex, const vec3& viewDir, floa
   const float flatWeight = 0.5f;
   const vec3 flat = (data_.sky.irradiance(-viewDir) + flatWeight * data_.sun.irradiance) * (1.0f / kPi);
   const float gl = glm::length(gradientIndex);
-  // The fade's scale: the gradient volume's largest magnitude; live central
-  // differences, the value range; the opacity's differences, 1.
-  const float range = data_.actor.grid->maxValue() - data_.actor.grid->minValue();
-  const float gmax = data_.gradients                                                   ? data_.gradients->maxMagnitude
-                     : data_.actor.shadingGradient == ShadingGradient::LiveCentral ? (range > 0.0f ? range : 1.0f)
-                                                                                       : 1.0f;
+  const float gmax = gradientScale_;
   // Homogeneous regions have no normal: fade to flat lighting as |g| -> 0.
   const float w = std::clamp(gl / (0.05f * gmax + 1e-30f), 0.0f, 1.0f);
   if (w <= 0.0f) return flat;

@@ -103,6 +103,7 @@ class VolumeMedium final : public Medium {
   vec3 cameraIndex_{0.0f};
   vec3 cameraWorld_{0.0f};
   std::vector<vec4> planes_;  // cutting planes in index space: dot(n, p) > w is cut away
+  float gradientScale_ = 1.0f;  // see the constructor
   float bubbleKappa_ = 0.0f;  // bubbleOpacity per data unit: kappa / (max - min)
   mutable std::atomic<uint64_t> samples_{0};
 };
