@@ -1,5 +1,7 @@
 #include "nimbus/content/builtin_scenes.h"
 
+#include "nimbus/volumes/erosion.h"
+
 #include <algorithm>
 #include <cmath>
 #include <string_view>
@@ -84,6 +86,61 @@ Registry makeVolumeHeadScene(bool cutaway) {
     keys.push_back(CameraKeyframe{1.0 * i, 0.45f * vec3(std::sin(a), 0.2f, std::cos(a)), std::nullopt, vec3(0.0f)});
   }
   auto curve = CameraPathCurve::create(std::move(keys), "volume-head orbit");
+  r.emplace<CameraPath>(cam, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
+  const CameraPose start = r.get<CameraPath>(cam).curve->evaluate(0.0);
+  r.emplace<Transform>(cam, Transform{start.position, start.rotation, vec3(1.0f)});
+  return r;
+}
+
+Registry makeLiveEditScene() {
+  Registry r;
+  r.emplace<Sun>(named(r, "sun"), Sun{glm::normalize(vec3(0.5f, 0.8f, 0.5f)), vec3(1.0f, 0.96f, 0.9f), 2.5f, 0.53f});
+  Sky sky;
+  sky.intensity = 0.5f;
+  r.emplace<Sky>(named(r, "sky"), sky);
+  // Paper 002's case: the temporal-bone phantom (256 x 256 x 128, 0.3 mm),
+  // drilled from its top face into the bone over 8 s.
+  {
+    const Entity e = named(r, "temporal bone");
+    place(r, e, vec3(-0.1f, 0.0f, 0.0f), vec3(2.0f), rasToWorld());  // twice its size, beside the head
+    VolumeActor a;
+    a.grid = makeTemporalBonePhantom();
+    a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+        {{0.0, vec3(0.0f)}, {60.0, vec3(0.85f, 0.55f, 0.45f)}, {220.0, vec3(1.0f, 0.97f, 0.9f)}, {255.0, vec3(1.0f)}},
+        {{0.0, 0.0}, {40.0, 0.0}, {70.0, 0.01}, {150.0, 0.04}, {200.0, 0.7}, {255.0, 0.9}}));
+    a.shading = true;
+    makeEditable(a);  // live-opacity shading (paper 002), no gradient volume
+    ErosionPath path;
+    path.keys = {{0.0, vec3(0.0f, 0.004f, 0.019f)}, {4.0, vec3(0.006f, 0.0f, 0.004f)}, {8.0, vec3(-0.004f, -0.006f, -0.004f)}};
+    path.radius = 0.0025f;
+    path.falloff = 0.0008f;
+    path.strength = 0.3f;
+    a.erosionPath = std::make_shared<const ErosionPath>(std::move(path));
+    r.emplace<VolumeActor>(e, std::move(a));
+  }
+  // The MRI head of mricron-data (or a phantom), carved from its right side.
+  {
+    const Entity e = named(r, "head");
+    place(r, e, vec3(0.12f, 0.0f, 0.0f), vec3(1.0f), glm::angleAxis(glm::radians(180.0f), vec3(0, 1, 0)) * rasToWorld());
+    VolumeActor a = headActor(true);
+    makeEditable(a);
+    ErosionPath path;
+    path.keys = {{0.0, vec3(0.02f, 0.0f, 0.095f)}, {8.0, vec3(0.02f, 0.0f, 0.035f)}};  // down from the crown (RAS +z)
+    path.radius = 0.01f;
+    path.falloff = 0.003f;
+    path.strength = 0.3f;
+    a.erosionPath = std::make_shared<const ErosionPath>(std::move(path));
+    r.emplace<VolumeActor>(e, std::move(a));
+  }
+  const Entity cam = named(r, "camera");
+  r.emplace<Camera>(cam, Camera{35.0f, 0.01f, 50.0f});
+  std::vector<CameraKeyframe> keys;
+  for (int i = 0; i <= 8; ++i) {
+    const float a = glm::radians(-40.0f + 10.0f * float(i));
+    keys.push_back(CameraKeyframe{1.0 * i, vec3(0.02f, 0.0f, 0.0f) + 0.42f * vec3(std::sin(a), 0.75f, std::cos(a)), std::nullopt,
+                                  vec3(0.02f, 0.0f, 0.0f)});
+  }
+  auto curve = CameraPathCurve::create(std::move(keys), "live-edit swing");
   r.emplace<CameraPath>(cam, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
   const CameraPose start = r.get<CameraPath>(cam).curve->evaluate(0.0);
   r.emplace<Transform>(cam, Transform{start.position, start.rotation, vec3(1.0f)});
@@ -270,6 +327,7 @@ std::vector<BuiltinSceneInfo> builtinScenes() {
   std::vector<BuiltinSceneInfo> out = {
       {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, cumulus clouds, 2049^2 C-LOD mountains with valley fog, a 30 s camera path"},
       {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"},
+      {"live-edit", "live-edited volumes (paper 002): the temporal-bone phantom and the MRI head drilled by scripted erosion paths over 8 s, shaded on the fly"},
       {"volume-head-cutaway", "the MRI head cut along the mid-sagittal plane (mri-anatomy preset: skin, skull and brain on the cut face), an 8 s swing over the cut"}};
   out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});
   out.push_back({"terrain", "paper 004's terrain: 2049^2 procedural mountains (20.5 km) with valley fog, and a 20 s flight over them and into the fog"});
@@ -284,6 +342,7 @@ Result<Registry> makeBuiltinScene(const std::string& name) {
   if (name == "default") return makeDefaultScene();
   if (name == "volume-head") return makeVolumeHeadScene();
   if (name == "volume-head-cutaway") return makeVolumeHeadScene(true);
+  if (name == "live-edit") return makeLiveEditScene();
   if (name == "clouds") return makeCloudFlythroughScene({257, 33, 257}).registry;
   if (name == "terrain") return makeTerrainFlythroughScene().registry;
   if (name == "clouds-paper") return makeCloudFlythroughScene({513, 65, 513}).registry;

@@ -191,5 +191,40 @@ TEST(LiveEdit, ShadingIsComputedOnTheFlyWithoutAGradientVolume) {
   for (const vec3& c : exact.color) EXPECT_TRUE(std::isfinite(c.x) && c.x >= 0.0f);
 }
 
+
+// A scripted erosion path: the state at scene time t is the loaded data
+// with every burr up to t, whether the frames came one by one, jumped
+// straight to t, or went back in time.
+TEST(LiveEdit, AnErosionPathGivesTheSameStateAtATimeWhateverTheFramesBefore) {
+  auto makeEngine = [](std::shared_ptr<VolumeEdits>& edits) {
+    VolumeActor a = sphereActor(40);
+    makeEditable(a);
+    ErosionPath path;
+    const vec3 e = a.grid->extent();
+    path.keys = {{0.0, vec3(0.0f, 0.0f, 0.3f * e.z)}, {2.0, vec3(0.1f * e.x, 0.0f, 0.0f)}, {4.0, vec3(-0.1f * e.x, 0.1f * e.y, -0.1f * e.z)}};
+    path.radius = 0.08f * e.x;
+    path.falloff = 0.02f * e.x;
+    path.rate = 20.0;
+    a.erosionPath = std::make_shared<const ErosionPath>(path);
+    edits = a.edits;
+    return test::volumeScene(a);
+  };
+  std::shared_ptr<VolumeEdits> stepped, jumped;
+  auto a = makeEngine(stepped), b = makeEngine(jumped);
+  for (double t = 0.0; t <= 3.0; t += 0.25) test::renderFrame(*a, 32, 24, t);
+  Profiler p;
+  const FrameImage atThree = test::renderFrame(*b, 32, 24, 3.0, {}, &p);
+  EXPECT_EQ(test::counter(p, "volumes/editsApplied"), 61.0) << "burrs at 0, 1/20, ... 3 s";
+  EXPECT_EQ(gridHash(*stepped->grid()), gridHash(*jumped->grid()));
+  EXPECT_TRUE(test::renderFrame(*a, 32, 24, 3.0).color == atThree.color);
+  // Back in time: the loaded data with the burrs up to 1 s.
+  test::renderFrame(*a, 32, 24, 1.0);
+  std::shared_ptr<VolumeEdits> fresh;
+  auto c = makeEngine(fresh);
+  test::renderFrame(*c, 32, 24, 1.0);
+  EXPECT_EQ(gridHash(*stepped->grid()), gridHash(*fresh->grid()));
+  EXPECT_NE(gridHash(*stepped->grid()), gridHash(*jumped->grid())) << "positive control: 1 s is not 3 s";
+}
+
 }  // namespace
 }  // namespace nimbus

@@ -73,6 +73,41 @@ size_t VolumeEdits::apply() {
   return burrs.size();
 }
 
+size_t ErosionPath::countUntil(double t) const {
+  if (keys.empty() || !(rate > 0.0) || !std::isfinite(t) || t < keys.front().time) return 0;
+  const double end = std::min(t, keys.back().time);
+  return size_t(std::floor((end - keys.front().time) * rate + 1e-9)) + 1;
+}
+
+Burr ErosionPath::burr(size_t k) const {
+  const double t = keys.front().time + double(k) / rate;
+  size_t i = 0;
+  while (i + 2 < keys.size() && keys[i + 1].time < t) ++i;
+  vec3 centre = keys[i].centre;
+  if (i + 1 < keys.size() && keys[i + 1].time > keys[i].time) {
+    const float f = float(std::clamp((t - keys[i].time) / (keys[i + 1].time - keys[i].time), 0.0, 1.0));
+    centre = glm::mix(keys[i].centre, keys[i + 1].centre, f);
+  }
+  return Burr{centre, radius, falloff, strength};
+}
+
+size_t VolumeEdits::followPath(const ErosionPath& path, double t) {
+  const size_t want = path.countUntil(t);
+  if (!loaded_) loaded_ = std::make_shared<const VolumeGrid>(*grid_);
+  if (want < pathDone_) {  // back in time: from the loaded data again
+    grid_->values() = loaded_->values();
+    grid_->changed();
+    pathDone_ = 0;
+  }
+  GridBox written;
+  for (size_t k = pathDone_; k < want; ++k) written = written.merged(erode(*grid_, path.burr(k), empty_));
+  if (!written.empty()) grid_->changed(written);
+  const size_t n = want - pathDone_;
+  pathDone_ = want;
+  applied_ += n;
+  return n;
+}
+
 void makeEditable(VolumeActor& actor, std::optional<float> emptyValue) {
   if (!actor.grid) return;
   auto own = std::make_shared<VolumeGrid>(*actor.grid);

@@ -141,6 +141,28 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
   } else if (a.grid && (!a.edits || r.has("volume") || empty)) {
     makeEditable(a, empty ? std::optional<float>(float(*empty)) : std::nullopt);
   }
+  if (auto path = r.object("erosionPath")) {
+    ErosionPath p;
+    path->objects("keyframes", [&](JsonObjectReader& k, size_t) {
+      const std::optional<double> t = k.number("time");
+      const std::optional<vec3> c = k.point("centre");
+      if (!t && !k.has("time")) k.error("", "missing key 'time' (seconds)");
+      if (!c && !k.has("centre")) k.error("", "missing key 'centre' ([x, y, z] metres, volume space)");
+      if (t && !p.keys.empty() && !(*t > p.keys.back().time)) k.error("time", "times must increase");
+      k.finish();
+      if (t && c) p.keys.push_back(ErosionPath::Key{*t, *c});
+    });
+    if (!path->has("keyframes")) path->error("", "missing key 'keyframes' ([{time, centre}, ...])");
+    p.radius = float(path->numberInRange("radius", p.radius, 0.0, 1e3, true));
+    p.falloff = float(path->numberInRange("falloff", p.falloff, 0.0, 1e3));
+    p.strength = float(path->numberInRange("strength", p.strength, 0.0, 1.0, true));
+    p.rate = path->numberInRange("rate", p.rate, 0.0, 10000.0, true);
+    path->finish();
+    if (!p.keys.empty()) {
+      a.erosionPath = std::make_shared<const ErosionPath>(std::move(p));
+      if (!a.edits && a.grid) makeEditable(a);
+    }
+  }
   if (a.edits && a.shadingGradient == ShadingGradient::Precomputed)
     r.error("shadingGradient", "an editable actor shades with live gradients (live-central or live-opacity), not precomputed");
   if (r.has("isosurfaces")) a.isosurfaces.clear();
@@ -228,6 +250,12 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
   j["roiThreshold"] = a.roiThreshold;
   j["editable"] = a.edits != nullptr;
   if (a.edits) j["emptyValue"] = a.edits->emptyValue();
+  if (a.erosionPath) {
+    const ErosionPath& p = *a.erosionPath;
+    nlohmann::ordered_json keys = nlohmann::ordered_json::array();
+    for (const ErosionPath::Key& k : p.keys) keys.push_back({{"time", k.time}, {"centre", {k.centre.x, k.centre.y, k.centre.z}}});
+    j["erosionPath"] = {{"keyframes", keys}, {"radius", p.radius}, {"falloff", p.falloff}, {"strength", p.strength}, {"rate", p.rate}};
+  }
   return {j, true};
 }
 
@@ -269,10 +297,12 @@ void VolumesModule::install(Engine& engine) {
   const std::shared_ptr<VolumeResources> resources = resources_;
   // Live-edited actors (erosion.h): the burrs their tools submitted since
   // the last frame, applied before this frame's view and render.
-  engine.systems().add<VolumeActor>("volumeEdits", [](Registry& registry, const FrameTime&, Profiler& profiler) {
+  engine.systems().add<VolumeActor>("volumeEdits", [](Registry& registry, const FrameTime& time, Profiler& profiler) {
     size_t applied = 0;
     registry.view<VolumeActor>().each([&](Entity, VolumeActor& a) {
-      if (a.edits) applied += a.edits->apply();
+      if (!a.edits) return;
+      if (a.erosionPath) applied += a.edits->followPath(*a.erosionPath, time.seconds);
+      applied += a.edits->apply();
     });
     profiler.counter("volumes/editsApplied", double(applied));
   });

@@ -52,5 +52,8 @@ Registry makeVolumeHeadScene();
 // mri-anatomy preset, so skin, skull and brain read on the cut face; its
 // camera swings over the cut.
 Registry makeVolumeHeadScene(bool cutaway);
+// Paper 002: the temporal-bone phantom and the MRI head, live-edited by
+// scripted erosion paths (8 s), shaded on the fly.
+Registry makeLiveEditScene();
 
 }  // namespace nimbus

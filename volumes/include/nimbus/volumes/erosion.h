@@ -51,6 +51,24 @@ struct Burr {
 // strength to at most 1. Does not call grid.changed() (VolumeEdits does).
 GridBox erode(VolumeGrid& grid, const Burr& burr, float emptyValue);
 
+// A scripted tool: a burr moved along a polyline of (time, centre) keys and
+// applied `rate` times a second, at times k / rate from the first key's
+// time to the last. The state at scene time t is the data as loaded with
+// every burr up to t applied, whatever frames came before (the volumeEdits
+// system rewinds to the loaded data when time goes back).
+struct ErosionPath {
+  struct Key {
+    double time;  // seconds
+    vec3 centre;  // volume space, metres
+  };
+  std::vector<Key> keys;  // times increasing
+  float radius = 0.002f, falloff = 0.0005f, strength = 0.3f;
+  double rate = 100.0;  // burrs per second
+  // How many burrs have times <= t; the burr k.
+  size_t countUntil(double t) const;
+  Burr burr(size_t k) const;
+};
+
 class VolumeEdits {
  public:
   static constexpr size_t kMaxPending = size_t(1) << 20;
@@ -71,7 +89,14 @@ class VolumeEdits {
   const std::shared_ptr<VolumeGrid>& grid() const { return grid_; }
   float emptyValue() const { return empty_; }
 
+  // The frame thread: brings a scripted path's burrs to scene time t
+  // (rewinding to the loaded data, with what the tools did, when t went
+  // back). Returns how many burrs it applied.
+  size_t followPath(const ErosionPath& path, double t);
+
  private:
+  std::shared_ptr<const VolumeGrid> loaded_;  // the data as loaded (for rewinding a path)
+  size_t pathDone_ = 0;                       // the path's burrs applied
   mutable std::mutex mutex_;
   std::vector<Burr> queue_;
   uint64_t refused_ = 0;

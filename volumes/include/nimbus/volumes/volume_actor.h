@@ -100,6 +100,7 @@ struct VolumeActor {
   // an edit never rebuilds them; unset, the grid's current range.
   std::shared_ptr<VolumeEdits> edits;
   std::optional<std::pair<float, float>> valueRange;
+  std::shared_ptr<const ErosionPath> erosionPath;  // a scripted tool, driven by scene time (needs edits)
 };
 
 // Makes `actor` editable: its grid becomes its own copy (edits must not
