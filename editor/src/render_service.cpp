@@ -115,6 +115,15 @@ void RenderService::pick(float u, float v, std::function<void(const PickHit&)> d
   wake_.notify_all();
 }
 
+void RenderService::atRay(float u, float v, std::function<void(Engine&, const Ray&)> fn) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    rays_.push_back(RayRequest{u, v, std::move(fn)});
+  }
+  cancelRefinement();
+  wake_.notify_all();
+}
+
 void RenderService::observe(std::function<void(const PublishedFrame&)> observer) {
   std::lock_guard<std::mutex> lock(mutex_);
   observer_ = std::move(observer);
@@ -160,19 +169,21 @@ void RenderService::run() {
   for (;;) {
     std::vector<std::pair<uint64_t, Command>> commands;
     std::vector<PickRequest> picks;
+    std::vector<RayRequest> rays;
     ViewRequest view;
     bool changed;
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      if (commands_.empty() && picks_.empty() && !viewChanged_ && !refinePending) {
+      if (commands_.empty() && picks_.empty() && rays_.empty() && !viewChanged_ && !refinePending) {
         busy_ = false;
         idle_.notify_all();
       }
-      wake_.wait(lock, [&] { return stop_ || !commands_.empty() || !picks_.empty() || viewChanged_ || refinePending; });
+      wake_.wait(lock, [&] { return stop_ || !commands_.empty() || !picks_.empty() || !rays_.empty() || viewChanged_ || refinePending; });
       if (stop_) return;
       busy_ = true;
       commands.swap(commands_);
       picks.swap(picks_);
+      rays.swap(rays_);
       view = view_;
       changed = viewChanged_ || !commands.empty();
       viewChanged_ = false;
@@ -239,6 +250,13 @@ void RenderService::run() {
       out.sequence = published_.sequence + 1;
       if (observer_) observer_(out);
       published_ = std::move(out);
+    }
+    for (RayRequest& q : rays) {
+      if (!last.hasCamera) continue;
+      const CameraView& cam = last.camera;
+      q.fn(*engine_, Ray{cam.position, cam.basis().direction(q.u * float(cam.width), q.v * float(cam.height))});
+      std::lock_guard<std::mutex> lock(mutex_);
+      viewChanged_ = true;  // what fn changed is rendered next
     }
     for (PickRequest& p : picks) {
       PickHit hit;

@@ -27,6 +27,7 @@
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/image.h"
 #include "nimbus/media/preintegration.h"
+#include "nimbus/volumes/erosion.h"
 #include "nimbus/volumes/module.h"
 #include "nimbus/volumes/volume_actor.h"
 
@@ -241,6 +242,7 @@ class Editor {
   void followCopy();  // the panels follow a new copy
   void requestVolumeView(Entity e);
   void takeAddedEntity();
+  bool drillAt(float u, float v);
   void refreshMembers();
   // Changes the selected entity's component `key` by `members` (null
   // removes it): checked on a new copy, then posted and recorded for saving.
@@ -312,6 +314,10 @@ class Editor {
   bool cloudRequested_ = false;
   std::shared_ptr<CloudView> cloud_ = std::make_shared<CloudView>();
   bool waitingAdd_ = false;
+  bool drill_ = false;
+  float drillRadiusMm_ = 3.0f;
+  Clock::time_point lastDrill_ = Clock::now();
+  std::shared_ptr<std::atomic<uint64_t>> drilled_ = std::make_shared<std::atomic<uint64_t>>(0);  // burrs the drill submitted
   bool undoIfFailed_ = false;  // the render thread's edit: undo its step unless it succeeds
   std::map<std::string, nlohmann::ordered_json> sources_;  // copy_'s sources as loaded, by component
   bool volumeLoaded_ = false;
@@ -415,6 +421,26 @@ void Editor::pickAt(float u, float v) {
   *pickResult_ = std::nullopt;
   waitingPick_ = true;
   service_.pick(u, v, [result = pickResult_](const PickHit& hit) { *result = hit; });
+}
+
+// A burr of the drill where the ray through (u, v) meets the selected
+// actor's material (its first isosurface, or where its opacity starts).
+// The eroded voxels are the actor's own; they are not saved with the scene.
+bool Editor::drillAt(float u, float v) {
+  if (!copy_ || !copy_->has<VolumeActor>(onlyEntity(*copy_)) || !copy_->get<VolumeActor>(onlyEntity(*copy_)).edits) {
+    message_ = "the drill needs an editable volume actor selected (inspector: volumeActor, editable)";
+    return false;
+  }
+  const float radius = drillRadiusMm_ * 0.001f;
+  service_.atRay(u, v, [e = selected_, radius, done = drilled_](Engine& engine, const Ray& ray) {
+    Registry& r = engine.registry();
+    VolumeActor* a = r.tryGet<VolumeActor>(e);
+    if (!a || !a->edits) return;
+    const Transform* t = r.tryGet<Transform>(e);
+    if (const std::optional<vec3> hit = firstHit(*a, t ? t->matrix() : mat4(1.0f), ray))
+      if (a->edits->submit(Burr{*hit, radius, 0.3f * radius, 0.5f})) done->fetch_add(1);
+  });
+  return true;
 }
 
 uint64_t Editor::postCopy(Entity e, std::shared_ptr<const Registry> copy, bool dragging) {
@@ -912,6 +938,10 @@ bool Editor::runScript() {
         nlohmann::ordered_json source = src->second;
         source[w[2]] = v;
         editOnRenderThread(w[1], source, true);
+      } else if (c == "drill") {  // drill U V [MM]: one burr of the drill at image point (U, V)
+        if (!takeCopy()) return true;
+        if (w.size() > 3) drillRadiusMm_ = float(std::clamp(num(3), 0.01, 1000.0));
+        (void)drillAt(float(num(1)), float(num(2)));  // refused: a message (expect-message)
       } else if (c == "add-component") {  // add-component KEY: the component's example
         if (!takeCopy()) return true;
         addComponent(w.at(1));
@@ -981,6 +1011,7 @@ void Editor::handleInput(double dt) {
     if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_Y, false)) redo();
     if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_S, false)) report(saveScene(""));
     if (!ctrl && ImGui::IsKeyPressed(GLFW_KEY_K, false)) recordKey();
+    if (!ctrl && ImGui::IsKeyPressed(GLFW_KEY_D, false) && !flying_) drill_ = !drill_;
     if (!ctrl && ImGui::IsKeyPressed(GLFW_KEY_O, false)) orbit_ = !orbit_;
     vec3 move(0.0f);
     auto down = [&](int a, int b) { return glfwGetKey(window_, a) == GLFW_PRESS || glfwGetKey(window_, b) == GLFW_PRESS; };
@@ -1007,7 +1038,17 @@ void Editor::drawViewport(float width, float height) {
   ImGui::Image(reinterpret_cast<ImTextureID>(static_cast<intptr_t>(textures_[0])), ImVec2(width, height));
   const bool hovered = ImGui::IsItemHovered();
   const float u = (io.MousePos.x - origin.x) / width, v = (io.MousePos.y - origin.y) / height;
-  if (hovered && ImGui::IsMouseClicked(ImGuiMouseButton_Left) && !orbit_) pickAt(u, v);
+  if (drill_) {
+    // The drill (paper 002): left button held, burrs where the ray meets
+    // the selected editable actor's material, 30 a second.
+    if (hovered && ImGui::IsMouseDown(ImGuiMouseButton_Left) && msSince(lastDrill_) > 1000.0 / 30.0) {
+      drillAt(u, v);
+      lastDrill_ = Clock::now();
+      moving_ = true;
+    }
+  } else if (hovered && ImGui::IsMouseClicked(ImGuiMouseButton_Left) && !orbit_) {
+    pickAt(u, v);
+  }
   if (hovered && io.MouseWheel != 0.0f) {
     if (orbit_)
       orbitDistance_ = std::max(0.01f, orbitDistance_ * std::pow(0.9f, io.MouseWheel));
@@ -1033,6 +1074,11 @@ void Editor::drawViewport(float width, float height) {
   else
     std::snprintf(state, sizeof state, "%s", renderStateName(frame_.state));
   ImGui::GetWindowDrawList()->AddText(ImVec2(origin.x + 8, origin.y + 6), IM_COL32(255, 255, 255, 230), state);
+  if (drill_) {
+    char drill[96];
+    std::snprintf(drill, sizeof drill, "drill (D): %.1f mm; left button erodes", drillRadiusMm_);
+    ImGui::GetWindowDrawList()->AddText(ImVec2(origin.x + 8, origin.y + 38), IM_COL32(255, 200, 120, 230), drill);
+  }
   if (flying_) {
     char fly[96];
     std::snprintf(fly, sizeof fly, "%s, speed %.3g m/s", orbit_ ? "orbit" : "fly", speed_);
@@ -1243,6 +1289,12 @@ void Editor::drawInspector() {
   if (ImGui::Button("add entity")) addEntity();
   ImGui::SameLine();
   if (ImGui::Button("remove entity")) removeEntity();
+  if (copy_->has<VolumeActor>(onlyEntity(*copy_)) && copy_->get<VolumeActor>(onlyEntity(*copy_)).edits) {
+    ImGui::Checkbox("drill (D)", &drill_);
+    ImGui::SameLine();
+    ImGui::SliderFloat("radius (mm)", &drillRadiusMm_, 0.3f, 30.0f, "%.1f");
+    ImGui::TextDisabled("%llu burrs drilled; the eroded voxels are not saved", (unsigned long long)drilled_->load());
+  }
 }
 
 // A cloud's density-to-opacity and light-to-colour (paper 004, Sec. 5.1):

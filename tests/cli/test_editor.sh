@@ -264,6 +264,50 @@ PY
 [ "$(stat stats.json missedUiFrames)" = 0 ] || { echo "FAIL: missed UI frames in the every-component run"; cat stats.json; exit 1; }
 cd "$out/edit" || exit 1
 
+# The drill (paper 002): burrs where the cursor ray meets an editable
+# actor's material erode it in the view; the frame changes over the actor
+# and nowhere else; without an editable actor it is a message.
+mkdir -p "$out/drill" && cd "$out/drill" || exit 1
+cat > scene.json <<'JSON'
+{"format": "nimbus-scene", "version": 1, "entities": [
+  {"name": "camera", "transform": {"position": [0, 0.05, 0.5], "lookAt": [0, 0, 0]}, "camera": {"fov": 40, "near": 0.01}},
+  {"name": "sun", "sun": {"elevationDegrees": 50, "azimuthDegrees": 30}},
+  {"name": "sky", "sky": {}},
+  {"name": "plain", "transform": {"position": [0.3, 0, -2]}, "volumeActor": {"volume": "phantom:sphere:32"}},
+  {"name": "bone", "volumeActor": {"volume": "phantom:temporal-bone:96", "editable": true, "shading": true,
+   "transferFunction": {"colors": [[0, 0, 0, 0], [60, 0.8, 0.5, 0.4], [220, 1, 0.97, 0.9]],
+                        "opacities": [[0, 0], [40, 0], [70, 0.02], [200, 0.7], [255, 0.9]]}}}
+]}
+JSON
+cat > drill.txt <<'TXT'
+wait-final
+frame-save before.png
+select plain
+drill 0.5 0.5
+expect-message needs an editable volume actor
+select bone
+drill 0.5 0.5 8
+wait-final
+drill 0.5 0.5 8
+wait-final
+drill 0.5 0.5 8
+wait-final
+frame-save after.png
+screenshot panels-drill.png
+quit
+TXT
+xvfb-run -a -s "-screen 0 1024x768x24" "$editor" scene.json --size 900x600 --script drill.txt > log 2>&1 || {
+  echo "FAIL: the drill run failed"; cat log; exit 1; }
+diff=$(python3 "$here/png_diff.py" before.png after.png 0,0,0.1,0.1 0.9,0.9,1,1 0.45,0.4,0.55,0.6) || { echo "FAIL: cannot compare the drill's frames"; exit 1; }
+echo "$diff" | python3 -c '
+import sys
+l = sys.stdin.read().split("\n")
+c1, c2, centre = (float(l[i].split()[-1]) for i in (1, 2, 3))
+ok = c1 == 0 and c2 == 0 and centre > 0.05
+print("drill checks passed" if ok else "FAIL: the drill should change the centre (%.3f) and not the corners (%.3f, %.3f)" % (centre, c1, c2))
+sys.exit(0 if ok else 1)' || exit 1
+cd "$out/edit" || exit 1
+
 # Bad input: a clear message, no crash, the editor goes on, no file lost.
 echo 'not json' > malformed.json
 cp original.json pristine.json
@@ -317,4 +361,4 @@ grep -q '"base": "builtin:default"' default-edited.json || { echo "FAIL: the sav
 "$nimbus" render default-edited.json --time 1 --size 96x54 --out saved.png > /dev/null 2>&1 || { echo "FAIL: nimbus render of the saved default scene"; exit 1; }
 "$nimbus" render --path default.path.json --time 1 --size 96x54 --out builtin.png > /dev/null 2>&1 || { echo "FAIL: nimbus render --path"; exit 1; }
 cmp -s saved.png builtin.png || { echo "FAIL: the saved default scene renders another picture than the built-in scene with its path"; exit 1; }
-echo "editor checks passed (screenshots in $out/edit/ and $out/every/)"
+echo "editor checks passed (screenshots in $out/edit/, $out/every/ and $out/drill/)"

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <glm/gtc/matrix_transform.hpp>
+
 namespace nimbus {
 
 GridBox erode(VolumeGrid& grid, const Burr& burr, float emptyValue) {
@@ -106,6 +108,43 @@ size_t VolumeEdits::followPath(const ErosionPath& path, double t) {
   pathDone_ = want;
   applied_ += n;
   return n;
+}
+
+std::optional<vec3> firstHit(const VolumeActor& actor, const mat4& worldFromVolume, const Ray& worldRay,
+                             float alphaThreshold) {
+  if (!actor.grid || !actor.transferFunction) return std::nullopt;
+  const VolumeGrid& g = *actor.grid;
+  // The ray in index space: volume space = index * spacing - extent / 2.
+  const mat4 indexFromWorld = glm::inverse(worldFromVolume * glm::translate(mat4(1.0f), -0.5f * g.extent()) *
+                                           glm::scale(mat4(1.0f), g.spacing()));
+  const vec3 o = vec3(indexFromWorld * vec4(worldRay.origin, 1.0f));
+  const vec3 d = vec3(indexFromWorld * vec4(worldRay.direction, 0.0f));
+  const float dl = glm::length(d);
+  if (!(dl > 0.0f) || !std::isfinite(dl)) return std::nullopt;
+  const vec3 dir = d / dl;
+  float t0 = 0.0f, t1 = INFINITY;
+  const vec3 hi = vec3(g.dims() - 1);
+  for (int axis = 0; axis < 3; ++axis) {
+    if (std::abs(dir[axis]) < 1e-12f) {
+      if (o[axis] < 0.0f || o[axis] > hi[axis]) return std::nullopt;
+      continue;
+    }
+    float a = (0.0f - o[axis]) / dir[axis], b = (hi[axis] - o[axis]) / dir[axis];
+    if (a > b) std::swap(a, b);
+    t0 = std::max(t0, a);
+    t1 = std::min(t1, b);
+  }
+  if (!(t1 > t0)) return std::nullopt;
+  const bool iso = !actor.isosurfaces.empty();
+  const float isoValue = iso ? actor.isosurfaces.front().value : 0.0f;
+  const TransferFunction& tf = *actor.transferFunction;
+  auto inside = [&](float v) { return iso ? v >= isoValue : tf.alpha(v) >= alphaThreshold; };
+  const bool startInside = inside(g.sample(o + t0 * dir));
+  for (float t = t0; t <= t1; t += 0.5f) {  // half-voxel steps
+    const vec3 p = o + t * dir;
+    if (inside(g.sample(p)) != startInside || (startInside && t == t0)) return g.indexToVolume(p);
+  }
+  return std::nullopt;
 }
 
 void makeEditable(VolumeActor& actor, std::optional<float> emptyValue) {

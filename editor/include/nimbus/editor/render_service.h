@@ -93,6 +93,10 @@ class RenderService {
   // The first thing under image point (u, v) in [0, 1]^2 of the last frame
   // (0, 0 = top left): answered on the render thread; `done` runs there.
   void pick(float u, float v, std::function<void(const PickHit&)> done);
+  // Runs `fn` on the render thread with the world ray through image point
+  // (u, v) of the last frame, then renders again (fn may change the scene:
+  // the editor's drill aims with it).
+  void atRay(float u, float v, std::function<void(Engine&, const Ray&)> fn);
   // The entities and their components, refreshed after commands.
   std::vector<EntitySummary> entities() const;
 
@@ -135,6 +139,11 @@ class RenderService {
     std::function<void(const PickHit&)> done;
   };
   std::vector<PickRequest> picks_;
+  struct RayRequest {
+    float u, v;
+    std::function<void(Engine&, const Ray&)> fn;
+  };
+  std::vector<RayRequest> rays_;
   std::function<void(const PublishedFrame&)> observer_;
 
   std::atomic<RenderState> state_{RenderState::Idle};

@@ -27,6 +27,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <vector>
 
 #include "nimbus/engine/math.h"
@@ -68,6 +69,17 @@ struct ErosionPath {
   size_t countUntil(double t) const;
   Burr burr(size_t k) const;
 };
+
+struct VolumeActor;
+
+// Where a world-space ray first meets an actor's material, for aiming a
+// tool (the editor's drill): the first point where the data crosses the
+// actor's first isosurface, or, without one, where the transfer
+// function's opacity first reaches `alphaThreshold`; in volume space
+// (metres), nullopt when the ray meets none. `worldFromVolume` is the
+// actor's placement (its Transform).
+std::optional<vec3> firstHit(const VolumeActor& actor, const mat4& worldFromVolume, const Ray& worldRay,
+                             float alphaThreshold = 0.05f);
 
 class VolumeEdits {
  public:
