@@ -78,7 +78,7 @@ size_t VolumeEdits::apply() {
 size_t ErosionPath::countUntil(double t) const {
   if (keys.empty() || !(rate > 0.0) || !std::isfinite(t) || t < keys.front().time) return 0;
   const double end = std::min(t, keys.back().time);
-  return size_t(std::floor((end - keys.front().time) * rate + 1e-9)) + 1;
+  return std::min(kMaxBurrs, size_t(std::floor((end - keys.front().time) * rate + 1e-9)) + 1);
 }
 
 Burr ErosionPath::burr(size_t k) const {
@@ -139,10 +139,12 @@ std::optional<vec3> firstHit(const VolumeActor& actor, const mat4& worldFromVolu
   const float isoValue = iso ? actor.isosurfaces.front().value : 0.0f;
   const TransferFunction& tf = *actor.transferFunction;
   auto inside = [&](float v) { return iso ? v >= isoValue : tf.alpha(v) >= alphaThreshold; };
-  const bool startInside = inside(g.sample(o + t0 * dir));
-  for (float t = t0; t <= t1; t += 0.5f) {  // half-voxel steps
-    const vec3 p = o + t * dir;
-    if (inside(g.sample(p)) != startInside || (startInside && t == t0)) return g.indexToVolume(p);
+  if (inside(g.sample(o + t0 * dir))) return g.indexToVolume(o + t0 * dir);  // the ray starts in the material
+  // Half-voxel steps, counted (a far camera's t would not move by 0.5 in float).
+  const int steps = int(std::min(2.0 * double(t1 - t0), 1.0e6));
+  for (int i = 1; i <= steps; ++i) {
+    const vec3 p = o + (t0 + 0.5f * float(i)) * dir;
+    if (inside(g.sample(p))) return g.indexToVolume(p);
   }
   return std::nullopt;
 }

@@ -158,6 +158,8 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     p.strength = float(path->numberInRange("strength", p.strength, 0.0, 1.0, true));
     p.rate = path->numberInRange("rate", p.rate, 0.0, 10000.0, true);
     path->finish();
+    if (p.keys.size() > 1 && (p.keys.back().time - p.keys.front().time) * p.rate > double(ErosionPath::kMaxBurrs))
+      path->error("rate", "the path would apply more than 10^6 burrs ((last time - first time) x rate)");
     if (!p.keys.empty()) {
       a.erosionPath = std::make_shared<const ErosionPath>(std::move(p));
       if (!a.edits && a.grid) makeEditable(a);

@@ -65,6 +65,7 @@ struct ErosionPath {
   std::vector<Key> keys;  // times increasing
   float radius = 0.002f, falloff = 0.0005f, strength = 0.3f;
   double rate = 100.0;  // burrs per second
+  static constexpr size_t kMaxBurrs = 1000000;  // a longer path is refused by the scene parser, and cut here
   // How many burrs have times <= t; the burr k.
   size_t countUntil(double t) const;
   Burr burr(size_t k) const;
