@@ -56,6 +56,14 @@ VolumeActor headActor(bool shaded, std::string preset = "mri-head") {
   return a;
 }
 
+// The camera entity `cam` follows these keys, starting at the first.
+void flyAlong(Registry& r, Entity cam, std::vector<CameraKeyframe> keys, const std::string& name) {
+  auto curve = CameraPathCurve::create(std::move(keys), name);
+  r.emplace<CameraPath>(cam, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
+  const CameraPose start = r.get<CameraPath>(cam).curve->evaluate(0.0);
+  r.emplace<Transform>(cam, Transform{start.position, start.rotation, vec3(1.0f)});
+}
+
 // NIfTI's RAS axes (z up, y forward) to ours (y up, -z forward).
 quat rasToWorld() { return glm::angleAxis(glm::radians(-90.0f), vec3(1, 0, 0)); }
 
@@ -85,10 +93,7 @@ Registry makeVolumeHeadScene(bool cutaway) {
     const float a = cutaway ? glm::radians(-90.0f + 15.0f * float(i - 4)) : glm::radians(45.0f * float(i));
     keys.push_back(CameraKeyframe{1.0 * i, 0.45f * vec3(std::sin(a), 0.2f, std::cos(a)), std::nullopt, vec3(0.0f)});
   }
-  auto curve = CameraPathCurve::create(std::move(keys), "volume-head orbit");
-  r.emplace<CameraPath>(cam, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
-  const CameraPose start = r.get<CameraPath>(cam).curve->evaluate(0.0);
-  r.emplace<Transform>(cam, Transform{start.position, start.rotation, vec3(1.0f)});
+  flyAlong(r, cam, std::move(keys), "volume-head orbit");
   return r;
 }
 
@@ -140,10 +145,7 @@ Registry makeLiveEditScene() {
     keys.push_back(CameraKeyframe{1.0 * i, vec3(0.02f, 0.0f, 0.0f) + 0.42f * vec3(std::sin(a), 0.75f, std::cos(a)), std::nullopt,
                                   vec3(0.02f, 0.0f, 0.0f)});
   }
-  auto curve = CameraPathCurve::create(std::move(keys), "live-edit swing");
-  r.emplace<CameraPath>(cam, CameraPath{std::make_shared<CameraPathCurve>(std::move(curve).value())});
-  const CameraPose start = r.get<CameraPath>(cam).curve->evaluate(0.0);
-  r.emplace<Transform>(cam, Transform{start.position, start.rotation, vec3(1.0f)});
+  flyAlong(r, cam, std::move(keys), "live-edit swing");
   return r;
 }
 

@@ -53,6 +53,24 @@ xvfb-run -a -s "-screen 0 800x600x24" "$editor" "$out/dip.json" --frames 2 --siz
 
 here="$(cd "$(dirname "$0")" && pwd)"
 stat() { python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])' "$1" "$2"; }
+# changed_only_in_centre WHAT MIN CORNER1 CORNER2 CENTRE: before.png and
+# after.png differ over the CENTRE region (a share above MIN of its pixels)
+# and are bit-identical in the two corner regions (x0,y0,x1,y1 in [0, 1]).
+changed_only_in_centre() {
+  local d
+  d=$(python3 "$here/png_diff.py" before.png after.png "$3" "$4" "$5") || { echo "FAIL: cannot compare the $1 frames"; return 1; }
+  echo "$d"
+  echo "$d" | python3 -c '
+import sys
+what, least = sys.argv[1], float(sys.argv[2])
+l = sys.stdin.read().split("\n")
+c1, c2, centre = (float(l[i].split()[-1]) for i in (1, 2, 3))
+ok = c1 == 0 and c2 == 0 and centre > least
+print(what + " checks passed" if ok else "FAIL: the %s should change the centre (%.3f) and not the corners (%.3f, %.3f)" % (what, centre, c1, c2))
+sys.exit(0 if ok else 1)' "$1" "$2"
+}
+# repeat N WORD: the script line WORD, N times.
+repeat() { for _ in $(seq "$1"); do echo "$2"; done; }
 
 # A scripted editing run (docs/editor.md): load a scene with a volume actor,
 # fly, pick the actor, drag an opacity point and change a colour stop,
@@ -123,15 +141,7 @@ done
 cmp -s scene.json.bak original.json || { echo "FAIL: the backup is not the scene as it was"; exit 1; }
 # The edit changed the frame over the volume and nowhere else (the sky
 # around its box is bit-identical).
-diff=$(python3 "$here/png_diff.py" before.png after.png 0,0,0.12,0.12 0.88,0,1,0.12 0.4,0.4,0.6,0.6) || { echo "FAIL: cannot compare frames"; exit 1; }
-echo "$diff"
-echo "$diff" | python3 -c '
-import sys
-l = sys.stdin.read().split("\n")
-corner1, corner2, centre = (float(l[i].split()[-1]) for i in (1, 2, 3))
-ok = corner1 == 0 and corner2 == 0 and centre > 0.2
-print("frame checks passed" if ok else "FAIL: the edit should change the centre (%.3f) and not the corners (%.3f, %.3f)" % (centre, corner1, corner2))
-sys.exit(0 if ok else 1)' || exit 1
+changed_only_in_centre frame 0.2 0,0,0.12,0.12 0.88,0,1,0.12 0.4,0.4,0.6,0.6 || exit 1
 # Undo and redo round-trip the edits exactly (three keys, a move and a ray
 # step in the inspector, a colour, two drag steps); undoing really undid them.
 cmp -s a.ball.tf.json b.ball.tf.json || { echo "FAIL: redo did not restore the transfer function exactly"; exit 1; }
@@ -206,42 +216,8 @@ remove-entity
 wait-final
 frame-save edited.png
 scene-save a.json
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-undo
-scene-save undone.json
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-redo
-scene-save b.json
-quit
 TXT
+{ repeat 16 undo; echo "scene-save undone.json"; repeat 16 redo; echo "scene-save b.json"; echo quit; } >> every.txt
 xvfb-run -a -s "-screen 0 1280x1024x24" "$editor" scene.json --size 1200x900 --script every.txt --stats stats.json > log 2>&1 || {
   echo "FAIL: the every-component run failed"; cat log; exit 1; }
 cmp -s start.json undone.json || { echo "FAIL: undoing every edit does not give the scene as it was"; diff start.json undone.json | head; exit 1; }
@@ -298,14 +274,7 @@ quit
 TXT
 xvfb-run -a -s "-screen 0 1024x768x24" "$editor" scene.json --size 900x600 --script drill.txt > log 2>&1 || {
   echo "FAIL: the drill run failed"; cat log; exit 1; }
-diff=$(python3 "$here/png_diff.py" before.png after.png 0,0,0.1,0.1 0.9,0.9,1,1 0.45,0.4,0.55,0.6) || { echo "FAIL: cannot compare the drill's frames"; exit 1; }
-echo "$diff" | python3 -c '
-import sys
-l = sys.stdin.read().split("\n")
-c1, c2, centre = (float(l[i].split()[-1]) for i in (1, 2, 3))
-ok = c1 == 0 and c2 == 0 and centre > 0.05
-print("drill checks passed" if ok else "FAIL: the drill should change the centre (%.3f) and not the corners (%.3f, %.3f)" % (centre, c1, c2))
-sys.exit(0 if ok else 1)' || exit 1
+changed_only_in_centre drill 0.05 0,0,0.1,0.1 0.9,0.9,1,1 0.45,0.4,0.55,0.6 || exit 1
 cd "$out/edit" || exit 1
 
 # Bad input: a clear message, no crash, the editor goes on, no file lost.
