@@ -6,9 +6,12 @@
 #  2. runs the unit tests under the sanitizers;
 #  3. replays every seed corpus fuzz/corpus/<name>/ (crashes found before
 #     are kept there as regression inputs);
-#  4. fuzzes each harness for $NIMBUS_FUZZ_SECONDS seconds (default 10)
-#     from seed $NIMBUS_FUZZ_SEED (default 1), new inputs going to
-#     build-fuzz/corpus/<name>/, never into git.
+#  4. fuzzes each harness for $NIMBUS_FUZZ_RUNS inputs (default 5000)
+#     from seed $NIMBUS_FUZZ_SEED (default 1), starting each time from the
+#     seed corpus alone, so every machine tries the same inputs and a run
+#     here reproduces CI's; new inputs go to build-fuzz/corpus/<name>/,
+#     never into git. NIMBUS_FUZZ_SECONDS=N fuzzes for N seconds instead
+#     (to explore; how far that gets depends on the machine).
 # Any sanitizer report, crash, leak or timeout fails it; third-party
 # headers are left uninstrumented (fuzz/sanitizer-ignorelist.txt) and
 # third-party libraries' own leaks suppressed (fuzz/lsan-suppressions.txt). Needs
@@ -16,7 +19,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build="${NIMBUS_FUZZ_BUILD_DIR:-build-fuzz}"
-seconds="${NIMBUS_FUZZ_SECONDS:-10}"
+runs="${NIMBUS_FUZZ_RUNS:-5000}"
+seconds="${NIMBUS_FUZZ_SECONDS:-}"
 jobs="$(nproc 2>/dev/null || echo 2)"
 if [ ! -f "$build/CMakeCache.txt" ]; then
   CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Debug \
@@ -47,10 +51,13 @@ for dir in fuzz/corpus/*/; do
   if ! "$fuzzer" -runs=0 -timeout=30 -rss_limit_mb=4096 "$dir" >"$build/crashes/$name/replay.log" 2>&1; then
     echo "fuzz.sh: $name: a seed input fails:"; tail -30 "$build/crashes/$name/replay.log"; status=1; continue
   fi
-  echo "fuzz.sh: $name: fuzzing ${seconds} s"
-  # -seed=1: the same mutations on every run of one build, so CI does not
-  # pass or fail by chance; fuzz longer (or another seed) by hand to explore.
-  if ! "$fuzzer" -seed="${NIMBUS_FUZZ_SEED:-1}" -max_total_time="$seconds" -timeout=30 -rss_limit_mb=4096 -max_len=65536 \
+  # A fixed seed and count of inputs from the seed corpus alone: the same
+  # mutations on every machine, so CI does not pass or fail by chance (a
+  # time limit would let a faster machine get further).
+  if [ -n "$seconds" ]; then limit=(-max_total_time="$seconds"); what="${seconds} s"
+  else limit=(-runs="$runs"); what="$runs inputs"; rm -rf "$work"; mkdir -p "$work"; fi
+  echo "fuzz.sh: $name: fuzzing $what"
+  if ! "$fuzzer" -seed="${NIMBUS_FUZZ_SEED:-1}" "${limit[@]}" -timeout=30 -rss_limit_mb=4096 -max_len=65536 \
        -artifact_prefix="$build/crashes/$name/" "$work" "$dir" >"$build/crashes/$name/fuzz.log" 2>&1; then
     echo "fuzz.sh: $name: fuzzing found a failure (input in $build/crashes/$name/; add it to $dir):"
     tail -30 "$build/crashes/$name/fuzz.log"; status=1

@@ -7,6 +7,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
+#include <bit>
+#include <cstring>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -75,138 +78,274 @@ class AddressSpaceGuard {
   bool active_ = false;
 };
 
-// The parts of a .vdb that OpenVDB reads when it opens a file and a grid's
-// metadata (header, file metadata, grid descriptors, each grid's metadata),
-// walked first with every length checked against the file: OpenVDB would
-// allocate whatever a corrupt length says. The layout is OpenVDB's
-// io::File / io::Archive format (versions 213 to 224).
-Status checkVdbContainer(const std::filesystem::path& file) {
-  const std::string where = file.string();
-  std::ifstream in(file, std::ios::binary);
-  std::error_code ec;
-  const uint64_t size = std::filesystem::file_size(file, ec);
-  if (!in || ec) return Error(where, "", "cannot read the file");
-  uint64_t pos = 0;
-  bool ok = true;
-  auto bytes = [&](void* out, uint64_t n) {
-    if (!ok || n > size - pos) return ok = false;
-    in.read(static_cast<char*>(out), std::streamsize(n));
-    pos += n;
-    return ok = bool(in);
-  };
-  auto u32 = [&] {
-    uint32_t v = 0;
-    bytes(&v, 4);
-    return v;
-  };
-  auto i64 = [&] {
-    int64_t v = 0;
-    bytes(&v, 8);
-    return v;
-  };
-  auto seek = [&](uint64_t to) {
-    if (!ok || to > size) return ok = false;
-    in.seekg(std::streamoff(to));
-    pos = to;
-    return ok = bool(in);
-  };
-  auto skip = [&](uint64_t n) { return n <= size - pos && seek(pos + n); };
-  auto text = [&](uint64_t limit) {  // a length-prefixed string, which must fit the file
-    const uint32_t n = u32();
-    return ok && n <= limit && skip(n);
-  };
-  auto metaMap = [&] {  // count, then (name, type name, value size, value) each
+// A .vdb walked before OpenVDB reads it, every length checked against the
+// file: OpenVDB allocates whatever a corrupt length says (a string, a
+// metadata value, a compressed block) and, for a block stored raw, reads
+// as many bytes as the file says into a buffer of the size it expects. The
+// walk covers what importVdbCloud makes OpenVDB read: the header, the file
+// metadata, the grid descriptors, every grid's metadata and transform, and
+// the whole tree (topology and leaf data) of every float grid. The layout
+// is OpenVDB's io::Archive format for file versions 222 to 224 (io/File,
+// io/Archive, io/Compression, tree/RootNode, InternalNode, LeafNode).
+class VdbWalk {
+ public:
+  explicit VdbWalk(const std::filesystem::path& file) : where_(file.string()), in_(file, std::ios::binary) {
+    std::error_code ec;
+    size_ = std::filesystem::file_size(file, ec);
+    ok_ = bool(in_) && !ec;
+  }
+
+  Status check() {
+    if (!ok_) return Error(where_, "", "cannot read the file");
+    if (i64() != 0x56444220) return Error(where_, "", "not an OpenVDB file (no VDB magic number)");
+    // Versions before 222 lay the header out otherwise (a 16-byte UUID before
+    // 218, a compression byte in 220 and 221, no instance parent before 216,
+    // an older transform before 219); walking them with this layout would let
+    // a corrupt old file past the check, so only the layouts walked here are
+    // accepted: 222 to OPENVDB_FILE_VERSION (224), OpenVDB 2.0 onward.
+    const uint32_t version = u32();
+    if (!ok_ || version < 222 || version > openvdb::OPENVDB_FILE_VERSION)
+      return Error(where_, "", "OpenVDB file version " + std::to_string(version) + " is not supported (222 to " +
+                                   std::to_string(openvdb::OPENVDB_FILE_VERSION) +
+                                   " are: files written by OpenVDB 2.0 or later; re-save older ones with a current OpenVDB)");
+    u32(), u32();  // library version
+    char offsets = 0;
+    bytes(&offsets, 1);
+    if (ok_ && !offsets) return Error(where_, "", "written without grid offsets (an OpenVDB file older than 2.0): not supported");
+    if (!skip(36)) return failed();  // UUID, as text
+    what_ = "the file metadata";
+    if (!metaMap()) return failed();
+    what_ = "the grid descriptors";
     const uint32_t count = u32();
-    if (!ok || count > (size - pos) / 12) return ok = false;
-    for (uint32_t i = 0; i < count && ok; ++i) {
-      if (!text(1 << 16)) return ok = false;
-      const uint32_t typeLength = u32();
-      if (!ok || typeLength > 256) return ok = false;
-      std::string type(typeLength, ' ');
-      if (!bytes(type.data(), typeLength)) return ok = false;
+    if (!ok_ || count > 1u << 16) return failed();
+    std::vector<Grid> grids;
+    for (uint32_t g = 0; g < count && ok_; ++g) {
+      Grid grid;
+      if (!text(1 << 16, &grid.name)) return failed();
+      std::string type;
+      if (!text(256, &type)) return failed();
+      grid.half = type == "Tree_float_5_4_3_HalfFloat";
+      grid.floatTree = grid.half || type == "Tree_float_5_4_3";
+      if (!text(1 << 16, &grid.parent)) return failed();  // instance parent
+      const int64_t gridPos = i64(), blockPos = i64(), endPos = i64();
+      if (!ok_ || gridPos < 0 || blockPos < gridPos || endPos < blockPos || uint64_t(endPos) > size_) return failed();
+      grid.start = uint64_t(gridPos), grid.blocks = uint64_t(blockPos), grid.end = uint64_t(endPos);
+      grids.push_back(grid);
+      if (!seek(grid.end)) return failed();
+    }
+    // A float instance shares its parent's tree, which OpenVDB reads in its
+    // place: the parent must be a float grid, whose tree is walked below.
+    for (const Grid& g : grids) {
+      if (!g.floatTree || g.parent.empty()) continue;
+      const auto parent = std::find_if(grids.begin(), grids.end(), [&](const Grid& o) { return o.name == g.parent; });
+      if (parent == grids.end() || !parent->floatTree || !parent->parent.empty())
+        return Error(where_, "", "not a readable OpenVDB file: a float grid is an instance of a grid that is missing or not a float grid");
+    }
+    for (const Grid& g : grids)
+      if (Status s = grid(g); !s) return s;
+    return Ok{};
+  }
+
+ private:
+  struct Grid {
+    std::string name, parent;
+    uint64_t start = 0, blocks = 0, end = 0;
+    bool floatTree = false, half = false;
+  };
+  using Mask = std::vector<uint8_t>;
+
+  // A grid: compression flags, metadata, transform; for a float grid that
+  // is not an instance, the tree's topology (ending where the data blocks
+  // start) and the leaves' data (ending where the grid ends).
+  Status grid(const Grid& g) {
+    what_ = "a grid's metadata";
+    if (!seek(g.start)) return failed();
+    compression_ = u32();
+    if (!metaMap()) return failed();
+    std::string map;
+    if (!text(256, &map)) return failed();
+    if (!g.floatTree) return Ok{};  // only float trees are read
+    // The bytes of each linear map OpenVDB reads after the map's name
+    // (io/Transform, math/Maps: Vec3d and Mat4d members).
+    static const std::map<std::string, uint32_t> mapBytes = {
+        {"UniformScaleMap", 120}, {"ScaleMap", 120}, {"UniformScaleTranslateMap", 144}, {"ScaleTranslateMap", 144},
+        {"TranslationMap", 24},   {"AffineMap", 128}, {"UnitaryMap", 128}};
+    const auto m = mapBytes.find(map);
+    if (m == mapBytes.end()) return Error(where_, "", "a grid's transform (" + map + ") is not linear: not supported");
+    if (!g.parent.empty()) return Ok{};  // an instance: no tree of its own
+    what_ = "a grid's tree";
+    half_ = g.half;
+    if (!skip(m->second)) return failed();
+    // The root: buffer count, background, tile and child counts, the tiles
+    // (coordinates, value, active flag: 17 bytes) and the children, each
+    // its coordinates and a 32^3 internal node. OpenVDB reads as many
+    // entries as the counts say, even past the end, so they must fit.
+    u32(), u32();
+    const uint64_t tiles = u32(), children = u32();
+    if (!ok_ || tiles * 17 + children * 12 > g.blocks - std::min(g.blocks, pos_)) return failed();
+    if (!skip(tiles * 17)) return failed();
+    std::vector<Mask> leaves;
+    std::array<int32_t, 3> previous{};
+    for (uint64_t c = 0; c < children; ++c) {
+      std::array<int32_t, 3> origin{};
+      if (!bytes(origin.data(), 12)) return failed();
+      // OpenVDB keeps the children in a map and reads their data in its
+      // order: in file order only if the coordinates increase.
+      if (c > 0 && !(previous < origin))
+        return Error(where_, "", "not a readable OpenVDB file: a grid's root children are out of order or repeated");
+      previous = origin;
+      if (!internalNode(5, leaves)) return failed();
+    }
+    if (pos_ != g.blocks) return failed();
+    what_ = "a grid's leaf data";
+    const Mask empty;
+    for (const Mask& topology : leaves) {
+      Mask mask(64);
+      if (!bytes(mask.data(), 64)) return failed();
+      // OpenVDB uses the topology's mask where it can seek, this one where
+      // it cannot: the two must agree for the walk to be OpenVDB's.
+      if (mask != topology)
+        return Error(where_, "", "not a readable OpenVDB file: a leaf's mask differs between the topology and the data");
+      if (!values(512, mask)) return failed();
+    }
+    if (pos_ != g.end) return failed();
+    return Ok{};
+  }
+
+  // An internal node of 2^(3 log2) entries: child mask, value mask, its
+  // values, then its children (32^3 nodes hold 16^3 nodes, which hold leaves
+  // whose topology is their 512-bit value mask).
+  bool internalNode(int log2, std::vector<Mask>& leaves) {
+    const uint32_t entries = 1u << (3 * log2);
+    Mask childMask(entries / 8), valueMask(entries / 8);
+    if (!bytes(childMask.data(), childMask.size()) || !bytes(valueMask.data(), valueMask.size())) return false;
+    if (!values(entries, valueMask)) return false;
+    for (uint32_t i = 0; i < entries && ok_; ++i) {
+      if (!(childMask[i / 8] & (1u << (i % 8)))) continue;
+      if (log2 == 5) {
+        if (!internalNode(4, leaves)) return false;
+      } else {
+        Mask leaf(64);
+        if (!bytes(leaf.data(), 64)) return false;
+        leaves.push_back(std::move(leaf));
+      }
+    }
+    return ok_;
+  }
+
+  // io::readCompressedValues for float values: a flag saying which inactive
+  // values are stored (none, one or two floats, a selection mask), then the
+  // values: all of them, or with mask compression only the active ones,
+  // as floats or halves, raw or in one zip or blosc block.
+  bool values(uint32_t count, const Mask& valueMask) {
+    uint8_t flag = 0;
+    if (!bytes(&flag, 1)) return false;
+    if ((flag == 2 || flag == 4 || flag == 5) && !skip(4)) return false;
+    if (flag == 5 && !skip(4)) return false;
+    if ((flag == 3 || flag == 4 || flag == 5) && !skip(count / 8)) return false;
+    uint64_t stored = count;
+    if ((compression_ & openvdb::io::COMPRESS_ACTIVE_MASK) && flag != 6) {
+      stored = 0;
+      for (uint8_t b : valueMask) stored += uint64_t(std::popcount(b));
+    }
+    if (half_ && stored == 0) return true;  // halves: nothing stored for no values
+    return block(stored * (half_ ? 2 : 4));
+  }
+
+  // io::readData: raw, or an int64 size then that many bytes (a size of
+  // -n: n raw bytes, which must be the bytes expected; a blosc block's own
+  // header must agree with both sizes, as blosc trusts it).
+  bool block(uint64_t expected) {
+    if (!(compression_ & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP))) return skip(expected);
+    const int64_t n = i64();
+    if (!ok_) return false;
+    if (n <= 0) return uint64_t(-(n + 1)) + 1 == expected && skip(expected);
+    if (uint64_t(n) > size_ - pos_) return ok_ = false;
+    if (compression_ & openvdb::io::COMPRESS_BLOSC) {
+      // version, format, flags, type size, uncompressed bytes, block size, compressed bytes
+      uint8_t head[16];
+      if (n < 16 || !bytes(head, 16)) return ok_ = false;
+      uint32_t nbytes = 0, cbytes = 0;
+      std::memcpy(&nbytes, head + 4, 4);
+      std::memcpy(&cbytes, head + 12, 4);
+      if (nbytes != expected || cbytes != uint64_t(n)) return ok_ = false;
+      return skip(uint64_t(n) - 16);
+    }
+    return skip(uint64_t(n));
+  }
+
+  // count, then (name, type name, value size, value) each
+  bool metaMap() {
+    const uint32_t count = u32();
+    if (!ok_ || count > (size_ - pos_) / 12) return ok_ = false;
+    for (uint32_t i = 0; i < count && ok_; ++i) {
+      std::string type;
+      if (!text(1 << 16) || !text(256, &type)) return ok_ = false;
       const uint32_t valueSize = u32();
-      const uint64_t valueStart = pos;
-      if (!ok || valueSize > size - pos) return ok = false;
+      const uint64_t valueStart = pos_;
+      if (!ok_ || valueSize > size_ - pos_) return ok_ = false;
       // Fixed-size types are read by their size whatever the file says, so
       // a wrong size would make OpenVDB read on into the next entry.
       static const std::map<std::string, uint32_t> fixed = {
           {"bool", 1},   {"int32", 4},  {"int64", 8},   {"float", 4},  {"double", 8},  {"vec2i", 8},
           {"vec2s", 8},  {"vec2d", 16}, {"vec3i", 12},  {"vec3s", 12}, {"vec3d", 24},  {"vec4i", 16},
           {"vec4s", 16}, {"vec4d", 32}, {"mat4s", 64},  {"mat4d", 128}};
-      if (const auto it = fixed.find(type); it != fixed.end() && it->second != valueSize) return ok = false;
+      if (const auto it = fixed.find(type); it != fixed.end() && it->second != valueSize) return ok_ = false;
       // OpenVDB's delayed-load table holds its own counts: a leaf count
       // (the arrays it allocates) and compressed sizes, which must fit the value.
       if (type == "__delayedload" && valueSize >= 8) {
         const uint32_t leaves = u32(), compressed = u32();
-        if (!ok || compressed > valueSize || uint64_t(leaves) > 1100 * uint64_t(valueSize) + 64) return ok = false;
+        if (!ok_ || compressed > valueSize || uint64_t(leaves) > 1100 * uint64_t(valueSize) + 64) return ok_ = false;
       }
-      if (!seek(valueStart + valueSize)) return ok = false;
+      if (!seek(valueStart + valueSize)) return ok_ = false;
     }
-    return ok;
-  };
-  const char* what = "the header";
-  auto failed = [&] {
-    return Error(where, "", std::string("not a readable OpenVDB file: ") + what + " is truncated or holds a length beyond the file's end");
-  };
-  if (i64() != 0x56444220) return Error(where, "", "not an OpenVDB file (no VDB magic number)");
-  const uint32_t version = u32();
-  if (!ok || version < 213 || version > 299)
-    return Error(where, "", "OpenVDB file version " + std::to_string(version) + " is not supported (213 to 299 are)");
-  u32(), u32();  // library version
-  char offsets = 0;
-  bytes(&offsets, 1);
-  if (ok && !offsets) return Error(where, "", "written without grid offsets (an OpenVDB file older than 2.0): not supported");
-  if (!skip(36)) return failed();  // UUID
-  what = "the file metadata";
-  if (!metaMap()) return failed();
-  what = "the grid descriptors";
-  const uint32_t grids = u32();
-  if (!ok || grids > 1u << 16) return failed();
-  struct GridPlace {
-    uint64_t start, blocks;
-    bool floatTree;
-  };
-  std::vector<GridPlace> places;
-  for (uint32_t g = 0; g < grids && ok; ++g) {
-    if (!text(1 << 16)) return failed();
-    const uint32_t typeLength = u32();
-    if (!ok || typeLength > 256) return failed();
-    std::string type(typeLength, ' ');
-    if (!bytes(type.data(), typeLength)) return failed();
-    if (!text(1 << 16)) return failed();  // instance parent (versions >= 216)
-    const int64_t gridPos = i64(), blockPos = i64(), endPos = i64();
-    if (!ok || gridPos < 0 || blockPos < gridPos || endPos < blockPos || uint64_t(endPos) > size) return failed();
-    places.push_back({uint64_t(gridPos), uint64_t(blockPos), type == "Tree_float_5_4_3"});
-    if (!seek(uint64_t(endPos))) return failed();
+    return ok_;
   }
-  // The bytes of each linear map OpenVDB reads after the map's name
-  // (io/Transform, math/Maps: Vec3d and Mat4d members).
-  static const std::map<std::string, uint32_t> mapBytes = {
-      {"UniformScaleMap", 120}, {"ScaleMap", 120}, {"UniformScaleTranslateMap", 144}, {"ScaleTranslateMap", 144},
-      {"TranslationMap", 24},   {"AffineMap", 128}, {"UnitaryMap", 128}};
-  for (const GridPlace& g : places) {
-    what = "a grid's metadata";
-    if (!seek(g.start)) return failed();
-    if (version >= 222) u32();  // compression flags
-    if (!metaMap()) return failed();
-    const uint32_t mapLength = u32();
-    if (!ok || mapLength > 256) return failed();
-    std::string map(mapLength, ' ');
-    if (!bytes(map.data(), mapLength)) return failed();
-    if (!g.floatTree) continue;  // only float trees are read
-    const auto m = mapBytes.find(map);
-    if (m == mapBytes.end()) return Error(where, "", "a grid's transform (" + map + ") is not linear: not supported");
-    // The root of the tree's topology: buffer count, background, tile and
-    // child counts. OpenVDB reads that many entries (12-byte coordinates
-    // and more) even past the end, so they must fit before the leaf data.
-    what = "a grid's tree";
-    if (!skip(m->second)) return failed();
-    u32(), u32();  // buffer count, background
-    const uint64_t tiles = u32(), children = u32();
-    if (!ok || tiles * 17 + children * 12 > g.blocks - std::min(g.blocks, pos)) return failed();
+
+  Error failed() const {
+    return Error(where_, "", std::string("not a readable OpenVDB file: ") + what_ +
+                                 " is truncated or holds a length beyond the file's end");
   }
-  return Ok{};
-}
+  bool bytes(void* out, uint64_t n) {
+    if (!ok_ || n > size_ - pos_) return ok_ = false;
+    in_.read(static_cast<char*>(out), std::streamsize(n));
+    pos_ += n;
+    return ok_ = bool(in_);
+  }
+  uint32_t u32() {
+    uint32_t v = 0;
+    bytes(&v, 4);
+    return v;
+  }
+  int64_t i64() {
+    int64_t v = 0;
+    bytes(&v, 8);
+    return v;
+  }
+  bool seek(uint64_t to) {
+    if (!ok_ || to > size_) return ok_ = false;
+    in_.seekg(std::streamoff(to));
+    pos_ = to;
+    return ok_ = bool(in_);
+  }
+  bool skip(uint64_t n) { return ok_ && n <= size_ - pos_ && seek(pos_ + n); }
+  // A length-prefixed string, which must fit the file (and the limit).
+  bool text(uint64_t limit, std::string* out = nullptr) {
+    const uint32_t n = u32();
+    if (!ok_ || n > limit || n > size_ - pos_) return ok_ = false;
+    if (!out) return skip(n);
+    out->resize(n);
+    return bytes(out->data(), n);
+  }
+
+  std::string where_;
+  std::ifstream in_;
+  uint64_t size_ = 0, pos_ = 0;
+  bool ok_ = true;
+  const char* what_ = "the header";
+  uint32_t compression_ = 0;  // the grid's io::COMPRESS_* flags
+  bool half_ = false;         // the grid's floats stored as halves
+};
 
 // Which grid to import: the one named, else one called "density", else the
 // first fog volume, else the first float grid (a level set is converted).
@@ -226,14 +365,14 @@ Result<std::shared_ptr<CloudField>> importVdbCloud(const std::filesystem::path& 
   std::vector<std::string> names;
   std::vector<std::string> floatGrids;
   GridChoice choice;
-  if (Status valid = checkVdbContainer(file); !valid) return valid.error();
+  if (Status valid = VdbWalk(file).check(); !valid) return valid.error();
   try {
     AddressSpaceGuard guard(file);
     openvdb::io::File f(where);
-    // Delay-loaded: opening reads the grids' descriptors and metadata only;
-    // a grid's tree is read once it is the one chosen (a corrupt tree of a
-    // grid not asked for cannot make OpenVDB allocate gigabytes).
-    f.open(true);
+    // Opening reads the grids' descriptors and metadata only; the chosen
+    // grid's tree is read whole by readGrid, here, inside the guard (with
+    // delayed loading its leaves would be read later, at first touch).
+    f.open(false);
     for (auto it = f.beginName(); it != f.endName(); ++it) names.push_back(it.gridName());
     std::string fog, firstFloat;
     for (const std::string& name : names) {

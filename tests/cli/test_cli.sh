@@ -70,6 +70,10 @@ grep -q "cameraPath.*not run" "$out/stdout" || fail "info should say the camera 
 expect_status 0 "info builtins" -- "$nimbus" info --builtins
 grep -q "media-overlap" "$out/stdout" || fail "builtins list lacks media-overlap"
 expect_status 0 "render builtin" -- "$nimbus" render builtin:media-overlap --size 16x12 --out "$out/b.exr"
+# --stats says what the editable actors hold: their voxels, no gradient volume.
+expect_status 0 "render live-edit --stats" -- "$nimbus" render builtin:live-edit --time 4 --size 32x24 --stats --out "$out/le.png"
+grep -q "held by volumes: .*gradients 0 bytes.*2 actors (2 editable) with 59.1 MB of voxels" "$out/stdout" ||
+  fail "--stats does not report the editable actors' bytes"
 [ -s "$out/b.exr" ] || fail "builtin render wrote no EXR"
 
 # A camera path that dips under a terrain: render, bench and info name the

@@ -3,6 +3,7 @@
 // the lattice resampling, bad input gives file-and-place messages, and the
 // lighting is recomputed only when the sun or the cloud changes.
 #include <gtest/gtest.h>
+#include <cstring>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/LevelSetSphere.h>
 
@@ -236,19 +237,130 @@ TEST(VdbCloud, PrefersDensityAndConvertsLevelSets) {
 
 // Files fuzz_vdb found that made OpenVDB allocate gigabytes or loop for
 // hours (a missing grid-offset flag, a 4 GB string, a vec3d stored in 12
-// bytes, the delayed-load table's counts, 4 billion root tiles) or our own
+// bytes, the delayed-load table's counts, 4 billion root tiles, a 2012
+// file version whose header has a 16-byte UUID the check read as 36) or our own
 // code overflow (an infinite extent): refused with a message, before
 // OpenVDB reads what does not fit.
 TEST(VdbCloud, CorruptLengthsAreRefusedBeforeOpenVdbAllocates) {
   const std::pair<const char*, const char*> cases[] = {
       {"oom-at-open.vdb", "without grid offsets"},      {"oom-metadata.vdb", "beyond the file's end"},
       {"oom-metadata-size.vdb", "beyond the file's end"}, {"oom-delayed-load.vdb", "beyond the file's end"},
-      {"hang-tile-count.vdb", "a grid's tree is truncated"}, {"ubsan-extent.vdb", "beyond 1e9 m"}};
+      {"hang-tile-count.vdb", "a grid's tree is truncated"}, {"ubsan-extent.vdb", "beyond 1e9 m"},
+      {"oom-old-version.vdb", "file version 214 is not supported (222 to 224 are"},
+      {"oom-blosc-block.vdb", "a grid's tree is truncated"},
+      {"tree-ends-before-blocks.vdb", "a grid's tree is truncated"}};
   for (const auto& [name, fragment] : cases) {
     const auto file = test::sourceDir() / "fuzz" / "corpus" / "vdb" / name;
     auto r = importVdbCloud(file, {});
     ASSERT_FALSE(r.ok()) << name;
     EXPECT_NE(r.error().format().find(fragment), std::string::npos) << name << ": " << r.error().format();
+  }
+}
+
+// The walk before OpenVDB reads a tree follows OpenVDB's layout for every
+// way a float grid is stored (raw, zip, blosc, with and without mask
+// compression, floats and halves; a grid whose inactive values are the
+// background and a level set whose inactive values are +-background):
+// each file loads, with the same densities. Positive control: a leaf
+// block's size made huge, made the wrong raw size (OpenVDB would read that
+// many bytes into a buffer of the size it expects) or a blosc header that
+// disagrees with it are refused by the walk, before OpenVDB reads.
+TEST(VdbCloud, TreeBlocksAreWalkedAsOpenVdbReadsThem) {
+  const auto dir = test::outputDir("vdb_layouts");
+  openvdb::initialize();
+  auto fog = [] {
+    openvdb::FloatGrid::Ptr g = openvdb::FloatGrid::create(0.0f);
+    g->setName("density");  // no grid class: OpenVDB never zips fog volumes or level sets
+    g->setTransform(openvdb::math::Transform::createLinearTransform(5.0));
+    auto a = g->getAccessor();
+    for (int z = 0; z <= 20; ++z)
+      for (int y = 0; y <= 20; ++y)
+        for (int x = 0; x <= 20; ++x)
+          if ((x - 10) * (x - 10) + (y - 10) * (y - 10) + (z - 10) * (z - 10) <= 100)
+            a.setValue(openvdb::Coord(x, y, z), 0.25f + 0.03125f * float(x));  // exact in halves too
+    return g;
+  };
+  using openvdb::io::COMPRESS_ACTIVE_MASK, openvdb::io::COMPRESS_BLOSC, openvdb::io::COMPRESS_NONE, openvdb::io::COMPRESS_ZIP;
+  const uint32_t layouts[] = {COMPRESS_NONE,         COMPRESS_ZIP,          COMPRESS_BLOSC,
+                              COMPRESS_ACTIVE_MASK, COMPRESS_ZIP | COMPRESS_ACTIVE_MASK, COMPRESS_BLOSC | COMPRESS_ACTIVE_MASK};
+  float reference = -1.0f;  // the raw float layout's density, which every layout must give
+  for (const uint32_t layout : layouts)
+    for (const bool half : {false, true}) {
+      const std::string name = "layout" + std::to_string(layout) + (half ? "h" : "f") + ".vdb";
+      openvdb::FloatGrid::Ptr density = fog();
+      openvdb::FloatGrid::Ptr surface = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(40.0f, openvdb::Vec3f(0.0f), 5.0f);
+      surface->setName("surface");
+      density->setSaveFloatAsHalf(half);
+      surface->setSaveFloatAsHalf(half);
+      openvdb::io::File out((dir / name).string());
+      out.setCompression(layout);
+      out.write({density, surface});
+      out.close();
+      VdbImportParams coarse;
+      coarse.maxCells = 32;
+      auto d = importVdbCloud(dir / name, coarse);
+      ASSERT_TRUE(d.ok()) << name << ": " << d.error().format();
+      if (reference < 0.0f) reference = (*d)->maxDensity();
+      EXPECT_EQ((*d)->maxDensity(), reference) << name << ": the values are exact in halves too";
+      EXPECT_GT(reference, 0.25f + 0.03125f * 15.0f);
+      VdbImportParams ls = coarse;
+      ls.gridName = "surface";
+      auto s = importVdbCloud(dir / name, ls);
+      ASSERT_TRUE(s.ok()) << name << ": " << s.error().format();
+      EXPECT_FLOAT_EQ((*s)->maxDensity(), 1.0f) << name;
+    }
+
+  // The first leaf block of a one-grid file: its descriptor's block
+  // position (after the header, empty file metadata, the grid count and the
+  // name, type and parent strings), then the leaf's 64-byte mask and flag.
+  auto write = [&](uint32_t layout) {
+    const auto file = dir / ("one" + std::to_string(layout) + ".vdb");
+    openvdb::io::File out(file.string());
+    out.setCompression(layout);
+    out.write({fog()});
+    out.close();
+    return file;
+  };
+  auto firstLeafBlock = [](const std::string& bytes) {
+    size_t at = 8 + 4 + 8 + 1 + 36 + 4 + 4;
+    for (int s = 0; s < 3; ++s) {
+      uint32_t n = 0;
+      std::memcpy(&n, bytes.data() + at, 4);
+      at += 4 + n;
+    }
+    int64_t blockPos = 0;
+    std::memcpy(&blockPos, bytes.data() + at + 8, 8);
+    return size_t(blockPos) + 64 + 1;
+  };
+  auto refused = [&](const std::filesystem::path& file, const std::string& bytes, const char* what) {
+    test::writeFile(file, bytes);
+    auto r = importVdbCloud(file, {});
+    ASSERT_FALSE(r.ok()) << what;
+    EXPECT_NE(r.error().format().find("a grid's leaf data is truncated or holds a length beyond"), std::string::npos)
+        << what << ": " << r.error().format();
+  };
+  for (const uint32_t layout : {COMPRESS_ZIP, COMPRESS_BLOSC}) {
+    const auto file = write(layout);
+    ASSERT_TRUE(importVdbCloud(file, {}).ok()) << "unchanged, it loads";
+    const std::string bytes = test::readFile(file);
+    const size_t block = firstLeafBlock(bytes);
+    int64_t size = 0;
+    std::memcpy(&size, bytes.data() + block, 8);
+    ASSERT_GT(size, 16) << "a compressed first leaf";
+    std::string huge = bytes;
+    const int64_t terabyte = int64_t(1) << 40;
+    std::memcpy(huge.data() + block, &terabyte, 8);
+    refused(dir / "huge.vdb", huge, "a terabyte block");
+    std::string raw = bytes;
+    const int64_t wrongRaw = -int64_t(512 * 4 + 4);
+    std::memcpy(raw.data() + block, &wrongRaw, 8);
+    refused(dir / "raw.vdb", raw, "a raw block of the wrong size");
+    if (layout == COMPRESS_BLOSC) {
+      std::string header = bytes;
+      const uint32_t more = uint32_t(size) + 64;
+      std::memcpy(header.data() + block + 8 + 12, &more, 4);  // the blosc header's compressed bytes
+      refused(dir / "blosc.vdb", header, "a blosc header that disagrees");
+    }
   }
 }
 

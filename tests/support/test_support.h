@@ -24,5 +24,7 @@ double counter(const Profiler& profile, const std::string& name);
 
 // Writes `text` to a file.
 void writeFile(const std::filesystem::path& file, const std::string& text);
+// The bytes of a file ("" when it cannot be read).
+std::string readFile(const std::filesystem::path& file);
 
 }  // namespace nimbus::test

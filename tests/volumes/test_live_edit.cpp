@@ -8,6 +8,7 @@
 
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/phantoms.h"
+#include "nimbus/engine/memory_budget.h"
 #include "nimbus/engine/scene_file.h"
 #include "nimbus/engine/hash.h"
 #include "nimbus/volumes/erosion.h"
@@ -152,6 +153,22 @@ TEST(LiveEdit, ShadingIsComputedOnTheFlyWithoutAGradientVolume) {
   Profiler withVolume;
   test::renderFrame(*test::volumeScene(staticActor), 64, 48, 0.0, {}, &withVolume);
   EXPECT_GT(test::counter(withVolume, "volumes/gradientVoxels"), 0.0) << "positive control: a static actor builds one";
+  // What --stats prints ("held by volumes: ..."): the derived data by kind
+  // and the actors' voxels; the static actor's gradient volume is there.
+  auto volumesReport = [](const Engine& engine) {
+    for (const ModuleReport& m : engine.moduleReports())
+      if (m.name == "volumes") return m;
+    return ModuleReport{};
+  };
+  const size_t voxelBytes = sphereActor().grid->voxelCount() * sizeof(float);
+  {
+    auto engine = test::volumeScene(staticActor);
+    test::renderFrame(*engine, 64, 48, 0.0);
+    const ModuleReport r = volumesReport(*engine);
+    EXPECT_GE(r.bytes, 3 * voxelBytes) << "positive control: three floats a voxel of gradients";
+    EXPECT_EQ(r.summary.find("gradients 0 bytes"), std::string::npos) << r.summary;
+    EXPECT_NE(r.summary.find("1 actor (0 editable)"), std::string::npos) << r.summary;
+  }
 
   for (ShadingGradient mode : {ShadingGradient::LiveOpacity, ShadingGradient::LiveCentral}) {
     VolumeActor a = sphereActor();
@@ -164,6 +181,11 @@ TEST(LiveEdit, ShadingIsComputedOnTheFlyWithoutAGradientVolume) {
     Profiler p;
     const FrameImage before = test::renderFrame(*engine, 64, 48, 0.0, {}, &p);
     EXPECT_EQ(test::counter(p, "volumes/gradientVoxels"), 0.0) << "no gradient volume for live data";
+    const ModuleReport r = volumesReport(*engine);
+    EXPECT_NE(r.summary.find("gradients 0 bytes"), std::string::npos) << r.summary;
+    EXPECT_LT(r.bytes, voxelBytes / 4) << "derived data far below a float a voxel: " << r.summary;
+    EXPECT_NE(r.summary.find("1 actor (1 editable) with " + formatBytes(voxelBytes) + " of voxels"), std::string::npos)
+        << r.summary;
     for (const Burr& b : pathInto(*edits->grid(), 5)) edits->submit(b);
     const FrameImage after = test::renderFrame(*engine, 64, 48, 0.0);
     EXPECT_FALSE(after.color == before.color);

@@ -3,7 +3,10 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>
 
+#include <set>
+
 #include "nimbus/engine/components.h"
+#include "nimbus/engine/memory_budget.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/preview_medium.h"
 #include "nimbus/volumes/volume_medium.h"
@@ -295,7 +298,26 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
   return module->resources();
 }
 
+ModuleReport VolumesModule::report() const {
+  ModuleReport r = resources_->report();
+  if (!registry_) return r;
+  size_t actors = 0, editable = 0, voxelBytes = 0, rewindBytes = 0, pending = 0;
+  std::set<const VolumeGrid*> grids;  // actors may share a grid
+  registry_->view<VolumeActor>().each([&](Entity, const VolumeActor& a) {
+    ++actors;
+    if (a.edits) ++editable, pending += a.edits->pending(), rewindBytes += a.edits->rewindBytes();
+    if (a.grid && grids.insert(a.grid.get()).second) voxelBytes += a.grid->voxelCount() * sizeof(float);
+  });
+  if (actors == 0) return r;
+  r.summary += "; " + std::to_string(actors) + " actor" + (actors == 1 ? "" : "s") + " (" + std::to_string(editable) +
+               " editable) with " + formatBytes(voxelBytes) + " of voxels";
+  if (rewindBytes) r.summary += " and " + formatBytes(rewindBytes) + " of loaded data to rewind erosion paths to";
+  if (editable) r.summary += ", " + std::to_string(pending) + " burr" + (pending == 1 ? "" : "s") + " pending";
+  return r;
+}
+
 void VolumesModule::install(Engine& engine) {
+  registry_ = &engine.registry();
   const std::shared_ptr<VolumeResources> resources = resources_;
   // Live-edited actors (erosion.h): the burrs their tools submitted since
   // the last frame, applied before this frame's view and render.

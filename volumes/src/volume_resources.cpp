@@ -1,5 +1,7 @@
 #include "nimbus/volumes/volume_resources.h"
 
+#include "nimbus/engine/memory_budget.h"
+
 #include <chrono>
 #include <cstdio>
 #include <sstream>
@@ -40,9 +42,20 @@ std::string boxSize(const GridBox& b) {
 
 }  // namespace
 
+std::array<size_t, VolumeResources::kKinds> VolumeResources::bytesByKind() const {
+  static_assert(size_t(Key::Kind::VisibleIso) + 1 == kKinds);
+  std::array<size_t, kKinds> bytes{};
+  cache_.forEachSize([&](const Key& k, size_t b) { bytes[size_t(k.kind)] += b; });
+  return bytes;
+}
+
 ModuleReport VolumeResources::report() const {
-  return ModuleReport{"volumes", bytesHeld(), std::to_string(entryCount()) + " cached item" + (entryCount() == 1 ? "" : "s") +
-                                                 " (tables, gradients, bricks, masks, previews)"};
+  static const char* names[kKinds] = {"tables", "gradients", "bricks", "empty-brick masks", "shear-warp", "visible iso"};
+  const std::array<size_t, kKinds> bytes = bytesByKind();
+  std::string kinds;
+  for (size_t k = 0; k < kKinds; ++k) kinds += std::string(k ? ", " : "") + names[k] + " " + formatBytes(bytes[k]);
+  return ModuleReport{"volumes", bytesHeld(),
+                      std::to_string(entryCount()) + " cached item" + (entryCount() == 1 ? "" : "s") + " (" + kinds + ")"};
 }
 
 template <class T>

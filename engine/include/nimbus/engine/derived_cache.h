@@ -76,6 +76,11 @@ class DerivedCache {
     for (const auto& [k, e] : entries_) n += e.bytes;
     return n;
   }
+  // fn(key, bytes stored) for each entry, in key order.
+  template <class Fn>
+  void forEachSize(Fn&& fn) const {
+    for (const auto& [k, e] : entries_) fn(k, e.bytes);
+  }
   // fn(key, value, bytes stored) for each entry, in key order; T is the
   // type every value of this cache has (or void).
   template <class T = void, class Fn>

@@ -106,6 +106,9 @@ class VolumeEdits {
   // (rewinding to the loaded data, with what the tools did, when t went
   // back). Returns how many burrs it applied.
   size_t followPath(const ErosionPath& path, double t);
+  // Bytes of the copy of the loaded data a path keeps to rewind to (0
+  // until a path is followed). Frame thread.
+  size_t rewindBytes() const { return loaded_ ? loaded_->voxelCount() * sizeof(float) : 0; }
 
  private:
   std::shared_ptr<const VolumeGrid> loaded_;  // the data as loaded (for rewinding a path)

@@ -46,7 +46,9 @@ class VolumesModule final : public EngineModule {
  public:
   explicit VolumesModule(VolumesContent content = {})
       : content_(std::move(content)), resources_(std::make_shared<VolumeResources>()) {}
-  ModuleReport report() const override { return resources_->report(); }
+  // The derived data by kind, then the actors' own voxels (an editable
+  // actor's copy included) and their edit queues.
+  ModuleReport report() const override;
   void registerComponents(SceneSchema& schema) const override { registerVolumesComponents(schema, content_); }
   void install(Engine& engine) override;
   const std::shared_ptr<VolumeResources>& resources() const { return resources_; }
@@ -54,6 +56,7 @@ class VolumesModule final : public EngineModule {
  private:
   VolumesContent content_;
   std::shared_ptr<VolumeResources> resources_;
+  const Registry* registry_ = nullptr;  // the engine's, once installed (the engine owns this module)
 };
 
 // Installs a new VolumesModule on the engine; returns its derived-data

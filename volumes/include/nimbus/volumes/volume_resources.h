@@ -57,6 +57,10 @@ class VolumeResources final : public EngineModule {
   void beginFrame() { cache_.beginFrame(); }
   size_t entryCount() const { return cache_.entryCount(); }
   size_t bytesHeld() const { return cache_.bytesHeld(); }
+  // Bytes held per Key::Kind (tables, gradients, bricks, empty-brick
+  // masks, shear-warp, visible iso), as --stats prints them.
+  static constexpr size_t kKinds = 6;
+  std::array<size_t, kKinds> bytesByKind() const;
 
  private:
   // What an entry is derived from, compared exactly.
