@@ -5,6 +5,7 @@
 
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/path_check.h"
+#include "nimbus/content/volume_loaders.h"
 #include "nimbus/editor/viewer.h"
 #include "scene_loading.h"
 
@@ -47,6 +48,9 @@ int main(int argc, char** argv) {
   }
   options.title = "nimbus - " + loaded->label;
   options.schema = &nimbus::fullSceneSchema();
+  options.saveVoxels = [](const nimbus::VolumeGrid& grid, const std::filesystem::path& file) {
+    return nimbus::writeNrrd(grid, file, true, nimbus::VoxelType::Float32);  // eroded values are fractional
+  };
   if (scene.rfind("builtin:", 0) == 0)
     options.builtinName = scene.substr(8);
   else if (!scene.empty())

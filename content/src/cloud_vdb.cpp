@@ -291,15 +291,39 @@ class VdbWalk {
           {"vec2s", 8},  {"vec2d", 16}, {"vec3i", 12},  {"vec3s", 12}, {"vec3d", 24},  {"vec4i", 16},
           {"vec4s", 16}, {"vec4d", 32}, {"mat4s", 64},  {"mat4d", 128}};
       if (const auto it = fixed.find(type); it != fixed.end() && it->second != valueSize) return ok_ = false;
-      // OpenVDB's delayed-load table holds its own counts: a leaf count
-      // (the arrays it allocates) and compressed sizes, which must fit the value.
-      if (type == "__delayedload" && valueSize >= 8) {
-        const uint32_t leaves = u32(), compressed = u32();
-        if (!ok_ || compressed > valueSize || uint64_t(leaves) > 1100 * uint64_t(valueSize) + 64) return ok_ = false;
-      }
+      if (type == "__delayedload" && valueSize > 0 && !delayedLoadTable(valueStart + valueSize)) return ok_ = false;
       if (!seek(valueStart + valueSize)) return ok_ = false;
     }
     return ok_;
+  }
+
+  // io::DelayedLoadMetadata::readValue: a leaf count, then the leaves' mask
+  // bytes and their compressed sizes (8 bytes each), each part a byte count
+  // then a blosc block of that many bytes, or (a count of 0) the values raw;
+  // a count of 0xffffffff: no sizes. OpenVDB reads what those counts say,
+  // past the value's end if they say so, and allocates what a blosc
+  // header says: every part must lie inside the value, the blosc headers
+  // agree with the counts, and the leaf count be one the bytes can hold.
+  bool delayedLoadTable(uint64_t end) {
+    const uint32_t leaves = u32();
+    if (!ok_ || uint64_t(leaves) > 1100 * (end - std::min(end, pos_)) + 64) return ok_ = false;
+    auto part = [&](uint64_t elementBytes, bool mayBeAbsent) {
+      const uint32_t n = u32();
+      if (!ok_) return false;
+      if (mayBeAbsent && n == 0xffffffffu) return true;
+      const uint64_t raw = uint64_t(leaves) * elementBytes;
+      if (n == 0) return raw <= end - std::min(end, pos_) && skip(raw);
+      uint8_t head[16];
+      if (n < 16 || n > end - std::min(end, pos_) || !bytes(head, 16)) return ok_ = false;
+      uint32_t nbytes = 0, cbytes = 0;
+      std::memcpy(&nbytes, head + 4, 4);
+      std::memcpy(&cbytes, head + 12, 4);
+      // OpenVDB pads blocks of under 128 bytes to 128 before compressing
+      // (points/StreamCompression.h, BLOSC_PAD_BYTES).
+      if (nbytes < raw || nbytes > std::max<uint64_t>(raw, 128) || cbytes != n) return ok_ = false;
+      return skip(n - 16);
+    };
+    return part(1, false) && part(8, true) && pos_ <= end;
   }
 
   Error failed() const {

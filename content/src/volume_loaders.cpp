@@ -589,28 +589,54 @@ std::vector<unsigned char> encode(const VolumeGrid& g, VoxelType type) {
   }
   return out;
 }
+
+// The millimetres to write for a spacing of `metres`: the float the loader
+// turns back into exactly `metres` (float(mm) * 1e-3f), so that a volume
+// written and read again samples at the same places.
+float millimetresFor(float metres) {
+  float mm = metres * 1000.0f;
+  for (int step = 0; step < 8 && mm * 1e-3f != metres; ++step)
+    mm = std::nextafter(mm, mm * 1e-3f < metres ? INFINITY : 0.0f);
+  return mm;
+}
+
+vec3 millimetresFor(const vec3& metres) {
+  return vec3(millimetresFor(metres.x), millimetresFor(metres.y), millimetresFor(metres.z));
+}
 }  // namespace
 
 Status writeNrrd(const VolumeGrid& g, const fs::path& file, bool gzip, VoxelType type) {
   std::vector<unsigned char> data = encode(g, type);
   if (gzip) {
-    uLongf size = compressBound(uLong(data.size())) + 32;
-    std::vector<unsigned char> z(size);
+    // One gzip stream, fed in pieces zlib's 32-bit counts can hold.
+    std::vector<unsigned char> z(compressBound(uLong(data.size())) + 64);
     z_stream s{};
-    deflateInit2(&s, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);  // gzip wrapper
-    s.next_in = data.data();
-    s.avail_in = unsigned(data.size());
-    s.next_out = z.data();
-    s.avail_out = unsigned(z.size());
-    deflate(&s, Z_FINISH);
-    z.resize(s.total_out);
+    if (deflateInit2(&s, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK)  // gzip wrapper
+      return Error(file.string(), "", "zlib could not start compressing");
+    constexpr size_t kPiece = size_t(1) << 30;
+    size_t in = 0;
+    int status = Z_OK;
+    while (status == Z_OK) {
+      const size_t take = std::min(kPiece, data.size() - in);
+      s.next_in = data.data() + in;
+      s.avail_in = unsigned(take);
+      in += take;
+      const size_t room = std::min(kPiece, z.size() - size_t(s.total_out));
+      s.next_out = z.data() + s.total_out;
+      s.avail_out = unsigned(room);
+      status = deflate(&s, in == data.size() ? Z_FINISH : Z_NO_FLUSH);
+      in -= s.avail_in;  // what it did not take this time
+    }
+    z.resize(size_t(s.total_out));
     deflateEnd(&s);
+    if (status != Z_STREAM_END) return Error(file.string(), "", "zlib could not compress the voxels");
     data = std::move(z);
   }
   std::ofstream out(file, std::ios::binary);
   if (!out) return Error(file.string(), "", "cannot open for writing");
   const char* tn = type == VoxelType::UInt8 ? "uchar" : type == VoxelType::UInt16 ? "ushort" : type == VoxelType::Int16 ? "short" : "float";
-  const vec3 mm = g.spacing() * 1000.0f;
+  const vec3 mm = millimetresFor(g.spacing());
+  out.precision(9);  // every float exactly
   out << "NRRD0004\n# written by nimbus\ntype: " << tn << "\ndimension: 3\nsizes: " << g.dims().x << " " << g.dims().y
       << " " << g.dims().z << "\nspace: right-anterior-superior\nspace directions: (" << mm.x << ",0,0) (0," << mm.y
       << ",0) (0,0," << mm.z << ")\nendian: little\nencoding: "
@@ -634,7 +660,7 @@ Status writeRawWithSidecar(const VolumeGrid& g, const fs::path& sidecar, VoxelTy
   j["dims"] = {g.dims().x, g.dims().y, g.dims().z};
   j["type"] = voxelTypeName(type);
   j["endian"] = "little";
-  const vec3 mm = g.spacing() * 1000.0f;
+  const vec3 mm = millimetresFor(g.spacing());
   j["spacing"] = {mm.x, mm.y, mm.z};
   j["units"] = "mm";
   std::ofstream out(sidecar);

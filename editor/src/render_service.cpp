@@ -137,7 +137,8 @@ std::vector<EntitySummary> RenderService::entities() const {
 bool RenderService::waitIdle(double timeoutSeconds) {
   std::unique_lock<std::mutex> lock(mutex_);
   return idle_.wait_for(lock, std::chrono::duration<double>(timeoutSeconds), [&] {
-    return !busy_ && commands_.empty() && picks_.empty() && !viewChanged_ && published_.state == RenderState::Final;
+    return !busy_ && commands_.empty() && picks_.empty() && rays_.empty() && !viewChanged_ &&
+           published_.state == RenderState::Final;
   });
 }
 

@@ -8,10 +8,12 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <deque>
+#include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <optional>
@@ -243,6 +245,12 @@ class Editor {
   void requestVolumeView(Entity e);
   void takeAddedEntity();
   bool drillAt(float u, float v);
+  // The selected editable actor's eroded voxels to a volume file (default:
+  // beside the scene, <scene>.<entity>.eroded.nrrd), written on the render
+  // thread between frames; once written (takeSavedVoxels), the actor loads
+  // from it, its value range kept, so a saved scene holds the erosion.
+  void saveVoxels(const std::string& file);
+  void takeSavedVoxels();
   void refreshMembers();
   // Changes the selected entity's component `key` by `members` (null
   // removes it): checked on a new copy, then posted and recorded for saving.
@@ -318,6 +326,16 @@ class Editor {
   float drillRadiusMm_ = 3.0f;
   Clock::time_point lastDrill_ = Clock::now();
   std::shared_ptr<std::atomic<uint64_t>> drilled_ = std::make_shared<std::atomic<uint64_t>>(0);  // burrs the drill submitted
+  struct VoxelSave {  // filled by the render thread
+    std::mutex mutex;
+    bool done = false;
+    Status status = Ok{};
+    std::pair<float, float> range{0.0f, 1.0f};
+    float emptyValue = 0.0f;
+  };
+  std::shared_ptr<VoxelSave> voxelSave_;  // the save in progress
+  bool voxelWaiting_ = false;              // the script waits for it
+  std::filesystem::path voxelFile_;
   bool undoIfFailed_ = false;  // the render thread's edit: undo its step unless it succeeds
   std::map<std::string, nlohmann::ordered_json> sources_;  // copy_'s sources as loaded, by component
   bool volumeLoaded_ = false;
@@ -425,7 +443,7 @@ void Editor::pickAt(float u, float v) {
 
 // A burr of the drill where the ray through (u, v) meets the selected
 // actor's material (its first isosurface, or where its opacity starts).
-// The eroded voxels are the actor's own; they are not saved with the scene.
+// The eroded voxels are the actor's own, saved with saveVoxels.
 bool Editor::drillAt(float u, float v) {
   if (!copy_ || !copy_->has<VolumeActor>(onlyEntity(*copy_)) || !copy_->get<VolumeActor>(onlyEntity(*copy_)).edits) {
     message_ = "the drill needs an editable volume actor selected (inspector: volumeActor, editable)";
@@ -441,6 +459,85 @@ bool Editor::drillAt(float u, float v) {
       if (a->edits->submit(Burr{*hit, radius, 0.3f * radius, 0.5f})) done->fetch_add(1);
   });
   return true;
+}
+
+void Editor::saveVoxels(const std::string& file) {
+  if (!copy_ || !copy_->has<VolumeActor>(onlyEntity(*copy_)) || !copy_->get<VolumeActor>(onlyEntity(*copy_)).edits) {
+    message_ = "saving voxels needs an editable volume actor selected";
+    return;
+  }
+  if (copy_->get<VolumeActor>(onlyEntity(*copy_)).erosionPath) {
+    // Its voxels at any time are the path's (rewound when time goes back):
+    // saved, they would be eroded by the path again.
+    message_ = "this actor follows a scripted erosion path, which gives its voxels at any time: save the scene instead";
+    return;
+  }
+  if (!options_.saveVoxels || voxelSave_) return;
+  std::filesystem::path target = file;
+  if (target.empty()) {
+    std::string entity = entityName(selected_);
+    for (char& ch : entity)
+      if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '-';
+    const std::filesystem::path scene = document_ && document_->hasFile() ? document_->file() : std::filesystem::path(sceneSaveAs_);
+    target = sceneDir_ / (scene.filename().string().substr(0, scene.filename().string().find('.')) + "." + entity + ".eroded.nrrd");
+  } else if (target.is_relative()) {
+    target = sceneDir_ / target;
+  }
+  voxelFile_ = target;
+  voxelSave_ = std::make_shared<VoxelSave>();
+  message_ = "saving the eroded voxels to " + target.string() + " ...";
+  service_.post([e = selected_, target, write = options_.saveVoxels, result = voxelSave_](Engine& engine) {
+    Status status = Ok{};
+    VolumeActor* a = engine.registry().tryGet<VolumeActor>(e);
+    std::pair<float, float> range{0.0f, 1.0f};
+    float empty = 0.0f;
+    if (!a || !a->edits) {
+      status = Error(target.string(), "", "the actor is no longer editable");
+    } else {
+      a->edits->apply();  // the burrs submitted so far, as the next frame would
+      const VolumeGrid& g = *a->edits->grid();
+      range = a->valueRange ? *a->valueRange : std::make_pair(g.minValue(), g.maxValue());
+      empty = a->edits->emptyValue();
+      // Written beside the file, then renamed over it: a failed write loses nothing.
+      std::filesystem::path partial = target;
+      partial += ".partial";
+      status = write(g, partial);
+      std::error_code ec;
+      if (status) std::filesystem::rename(partial, target, ec);
+      if (status && ec) status = Error(target.string(), "", "cannot replace the file: " + ec.message());
+      if (!status) std::filesystem::remove(partial, ec);
+    }
+    std::lock_guard<std::mutex> lock(result->mutex);
+    result->status = status;
+    result->range = range;
+    result->emptyValue = empty;
+    result->done = true;
+  });
+}
+
+void Editor::takeSavedVoxels() {
+  if (!voxelSave_) return;
+  std::unique_lock<std::mutex> lock(voxelSave_->mutex);
+  if (!voxelSave_->done) return;
+  const std::shared_ptr<VoxelSave> save = std::move(voxelSave_);
+  lock.unlock();
+  if (!save->status) {
+    report(save->status);
+    return;
+  }
+  // The actor now loads from the saved voxels (what the scene will say),
+  // with the fixed range and empty value of the data it was made from.
+  std::error_code ec;
+  std::filesystem::path relative = std::filesystem::relative(voxelFile_, sceneDir_, ec);
+  if (ec || relative.empty()) relative = voxelFile_;
+  if (!takeCopy()) return;
+  editOnRenderThread(VolumeActor::kName,
+                     {{"volume", relative.generic_string()},
+                      {"editable", true},
+                      {"emptyValue", save->emptyValue},
+                      {"valueRange", {save->range.first, save->range.second}}},
+                     true);
+  message_ = "saved the eroded voxels to " + voxelFile_.string() + "; the actor loads from them (save the scene to keep it)";
 }
 
 uint64_t Editor::postCopy(Entity e, std::shared_ptr<const Registry> copy, bool dragging) {
@@ -942,6 +1039,14 @@ bool Editor::runScript() {
         if (!takeCopy()) return true;
         if (w.size() > 3) drillRadiusMm_ = float(std::clamp(num(3), 0.01, 1000.0));
         (void)drillAt(float(num(1)), float(num(2)));  // refused: a message (expect-message)
+      } else if (c == "save-voxels") {  // save-voxels [FILE]: the selected editable actor's eroded voxels; waits
+        if (!voxelSave_ && !voxelWaiting_) {
+          if (!takeCopy()) return true;
+          saveVoxels(w.size() > 1 ? w[1] : "");
+          voxelWaiting_ = bool(voxelSave_);
+        }
+        if (voxelSave_) return true;
+        voxelWaiting_ = false;
       } else if (c == "add-component") {  // add-component KEY: the component's example
         if (!takeCopy()) return true;
         addComponent(w.at(1));
@@ -1293,7 +1398,13 @@ void Editor::drawInspector() {
     ImGui::Checkbox("drill (D)", &drill_);
     ImGui::SameLine();
     ImGui::SliderFloat("radius (mm)", &drillRadiusMm_, 0.3f, 30.0f, "%.1f");
-    ImGui::TextDisabled("%llu burrs drilled; the eroded voxels are not saved", (unsigned long long)drilled_->load());
+    ImGui::TextDisabled("%llu burrs drilled", (unsigned long long)drilled_->load());
+    if (options_.saveVoxels) {
+      ImGui::SameLine();
+      if (ImGui::Button(voxelSave_ ? "saving ..." : "save eroded voxels")) saveVoxels("");
+      if (ImGui::IsItemHovered())
+        ImGui::SetTooltip("writes the voxels beside the scene (.eroded.nrrd); the actor then loads from them");
+    }
   }
 }
 
@@ -1607,6 +1718,7 @@ bool Editor::frame() {
     serviceMs += msSince(t0);
   }
   takeAddedEntity();
+  takeSavedVoxels();
   if (pickResult_->has_value() && waitingPick_ && !scripted_) {
     const PickHit hit = **pickResult_;
     waitingPick_ = false;

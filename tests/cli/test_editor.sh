@@ -270,11 +270,31 @@ drill 0.5 0.5 8
 wait-final
 frame-save after.png
 screenshot panels-drill.png
+select plain
+save-voxels
+expect-message needs an editable volume actor
+select bone
+save-voxels
+wait-final
+frame-save reloaded.png
+scene-save
 quit
 TXT
 xvfb-run -a -s "-screen 0 1024x768x24" "$editor" scene.json --size 900x600 --script drill.txt > log 2>&1 || {
   echo "FAIL: the drill run failed"; cat log; exit 1; }
 changed_only_in_centre drill 0.05 0,0,0.1,0.1 0.9,0.9,1,1 0.45,0.4,0.55,0.6 || exit 1
+# Nothing lost: the eroded voxels saved beside the scene, which now loads
+# the actor from them (its value range kept) and renders as it was.
+[ -s scene.bone.eroded.nrrd ] || { echo "FAIL: save-voxels wrote no scene.bone.eroded.nrrd"; ls; exit 1; }
+cmp -s after.png reloaded.png || { echo "FAIL: the actor reloaded from its saved voxels renders otherwise"; exit 1; }
+python3 - <<'PY' || exit 1
+import json
+bone = [e for e in json.load(open("scene.json"))["entities"] if e.get("name") == "bone"][0]["volumeActor"]
+assert bone["volume"] == "scene.bone.eroded.nrrd" and bone["editable"] is True, bone
+assert bone["valueRange"][0] < bone["valueRange"][1], bone
+PY
+"$nimbus" render scene.json --out saved.png --size 96x64 > /dev/null 2>&1 || { echo "FAIL: nimbus render of the scene with saved voxels"; exit 1; }
+echo "save-voxels checks passed"
 cd "$out/edit" || exit 1
 
 # Bad input: a clear message, no crash, the editor goes on, no file lost.

@@ -248,7 +248,8 @@ TEST(VdbCloud, CorruptLengthsAreRefusedBeforeOpenVdbAllocates) {
       {"hang-tile-count.vdb", "a grid's tree is truncated"}, {"ubsan-extent.vdb", "beyond 1e9 m"},
       {"oom-old-version.vdb", "file version 214 is not supported (222 to 224 are"},
       {"oom-blosc-block.vdb", "a grid's tree is truncated"},
-      {"tree-ends-before-blocks.vdb", "a grid's tree is truncated"}};
+      {"tree-ends-before-blocks.vdb", "a grid's tree is truncated"},
+      {"oom-delayed-load-overrun.vdb", "a grid's metadata is truncated"}};
   for (const auto& [name, fragment] : cases) {
     const auto file = test::sourceDir() / "fuzz" / "corpus" / "vdb" / name;
     auto r = importVdbCloud(file, {});

@@ -12,6 +12,7 @@
 #include "nimbus/content/phantoms.h"
 #include "nimbus/content/volume_loaders.h"
 #include "nimbus/engine/components.h"
+#include "nimbus/volumes/erosion.h"
 #include "nimbus/volumes/module.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "test_support.h"
@@ -53,6 +54,58 @@ TEST(VolumeScene, LoadsActorsFromFilesAndPhantoms) {
       EXPECT_EQ(a.grid->dims(), glm::ivec3(181, 217, 181));
     }
   });
+}
+
+// Eroded voxels saved as the editor saves them (float NRRD, gzip) and
+// loaded back with the actor's fixed range and empty value render as the
+// eroded actor did: the spacing comes back exactly and the range is the
+// one given. Controls: the erosion changed the picture, and another range
+// changes it too (the member is the one in force).
+TEST(VolumeScene, SavedErodedVoxelsRenderAsTheyWere) {
+  const auto dir = test::outputDir("volume_saved_voxels");
+  const std::string rest = R"("editable": true, "shading": true,
+     "transferFunction": {"colors": [[0, 0, 0, 0], [220, 1, 0.97, 0.9]], "opacities": [[0, 0], [40, 0], [200, 0.7], [255, 0.9]]})";
+  auto scene = [&](const std::string& volume, const std::string& extra) {
+    return R"({"entities": [
+      {"name": "camera", "transform": {"position": [0, 0.02, 0.3], "lookAt": [0, 0, 0]}, "camera": {"fov": 40, "near": 0.01}},
+      {"name": "sun", "sun": {"elevationDegrees": 50, "azimuthDegrees": 30}},
+      {"name": "bone", "volumeActor": {"volume": ")" + volume + "\", " + rest + extra + "}}]}";
+  };
+  test::writeFile(dir / "original.json", scene("phantom:temporal-bone:48", ""));
+  auto original = loadScene(dir / "original.json", fullSceneSchema());
+  ASSERT_TRUE(original.ok()) << original.error().format();
+  std::shared_ptr<VolumeEdits> edits;
+  std::pair<float, float> range;
+  original->view<VolumeActor>().each([&](Entity, VolumeActor& a) { edits = a.edits, range = *a.valueRange; });
+  ASSERT_TRUE(edits);
+  std::unique_ptr<Engine> engine = createEngine(std::move(original).value());
+  const FrameImage before = test::renderFrame(*engine, 64, 48, 0.0);
+  const vec3 e = edits->grid()->extent();
+  for (int i = 0; i < 6; ++i) edits->submit(Burr{vec3(0.0f, 0.0f, (0.3f - 0.05f * float(i)) * e.z), 0.2f * e.x, 0.05f * e.x, 1.0f});
+  const FrameImage eroded = test::renderFrame(*engine, 64, 48, 0.0);
+  ASSERT_FALSE(eroded.color == before.color) << "control: the burrs changed the picture";
+
+  ASSERT_TRUE(writeNrrd(*edits->grid(), dir / "bone.eroded.nrrd", true, VoxelType::Float32).ok());
+  char extra[160];
+  std::snprintf(extra, sizeof extra, R"(, "emptyValue": %.9g, "valueRange": [%.9g, %.9g])", edits->emptyValue(), range.first, range.second);
+  test::writeFile(dir / "saved.json", scene("bone.eroded.nrrd", extra));
+  auto saved = loadScene(dir / "saved.json", fullSceneSchema());
+  ASSERT_TRUE(saved.ok()) << saved.error().format();
+  saved->view<VolumeActor>().each([&](Entity, VolumeActor& a) {
+    EXPECT_EQ(a.grid->spacing(), edits->grid()->spacing()) << "the spacing exactly";
+    EXPECT_TRUE(a.grid->values() == edits->grid()->values()) << "the voxels exactly";
+    EXPECT_EQ(*a.valueRange, range);
+    EXPECT_EQ(a.edits->emptyValue(), edits->emptyValue());
+  });
+  const FrameImage reloaded = test::renderFrame(*createEngine(std::move(saved).value()), 64, 48, 0.0);
+  EXPECT_TRUE(reloaded.color == eroded.color) << "the saved voxels render as the eroded actor did";
+
+  std::snprintf(extra, sizeof extra, R"(, "valueRange": [%.9g, %.9g])", range.first, 2.0f * range.second);
+  test::writeFile(dir / "wide.json", scene("bone.eroded.nrrd", extra));
+  auto wide = loadScene(dir / "wide.json", fullSceneSchema());
+  ASSERT_TRUE(wide.ok()) << wide.error().format();
+  EXPECT_FALSE(test::renderFrame(*createEngine(std::move(wide).value()), 64, 48, 0.0).color == eroded.color)
+      << "control: the range given is the one the tables span";
 }
 
 TEST(VolumeScene, BadActorsGiveMessages) {

@@ -3,6 +3,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <set>
 
 #include "nimbus/engine/components.h"
@@ -130,7 +131,9 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     if (auto tfr = r.object("transferFunction"))
       if (std::optional<TransferFunction> tf = readActorTransferFunction(*tfr, a.grid.get(), ctx))
         a.transferFunction = std::make_shared<TransferFunction>(*tf);
-  } else if (a.grid && (isNew || r.has("volume"))) {
+  } else if (a.grid && isNew) {
+    // A new actor without one: grey over the data's robust range. (An edit
+    // that gives a new volume keeps the transfer function in force.)
     const auto [lo, hi] = a.grid->robustRange();
     a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("grey-ramp")->rescaled(0.0, 1.0, lo, hi));
   }
@@ -143,6 +146,16 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     a.valueRange.reset();
   } else if (a.grid && (!a.edits || r.has("volume") || empty)) {
     makeEditable(a, empty ? std::optional<float>(float(*empty)) : std::nullopt);
+  }
+  // The range the tables span, fixed: the loaded data's unless given (a
+  // scene of saved eroded voxels keeps the range of the data before).
+  if (const auto range = r.numbers("valueRange", 2)) {
+    if (!editable)
+      r.error("valueRange", "only an editable actor has a fixed value range (set \"editable\": true)");
+    else if (!(std::isfinite((*range)[0]) && std::isfinite((*range)[1]) && (*range)[0] < (*range)[1]))
+      r.error("valueRange", "expected [low, high], finite, low < high");
+    else if (a.edits)
+      a.valueRange = std::make_pair(float((*range)[0]), float((*range)[1]));
   }
   if (auto path = r.object("erosionPath")) {
     ErosionPath p;
@@ -255,6 +268,7 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
   j["roiThreshold"] = a.roiThreshold;
   j["editable"] = a.edits != nullptr;
   if (a.edits) j["emptyValue"] = a.edits->emptyValue();
+  if (a.edits && a.valueRange) j["valueRange"] = {a.valueRange->first, a.valueRange->second};
   if (a.erosionPath) {
     const ErosionPath& p = *a.erosionPath;
     nlohmann::ordered_json keys = nlohmann::ordered_json::array();

@@ -18,15 +18,20 @@
 // command per line, for tests and automation (docs/editor.md lists them).
 #pragma once
 
+#include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "nimbus/engine/engine.h"
+#include "nimbus/engine/result.h"
 #include "nimbus/engine/renderer.h"
 #include "nimbus/engine/scene_file.h"
 
 namespace nimbus {
+
+class VolumeGrid;
 
 struct ViewerOptions {
   std::string title = "nimbus";
@@ -43,6 +48,9 @@ struct ViewerOptions {
   RenderSettings render;
   bool cancelRefinement = true;  // a change cancels the full-quality frame in progress
   const SceneSchema* schema = nullptr;  // the scene format (the inspector edits through it); null: no inspector
+  // Writes an editable actor's eroded voxels to a volume file the scene
+  // format loads (the app passes content's NRRD writer); null: not offered.
+  std::function<Status(const VolumeGrid& grid, const std::filesystem::path& file)> saveVoxels;
   std::vector<std::string> warnings;  // shown in the playback panel (e.g. where the camera path goes under the ground)
 };
 
