@@ -17,6 +17,7 @@
 #include "nimbus/terrain/terrain.h"
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/media/transfer_function.h"
+#include "nimbus/volumes/erosion.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "../volumes/volume_test_scene.h"
 #include "test_support.h"
@@ -281,6 +282,65 @@ TEST(MediaOverlap, CloudReachingIntoTheFog) {
   noFog.view<HomogeneousMedium>().each([&](Entity e, const HomogeneousMedium&) { boxes.push_back(e); });
   for (Entity e : boxes) noFog.remove<HomogeneousMedium>(e);
   EXPECT_EQ(render(std::move(noFog)).overlapRays, 0.0);
+}
+
+// Live editing with the other media (paper 002 in an outdoor scene): an
+// editable actor standing in projected ground fog under a cloud, shaded on
+// the fly, is eroded; the frame equals a fresh actor of the eroded voxels
+// in the same scene, bit for bit. Controls: the erosion changed the
+// picture, the fog and the cloud change it too, and the pixels where the
+// actor meets the fog are asked again (the media interface's overlap).
+TEST(MediaOverlap, AnEditableActorInFogUnderACloudErodesAsAFreshActorDoes) {
+  const std::shared_ptr<const CloudField> f = cloudTestField();
+  const vec3 lo = f->indexToCloud(vec3(0.0f)), hi = f->indexToCloud(vec3(f->dims() - 1));
+  const float ground = std::min(lo.y, hi.y) + 0.4f * std::abs(hi.y - lo.y) - kSlab;
+  const vec3 eye(-520.0f, 260.0f, 560.0f), target(0.0f, ground + kSlab, 0.0f);
+  FogScene o;
+  o.actor = true;
+  o.cloud = CloudRenderMode::Projected;
+  o.fog = FogScene::Projected;
+  // The actor as a 160 m monument, its foot in the fog; `grid` replaces its voxels.
+  auto scene = [&](const FogScene& options, std::shared_ptr<VolumeGrid> grid, std::optional<std::pair<float, float>> range) {
+    Registry r = fogScene(options, eye, target, ground);
+    r.view<VolumeActor, Transform>().each([&](Entity, VolumeActor& a, Transform& t) {
+      const vec3 e = a.grid->extent();
+      t.scale = vec3(160.0f / std::max({e.x, e.y, e.z}));
+      t.position = vec3(0.0f, ground + 60.0f, 0.0f);
+      a.shading = true;
+      a.shadingGradient = ShadingGradient::LiveOpacity;
+      if (grid) a.grid = grid, a.valueRange = range;
+      else makeEditable(a);
+    });
+    return r;
+  };
+  std::unique_ptr<Engine> engine = createEngine(scene(o, nullptr, std::nullopt));
+  std::shared_ptr<VolumeEdits> edits;
+  std::optional<std::pair<float, float>> range;
+  engine->registry().view<VolumeActor>().each([&](Entity, const VolumeActor& a) { edits = a.edits, range = a.valueRange; });
+  ASSERT_TRUE(edits);
+  Profiler first;
+  const FrameImage before = test::renderFrame(*engine, W, H, 0.0, {}, &first);
+  EXPECT_GT(test::counter(first, "media/overlapRays"), 10.0) << "the actor meets the fog";
+  const vec3 e = edits->grid()->extent();
+  for (int i = 0; i < 5; ++i) edits->submit(Burr{vec3(0.1f * e.x, 0.0f, (0.25f - 0.1f * float(i)) * e.z), 0.25f * e.x, 0.05f * e.x, 1.0f});
+  Profiler second;
+  const FrameImage eroded = test::renderFrame(*engine, W, H, 0.0, {}, &second);
+  ASSERT_FALSE(eroded.color == before.color) << "control: the burrs changed the picture";
+  EXPECT_GT(test::counter(second, "media/overlapRays"), 10.0);
+
+  const auto fresh = std::make_shared<VolumeGrid>(*edits->grid());
+  EXPECT_TRUE(render(scene(o, fresh, range)).image.color == eroded.color)
+      << "the eroded actor renders as a fresh actor of its voxels, among fog and cloud";
+  FogScene noCloud = o;
+  noCloud.cloud.reset();
+  EXPECT_FALSE(render(scene(noCloud, fresh, range)).image.color == eroded.color) << "control: the cloud is in the picture";
+  FogScene noFog = o;
+  noFog.fog = FogScene::Box;
+  Registry boxFog = scene(noFog, fresh, range);
+  std::vector<Entity> boxes;
+  boxFog.view<HomogeneousMedium>().each([&](Entity b, const HomogeneousMedium&) { boxes.push_back(b); });
+  for (Entity b : boxes) boxFog.remove<HomogeneousMedium>(b);
+  EXPECT_FALSE(render(std::move(boxFog)).image.color == eroded.color) << "control: the fog is in the picture";
 }
 
 }  // namespace
