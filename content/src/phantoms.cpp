@@ -1,7 +1,10 @@
 #include "nimbus/content/phantoms.h"
 
 #include <cmath>
+#include <algorithm>
 #include <functional>
+
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -131,6 +134,69 @@ Result<std::shared_ptr<VolumeGrid>> makePhantom(const std::string& name, int n) 
   std::string list;
   for (const std::string& p : phantomNames()) list += (list.empty() ? "" : ", ") + p;
   return Error("", "", "unknown phantom '" + name + "' (known: " + list + ")");
+}
+
+// ------------------------------------------------------------------ series (paper 003)
+
+namespace {
+
+// Frames f = 0 .. frames - 1 of value(x, y, z, f) on an n^3 grid over
+// [-1, 1]^3, 8-bit (rounded), 0 empty; encoded frame by frame.
+Result<std::shared_ptr<const TrleSeries>> encodeSeries(int n, int frames, float sizeMetres, const std::string& name,
+                                                       const std::function<double(double, double, double, int)>& value) {
+  if (n < 2 || n > 1024) return Error("phantom:" + name, "", "size " + std::to_string(n) + " must be in [2, 1024]");
+  if (frames < 1 || frames > 100000) return Error("phantom:" + name, "", "frames " + std::to_string(frames) + " must be in [1, 100000]");
+  auto grid = VolumeGrid::create(glm::ivec3(n), vec3(sizeMetres / float(n - 1)), VoxelType::UInt8, "phantom:" + name);
+  if (!grid) return grid.error();
+  VolumeGrid& g = **grid;
+  auto fillFrame = [&](int f) {
+    parallelFor(0, n, 1, [&](IndexRange r) {
+      for (int z = r.lo; z < r.hi; ++z)
+        for (int y = 0; y < n; ++y)
+          for (int x = 0; x < n; ++x) {
+            const double px = -1.0 + 2.0 * x / (n - 1), py = -1.0 + 2.0 * y / (n - 1), pz = -1.0 + 2.0 * z / (n - 1);
+            g.at(x, y, z) = float(std::clamp(std::round(value(px, py, pz, f)), 0.0, 255.0));
+          }
+    });
+  };
+  fillFrame(0);
+  TrleParams params;
+  params.emptyUpTo = 0.0f;
+  params.emptyValue = 0.0f;
+  TrleSeries::Builder builder(g, params);
+  for (int f = 1; f < frames; ++f) {
+    fillFrame(f);
+    if (Status s = builder.append(g, "phantom:" + name); !s) return s.error();
+  }
+  return builder.finish();
+}
+
+}  // namespace
+
+Result<std::shared_ptr<const TrleSeries>> makeFireballSeries(int n, int frames, float sizeMetres) {
+  constexpr double radius = 0.8;
+  return encodeSeries(n, frames, sizeMetres, "fireball", [frames](double x, double y, double z, int f) {
+    const double r = std::sqrt(x * x + y * y + z * z);
+    if (r > radius) return 0.0;
+    const int frozen = int(std::ceil(double(frames) * (1.0 - r / radius)));  // the frame this shell stops changing
+    const int t = std::min(f, frozen);
+    return 60.0 + 190.0 * (0.5 + 0.5 * std::sin(12.0 * r / radius + 1.7 * double(t)));
+  });
+}
+
+Result<std::shared_ptr<const TrleSeries>> makeMovingballSeries(int n, int frames, float sizeMetres) {
+  return encodeSeries(n, frames, sizeMetres, "movingball", [frames](double x, double y, double z, int f) {
+    const double cx = frames > 1 ? -0.5 + double(f) / double(frames - 1) : 0.0;
+    return (x - cx) * (x - cx) + y * y + z * z <= 0.25 * 0.25 ? 200.0 : 0.0;
+  });
+}
+
+std::vector<std::string> seriesPhantomNames() { return {"fireball", "movingball"}; }
+
+Result<std::shared_ptr<const TrleSeries>> makeSeriesPhantom(const std::string& name, int n, int frames) {
+  if (name == "fireball") return makeFireballSeries(n, frames);
+  if (name == "movingball") return makeMovingballSeries(n, frames);
+  return Error("phantom:" + name, "", "unknown series phantom (fireball, movingball)");
 }
 
 }  // namespace nimbus

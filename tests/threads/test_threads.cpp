@@ -294,7 +294,8 @@ TEST(Threads, EnginesRenderConcurrentlyOverSharedAssets) {
 // render (erosion.h): the renderer never waits for the tool, and every
 // frame shows one state of the edit sequence, the state after a prefix of
 // the burrs (checked against a sequential replay). Under TSan (tsan.sh) this
-// is also the race check of the edit queue and the grid.
+// is also the race check of the edit queue, the grid and the tool's reads
+// of it (VolumeEdits::sample).
 TEST(Threads, AToolThreadErodesWhileFramesRenderAndEachFrameIsOneState) {
   VolumeActor a;
   a.grid = makeSpherePhantom(40, 0.6f);
@@ -313,8 +314,12 @@ TEST(Threads, AToolThreadErodesWhileFramesRenderAndEachFrameIsOneState) {
                          0.06f * e.x, 0.02f * e.x, 0.5f});
   }
   std::atomic<bool> done{false};
+  // The tool reads the volume where it cuts (a simulation's contact force)
+  // while the frame thread writes it.
+  std::vector<float> felt;
   std::thread tool([&] {
     for (const Burr& b : burrs) {
+      felt.push_back(edits->sample(b.centre));
       edits->submit(b);
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
@@ -332,6 +337,11 @@ TEST(Threads, AToolThreadErodesWhileFramesRenderAndEachFrameIsOneState) {
   }
   tool.join();
   ASSERT_GE(frames.size(), 2u);
+  ASSERT_EQ(felt.size(), burrs.size());
+  for (float v : felt) EXPECT_TRUE(v >= original->minValue() && v <= original->maxValue()) << v;
+  EXPECT_EQ(edits->sample(burrs[0].centre), edits->grid()->sample(edits->grid()->volumeToIndex(burrs[0].centre)));
+  EXPECT_LT(edits->sample(burrs[0].centre), original->sample(original->volumeToIndex(burrs[0].centre)))
+      << "it reads the eroded data";
   EXPECT_EQ(frames.back().first, burrs.size());
   // The replay: the grid after the first n burrs, for each frame's n.
   VolumeGrid replay = *original;

@@ -68,11 +68,20 @@ size_t VolumeEdits::apply() {
     std::lock_guard<std::mutex> lock(mutex_);
     burrs.swap(queue_);
   }
+  if (burrs.empty()) return 0;
   GridBox written;
-  for (const Burr& b : burrs) written = written.merged(erode(*grid_, b, empty_));
+  {
+    std::unique_lock<std::shared_mutex> lock(voxels_);
+    for (const Burr& b : burrs) written = written.merged(erode(*grid_, b, empty_));
+  }
   if (!written.empty()) grid_->changed(written);
   applied_ += burrs.size();
   return burrs.size();
+}
+
+float VolumeEdits::sample(const vec3& volumePosition) const {
+  std::shared_lock<std::shared_mutex> lock(voxels_);
+  return grid_->sample(grid_->volumeToIndex(volumePosition));
 }
 
 size_t ErosionPath::countUntil(double t) const {
@@ -96,6 +105,8 @@ Burr ErosionPath::burr(size_t k) const {
 size_t VolumeEdits::followPath(const ErosionPath& path, double t) {
   const size_t want = path.countUntil(t);
   if (!loaded_) loaded_ = std::make_shared<const VolumeGrid>(*grid_);
+  if (want == pathDone_) return 0;
+  std::unique_lock<std::shared_mutex> lock(voxels_);
   if (want < pathDone_) {  // back in time: from the loaded data again
     grid_->values() = loaded_->values();
     grid_->changed();
@@ -103,6 +114,7 @@ size_t VolumeEdits::followPath(const ErosionPath& path, double t) {
   }
   GridBox written;
   for (size_t k = pathDone_; k < want; ++k) written = written.merged(erode(*grid_, path.burr(k), empty_));
+  lock.unlock();
   if (!written.empty()) grid_->changed(written);
   const size_t n = want - pathDone_;
   pathDone_ = want;

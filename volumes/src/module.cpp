@@ -336,13 +336,19 @@ void VolumesModule::install(Engine& engine) {
   // Live-edited actors (erosion.h): the burrs their tools submitted since
   // the last frame, applied before this frame's view and render.
   engine.systems().add<VolumeActor>("volumeEdits", [](Registry& registry, const FrameTime& time, Profiler& profiler) {
-    size_t applied = 0;
+    size_t applied = 0, seriesVoxels = 0;
     registry.view<VolumeActor>().each([&](Entity, VolumeActor& a) {
+      // Time-varying actors (trle.h): the frame of this scene time.
+      if (a.series && a.series->grid()) {
+        seriesVoxels += a.series->show(time.seconds);
+        a.grid = a.series->grid();
+      }
       if (!a.edits) return;
       if (a.erosionPath) applied += a.edits->followPath(*a.erosionPath, time.seconds);
       applied += a.edits->apply();
     });
     profiler.counter("volumes/editsApplied", double(applied));
+    profiler.counter("volumes/seriesVoxels", double(seriesVoxels));  // voxels a new series frame wrote
   });
   // What the view phase prepared for each volume actor (below).
   auto actors = std::make_shared<std::map<uint64_t, PreparedActor>>();

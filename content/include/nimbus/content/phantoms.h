@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "nimbus/engine/result.h"
+#include "nimbus/volumes/trle.h"
 #include "nimbus/volumes/volume_grid.h"
 
 namespace nimbus {
@@ -31,6 +32,19 @@ std::shared_ptr<VolumeGrid> makeLinearField(int n, const vec3& gradient, float s
 // hundred small spheres placed by a fixed seed) and crossed by a canal;
 // air (0) outside. The live-edit tests and benchmarks carve it.
 std::shared_ptr<VolumeGrid> makeTemporalBonePhantom(glm::ivec3 dims = glm::ivec3(256, 256, 128), float spacingMetres = 0.0003f);
+
+// Paper 003's time-varying phantoms, as 8-bit series (values 0 to 255, 0
+// empty), each frame made and encoded in turn (one frame in memory):
+//  - Fireball: a sphere of radius 0.8 whose values ripple in time and
+//    freeze layer by layer from the outside in (the shell at radius r stops
+//    changing at frame ceil(frames x (1 - r / 0.8))); 100^3 and 10 frames
+//    in the paper.
+//  - Movingball: a ball of radius 0.25 and constant value 200 moving from
+//    x = -0.5 to x = 0.5 over the series (512^3 and 100 frames in the paper).
+Result<std::shared_ptr<const TrleSeries>> makeFireballSeries(int n = 100, int frames = 10, float sizeMetres = 0.2f);
+Result<std::shared_ptr<const TrleSeries>> makeMovingballSeries(int n = 128, int frames = 100, float sizeMetres = 0.2f);
+std::vector<std::string> seriesPhantomNames();  // "fireball", "movingball"
+Result<std::shared_ptr<const TrleSeries>> makeSeriesPhantom(const std::string& name, int n, int frames);
 
 std::vector<std::string> phantomNames();  // "sphere", "torus", "marschner-lobb", "shepp-logan", "temporal-bone"
 Result<std::shared_ptr<VolumeGrid>> makePhantom(const std::string& name, int n);

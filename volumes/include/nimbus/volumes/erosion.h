@@ -28,6 +28,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <shared_mutex>
 #include <vector>
 
 #include "nimbus/engine/math.h"
@@ -91,6 +92,11 @@ class VolumeEdits {
   // Any thread. False (and nothing queued) when kMaxPending burrs wait.
   bool submit(const Burr& burr);
   size_t pending() const;
+  // Any thread: the data's value at a volume-space point (metres,
+  // trilinear, clamped to the grid) as the last frame's edits left it,
+  // for a simulation that reads the volume (a haptic tool's contact force)
+  // while frames render. Edits wait for readers, never the renderer.
+  float sample(const vec3& volumePosition) const;
 
   // The frame thread (the volumeEdits system): applies every burr
   // submitted so far, in order, then grid.changed(the box they wrote).
@@ -113,7 +119,8 @@ class VolumeEdits {
  private:
   std::shared_ptr<const VolumeGrid> loaded_;  // the data as loaded (for rewinding a path)
   size_t pathDone_ = 0;                       // the path's burrs applied
-  mutable std::mutex mutex_;
+  mutable std::mutex mutex_;         // the queue
+  mutable std::shared_mutex voxels_;  // writing the voxels (apply, followPath) against sample()
   std::vector<Burr> queue_;
   uint64_t refused_ = 0;
   std::shared_ptr<VolumeGrid> grid_;

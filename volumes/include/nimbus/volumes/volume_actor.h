@@ -13,6 +13,7 @@
 #include "nimbus/engine/math.h"
 #include "nimbus/media/transfer_function.h"
 #include "nimbus/volumes/erosion.h"
+#include "nimbus/volumes/trle.h"
 #include "nimbus/volumes/volume_grid.h"
 
 namespace nimbus {
@@ -101,6 +102,12 @@ struct VolumeActor {
   std::shared_ptr<VolumeEdits> edits;
   std::optional<std::pair<float, float>> valueRange;
   std::shared_ptr<const ErosionPath> erosionPath;  // a scripted tool, driven by scene time (needs edits)
+
+  // Time-varying data (trle.h, paper 003): the series played against
+  // scene time, whose grid is `grid`; null for a static actor. Its
+  // valueRange is the series' range, fixed, so a new frame never rebuilds
+  // the tables.
+  std::shared_ptr<SeriesPlayer> series;
 };
 
 // Makes `actor` editable: its grid becomes its own copy (edits must not
@@ -108,5 +115,11 @@ struct VolumeActor {
 // data's, and edits move values towards `emptyValue` (default: the data's
 // minimum, air).
 void makeEditable(VolumeActor& actor, std::optional<float> emptyValue = std::nullopt);
+
+// Makes `actor` time-varying: it plays `series` at `framesPerSecond`
+// (looped, or held at its last frame), its grid the player's, its value
+// range the series'. False (the actor unchanged) when frame 0 cannot be
+// decoded (the memory limit).
+bool playSeries(VolumeActor& actor, std::shared_ptr<const TrleSeries> series, double framesPerSecond, bool loop);
 
 }  // namespace nimbus
