@@ -26,7 +26,7 @@ const SceneSchema& fullSceneSchema() {
     registerEngineComponents(s);
     TerrainResources(TerrainContent{makeProceduralTerrain, loadHeightField}).registerComponents(s);
     CloudsModule(CloudsContent{makeCumulusField, importVdbCloud}).registerComponents(s);
-    VolumesModule(VolumesContent{openVolumeSource}).registerComponents(s);
+    VolumesModule(VolumesContent{openVolumeSource, openSeriesSource}).registerComponents(s);
     // "base": "builtin:<name>" (scene_file.h): a built-in scene with edits.
     s.setBaseResolver([](const std::string& base) -> Result<Registry> {
       if (base.rfind("builtin:", 0) != 0) return Error("", "", "expected \"builtin:<name>\", got '" + base + "'");

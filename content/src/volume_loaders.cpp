@@ -1,20 +1,20 @@
 #include "nimbus/content/volume_loaders.h"
 
-#include "nimbus/content/phantoms.h"
-
 #include <nifti1_io.h>
 #include <zlib.h>
 
 #include <algorithm>
 #include <array>
-#include <optional>
+#include <cctype>
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "nimbus/content/phantoms.h"
 #include "nimbus/engine/input_file.h"
 #include "nimbus/engine/json_reader.h"
 #include "nimbus/engine/log.h"
@@ -723,6 +723,67 @@ fs::path mricronTemplate(const std::string& name) {
     if (fs::is_regular_file(p, ec)) return p;
   }
   return {};
+}
+
+// ---------------------------------------------------------------- series
+
+Result<std::string> formatFramePattern(const std::string& pattern, int n) {
+  std::string out;
+  int conversions = 0;
+  for (size_t i = 0; i < pattern.size(); ++i) {
+    if (pattern[i] != '%') {
+      out += pattern[i];
+      continue;
+    }
+    if (i + 1 < pattern.size() && pattern[i + 1] == '%') {
+      out += '%';
+      ++i;
+      continue;
+    }
+    // %d or %0<width>d
+    size_t j = i + 1;
+    const bool zeros = j < pattern.size() && pattern[j] == '0';
+    if (zeros) ++j;
+    int width = 0;
+    while (j < pattern.size() && std::isdigit(static_cast<unsigned char>(pattern[j])) && width < 100)
+      width = width * 10 + (pattern[j++] - '0');
+    if (j >= pattern.size() || pattern[j] != 'd' || width >= 100)
+      return Error(pattern, "", "a frame pattern takes one integer as %d or %0Nd (%% for a percent sign)");
+    std::string digits = std::to_string(n);
+    if (int(digits.size()) < width) digits.insert(0, size_t(width) - digits.size(), zeros ? '0' : ' ');
+    out += digits;
+    ++conversions;
+    i = j;
+  }
+  if (conversions != 1) return Error(pattern, "", "a frame pattern takes exactly one %d or %0Nd (the frame number)");
+  return out;
+}
+
+Result<std::shared_ptr<const TrleSeries>> openSeriesSource(const SeriesSpec& spec, const fs::path& baseDir) {
+  if (!spec.procedural.empty()) return makeSeriesPhantom(spec.procedural, spec.size, spec.frames);
+  std::optional<TrleSeries::Builder> builder;
+  for (int f = 0; f < spec.frames; ++f) {
+    Result<std::string> name = formatFramePattern(spec.files, spec.first + f);
+    if (!name) return name.error();
+    fs::path file = fs::path(*name).is_absolute() ? fs::path(*name) : baseDir / *name;
+    std::error_code ec;
+    if (!fs::is_regular_file(file, ec))
+      return Error(file.string(), "", "frame " + std::to_string(f) + " of the series (number " + std::to_string(spec.first + f) +
+                                          " of '" + spec.files + "') is missing");
+    Result<std::shared_ptr<VolumeGrid>> g = loadVolume(file);
+    if (!g) return g.error();
+    if (!builder) {
+      TrleParams p;
+      p.emptyUpTo = spec.emptyUpTo.value_or((*g)->minValue());
+      p.emptyValue = std::min(*p.emptyUpTo, (*g)->minValue());
+      builder.emplace(**g, p);
+    } else if (Status s = builder->append(**g, file.string()); !s) {
+      return s.error();
+    }
+    if (f == 0 || f + 1 == spec.frames || (f + 1) % 10 == 0)
+      logInfo(file.string() + ": frame " + std::to_string(f + 1) + " of " + std::to_string(spec.frames) + " encoded");
+  }
+  return builder->finish();
 }
 
 }  // namespace nimbus

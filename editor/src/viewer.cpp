@@ -332,6 +332,7 @@ class Editor {
     Status status = Ok{};
     std::pair<float, float> range{0.0f, 1.0f};
     float emptyValue = 0.0f;
+    Entity entity;  // the actor saved
   };
   std::shared_ptr<VoxelSave> voxelSave_;  // the save in progress
   bool voxelWaiting_ = false;              // the script waits for it
@@ -485,6 +486,7 @@ void Editor::saveVoxels(const std::string& file) {
   }
   voxelFile_ = target;
   voxelSave_ = std::make_shared<VoxelSave>();
+  voxelSave_->entity = selected_;
   message_ = "saving the eroded voxels to " + target.string() + " ...";
   service_.post([e = selected_, target, write = options_.saveVoxels, result = voxelSave_](Engine& engine) {
     Status status = Ok{};
@@ -517,20 +519,25 @@ void Editor::saveVoxels(const std::string& file) {
 
 void Editor::takeSavedVoxels() {
   if (!voxelSave_) return;
-  std::unique_lock<std::mutex> lock(voxelSave_->mutex);
-  if (!voxelSave_->done) return;
-  const std::shared_ptr<VoxelSave> save = std::move(voxelSave_);
-  lock.unlock();
-  if (!save->status) {
-    report(save->status);
+  {
+    std::lock_guard<std::mutex> lock(voxelSave_->mutex);
+    if (!voxelSave_->done) return;
+  }
+  if (!voxelSave_->status) {
+    report(voxelSave_->status);
+    voxelSave_.reset();
     return;
   }
+  // The edit below is the saved actor's, made from its copy: select it
+  // again if the selection moved, and wait (UI frames) for its copy.
+  if (!(selected_ == voxelSave_->entity)) select(voxelSave_->entity);
+  if (!takeCopy()) return;
+  const std::shared_ptr<VoxelSave> save = std::move(voxelSave_);
   // The actor now loads from the saved voxels (what the scene will say),
   // with the fixed range and empty value of the data it was made from.
   std::error_code ec;
   std::filesystem::path relative = std::filesystem::relative(voxelFile_, sceneDir_, ec);
   if (ec || relative.empty()) relative = voxelFile_;
-  if (!takeCopy()) return;
   editOnRenderThread(VolumeActor::kName,
                      {{"volume", relative.generic_string()},
                       {"editable", true},

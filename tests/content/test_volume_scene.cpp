@@ -108,6 +108,63 @@ TEST(VolumeScene, SavedErodedVoxelsRenderAsTheyWere) {
       << "control: the range given is the one the tables span";
 }
 
+// Time-varying actors in scenes (trle.h): a numbered pattern of NRRD
+// files or a procedural series, played at framesPerSecond; the frame at a
+// scene time is that file's data. Bad series give messages naming the file.
+TEST(VolumeScene, TimeVaryingActorsPlayNumberedFilesAndPhantoms) {
+  const auto dir = test::outputDir("volume_series");
+  const auto series = makeMovingballSeries(16, 4);
+  ASSERT_TRUE(series.ok());
+  for (size_t f = 0; f < 4; ++f) {
+    char name[32];
+    std::snprintf(name, sizeof name, "scan_%02d.nrrd", int(f) + 1);
+    ASSERT_TRUE(writeNrrd(*(*series)->decode(f), dir / name, true, VoxelType::UInt8).ok());
+  }
+  test::writeFile(dir / "scene.json", R"({"entities": [
+    {"name": "camera", "transform": {"position": [0, 0, 0.5], "lookAt": [0, 0, 0]}, "camera": {"fov": 40, "near": 0.01}},
+    {"name": "files", "volumeActor": {"series": {"files": "scan_%02d.nrrd", "first": 1, "frames": 4}, "framesPerSecond": 2, "loop": false}},
+    {"name": "fireball", "volumeActor": {"series": {"procedural": "fireball", "size": 24, "frames": 5}}}]})");
+  auto reg = loadScene(dir / "scene.json", fullSceneSchema());
+  ASSERT_TRUE(reg.ok()) << reg.error().format();
+  std::unique_ptr<Engine> engine = createEngine(std::move(reg).value());
+  test::renderFrame(*engine, 16, 16, 1.0);  // frame 2 of the files (2 a second), frame 0 + 10 of the fireball, looped
+  engine->registry().view<VolumeActor, Name>().each([&](Entity, const VolumeActor& a, const Name& n) {
+    ASSERT_TRUE(a.series);
+    if (n.value == "files") {
+      EXPECT_EQ(a.series->series()->frames(), 4u);
+      EXPECT_EQ(a.series->frame(), 2u);
+      EXPECT_FALSE(a.series->loops());
+      EXPECT_TRUE(a.grid->values() == (*series)->decode(2)->values()) << "the third file's voxels";
+    } else {
+      EXPECT_EQ(a.series->series()->frames(), 5u);
+      EXPECT_EQ(a.series->frame(), 0u) << "10 frames a second by default, looped: frame 10 of 5 is 0";
+    }
+  });
+
+  std::filesystem::copy_file(dir / "scan_01.nrrd", dir / "big_01.nrrd", std::filesystem::copy_options::overwrite_existing);
+  ASSERT_TRUE(writeNrrd(*makeSpherePhantom(20), dir / "big_02.nrrd", false, VoxelType::UInt8).ok());
+  struct Case {
+    const char* actor;
+    const char* fragment;
+  } cases[] = {
+      {R"({"series": {"files": "scan_%02d.nrrd", "first": 1, "frames": 5}})", "scan_05.nrrd: frame 4 of the series (number 5 of 'scan_%02d.nrrd') is missing"},
+      {R"({"series": {"files": "big_%02d.nrrd", "first": 1, "frames": 2}})", "big_02.nrrd: frame 1 is 20x20x20, the series' first frame 16x16x16"},
+      {R"({"series": {"files": "scan_%s.nrrd"}})", "a frame pattern takes one integer as %d or %0Nd"},
+      {R"({"series": {"files": "scan.nrrd"}})", "takes exactly one %d or %0Nd"},
+      {R"({"series": {"procedural": "smoke"}})", "unknown series phantom (fireball, movingball)"},
+      {R"({"series": {"procedural": "fireball", "files": "a_%d.nrrd"}})", "give one of 'procedural'"},
+      {R"({"volume": "phantom:sphere:8", "series": {"procedural": "fireball", "size": 8}})", "give 'volume' or 'series', not both"},
+      {R"({"series": {"procedural": "fireball", "size": 8}, "editable": true})", "a time-varying actor (series) cannot be editable"},
+      {R"({"series": {"procedural": "fireball", "size": 8}, "framesPerSecond": 0})", "framesPerSecond: must be in (0, 1000]"},
+  };
+  for (const Case& c : cases) {
+    test::writeFile(dir / "bad.json", std::string(R"({"entities": [{"volumeActor": )") + c.actor + "}]}");
+    auto r = loadScene(dir / "bad.json", fullSceneSchema());
+    ASSERT_FALSE(r.ok()) << c.actor;
+    EXPECT_NE(r.error().format().find(c.fragment), std::string::npos) << "expected '" << c.fragment << "' in:\n" << r.error().format();
+  }
+}
+
 TEST(VolumeScene, BadActorsGiveMessages) {
   struct Case {
     const char* actor;

@@ -105,13 +105,46 @@ void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
   a.approximateSqrt = r.boolean("approximateSqrt", a.approximateSqrt);
 }
 
+// A time-varying actor's series (trle.h): procedural or numbered files,
+// played at framesPerSecond against scene time.
+void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx, const SeriesSource& source) {
+  std::shared_ptr<const TrleSeries> series = a.series ? a.series->series() : nullptr;
+  if (auto sr = r.object("series")) {
+    SeriesSpec spec;
+    spec.procedural = sr->string("procedural").value_or("");
+    spec.files = sr->string("files").value_or("");
+    spec.size = int(sr->integer("size", spec.size, 2, 1024));
+    spec.first = int(sr->integer("first", spec.first, 0, 1000000000));
+    spec.frames = int(sr->integer("frames", spec.frames, 1, 100000));
+    if (const auto empty = sr->number("emptyUpTo")) spec.emptyUpTo = float(*empty);
+    if (spec.procedural.empty() == spec.files.empty())
+      sr->error("", "give one of 'procedural' (fireball, movingball) or 'files' (a numbered pattern)");
+    sr->finish();
+    if (spec.procedural.empty() != spec.files.empty() && source) {
+      Result<std::shared_ptr<const TrleSeries>> made = source(spec, ctx.baseDir);
+      if (!made)
+        for (const Diagnostic& d : made.error().diagnostics()) r.error("series", d.format());
+      else
+        series = *made;
+    }
+  }
+  const double fps = r.numberInRange("framesPerSecond", a.series ? a.series->framesPerSecond() : 10.0, 0.0, 1000.0, true);
+  const bool loop = r.boolean("loop", a.series ? a.series->loops() : true);
+  if (series && (r.has("series") || !a.series || fps != a.series->framesPerSecond() || loop != a.series->loops()))
+    if (!playSeries(a, series, fps, loop)) r.error("series", "frame 0 does not fit the memory limit");
+}
+
 void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx,
-                      const VolumeSource& source) {
+                      const VolumeSource& source, const SeriesSource& seriesSource) {
   VolumeActor a = ctx.start<VolumeActor>(reg, e);
   const bool isNew = !a.grid;
   const size_t before = r.diagnostics().count();
-  // The grid.
-  if (!r.has("volume") && isNew) r.error("", "missing key 'volume' (a file, phantom:<name> or mricron:<file>)");
+  // The grid: a volume, or a series (time-varying).
+  if (r.has("volume") && r.has("series")) r.error("series", "give 'volume' or 'series', not both");
+  if (r.has("volume")) a.series.reset();
+  if (r.has("series") || (a.series && !r.has("volume"))) readSeries(r, a, ctx, seriesSource);
+  if (!r.has("volume") && !r.has("series") && isNew)
+    r.error("", "missing key 'volume' (a file, phantom:<name> or mricron:<file>) or 'series' (time-varying)");
   if (const auto spec = r.string("volume")) {
     const std::string key = "volume/" + ctx.resolve(*spec).string();
     auto it = ctx.assets->shared.find(key);
@@ -140,6 +173,7 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
   readActorKnobs(r, a);
   // Live editing (erosion.h): the actor's own copy of the data, its range fixed.
   const bool editable = r.boolean("editable", a.edits != nullptr);
+  if (editable && a.series) r.error("editable", "a time-varying actor (series) cannot be editable: each frame replaces its voxels");
   const std::optional<double> empty = r.number("emptyValue");
   if (!editable) {
     a.edits.reset();
@@ -269,6 +303,10 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
   j["editable"] = a.edits != nullptr;
   if (a.edits) j["emptyValue"] = a.edits->emptyValue();
   if (a.edits && a.valueRange) j["valueRange"] = {a.valueRange->first, a.valueRange->second};
+  if (a.series) {
+    j["framesPerSecond"] = a.series->framesPerSecond();
+    j["loop"] = a.series->loops();
+  }
   if (a.erosionPath) {
     const ErosionPath& p = *a.erosionPath;
     nlohmann::ordered_json keys = nlohmann::ordered_json::array();
@@ -282,12 +320,14 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
 
 void registerVolumesComponents(SceneSchema& schema, VolumesContent content) {
   const VolumeSource source = content.volume;
+  const SeriesSource series = content.series;
   schema.add<VolumeActor>(
       "volumeActor",
-      "volume (file | phantom:<name> | mricron:<file>), transferFunction, mode (dvr, isosurface, mixed, mip, "
-      "lmip, bubble, shear-warp, iso-visible), classification, step, shading, gradient, isosurfaces, cuttingPlanes, ...",
-      [source](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
-        parseVolumeActor(r, reg, e, ctx, source);
+      "volume (file | phantom:<name> | mricron:<file>) or series (time-varying), transferFunction, mode (dvr, "
+      "isosurface, mixed, mip, lmip, bubble, shear-warp, iso-visible), classification, step, shading, gradient, "
+      "isosurfaces, cuttingPlanes, ...",
+      [source, series](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
+        parseVolumeActor(r, reg, e, ctx, source, series);
       },
       writeVolumeActor, nlohmann::ordered_json{{"volume", "phantom:sphere"}, {"transferFunction", {{"preset", "ct-bone"}}}});
 }

@@ -28,6 +28,8 @@
 #include <vector>
 
 #include "nimbus/engine/result.h"
+#include "nimbus/volumes/module.h"
+#include "nimbus/volumes/trle.h"
 #include "nimbus/volumes/volume_grid.h"
 
 namespace nimbus {
@@ -46,6 +48,16 @@ Status writeRawWithSidecar(const VolumeGrid& grid, const std::filesystem::path& 
 // or "phantom:<name>:<n>" (n^3 voxels, default 64), or "mricron:<file>" (a
 // template of Debian's mricron-data). Plugs into registerVolumesComponents.
 Result<std::shared_ptr<VolumeGrid>> openVolumeSource(const std::string& spec, const std::filesystem::path& baseDir);
+// A time-varying actor's series (volumes/module.h SeriesSpec): a series
+// phantom, or the files of a numbered pattern ("%d" or "%0Nd", once; "%%"
+// for a percent sign) from `first`, `frames` of them, each loaded as a
+// volume and encoded in turn (one frame in memory besides the encoding).
+// A missing or unreadable frame, or one of another size, spacing or type
+// than the first, is an error naming its file.
+Result<std::shared_ptr<const TrleSeries>> openSeriesSource(const SeriesSpec& spec, const std::filesystem::path& baseDir);
+// The file name for number n of a pattern, or an error for a pattern
+// without exactly one integer conversion.
+Result<std::string> formatFramePattern(const std::string& pattern, int n);
 
 // The MRI volumes of Debian's mricron-data, when that package is installed.
 std::filesystem::path mricronTemplate(const std::string& name);  // e.g. "ch2.nii.gz"; empty when absent

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -25,8 +26,22 @@ namespace nimbus {
 using VolumeSource =
     std::function<Result<std::shared_ptr<VolumeGrid>>(const std::string& spec, const std::filesystem::path& baseDir)>;
 
+// A time-varying actor's series (scene format "series"): a procedural
+// series (paper 003's phantoms) or numbered files, each a volume file.
+struct SeriesSpec {
+  std::string procedural;  // "fireball", "movingball"
+  int size = 64;           // procedural: voxels a side
+  std::string files;       // a printf pattern with one integer ("scan_%03d.nii.gz"), relative to the scene
+  int first = 0;           // the pattern's first number
+  int frames = 10;
+  std::optional<float> emptyUpTo;  // values at or below are one empty class (files: default the first frame's minimum)
+};
+using SeriesSource = std::function<Result<std::shared_ptr<const TrleSeries>>(const SeriesSpec& spec,
+                                                                            const std::filesystem::path& baseDir)>;
+
 struct VolumesContent {
   VolumeSource volume;
+  SeriesSource series;
 };
 
 // The volumeActor component.
