@@ -149,6 +149,46 @@ Registry makeLiveEditScene() {
   return r;
 }
 
+// Paper 003's phantoms played as time-varying actors under a still camera
+// (the paper's setting): Fireball (100^3, 10 frames, its size) freezing
+// from the outside in at 2 frames a second, and Movingball (128^3, here 50
+// frames) crossing its box at 5 a second.
+Registry makeTimeVaryingScene() {
+  Registry r;
+  r.emplace<Sun>(named(r, "sun"), Sun{glm::normalize(vec3(0.5f, 0.8f, 0.6f)), vec3(1.0f, 0.96f, 0.9f), 2.5f, 0.53f});
+  Sky sky;
+  sky.intensity = 0.5f;
+  r.emplace<Sky>(named(r, "sky"), sky);
+  auto actor = [](Result<std::shared_ptr<const TrleSeries>> series, double fps) {
+    NIMBUS_CHECK_MSG(series.ok(), series.error().format());
+    VolumeActor a;
+    a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+        {{0.0, vec3(0.0f)}, {60.0, vec3(0.9f, 0.25f, 0.05f)}, {160.0, vec3(1.0f, 0.7f, 0.2f)}, {255.0, vec3(1.0f, 1.0f, 0.85f)}},
+        {{0.0, 0.0}, {50.0, 0.0}, {80.0, 0.05}, {200.0, 0.4}, {255.0, 0.8}}));
+    a.shading = true;
+    a.shadingGradient = ShadingGradient::LiveCentral;  // no gradient volume per frame
+    NIMBUS_CHECK(playSeries(a, *series, fps, true));
+    return a;
+  };
+  const Entity fire = named(r, "fireball");
+  place(r, fire, vec3(-0.13f, 0.0f, 0.0f), vec3(1.0f));
+  r.emplace<VolumeActor>(fire, actor(makeFireballSeries(100, 10), 2.0));
+  const Entity ball = named(r, "movingball");
+  place(r, ball, vec3(0.13f, 0.0f, 0.0f), vec3(1.0f));
+  r.emplace<VolumeActor>(ball, actor(makeMovingballSeries(128, 50), 5.0));
+  // A slow 10 s swing (both series once: 5 s and 10 s), so that `render
+  // --frames N` and the editor's time span the animation.
+  const Entity cam = named(r, "camera");
+  r.emplace<Camera>(cam, Camera{35.0f, 0.01f, 50.0f});
+  std::vector<CameraKeyframe> keys;
+  for (int i = 0; i <= 2; ++i) {
+    const float a = glm::radians(-8.0f + 8.0f * float(i));
+    keys.push_back(CameraKeyframe{5.0 * i, 0.55f * vec3(std::sin(a), 0.22f, std::cos(a)), std::nullopt, vec3(0.0f)});
+  }
+  flyAlong(r, cam, std::move(keys), "time-varying swing");
+  return r;
+}
+
 Registry makeDefaultScene() {
   Registry r;
   GroundParams ground;
@@ -330,7 +370,8 @@ std::vector<BuiltinSceneInfo> builtinScenes() {
       {"default", "rolling ground, glTF and primitive meshes, sun and sky, a fog box, an MRI head, cumulus clouds, 2049^2 C-LOD mountains with valley fog, a 30 s camera path"},
       {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"},
       {"live-edit", "live-edited volumes (paper 002): the temporal-bone phantom and the MRI head drilled by scripted erosion paths over 8 s, shaded on the fly"},
-      {"volume-head-cutaway", "the MRI head cut along the mid-sagittal plane (mri-anatomy preset: skin, skull and brain on the cut face), an 8 s swing over the cut"}};
+      {"volume-head-cutaway", "the MRI head cut along the mid-sagittal plane (mri-anatomy preset: skin, skull and brain on the cut face), an 8 s swing over the cut"},
+      {"time-varying", "time-varying volumes (paper 003): Fireball (100^3, 10 frames at 2 a second) and Movingball (128^3, 50 frames at 5 a second), looped, under a still camera"}};
   out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});
   out.push_back({"terrain", "paper 004's terrain: 2049^2 procedural mountains (20.5 km) with valley fog, and a 20 s flight over them and into the fog"});
   out.push_back({"clouds-paper", "paper 004's configuration: a 513x65x513 cumulus field (20 m cells) and the same 20 s flight"});
@@ -345,6 +386,7 @@ Result<Registry> makeBuiltinScene(const std::string& name) {
   if (name == "volume-head") return makeVolumeHeadScene();
   if (name == "volume-head-cutaway") return makeVolumeHeadScene(true);
   if (name == "live-edit") return makeLiveEditScene();
+  if (name == "time-varying") return makeTimeVaryingScene();
   if (name == "clouds") return makeCloudFlythroughScene({257, 33, 257}).registry;
   if (name == "terrain") return makeTerrainFlythroughScene().registry;
   if (name == "clouds-paper") return makeCloudFlythroughScene({513, 65, 513}).registry;
