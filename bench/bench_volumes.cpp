@@ -17,6 +17,7 @@
 #include "nimbus/engine/renderer.h"
 #include "nimbus/volumes/module.h"
 #include "nimbus/volumes/erosion.h"
+#include "nimbus/volumes/trle.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/volume_medium.h"
 
@@ -275,6 +276,85 @@ BENCHMARK(BM_LiveEdit)
         for (int shading : {0, 1, 2, 3}) b->Args({shading, width, 0});
         for (int shading : {2, 3}) b->Args({shading, width, 1});
       }
+    })
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
+
+// Time-varying actors (paper 003, Table 2's columns): a whole animation
+// under a still camera, 2 threads. series: 0 Fireball (100^3, 10 frames,
+// the paper's), 1 Movingball (128^3, 50 frames); coherent: 0 every pixel
+// every frame (the brute-force baseline, with empty-space skipping), 1 the
+// T-Buffer. Counters: the encoding's build time and size against the raw
+// series (preprocessing), the first frame, the mean later frame, the total.
+void BM_TimeVarying(benchmark::State& state) {
+  const int which = int(state.range(0)), width = int(state.range(2)), height = width;
+  const bool coherent = state.range(1) != 0;
+  static std::shared_ptr<const TrleSeries> series[2];
+  static double buildMs[2] = {0.0, 0.0};
+  if (!series[which]) {
+    const auto start = std::chrono::steady_clock::now();
+    series[which] = which == 0 ? *makeFireballSeries(100, 10) : *makeMovingballSeries(128, 50);
+    buildMs[which] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  }
+  const TrleSeries& s = *series[which];
+  double first = 0.0, later = 0.0, total = 0.0;
+  uint64_t samples = 0;
+  for (auto _ : state) {
+    Registry r;
+    const Entity cam = r.create();
+    r.emplace<Transform>(cam, Transform{vec3(0.0f, 0.02f, 0.3f), lookAtRotation(vec3(0.0f, 0.02f, 0.3f), vec3(0.0f)), vec3(1)});
+    r.emplace<Camera>(cam, Camera{40.0f, 0.01f, 10.0f});
+    r.emplace<Sun>(r.create(), Sun{});
+    r.emplace<Sky>(r.create(), Sky{});
+    VolumeActor a;
+    a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+        {{0.0, vec3(0.0f)}, {60.0, vec3(0.9f, 0.25f, 0.05f)}, {160.0, vec3(1.0f, 0.7f, 0.2f)}, {255.0, vec3(1.0f, 1.0f, 0.85f)}},
+        {{0.0, 0.0}, {50.0, 0.0}, {80.0, 0.05}, {200.0, 0.4}, {255.0, 0.8}}));
+    a.temporalBuffer = coherent;
+    playSeries(a, series[which], 1.0, false);
+    const Entity e = r.create();
+    r.emplace<Transform>(e, Transform{});
+    r.emplace<VolumeActor>(e, a);
+    auto engine = createEngine(std::move(r));
+    RenderSettings settings;
+    settings.threads = 2;
+    Renderer renderer(settings);
+    FrameImage image;
+    first = later = total = 0.0;
+    samples = 0;
+    for (size_t f = 0; f < s.frames(); ++f) {
+      const FrameTime ft{f, double(f) + 0.01, 0.0};
+      Profiler p;
+      p.beginFrame(f, ft.seconds);
+      const auto start = std::chrono::steady_clock::now();
+      engine->update(ft, p);
+      engine->prepareView(ft, width, height, p);
+      FrameDescription fd = engine->extract(ft, width, height, p);
+      (void)renderer.render(fd, image, p);
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+      p.endFrame();
+      for (const auto& m : fd.media)
+        if (auto* v = dynamic_cast<const VolumeMedium*>(m.get())) samples += v->samplesTaken();
+      (f == 0 ? first : later) += ms;
+      total += ms;
+    }
+  }
+  state.counters["trle_build_ms"] = buildMs[which];
+  state.counters["trle_MB"] = double(s.bytesHeld()) / 1048576.0;
+  state.counters["raw_MB"] = double(s.rawBytes()) / 1048576.0;
+  state.counters["paper_R_occ"] = double(s.paperBytes()) / double(s.rawBytes());
+  state.counters["R_coh"] = s.coherence();
+  state.counters["first_ms"] = first;
+  state.counters["next_ms"] = s.frames() > 1 ? later / double(s.frames() - 1) : 0.0;
+  state.counters["total_ms"] = total;
+  state.counters["Msamples"] = double(samples) * 1e-6;
+}
+BENCHMARK(BM_TimeVarying)
+    ->ArgNames({"series", "coherent", "width"})
+    ->Apply([](benchmark::internal::Benchmark* b) {
+      for (int series : {0, 1})
+        for (int coherent : {0, 1}) b->Args({series, coherent, 400});
     })
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()

@@ -10,6 +10,7 @@ add_nimbus_library(volumes
     src/module.cpp
     src/preview_medium.cpp
     src/shear_warp.cpp
+    src/temporal_buffer.cpp
     src/trle.cpp
     src/visible_iso.cpp
     src/volume_grid.cpp

@@ -8,6 +8,7 @@
 #include <cctype>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <optional>
 #include <sstream>
@@ -156,11 +157,12 @@ std::optional<Orientation> orientationOf(const std::array<glm::dvec3, 3>& axes) 
 }
 
 // The grid in RAS order (the same grid when it already is), with the
-// spacing permuted alike. Logs what was done, so a reorientation is never silent.
+// spacing permuted alike. Logs what was done (unless `quiet`: the later
+// volumes of a 4D file), so a reorientation is never silent.
 Result<std::shared_ptr<VolumeGrid>> reorientToRas(std::shared_ptr<VolumeGrid> in, const Orientation& o,
-                                                   const std::string& from) {
+                                                   const std::string& from, bool quiet = false) {
   const std::string& name = in->source();
-  if (o.obliqueDegrees > 0.5f)
+  if (o.obliqueDegrees > 0.5f && !quiet)
     logWarning(name + ": the " + from + " orientation is oblique (up to " + std::to_string(int(std::lround(o.obliqueDegrees))) +
                " degrees off the axes); shown axis-aligned as " + o.code());
   if (o.identity()) return in;
@@ -188,13 +190,14 @@ Result<std::shared_ptr<VolumeGrid>> reorientToRas(std::shared_ptr<VolumeGrid> in
       const float* s = src + start + z * step[2] + y * step[1];
       for (int x = 0; x < dims.x; ++x, s += step[0]) *dst++ = *s;
     }
-  logInfo(name + ": stored " + o.code() + " (" + from + "); reoriented to RAS");
+  if (!quiet) logInfo(name + ": stored " + o.code() + " (" + from + "); reoriented to RAS");
   return out;
 }
 
 // ---------------------------------------------------------------- NIfTI
 
-Result<std::shared_ptr<VolumeGrid>> loadNifti(const fs::path& file) {
+Status readNiftiVolumes(const fs::path& file, bool all,
+                        const std::function<Status(std::shared_ptr<VolumeGrid> grid, int index, int count)>& fn) {
   const std::string name = file.string();
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) return Error(name, "", "no such file");
@@ -207,7 +210,9 @@ Result<std::shared_ptr<VolumeGrid>> loadNifti(const fs::path& file) {
   } guard{header};
   if (header->ndim < 3) return Error(name, "dim", "has " + std::to_string(header->ndim) + " dimensions, need 3");
   const glm::ivec3 dims(header->nx, header->ny, header->nz);
-  for (int d = 4; d <= header->ndim && d <= 7; ++d)
+  // A 4D file holds dim[4] volumes one after the other (time, for a series).
+  const int count = all && header->ndim >= 4 ? std::max(1, int(header->dim[4])) : 1;
+  for (int d = all ? 5 : 4; d <= header->ndim && d <= 7; ++d)
     if (header->dim[d] > 1) logWarning(name + ": dimension " + std::to_string(d) + " has size " +
                                        std::to_string(header->dim[d]) + "; using the first volume");
   VoxelType type;
@@ -237,7 +242,7 @@ Result<std::shared_ptr<VolumeGrid>> loadNifti(const fs::path& file) {
   // size (deflate's largest ratio).
   if (dims.x >= 1 && dims.y >= 1 && dims.z >= 1 && header->nbyper > 0) {
     const std::string image = header->iname ? header->iname : name;
-    const uint64_t need = uint64_t(dims.x) * uint64_t(dims.y) * uint64_t(dims.z) * uint64_t(header->nbyper);
+    const uint64_t need = uint64_t(dims.x) * uint64_t(dims.y) * uint64_t(dims.z) * uint64_t(header->nbyper) * uint64_t(count);
     const uint64_t size = fs::file_size(image, ec);
     unsigned char magic[2] = {0, 0};
     std::ifstream(image, std::ios::binary).read(reinterpret_cast<char*>(magic), 2);
@@ -245,66 +250,81 @@ Result<std::shared_ptr<VolumeGrid>> loadNifti(const fs::path& file) {
     const uint64_t offset = uint64_t(std::max<int64_t>(0, int64_t(header->iname_offset)));
     const uint64_t available = ec ? 0 : gz ? size * 1032 : (size > offset ? size - offset : 0);
     if (need > available)
-      return Error(name, "", "voxel data is truncated: the header declares " + std::to_string(dims.x) + "x" +
-                                 std::to_string(dims.y) + "x" + std::to_string(dims.z) + " voxels of " +
+      return Error(name, "", "voxel data is truncated: the header declares " + (count > 1 ? std::to_string(count) + " volumes of " : std::string()) +
+                                 std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" + std::to_string(dims.z) + " voxels of " +
                                  std::to_string(header->nbyper) + " bytes (" + formatBytes(need) + "), the file " +
                                  (gz ? "can hold at most " : "holds ") + formatBytes(available));
   }
-  auto grid = VolumeGrid::create(dims, spacing * toMetres, type, name);  // refuses absurd sizes before reading data
-  if (!grid) return grid.error();
-  // Now the data. niftilib pads a short file with zeros without failing, so
-  // read it ourselves (zlib reads .nii and .nii.gz alike) and check the count.
-  const size_t n = (*grid)->voxelCount();
-  const size_t need = n * size_t(header->nbyper);
-  std::vector<unsigned char> bytes(need);
-  {
-    const std::string image = header->iname ? header->iname : name;
-    gzFile in = gzopen(image.c_str(), "rb");
-    if (!in) return Error(name, "", "cannot open the image data " + image);
-    bool ok = gzseek(in, z_off_t(header->iname_offset), SEEK_SET) >= 0;
+  const std::string image = header->iname ? header->iname : name;
+  gzFile in = gzopen(image.c_str(), "rb");
+  if (!in) return Error(name, "", "cannot open the image data " + image);
+  struct Close {
+    gzFile f;
+    ~Close() { gzclose(f); }
+  } closer{in};
+  if (gzseek(in, z_off_t(header->iname_offset), SEEK_SET) < 0) return Error(name, "", "cannot seek to the image data");
+  for (int volume = 0; volume < count; ++volume) {
+    auto grid = VolumeGrid::create(dims, spacing * toMetres, type, count > 1 ? name + " volume " + std::to_string(volume) : name);  // refuses absurd sizes before reading data
+    if (!grid) return grid.error();
+    // Now the data. niftilib pads a short file with zeros without failing, so
+    // read it ourselves (zlib reads .nii and .nii.gz alike) and check the count.
+    const size_t n = (*grid)->voxelCount();
+    const size_t need = n * size_t(header->nbyper);
+    std::vector<unsigned char> bytes(need);
     size_t got = 0;
-    while (ok && got < need) {
+    while (got < need) {
       const int r = gzread(in, bytes.data() + got, unsigned(std::min<size_t>(need - got, 1u << 30)));
       if (r <= 0) break;
       got += size_t(r);
     }
-    gzclose(in);
     if (got < need)
-      return Error(name, "", "voxel data is truncated: " + std::to_string(got) + " of " + std::to_string(need) + " bytes");
-  }
-  const bool swap = header->byteorder != nifti_short_order();
-  const double slope = header->scl_slope != 0.0f && std::isfinite(header->scl_slope) ? header->scl_slope : 1.0;
-  const double inter = std::isfinite(header->scl_inter) ? header->scl_inter : 0.0;
-  float* out = (*grid)->values().data();
-  const unsigned char* data = bytes.data();
-  switch (header->datatype) {
-    case DT_UINT8: convert<uint8_t>(data, n, false, out, slope, inter); break;
-    case DT_INT8: convert<int8_t>(data, n, false, out, slope, inter); break;
-    case DT_UINT16: convert<uint16_t>(data, n, swap, out, slope, inter); break;
-    case DT_INT16: convert<int16_t>(data, n, swap, out, slope, inter); break;
-    case DT_INT32: convert<int32_t>(data, n, swap, out, slope, inter); break;
-    case DT_FLOAT32: convert<float>(data, n, swap, out, slope, inter); break;
-    case DT_FLOAT64: convert<double>(data, n, swap, out, slope, inter); break;
-  }
-  // Orientation: the sform when set (NIfTI's preferred), else the qform, else
-  // none (NIfTI's method 1: the stored axes are taken as RAS).
-  std::shared_ptr<VolumeGrid> g = *grid;
-  if (header->sform_code > 0 || header->qform_code > 0) {
-    const bool sform = header->sform_code > 0;
-    const mat44& m = sform ? header->sto_xyz : header->qto_xyz;
-    std::array<glm::dvec3, 3> axes;
-    for (int a = 0; a < 3; ++a) axes[size_t(a)] = glm::dvec3(m.m[0][a], m.m[1][a], m.m[2][a]);
-    const std::string from = sform ? "sform" : "qform";
-    if (std::optional<Orientation> o = orientationOf(axes)) {
-      auto r = reorientToRas(g, *o, from);
-      if (!r) return r.error();
-      g = *r;
-    } else {
-      logWarning(name + ": the " + from + " matrix is degenerate; the stored axes are taken as RAS");
+      return Error(name, "", "voxel data is truncated: " + std::to_string(got) + " of " + std::to_string(need) + " bytes" +
+                                 (count > 1 ? " of volume " + std::to_string(volume) + " of " + std::to_string(count) : ""));
+    const bool swap = header->byteorder != nifti_short_order();
+    const double slope = header->scl_slope != 0.0f && std::isfinite(header->scl_slope) ? header->scl_slope : 1.0;
+    const double inter = std::isfinite(header->scl_inter) ? header->scl_inter : 0.0;
+    float* out = (*grid)->values().data();
+    const unsigned char* data = bytes.data();
+    switch (header->datatype) {
+      case DT_UINT8: convert<uint8_t>(data, n, false, out, slope, inter); break;
+      case DT_INT8: convert<int8_t>(data, n, false, out, slope, inter); break;
+      case DT_UINT16: convert<uint16_t>(data, n, swap, out, slope, inter); break;
+      case DT_INT16: convert<int16_t>(data, n, swap, out, slope, inter); break;
+      case DT_INT32: convert<int32_t>(data, n, swap, out, slope, inter); break;
+      case DT_FLOAT32: convert<float>(data, n, swap, out, slope, inter); break;
+      case DT_FLOAT64: convert<double>(data, n, swap, out, slope, inter); break;
     }
+    // Orientation: the sform when set (NIfTI's preferred), else the qform, else
+    // none (NIfTI's method 1: the stored axes are taken as RAS). Said once.
+    std::shared_ptr<VolumeGrid> g = *grid;
+    if (header->sform_code > 0 || header->qform_code > 0) {
+      const bool sform = header->sform_code > 0;
+      const mat44& m = sform ? header->sto_xyz : header->qto_xyz;
+      std::array<glm::dvec3, 3> axes;
+      for (int a = 0; a < 3; ++a) axes[size_t(a)] = glm::dvec3(m.m[0][a], m.m[1][a], m.m[2][a]);
+      const std::string from = sform ? "sform" : "qform";
+      if (std::optional<Orientation> o = orientationOf(axes)) {
+        auto r = reorientToRas(g, *o, from, volume > 0);
+        if (!r) return r.error();
+        g = *r;
+      } else if (volume == 0) {
+        logWarning(name + ": the " + from + " matrix is degenerate; the stored axes are taken as RAS");
+      }
+    }
+    reportNonFinite(*g, g->finalize(), name);
+    if (Status s = fn(std::move(g), volume, count); !s) return s;
   }
-  reportNonFinite(*g, g->finalize(), name);
-  return g;
+  return Ok{};
+}
+
+Result<std::shared_ptr<VolumeGrid>> loadNifti(const fs::path& file) {
+  std::shared_ptr<VolumeGrid> first;
+  Status s = readNiftiVolumes(file, false, [&](std::shared_ptr<VolumeGrid> g, int, int) {
+    first = std::move(g);
+    return Status(Ok{});
+  });
+  if (!s) return s.error();
+  return first;
 }
 
 // ---------------------------------------------------------------- NRRD
@@ -762,6 +782,27 @@ Result<std::string> formatFramePattern(const std::string& pattern, int n) {
 Result<std::shared_ptr<const TrleSeries>> openSeriesSource(const SeriesSpec& spec, const fs::path& baseDir) {
   if (!spec.procedural.empty()) return makeSeriesPhantom(spec.procedural, spec.size, spec.frames);
   std::optional<TrleSeries::Builder> builder;
+  auto add = [&](const VolumeGrid& g, const std::string& where) -> Status {
+    if (!builder) {
+      TrleParams p;
+      p.emptyUpTo = spec.emptyUpTo.value_or(g.minValue());
+      p.emptyValue = std::min(*p.emptyUpTo, g.minValue());
+      builder.emplace(g, p);
+      return Ok{};
+    }
+    return builder->append(g, where);
+  };
+  if (!spec.nifti.empty()) {
+    const fs::path file = fs::path(spec.nifti).is_absolute() ? fs::path(spec.nifti) : baseDir / spec.nifti;
+    Status s = readNiftiVolumes(file, true, [&](std::shared_ptr<VolumeGrid> g, int index, int count) {
+      if (Status a = add(*g, file.string() + " volume " + std::to_string(index)); !a) return a;
+      if (index == 0 || index + 1 == count || (index + 1) % 10 == 0)
+        logInfo(file.string() + ": volume " + std::to_string(index + 1) + " of " + std::to_string(count) + " encoded");
+      return Status(Ok{});
+    });
+    if (!s) return s.error();
+    return builder->finish();
+  }
   for (int f = 0; f < spec.frames; ++f) {
     Result<std::string> name = formatFramePattern(spec.files, spec.first + f);
     if (!name) return name.error();
@@ -772,14 +813,7 @@ Result<std::shared_ptr<const TrleSeries>> openSeriesSource(const SeriesSpec& spe
                                           " of '" + spec.files + "') is missing");
     Result<std::shared_ptr<VolumeGrid>> g = loadVolume(file);
     if (!g) return g.error();
-    if (!builder) {
-      TrleParams p;
-      p.emptyUpTo = spec.emptyUpTo.value_or((*g)->minValue());
-      p.emptyValue = std::min(*p.emptyUpTo, (*g)->minValue());
-      builder.emplace(**g, p);
-    } else if (Status s = builder->append(**g, file.string()); !s) {
-      return s.error();
-    }
+    if (Status s = add(**g, file.string()); !s) return s.error();
     if (f == 0 || f + 1 == spec.frames || (f + 1) % 10 == 0)
       logInfo(file.string() + ": frame " + std::to_string(f + 1) + " of " + std::to_string(spec.frames) + " encoded");
   }

@@ -1401,6 +1401,13 @@ void Editor::drawInspector() {
   if (ImGui::Button("add entity")) addEntity();
   ImGui::SameLine();
   if (ImGui::Button("remove entity")) removeEntity();
+  // A time-varying actor (paper 003): the frame the time slider shows
+  // (frameAt reads only the player's fixed settings: no race with the
+  // render thread, which steps the player).
+  if (copy_->has<VolumeActor>(onlyEntity(*copy_)))
+    if (const std::shared_ptr<SeriesPlayer>& series = copy_->get<VolumeActor>(onlyEntity(*copy_)).series)
+      ImGui::Text("series: frame %zu of %zu (%.3g a second, %s)", series->frameAt(time_) + 1, series->series()->frames(),
+                  series->framesPerSecond(), series->loops() ? "looped" : "held at the last");
   if (copy_->has<VolumeActor>(onlyEntity(*copy_)) && copy_->get<VolumeActor>(onlyEntity(*copy_)).edits) {
     ImGui::Checkbox("drill (D)", &drill_);
     ImGui::SameLine();

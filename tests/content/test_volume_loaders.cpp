@@ -273,6 +273,64 @@ TEST(VolumeLoaders, OrientationIsAppliedSoRasAndLasGiveOneImage) {
   EXPECT_GT(differing, expected.color.size() / 20) << "the blob should move across the image";
 }
 
+// A 4D NIfTI's volumes are a series' frames (scene "series": {"nifti"}),
+// each reoriented as a 3D file of that volume is; read in one pass. A
+// file holding fewer volumes than its header says is refused.
+TEST(VolumeLoaders, FourDimensionalNiftiVolumesAreASeries) {
+  const fs::path dir = test::outputDir("volume_4d");
+  const glm::ivec3 dims(kR, kA, kS);
+  auto value = [](int i, int j, int k, int f) { return anatomy(kR - 1 - i, j, k) + (i == f + 2 && j == 4 ? 50.0f : 0.0f); };
+  auto las = [](nifti_1_header& h) { sform(h, {-1, 0, 0}, {0, 1, 0}, {0, 0, 1}); };
+  const int frames = 3;
+  for (int f = 0; f < frames; ++f)
+    writeNifti(dir / ("f" + std::to_string(f) + ".nii"), dims, [&](int i, int j, int k) { return value(i, j, k, f); }, las);
+  // The 4D file: the same header with dim[0] = 4 and dim[4] = frames, the volumes one after the other.
+  std::string header = test::readFile(dir / "f0.nii").substr(0, 352);
+  nifti_1_header h;
+  std::memcpy(&h, header.data(), sizeof h);
+  h.dim[0] = 4;
+  h.dim[4] = short(frames);
+  std::string fourD(reinterpret_cast<const char*>(&h), sizeof h);
+  fourD += std::string(4, '\0');
+  for (int f = 0; f < frames; ++f) fourD += test::readFile(dir / ("f" + std::to_string(f) + ".nii")).substr(352);
+  test::writeFile(dir / "series.nii", fourD);
+
+  int seen = 0;
+  Status s = readNiftiVolumes(dir / "series.nii", true, [&](std::shared_ptr<VolumeGrid> g, int index, int count) {
+    EXPECT_EQ(count, frames);
+    EXPECT_EQ(index, seen++);
+    auto one = loadNifti(dir / ("f" + std::to_string(index) + ".nii"));
+    EXPECT_TRUE(one.ok());
+    if (one.ok()) {
+      EXPECT_TRUE(g->values() == (*one)->values()) << "volume " << index << " as its own 3D file";
+    }
+    return Status(Ok{});
+  });
+  ASSERT_TRUE(s.ok()) << s.error().format();
+  EXPECT_EQ(seen, frames);
+  // As a scene's series.
+  SeriesSpec spec;
+  spec.nifti = "series.nii";
+  auto series = openSeriesSource(spec, dir);
+  ASSERT_TRUE(series.ok()) << series.error().format();
+  ASSERT_EQ((*series)->frames(), size_t(frames));
+  for (int f = 0; f < frames; ++f)
+    EXPECT_TRUE((*series)->decode(size_t(f))->values() == (*loadNifti(dir / ("f" + std::to_string(f) + ".nii")))->values());
+  // Truncated: the header says 4 volumes, the file holds 3.
+  h.dim[4] = 4;
+  std::memcpy(fourD.data(), &h, sizeof h);
+  test::writeFile(dir / "short.nii", fourD);
+  spec.nifti = "short.nii";
+  auto shortSeries = openSeriesSource(spec, dir);
+  ASSERT_FALSE(shortSeries.ok());
+  EXPECT_NE(shortSeries.error().format().find("the header declares 4 volumes of 12x10x8 voxels"), std::string::npos)
+      << shortSeries.error().format();
+  // loadNifti still takes the first volume of a 4D file.
+  auto first = loadNifti(dir / "series.nii");
+  ASSERT_TRUE(first.ok()) << first.error().format();
+  EXPECT_TRUE((*first)->values() == (*loadNifti(dir / "f0.nii"))->values());
+}
+
 TEST(VolumeLoaders, MricronTemplatesStoredLasComeOutRas) {
   // jhu189 is stored R2L (LAS) in mricron-data: after loading, its left and
   // right halves are mirrored from the file's order.

@@ -6,9 +6,13 @@
 // the decoded frame does, stepping or jumping.
 #include <gtest/gtest.h>
 
+#include <climits>
 #include <random>
+#include <string>
+#include <utility>
 
 #include "nimbus/content/phantoms.h"
+#include "nimbus/engine/components.h"
 #include "nimbus/volumes/trle.h"
 #include "volume_test_scene.h"
 
@@ -19,9 +23,11 @@ std::shared_ptr<VolumeGrid> gridOf(glm::ivec3 dims, VoxelType type = VoxelType::
   return VolumeGrid::create(dims, vec3(0.001f), type, "test").value();
 }
 
-// A random 8-bit series: each voxel keeps its value or takes a new one
-// with probability `change` per frame; values <= 3 are the empty class.
-std::vector<std::shared_ptr<VolumeGrid>> randomSeries(glm::ivec3 dims, int frames, double change, uint32_t seed) {
+// A random 8-bit series: each voxel (with x below `region`, when given)
+// keeps its value or takes a new one with probability `change` per frame;
+// values <= 3 are the empty class.
+std::vector<std::shared_ptr<VolumeGrid>> randomSeries(glm::ivec3 dims, int frames, double change, uint32_t seed,
+                                                      int region = INT32_MAX) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::uniform_int_distribution<int> value(0, 255);
@@ -30,8 +36,8 @@ std::vector<std::shared_ptr<VolumeGrid>> randomSeries(glm::ivec3 dims, int frame
   for (float& v : g->values()) v = float(value(rng));
   out.push_back(std::make_shared<VolumeGrid>(*g));
   for (int f = 1; f < frames; ++f) {
-    for (float& v : g->values())
-      if (u(rng) < change) v = float(value(rng));
+    for (size_t i = 0; i < g->voxelCount(); ++i)
+      if (int(i % size_t(dims.x)) < region && u(rng) < change) g->values()[i] = float(value(rng));
     out.push_back(std::make_shared<VolumeGrid>(*g));
   }
   return out;
@@ -197,6 +203,109 @@ TEST(Trle, ATimeVaryingActorRendersEachFrameAsTheDecodedFrame) {
   // A jump back and one past the end (held at the last frame).
   EXPECT_TRUE(test::renderFrame(*engine, 48, 32, 1.01).color == frames[2].color);
   EXPECT_TRUE(test::renderFrame(*engine, 48, 32, 100.0).color == frames[5].color);
+}
+
+// ------------------------------------------------------------------ T-Buffer
+
+VolumeActor seriesActor(std::shared_ptr<const TrleSeries> series, bool shaded, bool temporal) {
+  VolumeActor a;
+  a.transferFunction = std::make_shared<TransferFunction>(
+      *TransferFunction::create({{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.8f, 0.6f)}}, {{0.0, 0.0}, {60.0, 0.0}, {120.0, 0.3}, {255.0, 0.9}}));
+  a.tableResolution = 64;
+  a.shading = shaded;
+  a.shadingGradient = ShadingGradient::LiveCentral;
+  a.temporalBuffer = temporal;
+  EXPECT_TRUE(playSeries(a, std::move(series), 1.0, false));
+  return a;
+}
+
+size_t changedPixels(const FrameImage& a, const FrameImage& b) {
+  size_t n = 0;
+  for (size_t i = 0; i < a.color.size(); ++i) n += a.color[i] != b.color[i];
+  return n;
+}
+
+// Paper 003's T-Buffer (temporal_buffer.h): every frame through it equals,
+// bit for bit, a render that casts every pixel, on Fireball, Movingball and
+// a random series, shaded and not; so every pixel it kept holds its colour
+// at that frame (the predictor is conservative). Positive control: from
+// the second frame on it keeps pixels (counted) and takes fewer samples.
+// Tightness, the fraction of recast pixels whose colour changed, is printed.
+TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
+  std::vector<std::pair<std::string, std::shared_ptr<const TrleSeries>>> cases;
+  cases.push_back({"fireball", *makeFireballSeries(32, 8)});
+  cases.push_back({"movingball", *makeMovingballSeries(32, 8)});
+  {
+    // Random: 5 % of the voxels of the slab x < 6 take a new value each
+    // frame (spread over the whole volume, every brick would change every
+    // frame and nothing could be kept: the low-coherence case).
+    TrleParams p;
+    p.emptyUpTo = 3.0f;
+    cases.push_back({"random", encode(randomSeries(glm::ivec3(24), 8, 0.05, 11, 6), p)});
+  }
+  for (const auto& [name, series] : cases)
+    for (const bool shaded : {false, true}) {
+      auto coherent = test::volumeScene(seriesActor(series, shaded, true));
+      auto brute = test::volumeScene(seriesActor(series, shaded, false));
+      double reused = 0.0, recast = 0.0, samplesCoherent = 0.0, samplesBrute = 0.0;
+      size_t changed = 0;
+      FrameImage previous;
+      for (size_t f = 0; f < series->frames(); ++f) {
+        Profiler pc, pb;
+        const double t = double(f) + 0.01;
+        const FrameImage c = test::renderFrame(*coherent, 48, 32, t, {}, &pc);
+        const FrameImage b = test::renderFrame(*brute, 48, 32, t, {}, &pb);
+        ASSERT_TRUE(c.color == b.color) << name << (shaded ? " shaded" : "") << ", frame " << f;
+        EXPECT_EQ(test::counter(pb, "volumes/tbufferReused"), 0.0);
+        if (f > 0) {
+          reused += test::counter(pc, "volumes/tbufferReused");
+          recast += test::counter(pc, "volumes/tbufferRecast");
+          samplesCoherent += test::counter(pc, "volumes/samples");
+          samplesBrute += test::counter(pb, "volumes/samples");
+          changed += changedPixels(b, previous);
+        }
+        previous = b;
+      }
+      EXPECT_GT(reused, 0.0) << name << ": control: pixels were kept";
+      // Movingball's kept pixels are the ones its moving ball never crosses,
+      // which take no samples anyway (their bricks are empty).
+      if (name != "movingball") EXPECT_LT(samplesCoherent, samplesBrute) << name << ": control: fewer samples";
+      std::printf("T-Buffer, %s%s: frames 2-%zu kept %.0f pixels, cast %.0f (%.0f %% of those changed), samples %.0f vs %.0f\n",
+                  name.c_str(), shaded ? " shaded" : "", series->frames(), reused, recast,
+                  recast > 0 ? 100.0 * double(changed) / recast : 0.0, samplesCoherent, samplesBrute);
+    }
+}
+
+// A camera move, a transfer-function change and a jump back in time each
+// start the buffer over (nothing kept that frame) and the frames equal
+// casting every pixel afterwards.
+TEST(TBuffer, ACameraTransferFunctionOrTimeChangeStartsOver) {
+  const auto series = *makeMovingballSeries(32, 8);
+  auto coherent = test::volumeScene(seriesActor(series, true, true));
+  auto brute = test::volumeScene(seriesActor(series, true, false));
+  auto both = [&](double t, const char* what, bool expectKept) {
+    Profiler p;
+    const FrameImage c = test::renderFrame(*coherent, 48, 32, t, {}, &p);
+    EXPECT_TRUE(c.color == test::renderFrame(*brute, 48, 32, t).color) << what;
+    if (expectKept)
+      EXPECT_GT(test::counter(p, "volumes/tbufferReused"), 0.0) << what;
+    else
+      EXPECT_EQ(test::counter(p, "volumes/tbufferReused"), 0.0) << what;
+  };
+  both(0.01, "frame 0", false);
+  both(1.01, "frame 1", true);
+  for (Engine* e : {coherent.get(), brute.get()})
+    e->registry().view<Camera, Transform>().each([](Entity, Camera&, Transform& t) { t.position += vec3(0.01f, 0.0f, 0.0f); });
+  both(2.01, "after a camera move", false);
+  both(3.01, "the frame after", true);
+  for (Engine* e : {coherent.get(), brute.get()})
+    e->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) {
+      a.transferFunction = std::make_shared<TransferFunction>(
+          *TransferFunction::create({{0.0, vec3(0.5f)}, {255.0, vec3(1.0f)}}, {{0.0, 0.0}, {100.0, 0.5}, {255.0, 1.0}}));
+    });
+  both(4.01, "after a transfer-function change", false);
+  both(5.01, "the frame after", true);
+  both(2.01, "back in time", false);  // every entry was made at frame 4 or 5: none holds for frame 2
 }
 
 }  // namespace

@@ -113,14 +113,16 @@ void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx
     SeriesSpec spec;
     spec.procedural = sr->string("procedural").value_or("");
     spec.files = sr->string("files").value_or("");
+    spec.nifti = sr->string("nifti").value_or("");
     spec.size = int(sr->integer("size", spec.size, 2, 1024));
     spec.first = int(sr->integer("first", spec.first, 0, 1000000000));
     spec.frames = int(sr->integer("frames", spec.frames, 1, 100000));
     if (const auto empty = sr->number("emptyUpTo")) spec.emptyUpTo = float(*empty);
-    if (spec.procedural.empty() == spec.files.empty())
-      sr->error("", "give one of 'procedural' (fireball, movingball) or 'files' (a numbered pattern)");
+    const int given = int(!spec.procedural.empty()) + int(!spec.files.empty()) + int(!spec.nifti.empty());
+    if (given != 1)
+      sr->error("", "give one of 'procedural' (fireball, movingball), 'files' (a numbered pattern) or 'nifti' (a 4D file)");
     sr->finish();
-    if (spec.procedural.empty() != spec.files.empty() && source) {
+    if (given == 1 && source) {
       Result<std::shared_ptr<const TrleSeries>> made = source(spec, ctx.baseDir);
       if (!made)
         for (const Diagnostic& d : made.error().diagnostics()) r.error("series", d.format());
@@ -130,6 +132,7 @@ void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx
   }
   const double fps = r.numberInRange("framesPerSecond", a.series ? a.series->framesPerSecond() : 10.0, 0.0, 1000.0, true);
   const bool loop = r.boolean("loop", a.series ? a.series->loops() : true);
+  a.temporalBuffer = r.boolean("temporalBuffer", a.temporalBuffer);
   if (series && (r.has("series") || !a.series || fps != a.series->framesPerSecond() || loop != a.series->loops()))
     if (!playSeries(a, series, fps, loop)) r.error("series", "frame 0 does not fit the memory limit");
 }
@@ -306,6 +309,7 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
   if (a.series) {
     j["framesPerSecond"] = a.series->framesPerSecond();
     j["loop"] = a.series->loops();
+    j["temporalBuffer"] = a.temporalBuffer;
   }
   if (a.erosionPath) {
     const ErosionPath& p = *a.erosionPath;
@@ -400,9 +404,18 @@ void VolumesModule::install(Engine& engine) {
   // The view: each actor's derived data (tables, gradients, bricks, masks,
   // the previews' renderers), built on first use and kept by the cache;
   // the frame's proxy data per actor.
-  engine.addViewPreparer<VolumeActor>("volumeData", [resources, actors](const Registry& registry,
-                                                                        const FrameDescription& frame, Profiler& profiler) {
+  // Series actors' T-Buffers (temporal_buffer.h), kept from frame to frame
+  // by entity; dropped when the entity has no series actor.
+  auto temporal = std::make_shared<std::map<uint64_t, std::shared_ptr<TemporalBuffer>>>();
+  engine.addViewPreparer<VolumeActor>("volumeData", [resources, actors, temporal](const Registry& registry,
+                                                                                  const FrameDescription& frame,
+                                                                                  Profiler& profiler) {
     const auto view = registry.view<VolumeActor>();
+    for (auto it = temporal->begin(); it != temporal->end();) {
+      const Entity owner{uint32_t(it->first & 0xffffffffu), uint32_t(it->first >> 32)};
+      const VolumeActor* a = registry.alive(owner) ? registry.tryGet<VolumeActor>(owner) : nullptr;
+      it = a && a->series && a->temporalBuffer ? std::next(it) : temporal->erase(it);
+    }
     const VolumeRenderOptions* options = registry.findContext<VolumeRenderOptions>();
     view.each([&](Entity e, const VolumeActor& a) {
       if (!a.grid || !a.transferFunction) return;
@@ -473,6 +486,11 @@ void VolumesModule::install(Engine& engine) {
           return iso->render(v, planes, roi);
         }};
         return;
+      }
+      if (a.series && a.temporalBuffer && !d.reference) {
+        std::shared_ptr<TemporalBuffer>& b = (*temporal)[entityKey(e)];
+        if (!b) b = std::make_shared<TemporalBuffer>();
+        d.temporal = b;
       }
       (*actors)[entityKey(e)] = PreparedActor{std::move(d), "", nullptr};
     });

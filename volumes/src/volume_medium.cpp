@@ -63,8 +63,11 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
   bounds_ = transformAabb(data_.worldFromIndex, Aabb{vec3(0.0f), vec3(g.dims() - 1)});
   cameraIndex_ = vec3(indexFromWorld_ * vec4(0.0f, 0.0f, 0.0f, 1.0f));
   // The bubble model's kappa is per unit of gradient relative to the data
-  // range, so 8-bit and float data of one anatomy look alike.
-  const float range = g.maxValue() - g.minValue();
+  // range, so 8-bit and float data of one anatomy look alike. The range is
+  // the actor's fixed one when it has one (live-edited and time-varying
+  // actors: the voxels change, their scale does not).
+  const float range = data_.actor.valueRange ? data_.actor.valueRange->second - data_.actor.valueRange->first
+                                             : g.maxValue() - g.minValue();
   bubbleKappa_ = data_.actor.bubbleOpacity / (range > 0.0f ? range : 1.0f);
   // The shading fade's scale (lighting()): the gradient volume's largest
   // magnitude; for live central differences the value range; for the
@@ -94,11 +97,38 @@ std::string_view VolumeMedium::kind() const {
   return "volume";
 }
 
-void VolumeMedium::report(Profiler& profiler) const { profiler.counter("volumes/samples", double(samplesTaken())); }
+void VolumeMedium::report(Profiler& profiler) const {
+  profiler.counter("volumes/samples", double(samplesTaken()));
+  if (data_.temporal) {
+    profiler.counter("volumes/tbufferReused", double(data_.temporal->reused()));
+    profiler.counter("volumes/tbufferRecast", double(data_.temporal->recast()));
+  }
+}
 
 void VolumeMedium::prepare(const CameraView& view, const float*, const std::shared_ptr<const SunVisibility>&) {
   cameraWorld_ = view.position;
   cameraIndex_ = vec3(indexFromWorld_ * vec4(view.position, 1.0f));
+  if (data_.temporal && data_.actor.series)
+    data_.temporal->begin(temporalKey(view), view.width, view.height, data_.actor.series->series(), data_.actor.series->frame());
+}
+
+uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
+  const VolumeActor& a = data_.actor;
+  Hasher h;
+  h.add(view.position).add(view.rotation).add(view.verticalFovRadians).add(view.nearPlane).add(view.farPlane);
+  h.add(view.width).add(view.height).add(view.subpixel);
+  h.add(data_.worldFromIndex).add(data_.stepWorld).add(data_.unitDistance).add(data_.voxelWorld).add(data_.reference);
+  h.add(data_.table.get()).add(data_.gradients.get()).add(a.transferFunction->hash());
+  h.add(data_.sun.present).add(data_.sun.directionToSun).add(data_.sun.irradiance).add(data_.sun.angularRadius);
+  h.add(data_.sky.irradiance(vec3(0.0f, 1.0f, 0.0f))).add(data_.sky.irradiance(vec3(0.0f, -1.0f, 0.0f)));
+  h.add(a.mode).add(a.classification).add(a.stepVoxels).add(a.tableResolution).add(a.exactSubdivisions);
+  h.add(a.terminationTransmittance).add(a.emptySpaceSkipping).add(a.emission).add(a.shading).add(a.gradient);
+  h.add(a.regressionBlend).add(a.specular).add(a.shadingGradient).add(a.headlight).add(a.approximateSqrt);
+  h.add(a.lmipThreshold).add(a.bubbleOpacity).add(a.bubbleIsosurface).add(a.roiThreshold);
+  for (const Isosurface& iso : a.isosurfaces) h.add(iso.value).add(iso.color).add(iso.opacity);
+  for (const CuttingPlane& c : a.cuttingPlanes) h.add(c.normal).add(c.offset);
+  if (a.valueRange) h.add(a.valueRange->first).add(a.valueRange->second);
+  return h.value;
 }
 
 bool VolumeMedium::clip(const PixelRay& ray, float tMin, float tMax, Ray3& r, float& t0, float& t1) const {
@@ -264,6 +294,11 @@ void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::ve
     marchReference(ray, r, t0, t1, out);
     return;
   }
+  // Paper 003: a pixel whose predicted next change has not come keeps its answer.
+  TemporalBuffer* temporal = ray.primary() ? data_.temporal.get() : nullptr;
+  if (temporal && temporal->lookup(ray.x, ray.y, ray.alone, tMin, tMax, out)) return;
+  const size_t before = out.size();
+  const bool mip = data_.actor.mode == VolumeRenderMode::Mip || data_.actor.mode == VolumeRenderMode::Lmip;
   switch (data_.actor.mode) {
     case VolumeRenderMode::Mip:
     case VolumeRenderMode::Lmip: marchMip(ray, r, t0, t1, out); break;
@@ -274,6 +309,20 @@ void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::ve
       }
       [[fallthrough]];
     default: marchDvr(ray, r, t0, t1, out); break;
+  }
+  if (temporal) {
+    // The samples that decided the answer: up to where the ray terminated
+    // (clearly below the cut: otherwise the whole ray), all of them for
+    // MIP, whose maximum any sample may change.
+    float tEnd = t1;
+    const float cut = data_.actor.terminationTransmittance;
+    if (!mip && cut > 0.0f && out.size() > before) {
+      double depth = 0.0;
+      for (size_t i = before; i < out.size(); ++i) depth += double(out[i].opticalDepth);
+      if (std::exp(-depth) < 0.5 * double(cut)) tEnd = out.back().tFar;
+    }
+    temporal->store(ray.x, ray.y, ray.alone, tMin, tMax, out.data() + before, out.size() - before,
+                    temporal->nextChangeAlong(r.o, r.d, t0, tEnd));
   }
 }
 

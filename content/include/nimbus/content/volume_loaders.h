@@ -23,6 +23,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -37,6 +38,11 @@ namespace nimbus {
 // By extension (.nii, .nii.gz, .hdr, .nrrd, .nhdr, .json).
 Result<std::shared_ptr<VolumeGrid>> loadVolume(const std::filesystem::path& file);
 Result<std::shared_ptr<VolumeGrid>> loadNifti(const std::filesystem::path& file);
+// Every volume of a 4D NIfTI file (dim[4] of them, one after the other; a
+// 3D file is one), read in one pass and handed to fn in order (fn's error
+// stops the read and is returned).
+Status readNiftiVolumes(const std::filesystem::path& file, bool all,
+                        const std::function<Status(std::shared_ptr<VolumeGrid> grid, int index, int count)>& fn);
 Result<std::shared_ptr<VolumeGrid>> loadNrrd(const std::filesystem::path& file);
 Result<std::shared_ptr<VolumeGrid>> loadRawWithSidecar(const std::filesystem::path& sidecar);
 

@@ -32,6 +32,7 @@ struct SeriesSpec {
   std::string procedural;  // "fireball", "movingball"
   int size = 64;           // procedural: voxels a side
   std::string files;       // a printf pattern with one integer ("scan_%03d.nii.gz"), relative to the scene
+  std::string nifti;       // or a 4D NIfTI file: its volumes are the frames
   int first = 0;           // the pattern's first number
   int frames = 10;
   std::optional<float> emptyUpTo;  // values at or below are one empty class (files: default the first frame's minimum)

@@ -108,6 +108,9 @@ struct VolumeActor {
   // valueRange is the series' range, fixed, so a new frame never rebuilds
   // the tables.
   std::shared_ptr<SeriesPlayer> series;
+  // Paper 003's T-Buffer (temporal_buffer.h) for a series under a still
+  // view: only pixels whose predicted next change has come are cast again.
+  bool temporalBuffer = true;
 };
 
 // Makes `actor` editable: its grid becomes its own copy (edits must not

@@ -36,6 +36,7 @@
 #include "nimbus/volumes/bricks.h"
 #include "nimbus/volumes/gradients.h"
 #include "nimbus/media/preintegration.h"
+#include "nimbus/volumes/temporal_buffer.h"
 #include "nimbus/volumes/volume_actor.h"
 
 namespace nimbus {
@@ -53,6 +54,8 @@ struct VolumeFrameData {
   SunLight sun;
   SkyModel sky;
   bool reference = false;
+  // A series actor's T-Buffer, kept across frames (null: every pixel is cast).
+  std::shared_ptr<TemporalBuffer> temporal;
 };
 
 class VolumeMedium final : public Medium {
@@ -67,8 +70,12 @@ class VolumeMedium final : public Medium {
   const VolumeFrameData& data() const { return data_; }
   // Samples of the volume taken so far this frame (all threads).
   uint64_t samplesTaken() const { return samples_.load(std::memory_order_relaxed); }
-  // Counter volumes/samples: the samples the rays took (what skipping saves).
+  // Counter volumes/samples: the samples the rays took (what skipping saves);
+  // with a T-Buffer volumes/tbufferReused and volumes/tbufferRecast (pixels).
   void report(Profiler& profiler) const override;
+  // What a T-Buffer entry depends on besides the series' frame: the view,
+  // the actor's settings and placement, the table, the lights.
+  uint64_t temporalKey(const CameraView& view) const;
 
  private:
   struct Ray3 {
