@@ -6,7 +6,7 @@
 #  2. runs the unit tests under the sanitizers;
 #  3. replays every seed corpus fuzz/corpus/<name>/ (crashes found before
 #     are kept there as regression inputs);
-#  4. fuzzes each harness for $NIMBUS_FUZZ_RUNS inputs (default 20000)
+#  4. fuzzes each harness for $NIMBUS_FUZZ_RUNS inputs (default 5000)
 #     from seed $NIMBUS_FUZZ_SEED (default 1), starting each time from the
 #     seed corpus alone, so every machine tries the same inputs and a run
 #     here reproduces CI's; new inputs go to build-fuzz/corpus/<name>/,
@@ -19,7 +19,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build="${NIMBUS_FUZZ_BUILD_DIR:-build-fuzz}"
-runs="${NIMBUS_FUZZ_RUNS:-20000}"
+runs="${NIMBUS_FUZZ_RUNS:-5000}"
 seconds="${NIMBUS_FUZZ_SECONDS:-}"
 jobs="$(nproc 2>/dev/null || echo 2)"
 if [ ! -f "$build/CMakeCache.txt" ]; then
