@@ -146,6 +146,11 @@ Result<std::shared_ptr<const TrleSeries>> encodeSeries(int n, int frames, float 
                                                        const std::function<double(double, double, double, int)>& value) {
   if (n < 2 || n > 1024) return Error("phantom:" + name, "", "size " + std::to_string(n) + " must be in [2, 1024]");
   if (frames < 1 || frames > 100000) return Error("phantom:" + name, "", "frames " + std::to_string(frames) + " must be in [1, 100000]");
+  // Every frame is made and compared: bound the work (the encoding's own
+  // size is checked against the memory limit as it grows).
+  if (uint64_t(n) * uint64_t(n) * uint64_t(n) * uint64_t(frames) > (uint64_t(1) << 33))
+    return Error("phantom:" + name, "", "size " + std::to_string(n) + "^3 x " + std::to_string(frames) +
+                                            " frames is more than 2^33 voxel-frames to make in memory (out-of-core series are not supported yet)");
   auto grid = VolumeGrid::create(glm::ivec3(n), vec3(sizeMetres / float(n - 1)), VoxelType::UInt8, "phantom:" + name);
   if (!grid) return grid.error();
   VolumeGrid& g = **grid;

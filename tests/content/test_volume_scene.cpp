@@ -156,6 +156,8 @@ TEST(VolumeScene, TimeVaryingActorsPlayNumberedFilesAndPhantoms) {
       {R"({"volume": "phantom:sphere:8", "series": {"procedural": "fireball", "size": 8}})", "give 'volume' or 'series', not both"},
       {R"({"series": {"procedural": "fireball", "size": 8}, "editable": true})", "a time-varying actor (series) cannot be editable"},
       {R"({"series": {"procedural": "fireball", "size": 8}, "framesPerSecond": 0})", "framesPerSecond: must be in (0, 1000]"},
+      {R"({"series": {"procedural": "fireball", "size": 1024, "frames": 100000}})", "more than 2^33 voxel-frames"},
+      {R"({"series": {"procedural": "fireball", "size": 8, "frames": 1e999}})", "1e999"},
   };
   for (const Case& c : cases) {
     test::writeFile(dir / "bad.json", std::string(R"({"entities": [{"volumeActor": )") + c.actor + "}]}");

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "nimbus/engine/memory_budget.h"
 #include "nimbus/engine/parallel.h"
 #include "nimbus/volumes/volume_actor.h"
 
@@ -70,8 +71,11 @@ Status TrleSeries::Builder::append(const VolumeGrid& frame, const std::string& w
     const float c = canonical(frame.values()[v]);
     if (c != current_[v]) changed.push_back(uint32_t(v)), values.push_back(c);
   }
-  if (uint64_t(first_.size()) + uint64_t(before) + changed.size() > kMaxCodes)
+  const uint64_t codes = uint64_t(first_.size()) + uint64_t(before) + changed.size();
+  if (codes > kMaxCodes)
     return Error(at, "", "the series would need more than 2^32 codes (voxels x runs): too large to hold in memory");
+  // What the finished encoding holds per code: a value, an end, a change entry.
+  if (Status fits = checkMemory({codes, 3 * sizeof(uint32_t)}, "the series' encoding", at); !fits) return fits;
   changeStart_.push_back(before);
   for (size_t i = 0; i < changed.size(); ++i) {
     const size_t v = changed[i];
