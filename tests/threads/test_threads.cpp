@@ -258,6 +258,30 @@ TEST(Threads, VolumeStagesAgreeOnEveryThreadCount) {
   }
 }
 
+// A time-varying actor with its T-Buffer (temporal_buffer.h): frame by
+// frame, each frame is one image on 1, 2 and 4 threads, the buffer's
+// entries written and read by the render threads (pixels of other tiles
+// never touch each other's; the bricks' next changes are computed in
+// prepare's own parallel loop). Under TSan the race check of the buffer.
+TEST(Threads, ATimeVaryingActorsTBufferAgreesOnEveryThreadCount) {
+  VolumeActor a;
+  a.transferFunction = std::make_shared<TransferFunction>(
+      *TransferFunction::create({{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.8f, 0.6f)}}, {{0.0, 0.0}, {60.0, 0.0}, {255.0, 0.9}}));
+  a.tableResolution = 64;
+  a.shading = true;
+  a.shadingGradient = ShadingGradient::LiveCentral;
+  ASSERT_TRUE(playSeries(a, *makeFireballSeries(32, 4), 1.0, false));
+  auto engine = test::volumeScene(a);
+  double reused = 0.0;
+  for (int f = 0; f < 4; ++f) {
+    // Each thread count renders the frame once; the buffer carries over
+    // between them (same view), so later counts reuse what earlier ones cast.
+    const Profiler p = sameOnAllThreadCounts(*engine, double(f) + 0.01, {}, "frame " + std::to_string(f));
+    reused += test::counter(p, "volumes/tbufferReused");
+  }
+  EXPECT_GT(reused, 0.0) << "control: the buffer kept pixels";
+}
+
 // Two engines render at once, each from its own thread, over assets they
 // share (one volume grid, one cloud field): what is shared must be
 // immutable or synchronised. Each gives the image it gives alone.
