@@ -74,6 +74,9 @@ expect_status 0 "render builtin" -- "$nimbus" render builtin:media-overlap --siz
 expect_status 0 "render live-edit --stats" -- "$nimbus" render builtin:live-edit --time 4 --size 32x24 --stats --out "$out/le.png"
 grep -q "held by volumes: .*gradients 0 bytes.*2 actors (2 editable) with 59.1 MB of voxels" "$out/stdout" ||
   fail "--stats does not report the editable actors' bytes"
+expect_status 0 "render time-varying --stats" -- "$nimbus" render builtin:time-varying --time 3 --size 32x18 --stats --out "$out/tv.png"
+grep -q "held by volumes: .*2 time-varying, their series encoded in" "$out/stdout" ||
+  fail "--stats does not report the series' encoding"
 [ -s "$out/b.exr" ] || fail "builtin render wrote no EXR"
 
 # A camera path that dips under a terrain: render, bench and info name the

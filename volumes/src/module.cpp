@@ -359,18 +359,24 @@ std::shared_ptr<VolumeResources> registerVolumesSystems(Engine& engine) {
 ModuleReport VolumesModule::report() const {
   ModuleReport r = resources_->report();
   if (!registry_) return r;
-  size_t actors = 0, editable = 0, voxelBytes = 0, rewindBytes = 0, pending = 0;
-  std::set<const VolumeGrid*> grids;  // actors may share a grid
+  size_t actors = 0, editable = 0, voxelBytes = 0, rewindBytes = 0, pending = 0, timeVarying = 0, seriesBytes = 0;
+  std::set<const void*> held;  // actors may share a grid or a series
   registry_->view<VolumeActor>().each([&](Entity, const VolumeActor& a) {
     ++actors;
     if (a.edits) ++editable, pending += a.edits->pending(), rewindBytes += a.edits->rewindBytes();
-    if (a.grid && grids.insert(a.grid.get()).second) voxelBytes += a.grid->voxelCount() * sizeof(float);
+    if (a.grid && held.insert(a.grid.get()).second) voxelBytes += a.grid->voxelCount() * sizeof(float);
+    if (a.series) {
+      ++timeVarying;
+      if (held.insert(a.series->series().get()).second) seriesBytes += a.series->series()->bytesHeld();
+    }
   });
   if (actors == 0) return r;
   r.summary += "; " + std::to_string(actors) + " actor" + (actors == 1 ? "" : "s") + " (" + std::to_string(editable) +
                " editable) with " + formatBytes(voxelBytes) + " of voxels";
   if (rewindBytes) r.summary += " and " + formatBytes(rewindBytes) + " of loaded data to rewind erosion paths to";
   if (editable) r.summary += ", " + std::to_string(pending) + " burr" + (pending == 1 ? "" : "s") + " pending";
+  if (timeVarying)
+    r.summary += "; " + std::to_string(timeVarying) + " time-varying, their series encoded in " + formatBytes(seriesBytes);
   return r;
 }
 
