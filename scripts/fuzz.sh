@@ -34,10 +34,13 @@ export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:allocator_may_return_null=1
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export LSAN_OPTIONS="suppressions=$PWD/fuzz/lsan-suppressions.txt"
 echo "fuzz.sh: unit tests under ASan and UBSan"
-# BuiltinPaths samples every built-in path at 30 fps against full terrains:
-# minutes under ASan for code the other tests cover; it runs in ctest.
+# BuiltinPaths samples every built-in path at 30 fps against full terrains,
+# and two cloud C-LOD tests sweep hundreds of camera steps through the same
+# refinement code the other CloudLod tests run: minutes under ASan (about
+# 3 of the job's) for code the other tests cover; they run in ctest.
+skip="BuiltinPaths.*:CloudLod.FieldIsContinuousAcrossRefinementEvents:CloudLod.MorphingChangesTheFieldInProportionToTheStep"
 for t in "${tests[@]}"; do
-  "$build/tests/$t" --gtest_brief=1 --gtest_filter=-BuiltinPaths.* ||
+  "$build/tests/$t" --gtest_brief=1 --gtest_filter=-"$skip" ||
     { echo "fuzz.sh: $t failed under the sanitizers"; exit 1; }
 done
 
