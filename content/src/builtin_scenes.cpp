@@ -64,6 +64,14 @@ void flyAlong(Registry& r, Entity cam, std::vector<CameraKeyframe> keys, const s
   r.emplace<Transform>(cam, Transform{start.position, start.rotation, vec3(1.0f)});
 }
 
+// The sun and half-bright sky of the volume scenes (a sun towards `sunDirection`).
+void volumeLights(Registry& r, const vec3& sunDirection) {
+  r.emplace<Sun>(named(r, "sun"), Sun{glm::normalize(sunDirection), vec3(1.0f, 0.96f, 0.9f), 2.5f, 0.53f});
+  Sky sky;
+  sky.intensity = 0.5f;
+  r.emplace<Sky>(named(r, "sky"), sky);
+}
+
 // NIfTI's RAS axes (z up, y forward) to ours (y up, -z forward).
 quat rasToWorld() { return glm::angleAxis(glm::radians(-90.0f), vec3(1, 0, 0)); }
 
@@ -73,10 +81,7 @@ Registry makeVolumeHeadScene() { return makeVolumeHeadScene(false); }
 
 Registry makeVolumeHeadScene(bool cutaway) {
   Registry r;
-  r.emplace<Sun>(named(r, "sun"), Sun{glm::normalize(vec3(0.6f, 0.7f, 0.4f)), vec3(1.0f, 0.96f, 0.9f), 2.5f, 0.53f});
-  Sky sky;
-  sky.intensity = 0.5f;
-  r.emplace<Sky>(named(r, "sky"), sky);
+  volumeLights(r, vec3(0.6f, 0.7f, 0.4f));
   const Entity head = named(r, "head");
   r.emplace<Transform>(head, Transform{vec3(0.0f), glm::angleAxis(glm::radians(180.0f), vec3(0, 1, 0)) * rasToWorld(), vec3(1.0f)});
   VolumeActor actor = headActor(true, cutaway ? "mri-anatomy" : "mri-head");
@@ -99,10 +104,7 @@ Registry makeVolumeHeadScene(bool cutaway) {
 
 Registry makeLiveEditScene() {
   Registry r;
-  r.emplace<Sun>(named(r, "sun"), Sun{glm::normalize(vec3(0.5f, 0.8f, 0.5f)), vec3(1.0f, 0.96f, 0.9f), 2.5f, 0.53f});
-  Sky sky;
-  sky.intensity = 0.5f;
-  r.emplace<Sky>(named(r, "sky"), sky);
+  volumeLights(r, vec3(0.5f, 0.8f, 0.5f));
   // Paper 002's case: the temporal-bone phantom (256 x 256 x 128, 0.3 mm),
   // drilled from its top face into the bone over 8 s.
   {
@@ -155,10 +157,7 @@ Registry makeLiveEditScene() {
 // frames) crossing its box at 5 a second.
 Registry makeTimeVaryingScene() {
   Registry r;
-  r.emplace<Sun>(named(r, "sun"), Sun{glm::normalize(vec3(0.5f, 0.8f, 0.6f)), vec3(1.0f, 0.96f, 0.9f), 2.5f, 0.53f});
-  Sky sky;
-  sky.intensity = 0.5f;
-  r.emplace<Sky>(named(r, "sky"), sky);
+  volumeLights(r, vec3(0.5f, 0.8f, 0.6f));
   auto actor = [](Result<std::shared_ptr<const TrleSeries>> series, double fps) {
     NIMBUS_CHECK_MSG(series.ok(), series.error().format());
     VolumeActor a;

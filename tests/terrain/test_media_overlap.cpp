@@ -241,12 +241,22 @@ TEST(MediaOverlap, VolumeActorInsideProjectedFog) {
   EXPECT_LT(l.max, 2e-6);
 }
 
-TEST(MediaOverlap, CloudReachingIntoTheFog) {
-  // The cloud test field with the fog's top through its lower half.
+// The view of the cloud test field with the fog's top through its lower
+// half: the ground under the fog, the eye and the target.
+struct CloudInFogView {
+  float ground;
+  vec3 eye, target;
+};
+CloudInFogView cloudInFogView() {
   const std::shared_ptr<const CloudField> f = cloudTestField();
   const vec3 lo = f->indexToCloud(vec3(0.0f)), hi = f->indexToCloud(vec3(f->dims() - 1));
   const float ground = std::min(lo.y, hi.y) + 0.4f * std::abs(hi.y - lo.y) - kSlab;
-  const vec3 eye(-520.0f, 260.0f, 560.0f), target(0.0f, ground + kSlab, 0.0f);
+  return {ground, vec3(-520.0f, 260.0f, 560.0f), vec3(0.0f, ground + kSlab, 0.0f)};
+}
+
+TEST(MediaOverlap, CloudReachingIntoTheFog) {
+  // The cloud test field with the fog's top through its lower half.
+  const auto [ground, eye, target] = cloudInFogView();
   FogScene o;
   o.cloud = CloudRenderMode::Projected;
   o.fog = FogScene::Projected;
@@ -291,10 +301,7 @@ TEST(MediaOverlap, CloudReachingIntoTheFog) {
 // picture, the fog and the cloud change it too, and the pixels where the
 // actor meets the fog are asked again (the media interface's overlap).
 TEST(MediaOverlap, AnEditableActorInFogUnderACloudErodesAsAFreshActorDoes) {
-  const std::shared_ptr<const CloudField> f = cloudTestField();
-  const vec3 lo = f->indexToCloud(vec3(0.0f)), hi = f->indexToCloud(vec3(f->dims() - 1));
-  const float ground = std::min(lo.y, hi.y) + 0.4f * std::abs(hi.y - lo.y) - kSlab;
-  const vec3 eye(-520.0f, 260.0f, 560.0f), target(0.0f, ground + kSlab, 0.0f);
+  const auto [ground, eye, target] = cloudInFogView();
   FogScene o;
   o.actor = true;
   o.cloud = CloudRenderMode::Projected;
