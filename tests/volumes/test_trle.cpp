@@ -207,16 +207,34 @@ TEST(Trle, ATimeVaryingActorRendersEachFrameAsTheDecodedFrame) {
 
 // ------------------------------------------------------------------ T-Buffer
 
-VolumeActor seriesActor(std::shared_ptr<const TrleSeries> series, bool shaded, bool temporal) {
+struct SeriesOptions {
+  bool shaded = false;
+  bool temporal = true;
+  TemporalLeaping leaping = TemporalLeaping::Runtime;
+  float fallback = 1.0f;  // off, unless a test is about it
+  bool skipping = true;   // empty-space skipping
+};
+
+// Opacity 0 up to 60: values 4-60 are invisible without being the empty class.
+VolumeActor seriesActor(std::shared_ptr<const TrleSeries> series, const SeriesOptions& o) {
   VolumeActor a;
   a.transferFunction = std::make_shared<TransferFunction>(
       *TransferFunction::create({{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.8f, 0.6f)}}, {{0.0, 0.0}, {60.0, 0.0}, {120.0, 0.3}, {255.0, 0.9}}));
   a.tableResolution = 64;
-  a.shading = shaded;
+  a.shading = o.shaded;
   a.shadingGradient = ShadingGradient::LiveCentral;
-  a.temporalBuffer = temporal;
+  a.temporalBuffer = o.temporal;
+  a.temporalLeaping = o.leaping;
+  a.temporalFallback = o.fallback;
+  a.emptySpaceSkipping = o.skipping;
   EXPECT_TRUE(playSeries(a, std::move(series), 1.0, false));
   return a;
+}
+VolumeActor seriesActor(std::shared_ptr<const TrleSeries> series, bool shaded, bool temporal) {
+  SeriesOptions o;
+  o.shaded = shaded;
+  o.temporal = temporal;
+  return seriesActor(std::move(series), o);
 }
 
 size_t changedPixels(const FrameImage& a, const FrameImage& b) {
@@ -225,12 +243,128 @@ size_t changedPixels(const FrameImage& a, const FrameImage& b) {
   return n;
 }
 
+// A static visible ball (200) on one side and, on the other, two slabs
+// whose voxels move among invisible values (10-50, above the empty class)
+// every frame, changes nobody sees; the last frame shows the lower slab (200).
+std::shared_ptr<const TrleSeries> hiddenChangesSeries(int n, int frames) {
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> hidden(10, 50);
+  TrleParams p;
+  p.emptyUpTo = 3.0f;
+  std::vector<std::shared_ptr<VolumeGrid>> out;
+  for (int f = 0; f < frames; ++f) {
+    auto g = gridOf(glm::ivec3(n));
+    for (int z = 0; z < n; ++z)
+      for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+          const vec3 q = (vec3(x, y, z) + 0.5f) / float(n) - 0.5f;
+          float v = 0.0f;
+          if (glm::length(q - vec3(-0.22f, 0.0f, 0.0f)) < 0.2f) v = 200.0f;
+          if (q.x > 0.1f && std::abs(q.y) < 0.3f && std::abs(q.z) < 0.3f)
+            v = f + 1 < frames || q.y > 0.0f ? float(hidden(rng)) : 200.0f;
+          g->at(x, y, z) = v;
+        }
+    out.push_back(g);
+  }
+  return encode(out, p);
+}
+
+// A static visible ball (200) in a background whose voxels move among
+// invisible values (10-50) every frame, as noise under a transfer
+// function's threshold does: the ball's samples, their gradients and the
+// segments entering it read the noise next to it (the bricks' stencil).
+std::shared_ptr<const TrleSeries> noisyBackgroundSeries(int n, int frames) {
+  std::mt19937 rng(9);
+  std::uniform_int_distribution<int> hidden(10, 50);
+  TrleParams p;
+  p.emptyUpTo = 3.0f;
+  std::vector<std::shared_ptr<VolumeGrid>> out;
+  for (int f = 0; f < frames; ++f) {
+    auto g = gridOf(glm::ivec3(n));
+    for (int z = 0; z < n; ++z)
+      for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+          const vec3 q = (vec3(x, y, z) + 0.5f) / float(n) - 0.5f;
+          g->at(x, y, z) = glm::length(q - vec3(0.05f, -0.03f, 0.02f)) < 0.23f ? 200.0f : float(hidden(rng));
+        }
+    out.push_back(g);
+  }
+  return encode(out, p);
+}
+
+// A still visible slab filling bricks (z 9-15 of 32, inside the brick of
+// voxels 8-16) under a layer of invisible noise just outside that brick
+// (z 17-18, changing every frame), between it and the camera: the slab's
+// brick never changes, the noise's brick is never visible, yet the
+// segments entering the slab and their gradients read the noise. Only the
+// bricks' stencil (2 voxels, plus a step) makes the slab's pixels recast.
+std::shared_ptr<const TrleSeries> noiseBesideStillSlabSeries(int frames) {
+  std::mt19937 rng(2);
+  std::uniform_int_distribution<int> hidden(10, 50);
+  TrleParams p;
+  p.emptyUpTo = 3.0f;
+  std::vector<std::shared_ptr<VolumeGrid>> out;
+  for (int f = 0; f < frames; ++f) {
+    auto g = gridOf(glm::ivec3(32));
+    for (int z = 0; z < 32; ++z)
+      for (int y = 4; y < 28; ++y)
+        for (int x = 4; x < 28; ++x) g->at(x, y, z) = z >= 9 && z <= 15 ? 200.0f : z == 17 || z == 18 ? float(hidden(rng)) : 0.0f;
+    out.push_back(g);
+  }
+  return encode(out, p);
+}
+
+struct SeriesRun {
+  double reused = 0.0, recast = 0.0, bypassed = 0.0, samplesCoherent = 0.0, samplesBrute = 0.0;
+  double firstSamples = 0.0;  // frame 0's, through the buffer (every pixel cast)
+  size_t changed = 0;  // pixels whose colour changed from the frame before
+};
+
+// Renders every frame through the T-Buffer and casting every pixel, and
+// asserts they are equal bit for bit; the counters are summed from the
+// second frame on.
+SeriesRun runSeries(const std::shared_ptr<const TrleSeries>& series, SeriesOptions o, const std::string& what) {
+  auto coherent = test::volumeScene(seriesActor(series, o));
+  o.temporal = false;
+  auto brute = test::volumeScene(seriesActor(series, o));
+  SeriesRun run;
+  FrameImage previous;
+  for (size_t f = 0; f < series->frames(); ++f) {
+    Profiler pc, pb;
+    const double t = double(f) + 0.01;
+    const FrameImage c = test::renderFrame(*coherent, 48, 32, t, {}, &pc);
+    const FrameImage b = test::renderFrame(*brute, 48, 32, t, {}, &pb);
+    EXPECT_TRUE(c.color == b.color) << what << ", frame " << f;
+    EXPECT_EQ(test::counter(pb, "volumes/tbufferReused"), 0.0);
+    if (f == 0) run.firstSamples = test::counter(pc, "volumes/samples");
+    if (f > 0) {
+      run.reused += test::counter(pc, "volumes/tbufferReused");
+      run.recast += test::counter(pc, "volumes/tbufferRecast");
+      run.bypassed += test::counter(pc, "volumes/tbufferBypassed");
+      run.samplesCoherent += test::counter(pc, "volumes/samples");
+      run.samplesBrute += test::counter(pb, "volumes/samples");
+      run.changed += changedPixels(b, previous);
+    }
+    previous = b;
+  }
+  std::printf("T-Buffer, %s: frames 2-%zu kept %.0f pixels, cast %.0f (%.0f %% of those changed), samples %.0f vs %.0f\n",
+              what.c_str(), series->frames(), run.reused, run.recast,
+              run.recast > 0 ? 100.0 * double(run.changed) / run.recast : 0.0, run.samplesCoherent, run.samplesBrute);
+  return run;
+}
+
+const char* leapingName(TemporalLeaping l) {
+  return l == TemporalLeaping::Box ? "SL1" : l == TemporalLeaping::Intervals ? "SL2" : "SL3";
+}
+
 // Paper 003's T-Buffer (temporal_buffer.h): every frame through it equals,
-// bit for bit, a render that casts every pixel, on Fireball, Movingball and
-// a random series, shaded and not; so every pixel it kept holds its colour
-// at that frame (the predictor is conservative). Positive control: from
-// the second frame on it keeps pixels (counted) and takes fewer samples.
-// Tightness, the fraction of recast pixels whose colour changed, is printed.
+// bit for bit, a render that casts every pixel, on Fireball, Movingball, a
+// random series, three with invisible changes (next to visible data, which
+// its samples' stencils read, in the second and third), shaded and not, with each
+// space-leaping strategy; so every pixel it kept holds its colour at that
+// frame (the predictor is conservative). Positive control: from the second
+// frame on it keeps pixels (counted) and takes fewer samples. Tightness,
+// the fraction of recast pixels whose colour changed, is printed.
 TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
   std::vector<std::pair<std::string, std::shared_ptr<const TrleSeries>>> cases;
   cases.push_back({"fireball", *makeFireballSeries(32, 8)});
@@ -243,37 +377,125 @@ TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
     p.emptyUpTo = 3.0f;
     cases.push_back({"random", encode(randomSeries(glm::ivec3(24), 8, 0.05, 11, 6), p)});
   }
+  cases.push_back({"hidden", hiddenChangesSeries(32, 6)});
+  cases.push_back({"noisy background", noisyBackgroundSeries(32, 6)});
+  cases.push_back({"noise beside a still slab", noiseBesideStillSlabSeries(6)});
   for (const auto& [name, series] : cases)
-    for (const bool shaded : {false, true}) {
-      auto coherent = test::volumeScene(seriesActor(series, shaded, true));
-      auto brute = test::volumeScene(seriesActor(series, shaded, false));
-      double reused = 0.0, recast = 0.0, samplesCoherent = 0.0, samplesBrute = 0.0;
-      size_t changed = 0;
-      FrameImage previous;
-      for (size_t f = 0; f < series->frames(); ++f) {
-        Profiler pc, pb;
-        const double t = double(f) + 0.01;
-        const FrameImage c = test::renderFrame(*coherent, 48, 32, t, {}, &pc);
-        const FrameImage b = test::renderFrame(*brute, 48, 32, t, {}, &pb);
-        ASSERT_TRUE(c.color == b.color) << name << (shaded ? " shaded" : "") << ", frame " << f;
-        EXPECT_EQ(test::counter(pb, "volumes/tbufferReused"), 0.0);
-        if (f > 0) {
-          reused += test::counter(pc, "volumes/tbufferReused");
-          recast += test::counter(pc, "volumes/tbufferRecast");
-          samplesCoherent += test::counter(pc, "volumes/samples");
-          samplesBrute += test::counter(pb, "volumes/samples");
-          changed += changedPixels(b, previous);
-        }
-        previous = b;
+    for (const bool shaded : {false, true})
+      for (const TemporalLeaping leaping : {TemporalLeaping::Box, TemporalLeaping::Intervals, TemporalLeaping::Runtime}) {
+        SeriesOptions o;
+        o.shaded = shaded;
+        o.leaping = leaping;
+        const std::string what = name + (shaded ? " shaded " : " ") + leapingName(leaping);
+        const SeriesRun run = runSeries(series, o, what);
+        const bool noisy = name == "noisy background";
+        if (noisy && leaping == TemporalLeaping::Box)
+          EXPECT_EQ(run.reused, 0.0) << what << ": every brick changes every frame";
+        else
+          EXPECT_GT(run.reused, 0.0) << what << ": control: pixels were kept";
+        // Elsewhere the kept pixels are those that miss what is visible
+        // (Movingball's moving ball, the noisy background's ball, the
+        // slab): they take no samples anyway (their bricks are empty).
+        if (name == "fireball" || name == "random" || name == "hidden")
+          EXPECT_LT(run.samplesCoherent, run.samplesBrute) << what << ": control: fewer samples";
       }
-      EXPECT_GT(reused, 0.0) << name << ": control: pixels were kept";
-      // Movingball's kept pixels are the ones its moving ball never crosses,
-      // which take no samples anyway (their bricks are empty).
-      if (name != "movingball") EXPECT_LT(samplesCoherent, samplesBrute) << name << ": control: fewer samples";
-      std::printf("T-Buffer, %s%s: frames 2-%zu kept %.0f pixels, cast %.0f (%.0f %% of those changed), samples %.0f vs %.0f\n",
-                  name.c_str(), shaded ? " shaded" : "", series->frames(), reused, recast,
-                  recast > 0 ? 100.0 * double(changed) / recast : 0.0, samplesCoherent, samplesBrute);
+}
+
+// Only changes someone could see count. The upper slab is never visible:
+// outside SL2's spans, so SL2 keeps its pixels while SL1 casts them every
+// frame. The lower slab shows at the last frame, so it is in SL2's spans
+// and SL2 casts its pixels every frame; SL3 counts no change from nothing
+// to nothing, so it keeps them until the frame before the slab shows.
+// With empty-space skipping off (the paper's setting), the spans of SL2
+// and SL3 leave the never-visible parts of the rays out: fewer samples than
+// SL1 on frame 0, where every pixel is cast, and the same bits.
+TEST(TBuffer, OnlyChangesSomeoneCouldSeeCount) {
+  const auto series = hiddenChangesSeries(32, 6);
+  SeriesRun runs[3], unskipped[3];
+  for (const TemporalLeaping leaping : {TemporalLeaping::Box, TemporalLeaping::Intervals, TemporalLeaping::Runtime}) {
+    SeriesOptions o;
+    o.leaping = leaping;
+    runs[int(leaping)] = runSeries(series, o, std::string("hidden ") + leapingName(leaping));
+    o.skipping = false;
+    unskipped[int(leaping)] = runSeries(series, o, std::string("hidden, no skipping, ") + leapingName(leaping));
+  }
+  EXPECT_LT(runs[0].reused, runs[1].reused) << "SL1 casts the upper slab's pixels every frame";
+  EXPECT_LT(runs[1].reused, runs[2].reused) << "SL3 keeps the lower slab's until it shows";
+  EXPECT_LT(runs[2].samplesCoherent, runs[0].samplesCoherent);
+  EXPECT_EQ(runs[0].firstSamples, runs[2].firstSamples) << "with skipping, frame 0's casts skip the same empty bricks";
+  EXPECT_LT(unskipped[1].firstSamples, 0.9 * unskipped[0].firstSamples) << "SL2's spans cut the upper slab";
+  EXPECT_LE(unskipped[2].firstSamples, unskipped[1].firstSamples);
+}
+
+// The spans nest (paper 003 Sec. 5.1; digest test 5): SL3's lies inside
+// SL2's, which lies inside the ray in the grid (SL1's), for rays in every
+// direction at every frame; and SL3's shrinks as Movingball's ball leaves
+// bricks behind (positive control: some rays' SL3 span is strictly inside
+// their SL2 span by the last frame).
+TEST(TBuffer, SpansNest) {
+  const auto series = *makeMovingballSeries(40, 10);
+  auto emptyBelow = [](float lo, float hi) { return hi < 60.0f || lo > 1e30f; };
+  TemporalBuffer buffers[3];
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  const vec3 centre = vec3(series->dims() - 1) * 0.5f;
+  size_t strictly = 0, rays = 0;
+  for (size_t f = 0; f < series->frames(); ++f) {
+    for (int l = 0; l < 3; ++l) {
+      TemporalFrame t;
+      t.key = 1;
+      t.width = 16;
+      t.height = 16;
+      t.series = series;
+      t.frame = f;
+      t.leaping = TemporalLeaping(l);
+      t.empty = emptyBelow;
+      buffers[l].begin(t);
     }
+    std::mt19937 same(7);  // the same rays every frame
+    for (int y = 0; y < 16; ++y)
+      for (int x = 0; x < 16; ++x) {
+        const vec3 o = centre + 60.0f * glm::normalize(vec3(u(same), u(same), u(same)));
+        const vec3 d = glm::normalize(centre + 15.0f * vec3(u(same), u(same), u(same)) - o);
+        float ta, tb;
+        if (!intersectAabb(Ray{o, d}, Aabb{vec3(0.0f), vec3(series->dims() - 1)}, 0.0f, 1e9f, ta, tb)) continue;
+        vec2 s[3];
+        for (int l = 0; l < 3; ++l) s[l] = buffers[l].span(x, y, false, 0.0f, 1e9f, o, d, ta, tb);
+        EXPECT_EQ(s[0], vec2(ta, tb));
+        const bool empty2 = s[1].x > s[1].y, empty3 = s[2].x > s[2].y;
+        if (!empty2) EXPECT_TRUE(s[1].x >= ta && s[1].y <= tb) << "SL2 inside SL1";
+        if (!empty3) {
+          EXPECT_FALSE(empty2) << "SL3 inside SL2";
+          EXPECT_TRUE(s[2].x >= s[1].x && s[2].y <= s[1].y) << "SL3 inside SL2, frame " << f;
+        }
+        if (f + 1 == series->frames()) {
+          ++rays;
+          if (!empty2 && (empty3 || s[2].x > s[1].x || s[2].y < s[1].y)) ++strictly;
+        }
+      }
+    (void)rng;
+  }
+  EXPECT_GT(strictly, 0u) << "control: SL3's span shrank for some rays (of " << rays << ")";
+}
+
+// The low-coherence fallback (digest pitfall 1): when nearly every pixel
+// the buffer answers is recast, it steps aside (counted) for
+// kProbeFrames frames, casting every pixel without lookups or predictions,
+// then tries again; the images equal casting every pixel throughout.
+// Control: a coherent series never falls back.
+TEST(TBuffer, LowCoherenceFallsBackToCastingEveryPixel) {
+  TrleParams p;
+  p.emptyUpTo = 3.0f;
+  const auto spread = encode(randomSeries(glm::ivec3(24), 14, 0.3, 4), p);  // every brick, every frame
+  SeriesOptions o;
+  o.fallback = 0.9f;
+  const SeriesRun low = runSeries(spread, o, "spread random, fallback 0.9");
+  // Frames 0 and 1 go through the buffer, frame 1 is judged, frames 2-9
+  // cast without it, 10 and 11 through it again, 12 and 13 without it.
+  EXPECT_EQ(low.bypassed, double(TemporalBuffer::kProbeFrames) + 2.0);
+  const SeriesRun coherent = runSeries(*makeMovingballSeries(32, 14), o, "movingball, fallback 0.9");
+  EXPECT_EQ(coherent.bypassed, 0.0) << "control";
+  EXPECT_GT(coherent.reused, 0.0);
 }
 
 // A camera move, a transfer-function change and a jump back in time each

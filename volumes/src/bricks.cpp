@@ -56,11 +56,7 @@ GridBox updateBricks(BrickGrid& bricks, const VolumeGrid& grid, const GridBox& w
   return changed;
 }
 
-namespace {
-
-// 1 when no sample in brick i can contribute (see emptyBricks).
-uint8_t brickEmpty(const BrickGrid& bricks, size_t i, const TransferFunction& tf, const PreintegrationTable2D* table) {
-  const float lo = bricks.minValue[i], hi = bricks.maxValue[i];
+bool rangeEmpty(float lo, float hi, const TransferFunction& tf, const PreintegrationTable2D* table) {
   if (!table) return tf.maxExtinction(lo, hi) == 0.0;
   const PreintegrationParams& p = table->params();
   const double step = (p.valueMax - p.valueMin) / double(table->resolution() - 1);
@@ -71,6 +67,13 @@ uint8_t brickEmpty(const BrickGrid& bricks, size_t i, const TransferFunction& tf
   const PreintegratedSample& e = table->entry(i0, i1);
   return e.opticalDepth == 0.0f && e.color == vec3(0.0f) && table->entry(i0, i0).opticalDepth == 0.0f &&
          table->entry(i1, i1).opticalDepth == 0.0f;
+}
+
+namespace {
+
+// 1 when no sample in brick i can contribute (see emptyBricks).
+uint8_t brickEmpty(const BrickGrid& bricks, size_t i, const TransferFunction& tf, const PreintegrationTable2D* table) {
+  return rangeEmpty(bricks.minValue[i], bricks.maxValue[i], tf, table);
 }
 
 }  // namespace

@@ -78,6 +78,12 @@ const std::vector<std::pair<std::string, GradientEstimator>>& gradientNames() {
   return names;
 }
 
+const std::vector<std::pair<std::string, TemporalLeaping>>& temporalLeapingNames() {
+  static const std::vector<std::pair<std::string, TemporalLeaping>> names = {
+      {"box", TemporalLeaping::Box}, {"intervals", TemporalLeaping::Intervals}, {"runtime", TemporalLeaping::Runtime}};
+  return names;
+}
+
 const std::vector<std::pair<std::string, ShadingGradient>>& shadingGradientNames() {
   static const std::vector<std::pair<std::string, ShadingGradient>> names = {
       {"precomputed", ShadingGradient::Precomputed},
@@ -133,6 +139,8 @@ void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx
   const double fps = r.numberInRange("framesPerSecond", a.series ? a.series->framesPerSecond() : 10.0, 0.0, 1000.0, true);
   const bool loop = r.boolean("loop", a.series ? a.series->loops() : true);
   a.temporalBuffer = r.boolean("temporalBuffer", a.temporalBuffer);
+  a.temporalLeaping = readChoice(r, "temporalLeaping", a.temporalLeaping, temporalLeapingNames());
+  a.temporalFallback = float(r.numberInRange("temporalFallback", a.temporalFallback, 0.0, 1.0));
   if (series && (r.has("series") || !a.series || fps != a.series->framesPerSecond() || loop != a.series->loops()))
     if (!playSeries(a, series, fps, loop)) r.error("series", "frame 0 does not fit the memory limit");
 }
@@ -310,6 +318,8 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
     j["framesPerSecond"] = a.series->framesPerSecond();
     j["loop"] = a.series->loops();
     j["temporalBuffer"] = a.temporalBuffer;
+    j["temporalLeaping"] = choiceName(a.temporalLeaping, temporalLeapingNames());
+    j["temporalFallback"] = a.temporalFallback;
   }
   if (a.erosionPath) {
     const ErosionPath& p = *a.erosionPath;
@@ -377,6 +387,29 @@ ModuleReport VolumesModule::report() const {
   if (editable) r.summary += ", " + std::to_string(pending) + " burr" + (pending == 1 ? "" : "s") + " pending";
   if (timeVarying)
     r.summary += "; " + std::to_string(timeVarying) + " time-varying, their series encoded in " + formatBytes(seriesBytes);
+  // The T-Buffers: their brick timelines, and the frames the low-coherence
+  // fallback cast without them.
+  uint64_t begun = 0, bypassed = 0, timelineBytes = 0;
+  double fraction = 0.0;
+  for (const auto& [key, b] : *temporal_) {
+    begun += b->framesBegun();
+    bypassed += b->framesBypassed();
+    if (b->timeline()) timelineBytes += b->timeline()->bytes();
+    fraction = std::max(fraction, b->lastRecastFraction());
+  }
+  if (!temporal_->empty()) {
+    char line[200];
+    std::snprintf(line, sizeof line, "; %zu T-Buffer%s (brick timelines %s): %llu frames, ", temporal_->size(),
+                  temporal_->size() == 1 ? "" : "s", formatBytes(timelineBytes).c_str(), (unsigned long long)begun);
+    r.summary += line;
+    if (bypassed == 0) {
+      r.summary += "all through the buffer";
+    } else {
+      std::snprintf(line, sizeof line, "%llu cast every pixel without it (low coherence: %.0f %% of its pixels recast)",
+                    (unsigned long long)bypassed, 100.0 * fraction);
+      r.summary += line;
+    }
+  }
   return r;
 }
 
@@ -410,9 +443,7 @@ void VolumesModule::install(Engine& engine) {
   // The view: each actor's derived data (tables, gradients, bricks, masks,
   // the previews' renderers), built on first use and kept by the cache;
   // the frame's proxy data per actor.
-  // Series actors' T-Buffers (temporal_buffer.h), kept from frame to frame
-  // by entity; dropped when the entity has no series actor.
-  auto temporal = std::make_shared<std::map<uint64_t, std::shared_ptr<TemporalBuffer>>>();
+  auto temporal = temporal_;
   engine.addViewPreparer<VolumeActor>("volumeData", [resources, actors, temporal](const Registry& registry,
                                                                                   const FrameDescription& frame,
                                                                                   Profiler& profiler) {

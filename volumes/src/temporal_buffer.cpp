@@ -7,65 +7,20 @@
 
 namespace nimbus {
 
-void TemporalBuffer::begin(uint64_t key, int width, int height, std::shared_ptr<const TrleSeries> series, size_t frame) {
-  if (key != key_ || width != width_ || height != height_ || series != series_) {
-    key_ = key;
-    width_ = width;
-    height_ = height;
-    series_ = std::move(series);
-    entries_.assign(size_t(std::max(width, 0)) * size_t(std::max(height, 0)) * 2, Entry{});
-    const glm::ivec3 d = series_->dims();
-    bricks_ = (d - 1 + kBrick - 1) / kBrick;  // cells [8b, 8b + 8) of the (dims - 1) cells
-    bricks_ = glm::max(bricks_, glm::ivec3(1));
-    brickNext_.assign(size_t(bricks_.x) * size_t(bricks_.y) * size_t(bricks_.z), 0);
-    brickFrame_ = SIZE_MAX;
-  }
-  const bool all = brickFrame_ == SIZE_MAX || frame < brickFrame_;
-  frame_ = frame;
-  if (frame_ != brickFrame_) updateBricks(all);
-  brickFrame_ = frame_;
-  reused_.store(0, std::memory_order_relaxed);
-  recast_.store(0, std::memory_order_relaxed);
-}
+namespace {
 
-// A brick's next change after frame_: the minimum over its voxels grown by
-// the stencil. Going forward, a brick whose next change is still ahead
-// keeps it (none of its voxels changed, so each next change stands).
-void TemporalBuffer::updateBricks(bool all) {
-  const TrleSeries& s = *series_;
-  const glm::ivec3 d = s.dims();
-  parallelFor(0, bricks_.z, 1, [&](IndexRange r) {
-    for (int bz = r.lo; bz < r.hi; ++bz)
-      for (int by = 0; by < bricks_.y; ++by)
-        for (int bx = 0; bx < bricks_.x; ++bx) {
-          uint32_t& next = brickNext_[(size_t(bz) * size_t(bricks_.y) + size_t(by)) * size_t(bricks_.x) + size_t(bx)];
-          if (!all && next > frame_) continue;
-          const glm::ivec3 b(bx, by, bz);
-          const glm::ivec3 lo = glm::max(b * kBrick - kStencil, glm::ivec3(0));
-          const glm::ivec3 hi = glm::min(b * kBrick + kBrick + kStencil, d - 1);
-          size_t best = s.frames();
-          for (int z = lo.z; z <= hi.z; ++z)
-            for (int y = lo.y; y <= hi.y; ++y)
-              for (int x = lo.x; x <= hi.x; ++x) {
-                const size_t v = (size_t(z) * size_t(d.y) + size_t(y)) * size_t(d.x) + size_t(x);
-                best = std::min(best, s.nextChange(v, frame_));
-              }
-          next = uint32_t(best);
-        }
-  });
-}
+constexpr int kBrick = BrickTimeline::kBrick;
 
-uint32_t TemporalBuffer::brickNext(const glm::ivec3& b) const {
-  return brickNext_[(size_t(b.z) * size_t(bricks_.y) + size_t(b.y)) * size_t(bricks_.x) + size_t(b.x)];
-}
-
-uint32_t TemporalBuffer::nextChangeAlong(const vec3& o, const vec3& d, float ta, float tb) const {
-  uint32_t best = uint32_t(series_->frames());
-  if (!(tb >= ta)) return best;
-  // A 3D DDA over the bricks (Amanatides and Woo) from ta to tb.
+// Visits the bricks (of `count`, 8 index units a side) that the segment
+// o + t d, t in [ta, tb], passes through, front to back (a 3D DDA,
+// Amanatides and Woo): visit(brick index, t entering, t leaving) returns
+// false to stop.
+template <class Visit>
+void walkBricks(const glm::ivec3& count, const vec3& o, const vec3& d, float ta, float tb, Visit&& visit) {
+  if (!(tb >= ta)) return;
   const vec3 p = (o + ta * d) / float(kBrick);
   const vec3 q = d / float(kBrick);
-  glm::ivec3 cell = glm::clamp(glm::ivec3(glm::floor(p)), glm::ivec3(0), bricks_ - 1);
+  glm::ivec3 cell = glm::clamp(glm::ivec3(glm::floor(p)), glm::ivec3(0), count - 1);
   glm::ivec3 step;
   vec3 tNext, tDelta;
   for (int a = 0; a < 3; ++a) {
@@ -83,23 +38,250 @@ uint32_t TemporalBuffer::nextChangeAlong(const vec3& o, const vec3& d, float ta,
       tDelta[a] = INFINITY;
     }
   }
-  const int limit = bricks_.x + bricks_.y + bricks_.z + 3;
+  const int limit = count.x + count.y + count.z + 3;
+  float t = ta;
   for (int i = 0; i < limit; ++i) {
-    best = std::min(best, brickNext(cell));
     int axis = 0;
     if (tNext[1] < tNext[axis]) axis = 1;
     if (tNext[2] < tNext[axis]) axis = 2;
-    if (!(tNext[axis] <= tb)) break;
+    const float tExit = std::min(tNext[axis], tb);
+    const size_t b = (size_t(cell.z) * size_t(count.y) + size_t(cell.y)) * size_t(count.x) + size_t(cell.x);
+    if (!visit(b, t, tExit)) return;
+    if (!(tNext[axis] <= tb)) return;
     cell[axis] += step[axis];
-    if (cell[axis] < 0 || cell[axis] >= bricks_[axis]) break;
+    if (cell[axis] < 0 || cell[axis] >= count[axis]) return;
+    t = tNext[axis];
     tNext[axis] += tDelta[axis];
   }
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------ timeline
+
+std::shared_ptr<const BrickTimeline> BrickTimeline::build(const TrleSeries& series, int stencil) {
+  auto out = std::make_shared<BrickTimeline>();
+  BrickTimeline& t = *out;
+  const glm::ivec3 d = series.dims();
+  t.count_ = glm::max((d - 1 + kBrick - 1) / kBrick, glm::ivec3(1));  // cells [8b, 8b + 8) of the dims - 1 cells
+  t.stencil_ = stencil;
+  t.frames_ = series.frames();
+  const size_t n = size_t(t.count_.x) * size_t(t.count_.y) * size_t(t.count_.z);
+  std::shared_ptr<VolumeGrid> grid = series.decode(0);
+  if (!grid) return nullptr;
+  const std::vector<float>& v = grid->values();
+  auto range = [&](size_t b, float& lo, float& hi) {
+    const glm::ivec3 c(int(b % size_t(t.count_.x)), int(b / size_t(t.count_.x) % size_t(t.count_.y)),
+                       int(b / (size_t(t.count_.x) * size_t(t.count_.y))));
+    const glm::ivec3 a = glm::max(c * kBrick - stencil, glm::ivec3(0));
+    const glm::ivec3 z = glm::min(c * kBrick + kBrick + stencil, d - 1);
+    lo = INFINITY;
+    hi = -INFINITY;
+    for (int k = a.z; k <= z.z; ++k)
+      for (int j = a.y; j <= z.y; ++j) {
+        const float* row = &v[grid->index(0, j, k)];
+        for (int i = a.x; i <= z.x; ++i) lo = std::min(lo, row[i]), hi = std::max(hi, row[i]);
+      }
+  };
+  // The states, frame by frame (frame 0: every brick; then the bricks whose
+  // grown voxels a frame changes), then sorted by brick (stable: by frame).
+  struct State {
+    uint32_t brick, frame;
+    float lo, hi;
+  };
+  std::vector<State> states(n);
+  parallelFor(0, int(n), 64, [&](IndexRange r) {
+    for (int b = r.lo; b < r.hi; ++b) {
+      states[size_t(b)] = State{uint32_t(b), 0, 0.0f, 0.0f};
+      range(size_t(b), states[size_t(b)].lo, states[size_t(b)].hi);
+    }
+  });
+  std::vector<uint32_t> stamp(n, 0), dirty;
+  for (size_t f = 1; f < series.frames(); ++f) {
+    size_t changed = 0;
+    const uint32_t* voxels = series.changesAt(f, changed);
+    series.stepTo(f, *grid);
+    dirty.clear();
+    for (size_t i = 0; i < changed; ++i) {
+      const size_t vi = voxels[i];
+      const glm::ivec3 p(int(vi % size_t(d.x)), int(vi / size_t(d.x) % size_t(d.y)), int(vi / (size_t(d.x) * size_t(d.y))));
+      // Bricks b with 8b - stencil <= p <= 8b + 8 + stencil.
+      const glm::ivec3 lo = glm::max((p - kBrick - stencil + kBrick - 1) / kBrick, glm::ivec3(0));
+      const glm::ivec3 hi = glm::min((p + stencil) / kBrick, t.count_ - 1);
+      for (int z = lo.z; z <= hi.z; ++z)
+        for (int y = lo.y; y <= hi.y; ++y)
+          for (int x = lo.x; x <= hi.x; ++x) {
+            const size_t b = (size_t(z) * size_t(t.count_.y) + size_t(y)) * size_t(t.count_.x) + size_t(x);
+            if (stamp[b] != f) stamp[b] = uint32_t(f), dirty.push_back(uint32_t(b));
+          }
+    }
+    std::sort(dirty.begin(), dirty.end());
+    const size_t first = states.size();
+    states.resize(first + dirty.size());
+    parallelFor(0, int(dirty.size()), 16, [&](IndexRange r) {
+      for (int i = r.lo; i < r.hi; ++i) {
+        State& s = states[first + size_t(i)];
+        s = State{dirty[size_t(i)], uint32_t(f), 0.0f, 0.0f};
+        range(dirty[size_t(i)], s.lo, s.hi);
+      }
+    });
+  }
+  t.offsets_.assign(n + 1, 0);
+  for (const State& s : states) ++t.offsets_[s.brick + 1];
+  for (size_t b = 0; b < n; ++b) t.offsets_[b + 1] += t.offsets_[b];
+  t.frame_.resize(states.size());
+  t.lo_.resize(states.size());
+  t.hi_.resize(states.size());
+  std::vector<uint64_t> at(t.offsets_.begin(), t.offsets_.end() - 1);
+  for (const State& s : states) {  // in frame order, so each brick's states are by frame
+    const uint64_t e = at[s.brick]++;
+    t.frame_[e] = s.frame;
+    t.lo_[e] = s.lo;
+    t.hi_[e] = s.hi;
+  }
+  return out;
+}
+
+uint64_t BrickTimeline::bytes() const {
+  return offsets_.size() * sizeof(uint64_t) + frame_.size() * sizeof(uint32_t) + (lo_.size() + hi_.size()) * sizeof(float);
+}
+
+// ------------------------------------------------------------------ buffer
+
+void TemporalBuffer::begin(const TemporalFrame& f) {
+  const bool sameSeries = f.series == view_.series && f.stencil == view_.stencil && timeline_;
+  const bool startsOver = !sameSeries || f.key != view_.key || f.width != view_.width || f.height != view_.height ||
+                          f.leaping != view_.leaping || bool(f.empty) != bool(view_.empty);
+  const size_t previous = lastBegun_;
+  view_ = f;
+  if (!sameSeries) timeline_ = BrickTimeline::build(*f.series, f.stencil);
+  frame_ = f.frame;
+  if (startsOver) startOver();
+
+  // The fallback (see the header): judge the frame before, when it stored
+  // answers and was not the first to since a start over or a bypass.
+  const bool newFrame = startsOver || frame_ != previous;
+  if (newFrame && !startsOver && !bypass_ && storedFrames_ >= 2 && reused() + recast() > 0) {
+    lastFraction_ = double(recast()) / double(reused() + recast());
+    if (f.fallback < 1.0f && lastFraction_ >= double(f.fallback)) {
+      bypassLeft_ = kProbeFrames;
+      bypassBricks_ = brickFraction_;  // the change that made it fall back
+    }
+  }
+  if (frame_ != brickFrame_) {
+    updateBricks(brickFrame_ == SIZE_MAX || frame_ < brickFrame_);
+    brickFrame_ = frame_;
+  }
+  if (newFrame) {
+    // Cast without the buffer while the bricks change as much as when it
+    // fell back (at least half as many), for at most kProbeFrames frames.
+    if (bypassLeft_ > 0 && brickFraction_ >= 0.5 * bypassBricks_) {
+      bypass_ = true;
+      --bypassLeft_;
+      storedFrames_ = 0;
+      ++framesBypassed_;
+    } else {
+      bypass_ = false;
+      bypassLeft_ = 0;
+      ++storedFrames_;
+    }
+    ++framesBegun_;
+    lastBegun_ = frame_;
+  }
+  reused_.store(0, std::memory_order_relaxed);
+  recast_.store(0, std::memory_order_relaxed);
+}
+
+void TemporalBuffer::startOver() {
+  entries_.assign(size_t(std::max(view_.width, 0)) * size_t(std::max(view_.height, 0)) * 2, Entry{});
+  const BrickTimeline& t = *timeline_;
+  const size_t n = t.bricks();
+  emptyState_.assign(t.states(), 0);
+  lastVisible_.assign(n, int32_t(t.frames()) - 1);
+  brickNext_.assign(n, 0);
+  brickFrame_ = SIZE_MAX;
+  storedFrames_ = 0;
+  bypassLeft_ = 0;
+  bypass_ = false;
+  if (!view_.empty) return;  // everything is visible at every frame
+  parallelFor(0, int(n), 64, [&](IndexRange r) {
+    for (int b = r.lo; b < r.hi; ++b) {
+      int32_t last = -1;
+      for (uint64_t e = t.begin(size_t(b)); e < t.end(size_t(b)); ++e) {
+        emptyState_[e] = view_.empty(t.lo(e), t.hi(e));
+        if (!emptyState_[e]) last = int32_t(e + 1 < t.end(size_t(b)) ? t.frame(e + 1) - 1 : t.frames() - 1);
+      }
+      lastVisible_[size_t(b)] = last;
+    }
+  });
+}
+
+// A brick's next counted change after frame_. Going forward, a brick whose
+// next change is still ahead keeps it (nothing that counts came between).
+void TemporalBuffer::updateBricks(bool all) {
+  const BrickTimeline& t = *timeline_;
+  const bool visibleOnly = view_.leaping == TemporalLeaping::Runtime;
+  std::atomic<uint64_t> changed{0}, visible{0};
+  parallelFor(0, int(t.bricks()), 256, [&](IndexRange r) {
+    uint64_t c = 0, v = 0;
+    for (int bi = r.lo; bi < r.hi; ++bi) {
+      const size_t b = size_t(bi);
+      v += lastVisible_[b] >= int32_t(frame_);
+      uint32_t& next = brickNext_[b];
+      if (!all && next > frame_) continue;
+      ++c;
+      uint64_t e = t.stateAt(b, frame_) + 1;
+      if (visibleOnly)  // SL3: a change from nothing to nothing does not count
+        while (e < t.end(b) && emptyState_[e - 1] && emptyState_[e]) ++e;
+      next = e < t.end(b) ? t.frame(e) : uint32_t(t.frames());
+    }
+    changed.fetch_add(c, std::memory_order_relaxed);
+    visible.fetch_add(v, std::memory_order_relaxed);
+  });
+  // The bricks whose counted change came, among those visible from now on.
+  brickFraction_ = all ? 1.0 : double(changed.load()) / double(std::max<uint64_t>(visible.load(), 1));
+}
+
+vec2 TemporalBuffer::visibleSpan(const vec3& o, const vec3& d, float ta, float tb, uint32_t fromFrame) const {
+  vec2 s(1.0f, 0.0f);  // empty
+  bool found = false;
+  walkBricks(timeline_->count(), o, d, ta, tb, [&](size_t b, float enter, float exit) {
+    if (lastVisible_[b] >= int32_t(fromFrame)) {
+      if (!found) s.x = enter, found = true;
+      s.y = exit;
+    }
+    return true;
+  });
+  return s;
+}
+
+vec2 TemporalBuffer::span(int x, int y, bool alone, float tMin, float tMax, const vec3& o, const vec3& d, float ta,
+                          float tb) {
+  if (!view_.empty || view_.leaping == TemporalLeaping::Box || !inside(x, y)) return vec2(ta, tb);
+  if (view_.leaping == TemporalLeaping::Runtime) return visibleSpan(o, d, ta, tb, uint32_t(frame_));
+  Entry& e = entry(x, y, alone);  // SL2: once per key
+  if (!(e.spanSet && e.tMin == tMin && e.tMax == tMax)) {
+    e.span = visibleSpan(o, d, ta, tb, 0);
+    e.spanSet = true;
+    e.until = 0;  // what it held was for another depth range
+    e.tMin = tMin;
+    e.tMax = tMax;
+  }
+  return e.span;
+}
+
+uint32_t TemporalBuffer::nextChangeAlong(const vec3& o, const vec3& d, float ta, float tb) const {
+  uint32_t best = uint32_t(timeline_->frames());
+  walkBricks(timeline_->count(), o, d, ta, tb, [&](size_t b, float, float) {
+    best = std::min(best, brickNext_[b]);
+    return best > frame_ + 1;  // nothing comes sooner than the next frame
+  });
   return best;
 }
 
 bool TemporalBuffer::lookup(int x, int y, bool alone, float tMin, float tMax, std::vector<MediumSegment>& out) const {
-  if (x < 0 || y < 0 || x >= width_ || y >= height_) return false;
-  const Entry& e = entries_[(size_t(y) * size_t(width_) + size_t(x)) * 2 + (alone ? 1 : 0)];
+  if (bypass_ || !inside(x, y)) return false;
+  const Entry& e = entry(x, y, alone);
   if (!(e.until > frame_ && e.from <= frame_ && e.tMin == tMin && e.tMax == tMax)) return false;
   out.insert(out.end(), e.segments.begin(), e.segments.end());
   reused_.fetch_add(1, std::memory_order_relaxed);
@@ -108,8 +290,8 @@ bool TemporalBuffer::lookup(int x, int y, bool alone, float tMin, float tMax, st
 
 void TemporalBuffer::store(int x, int y, bool alone, float tMin, float tMax, const MediumSegment* segments, size_t count,
                            uint32_t until) {
-  if (x < 0 || y < 0 || x >= width_ || y >= height_) return;
-  Entry& e = entries_[(size_t(y) * size_t(width_) + size_t(x)) * 2 + (alone ? 1 : 0)];
+  if (bypass_ || !inside(x, y)) return;
+  Entry& e = entry(x, y, alone);
   e.from = uint32_t(frame_);
   e.until = until;
   e.tMin = tMin;

@@ -1,6 +1,7 @@
 #include "nimbus/volumes/volume_medium.h"
 
 #include "nimbus/engine/hash.h"
+#include "nimbus/volumes/bricks.h"
 
 #include "simd.h"
 
@@ -102,14 +103,43 @@ void VolumeMedium::report(Profiler& profiler) const {
   if (data_.temporal) {
     profiler.counter("volumes/tbufferReused", double(data_.temporal->reused()));
     profiler.counter("volumes/tbufferRecast", double(data_.temporal->recast()));
+    profiler.counter("volumes/tbufferBypassed", data_.temporal->active() ? 0.0 : 1.0);  // the low-coherence fallback
   }
 }
 
 void VolumeMedium::prepare(const CameraView& view, const float*, const std::shared_ptr<const SunVisibility>&) {
   cameraWorld_ = view.position;
   cameraIndex_ = vec3(indexFromWorld_ * vec4(view.position, 1.0f));
-  if (data_.temporal && data_.actor.series)
-    data_.temporal->begin(temporalKey(view), view.width, view.height, data_.actor.series->series(), data_.actor.series->frame());
+  if (!data_.temporal || !data_.actor.series) return;
+  const VolumeActor& a = data_.actor;
+  TemporalFrame f;
+  f.key = temporalKey(view);
+  f.width = view.width;
+  f.height = view.height;
+  f.series = a.series->series();
+  f.frame = a.series->frame();
+  f.leaping = a.temporalLeaping;
+  f.fallback = a.temporalFallback;
+  // A brick's samples read 1 voxel beyond its cells for the trilinear and
+  // gradient stencils (2 for live and 5^3 gradients), and a segment's far
+  // sample lies up to a step (in voxels, at most stepVoxels) further.
+  f.stencil = 2 + int(std::ceil(a.stepVoxels));
+  // What a brick state's range must avoid to contribute nothing: the same
+  // test as empty-space skipping (isosurface values included). MIP and the
+  // bubble model (opacity from gradients) see every value.
+  const bool volumeTerm = a.mode == VolumeRenderMode::Dvr || a.mode == VolumeRenderMode::Mixed;
+  const bool isoTerm = a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed;
+  if (volumeTerm || isoTerm) {
+    std::vector<float> isos;
+    if (isoTerm)
+      for (const Isosurface& iso : a.isosurfaces) isos.push_back(iso.value);
+    f.empty = [volumeTerm, isos, tf = a.transferFunction, table = data_.table](float lo, float hi) {
+      for (const float v : isos)
+        if (v >= lo && v <= hi) return false;
+      return !volumeTerm || rangeEmpty(lo, hi, *tf, table.get());
+    };
+  }
+  data_.temporal->begin(f);
 }
 
 uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
@@ -124,7 +154,7 @@ uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
   h.add(a.mode).add(a.classification).add(a.stepVoxels).add(a.tableResolution).add(a.exactSubdivisions);
   h.add(a.terminationTransmittance).add(a.emptySpaceSkipping).add(a.emission).add(a.shading).add(a.gradient);
   h.add(a.regressionBlend).add(a.specular).add(a.shadingGradient).add(a.headlight).add(a.approximateSqrt);
-  h.add(a.lmipThreshold).add(a.bubbleOpacity).add(a.bubbleIsosurface).add(a.roiThreshold);
+  h.add(a.lmipThreshold).add(a.bubbleOpacity).add(a.bubbleIsosurface).add(a.roiThreshold).add(a.temporalLeaping);
   for (const Isosurface& iso : a.isosurfaces) h.add(iso.value).add(iso.color).add(iso.opacity);
   for (const CuttingPlane& c : a.cuttingPlanes) h.add(c.normal).add(c.offset);
   if (a.valueRange) h.add(a.valueRange->first).add(a.valueRange->second);
@@ -294,26 +324,28 @@ void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::ve
     marchReference(ray, r, t0, t1, out);
     return;
   }
-  // Paper 003: a pixel whose predicted next change has not come keeps its answer.
-  TemporalBuffer* temporal = ray.primary() ? data_.temporal.get() : nullptr;
+  // Paper 003: a pixel whose predicted next change has not come keeps its
+  // answer; a cast keeps to the buffer's span (SL2, SL3).
+  TemporalBuffer* temporal = ray.primary() && data_.temporal && data_.temporal->active() ? data_.temporal.get() : nullptr;
   if (temporal && temporal->lookup(ray.x, ray.y, ray.alone, tMin, tMax, out)) return;
+  const vec2 span = temporal ? temporal->span(ray.x, ray.y, ray.alone, tMin, tMax, r.o, r.d, t0, t1) : vec2(t0, t1);
   const size_t before = out.size();
   const bool mip = data_.actor.mode == VolumeRenderMode::Mip || data_.actor.mode == VolumeRenderMode::Lmip;
   switch (data_.actor.mode) {
     case VolumeRenderMode::Mip:
-    case VolumeRenderMode::Lmip: marchMip(ray, r, t0, t1, out); break;
+    case VolumeRenderMode::Lmip: marchMip(ray, r, t0, t1, out); break;  // its span is the whole ray
     case VolumeRenderMode::Dvr:
       if (data_.table) {
-        marchDvrTable(ray, r, t0, t1, out);
+        marchDvrTable(ray, r, t0, t1, span, out);
         break;
       }
       [[fallthrough]];
-    default: marchDvr(ray, r, t0, t1, out); break;
+    default: marchDvr(ray, r, t0, t1, span, out); break;
   }
   if (temporal) {
-    // The samples that decided the answer: up to where the ray terminated
-    // (clearly below the cut: otherwise the whole ray), all of them for
-    // MIP, whose maximum any sample may change.
+    // The samples that decided the answer: those of the span up to where
+    // the ray terminated (clearly below the cut: otherwise the whole
+    // span), all of them for MIP, whose maximum any sample may change.
     float tEnd = t1;
     const float cut = data_.actor.terminationTransmittance;
     if (!mip && cut > 0.0f && out.size() > before) {
@@ -321,22 +353,33 @@ void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::ve
       for (size_t i = before; i < out.size(); ++i) depth += double(out[i].opticalDepth);
       if (std::exp(-depth) < 0.5 * double(cut)) tEnd = out.back().tFar;
     }
-    temporal->store(ray.x, ray.y, ray.alone, tMin, tMax, out.data() + before, out.size() - before,
-                    temporal->nextChangeAlong(r.o, r.d, t0, tEnd));
+    const float from = std::max(t0, span.x), to = std::min(tEnd, span.y);
+    const uint32_t until = from <= to ? temporal->nextChangeAlong(r.o, r.d, from, to) : uint32_t(data_.actor.series->series()->frames());
+    temporal->store(ray.x, ray.y, ray.alone, tMin, tMax, out.data() + before, out.size() - before, until);
   }
 }
 
-void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float t1,
+void VolumeMedium::marchIntervals(const Ray3& r, float t0, float t1, const vec2& span, std::vector<vec2>& out) const {
+  if (data_.actor.emptySpaceSkipping && data_.emptyBricks)
+    nonEmptyIntervals(r, t0, t1, out);
+  else
+    out.assign(1, vec2(t0, t1));
+  if (span.x <= t0 && span.y >= t1) return;
+  size_t n = 0;
+  for (const vec2& iv : out) {
+    const vec2 c(std::max(iv.x, span.x), std::min(iv.y, span.y));
+    if (c.x < c.y) out[n++] = c;
+  }
+  out.resize(n);
+}
+
+void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
                             std::vector<MediumSegment>& out) const {
   const VolumeActor& a = data_.actor;
   const float dt = data_.stepWorld;
   const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
   thread_local std::vector<vec2> intervals;
-  if (a.emptySpaceSkipping && data_.emptyBricks) {
-    nonEmptyIntervals(r, t0, t1, intervals);
-  } else {
-    intervals.assign(1, vec2(t0, t1));
-  }
+  marchIntervals(r, t0, t1, span, intervals);
   const bool isoLayers = a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed ||
                          (a.mode == VolumeRenderMode::Bubble && a.bubbleIsosurface);
   const bool volumeTerm = a.mode != VolumeRenderMode::Isosurface;
@@ -448,25 +491,22 @@ void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float 
   }
 }
 
-void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1,
+void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
                                  std::vector<MediumSegment>& out) const {
   // Same lattice, lookups and shading as marchDvr (tested equal), with the
   // per-step work reduced to one sample, one table lookup and one exp.
   const VolumeActor& a = data_.actor;
   const float dt = data_.stepWorld;
   const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
-  thread_local std::vector<vec2> intervals;
-  if (a.emptySpaceSkipping && data_.emptyBricks)
-    nonEmptyIntervals(r, t0, t1, intervals);
-  else
-    intervals.assign(1, vec2(t0, t1));
   const bool shaded = a.shading && hasGradient();
   const bool paper = shaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const bool regression = data_.gradients && !data_.gradients->filtered.empty();
   if (!shaded && !regression) {
-    marchDvrTableSimd(ray, r, t0, t1, out);
+    marchDvrTableSimd(ray, r, t0, t1, span, out);
     return;
   }
+  thread_local std::vector<vec2> intervals;
+  marchIntervals(r, t0, t1, span, intervals);
   const float cut = a.terminationTransmittance;
   const vec3& dir = ray.ray.direction;
   const PreintegrationTable2D& table = *data_.table;
@@ -535,7 +575,7 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});
 }
 
-void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1,
+void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
                                      std::vector<MediumSegment>& out) const {
   // As marchDvrTable without shading: the lattice samples and the table
   // lookups of up to 64 steps are computed 8 at a time (AVX2 gathers; the
@@ -548,10 +588,7 @@ void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t
   const float dt = data_.stepWorld;
   const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
   thread_local std::vector<vec2> intervals;
-  if (a.emptySpaceSkipping && data_.emptyBricks)
-    nonEmptyIntervals(r, t0, t1, intervals);
-  else
-    intervals.assign(1, vec2(t0, t1));
+  marchIntervals(r, t0, t1, span, intervals);
   const float cut = a.terminationTransmittance;
   const double cutDepth = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
   const bool merge = ray.alone;

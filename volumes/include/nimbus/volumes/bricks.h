@@ -31,10 +31,14 @@ std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cells = 8);
 // them (equal to buildBricks on the edited grid); returns those bricks.
 GridBox updateBricks(BrickGrid& bricks, const VolumeGrid& grid, const GridBox& written);
 
-// Per brick: 1 when no sample in it can contribute under this classification.
+// True when no sample whose trilinear value lies in [lo, hi] can contribute
+// under this classification, nor any segment between two such samples.
 // Pre-integrated: the table is zero over the node-widened value range (so
 // even the table's bilinear lookups there give exactly 0); post-classified:
-// the TF's extinction is zero over [min, max].
+// the TF's extinction is zero over [lo, hi].
+bool rangeEmpty(float lo, float hi, const TransferFunction& tf, const PreintegrationTable2D* table);
+
+// Per brick: 1 when its [min, max] is empty (rangeEmpty).
 std::vector<uint8_t> emptyBricks(const BrickGrid& bricks, const TransferFunction& tf,
                                  const PreintegrationTable2D* table);
 // Recomputes the flags of the bricks in `changed` (brick indices).

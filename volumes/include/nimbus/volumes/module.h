@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -14,6 +15,7 @@
 
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/scene_file.h"
+#include "nimbus/volumes/temporal_buffer.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/volume_grid.h"
 #include "nimbus/volumes/volume_resources.h"
@@ -61,9 +63,13 @@ struct VolumeRenderOptions {
 class VolumesModule final : public EngineModule {
  public:
   explicit VolumesModule(VolumesContent content = {})
-      : content_(std::move(content)), resources_(std::make_shared<VolumeResources>()) {}
+      : content_(std::move(content)),
+        resources_(std::make_shared<VolumeResources>()),
+        temporal_(std::make_shared<std::map<uint64_t, std::shared_ptr<TemporalBuffer>>>()) {}
   // The derived data by kind, then the actors' own voxels (an editable
-  // actor's copy included) and their edit queues.
+  // actor's copy included) and their edit queues, the time-varying actors'
+  // series and their T-Buffers (frames cast without them by the
+  // low-coherence fallback).
   ModuleReport report() const override;
   void registerComponents(SceneSchema& schema) const override { registerVolumesComponents(schema, content_); }
   void install(Engine& engine) override;
@@ -72,6 +78,9 @@ class VolumesModule final : public EngineModule {
  private:
   VolumesContent content_;
   std::shared_ptr<VolumeResources> resources_;
+  // Series actors' T-Buffers (temporal_buffer.h), kept from frame to frame
+  // by entity; dropped when the entity has no series actor.
+  std::shared_ptr<std::map<uint64_t, std::shared_ptr<TemporalBuffer>>> temporal_;
   const Registry* registry_ = nullptr;  // the engine's, once installed (the engine owns this module)
 };
 

@@ -60,6 +60,16 @@ struct CuttingPlane {
   float offset = 0.0f;            // metres, volume space
 };
 
+// Paper 003, Sec. 5.1: which samples of a ray the T-Buffer predicts from
+// and casts (temporal_buffer.h).
+enum class TemporalLeaping : uint8_t {
+  Box,        // SL1: the whole ray in the grid; a change of any voxel it reads counts
+  Intervals,  // SL2: per pixel, the span of bricks visible at some frame (found once per view and
+              // transfer function); a change of any voxel in it counts
+  Runtime,    // SL3: the span of bricks visible at this frame or later, found at every cast; only
+              // changes that are visible before or after count
+};
+
 struct VolumeActor {
   static constexpr const char* kName = "volumeActor";
 
@@ -111,6 +121,11 @@ struct VolumeActor {
   // Paper 003's T-Buffer (temporal_buffer.h) for a series under a still
   // view: only pixels whose predicted next change has come are cast again.
   bool temporalBuffer = true;
+  TemporalLeaping temporalLeaping = TemporalLeaping::Runtime;
+  // The low-coherence fallback: when a frame recasts at least this fraction
+  // of the pixels the buffer answers, the next frames cast every pixel
+  // without it (and it probes again later); 1 (or more): never.
+  float temporalFallback = 0.9f;
 };
 
 // Makes `actor` editable: its grid becomes its own copy (edits must not

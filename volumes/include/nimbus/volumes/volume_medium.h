@@ -93,11 +93,18 @@ class VolumeMedium final : public Medium {
   // g is the opacity's forward difference per voxel.
   vec3 paperLight(const vec3& g, const vec3& viewDir) const;
   void nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vector<vec2>& out) const;
-  void marchDvr(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
+  // The parts of [t0, t1] (the lattice's origin and end) a DVR march
+  // samples: the non-empty bricks' (empty-space skipping) or all of it,
+  // within `span` (the T-Buffer's, paper 003's SL2 and SL3; else [t0, t1]).
+  void marchIntervals(const Ray3& r, float t0, float t1, const vec2& span, std::vector<vec2>& out) const;
+  void marchDvr(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
+                std::vector<MediumSegment>& out) const;
   // The hot path: DVR with a pre-integration table and no isosurfaces.
-  void marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
+  void marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
+                     std::vector<MediumSegment>& out) const;
   // ... unshaded, 8 steps at a time with AVX2 (same samples and lookups bit for bit).
-  void marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
+  void marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
+                         std::vector<MediumSegment>& out) const;
   void marchMip(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   void marchReference(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   MediumSegment isoLayer(const Isosurface& iso, float alpha, float t, const vec3& p, const vec3& viewDir) const;
