@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <random>
 #include <thread>
 
 #include "nimbus/content/engine_setup.h"
@@ -281,80 +282,170 @@ BENCHMARK(BM_LiveEdit)
     ->UseRealTime()
     ->Iterations(1);
 
-// Time-varying actors (paper 003, Table 2's columns): a whole animation
-// under a still camera, 2 threads. series: 0 Fireball (100^3, 10 frames,
-// the paper's), 1 Movingball (128^3, 50 frames); coherent: 0 every pixel
-// every frame (the brute-force baseline, with empty-space skipping), 1 the
-// T-Buffer. Counters: the encoding's build time and size against the raw
-// series (preprocessing), the first frame, the mean later frame, the total.
+// A series of n^3 frames for the coherence sweep: a smooth visible field
+// (values 70-230 under the benchmarks' transfer function) of which each
+// frame gives new values to `fraction` of the voxels: spread, each voxel
+// with that probability; localized, the voxels of a box of that volume
+// fraction that moves through the volume frame by frame. Values <= 3 are
+// the empty class (none here).
+std::shared_ptr<const TrleSeries> coherenceSeries(int n, int frames, double fraction, bool spread) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  auto grid = VolumeGrid::create(glm::ivec3(n), vec3(0.2f / float(n - 1)), VoxelType::UInt8, "coherence").value();
+  for (int z = 0; z < n; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x)
+        grid->at(x, y, z) = float(int(150.0 + 80.0 * std::sin(0.31 * x) * std::cos(0.23 * y) * std::sin(0.17 * z + 0.5)));
+  TrleParams p;
+  p.emptyUpTo = 3.0f;
+  TrleSeries::Builder b(*grid, p);
+  const int edge = std::max(1, int(std::lround(double(n) * std::cbrt(fraction))));
+  for (int f = 1; f < frames; ++f) {
+    const int at = (f * (n - edge)) / std::max(1, frames - 1);  // the moving box's corner
+    for (int z = 0; z < n; ++z)
+      for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+          const bool change = spread ? u(rng) < fraction
+                                     : x >= at && x < at + edge && y >= (n - edge) / 2 && y < (n - edge) / 2 + edge &&
+                                           z >= (n - edge) / 2 && z < (n - edge) / 2 + edge;
+          if (change) grid->at(x, y, z) = float(70 + int(u(rng) * 160.0));
+        }
+    (void)b.append(*grid);
+  }
+  return b.finish();
+}
+
+// One animation under a still camera, 2 threads: every frame's time and
+// the samples taken. method: 0 every pixel every frame (the brute-force
+// baseline), 1-3 the T-Buffer with SL1, SL2, SL3 and the fallback off, 4
+// SL3 with the fallback at its default (0.9).
+struct AnimationTimes {
+  double first = 0.0, later = 0.0, total = 0.0;
+  uint64_t samples = 0, kept = 0, cast = 0, bypassed = 0;
+};
+AnimationTimes animate(const std::shared_ptr<const TrleSeries>& series, int method, bool skipping, int width) {
+  Registry r;
+  const Entity cam = r.create();
+  r.emplace<Transform>(cam, Transform{vec3(0.0f, 0.02f, 0.3f), lookAtRotation(vec3(0.0f, 0.02f, 0.3f), vec3(0.0f)), vec3(1)});
+  r.emplace<Camera>(cam, Camera{40.0f, 0.01f, 10.0f});
+  r.emplace<Sun>(r.create(), Sun{});
+  r.emplace<Sky>(r.create(), Sky{});
+  VolumeActor a;
+  a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+      {{0.0, vec3(0.0f)}, {60.0, vec3(0.9f, 0.25f, 0.05f)}, {160.0, vec3(1.0f, 0.7f, 0.2f)}, {255.0, vec3(1.0f, 1.0f, 0.85f)}},
+      {{0.0, 0.0}, {50.0, 0.0}, {80.0, 0.05}, {200.0, 0.4}, {255.0, 0.8}}));
+  a.temporalBuffer = method != 0;
+  a.temporalLeaping = method == 1 ? TemporalLeaping::Box : method == 2 ? TemporalLeaping::Intervals : TemporalLeaping::Runtime;
+  a.temporalFallback = method == 4 ? 0.9f : 1.0f;
+  a.emptySpaceSkipping = skipping;
+  playSeries(a, series, 1.0, false);
+  const Entity e = r.create();
+  r.emplace<Transform>(e, Transform{});
+  r.emplace<VolumeActor>(e, a);
+  auto engine = createEngine(std::move(r));
+  RenderSettings settings;
+  settings.threads = 2;
+  Renderer renderer(settings);
+  FrameImage image;
+  AnimationTimes t;
+  for (size_t f = 0; f < series->frames(); ++f) {
+    const FrameTime ft{f, double(f) + 0.01, 0.0};
+    Profiler p;
+    p.beginFrame(f, ft.seconds);
+    const auto start = std::chrono::steady_clock::now();
+    engine->update(ft, p);
+    engine->prepareView(ft, width, width, p);
+    FrameDescription fd = engine->extract(ft, width, width, p);
+    (void)renderer.render(fd, image, p);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    for (const auto& m : fd.media)
+      if (auto* v = dynamic_cast<const VolumeMedium*>(m.get())) {
+        t.samples += v->samplesTaken();
+        if (const auto& b = v->data().temporal) {
+          t.kept += b->reused();
+          t.cast += b->recast();
+          t.bypassed += b->fellBack() ? 1 : 0;
+        }
+      }
+    p.endFrame();
+    (f == 0 ? t.first : t.later) += ms;
+    t.total += ms;
+  }
+  return t;
+}
+
+void reportAnimation(benchmark::State& state, const TrleSeries& s, const AnimationTimes& t) {
+  state.counters["first_ms"] = t.first;
+  state.counters["next_ms"] = s.frames() > 1 ? t.later / double(s.frames() - 1) : 0.0;
+  state.counters["total_ms"] = t.total;
+  state.counters["Msamples"] = double(t.samples) * 1e-6;
+  state.counters["kept_pct"] = t.kept + t.cast > 0 ? 100.0 * double(t.kept) / double(t.kept + t.cast) : 0.0;
+  state.counters["bypassed_frames"] = double(t.bypassed);
+}
+
+// Time-varying actors (paper 003, Tables 2 and 3's rows): a whole animation
+// under a still camera, 400x400. series: 0 Fireball (100^3, 10 frames, the
+// paper's), 1 Movingball (128^3, 50 frames), 2 spread noise (96^3, 20
+// frames, 30 % of the voxels new every frame: the low-coherence case);
+// method as animate(); skipping: the bricks' empty-space skipping (0: the
+// paper's setting, where BF-SL1 marches the whole ray). Counters: the
+// encoding's build time and size against the raw series, the first frame,
+// the mean later frame, the total, the pixels kept.
 void BM_TimeVarying(benchmark::State& state) {
-  const int which = int(state.range(0)), width = int(state.range(2)), height = width;
-  const bool coherent = state.range(1) != 0;
-  static std::shared_ptr<const TrleSeries> series[2];
-  static double buildMs[2] = {0.0, 0.0};
+  const int which = int(state.range(0)), method = int(state.range(1));
+  const bool skipping = state.range(2) != 0;
+  static std::shared_ptr<const TrleSeries> series[3];
+  static double buildMs[3] = {0.0, 0.0, 0.0};
   if (!series[which]) {
     const auto start = std::chrono::steady_clock::now();
-    series[which] = which == 0 ? *makeFireballSeries(100, 10) : *makeMovingballSeries(128, 50);
+    series[which] = which == 0   ? *makeFireballSeries(100, 10)
+                    : which == 1 ? *makeMovingballSeries(128, 50)
+                                 : coherenceSeries(96, 20, 0.3, true);
     buildMs[which] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   }
   const TrleSeries& s = *series[which];
-  double first = 0.0, later = 0.0, total = 0.0;
-  uint64_t samples = 0;
-  for (auto _ : state) {
-    Registry r;
-    const Entity cam = r.create();
-    r.emplace<Transform>(cam, Transform{vec3(0.0f, 0.02f, 0.3f), lookAtRotation(vec3(0.0f, 0.02f, 0.3f), vec3(0.0f)), vec3(1)});
-    r.emplace<Camera>(cam, Camera{40.0f, 0.01f, 10.0f});
-    r.emplace<Sun>(r.create(), Sun{});
-    r.emplace<Sky>(r.create(), Sky{});
-    VolumeActor a;
-    a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
-        {{0.0, vec3(0.0f)}, {60.0, vec3(0.9f, 0.25f, 0.05f)}, {160.0, vec3(1.0f, 0.7f, 0.2f)}, {255.0, vec3(1.0f, 1.0f, 0.85f)}},
-        {{0.0, 0.0}, {50.0, 0.0}, {80.0, 0.05}, {200.0, 0.4}, {255.0, 0.8}}));
-    a.temporalBuffer = coherent;
-    playSeries(a, series[which], 1.0, false);
-    const Entity e = r.create();
-    r.emplace<Transform>(e, Transform{});
-    r.emplace<VolumeActor>(e, a);
-    auto engine = createEngine(std::move(r));
-    RenderSettings settings;
-    settings.threads = 2;
-    Renderer renderer(settings);
-    FrameImage image;
-    first = later = total = 0.0;
-    samples = 0;
-    for (size_t f = 0; f < s.frames(); ++f) {
-      const FrameTime ft{f, double(f) + 0.01, 0.0};
-      Profiler p;
-      p.beginFrame(f, ft.seconds);
-      const auto start = std::chrono::steady_clock::now();
-      engine->update(ft, p);
-      engine->prepareView(ft, width, height, p);
-      FrameDescription fd = engine->extract(ft, width, height, p);
-      (void)renderer.render(fd, image, p);
-      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-      p.endFrame();
-      for (const auto& m : fd.media)
-        if (auto* v = dynamic_cast<const VolumeMedium*>(m.get())) samples += v->samplesTaken();
-      (f == 0 ? first : later) += ms;
-      total += ms;
-    }
-  }
+  AnimationTimes t;
+  for (auto _ : state) t = animate(series[which], method, skipping, 400);
   state.counters["trle_build_ms"] = buildMs[which];
   state.counters["trle_MB"] = double(s.bytesHeld()) / 1048576.0;
   state.counters["raw_MB"] = double(s.rawBytes()) / 1048576.0;
   state.counters["paper_R_occ"] = double(s.paperBytes()) / double(s.rawBytes());
   state.counters["R_coh"] = s.coherence();
-  state.counters["first_ms"] = first;
-  state.counters["next_ms"] = s.frames() > 1 ? later / double(s.frames() - 1) : 0.0;
-  state.counters["total_ms"] = total;
-  state.counters["Msamples"] = double(samples) * 1e-6;
+  reportAnimation(state, s, t);
 }
 BENCHMARK(BM_TimeVarying)
-    ->ArgNames({"series", "coherent", "width"})
+    ->ArgNames({"series", "method", "skipping"})
     ->Apply([](benchmark::internal::Benchmark* b) {
-      for (int series : {0, 1})
-        for (int coherent : {0, 1}) b->Args({series, coherent, 400});
+      for (int series : {0, 1, 2})
+        for (int skipping : {1, 0})
+          for (int method : {0, 1, 2, 3, 4}) b->Args({series, method, skipping});
+    })
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
+
+// Paper 003's digest, test 6: the speed-up against the fraction of voxels
+// that change per frame, localized (a moving box) or spread (random
+// voxels). 64^3, 12 frames, 320x320. permille: voxels changed per
+// thousand; method as animate() (0, 3 and 4). The ratio to method 0 at
+// the same fraction is the speed-up's inverse; scripts/plot-coherence.py
+// draws docs/benchmarks/coherence.svg from the JSON output.
+void BM_TimeVaryingCoherence(benchmark::State& state) {
+  const double fraction = double(state.range(0)) / 1000.0;
+  const bool spread = state.range(1) != 0;
+  const int method = int(state.range(2));
+  const auto series = coherenceSeries(64, 12, fraction, spread);
+  AnimationTimes t;
+  for (auto _ : state) t = animate(series, method, true, 320);
+  state.counters["R_coh"] = series->coherence();
+  reportAnimation(state, *series, t);
+}
+BENCHMARK(BM_TimeVaryingCoherence)
+    ->ArgNames({"permille", "spread", "method"})
+    ->Apply([](benchmark::internal::Benchmark* b) {
+      for (int spread : {0, 1})
+        for (int permille : {1, 10, 30, 100, 300, 1000})
+          for (int method : {0, 3, 4}) b->Args({permille, spread, method});
     })
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()

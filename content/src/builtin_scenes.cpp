@@ -151,10 +151,11 @@ Registry makeLiveEditScene() {
   return r;
 }
 
-// Paper 003's phantoms played as time-varying actors under a still camera
-// (the paper's setting): Fireball (100^3, 10 frames, its size) freezing
-// from the outside in at 2 frames a second, and Movingball (128^3, here 50
-// frames) crossing its box at 5 a second.
+// Paper 003's phantoms played as time-varying actors under a slow swing
+// (builtin:multiball has them under a still camera, the paper's setting):
+// Fireball (100^3, 10 frames, its size) freezing from the outside in at 2
+// frames a second, and Movingball (128^3, here 50 frames) crossing its box
+// at 5 a second.
 Registry makeTimeVaryingScene() {
   Registry r;
   volumeLights(r, vec3(0.5f, 0.8f, 0.6f));
@@ -185,6 +186,75 @@ Registry makeTimeVaryingScene() {
     keys.push_back(CameraKeyframe{5.0 * i, 0.55f * vec3(std::sin(a), 0.22f, std::cos(a)), std::nullopt, vec3(0.0f)});
   }
   flyAlong(r, cam, std::move(keys), "time-varying swing");
+  return r;
+}
+
+// A still camera at `eye` looking at `target` (the T-Buffer's setting: the
+// view stays the same, bit for bit, while the series play). No path: a
+// path's interpolation between equal keys can move it by a rounding error.
+void stillCamera(Registry& r, const vec3& eye, const vec3& target) {
+  const Entity cam = named(r, "camera");
+  r.emplace<Camera>(cam, Camera{35.0f, 0.01f, 50.0f});
+  r.emplace<Transform>(cam, Transform{eye, lookAtRotation(eye, target), vec3(1.0f)});
+}
+
+// Paper 003's multimodal setting on real data (issue 15): Colin27 (the MRI
+// head of mricron-data, 181 x 217 x 181 at 1 mm; the Shepp-Logan phantom
+// without it) as the static modality, its right half deselected by region,
+// and a growing lesion (64^3 at about 1 mm, 20 frames at 2 a second) on its
+// own grid, turned and placed in the right hemisphere: not aligned with
+// the head's. Each has its transfer function; the lesion's selects its
+// values 30-255. The compositor fuses them where they overlap
+// (extinctions add). A still camera.
+Registry makeMultimodalScene() {
+  Registry r;
+  volumeLights(r, vec3(0.6f, 0.7f, 0.4f));
+  VolumeActor head = headActor(true);
+  head.selectRegion = Aabb{vec3(-1.0f), vec3(0.004f, 1.0f, 1.0f)};  // volume space: x > 4 mm cut away
+  const Entity h = named(r, "head");
+  place(r, h, vec3(0.0f), vec3(1.0f));
+  r.emplace<VolumeActor>(h, std::move(head));
+  auto lesion = makeLesionSeries(64, 20, 0.05f);
+  NIMBUS_CHECK_MSG(lesion.ok(), lesion.error().format());
+  VolumeActor a;
+  a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+      {{0.0, vec3(0.2f, 0.05f, 0.0f)}, {100.0, vec3(0.95f, 0.45f, 0.1f)}, {255.0, vec3(1.0f, 0.95f, 0.4f)}},
+      {{0.0, 0.0}, {30.0, 0.0}, {60.0, 0.15}, {160.0, 0.35}, {255.0, 0.9}}));
+  a.selectValues = std::make_pair(30.0f, 255.0f);
+  a.shading = true;
+  a.shadingGradient = ShadingGradient::LiveCentral;  // no gradient volume per frame
+  NIMBUS_CHECK(playSeries(a, *lesion, 2.0, false));
+  const Entity l = named(r, "lesion");
+  place(r, l, vec3(0.022f, 0.03f, 0.008f), vec3(1.0f), glm::angleAxis(glm::radians(28.0f), glm::normalize(vec3(0.3f, 1.0f, 0.2f))));
+  r.emplace<VolumeActor>(l, std::move(a));
+  stillCamera(r, vec3(0.32f, 0.1f, 0.1f), vec3(0.01f, 0.015f, 0.0f));
+  return r;
+}
+
+// Paper 003's Multiball: Fireball (100^3, 10 frames) and Movingball (128^3,
+// 50 frames) as two modalities of different resolutions, the ball's grid
+// turned 30 degrees and smaller, overlapping; a still camera.
+Registry makeMultiballScene() {
+  Registry r;
+  volumeLights(r, vec3(0.5f, 0.8f, 0.6f));
+  auto actor = [](Result<std::shared_ptr<const TrleSeries>> series, double fps) {
+    NIMBUS_CHECK_MSG(series.ok(), series.error().format());
+    VolumeActor a;
+    a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+        {{0.0, vec3(0.0f)}, {60.0, vec3(0.9f, 0.25f, 0.05f)}, {160.0, vec3(1.0f, 0.7f, 0.2f)}, {255.0, vec3(1.0f, 1.0f, 0.85f)}},
+        {{0.0, 0.0}, {50.0, 0.0}, {80.0, 0.05}, {200.0, 0.4}, {255.0, 0.8}}));
+    a.shading = true;
+    a.shadingGradient = ShadingGradient::LiveCentral;
+    NIMBUS_CHECK(playSeries(a, *series, fps, true));
+    return a;
+  };
+  const Entity fire = named(r, "fireball");
+  place(r, fire, vec3(0.0f), vec3(1.0f));
+  r.emplace<VolumeActor>(fire, actor(makeFireballSeries(100, 10), 1.0));
+  const Entity ball = named(r, "movingball");
+  place(r, ball, vec3(0.0f, 0.02f, 0.03f), vec3(0.6f), glm::angleAxis(glm::radians(30.0f), vec3(0.0f, 0.0f, 1.0f)));
+  r.emplace<VolumeActor>(ball, actor(makeMovingballSeries(128, 50), 5.0));
+  stillCamera(r, vec3(0.05f, 0.12f, 0.45f), vec3(0.0f));
   return r;
 }
 
@@ -370,7 +440,9 @@ std::vector<BuiltinSceneInfo> builtinScenes() {
       {"volume-head", "the MRI head of mricron-data (or a phantom), shaded DVR, an 8 s orbit"},
       {"live-edit", "live-edited volumes (paper 002): the temporal-bone phantom and the MRI head drilled by scripted erosion paths over 8 s, shaded on the fly"},
       {"volume-head-cutaway", "the MRI head cut along the mid-sagittal plane (mri-anatomy preset: skin, skull and brain on the cut face), an 8 s swing over the cut"},
-      {"time-varying", "time-varying volumes (paper 003): Fireball (100^3, 10 frames at 2 a second) and Movingball (128^3, 50 frames at 5 a second), looped, under a still camera"}};
+      {"time-varying", "time-varying volumes (paper 003): Fireball (100^3, 10 frames at 2 a second) and Movingball (128^3, 50 frames at 5 a second), looped, under a slowly swinging camera"},
+      {"multimodal", "paper 003's multimodal case on real data: the MRI head of mricron-data (static, its right half deselected) and a growing lesion series on its own turned grid (10 s), a still camera"},
+      {"multiball", "paper 003's Multiball: Fireball and a turned, smaller Movingball as two overlapping modalities (10 s), a still camera"}};
   out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});
   out.push_back({"terrain", "paper 004's terrain: 2049^2 procedural mountains (20.5 km) with valley fog, and a 20 s flight over them and into the fog"});
   out.push_back({"clouds-paper", "paper 004's configuration: a 513x65x513 cumulus field (20 m cells) and the same 20 s flight"});
@@ -386,6 +458,8 @@ Result<Registry> makeBuiltinScene(const std::string& name) {
   if (name == "volume-head-cutaway") return makeVolumeHeadScene(true);
   if (name == "live-edit") return makeLiveEditScene();
   if (name == "time-varying") return makeTimeVaryingScene();
+  if (name == "multimodal") return makeMultimodalScene();
+  if (name == "multiball") return makeMultiballScene();
   if (name == "clouds") return makeCloudFlythroughScene({257, 33, 257}).registry;
   if (name == "terrain") return makeTerrainFlythroughScene().registry;
   if (name == "clouds-paper") return makeCloudFlythroughScene({513, 65, 513}).registry;

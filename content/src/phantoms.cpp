@@ -196,12 +196,27 @@ Result<std::shared_ptr<const TrleSeries>> makeMovingballSeries(int n, int frames
   });
 }
 
-std::vector<std::string> seriesPhantomNames() { return {"fireball", "movingball"}; }
+Result<std::shared_ptr<const TrleSeries>> makeLesionSeries(int n, int frames, float sizeMetres) {
+  return encodeSeries(n, frames, sizeMetres, "lesion", [frames](double x, double y, double z, int f) {
+    const double grow = frames > 1 ? double(f) / double(frames - 1) : 1.0;
+    const double radius = 0.3 + 0.5 * grow;
+    // Lobes: the radius varies with direction, so the shape is not a sphere.
+    const double r = std::sqrt(x * x + y * y + z * z);
+    const double lobes = r > 0.0 ? 1.0 + 0.18 * (x * y + y * z - 0.6 * z * x) / (r * r) : 1.0;
+    const double d = r / (radius * lobes);
+    if (d > 1.0) return 0.0;
+    if (d > 0.8) return 220.0;  // the enhancing rim
+    return 40.0 + 120.0 * (1.0 - std::exp(-double(f) / 6.0));
+  });
+}
+
+std::vector<std::string> seriesPhantomNames() { return {"fireball", "movingball", "lesion"}; }
 
 Result<std::shared_ptr<const TrleSeries>> makeSeriesPhantom(const std::string& name, int n, int frames) {
   if (name == "fireball") return makeFireballSeries(n, frames);
   if (name == "movingball") return makeMovingballSeries(n, frames);
-  return Error("phantom:" + name, "", "unknown series phantom (fireball, movingball)");
+  if (name == "lesion") return makeLesionSeries(n, frames);
+  return Error("phantom:" + name, "", "unknown series phantom (fireball, movingball, lesion)");
 }
 
 }  // namespace nimbus

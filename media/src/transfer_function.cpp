@@ -166,6 +166,18 @@ TransferFunction TransferFunction::rescaled(double a0, double a1, double b0, dou
   return create(std::move(c), std::move(o), name_).value();
 }
 
+TransferFunction TransferFunction::windowed(double lo, double hi) const {
+  // tau is linear between points, so the points at lo and hi carry the
+  // opacity the function has there and nothing inside changes.
+  auto alphaAt = [&](double s) { return std::min(1.0 - std::exp(-extinction(s)), kMaxAlpha); };
+  std::vector<OpacityPoint> o{{lo, 0.0}, {lo, alphaAt(lo)}};
+  for (const OpacityPoint& p : opacities_)
+    if (p.value > lo && p.value < hi) o.push_back(p);
+  o.push_back({hi, alphaAt(hi)});
+  o.push_back({hi, 0.0});
+  return create(colors_, std::move(o), name_).value();
+}
+
 std::vector<std::string> transferFunctionPresetNames() {
   return {"ct-bone", "ct-soft-tissue", "mri-brain", "mri-head", "mri-anatomy", "cloud", "grey-ramp"};
 }

@@ -151,7 +151,7 @@ TEST(VolumeScene, TimeVaryingActorsPlayNumberedFilesAndPhantoms) {
       {R"({"series": {"files": "big_%02d.nrrd", "first": 1, "frames": 2}})", "big_02.nrrd: frame 1 is 20x20x20, the series' first frame 16x16x16"},
       {R"({"series": {"files": "scan_%s.nrrd"}})", "a frame pattern takes one integer as %d or %0Nd"},
       {R"({"series": {"files": "scan.nrrd"}})", "takes exactly one %d or %0Nd"},
-      {R"({"series": {"procedural": "smoke"}})", "unknown series phantom (fireball, movingball)"},
+      {R"({"series": {"procedural": "smoke"}})", "unknown series phantom (fireball, movingball, lesion)"},
       {R"({"series": {"procedural": "fireball", "files": "a_%d.nrrd"}})", "give one of 'procedural'"},
       {R"({"volume": "phantom:sphere:8", "series": {"procedural": "fireball", "size": 8}})", "give 'volume' or 'series', not both"},
       {R"({"series": {"procedural": "fireball", "size": 8}, "editable": true})", "a time-varying actor (series) cannot be editable"},

@@ -264,22 +264,29 @@ TEST(Threads, VolumeStagesAgreeOnEveryThreadCount) {
 // never touch each other's; the bricks' next changes are computed in
 // prepare's own parallel loop). Under TSan the race check of the buffer.
 TEST(Threads, ATimeVaryingActorsTBufferAgreesOnEveryThreadCount) {
-  VolumeActor a;
-  a.transferFunction = std::make_shared<TransferFunction>(
-      *TransferFunction::create({{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.8f, 0.6f)}}, {{0.0, 0.0}, {60.0, 0.0}, {255.0, 0.9}}));
-  a.tableResolution = 64;
-  a.shading = true;
-  a.shadingGradient = ShadingGradient::LiveCentral;
-  ASSERT_TRUE(playSeries(a, *makeFireballSeries(32, 4), 1.0, false));
-  auto engine = test::volumeScene(a);
-  double reused = 0.0;
-  for (int f = 0; f < 4; ++f) {
-    // Each thread count renders the frame once; the buffer carries over
-    // between them (same view), so later counts reuse what earlier ones cast.
-    const Profiler p = sameOnAllThreadCounts(*engine, double(f) + 0.01, {}, "frame " + std::to_string(f));
-    reused += test::counter(p, "volumes/tbufferReused");
+  // SL2 writes each pixel's span into its entry from the render threads;
+  // SL3 reads the bricks' visibility; the fallback is off so that every
+  // frame goes through the buffer.
+  for (const TemporalLeaping leaping : {TemporalLeaping::Intervals, TemporalLeaping::Runtime}) {
+    VolumeActor a;
+    a.transferFunction = std::make_shared<TransferFunction>(
+        *TransferFunction::create({{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.8f, 0.6f)}}, {{0.0, 0.0}, {60.0, 0.0}, {255.0, 0.9}}));
+    a.tableResolution = 64;
+    a.shading = true;
+    a.shadingGradient = ShadingGradient::LiveCentral;
+    a.temporalLeaping = leaping;
+    a.temporalFallback = 1.0f;
+    ASSERT_TRUE(playSeries(a, *makeFireballSeries(32, 4), 1.0, false));
+    auto engine = test::volumeScene(a);
+    double reused = 0.0;
+    for (int f = 0; f < 4; ++f) {
+      // Each thread count renders the frame once; the buffer carries over
+      // between them (same view), so later counts reuse what earlier ones cast.
+      const Profiler p = sameOnAllThreadCounts(*engine, double(f) + 0.01, {}, "frame " + std::to_string(f));
+      reused += test::counter(p, "volumes/tbufferReused");
+    }
+    EXPECT_GT(reused, 0.0) << "control: the buffer kept pixels";
   }
-  EXPECT_GT(reused, 0.0) << "control: the buffer kept pixels";
 }
 
 // Two engines render at once, each from its own thread, over assets they

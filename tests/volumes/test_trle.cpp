@@ -316,7 +316,7 @@ std::shared_ptr<const TrleSeries> noiseBesideStillSlabSeries(int frames) {
 
 struct SeriesRun {
   double reused = 0.0, recast = 0.0, bypassed = 0.0, samplesCoherent = 0.0, samplesBrute = 0.0;
-  double firstSamples = 0.0;  // frame 0's, through the buffer (every pixel cast)
+  double firstSamples = 0.0;  // frame 1's, the first through the buffer (every pixel cast: frame 0 stored nothing)
   size_t changed = 0;  // pixels whose colour changed from the frame before
 };
 
@@ -336,7 +336,7 @@ SeriesRun runSeries(const std::shared_ptr<const TrleSeries>& series, SeriesOptio
     const FrameImage b = test::renderFrame(*brute, 48, 32, t, {}, &pb);
     EXPECT_TRUE(c.color == b.color) << what << ", frame " << f;
     EXPECT_EQ(test::counter(pb, "volumes/tbufferReused"), 0.0);
-    if (f == 0) run.firstSamples = test::counter(pc, "volumes/samples");
+    if (f == 1) run.firstSamples = test::counter(pc, "volumes/samples");
     if (f > 0) {
       run.reused += test::counter(pc, "volumes/tbufferReused");
       run.recast += test::counter(pc, "volumes/tbufferRecast");
@@ -396,8 +396,9 @@ TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
         // Elsewhere the kept pixels are those that miss what is visible
         // (Movingball's moving ball, the noisy background's ball, the
         // slab): they take no samples anyway (their bricks are empty).
-        if (name == "fireball" || name == "random" || name == "hidden")
+        if (name == "fireball" || name == "random" || name == "hidden") {
           EXPECT_LT(run.samplesCoherent, run.samplesBrute) << what << ": control: fewer samples";
+        }
       }
 }
 
@@ -408,7 +409,8 @@ TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
 // to nothing, so it keeps them until the frame before the slab shows.
 // With empty-space skipping off (the paper's setting), the spans of SL2
 // and SL3 leave the never-visible parts of the rays out: fewer samples than
-// SL1 on frame 0, where every pixel is cast, and the same bits.
+// SL1 on frame 1, where every pixel is cast through the buffer, and the
+// same bits.
 TEST(TBuffer, OnlyChangesSomeoneCouldSeeCount) {
   const auto series = hiddenChangesSeries(32, 6);
   SeriesRun runs[3], unskipped[3];
@@ -422,7 +424,7 @@ TEST(TBuffer, OnlyChangesSomeoneCouldSeeCount) {
   EXPECT_LT(runs[0].reused, runs[1].reused) << "SL1 casts the upper slab's pixels every frame";
   EXPECT_LT(runs[1].reused, runs[2].reused) << "SL3 keeps the lower slab's until it shows";
   EXPECT_LT(runs[2].samplesCoherent, runs[0].samplesCoherent);
-  EXPECT_EQ(runs[0].firstSamples, runs[2].firstSamples) << "with skipping, frame 0's casts skip the same empty bricks";
+  EXPECT_EQ(runs[0].firstSamples, runs[2].firstSamples) << "with skipping, frame 1's casts skip the same empty bricks";
   EXPECT_LT(unskipped[1].firstSamples, 0.9 * unskipped[0].firstSamples) << "SL2's spans cut the upper slab";
   EXPECT_LE(unskipped[2].firstSamples, unskipped[1].firstSamples);
 }
@@ -463,7 +465,9 @@ TEST(TBuffer, SpansNest) {
         for (int l = 0; l < 3; ++l) s[l] = buffers[l].span(x, y, false, 0.0f, 1e9f, o, d, ta, tb);
         EXPECT_EQ(s[0], vec2(ta, tb));
         const bool empty2 = s[1].x > s[1].y, empty3 = s[2].x > s[2].y;
-        if (!empty2) EXPECT_TRUE(s[1].x >= ta && s[1].y <= tb) << "SL2 inside SL1";
+        if (!empty2) {
+          EXPECT_TRUE(s[1].x >= ta && s[1].y <= tb) << "SL2 inside SL1";
+        }
         if (!empty3) {
           EXPECT_FALSE(empty2) << "SL3 inside SL2";
           EXPECT_TRUE(s[2].x >= s[1].x && s[2].y <= s[1].y) << "SL3 inside SL2, frame " << f;
@@ -490,22 +494,24 @@ TEST(TBuffer, LowCoherenceFallsBackToCastingEveryPixel) {
   SeriesOptions o;
   o.fallback = 0.9f;
   const SeriesRun low = runSeries(spread, o, "spread random, fallback 0.9");
-  // Frames 0 and 1 go through the buffer, frame 1 is judged, frames 2-9
-  // cast without it, 10 and 11 through it again, 12 and 13 without it.
-  EXPECT_EQ(low.bypassed, double(TemporalBuffer::kProbeFrames) + 2.0);
+  // Frame 0 stores nothing, 1 and 2 store, 2 is judged (1 recast all: it
+  // had nothing), frames 3-10 cast without the buffer, 11 and 12 store, 12
+  // is judged, 13 casts without it.
+  EXPECT_EQ(low.bypassed, double(TemporalBuffer::kProbeFrames) + 1.0);
   const SeriesRun coherent = runSeries(*makeMovingballSeries(32, 14), o, "movingball, fallback 0.9");
   EXPECT_EQ(coherent.bypassed, 0.0) << "control";
   EXPECT_GT(coherent.reused, 0.0);
 }
 
 // A camera move, a transfer-function change and a jump back in time each
-// start the buffer over (nothing kept that frame) and the frames equal
-// casting every pixel afterwards.
+// start the buffer over, and the frames equal casting every pixel
+// afterwards. The first frame under a key stores nothing (a view that
+// changes every frame pays nothing), so pixels are kept from the third.
 TEST(TBuffer, ACameraTransferFunctionOrTimeChangeStartsOver) {
-  const auto series = *makeMovingballSeries(32, 8);
+  const auto series = *makeMovingballSeries(32, 12);
   auto coherent = test::volumeScene(seriesActor(series, true, true));
   auto brute = test::volumeScene(seriesActor(series, true, false));
-  auto both = [&](double t, const char* what, bool expectKept) {
+  auto both = [&](double t, const char* what, bool expectKept, bool expectStored) {
     Profiler p;
     const FrameImage c = test::renderFrame(*coherent, 48, 32, t, {}, &p);
     EXPECT_TRUE(c.color == test::renderFrame(*brute, 48, 32, t).color) << what;
@@ -513,21 +519,28 @@ TEST(TBuffer, ACameraTransferFunctionOrTimeChangeStartsOver) {
       EXPECT_GT(test::counter(p, "volumes/tbufferReused"), 0.0) << what;
     else
       EXPECT_EQ(test::counter(p, "volumes/tbufferReused"), 0.0) << what;
+    if (expectStored)
+      EXPECT_GT(test::counter(p, "volumes/tbufferRecast"), 0.0) << what;
+    else
+      EXPECT_EQ(test::counter(p, "volumes/tbufferRecast"), 0.0) << what;
   };
-  both(0.01, "frame 0", false);
-  both(1.01, "frame 1", true);
+  both(0.01, "frame 0", false, false);
+  both(1.01, "frame 1", false, true);
+  both(2.01, "frame 2", true, true);
   for (Engine* e : {coherent.get(), brute.get()})
     e->registry().view<Camera, Transform>().each([](Entity, Camera&, Transform& t) { t.position += vec3(0.01f, 0.0f, 0.0f); });
-  both(2.01, "after a camera move", false);
-  both(3.01, "the frame after", true);
+  both(3.01, "after a camera move", false, false);
+  both(4.01, "the frame after", false, true);
+  both(5.01, "the second frame after", true, true);
   for (Engine* e : {coherent.get(), brute.get()})
     e->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) {
       a.transferFunction = std::make_shared<TransferFunction>(
           *TransferFunction::create({{0.0, vec3(0.5f)}, {255.0, vec3(1.0f)}}, {{0.0, 0.0}, {100.0, 0.5}, {255.0, 1.0}}));
     });
-  both(4.01, "after a transfer-function change", false);
-  both(5.01, "the frame after", true);
-  both(2.01, "back in time", false);  // every entry was made at frame 4 or 5: none holds for frame 2
+  both(6.01, "after a transfer-function change", false, false);
+  both(7.01, "the frame after", false, true);
+  both(8.01, "the second frame after", true, true);
+  both(2.01, "back in time", false, true);  // every entry was made at frame 7 or 8: none holds for frame 2
 }
 
 }  // namespace

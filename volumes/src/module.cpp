@@ -126,7 +126,7 @@ void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx
     if (const auto empty = sr->number("emptyUpTo")) spec.emptyUpTo = float(*empty);
     const int given = int(!spec.procedural.empty()) + int(!spec.files.empty()) + int(!spec.nifti.empty());
     if (given != 1)
-      sr->error("", "give one of 'procedural' (fireball, movingball), 'files' (a numbered pattern) or 'nifti' (a 4D file)");
+      sr->error("", "give one of 'procedural' (fireball, movingball, lesion), 'files' (a numbered pattern) or 'nifti' (a 4D file)");
     sr->finish();
     if (given == 1 && source) {
       Result<std::shared_ptr<const TrleSeries>> made = source(spec, ctx.baseDir);
@@ -252,6 +252,21 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
     c.finish();
     a.cuttingPlanes.push_back(p);
   });
+  if (auto sel = r.object("select")) {
+    a.selectValues.reset();
+    a.selectRegion.reset();
+    if (auto v = sel->numbers("values", 2)) {
+      if (!((*v)[0] <= (*v)[1])) sel->error("values", "must be [low, high] with low <= high");
+      a.selectValues = std::make_pair(float((*v)[0]), float((*v)[1]));
+    }
+    if (auto region = sel->object("region")) {
+      Aabb box{region->vec3Value("min", vec3(-1e30f)), region->vec3Value("max", vec3(1e30f))};
+      if (glm::any(glm::greaterThan(box.min, box.max))) region->error("", "'min' must not exceed 'max' on any axis");
+      region->finish();
+      a.selectRegion = box;
+    }
+    sel->finish();
+  }
   a.roiThreshold = float(r.number("roiThreshold", gridDefaults ? a.grid->minValue() + 0.05 * (a.grid->maxValue() - a.grid->minValue()) : a.roiThreshold));
   if ((a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed ||
        a.mode == VolumeRenderMode::IsoVisible) && a.isosurfaces.empty() &&
@@ -311,6 +326,12 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
   j["cuttingPlanes"] = ojson::array();
   for (const CuttingPlane& p : a.cuttingPlanes) j["cuttingPlanes"].push_back(ojson{{"normal", v3(p.normal)}, {"offset", p.offset}});
   j["roiThreshold"] = a.roiThreshold;
+  if (a.selectValues || a.selectRegion) {
+    ojson sel = ojson::object();
+    if (a.selectValues) sel["values"] = {a.selectValues->first, a.selectValues->second};
+    if (a.selectRegion) sel["region"] = {{"min", v3(a.selectRegion->min)}, {"max", v3(a.selectRegion->max)}};
+    j["select"] = sel;
+  }
   j["editable"] = a.edits != nullptr;
   if (a.edits) j["emptyValue"] = a.edits->emptyValue();
   if (a.edits && a.valueRange) j["valueRange"] = {a.valueRange->first, a.valueRange->second};
@@ -470,7 +491,11 @@ void VolumesModule::install(Engine& engine) {
       d.unitDistance = a.unitDistance > 0.0f ? a.unitDistance : d.voxelWorld;
       d.sun = frame.sun;
       d.sky = frame.sky;
-      const TransferFunction& tf = *a.transferFunction;
+      // Paper 003's value selection: the transfer function is zero outside.
+      if (a.selectValues)
+        d.actor.transferFunction = std::make_shared<TransferFunction>(
+            a.transferFunction->windowed(a.selectValues->first, a.selectValues->second));
+      const TransferFunction& tf = *d.actor.transferFunction;
       if (usesTable(a) && !d.reference) {
         PreintegrationParams p;
         p.resolution = a.tableResolution;

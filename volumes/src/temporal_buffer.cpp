@@ -161,32 +161,40 @@ void TemporalBuffer::begin(const TemporalFrame& f) {
   // The fallback (see the header): judge the frame before, when it stored
   // answers and was not the first to since a start over or a bypass.
   const bool newFrame = startsOver || frame_ != previous;
-  if (newFrame && !startsOver && !bypass_ && storedFrames_ >= 2 && reused() + recast() > 0) {
+  if (newFrame && mode_ == Mode::Store && storedFrames_ >= 2 && reused() + recast() > 0) {
     lastFraction_ = double(recast()) / double(reused() + recast());
     if (f.fallback < 1.0f && lastFraction_ >= double(f.fallback)) {
       bypassLeft_ = kProbeFrames;
       bypassBricks_ = brickFraction_;  // the change that made it fall back
     }
   }
-  if (frame_ != brickFrame_) {
+  if (timeline_ && frame_ != brickFrame_) {
     updateBricks(brickFrame_ == SIZE_MAX || frame_ < brickFrame_);
     brickFrame_ = frame_;
   }
   if (newFrame) {
-    // Cast without the buffer while the bricks change as much as when it
-    // fell back (at least half as many), for at most kProbeFrames frames.
-    if (bypassLeft_ > 0 && brickFraction_ >= 0.5 * bypassBricks_) {
-      bypass_ = true;
+    if (startsOver) {
+      // The first frame under a key stores nothing: a view that changes
+      // every frame (a flythrough) pays nothing for the buffer.
+      mode_ = Mode::Idle;
+      storedFrames_ = 0;
+    } else if (bypassLeft_ > 0 && brickFraction_ >= 0.5 * bypassBricks_) {
+      // Cast without the buffer while the bricks change as much as when it
+      // fell back (at least half as many), for at most kProbeFrames frames.
+      mode_ = Mode::Bypass;
       --bypassLeft_;
       storedFrames_ = 0;
       ++framesBypassed_;
     } else {
-      bypass_ = false;
+      mode_ = Mode::Store;
       bypassLeft_ = 0;
       ++storedFrames_;
     }
     ++framesBegun_;
     lastBegun_ = frame_;
+  } else if (mode_ == Mode::Idle) {
+    mode_ = Mode::Store;  // the same frame again (another sample of it, a second view of a still scene)
+    ++storedFrames_;
   }
   reused_.store(0, std::memory_order_relaxed);
   recast_.store(0, std::memory_order_relaxed);
@@ -202,7 +210,6 @@ void TemporalBuffer::startOver() {
   brickFrame_ = SIZE_MAX;
   storedFrames_ = 0;
   bypassLeft_ = 0;
-  bypass_ = false;
   if (!view_.empty) return;  // everything is visible at every frame
   parallelFor(0, int(n), 64, [&](IndexRange r) {
     for (int b = r.lo; b < r.hi; ++b) {
@@ -280,7 +287,7 @@ uint32_t TemporalBuffer::nextChangeAlong(const vec3& o, const vec3& d, float ta,
 }
 
 bool TemporalBuffer::lookup(int x, int y, bool alone, float tMin, float tMax, std::vector<MediumSegment>& out) const {
-  if (bypass_ || !inside(x, y)) return false;
+  if (mode_ != Mode::Store || !inside(x, y)) return false;
   const Entry& e = entry(x, y, alone);
   if (!(e.until > frame_ && e.from <= frame_ && e.tMin == tMin && e.tMax == tMax)) return false;
   out.insert(out.end(), e.segments.begin(), e.segments.end());
@@ -290,7 +297,7 @@ bool TemporalBuffer::lookup(int x, int y, bool alone, float tMin, float tMax, st
 
 void TemporalBuffer::store(int x, int y, bool alone, float tMin, float tMax, const MediumSegment* segments, size_t count,
                            uint32_t until) {
-  if (bypass_ || !inside(x, y)) return;
+  if (mode_ != Mode::Store || !inside(x, y)) return;
   Entry& e = entry(x, y, alone);
   e.from = uint32_t(frame_);
   e.until = until;

@@ -81,6 +81,15 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
     // dot(n, p_volume) > offset with p_volume = p_index * spacing - extent / 2.
     planes_.push_back(vec4(n * g.spacing(), c.offset + glm::dot(n, 0.5f * g.extent())));
   }
+  if (const std::optional<Aabb>& box = data_.actor.selectRegion) {
+    // The selected region as six planes, each cutting away what lies beyond one face.
+    for (int axis = 0; axis < 3; ++axis) {
+      vec3 n(0.0f);
+      n[axis] = 1.0f;
+      if (box->max[axis] < 1e29f) planes_.push_back(vec4(n * g.spacing(), box->max[axis] + 0.5f * g.extent()[axis]));
+      if (box->min[axis] > -1e29f) planes_.push_back(vec4(-n * g.spacing(), -box->min[axis] - 0.5f * g.extent()[axis]));
+    }
+  }
 }
 
 std::string_view VolumeMedium::kind() const {
@@ -103,7 +112,7 @@ void VolumeMedium::report(Profiler& profiler) const {
   if (data_.temporal) {
     profiler.counter("volumes/tbufferReused", double(data_.temporal->reused()));
     profiler.counter("volumes/tbufferRecast", double(data_.temporal->recast()));
-    profiler.counter("volumes/tbufferBypassed", data_.temporal->active() ? 0.0 : 1.0);  // the low-coherence fallback
+    profiler.counter("volumes/tbufferBypassed", data_.temporal->fellBack() ? 1.0 : 0.0);  // the low-coherence fallback
   }
 }
 
@@ -158,6 +167,7 @@ uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
   for (const Isosurface& iso : a.isosurfaces) h.add(iso.value).add(iso.color).add(iso.opacity);
   for (const CuttingPlane& c : a.cuttingPlanes) h.add(c.normal).add(c.offset);
   if (a.valueRange) h.add(a.valueRange->first).add(a.valueRange->second);
+  if (a.selectRegion) h.add(a.selectRegion->min).add(a.selectRegion->max);  // selectValues: in the TF's hash
   return h.value;
 }
 
@@ -959,6 +969,7 @@ ShadowIdentity VolumeMedium::shadowIdentity() const {
   h.add(a.bubbleIsosurface).add(a.lmipThreshold).add(data_.table.get());
   for (const Isosurface& iso : a.isosurfaces) h.add(iso.value).add(iso.opacity);
   for (const CuttingPlane& c : a.cuttingPlanes) h.add(c.normal).add(c.offset);
+  if (a.selectRegion) h.add(a.selectRegion->min).add(a.selectRegion->max);
   return ShadowIdentity{a.grid, h.value | 1};
 }
 

@@ -43,7 +43,13 @@ std::shared_ptr<VolumeGrid> makeTemporalBonePhantom(glm::ivec3 dims = glm::ivec3
 //    x = -0.5 to x = 0.5 over the series (512^3 and 100 frames in the paper).
 Result<std::shared_ptr<const TrleSeries>> makeFireballSeries(int n = 100, int frames = 10, float sizeMetres = 0.2f);
 Result<std::shared_ptr<const TrleSeries>> makeMovingballSeries(int n = 128, int frames = 100, float sizeMetres = 0.2f);
-std::vector<std::string> seriesPhantomNames();  // "fireball", "movingball"
+// A growing lesion, the changing modality of the multimodal scene (issue
+// 15's real-data case, over Colin27): an enhancing rim (220) whose radius
+// grows from 0.3 to 0.8 over the series around a core whose value washes
+// in as contrast does (40 + 120 (1 - exp(-f / 6))), in a lobed shape; 0
+// outside. Each frame changes the rim's shell and the core.
+Result<std::shared_ptr<const TrleSeries>> makeLesionSeries(int n = 64, int frames = 20, float sizeMetres = 0.06f);
+std::vector<std::string> seriesPhantomNames();  // "fireball", "movingball", "lesion"
 Result<std::shared_ptr<const TrleSeries>> makeSeriesPhantom(const std::string& name, int n, int frames);
 
 std::vector<std::string> phantomNames();  // "sphere", "torus", "marschner-lobb", "shepp-logan", "temporal-bone"

@@ -6,7 +6,9 @@
 // change that counts among the bricks its samples read up to where it
 // terminated, the bricks that empty-space skipping passed included (an
 // empty brick may fill later). A pixel is cast again only when its frame
-// is outside its entry; the predictor is conservative: it may recast a
+// is outside its entry (the first frame under a key stores nothing, so a
+// view that changes every frame pays nothing for the buffer); the
+// predictor is conservative: it may recast a
 // pixel that did not change, never keeps one that did (tested against
 // brute force on every pixel).
 //
@@ -127,9 +129,12 @@ class TemporalBuffer {
   // all of them).
   void begin(const TemporalFrame& frame);
   size_t frame() const { return frame_; }
-  // False while the low-coherence fallback has set the buffer aside: cast
-  // every pixel, store nothing.
-  bool active() const { return !bypass_; }
+  // False on the first frame under a key (nothing to keep yet, and a view
+  // that changes every frame should pay nothing) and while the
+  // low-coherence fallback has set the buffer aside: cast every pixel,
+  // store nothing.
+  bool active() const { return mode_ == Mode::Store; }
+  bool fellBack() const { return mode_ == Mode::Bypass; }
 
   // The answer kept for pixel (x, y) when it holds for this frame and was
   // made for the same depth range and merge flag: appended to `out`.
@@ -181,8 +186,9 @@ class TemporalBuffer {
   size_t brickFrame_ = SIZE_MAX;
   // The fallback: frames left to cast without the buffer, whether this
   // frame does, and how many frames in a row stored answers under this key.
+  enum class Mode : uint8_t { Idle, Store, Bypass };
+  Mode mode_ = Mode::Idle;
   int bypassLeft_ = 0;
-  bool bypass_ = false;
   double brickFraction_ = 1.0;  // this frame's bricks whose counted change came (of those visible from now on)
   double bypassBricks_ = 1.0;   // ... when the fallback began
   int storedFrames_ = 0;

@@ -103,6 +103,12 @@ struct VolumeActor {
   float bubbleOpacity = 0.05f;
   bool bubbleIsosurface = true;   // the combined model: an opaque shaded isosurface at isosurfaces[0]
   std::vector<CuttingPlane> cuttingPlanes;  // DVR modes clip the ray; iso-visible draws the cut face
+  // Paper 003's selection, per modality: only samples whose value lies in
+  // selectValues (data units; the transfer function is zero outside) and
+  // whose position lies in selectRegion (volume space, metres, as the
+  // cutting planes; the ray is clipped to it) are composited.
+  std::optional<std::pair<float, float>> selectValues;
+  std::optional<Aabb> selectRegion;
   float roiThreshold = 0.0f;  // iso-visible: the cut face shows the data where it exceeds this
 
   // Live editing (erosion.h, paper 002): the tool's queue, whose grid is
