@@ -322,6 +322,7 @@ std::shared_ptr<const TrleSeries> coherenceSeries(int n, int frames, double frac
 struct AnimationTimes {
   double first = 0.0, later = 0.0, total = 0.0;
   uint64_t samples = 0, kept = 0, cast = 0, bypassed = 0;
+  double timelineMs = 0.0;  // the T-Buffer's preprocess, in the first frame
 };
 AnimationTimes animate(const std::shared_ptr<const TrleSeries>& series, int method, bool skipping, int width) {
   Registry r;
@@ -365,6 +366,7 @@ AnimationTimes animate(const std::shared_ptr<const TrleSeries>& series, int meth
           t.kept += b->reused();
           t.cast += b->recast();
           t.bypassed += b->fellBack() ? 1 : 0;
+          if (f == 0 && b->timeline()) t.timelineMs = b->timeline()->buildMilliseconds();
         }
       }
     p.endFrame();
@@ -376,6 +378,7 @@ AnimationTimes animate(const std::shared_ptr<const TrleSeries>& series, int meth
 
 void reportAnimation(benchmark::State& state, const TrleSeries& s, const AnimationTimes& t) {
   state.counters["first_ms"] = t.first;
+  state.counters["pp_ms"] = t.timelineMs;
   state.counters["next_ms"] = s.frames() > 1 ? t.later / double(s.frames() - 1) : 0.0;
   state.counters["total_ms"] = t.total;
   state.counters["Msamples"] = double(t.samples) * 1e-6;

@@ -12,6 +12,10 @@
 #     here reproduces CI's; new inputs go to build-fuzz/corpus/<name>/,
 #     never into git. NIMBUS_FUZZ_SECONDS=N fuzzes for N seconds instead
 #     (to explore; how far that gets depends on the machine).
+# -O2, not -O1: clang 14's -O1 runs only the always-inliner, so glm's and
+# OpenVDB's one-line functions stay calls and the tests ran 20-50 times
+# slower than in Release (minutes for a loader test); -O2 inlines them and
+# the sanitizers still check every access.
 # Any sanitizer report, crash, leak or timeout fails it; third-party
 # headers are left uninstrumented (fuzz/sanitizer-ignorelist.txt) and
 # third-party libraries' own leaks suppressed (fuzz/lsan-suppressions.txt). Needs
@@ -24,11 +28,12 @@ seconds="${NIMBUS_FUZZ_SECONDS:-}"
 jobs="$(nproc 2>/dev/null || echo 2)"
 if [ ! -f "$build/CMakeCache.txt" ]; then
   CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Debug \
-    -DCMAKE_CXX_FLAGS="-O1 -g1 -fno-sanitize-recover=undefined -fsanitize-ignorelist=$PWD/fuzz/sanitizer-ignorelist.txt" \
+    -DCMAKE_CXX_FLAGS="-O2 -g1 -fno-sanitize-recover=undefined -fsanitize-ignorelist=$PWD/fuzz/sanitizer-ignorelist.txt" \
     -DNIMBUS_SANITIZE=ON -DNIMBUS_FUZZ=ON -DNIMBUS_BUILD_BENCH=OFF -DNIMBUS_BUILD_EDITOR=OFF >/dev/null
 fi
 tests=(engine_unit_tests volumes_unit_tests content_unit_tests terrain_unit_tests perf_unit_tests)
 cmake --build "$build" -j "$jobs" --target fuzzers "${tests[@]}"
+echo "fuzz.sh: built in ${SECONDS} s"
 
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:allocator_may_return_null=1"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
@@ -40,8 +45,10 @@ echo "fuzz.sh: unit tests under ASan and UBSan"
 # 3 of the job's) for code the other tests cover; they run in ctest.
 skip="BuiltinPaths.*:CloudLod.FieldIsContinuousAcrossRefinementEvents:CloudLod.MorphingChangesTheFieldInProportionToTheStep"
 for t in "${tests[@]}"; do
+  start=$SECONDS
   "$build/tests/$t" --gtest_brief=1 --gtest_filter=-"$skip" ||
     { echo "fuzz.sh: $t failed under the sanitizers"; exit 1; }
+  echo "fuzz.sh: $t passed in $((SECONDS - start)) s"
 done
 
 status=0
@@ -59,12 +66,12 @@ for dir in fuzz/corpus/*/; do
   # time limit would let a faster machine get further).
   if [ -n "$seconds" ]; then limit=(-max_total_time="$seconds"); what="${seconds} s"
   else limit=(-runs="$runs"); what="$runs inputs"; rm -rf "$work"; mkdir -p "$work"; fi
-  echo "fuzz.sh: $name: fuzzing $what"
+  echo "fuzz.sh: $name: fuzzing $what (at ${SECONDS} s)"
   if ! "$fuzzer" -seed="${NIMBUS_FUZZ_SEED:-1}" "${limit[@]}" -timeout=30 -rss_limit_mb=4096 -max_len=65536 \
        -artifact_prefix="$build/crashes/$name/" "$work" "$dir" >"$build/crashes/$name/fuzz.log" 2>&1; then
     echo "fuzz.sh: $name: fuzzing found a failure (input in $build/crashes/$name/; add it to $dir):"
     tail -30 "$build/crashes/$name/fuzz.log"; status=1
   fi
 done
-[ "$status" = 0 ] && echo "fuzz.sh: all sanitizer tests, seeds and fuzzing passed"
+[ "$status" = 0 ] && echo "fuzz.sh: all sanitizer tests, seeds and fuzzing passed in ${SECONDS} s"
 exit "$status"

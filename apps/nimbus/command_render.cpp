@@ -188,7 +188,13 @@ int runRender(const RenderOptions& o) {
   const double t0 = engine.pathStart(), t1 = engine.pathEnd();
   if (o.timeGiven) {
     times.push_back(o.time);
+  } else if (o.frames > 1 && !(t1 > t0) && o.fps > 0.0) {
+    // No camera path to span (a still camera over playing series): --fps spaces the frames.
+    for (int i = 0; i < o.frames; ++i) times.push_back(t0 + double(i) / o.fps);
   } else if (o.frames > 1) {
+    if (!(t1 > t0))
+      std::fprintf(stderr, "nimbus: note: the scene has no camera path, so its %d frames are all at time %g; "
+                           "--fps F spaces them 1/F s apart\n", o.frames, t0);
     for (int i = 0; i < o.frames; ++i) times.push_back(t0 + (t1 - t0) * double(i) / double(o.frames - 1));
   } else {
     times.push_back(t0);
@@ -422,7 +428,7 @@ Command addRenderCommand(CLI::App& app) {
   sub->add_option("--path", o->path,
                   "camera path file (JSON) that drives the scene's camera, or builtin:<name> (`nimbus info --builtins`)");
   auto* frames = sub->add_option("--frames", o->frames,
-                                 "render N frames evenly spaced over the camera path (default: 1 frame at its start)")
+                                 "render N frames evenly spaced over the camera path (default: 1 frame at its start); without a path, 1/fps s apart (--fps)")
                      ->check(CLI::Range(1, 1000000));
   auto* time = sub->add_option("--time", o->time, "render one frame at scene time T (seconds)")->check(kFiniteNumber);
   time->excludes(frames);
@@ -434,7 +440,7 @@ Command addRenderCommand(CLI::App& app) {
   sub->add_flag("--exr", o->exr, "also write a linear EXR (R, G, B, Z) beside each PNG");
   sub->add_option("--video", o->video,
                   "with --frames: also encode the frames into this video (.mp4, .mkv, .mov; H.264 where FFmpeg has it)");
-  sub->add_option("--fps", o->fps, "the video's frame rate (default: the path's, so it plays in real time)")
+  sub->add_option("--fps", o->fps, "the video's frame rate (default: the path's, so it plays in real time); for a scene without a camera path, also the spacing of --frames")
       ->check(kFiniteNumber & CLI::Range(0.01, 1000.0));
   sub->add_option("--exposure", o->exposure, "linear exposure before tone mapping")->capture_default_str()->check(kFiniteNumber);
   sub->add_option("--spp", o->spp,

@@ -205,12 +205,14 @@ void stillCamera(Registry& r, const vec3& eye, const vec3& target) {
 // own grid, turned and placed in the right hemisphere: not aligned with
 // the head's. Each has its transfer function; the lesion's selects its
 // values 30-255. The compositor fuses them where they overlap
-// (extinctions add). A still camera.
+// (extinctions add). A still camera: the lesion's T-Buffer recasts what
+// its growth can change, the head's keeps its pixels.
 Registry makeMultimodalScene() {
   Registry r;
   volumeLights(r, vec3(0.6f, 0.7f, 0.4f));
   VolumeActor head = headActor(true);
   head.selectRegion = Aabb{vec3(-1.0f), vec3(0.004f, 1.0f, 1.0f)};  // volume space: x > 4 mm cut away
+  head.stillViewBuffer = true;  // the static modality's pixels are kept while the camera stays
   const Entity h = named(r, "head");
   place(r, h, vec3(0.0f), vec3(1.0f));
   r.emplace<VolumeActor>(h, std::move(head));

@@ -77,6 +77,15 @@ grep -q "held by volumes: .*gradients 0 bytes.*2 actors (2 editable) with 59.1 M
 expect_status 0 "render time-varying --stats" -- "$nimbus" render builtin:time-varying --time 3 --size 32x18 --stats --out "$out/tv.png"
 grep -q "held by volumes: .*2 time-varying, their series encoded in" "$out/stdout" ||
   fail "--stats does not report the series' encoding"
+# A still camera over playing series (no camera path): --fps spaces the
+# frames; --stats reports the T-Buffer; without --fps a note says why the
+# frames are all at one time.
+expect_status 0 "render multiball --frames --fps" -- "$nimbus" render builtin:multiball --frames 4 --fps 1 --size 48x36 --stats --out "$out/mb"
+grep -q "2 T-Buffers (brick timelines [^)]*): 8 series frames" "$out/stdout" || fail "--stats does not report the T-Buffers' frames"
+[ "$(md5sum "$out"/mb/frame_0000.png | cut -d' ' -f1)" != "$(md5sum "$out"/mb/frame_0003.png | cut -d' ' -f1)" ] ||
+  fail "--fps did not space the frames of a scene without a camera path"
+expect_status 0 "render multiball --frames without --fps" -- "$nimbus" render builtin:multiball --frames 2 --size 16x12 --out "$out/mb2"
+expect_stderr "the scene has no camera path, so its 2 frames are all at time 0"
 [ -s "$out/b.exr" ] || fail "builtin render wrote no EXR"
 
 # A camera path that dips under a terrain: render, bench and info name the

@@ -146,6 +146,58 @@ TEST(Multimodal, NonAlignedModalitiesWithATBufferEqualCastingEveryPixel) {
   EXPECT_GT(kept, 0.0) << "control: the ball's buffer kept pixels";
 }
 
+// A static actor with stillViewBuffer keeps its answers while the view
+// and its grid stay the same: from the third frame every pixel is kept and
+// no sample is taken, each frame equal to casting every pixel; a camera
+// move and an edit of the grid (its version) start it over. Control:
+// without it, every frame casts.
+TEST(Multimodal, AStaticActorKeepsItsAnswersUntilTheViewOrTheGridChanges) {
+  VolumeActor kept = shellActor();
+  kept.stillViewBuffer = true;
+  kept.grid = std::make_shared<VolumeGrid>(*kept.grid);  // its own, to edit
+  auto engine = test::volumeScene(kept);
+  auto brute = test::volumeScene(shellActor());
+  auto frame = [&](double t, const char* what) {
+    Profiler p;
+    const FrameImage c = test::renderFrame(*engine, 64, 48, t, {}, &p);
+    const FrameImage b = test::renderFrame(*brute, 64, 48, t);
+    EXPECT_TRUE(c.color == b.color) << what;
+    return std::make_pair(test::counter(p, "volumes/tbufferReused"), test::counter(p, "volumes/samples"));
+  };
+  frame(0.0, "frame 0");
+  frame(0.1, "frame 1");
+  const auto [reused, samples] = frame(0.2, "frame 2");
+  EXPECT_GT(reused, 500.0) << "control: the pixels on the actor are kept";
+  EXPECT_EQ(samples, 0.0) << "nothing is cast again";
+  for (Engine* e : {engine.get(), brute.get()})
+    e->registry().view<Camera, Transform>().each([](Entity, Camera&, Transform& t) { t.position += vec3(0.01f, 0.0f, 0.0f); });
+  EXPECT_EQ(frame(0.3, "after a camera move").first, 0.0);
+  frame(0.4, "stored again");
+  EXPECT_GT(frame(0.5, "kept again").first, 500.0);
+  engine->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) {
+    auto& g = const_cast<VolumeGrid&>(*a.grid);
+    for (float& v : g.values()) v = std::min(v, 150.0f);  // the core dims
+    g.finalize();
+    g.changed();
+  });
+  brute->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) {
+    auto g = std::make_shared<VolumeGrid>(*a.grid);
+    for (float& v : g->values()) v = std::min(v, 150.0f);
+    g->finalize();
+    a.grid = g;
+  });
+  EXPECT_EQ(frame(0.6, "after an edit of the grid").first, 0.0);
+  frame(0.7, "stored after the edit");
+  EXPECT_GT(frame(0.8, "kept after the edit").first, 500.0);
+  auto plain = test::volumeScene(shellActor());
+  for (double t : {0.0, 0.1, 0.2}) {
+    Profiler p;
+    test::renderFrame(*plain, 64, 48, t, {}, &p);
+    EXPECT_EQ(test::counter(p, "volumes/tbufferReused"), 0.0) << "control: off by default";
+    EXPECT_GT(test::counter(p, "volumes/samples"), 0.0);
+  }
+}
+
 // The built-in multimodal scenes: Colin27 (or the phantom) with the
 // growing lesion, and Multiball. Each plays under its still camera: frames
 // differ as the series play, and from the third frame the T-Buffers keep

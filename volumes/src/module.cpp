@@ -185,6 +185,9 @@ void parseVolumeActor(JsonObjectReader& r, Registry& reg, Entity e, const SceneL
   // Live editing (erosion.h): the actor's own copy of the data, its range fixed.
   const bool editable = r.boolean("editable", a.edits != nullptr);
   if (editable && a.series) r.error("editable", "a time-varying actor (series) cannot be editable: each frame replaces its voxels");
+  a.stillViewBuffer = r.boolean("stillViewBuffer", a.stillViewBuffer);
+  if (a.stillViewBuffer && a.series) r.error("stillViewBuffer", "a time-varying actor has its T-Buffer already ('temporalBuffer')");
+  if (a.stillViewBuffer && editable) r.error("stillViewBuffer", "an editable actor's grid changes as it is edited: it keeps no answers");
   const std::optional<double> empty = r.number("emptyValue");
   if (!editable) {
     a.edits.reset();
@@ -283,6 +286,11 @@ bool usesTable(const VolumeActor& a) {
          a.classification != Classification::PostClassified;
 }
 
+// A series actor's T-Buffer (temporalBuffer), or a static one's (stillViewBuffer).
+bool wantsTemporalBuffer(const VolumeActor& a) {
+  return a.series ? a.temporalBuffer : a.stillViewBuffer && !a.edits;
+}
+
 bool needsGradients(const VolumeActor& a) {
   // Live gradients are computed per sample from the data: no gradient volume.
   if (a.edits || a.shadingGradient != ShadingGradient::Precomputed) return false;
@@ -333,6 +341,7 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
     j["select"] = sel;
   }
   j["editable"] = a.edits != nullptr;
+  if (!a.series) j["stillViewBuffer"] = a.stillViewBuffer;
   if (a.edits) j["emptyValue"] = a.edits->emptyValue();
   if (a.edits && a.valueRange) j["valueRange"] = {a.valueRange->first, a.valueRange->second};
   if (a.series) {
@@ -408,20 +417,28 @@ ModuleReport VolumesModule::report() const {
   if (editable) r.summary += ", " + std::to_string(pending) + " burr" + (pending == 1 ? "" : "s") + " pending";
   if (timeVarying)
     r.summary += "; " + std::to_string(timeVarying) + " time-varying, their series encoded in " + formatBytes(seriesBytes);
-  // The T-Buffers: their brick timelines, and the frames the low-coherence
-  // fallback cast without them.
-  uint64_t begun = 0, bypassed = 0, timelineBytes = 0;
-  double fraction = 0.0;
+  // The T-Buffers: their brick timelines, the series frames they began and
+  // those the low-coherence fallback cast without them; static actors'.
+  uint64_t begun = 0, bypassed = 0, timelineBytes = 0, still = 0;
+  double fraction = 0.0, timelineMs = 0.0;
   for (const auto& [key, b] : *temporal_) {
+    if (!b->timeline()) {
+      ++still;
+      continue;
+    }
     begun += b->framesBegun();
     bypassed += b->framesBypassed();
-    if (b->timeline()) timelineBytes += b->timeline()->bytes();
+    timelineBytes += b->timeline()->bytes();
+    timelineMs += b->timeline()->buildMilliseconds();
     fraction = std::max(fraction, b->lastRecastFraction());
   }
   if (!temporal_->empty()) {
-    char line[200];
-    std::snprintf(line, sizeof line, "; %zu T-Buffer%s (brick timelines %s): %llu frames, ", temporal_->size(),
-                  temporal_->size() == 1 ? "" : "s", formatBytes(timelineBytes).c_str(), (unsigned long long)begun);
+    char line[240];
+    std::snprintf(line, sizeof line, "; %zu T-Buffer%s (brick timelines %s, built in %.0f ms", temporal_->size(),
+                  temporal_->size() == 1 ? "" : "s", formatBytes(timelineBytes).c_str(), timelineMs);
+    r.summary += line;
+    if (still) r.summary += "; " + std::to_string(still) + " of static actors";
+    std::snprintf(line, sizeof line, "): %llu series frames, ", (unsigned long long)begun);
     r.summary += line;
     if (bypassed == 0) {
       r.summary += "all through the buffer";
@@ -472,7 +489,7 @@ void VolumesModule::install(Engine& engine) {
     for (auto it = temporal->begin(); it != temporal->end();) {
       const Entity owner{uint32_t(it->first & 0xffffffffu), uint32_t(it->first >> 32)};
       const VolumeActor* a = registry.alive(owner) ? registry.tryGet<VolumeActor>(owner) : nullptr;
-      it = a && a->series && a->temporalBuffer ? std::next(it) : temporal->erase(it);
+      it = a && wantsTemporalBuffer(*a) ? std::next(it) : temporal->erase(it);
     }
     const VolumeRenderOptions* options = registry.findContext<VolumeRenderOptions>();
     view.each([&](Entity e, const VolumeActor& a) {
@@ -549,7 +566,7 @@ void VolumesModule::install(Engine& engine) {
         }};
         return;
       }
-      if (a.series && a.temporalBuffer && !d.reference) {
+      if (wantsTemporalBuffer(a) && !d.reference) {
         std::shared_ptr<TemporalBuffer>& b = (*temporal)[entityKey(e)];
         if (!b) b = std::make_shared<TemporalBuffer>();
         d.temporal = b;

@@ -1,6 +1,7 @@
 #include "nimbus/volumes/temporal_buffer.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "nimbus/engine/parallel.h"
@@ -60,6 +61,7 @@ void walkBricks(const glm::ivec3& count, const vec3& o, const vec3& d, float ta,
 // ------------------------------------------------------------------ timeline
 
 std::shared_ptr<const BrickTimeline> BrickTimeline::build(const TrleSeries& series, int stencil) {
+  const auto start = std::chrono::steady_clock::now();
   auto out = std::make_shared<BrickTimeline>();
   BrickTimeline& t = *out;
   const glm::ivec3 d = series.dims();
@@ -139,6 +141,7 @@ std::shared_ptr<const BrickTimeline> BrickTimeline::build(const TrleSeries& seri
     t.lo_[e] = s.lo;
     t.hi_[e] = s.hi;
   }
+  t.buildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return out;
 }
 
@@ -149,12 +152,14 @@ uint64_t BrickTimeline::bytes() const {
 // ------------------------------------------------------------------ buffer
 
 void TemporalBuffer::begin(const TemporalFrame& f) {
-  const bool sameSeries = f.series == view_.series && f.stencil == view_.stencil && timeline_;
+  // No series: a static actor (nothing changes, answers hold while the key does).
+  const bool sameSeries = f.series == view_.series && f.stencil == view_.stencil && (timeline_ || !f.series) &&
+                          framesBegun_ > 0;
   const bool startsOver = !sameSeries || f.key != view_.key || f.width != view_.width || f.height != view_.height ||
                           f.leaping != view_.leaping || bool(f.empty) != bool(view_.empty);
   const size_t previous = lastBegun_;
   view_ = f;
-  if (!sameSeries) timeline_ = BrickTimeline::build(*f.series, f.stencil);
+  if (!sameSeries) timeline_ = f.series ? BrickTimeline::build(*f.series, f.stencil) : nullptr;
   frame_ = f.frame;
   if (startsOver) startOver();
 
@@ -202,14 +207,20 @@ void TemporalBuffer::begin(const TemporalFrame& f) {
 
 void TemporalBuffer::startOver() {
   entries_.assign(size_t(std::max(view_.width, 0)) * size_t(std::max(view_.height, 0)) * 2, Entry{});
+  storedFrames_ = 0;
+  bypassLeft_ = 0;
+  brickFrame_ = SIZE_MAX;
+  if (!timeline_) {  // a static actor: no bricks to follow
+    emptyState_.clear();
+    lastVisible_.clear();
+    brickNext_.clear();
+    return;
+  }
   const BrickTimeline& t = *timeline_;
   const size_t n = t.bricks();
   emptyState_.assign(t.states(), 0);
   lastVisible_.assign(n, int32_t(t.frames()) - 1);
   brickNext_.assign(n, 0);
-  brickFrame_ = SIZE_MAX;
-  storedFrames_ = 0;
-  bypassLeft_ = 0;
   if (!view_.empty) return;  // everything is visible at every frame
   parallelFor(0, int(n), 64, [&](IndexRange r) {
     for (int b = r.lo; b < r.hi; ++b) {
@@ -264,7 +275,7 @@ vec2 TemporalBuffer::visibleSpan(const vec3& o, const vec3& d, float ta, float t
 
 vec2 TemporalBuffer::span(int x, int y, bool alone, float tMin, float tMax, const vec3& o, const vec3& d, float ta,
                           float tb) {
-  if (!view_.empty || view_.leaping == TemporalLeaping::Box || !inside(x, y)) return vec2(ta, tb);
+  if (!timeline_ || !view_.empty || view_.leaping == TemporalLeaping::Box || !inside(x, y)) return vec2(ta, tb);
   if (view_.leaping == TemporalLeaping::Runtime) return visibleSpan(o, d, ta, tb, uint32_t(frame_));
   Entry& e = entry(x, y, alone);  // SL2: once per key
   if (!(e.spanSet && e.tMin == tMin && e.tMax == tMax)) {
@@ -278,6 +289,7 @@ vec2 TemporalBuffer::span(int x, int y, bool alone, float tMin, float tMax, cons
 }
 
 uint32_t TemporalBuffer::nextChangeAlong(const vec3& o, const vec3& d, float ta, float tb) const {
+  if (!timeline_) return kNever;
   uint32_t best = uint32_t(timeline_->frames());
   walkBricks(timeline_->count(), o, d, ta, tb, [&](size_t b, float, float) {
     best = std::min(best, brickNext_[b]);

@@ -119,14 +119,16 @@ void VolumeMedium::report(Profiler& profiler) const {
 void VolumeMedium::prepare(const CameraView& view, const float*, const std::shared_ptr<const SunVisibility>&) {
   cameraWorld_ = view.position;
   cameraIndex_ = vec3(indexFromWorld_ * vec4(view.position, 1.0f));
-  if (!data_.temporal || !data_.actor.series) return;
+  if (!data_.temporal) return;
   const VolumeActor& a = data_.actor;
   TemporalFrame f;
   f.key = temporalKey(view);
   f.width = view.width;
   f.height = view.height;
-  f.series = a.series->series();
-  f.frame = a.series->frame();
+  if (a.series) {
+    f.series = a.series->series();
+    f.frame = a.series->frame();
+  }
   f.leaping = a.temporalLeaping;
   f.fallback = a.temporalFallback;
   // A brick's samples read 1 voxel beyond its cells for the trilinear and
@@ -168,6 +170,7 @@ uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
   for (const CuttingPlane& c : a.cuttingPlanes) h.add(c.normal).add(c.offset);
   if (a.valueRange) h.add(a.valueRange->first).add(a.valueRange->second);
   if (a.selectRegion) h.add(a.selectRegion->min).add(a.selectRegion->max);  // selectValues: in the TF's hash
+  if (!a.series) h.add(a.grid.get()).add(a.grid->version());  // a static actor's data (a series' frame is begin()'s)
   return h.value;
 }
 
@@ -364,7 +367,7 @@ void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::ve
       if (std::exp(-depth) < 0.5 * double(cut)) tEnd = out.back().tFar;
     }
     const float from = std::max(t0, span.x), to = std::min(tEnd, span.y);
-    const uint32_t until = from <= to ? temporal->nextChangeAlong(r.o, r.d, from, to) : uint32_t(data_.actor.series->series()->frames());
+    const uint32_t until = from <= to ? temporal->nextChangeAlong(r.o, r.d, from, to) : TemporalBuffer::kNever;
     temporal->store(ray.x, ray.y, ray.alone, tMin, tMax, out.data() + before, out.size() - before, until);
   }
 }

@@ -48,8 +48,10 @@
 // only time.
 //
 // Anything else the answer depends on (the view, the actor's settings and
-// placement, the transfer function and its table, the lights, the series)
-// goes into the key given to begin(): another key starts over.
+// placement, the transfer function and its table, the lights, the series;
+// a static actor's grid and its version) goes into the key given to
+// begin(): another key starts over. A static actor (no series) keeps its
+// answers until the key changes.
 //
 // Threads: begin() on the main thread (the medium's prepare()); lookup(),
 // span() and store() from worker threads, each pixel's entry touched by the
@@ -94,6 +96,7 @@ class BrickTimeline {
   float hi(uint64_t e) const { return hi_[e]; }
   uint64_t states() const { return frame_.size(); }
   uint64_t bytes() const;
+  double buildMilliseconds() const { return buildMs_; }  // the preprocess (paper 003's "PP")
 
  private:
   glm::ivec3 count_{0};
@@ -102,13 +105,14 @@ class BrickTimeline {
   std::vector<uint64_t> offsets_;
   std::vector<uint32_t> frame_;
   std::vector<float> lo_, hi_;
+  double buildMs_ = 0.0;
 };
 
 // What a T-Buffer frame is made under (begin()).
 struct TemporalFrame {
   uint64_t key = 0;  // everything the answers depend on but the frame
   int width = 0, height = 0;
-  std::shared_ptr<const TrleSeries> series;
+  std::shared_ptr<const TrleSeries> series;  // null: a static actor (stillViewBuffer), frame 0
   size_t frame = 0;
   TemporalLeaping leaping = TemporalLeaping::Runtime;
   // True when no sample whose value lies in [lo, hi], nor a segment between
@@ -122,6 +126,7 @@ struct TemporalFrame {
 class TemporalBuffer {
  public:
   static constexpr int kProbeFrames = 8;  // frames the fallback casts every pixel before trying again
+  static constexpr uint32_t kNever = UINT32_MAX;  // a static actor's answers: until the key changes
 
   // Starts a frame; entries made under another key, view size, series,
   // leaping or emptiness are dropped. The bricks' next counted changes are
@@ -146,7 +151,7 @@ class TemporalBuffer {
              uint32_t until);
   // The earliest counted change (after this frame) of the bricks that the
   // index-space segment o + t d, t in [ta, tb], passes through; the
-  // series' frame count when none.
+  // series' frame count when none; kNever for a static actor.
   uint32_t nextChangeAlong(const vec3& o, const vec3& d, float ta, float tb) const;
 
   // This frame's pixels answered from the buffer and cast again.

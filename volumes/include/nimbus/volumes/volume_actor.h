@@ -128,6 +128,12 @@ struct VolumeActor {
   // view: only pixels whose predicted next change has come are cast again.
   bool temporalBuffer = true;
   TemporalLeaping temporalLeaping = TemporalLeaping::Runtime;
+  // A static actor keeps its answers in a T-Buffer while the view (and its
+  // grid's version) stays the same: nothing changes, so a kept pixel holds
+  // until the view does. Off by default; the static modality of a
+  // time-varying scene wants it (builtin:multimodal's head). Not for
+  // editable actors, whose grid changes as they are edited.
+  bool stillViewBuffer = false;
   // The low-coherence fallback: when a frame recasts at least this fraction
   // of the pixels the buffer answers, the next frames cast every pixel
   // without it (and it probes again later); 1 (or more): never.
