@@ -341,7 +341,12 @@ void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::ve
   // answer; a cast keeps to the buffer's span (SL2, SL3).
   TemporalBuffer* temporal = ray.primary() && data_.temporal && data_.temporal->active() ? data_.temporal.get() : nullptr;
   if (temporal && temporal->lookup(ray.x, ray.y, ray.alone, tMin, tMax, out)) return;
-  const vec2 span = temporal ? temporal->span(ray.x, ray.y, ray.alone, tMin, tMax, r.o, r.d, t0, t1) : vec2(t0, t1);
+  // SL3's span adds nothing to empty-space skipping: the cast skips the
+  // bricks empty now (those empty from now on among them), and its
+  // predictor counts no change of a brick that stays empty.
+  const bool skipping = data_.actor.emptySpaceSkipping && data_.emptyBricks;
+  const bool spans = temporal && !(skipping && data_.actor.temporalLeaping == TemporalLeaping::Runtime);
+  const vec2 span = spans ? temporal->span(ray.x, ray.y, ray.alone, tMin, tMax, r.o, r.d, t0, t1) : vec2(t0, t1);
   const size_t before = out.size();
   const bool mip = data_.actor.mode == VolumeRenderMode::Mip || data_.actor.mode == VolumeRenderMode::Lmip;
   switch (data_.actor.mode) {
