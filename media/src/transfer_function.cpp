@@ -168,13 +168,21 @@ TransferFunction TransferFunction::rescaled(double a0, double a1, double b0, dou
 
 TransferFunction TransferFunction::windowed(double lo, double hi) const {
   // tau is linear between points, so the points at lo and hi carry the
-  // opacity the function has there and nothing inside changes.
+  // opacity the function has there (unless it has points there, kept with
+  // any step they make) and nothing inside changes; the zeros sit one ulp
+  // outside, so that lo and hi themselves are selected.
   auto alphaAt = [&](double s) { return std::min(1.0 - std::exp(-extinction(s)), kMaxAlpha); };
-  std::vector<OpacityPoint> o{{lo, 0.0}, {lo, alphaAt(lo)}};
+  auto has = [&](double v) {
+    for (const OpacityPoint& p : opacities_)
+      if (p.value == v) return true;
+    return false;
+  };
+  std::vector<OpacityPoint> o{{std::nextafter(lo, -INFINITY), 0.0}};
+  if (!has(lo)) o.push_back({lo, alphaAt(lo)});
   for (const OpacityPoint& p : opacities_)
-    if (p.value > lo && p.value < hi) o.push_back(p);
-  o.push_back({hi, alphaAt(hi)});
-  o.push_back({hi, 0.0});
+    if (p.value >= lo && p.value <= hi) o.push_back(p);
+  if (!has(hi)) o.push_back({hi, alphaAt(hi)});
+  o.push_back({std::nextafter(hi, INFINITY), 0.0});
   return create(colors_, std::move(o), name_).value();
 }
 

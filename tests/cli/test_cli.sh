@@ -81,7 +81,7 @@ grep -q "held by volumes: .*2 time-varying, their series encoded in" "$out/stdou
 # frames; --stats reports the T-Buffer; without --fps a note says why the
 # frames are all at one time.
 expect_status 0 "render multiball --frames --fps" -- "$nimbus" render builtin:multiball --frames 4 --fps 1 --size 48x36 --stats --out "$out/mb"
-grep -q "2 T-Buffers (brick timelines [^)]*): 8 series frames" "$out/stdout" || fail "--stats does not report the T-Buffers' frames"
+grep -q "2 T-Buffers holding [0-9.]* [A-Za-z]* (brick timelines [^)]*): 8 series frames" "$out/stdout" || fail "--stats does not report the T-Buffers' frames"
 [ "$(md5sum "$out"/mb/frame_0000.png | cut -d' ' -f1)" != "$(md5sum "$out"/mb/frame_0003.png | cut -d' ' -f1)" ] ||
   fail "--fps did not space the frames of a scene without a camera path"
 expect_status 0 "render multiball --frames without --fps" -- "$nimbus" render builtin:multiball --frames 2 --size 16x12 --out "$out/mb2"

@@ -46,8 +46,8 @@ size_t differing(const FrameImage& a, const FrameImage& b) {
 }
 
 TEST(Selection, WindowedTransferFunctionIsZeroOutsideAndTheSameInside) {
-  const TransferFunction tf = shellActor().transferFunction->windowed(80.0, 150.0);
-  const TransferFunction& full = *shellActor().transferFunction;
+  const TransferFunction full = *shellActor().transferFunction;
+  const TransferFunction tf = full.windowed(80.0, 150.0);
   for (double s = 0.0; s <= 255.0; s += 0.5) {
     if (s < 80.0 || s > 150.0) {
       EXPECT_EQ(tf.extinction(s), 0.0) << s;
@@ -58,6 +58,20 @@ TEST(Selection, WindowedTransferFunctionIsZeroOutsideAndTheSameInside) {
   EXPECT_GT(tf.extinction(120.0), 0.0) << "control";
   EXPECT_NEAR(tf.integrateExtinction(90.0, 140.0), full.integrateExtinction(90.0, 140.0), 1e-9);
   EXPECT_EQ(tf.integrateExtinction(0.0, 79.0), 0.0);
+  // The ends are selected, one ulp outside is not.
+  EXPECT_NEAR(tf.extinction(80.0), full.extinction(80.0), 1e-12);
+  EXPECT_NEAR(tf.extinction(150.0), full.extinction(150.0), 1e-12);
+  EXPECT_EQ(tf.extinction(std::nextafter(150.0, 1e9)), 0.0);
+  EXPECT_EQ(tf.extinction(std::nextafter(80.0, -1e9)), 0.0);
+  // A single value selected; a step at the window's end kept as it was.
+  const TransferFunction point = full.windowed(100.0, 100.0);
+  EXPECT_NEAR(point.extinction(100.0), full.extinction(100.0), 1e-12);
+  EXPECT_EQ(point.extinction(99.0), 0.0);
+  const TransferFunction step =
+      TransferFunction::create({{0.0, vec3(1.0f)}}, {{0.0, 0.0}, {0.5, 0.0}, {0.5, 1.0}, {1.0, 1.0}})->windowed(0.0, 0.5);
+  for (double v : {0.1, 0.25, 0.4999}) EXPECT_EQ(step.extinction(v), 0.0) << v << ": below the step, as the original";
+  EXPECT_GT(step.extinction(0.5), 0.0) << "at the step, its right side, as the original";
+  EXPECT_EQ(step.extinction(0.6), 0.0);
 }
 
 // A value range selects samples: one holding every value renders as no

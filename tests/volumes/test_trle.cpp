@@ -402,6 +402,55 @@ TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
       }
 }
 
+// What a frame's answers depend on beyond the bricks a ray reads: the
+// shading fade's scale. A static actor's is its gradient volume's largest
+// magnitude, a whole-frame value; a time-varying actor's is its series'
+// value range, fixed. A still, soft blob beside a step edge that sharpens
+// every frame (the largest gradient grows while the blob's bricks never
+// change): isosurfaces and shaded DVR with precomputed gradients equal
+// casting every pixel, with pixels kept. (With the frame's largest
+// magnitude as the scale and out of the key, the blob's kept pixels are
+// stale: tried, it fails.)
+TEST(TBuffer, FrameWideScalesAreInTheKey) {
+  std::vector<std::shared_ptr<VolumeGrid>> frames;
+  for (int f = 0; f < 6; ++f) {
+    auto g = gridOf(glm::ivec3(32));
+    for (int z = 0; z < 32; ++z)
+      for (int y = 0; y < 32; ++y)
+        for (int x = 0; x < 32; ++x) {
+          const vec3 q = (vec3(x, y, z) + 0.5f) / 32.0f - 0.5f;
+          const float r = glm::length(q - vec3(-0.25f, 0.0f, 0.0f));
+          float v = 150.0f * std::exp(-(r / 0.3f) * (r / 0.3f));  // gradients of at most about 12 per voxel
+          if (x >= 24 && std::abs(q.y) < 0.3f && std::abs(q.z) < 0.3f) v = x >= 26 ? 80.0f + 30.0f * float(f) : 70.0f;
+          g->at(x, y, z) = std::round(v);
+        }
+    frames.push_back(g);
+  }
+  TrleParams params;
+  params.emptyUpTo = 3.0f;
+  const auto series = encode(frames, params);
+  for (const VolumeRenderMode mode : {VolumeRenderMode::Isosurface, VolumeRenderMode::Dvr}) {
+    auto make = [&](bool temporal) {
+      VolumeActor a = seriesActor(series, true, temporal);
+      a.mode = mode;
+      a.shadingGradient = ShadingGradient::Precomputed;
+      a.temporalFallback = 1.0f;
+      a.isosurfaces = {Isosurface{180.0f, vec3(0.9f, 0.8f, 0.6f), 1.0f}};
+      return test::volumeScene(a);
+    };
+    auto coherent = make(true), brute = make(false);
+    double kept = 0.0;
+    for (size_t f = 0; f < series->frames(); ++f) {
+      Profiler p;
+      const double t = double(f) + 0.01;
+      EXPECT_TRUE(test::renderFrame(*coherent, 48, 32, t, {}, &p).color == test::renderFrame(*brute, 48, 32, t).color)
+          << (mode == VolumeRenderMode::Dvr ? "shaded DVR" : "isosurface") << ", frame " << f;
+      kept += test::counter(p, "volumes/tbufferReused");
+    }
+    EXPECT_GT(kept, 0.0) << "control";
+  }
+}
+
 // Only changes someone could see count. The upper slab is never visible:
 // outside SL2's spans, so SL2 keeps its pixels while SL1 casts them every
 // frame. The lower slab shows at the last frame, so it is in SL2's spans

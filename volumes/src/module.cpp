@@ -419,9 +419,10 @@ ModuleReport VolumesModule::report() const {
     r.summary += "; " + std::to_string(timeVarying) + " time-varying, their series encoded in " + formatBytes(seriesBytes);
   // The T-Buffers: their brick timelines, the series frames they began and
   // those the low-coherence fallback cast without them; static actors'.
-  uint64_t begun = 0, bypassed = 0, timelineBytes = 0, still = 0;
+  uint64_t begun = 0, bypassed = 0, timelineBytes = 0, still = 0, entryBytes = 0;
   double fraction = 0.0, timelineMs = 0.0;
   for (const auto& [key, b] : *temporal_) {
+    entryBytes += b->bytesHeld();
     if (!b->timeline()) {
       ++still;
       continue;
@@ -434,8 +435,9 @@ ModuleReport VolumesModule::report() const {
   }
   if (!temporal_->empty()) {
     char line[240];
-    std::snprintf(line, sizeof line, "; %zu T-Buffer%s (brick timelines %s, built in %.0f ms", temporal_->size(),
-                  temporal_->size() == 1 ? "" : "s", formatBytes(timelineBytes).c_str(), timelineMs);
+    std::snprintf(line, sizeof line, "; %zu T-Buffer%s holding %s (brick timelines %s, built in %.0f ms", temporal_->size(),
+                  temporal_->size() == 1 ? "" : "s", formatBytes(entryBytes).c_str(), formatBytes(timelineBytes).c_str(),
+                  timelineMs);
     r.summary += line;
     if (still) r.summary += "; " + std::to_string(still) + " of static actors";
     std::snprintf(line, sizeof line, "): %llu series frames, ", (unsigned long long)begun);
@@ -549,7 +551,7 @@ void VolumesModule::install(Engine& engine) {
       if (a.mode == VolumeRenderMode::ShearWarp && !d.reference) {
         // Volume space is the grid before the actor's placement: its unit distance scales by the placement.
         const float volumeScale = d.voxelWorld / std::min({grid.spacing().x, grid.spacing().y, grid.spacing().z});
-        auto sw = resources->shearWarp(a.grid, a.transferFunction, d.unitDistance / volumeScale, profiler);
+        auto sw = resources->shearWarp(a.grid, d.actor.transferFunction, d.unitDistance / volumeScale, profiler);  // selectValues applied
         const bool skip = a.emptySpaceSkipping;
         const float cut = a.terminationTransmittance;
         (*actors)[entityKey(e)] = PreparedActor{std::move(d), "volumeShearWarp", [sw, skip, cut](const OrthoView& v) {

@@ -298,6 +298,13 @@ uint32_t TemporalBuffer::nextChangeAlong(const vec3& o, const vec3& d, float ta,
   return best;
 }
 
+uint64_t TemporalBuffer::bytesHeld() const {
+  uint64_t bytes = entries_.capacity() * sizeof(Entry) + emptyState_.capacity() + lastVisible_.capacity() * sizeof(int32_t) +
+                   brickNext_.capacity() * sizeof(uint32_t);
+  for (const Entry& e : entries_) bytes += e.segments.capacity() * sizeof(MediumSegment);
+  return bytes;
+}
+
 bool TemporalBuffer::lookup(int x, int y, bool alone, float tMin, float tMax, std::vector<MediumSegment>& out) const {
   if (mode_ != Mode::Store || !inside(x, y)) return false;
   const Entry& e = entry(x, y, alone);

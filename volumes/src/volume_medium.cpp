@@ -71,11 +71,15 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
                                              : g.maxValue() - g.minValue();
   bubbleKappa_ = data_.actor.bubbleOpacity / (range > 0.0f ? range : 1.0f);
   // The shading fade's scale (lighting()): the gradient volume's largest
-  // magnitude; for live central differences the value range; for the
-  // opacity's differences 1.
-  gradientScale_ = data_.gradients ? data_.gradients->maxMagnitude
-                   : data_.actor.shadingGradient == ShadingGradient::LiveCentral ? (range > 0.0f ? range : 1.0f)
-                                                                                 : 1.0f;
+  // magnitude; for live central differences, and for a time-varying
+  // actor's gradient volume, the value range (fixed: a frame's largest
+  // magnitude would change the look of voxels that did not change, and
+  // flicker); for the opacity's differences 1.
+  const bool fixedRange = data_.actor.series != nullptr;
+  gradientScale_ = data_.gradients && !fixedRange ? data_.gradients->maxMagnitude
+                   : data_.gradients || data_.actor.shadingGradient == ShadingGradient::LiveCentral
+                       ? (range > 0.0f ? range : 1.0f)
+                       : 1.0f;
   for (const CuttingPlane& c : data_.actor.cuttingPlanes) {
     const vec3 n = glm::normalize(c.normal);
     // dot(n, p_volume) > offset with p_volume = p_index * spacing - extent / 2.
@@ -128,6 +132,8 @@ void VolumeMedium::prepare(const CameraView& view, const float*, const std::shar
   if (a.series) {
     f.series = a.series->series();
     f.frame = a.series->frame();
+  } else {
+    f.grid = a.grid;  // held, so that no other grid takes its address while the key names it
   }
   f.leaping = a.temporalLeaping;
   f.fallback = a.temporalFallback;
@@ -138,9 +144,12 @@ void VolumeMedium::prepare(const CameraView& view, const float*, const std::shar
   // What a brick state's range must avoid to contribute nothing: the same
   // test as empty-space skipping (isosurface values included). MIP and the
   // bubble model (opacity from gradients) see every value.
+  // The regression's filtered values (regressionBlend) can leave a brick's
+  // raw range: no brick is empty for them.
   const bool volumeTerm = a.mode == VolumeRenderMode::Dvr || a.mode == VolumeRenderMode::Mixed;
   const bool isoTerm = a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed;
-  if (volumeTerm || isoTerm) {
+  const bool filtered = data_.gradients && !data_.gradients->filtered.empty();
+  if ((volumeTerm || isoTerm) && !filtered) {
     std::vector<float> isos;
     if (isoTerm)
       for (const Isosurface& iso : a.isosurfaces) isos.push_back(iso.value);
@@ -171,6 +180,10 @@ uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
   if (a.valueRange) h.add(a.valueRange->first).add(a.valueRange->second);
   if (a.selectRegion) h.add(a.selectRegion->min).add(a.selectRegion->max);  // selectValues: in the TF's hash
   if (!a.series) h.add(a.grid.get()).add(a.grid->version());  // a static actor's data (a series' frame is begin()'s)
+  // Scales taken from the whole frame: a precomputed gradient volume's
+  // largest magnitude (the shading fade's scale) changes with the frame
+  // while its object, updated in place, stays the same.
+  h.add(gradientScale_).add(bubbleKappa_);
   return h.value;
 }
 

@@ -70,9 +70,9 @@ class TransferFunction {
   // Scale every opacity point's value range linearly from [a0, a1] to [b0, b1]
   // (presets are written for normalised data and rescaled to a volume's range).
   TransferFunction rescaled(double a0, double a1, double b0, double b1) const;
-  // Zero opacity outside [lo, hi] (steps at lo and hi), the same inside:
-  // paper 003's selection of a value range (only selected samples are
-  // composited). Colours are unchanged.
+  // Zero opacity outside [lo, hi] (steps just outside lo and hi), the same
+  // inside, lo and hi included: paper 003's selection of a value range
+  // (only selected samples are composited). Colours are unchanged.
   TransferFunction windowed(double lo, double hi) const;
 
  private:

@@ -113,6 +113,7 @@ struct TemporalFrame {
   uint64_t key = 0;  // everything the answers depend on but the frame
   int width = 0, height = 0;
   std::shared_ptr<const TrleSeries> series;  // null: a static actor (stillViewBuffer), frame 0
+  std::shared_ptr<const VolumeGrid> grid;    // a static actor's, held while its entries are
   size_t frame = 0;
   TemporalLeaping leaping = TemporalLeaping::Runtime;
   // True when no sample whose value lies in [lo, hi], nor a segment between
@@ -163,6 +164,10 @@ class TemporalBuffer {
   uint64_t framesBypassed() const { return framesBypassed_; }
   double lastRecastFraction() const { return lastFraction_; }
   const std::shared_ptr<const BrickTimeline>& timeline() const { return timeline_; }
+  // What the entries hold (their kept segments included) and the per-brick
+  // state; the timeline is counted by timeline()->bytes(). Main thread,
+  // between frames.
+  uint64_t bytesHeld() const;
 
  private:
   struct Entry {
