@@ -151,6 +151,20 @@ Registry makeLiveEditScene() {
   return r;
 }
 
+// A paper 003 phantom played at `fps`, looped: fire colours, shaded from
+// live gradients (no gradient volume per frame).
+VolumeActor phantomSeriesActor(Result<std::shared_ptr<const TrleSeries>> series, double fps) {
+  NIMBUS_CHECK_MSG(series.ok(), series.error().format());
+  VolumeActor a;
+  a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+      {{0.0, vec3(0.0f)}, {60.0, vec3(0.9f, 0.25f, 0.05f)}, {160.0, vec3(1.0f, 0.7f, 0.2f)}, {255.0, vec3(1.0f, 1.0f, 0.85f)}},
+      {{0.0, 0.0}, {50.0, 0.0}, {80.0, 0.05}, {200.0, 0.4}, {255.0, 0.8}}));
+  a.shading = true;
+  a.shadingGradient = ShadingGradient::LiveCentral;
+  NIMBUS_CHECK(playSeries(a, *series, fps, true));
+  return a;
+}
+
 // Paper 003's phantoms played as time-varying actors under a slow swing
 // (builtin:multiball has them under a still camera, the paper's setting):
 // Fireball (100^3, 10 frames, its size) freezing from the outside in at 2
@@ -159,23 +173,12 @@ Registry makeLiveEditScene() {
 Registry makeTimeVaryingScene() {
   Registry r;
   volumeLights(r, vec3(0.5f, 0.8f, 0.6f));
-  auto actor = [](Result<std::shared_ptr<const TrleSeries>> series, double fps) {
-    NIMBUS_CHECK_MSG(series.ok(), series.error().format());
-    VolumeActor a;
-    a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
-        {{0.0, vec3(0.0f)}, {60.0, vec3(0.9f, 0.25f, 0.05f)}, {160.0, vec3(1.0f, 0.7f, 0.2f)}, {255.0, vec3(1.0f, 1.0f, 0.85f)}},
-        {{0.0, 0.0}, {50.0, 0.0}, {80.0, 0.05}, {200.0, 0.4}, {255.0, 0.8}}));
-    a.shading = true;
-    a.shadingGradient = ShadingGradient::LiveCentral;  // no gradient volume per frame
-    NIMBUS_CHECK(playSeries(a, *series, fps, true));
-    return a;
-  };
   const Entity fire = named(r, "fireball");
   place(r, fire, vec3(-0.13f, 0.0f, 0.0f), vec3(1.0f));
-  r.emplace<VolumeActor>(fire, actor(makeFireballSeries(100, 10), 2.0));
+  r.emplace<VolumeActor>(fire, phantomSeriesActor(makeFireballSeries(100, 10), 2.0));
   const Entity ball = named(r, "movingball");
   place(r, ball, vec3(0.13f, 0.0f, 0.0f), vec3(1.0f));
-  r.emplace<VolumeActor>(ball, actor(makeMovingballSeries(128, 50), 5.0));
+  r.emplace<VolumeActor>(ball, phantomSeriesActor(makeMovingballSeries(128, 50), 5.0));
   // A slow 10 s swing (both series once: 5 s and 10 s), so that `render
   // --frames N` and the editor's time span the animation.
   const Entity cam = named(r, "camera");
@@ -239,23 +242,12 @@ Registry makeMultimodalScene() {
 Registry makeMultiballScene() {
   Registry r;
   volumeLights(r, vec3(0.5f, 0.8f, 0.6f));
-  auto actor = [](Result<std::shared_ptr<const TrleSeries>> series, double fps) {
-    NIMBUS_CHECK_MSG(series.ok(), series.error().format());
-    VolumeActor a;
-    a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
-        {{0.0, vec3(0.0f)}, {60.0, vec3(0.9f, 0.25f, 0.05f)}, {160.0, vec3(1.0f, 0.7f, 0.2f)}, {255.0, vec3(1.0f, 1.0f, 0.85f)}},
-        {{0.0, 0.0}, {50.0, 0.0}, {80.0, 0.05}, {200.0, 0.4}, {255.0, 0.8}}));
-    a.shading = true;
-    a.shadingGradient = ShadingGradient::LiveCentral;
-    NIMBUS_CHECK(playSeries(a, *series, fps, true));
-    return a;
-  };
   const Entity fire = named(r, "fireball");
   place(r, fire, vec3(0.0f), vec3(1.0f));
-  r.emplace<VolumeActor>(fire, actor(makeFireballSeries(100, 10), 1.0));
+  r.emplace<VolumeActor>(fire, phantomSeriesActor(makeFireballSeries(100, 10), 1.0));
   const Entity ball = named(r, "movingball");
   place(r, ball, vec3(0.0f, 0.02f, 0.03f), vec3(0.6f), glm::angleAxis(glm::radians(30.0f), vec3(0.0f, 0.0f, 1.0f)));
-  r.emplace<VolumeActor>(ball, actor(makeMovingballSeries(128, 50), 5.0));
+  r.emplace<VolumeActor>(ball, phantomSeriesActor(makeMovingballSeries(128, 50), 5.0));
   stillCamera(r, vec3(0.05f, 0.12f, 0.45f), vec3(0.0f));
   return r;
 }

@@ -180,9 +180,10 @@ uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
   if (a.valueRange) h.add(a.valueRange->first).add(a.valueRange->second);
   if (a.selectRegion) h.add(a.selectRegion->min).add(a.selectRegion->max);  // selectValues: in the TF's hash
   if (!a.series) h.add(a.grid.get()).add(a.grid->version());  // a static actor's data (a series' frame is begin()'s)
-  // Scales taken from the whole frame: a precomputed gradient volume's
-  // largest magnitude (the shading fade's scale) changes with the frame
-  // while its object, updated in place, stays the same.
+  // The scales taken from the whole grid (the shading fade's, the bubble
+  // model's). A static actor's follow from its grid's version, a series
+  // actor's from its fixed range; hashed so that no later change of either
+  // rule can make kept pixels stale unnoticed.
   h.add(gradientScale_).add(bubbleKappa_);
   return h.value;
 }
