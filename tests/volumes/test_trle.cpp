@@ -243,12 +243,15 @@ size_t changedPixels(const FrameImage& a, const FrameImage& b) {
   return n;
 }
 
-// A static visible ball (200) on one side and, on the other, two slabs
-// whose voxels move among invisible values (10-50, above the empty class)
-// every frame, changes nobody sees; the last frame shows the lower slab (200).
-std::shared_ptr<const TrleSeries> hiddenChangesSeries(int n, int frames) {
-  std::mt19937 rng(5);
-  std::uniform_int_distribution<int> hidden(10, 50);
+// An n^3 8-bit series (values <= 3 the empty class) whose voxel at the
+// centred position q in [-0.5, 0.5]^3 has value(q, f, hidden) at frame f,
+// `hidden` drawing an invisible value (10-50, above the empty class) from
+// the seeded generator.
+template <class Value>
+std::shared_ptr<const TrleSeries> seriesOf(int n, int frames, uint32_t seed, Value value) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> draw(10, 50);
+  auto hidden = [&] { return float(draw(rng)); };
   TrleParams p;
   p.emptyUpTo = 3.0f;
   std::vector<std::shared_ptr<VolumeGrid>> out;
@@ -256,40 +259,31 @@ std::shared_ptr<const TrleSeries> hiddenChangesSeries(int n, int frames) {
     auto g = gridOf(glm::ivec3(n));
     for (int z = 0; z < n; ++z)
       for (int y = 0; y < n; ++y)
-        for (int x = 0; x < n; ++x) {
-          const vec3 q = (vec3(x, y, z) + 0.5f) / float(n) - 0.5f;
-          float v = 0.0f;
-          if (glm::length(q - vec3(-0.22f, 0.0f, 0.0f)) < 0.2f) v = 200.0f;
-          if (q.x > 0.1f && std::abs(q.y) < 0.3f && std::abs(q.z) < 0.3f)
-            v = f + 1 < frames || q.y > 0.0f ? float(hidden(rng)) : 200.0f;
-          g->at(x, y, z) = v;
-        }
+        for (int x = 0; x < n; ++x) g->at(x, y, z) = value((vec3(x, y, z) + 0.5f) / float(n) - 0.5f, f, hidden);
     out.push_back(g);
   }
   return encode(out, p);
 }
 
+// A static visible ball (200) on one side and, on the other, two slabs
+// whose voxels move among invisible values every frame, changes nobody
+// sees; the last frame shows the lower slab (200).
+std::shared_ptr<const TrleSeries> hiddenChangesSeries(int n, int frames) {
+  return seriesOf(n, frames, 5, [frames](const vec3& q, int f, auto& hidden) {
+    float v = glm::length(q - vec3(-0.22f, 0.0f, 0.0f)) < 0.2f ? 200.0f : 0.0f;
+    if (q.x > 0.1f && std::abs(q.y) < 0.3f && std::abs(q.z) < 0.3f) v = f + 1 < frames || q.y > 0.0f ? hidden() : 200.0f;
+    return v;
+  });
+}
+
 // A static visible ball (200) in a background whose voxels move among
-// invisible values (10-50) every frame, as noise under a transfer
-// function's threshold does: the ball's samples, their gradients and the
-// segments entering it read the noise next to it (the bricks' stencil).
+// invisible values every frame, as noise under a transfer function's
+// threshold does: the ball's samples, their gradients and the segments
+// entering it read the noise next to it (the bricks' stencil).
 std::shared_ptr<const TrleSeries> noisyBackgroundSeries(int n, int frames) {
-  std::mt19937 rng(9);
-  std::uniform_int_distribution<int> hidden(10, 50);
-  TrleParams p;
-  p.emptyUpTo = 3.0f;
-  std::vector<std::shared_ptr<VolumeGrid>> out;
-  for (int f = 0; f < frames; ++f) {
-    auto g = gridOf(glm::ivec3(n));
-    for (int z = 0; z < n; ++z)
-      for (int y = 0; y < n; ++y)
-        for (int x = 0; x < n; ++x) {
-          const vec3 q = (vec3(x, y, z) + 0.5f) / float(n) - 0.5f;
-          g->at(x, y, z) = glm::length(q - vec3(0.05f, -0.03f, 0.02f)) < 0.23f ? 200.0f : float(hidden(rng));
-        }
-    out.push_back(g);
-  }
-  return encode(out, p);
+  return seriesOf(n, frames, 9, [](const vec3& q, int, auto& hidden) {
+    return glm::length(q - vec3(0.05f, -0.03f, 0.02f)) < 0.23f ? 200.0f : hidden();
+  });
 }
 
 // A still visible slab filling bricks (z 9-15 of 32, inside the brick of
@@ -299,19 +293,11 @@ std::shared_ptr<const TrleSeries> noisyBackgroundSeries(int n, int frames) {
 // segments entering the slab and their gradients read the noise. Only the
 // bricks' stencil (2 voxels, plus a step) makes the slab's pixels recast.
 std::shared_ptr<const TrleSeries> noiseBesideStillSlabSeries(int frames) {
-  std::mt19937 rng(2);
-  std::uniform_int_distribution<int> hidden(10, 50);
-  TrleParams p;
-  p.emptyUpTo = 3.0f;
-  std::vector<std::shared_ptr<VolumeGrid>> out;
-  for (int f = 0; f < frames; ++f) {
-    auto g = gridOf(glm::ivec3(32));
-    for (int z = 0; z < 32; ++z)
-      for (int y = 4; y < 28; ++y)
-        for (int x = 4; x < 28; ++x) g->at(x, y, z) = z >= 9 && z <= 15 ? 200.0f : z == 17 || z == 18 ? float(hidden(rng)) : 0.0f;
-    out.push_back(g);
-  }
-  return encode(out, p);
+  return seriesOf(32, frames, 2, [](const vec3& q, int, auto& hidden) {
+    const glm::ivec3 i(q * 32.0f + 15.5f);  // the voxel's index
+    if (i.x < 4 || i.x >= 28 || i.y < 4 || i.y >= 28) return 0.0f;
+    return i.z >= 9 && i.z <= 15 ? 200.0f : i.z == 17 || i.z == 18 ? hidden() : 0.0f;
+  });
 }
 
 struct SeriesRun {
