@@ -59,6 +59,10 @@ int runBench(const BenchOptions& o) {
   const double t0 = engine.pathStart(), t1 = engine.pathEnd();
   std::vector<double> times;
   for (int i = 0; i < o.frames; ++i) times.push_back(o.frames > 1 ? t0 + (t1 - t0) * double(i) / double(o.frames - 1) : t0);
+  if (o.frames > 1 && !(t1 > t0))
+    std::fprintf(stderr, "nimbus: note: the scene has no camera path, so its %d frames are all at time %g (one frame "
+                         "replayed; with a still view, volume actors' T-Buffers keep its pixels); give one with --path\n",
+                 o.frames, t0);
   warnPathObstructions(engine, times);
 
   RenderSettings settings;

@@ -86,6 +86,8 @@ grep -q "2 T-Buffers holding [0-9.]* [A-Za-z]* (brick timelines [^)]*): 8 series
   fail "--fps did not space the frames of a scene without a camera path"
 expect_status 0 "render multiball --frames without --fps" -- "$nimbus" render builtin:multiball --frames 2 --size 16x12 --out "$out/mb2"
 expect_stderr "the scene has no camera path, so its 2 frames are all at time 0"
+expect_status 0 "bench multiball (no camera path)" -- "$nimbus" bench builtin:multiball --frames 2 --runs 1 --warmup 0 --size 16x12 --out "$out/bench/mb.json"
+expect_stderr "the scene has no camera path, so its 2 frames are all at time 0 (one frame replayed"
 [ -s "$out/b.exr" ] || fail "builtin render wrote no EXR"
 
 # A camera path that dips under a terrain: render, bench and info name the
