@@ -471,9 +471,8 @@ TEST(TBuffer, OnlyChangesSomeoneCouldSeeCount) {
 // their SL2 span by the last frame).
 TEST(TBuffer, SpansNest) {
   const auto series = *makeMovingballSeries(40, 10);
-  auto emptyBelow = [](float lo, float hi) { return hi < 60.0f || lo > 1e30f; };
+  auto emptyBelow = [](float, float hi) { return hi < 60.0f; };  // the transfer function's zero below 60
   TemporalBuffer buffers[3];
-  std::mt19937 rng(3);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   const vec3 centre = vec3(series->dims() - 1) * 0.5f;
   size_t strictly = 0, rays = 0;
@@ -512,7 +511,6 @@ TEST(TBuffer, SpansNest) {
           if (!empty2 && (empty3 || s[2].x > s[1].x || s[2].y < s[1].y)) ++strictly;
         }
       }
-    (void)rng;
   }
   EXPECT_GT(strictly, 0u) << "control: SL3's span shrank for some rays (of " << rays << ")";
 }
