@@ -87,7 +87,8 @@ nimbus_test(volume_render_tests LABEL render TIMEOUT 300 SOURCES
   volumes/test_volume_render.cpp
   volumes/test_live_edit.cpp
   volumes/test_trle.cpp
-  volumes/test_multimodal.cpp)
+  volumes/test_multimodal.cpp
+  volumes/test_series_store.cpp)
 target_link_libraries(volume_render_tests PRIVATE nimbus::volumes)
 
 nimbus_test(cloud_render_tests LABEL render TIMEOUT 300 SOURCES

@@ -12,6 +12,7 @@ add_nimbus_library(volumes
     src/shear_warp.cpp
     src/temporal_buffer.cpp
     src/trle.cpp
+    src/series_store.cpp
     src/visible_iso.cpp
     src/volume_grid.cpp
     src/volume_medium.cpp

@@ -3,8 +3,11 @@
 #include <cmath>
 #include <algorithm>
 #include <functional>
+#include <optional>
 
+#include "nimbus/engine/log.h"
 #include "nimbus/engine/parallel.h"
+#include "nimbus/volumes/series_store.h"
 
 namespace nimbus {
 
@@ -140,21 +143,28 @@ Result<std::shared_ptr<VolumeGrid>> makePhantom(const std::string& name, int n) 
 
 namespace {
 
+using SeriesValue = std::function<double(double, double, double, int)>;
+
 // Frames f = 0 .. frames - 1 of value(x, y, z, f) on an n^3 grid over
-// [-1, 1]^3, 8-bit (rounded), 0 empty; encoded frame by frame.
-Result<std::shared_ptr<const TrleSeries>> encodeSeries(int n, int frames, float sizeMetres, const std::string& name,
-                                                       const std::function<double(double, double, double, int)>& value) {
+// [-1, 1]^3, 8-bit (rounded), 0 empty; fed to the encoder frame by frame.
+Status feedSeries(int n, int frames, float sizeMetres, const std::string& name, const SeriesValue& value,
+                  SeriesEncoder& encoder, bool outOfCore) {
   if (n < 2 || n > 1024) return Error("phantom:" + name, "", "size " + std::to_string(n) + " must be in [2, 1024]");
   if (frames < 1 || frames > 100000) return Error("phantom:" + name, "", "frames " + std::to_string(frames) + " must be in [1, 100000]");
   // Every frame is made and compared: bound the work (the encoding's own
-  // size is checked against the memory limit as it grows).
-  if (uint64_t(n) * uint64_t(n) * uint64_t(n) * uint64_t(frames) > (uint64_t(1) << 33))
-    return Error("phantom:" + name, "", "size " + std::to_string(n) + "^3 x " + std::to_string(frames) +
-                                            " frames is more than 2^33 voxel-frames to make in memory (out-of-core series are not supported yet)");
+  // size is checked against the memory limit as it grows). Out of core,
+  // only the time is bounded (2^35 voxel-frames: minutes).
+  const uint64_t work = uint64_t(n) * uint64_t(n) * uint64_t(n) * uint64_t(frames);
+  if (work > (uint64_t(1) << (outOfCore ? 35 : 33)))
+    return Error("phantom:" + name, "", "size " + std::to_string(n) + "^3 x " + std::to_string(frames) + " frames is more than 2^" +
+                                            (outOfCore ? "35 voxel-frames to make" : "33 voxel-frames to make in memory (give the series 'outOfCore')"));
   auto grid = VolumeGrid::create(glm::ivec3(n), vec3(sizeMetres / float(n - 1)), VoxelType::UInt8, "phantom:" + name);
   if (!grid) return grid.error();
   VolumeGrid& g = **grid;
-  auto fillFrame = [&](int f) {
+  TrleParams params;
+  params.emptyUpTo = 0.0f;
+  params.emptyValue = 0.0f;
+  for (int f = 0; f < frames; ++f) {
     parallelFor(0, n, 1, [&](IndexRange r) {
       for (int z = r.lo; z < r.hi; ++z)
         for (int y = 0; y < n; ++y)
@@ -163,60 +173,78 @@ Result<std::shared_ptr<const TrleSeries>> encodeSeries(int n, int frames, float 
             g.at(x, y, z) = float(std::clamp(std::round(value(px, py, pz, f)), 0.0, 255.0));
           }
     });
-  };
-  fillFrame(0);
-  TrleParams params;
-  params.emptyUpTo = 0.0f;
-  params.emptyValue = 0.0f;
-  TrleSeries::Builder builder(g, params);
-  for (int f = 1; f < frames; ++f) {
-    fillFrame(f);
-    if (Status s = builder.append(g, "phantom:" + name); !s) return s.error();
+    if (Status s = encoder.add(g, params, "phantom:" + name); !s) return s;
+    if (outOfCore && (f + 1 == frames || (f + 1) % 10 == 0))
+      logInfo("phantom:" + name + ": frame " + std::to_string(f + 1) + " of " + std::to_string(frames) + " encoded");
   }
-  return builder.finish();
+  return Ok{};
+}
+
+// The phantoms' values (see phantoms.h).
+std::optional<SeriesValue> seriesValue(const std::string& name, int frames) {
+  if (name == "fireball")
+    return SeriesValue([frames](double x, double y, double z, int f) {
+      constexpr double radius = 0.8;
+      const double r = std::sqrt(x * x + y * y + z * z);
+      if (r > radius) return 0.0;
+      const int frozen = int(std::ceil(double(frames) * (1.0 - r / radius)));  // the frame this shell stops changing
+      const int t = std::min(f, frozen);
+      return 60.0 + 190.0 * (0.5 + 0.5 * std::sin(12.0 * r / radius + 1.7 * double(t)));
+    });
+  if (name == "movingball")
+    return SeriesValue([frames](double x, double y, double z, int f) {
+      const double cx = frames > 1 ? -0.5 + double(f) / double(frames - 1) : 0.0;
+      return (x - cx) * (x - cx) + y * y + z * z <= 0.25 * 0.25 ? 200.0 : 0.0;
+    });
+  if (name == "lesion")
+    return SeriesValue([frames](double x, double y, double z, int f) {
+      const double grow = frames > 1 ? double(f) / double(frames - 1) : 1.0;
+      const double radius = 0.3 + 0.5 * grow;
+      // Lobes: the radius varies with direction, so the shape is not a sphere.
+      const double r = std::sqrt(x * x + y * y + z * z);
+      const double lobes = r > 0.0 ? 1.0 + 0.18 * (x * y + y * z - 0.6 * z * x) / (r * r) : 1.0;
+      const double d = r / (radius * lobes);
+      if (d > 1.0) return 0.0;
+      if (d > 0.8) return 220.0;  // the enhancing rim
+      return 40.0 + 120.0 * (1.0 - std::exp(-double(f) / 6.0));
+    });
+  return std::nullopt;
+}
+
+Result<std::shared_ptr<const TrleSeries>> inMemory(const std::string& name, int n, int frames, float sizeMetres) {
+  const std::optional<SeriesValue> value = seriesValue(name, frames);
+  if (!value) return Error("phantom:" + name, "", "unknown series phantom (fireball, movingball, lesion)");
+  SeriesEncoder encoder;
+  if (Status s = feedSeries(n, frames, sizeMetres, name, *value, encoder, false); !s) return s.error();
+  Result<std::shared_ptr<const VolumeSeries>> series = encoder.finish();
+  if (!series) return series.error();
+  return std::static_pointer_cast<const TrleSeries>(*series);
 }
 
 }  // namespace
 
 Result<std::shared_ptr<const TrleSeries>> makeFireballSeries(int n, int frames, float sizeMetres) {
-  constexpr double radius = 0.8;
-  return encodeSeries(n, frames, sizeMetres, "fireball", [frames](double x, double y, double z, int f) {
-    const double r = std::sqrt(x * x + y * y + z * z);
-    if (r > radius) return 0.0;
-    const int frozen = int(std::ceil(double(frames) * (1.0 - r / radius)));  // the frame this shell stops changing
-    const int t = std::min(f, frozen);
-    return 60.0 + 190.0 * (0.5 + 0.5 * std::sin(12.0 * r / radius + 1.7 * double(t)));
-  });
+  return inMemory("fireball", n, frames, sizeMetres);
 }
 
 Result<std::shared_ptr<const TrleSeries>> makeMovingballSeries(int n, int frames, float sizeMetres) {
-  return encodeSeries(n, frames, sizeMetres, "movingball", [frames](double x, double y, double z, int f) {
-    const double cx = frames > 1 ? -0.5 + double(f) / double(frames - 1) : 0.0;
-    return (x - cx) * (x - cx) + y * y + z * z <= 0.25 * 0.25 ? 200.0 : 0.0;
-  });
+  return inMemory("movingball", n, frames, sizeMetres);
 }
 
 Result<std::shared_ptr<const TrleSeries>> makeLesionSeries(int n, int frames, float sizeMetres) {
-  return encodeSeries(n, frames, sizeMetres, "lesion", [frames](double x, double y, double z, int f) {
-    const double grow = frames > 1 ? double(f) / double(frames - 1) : 1.0;
-    const double radius = 0.3 + 0.5 * grow;
-    // Lobes: the radius varies with direction, so the shape is not a sphere.
-    const double r = std::sqrt(x * x + y * y + z * z);
-    const double lobes = r > 0.0 ? 1.0 + 0.18 * (x * y + y * z - 0.6 * z * x) / (r * r) : 1.0;
-    const double d = r / (radius * lobes);
-    if (d > 1.0) return 0.0;
-    if (d > 0.8) return 220.0;  // the enhancing rim
-    return 40.0 + 120.0 * (1.0 - std::exp(-double(f) / 6.0));
-  });
+  return inMemory("lesion", n, frames, sizeMetres);
 }
 
 std::vector<std::string> seriesPhantomNames() { return {"fireball", "movingball", "lesion"}; }
 
 Result<std::shared_ptr<const TrleSeries>> makeSeriesPhantom(const std::string& name, int n, int frames) {
-  if (name == "fireball") return makeFireballSeries(n, frames);
-  if (name == "movingball") return makeMovingballSeries(n, frames);
-  if (name == "lesion") return makeLesionSeries(n, frames);
-  return Error("phantom:" + name, "", "unknown series phantom (fireball, movingball, lesion)");
+  return inMemory(name, n, frames, name == "lesion" ? 0.06f : 0.2f);
+}
+
+Status encodeSeriesPhantom(const std::string& name, int n, int frames, SeriesEncoder& encoder) {
+  const std::optional<SeriesValue> value = seriesValue(name, frames);
+  if (!value) return Error("phantom:" + name, "", "unknown series phantom (fireball, movingball, lesion)");
+  return feedSeries(n, frames, name == "lesion" ? 0.06f : 0.2f, name, *value, encoder, true);
 }
 
 }  // namespace nimbus

@@ -1,5 +1,8 @@
 #include "nimbus/content/volume_loaders.h"
 
+#include "nimbus/engine/hash.h"
+#include "nimbus/volumes/series_store.h"
+
 #include <nifti1_io.h>
 #include <zlib.h>
 
@@ -16,10 +19,12 @@
 #include <nlohmann/json.hpp>
 
 #include "nimbus/content/phantoms.h"
+#include "nimbus/engine/hash.h"
 #include "nimbus/engine/input_file.h"
 #include "nimbus/engine/json_reader.h"
 #include "nimbus/engine/log.h"
 #include "nimbus/engine/memory_budget.h"
+#include "nimbus/volumes/series_store.h"
 
 namespace nimbus {
 
@@ -779,18 +784,83 @@ Result<std::string> formatFramePattern(const std::string& pattern, int n) {
   return out;
 }
 
-Result<std::shared_ptr<const TrleSeries>> openSeriesSource(const SeriesSpec& spec, const fs::path& baseDir) {
-  if (!spec.procedural.empty()) return makeSeriesPhantom(spec.procedural, spec.size, spec.frames);
-  std::optional<TrleSeries::Builder> builder;
-  auto add = [&](const VolumeGrid& g, const std::string& where) -> Status {
-    if (!builder) {
-      TrleParams p;
-      p.emptyUpTo = spec.emptyUpTo.value_or(g.minValue());
-      p.emptyValue = std::min(*p.emptyUpTo, g.minValue());
-      builder.emplace(g, p);
-      return Ok{};
+namespace {
+
+// What a store is made from: the spec, and the size and time of each file it
+// reads (a changed file makes the store again).
+uint64_t seriesSourceKey(const SeriesSpec& spec, const fs::path& baseDir) {
+  Hasher h;
+  auto text = [&](const std::string& t) {
+    h.add(t.size());
+    for (char c : t) h.add(c);
+  };
+  auto file = [&](const fs::path& p) {
+    text(p.string());
+    std::error_code ec;
+    h.add(uint64_t(fs::file_size(p, ec)));
+    h.add(int64_t(fs::last_write_time(p, ec).time_since_epoch().count()));
+  };
+  h.add(uint32_t(1));  // the store's format
+  text(spec.procedural);
+  h.add(spec.size).add(spec.frames).add(spec.first).add(spec.emptyUpTo.has_value()).add(spec.emptyUpTo.value_or(0.0f));
+  h.add(spec.outOfCore->spanFrames).add(spec.outOfCore->blockMB);
+  if (!spec.nifti.empty()) file(fs::path(spec.nifti).is_absolute() ? fs::path(spec.nifti) : baseDir / spec.nifti);
+  if (!spec.files.empty())
+    for (int f = 0; f < spec.frames; ++f)
+      if (Result<std::string> name = formatFramePattern(spec.files, spec.first + f))
+        file(fs::path(*name).is_absolute() ? fs::path(*name) : baseDir / *name);
+  return h.value;
+}
+
+fs::path defaultStoreRoot() {
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return fs::path(x) / "nimbus" / "series";
+  if (const char* home = std::getenv("HOME"); home && *home) return fs::path(home) / ".cache" / "nimbus" / "series";
+  return fs::temp_directory_path() / "nimbus-series";
+}
+
+}  // namespace
+
+Result<std::shared_ptr<const VolumeSeries>> openSeriesSource(const SeriesSpec& spec, const fs::path& baseDir) {
+  std::optional<SeriesStoreParams> store;
+  if (spec.outOfCore) {
+    SeriesStoreParams p;
+    p.sourceKey = seriesSourceKey(spec, baseDir);
+    char name[32];
+    std::snprintf(name, sizeof name, "%016llx", (unsigned long long)p.sourceKey);
+    const std::string& folder = spec.outOfCore->folder;
+    p.folder = folder.empty() ? defaultStoreRoot() / name : fs::path(folder).is_absolute() ? fs::path(folder) : baseDir / folder;
+    p.memoryBudget = uint64_t(spec.outOfCore->memoryBudgetMB * 1048576.0);
+    p.spanFrames = spec.outOfCore->spanFrames;
+    p.blockBytes = uint64_t(spec.outOfCore->blockMB * 1048576.0);
+    // A store made from the same source is reused.
+    Result<std::shared_ptr<const StreamedSeries>> open = StreamedSeries::open(p.folder, p.sourceKey, p.memoryBudget);
+    if (open) {
+      logInfo(p.folder.string() + ": series store reused (" + std::to_string((*open)->frames()) + " frames, " +
+              std::to_string((*open)->blocks()) + " blocks)");
+      return std::shared_ptr<const VolumeSeries>(*open);
     }
-    return builder->append(g, where);
+    if (fs::exists(p.folder / "index.bin")) logInfo(open.error().format() + ": made again");
+    logInfo(p.folder.string() + ": writing the series store (once for this source)");
+    store = p;
+  }
+  SeriesEncoder encoder(store);
+  if (!spec.procedural.empty()) {
+    if (!store) {
+      Result<std::shared_ptr<const TrleSeries>> s = makeSeriesPhantom(spec.procedural, spec.size, spec.frames);
+      if (!s) return s.error();
+      return std::shared_ptr<const VolumeSeries>(*s);
+    }
+    if (Status s = encodeSeriesPhantom(spec.procedural, spec.size, spec.frames, encoder); !s) return s.error();
+    return encoder.finish();
+  }
+  std::optional<TrleParams> params;
+  auto add = [&](const VolumeGrid& g, const std::string& where) -> Status {
+    if (!params) {
+      params.emplace();
+      params->emptyUpTo = spec.emptyUpTo.value_or(g.minValue());
+      params->emptyValue = std::min(*params->emptyUpTo, g.minValue());
+    }
+    return encoder.add(g, *params, where);
   };
   if (!spec.nifti.empty()) {
     const fs::path file = fs::path(spec.nifti).is_absolute() ? fs::path(spec.nifti) : baseDir / spec.nifti;
@@ -801,7 +871,7 @@ Result<std::shared_ptr<const TrleSeries>> openSeriesSource(const SeriesSpec& spe
       return Status(Ok{});
     });
     if (!s) return s.error();
-    return builder->finish();
+    return encoder.finish();
   }
   for (int f = 0; f < spec.frames; ++f) {
     Result<std::string> name = formatFramePattern(spec.files, spec.first + f);
@@ -817,7 +887,7 @@ Result<std::shared_ptr<const TrleSeries>> openSeriesSource(const SeriesSpec& spe
     if (f == 0 || f + 1 == spec.frames || (f + 1) % 10 == 0)
       logInfo(file.string() + ": frame " + std::to_string(f + 1) + " of " + std::to_string(spec.frames) + " encoded");
   }
-  return builder->finish();
+  return encoder.finish();
 }
 
 }  // namespace nimbus

@@ -10,6 +10,7 @@
 #include "nimbus/engine/memory_budget.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/preview_medium.h"
+#include "nimbus/volumes/series_store.h"
 #include "nimbus/volumes/volume_medium.h"
 
 namespace nimbus {
@@ -114,7 +115,7 @@ void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
 // A time-varying actor's series (trle.h): procedural or numbered files,
 // played at framesPerSecond against scene time.
 void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx, const SeriesSource& source) {
-  std::shared_ptr<const TrleSeries> series = a.series ? a.series->series() : nullptr;
+  std::shared_ptr<const VolumeSeries> series = a.series ? a.series->series() : nullptr;
   if (auto sr = r.object("series")) {
     SeriesSpec spec;
     spec.procedural = sr->string("procedural").value_or("");
@@ -124,12 +125,21 @@ void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx
     spec.first = int(sr->integer("first", spec.first, 0, 1000000000));
     spec.frames = int(sr->integer("frames", spec.frames, 1, 100000));
     if (const auto empty = sr->number("emptyUpTo")) spec.emptyUpTo = float(*empty);
+    if (auto oc = sr->object("outOfCore")) {
+      SeriesSpec::OutOfCore o;
+      o.folder = oc->string("folder").value_or("");
+      o.memoryBudgetMB = oc->numberInRange("memoryBudgetMB", o.memoryBudgetMB, 1.0, 1e6);
+      o.spanFrames = int(oc->integer("spanFrames", o.spanFrames, 1, 100000));
+      o.blockMB = oc->numberInRange("blockMB", o.blockMB, 0.01, 4096.0);
+      oc->finish();
+      spec.outOfCore = o;
+    }
     const int given = int(!spec.procedural.empty()) + int(!spec.files.empty()) + int(!spec.nifti.empty());
     if (given != 1)
       sr->error("", "give one of 'procedural' (fireball, movingball, lesion), 'files' (a numbered pattern) or 'nifti' (a 4D file)");
     sr->finish();
     if (given == 1 && source) {
-      Result<std::shared_ptr<const TrleSeries>> made = source(spec, ctx.baseDir);
+      Result<std::shared_ptr<const VolumeSeries>> made = source(spec, ctx.baseDir);
       if (!made)
         for (const Diagnostic& d : made.error().diagnostics()) r.error("series", d.format());
       else
@@ -401,6 +411,7 @@ ModuleReport VolumesModule::report() const {
   if (!registry_) return r;
   size_t actors = 0, editable = 0, voxelBytes = 0, rewindBytes = 0, pending = 0, timeVarying = 0, seriesBytes = 0;
   std::set<const void*> held;  // actors may share a grid or a series
+  std::string streamed;        // out-of-core series: where they play, what they hold and read
   registry_->view<VolumeActor>().each([&](Entity, const VolumeActor& a) {
     ++actors;
     if (a.edits) ++editable, pending += a.edits->pending(), rewindBytes += a.edits->rewindBytes();
@@ -408,6 +419,19 @@ ModuleReport VolumesModule::report() const {
     if (a.series) {
       ++timeVarying;
       if (held.insert(a.series->series().get()).second) seriesBytes += a.series->series()->bytesHeld();
+      if (const auto* s = dynamic_cast<const StreamedSeries*>(a.series->series().get())) {
+        const SeriesStoreStats st = s->stats();
+        char line[1200];
+        std::snprintf(line, sizeof line,
+                      "; series streamed from %s: frame %zu of %zu (span %zu of %zu, %zu blocks), holding %s of its %s budget "
+                      "(peak cache %s), %s read in %llu reads, %llu block steps skipped unchanged, %llu from memory",
+                      s->folder().string().c_str(), a.series->frame() + 1, s->frames(), a.series->frame() / s->spanFrames() + 1,
+                      s->spans(), s->blocks(), formatBytes(s->bytesHeld()).c_str(), formatBytes(s->memoryBudget()).c_str(),
+                      formatBytes(st.peakBytesCached).c_str(), formatBytes(st.bytesRead).c_str(), (unsigned long long)st.reads,
+                      (unsigned long long)st.blocksSkipped, (unsigned long long)st.cacheHits);
+        streamed += line;
+        if (const std::string e = s->error(); !e.empty()) streamed += " (a read failed, frames may be stale: " + e + ")";
+      }
     }
   });
   if (actors == 0) return r;
@@ -417,6 +441,7 @@ ModuleReport VolumesModule::report() const {
   if (editable) r.summary += ", " + std::to_string(pending) + " burr" + (pending == 1 ? "" : "s") + " pending";
   if (timeVarying)
     r.summary += "; " + std::to_string(timeVarying) + " time-varying, their series encoded in " + formatBytes(seriesBytes);
+  r.summary += streamed;
   // The T-Buffers: their brick timelines, the series frames they began and
   // those the low-coherence fallback cast without them; static actors'.
   uint64_t begun = 0, bypassed = 0, timelineBytes = 0, still = 0, entryBytes = 0;

@@ -60,7 +60,7 @@ void walkBricks(const glm::ivec3& count, const vec3& o, const vec3& d, float ta,
 
 // ------------------------------------------------------------------ timeline
 
-std::shared_ptr<const BrickTimeline> BrickTimeline::build(const TrleSeries& series, int stencil) {
+std::shared_ptr<const BrickTimeline> BrickTimeline::build(const VolumeSeries& series, int stencil) {
   const auto start = std::chrono::steady_clock::now();
   auto out = std::make_shared<BrickTimeline>();
   BrickTimeline& t = *out;
@@ -98,11 +98,11 @@ std::shared_ptr<const BrickTimeline> BrickTimeline::build(const TrleSeries& seri
       range(size_t(b), states[size_t(b)].lo, states[size_t(b)].hi);
     }
   });
-  std::vector<uint32_t> stamp(n, 0), dirty;
+  std::vector<uint32_t> stamp(n, 0), dirty, voxels;
   for (size_t f = 1; f < series.frames(); ++f) {
-    size_t changed = 0;
-    const uint32_t* voxels = series.changesAt(f, changed);
-    series.stepTo(f, *grid);
+    voxels.clear();
+    series.stepTo(f, *grid, &voxels);
+    const size_t changed = voxels.size();
     dirty.clear();
     for (size_t i = 0; i < changed; ++i) {
       const size_t vi = voxels[i];

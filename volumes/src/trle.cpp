@@ -11,16 +11,6 @@ namespace nimbus {
 
 namespace {
 
-uint64_t bytesOfType(VoxelType t) {
-  switch (t) {
-    case VoxelType::UInt8: return 1;
-    case VoxelType::UInt16:
-    case VoxelType::Int16: return 2;
-    case VoxelType::Float32: return 4;
-  }
-  return 4;
-}
-
 glm::ivec3 voxelOf(size_t v, const glm::ivec3& dims) {
   const size_t sx = size_t(dims.x), sxy = sx * size_t(dims.y);
   return glm::ivec3(int(v % sx), int((v / sx) % size_t(dims.y)), int(v / sxy));
@@ -32,6 +22,25 @@ GridBox withVoxel(GridBox b, const glm::ivec3& p) {
 }
 
 }  // namespace
+
+uint64_t bytesOfVoxelType(VoxelType t) {
+  switch (t) {
+    case VoxelType::UInt8: return 1;
+    case VoxelType::UInt16:
+    case VoxelType::Int16: return 2;
+    case VoxelType::Float32: return 4;
+  }
+  return 4;
+}
+
+std::shared_ptr<VolumeGrid> VolumeSeries::decode(size_t f) const {
+  Result<std::shared_ptr<VolumeGrid>> g = VolumeGrid::create(dims_, spacing_, type_, "series frame " + std::to_string(f));
+  if (!g) return nullptr;
+  decode(f, **g);
+  return *g;
+}
+
+uint64_t VolumeSeries::rawBytes() const { return uint64_t(voxelCount()) * frames_ * bytesOfVoxelType(type_); }
 
 // ------------------------------------------------------------------ builder
 
@@ -150,13 +159,6 @@ void TrleSeries::decode(size_t f, VolumeGrid& grid) const {
   grid.finalize();
 }
 
-std::shared_ptr<VolumeGrid> TrleSeries::decode(size_t f) const {
-  Result<std::shared_ptr<VolumeGrid>> g = VolumeGrid::create(dims_, spacing_, type_, "series frame " + std::to_string(f));
-  if (!g) return nullptr;
-  decode(f, **g);
-  return *g;
-}
-
 const uint32_t* TrleSeries::changesAt(size_t f, size_t& count) const {
   if (f == 0 || f >= frames_) {
     count = 0;
@@ -166,9 +168,10 @@ const uint32_t* TrleSeries::changesAt(size_t f, size_t& count) const {
   return changes_.data() + changeStart_[f];
 }
 
-GridBox TrleSeries::stepTo(size_t f, VolumeGrid& grid) const {
+GridBox TrleSeries::stepTo(size_t f, VolumeGrid& grid, std::vector<uint32_t>* changed) const {
   size_t count = 0;
   const uint32_t* v = changesAt(f, count);
+  if (changed) changed->insert(changed->end(), v, v + count);
   GridBox box;
   for (size_t i = 0; i < count; ++i) {
     grid.values()[v[i]] = value(v[i], f);
@@ -180,10 +183,8 @@ GridBox TrleSeries::stepTo(size_t f, VolumeGrid& grid) const {
 // ------------------------------------------------------------------ sizes
 
 uint64_t TrleSeries::paperBytes() const {
-  return uint64_t(voxelCount()) + codes() * (bytesOfType(type_) + 1);
+  return uint64_t(voxelCount()) + codes() * (bytesOfVoxelType(type_) + 1);
 }
-
-uint64_t TrleSeries::rawBytes() const { return uint64_t(voxelCount()) * frames_ * bytesOfType(type_); }
 
 uint64_t TrleSeries::bytesHeld() const {
   return offsets_.size() * sizeof(uint32_t) + values_.size() * sizeof(float) + ends_.size() * sizeof(uint32_t) +
@@ -192,7 +193,7 @@ uint64_t TrleSeries::bytesHeld() const {
 
 // ------------------------------------------------------------------ playback
 
-SeriesPlayer::SeriesPlayer(std::shared_ptr<const TrleSeries> series, double framesPerSecond, bool loop)
+SeriesPlayer::SeriesPlayer(std::shared_ptr<const VolumeSeries> series, double framesPerSecond, bool loop)
     : series_(std::move(series)), grid_(series_->decode(0)), rate_(framesPerSecond), loop_(loop) {}
 
 size_t SeriesPlayer::frameAt(double seconds) const {
@@ -210,11 +211,10 @@ size_t SeriesPlayer::show(double seconds) {
   if (f == frame_) return 0;
   size_t written = 0;
   if (f == frame_ + 1) {
-    size_t count = 0;
-    series_->changesAt(f, count);
-    const GridBox box = series_->stepTo(f, *grid_);
+    changed_.clear();
+    const GridBox box = series_->stepTo(f, *grid_, &changed_);
     if (!box.empty()) grid_->changed(box);
-    written = count;
+    written = changed_.size();
   } else {
     series_->decode(f, *grid_);
     grid_->changed();
@@ -224,7 +224,7 @@ size_t SeriesPlayer::show(double seconds) {
   return written;
 }
 
-bool playSeries(VolumeActor& actor, std::shared_ptr<const TrleSeries> series, double framesPerSecond, bool loop) {
+bool playSeries(VolumeActor& actor, std::shared_ptr<const VolumeSeries> series, double framesPerSecond, bool loop) {
   auto player = std::make_shared<SeriesPlayer>(std::move(series), framesPerSecond, loop);
   if (!player->grid()) return false;
   actor.valueRange = std::make_pair(player->series()->minValue(), player->series()->maxValue());

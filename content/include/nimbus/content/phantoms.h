@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "nimbus/engine/result.h"
+#include "nimbus/volumes/series_store.h"
 #include "nimbus/volumes/trle.h"
 #include "nimbus/volumes/volume_grid.h"
 
@@ -51,6 +52,9 @@ Result<std::shared_ptr<const TrleSeries>> makeMovingballSeries(int n = 128, int 
 Result<std::shared_ptr<const TrleSeries>> makeLesionSeries(int n = 64, int frames = 20, float sizeMetres = 0.06f);
 std::vector<std::string> seriesPhantomNames();  // "fireball", "movingball", "lesion"
 Result<std::shared_ptr<const TrleSeries>> makeSeriesPhantom(const std::string& name, int n, int frames);
+// The frames of a series phantom fed to `encoder` (an out-of-core store:
+// up to 2^35 voxel-frames, progress logged every 10 frames).
+Status encodeSeriesPhantom(const std::string& name, int n, int frames, SeriesEncoder& encoder);
 
 std::vector<std::string> phantomNames();  // "sphere", "torus", "marschner-lobb", "shepp-logan", "temporal-bone"
 Result<std::shared_ptr<VolumeGrid>> makePhantom(const std::string& name, int n);

@@ -59,8 +59,10 @@ Result<std::shared_ptr<VolumeGrid>> openVolumeSource(const std::string& spec, co
 // for a percent sign) from `first`, `frames` of them, each loaded as a
 // volume and encoded in turn (one frame in memory besides the encoding).
 // A missing or unreadable frame, or one of another size, spacing or type
-// than the first, is an error naming its file.
-Result<std::shared_ptr<const TrleSeries>> openSeriesSource(const SeriesSpec& spec, const std::filesystem::path& baseDir);
+// than the first, is an error naming its file. With `outOfCore`, the frames
+// go to a store on disk (series_store.h), reused while the source (the spec,
+// its files' sizes and times) is the same, and the series streams from it.
+Result<std::shared_ptr<const VolumeSeries>> openSeriesSource(const SeriesSpec& spec, const std::filesystem::path& baseDir);
 // The file name for number n of a pattern, or an error for a pattern
 // without exactly one integer conversion.
 Result<std::string> formatFramePattern(const std::string& pattern, int n);

@@ -38,8 +38,18 @@ struct SeriesSpec {
   int first = 0;           // the pattern's first number
   int frames = 10;
   std::optional<float> emptyUpTo;  // values at or below are one empty class (files: default the first frame's minimum)
+  // Out of core (series_store.h): the store's folder (empty: the user's
+  // cache, named by the source), budget, span and block size. The store is
+  // made once and reused while its source is the same.
+  struct OutOfCore {
+    std::string folder;
+    double memoryBudgetMB = 256.0;
+    int spanFrames = 10;
+    double blockMB = 64.0;
+  };
+  std::optional<OutOfCore> outOfCore;
 };
-using SeriesSource = std::function<Result<std::shared_ptr<const TrleSeries>>(const SeriesSpec& spec,
+using SeriesSource = std::function<Result<std::shared_ptr<const VolumeSeries>>(const SeriesSpec& spec,
                                                                             const std::filesystem::path& baseDir)>;
 
 struct VolumesContent {

@@ -76,7 +76,7 @@ class BrickTimeline {
  public:
   static constexpr int kBrick = 8;  // cells per brick edge (BrickGrid's)
   // Walks the series forward once (decoding frame 0, then stepping).
-  static std::shared_ptr<const BrickTimeline> build(const TrleSeries& series, int stencil);
+  static std::shared_ptr<const BrickTimeline> build(const VolumeSeries& series, int stencil);
 
   glm::ivec3 count() const { return count_; }
   size_t bricks() const { return offsets_.size() - 1; }
@@ -112,7 +112,7 @@ class BrickTimeline {
 struct TemporalFrame {
   uint64_t key = 0;  // everything the answers depend on but the frame
   int width = 0, height = 0;
-  std::shared_ptr<const TrleSeries> series;  // null: a static actor (stillViewBuffer), frame 0
+  std::shared_ptr<const VolumeSeries> series;  // null: a static actor (stillViewBuffer), frame 0
   std::shared_ptr<const VolumeGrid> grid;    // a static actor's, held while its entries are
   size_t frame = 0;
   TemporalLeaping leaping = TemporalLeaping::Runtime;

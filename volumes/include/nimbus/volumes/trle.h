@@ -40,7 +40,52 @@ struct TrleParams {
   float emptyValue = 0.0f;         // what an empty voxel decodes to (must itself be empty)
 };
 
-class TrleSeries {
+// What a time-varying actor plays: the frames of a series, reached by
+// decoding one whole or by stepping forward from the one before. Held in
+// memory (TrleSeries) or streamed from a store on disk (StreamedSeries,
+// series_store.h). Both give the same values: each frame's canonical
+// values (empty ones as `emptyValue`).
+class VolumeSeries {
+ public:
+  virtual ~VolumeSeries() = default;
+  glm::ivec3 dims() const { return dims_; }
+  vec3 spacing() const { return spacing_; }
+  VoxelType sourceType() const { return type_; }
+  size_t frames() const { return frames_; }
+  size_t voxelCount() const { return size_t(dims_.x) * size_t(dims_.y) * size_t(dims_.z); }
+  const TrleParams& params() const { return params_; }
+  // The range of the decoded values over every frame (what an actor's
+  // tables span, fixed for the whole series).
+  float minValue() const { return min_; }
+  float maxValue() const { return max_; }
+  // The temporal bounding box (SL1): voxels non-empty at some frame; empty
+  // when every voxel is always empty.
+  const GridBox& nonEmptyBox() const { return nonEmpty_; }
+  uint64_t rawBytes() const;  // voxels x frames x the source type's bytes
+
+  // Frame f decoded into `grid` (of the series' dims; its range finalized).
+  virtual void decode(size_t f, VolumeGrid& grid) const = 0;
+  std::shared_ptr<VolumeGrid> decode(size_t f) const;
+  // Brings `grid`, decoded at frame f - 1, to frame f: writes the voxels
+  // that change (appended to `changed` when given) and returns their
+  // bounding box (empty when none).
+  virtual GridBox stepTo(size_t f, VolumeGrid& grid, std::vector<uint32_t>* changed = nullptr) const = 0;
+  // The bytes this series holds in memory now.
+  virtual uint64_t bytesHeld() const = 0;
+
+ protected:
+  TrleParams params_;
+  glm::ivec3 dims_{0};
+  vec3 spacing_{1.0f};
+  VoxelType type_ = VoxelType::Float32;
+  size_t frames_ = 0;
+  GridBox nonEmpty_;
+  float min_ = 0.0f, max_ = 0.0f;
+};
+
+uint64_t bytesOfVoxelType(VoxelType t);
+
+class TrleSeries final : public VolumeSeries {
  public:
   // Codes are counted in 32 bits: a series needing more is refused (it
   // belongs out of core).
@@ -72,29 +117,12 @@ class TrleSeries {
     float min_ = INFINITY, max_ = -INFINITY;
   };
 
-  glm::ivec3 dims() const { return dims_; }
-  vec3 spacing() const { return spacing_; }
-  VoxelType sourceType() const { return type_; }
-  size_t frames() const { return frames_; }
-  size_t voxelCount() const { return size_t(dims_.x) * size_t(dims_.y) * size_t(dims_.z); }
-  const TrleParams& params() const { return params_; }
-  // The range of the decoded values over every frame (what an actor's
-  // tables span, fixed for the whole series).
-  float minValue() const { return min_; }
-  float maxValue() const { return max_; }
-
   // Voxel `v` (VolumeGrid::index) at frame f (clamped to the series).
   float value(size_t v, size_t f) const;
   // The first frame after f at which voxel v's value differs (frames() when never).
   size_t nextChange(size_t v, size_t f) const;
-  // Frame f decoded into `grid` (of the series' dims; its range finalized).
-  void decode(size_t f, VolumeGrid& grid) const;
-  std::shared_ptr<VolumeGrid> decode(size_t f) const;
   // The voxels whose value changes at frame f >= 1 (their code starts at f).
   const uint32_t* changesAt(size_t f, size_t& count) const;
-  // Brings `grid`, decoded at frame f - 1, to frame f: writes the voxels
-  // that change and returns their bounding box (empty when none).
-  GridBox stepTo(size_t f, VolumeGrid& grid) const;
 
   // Paper 003, Sec. 4: the codes (all voxels, all runs), the ratio
   // R_coh = codes / (voxels x frames), and the bytes the paper's layout
@@ -103,27 +131,20 @@ class TrleSeries {
   uint64_t codes() const { return values_.size(); }
   double coherence() const { return double(codes()) / (double(voxelCount()) * double(frames_)); }
   uint64_t paperBytes() const;
-  uint64_t rawBytes() const;
   // The bytes this encoding holds (32-bit offsets, floats, 32-bit ends and
   // the per-frame change lists).
-  uint64_t bytesHeld() const;
-  // The temporal bounding box (SL1): voxels non-empty at some frame; empty
-  // when every voxel is always empty.
-  const GridBox& nonEmptyBox() const { return nonEmpty_; }
+  uint64_t bytesHeld() const override;
+
+  using VolumeSeries::decode;
+  void decode(size_t f, VolumeGrid& grid) const override;
+  GridBox stepTo(size_t f, VolumeGrid& grid, std::vector<uint32_t>* changed = nullptr) const override;
 
  private:
-  TrleParams params_;
-  glm::ivec3 dims_{0};
-  vec3 spacing_{1.0f};
-  VoxelType type_ = VoxelType::Float32;
-  size_t frames_ = 0;
   std::vector<uint32_t> offsets_;  // voxelCount() + 1: each voxel's first code
   std::vector<float> values_;      // per code
   std::vector<uint32_t> ends_;     // per code: its end frame, exclusive
   std::vector<uint64_t> changeStart_;  // frames() + 1: frame f's changes are [changeStart_[f], changeStart_[f + 1])
   std::vector<uint32_t> changes_;
-  GridBox nonEmpty_;
-  float min_ = 0.0f, max_ = 0.0f;
 };
 
 // A series played against scene time (a time-varying volume actor): the
@@ -134,8 +155,8 @@ class TrleSeries {
 // jump decodes the frame whole. Frame thread only.
 class SeriesPlayer {
  public:
-  SeriesPlayer(std::shared_ptr<const TrleSeries> series, double framesPerSecond, bool loop);
-  const std::shared_ptr<const TrleSeries>& series() const { return series_; }
+  SeriesPlayer(std::shared_ptr<const VolumeSeries> series, double framesPerSecond, bool loop);
+  const std::shared_ptr<const VolumeSeries>& series() const { return series_; }
   const std::shared_ptr<VolumeGrid>& grid() const { return grid_; }
   double framesPerSecond() const { return rate_; }
   bool loops() const { return loop_; }
@@ -146,8 +167,9 @@ class SeriesPlayer {
   size_t show(double seconds);
 
  private:
-  std::shared_ptr<const TrleSeries> series_;
+  std::shared_ptr<const VolumeSeries> series_;
   std::shared_ptr<VolumeGrid> grid_;
+  std::vector<uint32_t> changed_;  // a step's voxels (kept for its capacity)
   double rate_;
   bool loop_;
   size_t frame_ = 0;

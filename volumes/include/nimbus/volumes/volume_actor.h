@@ -150,6 +150,6 @@ void makeEditable(VolumeActor& actor, std::optional<float> emptyValue = std::nul
 // (looped, or held at its last frame), its grid the player's, its value
 // range the series'. False (the actor unchanged) when frame 0 cannot be
 // decoded (the memory limit).
-bool playSeries(VolumeActor& actor, std::shared_ptr<const TrleSeries> series, double framesPerSecond, bool loop);
+bool playSeries(VolumeActor& actor, std::shared_ptr<const VolumeSeries> series, double framesPerSecond, bool loop);
 
 }  // namespace nimbus
