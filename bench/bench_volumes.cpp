@@ -8,6 +8,8 @@
 
 #include <atomic>
 #include <chrono>
+#include <filesystem>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -18,6 +20,7 @@
 #include "nimbus/engine/renderer.h"
 #include "nimbus/volumes/module.h"
 #include "nimbus/volumes/erosion.h"
+#include "nimbus/volumes/series_store.h"
 #include "nimbus/volumes/trle.h"
 #include "nimbus/volumes/volume_actor.h"
 #include "nimbus/volumes/volume_medium.h"
@@ -324,7 +327,7 @@ struct AnimationTimes {
   uint64_t samples = 0, kept = 0, cast = 0, bypassed = 0;
   double timelineMs = 0.0;  // the T-Buffer's preprocess, in the first frame
 };
-AnimationTimes animate(const std::shared_ptr<const TrleSeries>& series, int method, bool skipping, int width) {
+AnimationTimes animate(const std::shared_ptr<const VolumeSeries>& series, int method, bool skipping, int width) {
   Registry r;
   const Entity cam = r.create();
   r.emplace<Transform>(cam, Transform{vec3(0.0f, 0.02f, 0.3f), lookAtRotation(vec3(0.0f, 0.02f, 0.3f), vec3(0.0f)), vec3(1)});
@@ -422,6 +425,67 @@ BENCHMARK(BM_TimeVarying)
       for (int series : {0, 1, 2})
         for (int skipping : {1, 0})
           for (int method : {0, 1, 2, 3, 4}) b->Args({series, method, skipping});
+    })
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
+
+// Out-of-core series (series_store.h, paper 003 Sec. 6): the animation of
+// BM_TimeVarying played from memory (storage 0) or streamed from a store
+// (1: a budget that holds the whole store, 2: 1 MB, so every frame reads
+// its changes from the file again; the files are in the OS's page cache,
+// so this measures the streaming's own cost, not the disk's). method as
+// animate() (0 cast every pixel, 3 the T-Buffer with SL3). Counters: the
+// store's write time and size, what the animation read, the frames.
+void BM_OutOfCore(benchmark::State& state) {
+  const int which = int(state.range(0)), storage = int(state.range(1)), method = int(state.range(2));
+  const std::string name = which == 0 ? "fireball" : "movingball";
+  const int n = which == 0 ? 100 : 128, frames = which == 0 ? 10 : 50;
+  const std::filesystem::path folder =
+      std::filesystem::temp_directory_path() / ("nimbus-bench-store-" + name + "-" + std::to_string(::getpid()));
+  double writeMs = 0.0;
+  std::shared_ptr<const VolumeSeries> series;
+  std::optional<SeriesStoreParams> store;
+  if (storage > 0) {
+    store.emplace();
+    store->folder = folder;
+    store->memoryBudget = storage == 1 ? uint64_t(1) << 30 : uint64_t(1) << 20;
+    store->blockBytes = uint64_t(1) << 20;
+  }
+  const auto start = std::chrono::steady_clock::now();
+  SeriesEncoder encoder(store);
+  if (Status made = encodeSeriesPhantom(name, n, frames, encoder); !made) {
+    state.SkipWithError(made.error().format().c_str());
+    return;
+  }
+  series = *encoder.finish();
+  writeMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  AnimationTimes t;
+  for (auto _ : state) t = animate(series, method, true, 400);
+  if (const auto* s = dynamic_cast<const StreamedSeries*>(series.get())) {
+    const SeriesStoreStats st = s->stats();
+    state.counters["store_write_ms"] = writeMs;
+    state.counters["disk_MB"] = double(s->diskBytes()) / 1048576.0;
+    state.counters["read_MB"] = double(st.bytesRead) / 1048576.0;
+    state.counters["held_MB"] = double(s->bytesHeld()) / 1048576.0;
+    state.counters["blocks"] = double(s->blocks());
+    state.counters["skipped_steps"] = double(st.blocksSkipped);
+  } else {
+    state.counters["trle_build_ms"] = writeMs;
+    state.counters["held_MB"] = double(series->bytesHeld()) / 1048576.0;
+  }
+  state.counters["first_ms"] = t.first;
+  state.counters["next_ms"] = series->frames() > 1 ? t.later / double(series->frames() - 1) : 0.0;
+  state.counters["total_ms"] = t.total;
+  series.reset();
+  std::filesystem::remove_all(folder);
+}
+BENCHMARK(BM_OutOfCore)
+    ->ArgNames({"series", "storage", "method"})
+    ->Apply([](benchmark::internal::Benchmark* b) {
+      for (int series : {0, 1})
+        for (int method : {0, 3})
+          for (int storage : {0, 1, 2}) b->Args({series, storage, method});
     })
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()

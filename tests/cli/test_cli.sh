@@ -89,6 +89,25 @@ expect_stderr "the scene has no camera path, so its 2 frames are all at time 0"
 expect_status 0 "bench multiball (no camera path)" -- "$nimbus" bench builtin:multiball --frames 2 --runs 1 --warmup 0 --size 16x12 --out "$out/bench/mb.json"
 expect_stderr "the scene has no camera path, so its 2 frames are all at time 0 (one frame replayed"
 [ -s "$out/b.exr" ] || fail "builtin render wrote no EXR"
+# An out-of-core series: written once to its store, reused by the next
+# run (with the same frames), streamed under its budget; --stats says where
+# it plays, what it holds and what it read.
+cat > "$out/ooc.json" <<'JSON'
+{"entities": [
+  {"name": "camera", "transform": {"position": [0, 0, 0.45]}, "camera": {}},
+  {"name": "ball", "volumeActor": {"series": {"procedural": "movingball", "size": 48, "frames": 12,
+     "outOfCore": {"folder": "store", "memoryBudgetMB": 1, "spanFrames": 4, "blockMB": 0.1}}, "framesPerSecond": 4}}
+]}
+JSON
+expect_status 0 "render out-of-core (writes the store)" -- "$nimbus" render "$out/ooc.json" --frames 12 --fps 4 --size 32x24 --stats --out "$out/ooc1"
+expect_stderr "series store (once for this source)"
+grep -q "series streamed from .*store: frame 12 of 12 (span 3 of 3, [0-9]* blocks), holding .* of its 1.0 MB budget" "$out/stdout" ||
+  fail "--stats does not report the streamed series"
+expect_status 0 "render out-of-core (reuses the store)" -- "$nimbus" render "$out/ooc.json" --frames 12 --fps 4 --size 32x24 --out "$out/ooc2"
+expect_stderr "series store reused (12 frames"
+for f in "$out"/ooc1/*.png; do
+  cmp -s "$f" "$out/ooc2/$(basename "$f")" || fail "the reused store rendered $(basename "$f") differently"
+done
 
 # A camera path that dips under a terrain: render, bench and info name the
 # times; one above it gets no warning.

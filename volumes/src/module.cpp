@@ -116,6 +116,7 @@ void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
 // played at framesPerSecond against scene time.
 void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx, const SeriesSource& source) {
   std::shared_ptr<const VolumeSeries> series = a.series ? a.series->series() : nullptr;
+  const size_t errorsBefore = r.diagnostics().count();
   if (auto sr = r.object("series")) {
     SeriesSpec spec;
     spec.procedural = sr->string("procedural").value_or("");
@@ -138,7 +139,9 @@ void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx
     if (given != 1)
       sr->error("", "give one of 'procedural' (fireball, movingball, lesion), 'files' (a numbered pattern) or 'nifti' (a 4D file)");
     sr->finish();
-    if (given == 1 && source) {
+    // A series described wrongly is not made (an out-of-core one would be
+    // written to disk).
+    if (given == 1 && source && r.diagnostics().count() == errorsBefore) {
       Result<std::shared_ptr<const VolumeSeries>> made = source(spec, ctx.baseDir);
       if (!made)
         for (const Diagnostic& d : made.error().diagnostics()) r.error("series", d.format());
