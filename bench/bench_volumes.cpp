@@ -432,7 +432,7 @@ BENCHMARK(BM_TimeVarying)
 
 // Out-of-core series (series_store.h, paper 003 Sec. 6): the animation of
 // BM_TimeVarying played from memory (storage 0) or streamed from a store
-// (1: a budget that holds the whole store, 2: 1 MB, so every frame reads
+// (1: a budget that holds the whole store, 2: 256 KiB, so every frame reads
 // its changes from the file again; the files are in the OS's page cache,
 // so this measures the streaming's own cost, not the disk's). method as
 // animate() (0 cast every pixel, 3 the T-Buffer with SL3). Counters: the
@@ -449,7 +449,7 @@ void BM_OutOfCore(benchmark::State& state) {
   if (storage > 0) {
     store.emplace();
     store->folder = folder;
-    store->memoryBudget = storage == 1 ? uint64_t(1) << 30 : uint64_t(1) << 20;
+    store->memoryBudget = storage == 1 ? uint64_t(1) << 30 : uint64_t(256) << 10;
     store->blockBytes = uint64_t(1) << 20;
   }
   const auto start = std::chrono::steady_clock::now();
