@@ -321,7 +321,8 @@ std::shared_ptr<const TrleSeries> coherenceSeries(int n, int frames, double frac
 // One animation under a still camera, 2 threads: every frame's time and
 // the samples taken. method: 0 every pixel every frame (the brute-force
 // baseline), 1-3 the T-Buffer with SL1, SL2, SL3 and the fallback off, 4
-// SL3 with the fallback at its default (0.9).
+// SL3 with the fallback at its default (0.9), 5 batch ("Simul"): SL3 with
+// every answer of a pixel made at its first cast.
 struct AnimationTimes {
   double first = 0.0, later = 0.0, total = 0.0;
   uint64_t samples = 0, kept = 0, cast = 0, bypassed = 0;
@@ -341,6 +342,7 @@ AnimationTimes animate(const std::shared_ptr<const VolumeSeries>& series, int me
   a.temporalBuffer = method != 0;
   a.temporalLeaping = method == 1 ? TemporalLeaping::Box : method == 2 ? TemporalLeaping::Intervals : TemporalLeaping::Runtime;
   a.temporalFallback = method == 4 ? 0.9f : 1.0f;
+  a.temporalBatch = method == 5;  // paper 003's Simul: SL3, every answer of a pixel made at its first cast
   a.emptySpaceSkipping = skipping;
   playSeries(a, series, 1.0, false);
   const Entity e = r.create();
@@ -424,7 +426,7 @@ BENCHMARK(BM_TimeVarying)
     ->Apply([](benchmark::internal::Benchmark* b) {
       for (int series : {0, 1, 2})
         for (int skipping : {1, 0})
-          for (int method : {0, 1, 2, 3, 4}) b->Args({series, method, skipping});
+          for (int method : {0, 1, 2, 3, 4, 5}) b->Args({series, method, skipping});
     })
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()

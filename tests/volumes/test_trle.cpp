@@ -213,6 +213,7 @@ struct SeriesOptions {
   TemporalLeaping leaping = TemporalLeaping::Runtime;
   float fallback = 1.0f;  // off, unless a test is about it
   bool skipping = true;   // empty-space skipping
+  bool batch = false;     // paper 003's Simul
 };
 
 // Opacity 0 up to 60: values 4-60 are invisible without being the empty class.
@@ -227,6 +228,7 @@ VolumeActor seriesActor(std::shared_ptr<const TrleSeries> series, const SeriesOp
   a.temporalLeaping = o.leaping;
   a.temporalFallback = o.fallback;
   a.emptySpaceSkipping = o.skipping;
+  a.temporalBatch = o.batch;
   EXPECT_TRUE(playSeries(a, std::move(series), 1.0, false));
   return a;
 }
@@ -303,6 +305,8 @@ std::shared_ptr<const TrleSeries> noiseBesideStillSlabSeries(int frames) {
 struct SeriesRun {
   double reused = 0.0, recast = 0.0, bypassed = 0.0, samplesCoherent = 0.0, samplesBrute = 0.0;
   double firstSamples = 0.0;  // frame 1's, the first through the buffer (every pixel cast: frame 0 stored nothing)
+  double ahead = 0.0;          // answers made ahead (batch)
+  double recastLater = 0.0;    // pixels cast from frame 2 on
   size_t changed = 0;  // pixels whose colour changed from the frame before
 };
 
@@ -327,6 +331,8 @@ SeriesRun runSeries(const std::shared_ptr<const TrleSeries>& series, SeriesOptio
       run.reused += test::counter(pc, "volumes/tbufferReused");
       run.recast += test::counter(pc, "volumes/tbufferRecast");
       run.bypassed += test::counter(pc, "volumes/tbufferBypassed");
+      run.ahead += test::counter(pc, "volumes/tbufferAhead");
+      if (f > 1) run.recastLater += test::counter(pc, "volumes/tbufferRecast");
       run.samplesCoherent += test::counter(pc, "volumes/samples");
       run.samplesBrute += test::counter(pb, "volumes/samples");
       run.changed += changedPixels(b, previous);
@@ -385,6 +391,41 @@ TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
         if (name == "fireball" || name == "random" || name == "hidden") {
           EXPECT_LT(run.samplesCoherent, run.samplesBrute) << what << ": control: fewer samples";
         }
+      }
+}
+
+// Batch rendering (paper 003's Simul): a pixel cast once computes its
+// answers for the rest of the series, reading the series at each predicted
+// change; every frame equals casting every pixel bit for bit, on the same
+// series, shaded (live gradients) and not, with each strategy. Controls:
+// from the second frame through the buffer on, nothing is cast; and the
+// answers made ahead are exactly the casts the sequential buffer makes
+// from that frame on (same predictions, another order).
+TEST(TBuffer, BatchEqualsCastingEveryPixelAndCastsAheadWhatFramesWould) {
+  std::vector<std::pair<std::string, std::shared_ptr<const TrleSeries>>> cases;
+  cases.push_back({"fireball", *makeFireballSeries(32, 8)});
+  cases.push_back({"movingball", *makeMovingballSeries(32, 8)});
+  {
+    TrleParams p;
+    p.emptyUpTo = 3.0f;
+    cases.push_back({"random", encode(randomSeries(glm::ivec3(24), 8, 0.05, 11, 6), p)});
+  }
+  cases.push_back({"hidden", hiddenChangesSeries(32, 6)});
+  cases.push_back({"noise beside a still slab", noiseBesideStillSlabSeries(6)});
+  for (const auto& [name, series] : cases)
+    for (const bool shaded : {false, true})
+      for (const TemporalLeaping leaping : {TemporalLeaping::Box, TemporalLeaping::Intervals, TemporalLeaping::Runtime}) {
+        SeriesOptions o;
+        o.shaded = shaded;
+        o.leaping = leaping;
+        const std::string what = name + (shaded ? " shaded " : " ") + leapingName(leaping);
+        const SeriesRun sequential = runSeries(series, o, what + " frame by frame");
+        o.batch = true;
+        const SeriesRun batch = runSeries(series, o, what + " batch");
+        EXPECT_EQ(batch.recastLater, 0.0) << what << ": after its first frame, batch casts nothing";
+        EXPECT_GT(batch.ahead, 0.0) << what << ": control: answers were made ahead";
+        EXPECT_EQ(batch.ahead, sequential.recastLater) << what << ": the same casts, made ahead";
+        EXPECT_EQ(batch.recast, sequential.recast - sequential.recastLater) << what << ": frame 1 casts the same pixels";
       }
 }
 

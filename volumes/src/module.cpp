@@ -154,6 +154,7 @@ void readSeries(JsonObjectReader& r, VolumeActor& a, const SceneLoadContext& ctx
   a.temporalBuffer = r.boolean("temporalBuffer", a.temporalBuffer);
   a.temporalLeaping = readChoice(r, "temporalLeaping", a.temporalLeaping, temporalLeapingNames());
   a.temporalFallback = float(r.numberInRange("temporalFallback", a.temporalFallback, 0.0, 1.0));
+  a.temporalBatch = r.boolean("temporalBatch", a.temporalBatch);
   if (series && (r.has("series") || !a.series || fps != a.series->framesPerSecond() || loop != a.series->loops()))
     if (!playSeries(a, series, fps, loop)) r.error("series", "frame 0 does not fit the memory limit");
 }
@@ -363,6 +364,7 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
     j["temporalBuffer"] = a.temporalBuffer;
     j["temporalLeaping"] = choiceName(a.temporalLeaping, temporalLeapingNames());
     j["temporalFallback"] = a.temporalFallback;
+    j["temporalBatch"] = a.temporalBatch;
   }
   if (a.erosionPath) {
     const ErosionPath& p = *a.erosionPath;

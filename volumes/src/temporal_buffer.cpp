@@ -203,6 +203,7 @@ void TemporalBuffer::begin(const TemporalFrame& f) {
   }
   reused_.store(0, std::memory_order_relaxed);
   recast_.store(0, std::memory_order_relaxed);
+  ahead_.store(0, std::memory_order_relaxed);
 }
 
 void TemporalBuffer::startOver() {
@@ -282,6 +283,8 @@ vec2 TemporalBuffer::span(int x, int y, bool alone, float tMin, float tMax, cons
     e.span = visibleSpan(o, d, ta, tb, 0);
     e.spanSet = true;
     e.until = 0;  // what it held was for another depth range
+    e.ahead.clear();
+    e.next = 0;
     e.tMin = tMin;
     e.tMax = tMax;
   }
@@ -298,17 +301,58 @@ uint32_t TemporalBuffer::nextChangeAlong(const vec3& o, const vec3& d, float ta,
   return best;
 }
 
+uint32_t TemporalBuffer::nextChangeAlongAt(const vec3& o, const vec3& d, float ta, float tb, uint32_t frame) const {
+  if (!timeline_) return kNever;
+  const BrickTimeline& t = *timeline_;
+  const bool visibleOnly = view_.leaping == TemporalLeaping::Runtime;
+  uint32_t best = uint32_t(t.frames());
+  walkBricks(t.count(), o, d, ta, tb, [&](size_t b, float, float) {
+    uint64_t e = t.stateAt(b, frame) + 1;  // as updateBricks, from `frame`
+    if (visibleOnly)
+      while (e < t.end(b) && emptyState_[e - 1] && emptyState_[e]) ++e;
+    best = std::min(best, e < t.end(b) ? t.frame(e) : uint32_t(t.frames()));
+    return best > frame + 1;
+  });
+  return best;
+}
+
+vec2 TemporalBuffer::spanAt(const vec3& o, const vec3& d, float ta, float tb, uint32_t frame) const {
+  if (!timeline_ || !view_.empty || view_.leaping == TemporalLeaping::Box) return vec2(ta, tb);
+  return visibleSpan(o, d, ta, tb, view_.leaping == TemporalLeaping::Runtime ? frame : 0);
+}
+
+void TemporalBuffer::storeAhead(int x, int y, bool alone, const MediumSegment* segments, size_t count, uint32_t from,
+                                uint32_t until) {
+  if (mode_ != Mode::Store || !inside(x, y)) return;
+  Entry& e = entry(x, y, alone);
+  e.ahead.push_back(Entry::Ahead{from, until, std::vector<MediumSegment>(segments, segments + count)});
+  ahead_.fetch_add(1, std::memory_order_relaxed);
+}
+
 uint64_t TemporalBuffer::bytesHeld() const {
   uint64_t bytes = entries_.capacity() * sizeof(Entry) + emptyState_.capacity() + lastVisible_.capacity() * sizeof(int32_t) +
                    brickNext_.capacity() * sizeof(uint32_t);
-  for (const Entry& e : entries_) bytes += e.segments.capacity() * sizeof(MediumSegment);
+  for (const Entry& e : entries_) {
+    bytes += e.segments.capacity() * sizeof(MediumSegment) + e.ahead.capacity() * sizeof(Entry::Ahead);
+    for (const Entry::Ahead& a : e.ahead) bytes += a.segments.capacity() * sizeof(MediumSegment);
+  }
   return bytes;
 }
 
-bool TemporalBuffer::lookup(int x, int y, bool alone, float tMin, float tMax, std::vector<MediumSegment>& out) const {
+bool TemporalBuffer::lookup(int x, int y, bool alone, float tMin, float tMax, std::vector<MediumSegment>& out) {
   if (mode_ != Mode::Store || !inside(x, y)) return false;
-  const Entry& e = entry(x, y, alone);
-  if (!(e.until > frame_ && e.from <= frame_ && e.tMin == tMin && e.tMax == tMax)) return false;
+  Entry& e = entry(x, y, alone);
+  if (!(e.tMin == tMin && e.tMax == tMax)) return false;
+  if (!(e.until > frame_ && e.from <= frame_)) {
+    // Batch: the answer made ahead for this frame becomes the entry's.
+    while (e.next < e.ahead.size() && e.ahead[e.next].until <= frame_) ++e.next;
+    if (e.next == e.ahead.size() || e.ahead[e.next].from > frame_) return false;
+    Entry::Ahead& a = e.ahead[e.next++];
+    e.from = a.from;
+    e.until = a.until;
+    e.segments.swap(a.segments);
+    if (e.next == e.ahead.size()) e.ahead.clear(), e.next = 0;
+  }
   out.insert(out.end(), e.segments.begin(), e.segments.end());
   reused_.fetch_add(1, std::memory_order_relaxed);
   return true;
@@ -323,6 +367,8 @@ void TemporalBuffer::store(int x, int y, bool alone, float tMin, float tMax, con
   e.tMin = tMin;
   e.tMax = tMax;
   e.segments.assign(segments, segments + count);
+  e.ahead.clear();
+  e.next = 0;
   recast_.fetch_add(1, std::memory_order_relaxed);
 }
 

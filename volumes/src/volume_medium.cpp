@@ -2,6 +2,8 @@
 
 #include "nimbus/engine/hash.h"
 #include "nimbus/volumes/bricks.h"
+#include "nimbus/volumes/temporal_buffer.h"
+#include "nimbus/volumes/trle.h"
 
 #include "simd.h"
 
@@ -117,6 +119,7 @@ void VolumeMedium::report(Profiler& profiler) const {
     profiler.counter("volumes/tbufferReused", double(data_.temporal->reused()));
     profiler.counter("volumes/tbufferRecast", double(data_.temporal->recast()));
     profiler.counter("volumes/tbufferBypassed", data_.temporal->fellBack() ? 1.0 : 0.0);  // the low-coherence fallback
+    profiler.counter("volumes/tbufferAhead", double(data_.temporal->ahead()));  // batch: answers made for later frames
   }
 }
 
@@ -175,6 +178,7 @@ uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
   h.add(a.terminationTransmittance).add(a.emptySpaceSkipping).add(a.emission).add(a.shading).add(a.gradient);
   h.add(a.regressionBlend).add(a.specular).add(a.shadingGradient).add(a.headlight).add(a.approximateSqrt);
   h.add(a.lmipThreshold).add(a.bubbleOpacity).add(a.bubbleIsosurface).add(a.roiThreshold).add(a.temporalLeaping);
+  h.add(a.temporalBatch);
   for (const Isosurface& iso : a.isosurfaces) h.add(iso.value).add(iso.color).add(iso.opacity);
   for (const CuttingPlane& c : a.cuttingPlanes) h.add(c.normal).add(c.offset);
   if (a.valueRange) h.add(a.valueRange->first).add(a.valueRange->second);
@@ -343,6 +347,63 @@ void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vec
   }
 }
 
+namespace {
+
+// A series read at frame `frame` (batch rendering): the voxels through the
+// encoding's stateless lookups, interpolated and differenced exactly as
+// VolumeGrid::sample and the live gradients do, so a frame reads the same
+// bits as the grid decoded at it.
+struct SeriesVolume {
+  const TrleSeries& series;
+  size_t frame;
+  glm::ivec3 dims;
+  vec3 maxIndex;
+  ShadingGradient gradient;
+  const TransferFunction& tf;
+  float at(size_t v) const { return series.value(v, frame); }
+  float sample(const vec3& p) const {
+    const vec3 q = glm::clamp(p, vec3(0.0f), maxIndex);
+    const glm::ivec3 i0 = glm::min(glm::ivec3(q), dims - 2);
+    const vec3 f = q - vec3(i0);
+    const size_t sy = size_t(dims.x), sz = size_t(dims.x) * size_t(dims.y);
+    const size_t v = (size_t(i0.z) * size_t(dims.y) + size_t(i0.y)) * size_t(dims.x) + size_t(i0.x);
+    const float c00 = at(v) + f.x * (at(v + 1) - at(v));
+    const float c10 = at(v + sy) + f.x * (at(v + sy + 1) - at(v + sy));
+    const float c01 = at(v + sz) + f.x * (at(v + sz + 1) - at(v + sz));
+    const float c11 = at(v + sz + sy) + f.x * (at(v + sz + sy + 1) - at(v + sz + sy));
+    const float c0 = c00 + f.y * (c10 - c00), c1 = c01 + f.y * (c11 - c01);
+    return c0 + f.z * (c1 - c0);
+  }
+  vec3 gradientAt(const vec3& p) const {
+    const vec3 x(1, 0, 0), y(0, 1, 0), z(0, 0, 1);
+    if (gradient == ShadingGradient::LiveOpacity) {
+      const float a0 = float(tf.alpha(sample(p)));
+      return vec3(float(tf.alpha(sample(p + x))) - a0, float(tf.alpha(sample(p + y))) - a0, float(tf.alpha(sample(p + z))) - a0);
+    }
+    return 0.5f * vec3(sample(p + x) - sample(p - x), sample(p + y) - sample(p - y), sample(p + z) - sample(p - z));
+  }
+  __m256 samples8(__m256 x, __m256 y, __m256 z) const {
+    alignas(32) float px[8], py[8], pz[8], v[8];
+    _mm256_store_ps(px, x);
+    _mm256_store_ps(py, y);
+    _mm256_store_ps(pz, z);
+    for (int i = 0; i < 8; ++i) v[i] = sample(vec3(px[i], py[i], pz[i]));
+    return _mm256_load_ps(v);
+  }
+};
+
+// Where the samples that decided an answer end: where the ray terminated
+// (clearly below the cut: otherwise the whole ray, t1), all of it for MIP,
+// whose maximum any sample may change.
+float decidedEnd(const std::vector<MediumSegment>& out, size_t before, float t1, float cut, bool mip) {
+  if (mip || !(cut > 0.0f) || out.size() <= before) return t1;
+  double depth = 0.0;
+  for (size_t i = before; i < out.size(); ++i) depth += double(out[i].opticalDepth);
+  return std::exp(-depth) < 0.5 * double(cut) ? out.back().tFar : t1;
+}
+
+}  // namespace
+
 void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
   Ray3 r;
   float t0, t1;
@@ -376,18 +437,53 @@ void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::ve
   }
   if (temporal) {
     // The samples that decided the answer: those of the span up to where
-    // the ray terminated (clearly below the cut: otherwise the whole
-    // span), all of them for MIP, whose maximum any sample may change.
-    float tEnd = t1;
-    const float cut = data_.actor.terminationTransmittance;
-    if (!mip && cut > 0.0f && out.size() > before) {
-      double depth = 0.0;
-      for (size_t i = before; i < out.size(); ++i) depth += double(out[i].opticalDepth);
-      if (std::exp(-depth) < 0.5 * double(cut)) tEnd = out.back().tFar;
-    }
+    // the ray terminated.
+    const float tEnd = decidedEnd(out, before, t1, data_.actor.terminationTransmittance, mip);
     const float from = std::max(t0, span.x), to = std::min(tEnd, span.y);
     const uint32_t until = from <= to ? temporal->nextChangeAlong(r.o, r.d, from, to) : TemporalBuffer::kNever;
     temporal->store(ray.x, ray.y, ray.alone, tMin, tMax, out.data() + before, out.size() - before, until);
+    if (batchable() && until != TemporalBuffer::kNever && until < data_.actor.series->series()->frames())
+      castAhead(ray, r, t0, t1, until, *temporal);
+  }
+}
+
+bool VolumeMedium::batchable() const {
+  const VolumeActor& a = data_.actor;
+  return a.temporalBatch && a.series && dynamic_cast<const TrleSeries*>(a.series->series().get()) &&
+         a.mode == VolumeRenderMode::Dvr && data_.table && !(data_.gradients && !data_.gradients->filtered.empty()) &&
+         !(a.shading && a.shadingGradient == ShadingGradient::Precomputed);
+}
+
+void VolumeMedium::castAhead(const PixelRay& ray, const Ray3& r, float t0, float t1, uint32_t from,
+                             TemporalBuffer& buffer) const {
+  const VolumeActor& a = data_.actor;
+  const auto& series = static_cast<const TrleSeries&>(*a.series->series());
+  const SeriesVolume volume{series, 0, series.dims(), vec3(series.dims() - 1), a.shadingGradient, *a.transferFunction};
+  const bool shaded = a.shading && hasGradient();
+  thread_local std::vector<MediumSegment> answer;
+  thread_local std::vector<vec2> interval;
+  for (uint32_t g = from; g < series.frames();) {
+    // As segments() at frame g: the span at g (empty-space skipping's
+    // bricks are this frame's, so the span stands in for them: outside it
+    // every sample contributes nothing, as in a skipped brick).
+    SeriesVolume at = volume;
+    at.frame = g;
+    const vec2 span = buffer.spanAt(r.o, r.d, t0, t1, g);
+    answer.clear();
+    interval.clear();
+    const vec2 c(std::max(t0, span.x), std::min(t1, span.y));
+    if (c.x < c.y) interval.push_back(c);
+    if (!interval.empty()) {
+      if (shaded)
+        marchDvrTableOn(at, ray, r, t0, t1, interval, true, answer);
+      else
+        marchDvrTableSimdOn(at, ray, r, t0, t1, interval, answer);  // as the frame's own cast
+    }
+    const float tEnd = decidedEnd(answer, 0, t1, a.terminationTransmittance, false);
+    const float lo = std::max(t0, span.x), hi = std::min(tEnd, span.y);
+    const uint32_t until = lo <= hi ? buffer.nextChangeAlongAt(r.o, r.d, lo, hi, g) : TemporalBuffer::kNever;
+    buffer.storeAhead(ray.x, ray.y, ray.alone, answer.data(), answer.size(), g, until);
+    g = until;
   }
 }
 
@@ -523,15 +619,23 @@ void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float 
   }
 }
 
+
+// What marchDvrTableOn reads in a frame: the actor's grid (or its
+// regression-filtered values), with the medium's gradients.
+struct VolumeMedium::GridVolume {
+  const VolumeMedium& medium;
+  bool regression;
+  float sample(const vec3& p) const { return regression ? medium.value(p) : medium.data_.actor.grid->sample(p); }
+  vec3 gradientAt(const vec3& p) const { return medium.gradientAt(p); }
+  __m256 samples8(__m256 x, __m256 y, __m256 z) const { return simd::trilinear(*medium.data_.actor.grid, x, y, z); }
+};
+
 void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
                                  std::vector<MediumSegment>& out) const {
   // Same lattice, lookups and shading as marchDvr (tested equal), with the
   // per-step work reduced to one sample, one table lookup and one exp.
   const VolumeActor& a = data_.actor;
-  const float dt = data_.stepWorld;
-  const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
   const bool shaded = a.shading && hasGradient();
-  const bool paper = shaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const bool regression = data_.gradients && !data_.gradients->filtered.empty();
   if (!shaded && !regression) {
     marchDvrTableSimd(ray, r, t0, t1, span, out);
@@ -539,12 +643,22 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   }
   thread_local std::vector<vec2> intervals;
   marchIntervals(r, t0, t1, span, intervals);
+  marchDvrTableOn(GridVolume{*this, regression}, ray, r, t0, t1, intervals, shaded, out);
+}
+
+template <class Volume>
+void VolumeMedium::marchDvrTableOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
+                                   const std::vector<vec2>& intervals, bool shaded, std::vector<MediumSegment>& out) const {
+  const VolumeActor& a = data_.actor;
+  const float dt = data_.stepWorld;
+  const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
+  const bool paper = shaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const float cut = a.terminationTransmittance;
   const vec3& dir = ray.ray.direction;
   const PreintegrationTable2D& table = *data_.table;
   const bool merge = ray.alone;
-  const VolumeGrid& grid = *a.grid;
-  auto sampleAt = [&](const vec3& p) { return regression ? value(p) : grid.sample(p); };
+  auto sampleAt = [&](const vec3& p) { return volume.sample(p); };
+  auto gradientAt = [&](const vec3& p) { return volume.gradientAt(p); };
 
   vec3 C(0.0f);
   double depth = 0.0;
@@ -609,18 +723,23 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
 
 void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
                                      std::vector<MediumSegment>& out) const {
+  thread_local std::vector<vec2> intervals;
+  marchIntervals(r, t0, t1, span, intervals);
+  marchDvrTableSimdOn(GridVolume{*this, false}, ray, r, t0, t1, intervals, out);
+}
+
+template <class Volume>
+void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
+                                       const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const {
   // As marchDvrTable without shading: the lattice samples and the table
   // lookups of up to 64 steps are computed 8 at a time (AVX2 gathers; the
   // same operations as the scalar code, so the same bits), then the steps
   // are composited in order, one at a time, so that early termination stops
   // at exactly the same step and sums associate as in the scalar loop.
   const VolumeActor& a = data_.actor;
-  const VolumeGrid& grid = *a.grid;
   const PreintegrationTable2D& table = *data_.table;
   const float dt = data_.stepWorld;
   const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
-  thread_local std::vector<vec2> intervals;
-  marchIntervals(r, t0, t1, span, intervals);
   const float cut = a.terminationTransmittance;
   const double cutDepth = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
   const bool merge = ray.alone;
@@ -664,7 +783,7 @@ void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t
         }
         const __m256 px = _mm256_add_ps(ox, _mm256_mul_ps(t, dx)), py = _mm256_add_ps(oy, _mm256_mul_ps(t, dy)),
                      pz = _mm256_add_ps(oz, _mm256_mul_ps(t, dz));
-        _mm256_store_ps(value + i, simd::trilinear(grid, px, py, pz));
+        _mm256_store_ps(value + i, volume.samples8(px, py, pz));
       }
       taken += uint64_t(count + 1);
       // Table lookups for the steps (value[i], value[i + 1]), 8 at a time.

@@ -47,6 +47,17 @@
 // (Fireball's core freezes: coherence grows). Images do not depend on it,
 // only time.
 //
+// Batch ("Simul", paper 003 Sec. 5.2; `batch`): a pixel cast under a
+// still view goes on to compute its answers for the rest of the series at
+// once: cast at frame f, predicted change u, cast at u (reading the series
+// at u), and so on to the end. The answers after the first wait in the
+// entry (storeAhead()) and are taken in turn as the frames come; frames
+// after the first under a key then cast nothing. The prediction at a
+// later frame is the one the sequential buffer makes there (each brick's
+// next counted change searched from that frame: nextChangeAlongAt()), so
+// the answers and the casts are the same as frame by frame; only their
+// order changes (a ray's voxels are read for all its frames together).
+//
 // Anything else the answer depends on (the view, the actor's settings and
 // placement, the transfer function and its table, the lights, the series;
 // a static actor's grid and its version) goes into the key given to
@@ -144,7 +155,8 @@ class TemporalBuffer {
 
   // The answer kept for pixel (x, y) when it holds for this frame and was
   // made for the same depth range and merge flag: appended to `out`.
-  bool lookup(int x, int y, bool alone, float tMin, float tMax, std::vector<MediumSegment>& out) const;
+  // An answer made ahead (batch) whose frames have come is taken first.
+  bool lookup(int x, int y, bool alone, float tMin, float tMax, std::vector<MediumSegment>& out);
   // The part of the index-space ray o + t d, t in [ta, tb], that a cast of
   // pixel (x, y) needs (see the strategies above; empty when x > y).
   vec2 span(int x, int y, bool alone, float tMin, float tMax, const vec3& o, const vec3& d, float ta, float tb);
@@ -154,6 +166,18 @@ class TemporalBuffer {
   // index-space segment o + t d, t in [ta, tb], passes through; the
   // series' frame count when none; kNever for a static actor.
   uint32_t nextChangeAlong(const vec3& o, const vec3& d, float ta, float tb) const;
+  // The same at a later frame (batch): each brick's next counted change
+  // after `frame`, searched from there.
+  uint32_t nextChangeAlongAt(const vec3& o, const vec3& d, float ta, float tb, uint32_t frame) const;
+  // The span a cast at `frame` keeps to (as span(), at that frame); the
+  // whole [ta, tb] under SL1.
+  vec2 spanAt(const vec3& o, const vec3& d, float ta, float tb, uint32_t frame) const;
+  // Pixel (x, y)'s answer for the frames [from, until), made ahead of them
+  // for the same depth range and merge flag as the answer store() just
+  // kept (answers are stored in frame order).
+  void storeAhead(int x, int y, bool alone, const MediumSegment* segments, size_t count, uint32_t from, uint32_t until);
+  // This frame's answers made ahead.
+  uint64_t ahead() const { return ahead_.load(std::memory_order_relaxed); }
 
   // This frame's pixels answered from the buffer and cast again.
   uint64_t reused() const { return reused_.load(std::memory_order_relaxed); }
@@ -176,6 +200,12 @@ class TemporalBuffer {
     bool spanSet = false;          // SL2: the span found for this key
     vec2 span{0.0f};
     std::vector<MediumSegment> segments;
+    struct Ahead {
+      uint32_t from = 0, until = 0;
+      std::vector<MediumSegment> segments;
+    };
+    std::vector<Ahead> ahead;  // batch: the answers for later frames, in order
+    size_t next = 0;           // the first of them not yet taken
   };
   Entry& entry(int x, int y, bool alone) { return entries_[(size_t(y) * size_t(view_.width) + size_t(x)) * 2 + (alone ? 1 : 0)]; }
   const Entry& entry(int x, int y, bool alone) const {
@@ -205,7 +235,7 @@ class TemporalBuffer {
   size_t lastBegun_ = SIZE_MAX;
   uint64_t framesBegun_ = 0, framesBypassed_ = 0;
   double lastFraction_ = 0.0;
-  mutable std::atomic<uint64_t> reused_{0}, recast_{0};
+  mutable std::atomic<uint64_t> reused_{0}, recast_{0}, ahead_{0};
 };
 
 }  // namespace nimbus

@@ -138,6 +138,12 @@ struct VolumeActor {
   // of the pixels the buffer answers, the next frames cast every pixel
   // without it (and it probes again later); 1 (or more): never.
   float temporalFallback = 0.9f;
+  // Batch ("Simul", paper 003 Sec. 5.2): a pixel cast under a still view
+  // computes its answers for the rest of the series at once (reading the
+  // series at each of its predicted changes), so later frames cast
+  // nothing. For DVR with a table, unshaded or with live gradients, and a
+  // series held in memory; other actors play frame by frame.
+  bool temporalBatch = false;
 };
 
 // Makes `actor` editable: its grid becomes its own copy (edits must not

@@ -102,9 +102,22 @@ class VolumeMedium final : public Medium {
   // The hot path: DVR with a pre-integration table and no isosurfaces.
   void marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
                      std::vector<MediumSegment>& out) const;
+  struct GridVolume;
+  // Its steps over `intervals`, the samples and gradients from `volume`
+  // (the grid, or a series read at a later frame: batch rendering).
+  template <class Volume>
+  void marchDvrTableOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
+                       const std::vector<vec2>& intervals, bool shaded, std::vector<MediumSegment>& out) const;
+  // Batch (paper 003's Simul): the pixel's answers from frame `from` to the
+  // series' end, stored ahead in `buffer`.
+  bool batchable() const;
+  void castAhead(const PixelRay& ray, const Ray3& r, float t0, float t1, uint32_t from, TemporalBuffer& buffer) const;
   // ... unshaded, 8 steps at a time with AVX2 (same samples and lookups bit for bit).
   void marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
                          std::vector<MediumSegment>& out) const;
+  template <class Volume>
+  void marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
+                           const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const;
   void marchMip(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   void marchReference(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   MediumSegment isoLayer(const Isosurface& iso, float alpha, float t, const vec3& p, const vec3& viewDir) const;
