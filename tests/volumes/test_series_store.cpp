@@ -252,5 +252,61 @@ TEST(SeriesStore, AStreamedActorRendersAsTheActorInMemory) {
   fs::remove_all(folder);
 }
 
+// Batch rendering (paper 003's Simul) over a store: each span's changes
+// ahead of the frame are read once, and every frame equals casting every
+// pixel of the series in memory. Controls: answers were made ahead, and the
+// window reads are exactly one per block and frame with changes in each
+// span's frames after the one its window was read at (frames 1 and 4;
+// frame 0 stores nothing, frame 8 has no frames after it in its span).
+TEST(SeriesStore, BatchReadsEachBlockOfASpanOnceAndRendersAsInMemory) {
+  const fs::path folder = freshFolder("batch");
+  SeriesStoreParams params = storeParams(folder, 64.0);
+  params.spanFrames = 4;
+  params.blockBytes = 24 << 10;
+  SeriesEncoder memoryEncoder, diskEncoder(params);
+  ASSERT_TRUE(encodeSeriesPhantom("fireball", 40, 9, memoryEncoder).ok());
+  ASSERT_TRUE(encodeSeriesPhantom("fireball", 40, 9, diskEncoder).ok());
+  auto memory = memoryEncoder.finish(), disk = diskEncoder.finish();
+  ASSERT_TRUE(memory.ok() && disk.ok());
+  const auto& store = static_cast<const StreamedSeries&>(**disk);
+  ASSERT_GT(store.blocks(0), 1u);
+  for (const bool shaded : {false, true}) {
+    auto actorOf = [shaded](std::shared_ptr<const VolumeSeries> series, bool batch) {
+      VolumeActor a;
+      a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+          {{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.7f, 0.4f)}}, {{0.0, 0.0}, {60.0, 0.0}, {150.0, 0.4}, {255.0, 0.9}}));
+      a.tableResolution = 64;
+      a.shading = shaded;
+      a.shadingGradient = ShadingGradient::LiveCentral;
+      a.temporalBuffer = batch;
+      a.temporalBatch = batch;
+      a.temporalFallback = 1.0f;
+      EXPECT_TRUE(playSeries(a, std::move(series), 1.0, false));
+      return a;
+    };
+    auto brute = test::volumeScene(actorOf(*memory, false));
+    auto batch = test::volumeScene(actorOf(*disk, true));
+    const uint64_t readsBefore = store.stats().windowReads;
+    double ahead = 0.0;
+    for (size_t f = 0; f < 9; ++f) {
+      Profiler pb, pd;
+      const double t = double(f) + 0.01;
+      const FrameImage a = test::renderFrame(*brute, 48, 32, t, {}, &pb);
+      const FrameImage b = test::renderFrame(*batch, 48, 32, t, {}, &pd);
+      EXPECT_TRUE(a.color == b.color) << (shaded ? "shaded, " : "") << "frame " << f;
+      ahead += test::counter(pd, "volumes/tbufferAhead");
+    }
+    EXPECT_GT(ahead, 0.0) << "control: answers were made ahead";
+    uint64_t expected = 0;
+    for (const auto& [span, after] : {std::pair<size_t, size_t>{0, 1}, {1, 4}})
+      for (size_t b = 0; b < store.blocks(span); ++b)
+        for (size_t l = after - span * 4 + 1; l < 4; ++l) expected += store.changeCount(span, b, l) > 0;
+    EXPECT_GT(expected, 0u);
+    EXPECT_EQ(store.stats().windowReads - readsBefore, expected) << "each block's changes of a span read once";
+  }
+  EXPECT_EQ(store.error(), "");
+  fs::remove_all(folder);
+}
+
 }  // namespace
 }  // namespace nimbus

@@ -488,6 +488,41 @@ GridBox StreamedSeries::stepTo(size_t f, VolumeGrid& grid, std::vector<uint32_t>
   return box;
 }
 
+std::shared_ptr<const SeriesWindow> StreamedSeries::window(size_t f) const {
+  auto w = std::make_shared<SeriesWindow>();
+  f = std::min(f, frames_ - 1);
+  const size_t s = f / spanFrames_, first = s * spanFrames_;
+  w->span = s;
+  w->from = uint32_t(f);
+  w->end = uint32_t(std::min(first + spanFrames_, frames_));
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (size_t b = 0; b < spans_[s].size(); ++b) {
+    const Block& block = spans_[s][b];
+    const glm::ivec3 n = block.hi - block.lo + 1;
+    const uint32_t count = uint32_t(size_t(n.x) * size_t(n.y) * size_t(n.z));
+    for (size_t l = f - first + 1; first + l < w->end; ++l) {
+      if (block.counts[l] == 0) continue;
+      ++stats_.windowReads;
+      withData(s, b, int(l), [&](const char* data, size_t size) {
+        for (size_t at = 0; at + kRecord <= size; at += kRecord) {
+          uint32_t local;
+          float value;
+          std::memcpy(&local, data + at, 4);
+          std::memcpy(&value, data + at + 4, 4);
+          if (local >= count) continue;  // reported when stepping
+          const glm::ivec3 p = block.lo + glm::ivec3(int(local % uint32_t(n.x)), int(local / uint32_t(n.x) % uint32_t(n.y)),
+                                                     int(local / (uint32_t(n.x) * uint32_t(n.y))));
+          w->records.push_back(SeriesWindow::Record{uint32_t(indexOf(p, dims_)), uint32_t(first + l), value});
+        }
+      });
+    }
+  }
+  std::sort(w->records.begin(), w->records.end(), [](const SeriesWindow::Record& a, const SeriesWindow::Record& b) {
+    return a.voxel < b.voxel || (a.voxel == b.voxel && a.frame < b.frame);
+  });
+  return w;
+}
+
 void StreamedSeries::decode(size_t f, VolumeGrid& grid) const {
   f = std::min(f, frames_ - 1);
   {

@@ -331,7 +331,7 @@ void TemporalBuffer::storeAhead(int x, int y, bool alone, const MediumSegment* s
 
 uint64_t TemporalBuffer::bytesHeld() const {
   uint64_t bytes = entries_.capacity() * sizeof(Entry) + emptyState_.capacity() + lastVisible_.capacity() * sizeof(int32_t) +
-                   brickNext_.capacity() * sizeof(uint32_t);
+                   brickNext_.capacity() * sizeof(uint32_t) + (window_ ? window_->bytes() : 0);
   for (const Entry& e : entries_) {
     bytes += e.segments.capacity() * sizeof(MediumSegment) + e.ahead.capacity() * sizeof(Entry::Ahead);
     for (const Entry::Ahead& a : e.ahead) bytes += a.segments.capacity() * sizeof(MediumSegment);

@@ -2,6 +2,7 @@
 
 #include "nimbus/engine/hash.h"
 #include "nimbus/volumes/bricks.h"
+#include "nimbus/volumes/series_store.h"
 #include "nimbus/volumes/temporal_buffer.h"
 #include "nimbus/volumes/trle.h"
 
@@ -163,6 +164,13 @@ void VolumeMedium::prepare(const CameraView& view, const float*, const std::shar
     };
   }
   data_.temporal->begin(f);
+  // Batch over a store: the changes of this span ahead of the frame, read
+  // once for the span (again only when the frame goes back before them).
+  const auto* store = dynamic_cast<const StreamedSeries*>(f.series.get());
+  if (store && batchable() && data_.temporal->active()) {
+    const SeriesWindow* w = data_.temporal->window().get();
+    if (!w || w->span != f.frame / store->spanFrames() || w->from > f.frame) data_.temporal->setWindow(store->window(f.frame));
+  }
 }
 
 uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
@@ -349,18 +357,35 @@ void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vec
 
 namespace {
 
-// A series read at frame `frame` (batch rendering): the voxels through the
-// encoding's stateless lookups, interpolated and differenced exactly as
-// VolumeGrid::sample and the live gradients do, so a frame reads the same
-// bits as the grid decoded at it.
-struct SeriesVolume {
+// A series read at a frame (batch rendering), interpolated and differenced
+// exactly as VolumeGrid::sample and the live gradients do, so a frame reads
+// the same bits as the grid decoded at it.
+// The voxels of a series held in memory at `frame`: the encoding's lookups.
+struct EncodedVoxels {
   const TrleSeries& series;
   size_t frame;
+  float operator()(size_t v) const { return series.value(v, frame); }
+};
+// ... of a store at `frame`, ahead of the decoded grid: the span's changes
+// read for the batch (SeriesWindow), else the grid's voxel.
+struct WindowVoxels {
+  const SeriesWindow& window;
+  const std::vector<float>& grid;
+  uint32_t frame;
+  float operator()(size_t v) const {
+    float value;
+    return window.latest(uint32_t(v), frame, value) ? value : grid[v];
+  }
+};
+
+template <class Voxels>
+struct SeriesVolume {
+  Voxels voxel;
   glm::ivec3 dims;
   vec3 maxIndex;
   ShadingGradient gradient;
   const TransferFunction& tf;
-  float at(size_t v) const { return series.value(v, frame); }
+  float at(size_t v) const { return voxel(v); }
   float sample(const vec3& p) const {
     const vec3 q = glm::clamp(p, vec3(0.0f), maxIndex);
     const glm::ivec3 i0 = glm::min(glm::ivec3(q), dims - 2);
@@ -449,7 +474,8 @@ void VolumeMedium::segments(const PixelRay& ray, float tMin, float tMax, std::ve
 
 bool VolumeMedium::batchable() const {
   const VolumeActor& a = data_.actor;
-  return a.temporalBatch && a.series && dynamic_cast<const TrleSeries*>(a.series->series().get()) &&
+  const VolumeSeries* s = a.series ? a.series->series().get() : nullptr;
+  return a.temporalBatch && s && (dynamic_cast<const TrleSeries*>(s) || dynamic_cast<const StreamedSeries*>(s)) &&
          a.mode == VolumeRenderMode::Dvr && data_.table && !(data_.gradients && !data_.gradients->filtered.empty()) &&
          !(a.shading && a.shadingGradient == ShadingGradient::Precomputed);
 }
@@ -457,17 +483,15 @@ bool VolumeMedium::batchable() const {
 void VolumeMedium::castAhead(const PixelRay& ray, const Ray3& r, float t0, float t1, uint32_t from,
                              TemporalBuffer& buffer) const {
   const VolumeActor& a = data_.actor;
-  const auto& series = static_cast<const TrleSeries&>(*a.series->series());
-  const SeriesVolume volume{series, 0, series.dims(), vec3(series.dims() - 1), a.shadingGradient, *a.transferFunction};
+  const VolumeSeries& series = *a.series->series();
   const bool shaded = a.shading && hasGradient();
   thread_local std::vector<MediumSegment> answer;
   thread_local std::vector<vec2> interval;
-  for (uint32_t g = from; g < series.frames();) {
-    // As segments() at frame g: the span at g (empty-space skipping's
-    // bricks are this frame's, so the span stands in for them: outside it
-    // every sample contributes nothing, as in a skipped brick).
-    SeriesVolume at = volume;
-    at.frame = g;
+  // As segments() at frame g: the span at g (empty-space skipping's bricks
+  // are this frame's, so the span stands in for them: outside it every
+  // sample contributes nothing, as in a skipped brick). Its answer stored
+  // ahead; the frame of its predicted change returned.
+  auto castAt = [&](const auto& volume, uint32_t g) {
     const vec2 span = buffer.spanAt(r.o, r.d, t0, t1, g);
     answer.clear();
     interval.clear();
@@ -475,16 +499,29 @@ void VolumeMedium::castAhead(const PixelRay& ray, const Ray3& r, float t0, float
     if (c.x < c.y) interval.push_back(c);
     if (!interval.empty()) {
       if (shaded)
-        marchDvrTableOn(at, ray, r, t0, t1, interval, true, answer);
+        marchDvrTableOn(volume, ray, r, t0, t1, interval, true, answer);
       else
-        marchDvrTableSimdOn(at, ray, r, t0, t1, interval, answer);  // as the frame's own cast
+        marchDvrTableSimdOn(volume, ray, r, t0, t1, interval, answer);  // as the frame's own cast
     }
     const float tEnd = decidedEnd(answer, 0, t1, a.terminationTransmittance, false);
     const float lo = std::max(t0, span.x), hi = std::min(tEnd, span.y);
     const uint32_t until = lo <= hi ? buffer.nextChangeAlongAt(r.o, r.d, lo, hi, g) : TemporalBuffer::kNever;
     buffer.storeAhead(ray.x, ray.y, ray.alone, answer.data(), answer.size(), g, until);
-    g = until;
+    return until;
+  };
+  const glm::ivec3 dims = series.dims();
+  if (const auto* encoded = dynamic_cast<const TrleSeries*>(&series)) {
+    for (uint32_t g = from; g < series.frames();)
+      g = castAt(SeriesVolume<EncodedVoxels>{{*encoded, g}, dims, vec3(dims - 1), a.shadingGradient, *a.transferFunction}, g);
+    return;
   }
+  // A store: as far as the window of this span read for the batch.
+  const SeriesWindow* window = buffer.window().get();
+  if (!window) return;
+  for (uint32_t g = from; g < window->end && g > window->from;)
+    g = castAt(SeriesVolume<WindowVoxels>{{*window, a.grid->values(), g}, dims, vec3(dims - 1), a.shadingGradient,
+                                          *a.transferFunction},
+               g);
 }
 
 void VolumeMedium::marchIntervals(const Ray3& r, float t0, float t1, const vec2& span, std::vector<vec2>& out) const {

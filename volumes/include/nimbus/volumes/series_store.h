@@ -45,6 +45,7 @@
 // time: they take a lock); the counters are read under it.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -75,6 +76,33 @@ struct SeriesStoreStats {
   uint64_t blocksSkipped = 0;         // block steps with no change at their frame (nothing read)
   uint64_t bytesCached = 0, peakBytesCached = 0;
   uint64_t framesStepped = 0, framesDecoded = 0;
+  uint64_t windowReads = 0;  // a block's changes at a frame, read for a batch window
+};
+
+// The changes of a span's frames after `from`, read once for batch
+// rendering over a store (a batch cast reads frames ahead of the decoded
+// one): per voxel, its values at those frames, by voxel then frame.
+struct SeriesWindow {
+  struct Record {
+    uint32_t voxel, frame;
+    float value;
+  };
+  size_t span = 0;
+  uint32_t from = 0, end = 0;  // the frames (from, end) it covers
+  std::vector<Record> records;
+  // Voxel v's latest change at or before frame g (g < end): false when it
+  // has none after `from` (then its value is the decoded frame's, at any
+  // frame in [from, g]).
+  bool latest(uint32_t v, uint32_t g, float& value) const {
+    auto it = std::upper_bound(records.begin(), records.end(), std::pair<uint32_t, uint32_t>(v, g),
+                               [](const std::pair<uint32_t, uint32_t>& k, const Record& r) {
+                                 return k.first < r.voxel || (k.first == r.voxel && k.second < r.frame);
+                               });
+    if (it == records.begin() || (--it)->voxel != v) return false;
+    value = it->value;
+    return true;
+  }
+  uint64_t bytes() const { return records.capacity() * sizeof(Record); }
 };
 
 class StreamedSeries final : public VolumeSeries {
@@ -91,6 +119,10 @@ class StreamedSeries final : public VolumeSeries {
   void decode(size_t f, VolumeGrid& grid) const override;
   GridBox stepTo(size_t f, VolumeGrid& grid, std::vector<uint32_t>* changed = nullptr) const override;
   uint64_t bytesHeld() const override;  // the index and the cache
+  // Batch rendering: the changes of frame f's span after f, each block's
+  // lists read once (counted in stats().windowReads).
+  std::shared_ptr<const SeriesWindow> window(size_t f) const;
+  uint32_t changeCount(size_t span, size_t block, size_t frameOfSpan) const { return spans_[span][block].counts[frameOfSpan]; }
 
   const std::filesystem::path& folder() const { return folder_; }
   uint64_t memoryBudget() const { return budget_; }

@@ -78,6 +78,7 @@
 
 #include "nimbus/engine/math.h"
 #include "nimbus/engine/medium.h"
+#include "nimbus/volumes/series_store.h"
 #include "nimbus/volumes/trle.h"
 #include "nimbus/volumes/volume_actor.h"
 
@@ -178,6 +179,10 @@ class TemporalBuffer {
   void storeAhead(int x, int y, bool alone, const MediumSegment* segments, size_t count, uint32_t from, uint32_t until);
   // This frame's answers made ahead.
   uint64_t ahead() const { return ahead_.load(std::memory_order_relaxed); }
+  // Batch over a store: the span's changes ahead of the decoded frame (set
+  // in prepare(), read by the casts).
+  const std::shared_ptr<const SeriesWindow>& window() const { return window_; }
+  void setWindow(std::shared_ptr<const SeriesWindow> w) { window_ = std::move(w); }
 
   // This frame's pixels answered from the buffer and cast again.
   uint64_t reused() const { return reused_.load(std::memory_order_relaxed); }
@@ -217,6 +222,7 @@ class TemporalBuffer {
   vec2 visibleSpan(const vec3& o, const vec3& d, float ta, float tb, uint32_t fromFrame) const;
 
   TemporalFrame view_;
+  std::shared_ptr<const SeriesWindow> window_;
   std::shared_ptr<const BrickTimeline> timeline_;
   size_t frame_ = 0;
   std::vector<Entry> entries_;  // (y * width + x) * 2 + alone
