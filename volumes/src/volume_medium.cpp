@@ -499,7 +499,7 @@ void VolumeMedium::castAhead(const PixelRay& ray, const Ray3& r, float t0, float
     if (c.x < c.y) interval.push_back(c);
     if (!interval.empty()) {
       if (shaded)
-        marchDvrTableOn(volume, ray, r, t0, t1, interval, true, answer);
+        marchDvrTableShadedOn(volume, ray, r, t0, t1, interval, answer);
       else
         marchDvrTableSimdOn(volume, ray, r, t0, t1, interval, answer);  // as the frame's own cast
     }
@@ -656,15 +656,10 @@ void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float 
   }
 }
 
-
-// What marchDvrTableOn reads in a frame: the actor's grid (or its
-// regression-filtered values), with the medium's gradients.
+// What the unshaded kernel reads in a frame: the actor's grid.
 struct VolumeMedium::GridVolume {
-  const VolumeMedium& medium;
-  bool regression;
-  float sample(const vec3& p) const { return regression ? medium.value(p) : medium.data_.actor.grid->sample(p); }
-  vec3 gradientAt(const vec3& p) const { return medium.gradientAt(p); }
-  __m256 samples8(__m256 x, __m256 y, __m256 z) const { return simd::trilinear(*medium.data_.actor.grid, x, y, z); }
+  const VolumeGrid& grid;
+  __m256 samples8(__m256 x, __m256 y, __m256 z) const { return simd::trilinear(grid, x, y, z); }
 };
 
 void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
@@ -672,7 +667,10 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   // Same lattice, lookups and shading as marchDvr (tested equal), with the
   // per-step work reduced to one sample, one table lookup and one exp.
   const VolumeActor& a = data_.actor;
+  const float dt = data_.stepWorld;
+  const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
   const bool shaded = a.shading && hasGradient();
+  const bool paper = shaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const bool regression = data_.gradients && !data_.gradients->filtered.empty();
   if (!shaded && !regression) {
     marchDvrTableSimd(ray, r, t0, t1, span, out);
@@ -680,12 +678,84 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   }
   thread_local std::vector<vec2> intervals;
   marchIntervals(r, t0, t1, span, intervals);
-  marchDvrTableOn(GridVolume{*this, regression}, ray, r, t0, t1, intervals, shaded, out);
+  const float cut = a.terminationTransmittance;
+  const vec3& dir = ray.ray.direction;
+  const PreintegrationTable2D& table = *data_.table;
+  const bool merge = ray.alone;
+  const VolumeGrid& grid = *a.grid;
+  auto sampleAt = [&](const vec3& p) { return regression ? value(p) : grid.sample(p); };
+
+  vec3 C(0.0f);
+  double depth = 0.0;
+  // Early termination once the transmittance exp(-depth) drops below the cut.
+  const double cutDepth = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
+  float first = -1.0f, last = 0.0f;
+  uint64_t taken = 0;
+  int nextStep = 0;
+  for (const vec2& iv : intervals) {
+    const int kBegin = std::max(nextStep, int(std::floor((iv.x - t0) / dt)));
+    const int kEnd = std::min(steps, int(std::ceil((iv.y - t0) / dt)));
+    if (kBegin >= kEnd) continue;
+    float ta = t0 + float(kBegin) * dt;
+    float sa = sampleAt(r.o + ta * r.d);
+    vec3 ga = shaded ? gradientAt(r.o + ta * r.d) : vec3(0.0f);
+    taken += uint64_t(kEnd - kBegin + 1);
+    for (int k = kBegin; k < kEnd; ++k) {
+      const float tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
+      const vec3 pb = r.o + tb * r.d;
+      const float sb = sampleAt(pb);
+      PreintegratedSample p = table.lookup(sa, sb);
+      if (k + 1 == steps && std::abs((tb - ta) - dt) > 1e-4f * dt) p = adjustLength(p, dt, tb - ta);
+      vec3 gb(0.0f);
+      if (shaded) gb = gradientAt(pb);
+      if (p.opticalDepth > 0.0f || p.color != vec3(0.0f)) {
+        vec3 radiance;
+        if (paper) {
+          radiance = p.color * paperLight(0.5f * (ga + gb), dir);
+        } else if (shaded) {
+          float spec = 0.0f;
+          const vec3 light = lighting(ga + gb, dir, spec);
+          radiance = p.color * light + vec3(spec * -std::expm1(-p.opticalDepth));
+        } else {
+          radiance = p.color * a.emission;
+        }
+        // The transmittance in front of this step is exp(-depth): the exp is
+        // off the loop-carried chain (only the sum is), so steps overlap.
+        if (merge) {
+          if (first < 0.0f) first = ta;
+          last = tb;
+          C += std::exp(-float(depth)) * radiance;
+        } else {
+          out.push_back(MediumSegment{ta, tb, p.opticalDepth, radiance});
+        }
+        depth += p.opticalDepth;
+        if (depth > cutDepth) {
+          k = kEnd;
+          nextStep = steps;
+          break;
+        }
+      }
+      ta = tb;
+      sa = sb;
+      ga = gb;
+    }
+    if (nextStep == steps) break;
+    nextStep = kEnd;
+  }
+  samples_.fetch_add(taken, std::memory_order_relaxed);
+  if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});
 }
 
+// A copy of marchDvrTable's shaded loop over another volume (batch
+// rendering reads a series at later frames). The frame's own cast keeps
+// the loop above as it was: folding both into this template cost the
+// shaded head 3-6 % (nimbus compare, builtin:volume-head, ABBA runs), from
+// code generation alone. Tested equal: the batch test compares every frame
+// with casting every pixel, shaded.
 template <class Volume>
-void VolumeMedium::marchDvrTableOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
-                                   const std::vector<vec2>& intervals, bool shaded, std::vector<MediumSegment>& out) const {
+void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
+                                         const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const {
+  constexpr bool shaded = true;
   const VolumeActor& a = data_.actor;
   const float dt = data_.stepWorld;
   const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
@@ -694,8 +764,9 @@ void VolumeMedium::marchDvrTableOn(const Volume& volume, const PixelRay& ray, co
   const vec3& dir = ray.ray.direction;
   const PreintegrationTable2D& table = *data_.table;
   const bool merge = ray.alone;
-  auto sampleAt = [&](const vec3& p) { return volume.sample(p); };
-  auto gradientAt = [&](const vec3& p) { return volume.gradientAt(p); };
+  const Volume local = volume;  // a copy whose members stay in registers across the calls below
+  auto sampleAt = [&](const vec3& p) { return local.sample(p); };
+  auto gradientAt = [&](const vec3& p) { return local.gradientAt(p); };
 
   vec3 C(0.0f);
   double depth = 0.0;
@@ -762,7 +833,7 @@ void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t
                                      std::vector<MediumSegment>& out) const {
   thread_local std::vector<vec2> intervals;
   marchIntervals(r, t0, t1, span, intervals);
-  marchDvrTableSimdOn(GridVolume{*this, false}, ray, r, t0, t1, intervals, out);
+  marchDvrTableSimdOn(GridVolume{*data_.actor.grid}, ray, r, t0, t1, intervals, out);
 }
 
 template <class Volume>

@@ -103,11 +103,11 @@ class VolumeMedium final : public Medium {
   void marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
                      std::vector<MediumSegment>& out) const;
   struct GridVolume;
-  // Its steps over `intervals`, the samples and gradients from `volume`
-  // (the grid, or a series read at a later frame: batch rendering).
+  // Its shaded steps over `intervals`, the samples and gradients from
+  // `volume`: a series read at a later frame (batch rendering).
   template <class Volume>
-  void marchDvrTableOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
-                       const std::vector<vec2>& intervals, bool shaded, std::vector<MediumSegment>& out) const;
+  void marchDvrTableShadedOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
+                             const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const;
   // Batch (paper 003's Simul): the pixel's answers from frame `from` to the
   // series' end, stored ahead in `buffer`.
   bool batchable() const;
