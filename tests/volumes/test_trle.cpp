@@ -405,6 +405,7 @@ TEST(TBuffer, BatchEqualsCastingEveryPixelAndCastsAheadWhatFramesWould) {
   std::vector<std::pair<std::string, std::shared_ptr<const TrleSeries>>> cases;
   cases.push_back({"fireball", *makeFireballSeries(32, 8)});
   cases.push_back({"movingball", *makeMovingballSeries(32, 8)});
+  cases.push_back({"lesion", *makeLesionSeries(32, 8)});
   {
     TrleParams p;
     p.emptyUpTo = 3.0f;
@@ -581,8 +582,8 @@ TEST(TBuffer, LowCoherenceFallsBackToCastingEveryPixel) {
 // start the buffer over, and the frames equal casting every pixel
 // afterwards. The first frame under a key stores nothing (a view that
 // changes every frame pays nothing), so pixels are kept from the third.
-TEST(TBuffer, ACameraTransferFunctionOrTimeChangeStartsOver) {
-  const auto series = *makeMovingballSeries(32, 12);
+TEST(TBuffer, ACameraTransferFunctionSelectionOrTimeChangeStartsOver) {
+  const auto series = *makeMovingballSeries(32, 14);
   auto coherent = test::volumeScene(seriesActor(series, true, true));
   auto brute = test::volumeScene(seriesActor(series, true, false));
   auto both = [&](double t, const char* what, bool expectKept, bool expectStored) {
@@ -614,7 +615,21 @@ TEST(TBuffer, ACameraTransferFunctionOrTimeChangeStartsOver) {
   both(6.01, "after a transfer-function change", false, false);
   both(7.01, "the frame after", false, true);
   both(8.01, "the second frame after", true, true);
-  both(2.01, "back in time", false, true);  // every entry was made at frame 7 or 8: none holds for frame 2
+  // A value selection (paper 003's query): the ball (200) deselected.
+  for (Engine* e : {coherent.get(), brute.get()})
+    e->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) { a.selectValues = std::make_pair(0.0f, 150.0f); });
+  both(9.01, "after a value selection", false, false);
+  both(10.01, "the frame after", false, true);
+  // A region selection: the half x < 0 of the volume.
+  for (Engine* e : {coherent.get(), brute.get()})
+    e->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) {
+      a.selectValues.reset();
+      a.selectRegion = Aabb{vec3(-1.0f), vec3(0.0f, 1.0f, 1.0f)};
+    });
+  both(11.01, "after a region selection", false, false);
+  both(12.01, "the frame after", false, true);
+  both(13.01, "the second frame after", true, true);
+  both(2.01, "back in time", false, true);  // every entry was made at frame 12 or 13: none holds for frame 2
 }
 
 }  // namespace
