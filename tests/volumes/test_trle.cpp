@@ -615,20 +615,17 @@ TEST(TBuffer, ACameraTransferFunctionSelectionOrTimeChangeStartsOver) {
   both(6.01, "after a transfer-function change", false, false);
   both(7.01, "the frame after", false, true);
   both(8.01, "the second frame after", true, true);
-  // A value selection (paper 003's query): the ball (200) deselected.
-  for (Engine* e : {coherent.get(), brute.get()})
-    e->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) { a.selectValues = std::make_pair(0.0f, 150.0f); });
-  both(9.01, "after a value selection", false, false);
-  both(10.01, "the frame after", false, true);
   // A region selection: the half x < 0 of the volume.
   for (Engine* e : {coherent.get(), brute.get()})
-    e->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) {
-      a.selectValues.reset();
-      a.selectRegion = Aabb{vec3(-1.0f), vec3(0.0f, 1.0f, 1.0f)};
-    });
-  both(11.01, "after a region selection", false, false);
-  both(12.01, "the frame after", false, true);
-  both(13.01, "the second frame after", true, true);
+    e->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) { a.selectRegion = Aabb{vec3(-1.0f), vec3(0.0f, 1.0f, 1.0f)}; });
+  both(9.01, "after a region selection", false, false);
+  both(10.01, "the frame after", false, true);
+  both(11.01, "the second frame after", true, true);
+  // A value selection (paper 003's query) in that region: the ball (200) deselected.
+  for (Engine* e : {coherent.get(), brute.get()})
+    e->registry().view<VolumeActor>().each([](Entity, VolumeActor& a) { a.selectValues = std::make_pair(0.0f, 150.0f); });
+  both(12.01, "after a value selection", false, false);
+  both(13.01, "the frame after", false, true);
   both(2.01, "back in time", false, true);  // every entry was made at frame 12 or 13: none holds for frame 2
 }
 
