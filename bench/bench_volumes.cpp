@@ -13,6 +13,7 @@
 #include <random>
 #include <thread>
 
+#include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/phantoms.h"
 #include "nimbus/content/volume_loaders.h"
@@ -428,6 +429,69 @@ BENCHMARK(BM_TimeVarying)
         for (int skipping : {1, 0})
           for (int method : {0, 1, 2, 3, 4, 5}) b->Args({series, method, skipping});
     })
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
+
+// Paper 003's Table 3 on the built-in time-varying scenes, 320x240, every
+// frame of their series under their still camera: scene 0 Multiball
+// (Fireball and a turned Movingball overlapping), 1 the real-data case
+// (Colin27, its head keeping a still-view buffer, with a growing lesion on
+// its own grid). method: 0 every pixel every frame (and no still-view
+// buffer), 1-3 SL1, SL2, SL3 (fallback off), 5 batch (Simul).
+void BM_TimeVaryingScene(benchmark::State& state) {
+  const int which = int(state.range(0)), method = int(state.range(1));
+  AnimationTimes t;
+  size_t frames = 0;
+  for (auto _ : state) {
+    Result<Registry> made = makeBuiltinScene(which == 0 ? "multiball" : "multimodal");
+    if (!made) {
+      state.SkipWithError(made.error().format().c_str());
+      return;
+    }
+    Registry r = std::move(*made);
+    double fps = 1.0;
+    r.view<VolumeActor>().each([&](Entity, VolumeActor& a) {
+      a.temporalBuffer = method != 0;
+      if (method == 0) a.stillViewBuffer = false;
+      a.temporalLeaping = method == 1 ? TemporalLeaping::Box : method == 2 ? TemporalLeaping::Intervals : TemporalLeaping::Runtime;
+      a.temporalFallback = 1.0f;
+      a.temporalBatch = method == 5;
+      if (a.series) fps = a.series->framesPerSecond(), frames = std::max(frames, a.series->series()->frames());
+    });
+    auto engine = createEngine(std::move(r));
+    RenderSettings settings;
+    settings.threads = 2;
+    Renderer renderer(settings);
+    FrameImage image;
+    t = AnimationTimes{};
+    for (size_t f = 0; f < frames; ++f) {
+      const FrameTime ft{f, (double(f) + 0.01) / fps, 0.0};
+      Profiler p;
+      p.beginFrame(f, ft.seconds);
+      const auto start = std::chrono::steady_clock::now();
+      engine->update(ft, p);
+      engine->prepareView(ft, 320, 240, p);
+      FrameDescription fd = engine->extract(ft, 320, 240, p);
+      (void)renderer.render(fd, image, p);
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+      for (const auto& m : fd.media)
+        if (auto* v = dynamic_cast<const VolumeMedium*>(m.get()))
+          if (const auto& b = v->data().temporal) t.kept += b->reused(), t.cast += b->recast();
+      p.endFrame();
+      (f == 0 ? t.first : t.later) += ms;
+      t.total += ms;
+    }
+  }
+  state.counters["frames"] = double(frames);
+  state.counters["first_ms"] = t.first;
+  state.counters["next_ms"] = frames > 1 ? t.later / double(frames - 1) : 0.0;
+  state.counters["total_ms"] = t.total;
+  state.counters["kept_pct"] = t.kept + t.cast > 0 ? 100.0 * double(t.kept) / double(t.kept + t.cast) : 0.0;
+}
+BENCHMARK(BM_TimeVaryingScene)
+    ->ArgNames({"scene", "method"})
+    ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 5}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);

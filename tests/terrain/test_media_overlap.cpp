@@ -14,6 +14,7 @@
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/media_shadows.h"
+#include "nimbus/engine/primitives.h"
 #include "nimbus/terrain/terrain.h"
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/media/transfer_function.h"
@@ -398,6 +399,79 @@ TEST(FogShadows, ConstantSlabMatchesBeerLambertAlongTheSun) {
   // start at other depths (measured 0.0136 of 0.45; with slices over the
   // whole bounds instead, 0.118).
   EXPECT_LT(worstMap, 0.03);
+}
+
+// A time-varying actor among the other media (paper 003's actor through the
+// media interface): Movingball in projected ground fog over terrain, under
+// a sun casting media shadows, with a sphere mesh in front of part of it.
+// Through the T-Buffer every frame equals casting every pixel, bit for
+// bit; its shadow on the ground moves with the ball. Controls: the buffer
+// kept pixels; with media shadows off, the ground away from the ball stays
+// the same from frame to frame.
+TEST(MediaOverlap, TimeVaryingActorInFogOverTerrainCastsAMovingShadow) {
+  const vec3 eye(0.0f, 110.0f, 120.0f), target(-10.0f, 0.0f, 0.0f);
+  const auto series = *makeMovingballSeries(32, 6);
+  auto scene = [&](bool temporal) {
+    FogScene o;
+    o.fog = FogScene::Projected;
+    o.sigma = 0.004f;  // thin: the ground and the shadow on it show through
+    Registry r = fogScene(o, eye, target);
+    r.emplace<Sun>(r.create(), Sun{glm::normalize(vec3(0.5f, 0.6f, 0.2f)), vec3(1.0f), 3.0f, 0.53f});
+    VolumeActor a;
+    a.transferFunction = std::make_shared<TransferFunction>(
+        *TransferFunction::create({{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.8f, 0.6f)}}, {{0.0, 0.0}, {100.0, 0.0}, {200.0, 0.9}, {255.0, 0.9}}));
+    a.tableResolution = 64;
+    a.temporalBuffer = temporal;
+    a.temporalFallback = 1.0f;
+    EXPECT_TRUE(playSeries(a, series, 1.0, false));
+    const Entity v = r.create();
+    r.emplace<Transform>(v, Transform{vec3(0.0f, 20.0f, 0.0f), quat(1, 0, 0, 0), vec3(300.0f)});  // 60 m across, the ball 15 m
+    r.emplace<VolumeActor>(v, a);
+    const Entity m = r.create();
+    r.emplace<Transform>(m, Transform{vec3(8.0f, 30.0f, 30.0f), quat(1, 0, 0, 0), vec3(10.0f)});
+    r.emplace<Mesh>(m, Mesh{makeSphereMesh(vec4(0.7f, 0.7f, 0.7f, 1.0f), 32)});
+    return createEngine(std::move(r));
+  };
+  auto frames = [&](Engine& engine, MediaShadows shadows, double* kept) {
+    std::vector<FrameImage> out;
+    RenderSettings settings;
+    settings.mediaShadows = shadows;
+    Renderer renderer(settings);
+    for (size_t f = 0; f < 6; ++f) {
+      const FrameTime time{f, double(f) + 0.01, 0.0};
+      Profiler p;
+      p.beginFrame(f, time.seconds);
+      engine.update(time, p);
+      engine.prepareView(time, W, H, p);
+      FrameDescription frame = engine.extract(time, W, H, p);
+      out.emplace_back();
+      EXPECT_TRUE(renderer.render(frame, out.back(), p).ok());
+      p.endFrame();
+      if (kept) *kept += p.lastFrame()->counter("volumes/tbufferReused");
+    }
+    return out;
+  };
+  auto coherent = scene(true), brute = scene(false), unshadowed = scene(false);
+  double kept = 0.0;
+  const auto c = frames(*coherent, MediaShadows::Exact, &kept);
+  const auto b = frames(*brute, MediaShadows::Exact, nullptr);
+  const auto off = frames(*unshadowed, MediaShadows::Off, nullptr);
+  for (size_t f = 0; f < 6; ++f) EXPECT_TRUE(c[f].color == b[f].color) << "frame " << f;
+  EXPECT_GT(kept, 0.0) << "control: the T-Buffer kept pixels";
+  save(c[0], "time-varying-frame0");
+  save(c[5], "time-varying-frame5");
+  // The ground's pixels that change from frame 0 to 5, away from the ball
+  // itself (those whose colour without shadows does not change).
+  int moved = 0, still = 0;
+  for (size_t i = 0; i < c[0].color.size(); ++i) {
+    if (off[0].color[i] != off[5].color[i]) continue;  // the ball seen, or the fog in front of it
+    ++still;
+    moved += glm::length(c[0].color[i] - c[5].color[i]) > 0.01f;
+  }
+  std::printf("time-varying actor in fog: %d of %d pixels away from the ball changed with its shadow\n", moved, still);
+  // Measured 23 (the 15 m ball's shadow covers a few pixels at 96x64);
+  // without media shadows it is 0 by construction.
+  EXPECT_GT(moved, 12) << "the ball's shadow moved on the ground";
 }
 
 }  // namespace
