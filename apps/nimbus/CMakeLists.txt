@@ -7,6 +7,8 @@ add_executable(nimbus
   command_info.cpp
   command_bench.cpp
   command_accuracy.cpp
+  command_merge_timings.cpp
+  frame_selection.cpp
   accuracy_support.cpp
   video.cpp)
 target_link_libraries(nimbus PRIVATE nimbus::engine nimbus::terrain nimbus::volumes nimbus::clouds nimbus::content nimbus::perf

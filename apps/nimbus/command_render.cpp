@@ -12,6 +12,7 @@
 
 #include "nimbus/content/knobs.h"
 #include "nimbus/engine/atomic_file.h"
+#include "nimbus/engine/hash.h"
 #include "nimbus/engine/image.h"
 #include "nimbus/engine/json_reader.h"
 #include "nimbus/perf/accuracy.h"
@@ -19,6 +20,7 @@
 #include "nimbus/engine/log.h"
 #include "nimbus/engine/memory_budget.h"
 #include "nimbus/engine/renderer.h"
+#include "frame_selection.h"
 #include "progress.h"
 #include "scene_loading.h"
 #include "video.h"
@@ -55,7 +57,38 @@ struct RenderOptions {
   std::string video;
   double fps = 0.0;  // 0: from the path
   int spp = 1;
+  std::string frameRange, shard;  // frame_selection.h
+  bool resume = false;
 };
+
+// What a frame's picture depends on besides its index: the scene and path
+// (their bytes, for files), the options that change pixels, the build. A
+// frame recorded under another identity is never kept by --resume.
+std::string runIdentity(const RenderOptions& o, size_t frames) {
+  RunRecord build;
+  describeMachineAndBuild(build);
+  const bool sceneFile = !o.scene.empty() && o.scene.rfind("builtin:", 0) != 0;
+  const bool pathFile = !o.path.empty() && o.path.rfind("builtin:", 0) != 0;
+  const nlohmann::json j = {{"scene", o.scene.empty() ? "builtin:default" : o.scene},
+                            {"sceneDigest", sceneFile ? fileDigest(o.scene) : ""},
+                            {"path", o.path},
+                            {"pathDigest", pathFile ? fileDigest(o.path) : ""},
+                            {"size", o.size},
+                            {"frames", frames},
+                            {"fps", o.fps},
+                            {"exposure", o.exposure},
+                            {"spp", o.spp},
+                            {"rays", o.rays},
+                            {"shadows", !o.noShadows},
+                            {"mediaShadows", {o.mediaShadows.mode, o.mediaShadows.mapResolution, o.mediaShadows.lightShafts,
+                                              o.mediaShadows.lightShaftMap}},
+                            {"maxError", o.maxError},
+                            {"reference", o.reference},
+                            {"revision", build.revision}};
+  Hasher h;
+  for (const char c : j.dump()) h.add(c);
+  return hex64(h.value);
+}
 
 // --max-error: the fastest configuration on the report's front whose
 // measured error is within the bound, applied to the scene, then verified:
@@ -200,6 +233,25 @@ int runRender(const RenderOptions& o) {
     times.push_back(t0);
   }
   const bool multi = times.size() > 1;
+  Result<FrameSelection> selection = parseFrameSelection(o.frameRange, o.shard);
+  if (!selection) {
+    std::fprintf(stderr, "nimbus: error: %s\n", selection.error().format().c_str());
+    return kExitUsage;
+  }
+  if ((!selection->whole() || o.resume) && !multi) {
+    std::fprintf(stderr, "nimbus: error: --frame-range, --shard and --resume work on a render of several frames (--frames N)\n");
+    return kExitUsage;
+  }
+  if (!selection->whole() && !o.video.empty()) {
+    std::fprintf(stderr, "nimbus: error: --video needs every frame of the run: encode the frames after the parts are done\n");
+    return kExitUsage;
+  }
+  const std::vector<size_t> selected = selection->indices(times.size());
+  if (selected.empty()) {
+    std::fprintf(stderr, "nimbus: error: --frame-range %s --shard %s selects none of the %zu frames\n", o.frameRange.c_str(),
+                 o.shard.c_str(), times.size());
+    return kExitUsage;
+  }
   warnPathObstructions(engine, times);
 
   // Where the images go.
@@ -292,14 +344,70 @@ int runRender(const RenderOptions& o) {
       std::fprintf(stderr, "nimbus: encoding %s with %s at %.3g frames per second\n", o.video.c_str(),
                    video->codecName().c_str(), videoFps);
   }
-  Progress progress("render", times.size());
-  std::vector<fs::path> written;
+  // A part of a run (frame_selection.h) names its timings, manifest and
+  // journal after its label; --resume keeps the frames recorded as written.
+  const std::string label = selection->label();
+  const std::string suffix = label.empty() ? "" : "." + label;
+  const std::string identity = multi ? runIdentity(o, times.size()) : "";
+  auto frameName = [&](size_t i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%04zu.png", i);
+    return std::string(name);
+  };
   // The run's frames, for its manifest: file, scene time, digest of the file's bytes.
   nlohmann::json manifestFrames = nlohmann::json::array();
-  double previous = times.front();
-  for (size_t i = 0; i < times.size(); ++i) {
-    const FrameTime ft{uint64_t(i), times[i], i ? times[i] - previous : 0.0};
-    previous = times[i];
+  std::vector<size_t> toRender;
+  std::optional<FrameJournal> journal;
+  if (multi) {
+    const std::map<std::string, std::string> recorded =
+        o.resume ? recordedFrames(outDir, identity) : std::map<std::string, std::string>{};
+    Result<FrameJournal> opened = FrameJournal::open(outDir / ("frames" + suffix + ".log"), identity);
+    if (!opened) return fail(opened.error());
+    journal.emplace(std::move(*opened));
+    for (const size_t i : selected) {
+      const fs::path png = outDir / frameName(i);
+      fs::path exr = png;
+      exr.replace_extension(".exr");
+      const auto r = recorded.find(png.filename().string());
+      if (r != recorded.end() && fs::is_regular_file(png, ec) && (!o.exr || fs::is_regular_file(exr, ec)) &&
+          fileDigest(png) == r->second) {
+        manifestFrames.push_back({{"file", png.filename().string()}, {"time", times[i]}, {"digest", r->second}});
+        if (Status j = journal->add(png.filename().string(), times[i], r->second); !j) return fail(j.error());
+        continue;
+      }
+      toRender.push_back(i);
+    }
+    if (o.resume && !o.quiet)
+      std::fprintf(stderr, "nimbus: --resume: %zu of this part's %zu frames are written already, %zu to render\n",
+                   selected.size() - toRender.size(), selected.size(), toRender.size());
+  } else {
+    toRender = selected;
+  }
+  // A failure names the frames this part did not write (those written stay,
+  // and are in its manifest).
+  auto failPart = [&](const Error& e, size_t at) {
+    if (multi) {
+      std::string missing;
+      size_t count = 0;
+      for (size_t k = at; k < toRender.size(); ++k, ++count)
+        if (count < 20) missing += (missing.empty() ? "" : " ") + std::to_string(toRender[k]);
+      if (count > 20) missing += " ... (" + std::to_string(count) + " in all)";
+      const nlohmann::json manifest = {{"format", "nimbus-frames"}, {"version", 1}, {"identity", identity}, {"part", label},
+                                       {"frames", manifestFrames}};
+      (void)writeText(outDir / ("manifest" + suffix + ".json"), manifest.dump(1) + "\n");
+      std::fprintf(stderr, "\nnimbus: error: %s\nnimbus: frames not written: %s (rerun with --resume to render only those)\n",
+                   e.format().c_str(), missing.c_str());
+      return 1;
+    }
+    return fail(e);
+  };
+  Progress progress("render", toRender.size());
+  std::vector<fs::path> written;
+  for (size_t k = 0; k < toRender.size(); ++k) {
+    const size_t i = toRender[k];
+    // A frame's time step is the whole run's (the frame before it in the
+    // run, rendered here or not), so a part renders the run's pictures.
+    const FrameTime ft{uint64_t(i), times[i], i ? times[i] - times[i - 1] : 0.0};
     profiler.beginFrame(ft.frameIndex, ft.seconds);
     const auto start = std::chrono::steady_clock::now();
     engine.update(ft, profiler);
@@ -310,20 +418,13 @@ int runRender(const RenderOptions& o) {
     if (!rendered) {
       profiler.endFrame();
       if (multi) progress.finish();
-      return fail(rendered.error());
+      return failPart(rendered.error(), k);
     }
     {
       Profiler::Scope scope(profiler, "output");
-      fs::path png;
-      if (multi) {
-        char name[32];
-        std::snprintf(name, sizeof name, "frame_%04zu.png", i);
-        png = outDir / name;
-      } else {
-        png = single;
-      }
+      const fs::path png = multi ? outDir / frameName(i) : single;
       Status s = writeImage(png, image, tone);
-      if (!s) return fail(s.error());
+      if (!s) return failPart(s.error(), k);
       written.push_back(png);
       // A failed encode stops the video, never the frames.
       if (video) {
@@ -333,14 +434,17 @@ int runRender(const RenderOptions& o) {
           video.reset();
         }
       }
-      if (multi)
-        manifestFrames.push_back({{"file", png.filename().string()}, {"time", times[i]}, {"digest", fileDigest(png)}});
       if (o.exr && png.extension() != ".exr") {
         fs::path exr = png;
         exr.replace_extension(".exr");
         Status e = writeExr(exr, image);
-        if (!e) return fail(e.error());
+        if (!e) return failPart(e.error(), k);
         written.push_back(exr);
+      }
+      if (multi) {
+        const std::string digest = fileDigest(png);
+        manifestFrames.push_back({{"file", png.filename().string()}, {"time", times[i]}, {"digest", digest}});
+        if (Status j = journal->add(png.filename().string(), times[i], digest); !j) return failPart(j.error(), k + 1);
       }
     }
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -348,7 +452,7 @@ int runRender(const RenderOptions& o) {
     profiler.endFrame();
     char detail[64];
     std::snprintf(detail, sizeof detail, "%.1f ms", ms);
-    if (!o.quiet && multi) progress.update(i + 1, detail);
+    if (!o.quiet && multi) progress.update(k + 1, detail);
   }
   if (!o.quiet && multi) progress.finish();
   if (video) {
@@ -360,7 +464,7 @@ int runRender(const RenderOptions& o) {
   }
 
   // Per-frame, per-system timings beside the images.
-  const fs::path timingsBase = multi ? outDir / "timings" : fs::path(single).replace_extension("");
+  const fs::path timingsBase = multi ? outDir / ("timings" + suffix) : fs::path(single).replace_extension("");
   const fs::path json = timingsBase.string() + (multi ? ".json" : ".timings.json");
   const fs::path csv = timingsBase.string() + (multi ? ".csv" : ".timings.csv");
   if (Status s = writeText(json, profiler.toJson()); !s) return fail(s.error());
@@ -370,12 +474,14 @@ int runRender(const RenderOptions& o) {
   if (multi) {
     const nlohmann::json manifest = {{"format", "nimbus-frames"},
                                      {"version", 1},
+                                     {"identity", identity},
+                                     {"part", label},
                                      {"scene", o.scene.empty() ? "builtin:default" : o.scene},
                                      {"path", o.path},
                                      {"size", {width, height}},
                                      {"video", video && !videoFailure ? fs::path(o.video).filename().string() : ""},
                                      {"frames", manifestFrames}};
-    if (Status s = writeText(outDir / "manifest.json", manifest.dump(1) + "\n"); !s) return fail(s.error());
+    if (Status s = writeText(outDir / ("manifest" + suffix + ".json"), manifest.dump(1) + "\n"); !s) return fail(s.error());
     std::set<std::string> ours;
     for (const auto& f : manifestFrames) ours.insert(f["file"].get<std::string>());
     size_t stale = 0;
@@ -385,7 +491,7 @@ int runRender(const RenderOptions& o) {
           !ours.count(fs::path(n).replace_extension(".png").string()))
         ++stale;
     }
-    if (stale && !o.quiet)
+    if (stale && !o.quiet && selection->whole())
       std::fprintf(stderr, "nimbus: warning: %s holds %zu frame file%s this run did not write (manifest.json lists "
                            "this run's)\n", outDir.string().c_str(), stale, stale == 1 ? "" : "s");
   }
@@ -475,6 +581,15 @@ Command addRenderCommand(CLI::App& app) {
   sub->add_flag("--reference", o->reference,
                 "render with the reference settings `nimbus accuracy` compares against (exact, slow): the truth to look at")
       ->excludes(maxError);
+  sub->add_option("--frame-range", o->frameRange,
+                  "with --frames: render only the frames with index in [A, B) (A:B; A: to the end), named and timed as "
+                  "in the whole run (for scheduler array jobs)");
+  sub->add_option("--shard", o->shard,
+                  "with --frames: render only the frames with index = i mod n (i/n, i from 0); the parts' timings "
+                  "and manifests carry the part's name (join timings with `nimbus merge-timings`)");
+  sub->add_flag("--resume", o->resume,
+                "with --frames: keep the frames whose files exist and whose digests a manifest or journal in the "
+                "folder records for the same scene, path, options and build; render the rest");
   sub->add_flag("--stats", o->stats, "print median and p95 per system and pass, and what was built");
   sub->add_flag("--quiet,-q", o->quiet, "no progress or summary on stderr");
   return [o, time] {

@@ -36,6 +36,7 @@ Command addInfoCommand(CLI::App& app);
 Command addBenchCommand(CLI::App& app);
 Command addCompareCommand(CLI::App& app);
 Command addAccuracyCommand(CLI::App& app);
+Command addMergeTimingsCommand(CLI::App& app);
 
 // --media-shadows, --shadow-map, --light-shafts and --light-shaft-map,
 // shared by render and bench: they set `settings` when the command runs.

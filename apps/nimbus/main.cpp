@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   add(nimbus::app::addBenchCommand);
   add(nimbus::app::addCompareCommand);
   add(nimbus::app::addAccuracyCommand);
+  add(nimbus::app::addMergeTimingsCommand);
   // `nimbus edit ...` is `nimbus-editor ...` (the binary beside this one).
   CLI::App* edit = app.add_subcommand("edit", "open the editor: the same as nimbus-editor with these arguments "
                                               "(`nimbus edit --help` shows them)");

@@ -109,6 +109,59 @@ for f in "$out"/ooc1/*.png; do
   cmp -s "$f" "$out/ooc2/$(basename "$f")" || fail "the reused store rendered $(basename "$f") differently"
 done
 
+# Parts of a run (scheduler array jobs): the shards 0/3, 1/3 and 2/3 write
+# exactly the whole run's frames (names and bytes), each part its own
+# timings and manifest; merge-timings lists every frame once and refuses
+# overlapping parts; a frame range is the same frames too.
+expect_status 0 "render whole run" -- "$nimbus" render builtin:multiball --frames 9 --fps 2 --size 48x36 -q --out "$out/whole"
+for i in 0 1 2; do
+  expect_status 0 "render --shard $i/3" -- "$nimbus" render builtin:multiball --frames 9 --fps 2 --size 48x36 -q --shard $i/3 --out "$out/parts"
+done
+[ "$(ls "$out"/parts/frame_*.png | wc -l)" = 9 ] || fail "the three shards did not write 9 frames"
+for f in "$out"/whole/frame_*.png; do
+  cmp -s "$f" "$out/parts/$(basename "$f")" || fail "shard frame $(basename "$f") differs from the whole run's"
+done
+[ -s "$out/parts/manifest.shard-1-of-3.json" ] && [ -s "$out/parts/timings.shard-2-of-3.json" ] || fail "a shard's manifest or timings is missing"
+expect_status 0 "merge-timings" -- "$nimbus" merge-timings "$out/parts/merged.json" "$out"/parts/timings.shard-*.json
+expect_stderr "merged 9 frames from 3 files"
+python3 -c "import json,sys; f=[x['frame'] for x in json.load(open(sys.argv[1]))['frames']]; sys.exit(f != list(range(9)))" \
+  "$out/parts/merged.json" || fail "the merged timings do not list frames 0-8 once each, in order"
+expect_status 1 "merge-timings overlapping" -- "$nimbus" merge-timings "$out/parts/m2.json" "$out/parts/timings.shard-0-of-3.json" "$out/parts/timings.shard-0-of-3.json"
+expect_stderr "the parts overlap"
+expect_status 1 "merge-timings with a part missing" -- "$nimbus" merge-timings "$out/parts/m3.json" "$out/parts/timings.shard-0-of-3.json" "$out/parts/timings.shard-1-of-3.json"
+expect_stderr "are in no part"
+expect_status 0 "render --frame-range" -- "$nimbus" render builtin:multiball --frames 9 --fps 2 --size 48x36 -q --frame-range 2:5 --out "$out/range"
+[ "$(ls "$out"/range/frame_*.png | wc -l)" = 3 ] || fail "--frame-range 2:5 did not write 3 frames"
+for n in 0002 0003 0004; do cmp -s "$out/whole/frame_$n.png" "$out/range/frame_$n.png" || fail "range frame $n differs"; done
+expect_status 2 "--shard out of range" -- "$nimbus" render builtin:multiball --frames 9 --shard 3/3 --out "$out/bad"
+expect_stderr "i must be below n"
+expect_status 2 "--frame-range without --frames" -- "$nimbus" render builtin:multiball --frame-range 0:2 --out "$out/bad.png"
+# A part that fails writes what it can and names the frames it did not
+# write; one killed mid-run leaves its journal, and --resume renders only
+# the frames missing, giving the whole run's images.
+mkdir -p "$out/failing/frame_0003.png"  # a folder where frame 3 goes: its write fails
+expect_status 1 "render a failing part" -- "$nimbus" render builtin:multiball --frames 6 --fps 2 --size 48x36 -q --out "$out/failing"
+expect_stderr "frames not written: 3 4 5"
+for n in 0000 0001 0002; do cmp -s "$out/whole/frame_$n.png" "$out/failing/frame_$n.png" || fail "the failing part lost frame $n"; done
+rmdir "$out/failing/frame_0003.png"
+expect_status 0 "resume the failed part" -- "$nimbus" render builtin:multiball --frames 6 --fps 2 --size 48x36 --resume --out "$out/failing"
+expect_stderr "3 of this part's 6 frames are written already, 3 to render"
+"$nimbus" render builtin:default --frames 12 --size 320x180 -q --out "$out/killwhole" >/dev/null 2>&1 || fail "render the default scene"
+"$nimbus" render builtin:default --frames 12 --size 320x180 -q --out "$out/killed" >/dev/null 2>&1 &
+pid=$!
+for _ in $(seq 1 600); do  # until two frames are journaled (at most 30 s)
+  [ "$(grep -c '^frame_' "$out/killed/frames.log" 2>/dev/null)" -ge 2 ] 2>/dev/null && break
+  sleep 0.05
+done
+kill -9 $pid 2>/dev/null; wait $pid 2>/dev/null
+done_before=$(grep -c '^frame_' "$out/killed/frames.log")
+[ "$done_before" -lt 12 ] || fail "the run was not killed mid-run ($done_before frames journaled)"
+expect_status 0 "resume a killed run" -- "$nimbus" render builtin:default --frames 12 --size 320x180 --resume --out "$out/killed"
+expect_stderr "of this part's 12 frames are written already"
+for f in "$out"/killwhole/frame_*.png; do
+  cmp -s "$f" "$out/killed/$(basename "$f")" || fail "the resumed run's $(basename "$f") differs from the uninterrupted run's"
+done
+
 # A camera path that dips under a terrain: render, bench and info name the
 # times; one above it gets no warning.
 cp "$src/tests/cli/path_under_terrain.json" "$out/dip.json"

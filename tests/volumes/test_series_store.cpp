@@ -215,6 +215,22 @@ TEST(SeriesStore, ADamagedStoreIsRefusedAndAFailedReadReported) {
   fs::remove_all(folder);
 }
 
+// A Fireball actor: transparent below 60, shaded with live gradients when
+// asked, its T-Buffer (fallback off) and batch as asked.
+VolumeActor fireballActor(std::shared_ptr<const VolumeSeries> series, bool shaded, bool temporal, bool batch) {
+  VolumeActor a;
+  a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+      {{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.7f, 0.4f)}}, {{0.0, 0.0}, {60.0, 0.0}, {150.0, 0.4}, {255.0, 0.9}}));
+  a.tableResolution = 64;
+  a.shading = shaded;
+  a.shadingGradient = ShadingGradient::LiveCentral;
+  a.temporalBuffer = temporal;
+  a.temporalBatch = batch;
+  a.temporalFallback = 1.0f;
+  EXPECT_TRUE(playSeries(a, std::move(series), 1.0, false));
+  return a;
+}
+
 // An actor played from a store renders every frame as the actor played from
 // memory, bit for bit, through the T-Buffer (the positive control: it kept
 // pixels) and with a budget too small to hold the series (it streamed).
@@ -225,16 +241,8 @@ TEST(SeriesStore, AStreamedActorRendersAsTheActorInMemory) {
   ASSERT_TRUE(encodeSeriesPhantom("fireball", 40, 9, diskEncoder).ok());
   auto memory = memoryEncoder.finish(), disk = diskEncoder.finish();
   ASSERT_TRUE(memory.ok() && disk.ok());
-  auto actorOf = [](std::shared_ptr<const VolumeSeries> series) {
-    VolumeActor a;
-    a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
-        {{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.7f, 0.4f)}}, {{0.0, 0.0}, {60.0, 0.0}, {150.0, 0.4}, {255.0, 0.9}}));
-    a.tableResolution = 64;
-    EXPECT_TRUE(playSeries(a, std::move(series), 1.0, false));
-    return a;
-  };
-  auto inMemory = test::volumeScene(actorOf(*memory));
-  auto streamed = test::volumeScene(actorOf(*disk));
+  auto inMemory = test::volumeScene(fireballActor(*memory, false, true, false));
+  auto streamed = test::volumeScene(fireballActor(*disk, false, true, false));
   double kept = 0.0;
   for (size_t f = 0; f < 9; ++f) {
     Profiler pm, pd;
@@ -271,21 +279,8 @@ TEST(SeriesStore, BatchReadsEachBlockOfASpanOnceAndRendersAsInMemory) {
   const auto& store = static_cast<const StreamedSeries&>(**disk);
   ASSERT_GT(store.blocks(0), 1u);
   for (const bool shaded : {false, true}) {
-    auto actorOf = [shaded](std::shared_ptr<const VolumeSeries> series, bool batch) {
-      VolumeActor a;
-      a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
-          {{0.0, vec3(1.0f)}, {255.0, vec3(1.0f, 0.7f, 0.4f)}}, {{0.0, 0.0}, {60.0, 0.0}, {150.0, 0.4}, {255.0, 0.9}}));
-      a.tableResolution = 64;
-      a.shading = shaded;
-      a.shadingGradient = ShadingGradient::LiveCentral;
-      a.temporalBuffer = batch;
-      a.temporalBatch = batch;
-      a.temporalFallback = 1.0f;
-      EXPECT_TRUE(playSeries(a, std::move(series), 1.0, false));
-      return a;
-    };
-    auto brute = test::volumeScene(actorOf(*memory, false));
-    auto batch = test::volumeScene(actorOf(*disk, true));
+    auto brute = test::volumeScene(fireballActor(*memory, shaded, false, false));
+    auto batch = test::volumeScene(fireballActor(*disk, shaded, true, true));
     const uint64_t readsBefore = store.stats().windowReads;
     double ahead = 0.0;
     for (size_t f = 0; f < 9; ++f) {

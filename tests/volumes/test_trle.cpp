@@ -349,18 +349,13 @@ const char* leapingName(TemporalLeaping l) {
   return l == TemporalLeaping::Box ? "SL1" : l == TemporalLeaping::Intervals ? "SL2" : "SL3";
 }
 
-// Paper 003's T-Buffer (temporal_buffer.h): every frame through it equals,
-// bit for bit, a render that casts every pixel, on Fireball, Movingball, a
-// random series, three with invisible changes (next to visible data, which
-// its samples' stencils read, in the second and third), shaded and not, with each
-// space-leaping strategy; so every pixel it kept holds its colour at that
-// frame (the predictor is conservative). Positive control: from the second
-// frame on it keeps pixels (counted) and takes fewer samples. Tightness,
-// the fraction of recast pixels whose colour changed, is printed.
-TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
+// The series every coherent path is checked on: the paper's phantoms, the
+// lesion, a random series, and three with invisible changes.
+std::vector<std::pair<std::string, std::shared_ptr<const TrleSeries>>> coherenceCases() {
   std::vector<std::pair<std::string, std::shared_ptr<const TrleSeries>>> cases;
   cases.push_back({"fireball", *makeFireballSeries(32, 8)});
   cases.push_back({"movingball", *makeMovingballSeries(32, 8)});
+  cases.push_back({"lesion", *makeLesionSeries(32, 8)});
   {
     // Random: 5 % of the voxels of the slab x < 6 take a new value each
     // frame (spread over the whole volume, every brick would change every
@@ -372,7 +367,19 @@ TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
   cases.push_back({"hidden", hiddenChangesSeries(32, 6)});
   cases.push_back({"noisy background", noisyBackgroundSeries(32, 6)});
   cases.push_back({"noise beside a still slab", noiseBesideStillSlabSeries(6)});
-  for (const auto& [name, series] : cases)
+  return cases;
+}
+
+// Paper 003's T-Buffer (temporal_buffer.h): every frame through it equals,
+// bit for bit, a render that casts every pixel, on Fireball, Movingball, the lesion, a
+// random series, three with invisible changes (next to visible data, which
+// its samples' stencils read, in the second and third), shaded and not, with each
+// space-leaping strategy; so every pixel it kept holds its colour at that
+// frame (the predictor is conservative). Positive control: from the second
+// frame on it keeps pixels (counted) and takes fewer samples. Tightness,
+// the fraction of recast pixels whose colour changed, is printed.
+TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
+  for (const auto& [name, series] : coherenceCases())
     for (const bool shaded : {false, true})
       for (const TemporalLeaping leaping : {TemporalLeaping::Box, TemporalLeaping::Intervals, TemporalLeaping::Runtime}) {
         SeriesOptions o;
@@ -402,18 +409,7 @@ TEST(TBuffer, EveryFrameEqualsCastingEveryPixel) {
 // answers made ahead are exactly the casts the sequential buffer makes
 // from that frame on (same predictions, another order).
 TEST(TBuffer, BatchEqualsCastingEveryPixelAndCastsAheadWhatFramesWould) {
-  std::vector<std::pair<std::string, std::shared_ptr<const TrleSeries>>> cases;
-  cases.push_back({"fireball", *makeFireballSeries(32, 8)});
-  cases.push_back({"movingball", *makeMovingballSeries(32, 8)});
-  cases.push_back({"lesion", *makeLesionSeries(32, 8)});
-  {
-    TrleParams p;
-    p.emptyUpTo = 3.0f;
-    cases.push_back({"random", encode(randomSeries(glm::ivec3(24), 8, 0.05, 11, 6), p)});
-  }
-  cases.push_back({"hidden", hiddenChangesSeries(32, 6)});
-  cases.push_back({"noise beside a still slab", noiseBesideStillSlabSeries(6)});
-  for (const auto& [name, series] : cases)
+  for (const auto& [name, series] : coherenceCases())
     for (const bool shaded : {false, true})
       for (const TemporalLeaping leaping : {TemporalLeaping::Box, TemporalLeaping::Intervals, TemporalLeaping::Runtime}) {
         SeriesOptions o;

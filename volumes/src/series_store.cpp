@@ -448,6 +448,28 @@ bool StreamedSeries::withData(size_t s, size_t b, int l, const std::function<voi
   return true;
 }
 
+void StreamedSeries::forEachChange(size_t s, size_t b, size_t l, const std::function<void(const glm::ivec3&, float)>& fn) const {
+  const Block& block = spans_[s][b];
+  const glm::ivec3 n = block.hi - block.lo + 1;
+  const uint32_t count = uint32_t(size_t(n.x) * size_t(n.y) * size_t(n.z));
+  withData(s, b, int(l), [&](const char* data, size_t size) {
+    for (size_t at = 0; at + kRecord <= size; at += kRecord) {
+      uint32_t local;
+      float value;
+      std::memcpy(&local, data + at, 4);
+      std::memcpy(&value, data + at + 4, 4);
+      if (local >= count) {
+        error_ = (folder_ / block.file).string() + ": a change names voxel " + std::to_string(local) + " of a block of " +
+                 std::to_string(count);
+        continue;
+      }
+      fn(block.lo + glm::ivec3(int(local % uint32_t(n.x)), int(local / uint32_t(n.x) % uint32_t(n.y)),
+                               int(local / (uint32_t(n.x) * uint32_t(n.y)))),
+         value);
+    }
+  });
+}
+
 GridBox StreamedSeries::stepTo(size_t f, VolumeGrid& grid, std::vector<uint32_t>* changed) const {
   GridBox box;
   if (f == 0 || f >= frames_) return box;
@@ -461,29 +483,12 @@ GridBox StreamedSeries::stepTo(size_t f, VolumeGrid& grid, std::vector<uint32_t>
       ++stats_.blocksSkipped;
       continue;
     }
-    const glm::ivec3 n = block.hi - block.lo + 1;
-    const uint32_t count = uint32_t(size_t(n.x) * size_t(n.y) * size_t(n.z));
-    GridBox touched;
-    withData(s, b, int(l), [&](const char* data, size_t size) {
-      for (size_t at = 0; at + kRecord <= size; at += kRecord) {
-        uint32_t local;
-        float value;
-        std::memcpy(&local, data + at, 4);
-        std::memcpy(&value, data + at + 4, 4);
-        if (local >= count) {
-          error_ = (folder_ / block.file).string() + ": a change names voxel " + std::to_string(local) + " of a block of " +
-                   std::to_string(count);
-          continue;
-        }
-        const glm::ivec3 p = block.lo + glm::ivec3(int(local % uint32_t(n.x)), int(local / uint32_t(n.x) % uint32_t(n.y)),
-                                                   int(local / (uint32_t(n.x) * uint32_t(n.y))));
-        const size_t v = indexOf(p, dims_);
-        values[v] = value;
-        if (changed) changed->push_back(uint32_t(v));
-        touched = touched.merged(GridBox{p, p});
-      }
+    forEachChange(s, b, l, [&](const glm::ivec3& p, float value) {
+      const size_t v = indexOf(p, dims_);
+      values[v] = value;
+      if (changed) changed->push_back(uint32_t(v));
+      box = box.merged(GridBox{p, p});
     });
-    box = box.merged(touched);
   }
   return box;
 }
@@ -497,23 +502,11 @@ std::shared_ptr<const SeriesWindow> StreamedSeries::window(size_t f) const {
   w->end = uint32_t(std::min(first + spanFrames_, frames_));
   std::lock_guard<std::mutex> lock(mutex_);
   for (size_t b = 0; b < spans_[s].size(); ++b) {
-    const Block& block = spans_[s][b];
-    const glm::ivec3 n = block.hi - block.lo + 1;
-    const uint32_t count = uint32_t(size_t(n.x) * size_t(n.y) * size_t(n.z));
     for (size_t l = f - first + 1; first + l < w->end; ++l) {
-      if (block.counts[l] == 0) continue;
+      if (spans_[s][b].counts[l] == 0) continue;
       ++stats_.windowReads;
-      withData(s, b, int(l), [&](const char* data, size_t size) {
-        for (size_t at = 0; at + kRecord <= size; at += kRecord) {
-          uint32_t local;
-          float value;
-          std::memcpy(&local, data + at, 4);
-          std::memcpy(&value, data + at + 4, 4);
-          if (local >= count) continue;  // reported when stepping
-          const glm::ivec3 p = block.lo + glm::ivec3(int(local % uint32_t(n.x)), int(local / uint32_t(n.x) % uint32_t(n.y)),
-                                                     int(local / (uint32_t(n.x) * uint32_t(n.y))));
-          w->records.push_back(SeriesWindow::Record{uint32_t(indexOf(p, dims_)), uint32_t(first + l), value});
-        }
+      forEachChange(s, b, l, [&](const glm::ivec3& p, float value) {
+        w->records.push_back(SeriesWindow::Record{uint32_t(indexOf(p, dims_)), uint32_t(first + l), value});
       });
     }
   }
@@ -553,25 +546,8 @@ void StreamedSeries::decode(size_t f, VolumeGrid& grid) const {
       });
       if (next != count) error_ = (folder_ / block.file).string() + ": its first frame's runs cover " + std::to_string(next) +
                                   " of the block's " + std::to_string(count) + " voxels";
-      for (size_t l = 1; l <= last; ++l) {
-        if (block.counts[l] == 0) continue;
-        withData(s, b, int(l), [&](const char* data, size_t size) {
-          for (size_t at = 0; at + kRecord <= size; at += kRecord) {
-            uint32_t local;
-            float value;
-            std::memcpy(&local, data + at, 4);
-            std::memcpy(&value, data + at + 4, 4);
-            if (local >= count) {
-              error_ = (folder_ / block.file).string() + ": a change names voxel " + std::to_string(local) + " of a block of " +
-                       std::to_string(count);
-              continue;
-            }
-            const glm::ivec3 q = block.lo + glm::ivec3(int(local % uint32_t(n.x)), int(local / uint32_t(n.x) % uint32_t(n.y)),
-                                                       int(local / (uint32_t(n.x) * uint32_t(n.y))));
-            values[indexOf(q, dims_)] = value;
-          }
-        });
-      }
+      for (size_t l = 1; l <= last; ++l)
+        if (block.counts[l] > 0) forEachChange(s, b, l, [&](const glm::ivec3& q, float value) { values[indexOf(q, dims_)] = value; });
     }
   }
   grid.finalize();

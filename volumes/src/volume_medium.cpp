@@ -357,9 +357,6 @@ void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vec
 
 namespace {
 
-// A series read at a frame (batch rendering), interpolated and differenced
-// exactly as VolumeGrid::sample and the live gradients do, so a frame reads
-// the same bits as the grid decoded at it.
 // The voxels of a series held in memory at `frame`: the encoding's lookups.
 struct EncodedVoxels {
   const TrleSeries& series;
@@ -378,6 +375,9 @@ struct WindowVoxels {
   }
 };
 
+// A series read at a frame (batch rendering), interpolated and differenced
+// exactly as VolumeGrid::sample and the live gradients do, so a frame reads
+// the same bits as the grid decoded at it.
 template <class Voxels>
 struct SeriesVolume {
   Voxels voxel;
@@ -755,11 +755,10 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
 template <class Volume>
 void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
                                          const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const {
-  constexpr bool shaded = true;
   const VolumeActor& a = data_.actor;
   const float dt = data_.stepWorld;
   const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
-  const bool paper = shaded && a.shadingGradient == ShadingGradient::LiveOpacity;
+  const bool paper = a.shadingGradient == ShadingGradient::LiveOpacity;
   const float cut = a.terminationTransmittance;
   const vec3& dir = ray.ray.direction;
   const PreintegrationTable2D& table = *data_.table;
@@ -781,7 +780,7 @@ void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& r
     if (kBegin >= kEnd) continue;
     float ta = t0 + float(kBegin) * dt;
     float sa = sampleAt(r.o + ta * r.d);
-    vec3 ga = shaded ? gradientAt(r.o + ta * r.d) : vec3(0.0f);
+    vec3 ga = gradientAt(r.o + ta * r.d);
     taken += uint64_t(kEnd - kBegin + 1);
     for (int k = kBegin; k < kEnd; ++k) {
       const float tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
@@ -789,18 +788,15 @@ void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& r
       const float sb = sampleAt(pb);
       PreintegratedSample p = table.lookup(sa, sb);
       if (k + 1 == steps && std::abs((tb - ta) - dt) > 1e-4f * dt) p = adjustLength(p, dt, tb - ta);
-      vec3 gb(0.0f);
-      if (shaded) gb = gradientAt(pb);
+      const vec3 gb = gradientAt(pb);
       if (p.opticalDepth > 0.0f || p.color != vec3(0.0f)) {
         vec3 radiance;
         if (paper) {
           radiance = p.color * paperLight(0.5f * (ga + gb), dir);
-        } else if (shaded) {
+        } else {
           float spec = 0.0f;
           const vec3 light = lighting(ga + gb, dir, spec);
           radiance = p.color * light + vec3(spec * -std::expm1(-p.opticalDepth));
-        } else {
-          radiance = p.color * a.emission;
         }
         // The transmittance in front of this step is exp(-depth): the exp is
         // off the loop-carried chain (only the sum is), so steps overlap.

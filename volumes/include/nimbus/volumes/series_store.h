@@ -152,6 +152,10 @@ class StreamedSeries final : public VolumeSeries {
   // cache). False (error_ set) when the read fails.
   bool withData(size_t s, size_t b, int l, const std::function<void(const char*, size_t)>& apply) const;
   bool readFile(const Block& block, uint64_t offset, uint64_t size, char* out) const;
+  // The changes of block b of span s at frame l of the span: each voxel
+  // (index space) and its value; a record naming a voxel outside the block
+  // is skipped and kept as error_.
+  void forEachChange(size_t s, size_t b, size_t l, const std::function<void(const glm::ivec3&, float)>& fn) const;
 
   std::filesystem::path folder_;
   uint64_t budget_ = 0, indexBytes_ = 0, diskBytes_ = 0;
