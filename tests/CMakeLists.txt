@@ -45,6 +45,19 @@ add_test(NAME cli.commands
           ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli.commands PROPERTIES LABELS cli TIMEOUT 180)
 
+# nimbus render under mpirun (2 and 4 ranks on this machine), when the
+# build has MPI (apps/nimbus/CMakeLists.txt): the same frames as one
+# process, the job's timings, a killed rank and --resume.
+find_package(MPI COMPONENTS CXX QUIET)
+if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+  add_test(NAME cli.mpi
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_mpi.sh $<TARGET_FILE:nimbus> ${MPIEXEC_EXECUTABLE}
+            ${PROJECT_BINARY_DIR}/test-output/mpi)
+  set_tests_properties(cli.mpi PROPERTIES LABELS mpi TIMEOUT 300)
+else()
+  message(STATUS "MPI not found: the mpirun test is not registered (scripts/setup.sh installs OpenMPI)")
+endif()
+
 # The bad-input table (tests/bad_input/cases.tsv): every hostile input ends
 # with its exit status and message, within time and memory limits.
 add_test(NAME cli.bad_input

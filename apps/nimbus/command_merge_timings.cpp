@@ -11,6 +11,7 @@
 #include "commands.h"
 #include "nimbus/engine/json_reader.h"
 #include "nimbus/engine/profiler.h"
+#include "frame_selection.h"
 #include "scene_loading.h"
 
 namespace nimbus::app {
@@ -24,16 +25,16 @@ struct MergeOptions {
   std::vector<std::string> parts;
 };
 
-int runMerge(const MergeOptions& o) {
+}  // namespace
+
+Result<Profiler> mergeTimings(const std::vector<std::pair<std::string, std::string>>& parts) {
   // frame index -> (part file, its JSON); cpu-time names from the summaries.
   std::map<uint64_t, std::pair<std::string, nlohmann::json>> frames;
   std::set<std::string> cpuTime;
-  for (const std::string& part : o.parts) {
-    Result<std::string> text = readTextFile(part);
-    if (!text) return fail(text.error());
-    const nlohmann::json j = nlohmann::json::parse(*text, nullptr, false);
+  for (const auto& [part, text] : parts) {
+    const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
     if (!j.is_object() || !j.contains("frames") || !j["frames"].is_array())
-      return fail(Error(part, "", "not a timings file of `nimbus render` (expected an object with \"frames\")"));
+      return Error(part, "", "not a timings file of `nimbus render` (expected an object with \"frames\")");
     if (j.contains("summary") && j["summary"].is_array())
       for (const nlohmann::json& s : j["summary"])
         if (s.is_object() && s.value("cpuTime", false) && s.contains("name") && s["name"].is_string())
@@ -43,11 +44,10 @@ int runMerge(const MergeOptions& o) {
       const std::string where = "/frames/" + std::to_string(index++);
       if (!f.is_object() || !f.contains("frame") || !f["frame"].is_number_unsigned() || !f.contains("time") ||
           !f["time"].is_number() || !f.contains("ms") || !f["ms"].is_object())
-        return fail(Error(part, where, "expected a frame with \"frame\", \"time\" and \"ms\""));
+        return Error(part, where, "expected a frame with \"frame\", \"time\" and \"ms\"");
       const uint64_t frame = f["frame"].get<uint64_t>();
       if (auto it = frames.find(frame); it != frames.end())
-        return fail(Error(part, where, "frame " + std::to_string(frame) + " is also in " + it->second.first +
-                                           ": the parts overlap"));
+        return Error(part, where, "frame " + std::to_string(frame) + " is also in " + it->second.first + ": the parts overlap");
       frames[frame] = {part, f};
     }
   }
@@ -68,6 +68,23 @@ int runMerge(const MergeOptions& o) {
         if (b.is_string()) merged.built(b.get<std::string>());
     merged.endFrame();
   }
+  return merged;
+}
+
+namespace {
+
+int runMerge(const MergeOptions& o) {
+  std::vector<std::pair<std::string, std::string>> texts;
+  for (const std::string& part : o.parts) {
+    Result<std::string> text = readTextFile(part);
+    if (!text) return fail(text.error());
+    texts.emplace_back(part, std::move(*text));
+  }
+  Result<Profiler> made = mergeTimings(texts);
+  if (!made) return fail(made.error());
+  const Profiler& merged = *made;
+  std::set<uint64_t> frames;
+  for (const FrameProfile& f : merged.frames()) frames.insert(f.frameIndex);
   fs::path csv = o.out;
   csv.replace_extension(".csv");
   if (Status s = writeText(o.out, merged.toJson()); !s) return fail(s.error());
@@ -76,13 +93,13 @@ int runMerge(const MergeOptions& o) {
   std::string gaps;
   size_t missing = 0;
   if (!frames.empty())
-    for (uint64_t i = frames.begin()->first; i < frames.rbegin()->first; ++i)
+    for (uint64_t i = *frames.begin(); i < *frames.rbegin(); ++i)
       if (!frames.count(i) && ++missing <= 20) gaps += (gaps.empty() ? "" : " ") + std::to_string(i);
   std::fprintf(stderr, "nimbus: merged %zu frames from %zu files into %s and %s\n", frames.size(), o.parts.size(),
                o.out.c_str(), csv.string().c_str());
   if (missing) {
     std::fprintf(stderr, "nimbus: warning: %zu frames between %llu and %llu are in no part: %s%s\n", missing,
-                 (unsigned long long)frames.begin()->first, (unsigned long long)frames.rbegin()->first, gaps.c_str(),
+                 (unsigned long long)*frames.begin(), (unsigned long long)*frames.rbegin(), gaps.c_str(),
                  missing > 20 ? " ..." : "");
     return 1;
   }

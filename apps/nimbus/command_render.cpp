@@ -5,6 +5,7 @@
 #include <memory>
 #include <optional>
 #include <set>
+#include <thread>
 
 #include "accuracy_support.h"
 #include "commands.h"
@@ -21,6 +22,7 @@
 #include "nimbus/engine/memory_budget.h"
 #include "nimbus/engine/renderer.h"
 #include "frame_selection.h"
+#include "mpi_support.h"
 #include "progress.h"
 #include "scene_loading.h"
 #include "video.h"
@@ -59,6 +61,7 @@ struct RenderOptions {
   int spp = 1;
   std::string frameRange, shard;  // frame_selection.h
   bool resume = false;
+  std::string schedule = "static";  // under mpirun (mpi_support.h)
 };
 
 // What a frame's picture depends on besides its index: the scene and path
@@ -202,7 +205,7 @@ bool hasImageExtension(const fs::path& p) {
   return e == ".png" || e == ".exr" || e == ".PNG" || e == ".EXR";
 }
 
-int runRender(const RenderOptions& o) {
+int runRender(const RenderOptions& o, const Ranks& ranks) {
   int width = 0, height = 0;
   if (!parseSize(o.size, width, height)) {
     std::fprintf(stderr, "nimbus: error: --size: expected WIDTHxHEIGHT (e.g. 1280x720), got '%s'\n", o.size.c_str());
@@ -244,6 +247,11 @@ int runRender(const RenderOptions& o) {
   }
   if (!selection->whole() && !o.video.empty()) {
     std::fprintf(stderr, "nimbus: error: --video needs every frame of the run: encode the frames after the parts are done\n");
+    return kExitUsage;
+  }
+  if (ranks.size > 1 && (!o.shard.empty() || !multi || !o.video.empty())) {
+    std::fprintf(stderr, "nimbus: error: under mpirun the ranks share the frames of one multi-frame render (--frames N): "
+                         "no --shard (each array task may be an MPI job with --frame-range) and no --video\n");
     return kExitUsage;
   }
   const std::vector<size_t> selected = selection->indices(times.size());
@@ -302,7 +310,10 @@ int runRender(const RenderOptions& o) {
   }
 
   RenderSettings settings;
-  settings.threads = o.threads;
+  // Ranks on one machine share its cores.
+  settings.threads = o.threads > 0 || ranks.localSize <= 1
+                         ? o.threads
+                         : std::max(1, int(std::thread::hardware_concurrency()) / ranks.localSize);
   settings.tileSize = o.tile;
   settings.rayMode = o.rays == "single" ? RayMode::Single : RayMode::Packet;
   settings.shadows = !o.noShadows;
@@ -346,7 +357,9 @@ int runRender(const RenderOptions& o) {
   }
   // A part of a run (frame_selection.h) names its timings, manifest and
   // journal after its label; --resume keeps the frames recorded as written.
-  const std::string label = selection->label();
+  std::string label = selection->label();
+  if (ranks.size > 1)
+    label += (label.empty() ? "" : ".") + std::string("rank-") + std::to_string(ranks.rank) + "-of-" + std::to_string(ranks.size);
   const std::string suffix = label.empty() ? "" : "." + label;
   const std::string identity = multi ? runIdentity(o, times.size()) : "";
   auto frameName = [&](size_t i) {
@@ -361,6 +374,7 @@ int runRender(const RenderOptions& o) {
   if (multi) {
     const std::map<std::string, std::string> recorded =
         o.resume ? recordedFrames(outDir, identity) : std::map<std::string, std::string>{};
+    barrier(ranks);  // every rank has read the journals before any starts its own
     Result<FrameJournal> opened = FrameJournal::open(outDir / ("frames" + suffix + ".log"), identity);
     if (!opened) return fail(opened.error());
     journal.emplace(std::move(*opened));
@@ -371,13 +385,15 @@ int runRender(const RenderOptions& o) {
       const auto r = recorded.find(png.filename().string());
       if (r != recorded.end() && fs::is_regular_file(png, ec) && (!o.exr || fs::is_regular_file(exr, ec)) &&
           fileDigest(png) == r->second) {
-        manifestFrames.push_back({{"file", png.filename().string()}, {"time", times[i]}, {"digest", r->second}});
-        if (Status j = journal->add(png.filename().string(), times[i], r->second); !j) return fail(j.error());
+        if (ranks.rank == 0) {  // rank 0 records the frames kept
+          manifestFrames.push_back({{"file", png.filename().string()}, {"time", times[i]}, {"digest", r->second}});
+          if (Status j = journal->add(png.filename().string(), times[i], r->second); !j) return fail(j.error());
+        }
         continue;
       }
       toRender.push_back(i);
     }
-    if (o.resume && !o.quiet)
+    if (o.resume && !o.quiet && ranks.rank == 0)
       std::fprintf(stderr, "nimbus: --resume: %zu of this part's %zu frames are written already, %zu to render\n",
                    selected.size() - toRender.size(), selected.size(), toRender.size());
   } else {
@@ -385,26 +401,33 @@ int runRender(const RenderOptions& o) {
   }
   // A failure names the frames this part did not write (those written stay,
   // and are in its manifest).
-  auto failPart = [&](const Error& e, size_t at) {
+  FrameSource source(ranks, o.schedule == "dynamic", toRender);
+  auto failPart = [&](const Error& e, size_t current) {
     if (multi) {
+      // This part's frames from the current one on (under dynamic
+      // scheduling, only the current one is this rank's).
+      std::vector<size_t> left{current};
+      while (auto more = o.schedule == "dynamic" && ranks.size > 1 ? std::nullopt : source.next()) left.push_back(*more);
       std::string missing;
       size_t count = 0;
-      for (size_t k = at; k < toRender.size(); ++k, ++count)
-        if (count < 20) missing += (missing.empty() ? "" : " ") + std::to_string(toRender[k]);
+      for (const size_t f : left)
+        if (++count <= 20) missing += (missing.empty() ? "" : " ") + std::to_string(f);
       if (count > 20) missing += " ... (" + std::to_string(count) + " in all)";
       const nlohmann::json manifest = {{"format", "nimbus-frames"}, {"version", 1}, {"identity", identity}, {"part", label},
                                        {"frames", manifestFrames}};
       (void)writeText(outDir / ("manifest" + suffix + ".json"), manifest.dump(1) + "\n");
-      std::fprintf(stderr, "\nnimbus: error: %s\nnimbus: frames not written: %s (rerun with --resume to render only those)\n",
-                   e.format().c_str(), missing.c_str());
+      std::fprintf(stderr, "\nnimbus: error: %s\nnimbus: %sframes not written: %s (rerun with --resume to render only those)\n",
+                   e.format().c_str(), ranks.size > 1 ? ("rank " + std::to_string(ranks.rank) + ": ").c_str() : "",
+                   missing.c_str());
       return 1;
     }
     return fail(e);
   };
   Progress progress("render", toRender.size());
+  const bool showProgress = !o.quiet && multi && ranks.rank == 0;  // rank 0 shows the whole job's
   std::vector<fs::path> written;
-  for (size_t k = 0; k < toRender.size(); ++k) {
-    const size_t i = toRender[k];
+  while (const std::optional<size_t> nextFrame = source.next()) {
+    const size_t i = *nextFrame;
     // A frame's time step is the whole run's (the frame before it in the
     // run, rendered here or not), so a part renders the run's pictures.
     const FrameTime ft{uint64_t(i), times[i], i ? times[i] - times[i - 1] : 0.0};
@@ -417,14 +440,14 @@ int runRender(const RenderOptions& o) {
     if (rendered && (renderWidth != width || renderHeight != height)) image = resampleImage(image, width, height);
     if (!rendered) {
       profiler.endFrame();
-      if (multi) progress.finish();
-      return failPart(rendered.error(), k);
+      if (showProgress) progress.finish();
+      return failPart(rendered.error(), i);
     }
     {
       Profiler::Scope scope(profiler, "output");
       const fs::path png = multi ? outDir / frameName(i) : single;
       Status s = writeImage(png, image, tone);
-      if (!s) return failPart(s.error(), k);
+      if (!s) return failPart(s.error(), i);
       written.push_back(png);
       // A failed encode stops the video, never the frames.
       if (video) {
@@ -438,13 +461,13 @@ int runRender(const RenderOptions& o) {
         fs::path exr = png;
         exr.replace_extension(".exr");
         Status e = writeExr(exr, image);
-        if (!e) return failPart(e.error(), k);
+        if (!e) return failPart(e.error(), i);
         written.push_back(exr);
       }
       if (multi) {
         const std::string digest = fileDigest(png);
         manifestFrames.push_back({{"file", png.filename().string()}, {"time", times[i]}, {"digest", digest}});
-        if (Status j = journal->add(png.filename().string(), times[i], digest); !j) return failPart(j.error(), k + 1);
+        if (Status j = journal->add(png.filename().string(), times[i], digest); !j) return failPart(j.error(), i);
       }
     }
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -452,9 +475,13 @@ int runRender(const RenderOptions& o) {
     profiler.endFrame();
     char detail[64];
     std::snprintf(detail, sizeof detail, "%.1f ms", ms);
-    if (!o.quiet && multi) progress.update(k + 1, detail);
+    source.finished(i);
+    if (showProgress) progress.update(source.finishedAll(), detail);
   }
-  if (!o.quiet && multi) progress.finish();
+  source.drain([&](size_t done) {
+    if (showProgress) progress.update(done, "");
+  });
+  if (showProgress) progress.finish();
   if (video) {
     if (Status v = video->finish(); !v) {
       videoFailure = v.error().diagnostics().front();
@@ -467,8 +494,22 @@ int runRender(const RenderOptions& o) {
   const fs::path timingsBase = multi ? outDir / ("timings" + suffix) : fs::path(single).replace_extension("");
   const fs::path json = timingsBase.string() + (multi ? ".json" : ".timings.json");
   const fs::path csv = timingsBase.string() + (multi ? ".csv" : ".timings.csv");
-  if (Status s = writeText(json, profiler.toJson()); !s) return fail(s.error());
-  if (Status s = writeText(csv, profiler.toCsv()); !s) return fail(s.error());
+  if (ranks.size > 1) {
+    // Rank 0 writes the job's timings (every rank's frames) as one run's.
+    const std::vector<std::string> all = gatherOnRankZero(ranks, profiler.toJson());
+    if (ranks.rank == 0) {
+      std::vector<std::pair<std::string, std::string>> parts;
+      for (size_t r = 0; r < all.size(); ++r) parts.emplace_back("rank " + std::to_string(r), all[r]);
+      Result<Profiler> merged = mergeTimings(parts);
+      if (!merged) return fail(merged.error());
+      const fs::path base = outDir / (selection->ranged ? "timings." + selection->label() : std::string("timings"));
+      if (Status s = writeText(base.string() + ".json", merged->toJson()); !s) return fail(s.error());
+      if (Status s = writeText(base.string() + ".csv", merged->toCsv()); !s) return fail(s.error());
+    }
+  } else {
+    if (Status s = writeText(json, profiler.toJson()); !s) return fail(s.error());
+    if (Status s = writeText(csv, profiler.toCsv()); !s) return fail(s.error());
+  }
   // A folder of frames says which of its files this run wrote (frames are
   // never deleted: a longer earlier run's stay, and are named here).
   if (multi) {
@@ -491,7 +532,7 @@ int runRender(const RenderOptions& o) {
           !ours.count(fs::path(n).replace_extension(".png").string()))
         ++stale;
     }
-    if (stale && !o.quiet && selection->whole())
+    if (stale && !o.quiet && label.empty())
       std::fprintf(stderr, "nimbus: warning: %s holds %zu frame file%s this run did not write (manifest.json lists "
                            "this run's)\n", outDir.string().c_str(), stale, stale == 1 ? "" : "s");
   }
@@ -505,8 +546,13 @@ int runRender(const RenderOptions& o) {
     for (const ModuleReport& m : engine.moduleReports())
       std::fprintf(stdout, "held by %s: %.1f MB, %s\n", m.name.c_str(), double(m.bytes) / 1048576.0, m.summary.c_str());
   }
+  const uint64_t imagesWritten = sumOverRanks(ranks, written.size());
+  if (ranks.size > 1 && ranks.rank != 0) return 0;
   if (!o.quiet) {
-    if (multi)
+    if (ranks.size > 1)
+      std::fprintf(stderr, "nimbus: %d ranks wrote %llu images to %s/ and the job's timings to %s/timings.json\n", ranks.size,
+                   (unsigned long long)imagesWritten, outDir.string().c_str(), outDir.string().c_str());
+    else if (multi)
       std::fprintf(stderr, "nimbus: wrote %zu images to %s/ and timings to %s, %s\n", written.size(),
                    outDir.string().c_str(), json.string().c_str(), csv.string().c_str());
     else
@@ -590,11 +636,20 @@ Command addRenderCommand(CLI::App& app) {
   sub->add_flag("--resume", o->resume,
                 "with --frames: keep the frames whose files exist and whose digests a manifest or journal in the "
                 "folder records for the same scene, path, options and build; render the rest");
+  sub->add_option("--schedule", o->schedule,
+                  std::string("under mpirun: static (rank r renders every R-th frame) or dynamic (rank 0 hands out the "
+                              "frames one at a time). MPI is ") +
+                      (mpiCompiledIn() ? "compiled in" : "not compiled in: one process renders a run"))
+      ->capture_default_str()
+      ->check(CLI::IsMember({"static", "dynamic"}));
   sub->add_flag("--stats", o->stats, "print median and p95 per system and pass, and what was built");
   sub->add_flag("--quiet,-q", o->quiet, "no progress or summary on stderr");
   return [o, time] {
     o->timeGiven = time->count() > 0;
-    return runRender(*o);
+    const Ranks ranks = startRanks();
+    const int status = runRender(*o, ranks);
+    finishRanks(ranks, status != 0);
+    return status;
   };
 }
 

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "nimbus/engine/profiler.h"
 #include "nimbus/engine/result.h"
 
 namespace nimbus::app {
@@ -59,5 +60,10 @@ class FrameJournal {
   std::FILE* f_ = nullptr;
   std::filesystem::path path_;
 };
+
+// The timings of a run's parts (name, JSON text as render writes it) as
+// one run's: every frame once, in order. Parts that share a frame are an
+// error naming both.
+Result<Profiler> mergeTimings(const std::vector<std::pair<std::string, std::string>>& parts);
 
 }  // namespace nimbus::app
