@@ -1,6 +1,8 @@
 #include "mpi_support.h"
 
+#include <chrono>
 #include <cstdlib>
+#include <thread>
 
 #ifdef NIMBUS_HAVE_MPI
 #include <mpi.h>
@@ -19,8 +21,10 @@ bool mpiCompiledIn() { return true; }
 Ranks startRanks() {
   Ranks r;
   if (!std::getenv("OMPI_COMM_WORLD_SIZE") && !std::getenv("PMI_SIZE")) return r;
-  MPI_Init(nullptr, nullptr);
+  int provided = 0;
+  MPI_Init_thread(nullptr, nullptr, MPI_THREAD_MULTIPLE, &provided);
   r.mpi = true;
+  r.threaded = provided >= MPI_THREAD_MULTIPLE;
   MPI_Comm_rank(MPI_COMM_WORLD, &r.rank);
   MPI_Comm_size(MPI_COMM_WORLD, &r.size);
   MPI_Comm local;
@@ -77,15 +81,19 @@ void FrameSource::serve(bool block) {
     long long value = 0;
     MPI_Recv(&value, 1, MPI_LONG_LONG, status.MPI_SOURCE, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
     if (status.MPI_TAG == kDone) {
+      std::lock_guard<std::mutex> lock(mutex_);
       ++finishedAll_;
       ++reportsSeen_;
     } else if (status.MPI_TAG == kRequest) {
       long long answer = -1;
-      if (position_ < frames_.size()) {
-        answer = (long long)frames_[position_++];
-        ++reportsExpected_;  // that rank reports it when done
-      } else {
-        ++released_;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (position_ < frames_.size()) {
+          answer = (long long)frames_[position_++];
+          ++reportsExpected_;  // that rank reports it when done
+        } else {
+          ++released_;
+        }
       }
       MPI_Send(&answer, 1, MPI_LONG_LONG, status.MPI_SOURCE, kAssign, MPI_COMM_WORLD);
     }
@@ -101,7 +109,8 @@ std::optional<size_t> FrameSource::next() {
     return frames_[position_++];
   }
   if (ranks_.rank == 0) {
-    serve(false);
+    if (!dispatcher_.joinable()) serve(false);
+    std::lock_guard<std::mutex> lock(mutex_);
     if (position_ >= frames_.size()) return std::nullopt;
     return frames_[position_++];
   }
@@ -118,6 +127,7 @@ std::optional<size_t> FrameSource::next() {
 
 void FrameSource::finished(size_t frame) {
   if (!ranks_.mpi || ranks_.rank == 0) {
+    std::lock_guard<std::mutex> lock(mutex_);
     ++finishedAll_;
     return;
   }
@@ -126,8 +136,14 @@ void FrameSource::finished(size_t frame) {
 }
 
 size_t FrameSource::finishedAll() {
-  if (ranks_.mpi && ranks_.rank == 0) serve(false);
+  if (ranks_.mpi && ranks_.rank == 0 && !dispatcher_.joinable()) serve(false);
+  std::lock_guard<std::mutex> lock(mutex_);
   return finishedAll_;
+}
+
+bool FrameSource::allDone() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return released_ >= ranks_.size - 1 && reportsSeen_ >= reportsExpected_;
 }
 
 void FrameSource::drain(const std::function<void(size_t)>& progress) {
@@ -141,9 +157,17 @@ void FrameSource::drain(const std::function<void(size_t)>& progress) {
     }
     return;
   }
-  while (released_ < ranks_.size - 1 || reportsSeen_ < reportsExpected_) {
+  if (dispatcher_.joinable()) {
+    while (!allDone()) {
+      if (progress) progress(finishedAll());
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    dispatcher_.join();
+    return;
+  }
+  while (!allDone()) {
     serve(true);
-    if (progress) progress(finishedAll_);
+    if (progress) progress(finishedAll());
   }
 }
 
@@ -162,11 +186,33 @@ std::optional<size_t> FrameSource::next() {
 }
 void FrameSource::finished(size_t) { ++finishedAll_; }
 size_t FrameSource::finishedAll() { return finishedAll_; }
+bool FrameSource::allDone() { return true; }
 void FrameSource::drain(const std::function<void(size_t)>&) {}
 
 #endif
 
 FrameSource::FrameSource(const Ranks& r, bool dynamic, std::vector<size_t> frames)
-    : ranks_(r), dynamic_(dynamic), frames_(std::move(frames)) {}
+    : ranks_(r), dynamic_(dynamic), frames_(std::move(frames)) {
+#ifdef NIMBUS_HAVE_MPI
+  // Dynamic, rank 0: requests are answered on a thread of their own, so a
+  // rank never waits for rank 0's frame to end (polling, so that it does
+  // not spin a core as a blocking MPI wait would).
+  if (ranks_.mpi && ranks_.threaded && dynamic_ && ranks_.rank == 0 && ranks_.size > 1)
+    dispatcher_ = std::thread([this] {
+      while (!allDone()) {
+        int flag = 0;
+        MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, MPI_STATUS_IGNORE);
+        if (flag)
+          serve(false);
+        else
+          std::this_thread::sleep_for(std::chrono::microseconds(200));
+      }
+    });
+#endif
+}
+
+FrameSource::~FrameSource() {
+  if (dispatcher_.joinable()) dispatcher_.join();
+}
 
 }  // namespace nimbus::app

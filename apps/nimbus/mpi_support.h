@@ -1,10 +1,12 @@
 // `nimbus render` under `mpirun -np R` (OpenMPI; built in when CMake finds
 // MPI): the ranks render the frames of one run between them.
-//  - Static (the default): rank r renders the frames with index r mod R.
+//  - Static (the default): rank r renders every R-th frame of the run, from
+//    its r-th.
 //  - Dynamic (`--schedule dynamic`): rank 0 hands out the frames one at a
-//    time, in order, to whichever rank asks (rank 0 renders too, answering
-//    between its frames; each rank asks for its next frame before it renders
-//    the one it has, so the answer is waiting when it is done).
+//    time, in order, to whichever rank asks (rank 0 renders too: a thread of
+//    its own answers the requests; each rank asks for its
+//    next frame before it renders the one it has, so the answer is waiting
+//    when it is done).
 // Rank 0 reports the progress of the whole job and gathers every rank's
 // timings into one timings file. Each rank's worker threads are its share
 // of the cores of its machine (unless --threads says otherwise).
@@ -16,7 +18,9 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <mutex>
 #include <optional>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -26,6 +30,7 @@ struct Ranks {
   int rank = 0, size = 1;
   int localSize = 1;  // ranks on this machine
   bool mpi = false;
+  bool threaded = false;  // MPI_THREAD_MULTIPLE: rank 0 answers requests on a thread
 };
 
 bool mpiCompiledIn();
@@ -39,6 +44,9 @@ void barrier(const Ranks& r);
 class FrameSource {
  public:
   FrameSource(const Ranks& r, bool dynamic, std::vector<size_t> frames);
+  ~FrameSource();
+  FrameSource(const FrameSource&) = delete;
+  FrameSource& operator=(const FrameSource&) = delete;
   // The next frame index for this rank; nullopt when there is none. Rank 0
   // answers the others' requests inside this call (and in done()).
   std::optional<size_t> next();
@@ -52,6 +60,7 @@ class FrameSource {
 
  private:
   void serve(bool block);
+  bool allDone();
   Ranks ranks_;
   bool dynamic_;
   std::vector<size_t> frames_;
@@ -60,6 +69,8 @@ class FrameSource {
   bool requested_ = false;
   int released_ = 0;  // dynamic, rank 0: ranks told there is no more
   size_t finishedAll_ = 0, reportsExpected_ = 0, reportsSeen_ = 0;
+  std::mutex mutex_;        // the above, between rank 0's render loop and its dispatcher
+  std::thread dispatcher_;  // dynamic, rank 0
 };
 
 // Rank 0 gets every rank's string (in rank order); the others get nothing.
