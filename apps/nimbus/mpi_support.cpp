@@ -199,7 +199,7 @@ FrameSource::FrameSource(const Ranks& r, bool dynamic, std::vector<size_t> frame
   // not spin a core as a blocking MPI wait would).
   if (ranks_.mpi && ranks_.threaded && dynamic_ && ranks_.rank == 0 && ranks_.size > 1)
     dispatcher_ = std::thread([this] {
-      while (!allDone()) {
+      while (!stop_ && !allDone()) {
         int flag = 0;
         MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, MPI_STATUS_IGNORE);
         if (flag)
@@ -212,6 +212,7 @@ FrameSource::FrameSource(const Ranks& r, bool dynamic, std::vector<size_t> frame
 }
 
 FrameSource::~FrameSource() {
+  stop_ = true;  // rank 0 failed before the others were done: the job is aborted next
   if (dispatcher_.joinable()) dispatcher_.join();
 }
 

@@ -15,6 +15,7 @@
 // its environment) never initialises MPI and is one rank of one.
 #pragma once
 
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -71,6 +72,7 @@ class FrameSource {
   size_t finishedAll_ = 0, reportsExpected_ = 0, reportsSeen_ = 0;
   std::mutex mutex_;        // the above, between rank 0's render loop and its dispatcher
   std::thread dispatcher_;  // dynamic, rank 0
+  std::atomic<bool> stop_{false};
 };
 
 // Rank 0 gets every rank's string (in rank order); the others get nothing.
