@@ -159,7 +159,10 @@ void TemporalBuffer::begin(const TemporalFrame& f) {
                           f.leaping != view_.leaping || bool(f.empty) != bool(view_.empty);
   const size_t previous = lastBegun_;
   view_ = f;
-  if (!sameSeries) timeline_ = f.series ? BrickTimeline::build(*f.series, f.stencil) : nullptr;
+  if (!sameSeries) {
+    timeline_ = f.series ? BrickTimeline::build(*f.series, f.stencil) : nullptr;
+    window_.reset();  // a batch window belongs to the series it was read from
+  }
   frame_ = f.frame;
   if (startsOver) startOver();
 
