@@ -93,7 +93,7 @@ Status applyCameraPath(Engine& engine, const std::string& file, const std::strin
       return Error(file, "", "no such built-in path (there are: " + names + ")");
     }
     const std::string scene = sceneArgument.empty() ? "default" : sceneArgument.rfind("builtin:", 0) == 0 ? sceneArgument.substr(8) : "";
-    if (info->scene != scene)
+    if (!info->belongsTo(scene))
       return Error(file, "", "this path belongs to builtin:" + info->scene + " (run it with that scene)");
     const CameraPath* own = r.tryGet<CameraPath>(camera);
     if (!own || !own->curve) return Error(file, "", "the scene's camera has no path to cut it from");

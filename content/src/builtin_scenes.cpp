@@ -102,6 +102,49 @@ Registry makeVolumeHeadScene(bool cutaway) {
   return r;
 }
 
+// The peer's workload (issue 18, scripts/vtk-peer.py): VTK's
+// vtkFixedPointVolumeRayCastMapper on Colin27 (ch2.nii.gz; the Shepp-Logan
+// phantom without mricron-data) as its users set it up: a grey ramp from 0
+// to 254, opacity points (0, 0), (76.2, 0), (177.8, 0.6), (254, 0.6) per
+// voxel, sample distance 0.5 voxel, a 30 degree field of view from 500 mm,
+// orbiting the volume's centre in the axial plane at 2 degrees a second
+// (`bench --frames 22 --size 512x512` over the 21 s path: 2 degrees a
+// frame). Composite is exact pre-integration (VTK's work: every step
+// classified over its whole length, not less); shaded adds the lighting
+// of a precomputed gradient volume, as VTK's encoded normals; MIP the
+// maximum along each ray.
+Registry makeVtkPeerScene(VolumeRenderMode mode, bool shaded) {
+  Registry r;
+  // No sky: a black background, as VTK's. Shading has a sun only.
+  if (shaded) r.emplace<Sun>(named(r, "sun"), Sun{glm::normalize(vec3(0.6f, 0.7f, 0.4f)), vec3(1.0f, 0.96f, 0.9f), 2.5f, 0.53f});
+  VolumeActor a;
+  std::shared_ptr<const VolumeGrid> grid;
+  if (const auto ch2 = mricronTemplate("ch2.nii.gz"); !ch2.empty())
+    if (auto g = loadVolume(ch2); g.ok()) grid = *g;
+  if (!grid) grid = makeSheppLogan(128, 0.2f);
+  const float lo = grid->minValue(), hi = grid->maxValue();
+  const double s = hi > lo ? (double(hi) - double(lo)) / 254.0 : 1.0;  // the phantom's range mapped onto 0..254
+  auto v = [&](double x) { return double(lo) + s * x; };
+  a.grid = grid;
+  a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+      {{v(0.0), vec3(0.0f)}, {v(254.0), vec3(1.0f)}}, {{v(0.0), 0.0}, {v(76.2), 0.0}, {v(177.8), 0.6}, {v(254.0), 0.6}}));
+  a.mode = mode;
+  a.stepVoxels = 0.5f;
+  a.shading = shaded;
+  const Entity e = named(r, "colin27");
+  r.emplace<Transform>(e, Transform{vec3(0.0f), rasToWorld(), vec3(1.0f)});
+  r.emplace<VolumeActor>(e, std::move(a));
+  const Entity cam = named(r, "camera");
+  r.emplace<Camera>(cam, Camera{30.0f, 0.01f, 50.0f});
+  std::vector<CameraKeyframe> keys;
+  for (int i = 0; i <= 21; ++i) {  // 2 degrees a second; RAS posterior (world +z) first, as the script
+    const float angle = glm::radians(2.0f * float(i));
+    keys.push_back(CameraKeyframe{double(i), 0.5f * vec3(std::sin(angle), 0.0f, std::cos(angle)), std::nullopt, vec3(0.0f)});
+  }
+  flyAlong(r, cam, std::move(keys), "vtk orbit");
+  return r;
+}
+
 Registry makeLiveEditScene() {
   Registry r;
   volumeLights(r, vec3(0.5f, 0.8f, 0.5f));
@@ -436,7 +479,10 @@ std::vector<BuiltinSceneInfo> builtinScenes() {
       {"volume-head-cutaway", "the MRI head cut along the mid-sagittal plane (mri-anatomy preset: skin, skull and brain on the cut face), an 8 s swing over the cut"},
       {"time-varying", "time-varying volumes (paper 003): Fireball (100^3, 10 frames at 2 a second) and Movingball (128^3, 50 frames at 5 a second), looped, under a slowly swinging camera"},
       {"multimodal", "paper 003's multimodal case on real data: the MRI head of mricron-data (static, its right half deselected) and a growing lesion series on its own turned grid (10 s), a still camera"},
-      {"multiball", "paper 003's Multiball: Fireball and a turned, smaller Movingball as two overlapping modalities (10 s), a still camera"}};
+      {"multiball", "paper 003's Multiball: Fireball and a turned, smaller Movingball as two overlapping modalities (10 s), a still camera"},
+      {"vtk-composite", "the peer's workload (VTK's CPU ray caster on Colin27): grey ramp, opacity 0 to 0.6 over 76-178, step 0.5 voxel, exact pre-integration, a 30 degree view from 500 mm orbiting 2 degrees a second"},
+      {"vtk-shaded", "vtk-composite shaded (a precomputed gradient volume, lit by a sun)"},
+      {"vtk-mip", "vtk-composite as a maximum intensity projection"}};
   out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});
   out.push_back({"terrain", "paper 004's terrain: 2049^2 procedural mountains (20.5 km) with valley fog, and a 20 s flight over them and into the fog"});
   out.push_back({"clouds-paper", "paper 004's configuration: a 513x65x513 cumulus field (20 m cells) and the same 20 s flight"});
@@ -454,6 +500,9 @@ Result<Registry> makeBuiltinScene(const std::string& name) {
   if (name == "time-varying") return makeTimeVaryingScene();
   if (name == "multimodal") return makeMultimodalScene();
   if (name == "multiball") return makeMultiballScene();
+  if (name == "vtk-composite") return makeVtkPeerScene(VolumeRenderMode::Dvr, false);
+  if (name == "vtk-shaded") return makeVtkPeerScene(VolumeRenderMode::Dvr, true);
+  if (name == "vtk-mip") return makeVtkPeerScene(VolumeRenderMode::Mip, false);
   if (name == "clouds") return makeCloudFlythroughScene({257, 33, 257}).registry;
   if (name == "terrain") return makeTerrainFlythroughScene().registry;
   if (name == "clouds-paper") return makeCloudFlythroughScene({513, 65, 513}).registry;
@@ -472,8 +521,14 @@ std::vector<BuiltinPathInfo> builtinPaths() {
       {"fog-descent", "terrain", "down into the valley fog and along it (the rest of the terrain flight)", 0.55, 1.0},
       {"cloud-pass", "clouds", "into, through and out of a cumulus (the middle half of the cloud flight)", 0.25, 0.75},
       {"volume-orbit", "volume-head", "an orbit of the MRI head", 0.0, 1.0},
+      {"vtk-orbit", "vtk-composite", "the peer's 42 degree orbit (22 frames: 2 degrees a frame)", 0.0, 1.0,
+       {"vtk-shaded", "vtk-mip"}},
       {"default", "default", "the default scene's whole path", 0.0, 1.0},
   };
+}
+
+bool BuiltinPathInfo::belongsTo(const std::string& sceneName) const {
+  return sceneName == scene || std::find(alsoIn.begin(), alsoIn.end(), sceneName) != alsoIn.end();
 }
 
 const BuiltinPathInfo* findBuiltinPath(const std::string& name) {

@@ -8,6 +8,7 @@
 #include "nimbus/engine/camera_path.h"
 #include "nimbus/engine/ecs.h"
 #include "nimbus/engine/result.h"
+#include "nimbus/volumes/volume_actor.h"
 
 namespace nimbus {
 
@@ -25,6 +26,8 @@ struct BuiltinPathInfo {
   std::string scene;  // the built-in scene it belongs to ("default", "terrain", ...)
   std::string description;
   double from = 0.0, to = 1.0;  // the part of the scene's path, as fractions of its duration
+  std::vector<std::string> alsoIn = {};  // other built-in scenes with the same camera path
+  bool belongsTo(const std::string& sceneName) const;
 };
 std::vector<BuiltinPathInfo> builtinPaths();
 // The path called `name` cut out of `scenePath` (the scene's own path); an
@@ -55,5 +58,8 @@ Registry makeVolumeHeadScene(bool cutaway);
 // Paper 002: the temporal-bone phantom and the MRI head, live-edited by
 // scripted erosion paths (8 s), shaded on the fly.
 Registry makeLiveEditScene();
+// The peer's workload (issue 18): Colin27 as VTK's CPU ray caster renders
+// it in scripts/vtk-peer.py (builtin:vtk-composite, -shaded, -mip).
+Registry makeVtkPeerScene(VolumeRenderMode mode, bool shaded);
 
 }  // namespace nimbus
