@@ -3,7 +3,8 @@
 // per render mode, 1 and 2 threads, samples per second, and the speed-up
 // from the accelerations; the derived data's update after an edit. Run:
 //   build/bin/nimbus_bench --benchmark_filter=Volume --benchmark_repetitions=3
-// Live editing (paper 002): BM_LiveEdit, the temporal-bone phantom.
+// Live editing (paper 002): BM_LiveEdit, the temporal-bone phantom. The
+// kernels' ceilings on this machine: BM_GatherCeiling, BM_FmaCeiling.
 #include <benchmark/benchmark.h>
 
 #include <atomic>
@@ -12,6 +13,8 @@
 #include <optional>
 #include <random>
 #include <thread>
+
+#include <immintrin.h>
 
 #include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
@@ -583,6 +586,62 @@ BENCHMARK(BM_TimeVaryingCoherence)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);
+
+}  // namespace
+}  // namespace nimbus
+
+namespace nimbus {
+namespace {
+
+// The machine's ceilings for the volume kernels' roofline (issue 18), on
+// one core: AVX2 gathers of 8 floats from a table that fits in L1 (16 KB)
+// or L2 (512 KB), 8 independent gathers in flight; and 8-wide FMAs, 8
+// independent chains. Counters: elements (lanes) per second.
+void BM_GatherCeiling(benchmark::State& state) {
+  const int bytes = int(state.range(0));
+  std::vector<float> table(size_t(bytes) / sizeof(float));
+  for (size_t i = 0; i < table.size(); ++i) table[i] = float(i & 255);
+  const int mask = int(table.size()) - 1;
+  std::mt19937 rng(7);
+  alignas(32) int32_t start[64];
+  for (int& s : start) s = int(rng()) & mask;
+  __m256i idx[8];
+  for (int k = 0; k < 8; ++k) idx[k] = _mm256_load_si256(reinterpret_cast<const __m256i*>(start + 8 * k));
+  const __m256i m = _mm256_set1_epi32(mask), step = _mm256_set1_epi32(977);
+  __m256 acc[8];
+  for (__m256& a : acc) a = _mm256_setzero_ps();
+  int64_t gathers = 0;
+  for (auto _ : state) {
+    for (int r = 0; r < 1024; ++r)
+      for (int k = 0; k < 8; ++k) {
+        acc[k] = _mm256_add_ps(acc[k], _mm256_i32gather_ps(table.data(), idx[k], 4));
+        idx[k] = _mm256_and_si256(_mm256_add_epi32(idx[k], step), m);
+      }
+    gathers += 8 * 1024;
+  }
+  float sink = 0.0f;
+  for (const __m256& a : acc) sink += _mm256_cvtss_f32(a);
+  benchmark::DoNotOptimize(sink);
+  state.counters["elements/s"] = benchmark::Counter(double(gathers) * 8.0, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_GatherCeiling)->Arg(16 << 10)->Arg(512 << 10)->Unit(benchmark::kMicrosecond);
+
+void BM_FmaCeiling(benchmark::State& state) {
+  __m256 acc[8];
+  for (int k = 0; k < 8; ++k) acc[k] = _mm256_set1_ps(float(k));
+  const __m256 a = _mm256_set1_ps(0.999f), b = _mm256_set1_ps(0.001f);
+  int64_t fmas = 0;
+  for (auto _ : state) {
+    for (int r = 0; r < 1024; ++r)
+      for (__m256& x : acc) x = _mm256_fmadd_ps(x, a, b);
+    fmas += 8 * 1024;
+  }
+  float sink = 0.0f;
+  for (const __m256& x : acc) sink += _mm256_cvtss_f32(x);
+  benchmark::DoNotOptimize(sink);
+  state.counters["flops/s"] = benchmark::Counter(double(fmas) * 16.0, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_FmaCeiling)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace nimbus

@@ -5,6 +5,7 @@
 add_nimbus_library(volumes
   SOURCES
     src/bricks.cpp
+    src/compact_voxels.cpp
     src/erosion.cpp
     src/gradients.cpp
     src/module.cpp

@@ -170,7 +170,7 @@ void CloudsModule::install(Engine& engine) {
       const int model = int(c.lighting);
       const float params[3] = {c.ambient, c.extinction * c.field->cellSize(), c.densityThreshold};
       const bool same = state.lod && state.litVersion == c.field->version() && state.litModel == model &&
-                        glm::dot(state.litTowardsSun, towardsSun) > 0.99999f && std::equal(params, params + 3, state.litParams);
+                        state.litTowardsSun == towardsSun && std::equal(params, params + 3, state.litParams);
       if (same) return;
       const auto start = std::chrono::steady_clock::now();
       const std::string why = !state.lod ? "first use" : state.litVersion != c.field->version() ? "the cloud changed" : "the sun or the lighting changed";

@@ -480,5 +480,49 @@ TEST(CloudScene, LightingIsRecomputedOnlyWhenTheSunOrTheCloudChanges) {
   EXPECT_EQ(resources->entryCount(), 0u);
 }
 
+// A frame depends only on the scene and its time (issue 18): a sun turned
+// by a hundredth of a degree relights the cloud, so the frame after it is
+// the frame rendered alone, bit for bit. (The lighting used to be kept
+// while the sun turned by less than about 0.26 degrees: the frame then
+// showed the light of frames before it.)
+TEST(CloudScene, AFrameAfterASlightlyDifferentSunIsTheFrameRenderedAlone) {
+  const vec3 first = glm::normalize(vec3(0.3f, 0.8f, 0.2f));
+  const vec3 turned = glm::angleAxis(glm::radians(0.01f), vec3(0, 1, 0)) * first;
+  ASSERT_NE(first, turned);
+  auto makeEngine = [](const vec3& sunDirection) {
+    Registry r;
+    const Entity cam = r.create();
+    r.emplace<Transform>(cam, Transform{vec3(0, 0, 900), quat(1, 0, 0, 0), vec3(1)});
+    r.emplace<Camera>(cam, Camera{45.0f, 1.0f, 5000.0f});
+    r.emplace<Sun>(r.create(), Sun{sunDirection, vec3(1.0f), 3.0f, 0.53f});
+    const Entity e = r.create();
+    r.emplace<Transform>(e);
+    Cloud cloud;
+    cloud.field = *makeCumulusField(smallParams());
+    r.emplace<Cloud>(e, cloud);
+    auto engine = std::make_unique<Engine>(std::move(r));
+    registerCloudsSystems(*engine);
+    return engine;
+  };
+  auto render = [](Engine& engine, int& lightingBuilds) {
+    Profiler profiler;
+    const FrameImage image = test::renderFrame(engine, 48, 48, 0.0, {}, &profiler);
+    lightingBuilds = 0;
+    for (const std::string& b : profiler.lastFrame()->builds) lightingBuilds += b.find("cloud lighting") != std::string::npos;
+    return image;
+  };
+  int builds = 0;
+  auto played = makeEngine(first);
+  const FrameImage before = render(*played, builds);
+  played->registry().get<Sun>(played->registry().view<Sun>().front()).direction = turned;
+  const FrameImage after = render(*played, builds);
+  EXPECT_EQ(builds, 1) << "the turned sun relights the cloud";
+  auto alone = makeEngine(turned);
+  const FrameImage reference = render(*alone, builds);
+  EXPECT_EQ(imageDigest(after), imageDigest(reference));
+  // Positive control: the turn shows in the picture, so keeping the old light would be seen.
+  EXPECT_NE(imageDigest(before), imageDigest(reference));
+}
+
 }  // namespace
 }  // namespace nimbus

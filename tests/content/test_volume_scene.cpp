@@ -206,19 +206,21 @@ TEST(VolumeScene, DerivedDataOnlyForWhatTheSceneUses) {
   test::renderFrame(*engine, 16, 16, 0.0);
   EXPECT_EQ(resources->entryCount(), 0u);
   EXPECT_EQ(resources->bytesHeld(), 0u);
-  // An unshaded DVR actor: a table, bricks and empty flags; no gradients.
+  // An unshaded DVR actor: a table, bricks, empty flags and the kernels'
+  // look at its voxels (the phantom's are not integers: no compact copy,
+  // an entry of no bytes); no gradients.
   VolumeActor a;
   a.grid = makeSheppLogan(24);
   a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("ct-bone").value());
   const Entity v = engine->registry().create();
   engine->registry().emplace<VolumeActor>(v, a);
   test::renderFrame(*engine, 16, 16, 0.0);
-  EXPECT_EQ(resources->entryCount(), 3u);
+  EXPECT_EQ(resources->entryCount(), 4u);
   EXPECT_GT(resources->bytesHeld(), 0u);
   // Shading adds gradients; a second frame builds nothing new.
   engine->registry().get<VolumeActor>(v).shading = true;
   test::renderFrame(*engine, 16, 16, 0.0);
-  EXPECT_EQ(resources->entryCount(), 4u);
+  EXPECT_EQ(resources->entryCount(), 5u);
   // Without the actor, the next frames release everything.
   engine->registry().destroy(v);
   test::renderFrame(*engine, 16, 16, 0.0);

@@ -28,7 +28,8 @@ VolumeActor actorFor(std::shared_ptr<const VolumeGrid> grid, const std::string& 
 
 // The skipping tests' positive control: at most this fraction of the
 // samples of the plain path. Measured (printed by the tests): 0.61 for DVR
-// with empty-space skipping, 0.86 for MIP and 0.61 for LMIP by interval codes.
+// with empty-space skipping; for the fast MIP, 0.60 (Shepp-Logan) and 0.73
+// (two balls) for MIP, 0.32 for LMIP.
 constexpr double kSkippedFraction = 0.9;
 
 FrameImage render(VolumeActor a, int size = 64, bool reference = false, Profiler* profile = nullptr) {
@@ -72,6 +73,76 @@ TEST(VolumeRender, EmptySpaceSkippingIsExact) {
       EXPECT_LT(taken, kSkippedFraction * all) << "nothing was skipped";
     }
   }
+}
+
+// The kernels' compact copy of integer voxels (compact_voxels.h) gives the
+// float grid's image bit for bit, in 8 and 16 bits, for DVR (unshaded and
+// shaded) and MIP. The same grid with one voxel off the integers has no
+// copy (the positive control: the kernels read the floats there), and its
+// image is the same because that voxel lies where the transfer function
+// is zero.
+TEST(VolumeRender, CompactVoxelsGiveTheFloatGridsImage) {
+  for (const float top : {255.0f, 4000.0f}) {
+    std::shared_ptr<VolumeGrid> integral = makeSheppLogan(40);
+    const float peak = integral->maxValue();
+    for (float& v : integral->values()) v = std::round(v / peak * top);
+    integral->finalize();
+    auto floats = std::make_shared<VolumeGrid>(*integral);
+    ASSERT_EQ(floats->values()[0], 0.0f);  // a corner, outside the phantom
+    floats->values()[0] = 0.25f;
+    floats->finalize();
+    for (const VolumeRenderMode mode : {VolumeRenderMode::Dvr, VolumeRenderMode::Mip})
+      for (const bool shading : {false, true}) {
+        if (mode == VolumeRenderMode::Mip && shading) continue;
+        auto image = [&](std::shared_ptr<const VolumeGrid> grid, const std::string& expect) {
+          VolumeActor a = actorFor(grid);
+          a.transferFunction = tfFor(*integral);  // one TF for both grids
+          a.mode = mode;
+          a.shading = shading;
+          Profiler p;
+          const FrameImage im = render(a, 64, false, &p);
+          bool built = false;
+          for (const std::string& b : p.lastFrame()->builds) built |= b.find(expect) != std::string::npos;
+          EXPECT_TRUE(built) << "expected a build of '" << expect << "'";
+          return im;
+        };
+        const std::string bits = top <= 255.0f ? "8-bit copy" : "16-bit copy";
+        const FrameImage compact = image(integral, bits);
+        const FrameImage plain = image(floats, "no compact copy");
+        EXPECT_EQ(imageDigest(compact), imageDigest(plain))
+            << bits << ", mode " << int(mode) << ", shading " << shading;
+        float spread = 0.0f;  // the volume shows: not one colour
+        for (const vec3& c : compact.color) spread = std::max(spread, glm::length(c - compact.color.front()));
+        EXPECT_GT(spread, 0.01f);
+      }
+  }
+}
+
+// Early termination stops the sampling too: an opaque volume's rays stop
+// after a few steps, and the kernel, whose chunks of steps grow from 8,
+// takes few samples beyond them (in chunks of 64 it took 65 a ray).
+TEST(VolumeRender, EarlyTerminationTakesFewSamplesBeyondTheStop) {
+  std::shared_ptr<VolumeGrid> grid = *VolumeGrid::create(glm::ivec3(48), vec3(0.2f / 48.0f), VoxelType::UInt8, "opaque");
+  for (float& v : grid->values()) v = 200.0f;
+  grid->values()[0] = 0.0f;  // a range for the table
+  grid->finalize();
+  VolumeActor a;
+  a.grid = grid;
+  a.transferFunction = std::make_shared<TransferFunction>(
+      *TransferFunction::create({{0.0, vec3(0.8f)}, {200.0, vec3(0.8f)}}, {{0.0, 0.9}, {200.0, 0.9}}));
+  a.stepVoxels = 0.5f;
+  Profiler on, off;
+  const FrameImage stopped = render(a, 48, false, &on);
+  a.terminationTransmittance = 0.0f;
+  const FrameImage full = render(a, 48, false, &off);
+  const double taken = test::counter(on, "volumes/samples"), all = test::counter(off, "volumes/samples");
+  const double rays = test::counter(on, "rays/primary");
+  std::printf("opaque volume: %.0f samples with early termination, %.0f without, %.0f rays\n", taken, all, rays);
+  // Each ray's transmittance falls below 1/512 within 8 steps (opacity 0.9
+  // per voxel: 0.32 per half-voxel step), so its first chunk (9 samples) is all it takes.
+  EXPECT_LE(taken, 9.0 * rays);
+  EXPECT_LT(taken, 0.2 * all) << "termination saved no samples";
+  EXPECT_LT(test::maxAbs(stopped, full), 0.01);
 }
 
 TEST(VolumeRender, EarlyTerminationErrorIsBounded) {
@@ -142,9 +213,27 @@ TEST(VolumeRender, ConvergesToTheReferenceAsTheStepShrinks) {
   EXPECT_LT(previous, 0.01);
 }
 
+// A dim ball (0.3) holding a small bright one (1) off its centre: the
+// MIP's blocks outside the bright ball stay below the best of the rays that
+// cross it.
+std::shared_ptr<VolumeGrid> dimAndBrightBalls(int n) {
+  std::shared_ptr<VolumeGrid> g = *VolumeGrid::create(glm::ivec3(n), vec3(0.2f / float(n)), VoxelType::Float32, "two balls");
+  const vec3 c(0.5f * float(n - 1)), bright = c + vec3(0.15f * float(n));
+  for (int z = 0; z < n; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) {
+        const vec3 p(x, y, z);
+        const float dim = glm::length(p - c) < 0.45f * float(n) ? 0.3f : 0.0f;
+        g->values()[g->index(x, y, z)] = glm::length(p - bright) < 0.12f * float(n) ? 1.0f : dim;
+      }
+  g->finalize();
+  return g;
+}
+
 TEST(VolumeRender, FastMipEqualsBruteForce) {
-  auto grid = makeSheppLogan(48);
-  for (auto mode : {VolumeRenderMode::Mip, VolumeRenderMode::Lmip}) {
+  for (auto [mode, grid] : {std::pair{VolumeRenderMode::Mip, dimAndBrightBalls(48)},
+                            std::pair{VolumeRenderMode::Mip, makeSheppLogan(48)},
+                            std::pair{VolumeRenderMode::Lmip, makeSheppLogan(48)}}) {
     VolumeActor a = actorFor(grid, "grey-ramp");
     a.mode = mode;
     a.lmipThreshold = 0.3f * grid->maxValue();
@@ -156,7 +245,7 @@ TEST(VolumeRender, FastMipEqualsBruteForce) {
     EXPECT_EQ(imageDigest(brute), imageDigest(fast)) << "mode " << int(mode);
     // Positive control: the interval-coded MIP skipped samples.
     const double all = test::counter(every, "volumes/samples"), taken = test::counter(some, "volumes/samples");
-    std::printf("fast MIP, mode %d: %.0f of %.0f samples\n", int(mode), taken, all);
+    std::printf("fast MIP, mode %d, %s: %.0f of %.0f samples\n", int(mode), grid->source().c_str(), taken, all);
     EXPECT_GT(all, 0.0);
     EXPECT_LT(taken, kSkippedFraction * all) << "nothing was skipped";
   }
@@ -379,6 +468,7 @@ TEST(VolumeResourcesCache, AnEditedGridRebuildsExactlyItsDerivedData) {
   EXPECT_EQ(count(first.first, "gradients"), 1);
   EXPECT_EQ(count(first.first, "min/max bricks"), 1);
   EXPECT_EQ(count(first.first, "empty-brick flags"), 1);
+  EXPECT_EQ(count(first.first, "copy of the voxels"), 1);  // the kernels' look at the voxels (compact_voxels.h)
   EXPECT_TRUE(frame(1).first.empty()) << "nothing changed, nothing built";
   // Edit the grid in place: cut away the half with x below the middle.
   for (int z = 0; z < grid->dims().z; ++z)
@@ -390,7 +480,8 @@ TEST(VolumeResourcesCache, AnEditedGridRebuildsExactlyItsDerivedData) {
   EXPECT_EQ(count(edited.first, "gradients"), 1);
   EXPECT_EQ(count(edited.first, "min/max bricks"), 1);
   EXPECT_EQ(count(edited.first, "empty-brick flags"), 1);
-  EXPECT_EQ(edited.first.size(), 3u);
+  EXPECT_EQ(count(edited.first, "copy of the voxels"), 1);
+  EXPECT_EQ(edited.first.size(), 4u);
   EXPECT_GT(test::maxAbs(edited.second, first.second), 0.01) << "the edit shows";
 }
 

@@ -556,6 +556,9 @@ void VolumesModule::install(Engine& engine) {
         d.table = resources->table(tf, p, double(d.stepWorld) / double(d.unitDistance), profiler);
       }
       if (needsGradients(a)) d.gradients = resources->gradients(a.grid, a.gradient, profiler);
+      // The kernels' narrow copy of a static grid (an edited or played grid changes every frame).
+      const bool kernelReads = a.mode == VolumeRenderMode::Dvr || a.mode == VolumeRenderMode::Mip || a.mode == VolumeRenderMode::Lmip;
+      if (kernelReads && !d.reference && !a.edits && !a.series) d.compact = resources->compactVoxels(a.grid, profiler);
       const bool ray = a.mode == VolumeRenderMode::Dvr || a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed;
       if (a.emptySpaceSkipping && !d.reference && ray) {
         d.bricks = resources->bricks(a.grid, profiler);

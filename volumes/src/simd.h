@@ -7,6 +7,7 @@
 #include <immintrin.h>
 
 #include "nimbus/media/preintegration.h"
+#include "nimbus/volumes/compact_voxels.h"
 #include "nimbus/volumes/volume_grid.h"
 
 namespace nimbus::simd {
@@ -53,6 +54,48 @@ inline __m256 trilinear(const VolumeGrid& grid, __m256 x, __m256 y, __m256 z) {
   const __m256 v000 = at(0), v100 = at(1), v010 = at(sy), v110 = at(sy + 1);
   const __m256 v001 = at(sz), v101 = at(sz + 1), v011 = at(sz + sy), v111 = at(sz + sy + 1);
   // The same operations, in the same order, as VolumeGrid::sample (a + f (b - a)).
+  auto lerp = [](__m256 a, __m256 b, __m256 f) { return _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a))); };
+  const __m256 c00 = lerp(v000, v100, fx), c10 = lerp(v010, v110, fx);
+  const __m256 c01 = lerp(v001, v101, fx), c11 = lerp(v011, v111, fx);
+  const __m256 c0 = lerp(c00, c10, fy), c1 = lerp(c01, c11, fy);
+  return lerp(c0, c1, fz);
+}
+
+// The same samples from a grid's compact copy (compact_voxels.h): one
+// 32-bit gather per corner row holds a voxel and its +x neighbour, so 4
+// gathers instead of 8; the values converted back are the grid's floats,
+// and the arithmetic is trilinear()'s, so the bits are the same.
+template <int kBytes>
+inline __m256 trilinearCompact(const CompactVoxels& c, __m256 x, __m256 y, __m256 z) {
+  const glm::ivec3 d = c.dims;
+  const __m256 zero = _mm256_setzero_ps();
+  x = _mm256_min_ps(_mm256_max_ps(x, zero), _mm256_set1_ps(float(d.x - 1)));
+  y = _mm256_min_ps(_mm256_max_ps(y, zero), _mm256_set1_ps(float(d.y - 1)));
+  z = _mm256_min_ps(_mm256_max_ps(z, zero), _mm256_set1_ps(float(d.z - 1)));
+  const __m256i ix = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(d.x - 2));
+  const __m256i iy = _mm256_min_epi32(_mm256_cvttps_epi32(y), _mm256_set1_epi32(d.y - 2));
+  const __m256i iz = _mm256_min_epi32(_mm256_cvttps_epi32(z), _mm256_set1_epi32(d.z - 2));
+  const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(ix));
+  const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(iy));
+  const __m256 fz = _mm256_sub_ps(z, _mm256_cvtepi32_ps(iz));
+  const int sy = d.x * kBytes, sz = d.x * d.y * kBytes;  // byte strides (the copy is below 2^31 bytes)
+  __m256i base = _mm256_add_epi32(_mm256_add_epi32(ix, _mm256_mullo_epi32(iy, _mm256_set1_epi32(d.x))),
+                                  _mm256_mullo_epi32(iz, _mm256_set1_epi32(d.x * d.y)));
+  if constexpr (kBytes == 2) base = _mm256_add_epi32(base, base);
+  const int* bytes = reinterpret_cast<const int*>(c.bytes.data());
+  const __m256i mask = _mm256_set1_epi32(kBytes == 1 ? 0xff : 0xffff);
+  const __m256 offset = _mm256_set1_ps(c.offset);
+  // A row's two voxels (x and x + 1) as floats.
+  auto row = [&](int at, __m256& a, __m256& b) {
+    const __m256i g = _mm256_i32gather_epi32(bytes, _mm256_add_epi32(base, _mm256_set1_epi32(at)), 1);
+    a = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_and_si256(g, mask)), offset);
+    b = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g, 8 * kBytes), mask)), offset);
+  };
+  __m256 v000, v100, v010, v110, v001, v101, v011, v111;
+  row(0, v000, v100);
+  row(sy, v010, v110);
+  row(sz, v001, v101);
+  row(sz + sy, v011, v111);
   auto lerp = [](__m256 a, __m256 b, __m256 f) { return _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a))); };
   const __m256 c00 = lerp(v000, v100, fx), c10 = lerp(v010, v110, fx);
   const __m256 c01 = lerp(v001, v101, fx), c11 = lerp(v011, v111, fx);

@@ -501,7 +501,7 @@ void VolumeMedium::castAhead(const PixelRay& ray, const Ray3& r, float t0, float
       if (shaded)
         marchDvrTableShadedOn(volume, ray, r, t0, t1, interval, answer);
       else
-        marchDvrTableSimdOn(volume, ray, r, t0, t1, interval, answer);  // as the frame's own cast
+        marchDvrTableSimdOn<false>(volume, ray, r, t0, t1, interval, answer);  // as the frame's own cast
     }
     const float tEnd = decidedEnd(answer, 0, t1, a.terminationTransmittance, false);
     const float lo = std::max(t0, span.x), hi = std::min(tEnd, span.y);
@@ -559,9 +559,9 @@ void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float 
   int nextStep = 0;  // steps before this were done
   uint64_t taken = 0;
   struct Count {
-    std::atomic<uint64_t>& total;
+    const ShardedCounter& total;
     uint64_t& n;
-    ~Count() { total.fetch_add(n, std::memory_order_relaxed); }
+    ~Count() { total.add(n); }
   } count{samples_, taken};
   for (const vec2& iv : intervals) {
     const int kBegin = std::max(nextStep, int(std::floor((iv.x - t0) / dt)));
@@ -656,10 +656,16 @@ void VolumeMedium::marchDvr(const PixelRay& ray, const Ray3& r, float t0, float 
   }
 }
 
-// What the unshaded kernel reads in a frame: the actor's grid.
+// What the unshaded kernel reads in a frame: the actor's grid, or its
+// compact copy when it has one (the same values).
 struct VolumeMedium::GridVolume {
   const VolumeGrid& grid;
-  __m256 samples8(__m256 x, __m256 y, __m256 z) const { return simd::trilinear(grid, x, y, z); }
+  const CompactVoxels* compact;  // null, or with bytes
+  __m256 samples8(__m256 x, __m256 y, __m256 z) const {
+    if (!compact) return simd::trilinear(grid, x, y, z);
+    if (compact->bytesPerVoxel == 1) return simd::trilinearCompact<1>(*compact, x, y, z);
+    return simd::trilinearCompact<2>(*compact, x, y, z);
+  }
 };
 
 void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
@@ -672,8 +678,8 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   const bool shaded = a.shading && hasGradient();
   const bool paper = shaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const bool regression = data_.gradients && !data_.gradients->filtered.empty();
-  if (!shaded && !regression) {
-    marchDvrTableSimd(ray, r, t0, t1, span, out);
+  if (!regression) {
+    marchDvrTableSimd(ray, r, t0, t1, span, shaded, out);
     return;
   }
   thread_local std::vector<vec2> intervals;
@@ -742,7 +748,7 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
     if (nextStep == steps) break;
     nextStep = kEnd;
   }
-  samples_.fetch_add(taken, std::memory_order_relaxed);
+  samples_.add(taken);
   if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});
 }
 
@@ -821,25 +827,35 @@ void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& r
     if (nextStep == steps) break;
     nextStep = kEnd;
   }
-  samples_.fetch_add(taken, std::memory_order_relaxed);
+  samples_.add(taken);
   if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});
 }
 
 void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
-                                     std::vector<MediumSegment>& out) const {
+                                     bool shaded, std::vector<MediumSegment>& out) const {
   thread_local std::vector<vec2> intervals;
   marchIntervals(r, t0, t1, span, intervals);
-  marchDvrTableSimdOn(GridVolume{*data_.actor.grid}, ray, r, t0, t1, intervals, out);
+  const GridVolume volume{*data_.actor.grid, compact()};
+  if (shaded)
+    marchDvrTableSimdOn<true>(volume, ray, r, t0, t1, intervals, out);
+  else
+    marchDvrTableSimdOn<false>(volume, ray, r, t0, t1, intervals, out);
 }
 
-template <class Volume>
+template <bool kShaded, class Volume>
 void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
                                        const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const {
-  // As marchDvrTable without shading: the lattice samples and the table
-  // lookups of up to 64 steps are computed 8 at a time (AVX2 gathers; the
-  // same operations as the scalar code, so the same bits), then the steps
-  // are composited in order, one at a time, so that early termination stops
-  // at exactly the same step and sums associate as in the scalar loop.
+  // As marchDvrTable, in chunks of steps that grow from 8 to 64 as the ray
+  // goes on (a ray that terminates early computes at most twice the steps
+  // it composites): the chunk's lattice samples 8 at a time (AVX2
+  // gathers), its table lookups with one 16-byte load per corner (the
+  // same operations as the scalar lookup, so the same bits), then its
+  // steps composited in order, one at a time, so that early termination
+  // stops at exactly the same step and sums associate as in the scalar
+  // loop. The chunk's last sample is the next chunk's first. Shaded
+  // (kShaded): a step that contributes is lit as in the scalar loop, its
+  // two points' gradients taken when a step first needs them, and
+  // composited with the scalar loop's exp (the same bits).
   const VolumeActor& a = data_.actor;
   const PreintegrationTable2D& table = *data_.table;
   const float dt = data_.stepWorld;
@@ -849,10 +865,17 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   const bool merge = ray.alone;
   const float emission = a.emission;
 
-  constexpr int kChunk = 64;
-  alignas(32) float value[kChunk + 8];
-  alignas(32) float tau[kChunk + 8], cr[kChunk + 8], cg[kChunk + 8], cb[kChunk + 8], before[kChunk + 8],
-      transmit[kChunk + 8];
+  constexpr int kFirstChunk = 8, kChunk = 64;
+  alignas(32) float value[kChunk + 16];
+  alignas(32) float tau[kChunk + 8], before[kChunk + 8], transmit[kChunk + 8];
+  alignas(32) float w00[kChunk + 8], w01[kChunk + 8], w10[kChunk + 8], w11[kChunk + 8];
+  alignas(32) int32_t corner[kChunk + 8];
+  alignas(16) float rgba[4 * (kChunk + 8)];
+  vec3 gradient[kChunk + 1];  // shaded: the points' gradients, taken when needed
+  int gradientAt_[kChunk + 1];  // the lattice point gradient[i] was taken at (-1: none)
+  const bool paper = kShaded && a.shadingGradient == ShadingGradient::LiveOpacity;
+  const vec3& dir = ray.ray.direction;
+  if constexpr (kShaded) std::fill(std::begin(gradientAt_), std::end(gradientAt_), -1);
   const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
   const __m256 ox = _mm256_set1_ps(r.o.x), oy = _mm256_set1_ps(r.o.y), oz = _mm256_set1_ps(r.o.z);
   const __m256 dx = _mm256_set1_ps(r.d.x), dy = _mm256_set1_ps(r.d.y), dz = _mm256_set1_ps(r.d.z);
@@ -871,14 +894,17 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   float first = -1.0f, last = 0.0f;
   uint64_t taken = 0;
   int nextStep = 0;
+  int chunk = kFirstChunk;
+  int carried = -1;  // the lattice point whose sample value[0] holds from the last chunk (-1: none)
   bool terminated = false;
   for (const vec2& iv : intervals) {
     const int kBegin = std::max(nextStep, int(std::floor((iv.x - t0) / dt)));
     const int kEnd = std::min(steps, int(std::ceil((iv.y - t0) / dt)));
-    for (int k0 = kBegin; k0 < kEnd && !terminated; k0 += kChunk) {
-      const int count = std::min(kChunk, kEnd - k0);  // steps k0 .. k0 + count - 1, points k0 .. k0 + count
+    for (int k0 = kBegin; k0 < kEnd && !terminated; k0 += chunk, chunk = std::min(2 * chunk, kChunk)) {
+      const int count = std::min(chunk, kEnd - k0);  // steps k0 .. k0 + count - 1, points k0 .. k0 + count
       // Lattice samples, 8 at a time: t = t0 + k dt (the last point of the ray is t1).
-      for (int i = 0; i <= count; i += 8) {
+      const int from = carried == k0 ? 1 : 0;
+      for (int i = from; i <= count; i += 8) {
         const __m256 k = _mm256_add_ps(_mm256_set1_ps(float(k0 + i)), lane);
         __m256 t = _mm256_add_ps(vt0, _mm256_mul_ps(k, vdt));
         if (k0 + i + 8 > steps) {  // lanes at or past the ray's last point
@@ -887,10 +913,10 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
         }
         const __m256 px = _mm256_add_ps(ox, _mm256_mul_ps(t, dx)), py = _mm256_add_ps(oy, _mm256_mul_ps(t, dy)),
                      pz = _mm256_add_ps(oz, _mm256_mul_ps(t, dz));
-        _mm256_store_ps(value + i, volume.samples8(px, py, pz));
+        _mm256_storeu_ps(value + i, volume.samples8(px, py, pz));
       }
-      taken += uint64_t(count + 1);
-      // Table lookups for the steps (value[i], value[i + 1]), 8 at a time.
+      taken += uint64_t(count + 1 - from);
+      // Table indices and weights for the steps (value[i], value[i + 1]), 8 at a time.
       for (int i = 0; i < count; i += 8) {
         const __m256 sf = _mm256_loadu_ps(value + i), sb = _mm256_loadu_ps(value + i + 1);
         const __m256 x = _mm256_min_ps(_mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(sf, tmin), tinv), zero), tmax);
@@ -898,36 +924,33 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
         const __m256i i0 = _mm256_min_epi32(_mm256_cvttps_epi32(x), nm2), j0 = _mm256_min_epi32(_mm256_cvttps_epi32(y), nm2);
         const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(i0)), fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(j0));
         const __m256 gx = _mm256_sub_ps(one, fx), gy = _mm256_sub_ps(one, fy);
-        const __m256 w00 = _mm256_mul_ps(gx, gy), w01 = _mm256_mul_ps(gx, fy), w10 = _mm256_mul_ps(fx, gy),
-                     w11 = _mm256_mul_ps(fx, fy);
-        const __m256i e00 = _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(i0, _mm256_set1_epi32(n)), j0), 2);
-        const __m256i e01 = _mm256_add_epi32(e00, _mm256_set1_epi32(4));
-        const __m256i e10 = _mm256_add_epi32(e00, _mm256_set1_epi32(4 * n));
-        const __m256i e11 = _mm256_add_epi32(e10, _mm256_set1_epi32(4));
-        auto component = [&](int c) {
-          const __m256i off = _mm256_set1_epi32(c);
-          const __m256 a00 = _mm256_i32gather_ps(entries, _mm256_add_epi32(e00, off), 4);
-          const __m256 a01 = _mm256_i32gather_ps(entries, _mm256_add_epi32(e01, off), 4);
-          const __m256 a10 = _mm256_i32gather_ps(entries, _mm256_add_epi32(e10, off), 4);
-          const __m256 a11 = _mm256_i32gather_ps(entries, _mm256_add_epi32(e11, off), 4);
-          // ((w00 a00 + w01 a01) + w10 a10) + w11 a11, as the scalar lookup.
-          return _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w00, a00), _mm256_mul_ps(w01, a01)),
-                                             _mm256_mul_ps(w10, a10)),
-                               _mm256_mul_ps(w11, a11));
-        };
-        _mm256_store_ps(cr + i, component(0));
-        _mm256_store_ps(cg + i, component(1));
-        _mm256_store_ps(cb + i, component(2));
-        _mm256_store_ps(tau + i, component(3));
+        _mm256_store_ps(w00 + i, _mm256_mul_ps(gx, gy));
+        _mm256_store_ps(w01 + i, _mm256_mul_ps(gx, fy));
+        _mm256_store_ps(w10 + i, _mm256_mul_ps(fx, gy));
+        _mm256_store_ps(w11 + i, _mm256_mul_ps(fx, fy));
+        _mm256_store_si256(reinterpret_cast<__m256i*>(corner + i),
+                           _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(i0, _mm256_set1_epi32(n)), j0), 2));
+      }
+      // The lookups: the four corners' colour and optical depth as one
+      // 16-byte vector each, ((w00 a00 + w01 a01) + w10 a10) + w11 a11.
+      for (int i = 0; i < count; ++i) {
+        const float* row0 = entries + corner[i];
+        const float* row1 = row0 + 4 * n;
+        __m128 s = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(w00[i]), _mm_loadu_ps(row0)),
+                              _mm_mul_ps(_mm_set1_ps(w01[i]), _mm_loadu_ps(row0 + 4)));
+        s = _mm_add_ps(s, _mm_mul_ps(_mm_set1_ps(w10[i]), _mm_loadu_ps(row1)));
+        s = _mm_add_ps(s, _mm_mul_ps(_mm_set1_ps(w11[i]), _mm_loadu_ps(row1 + 4)));
+        _mm_store_ps(rgba + 4 * i, s);
+        tau[i] = rgba[4 * i + 3];
       }
       // The last step of the ray may be shorter than the table's length.
       const int lastLocal = steps - 1 - k0;
       if (lastLocal < count) {
         const float ta = t0 + float(steps - 1) * dt;
         if (std::abs((t1 - ta) - dt) > 1e-4f * dt) {
-          const PreintegratedSample p =
-              adjustLength(PreintegratedSample{vec3(cr[lastLocal], cg[lastLocal], cb[lastLocal]), tau[lastLocal]}, dt, t1 - ta);
-          cr[lastLocal] = p.color.r, cg[lastLocal] = p.color.g, cb[lastLocal] = p.color.b, tau[lastLocal] = p.opticalDepth;
+          float* c = rgba + 4 * lastLocal;
+          const PreintegratedSample p = adjustLength(PreintegratedSample{vec3(c[0], c[1], c[2]), tau[lastLocal]}, dt, t1 - ta);
+          c[0] = p.color.r, c[1] = p.color.g, c[2] = p.color.b, tau[lastLocal] = p.opticalDepth;
         }
       }
       // Optical depth in front of each step (in order), then its transmittance, 8 at a time.
@@ -942,29 +965,58 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           }
           d += tau[i];
         }
-        for (int i = 0; i < end; i += 8)
-          _mm256_store_ps(transmit + i, simd::expNegative(_mm256_sub_ps(zero, _mm256_load_ps(before + i))));
+        if constexpr (!kShaded)
+          for (int i = 0; i < end; i += 8)
+            _mm256_store_ps(transmit + i, simd::expNegative(_mm256_sub_ps(zero, _mm256_load_ps(before + i))));
       }
       for (int i = 0; i < end; ++i) {
-        if (tau[i] <= 0.0f && cr[i] == 0.0f && cg[i] == 0.0f && cb[i] == 0.0f) continue;
+        const float* c = rgba + 4 * i;
+        if (tau[i] <= 0.0f && c[0] == 0.0f && c[1] == 0.0f && c[2] == 0.0f) continue;
         const int k = k0 + i;
         const float ta = t0 + float(k) * dt, tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
-        const vec3 radiance = vec3(cr[i], cg[i], cb[i]) * emission;
+        vec3 radiance;
+        if constexpr (kShaded) {
+          // The gradients at the step's two lattice points (slot k mod 65 holds point k).
+          auto gradientOf = [&](int point, float t) -> const vec3& {
+            const int slot = point % (kChunk + 1);
+            if (gradientAt_[slot] != point) {
+              gradient[slot] = gradientAt(r.o + t * r.d);
+              gradientAt_[slot] = point;
+            }
+            return gradient[slot];
+          };
+          const vec3 ga = gradientOf(k, ta), gb = gradientOf(k + 1, tb);
+          const vec3 color(c[0], c[1], c[2]);
+          if (paper) {
+            radiance = color * paperLight(0.5f * (ga + gb), dir);
+          } else {
+            float spec = 0.0f;
+            const vec3 light = lighting(ga + gb, dir, spec);
+            radiance = color * light + vec3(spec * -std::expm1(-tau[i]));
+          }
+        } else {
+          radiance = vec3(c[0], c[1], c[2]) * emission;
+        }
         if (merge) {
           if (first < 0.0f) first = ta;
           last = tb;
-          C += transmit[i] * radiance;
+          if constexpr (kShaded)
+            C += std::exp(-float(depth)) * radiance;  // as the scalar loop
+          else
+            C += transmit[i] * radiance;
         } else {
           out.push_back(MediumSegment{ta, tb, tau[i], radiance});
         }
         depth += tau[i];
       }
       if (end < count) terminated = true;
+      value[0] = value[count];  // the next chunk's first point, if it starts here
+      carried = k0 + count;
     }
     if (terminated) break;
     nextStep = std::max(nextStep, kEnd);
   }
-  samples_.fetch_add(taken, std::memory_order_relaxed);
+  samples_.add(taken);
   if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});
 }
 
@@ -977,8 +1029,10 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
   // the shear axis; for arbitrary perspective rays we keep the maximum of
   // each 4^3-cell block instead (its value interval, unquantised), visit the
   // ray's block with the highest bound first and then only the blocks whose
-  // bound reaches the best sample found. LMIP skips, in ray order, the
-  // blocks that stay below its threshold.
+  // bound reaches the best sample found (or equals it before the best's
+  // depth). LMIP skips, in ray order, the blocks that stay below its
+  // threshold. The global maximum's samples are taken 8 at a time (AVX2,
+  // from the compact copy when the grid has one).
   const VolumeActor& a = data_.actor;
   const VolumeGrid& grid = *a.grid;
   const float dt = data_.stepWorld;
@@ -1035,32 +1089,67 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
     while (k1 < points && (tAt(k1) < s.t1 || (s.t1 >= t1 && k1 + 1 == points))) ++k1;
   };
 
+  // The lattice points [k0, k1), 8 at a time (the samples of the scalar
+  // code bit for bit): the best sample, equal values keeping the first
+  // along the ray, as brute force does.
+  const GridVolume volume{grid, compact()};
+  const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256 vt0 = _mm256_set1_ps(t0), vdt = _mm256_set1_ps(dt), vt1 = _mm256_set1_ps(t1);
+  const __m256 vlast = _mm256_set1_ps(float(points - 1));
+  auto sampleRange = [&](int k0, int k1) {
+    alignas(32) float v[8];
+    for (int k = k0; k < k1; k += 8) {
+      const __m256 kk = _mm256_add_ps(_mm256_set1_ps(float(k)), lane);
+      const __m256 t = _mm256_blendv_ps(_mm256_add_ps(vt0, _mm256_mul_ps(kk, vdt)), vt1,
+                                        _mm256_cmp_ps(kk, vlast, _CMP_GE_OQ));  // the last point is t1
+      const __m256 x = _mm256_add_ps(_mm256_set1_ps(r.o.x), _mm256_mul_ps(t, _mm256_set1_ps(r.d.x)));
+      const __m256 y = _mm256_add_ps(_mm256_set1_ps(r.o.y), _mm256_mul_ps(t, _mm256_set1_ps(r.d.y)));
+      const __m256 z = _mm256_add_ps(_mm256_set1_ps(r.o.z), _mm256_mul_ps(t, _mm256_set1_ps(r.d.z)));
+      const int n = std::min(8, k1 - k);
+      taken += uint64_t(n);
+      __m256 s = volume.samples8(x, y, z);
+      if (n < 8) s = _mm256_blendv_ps(s, _mm256_set1_ps(-INFINITY), _mm256_cmp_ps(lane, _mm256_set1_ps(float(n)), _CMP_GE_OQ));
+      __m128 m = _mm_max_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
+      m = _mm_max_ps(m, _mm_movehl_ps(m, m));
+      m = _mm_max_ss(m, _mm_movehdup_ps(m));
+      if (_mm_cvtss_f32(m) < best) continue;  // no sample of these reaches the best
+      _mm256_store_ps(v, s);
+      for (int i = 0; i < n; ++i)
+        if (v[i] > best || (v[i] == best && tAt(k + i) < bestT)) best = v[i], bestT = tAt(k + i);
+    }
+  };
   auto globalMax = [&]() {
     if (!accelerate) {
-      for (int k = 0; k < points; ++k) {
-        const float v = grid.sample(r.o + tAt(k) * r.d);
-        ++taken;
-        if (v > best) best = v, bestT = tAt(k);
-      }
+      sampleRange(0, points);
       return;
     }
     // The block with the highest bound first (a high best early), then the
-    // rest in ray order, skipping blocks whose bound is below the best.
+    // rest in ray order, skipping blocks whose bound is below the best then
+    // known; neighbouring blocks that are visited are sampled as one run
+    // (fewer, longer runs: faster than deciding block by block, though it
+    // samples more; vtk-mip 122 against 154 ms).
+    // A block whose bound equals the best matters only before the best's
+    // depth (an equal sample there would be the first along the ray).
     size_t first = 0;
     for (size_t i = 1; i < spans.size(); ++i)
       if (spans[i].bound > spans[first].bound) first = i;
-    auto visit = [&](const Span& sp) {
-      int k0, k1;
-      pointsIn(sp, k0, k1);
-      for (int k = k0; k < k1; ++k) {
-        // Equal values keep the first along the ray, as brute force does.
-        const float v = sampleAt(k);
-        if (v > best || (v == best && tAt(k) < bestT)) best = v, bestT = tAt(k);
+    int k0, k1;
+    pointsIn(spans[first], k0, k1);
+    sampleRange(k0, k1);
+    auto wanted = [&](const Span& sp) { return sp.bound > best || (sp.bound == best && sp.t0 < bestT); };
+    for (size_t i = 0; i < spans.size();) {
+      if (i == first || !wanted(spans[i])) {
+        ++i;
+        continue;
       }
-    };
-    visit(spans[first]);
-    for (size_t i = 0; i < spans.size(); ++i)
-      if (i != first && spans[i].bound >= best) visit(spans[i]);
+      size_t j = i + 1;
+      while (j < spans.size() && j != first && wanted(spans[j])) ++j;
+      int runBegin, runEnd, lastBegin, lastEnd;
+      pointsIn(spans[i], runBegin, runEnd);
+      pointsIn(spans[j - 1], lastBegin, lastEnd);
+      sampleRange(runBegin, lastEnd);
+      i = j;
+    }
   };
 
   if (a.mode == VolumeRenderMode::Lmip) {
@@ -1102,7 +1191,7 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
   } else {
     globalMax();
   }
-  samples_.fetch_add(taken, std::memory_order_relaxed);
+  samples_.add(taken);
   const TransferFunction& tf = *a.transferFunction;
   const float alpha = float(tf.alpha(best));
   MediumSegment layer;

@@ -43,14 +43,14 @@ std::string boxSize(const GridBox& b) {
 }  // namespace
 
 std::array<size_t, VolumeResources::kKinds> VolumeResources::bytesByKind() const {
-  static_assert(size_t(Key::Kind::VisibleIso) + 1 == kKinds);
+  static_assert(size_t(Key::Kind::CompactVoxels) + 1 == kKinds);
   std::array<size_t, kKinds> bytes{};
   cache_.forEachSize([&](const Key& k, size_t b) { bytes[size_t(k.kind)] += b; });
   return bytes;
 }
 
 ModuleReport VolumeResources::report() const {
-  static const char* names[kKinds] = {"tables", "gradients", "bricks", "empty-brick masks", "shear-warp", "visible iso"};
+  static const char* names[kKinds] = {"tables", "gradients", "bricks", "empty-brick masks", "shear-warp", "visible iso", "compact voxels"};
   const std::array<size_t, kKinds> bytes = bytesByKind();
   std::string kinds;
   for (size_t k = 0; k < kKinds; ++k) kinds += std::string(k ? ", " : "") + names[k] + " " + formatBytes(bytes[k]);
@@ -130,6 +130,18 @@ std::shared_ptr<const GradientVolume> VolumeResources::gradients(const std::shar
   cache_.store(k, g, grid, g->bytes());
   timer.done(what);
   return g;
+}
+
+std::shared_ptr<const CompactVoxels> VolumeResources::compactVoxels(const std::shared_ptr<const VolumeGrid>& grid,
+                                                                   Profiler& profiler) {
+  const Key k = gridKey(Key::Kind::CompactVoxels, grid);
+  if (auto c = cache_.find<const CompactVoxels>(k, grid)) return c;
+  BuildTimer timer(profiler);
+  auto c = std::shared_ptr<const CompactVoxels>(makeCompactVoxels(*grid));
+  cache_.store(k, c, grid, c->sizeBytes());
+  timer.done(c->bytesPerVoxel ? std::to_string(8 * c->bytesPerVoxel) + "-bit copy of the voxels of " + grid->source()
+                              : "no compact copy of the voxels of " + grid->source() + " (not integers spanning 2^16)");
+  return c;
 }
 
 std::shared_ptr<const BrickGrid> VolumeResources::bricks(const std::shared_ptr<const VolumeGrid>& grid,

@@ -23,7 +23,10 @@
 //    reports is a real race in nimbus's own bodies and data. The bodies and
 //    the chunking rules are the same in both backends.
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cstddef>
+#include <cstdint>
 #include <utility>
 
 #ifdef NIMBUS_PARALLEL_STD_THREADS
@@ -245,5 +248,32 @@ class ParallelismLimit {
 };
 
 #endif
+
+// A counter that many workers add to at a high rate (a volume's samples,
+// once per ray): each thread adds to its own cache line, so the cores do
+// not pass one line between them at every add; the total sums the shards.
+// Totals read between loops are exact; for counters and statistics only.
+class ShardedCounter {
+ public:
+  void add(uint64_t n) const { shards_[slot()].value.fetch_add(n, std::memory_order_relaxed); }
+  uint64_t total() const {
+    uint64_t sum = 0;
+    for (const Shard& s : shards_) sum += s.value.load(std::memory_order_relaxed);
+    return sum;
+  }
+
+ private:
+  static constexpr size_t kShards = 16;
+  struct alignas(64) Shard {
+    mutable std::atomic<uint64_t> value{0};
+  };
+  // Threads take the slots in turn, the first time they add to any counter.
+  static size_t slot() {
+    static std::atomic<size_t> next{0};
+    thread_local const size_t mine = next.fetch_add(1, std::memory_order_relaxed) % kShards;
+    return mine;
+  }
+  std::array<Shard, kShards> shards_;
+};
 
 }  // namespace nimbus

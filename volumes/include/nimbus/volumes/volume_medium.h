@@ -33,7 +33,9 @@
 
 #include "nimbus/engine/frame.h"
 #include "nimbus/engine/medium.h"
+#include "nimbus/engine/parallel.h"
 #include "nimbus/volumes/bricks.h"
+#include "nimbus/volumes/compact_voxels.h"
 #include "nimbus/volumes/gradients.h"
 #include "nimbus/media/preintegration.h"
 #include "nimbus/volumes/temporal_buffer.h"
@@ -47,6 +49,8 @@ struct VolumeFrameData {
   std::shared_ptr<const GradientVolume> gradients;
   std::shared_ptr<const BrickGrid> bricks;
   std::shared_ptr<const std::vector<uint8_t>> emptyBricks;
+  // A static grid's lossless narrow copy (compact_voxels.h); null, or without bytes, for none.
+  std::shared_ptr<const CompactVoxels> compact;
   mat4 worldFromIndex{1.0f};
   float stepWorld = 0.0f;     // metres between lattice points
   float unitDistance = 1.0f;  // metres of the TF's unit opacity
@@ -69,7 +73,7 @@ class VolumeMedium final : public Medium {
 
   const VolumeFrameData& data() const { return data_; }
   // Samples of the volume taken so far this frame (all threads).
-  uint64_t samplesTaken() const { return samples_.load(std::memory_order_relaxed); }
+  uint64_t samplesTaken() const { return samples_.total(); }
   // Counter volumes/samples: the samples the rays took (what skipping saves);
   // with a T-Buffer volumes/tbufferReused and volumes/tbufferRecast (pixels).
   void report(Profiler& profiler) const override;
@@ -88,6 +92,8 @@ class VolumeMedium final : public Medium {
   // computed from the live data (ShadingGradient); whether there is one.
   vec3 gradientAt(const vec3& p) const;
   bool hasGradient() const;
+  // The grid's compact copy when it has one, else null.
+  const CompactVoxels* compact() const { return data_.compact && data_.compact->bytesPerVoxel ? data_.compact.get() : nullptr; }
   // Paper 002, Eq. 4: ambient x |g| + direct x max(g . L, 0) where |g| > 0,
   // ambient + direct where it is 0 (the interior, which Eq. 3 left hollow);
   // g is the opacity's forward difference per voxel.
@@ -112,10 +118,10 @@ class VolumeMedium final : public Medium {
   // series' end, stored ahead in `buffer`.
   bool batchable() const;
   void castAhead(const PixelRay& ray, const Ray3& r, float t0, float t1, uint32_t from, TemporalBuffer& buffer) const;
-  // ... unshaded, 8 steps at a time with AVX2 (same samples and lookups bit for bit).
-  void marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
+  // ... 8 steps at a time with AVX2 (same samples, lookups and lighting bit for bit).
+  void marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span, bool shaded,
                          std::vector<MediumSegment>& out) const;
-  template <class Volume>
+  template <bool kShaded, class Volume>
   void marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
                            const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const;
   void marchMip(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
@@ -132,7 +138,7 @@ class VolumeMedium final : public Medium {
   std::vector<vec4> planes_;  // cutting planes in index space: dot(n, p) > w is cut away
   float gradientScale_ = 1.0f;  // see the constructor
   float bubbleKappa_ = 0.0f;  // bubbleOpacity per data unit: kappa / (max - min)
-  mutable std::atomic<uint64_t> samples_{0};
+  ShardedCounter samples_;  // added to once per ray
 };
 
 }  // namespace nimbus

@@ -25,6 +25,7 @@
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/profiler.h"
 #include "nimbus/volumes/bricks.h"
+#include "nimbus/volumes/compact_voxels.h"
 #include "nimbus/volumes/gradients.h"
 #include "nimbus/media/preintegration.h"
 #include "nimbus/volumes/shear_warp.h"
@@ -39,6 +40,8 @@ class VolumeResources final : public EngineModule {
                                                      double length, Profiler& profiler);
   std::shared_ptr<const GradientVolume> gradients(const std::shared_ptr<const VolumeGrid>& grid,
                                                   GradientEstimator estimator, Profiler& profiler);
+  // The lossless narrow copy of a static grid's voxels (compact_voxels.h).
+  std::shared_ptr<const CompactVoxels> compactVoxels(const std::shared_ptr<const VolumeGrid>& grid, Profiler& profiler);
   std::shared_ptr<const BrickGrid> bricks(const std::shared_ptr<const VolumeGrid>& grid, Profiler& profiler,
                                           int cells = 8);
   std::shared_ptr<const std::vector<uint8_t>> emptyBricks(const std::shared_ptr<const VolumeGrid>& grid,
@@ -58,14 +61,14 @@ class VolumeResources final : public EngineModule {
   size_t entryCount() const { return cache_.entryCount(); }
   size_t bytesHeld() const { return cache_.bytesHeld(); }
   // Bytes held per Key::Kind (tables, gradients, bricks, empty-brick
-  // masks, shear-warp, visible iso), as --stats prints them.
-  static constexpr size_t kKinds = 6;
+  // masks, shear-warp, visible iso, compact voxels), as --stats prints them.
+  static constexpr size_t kKinds = 7;
   std::array<size_t, kKinds> bytesByKind() const;
 
  private:
   // What an entry is derived from, compared exactly.
   struct Key {
-    enum class Kind : uint8_t { Table2D, Gradients, Bricks, EmptyBricks, ShearWarp, VisibleIso };
+    enum class Kind : uint8_t { Table2D, Gradients, Bricks, EmptyBricks, ShearWarp, VisibleIso, CompactVoxels };
     Kind kind = Kind::Table2D;
     const void* object = nullptr;  // the grid (identity; its owner pointer guards reuse of the address)
     uint64_t version = 0;          // the grid's version
