@@ -297,6 +297,74 @@ vec3 VolumeMedium::lighting(const vec3& gradientIndex, const vec3& viewDir, floa
   return glm::mix(flat, e * (1.0f / kPi), w);
 }
 
+void VolumeMedium::lightSteps(int n, const float* const g[3], const vec3& viewDir, float* const light[3],
+                              float* specular) const {
+  // Every line below is an operation of lighting(), in its order (glm's
+  // length, dot, mat3 x vec3, normalize and mix spelled out); the branches
+  // that return the flat light become blends.
+  const float flatWeight = 0.5f;
+  const vec3 flat = (data_.sky.irradiance(-viewDir) + flatWeight * data_.sun.irradiance) * (1.0f / kPi);
+  const float gden = 0.05f * gradientScale_ + 1e-30f;
+  const bool sun = data_.sun.present;
+  const vec3 l = data_.sun.directionToSun;
+  const vec3 h = sun ? glm::normalize(l - viewDir) : vec3(0.0f);
+  const float specularFactor = data_.actor.specular;
+  const float lum = luminance(data_.sun.irradiance);
+  const vec3 lower = data_.sky.lowerIrradiance(), upper = data_.sky.upperIrradiance();
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), half = _mm256_set1_ps(0.5f);
+  const __m256 invPi = _mm256_set1_ps(1.0f / kPi), signBit = _mm256_set1_ps(-0.0f);
+  auto mul = [](__m256 a, __m256 b) { return _mm256_mul_ps(a, b); };
+  auto add = [](__m256 a, __m256 b) { return _mm256_add_ps(a, b); };
+  auto set = [](float v) { return _mm256_set1_ps(v); };
+  auto dot3 = [&](__m256 ax, __m256 ay, __m256 az, __m256 bx, __m256 by, __m256 bz) {
+    return add(add(mul(ax, bx), mul(ay, by)), mul(az, bz));
+  };
+  const mat3& m = normalToWorld_;
+  for (int i = 0; i < n; i += 8) {
+    const __m256 gx = _mm256_load_ps(g[0] + i), gy = _mm256_load_ps(g[1] + i), gz = _mm256_load_ps(g[2] + i);
+    const __m256 gl = _mm256_sqrt_ps(dot3(gx, gy, gz, gx, gy, gz));
+    const __m256 w = _mm256_min_ps(_mm256_max_ps(_mm256_div_ps(gl, set(gden)), zero), one);
+    __m256 valid = _mm256_cmp_ps(w, zero, _CMP_GT_OQ);
+    __m256 nx = add(add(mul(set(m[0][0]), gx), mul(set(m[1][0]), gy)), mul(set(m[2][0]), gz));
+    __m256 ny = add(add(mul(set(m[0][1]), gx), mul(set(m[1][1]), gy)), mul(set(m[2][1]), gz));
+    __m256 nz = add(add(mul(set(m[0][2]), gx), mul(set(m[1][2]), gy)), mul(set(m[2][2]), gz));
+    const __m256 nl = _mm256_sqrt_ps(dot3(nx, ny, nz, nx, ny, nz));
+    valid = _mm256_and_ps(valid, _mm256_cmp_ps(nl, zero, _CMP_GT_OQ));
+    nx = _mm256_div_ps(nx, nl);
+    ny = _mm256_div_ps(ny, nl);
+    nz = _mm256_div_ps(nz, nl);
+    const __m256 facing = _mm256_and_ps(_mm256_cmp_ps(dot3(nx, ny, nz, set(viewDir.x), set(viewDir.y), set(viewDir.z)), zero, _CMP_GT_OQ), signBit);
+    nx = _mm256_xor_ps(nx, facing);  // two-sided: face the viewer
+    ny = _mm256_xor_ps(ny, facing);
+    nz = _mm256_xor_ps(nz, facing);
+    // The sky: mix(lower, upper, 0.5 + 0.5 clamp(n.y, -1, 1)).
+    const __m256 wy = add(half, mul(half, _mm256_min_ps(_mm256_max_ps(ny, set(-1.0f)), one)));
+    const __m256 wy1 = _mm256_sub_ps(one, wy);
+    __m256 er = add(mul(set(lower.r), wy1), mul(set(upper.r), wy));
+    __m256 eg = add(mul(set(lower.g), wy1), mul(set(upper.g), wy));
+    __m256 eb = add(mul(set(lower.b), wy1), mul(set(upper.b), wy));
+    __m256 spec = zero;
+    if (sun) {
+      const __m256 nlDot = _mm256_max_ps(dot3(nx, ny, nz, set(l.x), set(l.y), set(l.z)), zero);
+      er = add(er, mul(set(data_.sun.irradiance.r), nlDot));
+      eg = add(eg, mul(set(data_.sun.irradiance.g), nlDot));
+      eb = add(eb, mul(set(data_.sun.irradiance.b), nlDot));
+      const __m256 nh = _mm256_max_ps(dot3(nx, ny, nz, set(h.x), set(h.y), set(h.z)), zero);
+      const __m256 nh2 = mul(nh, nh), nh4 = mul(nh2, nh2), nh8 = mul(nh4, nh4);
+      spec = mul(mul(mul(mul(mul(w, set(specularFactor)), nh8), nh8), set(lum)), invPi);
+    }
+    // mix(flat, e / pi, w), or flat where lighting() returns it.
+    const __m256 w1 = _mm256_sub_ps(one, w);
+    const __m256 lr = add(mul(set(flat.r), w1), mul(mul(er, invPi), w));
+    const __m256 lg = add(mul(set(flat.g), w1), mul(mul(eg, invPi), w));
+    const __m256 lb = add(mul(set(flat.b), w1), mul(mul(eb, invPi), w));
+    _mm256_store_ps(light[0] + i, _mm256_blendv_ps(set(flat.r), lr, valid));
+    _mm256_store_ps(light[1] + i, _mm256_blendv_ps(set(flat.g), lg, valid));
+    _mm256_store_ps(light[2] + i, _mm256_blendv_ps(set(flat.b), lb, valid));
+    _mm256_store_ps(specular + i, _mm256_and_ps(spec, valid));
+  }
+}
+
 MediumSegment VolumeMedium::isoLayer(const Isosurface& iso, float alpha, float t, const vec3& p,
                                      const vec3& viewDir) const {
   const vec3 g = gradientAt(p);
@@ -873,6 +941,8 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   alignas(16) float rgba[4 * (kChunk + 8)];
   vec3 gradient[kChunk + 1];  // shaded: the points' gradients, taken when needed
   int gradientAt_[kChunk + 1];  // the lattice point gradient[i] was taken at (-1: none)
+  alignas(32) float gsum[3][kChunk + 8], light[3][kChunk + 8], specular[kChunk + 8];  // shaded: the lit steps'
+  int lit[kChunk + 8];
   const bool paper = kShaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const vec3& dir = ray.ray.direction;
   if constexpr (kShaded) std::fill(std::begin(gradientAt_), std::end(gradientAt_), -1);
@@ -969,34 +1039,10 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           for (int i = 0; i < end; i += 8)
             _mm256_store_ps(transmit + i, simd::expNegative(_mm256_sub_ps(zero, _mm256_load_ps(before + i))));
       }
-      for (int i = 0; i < end; ++i) {
-        const float* c = rgba + 4 * i;
-        if (tau[i] <= 0.0f && c[0] == 0.0f && c[1] == 0.0f && c[2] == 0.0f) continue;
+      // Step i's composite, in order.
+      auto composite = [&](int i, const vec3& radiance) {
         const int k = k0 + i;
         const float ta = t0 + float(k) * dt, tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
-        vec3 radiance;
-        if constexpr (kShaded) {
-          // The gradients at the step's two lattice points (slot k mod 65 holds point k).
-          auto gradientOf = [&](int point, float t) -> const vec3& {
-            const int slot = point % (kChunk + 1);
-            if (gradientAt_[slot] != point) {
-              gradient[slot] = gradientAt(r.o + t * r.d);
-              gradientAt_[slot] = point;
-            }
-            return gradient[slot];
-          };
-          const vec3 ga = gradientOf(k, ta), gb = gradientOf(k + 1, tb);
-          const vec3 color(c[0], c[1], c[2]);
-          if (paper) {
-            radiance = color * paperLight(0.5f * (ga + gb), dir);
-          } else {
-            float spec = 0.0f;
-            const vec3 light = lighting(ga + gb, dir, spec);
-            radiance = color * light + vec3(spec * -std::expm1(-tau[i]));
-          }
-        } else {
-          radiance = vec3(c[0], c[1], c[2]) * emission;
-        }
         if (merge) {
           if (first < 0.0f) first = ta;
           last = tb;
@@ -1008,6 +1054,55 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           out.push_back(MediumSegment{ta, tb, tau[i], radiance});
         }
         depth += tau[i];
+      };
+      auto contributes = [&](int i) {
+        const float* c = rgba + 4 * i;
+        return !(tau[i] <= 0.0f && c[0] == 0.0f && c[1] == 0.0f && c[2] == 0.0f);
+      };
+      if constexpr (kShaded) {
+        // The gradients at a step's two lattice points (slot k mod 65 holds point k).
+        auto gradientOf = [&](int point) -> const vec3& {
+          const int slot = point % (kChunk + 1);
+          if (gradientAt_[slot] != point) {
+            const float t = point == steps ? t1 : t0 + float(point) * dt;
+            gradient[slot] = gradientAt(r.o + t * r.d);
+            gradientAt_[slot] = point;
+          }
+          return gradient[slot];
+        };
+        if (paper) {
+          for (int i = 0; i < end; ++i) {
+            if (!contributes(i)) continue;
+            const float* c = rgba + 4 * i;
+            composite(i, vec3(c[0], c[1], c[2]) * paperLight(0.5f * (gradientOf(k0 + i) + gradientOf(k0 + i + 1)), dir));
+          }
+        } else {
+          // The contributing steps' lighting 8 at a time (lightSteps), then their composites in order.
+          int m = 0;
+          for (int i = 0; i < end; ++i) {
+            if (!contributes(i)) continue;
+            const vec3 g = gradientOf(k0 + i) + gradientOf(k0 + i + 1);
+            lit[m] = i;
+            gsum[0][m] = g.x, gsum[1][m] = g.y, gsum[2][m] = g.z;
+            ++m;
+          }
+          for (int j = m; j < ((m + 7) & ~7); ++j) gsum[0][j] = gsum[1][j] = gsum[2][j] = 0.0f;
+          const float* const g3[3] = {gsum[0], gsum[1], gsum[2]};
+          float* const l3[3] = {light[0], light[1], light[2]};
+          lightSteps(m, g3, dir, l3, specular);
+          for (int j = 0; j < m; ++j) {
+            const int i = lit[j];
+            const float* c = rgba + 4 * i;
+            composite(i, vec3(c[0], c[1], c[2]) * vec3(light[0][j], light[1][j], light[2][j]) +
+                             vec3(specular[j] * -std::expm1(-tau[i])));
+          }
+        }
+      } else {
+        for (int i = 0; i < end; ++i) {
+          if (!contributes(i)) continue;
+          const float* c = rgba + 4 * i;
+          composite(i, vec3(c[0], c[1], c[2]) * emission);
+        }
       }
       if (end < count) terminated = true;
       value[0] = value[count];  // the next chunk's first point, if it starts here

@@ -32,6 +32,9 @@ class SkyModel {
   vec3 radiance(const vec3& dir) const;
   // Irradiance from the whole sky (sun disk excluded) on a surface with unit normal n, ignoring occlusion.
   vec3 irradiance(const vec3& n) const;
+  // The two hemispheres irradiance() blends (for kernels that blend them 8 at a time, as it does).
+  const vec3& upperIrradiance() const { return upperIrradiance_; }
+  const vec3& lowerIrradiance() const { return lowerIrradiance_; }
 
  private:
   vec3 background(const vec3& dir) const;  // without the sun disk

@@ -88,6 +88,10 @@ class VolumeMedium final : public Medium {
   bool clip(const PixelRay& ray, float tMin, float tMax, Ray3& r, float& t0, float& t1) const;
   float value(const vec3& p) const;
   vec3 lighting(const vec3& gradientIndex, const vec3& viewDir, float& specular) const;
+  // lighting() of n steps at once (8 at a time, the same operations, so the
+  // same bits): gradients in g[0..2], light out in light[0..2], specular
+  // in specular; the arrays hold a multiple of 8 entries.
+  void lightSteps(int n, const float* const g[3], const vec3& viewDir, float* const light[3], float* specular) const;
   // Shading's gradient at an index-space point: the gradient volume's, or
   // computed from the live data (ShadingGradient); whether there is one.
   vec3 gradientAt(const vec3& p) const;
