@@ -421,7 +421,9 @@ TEST(ProjectedTetrahedra, DegenerateAndSliverTetrahedraStayFinite) {
       ASSERT_TRUE(std::isfinite(buffer.opticalDepth[p])) << p;
       ASSERT_TRUE(std::isfinite(buffer.color[p].x) && std::isfinite(buffer.color[p].y) && std::isfinite(buffer.color[p].z)) << p;
       ASSERT_GE(buffer.opticalDepth[p], 0.0f);
-      if (set == &flat) ASSERT_EQ(buffer.opticalDepth[p], 0.0f) << "a zero-volume tetrahedron absorbed at pixel " << p;
+      if (set == &flat) {
+        ASSERT_EQ(buffer.opticalDepth[p], 0.0f) << "a zero-volume tetrahedron absorbed at pixel " << p;
+      }
     }
   }
 }
