@@ -76,8 +76,12 @@ int runInfo(const InfoOptions& o) {
     std::printf("built-in scenes (use as builtin:<name>):\n");
     for (const BuiltinSceneInfo& s : builtinScenes()) std::printf("  %-22s %s\n", s.name.c_str(), s.description.c_str());
     std::printf("built-in camera paths (use as --path builtin:<name> with their scene):\n");
-    for (const BuiltinPathInfo& p : builtinPaths())
-      std::printf("  %-22s builtin:%-12s %s\n", p.name.c_str(), p.scene.c_str(), p.description.c_str());
+    for (const BuiltinPathInfo& p : builtinPaths()) {
+      std::string also;
+      for (const std::string& other : p.alsoIn) also += (also.empty() ? " (also with builtin:" : ", builtin:") + other;
+      if (!also.empty()) also += ")";
+      std::printf("  %-22s builtin:%-12s %s%s\n", p.name.c_str(), p.scene.c_str(), p.description.c_str(), also.c_str());
+    }
     return 0;
   }
   if (o.schema) {

@@ -93,8 +93,12 @@ Status applyCameraPath(Engine& engine, const std::string& file, const std::strin
       return Error(file, "", "no such built-in path (there are: " + names + ")");
     }
     const std::string scene = sceneArgument.empty() ? "default" : sceneArgument.rfind("builtin:", 0) == 0 ? sceneArgument.substr(8) : "";
-    if (!info->belongsTo(scene))
-      return Error(file, "", "this path belongs to builtin:" + info->scene + " (run it with that scene)");
+    if (!info->belongsTo(scene)) {
+      std::string scenes = "builtin:" + info->scene;
+      for (const std::string& other : info->alsoIn) scenes += ", builtin:" + other;
+      return Error(file, "", "this path belongs to " + scenes + " (run it with " +
+                                 (info->alsoIn.empty() ? "that scene" : "one of them") + ")");
+    }
     const CameraPath* own = r.tryGet<CameraPath>(camera);
     if (!own || !own->curve) return Error(file, "", "the scene's camera has no path to cut it from");
     curve = makeBuiltinPath(name, *own->curve);

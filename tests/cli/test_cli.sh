@@ -228,6 +228,10 @@ expect_stderr "belongs to builtin:terrain"
 expect_status 1 "unknown built-in path" -- "$nimbus" render --path builtin:nowhere --size 8x8 --out "$out/x.png"
 expect_stderr "no such built-in path"
 expect_status 0 "bench along a built-in path" -- "$nimbus" bench builtin:volume-head --path builtin:volume-orbit --frames 2 --runs 1 --warmup 0 --size 24x14 --out "$out/bench/orbit.json"
+# The peer's orbit is the path of its three scenes (issue 18), and of no other.
+expect_status 0 "the peer's orbit with the shaded peer scene" -- "$nimbus" bench builtin:vtk-shaded --path builtin:vtk-orbit --frames 2 --runs 1 --warmup 0 --size 24x24 --out "$out/bench/vtk.json"
+expect_status 1 "the peer's orbit with another scene" -- "$nimbus" bench builtin:volume-head --path builtin:vtk-orbit --frames 1 --runs 1 --size 8x8 --out "$out/bench/x.json"
+expect_stderr "builtin:vtk-composite, builtin:vtk-shaded, builtin:vtk-mip"
 grep -q '"name": "builtin:volume-orbit"' "$out/bench/orbit.json" || fail "the run does not name its built-in path"
 expect_status 0 "info lists built-in paths" -- "$nimbus" info --builtins
 grep -q "fog-descent" "$out/stdout" || fail "info --builtins lacks the built-in paths"
