@@ -375,6 +375,7 @@ struct ProjectionScratch::Impl {
   std::vector<Triangle> triangles;
   std::vector<Tetrahedron> pieces;
   std::vector<std::vector<uint32_t>> bins;
+  std::vector<float> pixelScale;  // per pixel: distance along its ray per unit of depth
 };
 ProjectionScratch::ProjectionScratch() : impl(std::make_unique<Impl>()) {}
 ProjectionScratch::~ProjectionScratch() = default;
@@ -452,6 +453,19 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
     for (int ty = ty0; ty <= ty1; ++ty)
       for (int tx = tx0; tx <= tx1; ++tx) bins[size_t(ty) * size_t(tilesX) + size_t(tx)].push_back(i);
   }
+  // Each pixel's distance along its ray per unit of view depth, once a frame
+  // (the fragments' expression, so the same bits).
+  std::vector<float>& pixelScale = store.pixelScale;
+  pixelScale.resize(size_t(view.width) * size_t(view.height));
+  parallelFor(0, view.height, 16, [&](IndexRange rows) {
+    for (int y = rows.begin(); y != rows.end(); ++y) {
+      const float ry = (0.5f * float(view.height) - (float(y) + view.subpixel.y)) / pr.sy;
+      for (int x = 0; x < view.width; ++x) {
+        const float rx = (float(x) + view.subpixel.x - 0.5f * float(view.width)) / pr.sx;
+        pixelScale[size_t(y) * size_t(view.width) + size_t(x)] = std::sqrt(1.0f + rx * rx + ry * ry);
+      }
+    }
+  });
   const auto binned = std::chrono::steady_clock::now();
   std::atomic<uint64_t> fragments{0}, terminated{0}, sunSampled{0};
   const float cut = terminationTransmittance;
@@ -553,8 +567,7 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
             const float qf = Pqf[0] + Pqf[1] * cx + Pqf[2] * cy, qb = Pqb[0] + Pqb[1] * cx + Pqb[2] * cy;
             if (!(qf > 0.0f) || !(qb > 0.0f)) continue;
             const float zf = 1.0f / qf, zb = 1.0f / qb;
-            const float rx = (cx - 0.5f * float(view.width)) / pr.sx;
-            const float scale = std::sqrt(1.0f + rx * rx + ry * ry);  // distance along the ray per unit of depth
+            const float scale = pixelScale[pixel];  // distance along the ray per unit of depth
             f.l = (zb - zf) * scale;
             if (!(f.l > 0.0f)) continue;
             f.t = zf * scale;
@@ -585,6 +598,7 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
               if (vertexSun) {
                 seen = std::clamp(0.5f * (uf + ub), 0.0f, 1.0f);
               } else {
+                const float rx = (cx - 0.5f * float(view.width)) / pr.sx;
                 const vec3 dir = (pr.forward + rx * pr.right + ry * pr.up) * (1.0f / scale);
                 seen = light->meanVisibility(Ray{pr.eye, dir}, f.t, f.l);
                 ++asked;

@@ -25,6 +25,8 @@
 // build (except update()) and safe to read from any thread.
 #pragma once
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -141,12 +143,22 @@ class PreintegrationTable3D {
     const PreintegratedSample* p11 = p10 + stride;
     const float w00 = (1.0f - fx) * (1.0f - fy), w01 = (1.0f - fx) * fy, w10 = fx * (1.0f - fy), w11 = fx * fy;
     const float a = 1.0f - fz, b = fz;
-    perOpacity = w00 * (a * p00[0].color + b * p00[1].color) + w01 * (a * p01[0].color + b * p01[1].color) +
-                            w10 * (a * p10[0].color + b * p10[1].color) + w11 * (a * p11[0].color + b * p11[1].color);
-    return w00 * (a * p00[0].opticalDepth + b * p00[1].opticalDepth) +
-                       w01 * (a * p01[0].opticalDepth + b * p01[1].opticalDepth) +
-                       w10 * (a * p10[0].opticalDepth + b * p10[1].opticalDepth) +
-                       w11 * (a * p11[0].opticalDepth + b * p11[1].opticalDepth);
+    // w00 (a p00[0] + b p00[1]) + w01 (...) + w10 (...) + w11 (...), left to
+    // right, on colour and optical depth at once: an entry is 16 bytes
+    // (r, g, b, tau), so one SSE lane per component does exactly the
+    // scalar operations.
+    static_assert(sizeof(PreintegratedSample) == 16);
+    const __m128 va = _mm_set1_ps(a), vb = _mm_set1_ps(b);
+    auto alongLength = [&](const PreintegratedSample* p) {
+      return _mm_add_ps(_mm_mul_ps(va, _mm_loadu_ps(&p[0].color.r)), _mm_mul_ps(vb, _mm_loadu_ps(&p[1].color.r)));
+    };
+    __m128 sum = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(w00), alongLength(p00)), _mm_mul_ps(_mm_set1_ps(w01), alongLength(p01)));
+    sum = _mm_add_ps(sum, _mm_mul_ps(_mm_set1_ps(w10), alongLength(p10)));
+    sum = _mm_add_ps(sum, _mm_mul_ps(_mm_set1_ps(w11), alongLength(p11)));
+    alignas(16) float out[4];
+    _mm_store_ps(out, sum);
+    perOpacity = vec3(out[0], out[1], out[2]);
+    return out[3];
   }
   PreintegratedSample lookup(float sf, float sb, float length) const {
     PreintegratedSample out;
