@@ -820,12 +820,12 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});
 }
 
-// A copy of marchDvrTable's shaded loop over another volume (batch
-// rendering reads a series at later frames). The frame's own cast keeps
-// the loop above as it was: folding both into this template cost the
-// shaded head 3-6 % (nimbus compare, builtin:volume-head, ABBA runs), from
-// code generation alone. Tested equal: the batch test compares every frame
-// with casting every pixel, shaded.
+// A copy of marchDvrTable's scalar shaded loop over another volume (batch
+// rendering reads a series at later frames). The frame's own cast takes
+// the chunked kernel (marchDvrTableSimdOn<true>), which gives the same
+// bits; the scalar loop above is left for the regression's filtered
+// values. Tested equal: the batch test compares every frame with casting
+// every pixel, shaded.
 template <class Volume>
 void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
                                          const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const {
@@ -921,9 +921,10 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   // steps composited in order, one at a time, so that early termination
   // stops at exactly the same step and sums associate as in the scalar
   // loop. The chunk's last sample is the next chunk's first. Shaded
-  // (kShaded): a step that contributes is lit as in the scalar loop, its
-  // two points' gradients taken when a step first needs them, and
-  // composited with the scalar loop's exp (the same bits).
+  // (kShaded): the chunk's contributing steps are lit 8 at a time
+  // (lightSteps, the scalar lighting's operations), their points'
+  // gradients taken when a step first needs them, and composited with the
+  // scalar loop's exp (the same bits).
   const VolumeActor& a = data_.actor;
   const PreintegrationTable2D& table = *data_.table;
   const float dt = data_.stepWorld;
@@ -940,12 +941,12 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   alignas(32) int32_t corner[kChunk + 8];
   alignas(16) float rgba[4 * (kChunk + 8)];
   vec3 gradient[kChunk + 1];  // shaded: the points' gradients, taken when needed
-  int gradientAt_[kChunk + 1];  // the lattice point gradient[i] was taken at (-1: none)
+  int gradientPoint[kChunk + 1];  // the lattice point gradient[i] was taken at (-1: none)
   alignas(32) float gsum[3][kChunk + 8], light[3][kChunk + 8], specular[kChunk + 8];  // shaded: the lit steps'
   int lit[kChunk + 8];
   const bool paper = kShaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const vec3& dir = ray.ray.direction;
-  if constexpr (kShaded) std::fill(std::begin(gradientAt_), std::end(gradientAt_), -1);
+  if constexpr (kShaded) std::fill(std::begin(gradientPoint), std::end(gradientPoint), -1);
   const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
   const __m256 ox = _mm256_set1_ps(r.o.x), oy = _mm256_set1_ps(r.o.y), oz = _mm256_set1_ps(r.o.z);
   const __m256 dx = _mm256_set1_ps(r.d.x), dy = _mm256_set1_ps(r.d.y), dz = _mm256_set1_ps(r.d.z);
@@ -1063,10 +1064,10 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
         // The gradients at a step's two lattice points (slot k mod 65 holds point k).
         auto gradientOf = [&](int point) -> const vec3& {
           const int slot = point % (kChunk + 1);
-          if (gradientAt_[slot] != point) {
+          if (gradientPoint[slot] != point) {
             const float t = point == steps ? t1 : t0 + float(point) * dt;
             gradient[slot] = gradientAt(r.o + t * r.d);
-            gradientAt_[slot] = point;
+            gradientPoint[slot] = point;
           }
           return gradient[slot];
         };
