@@ -117,9 +117,12 @@ TEST(AbsentEffects, EachVolumeModeBuildsOnlyWhatItReads) {
   struct Case {
     VolumeRenderMode mode;
     bool table, gradients;
+    bool voxelCopy;  // the kernels' look at the voxels (compact_voxels.h): only modes whose kernels read it
+    Classification classification = Classification::PreintegratedExact;
   };
-  for (const Case c : {Case{VolumeRenderMode::Mip, false, false}, Case{VolumeRenderMode::Isosurface, false, true},
-                       Case{VolumeRenderMode::Dvr, true, false}}) {
+  for (const Case c : {Case{VolumeRenderMode::Mip, false, false, true}, Case{VolumeRenderMode::Isosurface, false, true, false},
+                       Case{VolumeRenderMode::Dvr, true, false, true},
+                       Case{VolumeRenderMode::Dvr, false, false, false, Classification::PostClassified}}) {
     Registry r;
     const Entity cam = r.create();
     r.emplace<Transform>(cam, Transform{vec3(0, 0, 2), quat(1, 0, 0, 0), vec3(1)});
@@ -128,17 +131,20 @@ TEST(AbsentEffects, EachVolumeModeBuildsOnlyWhatItReads) {
     a.grid = makeSheppLogan(24);
     a.transferFunction = std::make_shared<TransferFunction>(transferFunctionPreset("ct-bone").value());
     a.mode = c.mode;
+    a.classification = c.classification;
     if (c.mode == VolumeRenderMode::Isosurface) a.isosurfaces.push_back(Isosurface{0.5f, vec3(0.9f), 1.0f});
     r.emplace<VolumeActor>(r.create(), a);
     World w = world(std::move(r));
     const FrameProfile f = w.frame();
-    bool table = false, gradients = false;
+    bool table = false, gradients = false, voxelCopy = false;
     for (const std::string& b : f.builds) {
       table = table || b.find("pre-integration table") != std::string::npos;
       gradients = gradients || b.find("gradients") != std::string::npos;
+      voxelCopy = voxelCopy || b.find("copy of the voxels") != std::string::npos;
     }
     EXPECT_EQ(table, c.table) << int(c.mode);
     EXPECT_EQ(gradients, c.gradients) << int(c.mode);
+    EXPECT_EQ(voxelCopy, c.voxelCopy) << int(c.mode) << " classification " << int(c.classification);
     EXPECT_EQ(w.terrain->terrains(), 0u);
     EXPECT_FALSE(ran(f, "view/cloudLod"));
   }

@@ -556,8 +556,12 @@ void VolumesModule::install(Engine& engine) {
         d.table = resources->table(tf, p, double(d.stepWorld) / double(d.unitDistance), profiler);
       }
       if (needsGradients(a)) d.gradients = resources->gradients(a.grid, a.gradient, profiler);
-      // The kernels' narrow copy of a static grid (an edited or played grid changes every frame).
-      const bool kernelReads = a.mode == VolumeRenderMode::Dvr || a.mode == VolumeRenderMode::Mip || a.mode == VolumeRenderMode::Lmip;
+      // The kernels' narrow copy of a static grid (an edited or played grid
+      // changes every frame), for the modes whose kernels read it: DVR with
+      // a table and without the regression's filtered values, MIP, LMIP.
+      const bool filtered = d.gradients && !d.gradients->filtered.empty();
+      const bool kernelReads = (a.mode == VolumeRenderMode::Dvr && d.table && !filtered) ||
+                               a.mode == VolumeRenderMode::Mip || a.mode == VolumeRenderMode::Lmip;
       if (kernelReads && !d.reference && !a.edits && !a.series) d.compact = resources->compactVoxels(a.grid, profiler);
       const bool ray = a.mode == VolumeRenderMode::Dvr || a.mode == VolumeRenderMode::Isosurface || a.mode == VolumeRenderMode::Mixed;
       if (a.emptySpaceSkipping && !d.reference && ray) {

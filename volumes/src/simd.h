@@ -32,20 +32,32 @@ inline __m256 expNegative(__m256 x) {
   return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
 }
 
-// Trilinear samples of `grid` at 8 index-space points (x, y, z per lane),
-// clamped like VolumeGrid::sample.
-inline __m256 trilinear(const VolumeGrid& grid, __m256 x, __m256 y, __m256 z) {
-  const glm::ivec3 d = grid.dims();
+// The cells of 8 index-space points in a grid of `d` voxels, and the
+// points' fractions in them, clamped like VolumeGrid::sample.
+struct Cells8 {
+  __m256i ix, iy, iz;
+  __m256 fx, fy, fz;
+};
+inline Cells8 cells(const glm::ivec3& d, __m256 x, __m256 y, __m256 z) {
   const __m256 zero = _mm256_setzero_ps();
   x = _mm256_min_ps(_mm256_max_ps(x, zero), _mm256_set1_ps(float(d.x - 1)));
   y = _mm256_min_ps(_mm256_max_ps(y, zero), _mm256_set1_ps(float(d.y - 1)));
   z = _mm256_min_ps(_mm256_max_ps(z, zero), _mm256_set1_ps(float(d.z - 1)));
-  const __m256i ix = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(d.x - 2));
-  const __m256i iy = _mm256_min_epi32(_mm256_cvttps_epi32(y), _mm256_set1_epi32(d.y - 2));
-  const __m256i iz = _mm256_min_epi32(_mm256_cvttps_epi32(z), _mm256_set1_epi32(d.z - 2));
-  const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(ix));
-  const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(iy));
-  const __m256 fz = _mm256_sub_ps(z, _mm256_cvtepi32_ps(iz));
+  Cells8 c;
+  c.ix = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(d.x - 2));
+  c.iy = _mm256_min_epi32(_mm256_cvttps_epi32(y), _mm256_set1_epi32(d.y - 2));
+  c.iz = _mm256_min_epi32(_mm256_cvttps_epi32(z), _mm256_set1_epi32(d.z - 2));
+  c.fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(c.ix));
+  c.fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(c.iy));
+  c.fz = _mm256_sub_ps(z, _mm256_cvtepi32_ps(c.iz));
+  return c;
+}
+
+// Trilinear samples of `grid` at 8 index-space points (x, y, z per lane),
+// clamped like VolumeGrid::sample.
+inline __m256 trilinear(const VolumeGrid& grid, __m256 x, __m256 y, __m256 z) {
+  const glm::ivec3 d = grid.dims();
+  const auto [ix, iy, iz, fx, fy, fz] = cells(d, x, y, z);
   const int sy = d.x, sz = d.x * d.y;  // the grid is below 2^31 voxels
   const __m256i base = _mm256_add_epi32(_mm256_add_epi32(ix, _mm256_mullo_epi32(iy, _mm256_set1_epi32(sy))),
                                         _mm256_mullo_epi32(iz, _mm256_set1_epi32(sz)));
@@ -68,16 +80,7 @@ inline __m256 trilinear(const VolumeGrid& grid, __m256 x, __m256 y, __m256 z) {
 template <int kBytes>
 inline __m256 trilinearCompact(const CompactVoxels& c, __m256 x, __m256 y, __m256 z) {
   const glm::ivec3 d = c.dims;
-  const __m256 zero = _mm256_setzero_ps();
-  x = _mm256_min_ps(_mm256_max_ps(x, zero), _mm256_set1_ps(float(d.x - 1)));
-  y = _mm256_min_ps(_mm256_max_ps(y, zero), _mm256_set1_ps(float(d.y - 1)));
-  z = _mm256_min_ps(_mm256_max_ps(z, zero), _mm256_set1_ps(float(d.z - 1)));
-  const __m256i ix = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(d.x - 2));
-  const __m256i iy = _mm256_min_epi32(_mm256_cvttps_epi32(y), _mm256_set1_epi32(d.y - 2));
-  const __m256i iz = _mm256_min_epi32(_mm256_cvttps_epi32(z), _mm256_set1_epi32(d.z - 2));
-  const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(ix));
-  const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(iy));
-  const __m256 fz = _mm256_sub_ps(z, _mm256_cvtepi32_ps(iz));
+  const auto [ix, iy, iz, fx, fy, fz] = cells(d, x, y, z);
   const int sy = d.x * kBytes, sz = d.x * d.y * kBytes;  // byte strides (the copy is below 2^31 bytes)
   __m256i base = _mm256_add_epi32(_mm256_add_epi32(ix, _mm256_mullo_epi32(iy, _mm256_set1_epi32(d.x))),
                                   _mm256_mullo_epi32(iz, _mm256_set1_epi32(d.x * d.y)));
