@@ -24,6 +24,7 @@ comparison uses them).
 import argparse
 import json
 import math
+import os
 import statistics
 import sys
 import time
@@ -31,7 +32,8 @@ import time
 try:
     import vtk
 except ImportError:
-    sys.exit("vtk-peer.py: python3-vtk9 is not installed (apt-get install python3-vtk9)")
+    sys.exit(f"vtk-peer.py: this Python ({sys.executable}) cannot import vtk: run it with /usr/bin/python3 "
+             "after apt-get install python3-vtk9")
 
 CH2 = "/usr/share/mricron/templates/ch2.nii.gz"
 
@@ -44,6 +46,15 @@ def main():
     ap.add_argument("--modes", default="composite,shaded,mip", help="comma-separated: composite, shaded, mip")
     ap.add_argument("--png", default="", help="write each mode's first frame to PNG<mode>.png")
     args = ap.parse_args()
+    modes = args.modes.split(",")
+    for mode in modes:
+        if mode not in ("composite", "shaded", "mip"):
+            ap.error(f"unknown mode '{mode}' (composite, shaded, mip)")
+    if args.frames < 1 or args.threads < 1 or args.size < 16:
+        ap.error("--frames and --threads must be at least 1, --size at least 16")
+
+    if not os.path.exists(CH2):
+        sys.exit(f"vtk-peer.py: {CH2} is missing (apt-get install mricron-data)")
 
     vtk.vtkMultiThreader.SetGlobalDefaultNumberOfThreads(args.threads)
     reader = vtk.vtkNIFTIImageReader()
@@ -54,7 +65,7 @@ def main():
     bounds = image.GetBounds()
     centre = [(bounds[0] + bounds[1]) / 2, (bounds[2] + bounds[3]) / 2, (bounds[4] + bounds[5]) / 2]
 
-    for mode in args.modes.split(","):
+    for mode in modes:
         opacity = vtk.vtkPiecewiseFunction()
         for x, y in ((0, 0), (76.2, 0), (177.8, 0.6), (254, 0.6)):
             opacity.AddPoint(x, y)
