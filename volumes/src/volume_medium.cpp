@@ -944,6 +944,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   int gradientPoint[kChunk + 1];  // the lattice point gradient[i] was taken at (-1: none)
   alignas(32) float gsum[3][kChunk + 8], light[3][kChunk + 8], specular[kChunk + 8];  // shaded: the lit steps'
   int lit[kChunk + 8];
+  alignas(32) float opacityOf[kChunk + 8];  // shaded: 1 - exp(-tau) of the lit steps
   const bool paper = kShaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   const vec3& dir = ray.ray.direction;
   if constexpr (kShaded) std::fill(std::begin(gradientPoint), std::end(gradientPoint), -1);
@@ -1040,21 +1041,24 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           for (int i = 0; i < end; i += 8)
             _mm256_store_ps(transmit + i, simd::expNegative(_mm256_sub_ps(zero, _mm256_load_ps(before + i))));
       }
-      // Step i's composite, in order.
-      auto composite = [&](int i, const vec3& radiance) {
+      // Step i's composite, in order, with the transmittance in front of it.
+      auto compositeWith = [&](int i, float transmittance, const vec3& radiance) {
         const int k = k0 + i;
         const float ta = t0 + float(k) * dt, tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
         if (merge) {
           if (first < 0.0f) first = ta;
           last = tb;
-          if constexpr (kShaded)
-            C += std::exp(-float(depth)) * radiance;  // as the scalar loop
-          else
-            C += transmit[i] * radiance;
+          C += transmittance * radiance;
         } else {
           out.push_back(MediumSegment{ta, tb, tau[i], radiance});
         }
         depth += tau[i];
+      };
+      auto composite = [&](int i, const vec3& radiance) {
+        if constexpr (kShaded)
+          compositeWith(i, std::exp(-float(depth)), radiance);  // as the scalar loop
+        else
+          compositeWith(i, transmit[i], radiance);
       };
       auto contributes = [&](int i) {
         const float* c = rgba + 4 * i;
@@ -1091,11 +1095,20 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           const float* const g3[3] = {gsum[0], gsum[1], gsum[2]};
           float* const l3[3] = {light[0], light[1], light[2]};
           lightSteps(m, g3, dir, l3, specular);
+          // The library's exp and expm1 of every lit step first (independent
+          // calls, none on the composite's chain): exp(-before[i]) is the
+          // scalar loop's exp(-float(depth)), the steps left out adding 0.
+          for (int j = 0; j < m; ++j) {
+            const int i = lit[j];
+            transmit[j] = std::exp(-before[i]);
+            opacityOf[j] = -std::expm1(-tau[i]);
+          }
           for (int j = 0; j < m; ++j) {
             const int i = lit[j];
             const float* c = rgba + 4 * i;
-            composite(i, vec3(c[0], c[1], c[2]) * vec3(light[0][j], light[1][j], light[2][j]) +
-                             vec3(specular[j] * -std::expm1(-tau[i])));
+            const vec3 radiance = vec3(c[0], c[1], c[2]) * vec3(light[0][j], light[1][j], light[2][j]) +
+                                  vec3(specular[j] * opacityOf[j]);
+            compositeWith(i, transmit[j], radiance);
           }
         }
       } else {
