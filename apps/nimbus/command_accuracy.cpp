@@ -32,6 +32,7 @@ namespace {
 
 struct AccuracyOptions {
   std::string scene, path, size = "320x180", out = "out/accuracy";
+  std::vector<std::string> only;  // --knobs: sweep these alone (the others stay at their defaults)
   int frames = 3, threads = 0, repeat = 3, walk = 6;
   bool quiet = false;
 };
@@ -209,7 +210,22 @@ int runAccuracy(const AccuracyOptions& o) {
 
   RenderConfig defaults;
   defaults.settings.threads = o.threads;
-  const std::vector<Knob> knobs = sceneKnobs(engine.registry());
+  std::vector<Knob> knobs = sceneKnobs(engine.registry());
+  if (!o.only.empty()) {
+    std::vector<Knob> chosen;
+    for (const std::string& name : o.only) {
+      const auto k = std::find_if(knobs.begin(), knobs.end(), [&](const Knob& x) { return x.name == name; });
+      if (k == knobs.end()) {
+        std::string names;
+        for (const Knob& x : knobs) names += (names.empty() ? "" : ", ") + x.name;
+        std::fprintf(stderr, "nimbus: error: --knobs: this scene has no knob '%s' (it has: %s)\n", name.c_str(),
+                     names.c_str());
+        return 2;
+      }
+      if (std::none_of(chosen.begin(), chosen.end(), [&](const Knob& x) { return x.name == name; })) chosen.push_back(*k);
+    }
+    knobs = std::move(chosen);
+  }
   std::vector<Config> configs;
   auto baseValues = [&] {
     std::map<std::string, double> v;
@@ -416,6 +432,10 @@ Command addAccuracyCommand(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(0, 100));
   sub->add_option("--out", o->out, "report folder")->capture_default_str();
+  sub->add_option("--knobs", o->only,
+                  "sweep only these knobs (comma-separated names, e.g. fog.resolution,cloud.resolution); the others stay "
+                  "at their defaults, and all-cheapest, all-finest and the walk combine only these")
+      ->delimiter(',');
   sub->add_flag("--quiet,-q", o->quiet, "no progress on stderr");
   return [o] { return runAccuracy(*o); };
 }

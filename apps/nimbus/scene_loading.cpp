@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <fstream>
 
+#include <nlohmann/json.hpp>
+
 #include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/engine/atomic_file.h"
@@ -79,6 +81,23 @@ bool parseSize(const std::string& text, int& width, int& height) {
   return width > 0 && height > 0 && width <= 16384 && height <= 16384;
 }
 
+namespace {
+
+// The built-in scene a scene argument is, or starts from (a scene file's
+// "base": "builtin:<name>"); "" for a scene of its own. The file was
+// loaded already, so a file that does not read here has no base.
+std::string builtinSceneOf(const std::string& sceneArgument) {
+  if (sceneArgument.empty()) return "default";
+  if (sceneArgument.rfind("builtin:", 0) == 0) return sceneArgument.substr(8);
+  std::ifstream in(sceneArgument);
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (!j.is_object() || !j.contains("base") || !j["base"].is_string()) return "";
+  const std::string base = j["base"].get<std::string>();
+  return base.rfind("builtin:", 0) == 0 ? base.substr(8) : "";
+}
+
+}  // namespace
+
 Status applyCameraPath(Engine& engine, const std::string& file, const std::string& sceneArgument) {
   Registry& r = engine.registry();
   const Entity camera = r.view<Camera, Transform>().front();
@@ -92,7 +111,7 @@ Status applyCameraPath(Engine& engine, const std::string& file, const std::strin
       for (const BuiltinPathInfo& p : builtinPaths()) names += (names.empty() ? "" : ", ") + p.name;
       return Error(file, "", "no such built-in path (there are: " + names + ")");
     }
-    const std::string scene = sceneArgument.empty() ? "default" : sceneArgument.rfind("builtin:", 0) == 0 ? sceneArgument.substr(8) : "";
+    const std::string scene = builtinSceneOf(sceneArgument);
     if (!info->belongsTo(scene)) {
       std::string scenes = "builtin:" + info->scene;
       for (const std::string& other : info->alsoIn) scenes += ", builtin:" + other;

@@ -87,8 +87,8 @@ void CloudMedium::prepare(const CameraView& view, const float* surfaceDepth,
   tetrahedra(view.position, tets);
   sunMs_ = sun_ ? std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count() : 0.0;
   std::reverse(tets.begin(), tets.end());  // front to back, for early termination
-  stats_ = projectTetrahedra(view, tets, *data_.table, surfaceDepth, storage_->buffer, data_.terminationTransmittance,
-                             &storage_->scratch);
+  stats_ = projectTetrahedra(data_.resolution, view, tets, *data_.table, surfaceDepth, storage_->buffer,
+                             data_.terminationTransmittance, &storage_->scratch, ProjectionBlend::FrontToBack, nullptr);
 }
 
 void CloudMedium::report(Profiler& profiler) const {
@@ -99,6 +99,8 @@ void CloudMedium::report(Profiler& profiler) const {
   profiler.counter("clouds/terminatedFragments", double(stats_.terminated));
   profiler.counter("clouds/projectionSetupMs", stats_.setupMilliseconds);
   profiler.counter("clouds/projectionRasterMs", stats_.rasterMilliseconds);
+  if (data_.resolution != ProjectionResolution::Full)
+    profiler.counter("clouds/upsampleMisses", double(upsampleMisses_.load(std::memory_order_relaxed)));
   if (sun_) profiler.counter("clouds/shadowedTetrahedraMs", sunMs_);
 }
 
@@ -128,13 +130,15 @@ void CloudMedium::crossCell(const glm::ivec3& mn, int size, int parity, const fl
 void CloudMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
   if (data_.mode == CloudRenderMode::Projected && ray.primary()) {
     if (ray.alone) {
-      storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out);
-      return;
+      if (storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out, &bounds_)) return;
+      // A reduced buffer saw no surface like this pixel's (a silhouette): crossed, below.
+      upsampleMisses_.fetch_add(1, std::memory_order_relaxed);
+    } else {
+      // Another medium overlaps the cloud along this ray: the same mesh,
+      // crossed exactly, one segment per tetrahedron (below), as for rays
+      // that are not the camera's (sun shadows).
+      exactRays_.fetch_add(1, std::memory_order_relaxed);
     }
-    // Another medium overlaps the cloud along this ray: the same mesh,
-    // crossed exactly, one segment per tetrahedron (below), as for rays
-    // that are not the camera's (sun shadows).
-    exactRays_.fetch_add(1, std::memory_order_relaxed);
   }
   // Ray integration in index space (affine: t stays in metres).
   const vec3 o = vec3(indexFromWorld_ * vec4(ray.ray.origin, 1.0f));

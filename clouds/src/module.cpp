@@ -72,6 +72,7 @@ void parseCloud(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadCon
   c.brightColor = r.nonNegativeVec3("brightColor", c.brightColor);
   c.tableValues = int(r.integer("tableValues", c.tableValues, 2, 1024));
   c.tableLengths = int(r.integer("tableLengths", c.tableLengths, 2, 4096));
+  c.resolution = readChoice(r, "resolution", c.resolution, projectionResolutionNames());
   // The 3D table: tableValues^2 x tableLengths samples.
   if (Status fits = checkMemory({uint64_t(c.tableValues), uint64_t(c.tableValues), uint64_t(c.tableLengths),
                                  sizeof(PreintegratedSample)},
@@ -100,7 +101,8 @@ ComponentMembers writeCloud(const Cloud& c) {
                 {"darkColor", v3(c.darkColor)},
                 {"brightColor", v3(c.brightColor)},
                 {"tableValues", c.tableValues},
-                {"tableLengths", c.tableLengths}},
+                {"tableLengths", c.tableLengths},
+                {"resolution", choiceName(c.resolution, projectionResolutionNames())}},
           true};
 }
 
@@ -135,7 +137,7 @@ void registerCloudsComponents(SceneSchema& schema, CloudsContent content) {
   schema.add<Cloud>("cloud",
              "source ({procedural: {dims, cellSize, seed, coverage}} | {vdb: file, cellSize, maxCells, grid}), "
              "lighting (single-scattering, paper), render (projected, ray, reference), accuracy, minimumAccuracy, "
-             "morphing, extinction, densityThreshold, zeroOpacityTest, earlyTermination, ambient, darkColor, brightColor, tableValues, tableLengths",
+             "morphing, extinction, densityThreshold, zeroOpacityTest, earlyTermination, ambient, darkColor, brightColor, tableValues, tableLengths, resolution (full, half, quarter)",
              [content](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseCloud(r, reg, e, ctx, content);
              },
@@ -258,6 +260,7 @@ void CloudsModule::install(Engine& engine) {
       d.mode = c.render;
       d.zeroOpacityTest = c.zeroOpacityTest;
       d.terminationTransmittance = c.terminationTransmittance;
+      d.resolution = c.resolution;
       d.storage = state->projection[frame.frameIndex % 2];
       const float fmax = c.field->maxDensity();
       d.zeroDensity = c.densityThreshold * fmax;

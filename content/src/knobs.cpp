@@ -50,6 +50,11 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
     k.push_back({"fog.tableLengths", "fog pre-integration table: length steps", {16, 32, 64, 128, 256}, 64,
                  [](double v) { return number(v); },
                  [](Registry& r, RenderConfig&, double v) { each<GroundFog>(r, [&](GroundFog& f) { f.tableLengths = int(v); }); }});
+    k.push_back({"fog.resolution", "fog rasterised at a quarter / half / all of the image's resolution per axis (upsampled by depth)",
+                 {4, 2, 1}, 2, [](double v) { return v == 4 ? "quarter" : v == 2 ? "half" : "full"; },
+                 [](Registry& r, RenderConfig&, double v) {
+                   each<GroundFog>(r, [&](GroundFog& f) { f.resolution = ProjectionResolution(int(v)); });
+                 }});
   }
   if (has<Cloud>(scene)) {
     k.push_back({"cloud.accuracy", "cloud C-LOD accuracy c", {10, 30, 100, 300}, 100, [](double v) { return number(v); },
@@ -66,6 +71,11 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
     k.push_back({"cloud.tableValues", "cloud pre-integration table: light values", {16, 32, 64, 128}, 64,
                  [](double v) { return number(v); },
                  [](Registry& r, RenderConfig&, double v) { each<Cloud>(r, [&](Cloud& c) { c.tableValues = int(v); }); }});
+    k.push_back({"cloud.resolution", "clouds rasterised at a quarter / half / all of the image's resolution per axis (upsampled by depth)",
+                 {4, 2, 1}, 2, [](double v) { return v == 4 ? "quarter" : v == 2 ? "half" : "full"; },
+                 [](Registry& r, RenderConfig&, double v) {
+                   each<Cloud>(r, [&](Cloud& c) { c.resolution = ProjectionResolution(int(v)); });
+                 }});
   }
   if (has<VolumeActor>(scene)) {
     k.push_back({"volume.step", "volume actor ray step (voxels)", {4, 2, 1, 0.5}, 1, [](double v) { return number(v, " voxel"); },
@@ -137,12 +147,14 @@ void applyReference(Registry& r, RenderConfig& c) {
     f.tableValues = 128;
     f.tableLengths = 1024;
     f.terminationTransmittance = 0.0f;
+    f.resolution = ProjectionResolution::Full;
   });
   each<Cloud>(r, [](Cloud& cl) {
     cl.render = CloudRenderMode::Reference;
     cl.tableValues = 128;
     cl.tableLengths = 256;
     cl.terminationTransmittance = 0.0f;
+    cl.resolution = ProjectionResolution::Full;
   });
   r.context<VolumeRenderOptions>().reference = true;
   c.settings.mediaShadows = MediaShadows::Exact;

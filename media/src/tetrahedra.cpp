@@ -206,6 +206,11 @@ float ProjectionLight::meanVisibility(const Ray& ray, float t, float length) con
 void ProjectionBuffer::reset(int w, int h) {
   width = w;
   height = h;
+  factor = 1;
+  fullWidth = w;
+  fullHeight = h;
+  endSigma.clear();
+  endColor.clear();
   const size_t n = size_t(w) * size_t(h);
   color.assign(n, vec3(0.0f));
   opticalDepth.assign(n, 0.0f);
@@ -214,13 +219,110 @@ void ProjectionBuffer::reset(int w, int h) {
   tFar.assign(n, -kInfinity);
 }
 
-void ProjectionBuffer::segment(const PixelRay& ray, float tMin, float tMax, const vec3& radianceScale,
-                               std::vector<MediumSegment>& out) const {
+vec2 ProjectionBuffer::coarsePosition(float px, float py) const {
+  const float f = float(factor);
+  return vec2((px - 0.5f * float(fullWidth)) / f + 0.5f * float(width),
+              (py - 0.5f * float(fullHeight)) / f + 0.5f * float(height));
+}
+
+ProjectionBuffer::Taps ProjectionBuffer::taps(int x, int y, float z) const {
+  const vec2 c = coarsePosition(float(x) + fullSubpixel.x, float(y) + fullSubpixel.y) - vec2(0.5f);
+  const int x0 = int(std::floor(c.x)), y0 = int(std::floor(c.y));
+  const float fx = c.x - float(x0), fy = c.y - float(y0);
+  const int xa = std::clamp(x0, 0, width - 1), xb = std::clamp(x0 + 1, 0, width - 1);
+  const int ya = std::clamp(y0, 0, height - 1), yb = std::clamp(y0 + 1, 0, height - 1);
+  Taps t;
+  t.index[0] = uint32_t(ya * width + xa);
+  t.index[1] = uint32_t(ya * width + xb);
+  t.index[2] = uint32_t(yb * width + xa);
+  t.index[3] = uint32_t(yb * width + xb);
+  t.weight[0] = (1.0f - fx) * (1.0f - fy);
+  t.weight[1] = fx * (1.0f - fy);
+  t.weight[2] = (1.0f - fx) * fy;
+  t.weight[3] = fx * fy;
+  // Relative depth difference; sky against sky is 0, sky against a surface infinite.
+  auto difference = [&](float zc) {
+    if (zc == z) return 0.0f;
+    if (!std::isfinite(zc) || !std::isfinite(z)) return kInfinity;
+    return std::abs(zc - z) / std::max(zc, z);
+  };
+  // The taps on the pixel's own surface, bilinear among themselves.
+  float sum = 0.0f;
+  for (int k = 0; k < 4; ++k) {
+    if (!(t.weight[k] > 0.0f) || !(difference(surfaceZ[t.index[k]]) <= kUpsampleDepthTolerance)) continue;
+    t.index[t.count] = t.index[k];
+    t.weight[t.count] = t.weight[k];
+    sum += t.weight[k];
+    ++t.count;
+  }
+  for (int k = 0; k < t.count; ++k) t.weight[k] /= sum;
+  return t;
+}
+
+bool ProjectionBuffer::segment(const PixelRay& ray, float tMin, float tMax, const vec3& radianceScale,
+                               std::vector<MediumSegment>& out, const Aabb* bounds) const {
+  if (factor > 1) {
+    // tNear, tFar and surfaceZ are view-axis depths; t = z / cos.
+    const float cosRay = glm::dot(ray.ray.direction, forward);
+    if (!(cosRay > 0.0f) || ray.x >= fullWidth || ray.y >= fullHeight) return true;
+    // Coarse pixels reach past the medium's silhouette: a ray that misses
+    // its bounds takes nothing, whatever the taps hold, so the answer never
+    // depends on whether the renderer's tile around the pixel was culled.
+    float boxNear = tMin, boxFar = tMax;
+    if (bounds && !intersectAabb(ray.ray, *bounds, tMin, tMax, boxNear, boxFar)) return true;
+    const Taps tp = taps(ray.x, ray.y, tMax * cosRay);
+    if (tp.count == 0) return false;  // no coarse pixel saw this pixel's surface
+    // The taps' answers, bilinear, then carried on along this pixel's ray
+    // from their interpolated surface depth to the pixel's own (finer
+    // surface detail than the coarse pixels resolve): taps whose medium went on to their
+    // surface (their last stretch ends there) continue, or stop short,
+    // homogeneous at that stretch's extinction and colour (first order in
+    // the depth difference; exact for a homogeneous medium).
+    // The taps' surface interpolated in 1 / z (affine in the image on a
+    // plane: a flat stretch of ground needs no carry).
+    const float z = tMax * cosRay;
+    float q = 0.0f;
+    for (int k = 0; k < tp.count; ++k) q += tp.weight[k] / surfaceZ[tp.index[k]];
+    const float zSurface = 1.0f / q;
+    const double dt = std::isfinite(z) && std::isfinite(zSurface) ? double(z - zSurface) / double(cosRay) : 0.0;
+    const bool carried = !endSigma.empty() && dt != 0.0;
+    float tau = 0.0f, zNear = kInfinity, zFar = -kInfinity;
+    vec3 c(0.0f);
+    for (int k = 0; k < tp.count; ++k) {
+      const uint32_t i = tp.index[k];
+      if (!(opticalDepth[i] > 0.0f)) continue;
+      float tauK = opticalDepth[i], zFarK = tFar[i];
+      vec3 cK = color[i];
+      const float sigma = carried && zFarK >= surfaceZ[i] * (1.0f - kUpsampleDepthTolerance) ? endSigma[i] : 0.0f;
+      if (sigma > 0.0f) {
+        const double T = std::exp(-double(tauK));
+        if (dt >= 0.0) {
+          cK += endColor[i] * float(T * -std::expm1(-double(sigma) * dt));
+          tauK += float(double(sigma) * dt);
+        } else {
+          const double cut = std::min(-dt, double(tauK) / double(sigma));
+          cK = glm::max(cK - endColor[i] * float(T * std::expm1(double(sigma) * cut)), vec3(0.0f));
+          tauK -= float(double(sigma) * cut);
+        }
+        zFarK = std::max(tNear[i], zFarK + float(dt * double(cosRay)));
+      }
+      tau += tp.weight[k] * tauK;
+      c += tp.weight[k] * cK;
+      zNear = std::min(zNear, tNear[i]);
+      zFar = std::max(zFar, zFarK);
+    }
+    if (!(tau > 0.0f)) return true;
+    const float a = std::max(boxNear, zNear / cosRay), b = std::min(boxFar, zFar / cosRay);
+    if (!(b >= a)) return true;
+    out.push_back(MediumSegment{a, b, tau, c * radianceScale});
+    return true;
+  }
   const size_t pixel = size_t(ray.y) * size_t(width) + size_t(ray.x);
-  if (pixel >= color.size() || !(opticalDepth[pixel] > 0.0f)) return;
+  if (pixel >= color.size() || !(opticalDepth[pixel] > 0.0f)) return true;
   const float a = std::max(tMin, tNear[pixel]), b = std::min(tMax, tFar[pixel]);
-  if (!(b >= a)) return;
+  if (!(b >= a)) return true;
   out.push_back(MediumSegment{a, b, opticalDepth[pixel], color[pixel] * radianceScale});
+  return true;
 }
 
 namespace {
@@ -376,14 +478,19 @@ struct ProjectionScratch::Impl {
   std::vector<Tetrahedron> pieces;
   std::vector<std::vector<uint32_t>> bins;
   std::vector<float> pixelScale;  // per pixel: distance along its ray per unit of depth
+  // Reduced resolution: the coarse pixels' surfaces as view depths and as
+  // distances along their rays.
+  std::vector<float> coarseZ, coarseDepth;
 };
 ProjectionScratch::ProjectionScratch() : impl(std::make_unique<Impl>()) {}
 ProjectionScratch::~ProjectionScratch() = default;
 
-ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> tets,
-                                  const PreintegrationTable3D& table, const float* surfaceDepth,
-                                  ProjectionBuffer& out, float terminationTransmittance,
-                                  ProjectionScratch* scratch, ProjectionBlend blend, const ProjectionLight* light) {
+namespace {
+
+ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tets, const PreintegrationTable3D& table,
+                        const float* surfaceDepth, ProjectionBuffer& out, float terminationTransmittance,
+                        ProjectionScratch* scratch, ProjectionBlend blend, const ProjectionLight* light,
+                        bool recordEnds) {
   const bool emissive = blend == ProjectionBlend::Emissive;
   if (emissive) terminationTransmittance = 0.0f;
   ProjectionScratch ownScratch;
@@ -391,6 +498,11 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
   ProjectionStats stats;
   const auto start = std::chrono::steady_clock::now();
   out.reset(view.width, view.height);
+  const bool ends = recordEnds && !emissive;
+  if (ends) {
+    out.endSigma.assign(out.color.size(), 0.0f);
+    out.endColor.assign(out.color.size(), vec3(0.0f));
+  }
   const Projector pr(view);
   // Volumetric near-plane clipping (004 Sec. 4.3), then the triangles, in order.
   const float nearDistance = view.nearPlane * 1.0001f;
@@ -616,6 +728,11 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
               ++local;
               continue;
             }
+            // The farthest stretch so far (front to back), for upsampling.
+            if (ends && tau > 0.0f) {
+              out.endSigma[pixel] = tau / f.l;
+              out.endColor[pixel] = perOpacity;
+            }
             // Front to back: the new fragment is behind what is there. One
             // exp serves the opacity and the transmittance.
             const float e = std::exp(-tau);
@@ -652,6 +769,107 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
   const auto end = std::chrono::steady_clock::now();
   stats.setupMilliseconds = std::chrono::duration<double, std::milli>(binned - start).count();
   stats.rasterMilliseconds = std::chrono::duration<double, std::milli>(end - binned).count();
+  return stats;
+}
+
+}  // namespace
+
+ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> tets,
+                                  const PreintegrationTable3D& table, const float* surfaceDepth,
+                                  ProjectionBuffer& out, float terminationTransmittance,
+                                  ProjectionScratch* scratch, ProjectionBlend blend, const ProjectionLight* light) {
+  return project(view, tets, table, surfaceDepth, out, terminationTransmittance, scratch, blend, light, false);
+}
+
+CameraView coarseView(const CameraView& view, int factor) {
+  CameraView c = view;
+  c.width = (view.width + factor - 1) / factor;
+  c.height = (view.height + factor - 1) / factor;
+  // Pixels `factor` times larger: the field of view grows with the rounding up.
+  c.verticalFovRadians = 2.0f * std::atan(std::tan(0.5f * view.verticalFovRadians) * float(c.height * factor) /
+                                          float(view.height));
+  c.subpixel = vec2(0.5f);
+  return c;
+}
+
+ProjectionStats projectTetrahedra(ProjectionResolution resolution, const CameraView& view,
+                                  std::span<const Tetrahedron> tets, const PreintegrationTable3D& table,
+                                  const float* surfaceDepth, ProjectionBuffer& out, float terminationTransmittance,
+                                  ProjectionScratch* scratch, ProjectionBlend blend, const ProjectionLight* light) {
+  const int factor = int(resolution);
+  if (factor <= 1)
+    return projectTetrahedra(view, tets, table, surfaceDepth, out, terminationTransmittance, scratch, blend, light);
+  ProjectionScratch ownScratch;
+  if (!scratch) scratch = &ownScratch;
+  ProjectionScratch::Impl& store = *scratch->impl;
+  const auto start = std::chrono::steady_clock::now();
+  const CameraView low = coarseView(view, factor);
+  // Each coarse pixel's surface: where its ray meets the surfaces, from the
+  // 4 full pixels around it, bilinearly where they agree (one surface) and
+  // else the nearest of them (a silhouette crosses it: the full pixels of
+  // the far surface will find no coarse pixel of theirs there and be
+  // answered exactly). As a view depth, then as a distance along the coarse
+  // pixel's ray (the fragments' expression).
+  const Projector full(view), coarse(low);
+  const size_t lowPixels = size_t(low.width) * size_t(low.height);
+  store.coarseZ.assign(lowPixels, kInfinity);
+  store.coarseDepth.assign(lowPixels, kInfinity);
+  if (surfaceDepth) {
+    // The renderer asks a pixel's media up to its surface or the far plane
+    // (Medium::segments' tMax): the depth it will compare.
+    auto fullZ = [&](int x, int y) {
+      x = std::clamp(x, 0, view.width - 1);
+      y = std::clamp(y, 0, view.height - 1);
+      const float rx = (float(x) + view.subpixel.x - 0.5f * float(view.width)) / full.sx;
+      const float ry = (0.5f * float(view.height) - (float(y) + view.subpixel.y)) / full.sy;
+      return std::min(surfaceDepth[size_t(y) * size_t(view.width) + size_t(x)] / std::sqrt(1.0f + rx * rx + ry * ry),
+                      view.farPlane);
+    };
+    parallelFor(0, low.height, 4, [&](IndexRange rows) {
+      for (int Y = rows.begin(); Y != rows.end(); ++Y) {
+        const float ry = (0.5f * float(low.height) - (float(Y) + low.subpixel.y)) / coarse.sy;
+        const float v = (float(Y) + low.subpixel.y - 0.5f * float(low.height)) * float(factor) +
+                        0.5f * float(view.height) - view.subpixel.y;
+        const int y0 = int(std::floor(v));
+        const float fy = v - float(y0);
+        for (int X = 0; X < low.width; ++X) {
+          const float u = (float(X) + low.subpixel.x - 0.5f * float(low.width)) * float(factor) +
+                          0.5f * float(view.width) - view.subpixel.x;
+          const int x0 = int(std::floor(u));
+          const float fx = u - float(x0);
+          const float z00 = fullZ(x0, y0), z10 = fullZ(x0 + 1, y0), z01 = fullZ(x0, y0 + 1), z11 = fullZ(x0 + 1, y0 + 1);
+          const float lo = std::min({z00, z10, z01, z11}), hi = std::max({z00, z10, z01, z11});
+          // One surface: bilinear in 1 / z, exact on a plane; sky stays sky.
+          float z = lo;
+          if (hi - lo <= ProjectionBuffer::kUpsampleDepthTolerance * hi && lo < hi) {
+            const float q = (1.0f - fy) * ((1.0f - fx) / z00 + fx / z10) + fy * ((1.0f - fx) / z01 + fx / z11);
+            z = std::clamp(1.0f / q, lo, hi);
+          }
+          const float rx = (float(X) + low.subpixel.x - 0.5f * float(low.width)) / coarse.sx;
+          const size_t i = size_t(Y) * size_t(low.width) + size_t(X);
+          store.coarseZ[i] = z;
+          store.coarseDepth[i] = z * std::sqrt(1.0f + rx * rx + ry * ry);
+        }
+      }
+    });
+  }
+  const double depthMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  ProjectionStats stats = project(low, tets, table, surfaceDepth ? store.coarseDepth.data() : nullptr, out,
+                                  terminationTransmittance, scratch, blend, light, true);
+  // The answers' depth range as view depths, for any full pixel's ray.
+  for (size_t i = 0; i < lowPixels; ++i) {
+    if (!(out.opticalDepth[i] > 0.0f)) continue;
+    const float perDepth = store.pixelScale[i];
+    out.tNear[i] /= perDepth;
+    out.tFar[i] /= perDepth;
+  }
+  out.factor = factor;
+  out.fullWidth = view.width;
+  out.fullHeight = view.height;
+  out.fullSubpixel = view.subpixel;
+  out.forward = full.forward;
+  out.surfaceZ.assign(store.coarseZ.begin(), store.coarseZ.end());
+  stats.setupMilliseconds += depthMs;
   return stats;
 }
 

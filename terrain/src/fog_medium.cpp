@@ -106,7 +106,7 @@ void FogMedium::prepare(const CameraView& view, const float* surfaceDepth, const
   std::vector<Tetrahedron>& tets = storage_->tetrahedra;
   tetrahedra(view.position, tets);
   buildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  stats_ = projectTetrahedra(view, tets, *data_.table, surfaceDepth, storage_->buffer,
+  stats_ = projectTetrahedra(data_.resolution, view, tets, *data_.table, surfaceDepth, storage_->buffer,
                              data_.render == FogRender::Projected ? data_.terminationTransmittance : 0.0f,
                              &storage_->scratch,
                              data_.render == FogRender::Emissive ? ProjectionBlend::Emissive
@@ -128,13 +128,18 @@ void FogMedium::report(Profiler& profiler) const {
   if (sun_) profiler.counter("fog/sunSampledFragments", double(stats_.sunSampled));
   profiler.counter("fog/projectionSetupMs", stats_.setupMilliseconds);
   profiler.counter("fog/projectionRasterMs", stats_.rasterMilliseconds);
+  if (data_.resolution != ProjectionResolution::Full)
+    profiler.counter("fog/upsampleMisses", double(upsampleMisses_.load(std::memory_order_relaxed)));
 }
 
 void FogMedium::segments(const PixelRay& ray, float tMin, float tMax, std::vector<MediumSegment>& out) const {
   // The emissive model has no order to resolve: its one segment stands
   // (medium.h's homogeneous split handles any overlap).
   if (ray.primary() && (data_.render == FogRender::Emissive || (data_.render == FogRender::Projected && ray.alone))) {
-    storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out);
+    if (storage_->buffer.segment(ray, tMin, tMax, data_.lightScale, out, &data_.bounds)) return;
+    // A reduced buffer saw no surface like this pixel's (a silhouette): crossed, below.
+    upsampleMisses_.fetch_add(1, std::memory_order_relaxed);
+    exactSegments(ray, tMin, tMax, out);
     return;
   }
   if (!ray.primary() && data_.ground && data_.thickness) {

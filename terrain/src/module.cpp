@@ -147,6 +147,7 @@ void parseGroundFog(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoa
       !fits)
     r.error("tableValues", fits.error().diagnostics().front().message);
   f.terminationTransmittance = float(r.numberInRange("earlyTermination", f.terminationTransmittance, 0.0, 1.0, false, true));
+  f.resolution = readChoice(r, "resolution", f.resolution, projectionResolutionNames());
   r.finish();
   if (r.diagnostics().count() == before) reg.emplace<GroundFog>(e, std::move(f));
 }
@@ -186,6 +187,7 @@ ComponentMembers writeGroundFog(const GroundFog& f) {
   out.json["tableValues"] = f.tableValues;
   out.json["tableLengths"] = f.tableLengths;
   out.json["earlyTermination"] = f.terminationTransmittance;
+  out.json["resolution"] = choiceName(f.resolution, projectionResolutionNames());
   return out;
 }
 
@@ -347,7 +349,7 @@ void registerTerrainComponents(SceneSchema& schema, TerrainContent content) {
   schema.add<GroundFog>("groundFog",
              "fog layer on the entity's terrain: source ({valleys: {level}} | {file, scale}), extinction, "
              "bottomColor, topColor, profile (linear, constant), render (projected, emissive, exact), tableValues, "
-             "tableLengths, earlyTermination",
+             "tableLengths, earlyTermination, resolution (full, half, quarter)",
              [content](JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadContext& ctx) {
                parseGroundFog(r, reg, e, ctx, content);
              },
@@ -487,6 +489,7 @@ void TerrainResources::install(Engine& engine) {
       d.topScalar = fog->profile == FogProfile::Linear ? 0.0f : 1.0f;
       d.render = fog->render;
       d.terminationTransmittance = fog->terminationTransmittance;
+      d.resolution = fog->resolution;
       const vec3 sky = frame.sky.irradiance(vec3(0.0f, 1.0f, 0.0f));
       const vec3 sun = frame.sun.present ? frame.sun.irradiance * std::max(0.0f, frame.sun.directionToSun.y) : vec3(0.0f);
       d.lightScale = (sky + sun) * (1.0f / kPi);

@@ -26,11 +26,13 @@ struct Options {
   bool zeroOpacityTest = true;
   bool withCloud = true;
   int threads = 0;  // the renderer's (0: all cores)
+  ProjectionResolution resolution = ProjectionResolution::Full;
 };
 
 struct Rendered {
   FrameImage image;
   double tetrahedra = 0.0;
+  double fragments = 0.0, upsampleMisses = 0.0;
   int threads = 0;  // what the renderer ran with
 };
 
@@ -39,6 +41,7 @@ Rendered render(CloudTestCase c, const Options& o) {
   Cloud& cloud = s.registry.get<Cloud>(s.cloud);
   cloud.lod.accuracy = o.accuracy;
   cloud.zeroOpacityTest = o.zeroOpacityTest;
+  cloud.resolution = o.resolution;
   if (!o.withCloud) s.registry.remove<Cloud>(s.cloud);
   Engine engine(std::move(s.registry));
   registerCloudsSystems(engine);
@@ -57,6 +60,8 @@ Rendered render(CloudTestCase c, const Options& o) {
   EXPECT_TRUE(st.ok());
   profiler.endFrame();
   out.tetrahedra = profiler.lastFrame()->counter("clouds/tetrahedra");
+  out.fragments = profiler.lastFrame()->counter("clouds/fragments");
+  out.upsampleMisses = profiler.lastFrame()->counter("clouds/upsampleMisses");
   return out;
 }
 
@@ -72,6 +77,14 @@ void save(const FrameImage& img, const std::string& name) {
 std::string caseName(CloudTestCase c) { return cloudTestCaseName(c); }
 
 class CloudPaths : public ::testing::TestWithParam<CloudTestCase> {};
+
+// Reduced resolution against full resolution, relative to the brightest
+// pixel: about 1.5x the largest measured over the four cases (printed by
+// ReducedResolutionIsCloseToFullResolution; docs/clouds.md). Measured at
+// 96x64 (a 48x32 and a 24x16 coarse image): RMSE 0.0127 and 0.032, max
+// 0.19 and 0.35, both at the cloud's silhouette against the sky (outside,
+// mesh-inside); inside and near-plane 10-20x less.
+constexpr double kHalfRmse = 0.019, kHalfMax = 0.29, kQuarterRmse = 0.048, kQuarterMax = 0.53;
 
 // Shirley-Tuchman interpolates the front and back scalars and the thickness
 // linearly across each projected triangle, exact for a parallel projection;
@@ -123,6 +136,32 @@ TEST_P(CloudPaths, ZeroOpacityTestNeverDropsAContributingTetrahedron) {
     const Rendered a = render(GetParam(), with), b = render(GetParam(), without);
     EXPECT_LT(test::maxAbs(a.image, b.image), 1e-6) << int(mode);
     EXPECT_LT(a.tetrahedra, b.tetrahedra);
+  }
+}
+
+// Clouds rasterised at half and a quarter of the image's resolution and
+// upsampled by depth (ProjectionBuffer) against the full-resolution
+// projection: close, with a quarter and a sixteenth of the fragments
+// (positive control: the reduced path really skipped work). In mesh-inside
+// the box's silhouette crosses the cloud: there no coarse pixel may lend
+// its cloud to the box's pixels or the box's depth to the cloud's.
+TEST_P(CloudPaths, ReducedResolutionIsCloseToFullResolution) {
+  const CloudTestCase c = GetParam();
+  Options full;
+  const Rendered reference = render(c, full);
+  for (ProjectionResolution r : {ProjectionResolution::Half, ProjectionResolution::Quarter}) {
+    Options reduced;
+    reduced.resolution = r;
+    const Rendered a = render(c, reduced);
+    save(a.image, caseName(c) + (r == ProjectionResolution::Half ? "-half" : "-quarter"));
+    const Diff d = relative(a.image, reference.image);
+    std::printf("%s at 1/%d: relative RMSE %.3g, max %.3g, fragments %.0f of %.0f, %.0f pixels crossed\n",
+                caseName(c).c_str(), int(r), d.rmse, d.max, a.fragments, reference.fragments, a.upsampleMisses);
+    const double factor = double(int(r));
+    EXPECT_LT(a.fragments, 1.3 * reference.fragments / (factor * factor));
+    EXPECT_GT(a.fragments, 0.0);
+    EXPECT_LT(d.rmse, r == ProjectionResolution::Half ? kHalfRmse : kQuarterRmse);
+    EXPECT_LT(d.max, r == ProjectionResolution::Half ? kHalfMax : kQuarterMax);
   }
 }
 

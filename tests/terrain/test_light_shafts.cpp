@@ -65,6 +65,9 @@ FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolut
   f.bottomColor = f.topColor = kFogColor;
   f.render = exactFog ? FogRender::Exact : FogRender::Projected;
   f.terminationTransmittance = 0.0f;
+  // Full: the shadow's edge pixel for pixel (at half resolution it is
+  // blurred over a coarse pixel: the plate's edge errs by 0.43 at most).
+  f.resolution = ProjectionResolution::Full;
   r.emplace<GroundFog>(land, f);
   if (caster == Caster::Plate) {
     const Entity plate = r.create();

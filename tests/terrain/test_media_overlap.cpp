@@ -70,6 +70,7 @@ Registry boxInCloud(CloudRenderMode mode, float accuracy, bool withBox) {
   Cloud& cloud = s.registry.get<Cloud>(s.cloud);
   cloud.lod.accuracy = accuracy;
   cloud.terminationTransmittance = 0.0f;
+  cloud.resolution = ProjectionResolution::Full;  // the projection against exact crossing, pixel for pixel
   if (withBox) {
     const std::shared_ptr<const CloudField> f = cloudTestField();
     // Through the middle of the cloud, longer than it is thick.
@@ -130,6 +131,8 @@ struct FogScene {
   float sigma = kSigma;
   std::optional<CloudRenderMode> cloud;
   float cloudAccuracy = 100.0f;
+  // Full: the projection against exact crossing, pixel for pixel.
+  ProjectionResolution resolution = ProjectionResolution::Full;
 };
 
 Registry fogScene(const FogScene& o, vec3 eye, vec3 target, float ground = 0.0f) {
@@ -163,6 +166,7 @@ Registry fogScene(const FogScene& o, vec3 eye, vec3 target, float ground = 0.0f)
     f.bottomColor = f.topColor = kFogColor;
     f.render = o.fog == FogScene::Exact ? FogRender::Exact : FogRender::Projected;
     f.terminationTransmittance = 0.0f;
+    f.resolution = o.resolution;
     r.emplace<GroundFog>(land, f);
   }
   if (o.actor) {
@@ -185,6 +189,7 @@ Registry fogScene(const FogScene& o, vec3 eye, vec3 target, float ground = 0.0f)
     cloud.extinction = 0.03f;
     cloud.lod.accuracy = o.cloudAccuracy;
     cloud.terminationTransmittance = 0.0f;
+    cloud.resolution = o.resolution;
     r.emplace<Cloud>(c, std::move(cloud));
   }
   const Entity cam = r.create();
@@ -293,6 +298,33 @@ TEST(MediaOverlap, CloudReachingIntoTheFog) {
   noFog.view<HomogeneousMedium>().each([&](Entity e, const HomogeneousMedium&) { boxes.push_back(e); });
   for (Entity e : boxes) noFog.remove<HomogeneousMedium>(e);
   EXPECT_EQ(render(std::move(noFog)).overlapRays, 0.0);
+}
+
+// The same at half resolution (the default): the pixels where cloud and fog
+// overlap are still asked again and crossed exactly, so the image stays
+// close to the exact one; what differs is the upsampling of the rest.
+TEST(MediaOverlap, CloudReachingIntoTheFogAtHalfResolution) {
+  const auto [ground, eye, target] = cloudInFogView();
+  FogScene o;
+  o.cloud = CloudRenderMode::Projected;
+  o.fog = FogScene::Projected;
+  o.resolution = ProjectionResolution::Half;
+  const Shot half = render(fogScene(o, eye, target, ground));
+  o.resolution = ProjectionResolution::Full;
+  const Shot full = render(fogScene(o, eye, target, ground));
+  o.cloud = CloudRenderMode::RayCast;
+  o.fog = FogScene::Exact;
+  const Shot exact = render(fogScene(o, eye, target, ground));
+  const Diff h = relative(half.image, exact.image), f = relative(full.image, exact.image);
+  std::printf("cloud in fog at half resolution: vs exact RMSE %.2e max %.2e (full: %.2e, %.2e); asked again %.0f "
+              "(full %.0f)\n",
+              h.rmse, h.max, f.rmse, f.max, half.overlapRays, full.overlapRays);
+  // Measured at 96x64 (a 48x32 coarse image): RMSE 1.2e-2 and max 0.16,
+  // at the cloud's silhouette against the sky, as without the fog
+  // (CloudPaths.ReducedResolutionIsCloseToFullResolution); 1.5x.
+  EXPECT_LT(h.rmse, 0.018);
+  EXPECT_LT(h.max, 0.24);
+  EXPECT_GT(half.overlapRays, 0.8 * full.overlapRays);
 }
 
 // Live editing with the other media (paper 002 in an outdoor scene): an

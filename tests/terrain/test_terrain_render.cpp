@@ -120,12 +120,14 @@ GroundFog slab(float thickness, float sigma, FogRender mode = FogRender::Project
 }
 
 // The transmittance of the fog along every pixel's ray, read from the
-// medium's projection, against exp(-sigma * length inside the slab).
-void checkSlab(const vec3& eye, const vec3& target) {
+// medium's projection, against exp(-sigma * length inside the slab); the
+// fragments it took.
+double checkSlab(const vec3& eye, const vec3& target, ProjectionResolution resolution = ProjectionResolution::Full) {
   const float T = 40.0f, sigma = 0.01f;
   SceneSpec s;
   s.field = flatField();
   s.fog = slab(T, sigma);
+  s.fog->resolution = resolution;
   s.eye = eye;
   s.target = target;
   Harness h(s);
@@ -133,9 +135,10 @@ void checkSlab(const vec3& eye, const vec3& target) {
   profiler.beginFrame(0, 0.0);
   h.engine->prepareView(FrameTime{0, 0.0, 0.0}, W, H, profiler);
   FrameDescription f = h.engine->extract(FrameTime{0, 0.0, 0.0}, W, H, profiler);
-  ASSERT_EQ(f.media.size(), 1u);
-  auto* fog = dynamic_cast<FogMedium*>(f.media[0].get());
-  ASSERT_NE(fog, nullptr);
+  EXPECT_EQ(f.media.size(), 1u);
+  auto* fog = f.media.empty() ? nullptr : dynamic_cast<FogMedium*>(f.media[0].get());
+  EXPECT_NE(fog, nullptr);
+  if (!fog) return 0.0;
   // Surface depth: the flat ground at y = 0 (the terrain's extent is 1280 m; rays that miss see the sky).
   const CameraView& cam = f.camera;
   std::vector<float> depth(size_t(W) * H);
@@ -147,7 +150,18 @@ void checkSlab(const vec3& eye, const vec3& target) {
       depth[size_t(y) * W + x] = std::abs(p.x) < 630.0f && std::abs(p.z) < 630.0f ? t : INFINITY;
     }
   fog->prepare(cam, depth.data(), nullptr);
-  double worst = 0.0;
+  // Reduced resolution: pixels within two coarse pixels of the slab's own
+  // silhouette (its far edge against the sky) interpolate coarse pixels
+  // whose rays left the slab through its side: the medium's edge, blurred
+  // as any reduced medium's edge is; bounded on their own.
+  const int factor = int(resolution), reach = factor > 1 ? 2 * factor : 0;
+  auto nearSilhouette = [&](int x, int y) {
+    for (int v = std::max(0, y - reach); v <= std::min(H - 1, y + reach); ++v)
+      for (int u = std::max(0, x - reach); u <= std::min(W - 1, x + reach); ++u)
+        if (!std::isfinite(depth[size_t(v) * W + u])) return true;
+    return false;
+  };
+  double worst = 0.0, worstEdge = 0.0;
   int checked = 0;
   for (int y = 0; y < H; ++y)
     for (int x = 0; x < W; ++x) {
@@ -160,16 +174,44 @@ void checkSlab(const vec3& eye, const vec3& target) {
       const float length = ts - std::max(tTop, tNear);
       PixelRay pr{r, x, y, true};
       std::vector<MediumSegment> seg;
-      fog->segments(pr, 0.0f, INFINITY, seg);
+      fog->segments(pr, 0.0f, ts, seg);
       const float tau = seg.empty() ? 0.0f : seg[0].opticalDepth;
       const double err = std::abs(double(std::exp(-tau)) - std::exp(-double(sigma) * length));
-      if (err > worst && std::getenv("NIMBUS_DEBUG_SLAB"))
+      if (nearSilhouette(x, y)) {
+        worstEdge = std::max(worstEdge, err);
+        continue;
+      }
+      if (err > worst && std::getenv("NIMBUS_DEBUG_SLAB")) {
         std::printf("pixel %d %d: tau %g expected %g (length %g, surface %g)\n", x, y, tau, sigma * length, length, ts);
+        const ProjectionBuffer& b = fog->data().storage->buffer;
+        if (b.factor > 1) {
+          const float z = ts * glm::dot(r.direction, b.forward);
+          const ProjectionBuffer::Taps tp = b.taps(x, y, z);
+          std::printf("  z %g, %d taps\n", z, tp.count);
+          for (int k = 0; k < tp.count; ++k) {
+            const uint32_t i = tp.index[k];
+            std::printf("  tap %u w %g: tau %g near %g far %g surfaceZ %g sigma %g\n", i, tp.weight[k], b.opticalDepth[i],
+                        b.tNear[i], b.tFar[i], b.surfaceZ[i], b.endSigma.empty() ? -1.0f : b.endSigma[i]);
+          }
+        }
+      }
       worst = std::max(worst, err);
       ++checked;
     }
   EXPECT_GT(checked, W * H / 4);
-  EXPECT_LT(worst, 2e-3) << "transmittance against exp(-sigma t)";
+  // Reduced: a coarse pixel's optical depth is exact for its own ray, and
+  // interpolating between rays is second order in the coarse pixel's size
+  // (the length in the slab is not linear in the image). Measured at this
+  // 96x64 size, inside and at the silhouette: half 0.0076 and 0.014, a
+  // quarter 0.023 and 0.039 (from above; from inside less); about 1.5x that.
+  const double inside = factor == 4 ? 0.035 : factor == 2 ? 0.012 : 2e-3;
+  EXPECT_LT(worst, inside) << "transmittance against exp(-sigma t), resolution 1/" << factor;
+  if (factor > 1) EXPECT_LT(worstEdge, factor == 4 ? 0.06 : 0.022) << "at the slab's silhouette";
+  std::printf("slab at 1/%d: worst transmittance error %.3g inside, %.3g at the silhouette, %llu fragments, %llu "
+              "pixels crossed\n",
+              int(resolution), worst, worstEdge, (unsigned long long)fog->projectionStats().fragments,
+              (unsigned long long)fog->upsampleMisses());
+  return double(fog->projectionStats().fragments);
 }
 
 TEST(GroundFogRender, ConstantSlabMatchesBeerLambertFromAbove) {
@@ -178,6 +220,18 @@ TEST(GroundFogRender, ConstantSlabMatchesBeerLambertFromAbove) {
 
 TEST(GroundFogRender, ConstantSlabMatchesBeerLambertFromInside) {
   checkSlab(vec3(10.0f, 15.0f, 250.0f), vec3(0.0f, 5.0f, -200.0f));
+}
+
+// Half and a quarter of the resolution: bounds from the interpolation
+// between coarse rays (checkSlab), with at most 1.3 / 4 and 1.3 / 16 of the
+// fragments (positive control: the coarse projection really took fewer).
+TEST(GroundFogRender, ReducedResolutionSlabMatchesBeerLambert) {
+  for (const auto& [eye, target] : {std::pair{vec3(30.0f, 120.0f, 200.0f), vec3(0.0f, 0.0f, -100.0f)},
+                                    std::pair{vec3(10.0f, 15.0f, 250.0f), vec3(0.0f, 5.0f, -200.0f)}}) {
+    const double full = checkSlab(eye, target);
+    EXPECT_LT(checkSlab(eye, target, ProjectionResolution::Half), 1.3 * full / 4.0);
+    EXPECT_LT(checkSlab(eye, target, ProjectionResolution::Quarter), 1.3 * full / 16.0);
+  }
 }
 
 TEST(GroundFogRender, EmissiveModelIsOrderIndependentAndCloseToTheSortedPath) {
@@ -282,6 +336,74 @@ TEST(GroundFogRender, FogBehindARidgeIsHidden) {
     }
   EXPECT_GT(hidden, W * H / 10);
   EXPECT_GT(seen, 50) << "the fog does show beyond the ridge";
+}
+
+// The same at half and a quarter of the resolution: the coarse pixels along
+// the crest hold fog from beyond it, yet no pixel of the near slope takes
+// any (depth-aware upsampling, and exact crossing where no coarse pixel saw
+// a pixel's surface). Positive control (half): plain bilinear upsampling
+// would have lent fog to many of those pixels.
+TEST(GroundFogRender, ReducedResolutionFogBehindARidgeIsHidden) {
+  for (ProjectionResolution r : {ProjectionResolution::Half, ProjectionResolution::Quarter}) {
+    SceneSpec s;
+    s.field = ridgeField();
+    GroundFog fog = slab(60.0f, 0.02f);
+    std::vector<float> t(65 * 65, 0.0f);
+    for (int j = 0; j < 65; ++j)
+      for (int i = 40; i < 65; ++i) t[size_t(j) * 65 + i] = 1.0f;
+    fog.map = std::make_shared<HeightField>(65, 20.0f, std::move(t));
+    fog.mapScale = 60.0f;
+    fog.resolution = r;
+    s.fog = fog;
+    s.eye = vec3(-500.0f, 600.0f, 0.0f);
+    s.target = vec3(300.0f, 0.0f, 0.0f);
+    Harness with(s);
+    Profiler profiler;
+    profiler.beginFrame(0, 0.0);
+    const FrameTime time{0, 0.0, 0.0};
+    with.engine->update(time, profiler);
+    with.engine->prepareView(time, W, H, profiler);
+    FrameDescription f = with.engine->extract(time, W, H, profiler);
+    FrameImage withFog;
+    ASSERT_TRUE(with.renderer.render(f, withFog, profiler).ok());
+    ASSERT_EQ(f.media.size(), 1u);
+    const auto* medium = dynamic_cast<const FogMedium*>(f.media[0].get());
+    ASSERT_NE(medium, nullptr);
+    const ProjectionBuffer& buffer = medium->data().storage->buffer;
+    ASSERT_EQ(buffer.factor, int(r));
+    s.fog.reset();
+    const FrameImage without = render(s);
+    const CameraView& cam = f.camera;
+    int hidden = 0, seen = 0, bilinearWouldBleed = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const size_t i = size_t(y) * W + size_t(x);
+        const float d = glm::length(withFog.color[i] - without.color[i]);
+        const Ray ray = cam.ray(float(x) + 0.5f, float(y) + 0.5f);
+        const vec3 hit = ray.origin + withFog.depth[i] * ray.direction;
+        if (std::isfinite(withFog.depth[i]) && hit.x < 0.0f) {
+          EXPECT_EQ(d, 0.0f) << "pixel " << x << "," << y << " at 1/" << int(r);
+          ++hidden;
+          const vec2 c = buffer.coarsePosition(float(x) + 0.5f, float(y) + 0.5f) - vec2(0.5f);
+          bool fogged = false;
+          for (int k = 0; k < 4; ++k) {
+            const int cx = std::clamp(int(std::floor(c.x)) + (k & 1), 0, buffer.width - 1);
+            const int cy = std::clamp(int(std::floor(c.y)) + (k >> 1), 0, buffer.height - 1);
+            fogged = fogged || buffer.opticalDepth[size_t(cy) * size_t(buffer.width) + size_t(cx)] > 0.0f;
+          }
+          bilinearWouldBleed += fogged;
+        } else if (d > 1e-3f) {
+          ++seen;
+        }
+      }
+    std::printf("ridge at 1/%d: %d hidden pixels, %d with fog in their bilinear footprint, %llu crossed exactly\n",
+                int(r), hidden, bilinearWouldBleed, (unsigned long long)medium->upsampleMisses());
+    EXPECT_GT(hidden, W * H / 10);
+    EXPECT_GT(seen, 50);
+    // At a quarter the coarse pixels on the crest take the near slope's
+    // depth and hold no fog, so only half shows the control.
+    if (r == ProjectionResolution::Half) EXPECT_GT(bilinearWouldBleed, 10);
+  }
 }
 
 TEST(GroundFogRender, FogInFrontOfAVolumeActorAttenuatesIt) {

@@ -4,6 +4,8 @@
 
 #include "nimbus/content/builtin_scenes.h"
 #include "nimbus/content/engine_setup.h"
+#include "nimbus/clouds/cloud.h"
+#include "nimbus/terrain/terrain.h"
 #include "test_support.h"
 
 namespace nimbus {
@@ -32,6 +34,27 @@ TEST(Determinism, BitIdenticalAcrossThreadsAndTiles) {
         }
       }
     }
+  }
+}
+
+// Fog and clouds rasterised at a quarter of the resolution (coarse sizes
+// rounded up from 150x86) and upsampled: still bit-identical on any thread
+// count and tile size.
+TEST(Determinism, ReducedResolutionMediaAreBitIdentical) {
+  for (double time : {0.0, 9.0}) {
+    Registry scene = makeDefaultScene();
+    int reduced = 0;
+    scene.view<GroundFog>().each([&](Entity, GroundFog& f) { f.resolution = ProjectionResolution::Quarter, ++reduced; });
+    scene.view<Cloud>().each([&](Entity, Cloud& c) { c.resolution = ProjectionResolution::Quarter, ++reduced; });
+    ASSERT_EQ(reduced, 2);
+    auto engine = createEngine(std::move(scene));
+    const uint64_t reference = renderDigest(*engine, 1, 32, RayMode::Packet, time);
+    auto defaults = createEngine(makeDefaultScene());
+    EXPECT_NE(renderDigest(*defaults, 1, 32, RayMode::Packet, time), reference) << "the quarter-resolution media show";
+    for (int threads : {1, 2})
+      for (int tile : {1, 16, 33, 512})
+        EXPECT_EQ(renderDigest(*engine, threads, tile, RayMode::Packet, time), reference)
+            << "threads " << threads << " tile " << tile << " time " << time;
   }
 }
 

@@ -18,6 +18,7 @@
 #include "nimbus/engine/math.h"
 #include "nimbus/clouds/cloud_field.h"
 #include "nimbus/clouds/cloud_lod.h"
+#include "nimbus/media/projection_resolution.h"
 
 namespace nimbus {
 
@@ -47,6 +48,7 @@ struct Cloud {
   vec3 brightColor{1.0f, 0.98f, 0.95f};  // chromaticity of sunlit cloud
   int tableValues = 64;    // the 3D table: light values x ...
   int tableLengths = 128;  // ... x lengths (004: 64 x 64 x 128)
+  ProjectionResolution resolution = ProjectionResolution::Half;  // projected mode (accuracy.md)
 };
 
 // Lighting of a field for a sun direction given in the field's index space

@@ -37,6 +37,7 @@ struct CloudFrameData {
   CloudRenderMode mode = CloudRenderMode::Projected;
   bool zeroOpacityTest = true;  // skip tetrahedra (and lattice cells) with k = 0 at every vertex
   float terminationTransmittance = 0.0f;
+  ProjectionResolution resolution = ProjectionResolution::Full;  // of the projection
   float zeroDensity = 0.0f;   // f0
   float densityScale = 1.0f;  // 1 / (f_max - f0)
   vec3 lightScale{1.0f};      // radiance per unit of the table's colour (the sun)
@@ -68,6 +69,9 @@ class CloudMedium final : public Medium {
   const ProjectionStats& projectionStats() const { return stats_; }
   // Rays of the projected mode answered by crossing the mesh (overlaps) this frame.
   uint64_t exactRays() const { return exactRays_.load(std::memory_order_relaxed); }
+  // Pixels a reduced-resolution projection could not answer (no coarse
+  // pixel saw their surface: silhouettes), crossed exactly instead.
+  uint64_t upsampleMisses() const { return upsampleMisses_.load(std::memory_order_relaxed); }
 
  private:
   float k(float density) const { return std::max(density - data_.zeroDensity, 0.0f) * data_.densityScale; }
@@ -86,6 +90,7 @@ class CloudMedium final : public Medium {
   ProjectionStats stats_;
   double sunMs_ = 0.0;
   mutable std::atomic<uint64_t> exactRays_{0};
+  mutable std::atomic<uint64_t> upsampleMisses_{0};
 };
 
 }  // namespace nimbus

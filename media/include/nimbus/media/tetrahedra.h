@@ -13,6 +13,7 @@
 #include "nimbus/engine/medium.h"
 #include "nimbus/engine/view.h"
 #include "nimbus/media/preintegration.h"
+#include "nimbus/media/projection_resolution.h"
 
 namespace nimbus {
 
@@ -95,10 +96,55 @@ struct ProjectionBuffer {
   void reset(int w, int h);
   // The pixel's result as one medium segment [tNear, tFar] within
   // [tMin, tMax], its colour times `radianceScale` (how projecting media
-  // answer Medium::segments()).
-  void segment(const PixelRay& ray, float tMin, float tMax, const vec3& radianceScale,
-               std::vector<MediumSegment>& out) const;
+  // answer Medium::segments()). In a reduced buffer (below) `ray` is a pixel
+  // of the full image and tMax its surface depth: the answer is upsampled,
+  // and false means the buffer cannot answer this pixel (no coarse pixel
+  // around it saw its surface): the medium answers it from its geometry.
+  // `bounds` (reduced only): the medium's; a ray that misses them gets
+  // nothing, and the segment stays inside them.
+  bool segment(const PixelRay& ray, float tMin, float tMax, const vec3& radianceScale,
+               std::vector<MediumSegment>& out, const Aabb* bounds = nullptr) const;
+
+  // Reduced resolution (projectTetrahedra with a ProjectionResolution
+  // other than Full): the buffer holds the pixels of a view `factor` times
+  // coarser per axis, with tNear and tFar as depths along the view axis,
+  // and `surfaceZ`, the view depth each coarse pixel was clipped at: where
+  // its ray meets the surfaces, interpolated from the 4 full pixels around
+  // it where they agree, else the nearest of them.
+  //
+  // Depth-aware upsampling: a full pixel takes the bilinear mix of those of
+  // the 4 coarse pixels around its ray whose surfaceZ is within
+  // `kUpsampleDepthTolerance` of its own surface depth (relative; sky
+  // matches sky), their weights renormalised, carried from their
+  // interpolated surface depth to the pixel's (endSigma, endColor). Where
+  // none is (at a silhouette, the pixel of a surface thinner than a coarse
+  // pixel) the medium crosses its tetrahedra along the pixel's ray instead,
+  // as for overlaps: edges are exact, the smooth inside is interpolated.
+  int factor = 1;
+  int fullWidth = 0, fullHeight = 0;
+  vec2 fullSubpixel{0.5f};
+  vec3 forward{0.0f, 0.0f, -1.0f};
+  std::vector<float> surfaceZ;
+  // Front to back only: the extinction (per metre) and colour (per unit
+  // opacity) of each coarse pixel's farthest stretch (0 where none). Where
+  // that stretch ends at the coarse pixel's surface (tFar within the
+  // tolerance of surfaceZ), upsampling carries the answer on with them.
+  std::vector<float> endSigma;
+  std::vector<vec3> endColor;
+  static constexpr float kUpsampleDepthTolerance = 0.2f;
+  // The coarse pixels and weights a full pixel (x, y) whose surface lies at
+  // view depth z takes (count 0 to 4; weights sum to 1).
+  struct Taps {
+    int count = 0;
+    uint32_t index[4];
+    float weight[4];
+  };
+  Taps taps(int x, int y, float z) const;
+  // The coarse pixel coordinates of full image position (px, py): its
+  // bilinear footprint is floor(c - 0.5) and the next.
+  vec2 coarsePosition(float px, float py) const;
 };
+
 
 struct ProjectionStats {
   uint64_t tetrahedra = 0;  // projected (after near-plane clipping)
@@ -172,5 +218,18 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
                                   ProjectionScratch* scratch = nullptr,
                                   ProjectionBlend blend = ProjectionBlend::FrontToBack,
                                   const ProjectionLight* light = nullptr);
+
+// The same at a reduced resolution: the tetrahedra are projected onto the
+// view made `resolution` times coarser per axis (same eye, same centre,
+// pixels `resolution` times larger; the coarse image covers the full one,
+// with at most half a coarse pixel more on each side), clipped at the
+// nearest surface each coarse pixel covers, and `out` answers the full
+// image's pixels by upsampling (ProjectionBuffer). Full: projectTetrahedra.
+ProjectionStats projectTetrahedra(ProjectionResolution resolution, const CameraView& view,
+                                  std::span<const Tetrahedron> frontToBack, const PreintegrationTable3D& table,
+                                  const float* surfaceDepth, ProjectionBuffer& out, float terminationTransmittance,
+                                  ProjectionScratch* scratch, ProjectionBlend blend, const ProjectionLight* light);
+// The coarse view of `view` for a factor (what the reduced projection draws on).
+CameraView coarseView(const CameraView& view, int factor);
 
 }  // namespace nimbus

@@ -50,6 +50,7 @@ struct FogFrameData {
   float topScalar = 0.0f;
   FogRender render = FogRender::Projected;
   float terminationTransmittance = 0.0f;
+  ProjectionResolution resolution = ProjectionResolution::Full;
   vec3 lightScale{1.0f};  // radiance per unit of the table's colour: skyLight + sunLight
   // What of lightScale comes from the sky and what from the unshadowed sun:
   // the sun's part is scaled by the sunlight reaching the fog (sun_visibility.h).
@@ -89,6 +90,9 @@ class FogMedium final : public Medium {
   // Rays answered by exact crossing so far this frame (the projected mode's
   // overlapping pixels; every pixel in Exact mode).
   uint64_t exactRays() const { return exactRays_.load(std::memory_order_relaxed); }
+  // Pixels a reduced-resolution projection could not answer (no coarse
+  // pixel saw their surface: silhouettes), crossed exactly instead.
+  uint64_t upsampleMisses() const { return upsampleMisses_.load(std::memory_order_relaxed); }
   // Whether this frame's sunlight can be shadowed inside the fog (light
   // shafts on and a surface or medium that may stand in the way).
   bool shadowedSun() const { return sun_ != nullptr; }
@@ -118,6 +122,7 @@ class FogMedium final : public Medium {
   mutable std::once_flag gridOnce_;
   mutable Grid grid_;
   mutable std::atomic<uint64_t> exactRays_{0};
+  mutable std::atomic<uint64_t> upsampleMisses_{0};
   std::shared_ptr<FogProjectionStorage> storage_;
   ProjectionStats stats_;
   double buildMs_ = 0.0;
