@@ -32,22 +32,25 @@ Engine& paperClouds() {
   return *engine;
 }
 
-void configure(Engine& engine, CloudRenderMode mode, float accuracy) {
+void configure(Engine& engine, CloudRenderMode mode, float accuracy,
+               ProjectionResolution resolution = Cloud{}.resolution) {
   engine.registry().view<Cloud>().each([&](Entity, Cloud& c) {
     c.render = mode;
     c.lod.accuracy = accuracy;
+    c.resolution = resolution;
   });
 }
 
 // Args: width (height = width * 9 / 16), threads, inside (0: along the flight,
-// 1: inside the cloud), exact (0: PT, 1: ray), c (the C-LOD accuracy).
+// 1: inside the cloud), exact (0: PT, 1: ray), c (the C-LOD accuracy), res
+// (the projection's resolution divisor: 1 full, 2 half, the default, 4 quarter).
 void BM_CloudFrame(benchmark::State& state) {
   const int width = int(state.range(0)), height = width * 9 / 16;
   ParallelismLimit threads(int(state.range(1)));
   const bool inside = state.range(2) != 0;
   const CloudRenderMode mode = state.range(3) ? CloudRenderMode::RayCast : CloudRenderMode::Projected;
   Engine& engine = paperClouds();
-  configure(engine, mode, float(state.range(4)));
+  configure(engine, mode, float(state.range(4)), ProjectionResolution(int(state.range(5))));
   Renderer renderer;
   // 16 frames along the flight, or 16 around the densest point (t = 10 s).
   std::vector<double> times;
@@ -85,11 +88,12 @@ void BM_CloudFrame(benchmark::State& state) {
   configure(engine, CloudRenderMode::Projected, Cloud{}.lod.accuracy);
 }
 BENCHMARK(BM_CloudFrame)
-    ->ArgNames({"width", "threads", "inside", "exact", "c"})
-    ->ArgsProduct({{640, 1280}, {1, 2}, {0, 1}, {0}, {100}})
-    ->Args({640, 2, 0, 1, 100})
-    ->Args({640, 2, 1, 1, 100})
-    ->ArgsProduct({{640}, {2}, {0, 1}, {0}, {10, 30, 300}})
+    ->ArgNames({"width", "threads", "inside", "exact", "c", "res"})
+    ->ArgsProduct({{640, 1280}, {1, 2}, {0, 1}, {0}, {100}, {2}})
+    ->Args({640, 2, 0, 1, 100, 2})
+    ->Args({640, 2, 1, 1, 100, 2})
+    ->ArgsProduct({{640}, {2}, {0, 1}, {0}, {10, 30, 300}, {2}})
+    ->ArgsProduct({{640}, {2}, {0, 1}, {0}, {100}, {1, 4}})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(16)
     ->UseRealTime();

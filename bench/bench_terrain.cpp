@@ -82,23 +82,29 @@ void runFrames(benchmark::State& state, Engine& engine, const std::vector<double
   state.counters["fog_fragments"] = s.fragments / n;
 }
 
-// Args: width (height = width * 9 / 16), threads, pixel error x 10, fog (1 projected, 2 emissive).
+// Args: width (height = width * 9 / 16), threads, pixel error x 10, fog (1
+// projected, 2 emissive), res (the fog's resolution divisor: 1 full, 2 half,
+// the default, 4 quarter).
 void BM_TerrainFrame(benchmark::State& state) {
   ParallelismLimit threads(int(state.range(1)));
   Engine& engine = terrainEngine();
   const int fogMode = int(state.range(3));
   engine.registry().view<Terrain>().each([&](Entity, Terrain& t) { t.pixelError = float(state.range(2)) / 10.0f; });
   engine.registry().view<GroundFog>().each(
-      [&](Entity, GroundFog& f) { f.render = fogMode == 2 ? FogRender::Emissive : FogRender::Projected; });
+      [&](Entity, GroundFog& f) {
+        f.render = fogMode == 2 ? FogRender::Emissive : FogRender::Projected;
+        f.resolution = ProjectionResolution(int(state.range(4)));
+      });
   std::vector<double> times;
   for (int i = 0; i < 16; ++i) times.push_back(20.0 * (i + 0.5) / 16.0);
   runFrames(state, engine, times, int(state.range(0)));
 }
 BENCHMARK(BM_TerrainFrame)
-    ->ArgNames({"width", "threads", "px10", "fog"})
-    ->ArgsProduct({{640, 1280}, {1, 2}, {20}, {1}})
-    ->Args({640, 2, 20, 2})
-    ->ArgsProduct({{640}, {2}, {5, 10, 40, 80}, {1}})
+    ->ArgNames({"width", "threads", "px10", "fog", "res"})
+    ->ArgsProduct({{640, 1280}, {1, 2}, {20}, {1}, {2}})
+    ->Args({640, 2, 20, 2, 2})
+    ->ArgsProduct({{640}, {2}, {5, 10, 40, 80}, {1}, {2}})
+    ->ArgsProduct({{640}, {2}, {20}, {1}, {1, 4}})
     ->Iterations(16)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);

@@ -240,7 +240,8 @@ ProjectionBuffer::Taps ProjectionBuffer::taps(int x, int y, float z) const {
   t.weight[1] = fx * (1.0f - fy);
   t.weight[2] = (1.0f - fx) * fy;
   t.weight[3] = fx * fy;
-  // Relative depth difference; sky against sky is 0, sky against a surface infinite.
+  // Relative depth difference: sky (the far plane) against sky is 0, against
+  // a surface nearly 1.
   auto difference = [&](float zc) {
     if (zc == z) return 0.0f;
     if (!std::isfinite(zc) || !std::isfinite(z)) return kInfinity;
@@ -270,17 +271,16 @@ bool ProjectionBuffer::segment(const PixelRay& ray, float tMin, float tMax, cons
     // depends on whether the renderer's tile around the pixel was culled.
     float boxNear = tMin, boxFar = tMax;
     if (bounds && !intersectAabb(ray.ray, *bounds, tMin, tMax, boxNear, boxFar)) return true;
-    const Taps tp = taps(ray.x, ray.y, tMax * cosRay);
+    const float z = tMax * cosRay;
+    const Taps tp = taps(ray.x, ray.y, z);
     if (tp.count == 0) return false;  // no coarse pixel saw this pixel's surface
     // The taps' answers, bilinear, then carried on along this pixel's ray
-    // from their interpolated surface depth to the pixel's own (finer
-    // surface detail than the coarse pixels resolve): taps whose medium went on to their
+    // from their surface depth, interpolated in 1 / z (affine in the image
+    // on a plane: flat ground needs no carry), to the pixel's own: surface
+    // detail finer than a coarse pixel. Taps whose medium went on to their
     // surface (their last stretch ends there) continue, or stop short,
     // homogeneous at that stretch's extinction and colour (first order in
-    // the depth difference; exact for a homogeneous medium).
-    // The taps' surface interpolated in 1 / z (affine in the image on a
-    // plane: a flat stretch of ground needs no carry).
-    const float z = tMax * cosRay;
+    // the depth difference; exact along a ray through a homogeneous medium).
     float q = 0.0f;
     for (int k = 0; k < tp.count; ++k) q += tp.weight[k] / surfaceZ[tp.index[k]];
     const float zSurface = 1.0f / q;
@@ -812,7 +812,8 @@ ProjectionStats projectTetrahedra(ProjectionResolution resolution, const CameraV
   // pixel's ray (the fragments' expression).
   const Projector full(view), coarse(low);
   const size_t lowPixels = size_t(low.width) * size_t(low.height);
-  store.coarseZ.assign(lowPixels, kInfinity);
+  // Without surfaces every ray is asked up to the far plane.
+  store.coarseZ.assign(lowPixels, view.farPlane);
   store.coarseDepth.assign(lowPixels, kInfinity);
   if (surfaceDepth) {
     // The renderer asks a pixel's media up to its surface or the far plane
