@@ -293,18 +293,26 @@ std::shared_ptr<HeightField> ridgeField() {
   return std::make_shared<HeightField>(n, 20.0f, std::move(h));
 }
 
-TEST(GroundFogRender, FogBehindARidgeIsHidden) {
+// Fog only beyond a ridge (x >= 160 m), seen from high enough to look over
+// the crest into it.
+SceneSpec ridgeScene(ProjectionResolution resolution) {
   SceneSpec s;
   s.field = ridgeField();
   GroundFog fog = slab(60.0f, 0.02f);
   std::vector<float> t(65 * 65, 0.0f);
   for (int j = 0; j < 65; ++j)
-    for (int i = 40; i < 65; ++i) t[size_t(j) * 65 + i] = 1.0f;  // x >= 160 m: behind the ridge
+    for (int i = 40; i < 65; ++i) t[size_t(j) * 65 + i] = 1.0f;
   fog.map = std::make_shared<HeightField>(65, 20.0f, std::move(t));
   fog.mapScale = 60.0f;
+  fog.resolution = resolution;
   s.fog = fog;
-  s.eye = vec3(-500.0f, 600.0f, 0.0f);  // high enough to see over the crest into the fog
+  s.eye = vec3(-500.0f, 600.0f, 0.0f);
   s.target = vec3(300.0f, 0.0f, 0.0f);
+  return s;
+}
+
+TEST(GroundFogRender, FogBehindARidgeIsHidden) {
+  SceneSpec s = ridgeScene(ProjectionResolution::Full);
   const FrameImage withFog = render(s);
   s.fog.reset();
   const FrameImage without = render(s);
@@ -345,18 +353,7 @@ TEST(GroundFogRender, FogBehindARidgeIsHidden) {
 // would have lent fog to many of those pixels.
 TEST(GroundFogRender, ReducedResolutionFogBehindARidgeIsHidden) {
   for (ProjectionResolution r : {ProjectionResolution::Half, ProjectionResolution::Quarter}) {
-    SceneSpec s;
-    s.field = ridgeField();
-    GroundFog fog = slab(60.0f, 0.02f);
-    std::vector<float> t(65 * 65, 0.0f);
-    for (int j = 0; j < 65; ++j)
-      for (int i = 40; i < 65; ++i) t[size_t(j) * 65 + i] = 1.0f;
-    fog.map = std::make_shared<HeightField>(65, 20.0f, std::move(t));
-    fog.mapScale = 60.0f;
-    fog.resolution = r;
-    s.fog = fog;
-    s.eye = vec3(-500.0f, 600.0f, 0.0f);
-    s.target = vec3(300.0f, 0.0f, 0.0f);
+    SceneSpec s = ridgeScene(r);
     Harness with(s);
     Profiler profiler;
     profiler.beginFrame(0, 0.0);
