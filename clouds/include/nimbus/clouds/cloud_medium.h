@@ -6,7 +6,10 @@
 // along the ray (PixelRay::alone false) crosses the mesh as ray mode does;
 // ray mode walks the mesh along each pixel's ray and returns one segment
 // per tetrahedron crossed (merged when the ray is the cloud's alone);
-// reference mode does the same on the full-resolution lattice.
+// reference mode does the same on the full-resolution lattice. At reduced
+// resolution (Cloud::resolution) the projection is upsampled by depth
+// (ProjectionBuffer), and a pixel it cannot answer (a silhouette) crosses
+// the mesh as overlaps do.
 #pragma once
 
 #include <atomic>

@@ -8,7 +8,11 @@
 // tetrahedra exactly (found through a 2D grid over the prisms, built on the
 // first such ray of the frame) and gets one segment per tetrahedron. Rays
 // that are not the camera's (sun shadows) march the full-resolution layer
-// instead, when the frame data carries it.
+// instead, when the frame data carries it. At reduced resolution
+// (GroundFog::resolution) the projection is upsampled by depth
+// (ProjectionBuffer), and a pixel it cannot answer (a silhouette) crosses
+// the tetrahedra too: in the emissive model as well, whose sort-free answer
+// differs from the sorted one only where the fog's colour varies.
 #pragma once
 
 #include <array>
