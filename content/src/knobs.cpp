@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "nimbus/engine/components.h"
+#include "nimbus/engine/json_reader.h"
 #include "nimbus/terrain/terrain.h"
 #include "nimbus/clouds/cloud.h"
 #include "nimbus/volumes/module.h"
@@ -22,6 +23,9 @@ template <class C, class F>
 void each(Registry& r, F&& f) {
   r.view<C>().each([&](Entity, C& c) { f(c); });
 }
+
+// A ProjectionResolution knob's value (its divisor) by its scene-file name.
+std::string resolutionLabel(double v) { return choiceName(ProjectionResolution(int(v)), projectionResolutionNames()); }
 
 template <class C>
 bool has(const Registry& r) {
@@ -51,7 +55,7 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
                  [](double v) { return number(v); },
                  [](Registry& r, RenderConfig&, double v) { each<GroundFog>(r, [&](GroundFog& f) { f.tableLengths = int(v); }); }});
     k.push_back({"fog.resolution", "fog rasterised at a quarter / half / all of the image's resolution per axis (upsampled by depth)",
-                 {4, 2, 1}, 2, [](double v) { return v == 4 ? "quarter" : v == 2 ? "half" : "full"; },
+                 {4, 2, 1}, 2, resolutionLabel,
                  [](Registry& r, RenderConfig&, double v) {
                    each<GroundFog>(r, [&](GroundFog& f) { f.resolution = ProjectionResolution(int(v)); });
                  }});
@@ -72,7 +76,7 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
                  [](double v) { return number(v); },
                  [](Registry& r, RenderConfig&, double v) { each<Cloud>(r, [&](Cloud& c) { c.tableValues = int(v); }); }});
     k.push_back({"cloud.resolution", "clouds rasterised at a quarter / half / all of the image's resolution per axis (upsampled by depth)",
-                 {4, 2, 1}, 2, [](double v) { return v == 4 ? "quarter" : v == 2 ? "half" : "full"; },
+                 {4, 2, 1}, 2, resolutionLabel,
                  [](Registry& r, RenderConfig&, double v) {
                    each<Cloud>(r, [&](Cloud& c) { c.resolution = ProjectionResolution(int(v)); });
                  }});

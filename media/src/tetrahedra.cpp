@@ -781,6 +781,9 @@ ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrah
   return project(view, tets, table, surfaceDepth, out, terminationTransmittance, scratch, blend, light, false);
 }
 
+namespace {
+
+// The coarse view of `view` for a factor (what the reduced projection draws on).
 CameraView coarseView(const CameraView& view, int factor) {
   CameraView c = view;
   c.width = (view.width + factor - 1) / factor;
@@ -791,6 +794,8 @@ CameraView coarseView(const CameraView& view, int factor) {
   c.subpixel = vec2(0.5f);
   return c;
 }
+
+}  // namespace
 
 ProjectionStats projectTetrahedra(ProjectionResolution resolution, const CameraView& view,
                                   std::span<const Tetrahedron> tets, const PreintegrationTable3D& table,

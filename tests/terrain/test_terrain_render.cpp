@@ -311,6 +311,14 @@ SceneSpec ridgeScene(ProjectionResolution resolution) {
   return s;
 }
 
+// Whether pixel (x, y) sees the ridge on the camera's side of its crest
+// (x < 0), where no fog may show.
+bool seesNearSlope(const CameraView& cam, const FrameImage& image, int x, int y) {
+  const size_t i = size_t(y) * W + size_t(x);
+  const Ray r = cam.ray(float(x) + 0.5f, float(y) + 0.5f);
+  return std::isfinite(image.depth[i]) && (r.origin + image.depth[i] * r.direction).x < 0.0f;
+}
+
 TEST(GroundFogRender, FogBehindARidgeIsHidden) {
   SceneSpec s = ridgeScene(ProjectionResolution::Full);
   const FrameImage withFog = render(s);
@@ -332,10 +340,7 @@ TEST(GroundFogRender, FogBehindARidgeIsHidden) {
     for (int x = 0; x < W; ++x) {
       const size_t i = size_t(y) * W + size_t(x);
       const float d = glm::length(withFog.color[i] - without.color[i]);
-      const Ray r = cam.ray(float(x) + 0.5f, float(y) + 0.5f);
-      const vec3 hit = r.origin + withFog.depth[i] * r.direction;
-      // Pixels that see the ridge on this side of its crest (x < 0) show no fog at all.
-      if (std::isfinite(withFog.depth[i]) && hit.x < 0.0f) {
+      if (seesNearSlope(cam, withFog, x, y)) {
         EXPECT_EQ(d, 0.0f) << "pixel " << x << "," << y;
         ++hidden;
       } else if (d > 1e-3f) {
@@ -376,9 +381,7 @@ TEST(GroundFogRender, ReducedResolutionFogBehindARidgeIsHidden) {
       for (int x = 0; x < W; ++x) {
         const size_t i = size_t(y) * W + size_t(x);
         const float d = glm::length(withFog.color[i] - without.color[i]);
-        const Ray ray = cam.ray(float(x) + 0.5f, float(y) + 0.5f);
-        const vec3 hit = ray.origin + withFog.depth[i] * ray.direction;
-        if (std::isfinite(withFog.depth[i]) && hit.x < 0.0f) {
+        if (seesNearSlope(cam, withFog, x, y)) {
           EXPECT_EQ(d, 0.0f) << "pixel " << x << "," << y << " at 1/" << int(r);
           ++hidden;
           const vec2 c = buffer.coarsePosition(float(x) + 0.5f, float(y) + 0.5f) - vec2(0.5f);

@@ -229,7 +229,5 @@ ProjectionStats projectTetrahedra(ProjectionResolution resolution, const CameraV
                                   std::span<const Tetrahedron> frontToBack, const PreintegrationTable3D& table,
                                   const float* surfaceDepth, ProjectionBuffer& out, float terminationTransmittance,
                                   ProjectionScratch* scratch, ProjectionBlend blend, const ProjectionLight* light);
-// The coarse view of `view` for a factor (what the reduced projection draws on).
-CameraView coarseView(const CameraView& view, int factor);
 
 }  // namespace nimbus
