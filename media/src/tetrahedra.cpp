@@ -1,6 +1,9 @@
 #include "nimbus/media/tetrahedra.h"
 
 #include "nimbus/engine/parallel.h"
+#include "nimbus/engine/simd_exp.h"
+
+#include <immintrin.h>
 
 #include <algorithm>
 #include <array>
@@ -356,10 +359,6 @@ struct Triangle {
   bool sampleSun = false;  // its tetrahedron's vertices disagree on the sun: ask along each fragment
 };
 
-struct Fragment {  // what a pixel takes from a triangle: distances along its ray
-  float sf, sb, l, kf, kb, t;
-};
-
 float cross2(const vec2& a, const vec2& b) { return a.x * b.y - a.y * b.x; }
 
 struct Projector {
@@ -583,6 +582,15 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
   const float cut = terminationTransmittance;
   parallelFor(0, tilesX * tilesY, 1, [&](IndexRange range) {
     uint64_t local = 0, skipped = 0, asked = 0;
+    // The buffers as plain pointers: the fragments' stores would otherwise
+    // make the compiler reload the vectors' data pointers after each one.
+    vec3* const color = out.color.data();
+    float* const opticalDepth = out.opticalDepth.data();
+    float* const transmittance = out.transmittance.data();
+    float* const tNear = out.tNear.data();
+    float* const tFar = out.tFar.data();
+    float* const endSigma = ends ? out.endSigma.data() : nullptr;
+    vec3* const endColor = ends ? out.endColor.data() : nullptr;
     for (int tile = range.begin(); tile != range.end(); ++tile) {
       const int tx = tile % tilesX, ty = tile / tilesX;
       const int px0 = tx * kTile, py0 = ty * kTile;
@@ -663,90 +671,159 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
           }
           if (empty || hi < lo - 1.0f) continue;
           const int xa = std::max(px0, int(std::floor(lo)) - 1), xb = std::min(px1 - 1, int(std::ceil(hi)) + 1);
-          for (int x = xa; x <= xb; ++x) {
-            const float cx = float(x) + view.subpixel.x;
-            const float e0 = A[0] * cx + B[0] * cy + C[0], e1 = A[1] * cx + B[1] * cy + C[1],
-                        e2 = A[2] * cx + B[2] * cy + C[2];
-            if (e0 < 0.0f || e1 < 0.0f || e2 < 0.0f) continue;
-            if ((e0 == 0.0f && !own[0]) || (e1 == 0.0f && !own[1]) || (e2 == 0.0f && !own[2])) continue;
-            const size_t pixel = size_t(y) * size_t(view.width) + size_t(x);
-            const float T = out.transmittance[pixel];
-            if (T < cut) {
-              ++skipped;
-              continue;
+          // 8 pixels at a time: the edge tests, the depths and the
+          // attributes are the scalar expressions, lane by lane (the build
+          // does not contract a * b + c), so every fragment keeps its bits.
+          const size_t rowBase = size_t(y) * size_t(view.width);
+          const __m256 vcy = _mm256_set1_ps(cy);
+          auto planeAt = [&](const float P[3], __m256 cx) {  // P0 + P1 cx + P2 cy, left to right
+            return _mm256_add_ps(_mm256_add_ps(_mm256_set1_ps(P[0]), _mm256_mul_ps(_mm256_set1_ps(P[1]), cx)),
+                                 _mm256_mul_ps(_mm256_set1_ps(P[2]), vcy));
+          };
+          for (int x = xa; x <= xb; x += 8) {
+            const __m256i laneIndex = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            const __m256i live = _mm256_cmpgt_epi32(_mm256_set1_epi32(xb - x + 1), laneIndex);
+            const __m256 cx = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(x), laneIndex)),
+                                            _mm256_set1_ps(view.subpixel.x));
+            __m256 go = _mm256_castsi256_ps(live);
+            for (int i = 0; i < 3; ++i) {
+              const __m256 e = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(A[i]), cx),
+                                                           _mm256_mul_ps(_mm256_set1_ps(B[i]), vcy)),
+                                             _mm256_set1_ps(C[i]));
+              go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NLT_UQ));  // not e < 0
+              if (!own[i]) go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NEQ_UQ));
             }
-            Fragment f;
-            const float qf = Pqf[0] + Pqf[1] * cx + Pqf[2] * cy, qb = Pqb[0] + Pqb[1] * cx + Pqb[2] * cy;
-            if (!(qf > 0.0f) || !(qb > 0.0f)) continue;
-            const float zf = 1.0f / qf, zb = 1.0f / qb;
-            const float scale = pixelScale[pixel];  // distance along the ray per unit of depth
-            f.l = (zb - zf) * scale;
-            if (!(f.l > 0.0f)) continue;
-            f.t = zf * scale;
-            f.sf = (Psf[0] + Psf[1] * cx + Psf[2] * cy) * zf;
-            f.sb = (Psb[0] + Psb[1] * cx + Psb[2] * cy) * zb;
-            f.kf = (Pkf[0] + Pkf[1] * cx + Pkf[2] * cy) * zf;
-            f.kb = (Pkb[0] + Pkb[1] * cx + Pkb[2] * cy) * zb;
-            float uf = 1.0f, ub = 1.0f;
+            if (_mm256_testz_ps(go, go)) continue;
+            const float* Trow = transmittance + rowBase + size_t(x);
+            const __m256 T8 = _mm256_maskload_ps(Trow, live);
+            const __m256 opaque = _mm256_cmp_ps(T8, _mm256_set1_ps(cut), _CMP_LT_OQ);
+            skipped += uint64_t(__builtin_popcount(unsigned(_mm256_movemask_ps(_mm256_and_ps(go, opaque)))));
+            go = _mm256_andnot_ps(opaque, go);
+            const __m256 qf = planeAt(Pqf, cx), qb = planeAt(Pqb, cx);
+            go = _mm256_and_ps(go, _mm256_and_ps(_mm256_cmp_ps(qf, _mm256_setzero_ps(), _CMP_GT_OQ),
+                                                 _mm256_cmp_ps(qb, _mm256_setzero_ps(), _CMP_GT_OQ)));
+            const __m256 one = _mm256_set1_ps(1.0f);
+            const __m256 zf = _mm256_div_ps(one, qf), zb = _mm256_div_ps(one, qb);
+            const __m256 scale = _mm256_maskload_ps(pixelScale.data() + rowBase + size_t(x), live);
+            __m256 l = _mm256_mul_ps(_mm256_sub_ps(zb, zf), scale);
+            go = _mm256_and_ps(go, _mm256_cmp_ps(l, _mm256_setzero_ps(), _CMP_GT_OQ));
+            const __m256 front = _mm256_mul_ps(zf, scale);  // distance to the front point
+            const __m256 sf = _mm256_mul_ps(planeAt(Psf, cx), zf), kf = _mm256_mul_ps(planeAt(Pkf, cx), zf);
+            __m256 sb = _mm256_mul_ps(planeAt(Psb, cx), zb), kb = _mm256_mul_ps(planeAt(Pkb, cx), zb);
+            __m256 uf = one, ub = one;
             if (vertexSun) {
-              uf = (Puf[0] + Puf[1] * cx + Puf[2] * cy) * zf;
-              ub = (Pub[0] + Pub[1] * cx + Pub[2] * cy) * zb;
+              uf = _mm256_mul_ps(planeAt(Puf, cx), zf);
+              ub = _mm256_mul_ps(planeAt(Pub, cx), zb);
             }
             if (surfaceDepth) {
-              const float ts = surfaceDepth[pixel];
-              if (f.t >= ts) continue;  // behind the opaque surface
-              if (f.t + f.l > ts) {     // reaches it: shorten the segment
-                const float keep = (ts - f.t) / f.l;
-                f.sb = f.sf + keep * (f.sb - f.sf);
-                f.kb = f.kf + keep * (f.kb - f.kf);
-                ub = uf + keep * (ub - uf);
-                f.l = ts - f.t;
-              }
+              const __m256 ts = _mm256_maskload_ps(surfaceDepth + rowBase + size_t(x), live);
+              go = _mm256_and_ps(go, _mm256_cmp_ps(front, ts, _CMP_NGE_UQ));  // behind the opaque surface: out
+              // Reaching it: the segment shortened there.
+              const __m256 reach = _mm256_cmp_ps(_mm256_add_ps(front, l), ts, _CMP_GT_OQ);
+              const __m256 keep = _mm256_div_ps(_mm256_sub_ps(ts, front), l);
+              sb = _mm256_blendv_ps(sb, _mm256_add_ps(sf, _mm256_mul_ps(keep, _mm256_sub_ps(sb, sf))), reach);
+              kb = _mm256_blendv_ps(kb, _mm256_add_ps(kf, _mm256_mul_ps(keep, _mm256_sub_ps(kb, kf))), reach);
+              ub = _mm256_blendv_ps(ub, _mm256_add_ps(uf, _mm256_mul_ps(keep, _mm256_sub_ps(ub, uf))), reach);
+              l = _mm256_blendv_ps(l, _mm256_sub_ps(ts, front), reach);
             }
-            vec3 perOpacity;
-            const float tau = table.lookupPerOpacity(f.sf, f.sb, f.l * std::max(0.0f, 0.5f * (f.kf + f.kb)), perOpacity);
-            if (light && tau > 0.0f) {
-              float seen;
-              if (vertexSun) {
-                seen = std::clamp(0.5f * (uf + ub), 0.0f, 1.0f);
+            const unsigned lanes = unsigned(_mm256_movemask_ps(go));
+            if (lanes == 0) continue;
+            // The table's length: l max(0, (kf + kb) / 2), as std::max(0, v) is written.
+            const __m256 k = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(kf, kb));
+            const __m256 tableLength = _mm256_mul_ps(l, _mm256_max_ps(k, _mm256_setzero_ps()));
+            __m256 tau, pr8, pg8, pb8;  // optical depth, colour per unit opacity
+            table.lookupPerOpacity8(sf, sb, tableLength, lanes, tau, pr8, pg8, pb8);
+            const __m256 zero = _mm256_setzero_ps();
+            const __m256 absorbs = _mm256_and_ps(go, _mm256_cmp_ps(tau, zero, _CMP_GT_OQ));
+            const unsigned absorbing = unsigned(_mm256_movemask_ps(absorbs));
+            if (light && absorbing != 0) {
+              __m256 seen;
+              if (vertexSun) {  // std::clamp(v, 0, 1) as it is written
+                const __m256 v = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(uf, ub));
+                const __m256 upper = _mm256_blendv_ps(v, one, _mm256_cmp_ps(one, v, _CMP_LT_OQ));
+                seen = _mm256_blendv_ps(upper, zero, _mm256_cmp_ps(v, zero, _CMP_LT_OQ));
               } else {
-                const float rx = (cx - 0.5f * float(view.width)) / pr.sx;
-                const vec3 dir = (pr.forward + rx * pr.right + ry * pr.up) * (1.0f / scale);
-                seen = light->meanVisibility(Ray{pr.eye, dir}, f.t, f.l);
-                ++asked;
+                alignas(32) float frontOf[8], lengthOf[8], seenOf[8] = {};
+                _mm256_store_ps(frontOf, front);
+                _mm256_store_ps(lengthOf, l);
+                for (unsigned m = absorbing; m != 0; m &= m - 1) {
+                  const int lane = __builtin_ctz(m);
+                  const float rx = (float(x + lane) + view.subpixel.x - 0.5f * float(view.width)) / pr.sx;
+                  const vec3 dir = (pr.forward + rx * pr.right + ry * pr.up) *
+                                   (1.0f / pixelScale[rowBase + size_t(x + lane)]);
+                  seenOf[lane] = light->meanVisibility(Ray{pr.eye, dir}, frontOf[lane], lengthOf[lane]);
+                  ++asked;
+                }
+                seen = _mm256_load_ps(seenOf);
               }
-              perOpacity *= light->constant + light->perSun * seen;
+              // perOpacity *= constant + perSun seen, where tau > 0.
+              auto lit = [&](__m256 c, float constant, float perSun) {
+                const __m256 f = _mm256_add_ps(_mm256_set1_ps(constant), _mm256_mul_ps(_mm256_set1_ps(perSun), seen));
+                return _mm256_blendv_ps(c, _mm256_mul_ps(c, f), absorbs);
+              };
+              pr8 = lit(pr8, light->constant.x, light->perSun.x);
+              pg8 = lit(pg8, light->constant.y, light->perSun.y);
+              pb8 = lit(pb8, light->constant.z, light->perSun.z);
             }
+            alignas(32) float rOf[8], gOf[8], bOf[8];
+            const __m256i goMask = _mm256_castps_si256(go), absorbsMask = _mm256_castps_si256(absorbs);
+            float* const od = opticalDepth + rowBase + size_t(x);
+            float* const nearRow = tNear + rowBase + size_t(x);
+            float* const farRow = tFar + rowBase + size_t(x);
+            // The range of what absorbs: std::min(near, front), std::max(far, front + l) as they are written.
+            auto widenRange = [&]() {
+              const __m256 n0 = _mm256_maskload_ps(nearRow, absorbsMask), f0 = _mm256_maskload_ps(farRow, absorbsMask);
+              const __m256 back = _mm256_add_ps(front, l);
+              _mm256_maskstore_ps(nearRow, absorbsMask, _mm256_blendv_ps(n0, front, _mm256_cmp_ps(front, n0, _CMP_LT_OQ)));
+              _mm256_maskstore_ps(farRow, absorbsMask, _mm256_blendv_ps(f0, back, _mm256_cmp_ps(f0, back, _CMP_LT_OQ)));
+            };
             if (emissive) {
               // Optical depth and depth-weighted colour: sums, so the order does not matter.
-              if (tau > 0.0f) {
-                out.color[pixel] += perOpacity * tau;
-                out.opticalDepth[pixel] += tau;
-                out.tNear[pixel] = std::min(out.tNear[pixel], f.t);
-                out.tFar[pixel] = std::max(out.tFar[pixel], f.t + f.l);
+              _mm256_store_ps(rOf, _mm256_mul_ps(pr8, tau));
+              _mm256_store_ps(gOf, _mm256_mul_ps(pg8, tau));
+              _mm256_store_ps(bOf, _mm256_mul_ps(pb8, tau));
+              for (unsigned m = absorbing; m != 0; m &= m - 1) {
+                const int lane = __builtin_ctz(m);
+                color[rowBase + size_t(x + lane)] += vec3(rOf[lane], gOf[lane], bOf[lane]);
               }
-              ++local;
+              _mm256_maskstore_ps(od, absorbsMask, _mm256_add_ps(_mm256_maskload_ps(od, absorbsMask), tau));
+              widenRange();
+              local += uint64_t(__builtin_popcount(lanes));
               continue;
             }
             // The farthest stretch so far (front to back), for upsampling.
-            if (ends && tau > 0.0f) {
-              out.endSigma[pixel] = tau / f.l;
-              out.endColor[pixel] = perOpacity;
+            if (ends && absorbing != 0) {
+              _mm256_maskstore_ps(endSigma + rowBase + size_t(x), absorbsMask, _mm256_div_ps(tau, l));
+              _mm256_store_ps(rOf, pr8);
+              _mm256_store_ps(gOf, pg8);
+              _mm256_store_ps(bOf, pb8);
+              for (unsigned m = absorbing; m != 0; m &= m - 1) {
+                const int lane = __builtin_ctz(m);
+                endColor[rowBase + size_t(x + lane)] = vec3(rOf[lane], gOf[lane], bOf[lane]);
+              }
             }
             // Front to back: the new fragment is behind what is there. One
-            // exp serves the opacity and the transmittance.
-            const float e = std::exp(-tau);
-            const float opacity = tau < 1e-3f ? tau * (1.0f - 0.5f * tau) : 1.0f - e;
-            out.color[pixel] += T * opacity * perOpacity;
-            out.opticalDepth[pixel] += tau;
-            const float Tn = T * e;
-            out.transmittance[pixel] = Tn;
-            if (Tn < cut) --open;
-            if (tau > 0.0f) {  // the range of what absorbs
-              out.tNear[pixel] = std::min(out.tNear[pixel], f.t);
-              out.tFar[pixel] = std::max(out.tFar[pixel], f.t + f.l);
+            // exp serves the opacity and the transmittance (std::exp's bits).
+            const __m256 e = simd::expExact8(_mm256_xor_ps(tau, _mm256_set1_ps(-0.0f)));
+            const __m256 opacity =
+                _mm256_blendv_ps(_mm256_sub_ps(one, e),
+                                 _mm256_mul_ps(tau, _mm256_sub_ps(one, _mm256_mul_ps(_mm256_set1_ps(0.5f), tau))),
+                                 _mm256_cmp_ps(tau, _mm256_set1_ps(1e-3f), _CMP_LT_OQ));
+            const __m256 weight = _mm256_mul_ps(T8, opacity);  // T opacity perOpacity, left to right
+            _mm256_store_ps(rOf, _mm256_mul_ps(weight, pr8));
+            _mm256_store_ps(gOf, _mm256_mul_ps(weight, pg8));
+            _mm256_store_ps(bOf, _mm256_mul_ps(weight, pb8));
+            for (unsigned m = lanes; m != 0; m &= m - 1) {
+              const int lane = __builtin_ctz(m);
+              color[rowBase + size_t(x + lane)] += vec3(rOf[lane], gOf[lane], bOf[lane]);
             }
-            ++local;
+            _mm256_maskstore_ps(od, goMask, _mm256_add_ps(_mm256_maskload_ps(od, goMask), tau));
+            const __m256 Tn = _mm256_mul_ps(T8, e);
+            _mm256_maskstore_ps(transmittance + rowBase + size_t(x), goMask, Tn);
+            open -= __builtin_popcount(
+                unsigned(_mm256_movemask_ps(_mm256_and_ps(go, _mm256_cmp_ps(Tn, _mm256_set1_ps(cut), _CMP_LT_OQ)))));
+            if (absorbing != 0) widenRange();
+            local += uint64_t(__builtin_popcount(lanes));
           }
         }
       }

@@ -249,6 +249,36 @@ TEST(Preintegration, ThreeDimensionalTableAndZeroOpacity) {
   }
 }
 
+// The 8-wide lookup the projected-tetrahedra raster uses gives every lane
+// exactly lookupPerOpacity's bits, including clamped values and lengths, and
+// zeros in the lanes it was not asked for.
+TEST(Preintegration, EightWideLookupHasTheScalarBits) {
+  const TransferFunction tf = TransferFunction::create({{0.0, {1, 0.5f, 0.2f}}, {1.0, {0.1f, 0.9f, 1}}},
+                                                       {{0.0, 0.0}, {0.3, 0.1}, {0.6, 0.5}, {1.0, 0.9}})
+                                  .value();
+  const auto t3 = PreintegrationTable3D::build(tf, params(PreintegrationMethod::Exact, 64, 2), 33, 4.0);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-0.2f, 1.2f), len(-0.5f, 5.0f);
+  for (int batch = 0; batch < 4000; ++batch) {
+    alignas(32) float sf[8], sb[8], l[8];
+    for (int k = 0; k < 8; ++k) sf[k] = u(rng), sb[k] = u(rng), l[k] = len(rng);
+    const unsigned lanes = batch % 7 == 0 ? 0x5au : 0xffu;
+    __m256 tau, r, g, b;
+    t3.lookupPerOpacity8(_mm256_load_ps(sf), _mm256_load_ps(sb), _mm256_load_ps(l), lanes, tau, r, g, b);
+    alignas(32) float tauOf[8], rOf[8], gOf[8], bOf[8];
+    _mm256_store_ps(tauOf, tau);
+    _mm256_store_ps(rOf, r);
+    _mm256_store_ps(gOf, g);
+    _mm256_store_ps(bOf, b);
+    for (int k = 0; k < 8; ++k) {
+      vec3 perOpacity(0.0f);
+      const float expected = (lanes >> k) & 1u ? t3.lookupPerOpacity(sf[k], sb[k], l[k], perOpacity) : 0.0f;
+      ASSERT_EQ(tauOf[k], expected) << batch << " lane " << k;
+      ASSERT_EQ(vec3(rOf[k], gOf[k], bOf[k]), perOpacity) << batch << " lane " << k;
+    }
+  }
+}
+
 TEST(Preintegration, AdjustLengthIsExactForConstantSegments) {
   const TransferFunction tf = TransferFunction::create({{0.0, {0.5f, 0.5f, 0.5f}}}, {{0.0, 0.4}}).value();
   const auto a = PreintegrationTable2D::build(tf, params(PreintegrationMethod::Exact), 1.0);

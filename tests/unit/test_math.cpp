@@ -1,6 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstring>
+#include <limits>
+
 #include "nimbus/engine/math.h"
+#include "nimbus/engine/simd_exp.h"
 #include "nimbus/engine/view.h"
 
 namespace nimbus {
@@ -29,6 +34,51 @@ TEST(Math, TransformedBoxBoundsTheCorners) {
                                Aabb{vec3(-1.0f), vec3(1.0f)});
   EXPECT_NEAR(b.max.x, std::sqrt(2.0f), 1e-5f);
   EXPECT_NEAR(b.max.y, 1.0f, 1e-6f);
+}
+
+// simd::expExact8 has std::exp's bits: every 61st float of [-87, 0] (18
+// million; a sweep of all 1.1e9 of them found no difference), the ends of
+// the range, and the lanes handed to std::exp (below -87, above 0, NaN).
+TEST(Math, EightWideExpHasTheLibraryBits) {
+  uint64_t checked = 0;
+  auto check = [&](const float x[8]) {
+    alignas(32) float y[8];
+    _mm256_store_ps(y, simd::expExact8(_mm256_loadu_ps(x)));
+    for (int k = 0; k < 8; ++k) {
+      const float e = std::exp(x[k]);
+      ASSERT_EQ(std::memcmp(&e, &y[k], sizeof(float)), 0) << "x = " << x[k] << ": " << e << " against " << y[k];
+      ++checked;
+    }
+  };
+  const uint32_t lowest = 0xC2AE0000u;  // -87
+  for (uint32_t bits = 0x80000000u; bits <= lowest - 8 * 61; bits += 8 * 61) {
+    float x[8];
+    for (uint32_t k = 0; k < 8; ++k) {
+      const uint32_t b = bits + k * 61;
+      std::memcpy(&x[k], &b, sizeof(float));
+    }
+    check(x);
+  }
+  const float ends[8] = {-0.0f, 0.0f, -87.0f, -1e-30f, -0x1.f8cbb2p+5f, -1e-3f, -0.6931472f, -20.0f};
+  check(ends);
+  const float outside[8] = {-87.5f, -100.0f, -104.0f, 0.5f, -std::numeric_limits<float>::infinity(),
+                            std::numeric_limits<float>::quiet_NaN(), -1.0f, 3.0f};
+  alignas(32) float y[8];
+  _mm256_store_ps(y, simd::expExact8(_mm256_loadu_ps(outside)));
+  for (int k = 0; k < 8; ++k) {
+    if (std::isnan(outside[k])) EXPECT_TRUE(std::isnan(y[k]));
+    else EXPECT_EQ(y[k], std::exp(outside[k])) << outside[k];
+  }
+  EXPECT_GT(checked, uint64_t(18'000'000));
+  // The table: 2^(i/32) to the nearest double (checked in long double), less i << 47.
+  for (int i = 0; i < 32; ++i) {
+    const uint64_t bitsOf = simd::kExp2Steps[i] + (uint64_t(i) << 47);
+    double v;
+    std::memcpy(&v, &bitsOf, sizeof(double));
+    const long double exact = exp2l((long double)i / 32.0L);
+    const double ulp = std::nextafter(v, 2.0) - v;
+    EXPECT_LE(std::abs((long double)v - exact), 0.5L * (long double)ulp) << i;
+  }
 }
 
 TEST(CameraView, RaysThroughCornersAndCentre) {

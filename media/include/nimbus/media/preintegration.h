@@ -160,6 +160,70 @@ class PreintegrationTable3D {
     perOpacity = vec3(out[0], out[1], out[2]);
     return out[3];
   }
+  // lookupPerOpacity for the 8 lanes of `sf`, `sb`, `length` whose bit is
+  // set in `lanes`: the optical depths in `tau` and the colours per unit
+  // opacity in `r`, `g`, `b` (0 in the other lanes, which may hold anything:
+  // they are never looked up). The index arithmetic is 8-wide, the
+  // interpolation one lane at a time; both are lookupPerOpacity's operations
+  // in its order, so every lane gets exactly its bits.
+  void lookupPerOpacity8(__m256 sf, __m256 sb, __m256 length, unsigned lanes, __m256& tau, __m256& r, __m256& g,
+                         __m256& b) const {
+    const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
+    // std::clamp(v, lo, hi) as it is written: v < lo ? lo : (hi < v ? hi : v).
+    auto clamp = [](__m256 v, __m256 lo, __m256 hi) {
+      const __m256 upper = _mm256_blendv_ps(v, hi, _mm256_cmp_ps(hi, v, _CMP_LT_OQ));
+      return _mm256_blendv_ps(upper, lo, _mm256_cmp_ps(v, lo, _CMP_LT_OQ));
+    };
+    const int L = int(slices_.size());
+    const __m256 maxIndex = _mm256_set1_ps(float(n_ - 1));
+    const __m256 minValue = _mm256_set1_ps(minValueF_), invStep = _mm256_set1_ps(invStepF_);
+    const __m256 x = clamp(_mm256_mul_ps(_mm256_sub_ps(sf, minValue), invStep), zero, maxIndex);
+    const __m256 y = clamp(_mm256_mul_ps(_mm256_sub_ps(sb, minValue), invStep), zero, maxIndex);
+    const __m256 z = clamp(_mm256_mul_ps(length, _mm256_set1_ps(lengthScale_)), zero, _mm256_set1_ps(float(L - 1)));
+    const __m256i i0 = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(n_ - 2));
+    const __m256i j0 = _mm256_min_epi32(_mm256_cvttps_epi32(y), _mm256_set1_epi32(n_ - 2));
+    const __m256i l0 = _mm256_min_epi32(_mm256_cvttps_epi32(z), _mm256_set1_epi32(L - 2));
+    const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(i0)), fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(j0));
+    const __m256 fz = _mm256_sub_ps(z, _mm256_cvtepi32_ps(l0));
+    const __m256 gx = _mm256_sub_ps(one, fx), gy = _mm256_sub_ps(one, fy);
+    alignas(32) float w00[8], w01[8], w10[8], w11[8], wa[8], wb[8];
+    alignas(32) int32_t base[8];
+    _mm256_store_ps(w00, _mm256_mul_ps(gx, gy));
+    _mm256_store_ps(w01, _mm256_mul_ps(gx, fy));
+    _mm256_store_ps(w10, _mm256_mul_ps(fx, gy));
+    _mm256_store_ps(w11, _mm256_mul_ps(fx, fy));
+    _mm256_store_ps(wa, _mm256_sub_ps(one, fz));
+    _mm256_store_ps(wb, fz);
+    // (i0 n + j0) L + l0 entries; the table has at most 2^31 of them.
+    const __m256i row = _mm256_add_epi32(_mm256_mullo_epi32(i0, _mm256_set1_epi32(n_)), j0);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(base),
+                       _mm256_add_epi32(_mm256_mullo_epi32(row, _mm256_set1_epi32(L)), l0));
+    const size_t stride = size_t(L), rowStride = size_t(n_) * stride;
+    __m128 lane[8];
+    for (int k = 0; k < 8; ++k) lane[k] = _mm_setzero_ps();
+    for (unsigned m = lanes; m != 0; m &= m - 1) {
+      const int k = __builtin_ctz(m);
+      const PreintegratedSample* p00 = &interleaved_[size_t(uint32_t(base[k]))];
+      const PreintegratedSample* p01 = p00 + stride;
+      const PreintegratedSample* p10 = p00 + rowStride;
+      const PreintegratedSample* p11 = p10 + stride;
+      const __m128 va = _mm_set1_ps(wa[k]), vb = _mm_set1_ps(wb[k]);
+      auto alongLength = [&](const PreintegratedSample* p) {
+        return _mm_add_ps(_mm_mul_ps(va, _mm_loadu_ps(&p[0].color.r)), _mm_mul_ps(vb, _mm_loadu_ps(&p[1].color.r)));
+      };
+      __m128 sum =
+          _mm_add_ps(_mm_mul_ps(_mm_set1_ps(w00[k]), alongLength(p00)), _mm_mul_ps(_mm_set1_ps(w01[k]), alongLength(p01)));
+      sum = _mm_add_ps(sum, _mm_mul_ps(_mm_set1_ps(w10[k]), alongLength(p10)));
+      lane[k] = _mm_add_ps(sum, _mm_mul_ps(_mm_set1_ps(w11[k]), alongLength(p11)));
+    }
+    // Lanes (r, g, b, tau) to components.
+    _MM_TRANSPOSE4_PS(lane[0], lane[1], lane[2], lane[3]);
+    _MM_TRANSPOSE4_PS(lane[4], lane[5], lane[6], lane[7]);
+    r = _mm256_set_m128(lane[4], lane[0]);
+    g = _mm256_set_m128(lane[5], lane[1]);
+    b = _mm256_set_m128(lane[6], lane[2]);
+    tau = _mm256_set_m128(lane[7], lane[3]);
+  }
   PreintegratedSample lookup(float sf, float sb, float length) const {
     PreintegratedSample out;
     vec3 perOpacity;
