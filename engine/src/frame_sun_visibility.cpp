@@ -4,6 +4,8 @@
 
 #include "embree_surfaces.h"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -123,6 +125,63 @@ float SurfaceShadowMap::visibility(const vec3& p) const {
   return (1.0f - av) * ((1.0f - au) * lit(i0, j0) + au * lit(i1, j0)) + av * ((1.0f - au) * lit(i0, j1) + au * lit(i1, j1));
 }
 
+void SurfaceShadowMap::visibility8(const float x[8], const float y[8], const float z[8], float out[8]) const {
+  const __m256 one = _mm256_set1_ps(1.0f), zero = _mm256_setzero_ps();
+  if (n_ == 0) {
+    _mm256_storeu_ps(out, one);
+    return;
+  }
+  const __m256 px = _mm256_loadu_ps(x), py = _mm256_loadu_ps(y), pz = _mm256_loadu_ps(z);
+  auto dot = [&](const vec3& a) {  // glm::dot's order: (x a.x + y a.y) + z a.z
+    return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(px, _mm256_set1_ps(a.x)), _mm256_mul_ps(py, _mm256_set1_ps(a.y))),
+                         _mm256_mul_ps(pz, _mm256_set1_ps(a.z)));
+  };
+  const __m256 half = _mm256_set1_ps(0.5f);
+  const __m256 fu = _mm256_sub_ps(_mm256_div_ps(_mm256_sub_ps(dot(u_), _mm256_set1_ps(u0_)), _mm256_set1_ps(du_)), half);
+  const __m256 fv = _mm256_sub_ps(_mm256_div_ps(_mm256_sub_ps(dot(v_), _mm256_set1_ps(v0_)), _mm256_set1_ps(dv_)), half);
+  const __m256 lo = _mm256_set1_ps(-0.5f), hi = _mm256_set1_ps(float(n_) - 0.5f);
+  const __m256 on = _mm256_and_ps(
+      _mm256_and_ps(_mm256_cmp_ps(fu, lo, _CMP_GE_OQ), _mm256_cmp_ps(fu, hi, _CMP_LE_OQ)),
+      _mm256_and_ps(_mm256_cmp_ps(fv, lo, _CMP_GE_OQ), _mm256_cmp_ps(fv, hi, _CMP_LE_OQ)));
+  if (_mm256_testz_ps(on, on)) {
+    _mm256_storeu_ps(out, one);
+    return;
+  }
+  const __m256 w = _mm256_add_ps(dot(w_), _mm256_set1_ps(bias_));
+  auto clamp = [](__m256 v, __m256 a, __m256 b) {  // std::clamp as it is written
+    const __m256 upper = _mm256_blendv_ps(v, b, _mm256_cmp_ps(b, v, _CMP_LT_OQ));
+    return _mm256_blendv_ps(upper, a, _mm256_cmp_ps(v, a, _CMP_LT_OQ));
+  };
+  const __m256 last = _mm256_set1_ps(float(n_ - 1));
+  const __m256 cu = clamp(fu, zero, last), cv = clamp(fv, zero, last);
+  const __m256i lastCell = _mm256_set1_epi32(std::max(0, n_ - 2)), lastTexel = _mm256_set1_epi32(n_ - 1);
+  const __m256i i0 = _mm256_min_epi32(_mm256_cvttps_epi32(cu), lastCell);
+  const __m256i j0 = _mm256_min_epi32(_mm256_cvttps_epi32(cv), lastCell);
+  const __m256i i1 = _mm256_min_epi32(_mm256_add_epi32(i0, _mm256_set1_epi32(1)), lastTexel);
+  const __m256i j1 = _mm256_min_epi32(_mm256_add_epi32(j0, _mm256_set1_epi32(1)), lastTexel);
+  const __m256 au = _mm256_sub_ps(cu, _mm256_cvtepi32_ps(i0)), av = _mm256_sub_ps(cv, _mm256_cvtepi32_ps(j0));
+  static_assert(sizeof(Texel) == 3 * sizeof(float));
+  const float* texels = &texels_[0].w;
+  const __m256 duV = _mm256_set1_ps(du_), dvV = _mm256_set1_ps(dv_);
+  auto lit = [&](__m256i i, __m256i j) {
+    // Lanes off the map gather nothing (their indices may be anything).
+    const __m256i first = _mm256_mullo_epi32(_mm256_add_epi32(_mm256_mullo_epi32(j, _mm256_set1_epi32(n_)), i),
+                                             _mm256_set1_epi32(3));
+    const __m256 tw = _mm256_mask_i32gather_ps(zero, texels, first, on, 4);
+    const __m256 tu = _mm256_mask_i32gather_ps(zero, texels + 1, first, on, 4);
+    const __m256 tv = _mm256_mask_i32gather_ps(zero, texels + 2, first, on, 4);
+    const __m256 plane = _mm256_add_ps(
+        _mm256_add_ps(tw, _mm256_mul_ps(_mm256_mul_ps(tu, _mm256_sub_ps(fu, _mm256_cvtepi32_ps(i))), duV)),
+        _mm256_mul_ps(_mm256_mul_ps(tv, _mm256_sub_ps(fv, _mm256_cvtepi32_ps(j))), dvV));
+    return _mm256_and_ps(_mm256_cmp_ps(w, plane, _CMP_GE_OQ), one);
+  };
+  const __m256 gu = _mm256_sub_ps(one, au), gv = _mm256_sub_ps(one, av);
+  const __m256 row0 = _mm256_add_ps(_mm256_mul_ps(gu, lit(i0, j0)), _mm256_mul_ps(au, lit(i1, j0)));
+  const __m256 row1 = _mm256_add_ps(_mm256_mul_ps(gu, lit(i0, j1)), _mm256_mul_ps(au, lit(i1, j1)));
+  const __m256 seen = _mm256_add_ps(_mm256_mul_ps(gv, row0), _mm256_mul_ps(av, row1));
+  _mm256_storeu_ps(out, _mm256_blendv_ps(one, seen, on));
+}
+
 float SurfaceShadowMap::highestOver(const Aabb& box) const {
   if (n_ == 0 || box.empty()) return -INFINITY;
   vec3 lo, hi;
@@ -194,7 +253,44 @@ float FrameSunVisibility::visibility(const vec3& p, const Medium* self) const {
       if (intersectAabb(toSun, c.medium->bounds(), 0.0f, kInfinity, a, b)) tau += c.medium->opticalDepth(toSun, a, b);
     }
   }
-  return seen * float(std::exp(-tau));
+  return tau == 0.0 ? seen : seen * float(std::exp(-tau));  // exp(-0) = 1: the same bits
+}
+
+void FrameSunVisibility::visibility8(const float x[8], const float y[8], const float z[8], unsigned lanes,
+                                     const Medium* self, float out[8]) const {
+  if (mode_ == LightShafts::Exact || !map_) {
+    SunVisibility::visibility8(x, y, z, lanes, self, out);
+    return;
+  }
+  float seen[8];
+  map_->visibility8(x, y, z, seen);
+  bool others = false;
+  for (const ShadowCaster& c : casters_) others = others || c.medium != self;
+  for (unsigned m = lanes; m != 0; m &= m - 1) {
+    const int k = __builtin_ctz(m);
+    if (!(seen[k] > 0.0f)) {
+      out[k] = 0.0f;
+      continue;
+    }
+    if (!others) {
+      out[k] = seen[k];
+      continue;
+    }
+    // visibility()'s remaining steps for this lane.
+    const vec3 p(x[k], y[k], z[k]);
+    double tau = 0.0;
+    const Ray toSun{p, sun_};
+    for (const ShadowCaster& c : casters_) {
+      if (c.medium == self) continue;
+      if (c.map) {
+        tau += c.map->opticalDepth(p);
+      } else {
+        float a, b;
+        if (intersectAabb(toSun, c.medium->bounds(), 0.0f, kInfinity, a, b)) tau += c.medium->opticalDepth(toSun, a, b);
+      }
+    }
+    out[k] = tau == 0.0 ? seen[k] : seen[k] * float(std::exp(-tau));
+  }
 }
 
 }  // namespace nimbus

@@ -31,6 +31,9 @@ class SurfaceShadowMap {
   // 1 where p sees the sun past every surface, 0 behind one, filtered over
   // the four nearest texels; 1 off the map.
   float visibility(const vec3& p) const;
+  // visibility() at 8 points at once, the same operations lane by lane (so
+  // the same bits).
+  void visibility8(const float x[8], const float y[8], const float z[8], float out[8]) const;
   // The largest w (distance towards the sun) of a surface over the box's
   // footprint: no surface can shadow points of the box with larger w.
   float highestOver(const Aabb& box) const;
@@ -66,6 +69,9 @@ class FrameSunVisibility final : public SunVisibility {
   LightShafts mode() const override { return mode_; }
   float detail() const override { return mode_ != LightShafts::Exact && map_ ? map_->texelSize() : 0.0f; }
   float visibility(const vec3& p, const Medium* self) const override;
+  // The surface map 8-wide; the other media lane by lane.
+  void visibility8(const float x[8], const float y[8], const float z[8], unsigned lanes, const Medium* self,
+                   float out[8]) const override;
   bool mayShadow(const Aabb& box, const Medium* self) const override;
 
  private:

@@ -206,6 +206,40 @@ float ProjectionLight::meanVisibility(const Ray& ray, float t, float length) con
   return sum / float(n);
 }
 
+void ProjectionLight::meanVisibility8(const vec3& origin, const float dx[8], const float dy[8], const float dz[8],
+                                      const float t[8], const float length[8], unsigned lanes, float out[8]) const {
+  int n[8] = {}, most = 0;
+  float sum[8] = {};
+  for (unsigned m = lanes; m != 0; m &= m - 1) {
+    const int k = __builtin_ctz(m);
+    n[k] = std::clamp(int(std::ceil(length[k] / spacing)), 1, std::max(1, maxSamples));
+    most = std::max(most, n[k]);
+  }
+  for (int i = 0; i < most; ++i) {
+    alignas(32) float x[8] = {}, y[8] = {}, z[8] = {}, seen[8] = {};
+    unsigned asking = 0;
+    for (unsigned m = lanes; m != 0; m &= m - 1) {
+      const int k = __builtin_ctz(m);
+      if (i >= n[k]) continue;
+      asking |= 1u << k;
+      // meanVisibility's point: origin + (t + length (i + 1/2) / n) direction.
+      const float s = t[k] + length[k] * (float(i) + 0.5f) / float(n[k]);
+      x[k] = origin.x + s * dx[k];
+      y[k] = origin.y + s * dy[k];
+      z[k] = origin.z + s * dz[k];
+    }
+    sun->visibility8(x, y, z, asking, self, seen);
+    for (unsigned m = asking; m != 0; m &= m - 1) {
+      const int k = __builtin_ctz(m);
+      sum[k] += seen[k];
+    }
+  }
+  for (unsigned m = lanes; m != 0; m &= m - 1) {
+    const int k = __builtin_ctz(m);
+    out[k] = sum[k] / float(n[k]);
+  }
+}
+
 void ProjectionBuffer::reset(int w, int h) {
   width = w;
   height = h;
@@ -743,7 +777,7 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
                 const __m256 upper = _mm256_blendv_ps(v, one, _mm256_cmp_ps(one, v, _CMP_LT_OQ));
                 seen = _mm256_blendv_ps(upper, zero, _mm256_cmp_ps(v, zero, _CMP_LT_OQ));
               } else {
-                alignas(32) float frontOf[8], lengthOf[8], seenOf[8] = {};
+                alignas(32) float frontOf[8], lengthOf[8], seenOf[8] = {}, dx[8] = {}, dy[8] = {}, dz[8] = {};
                 _mm256_store_ps(frontOf, front);
                 _mm256_store_ps(lengthOf, l);
                 for (unsigned m = absorbing; m != 0; m &= m - 1) {
@@ -751,9 +785,10 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
                   const float rx = (float(x + lane) + view.subpixel.x - 0.5f * float(view.width)) / pr.sx;
                   const vec3 dir = (pr.forward + rx * pr.right + ry * pr.up) *
                                    (1.0f / pixelScale[rowBase + size_t(x + lane)]);
-                  seenOf[lane] = light->meanVisibility(Ray{pr.eye, dir}, frontOf[lane], lengthOf[lane]);
+                  dx[lane] = dir.x, dy[lane] = dir.y, dz[lane] = dir.z;
                   ++asked;
                 }
+                light->meanVisibility8(pr.eye, dx, dy, dz, frontOf, lengthOf, absorbing, seenOf);
                 seen = _mm256_load_ps(seenOf);
               }
               // perOpacity *= constant + perSun seen, where tau > 0.

@@ -52,6 +52,17 @@ class SunVisibility {
   // shadow-casting medium other than `self` (a medium's shadowing of
   // itself is its own lighting model). Thread-safe.
   virtual float visibility(const vec3& p, const Medium* self) const = 0;
+  // visibility() at the points (x[k], y[k], z[k]) of the lanes k whose bit
+  // is set in `lanes`, into out[k] (the other lanes are left alone), with
+  // exactly the bits of one call per lane. The default makes those calls; an
+  // implementation may answer several lanes at once.
+  virtual void visibility8(const float x[8], const float y[8], const float z[8], unsigned lanes, const Medium* self,
+                           float out[8]) const {
+    for (unsigned m = lanes; m != 0; m &= m - 1) {
+      const int k = __builtin_ctz(m);
+      out[k] = visibility(vec3(x[k], y[k], z[k]), self);
+    }
+  }
   // False when nothing can come between any point of `box` and the sun
   // (then visibility() is 1 there): lets a medium skip its lookups.
   virtual bool mayShadow(const Aabb& box, const Medium* self) const = 0;

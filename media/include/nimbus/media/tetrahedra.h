@@ -211,6 +211,11 @@ struct ProjectionLight {
   float edgeThreshold = 0.01f;
   // The mean visibility over [t, t + length] of `ray`.
   float meanVisibility(const Ray& ray, float t, float length) const;
+  // meanVisibility for the lanes k in `lanes` of 8 rays from `origin` along
+  // (dx[k], dy[k], dz[k]), into out[k]: the same bits, the samples asked 8 at
+  // a time (SunVisibility::visibility8).
+  void meanVisibility8(const vec3& origin, const float dx[8], const float dy[8], const float dz[8], const float t[8],
+                       const float length[8], unsigned lanes, float out[8]) const;
 };
 ProjectionStats projectTetrahedra(const CameraView& view, std::span<const Tetrahedron> frontToBack,
                                   const PreintegrationTable3D& table, const float* surfaceDepth,
