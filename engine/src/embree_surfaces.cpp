@@ -1,9 +1,12 @@
 #include "embree_surfaces.h"
 
+#include <algorithm>
+#include <chrono>
 #include <cstring>
 
 #include "nimbus/engine/check.h"
 #include "nimbus/engine/log.h"
+#include "nimbus/engine/parallel.h"
 
 namespace nimbus {
 
@@ -46,16 +49,17 @@ EmbreeSurfaces::~EmbreeSurfaces() {
   rtcReleaseDevice(device_);
 }
 
-RTCScene EmbreeSurfaces::meshScene(const std::shared_ptr<const MeshAsset>& asset, const TriangleMesh& mesh,
-                                   Profiler& profiler) {
-  if (const auto cached = cache_.find<MeshScene>(&mesh, asset)) return cached->scene;
-  RTCScene scene = rtcNewScene(device_);
+namespace {
+
+// A mesh's BVH, built from copies of its vertices and triangles (Embree-owned
+// buffers are padded as Embree needs; copying costs little).
+RTCScene buildMeshScene(RTCDevice device, const TriangleMesh& mesh, bool dynamic) {
+  RTCScene scene = rtcNewScene(device);
   // Robust (watertight) traversal: no rays slip between adjacent triangles.
   // It costs about 15 % of traversal time on the default scene.
   rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
-  rtcSetSceneBuildQuality(scene, asset->dynamic ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH);
-  RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
-  // Embree-owned buffers are padded as Embree needs; copying costs little.
+  rtcSetSceneBuildQuality(scene, dynamic ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH);
+  RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
   auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                         3 * sizeof(float), mesh.positions.size()));
   std::memcpy(v, mesh.positions.data(), mesh.positions.size() * sizeof(vec3));
@@ -65,15 +69,47 @@ RTCScene EmbreeSurfaces::meshScene(const std::shared_ptr<const MeshAsset>& asset
   rtcCommitGeometry(geom);
   rtcAttachGeometry(scene, geom);
   rtcReleaseGeometry(geom);
-  const auto start = std::chrono::steady_clock::now();
   rtcCommitScene(scene);
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  if (!asset->dynamic) profiler.built("embree BVH for mesh '" + mesh.name + "' of " + asset->name + " (" +
-                 std::to_string(mesh.triangleCount()) + " triangles, " + std::to_string(ms) + " ms): first use");
-  // About what Embree keeps: the vertex and index copies and a BVH node per triangle or so.
-  const size_t bytes = mesh.positions.size() * sizeof(vec3) + mesh.triangleCount() * (3 * sizeof(uint32_t) + 64);
-  cache_.store(&mesh, std::make_shared<MeshScene>(scene), asset, bytes);
   return scene;
+}
+
+}  // namespace
+
+void EmbreeSurfaces::buildMissing(const FrameDescription& frame, Profiler& profiler) {
+  struct Missing {
+    std::shared_ptr<const MeshAsset> asset;
+    const TriangleMesh* mesh;
+    RTCScene scene = nullptr;
+    double ms = 0.0;
+  };
+  std::vector<Missing> missing;
+  for (const MeshDraw& draw : frame.meshes)
+    for (const MeshInstance& inst : draw.asset->instances) {
+      const TriangleMesh& mesh = draw.asset->meshes[inst.mesh];
+      if (mesh.triangleCount() == 0 || cache_.find<MeshScene>(&mesh, draw.asset)) continue;
+      if (std::any_of(missing.begin(), missing.end(), [&](const Missing& m) { return m.mesh == &mesh; })) continue;
+      missing.push_back(Missing{draw.asset, &mesh});
+    }
+  // Each BVH on its own thread (the terrain's re-emitted tiles are many small
+  // ones, which Embree would build one after the other); the cache and the
+  // log are filled afterwards, in the frame's order.
+  parallelFor(0, int(missing.size()), 1, [&](IndexRange r) {
+    for (int i = r.begin(); i != r.end(); ++i) {
+      Missing& m = missing[size_t(i)];
+      const auto start = std::chrono::steady_clock::now();
+      m.scene = buildMeshScene(device_, *m.mesh, m.asset->dynamic);
+      m.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    }
+  });
+  for (const Missing& m : missing) {
+    if (!m.asset->dynamic)
+      profiler.built("embree BVH for mesh '" + m.mesh->name + "' of " + m.asset->name + " (" +
+                     std::to_string(m.mesh->triangleCount()) + " triangles, " + std::to_string(m.ms) +
+                     " ms): first use");
+    // About what Embree keeps: the vertex and index copies and a BVH node per triangle or so.
+    const size_t bytes = m.mesh->positions.size() * sizeof(vec3) + m.mesh->triangleCount() * (3 * sizeof(uint32_t) + 64);
+    cache_.store(m.mesh, std::make_shared<MeshScene>(m.scene), m.asset, bytes);
+  }
 }
 
 void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
@@ -82,11 +118,12 @@ void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
   top_ = rtcNewScene(device_);
   rtcSetSceneFlags(top_, RTC_SCENE_FLAG_ROBUST);
   instances_.clear();
+  buildMissing(frame, profiler);
   for (const MeshDraw& draw : frame.meshes) {
     for (const MeshInstance& inst : draw.asset->instances) {
       const TriangleMesh& mesh = draw.asset->meshes[inst.mesh];
       if (mesh.triangleCount() == 0) continue;
-      RTCScene child = meshScene(draw.asset, mesh, profiler);
+      RTCScene child = cache_.find<MeshScene>(&mesh, draw.asset)->scene;
       const mat4 toWorld = draw.transform * inst.transform;
       RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_INSTANCE);
       rtcSetGeometryInstancedScene(g, child);

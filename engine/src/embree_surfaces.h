@@ -56,7 +56,8 @@ class EmbreeSurfaces {
     MeshScene(const MeshScene&) = delete;
     MeshScene& operator=(const MeshScene&) = delete;
   };
-  RTCScene meshScene(const std::shared_ptr<const MeshAsset>& asset, const TriangleMesh& mesh, Profiler& profiler);
+  // The BVHs of the frame's meshes that have none yet, built in parallel.
+  void buildMissing(const FrameDescription& frame, Profiler& profiler);
 
   RTCDevice device_ = nullptr;
   RTCScene top_ = nullptr;

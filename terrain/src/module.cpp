@@ -1,5 +1,7 @@
 #include "nimbus/terrain/module.h"
 
+#include "nimbus/engine/parallel.h"
+
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -402,19 +404,28 @@ void TerrainResources::install(Engine& engine) {
       // Tiles: keep the meshes (and so their BVHs) of unchanged tiles.
       t0 = Clock::now();
       s.tilesRebuilt = s.tilesKept = 0;
-      std::map<uint32_t, std::pair<uint64_t, std::shared_ptr<const MeshAsset>>> next;
-      for (const TerrainTile& tile : s.mesh.tiles) {
+      std::vector<std::shared_ptr<const MeshAsset>> assets(s.mesh.tiles.size());
+      std::vector<int> rebuild;
+      for (size_t k = 0; k < s.mesh.tiles.size(); ++k) {
+        const TerrainTile& tile = s.mesh.tiles[k];
         auto it = s.tiles.find(tile.node);
-        std::shared_ptr<const MeshAsset> asset;
         if (it != s.tiles.end() && it->second.first == tile.digest) {
-          asset = it->second.second;
+          assets[k] = it->second.second;
           ++s.tilesKept;
         } else {
-          asset = tileAsset(tile, field, terrain.material);
-          ++s.tilesRebuilt;
+          rebuild.push_back(int(k));
         }
-        next[tile.node] = {tile.digest, asset};
       }
+      // Re-emitted tiles' meshes (normals and colours per vertex), one tile a task.
+      parallelFor(0, int(rebuild.size()), 1, [&](IndexRange r) {
+        for (int i = r.begin(); i != r.end(); ++i) {
+          const size_t k = size_t(rebuild[size_t(i)]);
+          assets[k] = tileAsset(s.mesh.tiles[k], field, terrain.material);
+        }
+      });
+      s.tilesRebuilt = rebuild.size();
+      std::map<uint32_t, std::pair<uint64_t, std::shared_ptr<const MeshAsset>>> next;
+      for (size_t k = 0; k < s.mesh.tiles.size(); ++k) next[s.mesh.tiles[k].node] = {s.mesh.tiles[k].digest, assets[k]};
       s.tiles = std::move(next);
       s.tilesMs = msSince(t0);
       profiler.record("view/terrainRefine", s.refineMs);
