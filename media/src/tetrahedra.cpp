@@ -507,9 +507,17 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
 }  // namespace
 
 struct ProjectionScratch::Impl {
-  std::vector<Triangle> triangles;
-  std::vector<Tetrahedron> pieces;
-  std::vector<std::vector<uint32_t>> bins;
+  // The tetrahedra in runs of kChunk, set up and binned in parallel: each
+  // run's triangles in order, and per screen tile the indices of those that
+  // may cover it. Runs in order, then each run's order, is the global order.
+  static constexpr size_t kChunk = 2048;
+  struct Chunk {
+    std::vector<Triangle> triangles;
+    std::vector<std::vector<uint32_t>> bins;
+    std::vector<Tetrahedron> pieces;
+    size_t tetrahedra = 0, clipped = 0;
+  };
+  std::vector<Chunk> chunks;
   std::vector<float> pixelScale;  // per pixel: distance along its ray per unit of depth
   // Reduced resolution: the coarse pixels' surfaces as view depths and as
   // distances along their rays.
@@ -540,64 +548,77 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
   // Volumetric near-plane clipping (004 Sec. 4.3), then the triangles, in order.
   const float nearDistance = view.nearPlane * 1.0001f;
   const float planeD = glm::dot(pr.forward, pr.eye) + nearDistance;
-  std::vector<Triangle>& triangles = store.triangles;
-  triangles.clear();
-  triangles.reserve(tets.size() * 4);
-  std::vector<Tetrahedron>& pieces = store.pieces;
-  for (const Tetrahedron& t : tets) {
-    bool crosses = false;
-    for (const TetVertex& v : t.v) crosses = crosses || glm::dot(pr.forward, v.position) < planeD;
-    pieces.clear();
-    if (crosses) {
-      clipTetrahedron(t, pr.forward, planeD, pieces);
-      stats.clipped += pieces.empty() ? 0 : pieces.size() - 1;
-      // Front to back among the pieces (they are convex and disjoint).
-      std::sort(pieces.begin(), pieces.end(), [&](const Tetrahedron& a, const Tetrahedron& b) {
-        auto c = [&](const Tetrahedron& x) {
-          return glm::length(0.25f * (x.v[0].position + x.v[1].position + x.v[2].position + x.v[3].position) - pr.eye);
-        };
-        return c(a) < c(b);
-      });
-    } else {
-      pieces.push_back(t);
-    }
-    for (const Tetrahedron& p : pieces) {
-      Triangle tri[4];
-      const int n = splitProjection(pr, p, tri);
-      // Where the vertices' sunlight differs, a shadow edge crosses the
-      // tetrahedron: with a sampler at hand, its fragments ask for it.
-      bool sample = false;
-      if (light && light->sun && light->edgesOnly) {
-        float lo = p.v[0].sun, hi = p.v[0].sun;
-        for (const TetVertex& v : p.v) {
-          lo = std::min(lo, v.sun);
-          hi = std::max(hi, v.sun);
-        }
-        sample = hi - lo > light->edgeThreshold;
-      }
-      for (int i = 0; i < n; ++i) tri[i].sampleSun = sample;
-      for (int i = 0; i < n; ++i) triangles.push_back(tri[i]);
-      ++stats.tetrahedra;
-    }
-  }
-  stats.triangles = triangles.size();
-
-  // Bin triangles into screen tiles (keeping their order), then rasterise tiles in parallel.
   constexpr int kTile = 32;
   const int tilesX = (view.width + kTile - 1) / kTile, tilesY = (view.height + kTile - 1) / kTile;
-  std::vector<std::vector<uint32_t>>& bins = store.bins;
-  bins.resize(size_t(tilesX) * size_t(tilesY));
-  for (auto& b : bins) b.clear();
-  for (uint32_t i = 0; i < triangles.size(); ++i) {
-    const Triangle& t = triangles[i];
-    const float x0 = std::min({t.p[0].x, t.p[1].x, t.p[2].x}), x1 = std::max({t.p[0].x, t.p[1].x, t.p[2].x});
-    const float y0 = std::min({t.p[0].y, t.p[1].y, t.p[2].y}), y1 = std::max({t.p[0].y, t.p[1].y, t.p[2].y});
-    if (x1 < 0.0f || y1 < 0.0f || x0 >= float(view.width) || y0 >= float(view.height)) continue;
-    const int tx0 = std::max(0, int(x0) / kTile), tx1 = std::min(tilesX - 1, int(x1) / kTile);
-    const int ty0 = std::max(0, int(y0) / kTile), ty1 = std::min(tilesY - 1, int(y1) / kTile);
-    for (int ty = ty0; ty <= ty1; ++ty)
-      for (int tx = tx0; tx <= tx1; ++tx) bins[size_t(ty) * size_t(tilesX) + size_t(tx)].push_back(i);
+  const size_t kChunk = ProjectionScratch::Impl::kChunk;
+  store.chunks.resize((tets.size() + kChunk - 1) / kChunk);
+  parallelFor(0, int(store.chunks.size()), 1, [&](IndexRange range) {
+    for (int c = range.begin(); c != range.end(); ++c) {
+      ProjectionScratch::Impl::Chunk& chunk = store.chunks[size_t(c)];
+      std::vector<Triangle>& triangles = chunk.triangles;
+      std::vector<Tetrahedron>& pieces = chunk.pieces;
+      triangles.clear();
+      chunk.tetrahedra = chunk.clipped = 0;
+      const size_t first = size_t(c) * kChunk, last = std::min(tets.size(), first + kChunk);
+      for (size_t k = first; k != last; ++k) {
+        const Tetrahedron& t = tets[k];
+        bool crosses = false;
+        for (const TetVertex& v : t.v) crosses = crosses || glm::dot(pr.forward, v.position) < planeD;
+        pieces.clear();
+        if (crosses) {
+          clipTetrahedron(t, pr.forward, planeD, pieces);
+          chunk.clipped += pieces.empty() ? 0 : pieces.size() - 1;
+          // Front to back among the pieces (they are convex and disjoint).
+          std::sort(pieces.begin(), pieces.end(), [&](const Tetrahedron& a, const Tetrahedron& b) {
+            auto centre = [&](const Tetrahedron& x) {
+              return glm::length(0.25f * (x.v[0].position + x.v[1].position + x.v[2].position + x.v[3].position) -
+                                 pr.eye);
+            };
+            return centre(a) < centre(b);
+          });
+        } else {
+          pieces.push_back(t);
+        }
+        for (const Tetrahedron& p : pieces) {
+          Triangle tri[4];
+          const int n = splitProjection(pr, p, tri);
+          // Where the vertices' sunlight differs, a shadow edge crosses the
+          // tetrahedron: with a sampler at hand, its fragments ask for it.
+          bool sample = false;
+          if (light && light->sun && light->edgesOnly) {
+            float lo = p.v[0].sun, hi = p.v[0].sun;
+            for (const TetVertex& v : p.v) {
+              lo = std::min(lo, v.sun);
+              hi = std::max(hi, v.sun);
+            }
+            sample = hi - lo > light->edgeThreshold;
+          }
+          for (int i = 0; i < n; ++i) tri[i].sampleSun = sample;
+          for (int i = 0; i < n; ++i) triangles.push_back(tri[i]);
+          ++chunk.tetrahedra;
+        }
+      }
+      // The run's triangles into screen tiles (keeping their order).
+      chunk.bins.resize(size_t(tilesX) * size_t(tilesY));
+      for (auto& bin : chunk.bins) bin.clear();
+      for (uint32_t i = 0; i < triangles.size(); ++i) {
+        const Triangle& t = triangles[i];
+        const float x0 = std::min({t.p[0].x, t.p[1].x, t.p[2].x}), x1 = std::max({t.p[0].x, t.p[1].x, t.p[2].x});
+        const float y0 = std::min({t.p[0].y, t.p[1].y, t.p[2].y}), y1 = std::max({t.p[0].y, t.p[1].y, t.p[2].y});
+        if (x1 < 0.0f || y1 < 0.0f || x0 >= float(view.width) || y0 >= float(view.height)) continue;
+        const int tx0 = std::max(0, int(x0) / kTile), tx1 = std::min(tilesX - 1, int(x1) / kTile);
+        const int ty0 = std::max(0, int(y0) / kTile), ty1 = std::min(tilesY - 1, int(y1) / kTile);
+        for (int ty = ty0; ty <= ty1; ++ty)
+          for (int tx = tx0; tx <= tx1; ++tx) chunk.bins[size_t(ty) * size_t(tilesX) + size_t(tx)].push_back(i);
+      }
+    }
+  });
+  for (const ProjectionScratch::Impl::Chunk& chunk : store.chunks) {
+    stats.tetrahedra += chunk.tetrahedra;
+    stats.clipped += chunk.clipped;
+    stats.triangles += chunk.triangles.size();
   }
+
   // Each pixel's distance along its ray per unit of view depth, once a frame
   // (the fragments' expression, so the same bits).
   std::vector<float>& pixelScale = store.pixelScale;
@@ -630,235 +651,241 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
       const int px0 = tx * kTile, py0 = ty * kTile;
       const int px1 = std::min(view.width, px0 + kTile), py1 = std::min(view.height, py0 + kTile);
       int open = (px1 - px0) * (py1 - py0);  // pixels still taking fragments
-      for (uint32_t index : bins[size_t(tile)]) {
+      for (const ProjectionScratch::Impl::Chunk& chunk : store.chunks) {
         if (open == 0) break;  // the whole tile is opaque
-        Triangle t = triangles[index];
-        float area = cross2(t.p[1] - t.p[0], t.p[2] - t.p[0]);
-        if (std::abs(area) < 1e-12f) continue;
-        if (area < 0.0f) {  // counter-clockwise in pixel coordinates
-          std::swap(t.p[1], t.p[2]);
-          std::swap(t.a[1], t.a[2]);
-          area = -area;
-        }
-        const int y0 = std::max(py0, int(std::floor(std::min({t.p[0].y, t.p[1].y, t.p[2].y}))));
-        const int y1 = std::min(py1 - 1, int(std::ceil(std::max({t.p[0].y, t.p[1].y, t.p[2].y}))));
-        // Top-left fill rule: a pixel centre on an edge belongs to one triangle only.
-        auto owns = [](const vec2& a, const vec2& b) {
-          const vec2 e = b - a;
-          return (e.y == 0.0f && e.x > 0.0f) || e.y < 0.0f;
-        };
-        const bool own[3] = {owns(t.p[1], t.p[2]), owns(t.p[2], t.p[0]), owns(t.p[0], t.p[1])};
-        // Edge functions e_i(x, y) = A_i x + B_i y + C_i at pixel centres.
-        // Each edge is evaluated in one canonical direction and negated for
-        // the other, so two triangles sharing it see exactly opposite values.
-        float A[3], B[3], C[3];
-        auto edge = [](vec2 a, vec2 b, float& ea, float& eb, float& ec) {
-          const bool flip = a.x > b.x || (a.x == b.x && a.y > b.y);
-          if (flip) std::swap(a, b);
-          ea = -(b.y - a.y);
-          eb = b.x - a.x;
-          ec = -(ea * a.x + eb * a.y);
-          if (flip) {
-            ea = -ea;
-            eb = -eb;
-            ec = -ec;
+        for (uint32_t index : chunk.bins[size_t(tile)]) {
+          if (open == 0) break;
+          Triangle t = chunk.triangles[index];
+          float area = cross2(t.p[1] - t.p[0], t.p[2] - t.p[0]);
+          if (std::abs(area) < 1e-12f) continue;
+          if (area < 0.0f) {  // counter-clockwise in pixel coordinates
+            std::swap(t.p[1], t.p[2]);
+            std::swap(t.a[1], t.a[2]);
+            area = -area;
           }
-        };
-        edge(t.p[1], t.p[2], A[0], B[0], C[0]);
-        edge(t.p[2], t.p[0], A[1], B[1], C[1]);
-        edge(t.p[0], t.p[1], A[2], B[2], C[2]);
-        // Attributes as planes a + bx x + by y over the pixel plane.
-        const float invArea = 1.0f / area;
-        auto plane = [&](float Attr::*m, float coeffs[3]) {
-          const float v0 = t.a[0].*m, v1 = t.a[1].*m, v2 = t.a[2].*m;
-          // v = w0 v0 + w1 v1 + (1 - w0 - w1) v2 with w_i = e_i / area.
-          coeffs[0] = ((v0 - v2) * C[0] + (v1 - v2) * C[1]) * invArea + v2;
-          coeffs[1] = ((v0 - v2) * A[0] + (v1 - v2) * A[1]) * invArea;
-          coeffs[2] = ((v0 - v2) * B[0] + (v1 - v2) * B[1]) * invArea;
-        };
-        float Psf[3], Psb[3], Pqf[3], Pkf[3], Pkb[3], Pqb[3], Puf[3] = {1, 0, 0}, Pub[3] = {1, 0, 0};
-        plane(&Attr::sf, Psf);
-        plane(&Attr::sb, Psb);
-        plane(&Attr::qf, Pqf);
-        plane(&Attr::kf, Pkf);
-        plane(&Attr::kb, Pkb);
-        plane(&Attr::qb, Pqb);
-        const bool vertexSun = light && (!light->sun || (light->edgesOnly && !t.sampleSun));
-        if (vertexSun) {
-          plane(&Attr::uf, Puf);
-          plane(&Attr::ub, Pub);
-        }
-        for (int y = y0; y <= y1; ++y) {
-          const float cy = float(y) + view.subpixel.y;
-          const float ry = (0.5f * float(view.height) - cy) / pr.sy;  // the pixel ray's tan in y
-          // The row's span from the three edges (then the exact test at its ends).
-          float lo = float(px0), hi = float(px1 - 1);
-          bool empty = false;
-          for (int i = 0; i < 3; ++i) {
-            const float r = B[i] * cy + C[i];
-            if (A[i] > 0.0f)
-              lo = std::max(lo, -r / A[i] - view.subpixel.x);
-            else if (A[i] < 0.0f)
-              hi = std::min(hi, -r / A[i] - view.subpixel.x);
-            else if (r < 0.0f)
-              empty = true;
-          }
-          if (empty || hi < lo - 1.0f) continue;
-          const int xa = std::max(px0, int(std::floor(lo)) - 1), xb = std::min(px1 - 1, int(std::ceil(hi)) + 1);
-          // 8 pixels at a time: the edge tests, the depths and the
-          // attributes are the scalar expressions, lane by lane (the build
-          // does not contract a * b + c), so every fragment keeps its bits.
-          const size_t rowBase = size_t(y) * size_t(view.width);
-          const __m256 vcy = _mm256_set1_ps(cy);
-          auto planeAt = [&](const float P[3], __m256 cx) {  // P0 + P1 cx + P2 cy, left to right
-            return _mm256_add_ps(_mm256_add_ps(_mm256_set1_ps(P[0]), _mm256_mul_ps(_mm256_set1_ps(P[1]), cx)),
-                                 _mm256_mul_ps(_mm256_set1_ps(P[2]), vcy));
+          const int y0 = std::max(py0, int(std::floor(std::min({t.p[0].y, t.p[1].y, t.p[2].y}))));
+          const int y1 = std::min(py1 - 1, int(std::ceil(std::max({t.p[0].y, t.p[1].y, t.p[2].y}))));
+          // Top-left fill rule: a pixel centre on an edge belongs to one triangle only.
+          auto owns = [](const vec2& a, const vec2& b) {
+            const vec2 e = b - a;
+            return (e.y == 0.0f && e.x > 0.0f) || e.y < 0.0f;
           };
-          for (int x = xa; x <= xb; x += 8) {
-            const __m256i laneIndex = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-            const __m256i live = _mm256_cmpgt_epi32(_mm256_set1_epi32(xb - x + 1), laneIndex);
-            const __m256 cx = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(x), laneIndex)),
-                                            _mm256_set1_ps(view.subpixel.x));
-            __m256 go = _mm256_castsi256_ps(live);
+          const bool own[3] = {owns(t.p[1], t.p[2]), owns(t.p[2], t.p[0]), owns(t.p[0], t.p[1])};
+          // Edge functions e_i(x, y) = A_i x + B_i y + C_i at pixel centres.
+          // Each edge is evaluated in one canonical direction and negated for
+          // the other, so two triangles sharing it see exactly opposite values.
+          float A[3], B[3], C[3];
+          auto edge = [](vec2 a, vec2 b, float& ea, float& eb, float& ec) {
+            const bool flip = a.x > b.x || (a.x == b.x && a.y > b.y);
+            if (flip) std::swap(a, b);
+            ea = -(b.y - a.y);
+            eb = b.x - a.x;
+            ec = -(ea * a.x + eb * a.y);
+            if (flip) {
+              ea = -ea;
+              eb = -eb;
+              ec = -ec;
+            }
+          };
+          edge(t.p[1], t.p[2], A[0], B[0], C[0]);
+          edge(t.p[2], t.p[0], A[1], B[1], C[1]);
+          edge(t.p[0], t.p[1], A[2], B[2], C[2]);
+          // Attributes as planes a + bx x + by y over the pixel plane.
+          const float invArea = 1.0f / area;
+          auto plane = [&](float Attr::*m, float coeffs[3]) {
+            const float v0 = t.a[0].*m, v1 = t.a[1].*m, v2 = t.a[2].*m;
+            // v = w0 v0 + w1 v1 + (1 - w0 - w1) v2 with w_i = e_i / area.
+            coeffs[0] = ((v0 - v2) * C[0] + (v1 - v2) * C[1]) * invArea + v2;
+            coeffs[1] = ((v0 - v2) * A[0] + (v1 - v2) * A[1]) * invArea;
+            coeffs[2] = ((v0 - v2) * B[0] + (v1 - v2) * B[1]) * invArea;
+          };
+          float Psf[3], Psb[3], Pqf[3], Pkf[3], Pkb[3], Pqb[3], Puf[3] = {1, 0, 0}, Pub[3] = {1, 0, 0};
+          plane(&Attr::sf, Psf);
+          plane(&Attr::sb, Psb);
+          plane(&Attr::qf, Pqf);
+          plane(&Attr::kf, Pkf);
+          plane(&Attr::kb, Pkb);
+          plane(&Attr::qb, Pqb);
+          const bool vertexSun = light && (!light->sun || (light->edgesOnly && !t.sampleSun));
+          if (vertexSun) {
+            plane(&Attr::uf, Puf);
+            plane(&Attr::ub, Pub);
+          }
+          for (int y = y0; y <= y1; ++y) {
+            const float cy = float(y) + view.subpixel.y;
+            const float ry = (0.5f * float(view.height) - cy) / pr.sy;  // the pixel ray's tan in y
+            // The row's span from the three edges (then the exact test at its ends).
+            float lo = float(px0), hi = float(px1 - 1);
+            bool empty = false;
             for (int i = 0; i < 3; ++i) {
-              const __m256 e = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(A[i]), cx),
-                                                           _mm256_mul_ps(_mm256_set1_ps(B[i]), vcy)),
-                                             _mm256_set1_ps(C[i]));
-              go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NLT_UQ));  // not e < 0
-              if (!own[i]) go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NEQ_UQ));
+              const float r = B[i] * cy + C[i];
+              if (A[i] > 0.0f)
+                lo = std::max(lo, -r / A[i] - view.subpixel.x);
+              else if (A[i] < 0.0f)
+                hi = std::min(hi, -r / A[i] - view.subpixel.x);
+              else if (r < 0.0f)
+                empty = true;
             }
-            if (_mm256_testz_ps(go, go)) continue;
-            const float* Trow = transmittance + rowBase + size_t(x);
-            const __m256 T8 = _mm256_maskload_ps(Trow, live);
-            const __m256 opaque = _mm256_cmp_ps(T8, _mm256_set1_ps(cut), _CMP_LT_OQ);
-            skipped += uint64_t(__builtin_popcount(unsigned(_mm256_movemask_ps(_mm256_and_ps(go, opaque)))));
-            go = _mm256_andnot_ps(opaque, go);
-            const __m256 qf = planeAt(Pqf, cx), qb = planeAt(Pqb, cx);
-            go = _mm256_and_ps(go, _mm256_and_ps(_mm256_cmp_ps(qf, _mm256_setzero_ps(), _CMP_GT_OQ),
-                                                 _mm256_cmp_ps(qb, _mm256_setzero_ps(), _CMP_GT_OQ)));
-            const __m256 one = _mm256_set1_ps(1.0f);
-            const __m256 zf = _mm256_div_ps(one, qf), zb = _mm256_div_ps(one, qb);
-            const __m256 scale = _mm256_maskload_ps(pixelScale.data() + rowBase + size_t(x), live);
-            __m256 l = _mm256_mul_ps(_mm256_sub_ps(zb, zf), scale);
-            go = _mm256_and_ps(go, _mm256_cmp_ps(l, _mm256_setzero_ps(), _CMP_GT_OQ));
-            const __m256 front = _mm256_mul_ps(zf, scale);  // distance to the front point
-            const __m256 sf = _mm256_mul_ps(planeAt(Psf, cx), zf), kf = _mm256_mul_ps(planeAt(Pkf, cx), zf);
-            __m256 sb = _mm256_mul_ps(planeAt(Psb, cx), zb), kb = _mm256_mul_ps(planeAt(Pkb, cx), zb);
-            __m256 uf = one, ub = one;
-            if (vertexSun) {
-              uf = _mm256_mul_ps(planeAt(Puf, cx), zf);
-              ub = _mm256_mul_ps(planeAt(Pub, cx), zb);
-            }
-            if (surfaceDepth) {
-              const __m256 ts = _mm256_maskload_ps(surfaceDepth + rowBase + size_t(x), live);
-              go = _mm256_and_ps(go, _mm256_cmp_ps(front, ts, _CMP_NGE_UQ));  // behind the opaque surface: out
-              // Reaching it: the segment shortened there.
-              const __m256 reach = _mm256_cmp_ps(_mm256_add_ps(front, l), ts, _CMP_GT_OQ);
-              const __m256 keep = _mm256_div_ps(_mm256_sub_ps(ts, front), l);
-              sb = _mm256_blendv_ps(sb, _mm256_add_ps(sf, _mm256_mul_ps(keep, _mm256_sub_ps(sb, sf))), reach);
-              kb = _mm256_blendv_ps(kb, _mm256_add_ps(kf, _mm256_mul_ps(keep, _mm256_sub_ps(kb, kf))), reach);
-              ub = _mm256_blendv_ps(ub, _mm256_add_ps(uf, _mm256_mul_ps(keep, _mm256_sub_ps(ub, uf))), reach);
-              l = _mm256_blendv_ps(l, _mm256_sub_ps(ts, front), reach);
-            }
-            const unsigned lanes = unsigned(_mm256_movemask_ps(go));
-            if (lanes == 0) continue;
-            // The table's length: l max(0, (kf + kb) / 2), as std::max(0, v) is written.
-            const __m256 k = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(kf, kb));
-            const __m256 tableLength = _mm256_mul_ps(l, _mm256_max_ps(k, _mm256_setzero_ps()));
-            __m256 tau, pr8, pg8, pb8;  // optical depth, colour per unit opacity
-            table.lookupPerOpacity8(sf, sb, tableLength, lanes, tau, pr8, pg8, pb8);
-            const __m256 zero = _mm256_setzero_ps();
-            const __m256 absorbs = _mm256_and_ps(go, _mm256_cmp_ps(tau, zero, _CMP_GT_OQ));
-            const unsigned absorbing = unsigned(_mm256_movemask_ps(absorbs));
-            if (light && absorbing != 0) {
-              __m256 seen;
-              if (vertexSun) {  // std::clamp(v, 0, 1) as it is written
-                const __m256 v = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(uf, ub));
-                const __m256 upper = _mm256_blendv_ps(v, one, _mm256_cmp_ps(one, v, _CMP_LT_OQ));
-                seen = _mm256_blendv_ps(upper, zero, _mm256_cmp_ps(v, zero, _CMP_LT_OQ));
-              } else {
-                alignas(32) float frontOf[8], lengthOf[8], seenOf[8] = {}, dx[8] = {}, dy[8] = {}, dz[8] = {};
-                _mm256_store_ps(frontOf, front);
-                _mm256_store_ps(lengthOf, l);
+            if (empty || hi < lo - 1.0f) continue;
+            const int xa = std::max(px0, int(std::floor(lo)) - 1), xb = std::min(px1 - 1, int(std::ceil(hi)) + 1);
+            // 8 pixels at a time: the edge tests, the depths and the
+            // attributes are the scalar expressions, lane by lane (the build
+            // does not contract a * b + c), so every fragment keeps its bits.
+            const size_t rowBase = size_t(y) * size_t(view.width);
+            const __m256 vcy = _mm256_set1_ps(cy);
+            auto planeAt = [&](const float P[3], __m256 cx) {  // P0 + P1 cx + P2 cy, left to right
+              return _mm256_add_ps(_mm256_add_ps(_mm256_set1_ps(P[0]), _mm256_mul_ps(_mm256_set1_ps(P[1]), cx)),
+                                   _mm256_mul_ps(_mm256_set1_ps(P[2]), vcy));
+            };
+            for (int x = xa; x <= xb; x += 8) {
+              const __m256i laneIndex = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+              const __m256i live = _mm256_cmpgt_epi32(_mm256_set1_epi32(xb - x + 1), laneIndex);
+              const __m256 cx = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(x), laneIndex)),
+                                              _mm256_set1_ps(view.subpixel.x));
+              __m256 go = _mm256_castsi256_ps(live);
+              for (int i = 0; i < 3; ++i) {
+                const __m256 e = _mm256_add_ps(
+                    _mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(A[i]), cx), _mm256_mul_ps(_mm256_set1_ps(B[i]), vcy)),
+                    _mm256_set1_ps(C[i]));
+                go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NLT_UQ));  // not e < 0
+                if (!own[i]) go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NEQ_UQ));
+              }
+              if (_mm256_testz_ps(go, go)) continue;
+              const float* Trow = transmittance + rowBase + size_t(x);
+              const __m256 T8 = _mm256_maskload_ps(Trow, live);
+              const __m256 opaque = _mm256_cmp_ps(T8, _mm256_set1_ps(cut), _CMP_LT_OQ);
+              skipped += uint64_t(__builtin_popcount(unsigned(_mm256_movemask_ps(_mm256_and_ps(go, opaque)))));
+              go = _mm256_andnot_ps(opaque, go);
+              const __m256 qf = planeAt(Pqf, cx), qb = planeAt(Pqb, cx);
+              go = _mm256_and_ps(go, _mm256_and_ps(_mm256_cmp_ps(qf, _mm256_setzero_ps(), _CMP_GT_OQ),
+                                                   _mm256_cmp_ps(qb, _mm256_setzero_ps(), _CMP_GT_OQ)));
+              const __m256 one = _mm256_set1_ps(1.0f);
+              const __m256 zf = _mm256_div_ps(one, qf), zb = _mm256_div_ps(one, qb);
+              const __m256 scale = _mm256_maskload_ps(pixelScale.data() + rowBase + size_t(x), live);
+              __m256 l = _mm256_mul_ps(_mm256_sub_ps(zb, zf), scale);
+              go = _mm256_and_ps(go, _mm256_cmp_ps(l, _mm256_setzero_ps(), _CMP_GT_OQ));
+              const __m256 front = _mm256_mul_ps(zf, scale);  // distance to the front point
+              const __m256 sf = _mm256_mul_ps(planeAt(Psf, cx), zf), kf = _mm256_mul_ps(planeAt(Pkf, cx), zf);
+              __m256 sb = _mm256_mul_ps(planeAt(Psb, cx), zb), kb = _mm256_mul_ps(planeAt(Pkb, cx), zb);
+              __m256 uf = one, ub = one;
+              if (vertexSun) {
+                uf = _mm256_mul_ps(planeAt(Puf, cx), zf);
+                ub = _mm256_mul_ps(planeAt(Pub, cx), zb);
+              }
+              if (surfaceDepth) {
+                const __m256 ts = _mm256_maskload_ps(surfaceDepth + rowBase + size_t(x), live);
+                go = _mm256_and_ps(go, _mm256_cmp_ps(front, ts, _CMP_NGE_UQ));  // behind the opaque surface: out
+                // Reaching it: the segment shortened there.
+                const __m256 reach = _mm256_cmp_ps(_mm256_add_ps(front, l), ts, _CMP_GT_OQ);
+                const __m256 keep = _mm256_div_ps(_mm256_sub_ps(ts, front), l);
+                sb = _mm256_blendv_ps(sb, _mm256_add_ps(sf, _mm256_mul_ps(keep, _mm256_sub_ps(sb, sf))), reach);
+                kb = _mm256_blendv_ps(kb, _mm256_add_ps(kf, _mm256_mul_ps(keep, _mm256_sub_ps(kb, kf))), reach);
+                ub = _mm256_blendv_ps(ub, _mm256_add_ps(uf, _mm256_mul_ps(keep, _mm256_sub_ps(ub, uf))), reach);
+                l = _mm256_blendv_ps(l, _mm256_sub_ps(ts, front), reach);
+              }
+              const unsigned lanes = unsigned(_mm256_movemask_ps(go));
+              if (lanes == 0) continue;
+              // The table's length: l max(0, (kf + kb) / 2), as std::max(0, v) is written.
+              const __m256 k = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(kf, kb));
+              const __m256 tableLength = _mm256_mul_ps(l, _mm256_max_ps(k, _mm256_setzero_ps()));
+              __m256 tau, pr8, pg8, pb8;  // optical depth, colour per unit opacity
+              table.lookupPerOpacity8(sf, sb, tableLength, lanes, tau, pr8, pg8, pb8);
+              const __m256 zero = _mm256_setzero_ps();
+              const __m256 absorbs = _mm256_and_ps(go, _mm256_cmp_ps(tau, zero, _CMP_GT_OQ));
+              const unsigned absorbing = unsigned(_mm256_movemask_ps(absorbs));
+              if (light && absorbing != 0) {
+                __m256 seen;
+                if (vertexSun) {  // std::clamp(v, 0, 1) as it is written
+                  const __m256 v = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(uf, ub));
+                  const __m256 upper = _mm256_blendv_ps(v, one, _mm256_cmp_ps(one, v, _CMP_LT_OQ));
+                  seen = _mm256_blendv_ps(upper, zero, _mm256_cmp_ps(v, zero, _CMP_LT_OQ));
+                } else {
+                  alignas(32) float frontOf[8], lengthOf[8], seenOf[8] = {}, dx[8] = {}, dy[8] = {}, dz[8] = {};
+                  _mm256_store_ps(frontOf, front);
+                  _mm256_store_ps(lengthOf, l);
+                  for (unsigned m = absorbing; m != 0; m &= m - 1) {
+                    const int lane = __builtin_ctz(m);
+                    const float rx = (float(x + lane) + view.subpixel.x - 0.5f * float(view.width)) / pr.sx;
+                    const vec3 dir =
+                        (pr.forward + rx * pr.right + ry * pr.up) * (1.0f / pixelScale[rowBase + size_t(x + lane)]);
+                    dx[lane] = dir.x, dy[lane] = dir.y, dz[lane] = dir.z;
+                    ++asked;
+                  }
+                  light->meanVisibility8(pr.eye, dx, dy, dz, frontOf, lengthOf, absorbing, seenOf);
+                  seen = _mm256_load_ps(seenOf);
+                }
+                // perOpacity *= constant + perSun seen, where tau > 0.
+                auto lit = [&](__m256 c, float constant, float perSun) {
+                  const __m256 f = _mm256_add_ps(_mm256_set1_ps(constant), _mm256_mul_ps(_mm256_set1_ps(perSun), seen));
+                  return _mm256_blendv_ps(c, _mm256_mul_ps(c, f), absorbs);
+                };
+                pr8 = lit(pr8, light->constant.x, light->perSun.x);
+                pg8 = lit(pg8, light->constant.y, light->perSun.y);
+                pb8 = lit(pb8, light->constant.z, light->perSun.z);
+              }
+              alignas(32) float rOf[8], gOf[8], bOf[8];
+              const __m256i goMask = _mm256_castps_si256(go), absorbsMask = _mm256_castps_si256(absorbs);
+              float* const od = opticalDepth + rowBase + size_t(x);
+              float* const nearRow = tNear + rowBase + size_t(x);
+              float* const farRow = tFar + rowBase + size_t(x);
+              // The range of what absorbs: std::min(near, front), std::max(far, front + l) as they are written.
+              auto widenRange = [&]() {
+                const __m256 n0 = _mm256_maskload_ps(nearRow, absorbsMask),
+                             f0 = _mm256_maskload_ps(farRow, absorbsMask);
+                const __m256 back = _mm256_add_ps(front, l);
+                _mm256_maskstore_ps(nearRow, absorbsMask,
+                                    _mm256_blendv_ps(n0, front, _mm256_cmp_ps(front, n0, _CMP_LT_OQ)));
+                _mm256_maskstore_ps(farRow, absorbsMask,
+                                    _mm256_blendv_ps(f0, back, _mm256_cmp_ps(f0, back, _CMP_LT_OQ)));
+              };
+              if (emissive) {
+                // Optical depth and depth-weighted colour: sums, so the order does not matter.
+                _mm256_store_ps(rOf, _mm256_mul_ps(pr8, tau));
+                _mm256_store_ps(gOf, _mm256_mul_ps(pg8, tau));
+                _mm256_store_ps(bOf, _mm256_mul_ps(pb8, tau));
                 for (unsigned m = absorbing; m != 0; m &= m - 1) {
                   const int lane = __builtin_ctz(m);
-                  const float rx = (float(x + lane) + view.subpixel.x - 0.5f * float(view.width)) / pr.sx;
-                  const vec3 dir = (pr.forward + rx * pr.right + ry * pr.up) *
-                                   (1.0f / pixelScale[rowBase + size_t(x + lane)]);
-                  dx[lane] = dir.x, dy[lane] = dir.y, dz[lane] = dir.z;
-                  ++asked;
+                  color[rowBase + size_t(x + lane)] += vec3(rOf[lane], gOf[lane], bOf[lane]);
                 }
-                light->meanVisibility8(pr.eye, dx, dy, dz, frontOf, lengthOf, absorbing, seenOf);
-                seen = _mm256_load_ps(seenOf);
+                _mm256_maskstore_ps(od, absorbsMask, _mm256_add_ps(_mm256_maskload_ps(od, absorbsMask), tau));
+                widenRange();
+                local += uint64_t(__builtin_popcount(lanes));
+                continue;
               }
-              // perOpacity *= constant + perSun seen, where tau > 0.
-              auto lit = [&](__m256 c, float constant, float perSun) {
-                const __m256 f = _mm256_add_ps(_mm256_set1_ps(constant), _mm256_mul_ps(_mm256_set1_ps(perSun), seen));
-                return _mm256_blendv_ps(c, _mm256_mul_ps(c, f), absorbs);
-              };
-              pr8 = lit(pr8, light->constant.x, light->perSun.x);
-              pg8 = lit(pg8, light->constant.y, light->perSun.y);
-              pb8 = lit(pb8, light->constant.z, light->perSun.z);
-            }
-            alignas(32) float rOf[8], gOf[8], bOf[8];
-            const __m256i goMask = _mm256_castps_si256(go), absorbsMask = _mm256_castps_si256(absorbs);
-            float* const od = opticalDepth + rowBase + size_t(x);
-            float* const nearRow = tNear + rowBase + size_t(x);
-            float* const farRow = tFar + rowBase + size_t(x);
-            // The range of what absorbs: std::min(near, front), std::max(far, front + l) as they are written.
-            auto widenRange = [&]() {
-              const __m256 n0 = _mm256_maskload_ps(nearRow, absorbsMask), f0 = _mm256_maskload_ps(farRow, absorbsMask);
-              const __m256 back = _mm256_add_ps(front, l);
-              _mm256_maskstore_ps(nearRow, absorbsMask, _mm256_blendv_ps(n0, front, _mm256_cmp_ps(front, n0, _CMP_LT_OQ)));
-              _mm256_maskstore_ps(farRow, absorbsMask, _mm256_blendv_ps(f0, back, _mm256_cmp_ps(f0, back, _CMP_LT_OQ)));
-            };
-            if (emissive) {
-              // Optical depth and depth-weighted colour: sums, so the order does not matter.
-              _mm256_store_ps(rOf, _mm256_mul_ps(pr8, tau));
-              _mm256_store_ps(gOf, _mm256_mul_ps(pg8, tau));
-              _mm256_store_ps(bOf, _mm256_mul_ps(pb8, tau));
-              for (unsigned m = absorbing; m != 0; m &= m - 1) {
+              // The farthest stretch so far (front to back), for upsampling.
+              if (ends && absorbing != 0) {
+                _mm256_maskstore_ps(endSigma + rowBase + size_t(x), absorbsMask, _mm256_div_ps(tau, l));
+                _mm256_store_ps(rOf, pr8);
+                _mm256_store_ps(gOf, pg8);
+                _mm256_store_ps(bOf, pb8);
+                for (unsigned m = absorbing; m != 0; m &= m - 1) {
+                  const int lane = __builtin_ctz(m);
+                  endColor[rowBase + size_t(x + lane)] = vec3(rOf[lane], gOf[lane], bOf[lane]);
+                }
+              }
+              // Front to back: the new fragment is behind what is there. One
+              // exp serves the opacity and the transmittance (std::exp's bits).
+              const __m256 e = simd::expExact8(_mm256_xor_ps(tau, _mm256_set1_ps(-0.0f)));
+              const __m256 opacity =
+                  _mm256_blendv_ps(_mm256_sub_ps(one, e),
+                                   _mm256_mul_ps(tau, _mm256_sub_ps(one, _mm256_mul_ps(_mm256_set1_ps(0.5f), tau))),
+                                   _mm256_cmp_ps(tau, _mm256_set1_ps(1e-3f), _CMP_LT_OQ));
+              const __m256 weight = _mm256_mul_ps(T8, opacity);  // T opacity perOpacity, left to right
+              _mm256_store_ps(rOf, _mm256_mul_ps(weight, pr8));
+              _mm256_store_ps(gOf, _mm256_mul_ps(weight, pg8));
+              _mm256_store_ps(bOf, _mm256_mul_ps(weight, pb8));
+              for (unsigned m = lanes; m != 0; m &= m - 1) {
                 const int lane = __builtin_ctz(m);
                 color[rowBase + size_t(x + lane)] += vec3(rOf[lane], gOf[lane], bOf[lane]);
               }
-              _mm256_maskstore_ps(od, absorbsMask, _mm256_add_ps(_mm256_maskload_ps(od, absorbsMask), tau));
-              widenRange();
+              _mm256_maskstore_ps(od, goMask, _mm256_add_ps(_mm256_maskload_ps(od, goMask), tau));
+              const __m256 Tn = _mm256_mul_ps(T8, e);
+              _mm256_maskstore_ps(transmittance + rowBase + size_t(x), goMask, Tn);
+              open -= __builtin_popcount(
+                  unsigned(_mm256_movemask_ps(_mm256_and_ps(go, _mm256_cmp_ps(Tn, _mm256_set1_ps(cut), _CMP_LT_OQ)))));
+              if (absorbing != 0) widenRange();
               local += uint64_t(__builtin_popcount(lanes));
-              continue;
             }
-            // The farthest stretch so far (front to back), for upsampling.
-            if (ends && absorbing != 0) {
-              _mm256_maskstore_ps(endSigma + rowBase + size_t(x), absorbsMask, _mm256_div_ps(tau, l));
-              _mm256_store_ps(rOf, pr8);
-              _mm256_store_ps(gOf, pg8);
-              _mm256_store_ps(bOf, pb8);
-              for (unsigned m = absorbing; m != 0; m &= m - 1) {
-                const int lane = __builtin_ctz(m);
-                endColor[rowBase + size_t(x + lane)] = vec3(rOf[lane], gOf[lane], bOf[lane]);
-              }
-            }
-            // Front to back: the new fragment is behind what is there. One
-            // exp serves the opacity and the transmittance (std::exp's bits).
-            const __m256 e = simd::expExact8(_mm256_xor_ps(tau, _mm256_set1_ps(-0.0f)));
-            const __m256 opacity =
-                _mm256_blendv_ps(_mm256_sub_ps(one, e),
-                                 _mm256_mul_ps(tau, _mm256_sub_ps(one, _mm256_mul_ps(_mm256_set1_ps(0.5f), tau))),
-                                 _mm256_cmp_ps(tau, _mm256_set1_ps(1e-3f), _CMP_LT_OQ));
-            const __m256 weight = _mm256_mul_ps(T8, opacity);  // T opacity perOpacity, left to right
-            _mm256_store_ps(rOf, _mm256_mul_ps(weight, pr8));
-            _mm256_store_ps(gOf, _mm256_mul_ps(weight, pg8));
-            _mm256_store_ps(bOf, _mm256_mul_ps(weight, pb8));
-            for (unsigned m = lanes; m != 0; m &= m - 1) {
-              const int lane = __builtin_ctz(m);
-              color[rowBase + size_t(x + lane)] += vec3(rOf[lane], gOf[lane], bOf[lane]);
-            }
-            _mm256_maskstore_ps(od, goMask, _mm256_add_ps(_mm256_maskload_ps(od, goMask), tau));
-            const __m256 Tn = _mm256_mul_ps(T8, e);
-            _mm256_maskstore_ps(transmittance + rowBase + size_t(x), goMask, Tn);
-            open -= __builtin_popcount(
-                unsigned(_mm256_movemask_ps(_mm256_and_ps(go, _mm256_cmp_ps(Tn, _mm256_set1_ps(cut), _CMP_LT_OQ)))));
-            if (absorbing != 0) widenRange();
-            local += uint64_t(__builtin_popcount(lanes));
           }
         }
       }

@@ -153,7 +153,7 @@ struct ProjectionStats {
   uint64_t fragments = 0;   // table lookups
   uint64_t terminated = 0;  // fragments skipped because their pixel was already opaque
   uint64_t sunSampled = 0;  // fragments that asked the SunVisibility (ProjectionLight)
-  double setupMilliseconds = 0.0;   // clipping, classification and splitting (serial), binning
+  double setupMilliseconds = 0.0;   // clipping, classification, splitting and binning (in parallel runs)
   double rasterMilliseconds = 0.0;  // the parallel tile loop
 };
 
