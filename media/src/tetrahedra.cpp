@@ -375,6 +375,7 @@ struct Attr {
   float kf, kb;    // k / z there
   float uf, ub;    // sun / z there
 };
+enum AttrMember { kQf, kQb, kSf, kSb, kKf, kKb, kUf, kUb };  // Attr's members in order
 
 // A point's depth and attributes on the way to the screen.
 struct Point {
@@ -690,27 +691,29 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
           edge(t.p[1], t.p[2], A[0], B[0], C[0]);
           edge(t.p[2], t.p[0], A[1], B[1], C[1]);
           edge(t.p[0], t.p[1], A[2], B[2], C[2]);
-          // Attributes as planes a + bx x + by y over the pixel plane.
+          // Attributes as planes a + bx x + by y over the pixel plane, all 8
+          // of Attr's at once (lane by lane the scalar expression):
+          // v = w0 v0 + w1 v1 + (1 - w0 - w1) v2 with w_i = e_i / area.
           const float invArea = 1.0f / area;
-          auto plane = [&](float Attr::*m, float coeffs[3]) {
-            const float v0 = t.a[0].*m, v1 = t.a[1].*m, v2 = t.a[2].*m;
-            // v = w0 v0 + w1 v1 + (1 - w0 - w1) v2 with w_i = e_i / area.
-            coeffs[0] = ((v0 - v2) * C[0] + (v1 - v2) * C[1]) * invArea + v2;
-            coeffs[1] = ((v0 - v2) * A[0] + (v1 - v2) * A[1]) * invArea;
-            coeffs[2] = ((v0 - v2) * B[0] + (v1 - v2) * B[1]) * invArea;
-          };
-          float Psf[3], Psb[3], Pqf[3], Pkf[3], Pkb[3], Pqb[3], Puf[3] = {1, 0, 0}, Pub[3] = {1, 0, 0};
-          plane(&Attr::sf, Psf);
-          plane(&Attr::sb, Psb);
-          plane(&Attr::qf, Pqf);
-          plane(&Attr::kf, Pkf);
-          plane(&Attr::kb, Pkb);
-          plane(&Attr::qb, Pqb);
-          const bool vertexSun = light && (!light->sun || (light->edgesOnly && !t.sampleSun));
-          if (vertexSun) {
-            plane(&Attr::uf, Puf);
-            plane(&Attr::ub, Pub);
+          alignas(32) float P0[8], P1[8], P2[8];  // per Attr member (kQf ...): a, bx, by
+          {
+            static_assert(sizeof(Attr) == 8 * sizeof(float));
+            const __m256 v0 = _mm256_loadu_ps(&t.a[0].qf), v1 = _mm256_loadu_ps(&t.a[1].qf);
+            const __m256 v2 = _mm256_loadu_ps(&t.a[2].qf);
+            const __m256 d0 = _mm256_sub_ps(v0, v2), d1 = _mm256_sub_ps(v1, v2), inv = _mm256_set1_ps(invArea);
+            auto coefficient = [&](const float E[3]) {
+              return _mm256_mul_ps(
+                  _mm256_add_ps(_mm256_mul_ps(d0, _mm256_set1_ps(E[0])), _mm256_mul_ps(d1, _mm256_set1_ps(E[1]))), inv);
+            };
+            _mm256_store_ps(P0, _mm256_add_ps(coefficient(C), v2));
+            _mm256_store_ps(P1, coefficient(A));
+            _mm256_store_ps(P2, coefficient(B));
           }
+          const bool vertexSun = light && (!light->sun || (light->edgesOnly && !t.sampleSun));
+          // The rows' spans divide by the edges' A (any rounding is inside
+          // the span's one-pixel margin: the exact test decides).
+          float invA[3];
+          for (int i = 0; i < 3; ++i) invA[i] = A[i] != 0.0f ? 1.0f / A[i] : 0.0f;
           for (int y = y0; y <= y1; ++y) {
             const float cy = float(y) + view.subpixel.y;
             const float ry = (0.5f * float(view.height) - cy) / pr.sy;  // the pixel ray's tan in y
@@ -720,9 +723,9 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
             for (int i = 0; i < 3; ++i) {
               const float r = B[i] * cy + C[i];
               if (A[i] > 0.0f)
-                lo = std::max(lo, -r / A[i] - view.subpixel.x);
+                lo = std::max(lo, -r * invA[i] - view.subpixel.x);
               else if (A[i] < 0.0f)
-                hi = std::min(hi, -r / A[i] - view.subpixel.x);
+                hi = std::min(hi, -r * invA[i] - view.subpixel.x);
               else if (r < 0.0f)
                 empty = true;
             }
@@ -733,9 +736,9 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
             // does not contract a * b + c), so every fragment keeps its bits.
             const size_t rowBase = size_t(y) * size_t(view.width);
             const __m256 vcy = _mm256_set1_ps(cy);
-            auto planeAt = [&](const float P[3], __m256 cx) {  // P0 + P1 cx + P2 cy, left to right
-              return _mm256_add_ps(_mm256_add_ps(_mm256_set1_ps(P[0]), _mm256_mul_ps(_mm256_set1_ps(P[1]), cx)),
-                                   _mm256_mul_ps(_mm256_set1_ps(P[2]), vcy));
+            auto planeAt = [&](int m, __m256 cx) {  // P0 + P1 cx + P2 cy, left to right
+              return _mm256_add_ps(_mm256_add_ps(_mm256_set1_ps(P0[m]), _mm256_mul_ps(_mm256_set1_ps(P1[m]), cx)),
+                                   _mm256_mul_ps(_mm256_set1_ps(P2[m]), vcy));
             };
             for (int x = xa; x <= xb; x += 8) {
               const __m256i laneIndex = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
@@ -756,7 +759,7 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
               const __m256 opaque = _mm256_cmp_ps(T8, _mm256_set1_ps(cut), _CMP_LT_OQ);
               skipped += uint64_t(__builtin_popcount(unsigned(_mm256_movemask_ps(_mm256_and_ps(go, opaque)))));
               go = _mm256_andnot_ps(opaque, go);
-              const __m256 qf = planeAt(Pqf, cx), qb = planeAt(Pqb, cx);
+              const __m256 qf = planeAt(kQf, cx), qb = planeAt(kQb, cx);
               go = _mm256_and_ps(go, _mm256_and_ps(_mm256_cmp_ps(qf, _mm256_setzero_ps(), _CMP_GT_OQ),
                                                    _mm256_cmp_ps(qb, _mm256_setzero_ps(), _CMP_GT_OQ)));
               const __m256 one = _mm256_set1_ps(1.0f);
@@ -765,12 +768,12 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
               __m256 l = _mm256_mul_ps(_mm256_sub_ps(zb, zf), scale);
               go = _mm256_and_ps(go, _mm256_cmp_ps(l, _mm256_setzero_ps(), _CMP_GT_OQ));
               const __m256 front = _mm256_mul_ps(zf, scale);  // distance to the front point
-              const __m256 sf = _mm256_mul_ps(planeAt(Psf, cx), zf), kf = _mm256_mul_ps(planeAt(Pkf, cx), zf);
-              __m256 sb = _mm256_mul_ps(planeAt(Psb, cx), zb), kb = _mm256_mul_ps(planeAt(Pkb, cx), zb);
+              const __m256 sf = _mm256_mul_ps(planeAt(kSf, cx), zf), kf = _mm256_mul_ps(planeAt(kKf, cx), zf);
+              __m256 sb = _mm256_mul_ps(planeAt(kSb, cx), zb), kb = _mm256_mul_ps(planeAt(kKb, cx), zb);
               __m256 uf = one, ub = one;
               if (vertexSun) {
-                uf = _mm256_mul_ps(planeAt(Puf, cx), zf);
-                ub = _mm256_mul_ps(planeAt(Pub, cx), zb);
+                uf = _mm256_mul_ps(planeAt(kUf, cx), zf);
+                ub = _mm256_mul_ps(planeAt(kUb, cx), zb);
               }
               if (surfaceDepth) {
                 const __m256 ts = _mm256_maskload_ps(surfaceDepth + rowBase + size_t(x), live);
