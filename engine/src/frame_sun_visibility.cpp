@@ -232,16 +232,7 @@ bool FrameSunVisibility::mayShadow(const Aabb& box, const Medium* self) const {
   return false;
 }
 
-float FrameSunVisibility::visibility(const vec3& p, const Medium* self) const {
-  float seen = 1.0f;
-  if (mode_ != LightShafts::Exact) {
-    if (map_) seen = map_->visibility(p);
-  } else if (scene_) {
-    // Offset past the rounding of points that lie on a surface (fog on the ground).
-    const float scale = 1.0f + std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
-    if (occluded(scene_, p, sun_, 2e-5f * scale)) seen = 0.0f;
-  }
-  if (!(seen > 0.0f)) return 0.0f;
+double FrameSunVisibility::othersOpticalDepth(const vec3& p, const Medium* self) const {
   double tau = 0.0;
   const Ray toSun{p, sun_};
   for (const ShadowCaster& c : casters_) {
@@ -253,6 +244,20 @@ float FrameSunVisibility::visibility(const vec3& p, const Medium* self) const {
       if (intersectAabb(toSun, c.medium->bounds(), 0.0f, kInfinity, a, b)) tau += c.medium->opticalDepth(toSun, a, b);
     }
   }
+  return tau;
+}
+
+float FrameSunVisibility::visibility(const vec3& p, const Medium* self) const {
+  float seen = 1.0f;
+  if (mode_ != LightShafts::Exact) {
+    if (map_) seen = map_->visibility(p);
+  } else if (scene_) {
+    // Offset past the rounding of points that lie on a surface (fog on the ground).
+    const float scale = 1.0f + std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
+    if (occluded(scene_, p, sun_, 2e-5f * scale)) seen = 0.0f;
+  }
+  if (!(seen > 0.0f)) return 0.0f;
+  const double tau = othersOpticalDepth(p, self);
   return tau == 0.0 ? seen : seen * float(std::exp(-tau));  // exp(-0) = 1: the same bits
 }
 
@@ -264,31 +269,13 @@ void FrameSunVisibility::visibility8(const float x[8], const float y[8], const f
   }
   float seen[8];
   map_->visibility8(x, y, z, seen);
-  bool others = false;
-  for (const ShadowCaster& c : casters_) others = others || c.medium != self;
-  for (unsigned m = lanes; m != 0; m &= m - 1) {
+  for (unsigned m = lanes; m != 0; m &= m - 1) {  // the rest of visibility(), lane by lane
     const int k = __builtin_ctz(m);
     if (!(seen[k] > 0.0f)) {
       out[k] = 0.0f;
       continue;
     }
-    if (!others) {
-      out[k] = seen[k];
-      continue;
-    }
-    // visibility()'s remaining steps for this lane.
-    const vec3 p(x[k], y[k], z[k]);
-    double tau = 0.0;
-    const Ray toSun{p, sun_};
-    for (const ShadowCaster& c : casters_) {
-      if (c.medium == self) continue;
-      if (c.map) {
-        tau += c.map->opticalDepth(p);
-      } else {
-        float a, b;
-        if (intersectAabb(toSun, c.medium->bounds(), 0.0f, kInfinity, a, b)) tau += c.medium->opticalDepth(toSun, a, b);
-      }
-    }
+    const double tau = othersOpticalDepth(vec3(x[k], y[k], z[k]), self);
     out[k] = tau == 0.0 ? seen[k] : seen[k] * float(std::exp(-tau));
   }
 }

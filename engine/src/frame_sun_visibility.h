@@ -75,6 +75,8 @@ class FrameSunVisibility final : public SunVisibility {
   bool mayShadow(const Aabb& box, const Medium* self) const override;
 
  private:
+  // The optical depth towards the sun through every shadow caster but `self`.
+  double othersOpticalDepth(const vec3& p, const Medium* self) const;
   vec3 sun_;
   LightShafts mode_;
   RTCScene scene_ = nullptr;

@@ -826,7 +826,6 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
                 pg8 = lit(pg8, light->constant.y, light->perSun.y);
                 pb8 = lit(pb8, light->constant.z, light->perSun.z);
               }
-              alignas(32) float rOf[8], gOf[8], bOf[8];
               const __m256i goMask = _mm256_castps_si256(go), absorbsMask = _mm256_castps_si256(absorbs);
               float* const od = opticalDepth + rowBase + size_t(x);
               float* const nearRow = tNear + rowBase + size_t(x);
@@ -841,15 +840,23 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
                 _mm256_maskstore_ps(farRow, absorbsMask,
                                     _mm256_blendv_ps(f0, back, _mm256_cmp_ps(f0, back, _CMP_LT_OQ)));
               };
+              // The lanes' colours into the pixels' (r, g, b) triples (vec3 +=,
+              // or = with `add` false).
+              auto toPixels = [&](vec3* to, unsigned which, __m256 r, __m256 g, __m256 b, bool add) {
+                alignas(32) float rOf[8], gOf[8], bOf[8];
+                _mm256_store_ps(rOf, r);
+                _mm256_store_ps(gOf, g);
+                _mm256_store_ps(bOf, b);
+                for (unsigned m = which; m != 0; m &= m - 1) {
+                  const int lane = __builtin_ctz(m);
+                  vec3& pixel = to[rowBase + size_t(x + lane)];
+                  pixel = add ? pixel + vec3(rOf[lane], gOf[lane], bOf[lane]) : vec3(rOf[lane], gOf[lane], bOf[lane]);
+                }
+              };
               if (emissive) {
                 // Optical depth and depth-weighted colour: sums, so the order does not matter.
-                _mm256_store_ps(rOf, _mm256_mul_ps(pr8, tau));
-                _mm256_store_ps(gOf, _mm256_mul_ps(pg8, tau));
-                _mm256_store_ps(bOf, _mm256_mul_ps(pb8, tau));
-                for (unsigned m = absorbing; m != 0; m &= m - 1) {
-                  const int lane = __builtin_ctz(m);
-                  color[rowBase + size_t(x + lane)] += vec3(rOf[lane], gOf[lane], bOf[lane]);
-                }
+                toPixels(color, absorbing, _mm256_mul_ps(pr8, tau), _mm256_mul_ps(pg8, tau), _mm256_mul_ps(pb8, tau),
+                         true);
                 _mm256_maskstore_ps(od, absorbsMask, _mm256_add_ps(_mm256_maskload_ps(od, absorbsMask), tau));
                 widenRange();
                 local += uint64_t(__builtin_popcount(lanes));
@@ -858,13 +865,7 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
               // The farthest stretch so far (front to back), for upsampling.
               if (ends && absorbing != 0) {
                 _mm256_maskstore_ps(endSigma + rowBase + size_t(x), absorbsMask, _mm256_div_ps(tau, l));
-                _mm256_store_ps(rOf, pr8);
-                _mm256_store_ps(gOf, pg8);
-                _mm256_store_ps(bOf, pb8);
-                for (unsigned m = absorbing; m != 0; m &= m - 1) {
-                  const int lane = __builtin_ctz(m);
-                  endColor[rowBase + size_t(x + lane)] = vec3(rOf[lane], gOf[lane], bOf[lane]);
-                }
+                toPixels(endColor, absorbing, pr8, pg8, pb8, false);
               }
               // Front to back: the new fragment is behind what is there. One
               // exp serves the opacity and the transmittance (std::exp's bits).
@@ -874,13 +875,8 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
                                    _mm256_mul_ps(tau, _mm256_sub_ps(one, _mm256_mul_ps(_mm256_set1_ps(0.5f), tau))),
                                    _mm256_cmp_ps(tau, _mm256_set1_ps(1e-3f), _CMP_LT_OQ));
               const __m256 weight = _mm256_mul_ps(T8, opacity);  // T opacity perOpacity, left to right
-              _mm256_store_ps(rOf, _mm256_mul_ps(weight, pr8));
-              _mm256_store_ps(gOf, _mm256_mul_ps(weight, pg8));
-              _mm256_store_ps(bOf, _mm256_mul_ps(weight, pb8));
-              for (unsigned m = lanes; m != 0; m &= m - 1) {
-                const int lane = __builtin_ctz(m);
-                color[rowBase + size_t(x + lane)] += vec3(rOf[lane], gOf[lane], bOf[lane]);
-              }
+              toPixels(color, lanes, _mm256_mul_ps(weight, pr8), _mm256_mul_ps(weight, pg8), _mm256_mul_ps(weight, pb8),
+                       true);
               _mm256_maskstore_ps(od, goMask, _mm256_add_ps(_mm256_maskload_ps(od, goMask), tau));
               const __m256 Tn = _mm256_mul_ps(T8, e);
               _mm256_maskstore_ps(transmittance + rowBase + size_t(x), goMask, Tn);

@@ -9,12 +9,15 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <random>
+#include <cstring>
 #include <functional>
 
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/test_scenes.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/primitives.h"
+#include "nimbus/media/tetrahedra.h"
 #include "nimbus/terrain/fog_medium.h"
 #include "nimbus/terrain/terrain.h"
 #include "nimbus/clouds/cloud.h"
@@ -45,7 +48,28 @@ struct FogShot {
   bool shadowedSun = false;
 };
 
-FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolution = 512) {
+// Keeps the SunVisibility the renderer hands a lit medium, for a test to ask.
+class SunProbe final : public Medium {
+ public:
+  SunProbe(const Aabb& box, std::shared_ptr<const SunVisibility>* slot) : box_(box), slot_(slot) {}
+  std::string_view kind() const override { return "sunProbe"; }
+  Aabb bounds() const override { return box_; }
+  bool receivesSunLight() const override { return true; }
+  bool castsShadows() const override { return false; }
+  void prepare(const CameraView&, const float*, const std::shared_ptr<const SunVisibility>& sun) override {
+    *slot_ = sun;
+  }
+  void segments(const PixelRay&, float, float, std::vector<MediumSegment>&) const override {}
+
+ private:
+  Aabb box_;
+  std::shared_ptr<const SunVisibility>* slot_;
+};
+
+// With `ask`, the frame's SunVisibility and its fog, after the render.
+using AskSun = std::function<void(const SunVisibility&, const Medium& fog)>;
+
+FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolution = 512, const AskSun& ask = {}) {
   Registry r;
   r.emplace<Sun>(r.create(), Sun{kSun, vec3(1.0f), kSunIntensity, 0.53f});
   Sky sky;
@@ -97,9 +121,19 @@ FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolut
   settings.lightShafts = mode;
   settings.lightShaftMapResolution = mapResolution;
   Renderer renderer(settings);
+  std::shared_ptr<const SunVisibility> sun;
+  if (ask) frame.media.push_back(std::make_unique<SunProbe>(Aabb{vec3(-0.5f * kExtent, 0.0f, -0.5f * kExtent),
+                                                                 vec3(0.5f * kExtent, kSlab, 0.5f * kExtent)},
+                                                            &sun));
   EXPECT_TRUE(renderer.render(frame, out.image, profiler).ok());
   for (const auto& m : frame.media)
-    if (const auto* fog = dynamic_cast<const FogMedium*>(m.get())) out.shadowedSun = fog->shadowedSun();
+    if (const auto* fog = dynamic_cast<const FogMedium*>(m.get())) {
+      out.shadowedSun = fog->shadowedSun();
+      if (ask) {
+        EXPECT_TRUE(sun) << "the probe was handed no SunVisibility";
+        if (sun) ask(*sun, *fog);
+      }
+    }
   profiler.endFrame();
   out.profile = *profiler.lastFrame();
   return out;
@@ -219,6 +253,68 @@ TEST(LightShafts, PlateShadowInFogMatchesTheIndependentIntegral) {
   EXPECT_GT(askedCoarse, 0.0);
   EXPECT_LT(askedCoarse, 0.5 * askedFine);
   EXPECT_EQ(askedFine, fragments);
+}
+
+// The 8-wide sun queries the fog's fragments use give exactly the bits of
+// one scalar query per lane: the surface map (the plate's shadow edge) and
+// another medium's map (the box's optical depth), any set of lanes, and the
+// mean along a fragment (ProjectionLight::meanVisibility8).
+TEST(LightShafts, EightWideSunQueriesHaveTheScalarBits) {
+  for (const Caster caster : {Caster::Plate, Caster::Box}) {
+    int dark = 0, partial = 0, lit = 0;
+    auto ask = [&](const SunVisibility& sun, const Medium& fog) {
+      std::mt19937 rng(11);
+      std::uniform_real_distribution<float> across(-0.5f * kExtent, 0.5f * kExtent), up(0.0f, kSlab);
+      std::uniform_real_distribution<float> nearEdge(kPlateEdge - 60.0f, kPlateEdge + 60.0f);
+      for (int batch = 0; batch < 4000; ++batch) {
+        float x[8], y[8], z[8], wide[8], dx[8], dy[8], dz[8], t[8], length[8];
+        for (int k = 0; k < 8; ++k) {
+          // Half the points near the shaft's edge (the plate's shadow on the fog), half anywhere.
+          x[k] = k % 2 ? nearEdge(rng) : across(rng);
+          y[k] = up(rng);
+          z[k] = across(rng);
+          wide[k] = -1.0f;
+          const vec3 d = glm::normalize(vec3(across(rng), -up(rng), across(rng)));
+          dx[k] = d.x, dy[k] = d.y, dz[k] = d.z;
+          t[k] = 0.5f * up(rng);
+          length[k] = 4.0f * up(rng);
+        }
+        const unsigned lanes = batch % 5 == 0 ? 0xa5u : 0xffu;
+        const Medium* self = batch % 2 ? &fog : nullptr;
+        sun.visibility8(x, y, z, lanes, self, wide);
+        for (int k = 0; k < 8; ++k) {
+          if (!((lanes >> k) & 1u)) {
+            ASSERT_EQ(wide[k], -1.0f) << "lane " << k << " was not asked";
+            continue;
+          }
+          const float one = sun.visibility(vec3(x[k], y[k], z[k]), self);
+          ASSERT_EQ(std::memcmp(&one, &wide[k], sizeof(float)), 0)
+              << "at " << x[k] << " " << y[k] << " " << z[k] << ": " << one << " against " << wide[k];
+          (one == 0.0f ? dark : one == 1.0f ? lit : partial) += 1;
+        }
+        ProjectionLight light;
+        light.sun = &sun;
+        light.self = &fog;
+        light.spacing = 10.0f;
+        light.maxSamples = 4;
+        float mean[8] = {};
+        light.meanVisibility8(kEye, dx, dy, dz, t, length, lanes, mean);
+        for (unsigned m = lanes; m != 0; m &= m - 1) {
+          const int k = __builtin_ctz(m);
+          const float one = light.meanVisibility(Ray{kEye, vec3(dx[k], dy[k], dz[k])}, t[k], length[k]);
+          ASSERT_EQ(std::memcmp(&one, &mean[k], sizeof(float)), 0) << "lane " << k << ": " << one << " against " << mean[k];
+        }
+      }
+    };
+    renderFog(caster, false, LightShafts::Fine, 512, ask);
+    std::printf("%s: sun queries dark %d, partial %d, lit %d\n", caster == Caster::Plate ? "plate" : "box", dark,
+                partial, lit);
+    // The positive control: the queries met the shadow, its edge (the
+    // filter's or the box's optical depth) and open sun.
+    EXPECT_GT(partial, 100);
+    EXPECT_GT(lit, 100);
+    if (caster == Caster::Plate) EXPECT_GT(dark, 100);
+  }
 }
 
 TEST(LightShafts, BoxShadowOnTheFogMatchesBeerLambert) {
