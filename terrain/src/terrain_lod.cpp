@@ -238,6 +238,13 @@ struct Value {
   uint32_t sample = 0;
 };
 
+// The root of one tile's subtree, with its corners' and centre's values.
+struct TileRoot {
+  int ci, cj, h;
+  Value corner[4];
+  Value centre;
+};
+
 struct Emitter {
   const TerrainLod& lod;
   const HeightField& H;
@@ -251,6 +258,7 @@ struct Emitter {
   TerrainTile* tile = nullptr;
   std::vector<int32_t> local;  // dense map sample -> tile vertex for regular tiles
   int tileI0 = 0, tileJ0 = 0, tileSpan = 0;
+  std::vector<TileRoot>* roots = nullptr;  // set: record the tiles' roots, in order, instead of emitting them
 
   float w(int ci, int cj) const {
     if (ci < 0 || cj < 0 || ci >= n || cj >= n) return 0.0f;
@@ -325,6 +333,10 @@ struct Emitter {
     const float wN = lod.morphWeight(ci, cj);
     const bool leaf = !(wN > 0.0f) || h < 2;
     const bool starts = tile == nullptr && (h <= tileHalf || leaf);
+    if (starts && roots) {
+      roots->push_back(TileRoot{ci, cj, h, {corner[0], corner[1], corner[2], corner[3]}, centre});
+      return;
+    }
     if (starts) beginTile(ci, cj, h);
     // Edge midpoints: bottom (-z), right (+x), top (+z), left (-x).
     const int mid[4][2] = {{ci, cj - h}, {ci + h, cj}, {ci, cj + h}, {ci - h, cj}};
@@ -398,13 +410,35 @@ struct Emitter {
 void TerrainLod::mesh(const vec3& eye, int tileHalf, bool withFog, TerrainMesh& out) const {
   out.tiles.clear();
   out.fogPrisms.clear();
-  Emitter em{*this, *terrain_, fog_.get(), n_, terrain_->spacing(), eye, std::max(1, tileHalf), withFog, out};
+  // The tree above the tiles, serially: the tiles' roots in the visit's
+  // (back-to-front) order. Then each tile's subtree on its own, in
+  // parallel, and the tiles and prisms concatenated in that order: the
+  // serial traversal's output exactly.
+  std::vector<TileRoot> roots;
+  Emitter top{*this, *terrain_, fog_.get(), n_, terrain_->spacing(), eye, std::max(1, tileHalf), withFog, out};
+  top.roots = &roots;
   const int r = rootHalf(), last = n_ - 1;
-  auto corner = [&](int i, int j) { return em.make(i, j, 0.0f, 0.0f, 1.0f); };
+  auto corner = [&](int i, int j) { return top.make(i, j, 0.0f, 0.0f, 1.0f); };
   const Value c[4] = {corner(0, 0), corner(last, 0), corner(last, last), corner(0, last)};
-  // Tiles are created while traversing; reserve so pointers into them stay valid.
-  out.tiles.reserve(size_t(std::max(1, (last / (2 * em.tileHalf)))) * size_t(std::max(1, (last / (2 * em.tileHalf)))) * 2 + 64);
-  em.visit(r, r, r, c, corner(r, r));
+  top.visit(r, r, r, c, corner(r, r));
+  std::vector<TerrainMesh> parts(roots.size());
+  parallelFor(0, int(roots.size()), 1, [&](IndexRange range) {
+    for (int k = range.begin(); k != range.end(); ++k) {
+      const TileRoot& root = roots[size_t(k)];
+      TerrainMesh& part = parts[size_t(k)];
+      part.tiles.reserve(1);  // one tile a root: its pointer stays valid
+      Emitter em{*this, *terrain_, fog_.get(), n_, terrain_->spacing(), eye, top.tileHalf, withFog, part};
+      em.visit(root.ci, root.cj, root.h, root.corner, root.centre);
+    }
+  });
+  size_t prisms = 0;
+  for (const TerrainMesh& part : parts) prisms += part.fogPrisms.size();
+  out.tiles.reserve(parts.size());
+  out.fogPrisms.reserve(prisms);
+  for (TerrainMesh& part : parts) {
+    for (TerrainTile& tile : part.tiles) out.tiles.push_back(std::move(tile));
+    out.fogPrisms.insert(out.fogPrisms.end(), part.fogPrisms.begin(), part.fogPrisms.end());
+  }
 }
 
 }  // namespace nimbus
