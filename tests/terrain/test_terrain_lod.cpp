@@ -362,6 +362,38 @@ TEST(TerrainLod, FogDrivesRefinementAndPrismsConform) {
   EXPECT_EQ(open, 0) << "vertical faces not shared by two tetrahedra";
 }
 
+// The tiles' subtrees are meshed in parallel and concatenated: the fog's
+// prisms (their visibility order) and the triangles must be those of one
+// tile, which is meshed in one piece, whatever the tile size.
+TEST(TerrainLod, ParallelTilesGiveTheOneTileMeshAndPrismOrder) {
+  auto f = rough();
+  auto fog = fogFillingValleys(*f, 150.0f);
+  TerrainLod lod(f, fog, 4.0f);
+  for (const vec3& eye : {vec3(0.5f * f->extent().x, 700.0f, 0.5f * f->extent().x), vec3(-300.0f, 400.0f, 900.0f)}) {
+    lod.update(eye, params(20.0f));
+    TerrainMesh whole, tiled;
+    lod.mesh(eye, lod.rootHalf(), true, whole);
+    lod.mesh(eye, 4, true, tiled);
+    ASSERT_EQ(whole.tiles.size(), 1u);
+    EXPECT_GT(tiled.tiles.size(), 8u) << "the positive control: many tiles, meshed apart";
+    ASSERT_EQ(whole.fogPrisms.size(), tiled.fogPrisms.size());
+    ASSERT_FALSE(whole.fogPrisms.empty());
+    for (size_t i = 0; i < whole.fogPrisms.size(); ++i)
+      for (int k = 0; k < 3; ++k) {
+        ASSERT_EQ(whole.fogPrisms[i].sample[k], tiled.fogPrisms[i].sample[k]) << "prism " << i;
+        ASSERT_EQ(whole.fogPrisms[i].bottom[k], tiled.fogPrisms[i].bottom[k]) << "prism " << i;
+        ASSERT_EQ(whole.fogPrisms[i].thickness[k], tiled.fogPrisms[i].thickness[k]) << "prism " << i;
+      }
+    // The same triangles, tile by tile in order, as sample indices.
+    std::vector<uint32_t> a, b;
+    for (const TerrainTile& t : whole.tiles)
+      for (uint32_t v : t.indices) a.push_back(t.samples[v]);
+    for (const TerrainTile& t : tiled.tiles)
+      for (uint32_t v : t.indices) b.push_back(t.samples[v]);
+    EXPECT_EQ(a, b);
+  }
+}
+
 TEST(TerrainLod, ZeroThicknessFogMakesNoPrisms) {
   auto f = rough();
   TerrainLod lod(f, fogFillingValleys(*f, -10.0f), 4.0f);
