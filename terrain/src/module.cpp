@@ -1,7 +1,5 @@
 #include "nimbus/terrain/module.h"
 
-#include "nimbus/engine/parallel.h"
-
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -11,6 +9,7 @@
 
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/memory_budget.h"
+#include "nimbus/engine/parallel.h"
 #include "nimbus/media/transfer_function.h"
 
 namespace nimbus {
