@@ -1,6 +1,7 @@
 #include "frame_sun_visibility.h"
 
 #include "nimbus/engine/parallel.h"
+#include "nimbus/engine/simd.h"
 
 #include "embree_surfaces.h"
 
@@ -148,10 +149,7 @@ void SurfaceShadowMap::visibility8(const float x[8], const float y[8], const flo
     return;
   }
   const __m256 w = _mm256_add_ps(dot(w_), _mm256_set1_ps(bias_));
-  auto clamp = [](__m256 v, __m256 a, __m256 b) {  // std::clamp as it is written
-    const __m256 upper = _mm256_blendv_ps(v, b, _mm256_cmp_ps(b, v, _CMP_LT_OQ));
-    return _mm256_blendv_ps(upper, a, _mm256_cmp_ps(v, a, _CMP_LT_OQ));
-  };
+  const auto clamp = simd::clampLikeStd;
   const __m256 last = _mm256_set1_ps(float(n_ - 1));
   const __m256 cu = clamp(fu, zero, last), cv = clamp(fv, zero, last);
   const __m256i lastCell = _mm256_set1_epi32(std::max(0, n_ - 2)), lastTexel = _mm256_set1_epi32(n_ - 1);

@@ -1,7 +1,7 @@
 #include "nimbus/media/tetrahedra.h"
 
 #include "nimbus/engine/parallel.h"
-#include "nimbus/engine/simd_exp.h"
+#include "nimbus/engine/simd.h"
 
 #include <immintrin.h>
 
@@ -798,10 +798,8 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
               const unsigned absorbing = unsigned(_mm256_movemask_ps(absorbs));
               if (light && absorbing != 0) {
                 __m256 seen;
-                if (vertexSun) {  // std::clamp(v, 0, 1) as it is written
-                  const __m256 v = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(uf, ub));
-                  const __m256 upper = _mm256_blendv_ps(v, one, _mm256_cmp_ps(one, v, _CMP_LT_OQ));
-                  seen = _mm256_blendv_ps(upper, zero, _mm256_cmp_ps(v, zero, _CMP_LT_OQ));
+                if (vertexSun) {  // std::clamp(0.5 (uf + ub), 0, 1)
+                  seen = simd::clampLikeStd(_mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(uf, ub)), zero, one);
                 } else {
                   alignas(32) float frontOf[8], lengthOf[8], seenOf[8] = {}, dx[8] = {}, dy[8] = {}, dz[8] = {};
                   _mm256_store_ps(frontOf, front);

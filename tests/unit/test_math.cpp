@@ -5,7 +5,7 @@
 #include <limits>
 
 #include "nimbus/engine/math.h"
-#include "nimbus/engine/simd_exp.h"
+#include "nimbus/engine/simd.h"
 #include "nimbus/engine/view.h"
 
 namespace nimbus {

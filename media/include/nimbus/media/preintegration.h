@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "nimbus/engine/math.h"
+#include "nimbus/engine/simd.h"
 #include "nimbus/media/transfer_function.h"
 
 namespace nimbus {
@@ -169,11 +170,7 @@ class PreintegrationTable3D {
   void lookupPerOpacity8(__m256 sf, __m256 sb, __m256 length, unsigned lanes, __m256& tau, __m256& r, __m256& g,
                          __m256& b) const {
     const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
-    // std::clamp(v, lo, hi) as it is written: v < lo ? lo : (hi < v ? hi : v).
-    auto clamp = [](__m256 v, __m256 lo, __m256 hi) {
-      const __m256 upper = _mm256_blendv_ps(v, hi, _mm256_cmp_ps(hi, v, _CMP_LT_OQ));
-      return _mm256_blendv_ps(upper, lo, _mm256_cmp_ps(v, lo, _CMP_LT_OQ));
-    };
+    const auto clamp = simd::clampLikeStd;
     const int L = int(slices_.size());
     const __m256 maxIndex = _mm256_set1_ps(float(n_ - 1));
     const __m256 minValue = _mm256_set1_ps(minValueF_), invStep = _mm256_set1_ps(invStepF_);

@@ -1,3 +1,6 @@
+// 8-wide helpers for hot loops that must keep the scalar code's bits
+// (images stay the same when a loop is vectorised).
+//
 // exp(x) for 8 floats at once with exactly the bits of the C library's
 // std::exp(float) (glibc 2.36's expf as it runs on an x86-64-v3 machine, the
 // build's target), so a hot loop can take its exponentials 8 at a time and
@@ -77,6 +80,14 @@ inline __m256 expExact8(__m256 x) {
     y = _mm256_load_ps(ys);
   }
   return y;
+}
+
+// std::clamp(v, lo, hi) as it is written, v < lo ? lo : (hi < v ? hi : v),
+// lane by lane: the same value for any v, NaN and signed zeros included
+// (min(max(v, lo), hi) differs at v = -0 and NaN).
+inline __m256 clampLikeStd(__m256 v, __m256 lo, __m256 hi) {
+  const __m256 upper = _mm256_blendv_ps(v, hi, _mm256_cmp_ps(hi, v, _CMP_LT_OQ));
+  return _mm256_blendv_ps(upper, lo, _mm256_cmp_ps(v, lo, _CMP_LT_OQ));
 }
 
 }  // namespace nimbus::simd
