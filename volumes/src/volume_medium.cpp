@@ -961,7 +961,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   const float* entries = &table.entry(0, 0).color.r;
   const __m256 one = _mm256_set1_ps(1.0f), zero = _mm256_setzero_ps();
 
-  vec3 C(0.0f);
+  __m128 C = _mm_setzero_ps();  // the radiance composited in front (merged), lanes r, g, b
   double depth = 0.0;
   float first = -1.0f, last = 0.0f;
   uint64_t taken = 0;
@@ -1025,45 +1025,53 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           c[0] = p.color.r, c[1] = p.color.g, c[2] = p.color.b, tau[lastLocal] = p.opticalDepth;
         }
       }
-      // Optical depth in front of each step (in order), then its transmittance, 8 at a time.
-      int end = count;
-      {
-        double d = depth;
-        for (int i = 0; i < count; ++i) {
-          before[i] = float(d);
-          if (d > cutDepth) {  // early termination: this step and the rest are not composited
-            end = i;
-            break;
-          }
-          d += tau[i];
-        }
-        if constexpr (!kShaded)
-          for (int i = 0; i < end; i += 8)
-            _mm256_store_ps(transmit + i, simd::expNegative(_mm256_sub_ps(zero, _mm256_load_ps(before + i))));
-      }
-      // Step i's composite, in order, with the transmittance in front of it.
-      auto compositeWith = [&](int i, float transmittance, const vec3& radiance) {
-        const int k = k0 + i;
-        const float ta = t0 + float(k) * dt, tb = k + 1 == steps ? t1 : t0 + float(k + 1) * dt;
-        if (merge) {
-          if (first < 0.0f) first = ta;
-          last = tb;
-          C += transmittance * radiance;
-        } else {
-          out.push_back(MediumSegment{ta, tb, tau[i], radiance});
-        }
-        depth += tau[i];
-      };
-      auto composite = [&](int i, const vec3& radiance) {
-        if constexpr (kShaded)
-          compositeWith(i, std::exp(-float(depth)), radiance);  // as the scalar loop
-        else
-          compositeWith(i, transmit[i], radiance);
-      };
+      // The steps that contribute, in order: the others have zero optical
+      // depth and colour, so leaving them out changes no sum (x + 0 = x).
       auto contributes = [&](int i) {
         const float* c = rgba + 4 * i;
         return !(tau[i] <= 0.0f && c[0] == 0.0f && c[1] == 0.0f && c[2] == 0.0f);
       };
+      int m = 0;
+      for (int i = 0; i < count; ++i) {
+        lit[m] = i;
+        m += contributes(i);
+      }
+      // The optical depth in front of each contributing step, in order. The
+      // scalar loop terminates at the first step with more than the cut in
+      // front of it: the one after the step that crossed it, or this chunk's
+      // first if the last chunk ended past it.
+      int end = count;
+      double d = depth;
+      if (d > cutDepth) {
+        end = m = 0;
+      } else {
+        for (int j = 0; j < m; ++j) {
+          before[j] = float(d);
+          d += tau[lit[j]];
+          if (d > cutDepth) {
+            end = std::min(count, lit[j] + 1);
+            m = j + 1;
+            break;
+          }
+        }
+      }
+      if constexpr (!kShaded)
+        for (int j = 0; j < m; j += 8)
+          _mm256_store_ps(transmit + j, simd::expNegative(_mm256_sub_ps(zero, _mm256_load_ps(before + j))));
+      // The contributing steps' composites, in order, with the transmittance
+      // in front of each (transmit[j] for lit[j]).
+      auto tA = [&](int i) { return t0 + float(k0 + i) * dt; };
+      auto tB = [&](int i) { return k0 + i + 1 == steps ? t1 : t0 + float(k0 + i + 1) * dt; };
+      auto compositeWith = [&](int i, float transmittance, __m128 radiance) {
+        if (merge) {
+          C = _mm_add_ps(C, _mm_mul_ps(_mm_set1_ps(transmittance), radiance));
+        } else {
+          alignas(16) float v[4];
+          _mm_store_ps(v, radiance);
+          out.push_back(MediumSegment{tA(i), tB(i), tau[i], vec3(v[0], v[1], v[2])});
+        }
+      };
+      auto rgb = [&](int i) { return _mm_load_ps(rgba + 4 * i); };  // the 4th lane (optical depth) is not used
       if constexpr (kShaded) {
         // The gradients at a step's two lattice points (slot k mod 65 holds point k).
         auto gradientOf = [&](int point) -> const vec3& {
@@ -1075,49 +1083,48 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           }
           return gradient[slot];
         };
+        auto toSimd = [](const vec3& v) { return _mm_setr_ps(v.x, v.y, v.z, 0.0f); };
         if (paper) {
-          for (int i = 0; i < end; ++i) {
-            if (!contributes(i)) continue;
+          for (int j = 0; j < m; ++j) {
+            const int i = lit[j];
             const float* c = rgba + 4 * i;
-            composite(i, vec3(c[0], c[1], c[2]) * paperLight(0.5f * (gradientOf(k0 + i) + gradientOf(k0 + i + 1)), dir));
+            const vec3 radiance = vec3(c[0], c[1], c[2]) * paperLight(0.5f * (gradientOf(k0 + i) + gradientOf(k0 + i + 1)), dir);
+            compositeWith(i, std::exp(-before[j]), toSimd(radiance));  // as the scalar loop
           }
         } else {
           // The contributing steps' lighting 8 at a time (lightSteps), then their composites in order.
-          int m = 0;
-          for (int i = 0; i < end; ++i) {
-            if (!contributes(i)) continue;
+          for (int j = 0; j < m; ++j) {
+            const int i = lit[j];
             const vec3 g = gradientOf(k0 + i) + gradientOf(k0 + i + 1);
-            lit[m] = i;
-            gsum[0][m] = g.x, gsum[1][m] = g.y, gsum[2][m] = g.z;
-            ++m;
+            gsum[0][j] = g.x, gsum[1][j] = g.y, gsum[2][j] = g.z;
           }
           for (int j = m; j < ((m + 7) & ~7); ++j) gsum[0][j] = gsum[1][j] = gsum[2][j] = 0.0f;
           const float* const g3[3] = {gsum[0], gsum[1], gsum[2]};
           float* const l3[3] = {light[0], light[1], light[2]};
           lightSteps(m, g3, dir, l3, specular);
           // The library's exp and expm1 of every lit step first (independent
-          // calls, none on the composite's chain): exp(-before[i]) is the
-          // scalar loop's exp(-float(depth)), the steps left out adding 0.
+          // calls, none on the composite's chain): exp(-before[j]) is the
+          // scalar loop's exp(-float(depth)).
           for (int j = 0; j < m; ++j) {
-            const int i = lit[j];
-            transmit[j] = std::exp(-before[i]);
-            opacityOf[j] = -std::expm1(-tau[i]);
+            transmit[j] = std::exp(-before[j]);
+            opacityOf[j] = -std::expm1(-tau[lit[j]]);
           }
           for (int j = 0; j < m; ++j) {
             const int i = lit[j];
             const float* c = rgba + 4 * i;
             const vec3 radiance = vec3(c[0], c[1], c[2]) * vec3(light[0][j], light[1][j], light[2][j]) +
                                   vec3(specular[j] * opacityOf[j]);
-            compositeWith(i, transmit[j], radiance);
+            compositeWith(i, transmit[j], toSimd(radiance));
           }
         }
       } else {
-        for (int i = 0; i < end; ++i) {
-          if (!contributes(i)) continue;
-          const float* c = rgba + 4 * i;
-          composite(i, vec3(c[0], c[1], c[2]) * emission);
-        }
+        const __m128 e = _mm_set1_ps(emission);
+        for (int j = 0; j < m; ++j) compositeWith(lit[j], transmit[j], _mm_mul_ps(rgb(lit[j]), e));
       }
+      if (merge)
+        for (int j = 0; j < m && first < 0.0f; ++j) first = tA(lit[j]);
+      if (merge && m > 0) last = tB(lit[m - 1]);
+      depth = d;
       if (end < count) terminated = true;
       value[0] = value[count];  // the next chunk's first point, if it starts here
       carried = k0 + count;
@@ -1126,7 +1133,11 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
     nextStep = std::max(nextStep, kEnd);
   }
   samples_.add(taken);
-  if (merge && first >= 0.0f) out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), C});
+  if (merge && first >= 0.0f) {
+    alignas(16) float c[4];
+    _mm_store_ps(c, C);
+    out.push_back(MediumSegment{first, last, float(std::min(depth, 1.0e30)), vec3(c[0], c[1], c[2])});
+  }
 }
 
 void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float t1,
