@@ -6,6 +6,10 @@
 
 #include <immintrin.h>
 
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
 #include "nimbus/media/preintegration.h"
 #include "nimbus/volumes/compact_voxels.h"
 #include "nimbus/volumes/volume_grid.h"
@@ -30,6 +34,28 @@ inline __m256 expNegative(__m256 x) {
   p = _mm256_fmadd_ps(p, r2, _mm256_set1_ps(1.0f));
   const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
   return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
+}
+
+// 8 lanes' 32-bit words at bytes + kScale base[k] + offset[r], row r:
+// scalar loads into the lanes, which on this project's machines (AMD Zen
+// 5) take 0.7 of an AVX2 gather's time, from L1 and from a 7 MB working
+// set alike (issue 18). The words are the gather's, so the bits are too.
+template <int kScale, int kRows>
+inline void loadRows(const uint8_t* bytes, __m256i base, const ptrdiff_t (&offset)[kRows], __m256i (&row)[kRows]) {
+  alignas(32) int32_t at[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(at), base);
+  auto word = [&](int lane, int r) {
+    int32_t w;
+    std::memcpy(&w, bytes + ptrdiff_t(at[lane]) * kScale + offset[r], 4);
+    return w;
+  };
+  for (int r = 0; r < kRows; ++r) {
+    __m128i lo = _mm_cvtsi32_si128(word(0, r)), hi = _mm_cvtsi32_si128(word(4, r));
+    lo = _mm_insert_epi32(lo, word(1, r), 1), hi = _mm_insert_epi32(hi, word(5, r), 1);
+    lo = _mm_insert_epi32(lo, word(2, r), 2), hi = _mm_insert_epi32(hi, word(6, r), 2);
+    lo = _mm_insert_epi32(lo, word(3, r), 3), hi = _mm_insert_epi32(hi, word(7, r), 3);
+    row[r] = _mm256_inserti128_si256(_mm256_castsi128_si256(lo), hi, 1);
+  }
 }
 
 // The cells of 8 index-space points in a grid of `d` voxels, and the
@@ -61,10 +87,14 @@ inline __m256 trilinear(const VolumeGrid& grid, __m256 x, __m256 y, __m256 z) {
   const int sy = d.x, sz = d.x * d.y;  // the grid is below 2^31 voxels
   const __m256i base = _mm256_add_epi32(_mm256_add_epi32(ix, _mm256_mullo_epi32(iy, _mm256_set1_epi32(sy))),
                                         _mm256_mullo_epi32(iz, _mm256_set1_epi32(sz)));
-  const float* v = grid.values().data();
-  auto at = [&](int offset) { return _mm256_i32gather_ps(v, _mm256_add_epi32(base, _mm256_set1_epi32(offset)), 4); };
-  const __m256 v000 = at(0), v100 = at(1), v010 = at(sy), v110 = at(sy + 1);
-  const __m256 v001 = at(sz), v101 = at(sz + 1), v011 = at(sz + sy), v111 = at(sz + sy + 1);
+  const auto* v = reinterpret_cast<const uint8_t*>(grid.values().data());
+  const ptrdiff_t by = 4 * ptrdiff_t(sy), bz = 4 * ptrdiff_t(sz);  // byte strides
+  const ptrdiff_t offset[8] = {0, 4, by, by + 4, bz, bz + 4, bz + by, bz + by + 4};
+  __m256i w[8];
+  loadRows<4>(v, base, offset, w);
+  auto at = [&](int r) { return _mm256_castsi256_ps(w[r]); };
+  const __m256 v000 = at(0), v100 = at(1), v010 = at(2), v110 = at(3);
+  const __m256 v001 = at(4), v101 = at(5), v011 = at(6), v111 = at(7);
   // The same operations, in the same order, as VolumeGrid::sample (a + f (b - a)).
   auto lerp = [](__m256 a, __m256 b, __m256 f) { return _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a))); };
   const __m256 c00 = lerp(v000, v100, fx), c10 = lerp(v010, v110, fx);
@@ -85,20 +115,20 @@ inline __m256 trilinearCompact(const CompactVoxels& c, __m256 x, __m256 y, __m25
   __m256i base = _mm256_add_epi32(_mm256_add_epi32(ix, _mm256_mullo_epi32(iy, _mm256_set1_epi32(d.x))),
                                   _mm256_mullo_epi32(iz, _mm256_set1_epi32(d.x * d.y)));
   if constexpr (kBytes == 2) base = _mm256_add_epi32(base, base);
-  const int* bytes = reinterpret_cast<const int*>(c.bytes.data());
   const __m256i mask = _mm256_set1_epi32(kBytes == 1 ? 0xff : 0xffff);
   const __m256 offset = _mm256_set1_ps(c.offset);
+  __m256i g[4];
+  loadRows<1>(c.bytes.data(), base, {0, sy, sz, ptrdiff_t(sz) + sy}, g);
   // A row's two voxels (x and x + 1) as floats.
-  auto row = [&](int at, __m256& a, __m256& b) {
-    const __m256i g = _mm256_i32gather_epi32(bytes, _mm256_add_epi32(base, _mm256_set1_epi32(at)), 1);
-    a = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_and_si256(g, mask)), offset);
-    b = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g, 8 * kBytes), mask)), offset);
+  auto row = [&](int r, __m256& a, __m256& b) {
+    a = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_and_si256(g[r], mask)), offset);
+    b = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g[r], 8 * kBytes), mask)), offset);
   };
   __m256 v000, v100, v010, v110, v001, v101, v011, v111;
   row(0, v000, v100);
-  row(sy, v010, v110);
-  row(sz, v001, v101);
-  row(sz + sy, v011, v111);
+  row(1, v010, v110);
+  row(2, v001, v101);
+  row(3, v011, v111);
   auto lerp = [](__m256 a, __m256 b, __m256 f) { return _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a))); };
   const __m256 c00 = lerp(v000, v100, fx), c10 = lerp(v010, v110, fx);
   const __m256 c01 = lerp(v001, v101, fx), c11 = lerp(v011, v111, fx);
