@@ -86,6 +86,8 @@ nimbus_test(volumes_unit_tests LABEL unit TIMEOUT 120 SOURCES
   volumes/test_visible_iso.cpp
   clouds/test_cloud_lod.cpp)
 target_link_libraries(volumes_unit_tests PRIVATE nimbus::volumes nimbus::clouds)
+# The volumes' private SIMD helpers (volumes/src/simd.h), tested for the scalar code's bits.
+target_include_directories(volumes_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/volumes/src)
 
 nimbus_test(content_unit_tests LABEL unit TIMEOUT 120 SOURCES
   content/test_volume_loaders.cpp

@@ -5,9 +5,56 @@
 
 #include "nimbus/content/phantoms.h"
 #include "nimbus/volumes/gradients.h"
+#include "simd.h"  // volumes/src: the private 8-wide helpers
+
+#include <cstring>
+#include <random>
 
 namespace nimbus {
 namespace {
+
+// The 8-wide samples the DVR kernel reads (volumes/src/simd.h) have the
+// scalar samplers' bits: simd::sampleGradients against
+// GradientVolume::sampleGradient (central differences and the regression's
+// gradients), simd::trilinear against VolumeGrid::sample. The points cover
+// the grid and beyond it (clamped), cell corners and faces included. The
+// positive control: many lanes have a non-zero gradient (27 % measured; the
+// rest lie outside the phantom or in its flat regions), so equal bits are
+// not equal zeros.
+TEST(Gradients, EightWideSamplesHaveTheScalarBits) {
+  auto grid = makeSheppLogan(24);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-2.0f, 25.0f);
+  int nonZero = 0, lanes = 0;
+  for (auto e : {GradientEstimator::CentralDifferences, GradientEstimator::Regression3}) {
+    auto g = computeGradients(*grid, e);
+    for (int n = 0; n < 4000; ++n) {
+      alignas(32) float x[8], y[8], z[8];
+      for (int k = 0; k < 8; ++k) {
+        x[k] = u(rng), y[k] = u(rng), z[k] = u(rng);
+        if (n % 4 == 1) x[k] = std::round(x[k]);  // on cell faces
+        if (n % 4 == 2) x[k] = std::round(x[k]), y[k] = std::round(y[k]), z[k] = std::round(z[k]);  // corners
+      }
+      const __m256 px = _mm256_load_ps(x), py = _mm256_load_ps(y), pz = _mm256_load_ps(z);
+      __m256 gv[3];
+      simd::sampleGradients(*g, px, py, pz, gv);
+      alignas(32) float out[3][8], v[8];
+      for (int c = 0; c < 3; ++c) _mm256_store_ps(out[c], gv[c]);
+      _mm256_store_ps(v, simd::trilinear(*grid, px, py, pz));
+      for (int k = 0; k < 8; ++k) {
+        const vec3 p(x[k], y[k], z[k]);
+        const vec3 expected = g->sampleGradient(p);
+        const vec3 got(out[0][k], out[1][k], out[2][k]);
+        ASSERT_EQ(std::memcmp(&expected, &got, sizeof(vec3)), 0) << int(e) << " at " << p.x << "," << p.y << "," << p.z;
+        const float s = grid->sample(p);
+        ASSERT_EQ(std::memcmp(&s, &v[k], sizeof(float)), 0) << "value at " << p.x << "," << p.y << "," << p.z;
+        nonZero += expected != vec3(0.0f);
+        ++lanes;
+      }
+    }
+  }
+  EXPECT_GT(nonZero, lanes / 5);
+}
 
 TEST(Gradients, ExactForLinearFields) {
   const vec3 slope(0.3f, -0.2f, 0.5f);

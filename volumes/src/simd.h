@@ -12,6 +12,7 @@
 
 #include "nimbus/media/preintegration.h"
 #include "nimbus/volumes/compact_voxels.h"
+#include "nimbus/volumes/gradients.h"
 #include "nimbus/volumes/volume_grid.h"
 
 namespace nimbus::simd {
@@ -134,6 +135,31 @@ inline __m256 trilinearCompact(const CompactVoxels& c, __m256 x, __m256 y, __m25
   const __m256 c01 = lerp(v001, v101, fx), c11 = lerp(v011, v111, fx);
   const __m256 c0 = lerp(c00, c10, fy), c1 = lerp(c01, c11, fy);
   return lerp(c0, c1, fz);
+}
+
+// GradientVolume::sampleGradient at 8 index-space points: the same cells,
+// the corners' vectors read by scalar loads, and glm::mix's operations
+// (a (1 - t) + b t) in its order, so each lane has its bits.
+inline void sampleGradients(const GradientVolume& gv, __m256 x, __m256 y, __m256 z, __m256 (&out)[3]) {
+  const glm::ivec3 d = gv.dims;
+  const auto [ix, iy, iz, fx, fy, fz] = cells(d, x, y, z);
+  const __m256i base = _mm256_add_epi32(_mm256_add_epi32(ix, _mm256_mullo_epi32(iy, _mm256_set1_epi32(d.x))),
+                                        _mm256_mullo_epi32(iz, _mm256_set1_epi32(d.x * d.y)));
+  const auto* v = reinterpret_cast<const uint8_t*>(gv.gradient.data());
+  constexpr ptrdiff_t kVoxel = sizeof(vec3);
+  const ptrdiff_t by = kVoxel * d.x, bz = kVoxel * ptrdiff_t(d.x) * d.y;  // byte strides
+  const __m256 one = _mm256_set1_ps(1.0f);
+  auto mix = [&](__m256 a, __m256 b, __m256 t) { return _mm256_add_ps(_mm256_mul_ps(a, _mm256_sub_ps(one, t)), _mm256_mul_ps(b, t)); };
+  for (int c = 0; c < 3; ++c) {
+    const ptrdiff_t o = 4 * c;
+    const ptrdiff_t offset[8] = {o, o + kVoxel, o + by, o + by + kVoxel, o + bz, o + bz + kVoxel, o + bz + by, o + bz + by + kVoxel};
+    __m256i w[8];
+    loadRows<kVoxel>(v, base, offset, w);
+    auto at = [&](int r) { return _mm256_castsi256_ps(w[r]); };
+    const __m256 c00 = mix(at(0), at(1), fx), c10 = mix(at(2), at(3), fx);
+    const __m256 c01 = mix(at(4), at(5), fx), c11 = mix(at(6), at(7), fx);
+    out[c] = mix(mix(c00, c10, fy), mix(c01, c11, fy), fz);
+  }
 }
 
 }  // namespace nimbus::simd

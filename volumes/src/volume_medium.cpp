@@ -1,6 +1,7 @@
 #include "nimbus/volumes/volume_medium.h"
 
 #include "nimbus/engine/hash.h"
+#include "nimbus/engine/simd.h"
 #include "nimbus/volumes/bricks.h"
 #include "nimbus/volumes/series_store.h"
 #include "nimbus/volumes/temporal_buffer.h"
@@ -946,6 +947,10 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   int lit[kChunk + 8];
   alignas(32) float opacityOf[kChunk + 8];  // shaded: 1 - exp(-tau) of the lit steps
   const bool paper = kShaded && a.shadingGradient == ShadingGradient::LiveOpacity;
+  // Shaded by the gradient volume: its samples 8 points at a time.
+  const bool precomputed = kShaded && a.shadingGradient == ShadingGradient::Precomputed && data_.gradients;
+  int litPoint[2 * kChunk + 8], pointOf[kChunk + 8];  // the lit steps' points, each once, in order
+  alignas(32) float pointGradient[3][2 * kChunk + 8];
   const vec3& dir = ray.ray.direction;
   if constexpr (kShaded) std::fill(std::begin(gradientPoint), std::end(gradientPoint), -1);
   const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
@@ -1093,21 +1098,50 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           }
         } else {
           // The contributing steps' lighting 8 at a time (lightSteps), then their composites in order.
-          for (int j = 0; j < m; ++j) {
-            const int i = lit[j];
-            const vec3 g = gradientOf(k0 + i) + gradientOf(k0 + i + 1);
-            gsum[0][j] = g.x, gsum[1][j] = g.y, gsum[2][j] = g.z;
+          if (precomputed) {
+            // The gradient volume's samples at the steps' points, each point
+            // once, 8 at a time (simd::sampleGradients: sampleGradient's bits).
+            int np = 0;
+            for (int j = 0; j < m; ++j) {
+              const int i = lit[j];
+              if (np == 0 || litPoint[np - 1] != i) litPoint[np++] = i;
+              pointOf[j] = np - 1;  // its points are litPoint[pointOf[j]] and the next
+              litPoint[np++] = i + 1;
+            }
+            for (int q = 0; q < np; q += 8) {
+              alignas(32) float t[8];
+              for (int l = 0; l < 8; ++l) {
+                const int k = k0 + litPoint[std::min(q + l, np - 1)];
+                t[l] = k == steps ? t1 : t0 + float(k) * dt;
+              }
+              const __m256 tv = _mm256_load_ps(t);
+              __m256 g[3];
+              simd::sampleGradients(*data_.gradients, _mm256_add_ps(ox, _mm256_mul_ps(tv, dx)),
+                                    _mm256_add_ps(oy, _mm256_mul_ps(tv, dy)), _mm256_add_ps(oz, _mm256_mul_ps(tv, dz)), g);
+              for (int c = 0; c < 3; ++c) _mm256_store_ps(pointGradient[c] + q, g[c]);
+            }
+            for (int j = 0; j < m; ++j)
+              for (int c = 0; c < 3; ++c) gsum[c][j] = pointGradient[c][pointOf[j]] + pointGradient[c][pointOf[j] + 1];
+          } else {
+            for (int j = 0; j < m; ++j) {
+              const int i = lit[j];
+              const vec3 g = gradientOf(k0 + i) + gradientOf(k0 + i + 1);
+              gsum[0][j] = g.x, gsum[1][j] = g.y, gsum[2][j] = g.z;
+            }
           }
           for (int j = m; j < ((m + 7) & ~7); ++j) gsum[0][j] = gsum[1][j] = gsum[2][j] = 0.0f;
           const float* const g3[3] = {gsum[0], gsum[1], gsum[2]};
           float* const l3[3] = {light[0], light[1], light[2]};
           lightSteps(m, g3, dir, l3, specular);
-          // The library's exp and expm1 of every lit step first (independent
-          // calls, none on the composite's chain): exp(-before[j]) is the
-          // scalar loop's exp(-float(depth)).
-          for (int j = 0; j < m; ++j) {
-            transmit[j] = std::exp(-before[j]);
-            opacityOf[j] = -std::expm1(-tau[lit[j]]);
+          // The exp and expm1 of every lit step first, 8 at a time with the
+          // library's bits (simd::expExact8, expm1Exact8): exp(-before[j]) is
+          // the scalar loop's exp(-float(depth)), -expm1(-tau) its opacity.
+          for (int j = 0; j < m; ++j) opacityOf[j] = tau[lit[j]];
+          for (int j = m; j < ((m + 7) & ~7); ++j) before[j] = opacityOf[j] = 0.0f;
+          const __m256 sign = _mm256_set1_ps(-0.0f);
+          for (int j = 0; j < m; j += 8) {
+            _mm256_store_ps(transmit + j, simd::expExact8(_mm256_xor_ps(sign, _mm256_load_ps(before + j))));
+            _mm256_store_ps(opacityOf + j, _mm256_xor_ps(sign, simd::expm1Exact8(_mm256_xor_ps(sign, _mm256_load_ps(opacityOf + j)))));
           }
           for (int j = 0; j < m; ++j) {
             const int i = lit[j];
