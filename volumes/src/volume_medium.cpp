@@ -945,6 +945,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   int gradientPoint[kChunk + 1];  // the lattice point gradient[i] was taken at (-1: none)
   alignas(32) float gsum[3][kChunk + 8], light[3][kChunk + 8], specular[kChunk + 8];  // shaded: the lit steps'
   int lit[kChunk + 8];
+  uint8_t nonZero[kChunk + 8];  // contributes(i) of each step
   alignas(32) float opacityOf[kChunk + 8];  // shaded: 1 - exp(-tau) of the lit steps
   const bool paper = kShaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   // Shaded by the gradient volume: its samples 8 points at a time.
@@ -1018,8 +1019,18 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
         s = _mm_add_ps(s, _mm_mul_ps(_mm_set1_ps(w10[i]), _mm_loadu_ps(row1)));
         s = _mm_add_ps(s, _mm_mul_ps(_mm_set1_ps(w11[i]), _mm_loadu_ps(row1 + 4)));
         _mm_store_ps(rgba + 4 * i, s);
-        tau[i] = rgba[4 * i + 3];
+        _mm_store_ss(tau + i, _mm_shuffle_ps(s, s, _MM_SHUFFLE(3, 3, 3, 3)));
+        // contributes(i) without branches: a colour lane != 0 (NaN too) or !(tau <= 0).
+        const int colour = _mm_movemask_ps(_mm_cmp_ps(s, _mm_setzero_ps(), _CMP_NEQ_UQ)) & 7;
+        const int opaque = _mm_movemask_ps(_mm_cmp_ps(s, _mm_setzero_ps(), _CMP_NLE_UQ)) & 8;
+        nonZero[i] = (colour | opaque) != 0;
       }
+      // The steps that contribute, in order: the others have zero optical
+      // depth and colour, so leaving them out changes no sum (x + 0 = x).
+      auto contributes = [&](int i) {
+        const float* c = rgba + 4 * i;
+        return !(tau[i] <= 0.0f && c[0] == 0.0f && c[1] == 0.0f && c[2] == 0.0f);
+      };
       // The last step of the ray may be shorter than the table's length.
       const int lastLocal = steps - 1 - k0;
       if (lastLocal < count) {
@@ -1028,18 +1039,13 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           float* c = rgba + 4 * lastLocal;
           const PreintegratedSample p = adjustLength(PreintegratedSample{vec3(c[0], c[1], c[2]), tau[lastLocal]}, dt, t1 - ta);
           c[0] = p.color.r, c[1] = p.color.g, c[2] = p.color.b, tau[lastLocal] = p.opticalDepth;
+          nonZero[lastLocal] = contributes(lastLocal);
         }
       }
-      // The steps that contribute, in order: the others have zero optical
-      // depth and colour, so leaving them out changes no sum (x + 0 = x).
-      auto contributes = [&](int i) {
-        const float* c = rgba + 4 * i;
-        return !(tau[i] <= 0.0f && c[0] == 0.0f && c[1] == 0.0f && c[2] == 0.0f);
-      };
       int m = 0;
       for (int i = 0; i < count; ++i) {
         lit[m] = i;
-        m += contributes(i);
+        m += nonZero[i];
       }
       // The optical depth in front of each contributing step, in order. The
       // scalar loop terminates at the first step with more than the cut in
