@@ -139,9 +139,10 @@ TEST(VolumeRender, EarlyTerminationTakesFewSamplesBeyondTheStop) {
   const double rays = test::counter(on, "rays/primary");
   std::printf("opaque volume: %.0f samples with early termination, %.0f without, %.0f rays\n", taken, all, rays);
   // Each ray's transmittance falls below 1/512 within 8 steps (opacity 0.9
-  // per voxel: 0.32 per half-voxel step), so its first chunk (9 samples) is all it takes.
-  EXPECT_LE(taken, 9.0 * rays);
-  EXPECT_LT(taken, 0.2 * all) << "termination saved no samples";
+  // per voxel: 0.32 per half-voxel step), so its first chunk (16 steps, 17
+  // samples) is all it takes.
+  EXPECT_LE(taken, 17.0 * rays);
+  EXPECT_LT(taken, 0.3 * all) << "termination saved no samples";  // 0.24 measured (rays of 38 samples on average)
   EXPECT_LT(test::maxAbs(stopped, full), 0.01);
 }
 

@@ -914,18 +914,22 @@ void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t
 template <bool kShaded, class Volume>
 void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
                                        const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const {
-  // As marchDvrTable, in chunks of steps that grow from 8 to 64 as the ray
-  // goes on (a ray that terminates early computes at most twice the steps
-  // it composites): the chunk's lattice samples 8 at a time (AVX2
-  // gathers), its table lookups with one 16-byte load per corner (the
+  // As marchDvrTable, in chunks of 16 steps, then 32 (a ray that
+  // terminates early computes at most a chunk beyond its last composite;
+  // measured against 8 growing to 64, 16, 24 to 48 and 32 on vtk-composite
+  // and vtk-shaded, 16 then 32 was within 1 % of the best, 5 % faster than
+  // 8 to 64): the chunk's lattice samples 8 at a time (simd::samples8),
+  // its table lookups with one 16-byte load per corner (the
   // same operations as the scalar lookup, so the same bits), then its
-  // steps composited in order, one at a time, so that early termination
+  // contributing steps composited in order, so that early termination
   // stops at exactly the same step and sums associate as in the scalar
   // loop. The chunk's last sample is the next chunk's first. Shaded
   // (kShaded): the chunk's contributing steps are lit 8 at a time
   // (lightSteps, the scalar lighting's operations), their points'
-  // gradients taken when a step first needs them, and composited with the
-  // scalar loop's exp (the same bits).
+  // gradients sampled 8 points at a time from a gradient volume
+  // (simd::sampleGradients), else taken when a step first needs them, and
+  // composited with the library's exp and expm1 bits (simd::expExact8,
+  // expm1Exact8).
   const VolumeActor& a = data_.actor;
   const PreintegrationTable2D& table = *data_.table;
   const float dt = data_.stepWorld;
@@ -935,7 +939,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   const bool merge = ray.alone;
   const float emission = a.emission;
 
-  constexpr int kFirstChunk = 8, kChunk = 64;
+  constexpr int kFirstChunk = 16, kChunk = 32;
   alignas(32) float value[kChunk + 16];
   alignas(32) float tau[kChunk + 8], before[kChunk + 8], transmit[kChunk + 8];
   alignas(32) float w00[kChunk + 8], w01[kChunk + 8], w10[kChunk + 8], w11[kChunk + 8];
