@@ -4,7 +4,8 @@
 // from the accelerations; the derived data's update after an edit. Run:
 //   build/bin/nimbus_bench --benchmark_filter=Volume --benchmark_repetitions=3
 // Live editing (paper 002): BM_LiveEdit, the temporal-bone phantom. The
-// kernels' ceilings on this machine: BM_GatherCeiling, BM_FmaCeiling.
+// kernels' ceilings on this machine: BM_GatherCeiling, BM_LaneLoadCeiling,
+// BM_FmaCeiling.
 #include <benchmark/benchmark.h>
 
 #include <atomic>
@@ -625,6 +626,51 @@ void BM_GatherCeiling(benchmark::State& state) {
   state.counters["elements/s"] = benchmark::Counter(double(gathers) * 8.0, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_GatherCeiling)->Arg(16 << 10)->Arg(512 << 10)->Unit(benchmark::kMicrosecond);
+
+// The same loads as BM_GatherCeiling, each lane's float read by a scalar
+// load and inserted (how the volume kernels now read voxels and gradients,
+// simd::loadRows). On this project's AMD Zen 5 machines the two reach the
+// same rate here, with the indices computed in registers; with indices
+// read from memory the lane loads reached 1.4x the gather's rate, and the
+// volume kernels ran 4-5 % faster with them (issue 18).
+void BM_LaneLoadCeiling(benchmark::State& state) {
+  const int bytes = int(state.range(0));
+  std::vector<float> table(size_t(bytes) / sizeof(float));
+  for (size_t i = 0; i < table.size(); ++i) table[i] = float(i & 255);
+  const int mask = int(table.size()) - 1;
+  std::mt19937 rng(7);
+  alignas(32) int32_t start[64];
+  for (int& s : start) s = int(rng()) & mask;
+  __m256i idx[8];
+  for (int k = 0; k < 8; ++k) idx[k] = _mm256_load_si256(reinterpret_cast<const __m256i*>(start + 8 * k));
+  const __m256i m = _mm256_set1_epi32(mask), step = _mm256_set1_epi32(977);
+  __m256 acc[8];
+  for (__m256& a : acc) a = _mm256_setzero_ps();
+  const float* t = table.data();
+  auto lanes = [&](__m256i ix) {
+    alignas(32) int32_t at[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(at), ix);
+    __m128 lo = _mm_load_ss(t + at[0]), hi = _mm_load_ss(t + at[4]);
+    lo = _mm_insert_ps(lo, _mm_load_ss(t + at[1]), 0x10), hi = _mm_insert_ps(hi, _mm_load_ss(t + at[5]), 0x10);
+    lo = _mm_insert_ps(lo, _mm_load_ss(t + at[2]), 0x20), hi = _mm_insert_ps(hi, _mm_load_ss(t + at[6]), 0x20);
+    lo = _mm_insert_ps(lo, _mm_load_ss(t + at[3]), 0x30), hi = _mm_insert_ps(hi, _mm_load_ss(t + at[7]), 0x30);
+    return _mm256_set_m128(hi, lo);
+  };
+  int64_t loads = 0;
+  for (auto _ : state) {
+    for (int r = 0; r < 1024; ++r)
+      for (int k = 0; k < 8; ++k) {
+        acc[k] = _mm256_add_ps(acc[k], lanes(idx[k]));
+        idx[k] = _mm256_and_si256(_mm256_add_epi32(idx[k], step), m);
+      }
+    loads += 8 * 1024;
+  }
+  float sink = 0.0f;
+  for (const __m256& a : acc) sink += _mm256_cvtss_f32(a);
+  benchmark::DoNotOptimize(sink);
+  state.counters["elements/s"] = benchmark::Counter(double(loads) * 8.0, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_LaneLoadCeiling)->Arg(16 << 10)->Arg(512 << 10)->Unit(benchmark::kMicrosecond);
 
 void BM_FmaCeiling(benchmark::State& state) {
   __m256 acc[8];

@@ -38,9 +38,10 @@ inline __m256 expNegative(__m256 x) {
 }
 
 // 8 lanes' 32-bit words at bytes + kScale base[k] + offset[r], row r:
-// scalar loads into the lanes, which on this project's machines (AMD Zen
-// 5) take 0.7 of an AVX2 gather's time, from L1 and from a 7 MB working
-// set alike (issue 18). The words are the gather's, so the bits are too.
+// scalar loads into the lanes instead of AVX2 gathers. On this project's
+// machines (AMD Zen 5) they reach up to 1.4x a gather's rate (the same rate
+// in BM_LaneLoadCeiling), and the DVR and MIP kernels ran 4-5 % faster
+// with them (issue 18). The words are the gather's, so the bits are too.
 template <int kScale, int kRows>
 inline void loadRows(const uint8_t* bytes, __m256i base, const ptrdiff_t (&offset)[kRows], __m256i (&row)[kRows]) {
   alignas(32) int32_t at[8];
