@@ -595,10 +595,12 @@ namespace nimbus {
 namespace {
 
 // The machine's ceilings for the volume kernels' roofline (issue 18), on
-// one core: AVX2 gathers of 8 floats from a table that fits in L1 (16 KB)
-// or L2 (512 KB), 8 independent gathers in flight; and 8-wide FMAs, 8
-// independent chains. Counters: elements (lanes) per second.
-void BM_GatherCeiling(benchmark::State& state) {
+// one core: 8 floats at a time from a table that fits in L1 (16 KB) or L2
+// (512 KB), 8 independent loads in flight, read by `load8(table, indices)`;
+// and 8-wide FMAs, 8 independent chains. Counters: elements (lanes) per
+// second.
+template <class Load8>
+void loadCeiling(benchmark::State& state, Load8 load8) {
   const int bytes = int(state.range(0));
   std::vector<float> table(size_t(bytes) / sizeof(float));
   for (size_t i = 0; i < table.size(); ++i) table[i] = float(i & 255);
@@ -611,56 +613,11 @@ void BM_GatherCeiling(benchmark::State& state) {
   const __m256i m = _mm256_set1_epi32(mask), step = _mm256_set1_epi32(977);
   __m256 acc[8];
   for (__m256& a : acc) a = _mm256_setzero_ps();
-  int64_t gathers = 0;
-  for (auto _ : state) {
-    for (int r = 0; r < 1024; ++r)
-      for (int k = 0; k < 8; ++k) {
-        acc[k] = _mm256_add_ps(acc[k], _mm256_i32gather_ps(table.data(), idx[k], 4));
-        idx[k] = _mm256_and_si256(_mm256_add_epi32(idx[k], step), m);
-      }
-    gathers += 8 * 1024;
-  }
-  float sink = 0.0f;
-  for (const __m256& a : acc) sink += _mm256_cvtss_f32(a);
-  benchmark::DoNotOptimize(sink);
-  state.counters["elements/s"] = benchmark::Counter(double(gathers) * 8.0, benchmark::Counter::kIsRate);
-}
-BENCHMARK(BM_GatherCeiling)->Arg(16 << 10)->Arg(512 << 10)->Unit(benchmark::kMicrosecond);
-
-// The same loads as BM_GatherCeiling, each lane's float read by a scalar
-// load and inserted (how the volume kernels now read voxels and gradients,
-// simd::loadRows). On this project's AMD Zen 5 machines the two reach the
-// same rate here, with the indices computed in registers; with indices
-// read from memory the lane loads reached 1.4x the gather's rate, and the
-// volume kernels ran 4-5 % faster with them (issue 18).
-void BM_LaneLoadCeiling(benchmark::State& state) {
-  const int bytes = int(state.range(0));
-  std::vector<float> table(size_t(bytes) / sizeof(float));
-  for (size_t i = 0; i < table.size(); ++i) table[i] = float(i & 255);
-  const int mask = int(table.size()) - 1;
-  std::mt19937 rng(7);
-  alignas(32) int32_t start[64];
-  for (int& s : start) s = int(rng()) & mask;
-  __m256i idx[8];
-  for (int k = 0; k < 8; ++k) idx[k] = _mm256_load_si256(reinterpret_cast<const __m256i*>(start + 8 * k));
-  const __m256i m = _mm256_set1_epi32(mask), step = _mm256_set1_epi32(977);
-  __m256 acc[8];
-  for (__m256& a : acc) a = _mm256_setzero_ps();
-  const float* t = table.data();
-  auto lanes = [&](__m256i ix) {
-    alignas(32) int32_t at[8];
-    _mm256_store_si256(reinterpret_cast<__m256i*>(at), ix);
-    __m128 lo = _mm_load_ss(t + at[0]), hi = _mm_load_ss(t + at[4]);
-    lo = _mm_insert_ps(lo, _mm_load_ss(t + at[1]), 0x10), hi = _mm_insert_ps(hi, _mm_load_ss(t + at[5]), 0x10);
-    lo = _mm_insert_ps(lo, _mm_load_ss(t + at[2]), 0x20), hi = _mm_insert_ps(hi, _mm_load_ss(t + at[6]), 0x20);
-    lo = _mm_insert_ps(lo, _mm_load_ss(t + at[3]), 0x30), hi = _mm_insert_ps(hi, _mm_load_ss(t + at[7]), 0x30);
-    return _mm256_set_m128(hi, lo);
-  };
   int64_t loads = 0;
   for (auto _ : state) {
     for (int r = 0; r < 1024; ++r)
       for (int k = 0; k < 8; ++k) {
-        acc[k] = _mm256_add_ps(acc[k], lanes(idx[k]));
+        acc[k] = _mm256_add_ps(acc[k], load8(table.data(), idx[k]));
         idx[k] = _mm256_and_si256(_mm256_add_epi32(idx[k], step), m);
       }
     loads += 8 * 1024;
@@ -669,6 +626,30 @@ void BM_LaneLoadCeiling(benchmark::State& state) {
   for (const __m256& a : acc) sink += _mm256_cvtss_f32(a);
   benchmark::DoNotOptimize(sink);
   state.counters["elements/s"] = benchmark::Counter(double(loads) * 8.0, benchmark::Counter::kIsRate);
+}
+
+// AVX2 gathers.
+void BM_GatherCeiling(benchmark::State& state) {
+  loadCeiling(state, [](const float* t, __m256i ix) { return _mm256_i32gather_ps(t, ix, 4); });
+}
+BENCHMARK(BM_GatherCeiling)->Arg(16 << 10)->Arg(512 << 10)->Unit(benchmark::kMicrosecond);
+
+// The same loads, each lane's float read by a scalar load and inserted
+// (how the volume kernels now read voxels and gradients, simd::loadRows).
+// On this project's AMD Zen 5 machines the two reach the same rate here,
+// with the indices computed in registers; with indices read from memory
+// the lane loads reached 1.4x the gather's rate, and the volume kernels
+// ran 4-5 % faster with them (issue 18).
+void BM_LaneLoadCeiling(benchmark::State& state) {
+  loadCeiling(state, [](const float* t, __m256i ix) {
+    alignas(32) int32_t at[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(at), ix);
+    __m128 lo = _mm_load_ss(t + at[0]), hi = _mm_load_ss(t + at[4]);
+    lo = _mm_insert_ps(lo, _mm_load_ss(t + at[1]), 0x10), hi = _mm_insert_ps(hi, _mm_load_ss(t + at[5]), 0x10);
+    lo = _mm_insert_ps(lo, _mm_load_ss(t + at[2]), 0x20), hi = _mm_insert_ps(hi, _mm_load_ss(t + at[6]), 0x20);
+    lo = _mm_insert_ps(lo, _mm_load_ss(t + at[3]), 0x30), hi = _mm_insert_ps(hi, _mm_load_ss(t + at[7]), 0x30);
+    return _mm256_set_m128(hi, lo);
+  });
 }
 BENCHMARK(BM_LaneLoadCeiling)->Arg(16 << 10)->Arg(512 << 10)->Unit(benchmark::kMicrosecond);
 

@@ -313,7 +313,9 @@ TEST(LightShafts, EightWideSunQueriesHaveTheScalarBits) {
     // filter's or the box's optical depth) and open sun.
     EXPECT_GT(partial, 100);
     EXPECT_GT(lit, 100);
-    if (caster == Caster::Plate) EXPECT_GT(dark, 100);
+    if (caster == Caster::Plate) {
+      EXPECT_GT(dark, 100);
+    }
   }
 }
 

@@ -206,7 +206,9 @@ double checkSlab(const vec3& eye, const vec3& target, ProjectionResolution resol
   // quarter 0.023 and 0.039 (from above; from inside less); about 1.5x that.
   const double inside = factor == 4 ? 0.035 : factor == 2 ? 0.012 : 2e-3;
   EXPECT_LT(worst, inside) << "transmittance against exp(-sigma t), resolution 1/" << factor;
-  if (factor > 1) EXPECT_LT(worstEdge, factor == 4 ? 0.06 : 0.022) << "at the slab's silhouette";
+  if (factor > 1) {
+    EXPECT_LT(worstEdge, factor == 4 ? 0.06 : 0.022) << "at the slab's silhouette";
+  }
   std::printf("slab at 1/%d: worst transmittance error %.3g inside, %.3g at the silhouette, %llu fragments, %llu "
               "pixels crossed\n",
               int(resolution), worst, worstEdge, (unsigned long long)fog->projectionStats().fragments,
@@ -402,7 +404,9 @@ TEST(GroundFogRender, ReducedResolutionFogBehindARidgeIsHidden) {
     EXPECT_GT(seen, 50);
     // At a quarter the coarse pixels on the crest take the near slope's
     // depth and hold no fog, so only half shows the control.
-    if (r == ProjectionResolution::Half) EXPECT_GT(bilinearWouldBleed, 10);
+    if (r == ProjectionResolution::Half) {
+      EXPECT_GT(bilinearWouldBleed, 10);
+    }
   }
 }
 

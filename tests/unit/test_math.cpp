@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <sstream>
+#include <string>
 
 #include "nimbus/engine/math.h"
 #include "nimbus/engine/simd.h"
@@ -36,39 +38,53 @@ TEST(Math, TransformedBoxBoundsTheCorners) {
   EXPECT_NEAR(b.max.y, 1.0f, 1e-6f);
 }
 
-// simd::expExact8 has std::exp's bits: every 61st float of [-87, 0] (18
-// million; a sweep of all 1.1e9 of them found no difference), the ends of
-// the range, and the lanes handed to std::exp (below -87, above 0, NaN).
-TEST(Math, EightWideExpHasTheLibraryBits) {
-  uint64_t checked = 0;
-  auto check = [&](const float x[8]) {
-    alignas(32) float y[8];
-    _mm256_store_ps(y, simd::expExact8(_mm256_loadu_ps(x)));
-    for (int k = 0; k < 8; ++k) {
-      const float e = std::exp(x[k]);
-      ASSERT_EQ(std::memcmp(&e, &y[k], sizeof(float)), 0) << "x = " << x[k] << ": " << e << " against " << y[k];
-      ++checked;
+// The first lane where an 8-wide function's bits differ from the
+// library's on the 8 floats x ("" when none; NaN in, NaN out), counting the
+// lanes compared in `checked`.
+template <class Wide, class Library>
+std::string firstDifference(Wide wide, Library library, const float (&x)[8], uint64_t& checked) {
+  alignas(32) float y[8];
+  _mm256_store_ps(y, wide(_mm256_loadu_ps(x)));
+  for (int k = 0; k < 8; ++k) {
+    const float e = library(x[k]);
+    const bool same = std::isnan(x[k]) ? std::isnan(y[k]) : std::memcmp(&e, &y[k], sizeof(float)) == 0;
+    if (!same) {
+      std::ostringstream o;
+      o << std::hexfloat << "x = " << x[k] << ": " << e << " against " << y[k];
+      return o.str();
     }
-  };
-  const uint32_t lowest = 0xC2AE0000u;  // -87
+    ++checked;
+  }
+  return "";
+}
+
+// ... on every 61st float from -0 down to the float whose bits are `lowest`.
+template <class Wide, class Library>
+std::string firstDifferenceDownTo(uint32_t lowest, Wide wide, Library library, uint64_t& checked) {
   for (uint32_t bits = 0x80000000u; bits <= lowest - 8 * 61; bits += 8 * 61) {
     float x[8];
     for (uint32_t k = 0; k < 8; ++k) {
       const uint32_t b = bits + k * 61;
       std::memcpy(&x[k], &b, sizeof(float));
     }
-    check(x);
+    if (std::string d = firstDifference(wide, library, x, checked); !d.empty()) return d;
   }
+  return "";
+}
+
+// simd::expExact8 has std::exp's bits: every 61st float of [-87, 0] (18
+// million; a sweep of all 1.1e9 of them found no difference), the ends of
+// the range, and the lanes handed to std::exp (below -87, above 0, NaN).
+TEST(Math, EightWideExpHasTheLibraryBits) {
+  const auto wide = [](__m256 x) { return simd::expExact8(x); };
+  const auto library = [](float x) { return std::exp(x); };
+  uint64_t checked = 0;
+  EXPECT_EQ(firstDifferenceDownTo(0xC2AE0000u, wide, library, checked), "");  // down to -87
   const float ends[8] = {-0.0f, 0.0f, -87.0f, -1e-30f, -0x1.f8cbb2p+5f, -1e-3f, -0.6931472f, -20.0f};
-  check(ends);
+  EXPECT_EQ(firstDifference(wide, library, ends, checked), "");
   const float outside[8] = {-87.5f, -100.0f, -104.0f, 0.5f, -std::numeric_limits<float>::infinity(),
                             std::numeric_limits<float>::quiet_NaN(), -1.0f, 3.0f};
-  alignas(32) float y[8];
-  _mm256_store_ps(y, simd::expExact8(_mm256_loadu_ps(outside)));
-  for (int k = 0; k < 8; ++k) {
-    if (std::isnan(outside[k])) EXPECT_TRUE(std::isnan(y[k]));
-    else EXPECT_EQ(y[k], std::exp(outside[k])) << outside[k];
-  }
+  EXPECT_EQ(firstDifference(wide, library, outside, checked), "");
   EXPECT_GT(checked, uint64_t(18'000'000));
   // The table: 2^(i/32) to the nearest double (checked in long double), less i << 47.
   for (int i = 0; i < 32; ++i) {
@@ -86,29 +102,10 @@ TEST(Math, EightWideExpHasTheLibraryBits) {
 // each of its branches' ends (2^-25, ln 2 / 2, 3 ln 2 / 2, 27 ln 2), and the
 // lanes handed to std::expm1 (above 0, NaN).
 TEST(Math, EightWideExpm1HasTheLibraryBits) {
+  const auto wide = [](__m256 x) { return simd::expm1Exact8(x); };
+  const auto library = [](float x) { return std::expm1(x); };
   uint64_t checked = 0;
-  auto check = [&](const float x[8]) {
-    alignas(32) float y[8];
-    _mm256_store_ps(y, simd::expm1Exact8(_mm256_loadu_ps(x)));
-    for (int k = 0; k < 8; ++k) {
-      const float e = std::expm1(x[k]);
-      if (std::isnan(x[k])) {
-        EXPECT_TRUE(std::isnan(y[k]));
-        continue;
-      }
-      ASSERT_EQ(std::memcmp(&e, &y[k], sizeof(float)), 0) << "x = " << x[k] << ": " << e << " against " << y[k];
-      ++checked;
-    }
-  };
-  const uint32_t lowest = 0xC2B00000u;  // -88
-  for (uint32_t bits = 0x80000000u; bits <= lowest - 8 * 61; bits += 8 * 61) {
-    float x[8];
-    for (uint32_t k = 0; k < 8; ++k) {
-      const uint32_t b = bits + k * 61;
-      std::memcpy(&x[k], &b, sizeof(float));
-    }
-    check(x);
-  }
+  EXPECT_EQ(firstDifferenceDownTo(0xC2B00000u, wide, library, checked), "");  // down to -88
   // Each side of each branch's bound (|x|'s bits), then the far ends.
   for (const uint32_t edge : {0x33000000u, 0x3eb17218u, 0x3f851592u, 0x4195b844u}) {
     float x[8];
@@ -116,13 +113,13 @@ TEST(Math, EightWideExpm1HasTheLibraryBits) {
       const uint32_t b = 0x80000000u | (edge - 4 + k);
       std::memcpy(&x[k], &b, sizeof(float));
     }
-    check(x);
+    EXPECT_EQ(firstDifference(wide, library, x, checked), "") << std::hex << edge;
   }
   const float ends[8] = {-0.0f, 0.0f, -1e-30f, -100.0f, -std::numeric_limits<float>::infinity(), -1e-3f,
                          -std::numeric_limits<float>::max(), -20.0f};
-  check(ends);
+  EXPECT_EQ(firstDifference(wide, library, ends, checked), "");
   const float outside[8] = {1e-3f, 0.5f, 1.0f, 20.0f, std::numeric_limits<float>::quiet_NaN(), 88.0f, 1e-30f, -1.0f};
-  check(outside);
+  EXPECT_EQ(firstDifference(wide, library, outside, checked), "");
   EXPECT_GT(checked, uint64_t(18'000'000));
 }
 

@@ -61,25 +61,29 @@ inline __m128 expNegative4(__m128 x) {
   return _mm256_cvtpd_ps(_mm256_mul_pd(y, s));
 }
 
+// y with the lanes of `outside` (a lane mask) replaced by f(x) lane by
+// lane: the library's answer where an 8-wide function does not cover x.
+template <class F>
+inline __m256 byLibrary(__m256 x, __m256 y, unsigned outside, F f) {
+  if (outside == 0) return y;
+  alignas(32) float xs[8], ys[8];
+  _mm256_store_ps(xs, x);
+  _mm256_store_ps(ys, y);
+  for (unsigned m = outside; m != 0; m &= m - 1) {
+    const int k = __builtin_ctz(m);
+    ys[k] = f(xs[k]);
+  }
+  return _mm256_load_ps(ys);
+}
+
 // std::exp of 8 floats, bit for bit. Lanes in [-87, 0] are computed 8-wide;
 // any other lane (rare where this is used: optical depths above 87, NaN)
 // is handed to std::exp.
 inline __m256 expExact8(__m256 x) {
-  __m256 y = _mm256_set_m128(expNegative4(_mm256_extractf128_ps(x, 1)), expNegative4(_mm256_castps256_ps128(x)));
+  const __m256 y = _mm256_set_m128(expNegative4(_mm256_extractf128_ps(x, 1)), expNegative4(_mm256_castps256_ps128(x)));
   const __m256 inside = _mm256_and_ps(_mm256_cmp_ps(x, _mm256_set1_ps(-87.0f), _CMP_GE_OQ),
                                       _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_LE_OQ));
-  const unsigned outside = ~unsigned(_mm256_movemask_ps(inside)) & 0xffu;
-  if (outside != 0) {
-    alignas(32) float xs[8], ys[8];
-    _mm256_store_ps(xs, x);
-    _mm256_store_ps(ys, y);
-    for (unsigned m = outside; m != 0; m &= m - 1) {
-      const int k = __builtin_ctz(m);
-      ys[k] = std::exp(xs[k]);
-    }
-    y = _mm256_load_ps(ys);
-  }
-  return y;
+  return byLibrary(x, y, ~unsigned(_mm256_movemask_ps(inside)) & 0xffu, [](float v) { return std::exp(v); });
 }
 
 // std::expm1 of 8 floats, bit for bit, for x <= 0 (what 1 - exp(-tau)
@@ -134,17 +138,7 @@ inline __m256 expm1Exact8(__m256 x) {
   y = _mm256_blendv_ps(y, _mm256_set1_ps(-1.0f), large);
   // Lanes this does not cover: above 0, NaN (-inf is -1, as the library's).
   const unsigned outside = unsigned(_mm256_movemask_ps(_mm256_cmp_ps(x, zero, _CMP_NLE_UQ))) & 0xffu;
-  if (outside != 0) {
-    alignas(32) float xs[8], ys[8];
-    _mm256_store_ps(xs, x);
-    _mm256_store_ps(ys, y);
-    for (unsigned m = outside; m != 0; m &= m - 1) {
-      const int i = __builtin_ctz(m);
-      ys[i] = std::expm1(xs[i]);
-    }
-    y = _mm256_load_ps(ys);
-  }
-  return y;
+  return byLibrary(x, y, outside, [](float v) { return std::expm1(v); });
 }
 
 // std::clamp(v, lo, hi) as it is written, v < lo ? lo : (hi < v ? hi : v),
