@@ -139,26 +139,42 @@ inline __m256 trilinearCompact(const CompactVoxels& c, __m256 x, __m256 y, __m25
 }
 
 // GradientVolume::sampleGradient at 8 index-space points: the same cells,
-// the corners' vectors read by scalar loads, and glm::mix's operations
-// (a (1 - t) + b t) in its order, so each lane has its bits.
+// the corners' vectors read a row's pair of voxels at a time (a 16-byte
+// load holds x0 y0 z0 x1, an 8-byte one y1 z1; transposed into lanes),
+// and glm::mix's operations (a (1 - t) + b t) in its order, so each lane
+// has its bits.
 inline void sampleGradients(const GradientVolume& gv, __m256 x, __m256 y, __m256 z, __m256 (&out)[3]) {
+  static_assert(sizeof(vec3) == 3 * sizeof(float));
   const glm::ivec3 d = gv.dims;
   const auto [ix, iy, iz, fx, fy, fz] = cells(d, x, y, z);
   const __m256i base = _mm256_add_epi32(_mm256_add_epi32(ix, _mm256_mullo_epi32(iy, _mm256_set1_epi32(d.x))),
                                         _mm256_mullo_epi32(iz, _mm256_set1_epi32(d.x * d.y)));
-  const auto* v = reinterpret_cast<const uint8_t*>(gv.gradient.data());
-  constexpr ptrdiff_t kVoxel = sizeof(vec3);
-  const ptrdiff_t by = kVoxel * d.x, bz = kVoxel * ptrdiff_t(d.x) * d.y;  // byte strides
+  alignas(32) int32_t at[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(at), base);
+  const float* g = &gv.gradient.data()->x;
+  const ptrdiff_t sy = d.x, sz = ptrdiff_t(d.x) * d.y;  // voxel strides
+  const ptrdiff_t row[4] = {0, sy, sz, sz + sy};          // the corner rows (y, z) = 00, 10, 01, 11
+  __m256 corner[4][6];  // per row: x0 y0 z0 x1 y1 z1 (voxels i and i + 1) across the lanes
+  for (int r = 0; r < 4; ++r) {
+    __m128 a[8], b[8];
+    for (int l = 0; l < 8; ++l) {
+      const float* p = g + 3 * (ptrdiff_t(at[l]) + row[r]);
+      a[l] = _mm_loadu_ps(p);                                                    // x0 y0 z0 x1
+      b[l] = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(p + 4));  // y1 z1
+    }
+    _MM_TRANSPOSE4_PS(a[0], a[1], a[2], a[3]);
+    _MM_TRANSPOSE4_PS(a[4], a[5], a[6], a[7]);
+    for (int k = 0; k < 4; ++k) corner[r][k] = _mm256_set_m128(a[4 + k], a[k]);
+    const __m128 p01 = _mm_unpacklo_ps(b[0], b[1]), p23 = _mm_unpacklo_ps(b[2], b[3]);
+    const __m128 p45 = _mm_unpacklo_ps(b[4], b[5]), p67 = _mm_unpacklo_ps(b[6], b[7]);
+    corner[r][4] = _mm256_set_m128(_mm_movelh_ps(p45, p67), _mm_movelh_ps(p01, p23));
+    corner[r][5] = _mm256_set_m128(_mm_movehl_ps(p67, p45), _mm_movehl_ps(p23, p01));
+  }
   const __m256 one = _mm256_set1_ps(1.0f);
   auto mix = [&](__m256 a, __m256 b, __m256 t) { return _mm256_add_ps(_mm256_mul_ps(a, _mm256_sub_ps(one, t)), _mm256_mul_ps(b, t)); };
   for (int c = 0; c < 3; ++c) {
-    const ptrdiff_t o = 4 * c;
-    const ptrdiff_t offset[8] = {o, o + kVoxel, o + by, o + by + kVoxel, o + bz, o + bz + kVoxel, o + bz + by, o + bz + by + kVoxel};
-    __m256i w[8];
-    loadRows<kVoxel>(v, base, offset, w);
-    auto at = [&](int r) { return _mm256_castsi256_ps(w[r]); };
-    const __m256 c00 = mix(at(0), at(1), fx), c10 = mix(at(2), at(3), fx);
-    const __m256 c01 = mix(at(4), at(5), fx), c11 = mix(at(6), at(7), fx);
+    const __m256 c00 = mix(corner[0][c], corner[0][3 + c], fx), c10 = mix(corner[1][c], corner[1][3 + c], fx);
+    const __m256 c01 = mix(corner[2][c], corner[2][3 + c], fx), c11 = mix(corner[3][c], corner[3][3 + c], fx);
     out[c] = mix(mix(c00, c10, fy), mix(c01, c11, fy), fz);
   }
 }
