@@ -89,14 +89,23 @@ inline __m256 trilinear(const VolumeGrid& grid, __m256 x, __m256 y, __m256 z) {
   const int sy = d.x, sz = d.x * d.y;  // the grid is below 2^31 voxels
   const __m256i base = _mm256_add_epi32(_mm256_add_epi32(ix, _mm256_mullo_epi32(iy, _mm256_set1_epi32(sy))),
                                         _mm256_mullo_epi32(iz, _mm256_set1_epi32(sz)));
-  const auto* v = reinterpret_cast<const uint8_t*>(grid.values().data());
-  const ptrdiff_t by = 4 * ptrdiff_t(sy), bz = 4 * ptrdiff_t(sz);  // byte strides
-  const ptrdiff_t offset[8] = {0, 4, by, by + 4, bz, bz + 4, bz + by, bz + by + 4};
-  __m256i w[8];
-  loadRows<4>(v, base, offset, w);
-  auto at = [&](int r) { return _mm256_castsi256_ps(w[r]); };
-  const __m256 v000 = at(0), v100 = at(1), v010 = at(2), v110 = at(3);
-  const __m256 v001 = at(4), v101 = at(5), v011 = at(6), v111 = at(7);
+  // Each corner row's two voxels (x and x + 1) by one 8-byte load a lane,
+  // transposed into lanes.
+  alignas(32) int32_t at[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(at), base);
+  const float* v = grid.values().data();
+  const ptrdiff_t row[4] = {0, sy, sz, ptrdiff_t(sz) + sy};
+  __m256 pair[4][2];
+  for (int r = 0; r < 4; ++r) {
+    __m128 p[8];
+    for (int l = 0; l < 8; ++l) p[l] = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(v + ptrdiff_t(at[l]) + row[r]));
+    const __m128 p01 = _mm_unpacklo_ps(p[0], p[1]), p23 = _mm_unpacklo_ps(p[2], p[3]);
+    const __m128 p45 = _mm_unpacklo_ps(p[4], p[5]), p67 = _mm_unpacklo_ps(p[6], p[7]);
+    pair[r][0] = _mm256_set_m128(_mm_movelh_ps(p45, p67), _mm_movelh_ps(p01, p23));
+    pair[r][1] = _mm256_set_m128(_mm_movehl_ps(p67, p45), _mm_movehl_ps(p23, p01));
+  }
+  const __m256 v000 = pair[0][0], v100 = pair[0][1], v010 = pair[1][0], v110 = pair[1][1];
+  const __m256 v001 = pair[2][0], v101 = pair[2][1], v011 = pair[3][0], v111 = pair[3][1];
   // The same operations, in the same order, as VolumeGrid::sample (a + f (b - a)).
   auto lerp = [](__m256 a, __m256 b, __m256 f) { return _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a))); };
   const __m256 c00 = lerp(v000, v100, fx), c10 = lerp(v010, v110, fx);
