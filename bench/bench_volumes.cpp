@@ -635,7 +635,7 @@ void BM_GatherCeiling(benchmark::State& state) {
 BENCHMARK(BM_GatherCeiling)->Arg(16 << 10)->Arg(512 << 10)->Unit(benchmark::kMicrosecond);
 
 // The same loads, each lane's float read by a scalar load and inserted
-// (how the volume kernels now read voxels and gradients, simd::loadRows).
+// (how the DVR and MIP kernels read the compact copy, simd::loadRows).
 // On this project's AMD Zen 5 machines the two reach the same rate here,
 // with the indices computed in registers; with indices read from memory
 // the lane loads reached 1.4x the gather's rate, and the volume kernels

@@ -37,18 +37,18 @@ inline __m256 expNegative(__m256 x) {
   return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
 }
 
-// 8 lanes' 32-bit words at bytes + kScale base[k] + offset[r], row r:
-// scalar loads into the lanes instead of AVX2 gathers. On this project's
-// machines (AMD Zen 5) they reach up to 1.4x a gather's rate (the same rate
-// in BM_LaneLoadCeiling), and the DVR and MIP kernels ran 4-5 % faster
-// with them (issue 18). The words are the gather's, so the bits are too.
-template <int kScale, int kRows>
+// 8 lanes' 32-bit words at bytes + base[k] + offset[r], row r: scalar
+// loads into the lanes instead of AVX2 gathers. On this project's machines
+// (AMD Zen 5) they reach up to 1.4x a gather's rate (the same rate in
+// BM_LaneLoadCeiling), and the DVR and MIP kernels ran 4-5 % faster with
+// them (issue 18). The words are the gather's, so the bits are too.
+template <int kRows>
 inline void loadRows(const uint8_t* bytes, __m256i base, const ptrdiff_t (&offset)[kRows], __m256i (&row)[kRows]) {
   alignas(32) int32_t at[8];
   _mm256_store_si256(reinterpret_cast<__m256i*>(at), base);
   auto word = [&](int lane, int r) {
     int32_t w;
-    std::memcpy(&w, bytes + ptrdiff_t(at[lane]) * kScale + offset[r], 4);
+    std::memcpy(&w, bytes + at[lane] + offset[r], 4);
     return w;
   };
   for (int r = 0; r < kRows; ++r) {
@@ -58,6 +58,15 @@ inline void loadRows(const uint8_t* bytes, __m256i base, const ptrdiff_t (&offse
     lo = _mm_insert_epi32(lo, word(3, r), 3), hi = _mm_insert_epi32(hi, word(7, r), 3);
     row[r] = _mm256_inserti128_si256(_mm256_castsi128_si256(lo), hi, 1);
   }
+}
+
+// 8 lanes' pairs of floats (a, b in the low half of p[lane]) as a vector
+// of the a's and one of the b's.
+inline void transposePairs(const __m128 (&p)[8], __m256& a, __m256& b) {
+  const __m128 p01 = _mm_unpacklo_ps(p[0], p[1]), p23 = _mm_unpacklo_ps(p[2], p[3]);
+  const __m128 p45 = _mm_unpacklo_ps(p[4], p[5]), p67 = _mm_unpacklo_ps(p[6], p[7]);
+  a = _mm256_set_m128(_mm_movelh_ps(p45, p67), _mm_movelh_ps(p01, p23));
+  b = _mm256_set_m128(_mm_movehl_ps(p67, p45), _mm_movehl_ps(p23, p01));
 }
 
 // The cells of 8 index-space points in a grid of `d` voxels, and the
@@ -99,10 +108,7 @@ inline __m256 trilinear(const VolumeGrid& grid, __m256 x, __m256 y, __m256 z) {
   for (int r = 0; r < 4; ++r) {
     __m128 p[8];
     for (int l = 0; l < 8; ++l) p[l] = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(v + ptrdiff_t(at[l]) + row[r]));
-    const __m128 p01 = _mm_unpacklo_ps(p[0], p[1]), p23 = _mm_unpacklo_ps(p[2], p[3]);
-    const __m128 p45 = _mm_unpacklo_ps(p[4], p[5]), p67 = _mm_unpacklo_ps(p[6], p[7]);
-    pair[r][0] = _mm256_set_m128(_mm_movelh_ps(p45, p67), _mm_movelh_ps(p01, p23));
-    pair[r][1] = _mm256_set_m128(_mm_movehl_ps(p67, p45), _mm_movehl_ps(p23, p01));
+    transposePairs(p, pair[r][0], pair[r][1]);
   }
   const __m256 v000 = pair[0][0], v100 = pair[0][1], v010 = pair[1][0], v110 = pair[1][1];
   const __m256 v001 = pair[2][0], v101 = pair[2][1], v011 = pair[3][0], v111 = pair[3][1];
@@ -129,7 +135,7 @@ inline __m256 trilinearCompact(const CompactVoxels& c, __m256 x, __m256 y, __m25
   const __m256i mask = _mm256_set1_epi32(kBytes == 1 ? 0xff : 0xffff);
   const __m256 offset = _mm256_set1_ps(c.offset);
   __m256i g[4];
-  loadRows<1>(c.bytes.data(), base, {0, sy, sz, ptrdiff_t(sz) + sy}, g);
+  loadRows(c.bytes.data(), base, {0, sy, sz, ptrdiff_t(sz) + sy}, g);
   // A row's two voxels (x and x + 1) as floats.
   auto row = [&](int r, __m256& a, __m256& b) {
     a = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_and_si256(g[r], mask)), offset);
@@ -174,10 +180,7 @@ inline void sampleGradients(const GradientVolume& gv, __m256 x, __m256 y, __m256
     _MM_TRANSPOSE4_PS(a[0], a[1], a[2], a[3]);
     _MM_TRANSPOSE4_PS(a[4], a[5], a[6], a[7]);
     for (int k = 0; k < 4; ++k) corner[r][k] = _mm256_set_m128(a[4 + k], a[k]);
-    const __m128 p01 = _mm_unpacklo_ps(b[0], b[1]), p23 = _mm_unpacklo_ps(b[2], b[3]);
-    const __m128 p45 = _mm_unpacklo_ps(b[4], b[5]), p67 = _mm_unpacklo_ps(b[6], b[7]);
-    corner[r][4] = _mm256_set_m128(_mm_movelh_ps(p45, p67), _mm_movelh_ps(p01, p23));
-    corner[r][5] = _mm256_set_m128(_mm_movehl_ps(p67, p45), _mm_movehl_ps(p23, p01));
+    transposePairs(b, corner[r][4], corner[r][5]);
   }
   const __m256 one = _mm256_set1_ps(1.0f);
   auto mix = [&](__m256 a, __m256 b, __m256 t) { return _mm256_add_ps(_mm256_mul_ps(a, _mm256_sub_ps(one, t)), _mm256_mul_ps(b, t)); };
