@@ -25,47 +25,54 @@ std::string_view CloudMedium::kind() const {
 }
 
 void CloudMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const {
+  gatherTetrahedra(eyeWorld, false, out);
+}
+
+void CloudMedium::gatherTetrahedra(const vec3& eyeWorld, bool frontToBack, std::vector<Tetrahedron>& out) const {
   out.clear();
   if (!data_.mesh) return;
-  out.reserve(data_.mesh->leaves.size() * 5);
   const vec3 eye = vec3(indexFromWorld_ * vec4(eyeWorld, 1.0f));
-  for (const CloudLeaf& leaf : data_.mesh->leaves) {
-    const float size = float(1 << leaf.level);
-    TetVertex v[8];
-    float g[8];
-    shadeCorners(leaf.min, 1 << leaf.level, leaf.g, g);
-    for (int c = 0; c < 8; ++c) {
-      const vec3 p = vec3(leaf.min) + size * vec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-      v[c] = TetVertex{vec3(data_.worldFromIndex * vec4(p, 1.0f)), g[c], k(leaf.f[c])};
-    }
-    // Within the cube: corner tetrahedra behind the central one (the eye on
-    // the central side of their shared face), the central one, the rest.
-    const vec3 u = (eye - vec3(leaf.min)) / size;
-    const int* owners = cube::cornerTetCorners(leaf.parity);
-    const int* central = cube::centralCorners(leaf.parity);
-    bool behind[4];
-    for (int i = 0; i < 4; ++i) {
-      const int c = owners[i];
-      const float l1 = ((c & 1) ? 1.0f - u.x : u.x) + ((c & 2) ? 1.0f - u.y : u.y) + ((c & 4) ? 1.0f - u.z : u.z);
-      behind[i] = l1 > 1.0f;
-    }
-    // The zero-opacity test per tetrahedron: k = 0 at its 4 vertices means
-    // k = 0 inside, so it cannot absorb or emit.
-    auto push = [&](int a, int b, int c, int e) {
-      if (data_.zeroOpacityTest && v[a].k == 0.0f && v[b].k == 0.0f && v[c].k == 0.0f && v[e].k == 0.0f) return;
-      out.push_back(Tetrahedron{{v[a], v[b], v[c], v[e]}});
-    };
-    auto cornerTet = [&](int i) {
-      int idx[4];
-      cube::cornerTet(owners[i], idx);
-      push(idx[0], idx[1], idx[2], idx[3]);
-    };
-    for (int i = 0; i < 4; ++i)
-      if (behind[i]) cornerTet(i);
-    push(central[0], central[1], central[2], central[3]);
-    for (int i = 0; i < 4; ++i)
-      if (!behind[i]) cornerTet(i);
+  const std::vector<CloudLeaf>& leaves = data_.mesh->leaves;
+  storage_->runs.gather(int(leaves.size()), frontToBack, out,
+                        [&](int i, std::vector<Tetrahedron>& run) { leafTetrahedra(leaves[size_t(i)], eye, run); });
+}
+
+void CloudMedium::leafTetrahedra(const CloudLeaf& leaf, const vec3& eye, std::vector<Tetrahedron>& out) const {
+  const float size = float(1 << leaf.level);
+  TetVertex v[8];
+  float g[8];
+  shadeCorners(leaf.min, 1 << leaf.level, leaf.g, g);
+  for (int c = 0; c < 8; ++c) {
+    const vec3 p = vec3(leaf.min) + size * vec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+    v[c] = TetVertex{vec3(data_.worldFromIndex * vec4(p, 1.0f)), g[c], k(leaf.f[c])};
   }
+  // Within the cube: corner tetrahedra behind the central one (the eye on
+  // the central side of their shared face), the central one, the rest.
+  const vec3 u = (eye - vec3(leaf.min)) / size;
+  const int* owners = cube::cornerTetCorners(leaf.parity);
+  const int* central = cube::centralCorners(leaf.parity);
+  bool behind[4];
+  for (int i = 0; i < 4; ++i) {
+    const int c = owners[i];
+    const float l1 = ((c & 1) ? 1.0f - u.x : u.x) + ((c & 2) ? 1.0f - u.y : u.y) + ((c & 4) ? 1.0f - u.z : u.z);
+    behind[i] = l1 > 1.0f;
+  }
+  // The zero-opacity test per tetrahedron: k = 0 at its 4 vertices means
+  // k = 0 inside, so it cannot absorb or emit.
+  auto push = [&](int a, int b, int c, int e) {
+    if (data_.zeroOpacityTest && v[a].k == 0.0f && v[b].k == 0.0f && v[c].k == 0.0f && v[e].k == 0.0f) return;
+    out.push_back(Tetrahedron{{v[a], v[b], v[c], v[e]}});
+  };
+  auto cornerTet = [&](int i) {
+    int idx[4];
+    cube::cornerTet(owners[i], idx);
+    push(idx[0], idx[1], idx[2], idx[3]);
+  };
+  for (int i = 0; i < 4; ++i)
+    if (behind[i]) cornerTet(i);
+  push(central[0], central[1], central[2], central[3]);
+  for (int i = 0; i < 4; ++i)
+    if (!behind[i]) cornerTet(i);
 }
 
 void CloudMedium::shadeCorners(const glm::ivec3& mn, int size, const float in[8], float out[8]) const {
@@ -84,9 +91,8 @@ void CloudMedium::prepare(const CameraView& view, const float* surfaceDepth,
   if (data_.mode != CloudRenderMode::Projected) return;
   std::vector<Tetrahedron>& tets = storage_->tetrahedra;
   const auto start = std::chrono::steady_clock::now();
-  tetrahedra(view.position, tets);
+  gatherTetrahedra(view.position, true, tets);  // front to back, for early termination
   sunMs_ = sun_ ? std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count() : 0.0;
-  std::reverse(tets.begin(), tets.end());  // front to back, for early termination
   stats_ = projectTetrahedra(data_.resolution, view, tets, *data_.table, surfaceDepth, storage_->buffer,
                              data_.terminationTransmittance, &storage_->scratch, ProjectionBlend::FrontToBack, nullptr);
 }

@@ -8,6 +8,7 @@
 #include <set>
 
 #include "nimbus/engine/camera_path.h"
+#include "nimbus/engine/parallel.h"
 #include "nimbus/media/tetrahedra.h"
 #include "nimbus/media/transfer_function.h"
 
@@ -426,6 +427,40 @@ TEST(ProjectedTetrahedra, DegenerateAndSliverTetrahedraStayFinite) {
       }
     }
   }
+}
+
+// The parallel build of a frame's tetrahedra (clouds' leaves, fog's prisms)
+// is the serial loop: the same tetrahedra in the same order, forwards and
+// reversed, on 1 and 4 threads, for counts around the run size; items that
+// emit nothing are kept out. A run buffer left from a longer call is reused.
+TEST(TetrahedraRuns, GatherIsTheSerialLoopOnAnyThreadCount) {
+  // Item i emits i % 4 tetrahedra whose first vertex names (item, piece).
+  auto emit = [](int i, std::vector<Tetrahedron>& out) {
+    for (int piece = 0; piece < i % 4; ++piece) {
+      Tetrahedron t;
+      t.v[0].position = vec3(float(i), float(piece), 0.0f);
+      out.push_back(t);
+    }
+  };
+  const int grain = TetrahedraRuns::kGrain;
+  TetrahedraRuns runs;
+  for (int count : {5 * grain + 37, 0, 1, grain, grain + 1, 3 * grain}) {
+    std::vector<Tetrahedron> serial;
+    for (int i = 0; i < count; ++i) emit(i, serial);
+    std::vector<Tetrahedron> backwards(serial.rbegin(), serial.rend());
+    for (int threads : {1, 4}) {
+      for (bool reversed : {false, true}) {
+        std::vector<Tetrahedron> out(7);  // what was there is replaced
+        ThreadArena(threads).execute([&] { runs.gather(count, reversed, out, emit); });
+        const std::vector<Tetrahedron>& want = reversed ? backwards : serial;
+        ASSERT_EQ(out.size(), want.size()) << count << " items, " << threads << " threads";
+        for (size_t k = 0; k < want.size(); ++k)
+          ASSERT_EQ(out[k].v[0].position, want[k].v[0].position) << count << " items, tetrahedron " << k;
+      }
+    }
+  }
+  // The first count used 6 runs: the work was split.
+  EXPECT_EQ(runs.runs.size(), 6u);
 }
 
 }  // namespace

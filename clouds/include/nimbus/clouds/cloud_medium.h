@@ -30,6 +30,7 @@ struct CloudProjectionStorage {
   ProjectionBuffer buffer;
   ProjectionScratch scratch;
   std::vector<Tetrahedron> tetrahedra;
+  TetrahedraRuns runs;  // the tetrahedra built in parallel
 };
 
 struct CloudFrameData {
@@ -77,6 +78,11 @@ class CloudMedium final : public Medium {
   uint64_t upsampleMisses() const { return upsampleMisses_.load(std::memory_order_relaxed); }
 
  private:
+  // The frame's tetrahedra, built in parallel: back to front, or front to
+  // back (the whole sequence reversed).
+  void gatherTetrahedra(const vec3& eyeWorld, bool frontToBack, std::vector<Tetrahedron>& out) const;
+  // One leaf's (up to) 5 tetrahedra, back to front for `eye` (index space).
+  void leafTetrahedra(const CloudLeaf& leaf, const vec3& eye, std::vector<Tetrahedron>& out) const;
   float k(float density) const { return std::max(density - data_.zeroDensity, 0.0f) * data_.densityScale; }
   // The light at a cell's 8 corners (index space) with this frame's sunlight.
   void shadeCorners(const glm::ivec3& mn, int size, const float in[8], float out[8]) const;

@@ -4,6 +4,8 @@
 // and ground fog.
 #pragma once
 
+#include <algorithm>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -11,6 +13,7 @@
 
 #include "nimbus/engine/math.h"
 #include "nimbus/engine/medium.h"
+#include "nimbus/engine/parallel.h"
 #include "nimbus/engine/view.h"
 #include "nimbus/media/preintegration.h"
 #include "nimbus/media/projection_resolution.h"
@@ -65,6 +68,46 @@ struct TetVertex {
 
 struct Tetrahedron {
   TetVertex v[4];
+};
+
+// A frame's tetrahedra built in parallel (a medium's cells or prisms, each
+// emitting a few): emit(i, run) appends item i's tetrahedra to `run`, for
+// each i in [0, count), in runs of kGrain items, each run into its own
+// buffer; then the runs are copied into `out` in item order, or with
+// `reversed` as that whole sequence reversed. The same tetrahedra in the
+// same order as one serial loop (then std::reverse) gives, on any thread
+// count. The buffers are kept from frame to frame (one frame at a time).
+struct TetrahedraRuns {
+  static constexpr int kGrain = 256;
+  std::vector<std::vector<Tetrahedron>> runs;
+  std::vector<size_t> offsets;  // per run + 1: where it starts in `out`
+
+  template <class Emit>
+  void gather(int count, bool reversed, std::vector<Tetrahedron>& out, const Emit& emit) {
+    const int n = (count + kGrain - 1) / kGrain;
+    if (runs.size() < size_t(n)) runs.resize(size_t(n));
+    parallelFor(0, n, 1, [&](IndexRange r) {
+      for (int k = r.begin(); k != r.end(); ++k) {
+        std::vector<Tetrahedron>& run = runs[size_t(k)];
+        run.clear();
+        const int last = std::min(count, (k + 1) * kGrain);
+        for (int i = k * kGrain; i != last; ++i) emit(i, run);
+      }
+    });
+    offsets.assign(size_t(n) + 1, 0);
+    for (int k = 0; k < n; ++k) offsets[size_t(k) + 1] = offsets[size_t(k)] + runs[size_t(k)].size();
+    const size_t total = offsets[size_t(n)];
+    out.resize(total);
+    parallelFor(0, n, 1, [&](IndexRange r) {
+      for (int k = r.begin(); k != r.end(); ++k) {
+        const std::vector<Tetrahedron>& run = runs[size_t(k)];
+        if (reversed)  // run k, reversed, ends where the runs before it begin (counted from the back)
+          std::reverse_copy(run.begin(), run.end(), out.begin() + std::ptrdiff_t(total - offsets[size_t(k) + 1]));
+        else
+          std::copy(run.begin(), run.end(), out.begin() + std::ptrdiff_t(offsets[size_t(k)]));
+      }
+    });
+  }
 };
 
 // The ray's passage through a tetrahedron: [tEnter, tExit] and the linear
