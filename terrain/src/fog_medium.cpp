@@ -60,12 +60,11 @@ FogMedium::FogMedium(FogFrameData data) : data_(std::move(data)) {
 }
 
 void FogMedium::tetrahedra(const vec3& eyeWorld, std::vector<Tetrahedron>& out) const {
-  out.clear();
-  out.reserve(data_.prisms.size() * 3);
-  for (size_t i = 0; i < data_.prisms.size(); ++i)
-    fogPrismTetrahedra(data_.prisms[i], data_.worldOffset, data_.topScalar, eyeWorld, out,
-                       prismSun_.empty() ? nullptr : prismSun_[i].data());
-  std::reverse(out.begin(), out.end());  // front to back
+  // Front to back: the prisms come back to front, and so do each one's tetrahedra.
+  storage_->runs.gather(int(data_.prisms.size()), true, out, [&](int i, std::vector<Tetrahedron>& run) {
+    fogPrismTetrahedra(data_.prisms[size_t(i)], data_.worldOffset, data_.topScalar, eyeWorld, run,
+                       prismSun_.empty() ? nullptr : prismSun_[size_t(i)].data());
+  });
 }
 
 void FogMedium::prepare(const CameraView& view, const float* surfaceDepth, const std::shared_ptr<const SunVisibility>& sun) {
@@ -128,6 +127,8 @@ void FogMedium::report(Profiler& profiler) const {
   if (sun_) profiler.counter("fog/sunSampledFragments", double(stats_.sunSampled));
   profiler.counter("fog/projectionSetupMs", stats_.setupMilliseconds);
   profiler.counter("fog/projectionRasterMs", stats_.rasterMilliseconds);
+  profiler.counter("fog/exactPrisms", double(exactPrisms_.load(std::memory_order_relaxed)));
+  profiler.counter("fog/exactPrismsSkipped", double(exactPrismsSkipped_.load(std::memory_order_relaxed)));
   if (data_.resolution != ProjectionResolution::Full)
     profiler.counter("fog/upsampleMisses", double(upsampleMisses_.load(std::memory_order_relaxed)));
 }
@@ -291,9 +292,28 @@ void FogMedium::exactSegments(const PixelRay& ray, float tMin, float tMax, std::
   }
   std::sort(candidates.begin(), candidates.end());
   candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+  // A prism whose box (padded by about 100 float steps of its coordinates)
+  // the ray misses over [t0, t1] holds no tetrahedron the ray crosses:
+  // skipped before its tetrahedra are made. The box is what a grazing ray,
+  // above the layer for most of its walk, misses.
+  uint64_t skipped = 0;
   for (uint32_t pi : candidates) {
+    const FogPrism& prism = data_.prisms[pi];
+    Aabb box;
+    for (int v = 0; v < 3; ++v) {
+      const vec3 b = prism.bottom[v] + data_.worldOffset;
+      box.extend(b);
+      box.extend(b + vec3(0.0f, prism.thickness[v], 0.0f));
+    }
+    const vec3 magnitude = glm::max(glm::abs(box.min), glm::abs(box.max));
+    const vec3 pad(1e-5f * std::max({magnitude.x, magnitude.y, magnitude.z}) + 1e-3f);
+    float e0, e1;
+    if (!intersectAabb(ray.ray, Aabb{box.min - pad, box.max + pad}, t0, t1, e0, e1)) {
+      ++skipped;
+      continue;
+    }
     tets.clear();
-    fogPrismTetrahedra(data_.prisms[pi], data_.worldOffset, data_.topScalar, ray.ray.origin, tets,
+    fogPrismTetrahedra(prism, data_.worldOffset, data_.topScalar, ray.ray.origin, tets,
                        prismSun_.empty() ? nullptr : prismSun_[pi].data());
     for (size_t t = 0; t < tets.size(); ++t) {
       TetCrossing c;
@@ -306,6 +326,8 @@ void FogMedium::exactSegments(const PixelRay& ray, float tMin, float tMax, std::
       crossings.push_back(Crossing{c, pi, int(t), hi - lo > light_.edgeThreshold});
     }
   }
+  exactPrisms_.fetch_add(candidates.size(), std::memory_order_relaxed);
+  exactPrismsSkipped_.fetch_add(skipped, std::memory_order_relaxed);
   std::sort(crossings.begin(), crossings.end(), [](const Crossing& a, const Crossing& b) {
     return a.c.tEnter < b.c.tEnter || (a.c.tEnter == b.c.tEnter && (a.prism < b.prism || (a.prism == b.prism && a.tet < b.tet)));
   });

@@ -31,6 +31,7 @@ constexpr int W = 96, H = 64;
 struct Shot {
   FrameImage image;
   double overlapRays = 0.0;
+  double fogExactPrisms = 0.0, fogExactPrismsSkipped = 0.0;  // exact crossings' prisms, and those skipped
 };
 
 Shot render(Registry r) {
@@ -46,6 +47,8 @@ Shot render(Registry r) {
   EXPECT_TRUE(renderer.render(frame, out.image, profiler).ok());
   profiler.endFrame();
   out.overlapRays = profiler.lastFrame()->counter("media/overlapRays");
+  out.fogExactPrisms = profiler.lastFrame()->counter("fog/exactPrisms");
+  out.fogExactPrismsSkipped = profiler.lastFrame()->counter("fog/exactPrismsSkipped");
   return out;
 }
 
@@ -220,6 +223,13 @@ TEST(MediaOverlap, VolumeActorInsideProjectedFog) {
   EXPECT_LT(d.max, 2e-6);
   EXPECT_LT(r.rmse, 1e-7);
   EXPECT_LT(r.max, 1e-6);
+  // The exact crossings skip the prisms whose box the ray misses, and the
+  // image above still equals the box's: the skip took work away (measured
+  // 250 k of 376 k prisms).
+  std::printf("actor in fog, exact: %.0f prisms considered, %.0f skipped\n", exact.fogExactPrisms,
+              exact.fogExactPrismsSkipped);
+  EXPECT_GT(exact.fogExactPrismsSkipped, 0.1 * exact.fogExactPrisms);
+  EXPECT_LT(exact.fogExactPrismsSkipped, exact.fogExactPrisms);
   // Positive controls: the actor's pixels were asked again; without the
   // actor none are; the actor shows.
   o.fog = FogScene::Projected;

@@ -33,6 +33,7 @@ struct FogProjectionStorage {
   ProjectionBuffer buffer;
   ProjectionScratch scratch;
   std::vector<Tetrahedron> tetrahedra;
+  TetrahedraRuns runs;  // the tetrahedra built in parallel
 };
 
 // The 3 tetrahedra of a fog prism, split so that neighbouring prisms
@@ -97,6 +98,11 @@ class FogMedium final : public Medium {
   // Pixels a reduced-resolution projection could not answer (no coarse
   // pixel saw their surface: silhouettes), crossed exactly instead.
   uint64_t upsampleMisses() const { return upsampleMisses_.load(std::memory_order_relaxed); }
+  // Prisms the exact crossings considered this frame (those whose grid
+  // cells a ray passes over), and of them those skipped because the ray
+  // misses their box.
+  uint64_t exactPrisms() const { return exactPrisms_.load(std::memory_order_relaxed); }
+  uint64_t exactPrismsSkipped() const { return exactPrismsSkipped_.load(std::memory_order_relaxed); }
   // Whether this frame's sunlight can be shadowed inside the fog (light
   // shafts on and a surface or medium that may stand in the way).
   bool shadowedSun() const { return sun_ != nullptr; }
@@ -127,6 +133,7 @@ class FogMedium final : public Medium {
   mutable Grid grid_;
   mutable std::atomic<uint64_t> exactRays_{0};
   mutable std::atomic<uint64_t> upsampleMisses_{0};
+  mutable std::atomic<uint64_t> exactPrisms_{0}, exactPrismsSkipped_{0};
   std::shared_ptr<FogProjectionStorage> storage_;
   ProjectionStats stats_;
   double buildMs_ = 0.0;
