@@ -246,7 +246,6 @@ void CloudLod::morphNode(int level, const glm::ivec3& n, const float cf[8], cons
 
 CloudMesh CloudLod::mesh(const vec3& eye, const std::vector<vec4>& frustum, float zeroDensity) const {
   const CloudField& f = *field_;
-  CloudMesh out;
   auto outside = [&](const glm::ivec3& mn, int size) {
     for (const vec4& pl : frustum) {
       bool allOut = true;
@@ -268,8 +267,9 @@ CloudMesh CloudLod::mesh(const vec3& eye, const std::vector<vec4>& frustum, floa
       order[1] = 1;
     }
   };
-  std::function<int32_t(int, const glm::ivec3&, const float*, const float*)> visit =
-      [&](int level, const glm::ivec3& n, const float* cf, const float* cg) -> int32_t {
+  // One root's subtree into `out`, depth first, back to front.
+  std::function<int32_t(CloudMesh&, int, const glm::ivec3&, const float*, const float*)> visit =
+      [&](CloudMesh& out, int level, const glm::ivec3& n, const float* cf, const float* cg) -> int32_t {
     const int size = 1 << level;
     const glm::ivec3 mn = n * size;
     if (!frustum.empty() && outside(mn, size)) return -1;
@@ -292,7 +292,7 @@ CloudMesh CloudLod::mesh(const vec3& eye, const std::vector<vec4>& frustum, floa
               chf[k] = vf[q];
               chg[k] = vg[q];
             }
-            const int32_t ci = visit(level - 1, (n << 1) + glm::ivec3(a, b, c), chf, chg);
+            const int32_t ci = visit(out, level - 1, (n << 1) + glm::ivec3(a, b, c), chf, chg);
             out.nodes[size_t(self)].child[a + 2 * b + 4 * c] = ci;
           }
       return self;
@@ -325,19 +325,47 @@ CloudMesh CloudLod::mesh(const vec3& eye, const std::vector<vec4>& frustum, floa
     if (e >= 0 && e < count) order.push_back(e);
     return order;
   };
+  std::vector<glm::ivec3> order;
   for (int x : axisOrder(roots.x, eye.x))
     for (int y : axisOrder(roots.y, eye.y))
-      for (int z : axisOrder(roots.z, eye.z)) {
-        const glm::ivec3 n(x, y, z), mn = n * rs;
-        float cf[8], cg[8];
-        for (int k = 0; k < 8; ++k) {
-          const size_t p = f.index(mn + glm::ivec3(k & 1, (k >> 1) & 1, (k >> 2) & 1) * rs);
-          cf[k] = f.density()[p];
-          cg[k] = f.light()[p];
-        }
-        const int32_t r = visit(levels_, n, cf, cg);
-        if (r >= 0) out.roots.push_back(r);
+      for (int z : axisOrder(roots.z, eye.z)) order.push_back(glm::ivec3(x, y, z));
+  // The roots' subtrees in parallel, each into its own mesh, then
+  // concatenated in the roots' order with their indices moved: the serial
+  // depth-first visit's mesh exactly (it emits one root's subtree after
+  // the other).
+  std::vector<CloudMesh> parts(order.size());
+  std::vector<int32_t> partRoot(order.size(), -1);
+  parallelFor(0, int(order.size()), 1, [&](IndexRange range) {
+    for (int i = range.begin(); i != range.end(); ++i) {
+      const glm::ivec3 n = order[size_t(i)], mn = n * rs;
+      float cf[8], cg[8];
+      for (int k = 0; k < 8; ++k) {
+        const size_t p = f.index(mn + glm::ivec3(k & 1, (k >> 1) & 1, (k >> 2) & 1) * rs);
+        cf[k] = f.density()[p];
+        cg[k] = f.light()[p];
       }
+      partRoot[size_t(i)] = visit(parts[size_t(i)], levels_, n, cf, cg);
+    }
+  });
+  CloudMesh out;
+  size_t nodes = 0, leaves = 0;
+  for (const CloudMesh& part : parts) {
+    nodes += part.nodes.size();
+    leaves += part.leaves.size();
+  }
+  out.nodes.reserve(nodes);
+  out.leaves.reserve(leaves);
+  for (size_t i = 0; i < parts.size(); ++i) {
+    const int32_t nodeBase = int32_t(out.nodes.size()), leafBase = int32_t(out.leaves.size());
+    for (CloudMesh::Node node : parts[i].nodes) {
+      for (int32_t& c : node.child)
+        if (c >= 0) c += nodeBase;
+      if (node.leaf >= 0) node.leaf += leafBase;
+      out.nodes.push_back(node);
+    }
+    out.leaves.insert(out.leaves.end(), parts[i].leaves.begin(), parts[i].leaves.end());
+    if (partRoot[i] >= 0) out.roots.push_back(partRoot[i] + nodeBase);
+  }
   return out;
 }
 
