@@ -55,7 +55,7 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
                  [](double v) { return number(v); },
                  [](Registry& r, RenderConfig&, double v) { each<GroundFog>(r, [&](GroundFog& f) { f.tableLengths = int(v); }); }});
     k.push_back({"fog.resolution", "fog rasterised at a quarter / half / all of the image's resolution per axis (upsampled by depth)",
-                 {4, 2, 1}, 2, resolutionLabel,
+                 {4, 2, 1}, 4, resolutionLabel,
                  [](Registry& r, RenderConfig&, double v) {
                    each<GroundFog>(r, [&](GroundFog& f) { f.resolution = ProjectionResolution(int(v)); });
                  }});

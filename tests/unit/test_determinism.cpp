@@ -49,8 +49,12 @@ TEST(Determinism, ReducedResolutionMediaAreBitIdentical) {
     ASSERT_EQ(reduced, 2);
     auto engine = createEngine(std::move(scene));
     const uint64_t reference = renderDigest(*engine, 1, 32, RayMode::Packet, time);
-    auto defaults = createEngine(makeDefaultScene());
-    EXPECT_NE(renderDigest(*defaults, 1, 32, RayMode::Packet, time), reference) << "the quarter-resolution media show";
+    // Positive control: the same media at full resolution give another image.
+    Registry fullScene = makeDefaultScene();
+    fullScene.view<GroundFog>().each([&](Entity, GroundFog& f) { f.resolution = ProjectionResolution::Full; });
+    fullScene.view<Cloud>().each([&](Entity, Cloud& c) { c.resolution = ProjectionResolution::Full; });
+    auto full = createEngine(std::move(fullScene));
+    EXPECT_NE(renderDigest(*full, 1, 32, RayMode::Packet, time), reference) << "the quarter-resolution media show";
     for (int threads : {1, 2})
       for (int tile : {1, 16, 33, 512})
         EXPECT_EQ(renderDigest(*engine, threads, tile, RayMode::Packet, time), reference)

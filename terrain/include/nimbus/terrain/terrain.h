@@ -76,7 +76,7 @@ struct GroundFog {
   int tableValues = 64;
   int tableLengths = 64;  // enough: the lookup interpolates colour per unit opacity (preintegration.h)
   float terminationTransmittance = 1.0f / 512.0f;  // projected mode only
-  ProjectionResolution resolution = ProjectionResolution::Half;  // projected and emissive modes (accuracy.md)
+  ProjectionResolution resolution = ProjectionResolution::Quarter;  // projected and emissive modes (accuracy.md)
 };
 
 // Roettger's c for a pixel budget: an unrefined node's vertical error e
