@@ -199,21 +199,6 @@ vec3 terrainOffset(const Registry& reg, Entity e, const HeightField& field) {
   return p - vec3(0.5f * field.extent().x, 0.0f, 0.5f * field.extent().y);
 }
 
-std::vector<vec4> frustumPlanes(const CameraView& cam, const vec3& offset) {
-  std::vector<vec4> planes;
-  const vec3 eye = cam.position - offset, fwd = cam.forward();
-  const vec3 corners[4] = {cam.ray(0.0f, 0.0f).direction, cam.ray(float(cam.width), 0.0f).direction,
-                           cam.ray(float(cam.width), float(cam.height)).direction,
-                           cam.ray(0.0f, float(cam.height)).direction};
-  planes.push_back(vec4(fwd, glm::dot(fwd, eye)));
-  for (int i = 0; i < 4; ++i) {
-    vec3 n = glm::cross(corners[i], corners[(i + 1) % 4]);
-    if (glm::dot(n, fwd) < 0.0f) n = -n;
-    planes.push_back(vec4(n, glm::dot(n, eye)));
-  }
-  return planes;
-}
-
 std::shared_ptr<const MeshAsset> tileAsset(const TerrainTile& tile, const HeightField& field, const TerrainMaterial& m) {
   auto asset = std::make_shared<MeshAsset>();
   asset->name = "terrain tile";
@@ -257,6 +242,21 @@ vec3 terrainAlbedo(const TerrainMaterial& m, float heightFraction, float normalY
   const float snow = glm::smoothstep(m.snowLine - 0.05f, m.snowLine + 0.05f, heightFraction) *
                      (1.0f - glm::smoothstep(0.55f, 0.8f, slope));
   return glm::mix(c, m.snow, snow);
+}
+
+std::vector<vec4> terrainFrustumPlanes(const CameraView& cam, const vec3& offset) {
+  std::vector<vec4> planes;
+  const vec3 eye = cam.position - offset, fwd = cam.forward();
+  const vec3 corners[4] = {cam.ray(0.0f, 0.0f).direction, cam.ray(float(cam.width), 0.0f).direction,
+                           cam.ray(float(cam.width), float(cam.height)).direction,
+                           cam.ray(0.0f, float(cam.height)).direction};
+  planes.push_back(vec4(fwd, glm::dot(fwd, eye)));
+  for (int i = 0; i < 4; ++i) {
+    vec3 n = glm::cross(corners[i], corners[(i + 1) % 4]);
+    if (glm::dot(n, fwd) < 0.0f) n = -n;
+    planes.push_back(vec4(n, glm::dot(n, eye)));
+  }
+  return planes;
 }
 
 float pixelAccuracy(float pixelError, float minimumAccuracy, int imageHeight, float verticalFovRadians) {
@@ -391,7 +391,7 @@ void TerrainResources::install(Engine& engine) {
       TerrainLodParams params = terrain.lod;
       params.accuracy = pixelAccuracy(terrain.pixelError, params.minimumAccuracy, cam.height, cam.verticalFovRadians);
       TerrainCulling culling;
-      culling.planes = frustumPlanes(cam, offset);
+      culling.planes = terrainFrustumPlanes(cam, offset);
       culling.towardsSun = view.sun.present ? view.sun.directionToSun : vec3(0.0f, -1.0f, 0.0f);
       s.lod->update(eye, params, &culling);
       s.refineMs = msSince(t0);

@@ -254,9 +254,10 @@ struct Emitter {
   vec3 eye;
   int tileHalf;
   bool withFog;
-  TerrainMesh& out;
+  TerrainTile* target = nullptr;          // the tile a root's subtree fills (refilled in place)
+  std::vector<FogPrism>* prisms = nullptr;  // its fog prisms
+  std::vector<int32_t>* local = nullptr;    // dense map sample -> tile vertex for regular tiles
   TerrainTile* tile = nullptr;
-  std::vector<int32_t> local;  // dense map sample -> tile vertex for regular tiles
   int tileI0 = 0, tileJ0 = 0, tileSpan = 0;
   std::vector<TileRoot>* roots = nullptr;  // set: record the tiles' roots, in order, instead of emitting them
 
@@ -275,7 +276,7 @@ struct Emitter {
     const int i = int(v.sample % uint32_t(n)), j = int(v.sample / uint32_t(n));
     int32_t* slot = nullptr;
     if (tileSpan > 0) {
-      slot = &local[size_t(j - tileJ0) * size_t(tileSpan) + size_t(i - tileI0)];
+      slot = &(*local)[size_t(j - tileJ0) * size_t(tileSpan) + size_t(i - tileI0)];
       if (*slot >= 0) return uint32_t(*slot);
     } else {
       for (size_t k = 0; k < tile->samples.size(); ++k)
@@ -302,17 +303,22 @@ struct Emitter {
         p.thickness[k] = vs[k]->t;
         p.sample[k] = vs[k]->sample;
       }
-      out.fogPrisms.push_back(p);
+      prisms->push_back(p);
     }
   }
   void beginTile(int ci, int cj, int h) {
-    out.tiles.emplace_back();
-    tile = &out.tiles.back();
+    tile = target;
+    tile->samples.clear();
+    tile->positions.clear();
+    tile->fogTop.clear();
+    tile->indices.clear();
     tile->node = uint32_t(cj) * uint32_t(n) + uint32_t(ci);
     tile->origin = vec3(float(ci - h) * sp.x, 0.0f, float(cj - h) * sp.y);
     if (h <= tileHalf) {
       tileI0 = ci - h, tileJ0 = cj - h, tileSpan = 2 * h + 1;
-      local.assign(size_t(tileSpan) * size_t(tileSpan), -1);
+      // All -1 again (a reset through the vertices set would be cheaper, but
+      // this fill also brings the map into the cache: measured faster).
+      local->assign(size_t(tileSpan) * size_t(tileSpan), -1);
     } else {
       tileSpan = 0;  // a large leaf: at most 9 vertices
     }
@@ -323,7 +329,6 @@ struct Emitter {
     for (float t : tile->fogTop) d = mix(d, bits(t));
     for (uint32_t i : tile->indices) d = mix(d, i);
     tile->digest = d;
-    if (tile->indices.empty()) out.tiles.pop_back();
     tile = nullptr;
   }
 
@@ -407,38 +412,73 @@ struct Emitter {
 
 }  // namespace
 
+struct TerrainLod::MeshScratch {
+  std::vector<TileRoot> roots;
+  std::vector<std::vector<FogPrism>> prisms;  // per root
+  std::vector<TerrainTile> spare;             // tiles not used last frame, with their buffers
+  // Each worker meshes into its own tile and prisms, then swaps them into
+  // place: neighbouring tiles' buffer headers share cache lines, and
+  // growing them from two cores at once would bounce the lines.
+  struct Work {
+    std::vector<int32_t> local;  // the vertex map
+    TerrainTile tile;
+    std::vector<FogPrism> prisms;
+  };
+  PerWorker<Work> work;
+};
+
+TerrainLod::TerrainLod(TerrainLod&&) noexcept = default;
+TerrainLod::~TerrainLod() = default;
+
 void TerrainLod::mesh(const vec3& eye, int tileHalf, bool withFog, TerrainMesh& out) const {
-  out.tiles.clear();
-  out.fogPrisms.clear();
+  if (!meshScratch_) meshScratch_ = std::make_unique<MeshScratch>();
+  MeshScratch& scratch = *meshScratch_;
   // The tree above the tiles, serially: the tiles' roots in the visit's
   // (back-to-front) order. Then each tile's subtree on its own, in
-  // parallel, and the tiles and prisms concatenated in that order: the
-  // serial traversal's output exactly.
-  std::vector<TileRoot> roots;
-  Emitter top{*this, *terrain_, fog_.get(), n_, terrain_->spacing(), eye, std::max(1, tileHalf), withFog, out};
+  // parallel, each into its own tile and prisms, and the tiles and prisms
+  // concatenated in that order: the serial traversal's output exactly.
+  std::vector<TileRoot>& roots = scratch.roots;
+  roots.clear();
+  Emitter top{*this, *terrain_, fog_.get(), n_, terrain_->spacing(), eye, std::max(1, tileHalf), withFog};
   top.roots = &roots;
   const int r = rootHalf(), last = n_ - 1;
   auto corner = [&](int i, int j) { return top.make(i, j, 0.0f, 0.0f, 1.0f); };
   const Value c[4] = {corner(0, 0), corner(last, 0), corner(last, last), corner(0, last)};
   top.visit(r, r, r, c, corner(r, r));
-  std::vector<TerrainMesh> parts(roots.size());
+  // One tile a root, refilled in place: last frame's tiles, then spare ones.
+  std::vector<TerrainTile>& tiles = out.tiles;
+  while (tiles.size() < roots.size() && !scratch.spare.empty()) {
+    tiles.push_back(std::move(scratch.spare.back()));
+    scratch.spare.pop_back();
+  }
+  tiles.resize(std::max(tiles.size(), roots.size()));
+  if (scratch.prisms.size() < roots.size()) scratch.prisms.resize(roots.size());
   parallelFor(0, int(roots.size()), 1, [&](IndexRange range) {
+    MeshScratch::Work& w = scratch.work.local();
     for (int k = range.begin(); k != range.end(); ++k) {
       const TileRoot& root = roots[size_t(k)];
-      TerrainMesh& part = parts[size_t(k)];
-      part.tiles.reserve(1);  // one tile a root: its pointer stays valid
-      Emitter em{*this, *terrain_, fog_.get(), n_, terrain_->spacing(), eye, top.tileHalf, withFog, part};
+      w.prisms.clear();
+      Emitter em{*this, *terrain_, fog_.get(), n_, terrain_->spacing(), eye, top.tileHalf, withFog};
+      em.target = &w.tile;
+      em.prisms = &w.prisms;
+      em.local = &w.local;
       em.visit(root.ci, root.cj, root.h, root.corner, root.centre);
+      // Into place; the slot's old buffers go back to the worker.
+      std::swap(tiles[size_t(k)], w.tile);
+      std::swap(scratch.prisms[size_t(k)], w.prisms);
     }
   });
-  size_t prisms = 0;
-  for (const TerrainMesh& part : parts) prisms += part.fogPrisms.size();
-  out.tiles.reserve(parts.size());
-  out.fogPrisms.reserve(prisms);
-  for (TerrainMesh& part : parts) {
-    for (TerrainTile& tile : part.tiles) out.tiles.push_back(std::move(tile));
-    out.fogPrisms.insert(out.fogPrisms.end(), part.fogPrisms.begin(), part.fogPrisms.end());
+  // Tiles without triangles out, the order kept; what is left over goes spare.
+  size_t kept = 0;
+  for (size_t k = 0; k < roots.size(); ++k)
+    if (!tiles[k].indices.empty()) std::swap(tiles[kept++], tiles[k]);
+  while (tiles.size() > kept) {
+    scratch.spare.push_back(std::move(tiles.back()));
+    tiles.pop_back();
   }
+  out.fogPrisms.clear();
+  for (size_t k = 0; k < roots.size(); ++k)
+    out.fogPrisms.insert(out.fogPrisms.end(), scratch.prisms[k].begin(), scratch.prisms[k].end());
 }
 
 }  // namespace nimbus

@@ -19,8 +19,10 @@
 
 #include <memory>
 #include <optional>
+#include <vector>
 
 #include "nimbus/engine/math.h"
+#include "nimbus/engine/view.h"
 #include "nimbus/media/projection_resolution.h"
 #include "nimbus/terrain/height_field.h"
 #include "nimbus/terrain/terrain_lod.h"
@@ -84,6 +86,11 @@ struct GroundFog {
 // l (1 - sqrt(2) / (2 C)) away it subtends at most tau pixels when
 // c = focal / (tau (C - sqrt(2) / 2)), focal = (height / 2) / tan(fov / 2).
 float pixelAccuracy(float pixelError, float minimumAccuracy, int imageHeight, float verticalFovRadians);
+
+// The view's frustum as planes dot(n, p) >= d (near plane and the 4 sides)
+// in terrain-local metres, `offset` being the terrain's local origin in the
+// world: what the refinement culls with (TerrainCulling::planes).
+std::vector<vec4> terrainFrustumPlanes(const CameraView& cam, const vec3& offset);
 
 }  // namespace nimbus
 

@@ -105,7 +105,11 @@ class TerrainLod {
 
   // The frame's mesh. Tiles are subtrees of half size `tileHalf` (a power of
   // two) or larger leaves; fog prisms come in a visibility order for `eye`
-  // (the quadtree and the fan wedges are a BSP of vertical planes).
+  // (the quadtree and the fan wedges are a BSP of vertical planes). Meshing
+  // into the same `out` frame after frame allocates nothing once the sizes
+  // have been reached: `out`'s tiles are refilled in place (their buffers
+  // keep their capacity), and the walk's scratch lives in this object (one
+  // mesh() at a time).
   void mesh(const vec3& eye, int tileHalf, bool withFog, TerrainMesh& out) const;
 
   // State of the last update, for tests and counters.
@@ -123,6 +127,9 @@ class TerrainLod {
   size_t bytes() const;
   // Propagation factor K for minimum accuracy C.
   static float propagationFactor(float C);
+
+  TerrainLod(TerrainLod&&) noexcept;
+  ~TerrainLod();
 
  private:
   size_t index(int i, int j) const { return size_t(j) * size_t(n_) + size_t(i); }
@@ -143,6 +150,9 @@ class TerrainLod {
   std::vector<float> weight_;  // per node centre: morph weight, > 0 iff refined
   std::vector<uint8_t> culled_;
   std::vector<uint32_t> refinedList_, culledList_;
+  // mesh()'s buffers from frame to frame (terrain_lod.cpp).
+  struct MeshScratch;
+  mutable std::unique_ptr<MeshScratch> meshScratch_;
 };
 
 }  // namespace nimbus
