@@ -18,10 +18,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <random>
 
 #include "nimbus/content/terrain_sources.h"
-#include "nimbus/engine/camera_path.h"
+#include "nimbus/terrain/lod_error.h"
 #include "nimbus/terrain/terrain.h"
 
 namespace nimbus {
@@ -39,107 +38,10 @@ const std::shared_ptr<const HeightField>& efficiencyField() {
   return field;
 }
 
-// 20 cameras, altitudes evenly from 300 to 2000 m above the ground under
-// them, over the middle half of the field, random headings.
-std::vector<CameraView> efficiencyCameras(const HeightField& f) {
-  std::mt19937 rng(17);
-  std::uniform_real_distribution<float> u(0.25f, 0.75f), pitch(10.0f, 25.0f), yaw(0.0f, 360.0f);
-  std::vector<CameraView> out;
-  for (int k = 0; k < 20; ++k) {
-    CameraView cam;
-    cam.width = 1280;
-    cam.height = 720;
-    cam.verticalFovRadians = glm::radians(50.0f);
-    const float x = u(rng) * f.extent().x, z = u(rng) * f.extent().y;
-    const float ground = f.sample(x / f.spacing().x, z / f.spacing().y);
-    const float altitude = 300.0f + 1700.0f * float(k) / 19.0f;
-    const float p = glm::radians(pitch(rng)), y = glm::radians(yaw(rng));
-    cam.position = vec3(x, ground + altitude, z);
-    const vec3 forward(std::cos(p) * std::sin(y), -std::sin(p), std::cos(p) * std::cos(y));
-    cam.rotation = lookAtRotation(cam.position, cam.position + forward);
-    out.push_back(cam);
-  }
-  return out;
-}
-
-// The mesh's height at every sample it covers (NaN elsewhere), rasterising
-// its triangles over the sample grid.
-void meshHeights(const TerrainMesh& mesh, const HeightField& f, std::vector<float>& out) {
-  const int n = f.size();
-  out.assign(size_t(n) * size_t(n), NAN);
-  const vec2 sp = f.spacing();
-  for (const TerrainTile& t : mesh.tiles)
-    for (size_t k = 0; k < t.indices.size(); k += 3) {
-      vec3 p[3];
-      for (int v = 0; v < 3; ++v) {
-        const vec3 q = t.positions[t.indices[k + v]] + t.origin;
-        p[v] = vec3(q.x / sp.x, q.y, q.z / sp.y);
-      }
-      const int i0 = std::max(0, int(std::floor(std::min({p[0].x, p[1].x, p[2].x}))));
-      const int i1 = std::min(n - 1, int(std::ceil(std::max({p[0].x, p[1].x, p[2].x}))));
-      const int j0 = std::max(0, int(std::floor(std::min({p[0].z, p[1].z, p[2].z}))));
-      const int j1 = std::min(n - 1, int(std::ceil(std::max({p[0].z, p[1].z, p[2].z}))));
-      const float det = (p[1].x - p[0].x) * (p[2].z - p[0].z) - (p[2].x - p[0].x) * (p[1].z - p[0].z);
-      for (int j = j0; j <= j1; ++j)
-        for (int i = i0; i <= i1; ++i) {
-          const float b1 = ((float(i) - p[0].x) * (p[2].z - p[0].z) - (p[2].x - p[0].x) * (float(j) - p[0].z)) / det;
-          const float b2 = ((p[1].x - p[0].x) * (float(j) - p[0].z) - (float(i) - p[0].x) * (p[1].z - p[0].z)) / det;
-          if (b1 < -1e-5f || b2 < -1e-5f || b1 + b2 > 1.0f + 1e-5f) continue;
-          out[size_t(j) * size_t(n) + size_t(i)] = p[0].y + b1 * (p[1].y - p[0].y) + b2 * (p[2].y - p[0].y);
-        }
-    }
-}
-
-// Screen errors of the samples in view, into a histogram of 1/256 px bins.
-struct ErrorHistogram {
-  static constexpr float kBin = 1.0f / 256.0f;
-  std::vector<uint64_t> bins = std::vector<uint64_t>(256 * 64, 0);
-  uint64_t count = 0;
-  float largest = 0.0f;
-  void add(float e) {
-    bins[std::min(bins.size() - 1, size_t(e / kBin))] += 1;
-    ++count;
-    largest = std::max(largest, e);
-  }
-  float quantile(double q) const {
-    const uint64_t want = uint64_t(std::ceil(q * double(count)));
-    uint64_t seen = 0;
-    for (size_t b = 0; b < bins.size(); ++b)
-      if ((seen += bins[b]) >= want) return float(b + 1) * kBin;
-    return largest;
-  }
-};
-
-void addScreenErrors(const CameraView& cam, const HeightField& f, const std::vector<float>& approx,
-                     ErrorHistogram& hist) {
-  const int n = f.size();
-  const vec3 fwd = cam.forward(), right = cam.right(), up = cam.up();
-  const float tanY = std::tan(0.5f * cam.verticalFovRadians);
-  const float focal = 0.5f * float(cam.height) / tanY;
-  auto project = [&](const vec3& q, float& z) {
-    const vec3 d = q - cam.position;
-    z = glm::dot(d, fwd);
-    return vec2(focal * glm::dot(d, right) / z, focal * glm::dot(d, up) / z);
-  };
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      const float m = approx[size_t(j) * size_t(n) + size_t(i)];
-      if (std::isnan(m)) continue;
-      const vec3 truth(float(i) * f.spacing().x, f.at(i, j), float(j) * f.spacing().y);
-      float z;
-      const vec2 a = project(truth, z);
-      if (z < cam.nearPlane || std::abs(a.x) > 0.5f * float(cam.width) || std::abs(a.y) > 0.5f * float(cam.height))
-        continue;
-      float zm;
-      const vec2 b = project(vec3(truth.x, m, truth.z), zm);
-      hist.add(zm > 0.0f ? glm::length(a - b) : 1e30f);
-    }
-}
-
 void BM_TerrainLodEfficiency(benchmark::State& state) {
   const std::shared_ptr<const HeightField>& field = efficiencyField();
   const HeightField& f = *field;
-  const std::vector<CameraView> cameras = efficiencyCameras(f);
+  const std::vector<CameraView> cameras = terrainEfficiencyCameras(f);
   const Terrain defaults;
   TerrainLodParams base = defaults.lod;
   if (state.range(1) > 0) base.minimumAccuracy = float(state.range(1));
@@ -148,7 +50,7 @@ void BM_TerrainLodEfficiency(benchmark::State& state) {
   TerrainMesh mesh;
   std::vector<float> approx;
   for (auto _ : state) {
-    ErrorHistogram hist;
+    ScreenErrorHistogram hist;
     double refineMs = 0.0, meshMs = 0.0, triangles = 0.0, emitted = 0.0, low = 0.0, high = 0.0;
     for (size_t k = 0; k < cameras.size(); ++k) {
       const CameraView& cam = cameras[k];
@@ -185,7 +87,7 @@ void BM_TerrainLodEfficiency(benchmark::State& state) {
       triangles += tris;
       emitted += double(mesh.triangles());
       (k < cameras.size() / 2 ? low : high) += tris;
-      meshHeights(mesh, f, approx);
+      meshHeightsAtSamples(mesh, f, approx);
       addScreenErrors(cam, f, approx, hist);
       state.ResumeTiming();
     }

@@ -10,6 +10,7 @@
 
 #include "nimbus/content/terrain_sources.h"
 #include "nimbus/terrain/fog_medium.h"
+#include "nimbus/terrain/lod_error.h"
 #include "nimbus/terrain/terrain.h"
 #include "nimbus/terrain/terrain_lod.h"
 #include "nimbus/engine/camera_path.h"
@@ -204,27 +205,6 @@ TEST(TerrainLod, MonotoneInAccuracyFullGridAndFlatStaysCoarse) {
   EXPECT_EQ(flatLod.localError(64, 64), 0.0f);
 }
 
-// Height of the mesh surface at every grid sample (rasterising its triangles in grid space).
-std::vector<float> surfaceAtSamples(const TerrainMesh& mesh, int n, float spacing) {
-  std::vector<float> h(size_t(n) * size_t(n), NAN);
-  for (const TerrainTile& t : mesh.tiles)
-    for (size_t k = 0; k < t.indices.size(); k += 3) {
-      vec3 p[3];
-      for (int v = 0; v < 3; ++v) p[v] = (t.positions[t.indices[k + v]] + t.origin) / vec3(spacing, 1.0f, spacing);
-      const int i0 = int(std::floor(std::min({p[0].x, p[1].x, p[2].x}))), i1 = int(std::ceil(std::max({p[0].x, p[1].x, p[2].x})));
-      const int j0 = int(std::floor(std::min({p[0].z, p[1].z, p[2].z}))), j1 = int(std::ceil(std::max({p[0].z, p[1].z, p[2].z})));
-      const float det = (p[1].x - p[0].x) * (p[2].z - p[0].z) - (p[2].x - p[0].x) * (p[1].z - p[0].z);
-      for (int j = j0; j <= j1; ++j)
-        for (int i = i0; i <= i1; ++i) {
-          const float b1 = ((float(i) - p[0].x) * (p[2].z - p[0].z) - (p[2].x - p[0].x) * (float(j) - p[0].z)) / det;
-          const float b2 = ((p[1].x - p[0].x) * (float(j) - p[0].z) - (float(i) - p[0].x) * (p[1].z - p[0].z)) / det;
-          if (b1 < -1e-5f || b2 < -1e-5f || b1 + b2 > 1.0f + 1e-5f) continue;
-          h[size_t(j) * size_t(n) + size_t(i)] = p[0].y + b1 * (p[1].y - p[0].y) + b2 * (p[2].y - p[0].y);
-        }
-    }
-  return h;
-}
-
 // The largest change of the surface at any sample between consecutive
 // frames of a straight flight with the given step.
 float largestJump(const std::shared_ptr<HeightField>& f, float step, bool morphing, int frames) {
@@ -237,7 +217,8 @@ float largestJump(const std::shared_ptr<HeightField>& f, float step, bool morphi
     const vec3 eye = start + float(k) * step * dir;
     lod.update(eye, params(30.0f, 4.0f, morphing));
     lod.mesh(eye, 8, false, mesh);
-    std::vector<float> h = surfaceAtSamples(mesh, f->size(), f->spacing().x);
+    std::vector<float> h;
+    meshHeightsAtSamples(mesh, *f, h);
     if (!previous.empty())
       for (size_t i = 0; i < h.size(); ++i) worst = std::max(worst, std::abs(h[i] - previous[i]));
     previous = std::move(h);
@@ -288,7 +269,8 @@ TEST(TerrainLod, ScreenSpaceErrorStaysUnderThePixelBudget) {
       TerrainLodParams p = params(pixelAccuracy(tau, 8.0f, cam.height, cam.verticalFovRadians), 8.0f);
       lod.update(eye, p);
       lod.mesh(eye, 8, false, mesh);
-      const std::vector<float> approx = surfaceAtSamples(mesh, n, f->spacing().x);
+      std::vector<float> approx;
+      meshHeightsAtSamples(mesh, *f, approx);
       const vec3 fwd = cam.forward(), right = cam.right(), up = cam.up();
       const float focal = 0.5f * float(cam.height) / tanY;
       auto project = [&](const vec3& q) {
@@ -310,6 +292,63 @@ TEST(TerrainLod, ScreenSpaceErrorStaysUnderThePixelBudget) {
     RecordProperty("max_px_error_tau_" + std::to_string(int(tau * 10)), std::to_string(worst));
     EXPECT_LE(worst, tau * offAxis) << "pixel budget " << tau;
     EXPECT_GT(worst, 0.02f * tau) << "the test measures something";
+  }
+}
+
+// The same promise at full size, on issue 17's setting (the procedural
+// 2049^2 field, 10 m, 1400 m, seed 7; cameras 300-2000 m above the ground,
+// 10-25 degrees down, 1280x720, 50 degrees; frustum culling as in a frame;
+// the Terrain defaults): the error of every sample in view against the
+// mesh, pooled over 8 cameras. The documented bound is tau / cos^2 at the
+// image corners (1.9 tau); measured: max 1.46 / 1.51 / 1.50 tau and p99
+// 0.86 / 0.81 / 0.76 tau for tau = 1 / 2 / 4 (6.9 M samples in view),
+// asserted with 6-8 % of margin. And at that size the mesh stays
+// watertight (no culling).
+TEST(TerrainLod, ScreenSpaceErrorStaysUnderThePixelBudgetAt2049) {
+  ProceduralTerrainParams fp;  // the defaults are issue 17's setting
+  ASSERT_EQ(fp.size, 2049);
+  const std::shared_ptr<const HeightField> f = *makeProceduralTerrain(fp);
+  const Terrain defaults;
+  TerrainLod lod(f, nullptr, defaults.lod.minimumAccuracy);
+  const std::vector<CameraView> cameras = terrainEfficiencyCameras(*f, 8);
+  const CameraView& c0 = cameras.front();
+  const float tanY = std::tan(0.5f * c0.verticalFovRadians), tanX = tanY * c0.aspect();
+  const float offAxis = 1.0f + tanX * tanX + tanY * tanY;
+  TerrainMesh mesh;
+  std::vector<float> approx;
+  const struct {
+    float tau, maxPerTau, p99PerTau;
+  } limits[] = {{1.0f, 1.57f, 0.92f}, {2.0f, 1.61f, 0.87f}, {4.0f, 1.6f, 0.82f}};
+  for (const auto& limit : limits) {
+    ScreenErrorHistogram hist;
+    for (const CameraView& cam : cameras) {
+      TerrainLodParams p = defaults.lod;
+      p.accuracy = pixelAccuracy(limit.tau, p.minimumAccuracy, cam.height, cam.verticalFovRadians);
+      TerrainCulling culling;
+      culling.planes = terrainFrustumPlanes(cam, vec3(0.0f));
+      lod.update(cam.position, p, &culling);
+      lod.mesh(cam.position, defaults.tileSize / 2, false, mesh);
+      meshHeightsAtSamples(mesh, *f, approx);
+      addScreenErrors(cam, *f, approx, hist);
+    }
+    const float p99 = hist.quantile(0.99);
+    std::printf("tau %.0f: %llu samples in view, p99 %.3f px, max %.3f px\n", limit.tau,
+                (unsigned long long)hist.count, p99, hist.largest);
+    RecordProperty("p99_px_tau_" + std::to_string(int(limit.tau)), std::to_string(p99));
+    RecordProperty("max_px_tau_" + std::to_string(int(limit.tau)), std::to_string(hist.largest));
+    EXPECT_GT(hist.count, 8u * 500000u) << "the cameras see the terrain";
+    EXPECT_LE(hist.largest, limit.tau * offAxis) << "the documented bound, tau " << limit.tau;
+    EXPECT_LE(hist.largest, limit.maxPerTau * limit.tau) << "the measured worst case, tau " << limit.tau;
+    EXPECT_LE(p99, limit.p99PerTau * limit.tau) << "tau " << limit.tau;
+    EXPECT_GT(p99, 0.5f * limit.tau) << "the mesh spends the budget (not refined far past it)";
+  }
+  for (int k : {0, 7}) {  // the lowest and the highest camera
+    TerrainLodParams p = defaults.lod;
+    p.accuracy = pixelAccuracy(2.0f, p.minimumAccuracy, cameras[size_t(k)].height, cameras[size_t(k)].verticalFovRadians);
+    p.frustumCulling = false;
+    lod.update(cameras[size_t(k)].position, p);
+    lod.mesh(cameras[size_t(k)].position, defaults.tileSize / 2, false, mesh);
+    ASSERT_NO_FATAL_FAILURE(expectWatertight(mesh, f->size())) << "camera " << k;
   }
 }
 
