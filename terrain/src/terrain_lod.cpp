@@ -181,7 +181,20 @@ float TerrainLod::criterion(const vec3& eye, int ci, int cj, int h, const Terrai
 
 bool TerrainLod::culled(int ci, int cj) const { return culled_[index(ci, cj)] != 0; }
 
+namespace {
+uint32_t allPlanes(const TerrainCulling& culling) {
+  NIMBUS_CHECK(culling.planes.size() <= 32);
+  return culling.planes.size() == 32 ? ~0u : (1u << culling.planes.size()) - 1u;
+}
+}  // namespace
+
 bool TerrainLod::boxOutside(int ci, int cj, int h, const TerrainCulling& culling) const {
+  uint32_t planes = allPlanes(culling);
+  return boxOutside(ci, cj, h, culling, planes);
+}
+
+bool TerrainLod::boxOutside(int ci, int cj, int h, const TerrainCulling& culling, uint32_t& planes) const {
+  if (planes == 0) return false;  // the parent's box lies inside every plane, and so does this one
   const vec2 sp = terrain_->spacing();
   const size_t c = index(ci, cj);
   vec3 lo(float(ci - h) * sp.x, boxMin_[c], float(cj - h) * sp.y), hi(float(ci + h) * sp.x, boxMax_[c], float(cj + h) * sp.y);
@@ -193,18 +206,27 @@ bool TerrainLod::boxOutside(int ci, int cj, int h, const TerrainCulling& culling
     lo = glm::min(lo, lo + shift);
     hi = glm::max(hi, hi + shift);
   }
-  for (const vec4& pl : culling.planes) {
+  for (size_t k = 0; k < culling.planes.size(); ++k) {
+    const uint32_t bit = 1u << k;
+    if (!(planes & bit)) continue;
+    ++planeTests_;
+    const vec4& pl = culling.planes[k];
     const vec3 n(pl);
     const vec3 far(n.x >= 0 ? hi.x : lo.x, n.y >= 0 ? hi.y : lo.y, n.z >= 0 ? hi.z : lo.z);
     if (glm::dot(n, far) < pl.w) return true;
+    // Wholly inside this plane: so is every descendant, whose swept box lies
+    // in this one (every step above is monotone in the box and the reach, so
+    // this holds for the rounded values too): the plane is not asked again.
+    const vec3 near(n.x >= 0 ? lo.x : hi.x, n.y >= 0 ? lo.y : hi.y, n.z >= 0 ? lo.z : hi.z);
+    if (glm::dot(n, near) >= pl.w) planes &= ~bit;
   }
   return false;
 }
 
 void TerrainLod::refine(int ci, int cj, int h, const vec3& eye, const TerrainLodParams& p,
-                        const TerrainCulling* culling) {
+                        const TerrainCulling* culling, uint32_t planes) {
   const size_t c = index(ci, cj);
-  if (culling && boxOutside(ci, cj, h, *culling)) {
+  if (culling && boxOutside(ci, cj, h, *culling, planes)) {
     culled_[c] = 1;
     culledList_.push_back(uint32_t(c));
     return;
@@ -215,10 +237,10 @@ void TerrainLod::refine(int ci, int cj, int h, const vec3& eye, const TerrainLod
   refinedList_.push_back(uint32_t(c));
   if (h < 2) return;
   const int q = h / 2;
-  refine(ci - q, cj - q, q, eye, p, culling);
-  refine(ci + q, cj - q, q, eye, p, culling);
-  refine(ci - q, cj + q, q, eye, p, culling);
-  refine(ci + q, cj + q, q, eye, p, culling);
+  refine(ci - q, cj - q, q, eye, p, culling, planes);
+  refine(ci + q, cj - q, q, eye, p, culling, planes);
+  refine(ci - q, cj + q, q, eye, p, culling, planes);
+  refine(ci + q, cj + q, q, eye, p, culling, planes);
 }
 
 void TerrainLod::update(const vec3& eye, const TerrainLodParams& params, const TerrainCulling* culling) {
@@ -227,8 +249,10 @@ void TerrainLod::update(const vec3& eye, const TerrainLodParams& params, const T
   for (uint32_t c : culledList_) culled_[c] = 0;
   refinedList_.clear();
   culledList_.clear();
+  planeTests_ = 0;
   const int r = rootHalf();
-  refine(r, r, r, eye, params, params.frustumCulling ? culling : nullptr);
+  const TerrainCulling* c = params.frustumCulling ? culling : nullptr;
+  refine(r, r, r, eye, params, c, c ? allPlanes(*c) : 0u);
 }
 
 namespace {

@@ -3,6 +3,7 @@
 // conforming split; tile reuse.
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <map>
 #include <random>
 #include <set>
@@ -341,6 +342,38 @@ TEST(TerrainLod, ScreenSpaceErrorStaysUnderThePixelBudgetAt2049) {
     EXPECT_LE(hist.largest, limit.maxPerTau * limit.tau) << "the measured worst case, tau " << limit.tau;
     EXPECT_LE(p99, limit.p99PerTau * limit.tau) << "tau " << limit.tau;
     EXPECT_GT(p99, 0.5f * limit.tau) << "the mesh spends the budget (not refined far past it)";
+  }
+  // The refinement asks a node's box only of the planes its parent's box
+  // straddles: the same decisions as asking every plane of every node
+  // (boxOutside), and most nodes need no plane test at all.
+  for (const CameraView& cam : cameras) {
+    TerrainLodParams p = defaults.lod;
+    p.accuracy = pixelAccuracy(2.0f, p.minimumAccuracy, cam.height, cam.verticalFovRadians);
+    TerrainCulling culling;
+    culling.planes = terrainFrustumPlanes(cam, vec3(0.0f));
+    culling.towardsSun = glm::normalize(vec3(0.4f, 0.5f, -0.3f));
+    lod.update(cam.position, p, &culling);
+    const uint64_t tests = lod.planeTests();
+    size_t visited = 0;
+    std::function<void(int, int, int)> check = [&](int ci, int cj, int h) {
+      ++visited;
+      const bool outside = lod.boxOutside(ci, cj, h, culling);
+      ASSERT_EQ(lod.culled(ci, cj), outside) << "node " << ci << " " << cj << " " << h;
+      if (outside) return;
+      const bool refine = lod.criterion(cam.position, ci, cj, h, p) < 1.0f;
+      ASSERT_EQ(lod.refined(ci, cj), refine) << "node " << ci << " " << cj << " " << h;
+      if (!refine || h < 2) return;
+      const int q = h / 2;
+      for (int dj : {-q, q})
+        for (int di : {-q, q}) check(ci + di, cj + dj, q);
+    };
+    const int r = lod.rootHalf();
+    check(r, r, r);
+    // Measured: 0.23-0.64 plane tests a node (of 5 planes).
+    std::printf("%zu nodes visited, %llu plane tests (%.2f a node)\n", visited, (unsigned long long)tests,
+                double(tests) / double(visited));
+    EXPECT_LT(double(tests), 0.3 * double(visited * culling.planes.size()));
+    EXPECT_GT(tests, 0u);
   }
   for (int k : {0, 7}) {  // the lowest and the highest camera
     TerrainLodParams p = defaults.lod;

@@ -117,6 +117,12 @@ class TerrainLod {
   float morphWeight(int ci, int cj) const { return weight_[index(ci, cj)]; }
   size_t refinedNodes() const { return refinedList_.size(); }
   bool culled(int ci, int cj) const;
+  // The frustum test of one node (its box swept away from the sun), asked of
+  // every plane: what the refinement decides, which asks only the planes
+  // the node's parent straddles. The planes asked in the last update (a
+  // node is asked those its parent straddles).
+  bool boxOutside(int ci, int cj, int h, const TerrainCulling& culling) const;
+  uint64_t planeTests() const { return planeTests_; }
   // The node's propagated roughness d2 and unpropagated vertical error (metres).
   float d2(int ci, int cj) const { return d2_[index(ci, cj)]; }
   float localError(int ci, int cj) const { return error_[index(ci, cj)]; }
@@ -135,8 +141,11 @@ class TerrainLod {
   size_t index(int i, int j) const { return size_t(j) * size_t(n_) + size_t(i); }
   void computeErrors();
   void propagate();
-  void refine(int ci, int cj, int h, const vec3& eye, const TerrainLodParams& p, const TerrainCulling* culling);
-  bool boxOutside(int ci, int cj, int h, const TerrainCulling& culling) const;
+  // `planes`: the culling planes (bits) the parent's box straddles; a plane
+  // the box lies wholly inside of is cleared for the children.
+  void refine(int ci, int cj, int h, const vec3& eye, const TerrainLodParams& p, const TerrainCulling* culling,
+              uint32_t planes);
+  bool boxOutside(int ci, int cj, int h, const TerrainCulling& culling, uint32_t& planes) const;
 
   std::shared_ptr<const HeightField> terrain_;
   std::shared_ptr<const HeightField> fog_;
@@ -150,6 +159,7 @@ class TerrainLod {
   std::vector<float> weight_;  // per node centre: morph weight, > 0 iff refined
   std::vector<uint8_t> culled_;
   std::vector<uint32_t> refinedList_, culledList_;
+  mutable uint64_t planeTests_ = 0;
   // mesh()'s buffers from frame to frame (terrain_lod.cpp).
   struct MeshScratch;
   mutable std::unique_ptr<MeshScratch> meshScratch_;
