@@ -259,7 +259,8 @@ namespace {
 
 struct Value {
   float h = 0.0f, t = 0.0f;  // morphed height and fog thickness
-  uint32_t sample = 0;
+  uint32_t sample = 0;       // j * N + i
+  int i = 0, j = 0;          // the sample's column and row (no division to get them back)
 };
 
 // The root of one tile's subtree, with its corners' and centre's values.
@@ -292,12 +293,14 @@ struct Emitter {
   Value make(int i, int j, float predH, float predT, float weight) const {
     Value v;
     v.sample = uint32_t(j) * uint32_t(n) + uint32_t(i);
+    v.i = i;
+    v.j = j;
     v.h = predH + weight * (H.at(i, j) - predH);
     v.t = F ? predT + weight * (F->at(i, j) - predT) : 0.0f;
     return v;
   }
   uint32_t vertex(const Value& v) {
-    const int i = int(v.sample % uint32_t(n)), j = int(v.sample / uint32_t(n));
+    const int i = v.i, j = v.j;
     int32_t* slot = nullptr;
     if (tileSpan > 0) {
       slot = &(*local)[size_t(j - tileJ0) * size_t(tileSpan) + size_t(i - tileI0)];
@@ -322,7 +325,7 @@ struct Emitter {
       FogPrism p;
       const Value* vs[3] = {&c, &b, &a};
       for (int k = 0; k < 3; ++k) {
-        const int i = int(vs[k]->sample % uint32_t(n)), j = int(vs[k]->sample / uint32_t(n));
+        const int i = vs[k]->i, j = vs[k]->j;
         p.bottom[k] = vec3(float(i) * sp.x, vs[k]->h, float(j) * sp.y);
         p.thickness[k] = vs[k]->t;
         p.sample[k] = vs[k]->sample;
