@@ -103,6 +103,7 @@ void CloudMedium::report(Profiler& profiler) const {
   profiler.counter("clouds/nearPlaneClipped", double(stats_.clipped));
   profiler.counter("clouds/fragments", double(stats_.fragments));
   profiler.counter("clouds/terminatedFragments", double(stats_.terminated));
+  profiler.counter("clouds/occludedTriangles", double(stats_.occludedTriangles));
   profiler.counter("clouds/projectionSetupMs", stats_.setupMilliseconds);
   profiler.counter("clouds/projectionRasterMs", stats_.rasterMilliseconds);
   if (data_.resolution != ProjectionResolution::Full)

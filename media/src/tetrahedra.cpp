@@ -523,9 +523,11 @@ struct ProjectionScratch::Impl {
   // Reduced resolution: the coarse pixels' surfaces as view depths and as
   // distances along their rays.
   std::vector<float> coarseZ, coarseDepth;
+  bool skipOccludedTriangles = true;
 };
 ProjectionScratch::ProjectionScratch() : impl(std::make_unique<Impl>()) {}
 ProjectionScratch::~ProjectionScratch() = default;
+void ProjectionScratch::setSkipOccludedTriangles(bool on) { impl->skipOccludedTriangles = on; }
 
 namespace {
 
@@ -634,10 +636,11 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
     }
   });
   const auto binned = std::chrono::steady_clock::now();
-  std::atomic<uint64_t> fragments{0}, terminated{0}, sunSampled{0};
+  std::atomic<uint64_t> fragments{0}, terminated{0}, sunSampled{0}, occludedTriangles{0};
+  const bool skipOpaque = store.skipOccludedTriangles && !emissive && terminationTransmittance > 0.0f;
   const float cut = terminationTransmittance;
   parallelFor(0, tilesX * tilesY, 1, [&](IndexRange range) {
-    uint64_t local = 0, skipped = 0, asked = 0;
+    uint64_t local = 0, skipped = 0, asked = 0, opaqueTriangles = 0;
     // The buffers as plain pointers: the fragments' stores would otherwise
     // make the compiler reload the vectors' data pointers after each one.
     vec3* const color = out.color.data();
@@ -652,6 +655,10 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
       const int px0 = tx * kTile, py0 = ty * kTile;
       const int px1 = std::min(view.width, px0 + kTile), py1 = std::min(view.height, py0 + kTile);
       int open = (px1 - px0) * (py1 - py0);  // pixels still taking fragments
+      // Per row of the tile, the pixels already opaque (bit x - px0): a
+      // triangle whose box holds only such pixels draws nothing.
+      static_assert(kTile == 32);
+      uint32_t opaqueRows[kTile] = {};
       for (const ProjectionScratch::Impl::Chunk& chunk : store.chunks) {
         if (open == 0) break;  // the whole tile is opaque
         for (uint32_t index : chunk.bins[size_t(tile)]) {
@@ -666,6 +673,21 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
           }
           const int y0 = std::max(py0, int(std::floor(std::min({t.p[0].y, t.p[1].y, t.p[2].y}))));
           const int y1 = std::min(py1 - 1, int(std::ceil(std::max({t.p[0].y, t.p[1].y, t.p[2].y}))));
+          if (skipOpaque && y0 <= y1) {
+            // The columns any of its fragments may take (the row spans below
+            // reach one pixel past the box), clamped to the tile.
+            const int x0 = std::max(px0, int(std::floor(std::min({t.p[0].x, t.p[1].x, t.p[2].x}))) - 1);
+            const int x1 = std::min(px1 - 1, int(std::ceil(std::max({t.p[0].x, t.p[1].x, t.p[2].x}))) + 1);
+            if (x0 <= x1) {
+              const uint32_t columns = uint32_t((uint64_t(2) << (x1 - px0)) - (uint64_t(1) << (x0 - px0)));
+              bool covered = true;
+              for (int y = y0; y <= y1 && covered; ++y) covered = (opaqueRows[y - py0] & columns) == columns;
+              if (covered) {
+                ++opaqueTriangles;
+                continue;
+              }
+            }
+          }
           // Top-left fill rule: a pixel centre on an edge belongs to one triangle only.
           auto owns = [](const vec2& a, const vec2& b) {
             const vec2 e = b - a;
@@ -878,8 +900,10 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
               _mm256_maskstore_ps(od, goMask, _mm256_add_ps(_mm256_maskload_ps(od, goMask), tau));
               const __m256 Tn = _mm256_mul_ps(T8, e);
               _mm256_maskstore_ps(transmittance + rowBase + size_t(x), goMask, Tn);
-              open -= __builtin_popcount(
-                  unsigned(_mm256_movemask_ps(_mm256_and_ps(go, _mm256_cmp_ps(Tn, _mm256_set1_ps(cut), _CMP_LT_OQ)))));
+              const unsigned nowOpaque =
+                  unsigned(_mm256_movemask_ps(_mm256_and_ps(go, _mm256_cmp_ps(Tn, _mm256_set1_ps(cut), _CMP_LT_OQ))));
+              open -= __builtin_popcount(nowOpaque);
+              opaqueRows[y - py0] |= uint32_t(uint64_t(nowOpaque) << (x - px0));
               if (absorbing != 0) widenRange();
               local += uint64_t(__builtin_popcount(lanes));
             }
@@ -890,6 +914,7 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
     fragments += local;
     terminated += skipped;
     sunSampled += asked;
+    occludedTriangles += opaqueTriangles;
   });
   if (emissive) {
     for (size_t i = 0; i < out.color.size(); ++i) {
@@ -902,6 +927,7 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
   stats.fragments = fragments;
   stats.terminated = terminated;
   stats.sunSampled = sunSampled;
+  stats.occludedTriangles = occludedTriangles;
   const auto end = std::chrono::steady_clock::now();
   stats.setupMilliseconds = std::chrono::duration<double, std::milli>(binned - start).count();
   stats.rasterMilliseconds = std::chrono::duration<double, std::milli>(end - binned).count();

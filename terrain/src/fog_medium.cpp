@@ -122,6 +122,7 @@ void FogMedium::report(Profiler& profiler) const {
   profiler.counter("fog/prisms", double(data_.prisms.size()));
   profiler.counter("fog/tetrahedra", double(stats_.tetrahedra));
   profiler.counter("fog/fragments", double(stats_.fragments));
+  profiler.counter("fog/occludedTriangles", double(stats_.occludedTriangles));
   profiler.counter("fog/tetrahedraBuildMs", buildMs_);
   profiler.counter("fog/shadowedSun", sun_ ? 1.0 : 0.0);
   if (sun_) profiler.counter("fog/sunSampledFragments", double(stats_.sunSampled));

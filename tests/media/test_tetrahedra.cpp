@@ -363,6 +363,54 @@ TEST(ProjectedTetrahedra, CubeIsCoveredWithoutGapsOrOverlaps) {
 }
 
 
+// Front to back with a termination threshold, a triangle whose box holds
+// only pixels already opaque is skipped whole: the same buffer, bit for
+// bit, as taking its every fragment through the per-fragment test. A block
+// of 4 x 4 x 10 cubes (50 tetrahedra a column) turns opaque after about 6
+// layers, so most of the back layers' triangles are skipped.
+TEST(ProjectedTetrahedra, OccludedTrianglesAreSkippedWithTheSameImage) {
+  const PreintegrationTable3D table = testTable(4.0);
+  std::vector<Tetrahedron> tets;
+  for (int layer = 0; layer < 10; ++layer)  // the nearest layer first
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 4; ++i) {
+        const vec3 origin(2.0f * float(i) - 4.0f, 2.0f * float(j) - 4.0f, 8.0f - 2.0f * float(layer));
+        for (const auto& idx : cubeTets((i + j + layer) & 1)) {
+          Tetrahedron t;
+          for (int k = 0; k < 4; ++k) t.v[k] = TetVertex{origin + 2.0f * corner(idx[k]), 0.5f, 1.0f};
+          tets.push_back(t);
+        }
+      }
+  const CameraView view = testView(vec3(0.3f, 0.2f, 60.0f), vec3(0.0f), 64, 64, 12.0f);
+  const float cut = 1.0f / 64.0f;
+  ProjectionBuffer skipping, every;
+  ProjectionScratch withSkip, without;
+  without.setSkipOccludedTriangles(false);
+  const ProjectionStats a = projectTetrahedra(view, tets, table, nullptr, skipping, cut, &withSkip);
+  const ProjectionStats b = projectTetrahedra(view, tets, table, nullptr, every, cut, &without);
+  ASSERT_EQ(skipping.color.size(), every.color.size());
+  for (size_t p = 0; p < every.color.size(); ++p) {
+    ASSERT_EQ(skipping.color[p], every.color[p]) << "pixel " << p;
+    ASSERT_EQ(skipping.opticalDepth[p], every.opticalDepth[p]) << "pixel " << p;
+    ASSERT_EQ(skipping.transmittance[p], every.transmittance[p]) << "pixel " << p;
+    ASSERT_EQ(skipping.tNear[p], every.tNear[p]) << "pixel " << p;
+    ASSERT_EQ(skipping.tFar[p], every.tFar[p]) << "pixel " << p;
+  }
+  std::printf("%llu triangles, %llu skipped whole; terminated fragments %llu with the skip, %llu without\n",
+              (unsigned long long)a.triangles, (unsigned long long)a.occludedTriangles,
+              (unsigned long long)a.terminated, (unsigned long long)b.terminated);
+  // Positive controls: the block turns opaque (measured: 1600 pixels end
+  // under the cut, 1245 of 2860 triangles skipped, terminated fragments
+  // 5059 against 17440), the skip took triangles away, and without it none
+  // are skipped.
+  int opaque = 0;
+  for (float T : every.transmittance) opaque += T < cut ? 1 : 0;
+  EXPECT_GT(opaque, 1000);
+  EXPECT_GT(a.occludedTriangles, a.triangles / 4);
+  EXPECT_EQ(b.occludedTriangles, 0u);
+  EXPECT_LT(a.terminated, b.terminated);
+}
+
 // Hard cases the tests above skip. Rays exactly in a face's plane, along an
 // edge, through a vertex, and axis-parallel: the crossing is finite and
 // either misses or has tEnter <= tExit inside the tetrahedron's depth range,

@@ -194,8 +194,12 @@ struct ProjectionStats {
   uint64_t clipped = 0;     // extra tetrahedra made by near-plane clipping
   uint64_t triangles = 0;
   uint64_t fragments = 0;   // table lookups
-  uint64_t terminated = 0;  // fragments skipped because their pixel was already opaque
+  uint64_t terminated = 0;  // fragments (of triangles drawn) skipped because their pixel was already opaque
   uint64_t sunSampled = 0;  // fragments that asked the SunVisibility (ProjectionLight)
+  // Triangles skipped whole because every pixel their box may touch in a
+  // tile was already opaque (front to back with a termination threshold):
+  // their fragments would all have been terminated.
+  uint64_t occludedTriangles = 0;
   double setupMilliseconds = 0.0;   // clipping, classification, splitting and binning (in parallel runs)
   double rasterMilliseconds = 0.0;  // the parallel tile loop
 };
@@ -222,6 +226,10 @@ struct ProjectionStats {
 struct ProjectionScratch {
   ProjectionScratch();
   ~ProjectionScratch();
+  // Tests: false takes every triangle through the per-fragment opacity
+  // test instead of skipping those whose pixels are all opaque (the same
+  // image; ProjectionStats::occludedTriangles counts what the skip saves).
+  void setSkipOccludedTriangles(bool on);
   struct Impl;
   std::unique_ptr<Impl> impl;
 };
