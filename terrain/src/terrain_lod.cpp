@@ -490,9 +490,18 @@ void TerrainLod::mesh(const vec3& eye, int tileHalf, bool withFog, TerrainMesh& 
       em.prisms = &w.prisms;
       em.local = &w.local;
       em.visit(root.ci, root.cj, root.h, root.corner, root.centre);
-      // Into place; the slot's old buffers go back to the worker.
-      std::swap(tiles[size_t(k)], w.tile);
-      std::swap(scratch.prisms[size_t(k)], w.prisms);
+      // Copied into place: each buffer keeps the capacity of what it holds
+      // (the slot's, of this tile in the frames before; the worker's, of the
+      // largest tile it met), so none regrows once the sizes are reached.
+      TerrainTile& slot = tiles[size_t(k)];
+      slot.node = w.tile.node;
+      slot.origin = w.tile.origin;
+      slot.digest = w.tile.digest;
+      slot.samples.assign(w.tile.samples.begin(), w.tile.samples.end());
+      slot.positions.assign(w.tile.positions.begin(), w.tile.positions.end());
+      slot.fogTop.assign(w.tile.fogTop.begin(), w.tile.fogTop.end());
+      slot.indices.assign(w.tile.indices.begin(), w.tile.indices.end());
+      scratch.prisms[size_t(k)].assign(w.prisms.begin(), w.prisms.end());
     }
   });
   // Tiles without triangles out, the order kept; what is left over goes spare.
