@@ -49,25 +49,22 @@ def svg(rows, path):
     Y = lambda v: h - bottom - (math.log10(v) - y0) / (y1 - y0) * (h - top - bottom)
     o = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">',
          f'<rect width="{w}" height="{h}" fill="white"/>']
-    for e in range(math.floor(x0), math.ceil(x1) + 1):
-        for m in (1, 2, 5):
-            v = m * 10 ** e
-            if x0 <= math.log10(v) <= x1:
-                o.append(f'<line x1="{X(v):.1f}" y1="{top}" x2="{X(v):.1f}" y2="{h - bottom}" stroke="#ddd"/>')
-                o.append(f'<text x="{X(v):.1f}" y="{h - bottom + 15}" text-anchor="middle">{v:g}</text>')
-    for e in range(math.floor(y0), math.ceil(y1) + 1):
-        for m in (1, 2, 5):
-            v = m * 10 ** e
-            if y0 <= math.log10(v) <= y1:
-                o.append(f'<line x1="{left}" y1="{Y(v):.1f}" x2="{w - right}" y2="{Y(v):.1f}" stroke="#ddd"/>')
-                o.append(f'<text x="{left - 5}" y="{Y(v) + 4:.1f}" text-anchor="end">{v / 1000:g}k</text>')
+    def ticks(lo, hi):  # 1, 2, 5 times the powers of ten between 10^lo and 10^hi
+        return [m * 10 ** e for e in range(math.floor(lo), math.ceil(hi) + 1) for m in (1, 2, 5)
+                if lo <= math.log10(m * 10 ** e) <= hi]
+    for v in ticks(x0, x1):
+        o.append(f'<line x1="{X(v):.1f}" y1="{top}" x2="{X(v):.1f}" y2="{h - bottom}" stroke="#ddd"/>')
+        o.append(f'<text x="{X(v):.1f}" y="{h - bottom + 15}" text-anchor="middle">{v:g}</text>')
+    for v in ticks(y0, y1):
+        o.append(f'<line x1="{left}" y1="{Y(v):.1f}" x2="{w - right}" y2="{Y(v):.1f}" stroke="#ddd"/>')
+        o.append(f'<text x="{left - 5}" y="{Y(v) + 4:.1f}" text-anchor="end">{v / 1000:g}k</text>')
     o.append(f'<text x="{(left + w - right) / 2}" y="{h - 12}" text-anchor="middle">screen error of the '
              'full-resolution samples in view (pixels)</text>')
     o.append(f'<text x="16" y="{(top + h - bottom) / 2}" text-anchor="middle" '
              f'transform="rotate(-90 16 {(top + h - bottom) / 2})">visible triangles</text>')
     o.append(f'<text x="{left}" y="18">Terrain C-LOD, 2049^2 procedural, 20 cameras 300-2000 m up, 1280x720 '
              '(pixel error 0.5 to 8)</text>')
-    for key, colour, label in (("p99", "#1f77b4", "nimbus p99"), ("max", "#d62728", "nimbus max")):
+    for key, colour in (("p99", "#1f77b4"), ("max", "#d62728")):
         pts = " ".join(f"{X(r[key]):.1f},{Y(r['triangles']):.1f}" for r in rows)
         o.append(f'<polyline points="{pts}" fill="none" stroke="{colour}" stroke-width="2"/>')
         for r in rows:
