@@ -441,15 +441,12 @@ struct Emitter {
 
 struct TerrainLod::MeshScratch {
   std::vector<TileRoot> roots;
-  std::vector<std::vector<FogPrism>> prisms;  // per root
+  std::vector<std::vector<FogPrism>> prisms;  // per root, in the roots' order
   std::vector<TerrainTile> spare;             // tiles not used last frame, with their buffers
-  // Each worker meshes into its own tile and prisms, then swaps them into
-  // place: neighbouring tiles' buffer headers share cache lines, and
-  // growing them from two cores at once would bounce the lines.
+  // Each worker meshes into its own tile, then copies it into place (below).
   struct Work {
     std::vector<int32_t> local;  // the vertex map
     TerrainTile tile;
-    std::vector<FogPrism> prisms;
   };
   PerWorker<Work> work;
 };
@@ -484,10 +481,11 @@ void TerrainLod::mesh(const vec3& eye, int tileHalf, bool withFog, TerrainMesh& 
     MeshScratch::Work& w = scratch.work.local();
     for (int k = range.begin(); k != range.end(); ++k) {
       const TileRoot& root = roots[size_t(k)];
-      w.prisms.clear();
+      std::vector<FogPrism>& prisms = scratch.prisms[size_t(k)];
+      prisms.clear();
       Emitter em{*this, *terrain_, fog_.get(), n_, terrain_->spacing(), eye, top.tileHalf, withFog};
       em.target = &w.tile;
-      em.prisms = &w.prisms;
+      em.prisms = &prisms;
       em.local = &w.local;
       em.visit(root.ci, root.cj, root.h, root.corner, root.centre);
       // Copied into place: each buffer keeps the capacity of what it holds
@@ -501,7 +499,6 @@ void TerrainLod::mesh(const vec3& eye, int tileHalf, bool withFog, TerrainMesh& 
       slot.positions.assign(w.tile.positions.begin(), w.tile.positions.end());
       slot.fogTop.assign(w.tile.fogTop.begin(), w.tile.fogTop.end());
       slot.indices.assign(w.tile.indices.begin(), w.tile.indices.end());
-      scratch.prisms[size_t(k)].assign(w.prisms.begin(), w.prisms.end());
     }
   });
   // Tiles without triangles out, the order kept; what is left over goes spare.
