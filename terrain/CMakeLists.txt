@@ -7,6 +7,7 @@ add_nimbus_library(terrain
   SOURCES
     src/fog_medium.cpp
     src/height_field.cpp
+    src/horizon_map.cpp
     src/lod_error.cpp
     src/module.cpp
     src/terrain_lod.cpp

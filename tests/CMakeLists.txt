@@ -120,7 +120,8 @@ target_link_libraries(terrain_unit_tests PRIVATE nimbus::terrain PkgConfig::OIIO
 nimbus_test(terrain_render_tests LABEL render TIMEOUT 300 SOURCES
   terrain/test_terrain_render.cpp
   terrain/test_media_overlap.cpp
-  terrain/test_light_shafts.cpp)
+  terrain/test_light_shafts.cpp
+  terrain/test_horizon_shadows.cpp)
 target_link_libraries(terrain_render_tests PRIVATE nimbus::terrain nimbus::volumes nimbus::clouds)
 
 nimbus_test(perf_unit_tests LABEL unit TIMEOUT 120 SOURCES

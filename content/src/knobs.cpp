@@ -40,6 +40,10 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
     k.push_back({"terrain.pixelError", "terrain screen-space error (pixels)", {8, 4, 2, 1, 0.5}, 2,
                  [](double v) { return number(v, " px"); },
                  [](Registry& r, RenderConfig&, double v) { each<Terrain>(r, [&](Terrain& t) { t.pixelError = float(v); }); }});
+    k.push_back({"terrain.shadows", "terrain self-shadows: horizon map / shadow rays", {1, 0}, 1, [](double v) { return v ? "horizon" : "rays"; },
+                 [](Registry& r, RenderConfig&, double v) {
+                   each<Terrain>(r, [&](Terrain& t) { t.shadows = v ? TerrainShadows::Horizon : TerrainShadows::Rays; });
+                 }});
     k.push_back({"terrain.morphing", "terrain geomorphing", {0, 1}, 1, [](double v) { return v ? "on" : "off"; },
                  [](Registry& r, RenderConfig&, double v) { each<Terrain>(r, [&](Terrain& t) { t.lod.morphing = v != 0; }); }});
   }
@@ -145,7 +149,10 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
 }
 
 void applyReference(Registry& r, RenderConfig& c) {
-  each<Terrain>(r, [](Terrain& t) { t.pixelError = 0.1f; });
+  each<Terrain>(r, [](Terrain& t) {
+    t.pixelError = 0.1f;
+    t.shadows = TerrainShadows::Rays;
+  });
   each<GroundFog>(r, [](GroundFog& f) {
     f.render = FogRender::Exact;
     f.tableValues = 128;
@@ -168,7 +175,7 @@ void applyReference(Registry& r, RenderConfig& c) {
 }
 
 std::string referenceDescription() {
-  return "terrain refined to 0.1 px; fog by exact ray crossing of its tetrahedra, 128 x 128 x 1024 table; clouds on the "
+  return "terrain refined to 0.1 px, its shadows by rays; fog by exact ray crossing of its tetrahedra, 128 x 128 x 1024 table; clouds on the "
          "full-resolution lattice with exact ray integration, 128 x 128 x 256 table; volume actors brute force "
          "(fine steps, double precision); media shadows exact per shadow ray; sunlight in media by exact rays (the fog's every half terrain sample along "
          "each ray); full image size, 16 stratified samples per pixel";

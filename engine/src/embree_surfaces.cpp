@@ -45,6 +45,7 @@ EmbreeSurfaces::EmbreeSurfaces(int threads) {
 
 EmbreeSurfaces::~EmbreeSurfaces() {
   if (top_) rtcReleaseScene(top_);
+  if (shadowTop_) rtcReleaseScene(shadowTop_);
   cache_ = DerivedCache<const TriangleMesh*>{};  // the meshes' scenes, before their device
   rtcReleaseDevice(device_);
 }
@@ -115,23 +116,47 @@ void EmbreeSurfaces::buildMissing(const FrameDescription& frame, Profiler& profi
 void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
   cache_.beginFrame();  // BVHs of meshes the last frame did not draw go
   if (top_) rtcReleaseScene(top_);
+  if (shadowTop_) rtcReleaseScene(shadowTop_);
   top_ = rtcNewScene(device_);
+  shadowTop_ = nullptr;
   rtcSetSceneFlags(top_, RTC_SCENE_FLAG_ROBUST);
   instances_.clear();
   buildMissing(frame, profiler);
+  // A horizon counts only for the sun it was made for.
+  auto horizonOf = [&](const MeshDraw& draw) -> const SunHorizon* {
+    return frame.sun.present && draw.sunHorizon && draw.sunHorizon->directionToSun() == frame.sun.directionToSun
+               ? draw.sunHorizon.get()
+               : nullptr;
+  };
+  const bool anyHorizon = std::any_of(frame.meshes.begin(), frame.meshes.end(),
+                                      [&](const MeshDraw& d) { return horizonOf(d) != nullptr; });
+  bool anyWithout = false;
+  if (anyHorizon) {
+    shadowTop_ = rtcNewScene(device_);
+    rtcSetSceneFlags(shadowTop_, RTC_SCENE_FLAG_ROBUST);
+  }
+  auto attach = [&](RTCScene top, RTCScene child, const mat4& toWorld) {
+    RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_INSTANCE);
+    rtcSetGeometryInstancedScene(g, child);
+    rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT4X4_COLUMN_MAJOR, &toWorld[0][0]);
+    rtcCommitGeometry(g);
+    const unsigned id = rtcAttachGeometry(top, g);
+    rtcReleaseGeometry(g);
+    return id;
+  };
   for (const MeshDraw& draw : frame.meshes) {
+    const SunHorizon* horizon = horizonOf(draw);
     for (const MeshInstance& inst : draw.asset->instances) {
       const TriangleMesh& mesh = draw.asset->meshes[inst.mesh];
       if (mesh.triangleCount() == 0) continue;
       RTCScene child = cache_.find<MeshScene>(&mesh, draw.asset)->scene;
       const mat4 toWorld = draw.transform * inst.transform;
-      RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_INSTANCE);
-      rtcSetGeometryInstancedScene(g, child);
-      rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT4X4_COLUMN_MAJOR, &toWorld[0][0]);
-      rtcCommitGeometry(g);
-      const unsigned id = rtcAttachGeometry(top_, g);
-      rtcReleaseGeometry(g);
+      const unsigned id = attach(top_, child, toWorld);
       NIMBUS_CHECK_EQ(id, unsigned(instances_.size()));
+      if (anyHorizon && !horizon) {
+        attach(shadowTop_, child, toWorld);
+        anyWithout = true;
+      }
       SurfaceInstance si;
       si.mesh = &mesh;
       si.material = mesh.material >= 0 && size_t(mesh.material) < draw.asset->materials.size()
@@ -140,10 +165,16 @@ void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
       si.toWorld = toWorld;
       si.normalToWorld = glm::transpose(glm::inverse(mat3(toWorld)));
       si.entity = draw.entity;
+      si.sunHorizon = horizon;
       instances_.push_back(si);
     }
   }
   rtcCommitScene(top_);
+  if (shadowTop_ && !anyWithout) {  // nothing but horizons: their points need no ray
+    rtcReleaseScene(shadowTop_);
+    shadowTop_ = nullptr;
+  }
+  if (shadowTop_) rtcCommitScene(shadowTop_);
 }
 
 }  // namespace nimbus

@@ -5,7 +5,10 @@
 // while the mesh is drawn: dropped after a frame that did not draw it),
 // and a top-level scene of instances
 // rebuilt each frame from the frame's MeshDraws (cheap: one instance per
-// placed mesh). Follows Embree's create, set, commit, query order.
+// placed mesh). Where some draws carry a SunHorizon (sun_horizon.h), a
+// second top-level scene holds the others: the shadow rays of points on a
+// horizon's draws are traced against it. Follows Embree's create, set,
+// commit, query order.
 #pragma once
 
 #include <embree3/rtcore.h>
@@ -27,6 +30,8 @@ struct SurfaceInstance {
   mat4 toWorld{1.0f};
   mat3 normalToWorld{1.0f};  // inverse transpose of toWorld's linear part
   uint32_t entity = 0;       // MeshDraw::entity (picking)
+  // MeshDraw::sunHorizon when it was made for the frame's sun, else null.
+  const SunHorizon* sunHorizon = nullptr;
 };
 
 // Whether anything in `scene` lies on the ray origin + t dir, t in (tnear, inf).
@@ -44,6 +49,12 @@ class EmbreeSurfaces {
 
   RTCScene scene() const { return top_; }
   bool empty() const { return instances_.empty(); }
+  // What the shadow rays of a point on `instance` are traced against: the
+  // draws without a horizon if it has one, else everything. Null when that
+  // is nothing (no ray is needed).
+  RTCScene shadowScene(const SurfaceInstance& instance) const {
+    return instance.sunHorizon ? shadowTop_ : top_;
+  }
   // By instance id (hit.instID[0]).
   const SurfaceInstance& instance(unsigned id) const { return instances_[id]; }
 
@@ -61,6 +72,7 @@ class EmbreeSurfaces {
 
   RTCDevice device_ = nullptr;
   RTCScene top_ = nullptr;
+  RTCScene shadowTop_ = nullptr;  // the draws without a horizon; null when there are none
   // Declared after the device: its scenes are released before it.
   DerivedCache<const TriangleMesh*> cache_;
   std::vector<SurfaceInstance> instances_;

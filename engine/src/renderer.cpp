@@ -36,7 +36,7 @@ struct WorkerScratch {
     traceMs = shadeMs = compositeMs = mediaShadowMs = 0.0;
     mediaShadowRays = 0;
     mediumMs.clear();
-    primaryRays = shadowRays = 0;
+    primaryRays = shadowRays = horizonTests = 0;
     overlapRays = 0;
   }
   RayBasis basis;
@@ -48,6 +48,7 @@ struct WorkerScratch {
   std::vector<double> mediumMs;  // per medium of the frame
   uint64_t primaryRays = 0;
   uint64_t shadowRays = 0;
+  uint64_t horizonTests = 0;  // sun visibility answered by a SunHorizon
   std::vector<vec3> directions;
   std::vector<SurfaceSample> hits;
   std::vector<vec3> surface;  // shaded radiance per tile pixel
@@ -296,19 +297,26 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
       resolveNormals(surfaces.instance(s.instance), w.directions[size_t(index[lane])], s);
     }
   }
-  // Shadow rays for the same 16 lanes.
+  // Shadow rays for the same 16 lanes, each against its shadow scene: a
+  // point on a surface with a sun horizon asks it first, then traces against
+  // the other surfaces only (sun_horizon.h); lanes go in at most two calls.
   alignas(64) int shadowValid[16];
   alignas(64) RTCRay16 shadow;
-  int anyShadow = 0;
+  RTCScene laneScene[16];
   bool facesSun[16];
   for (int lane = 0; lane < 16; ++lane) {
     shadowValid[lane] = 0;
+    laneScene[lane] = nullptr;
     vec3 so(0.0f);
     facesSun[lane] = valid[lane] && hitFacesSun(frame, cam.position, w.directions[size_t(index[lane])],
                                                 w.hits[size_t(index[lane])], so);
     if (facesSun[lane] && settings.shadows) {
-      shadowValid[lane] = -1;
-      ++anyShadow;
+      const SurfaceInstance& inst = surfaces.instance(w.hits[size_t(index[lane])].instance);
+      if (inst.sunHorizon) {
+        ++w.horizonTests;
+        if (!inst.sunHorizon->sunVisible(so)) facesSun[lane] = false;
+      }
+      if (facesSun[lane]) laneScene[lane] = surfaces.shadowScene(inst);
     }
     shadow.org_x[lane] = so.x;
     shadow.org_y[lane] = so.y;
@@ -323,11 +331,22 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
     shadow.id[lane] = unsigned(lane);
     shadow.flags[lane] = 0;
   }
-  if (anyShadow) {
+  for (int first = 0; first < 16; ++first) {
+    RTCScene scene = laneScene[first];
+    if (!scene || shadowValid[first]) continue;
+    alignas(64) int callValid[16];
+    int lanes = 0;
+    for (int lane = 0; lane < 16; ++lane) {
+      callValid[lane] = laneScene[lane] == scene && !shadowValid[lane] ? -1 : 0;
+      if (callValid[lane]) {
+        shadowValid[lane] = -1;
+        ++lanes;
+      }
+    }
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
-    rtcOccluded16(shadowValid, surfaces.scene(), &ctx, &shadow);
-    w.shadowRays += uint64_t(anyShadow);
+    rtcOccluded16(callValid, scene, &ctx, &shadow);
+    w.shadowRays += uint64_t(lanes);
   }
   const auto t1 = Clock::now();
   w.traceMs += std::chrono::duration<double, std::milli>(t1 - t0).count();
@@ -384,8 +403,15 @@ void Renderer::Impl::tracePixelSingle(const FrameDescription& frame, int x, int 
   vec3 so;
   bool sunVisible = hitFacesSun(frame, cam.position, dir, s, so);
   if (sunVisible && settings.shadows) {
-    sunVisible = !occluded(surfaces.scene(), so, frame.sun.directionToSun, 0.0f);
-    ++w.shadowRays;
+    const SurfaceInstance& inst = surfaces.instance(s.instance);
+    if (inst.sunHorizon) {
+      ++w.horizonTests;
+      sunVisible = inst.sunHorizon->sunVisible(so);
+    }
+    if (RTCScene scene = surfaces.shadowScene(inst); sunVisible && scene) {
+      sunVisible = !occluded(scene, so, frame.sun.directionToSun, 0.0f);
+      ++w.shadowRays;
+    }
   }
   const auto t1 = Clock::now();
   w.traceMs += std::chrono::duration<double, std::milli>(t1 - t0).count();
@@ -774,7 +800,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   }
 
   double trace = 0, shade = 0, composite = 0;
-  uint64_t primary = 0, shadow = 0, overlap = 0, mediaShadowRays = 0;
+  uint64_t primary = 0, shadow = 0, horizon = 0, overlap = 0, mediaShadowRays = 0;
   double mediaShadowMs = 0.0;
   std::vector<double> medium(frame.media.size(), 0.0);
   scratch.forEach([&](const WorkerScratch& w) {
@@ -783,6 +809,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     composite += w.compositeMs;
     primary += w.primaryRays;
     shadow += w.shadowRays;
+    horizon += w.horizonTests;
     overlap += w.overlapRays;
     mediaShadowRays += w.mediaShadowRays;
     mediaShadowMs += w.mediaShadowMs;
@@ -807,6 +834,7 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
   profiler.counter("rays/mediaShadow", double(mediaShadowRays));
   profiler.counter("rays/primary", double(primary));
   profiler.counter("rays/shadow", double(shadow));
+  if (horizon) profiler.counter("rays/shadowHorizon", double(horizon));
   profiler.record("render", msSince(renderStart));
   if (impl_->cancelled.load(std::memory_order_relaxed)) return Error("", "", "cancelled");
   return Ok{};

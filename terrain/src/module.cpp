@@ -23,6 +23,8 @@ vec3 readColor(JsonObjectReader& r, const std::string& key, const vec3& fallback
 
 const std::vector<std::pair<std::string, FogProfile>> kProfileNames = {{"linear", FogProfile::Linear},
                                                                           {"constant", FogProfile::Constant}};
+const std::vector<std::pair<std::string, TerrainShadows>> kShadowNames = {{"rays", TerrainShadows::Rays},
+                                                                         {"horizon", TerrainShadows::Horizon}};
 const std::vector<std::pair<std::string, FogRender>> kFogRenderNames = {
     {"projected", FogRender::Projected}, {"emissive", FogRender::Emissive}, {"exact", FogRender::Exact}};
 
@@ -82,6 +84,7 @@ void parseTerrain(JsonObjectReader& r, Registry& reg, Entity e, const SceneLoadC
   t.lod.morphing = r.boolean("morphing", t.lod.morphing);
   t.lod.frustumCulling = r.boolean("frustumCulling", t.lod.frustumCulling);
   t.tileSize = int(r.integer("tileSize", t.tileSize, 2, 4096));
+  t.shadows = readChoice(r, "shadows", t.shadows, kShadowNames);
   if ((t.tileSize & (t.tileSize - 1)) != 0) r.error("tileSize", "must be a power of two");
   if (auto m = r.object("material")) {
     t.material.grass = readColor(*m, "grass", t.material.grass);
@@ -164,6 +167,7 @@ ComponentMembers writeTerrain(const Terrain& t) {
                 {"morphing", t.lod.morphing},
                 {"frustumCulling", t.lod.frustumCulling},
                 {"tileSize", t.tileSize},
+                {"shadows", choiceName(t.shadows, kShadowNames)},
                 {"material", ojson{{"grass", v3(m.grass)},
                                    {"dryGrass", v3(m.dryGrass)},
                                    {"rock", v3(m.rock)},
@@ -191,6 +195,18 @@ ComponentMembers writeGroundFog(const GroundFog& f) {
   out.json["resolution"] = choiceName(f.resolution, projectionResolutionNames());
   return out;
 }
+
+// A terrain's horizon map placed in the world, for the surface pass.
+class TerrainSunHorizon final : public SunHorizon {
+ public:
+  TerrainSunHorizon(std::shared_ptr<const HorizonMap> map, const vec3& offset) : map_(std::move(map)), offset_(offset) {}
+  bool sunVisible(const vec3& p) const override { return map_->sunVisible(p.x - offset_.x, p.z - offset_.z); }
+  vec3 directionToSun() const override { return map_->directionToSun(); }
+
+ private:
+  std::shared_ptr<const HorizonMap> map_;
+  vec3 offset_;
+};
 
 // Where the terrain's local frame sits in the world: centred on the Transform position.
 vec3 terrainOffset(const Registry& reg, Entity e, const HeightField& field) {
@@ -321,7 +337,7 @@ const TerrainResources::State* TerrainResources::prepared(const std::shared_ptr<
 
 ModuleReport TerrainResources::report() const {
   return ModuleReport{"terrain", bytesHeld(), std::to_string(terrains()) + " terrain state" + (terrains() == 1 ? "" : "s") +
-                                                 " (C-LOD, Embree tiles, fog table and buffers)"};
+                                                 " (C-LOD, Embree tiles, horizon maps, fog table and buffers)"};
 }
 
 size_t TerrainResources::bytesHeld() const {
@@ -332,6 +348,7 @@ size_t TerrainResources::bytesHeld() const {
       for (const TriangleMesh& m : tile.second->meshes)
         n += m.positions.capacity() * sizeof(vec3) * 2 + m.colors.capacity() * sizeof(vec4) + m.indices.capacity() * 4;
     if (s.fogTable) n += s.fogTable->bytes();
+    if (s.horizon) n += s.horizon->bytes();
     for (const auto& storage : s.fogStorage)
       n += storage->buffer.color.capacity() * sizeof(vec3) + storage->buffer.opticalDepth.capacity() * 4 * 4 +
            storage->tetrahedra.capacity() * sizeof(Tetrahedron);
@@ -431,6 +448,17 @@ void TerrainResources::install(Engine& engine) {
       profiler.record("view/terrainMesh", s.meshMs);
       profiler.record("view/terrainTiles", s.tilesMs);
 
+      // The horizon towards this frame's sun (the same map whatever the
+      // frames before: it depends on the field and the sun only).
+      if (terrain.shadows == TerrainShadows::Horizon && view.sun.present &&
+          (!s.horizon || s.horizon->directionToSun() != view.sun.directionToSun)) {
+        const auto start = Clock::now();
+        s.horizon = std::make_shared<HorizonMap>(HorizonMap::build(field, view.sun.directionToSun));
+        const glm::ivec2 g = s.horizon->gridSize();
+        profiler.built("terrain horizon map " + std::to_string(g.x) + "x" + std::to_string(g.y) + " (" +
+                       std::to_string(msSince(start)) + " ms): first use or the sun moved");
+      }
+
       if (!fog) return;
       // The fog's table over (s_front, s_back, length): colour from the top
       // (s = 0) to the bottom (s = 1) colour, extinction linear in s.
@@ -478,6 +506,10 @@ void TerrainResources::install(Engine& engine) {
         frame.insideSolid = InsideSolid{true, terrain.material.rock,
                                         "terrain '" + (name ? name->value : "#" + std::to_string(e.index)) + "'"};
       }
+      std::shared_ptr<const SunHorizon> horizon;
+      if (terrain.shadows == TerrainShadows::Horizon && s.horizon && frame.sun.present &&
+          s.horizon->directionToSun() == frame.sun.directionToSun)
+        horizon = std::make_shared<TerrainSunHorizon>(s.horizon, offset);
       for (const TerrainTile& tile : s.mesh.tiles) {
         const auto it = s.tiles.find(tile.node);
         if (it == s.tiles.end()) continue;
@@ -485,6 +517,7 @@ void TerrainResources::install(Engine& engine) {
         draw.asset = it->second.second;
         draw.transform = glm::translate(mat4(1.0f), offset + tile.origin);
         draw.entity = e.index;
+        draw.sunHorizon = horizon;
         frame.meshes.push_back(std::move(draw));
       }
       profiler.counter("terrain/refinedNodes", double(s.lod->refinedNodes()));

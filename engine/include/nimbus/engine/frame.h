@@ -10,6 +10,7 @@
 
 #include "nimbus/engine/medium.h"
 #include "nimbus/engine/mesh.h"
+#include "nimbus/engine/sun_horizon.h"
 #include "nimbus/engine/view.h"
 
 namespace nimbus {
@@ -50,6 +51,9 @@ struct MeshDraw {
   std::shared_ptr<const MeshAsset> asset;
   mat4 transform{1.0f};  // asset space -> world
   uint32_t entity = 0;   // the entity's index, for messages
+  // Set: the draw's shadows on itself and on the draws sharing this horizon
+  // come from it, not from shadow rays (sun_horizon.h).
+  std::shared_ptr<const SunHorizon> sunHorizon;
 };
 
 // The camera is inside something solid (under a terrain's surface): every

@@ -17,6 +17,7 @@
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/scene_file.h"
 #include "nimbus/terrain/fog_medium.h"
+#include "nimbus/terrain/horizon_map.h"
 #include "nimbus/terrain/terrain.h"
 
 namespace nimbus {
@@ -68,6 +69,8 @@ class TerrainResources final : public EngineModule {
                                                             std::make_shared<FogProjectionStorage>()};
     std::shared_ptr<const PreintegrationTable3D> fogTable;
     uint64_t fogTableKey = 0;
+    // The horizon towards the sun it was built for (TerrainShadows::Horizon).
+    std::shared_ptr<const HorizonMap> horizon;
     // Counters of the last frame.
     size_t tilesRebuilt = 0, tilesKept = 0;
     double refineMs = 0.0, meshMs = 0.0, tilesMs = 0.0;

@@ -41,6 +41,13 @@ struct TerrainMaterial {
 // Base colour of the ground at a height (fraction of the range) and slope.
 vec3 terrainAlbedo(const TerrainMaterial& m, float heightFraction, float normalY);
 
+// How the terrain shadows itself in the sun: shadow rays against its tiles
+// (exact for the rendered mesh), or its horizon map towards the sun
+// (horizon_map.h: no rays against the terrain; the full-resolution field's
+// shadows, built once per sun direction). Other surfaces' shadows on the
+// terrain are rays either way.
+enum class TerrainShadows { Rays, Horizon };
+
 struct Terrain {
   static constexpr const char* kName = "terrain";
   std::shared_ptr<const HeightField> field;
@@ -51,6 +58,7 @@ struct Terrain {
   TerrainLodParams lod;  // accuracy is derived from pixelError every frame
   int tileSize = 256;    // cells per Embree tile (power of two; 256 measured fastest, docs/terrain.md)
   TerrainMaterial material;
+  TerrainShadows shadows = TerrainShadows::Horizon;  // docs/terrain.md, "Shadows from a horizon map"
 };
 
 enum class FogProfile { Linear, Constant };  // density falls to zero at the top (paper) / constant

@@ -1,0 +1,86 @@
+#include "nimbus/terrain/horizon_map.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "nimbus/engine/parallel.h"
+
+namespace nimbus {
+
+HorizonMap HorizonMap::build(const HeightField& field, const vec3& directionToSun) {
+  HorizonMap m;
+  m.sun_ = directionToSun;
+  const float horizontal = std::sqrt(directionToSun.x * directionToSun.x + directionToSun.z * directionToSun.z);
+  if (!(horizontal > 1e-6f)) return m;  // overhead: every point sees the sun
+  m.overhead_ = false;
+  m.tanSun_ = directionToSun.y / horizontal;
+  m.along_ = vec2(directionToSun.x, directionToSun.z) / horizontal;
+  m.across_ = vec2(-m.along_.y, m.along_.x);
+  const vec2 spacing = field.spacing(), extent = field.extent();
+  m.step_ = std::min(spacing.x, spacing.y);
+  float uMin = kInfinity, uMax = -kInfinity, vMin = kInfinity, vMax = -kInfinity;
+  for (const vec2 c : {vec2(0.0f), vec2(extent.x, 0.0f), vec2(0.0f, extent.y), extent}) {
+    const float u = glm::dot(c, m.along_), v = glm::dot(c, m.across_);
+    uMin = std::min(uMin, u);
+    uMax = std::max(uMax, u);
+    vMin = std::min(vMin, v);
+    vMax = std::max(vMax, v);
+  }
+  m.u0_ = uMin;
+  m.v0_ = vMin;
+  m.nu_ = int(std::ceil((uMax - uMin) / m.step_)) + 1;
+  m.nv_ = int(std::ceil((vMax - vMin) / m.step_)) + 1;
+  m.tangent_.assign(size_t(m.nu_) * size_t(m.nv_), kNoHorizon);
+
+  parallelFor(0, m.nv_, 16, [&](IndexRange r) {
+    struct Point {
+      float u, h;
+    };
+    std::vector<Point> hull;  // upper hull of the profile ahead; back() is the nearest
+    for (int iv = r.begin(); iv != r.end(); ++iv) {
+      hull.clear();
+      float* line = &m.tangent_[size_t(iv) * size_t(m.nu_)];
+      for (int iu = m.nu_ - 1; iu >= 0; --iu) {  // from the sunward end
+        const vec2 p = m.position(iu, iv);
+        if (!(p.x >= 0.0f && p.y >= 0.0f && p.x <= extent.x && p.y <= extent.y)) continue;
+        const float u = m.u0_ + float(iu) * m.step_;
+        const float h = field.sample(p.x / spacing.x, p.y / spacing.y);
+        // Seen from p, the hull's slopes rise to its tangent point and fall
+        // after: drop the near points below the line from p to the one behind
+        // (slopes compared without dividing: every q.u - u is positive).
+        while (hull.size() >= 2) {
+          const Point& far = hull[hull.size() - 2];
+          const Point& near = hull.back();
+          if ((far.h - h) * (near.u - u) < (near.h - h) * (far.u - u)) break;
+          hull.pop_back();
+        }
+        if (!hull.empty()) line[iu] = (hull.back().h - h) / (hull.back().u - u);
+        hull.push_back(Point{u, h});
+      }
+    }
+  });
+  return m;
+}
+
+float HorizonMap::tangent(float x, float z) const {
+  if (nu_ == 0) return kNoHorizon;
+  const vec2 p(x, z);
+  const float fu = std::clamp((glm::dot(p, along_) - u0_) / step_, 0.0f, float(nu_ - 1));
+  const float fv = std::clamp((glm::dot(p, across_) - v0_) / step_, 0.0f, float(nv_ - 1));
+  const int iu = std::min(int(fu), std::max(0, nu_ - 2)), iv = std::min(int(fv), std::max(0, nv_ - 2));
+  const float du = fu - float(iu), dv = fv - float(iv);
+  const int iu1 = std::min(iu + 1, nu_ - 1), iv1 = std::min(iv + 1, nv_ - 1);
+  const float t[4] = {at(iu, iv), at(iu1, iv), at(iu, iv1), at(iu1, iv1)};
+  const float w[4] = {(1.0f - du) * (1.0f - dv), du * (1.0f - dv), (1.0f - du) * dv, du * dv};
+  // Bilinear among the points with a horizon (off the field or with nothing
+  // ahead, a point has none).
+  float sum = 0.0f, weight = 0.0f;
+  for (int k = 0; k < 4; ++k)
+    if (t[k] != kNoHorizon && w[k] > 0.0f) {
+      sum += w[k] * t[k];
+      weight += w[k];
+    }
+  return weight > 0.0f ? sum / weight : kNoHorizon;
+}
+
+}  // namespace nimbus
