@@ -102,6 +102,9 @@ void EmbreeSurfaces::buildMissing(const FrameDescription& frame, Profiler& profi
       m.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     }
   });
+  size_t triangles = 0;
+  for (const Missing& m : missing) triangles += m.mesh->triangleCount();
+  profiler.counter("surfaces/bvhTrianglesBuilt", double(triangles));
   for (const Missing& m : missing) {
     if (!m.asset->dynamic)
       profiler.built("embree BVH for mesh '" + m.mesh->name + "' of " + m.asset->name + " (" +
@@ -121,7 +124,10 @@ void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
   shadowTop_ = nullptr;
   rtcSetSceneFlags(top_, RTC_SCENE_FLAG_ROBUST);
   instances_.clear();
+  const auto buildStart = std::chrono::steady_clock::now();
   buildMissing(frame, profiler);
+  profiler.record("render/surfaces/commitBvhs",
+                  std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - buildStart).count());
   // A horizon counts only for the sun it was made for.
   auto horizonOf = [&](const MeshDraw& draw) -> const SunHorizon* {
     return frame.sun.present && draw.sunHorizon && draw.sunHorizon->directionToSun() == frame.sun.directionToSun
