@@ -248,6 +248,7 @@ void ProjectionBuffer::reset(int w, int h) {
   fullHeight = h;
   endSigma.clear();
   endColor.clear();
+  endTransmittance.clear();
   const size_t n = size_t(w) * size_t(h);
   color.assign(n, vec3(0.0f));
   opticalDepth.assign(n, 0.0f);
@@ -332,7 +333,7 @@ bool ProjectionBuffer::segment(const PixelRay& ray, float tMin, float tMax, cons
       vec3 cK = color[i];
       const float sigma = carried && zFarK >= surfaceZ[i] * (1.0f - kUpsampleDepthTolerance) ? endSigma[i] : 0.0f;
       if (sigma > 0.0f) {
-        const double T = std::exp(-double(tauK));
+        const double T = endTransmittance[i];  // std::exp(-double(tauK))
         if (dt >= 0.0) {
           cK += endColor[i] * float(T * -std::expm1(-double(sigma) * dt));
           tauK += float(double(sigma) * dt);
@@ -1037,6 +1038,15 @@ ProjectionStats projectTetrahedra(ProjectionResolution resolution, const CameraV
   out.fullSubpixel = view.subpixel;
   out.forward = full.forward;
   out.surfaceZ.assign(store.coarseZ.begin(), store.coarseZ.end());
+  if (!out.endSigma.empty()) {
+    out.endTransmittance.resize(lowPixels);
+    parallelFor(0, int(lowPixels), 4096, [&](IndexRange r) {
+      for (int k = r.begin(); k != r.end(); ++k) {
+        const size_t i = size_t(k);
+        if (out.endSigma[i] > 0.0f) out.endTransmittance[i] = std::exp(-double(out.opticalDepth[i]));
+      }
+    });
+  }
   stats.setupMilliseconds += depthMs;
   return stats;
 }

@@ -174,6 +174,9 @@ struct ProjectionBuffer {
   // tolerance of surfaceZ), upsampling carries the answer on with them.
   std::vector<float> endSigma;
   std::vector<vec3> endColor;
+  // exp(-opticalDepth) in double where endSigma > 0 (else unset): what the
+  // carry multiplies, computed once per coarse pixel instead of per tap.
+  std::vector<double> endTransmittance;
   static constexpr float kUpsampleDepthTolerance = 0.2f;
   // The coarse pixels and weights a full pixel (x, y) whose surface lies at
   // view depth z takes (count 0 to 4; weights sum to 1).
