@@ -128,14 +128,21 @@ void EmbreeSurfaces::commit(const FrameDescription& frame, Profiler& profiler) {
   buildMissing(frame, profiler);
   profiler.record("render/surfaces/commitBvhs",
                   std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - buildStart).count());
-  // A horizon counts only for the sun it was made for.
+  // A horizon counts only for the sun it was made for, and only when it is
+  // the frame's one horizon: a second surface with its own (another
+  // terrain) must shadow the first by rays, so then every draw traces them.
+  const SunHorizon* only = nullptr;
+  bool several = false;
+  for (const MeshDraw& d : frame.meshes) {
+    if (!frame.sun.present || !d.sunHorizon || d.sunHorizon->directionToSun() != frame.sun.directionToSun) continue;
+    if (only && only != d.sunHorizon.get()) several = true;
+    only = d.sunHorizon.get();
+  }
+  if (several) only = nullptr;
   auto horizonOf = [&](const MeshDraw& draw) -> const SunHorizon* {
-    return frame.sun.present && draw.sunHorizon && draw.sunHorizon->directionToSun() == frame.sun.directionToSun
-               ? draw.sunHorizon.get()
-               : nullptr;
+    return only && draw.sunHorizon.get() == only ? only : nullptr;
   };
-  const bool anyHorizon = std::any_of(frame.meshes.begin(), frame.meshes.end(),
-                                      [&](const MeshDraw& d) { return horizonOf(d) != nullptr; });
+  const bool anyHorizon = only != nullptr;
   bool anyWithout = false;
   if (anyHorizon) {
     shadowTop_ = rtcNewScene(device_);

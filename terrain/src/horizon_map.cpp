@@ -7,29 +7,59 @@
 
 namespace nimbus {
 
-HorizonMap HorizonMap::build(const HeightField& field, const vec3& directionToSun) {
-  HorizonMap m;
-  m.sun_ = directionToSun;
-  const float horizontal = std::sqrt(directionToSun.x * directionToSun.x + directionToSun.z * directionToSun.z);
-  if (!(horizontal > 1e-6f)) return m;  // overhead: every point sees the sun
-  m.overhead_ = false;
-  m.tanSun_ = directionToSun.y / horizontal;
-  m.along_ = vec2(directionToSun.x, directionToSun.z) / horizontal;
-  m.across_ = vec2(-m.along_.y, m.along_.x);
+namespace {
+
+// The grid's frame for a sun direction: false for a sun straight up.
+struct Grid {
+  vec2 along, across;
+  float step, u0, v0;
+  int nu, nv;
+};
+bool gridFor(const HeightField& field, const vec3& sun, Grid& g) {
+  const float horizontal = std::sqrt(sun.x * sun.x + sun.z * sun.z);
+  if (!(horizontal > 1e-6f)) return false;
+  g.along = vec2(sun.x, sun.z) / horizontal;
+  g.across = vec2(-g.along.y, g.along.x);
   const vec2 spacing = field.spacing(), extent = field.extent();
-  m.step_ = std::min(spacing.x, spacing.y);
+  g.step = std::min(spacing.x, spacing.y);
   float uMin = kInfinity, uMax = -kInfinity, vMin = kInfinity, vMax = -kInfinity;
   for (const vec2 c : {vec2(0.0f), vec2(extent.x, 0.0f), vec2(0.0f, extent.y), extent}) {
-    const float u = glm::dot(c, m.along_), v = glm::dot(c, m.across_);
+    const float u = glm::dot(c, g.along), v = glm::dot(c, g.across);
     uMin = std::min(uMin, u);
     uMax = std::max(uMax, u);
     vMin = std::min(vMin, v);
     vMax = std::max(vMax, v);
   }
-  m.u0_ = uMin;
-  m.v0_ = vMin;
-  m.nu_ = int(std::ceil((uMax - uMin) / m.step_)) + 1;
-  m.nv_ = int(std::ceil((vMax - vMin) / m.step_)) + 1;
+  g.u0 = uMin;
+  g.v0 = vMin;
+  g.nu = int(std::ceil((uMax - uMin) / g.step)) + 1;
+  g.nv = int(std::ceil((vMax - vMin) / g.step)) + 1;
+  return true;
+}
+
+}  // namespace
+
+glm::ivec2 HorizonMap::gridSizeFor(const HeightField& field, const vec3& directionToSun) {
+  Grid g;
+  return gridFor(field, directionToSun, g) ? glm::ivec2(g.nu, g.nv) : glm::ivec2(0);
+}
+
+HorizonMap HorizonMap::build(const HeightField& field, const vec3& directionToSun) {
+  HorizonMap m;
+  m.sun_ = directionToSun;
+  Grid g;
+  if (!gridFor(field, directionToSun, g)) return m;  // overhead: every point sees the sun
+  m.overhead_ = false;
+  const float horizontal = std::sqrt(directionToSun.x * directionToSun.x + directionToSun.z * directionToSun.z);
+  m.tanSun_ = directionToSun.y / horizontal;
+  m.along_ = g.along;
+  m.across_ = g.across;
+  m.step_ = g.step;
+  m.u0_ = g.u0;
+  m.v0_ = g.v0;
+  m.nu_ = g.nu;
+  m.nv_ = g.nv;
+  const vec2 spacing = field.spacing(), extent = field.extent();
   m.tangent_.assign(size_t(m.nu_) * size_t(m.nv_), kNoHorizon);
 
   parallelFor(0, m.nv_, 16, [&](IndexRange r) {

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "nimbus/engine/components.h"
+#include "nimbus/engine/log.h"
 #include "nimbus/engine/memory_budget.h"
 #include "nimbus/engine/parallel.h"
 #include "nimbus/media/transfer_function.h"
@@ -450,7 +451,16 @@ void TerrainResources::install(Engine& engine) {
 
       // The horizon towards this frame's sun (the same map whatever the
       // frames before: it depends on the field and the sun only).
-      if (terrain.shadows == TerrainShadows::Horizon && view.sun.present &&
+      if (terrain.shadows == TerrainShadows::Horizon && view.sun.present && !s.horizonRefused &&
+          (!s.horizon || s.horizon->directionToSun() != view.sun.directionToSun)) {
+        const glm::ivec2 g = HorizonMap::gridSizeFor(field, view.sun.directionToSun);
+        if (Status fits = checkMemory({uint64_t(g.x), uint64_t(g.y), sizeof(float)}, "the terrain's horizon map");
+            !fits) {
+          logWarning(fits.error().diagnostics().front().message + "; the terrain's shadows use rays instead");
+          s.horizonRefused = true;
+        }
+      }
+      if (terrain.shadows == TerrainShadows::Horizon && view.sun.present && !s.horizonRefused &&
           (!s.horizon || s.horizon->directionToSun() != view.sun.directionToSun)) {
         const auto start = Clock::now();
         s.horizon = std::make_shared<HorizonMap>(HorizonMap::build(field, view.sun.directionToSun));

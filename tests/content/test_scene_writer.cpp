@@ -25,7 +25,7 @@ const char* kEveryComponent = R"({"format": "nimbus-scene", "version": 1, "entit
   {"name": "sun", "sun": {"elevationDegrees": 35, "azimuthDegrees": 40, "color": [1, 0.9, 0.8], "intensity": 3, "angularDiameterDegrees": 1}},
   {"name": "sky", "sky": {"zenithColor": [0.1, 0.3, 0.7], "intensity": 0.9, "sunGlow": 0.4}},
   {"name": "ground", "transform": {"position": [0, -4, 0]},
-   "terrain": {"source": {"procedural": {"size": 65, "spacing": 6, "height": 30, "seed": 3}}, "pixelError": 3,
+   "terrain": {"source": {"procedural": {"size": 65, "spacing": 6, "height": 30, "seed": 3}}, "pixelError": 3, "shadows": "rays",
                "material": {"snowLine": 0.6}},
    "groundFog": {"source": {"valleys": {"level": 8}}, "extinction": 0.02, "profile": "constant"}},
   {"name": "ball", "transform": {"position": [-30, 15, 20], "scale": 8},

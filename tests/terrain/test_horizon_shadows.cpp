@@ -3,8 +3,8 @@
 // along each of its lines; its sun visibility against a fine march over the
 // field; in the renderer, against shadow rays on the rendered mesh, with
 // the positive control that no shadow ray meets the terrain, while a mesh
-// over the terrain still casts its shadow by a ray; bit-identical on 1 and
-// 4 threads.
+// over the terrain still casts its shadow by a ray and a second terrain
+// turns the maps off; bit-identical on 1 and 4 threads.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,6 +14,7 @@
 #include "nimbus/content/terrain_sources.h"
 #include "nimbus/engine/components.h"
 #include "nimbus/engine/engine.h"
+#include "nimbus/engine/memory_budget.h"
 #include "nimbus/engine/primitives.h"
 #include "nimbus/engine/renderer.h"
 #include "nimbus/terrain/horizon_map.h"
@@ -131,6 +132,7 @@ struct ShadowScene {
   bool box = false;  // a box standing over the terrain, casting a shadow on it
   int threads = 0;
   bool castShadows = true;  // false: the sun lights every point facing it
+  bool secondTerrain = false;  // another terrain beside the first, with its own horizon
 };
 
 struct Result {
@@ -175,6 +177,11 @@ Result renderShadows(const ShadowScene& s) {
   t.tileSize = 32;
   t.shadows = s.shadows;
   r.emplace<Terrain>(land, t);
+  if (s.secondTerrain) {
+    const Entity other = r.create();
+    r.emplace<Transform>(other, Transform{vec3(1280.0f, 0.0f, 0.0f), quat(1, 0, 0, 0), vec3(1)});
+    r.emplace<Terrain>(other, t);
+  }
   if (s.box) {
     const Entity b = r.create();
     r.emplace<Transform>(b, Transform{vec3(-250.0f, 90.0f, 150.0f), quat(1, 0, 0, 0), vec3(120.0f, 20.0f, 120.0f)});
@@ -200,8 +207,8 @@ Result renderShadows(const ShadowScene& s) {
   return out;
 }
 
-// Pixels whose brightness differs by more than half the sun's share: their
-// sun visibility differs.
+// Pixels whose brightness differs by more than a quarter of the brighter:
+// their sun visibility differs (the sun gives most of the light here).
 double differingFraction(const FrameImage& a, const FrameImage& b) {
   int n = 0;
   for (size_t i = 0; i < a.color.size(); ++i) {
@@ -243,6 +250,36 @@ TEST(HorizonShadows, OtherSurfacesStillCastTheirShadowsByRays) {
   RecordProperty("box_shadow_fraction", std::to_string(boxShadow));
   EXPECT_GT(boxShadow, 0.03);  // measured 4.3 %
   EXPECT_LT(differingFraction(rays.image, horizon.image), 0.006);
+}
+
+// Two terrains, each with its own horizon map: each must shadow the other,
+// which neither map knows, so both trace rays.
+TEST(HorizonShadows, TwoTerrainsTraceRays) {
+  ShadowScene s{TerrainShadows::Horizon};
+  s.secondTerrain = true;
+  const Result two = renderShadows(s);
+  s.shadows = TerrainShadows::Rays;
+  const Result rays = renderShadows(s);
+  EXPECT_EQ(two.horizonTests, 0.0);
+  EXPECT_GT(rays.shadowRays, 0.0);
+  EXPECT_EQ(two.shadowRays, rays.shadowRays);
+  EXPECT_EQ(imageDigest(two.image), imageDigest(rays.image)) << "as with rays alone";
+}
+
+// A map the memory limit refuses: the terrain's shadows are rays, the
+// picture that of the rays mode.
+TEST(HorizonShadows, AMapOverTheMemoryLimitFallsBackToRays) {
+  const uint64_t limit = memoryLimit();
+  // The hills' 129^2 field needs a 176 x 176 map at this sun: 124 kB.
+  setMemoryLimit(64 * 1024);
+  const Result refused = renderShadows({TerrainShadows::Horizon});
+  setMemoryLimit(limit);
+  const Result rays = renderShadows({TerrainShadows::Rays});
+  EXPECT_EQ(refused.horizonTests, 0.0);
+  EXPECT_EQ(refused.shadowRays, rays.shadowRays);
+  EXPECT_EQ(imageDigest(refused.image), imageDigest(rays.image));
+  // Positive control: under the limit the same scene uses its map.
+  EXPECT_GT(renderShadows({TerrainShadows::Horizon}).horizonTests, 0.0);
 }
 
 TEST(HorizonShadows, BitIdenticalOnOneAndFourThreads) {

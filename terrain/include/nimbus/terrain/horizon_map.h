@@ -37,6 +37,9 @@ class HorizonMap {
   // along j, y up). Parallel over lines; the result does not depend on the
   // thread count.
   static HorizonMap build(const HeightField& field, const vec3& directionToSun);
+  // The grid build() makes (points along the azimuth, lines), to check its
+  // memory first; 0 x 0 for a sun straight up.
+  static glm::ivec2 gridSizeFor(const HeightField& field, const vec3& directionToSun);
 
   // The horizon's tangent at field-local (x, z) metres (x = i spacing.x),
   // bilinear among the grid points around it that lie on the field;

@@ -71,6 +71,7 @@ class TerrainResources final : public EngineModule {
     uint64_t fogTableKey = 0;
     // The horizon towards the sun it was built for (TerrainShadows::Horizon).
     std::shared_ptr<const HorizonMap> horizon;
+    bool horizonRefused = false;  // it would not fit the memory limit: rays instead (said once)
     // Counters of the last frame.
     size_t tilesRebuilt = 0, tilesKept = 0;
     double refineMs = 0.0, meshMs = 0.0, tilesMs = 0.0;
