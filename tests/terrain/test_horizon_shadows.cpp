@@ -192,18 +192,11 @@ Result renderShadows(const ShadowScene& s) {
   RenderSettings settings;
   settings.threads = s.threads;
   settings.shadows = s.castShadows;
-  Renderer renderer(settings);
   Profiler profiler;
-  profiler.beginFrame(0, 0.0);
-  const FrameTime time{0, 0.0, 0.0};
-  engine.update(time, profiler);
-  engine.prepareView(time, W, H, profiler);
-  FrameDescription f = engine.extract(time, W, H, profiler);
   Result out;
-  EXPECT_TRUE(renderer.render(f, out.image, profiler).ok());
-  profiler.endFrame();
-  out.shadowRays = profiler.lastFrame()->counter("rays/shadow");
-  out.horizonTests = profiler.lastFrame()->counter("rays/shadowHorizon");
+  out.image = test::renderFrame(engine, W, H, 0.0, settings, &profiler);
+  out.shadowRays = test::counter(profiler, "rays/shadow");
+  out.horizonTests = test::counter(profiler, "rays/shadowHorizon");
   return out;
 }
 
