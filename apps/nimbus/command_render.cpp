@@ -608,7 +608,7 @@ Command addRenderCommand(CLI::App& app) {
   sub->add_option("--rays", o->rays, "primary and shadow rays as 16-wide packets or single rays")
       ->capture_default_str()
       ->check(CLI::IsMember({"packet", "single"}));
-  sub->add_flag("--no-shadows", o->noShadows, "skip sun shadow rays");
+  sub->add_flag("--no-shadows", o->noShadows, "no sun shadows cast by surfaces (neither shadow rays nor the terrain's horizon map)");
   o->mediaShadows.add(sub);
   CLI::Option* maxError =
       sub->add_option("--max-error", o->maxError,
