@@ -1,18 +1,17 @@
 // A height field's horizon towards the sun, for terrain shadows without
 // shadow rays (horizon mapping, Max 1988, "Horizon mapping: shadows for
-// bump-mapped surfaces"; here for one sun direction, over the whole field,
-// as height-field renderers since Dachsbacher and Stamminger 2006 use it).
+// bump-mapped surfaces"; here for one sun direction, over the whole field).
 //
-// The map is a grid laid along the sun's azimuth: lines of points one
-// sample spacing apart, running towards the sun, one spacing apart. For
-// each point it holds the horizon's tangent: the steepest rise
+// The map is a grid laid along the sun's azimuth: lines running towards
+// the sun, one sample spacing apart, each a row of points one spacing
+// apart. For each point it holds the horizon's tangent: the steepest rise
 // (h(q) - h(p)) / |q - p| from the point's height to any point q of the
 // field ahead of it on its line, heights bilinear in the full-resolution
 // samples. The sun is visible where its elevation's tangent is above the
 // horizon's. Each line is one pass from its sunward end keeping the upper
-// convex hull of the profile behind (Graham's scan): the horizon of a point
-// is its tangent to that hull, O(1) amortised a point; a 2049^2 field takes
-// about 8 M points.
+// convex hull of the profile ahead (a monotone-chain scan): the horizon of
+// a point is its tangent to that hull, O(1) amortised a point; a 2049^2
+// field takes about 8 M points.
 //
 // Error, against shadow rays on the rendered mesh: the map sees the
 // full-resolution field, the rays the C-LOD mesh (within its pixel budget),
@@ -59,7 +58,6 @@ class HorizonMap {
   float at(int iu, int iv) const { return tangent_[size_t(iv) * size_t(nu_) + size_t(iu)]; }
   vec2 position(int iu, int iv) const { return (u0_ + float(iu) * step_) * along_ + (v0_ + float(iv) * step_) * across_; }
   float step() const { return step_; }
-  vec2 along() const { return along_; }  // unit, towards the sun's azimuth
 
  private:
   vec3 sun_{0.0f, 1.0f, 0.0f};
