@@ -7,15 +7,7 @@
 
 namespace nimbus {
 
-namespace {
-
-// The grid's frame for a sun direction: false for a sun straight up.
-struct Grid {
-  vec2 along, across;
-  float step, u0, v0;
-  int nu, nv;
-};
-bool gridFor(const HeightField& field, const vec3& sun, Grid& g) {
+bool HorizonMap::gridFor(const HeightField& field, const vec3& sun, Grid& g) {
   const float horizontal = std::sqrt(sun.x * sun.x + sun.z * sun.z);
   if (!(horizontal > 1e-6f)) return false;
   g.along = vec2(sun.x, sun.z) / horizontal;
@@ -37,8 +29,6 @@ bool gridFor(const HeightField& field, const vec3& sun, Grid& g) {
   return true;
 }
 
-}  // namespace
-
 glm::ivec2 HorizonMap::gridSizeFor(const HeightField& field, const vec3& directionToSun) {
   Grid g;
   return gridFor(field, directionToSun, g) ? glm::ivec2(g.nu, g.nv) : glm::ivec2(0);
@@ -47,33 +37,26 @@ glm::ivec2 HorizonMap::gridSizeFor(const HeightField& field, const vec3& directi
 HorizonMap HorizonMap::build(const HeightField& field, const vec3& directionToSun) {
   HorizonMap m;
   m.sun_ = directionToSun;
-  Grid g;
-  if (!gridFor(field, directionToSun, g)) return m;  // overhead: every point sees the sun
+  if (!gridFor(field, directionToSun, m.grid_)) return m;  // overhead: every point sees the sun
   m.overhead_ = false;
   const float horizontal = std::sqrt(directionToSun.x * directionToSun.x + directionToSun.z * directionToSun.z);
   m.tanSun_ = directionToSun.y / horizontal;
-  m.along_ = g.along;
-  m.across_ = g.across;
-  m.step_ = g.step;
-  m.u0_ = g.u0;
-  m.v0_ = g.v0;
-  m.nu_ = g.nu;
-  m.nv_ = g.nv;
+  const Grid& g = m.grid_;
   const vec2 spacing = field.spacing(), extent = field.extent();
-  m.tangent_.assign(size_t(m.nu_) * size_t(m.nv_), kNoHorizon);
+  m.tangent_.assign(size_t(g.nu) * size_t(g.nv), kNoHorizon);
 
-  parallelFor(0, m.nv_, 16, [&](IndexRange r) {
+  parallelFor(0, g.nv, 16, [&](IndexRange r) {
     struct Point {
       float u, h;
     };
     std::vector<Point> hull;  // upper hull of the profile ahead; back() is the nearest
     for (int iv = r.begin(); iv != r.end(); ++iv) {
       hull.clear();
-      float* line = &m.tangent_[size_t(iv) * size_t(m.nu_)];
-      for (int iu = m.nu_ - 1; iu >= 0; --iu) {  // from the sunward end
-        const vec2 p = m.position(iu, iv);
+      float* line = &m.tangent_[size_t(iv) * size_t(g.nu)];
+      for (int iu = g.nu - 1; iu >= 0; --iu) {  // from the sunward end
+        const vec2 p = g.position(iu, iv);
         if (!(p.x >= 0.0f && p.y >= 0.0f && p.x <= extent.x && p.y <= extent.y)) continue;
-        const float u = m.u0_ + float(iu) * m.step_;
+        const float u = g.u0 + float(iu) * g.step;
         const float h = field.sample(p.x / spacing.x, p.y / spacing.y);
         // Seen from p, the hull's slopes rise to its tangent point and fall
         // after: drop the near points below the line from p to the one behind
@@ -93,13 +76,14 @@ HorizonMap HorizonMap::build(const HeightField& field, const vec3& directionToSu
 }
 
 float HorizonMap::tangent(float x, float z) const {
-  if (nu_ == 0) return kNoHorizon;
+  const Grid& g = grid_;
+  if (g.nu == 0) return kNoHorizon;
   const vec2 p(x, z);
-  const float fu = std::clamp((glm::dot(p, along_) - u0_) / step_, 0.0f, float(nu_ - 1));
-  const float fv = std::clamp((glm::dot(p, across_) - v0_) / step_, 0.0f, float(nv_ - 1));
-  const int iu = std::min(int(fu), std::max(0, nu_ - 2)), iv = std::min(int(fv), std::max(0, nv_ - 2));
+  const float fu = std::clamp((glm::dot(p, g.along) - g.u0) / g.step, 0.0f, float(g.nu - 1));
+  const float fv = std::clamp((glm::dot(p, g.across) - g.v0) / g.step, 0.0f, float(g.nv - 1));
+  const int iu = std::min(int(fu), std::max(0, g.nu - 2)), iv = std::min(int(fv), std::max(0, g.nv - 2));
   const float du = fu - float(iu), dv = fv - float(iv);
-  const int iu1 = std::min(iu + 1, nu_ - 1), iv1 = std::min(iv + 1, nv_ - 1);
+  const int iu1 = std::min(iu + 1, g.nu - 1), iv1 = std::min(iv + 1, g.nv - 1);
   const float t[4] = {at(iu, iv), at(iu1, iv), at(iu, iv1), at(iu1, iv1)};
   const float w[4] = {(1.0f - du) * (1.0f - dv), du * (1.0f - dv), (1.0f - du) * dv, du * dv};
   // Bilinear among the points with a horizon (off the field or with nothing

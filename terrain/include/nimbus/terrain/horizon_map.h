@@ -47,7 +47,7 @@ class HorizonMap {
   bool sunVisible(float x, float z) const { return overhead_ || tanSun_ > tangent(x, z); }
 
   const vec3& directionToSun() const { return sun_; }
-  glm::ivec2 gridSize() const { return {nu_, nv_}; }  // points along the azimuth, lines
+  glm::ivec2 gridSize() const { return {grid_.nu, grid_.nv}; }  // points along the azimuth, lines
   size_t bytes() const { return tangent_.size() * sizeof(float); }
 
   // Below any real tangent: nothing ahead (or off the field).
@@ -55,18 +55,27 @@ class HorizonMap {
 
   // The horizon tangent at one grid point (line iv, point iu) and its
   // field-local position, for tests.
-  float at(int iu, int iv) const { return tangent_[size_t(iv) * size_t(nu_) + size_t(iu)]; }
-  vec2 position(int iu, int iv) const { return (u0_ + float(iu) * step_) * along_ + (v0_ + float(iv) * step_) * across_; }
-  float step() const { return step_; }
+  float at(int iu, int iv) const { return tangent_[size_t(iv) * size_t(grid_.nu) + size_t(iu)]; }
+  vec2 position(int iu, int iv) const { return grid_.position(iu, iv); }
+  float step() const { return grid_.step; }
 
  private:
+  // The grid's frame: point iu of line iv lies at u = u0 + iu step along
+  // the azimuth and v = v0 + iv step across it.
+  struct Grid {
+    vec2 along{1.0f, 0.0f}, across{0.0f, 1.0f};  // unit; along points towards the sun's azimuth
+    float step = 1.0f, u0 = 0.0f, v0 = 0.0f;
+    int nu = 0, nv = 0;
+    vec2 position(int iu, int iv) const { return (u0 + float(iu) * step) * along + (v0 + float(iv) * step) * across; }
+  };
+  // The grid for a sun direction; false for a sun straight up.
+  static bool gridFor(const HeightField& field, const vec3& directionToSun, Grid& grid);
+
   vec3 sun_{0.0f, 1.0f, 0.0f};
   bool overhead_ = true;  // the sun straight up: nothing shadows
   float tanSun_ = 0.0f;
-  vec2 along_{1.0f, 0.0f}, across_{0.0f, 1.0f};
-  float step_ = 1.0f, u0_ = 0.0f, v0_ = 0.0f;
-  int nu_ = 0, nv_ = 0;
-  std::vector<float> tangent_;  // nv_ lines of nu_ points
+  Grid grid_;
+  std::vector<float> tangent_;  // grid_.nv lines of grid_.nu points
 };
 
 }  // namespace nimbus
