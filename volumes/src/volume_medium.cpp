@@ -56,6 +56,28 @@ class Emitter {
   float transmittance_ = 1.0f;
 };
 
+// A 3D DDA's next cell boundary: the axis of the smallest of tNext (ties
+// and NaNs as x < y ? (x < z ? 0 : 2) : (y < z ? 1 : 2)) and its t, then
+// the step across it, with selects in registers instead of branches.
+struct Crossing {
+  int axis;
+  float t;
+};
+inline Crossing nextCrossing(const vec3& tNext) {
+  const bool xy = tNext.x < tNext.y;
+  const float tc = xy ? tNext.x : tNext.y;
+  const bool z = !(tc < tNext.z);
+  return Crossing{z ? 2 : (xy ? 0 : 1), z ? tNext.z : tc};
+}
+inline void stepAcross(int axis, vec3& tNext, const vec3& tDelta, glm::ivec3& cell, const glm::ivec3& step) {
+  tNext.x = axis == 0 ? tNext.x + tDelta.x : tNext.x;
+  tNext.y = axis == 1 ? tNext.y + tDelta.y : tNext.y;
+  tNext.z = axis == 2 ? tNext.z + tDelta.z : tNext.z;
+  cell.x += axis == 0 ? step.x : 0;
+  cell.y += axis == 1 ? step.y : 0;
+  cell.z += axis == 2 ? step.z : 0;
+}
+
 float opticalDepthOfAlpha(float alpha) { return float(-std::log1p(-std::min(double(alpha), TransferFunction::kMaxAlpha))); }
 
 }  // namespace
@@ -408,8 +430,8 @@ void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vec
   const float pad = 1e-3f * data_.stepWorld;
   float t = t0;
   for (int guard = 0; guard < 100000; ++guard) {
-    const int axis = tNext.x < tNext.y ? (tNext.x < tNext.z ? 0 : 2) : (tNext.y < tNext.z ? 1 : 2);
-    const float tExit = std::min(tNext[axis], t1);
+    const Crossing next = nextCrossing(tNext);
+    const float tExit = std::min(next.t, t1);
     if (!empty[b.index(cell.x, cell.y, cell.z)]) {
       if (!out.empty() && out.back().y >= t - pad)
         out.back().y = tExit + pad;
@@ -417,10 +439,9 @@ void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vec
         out.push_back(vec2(t - pad, tExit + pad));
     }
     if (tExit >= t1) break;
-    cell[axis] += step[axis];
-    if (cell[axis] < 0 || cell[axis] >= b.count[axis]) break;
+    stepAcross(next.axis, tNext, tDelta, cell, step);
+    if (cell[next.axis] < 0 || cell[next.axis] >= b.count[next.axis]) break;
     t = tExit;
-    tNext[axis] += tDelta[axis];
   }
 }
 
@@ -1232,14 +1253,13 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
     }
     float t = t0;
     for (int guard = 0; guard < 100000; ++guard) {
-      const int ax = tNext.x < tNext.y ? (tNext.x < tNext.z ? 0 : 2) : (tNext.y < tNext.z ? 1 : 2);
-      const float tExit = std::min(tNext[ax], t1);
+      const Crossing next = nextCrossing(tNext);
+      const float tExit = std::min(next.t, t1);
       spans.push_back(Span{t, tExit, b.maxValue[b.index(cell.x, cell.y, cell.z)]});
       if (tExit >= t1) break;
-      cell[ax] += step[ax];
-      if (cell[ax] < 0 || cell[ax] >= b.count[ax]) break;
+      stepAcross(next.axis, tNext, tDelta, cell, step);
+      if (cell[next.axis] < 0 || cell[next.axis] >= b.count[next.axis]) break;
       t = tExit;
-      tNext[ax] += tDelta[ax];
     }
     spans.back().t1 = std::max(spans.back().t1, t1);
     for (size_t i = 0; i + 1 < spans.size(); ++i) spans[i].bound = std::max(spans[i].bound, spans[i + 1].bound);
