@@ -28,8 +28,8 @@ VolumeActor actorFor(std::shared_ptr<const VolumeGrid> grid, const std::string& 
 
 // The skipping tests' positive control: at most this fraction of the
 // samples of the plain path. Measured (printed by the tests): 0.61 for DVR
-// with empty-space skipping; for the fast MIP, 0.60 (Shepp-Logan) and 0.73
-// (two balls) for MIP, 0.32 for LMIP.
+// with empty-space skipping; for the fast MIP, 0.62 (Shepp-Logan) and 0.68
+// (two balls) for MIP, 0.35 for LMIP, 0.74 along brick borders.
 constexpr double kSkippedFraction = 0.9;
 
 FrameImage render(VolumeActor a, int size = 64, bool reference = false, Profiler* profile = nullptr) {
@@ -250,6 +250,87 @@ TEST(VolumeRender, FastMipEqualsBruteForce) {
     EXPECT_GT(all, 0.0);
     EXPECT_LT(taken, kSkippedFraction * all) << "nothing was skipped";
   }
+}
+
+// The fast MIP bounds each brick's stretch of ray by the max over the
+// brick and one voxel around it (BrickGrid::maxAround), not by its
+// neighbours along the ray: a sample on a brick's border reads the voxels
+// of the next brick. Rays along the borders (index planes x, y or z = 8 k)
+// and beside them, through bright voxels on border edges and corners over
+// a noisy background, give brute force's answers, bit for bit. (One of
+// them, along -y, found that the fast MIP dropped a ray's last points
+// where t0 + k dt rounded to t1 before the last one.)
+TEST(VolumeRender, FastMipIsExactAlongBrickBorders) {
+  const int n = 41;
+  std::shared_ptr<VolumeGrid> grid = *VolumeGrid::create(glm::ivec3(n), vec3(1.0f / float(n - 1)), VoxelType::Float32, "borders");
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> noise(0.0f, 0.2f);
+  for (float& v : grid->values()) v = noise(rng);
+  const std::vector<glm::ivec3> bright = {{16, 16, 16}, {24, 8, 30}, {8, 31, 16}, {32, 32, 8}, {17, 24, 24}, {23, 15, 9}};
+  for (size_t i = 0; i < bright.size(); ++i) grid->at(bright[i].x, bright[i].y, bright[i].z) = 0.5f + 0.05f * float(i);
+  grid->finalize();
+  struct Frame {
+    std::unique_ptr<Engine> engine;
+    FrameDescription frame;
+  };
+  auto frameFor = [&](bool skipping) {
+    VolumeActor a = actorFor(grid, "grey-ramp");
+    a.mode = VolumeRenderMode::Mip;
+    a.emptySpaceSkipping = skipping;
+    Frame f{test::volumeScene(a, 2.2f, false), {}};
+    Profiler p;
+    f.engine->prepareView(FrameTime{}, 16, 16, p);
+    f.frame = f.engine->extract(FrameTime{}, 16, 16, p);
+    f.frame.media[0]->prepare(f.frame.camera, nullptr, nullptr);
+    return f;
+  };
+  const Frame brute = frameFor(false), fast = frameFor(true);
+  ASSERT_EQ(brute.frame.media.size(), 1u);
+  const mat4 world = static_cast<const VolumeMedium&>(*fast.frame.media[0]).data().worldFromIndex;
+  const std::vector<vec3> directions = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {-1, 0, 0}, {0, -1, 0}, {0, 0, -1},
+                                        {1, 1, 0}, {0, 1, -1}, {1, 0, 1}, {1, 2, 0}, {0, 3, 1}, {2, 0, -1}};
+  const std::vector<vec3> offsets = {{0, 0, 0}, {0.5f, 0, 0}, {0, -0.5f, 0}, {0, 0, 1e-4f}, {-1e-4f, 0, 0},
+                                     {0, 0.999f, 0}, {0, 0, -0.999f}, {0.3f, 0.3f, 0.3f}};
+  int rays = 0, differ = 0;
+  for (const glm::ivec3& b : bright)
+    for (const vec3& d : directions)
+      for (const vec3& o : offsets) {
+        const vec3 through = vec3(world * vec4(vec3(b) + o, 1.0f));
+        const vec3 dir = glm::normalize(mat3(world) * d);
+        const PixelRay ray{Ray{through - 2.0f * dir, dir}, 0, 0, true};
+        std::vector<MediumSegment> a, f;
+        brute.frame.media[0]->segments(ray, 0.0f, 10.0f, a);
+        fast.frame.media[0]->segments(ray, 0.0f, 10.0f, f);
+        ++rays;
+        ASSERT_EQ(a.size(), 1u);
+        ASSERT_EQ(f.size(), 1u);
+        const bool same = a[0].tNear == f[0].tNear && a[0].opticalDepth == f[0].opticalDepth && a[0].radiance == f[0].radiance;
+        differ += same ? 0 : 1;
+        if (!same)
+          std::printf("differs: bright (%d %d %d), direction (%g %g %g), offset (%g %g %g): t %.9g against %.9g\n", b.x, b.y,
+                      b.z, d.x, d.y, d.z, o.x, o.y, o.z, a[0].tNear, f[0].tNear);
+      }
+  // Positive control: the bounds skipped samples on these rays.
+  const double all = double(static_cast<const VolumeMedium&>(*brute.frame.media[0]).samplesTaken());
+  const double taken = double(static_cast<const VolumeMedium&>(*fast.frame.media[0]).samplesTaken());
+  std::printf("fast MIP along brick borders: %d rays, %.0f of %.0f samples\n", rays, taken, all);
+  EXPECT_LT(taken, kSkippedFraction * all) << "nothing was skipped";
+  // Random rays through the middle, across many borders.
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (int i = 0; i < 4000; ++i) {
+    const vec3 d = glm::normalize(vec3(u(rng), u(rng), u(rng)));
+    const vec3 through = vec3(world * vec4(vec3(20.0f) + 3.0f * vec3(u(rng), u(rng), u(rng)), 1.0f));
+    const vec3 dir = glm::normalize(mat3(world) * d);
+    const PixelRay ray{Ray{through - 2.0f * dir, dir}, 0, 0, true};
+    std::vector<MediumSegment> a, f;
+    brute.frame.media[0]->segments(ray, 0.0f, 10.0f, a);
+    fast.frame.media[0]->segments(ray, 0.0f, 10.0f, f);
+    ++rays;
+    ASSERT_EQ(a.size(), f.size());
+    if (a.empty()) continue;
+    differ += a[0].tNear == f[0].tNear && a[0].radiance == f[0].radiance ? 0 : 1;
+  }
+  EXPECT_EQ(differ, 0) << "of " << rays << " rays";
 }
 
 TEST(VolumeRender, MipShowsTheMaximum) {
@@ -618,6 +699,7 @@ TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
       EXPECT_EQ(after->maxMagnitude, rebuilt->maxMagnitude);
       EXPECT_TRUE(bricksAfter->minValue == bricksRebuilt->minValue);
       EXPECT_TRUE(bricksAfter->maxValue == bricksRebuilt->maxValue);
+      EXPECT_TRUE(bricksAfter->maxAround == bricksRebuilt->maxAround) << "the fast MIP's bounds, one voxel wider";
       EXPECT_TRUE(before->gradient == original) << "the older version is not written";
       EXPECT_FALSE(after->gradient == original) << "the edit changed gradients";
       EXPECT_FALSE(bricksAfter->maxValue == bricksBefore->maxValue);

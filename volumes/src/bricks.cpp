@@ -24,6 +24,13 @@ void fillBricks(const VolumeGrid& grid, const GridBox& bricks, BrickGrid& b) {
               }
           b.minValue[b.index(bx, by, bz)] = lo;
           b.maxValue[b.index(bx, by, bz)] = hi;
+          // maxAround: the voxels one more on every side (within the grid).
+          const glm::ivec3 w0 = glm::max(v0 - 1, glm::ivec3(0)), w1 = glm::min(v1 + 1, grid.dims() - 1);
+          float around = -INFINITY;
+          for (int z = w0.z; z <= w1.z; ++z)
+            for (int y = w0.y; y <= w1.y; ++y)
+              for (int x = w0.x; x <= w1.x; ++x) around = std::max(around, grid.at(x, y, z));
+          b.maxAround[b.index(bx, by, bz)] = around;
         }
   });
 }
@@ -38,15 +45,17 @@ std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cellsPerBrick
   const size_t n = size_t(b->count.x) * size_t(b->count.y) * size_t(b->count.z);
   b->minValue.assign(n, INFINITY);
   b->maxValue.assign(n, -INFINITY);
+  b->maxAround.assign(n, -INFINITY);
   fillBricks(grid, GridBox{glm::ivec3(0), b->count - 1}, *b);
   return b;
 }
 
 GridBox BrickGrid::bricksHolding(const GridBox& voxels) const {
   if (voxels.empty()) return GridBox{};
-  // Brick b holds the voxels cells b .. cells (b + 1).
-  const glm::ivec3 lo = glm::max((voxels.lo - 1) / cells, glm::ivec3(0));
-  const glm::ivec3 hi = glm::min(voxels.hi / cells, count - 1);
+  // Brick b reads the voxels cells b - 1 .. cells (b + 1) + 1 (min and max
+  // the inner ones, cells b .. cells (b + 1); maxAround all of them).
+  const glm::ivec3 lo = glm::max((voxels.lo - 2) / cells, glm::ivec3(0));
+  const glm::ivec3 hi = glm::min((voxels.hi + 1) / cells, count - 1);
   return GridBox{lo, hi};
 }
 

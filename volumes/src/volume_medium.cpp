@@ -1212,7 +1212,7 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
   // 000's interval-coded MIP, to sample only where the maximum can be. The
   // paper codes each voxel's value interval in 2 bits and packs them along
   // the shear axis; for arbitrary perspective rays we keep the maximum of
-  // each 4^3-cell block instead (its value interval, unquantised), visit the
+  // each 8^3-cell brick instead (its value interval, unquantised), visit the
   // ray's block with the highest bound first and then only the blocks whose
   // bound reaches the best sample found (or equals it before the best's
   // depth). LMIP skips, in ray order, the blocks that stay below its
@@ -1232,8 +1232,10 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
   };
 
   // The ray's bricks as t-intervals with a bound on their samples: the max
-  // of the brick and its two neighbours on the ray (a lattice point on a
-  // boundary may interpolate in either).
+  // over the brick and one voxel around it (BrickGrid::maxAround), which
+  // holds for a lattice point that the walk's rounding puts a little past
+  // the brick's border. (The max of the brick and its two neighbours on the
+  // ray, before: 28 % more samples on vtk-mip.)
   struct Span {
     float t0, t1, bound;
   };
@@ -1255,22 +1257,26 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
     for (int guard = 0; guard < 100000; ++guard) {
       const Crossing next = nextCrossing(tNext);
       const float tExit = std::min(next.t, t1);
-      spans.push_back(Span{t, tExit, b.maxValue[b.index(cell.x, cell.y, cell.z)]});
+      spans.push_back(Span{t, tExit, b.maxAround[b.index(cell.x, cell.y, cell.z)]});
       if (tExit >= t1) break;
       stepAcross(next.axis, tNext, tDelta, cell, step);
       if (cell[next.axis] < 0 || cell[next.axis] >= b.count[next.axis]) break;
       t = tExit;
     }
     spans.back().t1 = std::max(spans.back().t1, t1);
-    for (size_t i = 0; i + 1 < spans.size(); ++i) spans[i].bound = std::max(spans[i].bound, spans[i + 1].bound);
-    for (size_t i = spans.size(); i-- > 1;) spans[i].bound = std::max(spans[i].bound, spans[i - 1].bound);
   }
-  auto pointsIn = [&](const Span& s, int& k0, int& k1) {  // lattice points with s.t0 <= t < s.t1 (last span: <= t1)
+  // The lattice points with s.t0 <= t < s.t1; the last span's reach the
+  // ray's end (every point from k0: the last step may be so short that
+  // t0 + k dt rounds to t1 before the last point, which is t1).
+  auto pointsIn = [&](const Span& s, int& k0, int& k1) {
     k0 = std::max(0, int(std::ceil((s.t0 - t0) / dt)));
     while (k0 > 0 && tAt(k0 - 1) >= s.t0) --k0;
     while (k0 < points && tAt(k0) < s.t0) ++k0;
     k1 = k0;
-    while (k1 < points && (tAt(k1) < s.t1 || (s.t1 >= t1 && k1 + 1 == points))) ++k1;
+    if (s.t1 >= t1)
+      k1 = points;
+    else
+      while (k1 < points && tAt(k1) < s.t1) ++k1;
   };
 
   // The lattice points [k0, k1), 8 at a time (the samples of the scalar

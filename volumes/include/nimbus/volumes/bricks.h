@@ -20,10 +20,15 @@ struct BrickGrid {
   int cells = 8;  // per brick edge
   glm::ivec3 count{0};
   std::vector<float> minValue, maxValue;
+  // The max over the brick's voxels and one more on every side: a bound on
+  // every sample within a voxel of the brick, so that the fast MIP bounds a
+  // stretch of ray by its brick alone (the traversal's rounding moves a
+  // brick's ends by far less than a voxel).
+  std::vector<float> maxAround;
 
   size_t index(int x, int y, int z) const { return (size_t(z) * size_t(count.y) + size_t(y)) * size_t(count.x) + size_t(x); }
-  size_t bytes() const { return (minValue.size() + maxValue.size()) * sizeof(float); }
-  // The bricks whose min and max read any of `voxels` (brick indices).
+  size_t bytes() const { return (minValue.size() + maxValue.size() + maxAround.size()) * sizeof(float); }
+  // The bricks whose min, max and maxAround read any of `voxels` (brick indices).
   GridBox bricksHolding(const GridBox& voxels) const;
 };
 std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cells = 8);
