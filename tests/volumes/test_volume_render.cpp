@@ -252,11 +252,11 @@ TEST(VolumeRender, FastMipEqualsBruteForce) {
   }
 }
 
-// The fast MIP bounds each brick's stretch of ray by the max over the
-// brick and one voxel around it (BrickGrid::maxAround), not by its
-// neighbours along the ray: a sample on a brick's border reads the voxels
-// of the next brick. Rays along the borders (index planes x, y or z = 8 k)
-// and beside them, through bright voxels on border edges and corners over
+// The fast MIP bounds each 4^3-cell brick's stretch of ray by the max over
+// the brick and one voxel around it (BrickGrid::maxAround), not by its
+// neighbours along the ray: the margin covers the lattice points that the
+// walk's rounding puts a little past a border. Rays along the borders
+// (index planes x, y or z = 4 k) and beside them, through bright voxels on border edges and corners over
 // a noisy background, give brute force's answers, bit for bit. (One of
 // them, along -y, found that the fast MIP dropped a ray's last points
 // where t0 + k dt rounded to t1 before the last one.)
