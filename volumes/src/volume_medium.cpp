@@ -1212,7 +1212,7 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
   // 000's interval-coded MIP, to sample only where the maximum can be. The
   // paper codes each voxel's value interval in 2 bits and packs them along
   // the shear axis; for arbitrary perspective rays we keep the maximum of
-  // each 8^3-cell brick instead (its value interval, unquantised), visit the
+  // each 4^3-cell brick instead (its value interval, unquantised), visit the
   // ray's block with the highest bound first and then only the blocks whose
   // bound reaches the best sample found (or equals it before the best's
   // depth). LMIP skips, in ray order, the blocks that stay below its
