@@ -1272,11 +1272,15 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
     k0 = std::max(0, int(std::ceil((s.t0 - t0) / dt)));
     while (k0 > 0 && tAt(k0 - 1) >= s.t0) --k0;
     while (k0 < points && tAt(k0) < s.t0) ++k0;
-    k1 = k0;
-    if (s.t1 >= t1)
+    if (s.t1 >= t1) {
       k1 = points;
-    else
-      while (k1 < points && tAt(k1) < s.t1) ++k1;
+      return;
+    }
+    // The first point at or past s.t1: from its estimate, as k0 (the
+    // points' t do not decrease with k).
+    k1 = std::clamp(int(std::ceil((s.t1 - t0) / dt)), k0, points);
+    while (k1 > k0 && tAt(k1 - 1) >= s.t1) --k1;
+    while (k1 < points && tAt(k1) < s.t1) ++k1;
   };
 
   // The lattice points [k0, k1), 8 at a time (the samples of the scalar
@@ -1302,8 +1306,19 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
       __m128 m = _mm_max_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
       m = _mm_max_ps(m, _mm_movehl_ps(m, m));
       m = _mm_max_ss(m, _mm_movehdup_ps(m));
-      if (_mm_cvtss_f32(m) < best) continue;  // no sample of these reaches the best
-      _mm256_store_ps(v, s);
+      const float top = _mm_cvtss_f32(m);
+      if (top < best) continue;  // no sample of these reaches the best
+      // The first lane holding the vector's maximum is what the scalar loop
+      // below ends with: a higher value replaces the best, an equal one
+      // comes earlier only if its t is less (the lanes' t do not decrease,
+      // but for the ray's last point, t1, which the loop takes).
+      const int at = _mm256_movemask_ps(_mm256_cmp_ps(s, _mm256_set1_ps(top), _CMP_EQ_OQ));
+      if (at && k + n < points) {
+        const float tTop = tAt(k + __builtin_ctz(unsigned(at)));
+        if (top > best || tTop < bestT) best = top, bestT = tTop;
+        continue;
+      }
+      _mm256_store_ps(v, s);  // the last point, or a NaN maximum (NaNs never win)
       for (int i = 0; i < n; ++i)
         if (v[i] > best || (v[i] == best && tAt(k + i) < bestT)) best = v[i], bestT = tAt(k + i);
     }
