@@ -674,7 +674,7 @@ TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
     Profiler profiler;
     profiler.beginFrame(0, 0.0);
     std::shared_ptr<const GradientVolume> before = resources.gradients(grid, e, profiler);
-    std::shared_ptr<const BrickGrid> bricksBefore = resources.bricks(grid, profiler);
+    std::shared_ptr<const BrickGrid> bricksBefore = resources.bricks(grid, profiler, 8, true);
     for (int step = 0; step < 2; ++step) {
       const std::vector<vec3> original = before->gradient;
       if (step == 0) {
@@ -690,19 +690,21 @@ TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
         grid->changed(GridBox{glm::ivec3(24, 16, 8), glm::ivec3(24, 16, 8)});
       }
       const std::shared_ptr<const GradientVolume> after = resources.gradients(grid, e, profiler);
-      const std::shared_ptr<const BrickGrid> bricksAfter = resources.bricks(grid, profiler);
+      const std::shared_ptr<const BrickGrid> bricksAfter = resources.bricks(grid, profiler, 8, true);
       const std::shared_ptr<GradientVolume> rebuilt = computeGradients(*grid, e);
-      const std::shared_ptr<BrickGrid> bricksRebuilt = buildBricks(*grid);
+      const std::shared_ptr<BrickGrid> bricksRebuilt = buildBricks(*grid, 8, true);
       ASSERT_NE(after, before);
       EXPECT_TRUE(after->gradient == rebuilt->gradient) << int(e) << " step " << step;
       EXPECT_TRUE(after->filtered == rebuilt->filtered) << int(e) << " step " << step;
       EXPECT_EQ(after->maxMagnitude, rebuilt->maxMagnitude);
       EXPECT_TRUE(bricksAfter->minValue == bricksRebuilt->minValue);
       EXPECT_TRUE(bricksAfter->maxValue == bricksRebuilt->maxValue);
+      ASSERT_FALSE(bricksRebuilt->maxAround.empty());
       EXPECT_TRUE(bricksAfter->maxAround == bricksRebuilt->maxAround) << "the fast MIP's bounds, one voxel wider";
       EXPECT_TRUE(before->gradient == original) << "the older version is not written";
       EXPECT_FALSE(after->gradient == original) << "the edit changed gradients";
       EXPECT_FALSE(bricksAfter->maxValue == bricksBefore->maxValue);
+      EXPECT_FALSE(bricksAfter->maxAround == bricksBefore->maxAround);
       before = after;
       bricksBefore = bricksAfter;
     }

@@ -24,6 +24,7 @@ void fillBricks(const VolumeGrid& grid, const GridBox& bricks, BrickGrid& b) {
               }
           b.minValue[b.index(bx, by, bz)] = lo;
           b.maxValue[b.index(bx, by, bz)] = hi;
+          if (b.maxAround.empty()) continue;
           // maxAround: the voxels one more on every side (within the grid).
           const glm::ivec3 w0 = glm::max(v0 - 1, glm::ivec3(0)), w1 = glm::min(v1 + 1, grid.dims() - 1);
           float around = -INFINITY;
@@ -37,7 +38,7 @@ void fillBricks(const VolumeGrid& grid, const GridBox& bricks, BrickGrid& b) {
 
 }  // namespace
 
-std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cellsPerBrick) {
+std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cellsPerBrick, bool around) {
   auto b = std::make_shared<BrickGrid>();
   b->cells = cellsPerBrick;
   const glm::ivec3 cells = grid.dims() - 1;
@@ -45,7 +46,7 @@ std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cellsPerBrick
   const size_t n = size_t(b->count.x) * size_t(b->count.y) * size_t(b->count.z);
   b->minValue.assign(n, INFINITY);
   b->maxValue.assign(n, -INFINITY);
-  b->maxAround.assign(n, -INFINITY);
+  if (around) b->maxAround.assign(n, -INFINITY);
   fillBricks(grid, GridBox{glm::ivec3(0), b->count - 1}, *b);
   return b;
 }

@@ -583,7 +583,7 @@ void VolumesModule::install(Engine& engine) {
         }
       }
       if (a.emptySpaceSkipping && !d.reference && (a.mode == VolumeRenderMode::Mip || a.mode == VolumeRenderMode::Lmip)) {
-        d.bricks = resources->bricks(a.grid, profiler, 4);  // finer bricks: the fast MIP's bound
+        d.bricks = resources->bricks(a.grid, profiler, 4, true);  // finer bricks, with the fast MIP's bound
       }
       if (a.mode == VolumeRenderMode::ShearWarp && !d.reference) {
         // Volume space is the grid before the actor's placement: its unit distance scales by the placement.

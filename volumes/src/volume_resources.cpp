@@ -145,12 +145,14 @@ std::shared_ptr<const CompactVoxels> VolumeResources::compactVoxels(const std::s
 }
 
 std::shared_ptr<const BrickGrid> VolumeResources::bricks(const std::shared_ptr<const VolumeGrid>& grid,
-                                                         Profiler& profiler, int cells) {
+                                                         Profiler& profiler, int cells, bool around) {
   Key k = gridKey(Key::Kind::Bricks, grid);
   k.params[0] = double(cells);
+  k.params[1] = around ? 1.0 : 0.0;
   if (auto b = cache_.find<const BrickGrid>(k, grid)) return b;
   BuildTimer timer(profiler);
-  const std::string what = "min/max bricks (" + std::to_string(cells) + "^3 cells) of " + grid->source();
+  const std::string what = "min/max bricks (" + std::to_string(cells) + "^3 cells" + (around ? ", with their max around" : "") +
+                           ") of " + grid->source();
   if (auto older = olderVersion<BrickGrid>(k, grid)) {
     const GridBox written = older->written;
     const std::shared_ptr<BrickGrid> b = takeForUpdate(std::move(*older));
@@ -161,7 +163,7 @@ std::shared_ptr<const BrickGrid> VolumeResources::bricks(const std::shared_ptr<c
                "the grid changed in " + boxSize(written) + " voxels");
     return b;
   }
-  auto b = std::shared_ptr<const BrickGrid>(buildBricks(*grid, cells));
+  auto b = std::shared_ptr<const BrickGrid>(buildBricks(*grid, cells, around));
   profiler.counter("volumes/bricks", double(b->minValue.size()));
   cache_.store(k, b, grid, b->bytes());
   timer.done(what);

@@ -23,7 +23,8 @@ struct BrickGrid {
   // The max over the brick's voxels and one more on every side: a bound on
   // every sample within a voxel of the brick, so that the fast MIP bounds a
   // stretch of ray by its brick alone (the traversal's rounding moves a
-  // brick's ends by far less than a voxel).
+  // brick's ends by far less than a voxel). Empty unless asked for
+  // (buildBricks' `around`: the MIP's bricks).
   std::vector<float> maxAround;
 
   size_t index(int x, int y, int z) const { return (size_t(z) * size_t(count.y) + size_t(y)) * size_t(count.x) + size_t(x); }
@@ -31,7 +32,7 @@ struct BrickGrid {
   // The bricks whose min, max and maxAround read any of `voxels` (brick indices).
   GridBox bricksHolding(const GridBox& voxels) const;
 };
-std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cells = 8);
+std::shared_ptr<BrickGrid> buildBricks(const VolumeGrid& grid, int cells = 8, bool around = false);
 // After the voxels in `written` changed: recomputes the bricks that hold
 // them (equal to buildBricks on the edited grid); returns those bricks.
 GridBox updateBricks(BrickGrid& bricks, const VolumeGrid& grid, const GridBox& written);

@@ -42,8 +42,9 @@ class VolumeResources final : public EngineModule {
                                                   GradientEstimator estimator, Profiler& profiler);
   // The lossless narrow copy of a static grid's voxels (compact_voxels.h).
   std::shared_ptr<const CompactVoxels> compactVoxels(const std::shared_ptr<const VolumeGrid>& grid, Profiler& profiler);
+  // Min/max bricks of `cells`^3 cells; `around`: with BrickGrid::maxAround.
   std::shared_ptr<const BrickGrid> bricks(const std::shared_ptr<const VolumeGrid>& grid, Profiler& profiler,
-                                          int cells = 8);
+                                          int cells = 8, bool around = false);
   std::shared_ptr<const std::vector<uint8_t>> emptyBricks(const std::shared_ptr<const VolumeGrid>& grid,
                                                            const TransferFunction& tf,
                                                            const std::shared_ptr<const PreintegrationTable2D>& table,
