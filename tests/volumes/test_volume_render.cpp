@@ -256,10 +256,11 @@ TEST(VolumeRender, FastMipEqualsBruteForce) {
 // the brick and one voxel around it (BrickGrid::maxAround), not by its
 // neighbours along the ray: the margin covers the lattice points that the
 // walk's rounding puts a little past a border. Rays along the borders
-// (index planes x, y or z = 4 k) and beside them, through bright voxels on border edges and corners over
-// a noisy background, give brute force's answers, bit for bit. (One of
-// them, along -y, found that the fast MIP dropped a ray's last points
-// where t0 + k dt rounded to t1 before the last one.)
+// (index planes x, y or z = 4 k) and beside them, through bright voxels
+// on border edges and corners over a noisy background, give brute force's
+// answers, bit for bit. (One of them, along -y, found that the fast MIP
+// dropped a ray's last points where t0 + k dt rounded to t1 before the
+// last one.)
 TEST(VolumeRender, FastMipIsExactAlongBrickBorders) {
   const int n = 41;
   std::shared_ptr<VolumeGrid> grid = *VolumeGrid::create(glm::ivec3(n), vec3(1.0f / float(n - 1)), VoxelType::Float32, "borders");

@@ -1223,7 +1223,7 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
   const float dt = data_.stepWorld;
   const int points = std::max(1, int(std::ceil((t1 - t0) / dt))) + 1;  // lattice points t0 .. t1
   auto tAt = [&](int k) { return k + 1 == points ? t1 : t0 + float(k) * dt; };
-  const bool accelerate = a.emptySpaceSkipping && data_.bricks;
+  const bool accelerate = a.emptySpaceSkipping && data_.bricks && !data_.bricks->maxAround.empty();  // the MIP's bricks
   float best = -INFINITY, bestT = t0;
   uint64_t taken = 0;
   auto sampleAt = [&](int k) {
