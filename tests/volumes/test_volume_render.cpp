@@ -292,25 +292,29 @@ TEST(VolumeRender, FastMipIsExactAlongBrickBorders) {
                                         {1, 1, 0}, {0, 1, -1}, {1, 0, 1}, {1, 2, 0}, {0, 3, 1}, {2, 0, -1}};
   const std::vector<vec3> offsets = {{0, 0, 0}, {0.5f, 0, 0}, {0, -0.5f, 0}, {0, 0, 1e-4f}, {-1e-4f, 0, 0},
                                      {0, 0.999f, 0}, {0, 0, -0.999f}, {0.3f, 0.3f, 0.3f}};
+  // A ray through an index-space point along an index-space direction:
+  // brute force's answer against the fast one; returns its segments.
   int rays = 0, differ = 0;
+  auto compare = [&](const vec3& point, const vec3& d) {
+    const vec3 through = vec3(world * vec4(point, 1.0f));
+    const vec3 dir = glm::normalize(mat3(world) * d);
+    const PixelRay ray{Ray{through - 2.0f * dir, dir}, 0, 0, true};
+    std::vector<MediumSegment> a, f;
+    brute.frame.media[0]->segments(ray, 0.0f, 10.0f, a);
+    fast.frame.media[0]->segments(ray, 0.0f, 10.0f, f);
+    ++rays;
+    const bool same = a.size() == f.size() && (a.empty() || (a[0].tNear == f[0].tNear &&
+                                                             a[0].opticalDepth == f[0].opticalDepth &&
+                                                             a[0].radiance == f[0].radiance));
+    if (!same) {
+      ++differ;
+      std::printf("differs: through (%g %g %g), direction (%g %g %g)\n", point.x, point.y, point.z, d.x, d.y, d.z);
+    }
+    return a.size();
+  };
   for (const glm::ivec3& b : bright)
     for (const vec3& d : directions)
-      for (const vec3& o : offsets) {
-        const vec3 through = vec3(world * vec4(vec3(b) + o, 1.0f));
-        const vec3 dir = glm::normalize(mat3(world) * d);
-        const PixelRay ray{Ray{through - 2.0f * dir, dir}, 0, 0, true};
-        std::vector<MediumSegment> a, f;
-        brute.frame.media[0]->segments(ray, 0.0f, 10.0f, a);
-        fast.frame.media[0]->segments(ray, 0.0f, 10.0f, f);
-        ++rays;
-        ASSERT_EQ(a.size(), 1u);
-        ASSERT_EQ(f.size(), 1u);
-        const bool same = a[0].tNear == f[0].tNear && a[0].opticalDepth == f[0].opticalDepth && a[0].radiance == f[0].radiance;
-        differ += same ? 0 : 1;
-        if (!same)
-          std::printf("differs: bright (%d %d %d), direction (%g %g %g), offset (%g %g %g): t %.9g against %.9g\n", b.x, b.y,
-                      b.z, d.x, d.y, d.z, o.x, o.y, o.z, a[0].tNear, f[0].tNear);
-      }
+      for (const vec3& o : offsets) EXPECT_EQ(compare(vec3(b) + o, d), 1u);
   // Positive control: the bounds skipped samples on these rays.
   const double all = double(static_cast<const VolumeMedium&>(*brute.frame.media[0]).samplesTaken());
   const double taken = double(static_cast<const VolumeMedium&>(*fast.frame.media[0]).samplesTaken());
@@ -320,16 +324,7 @@ TEST(VolumeRender, FastMipIsExactAlongBrickBorders) {
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   for (int i = 0; i < 4000; ++i) {
     const vec3 d = glm::normalize(vec3(u(rng), u(rng), u(rng)));
-    const vec3 through = vec3(world * vec4(vec3(20.0f) + 3.0f * vec3(u(rng), u(rng), u(rng)), 1.0f));
-    const vec3 dir = glm::normalize(mat3(world) * d);
-    const PixelRay ray{Ray{through - 2.0f * dir, dir}, 0, 0, true};
-    std::vector<MediumSegment> a, f;
-    brute.frame.media[0]->segments(ray, 0.0f, 10.0f, a);
-    fast.frame.media[0]->segments(ray, 0.0f, 10.0f, f);
-    ++rays;
-    ASSERT_EQ(a.size(), f.size());
-    if (a.empty()) continue;
-    differ += a[0].tNear == f[0].tNear && a[0].radiance == f[0].radiance ? 0 : 1;
+    compare(vec3(20.0f) + 3.0f * vec3(u(rng), u(rng), u(rng)), d);
   }
   EXPECT_EQ(differ, 0) << "of " << rays << " rays";
 }
