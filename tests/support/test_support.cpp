@@ -23,6 +23,14 @@ double counter(const Profiler& profile, const std::string& name) {
   return f ? f->counter(name) : 0.0;
 }
 
+Sky addConstantSky(Registry& registry, const vec3& radiance) {
+  Sky sky;
+  sky.zenithColor = sky.horizonColor = sky.groundColor = radiance;
+  sky.sunGlow = 0.0f;
+  registry.emplace<Sky>(registry.create(), sky);
+  return sky;
+}
+
 FrameImage renderFrame(Engine& engine, int width, int height, double time, const RenderSettings& settings,
                        Profiler* profile) {
   Profiler local;

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <string>
 
+#include "nimbus/engine/components.h"
 #include "nimbus/engine/engine.h"
 #include "nimbus/engine/image.h"
 #include "nimbus/engine/renderer.h"
@@ -21,6 +22,9 @@ FrameImage renderFrame(Engine& engine, int width, int height, double time, const
                        Profiler* profile = nullptr);
 // A counter of the profile's last frame (0 when absent).
 double counter(const Profiler& profile, const std::string& name);
+// A sky entity of one radiance in every direction, without the sun's glow
+// (the test scenes' constant ambient light); returns its component.
+Sky addConstantSky(Registry& registry, const vec3& radiance);
 
 // Writes `text` to a file.
 void writeFile(const std::filesystem::path& file, const std::string& text);

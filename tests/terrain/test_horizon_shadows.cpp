@@ -165,10 +165,7 @@ Result renderShadows(const ShadowScene& s) {
   r.emplace<Transform>(cam, Transform{eye, lookAtRotation(eye, target), vec3(1)});
   r.emplace<Camera>(cam, Camera{50.0f, 0.5f, 50000.0f});
   r.emplace<Sun>(r.create(), Sun{sunFrom(60.0f, 18.0f), vec3(1.0f), 3.0f, 0.53f});
-  Sky sky;
-  sky.zenithColor = sky.horizonColor = sky.groundColor = vec3(0.1f, 0.12f, 0.15f);
-  sky.sunGlow = 0.0f;
-  r.emplace<Sky>(r.create(), sky);
+  test::addConstantSky(r, vec3(0.1f, 0.12f, 0.15f));
   const Entity land = r.create();
   r.emplace<Transform>(land, Transform{vec3(0.0f), quat(1, 0, 0, 0), vec3(1)});
   Terrain t;

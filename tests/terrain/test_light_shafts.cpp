@@ -72,10 +72,7 @@ using AskSun = std::function<void(const SunVisibility&, const Medium& fog)>;
 FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolution = 512, const AskSun& ask = {}) {
   Registry r;
   r.emplace<Sun>(r.create(), Sun{kSun, vec3(1.0f), kSunIntensity, 0.53f});
-  Sky sky;
-  sky.zenithColor = sky.horizonColor = sky.groundColor = vec3(0.2f, 0.25f, 0.3f);
-  sky.sunGlow = 0.0f;
-  r.emplace<Sky>(r.create(), sky);
+  test::addConstantSky(r, vec3(0.2f, 0.25f, 0.3f));
   const Entity land = r.create();
   r.emplace<Transform>(land, Transform{vec3(0.0f), quat(1, 0, 0, 0), vec3(1)});
   Terrain t;

@@ -140,10 +140,7 @@ struct FogScene {
 
 Registry fogScene(const FogScene& o, vec3 eye, vec3 target, float ground = 0.0f) {
   Registry r;
-  Sky sky;
-  sky.zenithColor = sky.horizonColor = sky.groundColor = vec3(0.2f, 0.25f, 0.3f);
-  sky.sunGlow = 0.0f;
-  r.emplace<Sky>(r.create(), sky);
+  const Sky sky = test::addConstantSky(r, vec3(0.2f, 0.25f, 0.3f));
   const Entity land = r.create();
   r.emplace<Transform>(land, Transform{vec3(0.0f, ground, 0.0f), quat(1, 0, 0, 0), vec3(1)});
   Terrain t;

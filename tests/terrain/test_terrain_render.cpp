@@ -56,10 +56,7 @@ struct Harness {
     r.emplace<Transform>(cam, Transform{s.offset + s.eye, lookAtRotation(s.eye, s.target), vec3(1)});
     r.emplace<Camera>(cam, Camera{50.0f, 0.5f, 50000.0f});
     if (s.sun) r.emplace<Sun>(r.create(), Sun{glm::normalize(vec3(0.4f, 0.8f, 0.3f)), vec3(1.0f), 2.0f, 0.53f});
-    Sky sky;
-    sky.zenithColor = sky.horizonColor = sky.groundColor = vec3(0.2f, 0.25f, 0.3f);
-    sky.sunGlow = 0.0f;
-    r.emplace<Sky>(r.create(), sky);
+    test::addConstantSky(r, vec3(0.2f, 0.25f, 0.3f));
     const Entity land = r.create();
     r.emplace<Transform>(land, Transform{s.offset, quat(1, 0, 0, 0), vec3(1)});
     Terrain t;

@@ -58,10 +58,7 @@ TEST(Surfaces, ShadowOfABlocker) {
 
 TEST(Surfaces, SkyAmbientAndSkyBackground) {
   Registry r = topDownScene(vec3(0, 1, 0), 0.0f, vec4(0.5f, 0.5f, 0.5f, 1.0f));
-  Sky sky;
-  sky.zenithColor = sky.horizonColor = sky.groundColor = vec3(0.4f, 0.5f, 0.6f);
-  sky.sunGlow = 0.0f;
-  r.emplace<Sky>(r.create(), sky);
+  test::addConstantSky(r, vec3(0.4f, 0.5f, 0.6f));
   Engine engine(std::move(r));
   const FrameImage img = test::renderFrame(engine, 8, 8, 0.0);
   // A constant sky of radiance L gives irradiance pi L: radiance albedo * L.

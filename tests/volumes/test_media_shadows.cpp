@@ -39,10 +39,7 @@ Shot render(const std::function<void(Registry&)>& add, MediaShadows mode, float 
             const vec3& target, float sun = 3.0f, int mapResolution = 128) {
   Registry r;
   r.emplace<Sun>(r.create(), Sun{kSun, vec3(1.0f), sun, 0.53f});
-  Sky sky;
-  sky.zenithColor = sky.horizonColor = sky.groundColor = vec3(0.1f, 0.12f, 0.15f);
-  sky.sunGlow = 0.0f;
-  r.emplace<Sky>(r.create(), sky);
+  test::addConstantSky(r, vec3(0.1f, 0.12f, 0.15f));
   const Entity plane = r.create();
   r.emplace<Transform>(plane, Transform{vec3(0.0f, ground, 0.0f), quat(1, 0, 0, 0), vec3(20000.0f)});
   r.emplace<Mesh>(plane, Mesh{makePlaneMesh(vec4(0.5f, 0.5f, 0.5f, 1.0f))});

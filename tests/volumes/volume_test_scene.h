@@ -18,10 +18,7 @@ inline std::unique_ptr<Engine> volumeScene(VolumeActor actor, float distance = 2
   r.emplace<Transform>(cam, Transform{vec3(0.3f, 0.4f, distance), lookAtRotation(vec3(0.3f, 0.4f, distance), vec3(0)), vec3(1)});
   r.emplace<Camera>(cam, Camera{40.0f, 0.01f, 100.0f});
   if (sun) r.emplace<Sun>(r.create(), Sun{glm::normalize(vec3(0.5f, 0.8f, 0.6f)), vec3(1.0f), 2.0f, 0.53f});
-  Sky sky;
-  sky.zenithColor = sky.horizonColor = sky.groundColor = vec3(0.2f, 0.25f, 0.3f);
-  sky.sunGlow = 0.0f;
-  r.emplace<Sky>(r.create(), sky);
+  test::addConstantSky(r, vec3(0.2f, 0.25f, 0.3f));
   const Entity v = r.create();
   const vec3 e = actor.grid->extent();
   const float size = std::max({e.x, e.y, e.z});
