@@ -450,23 +450,22 @@ void TerrainResources::install(Engine& engine) {
       profiler.record("view/terrainTiles", s.tilesMs);
 
       // The horizon towards this frame's sun (the same map whatever the
-      // frames before: it depends on the field and the sun only).
+      // frames before: it depends on the field and the sun only). A map over
+      // the memory limit is refused once, with a warning: rays then.
       if (terrain.shadows == TerrainShadows::Horizon && view.sun.present && !s.horizonRefused &&
           (!s.horizon || s.horizon->directionToSun() != view.sun.directionToSun)) {
-        const glm::ivec2 g = HorizonMap::gridSizeFor(field, view.sun.directionToSun);
-        if (Status fits = checkMemory({uint64_t(g.x), uint64_t(g.y), sizeof(float)}, "the terrain's horizon map");
+        const glm::ivec2 size = HorizonMap::gridSizeFor(field, view.sun.directionToSun);
+        if (Status fits = checkMemory({uint64_t(size.x), uint64_t(size.y), sizeof(float)}, "the terrain's horizon map");
             !fits) {
           logWarning(fits.error().diagnostics().front().message + "; the terrain's shadows use rays instead");
           s.horizonRefused = true;
+        } else {
+          const auto start = Clock::now();
+          s.horizon = std::make_shared<HorizonMap>(HorizonMap::build(field, view.sun.directionToSun));
+          const glm::ivec2 g = s.horizon->gridSize();
+          profiler.built("terrain horizon map " + std::to_string(g.x) + "x" + std::to_string(g.y) + " (" +
+                         std::to_string(msSince(start)) + " ms): first use or the sun moved");
         }
-      }
-      if (terrain.shadows == TerrainShadows::Horizon && view.sun.present && !s.horizonRefused &&
-          (!s.horizon || s.horizon->directionToSun() != view.sun.directionToSun)) {
-        const auto start = Clock::now();
-        s.horizon = std::make_shared<HorizonMap>(HorizonMap::build(field, view.sun.directionToSun));
-        const glm::ivec2 g = s.horizon->gridSize();
-        profiler.built("terrain horizon map " + std::to_string(g.x) + "x" + std::to_string(g.y) + " (" +
-                       std::to_string(msSince(start)) + " ms): first use or the sun moved");
       }
 
       if (!fog) return;
