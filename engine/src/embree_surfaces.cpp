@@ -61,6 +61,11 @@ RTCScene buildMeshScene(RTCDevice device, const TriangleMesh& mesh, bool dynamic
   rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
   rtcSetSceneBuildQuality(scene, dynamic ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH);
   RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  // In a low-quality scene Embree builds each geometry at the geometry's own
+  // quality (medium, a binned SAH build, unless set): low here is the
+  // Morton build, about 3x faster on the terrain's tiles for about 10 %
+  // slower rays (docs/benchmarks.md).
+  if (dynamic) rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_LOW);
   auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                         3 * sizeof(float), mesh.positions.size()));
   std::memcpy(v, mesh.positions.data(), mesh.positions.size() * sizeof(vec3));
