@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <algorithm>
+#include <cstring>
 #include <map>
 
 #include "embree_surfaces.h"
@@ -137,6 +138,27 @@ struct Renderer::Impl {
     std::shared_ptr<const SunShadowMap> map;
   };
   std::vector<KeptMap> keptMaps;
+  // The surfaces' sun-space depth map, kept while what it depends on stays:
+  // the same surfaces (the same assets, alive, at the same transforms), sun,
+  // region and resolution. It is then the map that building would give.
+  struct KeptSurfaceMap {
+    std::vector<std::weak_ptr<const MeshAsset>> assets;
+    std::vector<mat4> transforms;
+    vec3 towardsSun{0.0f};
+    Aabb region;
+    int resolution = 0;
+    std::shared_ptr<const SurfaceShadowMap> map;
+    bool matches(const FrameDescription& frame, const Aabb& r, int res) const {
+      auto same = [](const auto& a, const auto& b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+      if (!map || assets.size() != frame.meshes.size() || !same(towardsSun, frame.sun.directionToSun) ||
+          !same(region, r) || resolution != res)
+        return false;
+      for (size_t i = 0; i < assets.size(); ++i)
+        if (assets[i].lock() != frame.meshes[i].asset || !same(transforms[i], frame.meshes[i].transform)) return false;
+      return true;
+    }
+  };
+  KeptSurfaceMap keptSurfaceMap;
   // Tiles done and to do in this render (progress(), read from other threads).
   std::atomic<int> tilesDone{0}, tilesTotal{0};
   std::atomic<bool> cancelled{false};  // cancel(): the remaining tiles are skipped
@@ -735,11 +757,23 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     if (settings.lightShafts != LightShafts::Exact && !impl_->surfaces.empty()) {
       Aabb region;
       for (const Medium* m : litMedia) region.extend(m->bounds());
-      impl_->arena.execute([&] {
-        surfaceMap = std::make_shared<const SurfaceShadowMap>(SurfaceShadowMap::build(
-            impl_->surfaces, frame.sun.directionToSun, region, settings.lightShaftMapResolution));
-      });
+      Impl::KeptSurfaceMap& kept = impl_->keptSurfaceMap;
+      const bool keep = kept.matches(frame, region, settings.lightShaftMapResolution);
+      if (keep) {
+        surfaceMap = kept.map;
+      } else {
+        impl_->arena.execute([&] {
+          surfaceMap = std::make_shared<const SurfaceShadowMap>(SurfaceShadowMap::build(
+              impl_->surfaces, frame.sun.directionToSun, region, settings.lightShaftMapResolution));
+        });
+        kept = Impl::KeptSurfaceMap{{}, {}, frame.sun.directionToSun, region, settings.lightShaftMapResolution, surfaceMap};
+        for (const MeshDraw& d : frame.meshes) {
+          kept.assets.push_back(d.asset);
+          kept.transforms.push_back(d.transform);
+        }
+      }
       profiler.counter("shadows/surfaceMapBytes", double(surfaceMap->bytes()));
+      profiler.counter("shadows/surfaceMapKept", keep ? 1.0 : 0.0);
     }
     std::vector<ShadowCaster> shadowCasters;
     for (size_t i = 0; i < impl_->shadowMedia.size(); ++i)

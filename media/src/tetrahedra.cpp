@@ -312,6 +312,10 @@ bool ProjectionBuffer::segment(const PixelRay& ray, float tMin, float tMax, cons
     const float z = tMax * cosRay;
     const Taps tp = taps(ray.x, ray.y, z);
     if (tp.count == 0) return false;  // no coarse pixel saw this pixel's surface
+    // Taps that drew nothing absorbing add nothing (the loop below skips them).
+    bool any = false;
+    for (int k = 0; k < tp.count; ++k) any |= opticalDepth[tp.index[k]] > 0.0f;
+    if (!any) return true;
     // The taps' answers, bilinear, then carried on along this pixel's ray
     // from their surface depth, interpolated in 1 / z (affine in the image
     // on a plane: flat ground needs no carry), to the pixel's own: surface

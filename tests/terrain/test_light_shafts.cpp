@@ -69,7 +69,8 @@ class SunProbe final : public Medium {
 // With `ask`, the frame's SunVisibility and its fog, after the render.
 using AskSun = std::function<void(const SunVisibility&, const Medium& fog)>;
 
-FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolution = 512, const AskSun& ask = {}) {
+// The fog slab over flat ground, the caster, and the camera at kEye.
+Registry fogScene(Caster caster, bool exactFog) {
   Registry r;
   r.emplace<Sun>(r.create(), Sun{kSun, vec3(1.0f), kSunIntensity, 0.53f});
   test::addConstantSky(r, vec3(0.2f, 0.25f, 0.3f));
@@ -106,6 +107,11 @@ FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolut
   const Entity cam = r.create();
   r.emplace<Transform>(cam, Transform{kEye, lookAtRotation(kEye, kTarget), vec3(1)});
   r.emplace<Camera>(cam, Camera{50.0f, 0.5f, 50000.0f});
+  return r;
+}
+
+FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolution = 512, const AskSun& ask = {}) {
+  Registry r = fogScene(caster, exactFog);
   std::unique_ptr<Engine> engine = createEngine(std::move(r));
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
@@ -370,6 +376,59 @@ TEST(LightShafts, OffRemovesThemAndNothingToCastNoWork) {
 
 // A cloud in the shadow of a plate keeps only its ambient share of the
 // light: the same picture as the cloud with g = ambient everywhere.
+// The surfaces' sun-space map is kept while the surfaces, the sun and the
+// lit media's region stay: a frame after another is the frame rendered
+// alone, bit for bit, and a moved box builds the map again. (A cloud with a
+// box inside: a terrain refines other tiles when the camera moves.)
+TEST(LightShafts, SurfaceMapIsKeptWhileTheSurfacesStay) {
+  struct Shot {
+    uint64_t digest = 0;
+    double kept = 0.0;
+  };
+  auto shoot = [](Engine& engine, Renderer& renderer, uint64_t index) {
+    Profiler profiler;
+    profiler.beginFrame(index, 0.0);
+    const FrameTime time{index, 0.0, 0.0};
+    engine.update(time, profiler);
+    engine.prepareView(time, W, H, profiler);
+    FrameDescription frame = engine.extract(time, W, H, profiler);
+    FrameImage image;
+    EXPECT_TRUE(renderer.render(frame, image, profiler).ok());
+    profiler.endFrame();
+    return Shot{imageDigest(image), profiler.lastFrame()->counter("shadows/surfaceMapKept")};
+  };
+  auto scene = []() { return createEngine(makeCloudTestScene(CloudTestCase::MeshInside).registry); };
+  auto place = [](Engine& engine, const vec3& eye, const vec3& boxShift) {
+    Registry& r = engine.registry();
+    r.view<Camera>().each([&](Entity e, Camera&) { r.get<Transform>(e) = Transform{eye, lookAtRotation(eye, vec3(0.0f)), vec3(1)}; });
+    r.view<Mesh>().each([&](Entity e, Mesh&) { r.get<Transform>(e).position += boxShift; });
+  };
+  const vec3 second(-480.0f, 240.0f, 600.0f);
+  std::unique_ptr<Engine> flying = scene();
+  Renderer renderer{RenderSettings{}};
+  const Shot first = shoot(*flying, renderer, 0);
+  place(*flying, second, vec3(0.0f));
+  const Shot after = shoot(*flying, renderer, 1);
+  std::unique_ptr<Engine> single = scene();
+  place(*single, second, vec3(0.0f));
+  Renderer fresh{RenderSettings{}};
+  const Shot alone = shoot(*single, fresh, 0);
+  EXPECT_EQ(first.kept, 0.0);
+  EXPECT_EQ(after.kept, 1.0) << "the same surfaces, sun and cloud: the map is kept";
+  EXPECT_EQ(alone.kept, 0.0);
+  EXPECT_EQ(after.digest, alone.digest);
+  EXPECT_NE(after.digest, first.digest) << "the camera moved";
+  // The box 40 m further: built again, and its shadow in the cloud moved.
+  place(*flying, second, vec3(40.0f, 0.0f, 0.0f));
+  const Shot moved = shoot(*flying, renderer, 2);
+  std::unique_ptr<Engine> movedAlone = scene();
+  place(*movedAlone, second, vec3(40.0f, 0.0f, 0.0f));
+  Renderer fresh2{RenderSettings{}};
+  EXPECT_EQ(moved.kept, 0.0);
+  EXPECT_EQ(moved.digest, shoot(*movedAlone, fresh2, 0).digest);
+  EXPECT_NE(moved.digest, after.digest);
+}
+
 TEST(LightShafts, CloudUnderAPlateKeepsItsAmbientLight) {
   auto frameOf = [](bool plate, std::unique_ptr<Engine>& engine, Profiler& profiler) {
     CloudTestScene s = makeCloudTestScene(CloudTestCase::Outside);
