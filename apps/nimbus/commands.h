@@ -44,7 +44,7 @@ struct MediaShadowOptions {
   std::string mode = "coarse";
   int mapResolution = 128;
   std::string lightShafts = "coarse";
-  int lightShaftMap = 512;
+  int lightShaftMap = 256;
   void add(CLI::App* sub);
   void apply(RenderSettings& settings) const;
 };

@@ -136,7 +136,7 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
                                                      : LightShafts::Exact;
                  }});
     k.push_back({"shadows.lightShaftMap", "surfaces' sun-space depth map texels per side (coarse light shafts)",
-                 {128, 256, 512, 1024}, 512, [](double v) { return number(v); },
+                 {128, 256, 512, 1024}, 256, [](double v) { return number(v); },
                  [](Registry&, RenderConfig& c, double v) { c.settings.lightShaftMapResolution = int(v); }});
   }
   k.push_back({"resolutionScale", "image resolution scale (rendered small, resampled)", {0.5, 0.75, 1}, 1,

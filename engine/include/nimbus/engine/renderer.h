@@ -43,7 +43,7 @@ struct RenderSettings {
   // the media's maps asked at the media's vertices (coarse) or along every
   // pixel's ray (fine), or exact rays.
   LightShafts lightShafts = LightShafts::Coarse;
-  int lightShaftMapResolution = 512;
+  int lightShaftMapResolution = 256;
   // Anti-aliasing: primary rays per pixel at fixed offsets (subpixelSample),
   // averaged. 1 = the pixel centre. The whole frame (surfaces, media
   // preparation, compositing) is rendered once per sample.
