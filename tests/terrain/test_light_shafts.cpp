@@ -5,7 +5,8 @@
 // analytic visibility (the plate's footprint along the sun, Beer-Lambert
 // through the box); a cloud under a plate lit by its ambient share alone;
 // the knob off removes them; lit media with nothing that can shadow them
-// do no sunlight work (absent effects cost nothing).
+// do no sunlight work (absent effects cost nothing); the surfaces' map kept
+// between frames gives the frame rendered alone.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -69,8 +70,7 @@ class SunProbe final : public Medium {
 // With `ask`, the frame's SunVisibility and its fog, after the render.
 using AskSun = std::function<void(const SunVisibility&, const Medium& fog)>;
 
-// The fog slab over flat ground, the caster, and the camera at kEye.
-Registry fogScene(Caster caster, bool exactFog) {
+FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolution = 512, const AskSun& ask = {}) {
   Registry r;
   r.emplace<Sun>(r.create(), Sun{kSun, vec3(1.0f), kSunIntensity, 0.53f});
   test::addConstantSky(r, vec3(0.2f, 0.25f, 0.3f));
@@ -107,11 +107,6 @@ Registry fogScene(Caster caster, bool exactFog) {
   const Entity cam = r.create();
   r.emplace<Transform>(cam, Transform{kEye, lookAtRotation(kEye, kTarget), vec3(1)});
   r.emplace<Camera>(cam, Camera{50.0f, 0.5f, 50000.0f});
-  return r;
-}
-
-FogShot renderFog(Caster caster, bool exactFog, LightShafts mode, int mapResolution = 512, const AskSun& ask = {}) {
-  Registry r = fogScene(caster, exactFog);
   std::unique_ptr<Engine> engine = createEngine(std::move(r));
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
@@ -374,8 +369,6 @@ TEST(LightShafts, OffRemovesThemAndNothingToCastNoWork) {
   EXPECT_EQ(profiler.lastFrame()->find("render/media/shadowMaps"), nullptr);
 }
 
-// A cloud in the shadow of a plate keeps only its ambient share of the
-// light: the same picture as the cloud with g = ambient everywhere.
 // The surfaces' sun-space map is kept while the surfaces, the sun and the
 // lit media's region stay: a frame after another is the frame rendered
 // alone, bit for bit, and a moved box builds the map again. (A cloud with a
@@ -429,6 +422,8 @@ TEST(LightShafts, SurfaceMapIsKeptWhileTheSurfacesStay) {
   EXPECT_NE(moved.digest, after.digest);
 }
 
+// A cloud in the shadow of a plate keeps only its ambient share of the
+// light: the same picture as the cloud with g = ambient everywhere.
 TEST(LightShafts, CloudUnderAPlateKeepsItsAmbientLight) {
   auto frameOf = [](bool plate, std::unique_ptr<Engine>& engine, Profiler& profiler) {
     CloudTestScene s = makeCloudTestScene(CloudTestCase::Outside);
