@@ -766,7 +766,12 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
           surfaceMap = std::make_shared<const SurfaceShadowMap>(SurfaceShadowMap::build(
               impl_->surfaces, frame.sun.directionToSun, region, settings.lightShaftMapResolution));
         });
-        kept = Impl::KeptSurfaceMap{{}, {}, frame.sun.directionToSun, region, settings.lightShaftMapResolution, surfaceMap};
+        kept.towardsSun = frame.sun.directionToSun;
+        kept.region = region;
+        kept.resolution = settings.lightShaftMapResolution;
+        kept.map = surfaceMap;
+        kept.assets.clear();  // the vectors keep their storage from frame to frame
+        kept.transforms.clear();
         for (const MeshDraw& d : frame.meshes) {
           kept.assets.push_back(d.asset);
           kept.transforms.push_back(d.transform);
