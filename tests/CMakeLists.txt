@@ -129,6 +129,11 @@ nimbus_test(perf_unit_tests LABEL unit TIMEOUT 120 SOURCES
   perf/test_accuracy.cpp)
 target_link_libraries(perf_unit_tests PRIVATE nimbus::perf nimbus::content nimbus::terrain nimbus::volumes nimbus::clouds)
 
+# Its own binary: it replaces operator new to count every allocation.
+nimbus_test(allocation_tests LABEL render TIMEOUT 120 SOURCES
+  perf/test_frame_allocations.cpp)
+target_link_libraries(allocation_tests PRIVATE nimbus::content)
+
 # nimbus's own threaded code on 1, 2 and 4 threads; scripts/tsan.sh builds
 # this target alone under ThreadSanitizer.
 nimbus_test(thread_tests LABEL unit TIMEOUT 300 SOURCES
