@@ -28,9 +28,16 @@ VolumeActor actorFor(std::shared_ptr<const VolumeGrid> grid, const std::string& 
 
 // The skipping tests' positive control: at most this fraction of the
 // samples of the plain path. Measured (printed by the tests): 0.61 for DVR
-// with empty-space skipping; for the fast MIP, 0.62 (Shepp-Logan) and 0.68
-// (two balls) for MIP, 0.35 for LMIP, 0.74 along brick borders.
+// with empty-space skipping; for the fast MIP, 0.49 (Shepp-Logan) and 0.56
+// (two balls) for MIP (the grey ramp is transparent at its low end: 0.62
+// and 0.68 before the MIP skipped that range), 0.35 for LMIP, 0.74 along
+// brick borders.
 constexpr double kSkippedFraction = 0.9;
+// The fast MIP over a transfer function transparent up to a value: at most
+// this fraction of the samples it takes when that range has a faint
+// opacity. Measured (printed by the test): 0.06 (two balls, the dim one
+// transparent), 0.79 (Shepp-Logan).
+constexpr double kClearFraction = 0.9;
 
 FrameImage render(VolumeActor a, int size = 64, bool reference = false, Profiler* profile = nullptr) {
   auto engine = test::volumeScene(std::move(a));
@@ -327,6 +334,45 @@ TEST(VolumeRender, FastMipIsExactAlongBrickBorders) {
     compare(vec3(20.0f) + 3.0f * vec3(u(rng), u(rng), u(rng)), d);
   }
   EXPECT_EQ(differ, 0) << "of " << rays << " rays";
+}
+
+// A transfer function transparent up to a value: a MIP whose maximum stays
+// at or below it shows nothing, so the fast MIP neither looks for such a
+// maximum (rays whose blocks all stay there) nor samples such blocks on
+// rays that show something. The image is brute force's bit for bit; the
+// positive control is the same transfer function with a faint opacity
+// below that value, which the fast MIP must search as before.
+TEST(VolumeRender, FastMipSkipsWhatTheTransferFunctionHides) {
+  auto tfWith = [](double faint) {
+    const std::vector<ColorPoint> c = {{0.0, vec3(0.0f)}, {1.0, vec3(1.0f)}};
+    const std::vector<OpacityPoint> o = {{0.0, faint}, {0.5, faint}, {1.0, 0.8}};
+    return std::make_shared<TransferFunction>(TransferFunction::create(c, o).value());
+  };
+  // The two balls (the dim one, 0.3, lies below 0.5) and the phantom
+  // (rescaled to [0, 1]: its skull shows, its soft tissue does not).
+  for (std::shared_ptr<VolumeGrid> grid : {dimAndBrightBalls(48), makeSheppLogan(48)}) {
+    const float hi = grid->maxValue();
+    for (float& v : grid->values()) v /= hi;
+    grid->finalize();
+    VolumeActor a;
+    a.grid = grid;
+    a.mode = VolumeRenderMode::Mip;
+    a.transferFunction = tfWith(0.0);
+    a.emptySpaceSkipping = false;
+    Profiler every, clear, faint;
+    const FrameImage brute = render(a, 64, false, &every);
+    a.emptySpaceSkipping = true;
+    const FrameImage fast = render(a, 64, false, &clear);
+    EXPECT_EQ(imageDigest(brute), imageDigest(fast)) << grid->source();
+    a.transferFunction = tfWith(1e-3);
+    (void)render(a, 64, false, &faint);
+    const double all = test::counter(every, "volumes/samples"), taken = test::counter(clear, "volumes/samples"),
+                 searched = test::counter(faint, "volumes/samples");
+    std::printf("fast MIP over a transparent range, %s: %.0f samples, %.0f with a faint opacity there, %.0f brute force\n",
+                grid->source().c_str(), taken, searched, all);
+    EXPECT_GT(taken, 0.0) << "the visible maxima are still sampled";
+    EXPECT_LT(taken, kClearFraction * searched) << "the transparent range was searched";
+  }
 }
 
 TEST(VolumeRender, MipShowsTheMaximum) {

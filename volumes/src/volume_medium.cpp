@@ -96,6 +96,9 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
   const float range = data_.actor.valueRange ? data_.actor.valueRange->second - data_.actor.valueRange->first
                                              : g.maxValue() - g.minValue();
   bubbleKappa_ = data_.actor.bubbleOpacity / (range > 0.0f ? range : 1.0f);
+  if (const TransferFunction* tf = data_.actor.transferFunction.get())
+    for (const OpacityPoint& p : tf->opacityPoints())
+      if (tf->maxExtinction(-INFINITY, p.value) == 0.0) mipClearUpTo_ = std::max(mipClearUpTo_, p.value);
   // The shading fade's scale (lighting()): the gradient volume's largest
   // magnitude; for live central differences, and for a time-varying
   // actor's gradient volume, the value range (fixed: a frame's largest
@@ -1338,10 +1341,20 @@ void VolumeMedium::marchMip(const PixelRay& ray, const Ray3& r, float t0, float 
     size_t first = 0;
     for (size_t i = 1; i < spans.size(); ++i)
       if (spans[i].bound > spans[first].bound) first = i;
+    // Where the transfer function is transparent up to a value, a maximum
+    // at or below it shows nothing: a ray whose blocks all stay there is
+    // done, and such a block cannot hold the maximum of a ray that shows
+    // something (that maximum lies above it, in a block bounded above it,
+    // as do its equals before it on the ray). What the ray shows is the
+    // same bit for bit; only its alpha-zero maxima are not looked for.
+    const double clear = a.mode == VolumeRenderMode::Mip ? mipClearUpTo_ : -INFINITY;
+    if (double(spans[first].bound) <= clear) return;
     int k0, k1;
     pointsIn(spans[first], k0, k1);
     sampleRange(k0, k1);
-    auto wanted = [&](const Span& sp) { return sp.bound > best || (sp.bound == best && sp.t0 < bestT); };
+    auto wanted = [&](const Span& sp) {
+      return double(sp.bound) > clear && (sp.bound > best || (sp.bound == best && sp.t0 < bestT));
+    };
     for (size_t i = 0; i < spans.size();) {
       if (i == first || !wanted(spans[i])) {
         ++i;

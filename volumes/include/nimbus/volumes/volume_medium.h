@@ -142,6 +142,11 @@ class VolumeMedium final : public Medium {
   std::vector<vec4> planes_;  // cutting planes in index space: dot(n, p) > w is cut away
   float gradientScale_ = 1.0f;  // see the constructor
   float bubbleKappa_ = 0.0f;  // bubbleOpacity per data unit: kappa / (max - min)
+  // MIP: the largest value up to which the transfer function is
+  // transparent (every value at or below it classifies to zero opacity;
+  // -inf when none does), so that a ray whose bricks stay at or below it
+  // shows nothing and a brick that does cannot hold what a ray shows.
+  double mipClearUpTo_ = -INFINITY;
   ShardedCounter samples_;  // added to once per ray
 };
 
