@@ -9,7 +9,9 @@
 // entries, per-entity lists) is the same at both sizes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <new>
@@ -81,8 +83,8 @@ struct Counter {
   }
 };
 
-// Measured (GCC 12, 2 threads, the view at 2 s): default 360 at both
-// sizes, terrain 167, clouds 1118-1345 (fewer at the larger size); 16
+// Measured (GCC 12, 2 threads, the view at 2 s): default 352-360, terrain
+// 167, clouds 1118-1345 (fewer at the larger size); 16
 // tiles of 32 pixels at the small size, 60 at the large, 900 of 8 pixels.
 // So 16 allocations of slack: a per-tile allocation (+44 tiles at least)
 // or a per-pixel one (+43200 pixels) fails.
