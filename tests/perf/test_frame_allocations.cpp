@@ -2,8 +2,8 @@
 // allocations do not grow with its pixels. Every C++ allocation of this
 // test binary is counted (operator new is replaced below); a scene's frame
 // is rendered until the renderer's and the media's storage has grown to
-// the image, then the allocations of one more frame of the same view are
-// counted, at two image sizes. Per-pixel or per-tile allocations would
+// the image, then the allocations of three more frames of the same view
+// are counted (the fewest of them), at two image sizes and two tile sizes. Per-pixel or per-tile allocations would
 // differ by thousands (a quarter of the pixels, a quarter of the tiles);
 // what a frame allocates once (the frame's description, the profiler's
 // entries, per-entity lists) is the same at both sizes.
@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -62,11 +63,15 @@ struct Counter {
     EXPECT_TRUE(registry.ok());
     engine = createEngine(std::move(*registry));
   }
-  // The allocations of the last of `frames` frames at `time`, by one renderer.
-  uint64_t lastFrame(const RenderSettings& settings, int width, int height, double time, int frames) {
+  // The fewest allocations of a frame among frames `counted` .. `frames` - 1
+  // of `frames` frames at `time`, by one renderer. The fewest: a worker
+  // thread may meet a kind of tile for the first time in a late frame and
+  // grow its storage then (the tiles go to whichever worker is free); an
+  // allocation made every frame shows in every one.
+  uint64_t fewest(const RenderSettings& settings, int width, int height, double time, int counted, int frames) {
     Renderer renderer(settings);
     FrameImage image;
-    uint64_t counted = 0;
+    uint64_t least = UINT64_MAX;
     for (int k = 0; k < frames; ++k) {
       Profiler profiler;
       const FrameTime ft{uint64_t(k), time, 0.0};
@@ -77,9 +82,9 @@ struct Counter {
       FrameDescription frame = engine->extract(ft, width, height, profiler);
       EXPECT_TRUE(renderer.render(frame, image, profiler).ok());
       profiler.endFrame();
-      counted = gAllocations.load() - before;
+      if (k >= counted) least = std::min(least, gAllocations.load() - before);
     }
-    return counted;
+    return least;
   }
 };
 
@@ -95,14 +100,14 @@ TEST(FrameAllocations, DoNotGrowWithTheImageOrTheTiles) {
     Counter counter(scene);
     const double time = 2.0;
     RenderSettings settings;
-    const uint64_t small = counter.lastFrame(settings, 160, 90, time, 3);
-    const uint64_t large = counter.lastFrame(settings, 320, 180, time, 3);
+    const uint64_t small = counter.fewest(settings, 160, 90, time, 2, 5);
+    const uint64_t large = counter.fewest(settings, 320, 180, time, 2, 5);
     settings.tileSize = 8;
-    const uint64_t fineTiles = counter.lastFrame(settings, 320, 180, time, 3);
+    const uint64_t fineTiles = counter.fewest(settings, 320, 180, time, 2, 5);
     // Positive control: the first frame of a new renderer allocates its
     // storage, one buffer per tile's worker and per medium at least.
     settings.tileSize = 32;
-    const uint64_t cold = counter.lastFrame(settings, 320, 180, time, 1);
+    const uint64_t cold = counter.fewest(settings, 320, 180, time, 0, 1);
     std::printf("%s: %llu allocations at 160x90, %llu at 320x180, %llu with 8-pixel tiles, %llu cold\n", scene,
                 (unsigned long long)small, (unsigned long long)large, (unsigned long long)fineTiles,
                 (unsigned long long)cold);
