@@ -96,7 +96,8 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
   const float range = data_.actor.valueRange ? data_.actor.valueRange->second - data_.actor.valueRange->first
                                              : g.maxValue() - g.minValue();
   bubbleKappa_ = data_.actor.bubbleOpacity / (range > 0.0f ? range : 1.0f);
-  if (const TransferFunction* tf = data_.actor.transferFunction.get())
+  const TransferFunction* tf = data_.actor.transferFunction.get();
+  if (data_.actor.mode == VolumeRenderMode::Mip && tf)  // marchMip's mipClearUpTo_
     for (const OpacityPoint& p : tf->opacityPoints())
       if (tf->maxExtinction(-INFINITY, p.value) == 0.0) mipClearUpTo_ = std::max(mipClearUpTo_, p.value);
   // The shading fade's scale (lighting()): the gradient volume's largest
