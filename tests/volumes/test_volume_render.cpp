@@ -38,6 +38,10 @@ constexpr double kSkippedFraction = 0.9;
 // opacity. Measured (printed by the test): 0.06 (two balls, the dim one
 // transparent), 0.79 (Shepp-Logan).
 constexpr double kClearFraction = 0.9;
+// DVR's clear steps: at most this fraction of the plain path's table
+// lookups. Measured (printed by the test): 0.018, unshaded and
+// shaded (1182 of 64669).
+constexpr double kClearLookups = 0.1;
 
 FrameImage render(VolumeActor a, int size = 64, bool reference = false, Profiler* profile = nullptr) {
   auto engine = test::volumeScene(std::move(a));
@@ -151,6 +155,44 @@ TEST(VolumeRender, EarlyTerminationTakesFewSamplesBeyondTheStop) {
   EXPECT_LE(taken, 17.0 * rays);
   EXPECT_LT(taken, 0.3 * all) << "termination saved no samples";  // 0.24 measured (rays of 38 samples on average)
   EXPECT_LT(test::maxAbs(stopped, full), 0.01);
+}
+
+// Inside the bricks empty-space skipping keeps, the DVR kernel does not
+// look up a step whose four pre-integration table corners are zero entries
+// (the transfer function is clear over both its samples' cells). A dim
+// volume with one bright voxel in each 4^3 brick keeps every brick, so the
+// plain path and the skipping one take the same samples; the skipping one
+// must give the same image bit for bit from fewer table lookups (the
+// positive control), unshaded and shaded.
+TEST(VolumeRender, ClearStepsAreNotLookedUp) {
+  std::shared_ptr<VolumeGrid> grid = *VolumeGrid::create(glm::ivec3(40), vec3(0.2f / 40.0f), VoxelType::UInt8, "dots");
+  const glm::ivec3 d = grid->dims();
+  for (int z = 0; z < d.z; ++z)
+    for (int y = 0; y < d.y; ++y)
+      for (int x = 0; x < d.x; ++x)
+        grid->values()[(size_t(z) * d.y + y) * d.x + x] = x % 4 == 1 && y % 4 == 2 && z % 4 == 1 ? 255.0f : 40.0f;
+  grid->finalize();
+  VolumeActor a;
+  a.grid = grid;
+  a.transferFunction = std::make_shared<TransferFunction>(
+      *TransferFunction::create({{0.0, vec3(0.0f)}, {255.0, vec3(1.0f, 0.8f, 0.6f)}}, {{0.0, 0.0}, {128.0, 0.0}, {255.0, 0.8}}));
+  for (const bool shading : {false, true}) {
+    a.shading = shading;
+    a.emptySpaceSkipping = false;
+    Profiler every, some;
+    const FrameImage plain = render(a, 64, false, &every);
+    a.emptySpaceSkipping = true;
+    const FrameImage skipped = render(a, 64, false, &some);
+    EXPECT_EQ(imageDigest(plain), imageDigest(skipped)) << "shading " << shading;
+    float brightest = 0.0f;  // the dots show
+    for (const vec3& c : skipped.color) brightest = std::max(brightest, c.r);
+    EXPECT_GT(brightest, 0.05f);
+    EXPECT_EQ(test::counter(every, "volumes/samples"), test::counter(some, "volumes/samples")) << "every brick is kept";
+    const double all = test::counter(every, "volumes/lookups"), looked = test::counter(some, "volumes/lookups");
+    std::printf("clear steps, shading %d: %.0f of %.0f lookups\n", int(shading), looked, all);
+    EXPECT_GT(all, 0.0);
+    EXPECT_LT(looked, kClearLookups * all) << "no clear step was skipped";
+  }
 }
 
 TEST(VolumeRender, EarlyTerminationErrorIsBounded) {

@@ -100,6 +100,18 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
   if (data_.actor.mode == VolumeRenderMode::Mip && tf)  // marchMip's mipClearUpTo_
     for (const OpacityPoint& p : tf->opacityPoints())
       if (tf->maxExtinction(-INFINITY, p.value) == 0.0) mipClearUpTo_ = std::max(mipClearUpTo_, p.value);
+  if (const PreintegrationTable2D* table = data_.table.get()) {  // tableClear_: grown while the square stays zero
+    auto zero = [&](int i, int j) {
+      const PreintegratedSample& e = table->entry(i, j);
+      return e.opticalDepth == 0.0f && e.color.r == 0.0f && e.color.g == 0.0f && e.color.b == 0.0f;
+    };
+    for (int k = 0; k < table->resolution(); ++k) {
+      bool square = zero(k, k);
+      for (int i = 0; i < k && square; ++i) square = zero(i, k) && zero(k, i);
+      if (!square) break;
+      tableClear_ = k;
+    }
+  }
   // The shading fade's scale (lighting()): the gradient volume's largest
   // magnitude; for live central differences, and for a time-varying
   // actor's gradient volume, the value range (fixed: a frame's largest
@@ -143,6 +155,7 @@ std::string_view VolumeMedium::kind() const {
 
 void VolumeMedium::report(Profiler& profiler) const {
   profiler.counter("volumes/samples", double(samplesTaken()));
+  profiler.counter("volumes/lookups", double(lookups_.total()));
   if (data_.temporal) {
     profiler.counter("volumes/tbufferReused", double(data_.temporal->reused()));
     profiler.counter("volumes/tbufferRecast", double(data_.temporal->recast()));
@@ -945,7 +958,8 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   // and vtk-shaded, 16 then 32 was within 1 % of the best, 5 % faster than
   // 8 to 64): the chunk's lattice samples 8 at a time (simd::samples8),
   // its table lookups with one 16-byte load per corner (the
-  // same operations as the scalar lookup, so the same bits), then its
+  // same operations as the scalar lookup, so the same bits; none for a
+  // clear step, whose four corners are zero entries, tableClear_), then its
   // contributing steps composited in order, so that early termination
   // stops at exactly the same step and sums associate as in the scalar
   // loop. The chunk's last sample is the next chunk's first. Shaded
@@ -995,11 +1009,13 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   const __m256i nm2 = _mm256_set1_epi32(n - 2);
   const float* entries = &table.entry(0, 0).color.r;
   const __m256 one = _mm256_set1_ps(1.0f), zero = _mm256_setzero_ps();
+  // Steps whose table corners all lie below this index are clear (tableClear_): a part of empty-space skipping.
+  const __m256i clearBelow = _mm256_set1_epi32(a.emptySpaceSkipping ? tableClear_ : -1);
 
   __m128 C = _mm_setzero_ps();  // the radiance composited in front (merged), lanes r, g, b
   double depth = 0.0;
   float first = -1.0f, last = 0.0f;
-  uint64_t taken = 0;
+  uint64_t taken = 0, lookups = 0;
   int nextStep = 0;
   int chunk = kFirstChunk;
   int carried = -1;  // the lattice point whose sample value[0] holds from the last chunk (-1: none)
@@ -1024,6 +1040,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
       }
       taken += uint64_t(count + 1 - from);
       // Table indices and weights for the steps (value[i], value[i + 1]), 8 at a time.
+      uint32_t clear = 0;  // the steps whose four table corners are all zero (bit i: step i)
       for (int i = 0; i < count; i += 8) {
         const __m256 sf = _mm256_loadu_ps(value + i), sb = _mm256_loadu_ps(value + i + 1);
         const __m256 x = _mm256_min_ps(_mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(sf, tmin), tinv), zero), tmax);
@@ -1037,10 +1054,17 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
         _mm256_store_ps(w11 + i, _mm256_mul_ps(fx, fy));
         _mm256_store_si256(reinterpret_cast<__m256i*>(corner + i),
                            _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(i0, _mm256_set1_epi32(n)), j0), 2));
+        const __m256i inClear = _mm256_cmpgt_epi32(clearBelow, _mm256_max_epi32(i0, j0));
+        clear |= uint32_t(_mm256_movemask_ps(_mm256_castsi256_ps(inClear))) << i;
       }
-      // The lookups: the four corners' colour and optical depth as one
-      // 16-byte vector each, ((w00 a00 + w01 a01) + w10 a10) + w11 a11.
-      for (int i = 0; i < count; ++i) {
+      // The lookups of the other steps: the four corners' colour and optical
+      // depth as one 16-byte vector each, ((w00 a00 + w01 a01) + w10 a10) +
+      // w11 a11. A clear step's would be zero: it does not contribute.
+      std::memset(nonZero, 0, sizeof nonZero);
+      const uint32_t looked = ~clear & (count == 32 ? ~0u : (1u << count) - 1);
+      lookups += uint64_t(__builtin_popcount(looked));
+      for (uint32_t todo = looked; todo != 0; todo &= todo - 1) {
+        const int i = __builtin_ctz(todo);
         const float* row0 = entries + corner[i];
         const float* row1 = row0 + 4 * n;
         __m128 s = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(w00[i]), _mm_loadu_ps(row0)),
@@ -1062,7 +1086,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
       };
       // The last step of the ray may be shorter than the table's length.
       const int lastLocal = steps - 1 - k0;
-      if (lastLocal < count) {
+      if (lastLocal < count && !((clear >> lastLocal) & 1)) {  // a clear step's adjusted sample is zero too
         const float ta = t0 + float(steps - 1) * dt;
         if (std::abs((t1 - ta) - dt) > 1e-4f * dt) {
           float* c = rgba + 4 * lastLocal;
@@ -1202,6 +1226,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
     nextStep = std::max(nextStep, kEnd);
   }
   samples_.add(taken);
+  lookups_.add(lookups);
   if (merge && first >= 0.0f) {
     alignas(16) float c[4];
     _mm_store_ps(c, C);
