@@ -459,7 +459,21 @@ void Renderer::Impl::surfaceTile(const FrameDescription& frame, const TileRect& 
   w.directions.resize(n);
   w.hits.resize(n);
   w.surface.resize(n);
-  if (settings.rayMode == RayMode::Packet) {
+  if (surfaces.empty()) {
+    // Nothing to hit: every pixel sees the sky (the traced paths' answer
+    // for a ray that hits nothing, without their rays and shadow setup).
+    const auto start = Clock::now();
+    const CameraView& cam = frame.camera;
+    for (int y = tile.y0; y < tile.y1; ++y)
+      for (int x = tile.x0; x < tile.x1; ++x) {
+        const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
+        w.directions[i] = w.basis.direction(float(x) + cam.subpixel.x, float(y) + cam.subpixel.y);
+        w.hits[i] = SurfaceSample{};
+        w.surface[i] = frame.sky.radiance(w.directions[i]);
+      }
+    w.primaryRays += n;
+    w.shadeMs += msSince(start);
+  } else if (settings.rayMode == RayMode::Packet) {
     for (int by = tile.y0; by < tile.y1; by += kBlock)
       for (int bx = tile.x0; bx < tile.x1; bx += kBlock) traceBlockPacket(frame, bx, by, tile, w);
   } else {
