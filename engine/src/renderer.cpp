@@ -868,7 +868,10 @@ Status Renderer::render(FrameDescription& frame, FrameImage& image, Profiler& pr
     mediaShadowMs += w.mediaShadowMs;
     for (size_t m = 0; m < w.mediumMs.size(); ++m) medium[m] += w.mediumMs[m];
   });
-  profiler.record("render/surfaces/trace", trace, true);
+  if (impl_->surfaces.empty())
+    profiler.recordNotRun("render/surfaces/trace");  // every pixel saw the sky untraced (surfaceTile)
+  else
+    profiler.record("render/surfaces/trace", trace, true);
   profiler.record("render/surfaces/shade", shade, true);
   // One entry per kind of medium (all homogeneous boxes together, say).
   std::map<std::string, double> byKind;

@@ -492,6 +492,32 @@ TEST(VolumeRender, MeshInsideTheVolumeOccludesWhatIsBehindIt) {
   EXPECT_LT(luminance(with.color[centre]), luminance(without.color[centre]));
 }
 
+// A frame without surfaces gives every pixel the sky untraced: the same
+// bits as tracing the rays past a mesh that none of them hits (a box
+// behind the camera). The positive control: that frame traced, this one
+// did not.
+TEST(VolumeRender, AFrameWithoutSurfacesShowsTheSkyUntraced) {
+  auto grid = makeSheppLogan(40);
+  auto engine = test::volumeScene(actorFor(grid));
+  engine->registry().view<Sky>().each([](Entity, Sky& sky) { sky = Sky{}; });  // a sky that varies with direction
+  auto traced = [](const Profiler& p) {
+    for (const ProfileEntry& e : p.lastFrame()->entries)
+      if (e.name == "render/surfaces/trace") return e.ran;
+    return false;
+  };
+  Profiler alone, behind;
+  const FrameImage sky = test::renderFrame(*engine, 48, 48, 0.0, {}, &alone);
+  Registry& r = engine->registry();
+  const Entity box = r.create();
+  r.emplace<Transform>(box, Transform{vec3(0.6f, 0.8f, 4.4f), quat(1, 0, 0, 0), vec3(0.2f)});  // behind the camera
+  r.emplace<Mesh>(box, Mesh{makeBoxMesh(vec4(1, 0, 0, 1))});
+  const FrameImage missed = test::renderFrame(*engine, 48, 48, 0.0, {}, &behind);
+  EXPECT_EQ(imageDigest(sky), imageDigest(missed));
+  EXPECT_FALSE(traced(alone));
+  EXPECT_TRUE(traced(behind)) << "positive control: the frame with the box traced its rays";
+  EXPECT_EQ(test::counter(alone, "rays/primary"), 48.0 * 48.0);
+}
+
 TEST(VolumeRender, VolumeInsideAFogBoxMatchesTheReference) {
   auto grid = makeSheppLogan(40);
   VolumeActor a = actorFor(grid);
