@@ -100,6 +100,8 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
   if (data_.actor.mode == VolumeRenderMode::Mip && tf)  // marchMip's mipClearUpTo_
     for (const OpacityPoint& p : tf->opacityPoints())
       if (tf->maxExtinction(-INFINITY, p.value) == 0.0) mipClearUpTo_ = std::max(mipClearUpTo_, p.value);
+  const float cut = data_.actor.terminationTransmittance;
+  cutDepth_ = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
   if (const PreintegrationTable2D* table = data_.table.get()) {  // tableClear_: grown while the square stays zero
     auto zero = [&](int i, int j) {
       const PreintegratedSample& e = table->entry(i, j);
@@ -791,7 +793,6 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   }
   thread_local std::vector<vec2> intervals;
   marchIntervals(r, t0, t1, span, intervals);
-  const float cut = a.terminationTransmittance;
   const vec3& dir = ray.ray.direction;
   const PreintegrationTable2D& table = *data_.table;
   const bool merge = ray.alone;
@@ -801,7 +802,7 @@ void VolumeMedium::marchDvrTable(const PixelRay& ray, const Ray3& r, float t0, f
   vec3 C(0.0f);
   double depth = 0.0;
   // Early termination once the transmittance exp(-depth) drops below the cut.
-  const double cutDepth = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
+  const double cutDepth = cutDepth_;
   float first = -1.0f, last = 0.0f;
   uint64_t taken = 0;
   int nextStep = 0;
@@ -872,7 +873,6 @@ void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& r
   const float dt = data_.stepWorld;
   const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
   const bool paper = a.shadingGradient == ShadingGradient::LiveOpacity;
-  const float cut = a.terminationTransmittance;
   const vec3& dir = ray.ray.direction;
   const PreintegrationTable2D& table = *data_.table;
   const bool merge = ray.alone;
@@ -883,7 +883,7 @@ void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& r
   vec3 C(0.0f);
   double depth = 0.0;
   // Early termination once the transmittance exp(-depth) drops below the cut.
-  const double cutDepth = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
+  const double cutDepth = cutDepth_;
   float first = -1.0f, last = 0.0f;
   uint64_t taken = 0;
   int nextStep = 0;
@@ -973,8 +973,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   const PreintegrationTable2D& table = *data_.table;
   const float dt = data_.stepWorld;
   const int steps = std::max(1, int(std::ceil((t1 - t0) / dt)));
-  const float cut = a.terminationTransmittance;
-  const double cutDepth = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
+  const double cutDepth = cutDepth_;
   const bool merge = ray.alone;
   const float emission = a.emission;
 

@@ -153,6 +153,9 @@ class VolumeMedium final : public Medium {
   // this are all zero (-1: none is), so a step whose four corners all lie
   // there adds nothing, and its lookup is skipped.
   int tableClear_ = -1;
+  // The table kernels' early termination: the optical depth whose
+  // transmittance is the actor's cut, -log(cut) (infinite for no cut).
+  double cutDepth_ = INFINITY;
   ShardedCounter samples_;  // added to once per ray
   ShardedCounter lookups_;  // the chunked DVR kernel's, once per ray
 };
