@@ -462,15 +462,16 @@ void Renderer::Impl::surfaceTile(const FrameDescription& frame, const TileRect& 
   if (surfaces.empty()) {
     // Nothing to hit: every pixel sees the sky (the traced paths' answer
     // for a ray that hits nothing, without their rays and shadow setup).
-    const auto start = Clock::now();
+    // Timed as the traced paths time it: the sky's lookups are shading.
     const CameraView& cam = frame.camera;
     for (int y = tile.y0; y < tile.y1; ++y)
       for (int x = tile.x0; x < tile.x1; ++x) {
         const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
         w.directions[i] = w.basis.direction(float(x) + cam.subpixel.x, float(y) + cam.subpixel.y);
         w.hits[i] = SurfaceSample{};
-        w.surface[i] = frame.sky.radiance(w.directions[i]);
       }
+    const auto start = Clock::now();
+    for (size_t i = 0; i < n; ++i) w.surface[i] = frame.sky.radiance(w.directions[i]);
     w.primaryRays += n;
     w.shadeMs += msSince(start);
   } else if (settings.rayMode == RayMode::Packet) {
