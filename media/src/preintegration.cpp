@@ -46,6 +46,18 @@ void PreintegrationTable2D::update(const TransferFunction& tf, double lo, double
   int firstChanged = 0, lastChanged = -1;
   computeIntegrals(tf, lo, hi, firstChanged, lastChanged);
   computeEntries(tf, lo, hi, firstChanged, lastChanged);
+  // zeroCorner(): the square at (0, 0) grown while its new row and column stay zero.
+  auto zero = [&](int i, int j) {
+    const PreintegratedSample& e = entry(i, j);
+    return e.opticalDepth == 0.0f && e.color.r == 0.0f && e.color.g == 0.0f && e.color.b == 0.0f;
+  };
+  zeroCorner_ = -1;
+  for (int k = 0; k < n_; ++k) {
+    bool square = zero(k, k);
+    for (int i = 0; i < k && square; ++i) square = zero(i, k) && zero(k, i);
+    if (!square) break;
+    zeroCorner_ = k;
+  }
 }
 
 void PreintegrationTable2D::computeIntegrals(const TransferFunction& tf, double lo, double hi, int& firstChanged,

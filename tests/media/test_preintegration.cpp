@@ -224,6 +224,48 @@ TEST(Preintegration, IncrementalUpdateIsBitIdenticalToRebuild) {
   EXPECT_GT(lo2, hi2);
 }
 
+// zeroCorner(): the square of zero entries at the table's low corner, which
+// the DVR kernel's clear steps rely on (a lookup inside it is zero). It
+// follows the transfer function's clear range through build() and
+// update(), for both methods.
+TEST(Preintegration, ZeroCornerFollowsTheClearRange) {
+  auto tfClearTo = [](double clearTo, double alphaThere) {
+    return TransferFunction::create({{0.0, vec3(0.2f)}, {1.0, vec3(1.0f)}},
+                                    {{0.0, 0.0}, {clearTo, alphaThere}, {1.0, 0.8}})
+        .value();
+  };
+  for (const PreintegrationMethod m : {PreintegrationMethod::Exact, PreintegrationMethod::Fast}) {
+    const auto p = params(m, 65, 4);  // nodes at k / 64: 0.5 is node 32
+    const TransferFunction clear = tfClearTo(0.5, 0.0);
+    PreintegrationTable2D table = PreintegrationTable2D::build(clear, p, 1.5);
+    EXPECT_EQ(table.zeroCorner(), 32) << "method " << int(m);
+    // Inside the square every lookup is zero; just past it, not.
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> below(0.0f, 31.999f / 64.0f);
+    for (int k = 0; k < 1000; ++k) {
+      const PreintegratedSample s = table.lookup(below(rng), below(rng));
+      ASSERT_EQ(s.opticalDepth, 0.0f);
+      ASSERT_EQ(s.color, vec3(0.0f));
+    }
+    EXPECT_GT(table.lookup(0.45f, 0.55f).opticalDepth, 0.0f);
+    // An edit that makes the low range visible shrinks it; the edit back
+    // restores it. Each time as a rebuild would have it.
+    const TransferFunction faint = tfClearTo(0.25, 0.2);
+    double lo, hi;
+    changedRange(clear, faint, lo, hi);
+    table.update(faint, lo, hi);
+    EXPECT_EQ(table.zeroCorner(), PreintegrationTable2D::build(faint, p, 1.5).zeroCorner());
+    EXPECT_LT(table.zeroCorner(), 16) << "method " << int(m);
+    changedRange(faint, clear, lo, hi);
+    table.update(clear, lo, hi);
+    EXPECT_EQ(table.zeroCorner(), 32) << "method " << int(m);
+    // Opaque from the bottom: no zero entry at (0, 0).
+    const TransferFunction opaque =
+        TransferFunction::create({{0.0, vec3(1.0f)}}, {{0.0, 0.3}, {1.0, 0.3}}).value();
+    EXPECT_EQ(PreintegrationTable2D::build(opaque, p, 1.5).zeroCorner(), -1);
+  }
+}
+
 TEST(Preintegration, ThreeDimensionalTableAndZeroOpacity) {
   const TransferFunction tf =
       TransferFunction::create({{0.0, {1, 1, 1}}}, {{0.0, 0.0}, {0.3, 0.0}, {0.6, 0.5}, {1.0, 0.9}}).value();

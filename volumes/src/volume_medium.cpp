@@ -102,18 +102,6 @@ VolumeMedium::VolumeMedium(VolumeFrameData data) : data_(std::move(data)) {
       if (tf->maxExtinction(-INFINITY, p.value) == 0.0) mipClearUpTo_ = std::max(mipClearUpTo_, p.value);
   const float cut = data_.actor.terminationTransmittance;
   cutDepth_ = cut > 0.0f ? -std::log(double(cut)) : INFINITY;
-  if (const PreintegrationTable2D* table = data_.table.get()) {  // tableClear_: grown while the square stays zero
-    auto zero = [&](int i, int j) {
-      const PreintegratedSample& e = table->entry(i, j);
-      return e.opticalDepth == 0.0f && e.color.r == 0.0f && e.color.g == 0.0f && e.color.b == 0.0f;
-    };
-    for (int k = 0; k < table->resolution(); ++k) {
-      bool square = zero(k, k);
-      for (int i = 0; i < k && square; ++i) square = zero(i, k) && zero(k, i);
-      if (!square) break;
-      tableClear_ = k;
-    }
-  }
   // The shading fade's scale (lighting()): the gradient volume's largest
   // magnitude; for live central differences, and for a time-varying
   // actor's gradient volume, the value range (fixed: a frame's largest
@@ -959,7 +947,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   // 8 to 64): the chunk's lattice samples 8 at a time (simd::samples8),
   // its table lookups with one 16-byte load per corner (the
   // same operations as the scalar lookup, so the same bits; none for a
-  // clear step, whose four corners are zero entries, tableClear_), then its
+  // clear step, whose four corners are zero entries, zeroCorner()), then its
   // contributing steps composited in order, so that early termination
   // stops at exactly the same step and sums associate as in the scalar
   // loop. The chunk's last sample is the next chunk's first. Shaded
@@ -1008,8 +996,9 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   const __m256i nm2 = _mm256_set1_epi32(n - 2);
   const float* entries = &table.entry(0, 0).color.r;
   const __m256 one = _mm256_set1_ps(1.0f), zero = _mm256_setzero_ps();
-  // Steps whose table corners all lie below this index are clear (tableClear_): a part of empty-space skipping.
-  const __m256i clearBelow = _mm256_set1_epi32(a.emptySpaceSkipping ? tableClear_ : -1);
+  // A step whose table cells both lie below this index is clear (the
+  // table's zeroCorner()): a part of empty-space skipping.
+  const __m256i clearBelow = _mm256_set1_epi32(a.emptySpaceSkipping ? table.zeroCorner() : -1);
 
   __m128 C = _mm_setzero_ps();  // the radiance composited in front (merged), lanes r, g, b
   double depth = 0.0;

@@ -65,6 +65,11 @@ class PreintegrationTable2D {
   void update(const TransferFunction& edited, double lo, double hi);
   // Entries recomputed by the last update() (for tests and --stats).
   size_t lastUpdatedEntries() const { return lastUpdated_; }
+  // The largest k such that every entry (i, j) with i, j <= k is zero,
+  // colour and optical depth (-1: entry (0, 0) is not). A lookup whose four
+  // corners all lie there is zero: where the transfer function is clear
+  // from the range's bottom up, a DVR kernel can skip it. Kept by update().
+  int zeroCorner() const { return zeroCorner_; }
 
   // Bilinear lookup; values outside [valueMin, valueMax] are clamped.
   // Inline, in float: it runs once per ray step.
@@ -104,6 +109,7 @@ class PreintegrationTable2D {
   std::vector<double> nodeT_;
   std::vector<dvec3> nodeK_;
   size_t lastUpdated_ = 0;
+  int zeroCorner_ = -1;
 
   void computeIntegrals(const TransferFunction& tf, double lo, double hi, int& firstChanged, int& lastChanged);
   void computeEntries(const TransferFunction& tf, double lo, double hi, int firstChanged, int lastChanged);

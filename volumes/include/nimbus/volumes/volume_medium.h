@@ -76,7 +76,7 @@ class VolumeMedium final : public Medium {
   uint64_t samplesTaken() const { return samples_.total(); }
   // Counter volumes/samples: the samples the rays took (what skipping saves);
   // volumes/lookups: the pre-integration table lookups of the chunked DVR
-  // kernel (what skipping the clear steps saves, tableClear_);
+  // kernel (what skipping the clear steps saves: PreintegrationTable2D::zeroCorner);
   // with a T-Buffer volumes/tbufferReused and volumes/tbufferRecast (pixels).
   void report(Profiler& profiler) const override;
   // What a T-Buffer entry depends on besides the series' frame: the view,
@@ -149,10 +149,6 @@ class VolumeMedium final : public Medium {
   // -inf when none does), so that a ray whose bricks stay at or below it
   // shows nothing and a brick that does cannot hold what a ray shows.
   double mipClearUpTo_ = -INFINITY;
-  // DVR: the pre-integration table's entries (i, j) with i and j up to
-  // this are all zero (-1: none is), so a step whose four corners all lie
-  // there adds nothing, and its lookup is skipped.
-  int tableClear_ = -1;
   // The table kernels' early termination: the optical depth whose
   // transmittance is the actor's cut, -log(cut) (infinite for no cut).
   double cutDepth_ = INFINITY;
