@@ -145,7 +145,7 @@ std::string_view VolumeMedium::kind() const {
 
 void VolumeMedium::report(Profiler& profiler) const {
   profiler.counter("volumes/samples", double(samplesTaken()));
-  profiler.counter("volumes/lookups", double(lookups_.total()));
+  if (data_.table) profiler.counter("volumes/lookups", double(lookups_.total()));  // only a table is looked up
   if (data_.temporal) {
     profiler.counter("volumes/tbufferReused", double(data_.temporal->reused()));
     profiler.counter("volumes/tbufferRecast", double(data_.temporal->recast()));
