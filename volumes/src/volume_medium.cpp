@@ -975,7 +975,6 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   int gradientPoint[kChunk + 1];  // the lattice point gradient[i] was taken at (-1: none)
   alignas(32) float gsum[3][kChunk + 8], light[3][kChunk + 8], specular[kChunk + 8];  // shaded: the lit steps'
   int lit[kChunk + 8];
-  uint8_t nonZero[kChunk + 8];  // contributes(i) of each step
   alignas(32) float opacityOf[kChunk + 8];  // shaded: 1 - exp(-tau) of the lit steps
   const bool paper = kShaded && a.shadingGradient == ShadingGradient::LiveOpacity;
   // Shaded by the gradient volume: its samples 8 points at a time.
@@ -1048,7 +1047,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
       // The lookups of the other steps: the four corners' colour and optical
       // depth as one 16-byte vector each, ((w00 a00 + w01 a01) + w10 a10) +
       // w11 a11. A clear step's would be zero: it does not contribute.
-      std::memset(nonZero, 0, sizeof nonZero);
+      uint32_t contributing = 0;  // bit i: contributes(i)
       const uint32_t looked = ~clear & (count == 32 ? ~0u : (1u << count) - 1);
       lookups += uint64_t(__builtin_popcount(looked));
       for (uint32_t todo = looked; todo != 0; todo &= todo - 1) {
@@ -1064,7 +1063,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
         // contributes(i) without branches: a colour lane != 0 (NaN too) or !(tau <= 0).
         const int colour = _mm_movemask_ps(_mm_cmp_ps(s, _mm_setzero_ps(), _CMP_NEQ_UQ)) & 7;
         const int opaque = _mm_movemask_ps(_mm_cmp_ps(s, _mm_setzero_ps(), _CMP_NLE_UQ)) & 8;
-        nonZero[i] = (colour | opaque) != 0;
+        contributing |= uint32_t((colour | opaque) != 0) << i;
       }
       // The steps that contribute, in order: the others have zero optical
       // depth and colour, so leaving them out changes no sum (x + 0 = x).
@@ -1080,14 +1079,11 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           float* c = rgba + 4 * lastLocal;
           const PreintegratedSample p = adjustLength(PreintegratedSample{vec3(c[0], c[1], c[2]), tau[lastLocal]}, dt, t1 - ta);
           c[0] = p.color.r, c[1] = p.color.g, c[2] = p.color.b, tau[lastLocal] = p.opticalDepth;
-          nonZero[lastLocal] = contributes(lastLocal);
+          contributing = (contributing & ~(1u << lastLocal)) | uint32_t(contributes(lastLocal)) << lastLocal;
         }
       }
       int m = 0;
-      for (int i = 0; i < count; ++i) {
-        lit[m] = i;
-        m += nonZero[i];
-      }
+      for (uint32_t b = contributing; b != 0; b &= b - 1) lit[m++] = __builtin_ctz(b);
       // The optical depth in front of each contributing step, in order. The
       // scalar loop terminates at the first step with more than the cut in
       // front of it: the one after the step that crossed it, or this chunk's
