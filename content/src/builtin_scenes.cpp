@@ -131,6 +131,11 @@ Registry makeVtkPeerScene(VolumeRenderMode mode, bool shaded) {
   a.mode = mode;
   a.stepVoxels = 0.5f;
   a.shading = shaded;
+  // VTK's early termination: its fixed-point mapper stops a ray once the
+  // remaining opacity, 15-bit fixed point (0x7fff = 1), falls below 0xff
+  // (vtkFixedPointVolumeRayCastHelper.h, CompositeColorAndCheckEarlyTermination),
+  // where nimbus's default stops at 1/512. The same work as VTK's, not less.
+  a.terminationTransmittance = kVtkTerminationTransmittance;
   const Entity e = named(r, "colin27");
   r.emplace<Transform>(e, Transform{vec3(0.0f), rasToWorld(), vec3(1.0f)});
   r.emplace<VolumeActor>(e, std::move(a));
@@ -480,7 +485,7 @@ std::vector<BuiltinSceneInfo> builtinScenes() {
       {"time-varying", "time-varying volumes (paper 003): Fireball (100^3, 10 frames at 2 a second) and Movingball (128^3, 50 frames at 5 a second), looped, under a slowly swinging camera"},
       {"multimodal", "paper 003's multimodal case on real data: the MRI head of mricron-data (static, its right half deselected) and a growing lesion series on its own turned grid (10 s), a still camera"},
       {"multiball", "paper 003's Multiball: Fireball and a turned, smaller Movingball as two overlapping modalities (10 s), a still camera"},
-      {"vtk-composite", "the peer's workload (VTK's CPU ray caster on Colin27): grey ramp, opacity 0 to 0.6 over 76-178, step 0.5 voxel, exact pre-integration, a 30 degree view from 500 mm orbiting 2 degrees a second"},
+      {"vtk-composite", "the peer's workload (VTK's CPU ray caster on Colin27): grey ramp, opacity 0 to 0.6 over 76-178, step 0.5 voxel, exact pre-integration, VTK's early termination (255/32767), a 30 degree view from 500 mm orbiting 2 degrees a second"},
       {"vtk-shaded", "vtk-composite shaded (a precomputed gradient volume, lit by a sun)"},
       {"vtk-mip", "vtk-composite as a maximum intensity projection"}};
   out.push_back({"clouds", "a 257x33x257 procedural cumulus field, 10 x 1.3 km, and a 20 s flight into, through and above it"});

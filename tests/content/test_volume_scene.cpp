@@ -272,3 +272,40 @@ TEST(VolumeScene, CutawayShowsTheSectionWhereTheHeadShowsSkin) {
 
 }  // namespace
 }  // namespace nimbus
+
+namespace nimbus {
+namespace {
+
+// The peer scenes (builtin:vtk-*) stop a ray where VTK's fixed-point
+// mapper does, at a remaining transmittance of 255/32767, instead of at
+// nimbus's default 1/512: the same work as VTK's. Positive control: fewer
+// samples. What it costs: behind that transmittance the rest of a ray adds
+// at most the cut times its brightest radiance per unit opacity (the grey
+// ramp's 1, emission 1, a black background), so no pixel moves by more.
+TEST(VolumeScene, PeerScenesTerminateWhereVtkDoes) {
+  Registry vtk = makeVtkPeerScene(VolumeRenderMode::Dvr, false);
+  Registry ours = makeVtkPeerScene(VolumeRenderMode::Dvr, false);
+  float cut = 0.0f, brightest = 0.0f;
+  vtk.view<VolumeActor>().each([&](Entity, const VolumeActor& a) {
+    cut = a.terminationTransmittance;
+    brightest = a.emission;
+  });
+  EXPECT_EQ(cut, kVtkTerminationTransmittance);
+  ours.view<VolumeActor>().each([](Entity, VolumeActor& a) { a.terminationTransmittance = VolumeActor{}.terminationTransmittance; });
+  auto a = createEngine(std::move(vtk)), b = createEngine(std::move(ours));
+  Profiler pa, pb;
+  const FrameImage fa = test::renderFrame(*a, 64, 64, 0.0, {}, &pa);
+  const FrameImage fb = test::renderFrame(*b, 64, 64, 0.0, {}, &pb);
+  const double sa = test::counter(pa, "volumes/samples"), sb = test::counter(pb, "volumes/samples");
+  float largest = 0.0f;
+  for (size_t i = 0; i < fa.color.size(); ++i)
+    for (int c = 0; c < 3; ++c) largest = std::max(largest, std::abs(fa.color[i][c] - fb.color[i][c]));
+  std::printf("VTK's termination: %.0f samples against %.0f (%.3f); largest change %.5f (bound %.5f)\n", sa, sb, sa / sb,
+              largest, cut * brightest);
+  EXPECT_LT(sa, sb);
+  EXPECT_GT(largest, 0.0f);
+  EXPECT_LE(largest, cut * brightest);
+}
+
+}  // namespace
+}  // namespace nimbus

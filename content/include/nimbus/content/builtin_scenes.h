@@ -59,7 +59,12 @@ Registry makeVolumeHeadScene(bool cutaway);
 // scripted erosion paths (8 s), shaded on the fly.
 Registry makeLiveEditScene();
 // The peer's workload (issue 18): Colin27 as VTK's CPU ray caster renders
-// it in scripts/vtk-peer.py (builtin:vtk-composite, -shaded, -mip).
+// it in scripts/vtk-peer.py (builtin:vtk-composite, -shaded, -mip), with
+// VTK's early ray termination.
 Registry makeVtkPeerScene(VolumeRenderMode mode, bool shaded);
+// Where VTK's vtkFixedPointVolumeRayCastMapper stops a ray: its remaining
+// opacity is 15-bit fixed point (0x7fff for 1) and the ray ends once it is
+// below 0xff (vtkFixedPointVolumeRayCastHelper.h).
+inline constexpr float kVtkTerminationTransmittance = 255.0f / 32767.0f;
 
 }  // namespace nimbus
