@@ -10,7 +10,10 @@ vtk-mip with the path builtin:vtk-orbit:
     axial plane;
   - sample distance 0.5 voxel;
   - opacity points (0, 0), (76.2, 0), (177.8, 0.6), (254, 0.6) per voxel
-    (unit distance 1 mm), a grey colour ramp from 0 to 254, black background.
+    (unit distance 1 mm), a grey colour ramp from 0 to 254, black background;
+  - early ray termination where VTK's mapper has it, fixed: once the
+    remaining opacity, 15-bit fixed point (0x7fff for 1), is below 0xff,
+    a transmittance of 255/32767 (the nimbus scenes set theirs to it).
 
 Prints one JSON line per mode: the median, p95 and every frame's wall time
 of renderWindow.Render() (the ray cast, on all threads, plus showing the
