@@ -1186,12 +1186,12 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
             _mm256_store_ps(transmit + j, simd::expExact8(_mm256_xor_ps(sign, _mm256_load_ps(before + j))));
             _mm256_store_ps(opacityOf + j, _mm256_xor_ps(sign, simd::expm1Exact8(_mm256_xor_ps(sign, _mm256_load_ps(opacityOf + j)))));
           }
+          // colour x light + specular x opacity: the scalar loop's vec3
+          // expression, lane by lane.
           for (int j = 0; j < m; ++j) {
             const int i = lit[j];
-            const float* c = rgba + 4 * i;
-            const vec3 radiance = vec3(c[0], c[1], c[2]) * vec3(light[0][j], light[1][j], light[2][j]) +
-                                  vec3(specular[j] * opacityOf[j]);
-            compositeWith(i, transmit[j], toSimd(radiance));
+            const __m128 l = _mm_setr_ps(light[0][j], light[1][j], light[2][j], 0.0f);
+            compositeWith(i, transmit[j], _mm_add_ps(_mm_mul_ps(rgb(i), l), _mm_set1_ps(specular[j] * opacityOf[j])));
           }
         }
       } else {
