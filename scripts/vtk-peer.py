@@ -21,6 +21,16 @@ image), after one untimed frame.
 
   xvfb-run -a /usr/bin/python3 scripts/vtk-peer.py [--frames 22] [--threads 2] [--modes composite,shaded,mip]
 
+With --nimbus (a nimbus binary) it also measures the ratio: per round, VTK's
+frames, then `nimbus bench builtin:vtk-<mode> --path builtin:vtk-orbit`
+on the same frames (after its own warm-up orbit), then VTK's again (after
+one untimed frame, as the first time); the ratio is VTK's mean of the two
+medians over nimbus's median. The machine's speed may drift between rounds,
+hardly within one. One JSON line per round and one per mode with the
+median ratio over the rounds:
+
+  xvfb-run -a /usr/bin/python3 scripts/vtk-peer.py --nimbus build/bin/nimbus --rounds 5 --modes composite
+
 Needs python3-vtk9 and xvfb (not installed by setup.sh: only this
 comparison uses them).
 """
@@ -29,7 +39,9 @@ import json
 import math
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 
 try:
@@ -48,13 +60,17 @@ def main():
     ap.add_argument("--size", type=int, default=512, help="image side in pixels (default 512)")
     ap.add_argument("--modes", default="composite,shaded,mip", help="comma-separated: composite, shaded, mip")
     ap.add_argument("--png", default="", help="write each mode's first frame to PNG<mode>.png")
+    ap.add_argument("--nimbus", default="", help="a nimbus binary: time it between VTK's runs and print the ratios")
+    ap.add_argument("--rounds", type=int, default=3, help="with --nimbus: VTK, nimbus, VTK rounds per mode (default 3)")
     args = ap.parse_args()
     modes = args.modes.split(",")
     for mode in modes:
         if mode not in ("composite", "shaded", "mip"):
             ap.error(f"unknown mode '{mode}' (composite, shaded, mip)")
-    if args.frames < 1 or args.threads < 1 or args.size < 16:
-        ap.error("--frames and --threads must be at least 1, --size at least 16")
+    if args.frames < 1 or args.threads < 1 or args.size < 16 or args.rounds < 1:
+        ap.error("--frames, --threads and --rounds must be at least 1, --size at least 16")
+    if args.nimbus and not os.access(args.nimbus, os.X_OK):
+        ap.error(f"--nimbus {args.nimbus}: not an executable")
 
     if not os.path.exists(CH2):
         sys.exit(f"vtk-peer.py: {CH2} is missing (apt-get install mricron-data)")
@@ -125,18 +141,51 @@ def main():
             writer.SetFileName(f"{args.png}{mode}.png")
             writer.SetInputConnection(grab.GetOutputPort())
             writer.Write()
-        times = []
-        for i in range(args.frames):
-            place(2.0 * i)
-            t = time.perf_counter()
-            win.Render()
-            times.append(1000.0 * (time.perf_counter() - t))
+        def orbit(warm=False):
+            if warm:  # one untimed frame first, as above: nimbus's run may have taken VTK's data out of the caches
+                place(0.0)
+                win.Render()
+            times = []
+            for i in range(args.frames):
+                place(2.0 * i)
+                t = time.perf_counter()
+                win.Render()
+                times.append(1000.0 * (time.perf_counter() - t))
+            return times
+
+        times = orbit()
         s = sorted(times)
         p95 = s[min(len(s) - 1, int(math.ceil(0.95 * len(s))) - 1)]
         print(json.dumps({"mode": mode, "frames": len(times), "threads": args.threads, "size": args.size,
                           "median_ms": round(statistics.median(times), 1), "p95_ms": round(p95, 1),
                           "range": [lo, hi], "frames_ms": [round(x, 1) for x in times]}), flush=True)
+        if args.nimbus:
+            ratios = []
+            before = statistics.median(times)
+            for r in range(args.rounds):
+                ours = nimbus_median(args, mode)
+                after = statistics.median(orbit(warm=True))
+                ratios.append((before + after) / 2 / ours)
+                print(json.dumps({"mode": mode, "round": r + 1, "vtk_ms": [round(before, 1), round(after, 1)],
+                                  "nimbus_ms": round(ours, 1), "ratio": round(ratios[-1], 2)}), flush=True)
+                before = after
+            print(json.dumps({"mode": mode, "rounds": args.rounds, "ratios": [round(x, 2) for x in ratios],
+                              "median_ratio": round(statistics.median(ratios), 2)}), flush=True)
         win.Finalize()
+
+
+def nimbus_median(args, mode):
+    """nimbus's median frame (ms) on the peer's scene and orbit, the same frames and size."""
+    with tempfile.TemporaryDirectory() as d:
+        out = os.path.join(d, "bench.json")
+        cmd = [args.nimbus, "bench", f"builtin:vtk-{mode}", "--path", "builtin:vtk-orbit", "--frames", str(args.frames),
+               "--size", f"{args.size}x{args.size}", "--runs", "1", "--threads", str(args.threads), "-q", "--out", out]
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            sys.exit(f"vtk-peer.py: {' '.join(cmd)} failed: {done.stderr.strip()}")
+        with open(out) as f:
+            bench = json.load(f)
+    return statistics.median(s["ms"]["frame"] for s in bench["samples"])
 
 
 if __name__ == "__main__":
