@@ -147,12 +147,16 @@ TEST(VolumeRender, EarlyTerminationTakesFewSamplesBeyondTheStop) {
   a.terminationTransmittance = 0.0f;
   const FrameImage full = render(a, 48, false, &off);
   const double taken = test::counter(on, "volumes/samples"), all = test::counter(off, "volumes/samples");
-  const double rays = test::counter(on, "rays/primary");
-  std::printf("opaque volume: %.0f samples with early termination, %.0f without, %.0f rays\n", taken, all, rays);
+  const double rays = test::counter(on, "rays/primary"), looked = test::counter(on, "volumes/lookups");
+  std::printf("opaque volume: %.0f samples with early termination, %.0f without, %.0f rays, %.0f lookups\n", taken, all,
+              rays, looked);
   // Each ray's transmittance falls below 1/512 within 8 steps (opacity 0.9
   // per voxel: 0.32 per half-voxel step), so its first chunk (16 steps, 17
-  // samples) is all it takes.
+  // samples) is all it takes. Its lookups stop with it: at most the 6 steps
+  // whose optical depth (1.15 each) first passes -log(1/512) = 6.24 (3.4 a
+  // ray measured; the kernel that looked up its whole first chunk took 8.75).
   EXPECT_LE(taken, 17.0 * rays);
+  EXPECT_LE(looked, 6.0 * rays);
   EXPECT_LT(taken, 0.3 * all) << "termination saved no samples";  // 0.24 measured (rays of 38 samples on average)
   EXPECT_LT(test::maxAbs(stopped, full), 0.01);
 }

@@ -947,10 +947,11 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   // 8 to 64): the chunk's lattice samples 8 at a time (simd::samples8),
   // its table lookups with one 16-byte load per corner (the
   // same operations as the scalar lookup, so the same bits; none for a
-  // clear step, whose four corners are zero entries, zeroCorner()), then its
-  // contributing steps composited in order, so that early termination
-  // stops at exactly the same step and sums associate as in the scalar
-  // loop. The chunk's last sample is the next chunk's first. Shaded
+  // clear step, whose four corners are zero entries, zeroCorner()), in
+  // order with the optical depth in front of each contributing step, so
+  // that early termination stops at exactly the same step (and the lookups
+  // with it), then those steps composited in order, so that sums associate
+  // as in the scalar loop. The chunk's last sample is the next chunk's first. Shaded
   // (kShaded): the chunk's contributing steps are lit 8 at a time
   // (lightSteps, the scalar lighting's operations), their points'
   // gradients sampled 8 points at a time from a gradient volume
@@ -1044,14 +1045,26 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
         const __m256i inClear = _mm256_cmpgt_epi32(clearBelow, _mm256_max_epi32(i0, j0));
         clear |= uint32_t(_mm256_movemask_ps(_mm256_castsi256_ps(inClear))) << i;
       }
-      // The lookups of the other steps: the four corners' colour and optical
-      // depth as one 16-byte vector each, ((w00 a00 + w01 a01) + w10 a10) +
-      // w11 a11. A clear step's would be zero: it does not contribute.
-      uint32_t contributing = 0;  // bit i: contributes(i)
-      const uint32_t looked = ~clear & (count == 32 ? ~0u : (1u << count) - 1);
-      lookups += uint64_t(__builtin_popcount(looked));
-      for (uint32_t todo = looked; todo != 0; todo &= todo - 1) {
+      // The steps that are not clear, in order: each one's lookup (the four
+      // corners' colour and optical depth as one 16-byte vector each,
+      // ((w00 a00 + w01 a01) + w10 a10) + w11 a11), and when it contributes
+      // (the others have zero optical depth and colour, so leaving them out
+      // changes no sum: x + 0 = x) the optical depth in front of it. The
+      // scalar loop terminates at the first step with more than the cut in
+      // front of it: the one after the step that crossed it, so the lookups
+      // stop there; or at this chunk's first if the last chunk ended past it.
+      // A clear step's lookup would be zero: it does not contribute.
+      int m = 0, end = count;
+      double d = depth;
+      uint32_t todo = d > cutDepth ? 0u : ~clear & (count == 32 ? ~0u : (1u << count) - 1);
+      if (d > cutDepth) end = 0;
+      // The last step of the ray may be shorter than the table's length.
+      const int lastLocal = steps - 1 - k0;
+      const float tLast = t0 + float(steps - 1) * dt;
+      const bool shortLast = lastLocal < count && std::abs((t1 - tLast) - dt) > 1e-4f * dt;
+      for (; todo != 0; todo &= todo - 1) {
         const int i = __builtin_ctz(todo);
+        ++lookups;
         const float* row0 = entries + corner[i];
         const float* row1 = row0 + 4 * n;
         __m128 s = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(w00[i]), _mm_loadu_ps(row0)),
@@ -1063,44 +1076,20 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
         // contributes(i) without branches: a colour lane != 0 (NaN too) or !(tau <= 0).
         const int colour = _mm_movemask_ps(_mm_cmp_ps(s, _mm_setzero_ps(), _CMP_NEQ_UQ)) & 7;
         const int opaque = _mm_movemask_ps(_mm_cmp_ps(s, _mm_setzero_ps(), _CMP_NLE_UQ)) & 8;
-        contributing |= uint32_t((colour | opaque) != 0) << i;
-      }
-      // The steps that contribute, in order: the others have zero optical
-      // depth and colour, so leaving them out changes no sum (x + 0 = x).
-      auto contributes = [&](int i) {
-        const float* c = rgba + 4 * i;
-        return !(tau[i] <= 0.0f && c[0] == 0.0f && c[1] == 0.0f && c[2] == 0.0f);
-      };
-      // The last step of the ray may be shorter than the table's length.
-      const int lastLocal = steps - 1 - k0;
-      if (lastLocal < count && !((clear >> lastLocal) & 1)) {  // a clear step's adjusted sample is zero too
-        const float ta = t0 + float(steps - 1) * dt;
-        if (std::abs((t1 - ta) - dt) > 1e-4f * dt) {
-          float* c = rgba + 4 * lastLocal;
-          const PreintegratedSample p = adjustLength(PreintegratedSample{vec3(c[0], c[1], c[2]), tau[lastLocal]}, dt, t1 - ta);
-          c[0] = p.color.r, c[1] = p.color.g, c[2] = p.color.b, tau[lastLocal] = p.opticalDepth;
-          contributing = (contributing & ~(1u << lastLocal)) | uint32_t(contributes(lastLocal)) << lastLocal;
+        bool contributes = (colour | opaque) != 0;
+        if (i == lastLocal && shortLast) {
+          float* c = rgba + 4 * i;
+          const PreintegratedSample p = adjustLength(PreintegratedSample{vec3(c[0], c[1], c[2]), tau[i]}, dt, t1 - tLast);
+          c[0] = p.color.r, c[1] = p.color.g, c[2] = p.color.b, tau[i] = p.opticalDepth;
+          contributes = !(tau[i] <= 0.0f && c[0] == 0.0f && c[1] == 0.0f && c[2] == 0.0f);
         }
-      }
-      int m = 0;
-      for (uint32_t b = contributing; b != 0; b &= b - 1) lit[m++] = __builtin_ctz(b);
-      // The optical depth in front of each contributing step, in order. The
-      // scalar loop terminates at the first step with more than the cut in
-      // front of it: the one after the step that crossed it, or this chunk's
-      // first if the last chunk ended past it.
-      int end = count;
-      double d = depth;
-      if (d > cutDepth) {
-        end = m = 0;
-      } else {
-        for (int j = 0; j < m; ++j) {
-          before[j] = float(d);
-          d += tau[lit[j]];
-          if (d > cutDepth) {
-            end = std::min(count, lit[j] + 1);
-            m = j + 1;
-            break;
-          }
+        if (!contributes) continue;
+        lit[m] = i;
+        before[m++] = float(d);
+        d += tau[i];
+        if (d > cutDepth) {
+          end = std::min(count, i + 1);
+          break;
         }
       }
       if constexpr (!kShaded)
