@@ -951,8 +951,8 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   // order with the optical depth in front of each contributing step, so
   // that early termination stops at exactly the same step (and the lookups
   // with it), then those steps composited in order, so that sums associate
-  // as in the scalar loop. The chunk's last sample is the next chunk's first. Shaded
-  // (kShaded): the chunk's contributing steps are lit 8 at a time
+  // as in the scalar loop. The chunk's last sample is the next chunk's
+  // first. Shaded (kShaded): the chunk's contributing steps are lit 8 at a time
   // (lightSteps, the scalar lighting's operations), their points'
   // gradients sampled 8 points at a time from a gradient volume
   // (simd::sampleGradients), else taken when a step first needs them, and
@@ -1056,8 +1056,8 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
       // A clear step's lookup would be zero: it does not contribute.
       int m = 0, end = count;
       double d = depth;
-      uint32_t todo = d > cutDepth ? 0u : ~clear & (count == 32 ? ~0u : (1u << count) - 1);
-      if (d > cutDepth) end = 0;
+      uint32_t todo = ~clear & (count == 32 ? ~0u : (1u << count) - 1);
+      if (d > cutDepth) todo = 0, end = 0;  // the last chunk ended past the cut
       // The last step of the ray may be shorter than the table's length.
       const int lastLocal = steps - 1 - k0;
       const float tLast = t0 + float(steps - 1) * dt;
