@@ -42,6 +42,10 @@ constexpr double kClearFraction = 0.9;
 // lookups. Measured (printed by the test): 0.018, unshaded and
 // shaded (1182 of 64669).
 constexpr double kClearLookups = 0.1;
+// A terminated ray's brick walk: at most this fraction of the bricks the
+// walk enters without termination. Measured (printed by the test): 0.400
+// (5659 of 14163); the walk that took every brick first, 1.
+constexpr double kTerminatedWalk = 0.6;
 
 FrameImage render(VolumeActor a, int size = 64, bool reference = false, Profiler* profile = nullptr) {
   auto engine = test::volumeScene(std::move(a));
@@ -158,6 +162,35 @@ TEST(VolumeRender, EarlyTerminationTakesFewSamplesBeyondTheStop) {
   EXPECT_LE(taken, 17.0 * rays);
   EXPECT_LE(looked, 6.0 * rays);
   EXPECT_LT(taken, 0.3 * all) << "termination saved no samples";  // 0.24 measured (rays of 38 samples on average)
+  EXPECT_LT(test::maxAbs(stopped, full), 0.01);
+}
+
+// Empty-space skipping walks the bricks as the march asks for the next
+// stretch of non-empty ones, so a ray that terminates in the first does not
+// walk those beyond. Two opaque slabs with empty space between, the camera
+// in front of the near one: with early termination the rays stop in it.
+// Positive control: the walk without termination enters every brick; the
+// images agree to the cut (as above).
+TEST(VolumeRender, ATerminatedRayWalksNoFurther) {
+  std::shared_ptr<VolumeGrid> grid = *VolumeGrid::create(glm::ivec3(96), vec3(0.2f / 96.0f), VoxelType::UInt8, "slabs");
+  const glm::ivec3 d = grid->dims();
+  for (int z = 0; z < d.z; ++z)
+    for (int y = 0; y < d.y; ++y)
+      for (int x = 0; x < d.x; ++x) grid->values()[(size_t(z) * d.y + y) * d.x + x] = z >= 88 || z < 4 ? 200.0f : 0.0f;
+  grid->finalize();
+  VolumeActor a;
+  a.grid = grid;
+  a.transferFunction = std::make_shared<TransferFunction>(
+      *TransferFunction::create({{0.0, vec3(0.8f)}, {200.0, vec3(0.8f)}}, {{0.0, 0.0}, {100.0, 0.0}, {200.0, 0.9}}));
+  a.stepVoxels = 0.5f;
+  Profiler on, off;
+  const FrameImage stopped = render(a, 48, false, &on);
+  a.terminationTransmittance = 0.0f;
+  const FrameImage full = render(a, 48, false, &off);
+  const double walked = test::counter(on, "volumes/bricksWalked"), all = test::counter(off, "volumes/bricksWalked");
+  std::printf("bricks walked: %.0f with early termination, %.0f without (%.3f)\n", walked, all, walked / all);
+  EXPECT_GT(walked, 0.0);
+  EXPECT_LT(walked, kTerminatedWalk * all);
   EXPECT_LT(test::maxAbs(stopped, full), 0.01);
 }
 

@@ -146,6 +146,8 @@ std::string_view VolumeMedium::kind() const {
 void VolumeMedium::report(Profiler& profiler) const {
   profiler.counter("volumes/samples", double(samplesTaken()));
   if (data_.table) profiler.counter("volumes/lookups", double(lookups_.total()));  // only a table is looked up
+  if (data_.actor.emptySpaceSkipping && data_.emptyBricks)
+    profiler.counter("volumes/bricksWalked", double(bricks_.total()));  // empty-space skipping's walk, over all rays
   if (data_.temporal) {
     profiler.counter("volumes/tbufferReused", double(data_.temporal->reused()));
     profiler.counter("volumes/tbufferRecast", double(data_.temporal->recast()));
@@ -408,15 +410,11 @@ MediumSegment VolumeMedium::isoLayer(const Isosurface& iso, float alpha, float t
   return s;
 }
 
-void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vector<vec2>& out) const {
-  out.clear();
-  const BrickGrid& b = *data_.bricks;
-  const std::vector<uint8_t>& empty = *data_.emptyBricks;
-  const float size = float(data_.bricks->cells);
+VolumeMedium::BrickWalk::BrickWalk(const VolumeMedium& m, const Ray3& ray, float t0, float t1)
+    : b(*m.data_.bricks), empty(*m.data_.emptyBricks), r(ray), end(t1), t(t0) {
+  const float size = float(b.cells);
   const vec3 p0 = r.o + t0 * r.d;
-  glm::ivec3 cell = glm::clamp(glm::ivec3(glm::floor(p0 / size)), glm::ivec3(0), b.count - 1);
-  glm::ivec3 step;
-  vec3 tNext, tDelta;
+  cell = glm::clamp(glm::ivec3(glm::floor(p0 / size)), glm::ivec3(0), b.count - 1);
   for (int a = 0; a < 3; ++a) {
     if (r.d[a] > 0.0f) {
       step[a] = 1;
@@ -434,22 +432,49 @@ void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vec
   }
   // Pad the non-empty intervals so that rounding in the traversal can only
   // keep a step, never skip one that touches a non-empty brick.
-  const float pad = 1e-3f * data_.stepWorld;
-  float t = t0;
-  for (int guard = 0; guard < 100000; ++guard) {
+  pad = 1e-3f * m.data_.stepWorld;
+}
+
+bool VolumeMedium::BrickWalk::next(vec2& out) {
+  // The bricks in ray order from the current one; an interval is a run of
+  // non-empty bricks, each next one joined while it starts within the pad
+  // of the interval's end (across an empty brick the ray only grazes).
+  bool open = false;
+  for (; !done && guard < 100000; ++guard) {
     const Crossing next = nextCrossing(tNext);
-    const float tExit = std::min(next.t, t1);
+    const float tExit = std::min(next.t, end);
     if (!empty[b.index(cell.x, cell.y, cell.z)]) {
-      if (!out.empty() && out.back().y >= t - pad)
-        out.back().y = tExit + pad;
-      else
-        out.push_back(vec2(t - pad, tExit + pad));
+      if (open && out.y >= t - pad) {
+        out.y = tExit + pad;
+      } else if (open) {
+        return true;  // this brick starts the next interval: the walk stays on it
+      } else {
+        out = vec2(t - pad, tExit + pad);
+        open = true;
+      }
+    } else if (open && t - pad > out.y) {
+      return true;  // nothing further can join this interval
     }
-    if (tExit >= t1) break;
+    if (tExit >= end) {
+      done = true;
+      break;
+    }
     stepAcross(next.axis, tNext, tDelta, cell, step);
-    if (cell[next.axis] < 0 || cell[next.axis] >= b.count[next.axis]) break;
+    if (cell[next.axis] < 0 || cell[next.axis] >= b.count[next.axis]) {
+      done = true;
+      break;
+    }
+    ++walked;
     t = tExit;
   }
+  return open;
+}
+
+void VolumeMedium::nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vector<vec2>& out) const {
+  out.clear();
+  BrickWalk walk(*this, r, t0, t1);
+  for (vec2 iv; walk.next(iv);) out.push_back(iv);
+  bricks_.add(uint64_t(walk.walked));
 }
 
 namespace {
@@ -595,10 +620,11 @@ void VolumeMedium::castAhead(const PixelRay& ray, const Ray3& r, float t0, float
     const vec2 c(std::max(t0, span.x), std::min(t1, span.y));
     if (c.x < c.y) interval.push_back(c);
     if (!interval.empty()) {
+      IntervalList list{interval};
       if (shaded)
         marchDvrTableShadedOn(volume, ray, r, t0, t1, interval, answer);
       else
-        marchDvrTableSimdOn<false>(volume, ray, r, t0, t1, interval, answer);  // as the frame's own cast
+        marchDvrTableSimdOn<false>(volume, ray, r, t0, t1, list, answer);  // as the frame's own cast
     }
     const float tEnd = decidedEnd(answer, 0, t1, a.terminationTransmittance, false);
     const float lo = std::max(t0, span.x), hi = std::min(tEnd, span.y);
@@ -928,18 +954,30 @@ void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& r
 
 void VolumeMedium::marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span,
                                      bool shaded, std::vector<MediumSegment>& out) const {
+  const GridVolume volume{*data_.actor.grid, compact()};
+  auto march = [&](auto& intervals) {
+    if (shaded)
+      marchDvrTableSimdOn<true>(volume, ray, r, t0, t1, intervals, out);
+    else
+      marchDvrTableSimdOn<false>(volume, ray, r, t0, t1, intervals, out);
+  };
+  // Skipping over the whole ray: the bricks walked as the march asks for
+  // them, so a ray that terminates walks no further.
+  if (data_.actor.emptySpaceSkipping && data_.emptyBricks && span.x <= t0 && span.y >= t1) {
+    BrickWalk walk(*this, r, t0, t1);
+    march(walk);
+    bricks_.add(uint64_t(walk.walked));
+    return;
+  }
   thread_local std::vector<vec2> intervals;
   marchIntervals(r, t0, t1, span, intervals);
-  const GridVolume volume{*data_.actor.grid, compact()};
-  if (shaded)
-    marchDvrTableSimdOn<true>(volume, ray, r, t0, t1, intervals, out);
-  else
-    marchDvrTableSimdOn<false>(volume, ray, r, t0, t1, intervals, out);
+  IntervalList list{intervals};
+  march(list);
 }
 
-template <bool kShaded, class Volume>
+template <bool kShaded, class Volume, class Intervals>
 void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
-                                       const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const {
+                                       Intervals& intervals, std::vector<MediumSegment>& out) const {
   // As marchDvrTable, in chunks of 16 steps, then 32 (a ray that
   // terminates early computes at most a chunk beyond its last composite;
   // measured against 8 growing to 64, 16, 24 to 48 and 32 on vtk-composite
@@ -1008,7 +1046,7 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   int chunk = kFirstChunk;
   int carried = -1;  // the lattice point whose sample value[0] holds from the last chunk (-1: none)
   bool terminated = false;
-  for (const vec2& iv : intervals) {
+  for (vec2 iv; intervals.next(iv);) {
     const int kBegin = std::max(nextStep, int(std::floor((iv.x - t0) / dt)));
     const int kEnd = std::min(steps, int(std::ceil((iv.y - t0) / dt)));
     for (int k0 = kBegin; k0 < kEnd && !terminated; k0 += chunk, chunk = std::min(2 * chunk, kChunk)) {

@@ -105,6 +105,21 @@ class VolumeMedium final : public Medium {
   // g is the opacity's forward difference per voxel.
   vec3 paperLight(const vec3& g, const vec3& viewDir) const;
   void nonEmptyIntervals(const Ray3& r, float t0, float t1, std::vector<vec2>& out) const;
+  // nonEmptyIntervals one interval at a time, as the march asks for them
+  // (a ray that terminates does not walk the bricks beyond).
+  struct BrickWalk {
+    BrickWalk(const VolumeMedium& m, const Ray3& r, float t0, float t1);
+    bool next(vec2& interval);  // false when the ray has no more
+    const BrickGrid& b;
+    const std::vector<uint8_t>& empty;
+    Ray3 r;
+    float end, t, pad = 0.0f;
+    glm::ivec3 cell{0}, step{0};
+    vec3 tNext{0.0f}, tDelta{0.0f};
+    int guard = 0;
+    int walked = 1;  // the bricks entered so far
+    bool done = false;
+  };
   // The parts of [t0, t1] (the lattice's origin and end) a DVR march
   // samples: the non-empty bricks' (empty-space skipping) or all of it,
   // within `span` (the T-Buffer's, paper 003's SL2 and SL3; else [t0, t1]).
@@ -127,9 +142,20 @@ class VolumeMedium final : public Medium {
   // ... 8 steps at a time with AVX2 (same samples, lookups and lighting bit for bit).
   void marchDvrTableSimd(const PixelRay& ray, const Ray3& r, float t0, float t1, const vec2& span, bool shaded,
                          std::vector<MediumSegment>& out) const;
-  template <bool kShaded, class Volume>
+  // The intervals a kernel marches: a list, or a BrickWalk (next() gives
+  // them in ray order until it returns false).
+  struct IntervalList {
+    const std::vector<vec2>& list;
+    size_t at = 0;
+    bool next(vec2& interval) {
+      if (at == list.size()) return false;
+      interval = list[at++];
+      return true;
+    }
+  };
+  template <bool kShaded, class Volume, class Intervals>
   void marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray, const Ray3& r, float t0, float t1,
-                           const std::vector<vec2>& intervals, std::vector<MediumSegment>& out) const;
+                           Intervals& intervals, std::vector<MediumSegment>& out) const;
   void marchMip(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   void marchReference(const PixelRay& ray, const Ray3& r, float t0, float t1, std::vector<MediumSegment>& out) const;
   MediumSegment isoLayer(const Isosurface& iso, float alpha, float t, const vec3& p, const vec3& viewDir) const;
@@ -154,6 +180,7 @@ class VolumeMedium final : public Medium {
   double cutDepth_ = INFINITY;
   ShardedCounter samples_;  // added to once per ray
   ShardedCounter lookups_;  // the chunked DVR kernel's, once per ray
+  ShardedCounter bricks_;   // bricks entered by the walk of empty-space skipping, once per ray
 };
 
 }  // namespace nimbus
