@@ -620,11 +620,12 @@ void VolumeMedium::castAhead(const PixelRay& ray, const Ray3& r, float t0, float
     const vec2 c(std::max(t0, span.x), std::min(t1, span.y));
     if (c.x < c.y) interval.push_back(c);
     if (!interval.empty()) {
-      IntervalList list{interval};
-      if (shaded)
+      if (shaded) {
         marchDvrTableShadedOn(volume, ray, r, t0, t1, interval, answer);
-      else
+      } else {
+        IntervalList list{interval};
         marchDvrTableSimdOn<false>(volume, ray, r, t0, t1, list, answer);  // as the frame's own cast
+      }
     }
     const float tEnd = decidedEnd(answer, 0, t1, a.terminationTransmittance, false);
     const float lo = std::max(t0, span.x), hi = std::min(tEnd, span.y);
