@@ -133,6 +133,21 @@ TEST(VolumeRender, CompactVoxelsGiveTheFloatGridsImage) {
   }
 }
 
+// A grey actor over `grid` with the given opacity points, step 0.5 voxel,
+// rendered at 48x48 with the default early termination (`stopped`, counters
+// in `on`) and without it (`full`, `off`).
+void renderWithAndWithoutTermination(std::shared_ptr<VolumeGrid> grid, const std::vector<OpacityPoint>& opacity,
+                                     FrameImage& stopped, Profiler& on, FrameImage& full, Profiler& off) {
+  VolumeActor a;
+  a.grid = std::move(grid);
+  a.transferFunction =
+      std::make_shared<TransferFunction>(*TransferFunction::create({{0.0, vec3(0.8f)}, {200.0, vec3(0.8f)}}, opacity));
+  a.stepVoxels = 0.5f;
+  stopped = render(a, 48, false, &on);
+  a.terminationTransmittance = 0.0f;
+  full = render(a, 48, false, &off);
+}
+
 // Early termination stops the sampling too: an opaque volume's rays stop
 // after a few steps, and the kernel, whose chunks of steps grow from 8,
 // takes few samples beyond them (in chunks of 64 it took 65 a ray).
@@ -141,15 +156,9 @@ TEST(VolumeRender, EarlyTerminationTakesFewSamplesBeyondTheStop) {
   for (float& v : grid->values()) v = 200.0f;
   grid->values()[0] = 0.0f;  // a range for the table
   grid->finalize();
-  VolumeActor a;
-  a.grid = grid;
-  a.transferFunction = std::make_shared<TransferFunction>(
-      *TransferFunction::create({{0.0, vec3(0.8f)}, {200.0, vec3(0.8f)}}, {{0.0, 0.9}, {200.0, 0.9}}));
-  a.stepVoxels = 0.5f;
+  FrameImage stopped, full;
   Profiler on, off;
-  const FrameImage stopped = render(a, 48, false, &on);
-  a.terminationTransmittance = 0.0f;
-  const FrameImage full = render(a, 48, false, &off);
+  renderWithAndWithoutTermination(grid, {{0.0, 0.9}, {200.0, 0.9}}, stopped, on, full, off);
   const double taken = test::counter(on, "volumes/samples"), all = test::counter(off, "volumes/samples");
   const double rays = test::counter(on, "rays/primary"), looked = test::counter(on, "volumes/lookups");
   std::printf("opaque volume: %.0f samples with early termination, %.0f without, %.0f rays, %.0f lookups\n", taken, all,
@@ -178,15 +187,9 @@ TEST(VolumeRender, ATerminatedRayWalksNoFurther) {
     for (int y = 0; y < d.y; ++y)
       for (int x = 0; x < d.x; ++x) grid->values()[(size_t(z) * d.y + y) * d.x + x] = z >= 88 || z < 4 ? 200.0f : 0.0f;
   grid->finalize();
-  VolumeActor a;
-  a.grid = grid;
-  a.transferFunction = std::make_shared<TransferFunction>(
-      *TransferFunction::create({{0.0, vec3(0.8f)}, {200.0, vec3(0.8f)}}, {{0.0, 0.0}, {100.0, 0.0}, {200.0, 0.9}}));
-  a.stepVoxels = 0.5f;
+  FrameImage stopped, full;
   Profiler on, off;
-  const FrameImage stopped = render(a, 48, false, &on);
-  a.terminationTransmittance = 0.0f;
-  const FrameImage full = render(a, 48, false, &off);
+  renderWithAndWithoutTermination(grid, {{0.0, 0.0}, {100.0, 0.0}, {200.0, 0.9}}, stopped, on, full, off);
   const double walked = test::counter(on, "volumes/bricksWalked"), all = test::counter(off, "volumes/bricksWalked");
   std::printf("bricks walked: %.0f with early termination, %.0f without (%.3f)\n", walked, all, walked / all);
   EXPECT_GT(walked, 0.0);
