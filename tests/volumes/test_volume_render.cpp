@@ -28,7 +28,7 @@ VolumeActor actorFor(std::shared_ptr<const VolumeGrid> grid, const std::string& 
 
 // The skipping tests' positive control: at most this fraction of the
 // samples of the plain path. Measured (printed by the tests): 0.61 for DVR
-// with empty-space skipping; for the fast MIP, 0.49 (Shepp-Logan) and 0.56
+// with empty-space skipping (0.28-0.29 among scattered blobs); for the fast MIP, 0.49 (Shepp-Logan) and 0.56
 // (two balls) for MIP (the grey ramp is transparent at its low end: 0.62
 // and 0.68 before the MIP skipped that range), 0.35 for LMIP, 0.74 along
 // brick borders.
@@ -88,6 +88,52 @@ TEST(VolumeRender, EmptySpaceSkippingIsExact) {
       EXPECT_LT(taken, kSkippedFraction * all) << "nothing was skipped";
     }
   }
+}
+
+// The brick walk among few non-empty bricks: small blobs scattered in a
+// grid whose sides differ and are not multiples of the brick, turned so
+// that the rays cross bricks along every axis in both directions. A walk
+// that reads a wrong brick's flag skips a blob or keeps air; skipping must
+// still give the plain path's image bit for bit, and skip most samples.
+TEST(VolumeRender, EmptySpaceSkippingIsExactAmongScatteredBlobs) {
+  std::shared_ptr<VolumeGrid> grid = *VolumeGrid::create(glm::ivec3(45, 61, 37), vec3(0.01f), VoxelType::Float32, "blobs");
+  const glm::ivec3 d = grid->dims();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<vec4> blobs;  // centre (voxels), radius
+  for (int i = 0; i < 14; ++i) blobs.push_back(vec4(u(rng) * float(d.x - 1), u(rng) * float(d.y - 1), u(rng) * float(d.z - 1), 1.5f + 2.5f * u(rng)));
+  for (int z = 0; z < d.z; ++z)
+    for (int y = 0; y < d.y; ++y)
+      for (int x = 0; x < d.x; ++x) {
+        float v = 0.0f;
+        for (const vec4& b : blobs) v = std::max(v, 1.0f - glm::length(vec3(x, y, z) - vec3(b)) / b.w);
+        grid->at(x, y, z) = v;
+      }
+  grid->finalize();
+  VolumeActor a;
+  a.grid = grid;
+  a.terminationTransmittance = 0.0f;
+  a.transferFunction = std::make_shared<TransferFunction>(*TransferFunction::create(
+      {{0.0, vec3(0.2f, 0.4f, 1.0f)}, {1.0, vec3(1.0f, 0.7f, 0.3f)}}, {{0.0, 0.0}, {0.05, 0.0}, {0.5, 0.6}, {1.0, 0.9}}));
+  int shown = 0;
+  for (const vec3& eye : {vec3(1.6f, 1.1f, 1.3f), vec3(-1.4f, -0.9f, -1.5f), vec3(-1.2f, 1.5f, 0.9f)}) {
+    auto frame = [&](bool skipping, Profiler& profile) {
+      VolumeActor b = a;
+      b.emptySpaceSkipping = skipping;
+      auto engine = test::volumeScene(std::move(b));
+      Registry& r = engine->registry();
+      r.view<Camera>().each([&](Entity e, Camera&) { r.get<Transform>(e) = Transform{eye, lookAtRotation(eye, vec3(0)), vec3(1)}; });
+      return test::renderFrame(*engine, 64, 64, 0.0, {}, &profile);
+    };
+    Profiler every, some;
+    const FrameImage plain = frame(false, every), skipped = frame(true, some);
+    EXPECT_EQ(imageDigest(plain), imageDigest(skipped)) << "eye " << eye.x << " " << eye.y << " " << eye.z;
+    for (const vec3& c : plain.color) shown += c.r > 0.3f;  // the blobs show (the sky is 0.2)
+    const double all = test::counter(every, "volumes/samples"), taken = test::counter(some, "volumes/samples");
+    std::printf("scattered blobs: %.0f of %.0f samples\n", taken, all);
+    EXPECT_LT(taken, kSkippedFraction * all) << "nothing was skipped";
+  }
+  EXPECT_GT(shown, 100);
 }
 
 // The kernels' compact copy of integer voxels (compact_voxels.h) gives the

@@ -439,34 +439,53 @@ bool VolumeMedium::BrickWalk::next(vec2& out) {
   // The bricks in ray order from the current one; an interval is a run of
   // non-empty bricks, each next one joined while it starts within the pad
   // of the interval's end (across an empty brick the ray only grazes).
-  bool open = false;
-  for (; !done && guard < 100000; ++guard) {
-    const Crossing next = nextCrossing(tNext);
+  // The walk's state is kept in locals while it walks (a store to `out`
+  // could alias the members, which would keep them in memory) and the
+  // brick's flag found by stepping its index with the cell.
+  if (done) return false;
+  glm::ivec3 c = cell;
+  vec3 tn = tNext;
+  float tIn = t;
+  int g = guard, w = walked;
+  const ptrdiff_t stride[3] = {step.x, ptrdiff_t(step.y) * b.count.x, ptrdiff_t(step.z) * b.count.x * b.count.y};
+  const uint8_t* flag = empty.data() + b.index(c.x, c.y, c.z);
+  bool open = false, finished = false;
+  vec2 iv = out;
+  for (; g < 100000; ++g) {
+    const Crossing next = nextCrossing(tn);
     const float tExit = std::min(next.t, end);
-    if (!empty[b.index(cell.x, cell.y, cell.z)]) {
-      if (open && out.y >= t - pad) {
-        out.y = tExit + pad;
+    if (!*flag) {
+      if (open && iv.y >= tIn - pad) {
+        iv.y = tExit + pad;
       } else if (open) {
-        return true;  // this brick starts the next interval: the walk stays on it
+        break;  // this brick starts the next interval: the walk stays on it
       } else {
-        out = vec2(t - pad, tExit + pad);
+        iv = vec2(tIn - pad, tExit + pad);
         open = true;
       }
-    } else if (open && t - pad > out.y) {
-      return true;  // nothing further can join this interval
+    } else if (open && tIn - pad > iv.y) {
+      break;  // nothing further can join this interval
     }
     if (tExit >= end) {
-      done = true;
+      finished = true;
       break;
     }
-    stepAcross(next.axis, tNext, tDelta, cell, step);
-    if (cell[next.axis] < 0 || cell[next.axis] >= b.count[next.axis]) {
-      done = true;
+    stepAcross(next.axis, tn, tDelta, c, step);
+    if (c[next.axis] < 0 || c[next.axis] >= b.count[next.axis]) {
+      finished = true;
       break;
     }
-    ++walked;
-    t = tExit;
+    flag += stride[next.axis];
+    ++w;
+    tIn = tExit;
   }
+  cell = c;
+  tNext = tn;
+  t = tIn;
+  guard = g;
+  walked = w;
+  done = finished || g >= 100000;
+  if (open) out = iv;
   return open;
 }
 
