@@ -156,7 +156,7 @@ void BM_VolumeEditDerivedData(benchmark::State& state) {
   profiler.beginFrame(0, 0.0);
   const auto table = resources.table(tf, p, 0.5, profiler);
   auto derive = [&] {
-    resources.gradients(grid, estimator, profiler);
+    resources.gradients(grid, estimator, true, profiler);
     resources.emptyBricks(grid, tf, table, profiler);
   };
   derive();

@@ -100,6 +100,9 @@ std::vector<Knob> sceneKnobs(const Registry& scene) {
     k.push_back({"volume.tableResolution", "volume actor pre-integration table nodes", {32, 64, 128, 256}, 256,
                  [](double v) { return number(v); },
                  [](Registry& r, RenderConfig&, double v) { each<VolumeActor>(r, [&](VolumeActor& a) { a.tableResolution = int(v); }); }});
+    k.push_back({"volume.gradientPrecision", "volume actor gradient volume (central differences): 16-bit components / floats",
+                 {16, 32}, 16, [](double v) { return v == 16 ? "16-bit" : "float"; },
+                 [](Registry& r, RenderConfig&, double v) { each<VolumeActor>(r, [&](VolumeActor& a) { a.packedGradients = v == 16; }); }});
     k.push_back({"volume.gradient", "volume actor gradient estimator", {0, 1, 2}, 0,
                  [](double v) { return v == 1 ? "regression 3^3" : v == 2 ? "regression 5^3" : "central differences"; },
                  [](Registry& r, RenderConfig&, double v) {
@@ -167,6 +170,7 @@ void applyReference(Registry& r, RenderConfig& c) {
     cl.terminationTransmittance = 0.0f;
     cl.resolution = ProjectionResolution::Full;
   });
+  each<VolumeActor>(r, [](VolumeActor& a) { a.packedGradients = false; });
   r.context<VolumeRenderOptions>().reference = true;
   c.settings.mediaShadows = MediaShadows::Exact;
   c.settings.lightShafts = LightShafts::Exact;
@@ -177,7 +181,7 @@ void applyReference(Registry& r, RenderConfig& c) {
 std::string referenceDescription() {
   return "terrain refined to 0.1 px, its shadows by rays; fog by exact ray crossing of its tetrahedra, 128 x 128 x 1024 table; clouds on the "
          "full-resolution lattice with exact ray integration, 128 x 128 x 256 table; volume actors brute force "
-         "(fine steps, double precision); media shadows exact per shadow ray; sunlight in media by exact rays (the fog's every half terrain sample along "
+         "(fine steps, double precision, float gradients); media shadows exact per shadow ray; sunlight in media by exact rays (the fog's every half terrain sample along "
          "each ray); full image size, 16 stratified samples per pixel";
 }
 

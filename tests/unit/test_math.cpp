@@ -97,32 +97,6 @@ TEST(Math, EightWideExpHasTheLibraryBits) {
   }
 }
 
-// simd::expm1Exact8 has std::expm1's bits for x <= 0: every 61st float of
-// [-88, 0] (18 million; a sweep of all 1.1e9 of them found no difference),
-// each of its branches' ends (2^-25, ln 2 / 2, 3 ln 2 / 2, 27 ln 2), and the
-// lanes handed to std::expm1 (above 0, NaN).
-TEST(Math, EightWideExpm1HasTheLibraryBits) {
-  const auto wide = [](__m256 x) { return simd::expm1Exact8(x); };
-  const auto library = [](float x) { return std::expm1(x); };
-  uint64_t checked = 0;
-  EXPECT_EQ(firstDifferenceDownTo(0xC2B00000u, wide, library, checked), "");  // down to -88
-  // Each side of each branch's bound (|x|'s bits), then the far ends.
-  for (const uint32_t edge : {0x33000000u, 0x3eb17218u, 0x3f851592u, 0x4195b844u}) {
-    float x[8];
-    for (uint32_t k = 0; k < 8; ++k) {
-      const uint32_t b = 0x80000000u | (edge - 4 + k);
-      std::memcpy(&x[k], &b, sizeof(float));
-    }
-    EXPECT_EQ(firstDifference(wide, library, x, checked), "") << std::hex << edge;
-  }
-  const float ends[8] = {-0.0f, 0.0f, -1e-30f, -100.0f, -std::numeric_limits<float>::infinity(), -1e-3f,
-                         -std::numeric_limits<float>::max(), -20.0f};
-  EXPECT_EQ(firstDifference(wide, library, ends, checked), "");
-  const float outside[8] = {1e-3f, 0.5f, 1.0f, 20.0f, std::numeric_limits<float>::quiet_NaN(), 88.0f, 1e-30f, -1.0f};
-  EXPECT_EQ(firstDifference(wide, library, outside, checked), "");
-  EXPECT_GT(checked, uint64_t(18'000'000));
-}
-
 TEST(CameraView, RaysThroughCornersAndCentre) {
   CameraView v;
   v.width = 200;

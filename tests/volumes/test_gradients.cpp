@@ -15,8 +15,9 @@ namespace {
 
 // The 8-wide samples the DVR kernel reads (volumes/src/simd.h) have the
 // scalar samplers' bits: simd::sampleGradients against
-// GradientVolume::sampleGradient (central differences and the regression's
-// gradients), simd::trilinear against VolumeGrid::sample. The points cover
+// GradientVolume::sampleGradient (central differences as floats and
+// packed, and the regression's gradients), simd::trilinear against
+// VolumeGrid::sample. The points cover
 // the grid and beyond it (clamped), cell corners and faces included. The
 // positive control: many lanes have a non-zero gradient (27 % measured; the
 // rest lie outside the phantom or in its flat regions), so equal bits are
@@ -26,8 +27,10 @@ TEST(Gradients, EightWideSamplesHaveTheScalarBits) {
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> u(-2.0f, 25.0f);
   int nonZero = 0, lanes = 0;
-  for (auto e : {GradientEstimator::CentralDifferences, GradientEstimator::Regression3}) {
-    auto g = computeGradients(*grid, e);
+  for (const auto& [e, packed] : std::vector<std::pair<GradientEstimator, bool>>{
+           {GradientEstimator::CentralDifferences, false}, {GradientEstimator::CentralDifferences, true}, {GradientEstimator::Regression3, false}}) {
+    auto g = computeGradients(*grid, e, packed);
+    ASSERT_EQ(g->packed.empty(), !packed);
     for (int n = 0; n < 4000; ++n) {
       alignas(32) float x[8], y[8], z[8];
       for (int k = 0; k < 8; ++k) {
@@ -45,7 +48,7 @@ TEST(Gradients, EightWideSamplesHaveTheScalarBits) {
         const vec3 p(x[k], y[k], z[k]);
         const vec3 expected = g->sampleGradient(p);
         const vec3 got(out[0][k], out[1][k], out[2][k]);
-        ASSERT_EQ(std::memcmp(&expected, &got, sizeof(vec3)), 0) << int(e) << " at " << p.x << "," << p.y << "," << p.z;
+        ASSERT_EQ(std::memcmp(&expected, &got, sizeof(vec3)), 0) << int(e) << " packed " << packed << " at " << p.x << "," << p.y << "," << p.z;
         const float s = grid->sample(p);
         ASSERT_EQ(std::memcmp(&s, &v[k], sizeof(float)), 0) << "value at " << p.x << "," << p.y << "," << p.z;
         nonZero += expected != vec3(0.0f);
@@ -54,6 +57,33 @@ TEST(Gradients, EightWideSamplesHaveTheScalarBits) {
     }
   }
   EXPECT_GT(nonZero, lanes / 5);
+}
+
+// Packed central differences (16-bit components) against the floats, on
+// a CT-like phantom with 8-bit values: every component within half a step
+// (the value range / 32767 / 2) of its float, in half the memory. The
+// positive control: the packed ones are not the floats (most differ).
+TEST(Gradients, PackedCentralDifferencesAreWithinHalfAStep) {
+  auto grid = makeTemporalBonePhantom(glm::ivec3(64, 64, 32));
+  const auto floats = computeGradients(*grid, GradientEstimator::CentralDifferences, false);
+  const auto packed = computeGradients(*grid, GradientEstimator::CentralDifferences, true);
+  ASSERT_TRUE(packed->gradient.empty());
+  const float step = (grid->maxValue() - grid->minValue()) / 32767.0f;
+  EXPECT_EQ(packed->packedScale, step);
+  double worst = 0.0;
+  size_t differ = 0, nonZero = 0;
+  for (size_t i = 0; i < grid->voxelCount(); ++i) {
+    const vec3 a = packed->at(i), b = floats->gradient[i];
+    for (int c = 0; c < 3; ++c) worst = std::max(worst, double(std::abs(a[c] - b[c])));
+    differ += a != b;
+    nonZero += b != vec3(0.0f);
+  }
+  std::printf("packed gradients: largest difference %.3g of a step %.3g; %zu of %zu non-zero voxels differ\n", worst,
+              double(step), differ, nonZero);
+  EXPECT_LE(worst, 0.5 * step * (1.0 + 1e-5));
+  EXPECT_GT(differ, nonZero / 2);
+  EXPECT_LT(double(packed->bytes()), 0.52 * double(floats->bytes()));
+  EXPECT_NEAR(packed->maxMagnitude, floats->maxMagnitude, step);
 }
 
 TEST(Gradients, ExactForLinearFields) {
@@ -140,6 +170,38 @@ TEST(Gradients, RegressionInterpolation) {
   const vec3 p(4.25f, 5.5f, 6.75f);
   const vec3 cube = p * (2.0f / 11.0f) - 1.0f;
   EXPECT_NEAR(gl->sampleRegression(p, 0.0f), glm::dot(vec3(1, 2, 3), cube), 1e-4f);
+}
+
+// The shaded kernels' transmittance and opacity (simd::expNegative,
+// oneMinusExpNegative: the chunked kernel 8 at a time, the batch's scalar
+// loop one at a time) against the library's exp and expm1 in double, over
+// every 97th float of [0, 88] optical depths. Measured: relative errors of
+// at most 2.2e-7 (transmittance, where it is above 1e-30) and 5.2e-7
+// (opacity: the series below 1/16, 1 - exp above). The tolerances are
+// about twice that. The one-value versions give the lanes' bits.
+TEST(Gradients, ShadedTransmittanceAndOpacityAreAccurate) {
+  double worstT = 0.0, worstA = 0.0;
+  size_t checked = 0;
+  uint32_t bits;
+  const float top = 88.0f;
+  std::memcpy(&bits, &top, 4);
+  for (uint32_t b = 0; b <= bits; b += 97) {
+    float tau;
+    std::memcpy(&tau, &b, 4);
+    const double exactT = std::exp(-double(tau)), exactA = -std::expm1(-double(tau));
+    const float t = simd::expNegative(-tau), a = simd::oneMinusExpNegative(tau);
+    if (exactT > 1e-30) worstT = std::max(worstT, std::abs(double(t) - exactT) / exactT);
+    if (exactA > 0.0) worstA = std::max(worstA, std::abs(double(a) - exactA) / exactA);
+    alignas(32) float lanes[8];
+    _mm256_store_ps(lanes, simd::oneMinusExpNegative(_mm256_set1_ps(tau)));
+    ASSERT_EQ(std::memcmp(&lanes[7], &a, 4), 0) << tau;
+    ++checked;
+  }
+  std::printf("transmittance: relative error %.3g; opacity: %.3g (%zu optical depths)\n", worstT, worstA, checked);
+  EXPECT_LT(worstT, 4.5e-7);
+  EXPECT_LT(worstA, 1.1e-6);
+  EXPECT_EQ(simd::oneMinusExpNegative(0.0f), 0.0f);
+  EXPECT_GT(checked, size_t(1) << 23);
 }
 
 }  // namespace

@@ -165,7 +165,7 @@ TEST(LiveEdit, ShadingIsComputedOnTheFlyWithoutAGradientVolume) {
     auto engine = test::volumeScene(staticActor);
     test::renderFrame(*engine, 64, 48, 0.0);
     const ModuleReport r = volumesReport(*engine);
-    EXPECT_GE(r.bytes, 3 * voxelBytes) << "positive control: three floats a voxel of gradients";
+    EXPECT_GE(r.bytes, 3 * voxelBytes / 2) << "positive control: three 16-bit components a voxel of gradients";
     EXPECT_EQ(r.summary.find("gradients 0 bytes"), std::string::npos) << r.summary;
     EXPECT_NE(r.summary.find("1 actor (0 editable)"), std::string::npos) << r.summary;
   }

@@ -861,18 +861,28 @@ TEST(VolumeResourcesCache, AnEditOfFewVoxelsUpdatesOnlyTheDerivedDataItTouches) 
 // frame in flight may read it), updated in place once nothing does:
 // two edits merged by the cache (one at the grid's corner, where stencils
 // clamp), then one voxel alone on brick borders (where a stencil too small,
-// or a brick missed, shows).
+// or a brick missed, shows). Central differences float and packed: the
+// second edit moves the grid's range, so the packed gradients are all
+// recomputed at a new scale, still in place.
 TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
-  for (const GradientEstimator e :
-       {GradientEstimator::CentralDifferences, GradientEstimator::Regression3, GradientEstimator::Regression5}) {
+  auto values = [](const GradientVolume& g) {  // every voxel's gradient, from either store
+    std::vector<vec3> v(size_t(g.dims.x) * size_t(g.dims.y) * size_t(g.dims.z));
+    for (size_t i = 0; i < v.size(); ++i) v[i] = g.at(i);
+    return v;
+  };
+  for (const auto& [e, packed] : std::vector<std::pair<GradientEstimator, bool>>{{GradientEstimator::CentralDifferences, false},
+                                                                                   {GradientEstimator::CentralDifferences, true},
+                                                                                   {GradientEstimator::Regression3, false},
+                                                                                   {GradientEstimator::Regression5, false}}) {
     std::shared_ptr<VolumeGrid> grid = makeSheppLogan(40);
     VolumeResources resources;
     Profiler profiler;
     profiler.beginFrame(0, 0.0);
-    std::shared_ptr<const GradientVolume> before = resources.gradients(grid, e, profiler);
+    std::shared_ptr<const GradientVolume> before = resources.gradients(grid, e, packed, profiler);
+    EXPECT_EQ(before->packed.empty(), !packed);
     std::shared_ptr<const BrickGrid> bricksBefore = resources.bricks(grid, profiler, 8, true);
     for (int step = 0; step < 2; ++step) {
-      const std::vector<vec3> original = before->gradient;
+      const std::vector<vec3> original = values(*before);
       if (step == 0) {
         for (int z = 0; z < 3; ++z)
           for (int y = 0; y < 2; ++y)
@@ -885,20 +895,22 @@ TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
         grid->at(24, 16, 8) = grid->maxValue() + 1.0f;
         grid->changed(GridBox{glm::ivec3(24, 16, 8), glm::ivec3(24, 16, 8)});
       }
-      const std::shared_ptr<const GradientVolume> after = resources.gradients(grid, e, profiler);
+      const std::shared_ptr<const GradientVolume> after = resources.gradients(grid, e, packed, profiler);
       const std::shared_ptr<const BrickGrid> bricksAfter = resources.bricks(grid, profiler, 8, true);
-      const std::shared_ptr<GradientVolume> rebuilt = computeGradients(*grid, e);
+      const std::shared_ptr<GradientVolume> rebuilt = computeGradients(*grid, e, packed);
       const std::shared_ptr<BrickGrid> bricksRebuilt = buildBricks(*grid, 8, true);
       ASSERT_NE(after, before);
       EXPECT_TRUE(after->gradient == rebuilt->gradient) << int(e) << " step " << step;
+      EXPECT_TRUE(after->packed == rebuilt->packed) << int(e) << " step " << step;
+      EXPECT_EQ(after->packedScale, rebuilt->packedScale);
       EXPECT_TRUE(after->filtered == rebuilt->filtered) << int(e) << " step " << step;
       EXPECT_EQ(after->maxMagnitude, rebuilt->maxMagnitude);
       EXPECT_TRUE(bricksAfter->minValue == bricksRebuilt->minValue);
       EXPECT_TRUE(bricksAfter->maxValue == bricksRebuilt->maxValue);
       ASSERT_FALSE(bricksRebuilt->maxAround.empty());
       EXPECT_TRUE(bricksAfter->maxAround == bricksRebuilt->maxAround) << "the fast MIP's bounds, one voxel wider";
-      EXPECT_TRUE(before->gradient == original) << "the older version is not written";
-      EXPECT_FALSE(after->gradient == original) << "the edit changed gradients";
+      EXPECT_TRUE(values(*before) == original) << "the older version is not written";
+      EXPECT_FALSE(values(*after) == original) << "the edit changed gradients";
       EXPECT_FALSE(bricksAfter->maxValue == bricksBefore->maxValue);
       EXPECT_FALSE(bricksAfter->maxAround == bricksBefore->maxAround);
       before = after;
@@ -909,9 +921,9 @@ TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
     before.reset();
     grid->at(3, 30, 11) = grid->minValue();
     grid->changed(GridBox{glm::ivec3(3, 30, 11), glm::ivec3(3, 30, 11)});
-    const std::shared_ptr<const GradientVolume> inPlace = resources.gradients(grid, e, profiler);
+    const std::shared_ptr<const GradientVolume> inPlace = resources.gradients(grid, e, packed, profiler);
     EXPECT_EQ(inPlace.get(), held);
-    EXPECT_TRUE(inPlace->gradient == computeGradients(*grid, e)->gradient);
+    EXPECT_TRUE(values(*inPlace) == values(*computeGradients(*grid, e, packed)));
     profiler.endFrame();
     int updates = 0;
     for (const std::string& b : profiler.lastFrame()->builds) updates += b.find(" updated ") != std::string::npos;

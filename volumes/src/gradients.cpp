@@ -3,6 +3,7 @@
 #include "nimbus/engine/parallel.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace nimbus {
 
@@ -28,7 +29,7 @@ void updateMaxMagnitude(GradientVolume& g, int z0, int z1) {
   parallelFor(z0, z1 + 1, 1, [&](IndexRange r) {
     for (int z = r.begin(); z != r.end(); ++z) {
       float m = 0.0f;
-      for (size_t i = size_t(z) * slice; i < size_t(z + 1) * slice; ++i) m = std::max(m, glm::length(g.gradient[i]));
+      for (size_t i = size_t(z) * slice; i < size_t(z + 1) * slice; ++i) m = std::max(m, glm::length(g.at(i)));
       g.sliceMax[size_t(z)] = m;
     }
   });
@@ -45,9 +46,16 @@ void centralDifferences(const VolumeGrid& grid, const GridBox& box, GradientVolu
           const int xm = std::max(x - 1, 0), xp = std::min(x + 1, n.x - 1);
           const int ym = std::max(y - 1, 0), yp = std::min(y + 1, n.y - 1);
           const int zm = std::max(z - 1, 0), zp = std::min(z + 1, n.z - 1);
-          out.gradient[out.index(x, y, z)] = vec3((grid.at(xp, y, z) - grid.at(xm, y, z)) / float(xp - xm),
-                                                  (grid.at(x, yp, z) - grid.at(x, ym, z)) / float(yp - ym),
-                                                  (grid.at(x, y, zp) - grid.at(x, y, zm)) / float(zp - zm));
+          const vec3 g((grid.at(xp, y, z) - grid.at(xm, y, z)) / float(xp - xm),
+                       (grid.at(x, yp, z) - grid.at(x, ym, z)) / float(yp - ym),
+                       (grid.at(x, y, zp) - grid.at(x, y, zm)) / float(zp - zm));
+          const size_t i = out.index(x, y, z);
+          if (out.packed.empty()) {
+            out.gradient[i] = g;
+          } else {
+            for (int c = 0; c < 3; ++c)
+              out.packed[3 * i + size_t(c)] = int16_t(std::clamp(std::lround(g[c] / out.packedScale), -32767l, 32767l));
+          }
         }
   });
 }
@@ -91,7 +99,7 @@ GridBox wholeGrid(const glm::ivec3& dims) { return GridBox{glm::ivec3(0), dims -
 
 }  // namespace
 
-std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, GradientEstimator estimator) {
+std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, GradientEstimator estimator, bool packed) {
   if (estimator != GradientEstimator::CentralDifferences) {
     auto r = computeRegression(grid, regressionTaps(stencilRadius(estimator)));
     r->estimator = estimator;
@@ -100,7 +108,14 @@ std::shared_ptr<GradientVolume> computeGradients(const VolumeGrid& grid, Gradien
   auto out = std::make_shared<GradientVolume>();
   out->estimator = estimator;
   out->dims = grid.dims();
-  out->gradient.assign(grid.voxelCount(), vec3(0.0f));
+  const float range = grid.maxValue() - grid.minValue();
+  if (packed && std::isfinite(range) && range > 0.0f) {
+    out->packedRange = {grid.minValue(), grid.maxValue()};
+    out->packedScale = range / 32767.0f;
+    out->packed.assign(3 * grid.voxelCount() + 8, 0);
+  } else {
+    out->gradient.assign(grid.voxelCount(), vec3(0.0f));
+  }
   centralDifferences(grid, wholeGrid(grid.dims()), *out);
   updateMaxMagnitude(*out, 0, out->dims.z - 1);
   return out;
@@ -118,6 +133,10 @@ std::shared_ptr<GradientVolume> computeRegression(const VolumeGrid& grid, const 
 }
 
 size_t updateGradients(GradientVolume& gradients, const VolumeGrid& grid, const GridBox& written) {
+  if (!gradients.packed.empty() && gradients.packedRange != std::pair(grid.minValue(), grid.maxValue())) {
+    gradients = std::move(*computeGradients(grid, gradients.estimator, true));  // a new scale: every voxel
+    return grid.voxelCount();
+  }
   const GridBox box = written.dilated(stencilRadius(gradients.estimator), grid.dims());
   if (box.empty()) return 0;
   if (gradients.estimator == GradientEstimator::CentralDifferences)
@@ -133,9 +152,10 @@ vec3 GradientVolume::sampleGradient(const vec3& p) const {
   const glm::ivec3 i0 = glm::min(glm::ivec3(q), dims - 2);
   const vec3 f = q - vec3(i0);
   const size_t sx = 1, sy = size_t(dims.x), sz = size_t(dims.x) * size_t(dims.y);
-  const vec3* v = &gradient[index(i0.x, i0.y, i0.z)];
-  const vec3 c00 = glm::mix(v[0], v[sx], f.x), c10 = glm::mix(v[sy], v[sy + sx], f.x);
-  const vec3 c01 = glm::mix(v[sz], v[sz + sx], f.x), c11 = glm::mix(v[sz + sy], v[sz + sy + sx], f.x);
+  const size_t i = index(i0.x, i0.y, i0.z);
+  auto v = [&](size_t k) { return at(i + k); };
+  const vec3 c00 = glm::mix(v(0), v(sx), f.x), c10 = glm::mix(v(sy), v(sy + sx), f.x);
+  const vec3 c01 = glm::mix(v(sz), v(sz + sx), f.x), c11 = glm::mix(v(sz + sy), v(sz + sy + sx), f.x);
   return glm::mix(glm::mix(c00, c10, f.y), glm::mix(c01, c11, f.y), f.z);
 }
 

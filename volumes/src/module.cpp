@@ -105,6 +105,7 @@ void readActorKnobs(JsonObjectReader& r, VolumeActor& a) {
   a.emission = float(r.numberInRange("emission", a.emission, 0.0, 1e9));
   a.shading = r.boolean("shading", a.shading);
   a.gradient = readChoice(r, "gradient", a.gradient, gradientNames());
+  a.packedGradients = r.boolean("packedGradients", a.packedGradients);
   a.regressionBlend = float(r.numberInRange("regressionBlend", a.regressionBlend, 0.0, 1.0));
   a.specular = float(r.numberInRange("specular", a.specular, 0.0, 100.0));
   a.shadingGradient = readChoice(r, "shadingGradient", a.shadingGradient, shadingGradientNames());
@@ -334,6 +335,7 @@ ComponentMembers writeVolumeActor(const VolumeActor& a) {
   j["emission"] = a.emission;
   j["shading"] = a.shading;
   j["gradient"] = choiceName(a.gradient, gradientNames());
+  j["packedGradients"] = a.packedGradients;
   j["regressionBlend"] = a.regressionBlend;
   j["specular"] = a.specular;
   j["shadingGradient"] = choiceName(a.shadingGradient, shadingGradientNames());
@@ -555,7 +557,7 @@ void VolumesModule::install(Engine& engine) {
         p.exactSubdivisions = a.exactSubdivisions;
         d.table = resources->table(tf, p, double(d.stepWorld) / double(d.unitDistance), profiler);
       }
-      if (needsGradients(a)) d.gradients = resources->gradients(a.grid, a.gradient, profiler);
+      if (needsGradients(a)) d.gradients = resources->gradients(a.grid, a.gradient, a.packedGradients, profiler);
       // The kernels' narrow copy of a static grid (an edited or played grid
       // changes every frame), for the modes whose kernels read it: DVR with
       // a table and without the regression's filtered values, MIP, LMIP.

@@ -37,6 +37,27 @@ inline __m256 expNegative(__m256 x) {
   return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
 }
 
+// 1 - exp(-tau) for tau >= 0 (an opacity): 1 - expNegative(-tau), but
+// from its series tau (1 - tau/2 + tau^2/6 - tau^3/24) below tau = 1/16,
+// where the difference would cancel (the first term the series leaves out
+// is below 1.3e-7 of it there: tau^4 / 120). Relative error measured over
+// [0, 88]: 5.2e-7 (tests/volumes/test_gradients.cpp).
+inline __m256 oneMinusExpNegative(__m256 tau) {
+  const __m256 one = _mm256_set1_ps(1.0f);
+  const __m256 above = _mm256_sub_ps(one, expNegative(_mm256_sub_ps(_mm256_setzero_ps(), tau)));
+  __m256 p = _mm256_fmadd_ps(tau, _mm256_set1_ps(-1.0f / 24.0f), _mm256_set1_ps(1.0f / 6.0f));
+  p = _mm256_fmadd_ps(tau, p, _mm256_set1_ps(-0.5f));
+  p = _mm256_fmadd_ps(tau, p, one);
+  const __m256 series = _mm256_mul_ps(tau, p);
+  return _mm256_blendv_ps(above, series, _mm256_cmp_ps(tau, _mm256_set1_ps(1.0f / 16.0f), _CMP_LT_OQ));
+}
+
+// The same for one value, with the 8-wide functions' bits (every lane
+// computes the same operations): for scalar loops that must give the
+// chunked kernels' images.
+inline float expNegative(float x) { return _mm256_cvtss_f32(expNegative(_mm256_set1_ps(x))); }
+inline float oneMinusExpNegative(float tau) { return _mm256_cvtss_f32(oneMinusExpNegative(_mm256_set1_ps(tau))); }
+
 // 8 lanes' 32-bit words at bytes + base[k] + offset[r], row r: scalar
 // loads into the lanes instead of AVX2 gathers. On this project's machines
 // (AMD Zen 5) they reach up to 1.4x a gather's rate (the same rate in
@@ -154,8 +175,10 @@ inline __m256 trilinearCompact(const CompactVoxels& c, __m256 x, __m256 y, __m25
 }
 
 // GradientVolume::sampleGradient at 8 index-space points: the same cells,
-// the corners' vectors read a row's pair of voxels at a time (a 16-byte
-// load holds x0 y0 z0 x1, an 8-byte one y1 z1; transposed into lanes),
+// the corners' vectors read a row's pair of voxels at a time and
+// transposed into lanes (floats: a 16-byte load holds x0 y0 z0 x1, an
+// 8-byte one y1 z1; packed: one 16-byte load holds x0 y0 z0 x1 y1 z1 as
+// 16-bit integers, each converted and scaled as GradientVolume::at does),
 // and glm::mix's operations (a (1 - t) + b t) in its order, so each lane
 // has its bits.
 inline void sampleGradients(const GradientVolume& gv, __m256 x, __m256 y, __m256 z, __m256 (&out)[3]) {
@@ -166,21 +189,45 @@ inline void sampleGradients(const GradientVolume& gv, __m256 x, __m256 y, __m256
                                         _mm256_mullo_epi32(iz, _mm256_set1_epi32(d.x * d.y)));
   alignas(32) int32_t at[8];
   _mm256_store_si256(reinterpret_cast<__m256i*>(at), base);
-  const float* g = &gv.gradient.data()->x;
   const ptrdiff_t sy = d.x, sz = ptrdiff_t(d.x) * d.y;  // voxel strides
   const ptrdiff_t row[4] = {0, sy, sz, sz + sy};          // the corner rows (y, z) = 00, 10, 01, 11
   __m256 corner[4][6];  // per row: x0 y0 z0 x1 y1 z1 (voxels i and i + 1) across the lanes
-  for (int r = 0; r < 4; ++r) {
-    __m128 a[8], b[8];
-    for (int l = 0; l < 8; ++l) {
-      const float* p = g + 3 * (ptrdiff_t(at[l]) + row[r]);
-      a[l] = _mm_loadu_ps(p);                                                    // x0 y0 z0 x1
-      b[l] = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(p + 4));  // y1 z1
+  if (!gv.packed.empty()) {
+    const int16_t* g = gv.packed.data();
+    const __m256 scale = _mm256_set1_ps(gv.packedScale);
+    auto scaled = [&](__m128i c) { return _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(c)), scale); };
+    for (int r = 0; r < 4; ++r) {
+      __m128i v[8];
+      for (int l = 0; l < 8; ++l)
+        v[l] = _mm_loadu_si128(reinterpret_cast<const __m128i*>(g + 3 * (ptrdiff_t(at[l]) + row[r])));
+      // An 8 x 8 transpose of 16-bit words, of which the first 6 rows are kept.
+      const __m128i t0 = _mm_unpacklo_epi16(v[0], v[1]), t1 = _mm_unpackhi_epi16(v[0], v[1]);
+      const __m128i t2 = _mm_unpacklo_epi16(v[2], v[3]), t3 = _mm_unpackhi_epi16(v[2], v[3]);
+      const __m128i t4 = _mm_unpacklo_epi16(v[4], v[5]), t5 = _mm_unpackhi_epi16(v[4], v[5]);
+      const __m128i t6 = _mm_unpacklo_epi16(v[6], v[7]), t7 = _mm_unpackhi_epi16(v[6], v[7]);
+      const __m128i u0 = _mm_unpacklo_epi32(t0, t2), u1 = _mm_unpackhi_epi32(t0, t2), u2 = _mm_unpacklo_epi32(t1, t3);
+      const __m128i u4 = _mm_unpacklo_epi32(t4, t6), u5 = _mm_unpackhi_epi32(t4, t6), u6 = _mm_unpacklo_epi32(t5, t7);
+      corner[r][0] = scaled(_mm_unpacklo_epi64(u0, u4));
+      corner[r][1] = scaled(_mm_unpackhi_epi64(u0, u4));
+      corner[r][2] = scaled(_mm_unpacklo_epi64(u1, u5));
+      corner[r][3] = scaled(_mm_unpackhi_epi64(u1, u5));
+      corner[r][4] = scaled(_mm_unpacklo_epi64(u2, u6));
+      corner[r][5] = scaled(_mm_unpackhi_epi64(u2, u6));
     }
-    _MM_TRANSPOSE4_PS(a[0], a[1], a[2], a[3]);
-    _MM_TRANSPOSE4_PS(a[4], a[5], a[6], a[7]);
-    for (int k = 0; k < 4; ++k) corner[r][k] = _mm256_set_m128(a[4 + k], a[k]);
-    transposePairs(b, corner[r][4], corner[r][5]);
+  } else {
+    const float* g = &gv.gradient.data()->x;
+    for (int r = 0; r < 4; ++r) {
+      __m128 a[8], b[8];
+      for (int l = 0; l < 8; ++l) {
+        const float* p = g + 3 * (ptrdiff_t(at[l]) + row[r]);
+        a[l] = _mm_loadu_ps(p);                                                    // x0 y0 z0 x1
+        b[l] = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(p + 4));  // y1 z1
+      }
+      _MM_TRANSPOSE4_PS(a[0], a[1], a[2], a[3]);
+      _MM_TRANSPOSE4_PS(a[4], a[5], a[6], a[7]);
+      for (int k = 0; k < 4; ++k) corner[r][k] = _mm256_set_m128(a[4 + k], a[k]);
+      transposePairs(b, corner[r][4], corner[r][5]);
+    }
   }
   const __m256 one = _mm256_set1_ps(1.0f);
   auto mix = [&](__m256 a, __m256 b, __m256 t) { return _mm256_add_ps(_mm256_mul_ps(a, _mm256_sub_ps(one, t)), _mm256_mul_ps(b, t)); };

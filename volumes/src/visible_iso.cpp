@@ -58,7 +58,7 @@ VisibleIsoSurface::VisibleIsoSurface(std::shared_ptr<const VolumeGrid> grid, flo
           p[ax.z] = b;
           const size_t idx = g.index(p.x, p.y, p.z);
           if (!seg[idx]) continue;
-          vec3 nrm = gradients->gradient[idx] / g.spacing();
+          vec3 nrm = gradients->at(idx) / g.spacing();
           const float l = glm::length(nrm);
           all_[c].push_back(Voxel{uint16_t(a), uint16_t(b), uint16_t(k), l > 0 ? nrm / l : vec3(0, 0, 1)});
         }
@@ -101,7 +101,7 @@ void VisibleIsoSurface::extract(const ViewRegion& r, const std::vector<uint8_t>&
         const size_t i = idx(a, b, k);
         const size_t q = size_t(b) * size_t(A) + size_t(a);
         if (cur[q] && seg[i]) {
-          vec3 nrm = grads.gradient[i] / g.spacing();
+          vec3 nrm = grads.at(i) / g.spacing();
           const float l = glm::length(nrm);
           const int slice = r.positive ? k : K - 1 - k;
           out.voxels.push_back(Voxel{uint16_t(a), uint16_t(b), uint16_t(slice), l > 0 ? nrm / l : vec3(0, 0, 1)});

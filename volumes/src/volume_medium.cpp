@@ -1,7 +1,6 @@
 #include "nimbus/volumes/volume_medium.h"
 
 #include "nimbus/engine/hash.h"
-#include "nimbus/engine/simd.h"
 #include "nimbus/volumes/bricks.h"
 #include "nimbus/volumes/series_store.h"
 #include "nimbus/volumes/temporal_buffer.h"
@@ -215,7 +214,7 @@ uint64_t VolumeMedium::temporalKey(const CameraView& view) const {
   h.add(data_.sun.present).add(data_.sun.directionToSun).add(data_.sun.irradiance).add(data_.sun.angularRadius);
   h.add(data_.sky.irradiance(vec3(0.0f, 1.0f, 0.0f))).add(data_.sky.irradiance(vec3(0.0f, -1.0f, 0.0f)));
   h.add(a.mode).add(a.classification).add(a.stepVoxels).add(a.tableResolution).add(a.exactSubdivisions);
-  h.add(a.terminationTransmittance).add(a.emptySpaceSkipping).add(a.emission).add(a.shading).add(a.gradient);
+  h.add(a.terminationTransmittance).add(a.emptySpaceSkipping).add(a.emission).add(a.shading).add(a.gradient).add(a.packedGradients);
   h.add(a.regressionBlend).add(a.specular).add(a.shadingGradient).add(a.headlight).add(a.approximateSqrt);
   h.add(a.lmipThreshold).add(a.bubbleOpacity).add(a.bubbleIsosurface).add(a.roiThreshold).add(a.temporalLeaping);
   h.add(a.temporalBatch);
@@ -943,14 +942,16 @@ void VolumeMedium::marchDvrTableShadedOn(const Volume& volume, const PixelRay& r
         } else {
           float spec = 0.0f;
           const vec3 light = lighting(ga + gb, dir, spec);
-          radiance = p.color * light + vec3(spec * -std::expm1(-p.opticalDepth));
+          radiance = p.color * light + vec3(spec * simd::oneMinusExpNegative(p.opticalDepth));
         }
-        // The transmittance in front of this step is exp(-depth): the exp is
-        // off the loop-carried chain (only the sum is), so steps overlap.
+        // The transmittance in front of this step is exp(-depth) (the
+        // chunked kernel's: simd::expNegative, std::exp for the paper's
+        // model): the exp is off the loop-carried chain (only the sum is),
+        // so steps overlap.
         if (merge) {
           if (first < 0.0f) first = ta;
           last = tb;
-          C += std::exp(-float(depth)) * radiance;
+          C += (paper ? std::exp(-float(depth)) : simd::expNegative(-float(depth))) * radiance;
         } else {
           out.push_back(MediumSegment{ta, tb, p.opticalDepth, radiance});
         }
@@ -1014,8 +1015,8 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
   // (lightSteps, the scalar lighting's operations), their points'
   // gradients sampled 8 points at a time from a gradient volume
   // (simd::sampleGradients), else taken when a step first needs them, and
-  // composited with the library's exp and expm1 bits (simd::expExact8,
-  // expm1Exact8).
+  // composited with the transmittance and opacity of simd::expNegative and
+  // oneMinusExpNegative (the paper's model: std::exp, as its scalar loop).
   const VolumeActor& a = data_.actor;
   const PreintegrationTable2D& table = *data_.table;
   const float dt = data_.stepWorld;
@@ -1223,15 +1224,15 @@ void VolumeMedium::marchDvrTableSimdOn(const Volume& volume, const PixelRay& ray
           const float* const g3[3] = {gsum[0], gsum[1], gsum[2]};
           float* const l3[3] = {light[0], light[1], light[2]};
           lightSteps(m, g3, dir, l3, specular);
-          // The exp and expm1 of every lit step first, 8 at a time with the
-          // library's bits (simd::expExact8, expm1Exact8): exp(-before[j]) is
-          // the scalar loop's exp(-float(depth)), -expm1(-tau) its opacity.
+          // The transmittance in front of every lit step and its opacity
+          // first, 8 at a time (simd::expNegative, oneMinusExpNegative, as
+          // the unshaded composite's transmittance; the scalar loop of
+          // marchDvrTableShadedOn takes the same bits).
           for (int j = 0; j < m; ++j) opacityOf[j] = tau[lit[j]];
           for (int j = m; j < ((m + 7) & ~7); ++j) before[j] = opacityOf[j] = 0.0f;
-          const __m256 sign = _mm256_set1_ps(-0.0f);
           for (int j = 0; j < m; j += 8) {
-            _mm256_store_ps(transmit + j, simd::expExact8(_mm256_xor_ps(sign, _mm256_load_ps(before + j))));
-            _mm256_store_ps(opacityOf + j, _mm256_xor_ps(sign, simd::expm1Exact8(_mm256_xor_ps(sign, _mm256_load_ps(opacityOf + j)))));
+            _mm256_store_ps(transmit + j, simd::expNegative(_mm256_sub_ps(zero, _mm256_load_ps(before + j))));
+            _mm256_store_ps(opacityOf + j, simd::oneMinusExpNegative(_mm256_load_ps(opacityOf + j)));
           }
           // colour x light + specular x opacity: the scalar loop's vec3
           // expression, lane by lane.

@@ -109,12 +109,14 @@ std::shared_ptr<const PreintegrationTable2D> VolumeResources::table(const Transf
 }
 
 std::shared_ptr<const GradientVolume> VolumeResources::gradients(const std::shared_ptr<const VolumeGrid>& grid,
-                                                                 GradientEstimator e, Profiler& profiler) {
+                                                                 GradientEstimator e, bool packed, Profiler& profiler) {
+  packed = packed && e == GradientEstimator::CentralDifferences;  // the regression's are floats either way
   Key k = gridKey(Key::Kind::Gradients, grid);
   k.params[0] = double(int(e));
+  k.params[1] = packed ? 1.0 : 0.0;
   if (auto g = cache_.find<const GradientVolume>(k, grid)) return g;
   BuildTimer timer(profiler);
-  const std::string what = std::string("gradients (") + estimatorName(e) + ") of " + grid->source();
+  const std::string what = std::string("gradients (") + estimatorName(e) + (packed ? ", 16-bit" : "") + ") of " + grid->source();
   if (auto older = olderVersion<GradientVolume>(k, grid)) {
     const GridBox written = older->written;
     const std::shared_ptr<GradientVolume> g = takeForUpdate(std::move(*older));
@@ -125,7 +127,7 @@ std::shared_ptr<const GradientVolume> VolumeResources::gradients(const std::shar
                "the grid changed in " + boxSize(written) + " voxels");
     return g;
   }
-  auto g = std::shared_ptr<const GradientVolume>(computeGradients(*grid, e));
+  auto g = std::shared_ptr<const GradientVolume>(computeGradients(*grid, e, packed));
   profiler.counter("volumes/gradientVoxels", double(grid->voxelCount()));
   cache_.store(k, g, grid, g->bytes());
   timer.done(what);

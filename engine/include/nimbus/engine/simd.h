@@ -86,61 +86,6 @@ inline __m256 expExact8(__m256 x) {
   return byLibrary(x, y, ~unsigned(_mm256_movemask_ps(inside)) & 0xffu, [](float v) { return std::exp(v); });
 }
 
-// std::expm1 of 8 floats, bit for bit, for x <= 0 (what 1 - exp(-tau)
-// needs: an opacity). glibc 2.36's expm1f is fdlibm's (Sun, 1993), in float
-// arithmetic without fused multiply-adds; this is its code for x <= 0 with
-// the branches taken lane by lane:
-//   |x| < 2^-25: x;  |x| >= 27 ln 2: -1;
-//   else x = k ln 2 + r, k = 0 for |x| <= ln 2 / 2, -1 below 3 ln 2 / 2, else
-//   trunc(x / ln 2 - 1/2), r as hi - lo with its correction c; then fdlibm's
-//   rational approximation of r, and the result rebuilt for k = 0, -1 or <= -2.
-// Any other lane (positive, NaN) is handed to std::expm1. tests/unit/
-// test_math.cpp checks it against the library on floats across [-88, 0].
-inline __m256 expm1Exact8(__m256 x) {
-  const __m256 one = _mm256_set1_ps(1.0f), half = _mm256_set1_ps(0.5f), zero = _mm256_setzero_ps();
-  const __m256i hx = _mm256_and_si256(_mm256_castps_si256(x), _mm256_set1_epi32(0x7fffffff));  // |x|'s bits
-  auto above = [&](uint32_t bits) { return _mm256_castsi256_ps(_mm256_cmpgt_epi32(hx, _mm256_set1_epi32(int32_t(bits)))); };
-  const __m256 large = above(0x4195b843u);   // |x| >= 27 ln 2
-  const __m256 reduce = above(0x3eb17218u);  // |x| > ln 2 / 2
-  const __m256 beyond = above(0x3f851591u);  // |x| >= 3 ln 2 / 2
-  const __m256 tiny = _mm256_castsi256_ps(_mm256_cmpgt_epi32(_mm256_set1_epi32(0x33000000), hx));  // |x| < 2^-25
-  const __m256 ln2Hi = _mm256_set1_ps(6.9313812256e-01f), ln2Lo = _mm256_set1_ps(9.0580006145e-06f);
-  // k: trunc(x / ln 2 - 1/2) (invln2 x + (-0.5), truncated), -1 or 0.
-  const __m256i kGeneral = _mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(1.4426950216e+00f), x), _mm256_set1_ps(-0.5f)));
-  const __m256i k = _mm256_castps_si256(_mm256_blendv_ps(
-      _mm256_and_ps(reduce, _mm256_castsi256_ps(_mm256_set1_epi32(-1))), _mm256_castsi256_ps(kGeneral), beyond));
-  const __m256 t = _mm256_cvtepi32_ps(k);
-  // hi = x - t ln2_hi (t ln2_hi exact), lo = t ln2_lo; r = hi - lo, c = (hi - r) - lo.
-  // For k = -1 this is fdlibm's x + ln2_hi and -ln2_lo; for k = 0, x and 0.
-  const __m256 hi = _mm256_sub_ps(x, _mm256_mul_ps(t, ln2Hi)), lo = _mm256_mul_ps(t, ln2Lo);
-  const __m256 r = _mm256_blendv_ps(x, _mm256_sub_ps(hi, lo), reduce);
-  const __m256 c = _mm256_blendv_ps(zero, _mm256_sub_ps(_mm256_sub_ps(hi, r), lo), reduce);
-  const __m256 hfx = _mm256_mul_ps(half, r), hxs = _mm256_mul_ps(r, hfx);
-  __m256 q = _mm256_mul_ps(hxs, _mm256_set1_ps(-2.0109921195e-07f));
-  q = _mm256_mul_ps(hxs, _mm256_add_ps(_mm256_set1_ps(4.0082177293e-06f), q));
-  q = _mm256_mul_ps(hxs, _mm256_add_ps(_mm256_set1_ps(-7.9365076090e-05f), q));
-  q = _mm256_mul_ps(hxs, _mm256_add_ps(_mm256_set1_ps(1.5873016091e-03f), q));
-  q = _mm256_mul_ps(hxs, _mm256_add_ps(_mm256_set1_ps(-3.3333335072e-02f), q));
-  const __m256 r1 = _mm256_add_ps(one, q);
-  const __m256 t3 = _mm256_sub_ps(_mm256_set1_ps(3.0f), _mm256_mul_ps(r1, hfx));
-  __m256 e = _mm256_mul_ps(hxs, _mm256_div_ps(_mm256_sub_ps(r1, t3), _mm256_sub_ps(_mm256_set1_ps(6.0f), _mm256_mul_ps(r, t3))));
-  // k = 0: r - (r e - hxs).
-  const __m256 y0 = _mm256_sub_ps(r, _mm256_sub_ps(_mm256_mul_ps(r, e), hxs));
-  // k != 0: e = (r (e - c) - c) - hxs; k = -1: (r - e) / 2 - 1/2; k <= -2: (1 - (e - r)) 2^k - 1.
-  e = _mm256_sub_ps(_mm256_sub_ps(_mm256_mul_ps(r, _mm256_sub_ps(e, c)), c), hxs);
-  const __m256 yMinus1 = _mm256_sub_ps(_mm256_mul_ps(half, _mm256_sub_ps(r, e)), half);
-  const __m256 scaled = _mm256_sub_ps(one, _mm256_sub_ps(e, r));
-  const __m256 yk = _mm256_sub_ps(
-      _mm256_castsi256_ps(_mm256_add_epi32(_mm256_castps_si256(scaled), _mm256_slli_epi32(k, 23))), one);
-  __m256 y = _mm256_blendv_ps(yk, yMinus1, _mm256_castsi256_ps(_mm256_cmpeq_epi32(k, _mm256_set1_epi32(-1))));
-  y = _mm256_blendv_ps(y0, y, reduce);
-  y = _mm256_blendv_ps(y, x, tiny);
-  y = _mm256_blendv_ps(y, _mm256_set1_ps(-1.0f), large);
-  // Lanes this does not cover: above 0, NaN (-inf is -1, as the library's).
-  const unsigned outside = unsigned(_mm256_movemask_ps(_mm256_cmp_ps(x, zero, _CMP_NLE_UQ))) & 0xffu;
-  return byLibrary(x, y, outside, [](float v) { return std::expm1(v); });
-}
-
 // std::clamp(v, lo, hi) as it is written, v < lo ? lo : (hi < v ? hi : v),
 // lane by lane: the same value for any v, NaN and signed zeros included
 // (min(max(v, lo), hi) differs at v = -0 and NaN).

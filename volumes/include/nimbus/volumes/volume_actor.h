@@ -90,6 +90,10 @@ struct VolumeActor {
   float emission = 1.0f;          // brightness of unshaded DVR (self-lit)
   bool shading = false;           // Lambert + Blinn-Phong lighting of DVR by the scene's sun and sky
   GradientEstimator gradient = GradientEstimator::CentralDifferences;
+  // The gradient volume of central differences in 16-bit components: half
+  // its memory, each component within half of the value range / 32767 of
+  // its float (gradients.h); false: floats. The regression's are floats.
+  bool packedGradients = true;
   float regressionBlend = 0.5f;   // w1 of the regression interpolation f = w1 f1 + (1 - w1) f2; 1 = trilinear
   float specular = 0.3f;          // Blinn-Phong, exponent 16 (001)
   ShadingGradient shadingGradient = ShadingGradient::Precomputed;  // editable actors: never Precomputed

@@ -38,8 +38,9 @@ class VolumeResources final : public EngineModule {
   ModuleReport report() const override;
   std::shared_ptr<const PreintegrationTable2D> table(const TransferFunction& tf, const PreintegrationParams& params,
                                                      double length, Profiler& profiler);
+  // `packed`: central differences in 16-bit components (computeGradients).
   std::shared_ptr<const GradientVolume> gradients(const std::shared_ptr<const VolumeGrid>& grid,
-                                                  GradientEstimator estimator, Profiler& profiler);
+                                                  GradientEstimator estimator, bool packed, Profiler& profiler);
   // The lossless narrow copy of a static grid's voxels (compact_voxels.h).
   std::shared_ptr<const CompactVoxels> compactVoxels(const std::shared_ptr<const VolumeGrid>& grid, Profiler& profiler);
   // Min/max bricks of `cells`^3 cells; `around`: with BrickGrid::maxAround.
