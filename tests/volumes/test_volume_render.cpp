@@ -892,7 +892,10 @@ TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
         grid->changed(GridBox{glm::ivec3(31, 17, 9), glm::ivec3(31, 17, 9)});
       } else {
         // On brick borders (multiples of 8): two bricks per axis hold it.
+        // It raises the grid's maximum (finalize), which moves the packed
+        // gradients' scale.
         grid->at(24, 16, 8) = grid->maxValue() + 1.0f;
+        grid->finalize();
         grid->changed(GridBox{glm::ivec3(24, 16, 8), glm::ivec3(24, 16, 8)});
       }
       const std::shared_ptr<const GradientVolume> after = resources.gradients(grid, e, packed, profiler);
@@ -903,6 +906,7 @@ TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
       EXPECT_TRUE(after->gradient == rebuilt->gradient) << int(e) << " step " << step;
       EXPECT_TRUE(after->packed == rebuilt->packed) << int(e) << " step " << step;
       EXPECT_EQ(after->packedScale, rebuilt->packedScale);
+      if (packed) EXPECT_EQ(after->packedScale != before->packedScale, step == 1) << "the scale moves with the range";
       EXPECT_TRUE(after->filtered == rebuilt->filtered) << int(e) << " step " << step;
       EXPECT_EQ(after->maxMagnitude, rebuilt->maxMagnitude);
       EXPECT_TRUE(bricksAfter->minValue == bricksRebuilt->minValue);
