@@ -1,6 +1,9 @@
 // Gradient estimators of paper 000 (Sec. 4.4): the 4D linear regression is
 // exact for linear fields, reduces to central differences with the
 // 6-neighbour weights, and beats central differences on a binary sphere.
+// Also the private 8-wide helpers of volumes/src/simd.h that the DVR kernels
+// read: the gradient samplers (float and packed) and the shaded kernels'
+// transmittance and opacity (VolumeSimd).
 #include <gtest/gtest.h>
 
 #include "nimbus/content/phantoms.h"
@@ -179,7 +182,7 @@ TEST(Gradients, RegressionInterpolation) {
 // at most 2.2e-7 (transmittance, where it is above 1e-30) and 5.2e-7
 // (opacity: the series below 1/16, 1 - exp above). The tolerances are
 // about twice that. The one-value versions give the lanes' bits.
-TEST(Gradients, ShadedTransmittanceAndOpacityAreAccurate) {
+TEST(VolumeSimd, ShadedTransmittanceAndOpacityAreAccurate) {
   double worstT = 0.0, worstA = 0.0;
   size_t checked = 0;
   uint32_t bits;
