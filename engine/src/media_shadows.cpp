@@ -1,9 +1,11 @@
 #include "nimbus/engine/media_shadows.h"
 
 #include "nimbus/engine/parallel.h"
+#include "nimbus/engine/simd.h"
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 namespace nimbus {
 
@@ -96,6 +98,74 @@ float SunShadowMap::opticalDepth(const vec3& p) const {
     return (1.0f - ak) * tau[k0] + ak * tau[k0 + 1];
   };
   return (1.0f - av) * ((1.0f - au) * at(i0, j0) + au * at(i1, j0)) + av * ((1.0f - au) * at(i0, j1) + au * at(i1, j1));
+}
+
+void SunShadowMap::opticalDepth8(const float x[8], const float y[8], const float z[8], float out[8]) const {
+  const __m256 zero = _mm256_setzero_ps();
+  if (n_ == 0) {
+    _mm256_storeu_ps(out, zero);
+    return;
+  }
+  if (tau_.size() > size_t(INT32_MAX)) {  // beyond 32-bit gather indices: one lane at a time
+    for (int l = 0; l < 8; ++l) out[l] = opticalDepth(vec3(x[l], y[l], z[l]));
+    return;
+  }
+  // opticalDepth's expressions, lane by lane (glm::dot is (x a + y b) + z c;
+  // the build does not contract a * b + c).
+  const __m256 px = _mm256_loadu_ps(x), py = _mm256_loadu_ps(y), pz = _mm256_loadu_ps(z);
+  auto dot = [&](const vec3& a) {
+    return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(px, _mm256_set1_ps(a.x)), _mm256_mul_ps(py, _mm256_set1_ps(a.y))),
+                         _mm256_mul_ps(pz, _mm256_set1_ps(a.z)));
+  };
+  const __m256 half = _mm256_set1_ps(0.5f), one = _mm256_set1_ps(1.0f);
+  const __m256 fu = _mm256_sub_ps(_mm256_div_ps(_mm256_sub_ps(dot(u_), _mm256_set1_ps(u0_)), _mm256_set1_ps(du_)), half);
+  const __m256 fv = _mm256_sub_ps(_mm256_div_ps(_mm256_sub_ps(dot(v_), _mm256_set1_ps(v0_)), _mm256_set1_ps(dv_)), half);
+  const __m256 lo = _mm256_set1_ps(-0.5f), hi = _mm256_set1_ps(float(n_) - 0.5f);
+  const __m256 inside = _mm256_and_ps(
+      _mm256_and_ps(_mm256_cmp_ps(fu, lo, _CMP_GE_OQ), _mm256_cmp_ps(fu, hi, _CMP_LE_OQ)),
+      _mm256_and_ps(_mm256_cmp_ps(fv, lo, _CMP_GE_OQ), _mm256_cmp_ps(fv, hi, _CMP_LE_OQ)));
+  if (_mm256_testz_ps(inside, inside)) {
+    _mm256_storeu_ps(out, zero);
+    return;
+  }
+  const __m256 w = dot(w_);
+  const __m256 last = _mm256_set1_ps(float(n_ - 1));
+  const __m256 cu = simd::clampLikeStd(fu, zero, last), cv = simd::clampLikeStd(fv, zero, last);
+  // Lanes off the map take the texel (0, 0) and are zeroed at the end.
+  const __m256i on = _mm256_castps_si256(inside);
+  const __m256i nm2 = _mm256_set1_epi32(std::max(0, n_ - 2)), nm1 = _mm256_set1_epi32(n_ - 1);
+  const __m256i i0 = _mm256_and_si256(_mm256_min_epi32(_mm256_cvttps_epi32(cu), nm2), on);
+  const __m256i j0 = _mm256_and_si256(_mm256_min_epi32(_mm256_cvttps_epi32(cv), nm2), on);
+  const __m256i oneI = _mm256_set1_epi32(1);
+  const __m256i i1 = _mm256_min_epi32(_mm256_add_epi32(i0, oneI), nm1), j1 = _mm256_min_epi32(_mm256_add_epi32(j0, oneI), nm1);
+  const __m256 au = _mm256_sub_ps(cu, _mm256_cvtepi32_ps(i0)), av = _mm256_sub_ps(cv, _mm256_cvtepi32_ps(j0));
+  const __m256i n = _mm256_set1_epi32(n_), stride = _mm256_set1_epi32(k_ + 1), kLast = _mm256_set1_epi32(k_ - 1);
+  const __m256 slices = _mm256_set1_ps(float(k_));
+  const float* range = &range_[0].x;
+  const float* tau = tau_.data();
+  auto at = [&](__m256i i, __m256i j) {
+    const __m256i texel = _mm256_add_epi32(_mm256_mullo_epi32(j, n), i);
+    const __m256i r2 = _mm256_slli_epi32(texel, 1);
+    const __m256 rx = _mm256_i32gather_ps(range, r2, 4), ry = _mm256_i32gather_ps(range, _mm256_add_epi32(r2, oneI), 4);
+    const __m256i base = _mm256_mullo_epi32(texel, stride);
+    const __m256 below = _mm256_cmp_ps(w, rx, _CMP_LE_OQ);                                          // tau[0]
+    const __m256 above = _mm256_andnot_ps(below, _mm256_cmp_ps(w, ry, _CMP_GE_OQ));                 // 0
+    const __m256 between = _mm256_andnot_ps(_mm256_or_ps(below, above), inside);
+    const __m256 fk = _mm256_mul_ps(_mm256_div_ps(_mm256_sub_ps(w, rx), _mm256_sub_ps(ry, rx)), slices);
+    // Lanes not between take slice 0 (their fk may be anything).
+    const __m256i k0 = _mm256_and_si256(_mm256_min_epi32(_mm256_cvttps_epi32(fk), kLast), _mm256_castps_si256(between));
+    const __m256 ak = _mm256_sub_ps(fk, _mm256_cvtepi32_ps(k0));
+    const __m256i at0 = _mm256_add_epi32(base, k0);
+    const __m256 t0 = _mm256_i32gather_ps(tau, at0, 4), t1 = _mm256_i32gather_ps(tau, _mm256_add_epi32(at0, oneI), 4);
+    const __m256 linear = _mm256_add_ps(_mm256_mul_ps(_mm256_sub_ps(one, ak), t0), _mm256_mul_ps(ak, t1));
+    // below: tau[0] (k0 is 0 there, so t0); above: 0; between: linear.
+    return _mm256_blendv_ps(_mm256_blendv_ps(zero, linear, between), t0, below);
+  };
+  const __m256 gu = _mm256_sub_ps(one, au), gv = _mm256_sub_ps(one, av);
+  const __m256 near = _mm256_add_ps(_mm256_mul_ps(gu, at(i0, j0)), _mm256_mul_ps(au, at(i1, j0)));
+  const __m256 far = _mm256_add_ps(_mm256_mul_ps(gu, at(i0, j1)), _mm256_mul_ps(au, at(i1, j1)));
+  const __m256 result = _mm256_add_ps(_mm256_mul_ps(gv, near), _mm256_mul_ps(av, far));
+  _mm256_storeu_ps(out, _mm256_and_ps(result, inside));
 }
 
 }  // namespace nimbus

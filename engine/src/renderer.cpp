@@ -174,6 +174,10 @@ struct Renderer::Impl {
              float sunTransmittance = 1.0f) const;
   // exp(-optical depth) of the shadow-casting media from p towards the sun.
   float mediaTransmittance(const FrameDescription& frame, const vec3& p, WorkerScratch& w) const;
+  // The same for the 16 lanes of a packet where `lanes` is set, from the
+  // coarse maps (MediaShadows::Coarse).
+  void mediaTransmittance16(const float* x, const float* y, const float* z, const bool* lanes, float* transmittance,
+                            WorkerScratch& w) const;
   bool hitFacesSun(const FrameDescription& frame, const vec3& origin, const vec3& dir, const SurfaceSample& hit,
                    vec3& shadowOrigin) const;
   void surfaceTile(const FrameDescription& frame, const TileRect& tile, FrameImage& image, WorkerScratch& w) const;
@@ -235,7 +239,31 @@ float Renderer::Impl::mediaTransmittance(const FrameDescription& frame, const ve
         tau += shadowMedia[m]->opticalDepth(toSun, a, b);
     }
   }
-  return float(std::exp(-tau));
+  return tau == 0.0 ? 1.0f : float(std::exp(-tau));  // exp(-0) is 1: no call for a point no medium shadows
+}
+
+void Renderer::Impl::mediaTransmittance16(const float* x, const float* y, const float* z, const bool* lanes,
+                                          float* transmittance, WorkerScratch& w) const {
+  // mediaTransmittance with the coarse maps, 8 points a map at a time
+  // (SunShadowMap::opticalDepth8): each lane's optical depths summed in
+  // double in the media's order, then its exp, so every lane keeps the bits
+  // of mediaTransmittance at its point (the single-ray path).
+  double tau[16] = {};
+  for (int half = 0; half < 16; half += 8) {
+    bool any = false;
+    for (int l = half; l < half + 8; ++l) any = any || lanes[l];
+    if (!any) continue;
+    for (size_t m = 0; m < shadowMedia.size(); ++m) {
+      alignas(32) float depth[8];
+      shadowMaps[m]->opticalDepth8(x + half, y + half, z + half, depth);
+      for (int l = 0; l < 8; ++l) tau[half + l] += double(depth[l]);
+    }
+  }
+  for (int l = 0; l < 16; ++l) {
+    if (!lanes[l]) continue;
+    ++w.mediaShadowRays;
+    transmittance[l] = tau[l] == 0.0 ? 1.0f : float(std::exp(-tau[l]));
+  }
 }
 
 vec3 Renderer::Impl::shade(const FrameDescription& frame, const vec3& dir, const SurfaceSample& hit,
@@ -381,9 +409,13 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
   }
   auto t2 = t1;
   if (!shadowMedia.empty()) {
-    for (int lane = 0; lane < 16; ++lane)
-      if (sunVisible[lane])
-        sunT[lane] = mediaTransmittance(frame, vec3(shadow.org_x[lane], shadow.org_y[lane], shadow.org_z[lane]), w);
+    if (settings.mediaShadows == MediaShadows::Coarse) {
+      mediaTransmittance16(shadow.org_x, shadow.org_y, shadow.org_z, sunVisible, sunT, w);
+    } else {
+      for (int lane = 0; lane < 16; ++lane)
+        if (sunVisible[lane])
+          sunT[lane] = mediaTransmittance(frame, vec3(shadow.org_x[lane], shadow.org_y[lane], shadow.org_z[lane]), w);
+    }
     t2 = Clock::now();
     w.mediaShadowMs += std::chrono::duration<double, std::milli>(t2 - t1).count();
   }

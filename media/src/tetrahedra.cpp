@@ -269,15 +269,9 @@ ProjectionBuffer::Taps ProjectionBuffer::taps(int x, int y, float z) const {
   const float fx = c.x - float(x0), fy = c.y - float(y0);
   const int xa = std::clamp(x0, 0, width - 1), xb = std::clamp(x0 + 1, 0, width - 1);
   const int ya = std::clamp(y0, 0, height - 1), yb = std::clamp(y0 + 1, 0, height - 1);
-  Taps t;
-  t.index[0] = uint32_t(ya * width + xa);
-  t.index[1] = uint32_t(ya * width + xb);
-  t.index[2] = uint32_t(yb * width + xa);
-  t.index[3] = uint32_t(yb * width + xb);
-  t.weight[0] = (1.0f - fx) * (1.0f - fy);
-  t.weight[1] = fx * (1.0f - fy);
-  t.weight[2] = (1.0f - fx) * fy;
-  t.weight[3] = fx * fy;
+  const uint32_t index[4] = {uint32_t(ya * width + xa), uint32_t(ya * width + xb), uint32_t(yb * width + xa),
+                             uint32_t(yb * width + xb)};
+  const float weight[4] = {(1.0f - fx) * (1.0f - fy), fx * (1.0f - fy), (1.0f - fx) * fy, fx * fy};
   // Relative depth difference: sky (the far plane) against sky is 0, against
   // a surface nearly 1.
   auto difference = [&](float zc) {
@@ -285,16 +279,23 @@ ProjectionBuffer::Taps ProjectionBuffer::taps(int x, int y, float z) const {
     if (!std::isfinite(zc) || !std::isfinite(z)) return kInfinity;
     return std::abs(zc - z) / std::max(zc, z);
   };
-  // The taps on the pixel's own surface, bilinear among themselves.
+  // The taps on the pixel's own surface, bilinear among themselves: which
+  // ones and their sum first, then each written once, normalised (written
+  // and read back before the division, the four weights' stores stalled
+  // the vector load that divided them).
+  bool on[4];
   float sum = 0.0f;
   for (int k = 0; k < 4; ++k) {
-    if (!(t.weight[k] > 0.0f) || !(difference(surfaceZ[t.index[k]]) <= kUpsampleDepthTolerance)) continue;
-    t.index[t.count] = t.index[k];
-    t.weight[t.count] = t.weight[k];
-    sum += t.weight[k];
+    on[k] = weight[k] > 0.0f && difference(surfaceZ[index[k]]) <= kUpsampleDepthTolerance;
+    if (on[k]) sum += weight[k];
+  }
+  Taps t;
+  for (int k = 0; k < 4; ++k) {
+    if (!on[k]) continue;
+    t.index[t.count] = index[k];
+    t.weight[t.count] = weight[k] / sum;
     ++t.count;
   }
-  for (int k = 0; k < t.count; ++k) t.weight[k] /= sum;
   return t;
 }
 

@@ -7,7 +7,9 @@
 // media overlap are the only ones asked again (media/overlapRays).
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cstdio>
+#include <random>
 
 #include "nimbus/content/engine_setup.h"
 #include "nimbus/content/phantoms.h"
@@ -438,6 +440,60 @@ TEST(FogShadows, ConstantSlabMatchesBeerLambertAlongTheSun) {
   // start at other depths (measured 0.0136 of 0.45; with slices over the
   // whole bounds instead, 0.118).
   EXPECT_LT(worstMap, 0.03);
+}
+
+// The renderer's packets look their 16 shadow points up 8 at a time
+// (SunShadowMap::opticalDepth8): every lane has opticalDepth's bits, on and
+// off the map, under the fog, inside it and above it, on maps of 1, 2 and
+// 64 texels a side. Controls: the points reach all of those cases.
+TEST(FogShadows, EightPointsAtOnceHaveTheOnePointBits) {
+  FogScene o;
+  o.fog = FogScene::Projected;
+  Registry r = fogScene(o, vec3(0.0f, 300.0f, 600.0f), vec3(0.0f));
+  const vec3 sun = glm::normalize(vec3(0.3f, 0.7f, 0.2f));
+  r.emplace<Sun>(r.create(), Sun{sun, vec3(1.0f), 2.0f, 0.53f});
+  std::unique_ptr<Engine> engine = createEngine(std::move(r));
+  Profiler profiler;
+  profiler.beginFrame(0, 0.0);
+  engine->update(FrameTime{}, profiler);
+  engine->prepareView(FrameTime{}, W, H, profiler);
+  FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
+  ASSERT_EQ(frame.media.size(), 1u);
+  const Medium& fog = *frame.media[0];
+  {
+    const SunShadowMap none;
+    alignas(32) float x[8] = {}, out[8];
+    for (float& v : out) v = 1.0f;
+    none.opticalDepth8(x, x, x, out);
+    for (float v : out) EXPECT_EQ(v, 0.0f) << "an empty map shadows nothing";
+  }
+  for (int resolution : {1, 2, 64}) {
+    const SunShadowMap map = SunShadowMap::build(fog, sun, resolution, 16);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> across(-0.75f * kExtent, 0.75f * kExtent), up(-20.0f, 2.0f * kSlab);
+    int lanes = 0, mismatches = 0, shadowed = 0, off = 0, underFog = 0, aboveFog = 0;
+    for (int batch = 0; batch < 2000; ++batch) {
+      alignas(32) float x[8], y[8], z[8], wide[8];
+      for (int l = 0; l < 8; ++l) x[l] = across(rng), y[l] = up(rng), z[l] = across(rng);
+      map.opticalDepth8(x, y, z, wide);
+      for (int l = 0; l < 8; ++l) {
+        const vec3 p(x[l], y[l], z[l]);
+        const float one = map.opticalDepth(p);
+        ++lanes;
+        if (std::bit_cast<uint32_t>(one) != std::bit_cast<uint32_t>(wide[l])) ++mismatches;
+        if (one > 0.0f) ++shadowed;
+        float a, b;
+        if (!intersectAabb(Ray{p, sun}, fog.bounds(), 0.0f, kInfinity, a, b)) ++off;
+        if (p.y < 0.0f) ++underFog;
+        if (p.y > kSlab) ++aboveFog;
+      }
+    }
+    EXPECT_EQ(mismatches, 0) << resolution << " texels: lanes whose bits differ from one point's, of " << lanes;
+    EXPECT_GT(shadowed, lanes / 4) << resolution << " texels";
+    EXPECT_GT(off, lanes / 10) << resolution << " texels: points whose sun ray misses the fog";
+    EXPECT_GT(underFog, lanes / 20);
+    EXPECT_GT(aboveFog, lanes / 10);
+  }
 }
 
 // A time-varying actor among the other media (paper 003's actor through the

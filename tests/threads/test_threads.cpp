@@ -161,6 +161,30 @@ TEST(Parallel, PerWorkerItemsAreOwnedByOneWorkerAndKept) {
   EXPECT_LE(items, std::max(4, defaultConcurrency()));
 }
 
+// ShardedCounter: the first threads to add own a shard each (a plain load
+// and store), later ones share one (atomic adds). 40 threads, more than
+// the 16 shards, add at once and every add counts. A mutant that let two
+// threads share an owned shard lost adds under scripts/tsan.sh (whose
+// slower threads interleave); in the normal build its threads seldom
+// overlap.
+TEST(Parallel, ShardedCounterCountsEveryAddOfManyThreads) {
+  ShardedCounter counter;
+  counter.add(1);  // this thread's own
+  constexpr int kThreads = 40, kAdds = 200000;
+  std::atomic<bool> go{false};  // all start together, so that adds overlap
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t)
+    threads.emplace_back([&counter, &go, t] {
+      while (!go.load(std::memory_order_acquire)) std::this_thread::yield();
+      for (int i = 0; i < kAdds; ++i) counter.add(uint64_t(t + 1));
+    });
+  go.store(true, std::memory_order_release);
+  for (std::thread& t : threads) t.join();
+  uint64_t expected = 1;
+  for (int t = 0; t < kThreads; ++t) expected += uint64_t(kAdds) * uint64_t(t + 1);
+  EXPECT_EQ(counter.total(), expected);
+}
+
 // ------------------------------------------------------------ the stages
 
 struct Rendered {

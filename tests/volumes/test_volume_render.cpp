@@ -906,7 +906,9 @@ TEST(VolumeResourcesCache, UpdatedGradientsAndBricksEqualRebuiltOnes) {
       EXPECT_TRUE(after->gradient == rebuilt->gradient) << int(e) << " step " << step;
       EXPECT_TRUE(after->packed == rebuilt->packed) << int(e) << " step " << step;
       EXPECT_EQ(after->packedScale, rebuilt->packedScale);
-      if (packed) EXPECT_EQ(after->packedScale != before->packedScale, step == 1) << "the scale moves with the range";
+      if (packed) {
+        EXPECT_EQ(after->packedScale != before->packedScale, step == 1) << "the scale moves with the range";
+      }
       EXPECT_TRUE(after->filtered == rebuilt->filtered) << int(e) << " step " << step;
       EXPECT_EQ(after->maxMagnitude, rebuilt->maxMagnitude);
       EXPECT_TRUE(bricksAfter->minValue == bricksRebuilt->minValue);

@@ -41,6 +41,10 @@ class SunShadowMap {
 
   // Optical depth between p and the sun through this medium (0 off the map).
   float opticalDepth(const vec3& p) const;
+  // opticalDepth of 8 points (x[i], y[i], z[i]) at once, with its bits
+  // lane by lane (AVX2; the texels and slices gathered). Every lane is
+  // computed: the caller passes points it may ignore.
+  void opticalDepth8(const float x[8], const float y[8], const float z[8], float out[8]) const;
   size_t bytes() const { return tau_.capacity() * sizeof(float) + range_.capacity() * sizeof(vec2); }
   bool empty() const { return n_ == 0; }
 

@@ -252,12 +252,25 @@ class ParallelismLimit {
 // A counter that many workers add to at a high rate (a volume's samples,
 // once per ray): each thread adds to its own cache line, so the cores do
 // not pass one line between them at every add; the total sums the shards.
+// A line owned by one thread takes a plain load and store, not a locked
+// add (three counters a ray cost about 1 % of a vtk-composite frame that
+// way); threads past the kShards-th share one line and add atomically.
 // Totals read between loops are exact; for counters and statistics only.
 class ShardedCounter {
  public:
-  void add(uint64_t n) const { shards_[slot()].value.fetch_add(n, std::memory_order_relaxed); }
+  void add(uint64_t n) const {
+    const size_t id = threadId();
+    if (id < kShards) {
+      // This thread's own shard: no other thread writes it, so a load and a
+      // store do (no locked read-modify-write).
+      std::atomic<uint64_t>& v = shards_[id].value;
+      v.store(v.load(std::memory_order_relaxed) + n, std::memory_order_relaxed);
+    } else {
+      overflow_.value.fetch_add(n, std::memory_order_relaxed);
+    }
+  }
   uint64_t total() const {
-    uint64_t sum = 0;
+    uint64_t sum = overflow_.value.load(std::memory_order_relaxed);
     for (const Shard& s : shards_) sum += s.value.load(std::memory_order_relaxed);
     return sum;
   }
@@ -267,13 +280,15 @@ class ShardedCounter {
   struct alignas(64) Shard {
     mutable std::atomic<uint64_t> value{0};
   };
-  // Threads take the slots in turn, the first time they add to any counter.
-  static size_t slot() {
+  // Each thread's number, in the order threads first add to any counter:
+  // the first kShards threads own a shard each, later ones share one.
+  static size_t threadId() {
     static std::atomic<size_t> next{0};
-    thread_local const size_t mine = next.fetch_add(1, std::memory_order_relaxed) % kShards;
+    thread_local const size_t mine = next.fetch_add(1, std::memory_order_relaxed);
     return mine;
   }
   std::array<Shard, kShards> shards_;
+  Shard overflow_;
 };
 
 }  // namespace nimbus
