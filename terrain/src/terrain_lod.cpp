@@ -66,7 +66,12 @@ size_t TerrainMesh::triangles() const {
 size_t TerrainLod::bytes() const {
   return (error_.capacity() + d2_.capacity() + boxMin_.capacity() + boxMax_.capacity() + fogMax_.capacity() +
           weight_.capacity()) * sizeof(float) + culled_.capacity() +
-         (refinedList_.capacity() + culledList_.capacity()) * sizeof(uint32_t);
+         (refinedList_.capacity() + culledList_.capacity()) * sizeof(uint32_t) +
+         refineTasks_.capacity() * sizeof(RefineTask) + [this] {
+           size_t n = (refineTop_.refined.capacity() + refineTop_.culled.capacity()) * sizeof(uint32_t);
+           for (const RefineOut& o : refineParts_) n += (o.refined.capacity() + o.culled.capacity()) * sizeof(uint32_t);
+           return n;
+         }();
 }
 
 float TerrainLod::propagationFactor(float C) { return (C + std::sqrt(2.5f)) / (2.0f * C); }
@@ -190,10 +195,11 @@ uint32_t allPlanes(const TerrainCulling& culling) {
 
 bool TerrainLod::boxOutside(int ci, int cj, int h, const TerrainCulling& culling) const {
   uint32_t planes = allPlanes(culling);
-  return boxOutside(ci, cj, h, culling, planes);
+  return boxOutside(ci, cj, h, culling, planes, planeTests_);
 }
 
-bool TerrainLod::boxOutside(int ci, int cj, int h, const TerrainCulling& culling, uint32_t& planes) const {
+bool TerrainLod::boxOutside(int ci, int cj, int h, const TerrainCulling& culling, uint32_t& planes,
+                            uint64_t& tests) const {
   if (planes == 0) return false;  // the parent's box lies inside every plane, and so does this one
   const vec2 sp = terrain_->spacing();
   const size_t c = index(ci, cj);
@@ -209,7 +215,7 @@ bool TerrainLod::boxOutside(int ci, int cj, int h, const TerrainCulling& culling
   for (size_t k = 0; k < culling.planes.size(); ++k) {
     const uint32_t bit = 1u << k;
     if (!(planes & bit)) continue;
-    ++planeTests_;
+    ++tests;
     const vec4& pl = culling.planes[k];
     const vec3 n(pl);
     const vec3 far(n.x >= 0 ? hi.x : lo.x, n.y >= 0 ? hi.y : lo.y, n.z >= 0 ? hi.z : lo.z);
@@ -224,23 +230,28 @@ bool TerrainLod::boxOutside(int ci, int cj, int h, const TerrainCulling& culling
 }
 
 void TerrainLod::refine(int ci, int cj, int h, const vec3& eye, const TerrainLodParams& p,
-                        const TerrainCulling* culling, uint32_t planes) {
+                        const TerrainCulling* culling, uint32_t planes, RefineOut& out,
+                        std::vector<RefineTask>* defer, int deferHalf) {
+  if (defer && h == deferHalf) {
+    defer->push_back(RefineTask{ci, cj, h, planes});
+    return;
+  }
   const size_t c = index(ci, cj);
-  if (culling && boxOutside(ci, cj, h, *culling, planes)) {
+  if (culling && boxOutside(ci, cj, h, *culling, planes, out.planeTests)) {
     culled_[c] = 1;
-    culledList_.push_back(uint32_t(c));
+    out.culled.push_back(uint32_t(c));
     return;
   }
   const float f = criterion(eye, ci, cj, h, p);
   if (!(f < 1.0f)) return;
   weight_[c] = p.morphing ? std::min(1.0f, 2.0f * (1.0f - f)) : 1.0f;
-  refinedList_.push_back(uint32_t(c));
+  out.refined.push_back(uint32_t(c));
   if (h < 2) return;
   const int q = h / 2;
-  refine(ci - q, cj - q, q, eye, p, culling, planes);
-  refine(ci + q, cj - q, q, eye, p, culling, planes);
-  refine(ci - q, cj + q, q, eye, p, culling, planes);
-  refine(ci + q, cj + q, q, eye, p, culling, planes);
+  refine(ci - q, cj - q, q, eye, p, culling, planes, out, defer, deferHalf);
+  refine(ci + q, cj - q, q, eye, p, culling, planes, out, defer, deferHalf);
+  refine(ci - q, cj + q, q, eye, p, culling, planes, out, defer, deferHalf);
+  refine(ci + q, cj + q, q, eye, p, culling, planes, out, defer, deferHalf);
 }
 
 void TerrainLod::update(const vec3& eye, const TerrainLodParams& params, const TerrainCulling* culling) {
@@ -249,10 +260,34 @@ void TerrainLod::update(const vec3& eye, const TerrainLodParams& params, const T
   for (uint32_t c : culledList_) culled_[c] = 0;
   refinedList_.clear();
   culledList_.clear();
-  planeTests_ = 0;
   const int r = rootHalf();
   const TerrainCulling* c = params.frustumCulling ? culling : nullptr;
-  refine(r, r, r, eye, params, c, c ? allPlanes(*c) : 0u);
+  // The tree's top serially, down to nodes an eighth of the root's size
+  // (up to 64), then those subtrees in parallel. Each node's weight and
+  // culled flag are its own (the subtrees share none), so the state is the
+  // serial walk's; the lists hold the same nodes, the top's first.
+  const int deferHalf = r >= 64 ? r / 8 : 0;
+  refineTop_.clear();
+  refineTasks_.clear();
+  refine(r, r, r, eye, params, c, c ? allPlanes(*c) : 0u, refineTop_, deferHalf ? &refineTasks_ : nullptr, deferHalf);
+  if (refineParts_.size() < refineTasks_.size()) refineParts_.resize(refineTasks_.size());
+  parallelFor(0, int(refineTasks_.size()), 1, [&](IndexRange range) {
+    for (int k = range.begin(); k != range.end(); ++k) {
+      const RefineTask& t = refineTasks_[size_t(k)];
+      RefineOut& out = refineParts_[size_t(k)];
+      out.clear();
+      refine(t.ci, t.cj, t.h, eye, params, c, t.planes, out, nullptr, 0);
+    }
+  });
+  refinedList_.insert(refinedList_.end(), refineTop_.refined.begin(), refineTop_.refined.end());
+  culledList_.insert(culledList_.end(), refineTop_.culled.begin(), refineTop_.culled.end());
+  planeTests_ = refineTop_.planeTests;
+  for (size_t k = 0; k < refineTasks_.size(); ++k) {
+    const RefineOut& part = refineParts_[k];
+    refinedList_.insert(refinedList_.end(), part.refined.begin(), part.refined.end());
+    culledList_.insert(culledList_.end(), part.culled.begin(), part.culled.end());
+    planeTests_ += part.planeTests;
+  }
 }
 
 namespace {

@@ -141,11 +141,24 @@ class TerrainLod {
   size_t index(int i, int j) const { return size_t(j) * size_t(n_) + size_t(i); }
   void computeErrors();
   void propagate();
+  // One refinement walk's output: the nodes it refined and culled, and
+  // the plane tests it made.
+  struct RefineOut {
+    std::vector<uint32_t> refined, culled;
+    uint64_t planeTests = 0;
+    void clear() { refined.clear(), culled.clear(), planeTests = 0; }
+  };
+  // A subtree left for later: its root and the planes its parent straddles.
+  struct RefineTask {
+    int ci, cj, h;
+    uint32_t planes;
+  };
   // `planes`: the culling planes (bits) the parent's box straddles; a plane
-  // the box lies wholly inside of is cleared for the children.
+  // the box lies wholly inside of is cleared for the children. With
+  // `defer`, nodes of half size `deferHalf` are not walked but recorded.
   void refine(int ci, int cj, int h, const vec3& eye, const TerrainLodParams& p, const TerrainCulling* culling,
-              uint32_t planes);
-  bool boxOutside(int ci, int cj, int h, const TerrainCulling& culling, uint32_t& planes) const;
+              uint32_t planes, RefineOut& out, std::vector<RefineTask>* defer, int deferHalf);
+  bool boxOutside(int ci, int cj, int h, const TerrainCulling& culling, uint32_t& planes, uint64_t& tests) const;
 
   std::shared_ptr<const HeightField> terrain_;
   std::shared_ptr<const HeightField> fog_;
@@ -160,6 +173,11 @@ class TerrainLod {
   std::vector<uint8_t> culled_;
   std::vector<uint32_t> refinedList_, culledList_;
   mutable uint64_t planeTests_ = 0;
+  // update()'s walks from frame to frame: the top of the tree, its subtrees
+  // (walked in parallel) and what each subtree's walk found.
+  RefineOut refineTop_;
+  std::vector<RefineTask> refineTasks_;
+  std::vector<RefineOut> refineParts_;
   // mesh()'s buffers from frame to frame (terrain_lod.cpp).
   struct MeshScratch;
   mutable std::unique_ptr<MeshScratch> meshScratch_;
