@@ -4,6 +4,7 @@
 #include "nimbus/engine/simd.h"
 
 #include "embree_surfaces.h"
+#include "sun_space_simd.h"
 
 #include <immintrin.h>
 
@@ -133,31 +134,13 @@ void SurfaceShadowMap::visibility8(const float x[8], const float y[8], const flo
     return;
   }
   const __m256 px = _mm256_loadu_ps(x), py = _mm256_loadu_ps(y), pz = _mm256_loadu_ps(z);
-  auto dot = [&](const vec3& a) {  // glm::dot's order: (x a.x + y a.y) + z a.z
-    return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(px, _mm256_set1_ps(a.x)), _mm256_mul_ps(py, _mm256_set1_ps(a.y))),
-                         _mm256_mul_ps(pz, _mm256_set1_ps(a.z)));
-  };
-  const __m256 half = _mm256_set1_ps(0.5f);
-  const __m256 fu = _mm256_sub_ps(_mm256_div_ps(_mm256_sub_ps(dot(u_), _mm256_set1_ps(u0_)), _mm256_set1_ps(du_)), half);
-  const __m256 fv = _mm256_sub_ps(_mm256_div_ps(_mm256_sub_ps(dot(v_), _mm256_set1_ps(v0_)), _mm256_set1_ps(dv_)), half);
-  const __m256 lo = _mm256_set1_ps(-0.5f), hi = _mm256_set1_ps(float(n_) - 0.5f);
-  const __m256 on = _mm256_and_ps(
-      _mm256_and_ps(_mm256_cmp_ps(fu, lo, _CMP_GE_OQ), _mm256_cmp_ps(fu, hi, _CMP_LE_OQ)),
-      _mm256_and_ps(_mm256_cmp_ps(fv, lo, _CMP_GE_OQ), _mm256_cmp_ps(fv, hi, _CMP_LE_OQ)));
-  if (_mm256_testz_ps(on, on)) {
+  simd::SunSpaceCell8 cell;
+  if (!simd::sunSpaceCell8(px, py, pz, u_, v_, u0_, v0_, du_, dv_, n_, cell)) {
     _mm256_storeu_ps(out, one);
     return;
   }
-  const __m256 w = _mm256_add_ps(dot(w_), _mm256_set1_ps(bias_));
-  const auto clamp = simd::clampLikeStd;
-  const __m256 last = _mm256_set1_ps(float(n_ - 1));
-  const __m256 cu = clamp(fu, zero, last), cv = clamp(fv, zero, last);
-  const __m256i lastCell = _mm256_set1_epi32(std::max(0, n_ - 2)), lastTexel = _mm256_set1_epi32(n_ - 1);
-  const __m256i i0 = _mm256_min_epi32(_mm256_cvttps_epi32(cu), lastCell);
-  const __m256i j0 = _mm256_min_epi32(_mm256_cvttps_epi32(cv), lastCell);
-  const __m256i i1 = _mm256_min_epi32(_mm256_add_epi32(i0, _mm256_set1_epi32(1)), lastTexel);
-  const __m256i j1 = _mm256_min_epi32(_mm256_add_epi32(j0, _mm256_set1_epi32(1)), lastTexel);
-  const __m256 au = _mm256_sub_ps(cu, _mm256_cvtepi32_ps(i0)), av = _mm256_sub_ps(cv, _mm256_cvtepi32_ps(j0));
+  const __m256 on = cell.on, fu = cell.fu, fv = cell.fv, au = cell.au, av = cell.av;
+  const __m256 w = _mm256_add_ps(simd::dot8(px, py, pz, w_), _mm256_set1_ps(bias_));
   static_assert(sizeof(Texel) == 3 * sizeof(float));
   const float* texels = &texels_[0].w;
   const __m256 duV = _mm256_set1_ps(du_), dvV = _mm256_set1_ps(dv_);
@@ -174,8 +157,8 @@ void SurfaceShadowMap::visibility8(const float x[8], const float y[8], const flo
     return _mm256_and_ps(_mm256_cmp_ps(w, plane, _CMP_GE_OQ), one);
   };
   const __m256 gu = _mm256_sub_ps(one, au), gv = _mm256_sub_ps(one, av);
-  const __m256 row0 = _mm256_add_ps(_mm256_mul_ps(gu, lit(i0, j0)), _mm256_mul_ps(au, lit(i1, j0)));
-  const __m256 row1 = _mm256_add_ps(_mm256_mul_ps(gu, lit(i0, j1)), _mm256_mul_ps(au, lit(i1, j1)));
+  const __m256 row0 = _mm256_add_ps(_mm256_mul_ps(gu, lit(cell.i0, cell.j0)), _mm256_mul_ps(au, lit(cell.i1, cell.j0)));
+  const __m256 row1 = _mm256_add_ps(_mm256_mul_ps(gu, lit(cell.i0, cell.j1)), _mm256_mul_ps(au, lit(cell.i1, cell.j1)));
   const __m256 seen = _mm256_add_ps(_mm256_mul_ps(gv, row0), _mm256_mul_ps(av, row1));
   _mm256_storeu_ps(out, _mm256_blendv_ps(one, seen, on));
 }

@@ -2,6 +2,7 @@
 
 #include "nimbus/engine/parallel.h"
 #include "nimbus/engine/simd.h"
+#include "sun_space_simd.h"
 
 #include <algorithm>
 #include <cmath>
@@ -110,35 +111,16 @@ void SunShadowMap::opticalDepth8(const float x[8], const float y[8], const float
     for (int l = 0; l < 8; ++l) out[l] = opticalDepth(vec3(x[l], y[l], z[l]));
     return;
   }
-  // opticalDepth's expressions, lane by lane (glm::dot is (x a + y b) + z c;
-  // the build does not contract a * b + c).
+  // opticalDepth's expressions, lane by lane.
   const __m256 px = _mm256_loadu_ps(x), py = _mm256_loadu_ps(y), pz = _mm256_loadu_ps(z);
-  auto dot = [&](const vec3& a) {
-    return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(px, _mm256_set1_ps(a.x)), _mm256_mul_ps(py, _mm256_set1_ps(a.y))),
-                         _mm256_mul_ps(pz, _mm256_set1_ps(a.z)));
-  };
-  const __m256 half = _mm256_set1_ps(0.5f), one = _mm256_set1_ps(1.0f);
-  const __m256 fu = _mm256_sub_ps(_mm256_div_ps(_mm256_sub_ps(dot(u_), _mm256_set1_ps(u0_)), _mm256_set1_ps(du_)), half);
-  const __m256 fv = _mm256_sub_ps(_mm256_div_ps(_mm256_sub_ps(dot(v_), _mm256_set1_ps(v0_)), _mm256_set1_ps(dv_)), half);
-  const __m256 lo = _mm256_set1_ps(-0.5f), hi = _mm256_set1_ps(float(n_) - 0.5f);
-  const __m256 inside = _mm256_and_ps(
-      _mm256_and_ps(_mm256_cmp_ps(fu, lo, _CMP_GE_OQ), _mm256_cmp_ps(fu, hi, _CMP_LE_OQ)),
-      _mm256_and_ps(_mm256_cmp_ps(fv, lo, _CMP_GE_OQ), _mm256_cmp_ps(fv, hi, _CMP_LE_OQ)));
-  if (_mm256_testz_ps(inside, inside)) {
+  simd::SunSpaceCell8 cell;
+  if (!simd::sunSpaceCell8(px, py, pz, u_, v_, u0_, v0_, du_, dv_, n_, cell)) {
     _mm256_storeu_ps(out, zero);
     return;
   }
-  const __m256 w = dot(w_);
-  const __m256 last = _mm256_set1_ps(float(n_ - 1));
-  const __m256 cu = simd::clampLikeStd(fu, zero, last), cv = simd::clampLikeStd(fv, zero, last);
-  // Lanes off the map take the texel (0, 0) and are zeroed at the end.
-  const __m256i on = _mm256_castps_si256(inside);
-  const __m256i nm2 = _mm256_set1_epi32(std::max(0, n_ - 2)), nm1 = _mm256_set1_epi32(n_ - 1);
-  const __m256i i0 = _mm256_and_si256(_mm256_min_epi32(_mm256_cvttps_epi32(cu), nm2), on);
-  const __m256i j0 = _mm256_and_si256(_mm256_min_epi32(_mm256_cvttps_epi32(cv), nm2), on);
+  const __m256 inside = cell.on, one = _mm256_set1_ps(1.0f);
+  const __m256 w = simd::dot8(px, py, pz, w_);
   const __m256i oneI = _mm256_set1_epi32(1);
-  const __m256i i1 = _mm256_min_epi32(_mm256_add_epi32(i0, oneI), nm1), j1 = _mm256_min_epi32(_mm256_add_epi32(j0, oneI), nm1);
-  const __m256 au = _mm256_sub_ps(cu, _mm256_cvtepi32_ps(i0)), av = _mm256_sub_ps(cv, _mm256_cvtepi32_ps(j0));
   const __m256i n = _mm256_set1_epi32(n_), stride = _mm256_set1_epi32(k_ + 1), kLast = _mm256_set1_epi32(k_ - 1);
   const __m256 slices = _mm256_set1_ps(float(k_));
   const float* range = &range_[0].x;
@@ -161,9 +143,9 @@ void SunShadowMap::opticalDepth8(const float x[8], const float y[8], const float
     // below: tau[0] (k0 is 0 there, so t0); above: 0; between: linear.
     return _mm256_blendv_ps(_mm256_blendv_ps(zero, linear, between), t0, below);
   };
-  const __m256 gu = _mm256_sub_ps(one, au), gv = _mm256_sub_ps(one, av);
-  const __m256 near = _mm256_add_ps(_mm256_mul_ps(gu, at(i0, j0)), _mm256_mul_ps(au, at(i1, j0)));
-  const __m256 far = _mm256_add_ps(_mm256_mul_ps(gu, at(i0, j1)), _mm256_mul_ps(au, at(i1, j1)));
+  const __m256 au = cell.au, av = cell.av, gu = _mm256_sub_ps(one, au), gv = _mm256_sub_ps(one, av);
+  const __m256 near = _mm256_add_ps(_mm256_mul_ps(gu, at(cell.i0, cell.j0)), _mm256_mul_ps(au, at(cell.i1, cell.j0)));
+  const __m256 far = _mm256_add_ps(_mm256_mul_ps(gu, at(cell.i0, cell.j1)), _mm256_mul_ps(au, at(cell.i1, cell.j1)));
   const __m256 result = _mm256_add_ps(_mm256_mul_ps(gv, near), _mm256_mul_ps(av, far));
   _mm256_storeu_ps(out, _mm256_and_ps(result, inside));
 }

@@ -403,20 +403,34 @@ namespace {
 // from the sunlight at the ground (half of it halfway up), exactly for rays
 // and to the map's resolution for the sun-space map, which is kept between
 // frames (the layer does not follow the view's C-LOD).
-TEST(FogShadows, ConstantSlabMatchesBeerLambertAlongTheSun) {
+// The projected fog slab over flat ground under a sun, one frame extracted
+// (its medium is frame.media[0]).
+struct FogSlabFrame {
+  vec3 sun = glm::normalize(vec3(0.3f, 0.7f, 0.2f));
+  std::unique_ptr<Engine> engine;
+  FrameDescription frame;
+};
+
+FogSlabFrame fogSlabUnderSun() {
+  FogSlabFrame f;
   FogScene o;
   o.fog = FogScene::Projected;
   Registry r = fogScene(o, vec3(0.0f, 300.0f, 600.0f), vec3(0.0f));
-  const vec3 sun = glm::normalize(vec3(0.3f, 0.7f, 0.2f));
-  r.emplace<Sun>(r.create(), Sun{sun, vec3(1.0f), 2.0f, 0.53f});
-  std::unique_ptr<Engine> engine = createEngine(std::move(r));
+  r.emplace<Sun>(r.create(), Sun{f.sun, vec3(1.0f), 2.0f, 0.53f});
+  f.engine = createEngine(std::move(r));
   Profiler profiler;
   profiler.beginFrame(0, 0.0);
-  engine->update(FrameTime{}, profiler);
-  engine->prepareView(FrameTime{}, W, H, profiler);
-  FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
-  ASSERT_EQ(frame.media.size(), 1u);
-  const Medium& fog = *frame.media[0];
+  f.engine->update(FrameTime{}, profiler);
+  f.engine->prepareView(FrameTime{}, W, H, profiler);
+  f.frame = f.engine->extract(FrameTime{}, W, H, profiler);
+  return f;
+}
+
+TEST(FogShadows, ConstantSlabMatchesBeerLambertAlongTheSun) {
+  const FogSlabFrame slab = fogSlabUnderSun();
+  const vec3& sun = slab.sun;
+  ASSERT_EQ(slab.frame.media.size(), 1u);
+  const Medium& fog = *slab.frame.media[0];
   ASSERT_NE(fog.shadowIdentity().key, 0u);
   const SunShadowMap map = SunShadowMap::build(fog, sun, 128, 16);
   double worstRay = 0.0, worstMap = 0.0;
@@ -447,19 +461,10 @@ TEST(FogShadows, ConstantSlabMatchesBeerLambertAlongTheSun) {
 // off the map, under the fog, inside it and above it, on maps of 1, 2 and
 // 64 texels a side. Controls: the points reach all of those cases.
 TEST(FogShadows, EightPointsAtOnceHaveTheOnePointBits) {
-  FogScene o;
-  o.fog = FogScene::Projected;
-  Registry r = fogScene(o, vec3(0.0f, 300.0f, 600.0f), vec3(0.0f));
-  const vec3 sun = glm::normalize(vec3(0.3f, 0.7f, 0.2f));
-  r.emplace<Sun>(r.create(), Sun{sun, vec3(1.0f), 2.0f, 0.53f});
-  std::unique_ptr<Engine> engine = createEngine(std::move(r));
-  Profiler profiler;
-  profiler.beginFrame(0, 0.0);
-  engine->update(FrameTime{}, profiler);
-  engine->prepareView(FrameTime{}, W, H, profiler);
-  FrameDescription frame = engine->extract(FrameTime{}, W, H, profiler);
-  ASSERT_EQ(frame.media.size(), 1u);
-  const Medium& fog = *frame.media[0];
+  const FogSlabFrame slab = fogSlabUnderSun();
+  const vec3& sun = slab.sun;
+  ASSERT_EQ(slab.frame.media.size(), 1u);
+  const Medium& fog = *slab.frame.media[0];
   {
     const SunShadowMap none;
     alignas(32) float x[8] = {}, out[8];
