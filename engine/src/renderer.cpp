@@ -304,12 +304,13 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
   alignas(64) int valid[16];
   alignas(64) RTCRayHit16 rh;
   int index[16];
+  const vec3 forward = cam.forward();
   for (int lane = 0; lane < 16; ++lane) {
     const int x = bx + lane % kBlock, y = by + lane / kBlock;
     const bool inside = x < tile.x1 && y < tile.y1;
     valid[lane] = inside ? -1 : 0;
     index[lane] = inside ? (y - tile.y0) * tileW + (x - tile.x0) : -1;
-    const vec3 dir = inside ? basis.direction(float(x) + cam.subpixel.x, float(y) + cam.subpixel.y) : cam.forward();
+    const vec3 dir = inside ? basis.direction(float(x) + cam.subpixel.x, float(y) + cam.subpixel.y) : forward;
     if (inside) w.directions[size_t(index[lane])] = dir;
     rh.ray.org_x[lane] = cam.position.x;
     rh.ray.org_y[lane] = cam.position.y;
@@ -317,8 +318,8 @@ void Renderer::Impl::traceBlockPacket(const FrameDescription& frame, int bx, int
     rh.ray.dir_x[lane] = dir.x;
     rh.ray.dir_y[lane] = dir.y;
     rh.ray.dir_z[lane] = dir.z;
-    rh.ray.tnear[lane] = cam.nearT(dir);
-    rh.ray.tfar[lane] = cam.farT(dir);
+    rh.ray.tnear[lane] = cam.nearT(dir, forward);
+    rh.ray.tfar[lane] = cam.farT(dir, forward);
     rh.ray.time[lane] = 0.0f;
     rh.ray.mask[lane] = 0xffffffffu;
     rh.ray.id[lane] = unsigned(lane);
@@ -532,11 +533,13 @@ void Renderer::Impl::mediaTile(const FrameDescription& frame, const TileRect& ti
   const size_t mediaCount = frame.media.size();
   w.directions.resize(n);
   w.tSurface.resize(n);
+  const vec3 forward = cam.forward();
   for (int y = tile.y0; y < tile.y1; ++y)
     for (int x = tile.x0; x < tile.x1; ++x) {
       const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
       w.directions[i] = w.basis.direction(float(x) + cam.subpixel.x, float(y) + cam.subpixel.y);
-      w.tSurface[i] = std::min(image.depth[size_t(y) * size_t(image.width) + size_t(x)], cam.farT(w.directions[i]));
+      w.tSurface[i] =
+          std::min(image.depth[size_t(y) * size_t(image.width) + size_t(x)], cam.farT(w.directions[i], forward));
     }
 
   // Each medium's segments for every pixel of the tile, merged where the
@@ -558,7 +561,8 @@ void Renderer::Impl::mediaTile(const FrameDescription& frame, const TileRect& ti
       for (int x = tile.x0; x < tile.x1; ++x) {
         const size_t i = size_t((y - tile.y0) * tileW + (x - tile.x0));
         const vec3& dir = w.directions[i];
-        frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y, true}, cam.nearT(dir), w.tSurface[i], segs);
+        frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y, true}, cam.nearT(dir, forward), w.tSurface[i],
+                                 segs);
         off[i + 1] = uint32_t(segs.size());
       }
     }
@@ -594,7 +598,7 @@ void Renderer::Impl::mediaTile(const FrameDescription& frame, const TileRect& ti
           const auto start = Clock::now();
           const vec3& dir = w.directions[i];
           const uint32_t begin = uint32_t(w.unmerged.size());
-          frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y, false}, cam.nearT(dir), w.tSurface[i],
+          frame.media[m]->segments(PixelRay{Ray{cam.position, dir}, x, y, false}, cam.nearT(dir, forward), w.tSurface[i],
                                    w.unmerged);
           w.requeries.push_back({uint32_t(i), uint32_t(m), begin, uint32_t(w.unmerged.size())});
           ++w.overlapRays;

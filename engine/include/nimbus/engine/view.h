@@ -43,8 +43,12 @@ struct CameraView {
   RayBasis basis() const;
   // Distance along a unit ray from the camera at which it crosses the near
   // (or far) plane.
-  float nearT(const vec3& dir) const { return nearPlane / glm::dot(dir, forward()); }
-  float farT(const vec3& dir) const { return farPlane / glm::dot(dir, forward()); }
+  float nearT(const vec3& dir) const { return nearT(dir, forward()); }
+  float farT(const vec3& dir) const { return farT(dir, forward()); }
+  // The same with forward() taken once by the caller (a per-pixel loop's
+  // stores may alias the rotation, so the compiler rotates again each time).
+  float nearT(const vec3& dir, const vec3& fwd) const { return nearPlane / glm::dot(dir, fwd); }
+  float farT(const vec3& dir, const vec3& fwd) const { return farPlane / glm::dot(dir, fwd); }
 };
 
 }  // namespace nimbus
