@@ -400,6 +400,57 @@ struct Triangle {
   bool sampleSun = false;  // its tetrahedron's vertices disagree on the sun: ask along each fragment
 };
 
+// A point's attributes over its depth (1/z, s/z, k/z, sun/z): a silhouette
+// vertex's front and back points are the same point, so its Attr holds
+// each of these twice.
+struct Silhouette {
+  float q, s, k, u;
+  Attr attr() const { return Attr{q, q, s, s, k, k, u, u}; }
+};
+
+// One tetrahedron's projection as the raster reads it (Shirley-Tuchman):
+// its 3 or 4 triangles fan around the apex, the projection of the thick
+// vertex, and share its attributes; triangle e joins the apex to the ring's
+// vertices e and e + 1 (mod count). Kept once per tetrahedron, so a frame
+// stores and reads about a third of its triangles' bytes; the raster puts
+// each triangle together from the same floats (the same bits).
+struct Split {
+  vec2 apex;
+  Attr thick;
+  vec2 p[4];  // the projected vertices
+  Silhouette silhouette[4];
+  uint8_t ring[4];
+  uint8_t count = 0;  // triangles: 3 (class 1), 4 (class 2), 0 (nothing to draw)
+  bool sampleSun = false;
+  Triangle triangle(int e) const {
+    const int a = ring[e], b = ring[e + 1 == count ? 0 : e + 1];
+    return Triangle{{apex, p[a], p[b]}, {thick, silhouette[a].attr(), silhouette[b].attr()}, sampleSun};
+  }
+  // The box of its triangles' vertices.
+  void bounds(float& x0, float& x1, float& y0, float& y1) const {
+    x0 = x1 = apex.x;
+    y0 = y1 = apex.y;
+    for (int e = 0; e < count; ++e) {
+      const vec2& v = p[ring[e]];
+      x0 = std::min(x0, v.x), x1 = std::max(x1, v.x);
+      y0 = std::min(y0, v.y), y1 = std::max(y1, v.y);
+    }
+  }
+};
+
+// The screen tiles (kTile pixels a side) a box overlaps: false for a box
+// off the screen.
+struct TileRange {
+  int tx0, tx1, ty0, ty1;
+};
+bool tilesOf(float x0, float x1, float y0, float y1, int width, int height, int tile, int tilesX, int tilesY,
+             TileRange& out) {
+  if (x1 < 0.0f || y1 < 0.0f || x0 >= float(width) || y0 >= float(height)) return false;
+  out.tx0 = std::max(0, int(x0) / tile), out.tx1 = std::min(tilesX - 1, int(x1) / tile);
+  out.ty0 = std::max(0, int(y0) / tile), out.ty1 = std::min(tilesY - 1, int(y1) / tile);
+  return true;
+}
+
 float cross2(const vec2& a, const vec2& b) { return a.x * b.y - a.y * b.x; }
 
 struct Projector {
@@ -440,15 +491,17 @@ bool pointOnEdgeAlongRay(const vec3& eye, const vec3& r, const TetVertex& a, con
   return true;
 }
 
-// Splits one tetrahedron's projection into triangles (Shirley-Tuchman).
-int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]) {
-  vec2 P[4];
-  Attr silhouette[4];
+// Splits one tetrahedron's projection into triangles (Shirley-Tuchman):
+// out.count of them, 0 for a degenerate projection.
+void splitProjection(const Projector& pr, const Tetrahedron& tet, Split& out) {
+  vec2* const P = out.p;
   for (int i = 0; i < 4; ++i) {
     P[i] = pr.project(tet.v[i].position);
     const Point q = point(pr.depth(tet.v[i].position), tet.v[i]);
-    silhouette[i] = attr(q, q);
+    const Attr a = attr(q, q);
+    out.silhouette[i] = Silhouette{a.qf, a.sf, a.kf, a.uf};
   }
+  out.count = 0;
   // Class 1: a vertex projects inside the triangle of the other three.
   for (int i = 0; i < 4; ++i) {
     const int j = (i + 1) % 4, k = (i + 2) % 4, l = (i + 3) % 4;
@@ -472,13 +525,11 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
                    bA * tet.v[j].k + bB * tet.v[k].k + bC * tet.v[l].k,
                    bA * tet.v[j].sun + bB * tet.v[k].sun + bC * tet.v[l].sun};
     const Point pi = point(pr.depth(tet.v[i].position), tet.v[i]);
-    const Attr thick = pi.z <= pq.z ? attr(pi, pq) : attr(pq, pi);
-    const int ring[3] = {j, k, l};
-    for (int e = 0; e < 3; ++e) {
-      const int a = ring[e], b = ring[(e + 1) % 3];
-      out[e] = Triangle{{P[i], P[a], P[b]}, {thick, silhouette[a], silhouette[b]}};
-    }
-    return 3;
+    out.thick = pi.z <= pq.z ? attr(pi, pq) : attr(pq, pi);
+    out.apex = P[i];
+    out.ring[0] = uint8_t(j), out.ring[1] = uint8_t(k), out.ring[2] = uint8_t(l);
+    out.count = 3;
+    return;
   }
   // Class 2: two opposite edges cross in the projection.
   const int pairs[3][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2}};
@@ -499,28 +550,29 @@ int splitProjection(const Projector& pr, const Tetrahedron& tet, Triangle out[4]
     const float cosR = glm::dot(r, pr.forward);
     e1.z = t1 * cosR;
     e2.z = t2 * cosR;
-    const Attr thick = e1.z <= e2.z ? attr(e1, e2) : attr(e2, e1);
+    out.thick = e1.z <= e2.z ? attr(e1, e2) : attr(e2, e1);
     // The quadrilateral a c b d around X.
-    const int ring[4] = {q[0], q[2], q[1], q[3]};
-    for (int e = 0; e < 4; ++e) {
-      const int p0 = ring[e], p1 = ring[(e + 1) % 4];
-      out[e] = Triangle{{X, P[p0], P[p1]}, {thick, silhouette[p0], silhouette[p1]}};
-    }
-    return 4;
+    out.apex = X;
+    out.ring[0] = uint8_t(q[0]), out.ring[1] = uint8_t(q[2]), out.ring[2] = uint8_t(q[1]), out.ring[3] = uint8_t(q[3]);
+    out.count = 4;
+    return;
   }
-  return 0;  // a degenerate projection (flat tetrahedron seen edge-on): nothing to draw
+  // A degenerate projection (flat tetrahedron seen edge-on): nothing to draw (count 0).
 }
 
 }  // namespace
 
 struct ProjectionScratch::Impl {
   // The tetrahedra in runs of kChunk, set up and binned in parallel: each
-  // run's triangles in order, and per screen tile the indices of those that
-  // may cover it. Runs in order, then each run's order, is the global order.
+  // run's splits in order (a tetrahedron or a near-plane piece each), and
+  // per screen tile the indices of those whose triangles' box overlaps it.
+  // Runs in order, then each run's order, then each split's triangles in
+  // order, is the global order.
   static constexpr size_t kChunk = 2048;
   struct Chunk {
-    std::vector<Triangle> triangles;
+    std::vector<Split> splits;
     std::vector<std::vector<uint32_t>> bins;
+    size_t triangles = 0;
     std::vector<Tetrahedron> pieces;
     size_t tetrahedra = 0, clipped = 0;
   };
@@ -564,68 +616,69 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
   parallelFor(0, int(store.chunks.size()), 1, [&](IndexRange range) {
     for (int c = range.begin(); c != range.end(); ++c) {
       ProjectionScratch::Impl::Chunk& chunk = store.chunks[size_t(c)];
-      std::vector<Triangle>& triangles = chunk.triangles;
-      std::vector<Tetrahedron>& pieces = chunk.pieces;
-      triangles.clear();
-      chunk.tetrahedra = chunk.clipped = 0;
+      std::vector<Split>& splits = chunk.splits;
+      splits.clear();
+      chunk.tetrahedra = chunk.clipped = chunk.triangles = 0;
+      chunk.bins.resize(size_t(tilesX) * size_t(tilesY));
+      for (auto& bin : chunk.bins) bin.clear();
+      // A tetrahedron (or a piece of one) split, and binned into the screen
+      // tiles its triangles' box overlaps, in order: each tile gets the union
+      // of the tiles its triangles would get alone.
+      auto add = [&](const Tetrahedron& p) {
+        ++chunk.tetrahedra;
+        Split& split = splits.emplace_back();
+        splitProjection(pr, p, split);
+        chunk.triangles += split.count;
+        float x0, x1, y0, y1;
+        split.bounds(x0, x1, y0, y1);
+        TileRange r;
+        if (split.count == 0 || !tilesOf(x0, x1, y0, y1, view.width, view.height, kTile, tilesX, tilesY, r)) {
+          splits.pop_back();  // nothing on the screen
+          return;
+        }
+        // Where the vertices' sunlight differs, a shadow edge crosses the
+        // tetrahedron: with a sampler at hand, its fragments ask for it.
+        if (light && light->sun && light->edgesOnly) {
+          float lo = p.v[0].sun, hi = p.v[0].sun;
+          for (const TetVertex& v : p.v) {
+            lo = std::min(lo, v.sun);
+            hi = std::max(hi, v.sun);
+          }
+          split.sampleSun = hi - lo > light->edgeThreshold;
+        }
+        const uint32_t index = uint32_t(splits.size() - 1);
+        for (int ty = r.ty0; ty <= r.ty1; ++ty)
+          for (int tx = r.tx0; tx <= r.tx1; ++tx) chunk.bins[size_t(ty) * size_t(tilesX) + size_t(tx)].push_back(index);
+      };
       const size_t first = size_t(c) * kChunk, last = std::min(tets.size(), first + kChunk);
       for (size_t k = first; k != last; ++k) {
         const Tetrahedron& t = tets[k];
         bool crosses = false;
         for (const TetVertex& v : t.v) crosses = crosses || glm::dot(pr.forward, v.position) < planeD;
+        if (!crosses) {
+          add(t);
+          continue;
+        }
+        std::vector<Tetrahedron>& pieces = chunk.pieces;
         pieces.clear();
-        if (crosses) {
-          clipTetrahedron(t, pr.forward, planeD, pieces);
-          chunk.clipped += pieces.empty() ? 0 : pieces.size() - 1;
-          // Front to back among the pieces (they are convex and disjoint).
-          std::sort(pieces.begin(), pieces.end(), [&](const Tetrahedron& a, const Tetrahedron& b) {
-            auto centre = [&](const Tetrahedron& x) {
-              return glm::length(0.25f * (x.v[0].position + x.v[1].position + x.v[2].position + x.v[3].position) -
-                                 pr.eye);
-            };
-            return centre(a) < centre(b);
-          });
-        } else {
-          pieces.push_back(t);
-        }
-        for (const Tetrahedron& p : pieces) {
-          Triangle tri[4];
-          const int n = splitProjection(pr, p, tri);
-          // Where the vertices' sunlight differs, a shadow edge crosses the
-          // tetrahedron: with a sampler at hand, its fragments ask for it.
-          bool sample = false;
-          if (light && light->sun && light->edgesOnly) {
-            float lo = p.v[0].sun, hi = p.v[0].sun;
-            for (const TetVertex& v : p.v) {
-              lo = std::min(lo, v.sun);
-              hi = std::max(hi, v.sun);
-            }
-            sample = hi - lo > light->edgeThreshold;
-          }
-          for (int i = 0; i < n; ++i) tri[i].sampleSun = sample;
-          for (int i = 0; i < n; ++i) triangles.push_back(tri[i]);
-          ++chunk.tetrahedra;
-        }
-      }
-      // The run's triangles into screen tiles (keeping their order).
-      chunk.bins.resize(size_t(tilesX) * size_t(tilesY));
-      for (auto& bin : chunk.bins) bin.clear();
-      for (uint32_t i = 0; i < triangles.size(); ++i) {
-        const Triangle& t = triangles[i];
-        const float x0 = std::min({t.p[0].x, t.p[1].x, t.p[2].x}), x1 = std::max({t.p[0].x, t.p[1].x, t.p[2].x});
-        const float y0 = std::min({t.p[0].y, t.p[1].y, t.p[2].y}), y1 = std::max({t.p[0].y, t.p[1].y, t.p[2].y});
-        if (x1 < 0.0f || y1 < 0.0f || x0 >= float(view.width) || y0 >= float(view.height)) continue;
-        const int tx0 = std::max(0, int(x0) / kTile), tx1 = std::min(tilesX - 1, int(x1) / kTile);
-        const int ty0 = std::max(0, int(y0) / kTile), ty1 = std::min(tilesY - 1, int(y1) / kTile);
-        for (int ty = ty0; ty <= ty1; ++ty)
-          for (int tx = tx0; tx <= tx1; ++tx) chunk.bins[size_t(ty) * size_t(tilesX) + size_t(tx)].push_back(i);
+        clipTetrahedron(t, pr.forward, planeD, pieces);
+        chunk.clipped += pieces.empty() ? 0 : pieces.size() - 1;
+        // Front to back among the pieces (they are convex and disjoint).
+        std::sort(pieces.begin(), pieces.end(), [&](const Tetrahedron& a, const Tetrahedron& b) {
+          auto centre = [&](const Tetrahedron& x) {
+            return glm::length(0.25f * (x.v[0].position + x.v[1].position + x.v[2].position + x.v[3].position) -
+                               pr.eye);
+          };
+          return centre(a) < centre(b);
+        });
+        for (const Tetrahedron& p : pieces) add(p);
       }
     }
   });
   for (const ProjectionScratch::Impl::Chunk& chunk : store.chunks) {
     stats.tetrahedra += chunk.tetrahedra;
     stats.clipped += chunk.clipped;
-    stats.triangles += chunk.triangles.size();
+    stats.triangles += chunk.triangles;
   }
 
   // Each pixel's distance along its ray per unit of view depth, once a frame
@@ -669,249 +722,265 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
         if (open == 0) break;  // the whole tile is opaque
         for (uint32_t index : chunk.bins[size_t(tile)]) {
           if (open == 0) break;
-          Triangle t = chunk.triangles[index];
-          float area = cross2(t.p[1] - t.p[0], t.p[2] - t.p[0]);
-          if (std::abs(area) < 1e-12f) continue;
-          if (area < 0.0f) {  // counter-clockwise in pixel coordinates
-            std::swap(t.p[1], t.p[2]);
-            std::swap(t.a[1], t.a[2]);
-            area = -area;
-          }
-          const int y0 = std::max(py0, int(std::floor(std::min({t.p[0].y, t.p[1].y, t.p[2].y}))));
-          const int y1 = std::min(py1 - 1, int(std::ceil(std::max({t.p[0].y, t.p[1].y, t.p[2].y}))));
-          if (skipOpaque && y0 <= y1) {
-            // The columns any of its fragments may take (the row spans below
-            // reach one pixel past the box), clamped to the tile.
-            const int x0 = std::max(px0, int(std::floor(std::min({t.p[0].x, t.p[1].x, t.p[2].x}))) - 1);
-            const int x1 = std::min(px1 - 1, int(std::ceil(std::max({t.p[0].x, t.p[1].x, t.p[2].x}))) + 1);
-            if (x0 <= x1) {
-              const uint32_t columns = uint32_t((uint64_t(2) << (x1 - px0)) - (uint64_t(1) << (x0 - px0)));
-              bool covered = true;
-              for (int y = y0; y <= y1 && covered; ++y) covered = (opaqueRows[y - py0] & columns) == columns;
-              if (covered) {
-                ++opaqueTriangles;
+          const Split& split = chunk.splits[index];
+          for (int part = 0; part < split.count; ++part) {
+            if (open == 0) break;
+            Triangle t = split.triangle(part);
+            {
+              // Only the triangles whose own box overlaps this tile, as when
+              // each triangle was binned alone.
+              TileRange r;
+              if (!tilesOf(std::min({t.p[0].x, t.p[1].x, t.p[2].x}), std::max({t.p[0].x, t.p[1].x, t.p[2].x}),
+                           std::min({t.p[0].y, t.p[1].y, t.p[2].y}), std::max({t.p[0].y, t.p[1].y, t.p[2].y}),
+                           view.width, view.height, kTile, tilesX, tilesY, r) ||
+                  tx < r.tx0 || tx > r.tx1 || ty < r.ty0 || ty > r.ty1)
                 continue;
+            }
+            float area = cross2(t.p[1] - t.p[0], t.p[2] - t.p[0]);
+            if (std::abs(area) < 1e-12f) continue;
+            if (area < 0.0f) {  // counter-clockwise in pixel coordinates
+              std::swap(t.p[1], t.p[2]);
+              std::swap(t.a[1], t.a[2]);
+              area = -area;
+            }
+            const int y0 = std::max(py0, int(std::floor(std::min({t.p[0].y, t.p[1].y, t.p[2].y}))));
+            const int y1 = std::min(py1 - 1, int(std::ceil(std::max({t.p[0].y, t.p[1].y, t.p[2].y}))));
+            if (skipOpaque && y0 <= y1) {
+              // The columns any of its fragments may take (the row spans below
+              // reach one pixel past the box), clamped to the tile.
+              const int x0 = std::max(px0, int(std::floor(std::min({t.p[0].x, t.p[1].x, t.p[2].x}))) - 1);
+              const int x1 = std::min(px1 - 1, int(std::ceil(std::max({t.p[0].x, t.p[1].x, t.p[2].x}))) + 1);
+              if (x0 <= x1) {
+                const uint32_t columns = uint32_t((uint64_t(2) << (x1 - px0)) - (uint64_t(1) << (x0 - px0)));
+                bool covered = true;
+                for (int y = y0; y <= y1 && covered; ++y) covered = (opaqueRows[y - py0] & columns) == columns;
+                if (covered) {
+                  ++opaqueTriangles;
+                  continue;
+                }
               }
             }
-          }
-          // Top-left fill rule: a pixel centre on an edge belongs to one triangle only.
-          auto owns = [](const vec2& a, const vec2& b) {
-            const vec2 e = b - a;
-            return (e.y == 0.0f && e.x > 0.0f) || e.y < 0.0f;
-          };
-          const bool own[3] = {owns(t.p[1], t.p[2]), owns(t.p[2], t.p[0]), owns(t.p[0], t.p[1])};
-          // Edge functions e_i(x, y) = A_i x + B_i y + C_i at pixel centres.
-          // Each edge is evaluated in one canonical direction and negated for
-          // the other, so two triangles sharing it see exactly opposite values.
-          float A[3], B[3], C[3];
-          auto edge = [](vec2 a, vec2 b, float& ea, float& eb, float& ec) {
-            const bool flip = a.x > b.x || (a.x == b.x && a.y > b.y);
-            if (flip) std::swap(a, b);
-            ea = -(b.y - a.y);
-            eb = b.x - a.x;
-            ec = -(ea * a.x + eb * a.y);
-            if (flip) {
-              ea = -ea;
-              eb = -eb;
-              ec = -ec;
-            }
-          };
-          edge(t.p[1], t.p[2], A[0], B[0], C[0]);
-          edge(t.p[2], t.p[0], A[1], B[1], C[1]);
-          edge(t.p[0], t.p[1], A[2], B[2], C[2]);
-          // Attributes as planes a + bx x + by y over the pixel plane, all 8
-          // of Attr's at once (lane by lane the scalar expression):
-          // v = w0 v0 + w1 v1 + (1 - w0 - w1) v2 with w_i = e_i / area.
-          const float invArea = 1.0f / area;
-          alignas(32) float P0[8], P1[8], P2[8];  // per Attr member (kQf ...): a, bx, by
-          {
-            static_assert(sizeof(Attr) == 8 * sizeof(float));
-            const __m256 v0 = _mm256_loadu_ps(&t.a[0].qf), v1 = _mm256_loadu_ps(&t.a[1].qf);
-            const __m256 v2 = _mm256_loadu_ps(&t.a[2].qf);
-            const __m256 d0 = _mm256_sub_ps(v0, v2), d1 = _mm256_sub_ps(v1, v2), inv = _mm256_set1_ps(invArea);
-            auto coefficient = [&](const float E[3]) {
-              return _mm256_mul_ps(
-                  _mm256_add_ps(_mm256_mul_ps(d0, _mm256_set1_ps(E[0])), _mm256_mul_ps(d1, _mm256_set1_ps(E[1]))), inv);
+            // Top-left fill rule: a pixel centre on an edge belongs to one triangle only.
+            auto owns = [](const vec2& a, const vec2& b) {
+              const vec2 e = b - a;
+              return (e.y == 0.0f && e.x > 0.0f) || e.y < 0.0f;
             };
-            _mm256_store_ps(P0, _mm256_add_ps(coefficient(C), v2));
-            _mm256_store_ps(P1, coefficient(A));
-            _mm256_store_ps(P2, coefficient(B));
-          }
-          const bool vertexSun = light && (!light->sun || (light->edgesOnly && !t.sampleSun));
-          // The rows' spans divide by the edges' A (any rounding is inside
-          // the span's one-pixel margin: the exact test decides).
-          float invA[3];
-          for (int i = 0; i < 3; ++i) invA[i] = A[i] != 0.0f ? 1.0f / A[i] : 0.0f;
-          for (int y = y0; y <= y1; ++y) {
-            const float cy = float(y) + view.subpixel.y;
-            const float ry = (0.5f * float(view.height) - cy) / pr.sy;  // the pixel ray's tan in y
-            // The row's span from the three edges (then the exact test at its ends).
-            float lo = float(px0), hi = float(px1 - 1);
-            bool empty = false;
-            for (int i = 0; i < 3; ++i) {
-              const float r = B[i] * cy + C[i];
-              if (A[i] > 0.0f)
-                lo = std::max(lo, -r * invA[i] - view.subpixel.x);
-              else if (A[i] < 0.0f)
-                hi = std::min(hi, -r * invA[i] - view.subpixel.x);
-              else if (r < 0.0f)
-                empty = true;
-            }
-            if (empty || hi < lo - 1.0f) continue;
-            const int xa = std::max(px0, int(std::floor(lo)) - 1), xb = std::min(px1 - 1, int(std::ceil(hi)) + 1);
-            // 8 pixels at a time: the edge tests, the depths and the
-            // attributes are the scalar expressions, lane by lane (the build
-            // does not contract a * b + c), so every fragment keeps its bits.
-            const size_t rowBase = size_t(y) * size_t(view.width);
-            const __m256 vcy = _mm256_set1_ps(cy);
-            auto planeAt = [&](int m, __m256 cx) {  // P0 + P1 cx + P2 cy, left to right
-              return _mm256_add_ps(_mm256_add_ps(_mm256_set1_ps(P0[m]), _mm256_mul_ps(_mm256_set1_ps(P1[m]), cx)),
-                                   _mm256_mul_ps(_mm256_set1_ps(P2[m]), vcy));
+            const bool own[3] = {owns(t.p[1], t.p[2]), owns(t.p[2], t.p[0]), owns(t.p[0], t.p[1])};
+            // Edge functions e_i(x, y) = A_i x + B_i y + C_i at pixel centres.
+            // Each edge is evaluated in one canonical direction and negated for
+            // the other, so two triangles sharing it see exactly opposite values.
+            float A[3], B[3], C[3];
+            auto edge = [](vec2 a, vec2 b, float& ea, float& eb, float& ec) {
+              const bool flip = a.x > b.x || (a.x == b.x && a.y > b.y);
+              if (flip) std::swap(a, b);
+              ea = -(b.y - a.y);
+              eb = b.x - a.x;
+              ec = -(ea * a.x + eb * a.y);
+              if (flip) {
+                ea = -ea;
+                eb = -eb;
+                ec = -ec;
+              }
             };
-            for (int x = xa; x <= xb; x += 8) {
-              const __m256i laneIndex = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-              const __m256i live = _mm256_cmpgt_epi32(_mm256_set1_epi32(xb - x + 1), laneIndex);
-              const __m256 cx = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(x), laneIndex)),
-                                              _mm256_set1_ps(view.subpixel.x));
-              __m256 go = _mm256_castsi256_ps(live);
+            edge(t.p[1], t.p[2], A[0], B[0], C[0]);
+            edge(t.p[2], t.p[0], A[1], B[1], C[1]);
+            edge(t.p[0], t.p[1], A[2], B[2], C[2]);
+            // Attributes as planes a + bx x + by y over the pixel plane, all 8
+            // of Attr's at once (lane by lane the scalar expression):
+            // v = w0 v0 + w1 v1 + (1 - w0 - w1) v2 with w_i = e_i / area.
+            const float invArea = 1.0f / area;
+            alignas(32) float P0[8], P1[8], P2[8];  // per Attr member (kQf ...): a, bx, by
+            {
+              static_assert(sizeof(Attr) == 8 * sizeof(float));
+              const __m256 v0 = _mm256_loadu_ps(&t.a[0].qf), v1 = _mm256_loadu_ps(&t.a[1].qf);
+              const __m256 v2 = _mm256_loadu_ps(&t.a[2].qf);
+              const __m256 d0 = _mm256_sub_ps(v0, v2), d1 = _mm256_sub_ps(v1, v2), inv = _mm256_set1_ps(invArea);
+              auto coefficient = [&](const float E[3]) {
+                return _mm256_mul_ps(
+                    _mm256_add_ps(_mm256_mul_ps(d0, _mm256_set1_ps(E[0])), _mm256_mul_ps(d1, _mm256_set1_ps(E[1]))),
+                    inv);
+              };
+              _mm256_store_ps(P0, _mm256_add_ps(coefficient(C), v2));
+              _mm256_store_ps(P1, coefficient(A));
+              _mm256_store_ps(P2, coefficient(B));
+            }
+            const bool vertexSun = light && (!light->sun || (light->edgesOnly && !t.sampleSun));
+            // The rows' spans divide by the edges' A (any rounding is inside
+            // the span's one-pixel margin: the exact test decides).
+            float invA[3];
+            for (int i = 0; i < 3; ++i) invA[i] = A[i] != 0.0f ? 1.0f / A[i] : 0.0f;
+            for (int y = y0; y <= y1; ++y) {
+              const float cy = float(y) + view.subpixel.y;
+              const float ry = (0.5f * float(view.height) - cy) / pr.sy;  // the pixel ray's tan in y
+              // The row's span from the three edges (then the exact test at its ends).
+              float lo = float(px0), hi = float(px1 - 1);
+              bool empty = false;
               for (int i = 0; i < 3; ++i) {
-                const __m256 e = _mm256_add_ps(
-                    _mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(A[i]), cx), _mm256_mul_ps(_mm256_set1_ps(B[i]), vcy)),
-                    _mm256_set1_ps(C[i]));
-                go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NLT_UQ));  // not e < 0
-                if (!own[i]) go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NEQ_UQ));
+                const float r = B[i] * cy + C[i];
+                if (A[i] > 0.0f)
+                  lo = std::max(lo, -r * invA[i] - view.subpixel.x);
+                else if (A[i] < 0.0f)
+                  hi = std::min(hi, -r * invA[i] - view.subpixel.x);
+                else if (r < 0.0f)
+                  empty = true;
               }
-              if (_mm256_testz_ps(go, go)) continue;
-              const float* Trow = transmittance + rowBase + size_t(x);
-              const __m256 T8 = _mm256_maskload_ps(Trow, live);
-              const __m256 opaque = _mm256_cmp_ps(T8, _mm256_set1_ps(cut), _CMP_LT_OQ);
-              skipped += uint64_t(__builtin_popcount(unsigned(_mm256_movemask_ps(_mm256_and_ps(go, opaque)))));
-              go = _mm256_andnot_ps(opaque, go);
-              const __m256 qf = planeAt(kQf, cx), qb = planeAt(kQb, cx);
-              go = _mm256_and_ps(go, _mm256_and_ps(_mm256_cmp_ps(qf, _mm256_setzero_ps(), _CMP_GT_OQ),
-                                                   _mm256_cmp_ps(qb, _mm256_setzero_ps(), _CMP_GT_OQ)));
-              const __m256 one = _mm256_set1_ps(1.0f);
-              const __m256 zf = _mm256_div_ps(one, qf), zb = _mm256_div_ps(one, qb);
-              const __m256 scale = _mm256_maskload_ps(pixelScale.data() + rowBase + size_t(x), live);
-              __m256 l = _mm256_mul_ps(_mm256_sub_ps(zb, zf), scale);
-              go = _mm256_and_ps(go, _mm256_cmp_ps(l, _mm256_setzero_ps(), _CMP_GT_OQ));
-              const __m256 front = _mm256_mul_ps(zf, scale);  // distance to the front point
-              const __m256 sf = _mm256_mul_ps(planeAt(kSf, cx), zf), kf = _mm256_mul_ps(planeAt(kKf, cx), zf);
-              __m256 sb = _mm256_mul_ps(planeAt(kSb, cx), zb), kb = _mm256_mul_ps(planeAt(kKb, cx), zb);
-              __m256 uf = one, ub = one;
-              if (vertexSun) {
-                uf = _mm256_mul_ps(planeAt(kUf, cx), zf);
-                ub = _mm256_mul_ps(planeAt(kUb, cx), zb);
-              }
-              if (surfaceDepth) {
-                const __m256 ts = _mm256_maskload_ps(surfaceDepth + rowBase + size_t(x), live);
-                go = _mm256_and_ps(go, _mm256_cmp_ps(front, ts, _CMP_NGE_UQ));  // behind the opaque surface: out
-                // Reaching it: the segment shortened there.
-                const __m256 reach = _mm256_cmp_ps(_mm256_add_ps(front, l), ts, _CMP_GT_OQ);
-                const __m256 keep = _mm256_div_ps(_mm256_sub_ps(ts, front), l);
-                sb = _mm256_blendv_ps(sb, _mm256_add_ps(sf, _mm256_mul_ps(keep, _mm256_sub_ps(sb, sf))), reach);
-                kb = _mm256_blendv_ps(kb, _mm256_add_ps(kf, _mm256_mul_ps(keep, _mm256_sub_ps(kb, kf))), reach);
-                ub = _mm256_blendv_ps(ub, _mm256_add_ps(uf, _mm256_mul_ps(keep, _mm256_sub_ps(ub, uf))), reach);
-                l = _mm256_blendv_ps(l, _mm256_sub_ps(ts, front), reach);
-              }
-              const unsigned lanes = unsigned(_mm256_movemask_ps(go));
-              if (lanes == 0) continue;
-              // The table's length: l max(0, (kf + kb) / 2), as std::max(0, v) is written.
-              const __m256 k = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(kf, kb));
-              const __m256 tableLength = _mm256_mul_ps(l, _mm256_max_ps(k, _mm256_setzero_ps()));
-              __m256 tau, pr8, pg8, pb8;  // optical depth, colour per unit opacity
-              table.lookupPerOpacity8(sf, sb, tableLength, lanes, tau, pr8, pg8, pb8);
-              const __m256 zero = _mm256_setzero_ps();
-              const __m256 absorbs = _mm256_and_ps(go, _mm256_cmp_ps(tau, zero, _CMP_GT_OQ));
-              const unsigned absorbing = unsigned(_mm256_movemask_ps(absorbs));
-              if (light && absorbing != 0) {
-                __m256 seen;
-                if (vertexSun) {  // std::clamp(0.5 (uf + ub), 0, 1)
-                  seen = simd::clampLikeStd(_mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(uf, ub)), zero, one);
-                } else {
-                  alignas(32) float frontOf[8], lengthOf[8], seenOf[8] = {}, dx[8] = {}, dy[8] = {}, dz[8] = {};
-                  _mm256_store_ps(frontOf, front);
-                  _mm256_store_ps(lengthOf, l);
-                  for (unsigned m = absorbing; m != 0; m &= m - 1) {
-                    const int lane = __builtin_ctz(m);
-                    const float rx = (float(x + lane) + view.subpixel.x - 0.5f * float(view.width)) / pr.sx;
-                    const vec3 dir =
-                        (pr.forward + rx * pr.right + ry * pr.up) * (1.0f / pixelScale[rowBase + size_t(x + lane)]);
-                    dx[lane] = dir.x, dy[lane] = dir.y, dz[lane] = dir.z;
-                    ++asked;
+              if (empty || hi < lo - 1.0f) continue;
+              const int xa = std::max(px0, int(std::floor(lo)) - 1), xb = std::min(px1 - 1, int(std::ceil(hi)) + 1);
+              // 8 pixels at a time: the edge tests, the depths and the
+              // attributes are the scalar expressions, lane by lane (the build
+              // does not contract a * b + c), so every fragment keeps its bits.
+              const size_t rowBase = size_t(y) * size_t(view.width);
+              const __m256 vcy = _mm256_set1_ps(cy);
+              auto planeAt = [&](int m, __m256 cx) {  // P0 + P1 cx + P2 cy, left to right
+                return _mm256_add_ps(_mm256_add_ps(_mm256_set1_ps(P0[m]), _mm256_mul_ps(_mm256_set1_ps(P1[m]), cx)),
+                                     _mm256_mul_ps(_mm256_set1_ps(P2[m]), vcy));
+              };
+              for (int x = xa; x <= xb; x += 8) {
+                const __m256i laneIndex = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+                const __m256i live = _mm256_cmpgt_epi32(_mm256_set1_epi32(xb - x + 1), laneIndex);
+                const __m256 cx = _mm256_add_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(x), laneIndex)),
+                                                _mm256_set1_ps(view.subpixel.x));
+                __m256 go = _mm256_castsi256_ps(live);
+                for (int i = 0; i < 3; ++i) {
+                  const __m256 e = _mm256_add_ps(
+                      _mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(A[i]), cx), _mm256_mul_ps(_mm256_set1_ps(B[i]), vcy)),
+                      _mm256_set1_ps(C[i]));
+                  go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NLT_UQ));  // not e < 0
+                  if (!own[i]) go = _mm256_and_ps(go, _mm256_cmp_ps(e, _mm256_setzero_ps(), _CMP_NEQ_UQ));
+                }
+                if (_mm256_testz_ps(go, go)) continue;
+                const float* Trow = transmittance + rowBase + size_t(x);
+                const __m256 T8 = _mm256_maskload_ps(Trow, live);
+                const __m256 opaque = _mm256_cmp_ps(T8, _mm256_set1_ps(cut), _CMP_LT_OQ);
+                skipped += uint64_t(__builtin_popcount(unsigned(_mm256_movemask_ps(_mm256_and_ps(go, opaque)))));
+                go = _mm256_andnot_ps(opaque, go);
+                const __m256 qf = planeAt(kQf, cx), qb = planeAt(kQb, cx);
+                go = _mm256_and_ps(go, _mm256_and_ps(_mm256_cmp_ps(qf, _mm256_setzero_ps(), _CMP_GT_OQ),
+                                                     _mm256_cmp_ps(qb, _mm256_setzero_ps(), _CMP_GT_OQ)));
+                const __m256 one = _mm256_set1_ps(1.0f);
+                const __m256 zf = _mm256_div_ps(one, qf), zb = _mm256_div_ps(one, qb);
+                const __m256 scale = _mm256_maskload_ps(pixelScale.data() + rowBase + size_t(x), live);
+                __m256 l = _mm256_mul_ps(_mm256_sub_ps(zb, zf), scale);
+                go = _mm256_and_ps(go, _mm256_cmp_ps(l, _mm256_setzero_ps(), _CMP_GT_OQ));
+                const __m256 front = _mm256_mul_ps(zf, scale);  // distance to the front point
+                const __m256 sf = _mm256_mul_ps(planeAt(kSf, cx), zf), kf = _mm256_mul_ps(planeAt(kKf, cx), zf);
+                __m256 sb = _mm256_mul_ps(planeAt(kSb, cx), zb), kb = _mm256_mul_ps(planeAt(kKb, cx), zb);
+                __m256 uf = one, ub = one;
+                if (vertexSun) {
+                  uf = _mm256_mul_ps(planeAt(kUf, cx), zf);
+                  ub = _mm256_mul_ps(planeAt(kUb, cx), zb);
+                }
+                if (surfaceDepth) {
+                  const __m256 ts = _mm256_maskload_ps(surfaceDepth + rowBase + size_t(x), live);
+                  go = _mm256_and_ps(go, _mm256_cmp_ps(front, ts, _CMP_NGE_UQ));  // behind the opaque surface: out
+                  // Reaching it: the segment shortened there.
+                  const __m256 reach = _mm256_cmp_ps(_mm256_add_ps(front, l), ts, _CMP_GT_OQ);
+                  const __m256 keep = _mm256_div_ps(_mm256_sub_ps(ts, front), l);
+                  sb = _mm256_blendv_ps(sb, _mm256_add_ps(sf, _mm256_mul_ps(keep, _mm256_sub_ps(sb, sf))), reach);
+                  kb = _mm256_blendv_ps(kb, _mm256_add_ps(kf, _mm256_mul_ps(keep, _mm256_sub_ps(kb, kf))), reach);
+                  ub = _mm256_blendv_ps(ub, _mm256_add_ps(uf, _mm256_mul_ps(keep, _mm256_sub_ps(ub, uf))), reach);
+                  l = _mm256_blendv_ps(l, _mm256_sub_ps(ts, front), reach);
+                }
+                const unsigned lanes = unsigned(_mm256_movemask_ps(go));
+                if (lanes == 0) continue;
+                // The table's length: l max(0, (kf + kb) / 2), as std::max(0, v) is written.
+                const __m256 k = _mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(kf, kb));
+                const __m256 tableLength = _mm256_mul_ps(l, _mm256_max_ps(k, _mm256_setzero_ps()));
+                __m256 tau, pr8, pg8, pb8;  // optical depth, colour per unit opacity
+                table.lookupPerOpacity8(sf, sb, tableLength, lanes, tau, pr8, pg8, pb8);
+                const __m256 zero = _mm256_setzero_ps();
+                const __m256 absorbs = _mm256_and_ps(go, _mm256_cmp_ps(tau, zero, _CMP_GT_OQ));
+                const unsigned absorbing = unsigned(_mm256_movemask_ps(absorbs));
+                if (light && absorbing != 0) {
+                  __m256 seen;
+                  if (vertexSun) {  // std::clamp(0.5 (uf + ub), 0, 1)
+                    seen = simd::clampLikeStd(_mm256_mul_ps(_mm256_set1_ps(0.5f), _mm256_add_ps(uf, ub)), zero, one);
+                  } else {
+                    alignas(32) float frontOf[8], lengthOf[8], seenOf[8] = {}, dx[8] = {}, dy[8] = {}, dz[8] = {};
+                    _mm256_store_ps(frontOf, front);
+                    _mm256_store_ps(lengthOf, l);
+                    for (unsigned m = absorbing; m != 0; m &= m - 1) {
+                      const int lane = __builtin_ctz(m);
+                      const float rx = (float(x + lane) + view.subpixel.x - 0.5f * float(view.width)) / pr.sx;
+                      const vec3 dir =
+                          (pr.forward + rx * pr.right + ry * pr.up) * (1.0f / pixelScale[rowBase + size_t(x + lane)]);
+                      dx[lane] = dir.x, dy[lane] = dir.y, dz[lane] = dir.z;
+                      ++asked;
+                    }
+                    light->meanVisibility8(pr.eye, dx, dy, dz, frontOf, lengthOf, absorbing, seenOf);
+                    seen = _mm256_load_ps(seenOf);
                   }
-                  light->meanVisibility8(pr.eye, dx, dy, dz, frontOf, lengthOf, absorbing, seenOf);
-                  seen = _mm256_load_ps(seenOf);
+                  // perOpacity *= constant + perSun seen, where tau > 0.
+                  auto lit = [&](__m256 c, float constant, float perSun) {
+                    const __m256 f =
+                        _mm256_add_ps(_mm256_set1_ps(constant), _mm256_mul_ps(_mm256_set1_ps(perSun), seen));
+                    return _mm256_blendv_ps(c, _mm256_mul_ps(c, f), absorbs);
+                  };
+                  pr8 = lit(pr8, light->constant.x, light->perSun.x);
+                  pg8 = lit(pg8, light->constant.y, light->perSun.y);
+                  pb8 = lit(pb8, light->constant.z, light->perSun.z);
                 }
-                // perOpacity *= constant + perSun seen, where tau > 0.
-                auto lit = [&](__m256 c, float constant, float perSun) {
-                  const __m256 f = _mm256_add_ps(_mm256_set1_ps(constant), _mm256_mul_ps(_mm256_set1_ps(perSun), seen));
-                  return _mm256_blendv_ps(c, _mm256_mul_ps(c, f), absorbs);
+                const __m256i goMask = _mm256_castps_si256(go), absorbsMask = _mm256_castps_si256(absorbs);
+                float* const od = opticalDepth + rowBase + size_t(x);
+                float* const nearRow = tNear + rowBase + size_t(x);
+                float* const farRow = tFar + rowBase + size_t(x);
+                // The range of what absorbs: std::min(near, front), std::max(far, front + l) as they are written.
+                auto widenRange = [&]() {
+                  const __m256 n0 = _mm256_maskload_ps(nearRow, absorbsMask),
+                               f0 = _mm256_maskload_ps(farRow, absorbsMask);
+                  const __m256 back = _mm256_add_ps(front, l);
+                  _mm256_maskstore_ps(nearRow, absorbsMask,
+                                      _mm256_blendv_ps(n0, front, _mm256_cmp_ps(front, n0, _CMP_LT_OQ)));
+                  _mm256_maskstore_ps(farRow, absorbsMask,
+                                      _mm256_blendv_ps(f0, back, _mm256_cmp_ps(f0, back, _CMP_LT_OQ)));
                 };
-                pr8 = lit(pr8, light->constant.x, light->perSun.x);
-                pg8 = lit(pg8, light->constant.y, light->perSun.y);
-                pb8 = lit(pb8, light->constant.z, light->perSun.z);
-              }
-              const __m256i goMask = _mm256_castps_si256(go), absorbsMask = _mm256_castps_si256(absorbs);
-              float* const od = opticalDepth + rowBase + size_t(x);
-              float* const nearRow = tNear + rowBase + size_t(x);
-              float* const farRow = tFar + rowBase + size_t(x);
-              // The range of what absorbs: std::min(near, front), std::max(far, front + l) as they are written.
-              auto widenRange = [&]() {
-                const __m256 n0 = _mm256_maskload_ps(nearRow, absorbsMask),
-                             f0 = _mm256_maskload_ps(farRow, absorbsMask);
-                const __m256 back = _mm256_add_ps(front, l);
-                _mm256_maskstore_ps(nearRow, absorbsMask,
-                                    _mm256_blendv_ps(n0, front, _mm256_cmp_ps(front, n0, _CMP_LT_OQ)));
-                _mm256_maskstore_ps(farRow, absorbsMask,
-                                    _mm256_blendv_ps(f0, back, _mm256_cmp_ps(f0, back, _CMP_LT_OQ)));
-              };
-              // The lanes' colours into the pixels' (r, g, b) triples (vec3 +=,
-              // or = with `add` false).
-              auto toPixels = [&](vec3* to, unsigned which, __m256 r, __m256 g, __m256 b, bool add) {
-                alignas(32) float rOf[8], gOf[8], bOf[8];
-                _mm256_store_ps(rOf, r);
-                _mm256_store_ps(gOf, g);
-                _mm256_store_ps(bOf, b);
-                for (unsigned m = which; m != 0; m &= m - 1) {
-                  const int lane = __builtin_ctz(m);
-                  vec3& pixel = to[rowBase + size_t(x + lane)];
-                  pixel = add ? pixel + vec3(rOf[lane], gOf[lane], bOf[lane]) : vec3(rOf[lane], gOf[lane], bOf[lane]);
+                // The lanes' colours into the pixels' (r, g, b) triples (vec3 +=,
+                // or = with `add` false).
+                auto toPixels = [&](vec3* to, unsigned which, __m256 r, __m256 g, __m256 b, bool add) {
+                  alignas(32) float rOf[8], gOf[8], bOf[8];
+                  _mm256_store_ps(rOf, r);
+                  _mm256_store_ps(gOf, g);
+                  _mm256_store_ps(bOf, b);
+                  for (unsigned m = which; m != 0; m &= m - 1) {
+                    const int lane = __builtin_ctz(m);
+                    vec3& pixel = to[rowBase + size_t(x + lane)];
+                    pixel = add ? pixel + vec3(rOf[lane], gOf[lane], bOf[lane]) : vec3(rOf[lane], gOf[lane], bOf[lane]);
+                  }
+                };
+                if (emissive) {
+                  // Optical depth and depth-weighted colour: sums, so the order does not matter.
+                  toPixels(color, absorbing, _mm256_mul_ps(pr8, tau), _mm256_mul_ps(pg8, tau), _mm256_mul_ps(pb8, tau),
+                           true);
+                  _mm256_maskstore_ps(od, absorbsMask, _mm256_add_ps(_mm256_maskload_ps(od, absorbsMask), tau));
+                  widenRange();
+                  local += uint64_t(__builtin_popcount(lanes));
+                  continue;
                 }
-              };
-              if (emissive) {
-                // Optical depth and depth-weighted colour: sums, so the order does not matter.
-                toPixels(color, absorbing, _mm256_mul_ps(pr8, tau), _mm256_mul_ps(pg8, tau), _mm256_mul_ps(pb8, tau),
-                         true);
-                _mm256_maskstore_ps(od, absorbsMask, _mm256_add_ps(_mm256_maskload_ps(od, absorbsMask), tau));
-                widenRange();
+                // The farthest stretch so far (front to back), for upsampling.
+                if (ends && absorbing != 0) {
+                  _mm256_maskstore_ps(endSigma + rowBase + size_t(x), absorbsMask, _mm256_div_ps(tau, l));
+                  toPixels(endColor, absorbing, pr8, pg8, pb8, false);
+                }
+                // Front to back: the new fragment is behind what is there. One
+                // exp serves the opacity and the transmittance (std::exp's bits).
+                const __m256 e = simd::expExact8(_mm256_xor_ps(tau, _mm256_set1_ps(-0.0f)));
+                const __m256 opacity =
+                    _mm256_blendv_ps(_mm256_sub_ps(one, e),
+                                     _mm256_mul_ps(tau, _mm256_sub_ps(one, _mm256_mul_ps(_mm256_set1_ps(0.5f), tau))),
+                                     _mm256_cmp_ps(tau, _mm256_set1_ps(1e-3f), _CMP_LT_OQ));
+                const __m256 weight = _mm256_mul_ps(T8, opacity);  // T opacity perOpacity, left to right
+                toPixels(color, lanes, _mm256_mul_ps(weight, pr8), _mm256_mul_ps(weight, pg8),
+                         _mm256_mul_ps(weight, pb8), true);
+                _mm256_maskstore_ps(od, goMask, _mm256_add_ps(_mm256_maskload_ps(od, goMask), tau));
+                const __m256 Tn = _mm256_mul_ps(T8, e);
+                _mm256_maskstore_ps(transmittance + rowBase + size_t(x), goMask, Tn);
+                const unsigned nowOpaque =
+                    unsigned(_mm256_movemask_ps(_mm256_and_ps(go, _mm256_cmp_ps(Tn, _mm256_set1_ps(cut), _CMP_LT_OQ))));
+                open -= __builtin_popcount(nowOpaque);
+                opaqueRows[y - py0] |= uint32_t(uint64_t(nowOpaque) << (x - px0));
+                if (absorbing != 0) widenRange();
                 local += uint64_t(__builtin_popcount(lanes));
-                continue;
               }
-              // The farthest stretch so far (front to back), for upsampling.
-              if (ends && absorbing != 0) {
-                _mm256_maskstore_ps(endSigma + rowBase + size_t(x), absorbsMask, _mm256_div_ps(tau, l));
-                toPixels(endColor, absorbing, pr8, pg8, pb8, false);
-              }
-              // Front to back: the new fragment is behind what is there. One
-              // exp serves the opacity and the transmittance (std::exp's bits).
-              const __m256 e = simd::expExact8(_mm256_xor_ps(tau, _mm256_set1_ps(-0.0f)));
-              const __m256 opacity =
-                  _mm256_blendv_ps(_mm256_sub_ps(one, e),
-                                   _mm256_mul_ps(tau, _mm256_sub_ps(one, _mm256_mul_ps(_mm256_set1_ps(0.5f), tau))),
-                                   _mm256_cmp_ps(tau, _mm256_set1_ps(1e-3f), _CMP_LT_OQ));
-              const __m256 weight = _mm256_mul_ps(T8, opacity);  // T opacity perOpacity, left to right
-              toPixels(color, lanes, _mm256_mul_ps(weight, pr8), _mm256_mul_ps(weight, pg8), _mm256_mul_ps(weight, pb8),
-                       true);
-              _mm256_maskstore_ps(od, goMask, _mm256_add_ps(_mm256_maskload_ps(od, goMask), tau));
-              const __m256 Tn = _mm256_mul_ps(T8, e);
-              _mm256_maskstore_ps(transmittance + rowBase + size_t(x), goMask, Tn);
-              const unsigned nowOpaque =
-                  unsigned(_mm256_movemask_ps(_mm256_and_ps(go, _mm256_cmp_ps(Tn, _mm256_set1_ps(cut), _CMP_LT_OQ))));
-              open -= __builtin_popcount(nowOpaque);
-              opaqueRows[y - py0] |= uint32_t(uint64_t(nowOpaque) << (x - px0));
-              if (absorbing != 0) widenRange();
-              local += uint64_t(__builtin_popcount(lanes));
             }
           }
         }
