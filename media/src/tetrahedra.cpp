@@ -394,37 +394,37 @@ Attr attr(const Point& f, const Point& b) {
   return Attr{1.0f / f.z, 1.0f / b.z, f.s / f.z, b.s / b.z, f.k / f.z, b.k / b.z, f.sun / f.z, b.sun / b.z};
 }
 
-struct Triangle {
-  vec2 p[3];
-  Attr a[3];
-  bool sampleSun = false;  // its tetrahedron's vertices disagree on the sun: ask along each fragment
-};
-
 // A point's attributes over its depth (1/z, s/z, k/z, sun/z): a silhouette
 // vertex's front and back points are the same point, so its Attr holds
 // each of these twice.
 struct Silhouette {
   float q, s, k, u;
-  Attr attr() const { return Attr{q, q, s, s, k, k, u, u}; }
 };
 
 // One tetrahedron's projection as the raster reads it (Shirley-Tuchman):
 // its 3 or 4 triangles fan around the apex, the projection of the thick
 // vertex, and share its attributes; triangle e joins the apex to the ring's
 // vertices e and e + 1 (mod count). Kept once per tetrahedron, so a frame
-// stores and reads about a third of its triangles' bytes; the raster puts
-// each triangle together from the same floats (the same bits).
+// stores and reads about a third of what its triangles would take; the
+// raster puts each triangle together from the same floats (the same bits).
 struct Split {
   vec2 apex;
   Attr thick;
   vec2 p[4];  // the projected vertices
   Silhouette silhouette[4];
   uint8_t ring[4];
-  uint8_t count = 0;  // triangles: 3 (class 1), 4 (class 2), 0 (nothing to draw)
-  bool sampleSun = false;
-  Triangle triangle(int e) const {
+  uint8_t count = 0;      // triangles: 3 (class 1), 4 (class 2), 0 (nothing to draw)
+  bool sampleSun = false;  // its vertices disagree on the sun: ask along each fragment
+  // Triangle e's vertices and their attributes, each an Attr as 8 lanes
+  // (kQf ... kUb).
+  void triangle(int e, vec2 (&P)[3], __m256 (&V)[3]) const {
+    static_assert(sizeof(Attr) == 8 * sizeof(float) && sizeof(Silhouette) == 4 * sizeof(float));
     const int a = ring[e], b = ring[e + 1 == count ? 0 : e + 1];
-    return Triangle{{apex, p[a], p[b]}, {thick, silhouette[a].attr(), silhouette[b].attr()}, sampleSun};
+    P[0] = apex, P[1] = p[a], P[2] = p[b];
+    const __m256i twice = _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3);  // q s k u -> q q s s k k u u
+    V[0] = _mm256_loadu_ps(&thick.qf);
+    V[1] = _mm256_permutevar8x32_ps(_mm256_castps128_ps256(_mm_loadu_ps(&silhouette[a].q)), twice);
+    V[2] = _mm256_permutevar8x32_ps(_mm256_castps128_ps256(_mm_loadu_ps(&silhouette[b].q)), twice);
   }
   // The box of its triangles' vertices.
   void bounds(float& x0, float& x1, float& y0, float& y1) const {
@@ -725,31 +725,35 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
           const Split& split = chunk.splits[index];
           for (int part = 0; part < split.count; ++part) {
             if (open == 0) break;
-            Triangle t = split.triangle(part);
+            // The triangle: the apex and the ring's vertices part and
+            // part + 1, with their attributes as vectors of Attr's members.
+            vec2 P[3];
+            __m256 V[3];
+            split.triangle(part, P, V);
             {
               // Only the triangles whose own box overlaps this tile, as when
               // each triangle was binned alone.
               TileRange r;
-              if (!tilesOf(std::min({t.p[0].x, t.p[1].x, t.p[2].x}), std::max({t.p[0].x, t.p[1].x, t.p[2].x}),
-                           std::min({t.p[0].y, t.p[1].y, t.p[2].y}), std::max({t.p[0].y, t.p[1].y, t.p[2].y}),
-                           view.width, view.height, kTile, tilesX, tilesY, r) ||
+              if (!tilesOf(std::min({P[0].x, P[1].x, P[2].x}), std::max({P[0].x, P[1].x, P[2].x}),
+                           std::min({P[0].y, P[1].y, P[2].y}), std::max({P[0].y, P[1].y, P[2].y}), view.width,
+                           view.height, kTile, tilesX, tilesY, r) ||
                   tx < r.tx0 || tx > r.tx1 || ty < r.ty0 || ty > r.ty1)
                 continue;
             }
-            float area = cross2(t.p[1] - t.p[0], t.p[2] - t.p[0]);
+            float area = cross2(P[1] - P[0], P[2] - P[0]);
             if (std::abs(area) < 1e-12f) continue;
             if (area < 0.0f) {  // counter-clockwise in pixel coordinates
-              std::swap(t.p[1], t.p[2]);
-              std::swap(t.a[1], t.a[2]);
+              std::swap(P[1], P[2]);
+              std::swap(V[1], V[2]);
               area = -area;
             }
-            const int y0 = std::max(py0, int(std::floor(std::min({t.p[0].y, t.p[1].y, t.p[2].y}))));
-            const int y1 = std::min(py1 - 1, int(std::ceil(std::max({t.p[0].y, t.p[1].y, t.p[2].y}))));
+            const int y0 = std::max(py0, int(std::floor(std::min({P[0].y, P[1].y, P[2].y}))));
+            const int y1 = std::min(py1 - 1, int(std::ceil(std::max({P[0].y, P[1].y, P[2].y}))));
             if (skipOpaque && y0 <= y1) {
               // The columns any of its fragments may take (the row spans below
               // reach one pixel past the box), clamped to the tile.
-              const int x0 = std::max(px0, int(std::floor(std::min({t.p[0].x, t.p[1].x, t.p[2].x}))) - 1);
-              const int x1 = std::min(px1 - 1, int(std::ceil(std::max({t.p[0].x, t.p[1].x, t.p[2].x}))) + 1);
+              const int x0 = std::max(px0, int(std::floor(std::min({P[0].x, P[1].x, P[2].x}))) - 1);
+              const int x1 = std::min(px1 - 1, int(std::ceil(std::max({P[0].x, P[1].x, P[2].x}))) + 1);
               if (x0 <= x1) {
                 const uint32_t columns = uint32_t((uint64_t(2) << (x1 - px0)) - (uint64_t(1) << (x0 - px0)));
                 bool covered = true;
@@ -765,7 +769,7 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
               const vec2 e = b - a;
               return (e.y == 0.0f && e.x > 0.0f) || e.y < 0.0f;
             };
-            const bool own[3] = {owns(t.p[1], t.p[2]), owns(t.p[2], t.p[0]), owns(t.p[0], t.p[1])};
+            const bool own[3] = {owns(P[1], P[2]), owns(P[2], P[0]), owns(P[0], P[1])};
             // Edge functions e_i(x, y) = A_i x + B_i y + C_i at pixel centres.
             // Each edge is evaluated in one canonical direction and negated for
             // the other, so two triangles sharing it see exactly opposite values.
@@ -782,18 +786,16 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
                 ec = -ec;
               }
             };
-            edge(t.p[1], t.p[2], A[0], B[0], C[0]);
-            edge(t.p[2], t.p[0], A[1], B[1], C[1]);
-            edge(t.p[0], t.p[1], A[2], B[2], C[2]);
+            edge(P[1], P[2], A[0], B[0], C[0]);
+            edge(P[2], P[0], A[1], B[1], C[1]);
+            edge(P[0], P[1], A[2], B[2], C[2]);
             // Attributes as planes a + bx x + by y over the pixel plane, all 8
             // of Attr's at once (lane by lane the scalar expression):
             // v = w0 v0 + w1 v1 + (1 - w0 - w1) v2 with w_i = e_i / area.
             const float invArea = 1.0f / area;
             alignas(32) float P0[8], P1[8], P2[8];  // per Attr member (kQf ...): a, bx, by
             {
-              static_assert(sizeof(Attr) == 8 * sizeof(float));
-              const __m256 v0 = _mm256_loadu_ps(&t.a[0].qf), v1 = _mm256_loadu_ps(&t.a[1].qf);
-              const __m256 v2 = _mm256_loadu_ps(&t.a[2].qf);
+              const __m256 v0 = V[0], v1 = V[1], v2 = V[2];
               const __m256 d0 = _mm256_sub_ps(v0, v2), d1 = _mm256_sub_ps(v1, v2), inv = _mm256_set1_ps(invArea);
               auto coefficient = [&](const float E[3]) {
                 return _mm256_mul_ps(
@@ -804,7 +806,7 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
               _mm256_store_ps(P1, coefficient(A));
               _mm256_store_ps(P2, coefficient(B));
             }
-            const bool vertexSun = light && (!light->sun || (light->edgesOnly && !t.sampleSun));
+            const bool vertexSun = light && (!light->sun || (light->edgesOnly && !split.sampleSun));
             // The rows' spans divide by the edges' A (any rounding is inside
             // the span's one-pixel margin: the exact test decides).
             float invA[3];
