@@ -572,9 +572,8 @@ struct ProjectionScratch::Impl {
   struct Chunk {
     std::vector<Split> splits;
     std::vector<std::vector<uint32_t>> bins;
-    size_t triangles = 0;
     std::vector<Tetrahedron> pieces;
-    size_t tetrahedra = 0, clipped = 0;
+    size_t tetrahedra = 0, clipped = 0, triangles = 0;
   };
   std::vector<Chunk> chunks;
   std::vector<float> pixelScale;  // per pixel: distance along its ray per unit of depth
@@ -629,11 +628,15 @@ ProjectionStats project(const CameraView& view, std::span<const Tetrahedron> tet
         Split& split = splits.emplace_back();
         splitProjection(pr, p, split);
         chunk.triangles += split.count;
+        if (split.count == 0) {  // a degenerate projection
+          splits.pop_back();
+          return;
+        }
         float x0, x1, y0, y1;
         split.bounds(x0, x1, y0, y1);
         TileRange r;
-        if (split.count == 0 || !tilesOf(x0, x1, y0, y1, view.width, view.height, kTile, tilesX, tilesY, r)) {
-          splits.pop_back();  // nothing on the screen
+        if (!tilesOf(x0, x1, y0, y1, view.width, view.height, kTile, tilesX, tilesY, r)) {
+          splits.pop_back();  // off the screen
           return;
         }
         // Where the vertices' sunlight differs, a shadow edge crosses the
