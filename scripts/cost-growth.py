@@ -31,10 +31,14 @@ def bench(args, scene, path=None, size="640x360", runs=3, threads=0, frames=24):
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:
             sys.exit(f"cost-growth.py: {' '.join(cmd)} failed: {done.stderr.strip()}")
-        with open(out) as f:
-            data = json.load(f)
+        try:
+            with open(out) as f:
+                data = json.load(f)
+            samples = data["samples"]
+        except (OSError, ValueError, KeyError) as e:
+            sys.exit(f"cost-growth.py: {' '.join(cmd)} wrote no bench run ({e}): is {args.nimbus} nimbus?")
     per_frame = {}
-    for s in data["samples"]:
+    for s in samples:
         per_frame.setdefault(s["frame"], []).append(s["ms"])
     keys = {k for runs_ in per_frame.values() for ms in runs_ for k in ms}
     medians = {f: {k: statistics.median(ms.get(k, 0.0) for ms in v) for k in keys} for f, v in per_frame.items()}
